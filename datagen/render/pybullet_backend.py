@@ -1,0 +1,303 @@
+"""pybullet label renderer: one client per process, EGL when it works, TinyRenderer otherwise.
+
+Each object is one multibody whose links are its parts (link i = part i, link frame = object
+frame), so one `getCameraImage` returns RGB, depth and (object, part) segmentation that agree
+pixel for pixel.
+"""
+
+from __future__ import annotations
+
+import atexit
+import contextlib
+import importlib.util
+import logging
+import os
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+
+from datagen.geometry.camera import Camera, gl_projection, gl_view, to_gl_list, zbuffer_to_depth
+from datagen.geometry.se3 import inv_T, quat_xyzw_from_R
+from datagen.specs.load import ObjectModel
+
+log = logging.getLogger(__name__)
+
+Backend = Literal["auto", "egl", "tiny"]
+HIDDEN_POSITION = (1e5, 1e5, 1e5)  # beyond any far plane: parked bodies are never drawn
+#: TinyRenderer samples pixel corners, not centres: measured against a ray caster its image
+#: sits half a pixel right and up, compensated by moving the principal point (pixels).
+TINY_SHIFT = (-0.5, 0.5)
+_LINK_SHIFT = 24  # ER_SEGMENTATION_MASK_OBJECT_AND_LINKINDEX: body + ((link + 1) << 24)
+
+
+@contextlib.contextmanager
+def quiet_fds() -> Iterator[None]:
+    """Silence C-level stdout/stderr (pybullet and the EGL plugin print banners)."""
+    saved = [os.dup(1), os.dup(2)]
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 1)
+        os.dup2(devnull, 2)
+        yield
+    finally:
+        import ctypes
+
+        ctypes.CDLL(None).fflush(None)  # C stdio buffers would print after we restore fds
+        os.dup2(saved[0], 1)
+        os.dup2(saved[1], 2)
+        for fd in (*saved, devnull):
+            os.close(fd)
+
+
+def cache_dir() -> Path:
+    """Where part meshes are exported for pybullet (override with DATAGEN_CACHE)."""
+    default = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "datagen"
+    return Path(os.environ.get("DATAGEN_CACHE", default))
+
+
+def part_mesh_files(model: ObjectModel) -> list[Path]:
+    """OBJ file per part (object frame, metres), exported once per model digest.
+
+    pybullet loads meshes from files reliably with both renderers (its in-memory vertex
+    path is not drawn by the EGL plugin); textures travel as .mtl + image.
+    """
+    import shutil
+    import tempfile
+
+    import trimesh
+
+    root = cache_dir() / "parts" / f"{model.name}-{model.digest}"
+    files = [root / f"part_{i:02d}" / "part.obj" for i in range(len(model.parts))]
+    if all(f.exists() for f in files):
+        return files
+    cache_dir().mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(prefix=".tmp-", dir=cache_dir()))
+    for i, part in enumerate(model.parts):
+        d = tmp / f"part_{i:02d}"
+        d.mkdir()
+        m = part.mesh
+        has_tex = getattr(getattr(m.visual, "material", None), "image", None) is not None
+        if not has_tex:
+            m = trimesh.Trimesh(m.vertices, m.faces, process=False)
+        m.export(str(d / "part.obj"), include_normals=True, mtl_name="part.mtl")
+    try:
+        root.parent.mkdir(parents=True, exist_ok=True)
+        os.replace(tmp, root)  # atomic: concurrent workers race harmlessly
+    except OSError:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return files
+
+
+def _pybullet():  # noqa: ANN202 - module object
+    with quiet_fds():
+        import pybullet
+
+    return pybullet
+
+
+@dataclass(frozen=True)
+class Light:
+    """pybullet's single directional light (direction points from the scene to the light)."""
+
+    direction: tuple[float, float, float] = (0.3, -0.5, 1.0)
+    color: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    distance: float = 2.0
+    ambient: float = 0.6
+    diffuse: float = 0.5
+    specular: float = 0.1
+    shadow: bool = False
+
+
+@dataclass
+class RenderOutput:
+    """One render. Pixel (v, u) = row v, column u; OpenCV camera frame."""
+
+    rgb: np.ndarray  # (H, W, 3) uint8
+    depth: np.ndarray  # (H, W) float32 z-depth in metres, 0 where nothing was drawn
+    instance: np.ndarray  # (H, W) int32: instance index + 1, 0 = background / non-instance body
+    part: np.ndarray  # (H, W) int32: part index + 1 within that instance, 0 = background
+
+
+@dataclass
+class _Body:
+    uid: int
+    model_name: str
+
+
+@dataclass
+class Renderer:
+    """Owns one pybullet client. Not thread-safe; create one per worker process."""
+
+    backend: Backend = "auto"
+    near: float = 0.01
+    far: float = 10.0
+    client: int = field(init=False, default=-1)
+    used: str = field(init=False, default="")
+    _pool: dict[str, list[_Body]] = field(init=False, default_factory=dict)
+
+    def __post_init__(self) -> None:
+        p = _pybullet()
+        self._p = p
+        with quiet_fds():
+            self.client = p.connect(p.DIRECT)
+        self.used = "tiny"
+        if self.backend in ("auto", "egl"):
+            if self._load_egl() and self._egl_draws():
+                self.used = "egl"
+            elif self.backend == "egl":
+                raise RuntimeError("EGL renderer requested but the eglRenderer plugin failed")
+            else:
+                # a failed plugin may leave state behind: start from a clean client
+                with quiet_fds():
+                    p.disconnect(self.client)
+                    self.client = p.connect(p.DIRECT)
+        log.info("pybullet renderer: %s", self.used)
+        atexit.register(self.close)
+
+    def _load_egl(self) -> bool:
+        spec = importlib.util.find_spec("eglRenderer")
+        if spec is None or spec.origin is None:
+            return False
+        with quiet_fds():
+            plugin = self._p.loadPlugin(spec.origin, "_eglRendererPlugin",
+                                        physicsClientId=self.client)
+        return plugin >= 0
+
+    def _egl_draws(self) -> bool:
+        """Self-test: a box in front of the camera must show up in the segmentation."""
+        p = self._p
+        vis = p.createVisualShape(p.GEOM_BOX, halfExtents=[0.1, 0.1, 0.1],
+                                  physicsClientId=self.client)
+        body = p.createMultiBody(baseVisualShapeIndex=vis, basePosition=[0, 0, 1],
+                                 physicsClientId=self.client)
+        with quiet_fds():
+            out = self._raw_render(Camera.from_fxfy(8, 8, 3.5, 3.5, 8, 8), np.eye(4), Light())
+        p.removeBody(body, physicsClientId=self.client)
+        return bool((out[2] == body).any())
+
+    def close(self) -> None:
+        if self.client >= 0:
+            with quiet_fds():
+                self._p.disconnect(self.client)
+            self.client = -1
+
+    # -- bodies ---------------------------------------------------------------------------
+    def _create_body(self, model: ObjectModel) -> int:
+        p = self._p
+        files = part_mesh_files(model)
+        vis_ids = []
+        for part, path in zip(model.parts, files, strict=True):
+            textured = path.with_suffix(".mtl").exists()
+            color = [1.0, 1.0, 1.0, 1.0] if textured else [*part.color.tolist(), 1.0]
+            vis_ids.append(p.createVisualShape(p.GEOM_MESH, fileName=str(path), rgbaColor=color,
+                                               physicsClientId=self.client))
+        n = len(vis_ids)
+        return p.createMultiBody(
+            baseMass=0, baseVisualShapeIndex=-1, basePosition=HIDDEN_POSITION,
+            linkMasses=[0] * n, linkCollisionShapeIndices=[-1] * n,
+            linkVisualShapeIndices=vis_ids, linkPositions=[[0, 0, 0]] * n,
+            linkOrientations=[[0, 0, 0, 1]] * n, linkInertialFramePositions=[[0, 0, 0]] * n,
+            linkInertialFrameOrientations=[[0, 0, 0, 1]] * n, linkParentIndices=[0] * n,
+            linkJointTypes=[p.JOINT_FIXED] * n, linkJointAxis=[[0, 0, 1]] * n,
+            physicsClientId=self.client,
+        )
+
+    def set_colors(self, uid: int, colors: Sequence[Sequence[float]]) -> None:
+        """Override part colours (RGB 0..1, one per link), e.g. for part-coloured previews."""
+        for i, c in enumerate(colors):
+            self._p.changeVisualShape(uid, i, rgbaColor=[*c, 1.0], textureUniqueId=-1,
+                                      physicsClientId=self.client)
+
+    def bodies_for(self, models: Sequence[ObjectModel]) -> list[int]:
+        """One body per requested instance, reusing pooled bodies; the rest are parked."""
+        taken: dict[str, int] = {}
+        uids = []
+        for m in models:
+            pool = self._pool.setdefault(m.name, [])
+            k = taken.get(m.name, 0)
+            if k == len(pool):
+                pool.append(_Body(self._create_body(m), m.name))
+            uids.append(pool[k].uid)
+            taken[m.name] = k + 1
+        for name, pool in self._pool.items():
+            for b in pool[taken.get(name, 0):]:
+                self.set_pose(b.uid, None)
+        return uids
+
+    def set_pose(self, uid: int, T_world_obj: np.ndarray | None) -> None:
+        if T_world_obj is None:
+            pos, quat = HIDDEN_POSITION, (0.0, 0.0, 0.0, 1.0)
+        else:
+            pos, quat = T_world_obj[:3, 3], quat_xyzw_from_R(T_world_obj[:3, :3])
+        self._p.resetBasePositionAndOrientation(uid, list(pos), list(quat),
+                                                physicsClientId=self.client)
+
+    # -- rendering ------------------------------------------------------------------------
+    def _raw_render(self, cam: Camera, T_cam_world: np.ndarray, light: Light):
+        p = self._p
+        shift = TINY_SHIFT if self.used == "tiny" else (0.0, 0.0)
+        proj = gl_projection(cam.K, cam.width, cam.height, self.near, self.far, shift)
+        with quiet_fds():  # the EGL plugin prints a banner whenever the buffer size changes
+            _, _, rgba, zbuf, seg = p.getCameraImage(
+                cam.width, cam.height,
+                viewMatrix=to_gl_list(gl_view(T_cam_world)),
+                projectionMatrix=to_gl_list(proj),
+                lightDirection=list(light.direction), lightColor=list(light.color),
+                lightDistance=light.distance, shadow=int(light.shadow),
+                lightAmbientCoeff=light.ambient, lightDiffuseCoeff=light.diffuse,
+                lightSpecularCoeff=light.specular,
+                renderer=p.ER_BULLET_HARDWARE_OPENGL if self.used == "egl"
+                else p.ER_TINY_RENDERER,
+                flags=p.ER_SEGMENTATION_MASK_OBJECT_AND_LINKINDEX,
+                physicsClientId=self.client,
+            )
+        shape = (cam.height, cam.width)
+        rgba = np.asarray(rgba, dtype=np.uint8).reshape(*shape, 4)
+        zbuf = np.asarray(zbuf, dtype=np.float64).reshape(shape)
+        seg = np.asarray(seg, dtype=np.int64).reshape(shape)
+        return rgba, zbuf, seg
+
+    def render(self, cam: Camera, T_cam_world: np.ndarray, uids: Sequence[int],
+               light: Light | None = None) -> RenderOutput:
+        """Render the current scene; `uids[i]` becomes instance i + 1 in the output."""
+        rgba, zbuf, seg = self._raw_render(cam, T_cam_world, light or Light())
+        drawn = zbuf < 1.0
+        depth = np.where(drawn, zbuffer_to_depth(zbuf, self.near, self.far), 0.0)
+        body = np.where(seg >= 0, seg & ((1 << _LINK_SHIFT) - 1), -1)
+        link = np.where(seg >= 0, (seg >> _LINK_SHIFT) - 1, -1)
+        lut = np.zeros(max([*uids, int(body.max()), 0]) + 2, dtype=np.int32)
+        for i, uid in enumerate(uids):
+            lut[uid] = i + 1
+        instance = np.where(body >= 0, lut[body], 0)
+        part = np.where(instance > 0, link + 1, 0).astype(np.int32)
+        return RenderOutput(np.ascontiguousarray(rgba[..., :3]), depth.astype(np.float32),
+                            instance.astype(np.int32), part)
+
+    def render_instances(self, cam: Camera, models: Sequence[ObjectModel],
+                         T_cam_objs: Sequence[np.ndarray], light: Light | None = None,
+                         amodal: bool = False) -> tuple[RenderOutput, list[np.ndarray]]:
+        """Render objects at poses given in the camera frame (the camera is the world).
+
+        Returns the joint render and, with `amodal`, each object's mask rendered alone
+        (the BOP `mask/` images); otherwise an empty list.
+        """
+        uids = self.bodies_for(models)
+        for uid, T in zip(uids, T_cam_objs, strict=True):
+            self.set_pose(uid, T)
+        out = self.render(cam, np.eye(4), uids, light)
+        alone: list[np.ndarray] = []
+        if amodal:
+            for k, uid in enumerate(uids):
+                for j, other in enumerate(uids):
+                    self.set_pose(other, T_cam_objs[j] if j == k else None)
+                alone.append(self.render(cam, np.eye(4), [uid], light).instance > 0)
+            for uid, T in zip(uids, T_cam_objs, strict=True):
+                self.set_pose(uid, T)
+        return out, alone
+
+
+def camera_pose_T_cam_world(T_world_cam: np.ndarray) -> np.ndarray:
+    return inv_T(T_world_cam)

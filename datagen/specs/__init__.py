@@ -1,0 +1,1 @@
+"""Part specs: schema, loading, splitting meshes into parts, part frames."""

@@ -1,0 +1,244 @@
+"""Load a part spec: find its mesh, split it into parts, compute part frames T_obj_part."""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import trimesh
+
+from datagen.errors import InputError
+from datagen.geometry.se3 import R_from_euler_deg, make_T
+from datagen.paths import meshes_dir
+from datagen.specs.schema import ObjectSpec, PartSpec, Selector, read_spec
+
+log = logging.getLogger(__name__)
+
+#: The palette parts get when the spec gives no colour (RGB 0..1), by part index.
+PALETTE = np.array(
+    [[0.90, 0.30, 0.25], [0.25, 0.55, 0.90], [0.35, 0.80, 0.35], [0.95, 0.75, 0.20],
+     [0.70, 0.40, 0.85], [0.20, 0.80, 0.80], [0.95, 0.55, 0.75], [0.60, 0.60, 0.60]]
+)
+
+
+@dataclass
+class Part:
+    """One part of an object. `mesh` is in the object frame (metres)."""
+
+    spec: PartSpec
+    index: int  # position in the spec's part list (the pybullet link index)
+    face_ids: np.ndarray  # (F_part,) indices into the object mesh's faces
+    mesh: trimesh.Trimesh
+    T_obj_part: np.ndarray  # (4, 4): origin at the centre of mass, axes per the spec
+    com_method: str  # "volume", "volume-filled" or "surface"
+
+    @property
+    def name(self) -> str:
+        return self.spec.name
+
+    @property
+    def id(self) -> int:
+        return self.spec.id
+
+    @property
+    def affordance_id(self) -> int:
+        return self.spec.affordance_id
+
+    @property
+    def color(self) -> np.ndarray:
+        c = self.spec.color
+        return np.array(c) if c is not None else PALETTE[self.index % len(PALETTE)]
+
+
+@dataclass
+class ObjectModel:
+    """A loaded spec: the object mesh (metres, object frame) split into parts."""
+
+    spec: ObjectSpec
+    spec_path: Path
+    mesh_path: Path
+    mesh: trimesh.Trimesh
+    parts: list[Part]
+    digest: str  # sha256 of spec text + mesh bytes: identifies the exact part split
+    face_part: np.ndarray = field(repr=False)  # (F,) part index of each face
+
+    @property
+    def name(self) -> str:
+        return self.spec.name
+
+    @property
+    def id(self) -> int:
+        return self.spec.id
+
+
+def find_specs(directory: Path) -> list[Path]:
+    directory = Path(directory)
+    if not directory.is_dir():
+        raise InputError("spec directory not found", directory)
+    return sorted(directory.glob("*.yaml")) + sorted(directory.glob("*.yml"))
+
+
+def resolve_mesh(spec: ObjectSpec, spec_path: Path, models_dirs: Sequence[Path] = ()) -> Path:
+    """First existing candidate among spec.mesh, searched in: the spec's folder, meshes/, and
+    each `models_dirs` entry (a dataset's models folder)."""
+    roots = [spec_path.parent, meshes_dir(), *map(Path, models_dirs)]
+    for cand in spec.mesh:
+        for root in roots:
+            p = (root / cand).resolve()
+            if p.is_file():
+                return p
+    tried = ", ".join(spec.mesh)
+    where = ", ".join(str(r) for r in roots)
+    raise InputError(f"mesh not found: tried {tried} under {where}", spec_path)
+
+
+def load_mesh(path: Path, scale: float) -> trimesh.Trimesh:
+    """Load a mesh file as one Trimesh in metres, keeping face order (and UVs, if any)."""
+    try:
+        loaded = trimesh.load(str(path), force="mesh", process=False)
+    except Exception as e:  # trimesh raises many types for broken files
+        raise InputError(f"cannot read mesh: {e}", path) from None
+    if not isinstance(loaded, trimesh.Trimesh) or len(loaded.faces) == 0:
+        raise InputError("mesh has no triangles", path)
+    if scale != 1.0:
+        loaded.apply_scale(scale)
+    return loaded
+
+
+def _region_mask(sel: Selector, pts: np.ndarray, bounds: np.ndarray) -> np.ndarray:
+    """Faces (by centroid `pts`, object frame) inside the selector's box/halfspace."""
+    if sel.coords == "normalized":
+        ext = np.where(bounds[1] - bounds[0] > 0, bounds[1] - bounds[0], 1.0)
+        pts = (pts - bounds[0]) / ext
+    mask = np.ones(len(pts), dtype=bool)
+    if sel.box is not None:
+        for ax in range(3):
+            lo, hi = sel.box.min[ax], sel.box.max[ax]
+            if lo is not None:
+                mask &= pts[:, ax] >= lo
+            if hi is not None:
+                mask &= pts[:, ax] <= hi
+    if sel.halfspace is not None:
+        ax = "xyz".index(sel.halfspace.axis)
+        if sel.halfspace.below is not None:
+            mask &= pts[:, ax] < sel.halfspace.below
+        if sel.halfspace.above is not None:
+            mask &= pts[:, ax] >= sel.halfspace.above
+    return mask
+
+
+def _distance_to_surface(mesh: trimesh.Trimesh, pts: np.ndarray) -> np.ndarray:
+    """Unsigned distance (metres) from points to a mesh surface (open3d raycasting scene)."""
+    import open3d as o3d
+
+    scene = o3d.t.geometry.RaycastingScene()
+    scene.add_triangles(
+        o3d.core.Tensor(np.asarray(mesh.vertices, dtype=np.float32)),
+        o3d.core.Tensor(np.asarray(mesh.faces, dtype=np.uint32)),
+    )
+    return scene.compute_distance(o3d.core.Tensor(pts.astype(np.float32))).numpy()
+
+
+def _select(spec: ObjectSpec, spec_path: Path, mesh: trimesh.Trimesh) -> np.ndarray:
+    """(F,) part index per face; InputError on overlaps, empty parts or unassigned faces."""
+    pts = mesh.triangles_center
+    n_faces = len(pts)
+    chosen = np.zeros((len(spec.parts), n_faces), dtype=bool)
+    hull_depth: np.ndarray | None = None
+    for i, part in enumerate(spec.parts):
+        sel = part.select
+        if sel.rest:
+            continue
+        if sel.mesh is not None:
+            part_path = (spec_path.parent / sel.mesh).resolve()
+            if not part_path.is_file():
+                part_path = meshes_dir() / sel.mesh
+            pm = load_mesh(part_path, spec.scale)
+            chosen[i] = _distance_to_surface(pm, pts) <= sel.mesh_tolerance
+            continue
+        m = _region_mask(sel, pts, mesh.bounds)
+        if sel.hull_depth is not None:
+            if hull_depth is None:
+                hull_depth = _distance_to_surface(mesh.convex_hull, pts)
+            m &= hull_depth >= sel.hull_depth.min
+            if sel.hull_depth.max is not None:
+                m &= hull_depth <= sel.hull_depth.max
+        chosen[i] = m
+    count = chosen.sum(axis=0)
+    if (count > 1).any():
+        i, j = np.nonzero(chosen[:, count > 1].any(axis=1))[0][:2]
+        raise InputError(
+            f"parts {spec.parts[i].name!r} and {spec.parts[j].name!r} both select "
+            f"{int((chosen[i] & chosen[j]).sum())} faces (selectors must not overlap)",
+            spec_path,
+        )
+    rest = [i for i, p in enumerate(spec.parts) if p.select.rest]
+    unassigned = count == 0
+    if rest:
+        chosen[rest[0]] = unassigned
+    elif unassigned.any():
+        raise InputError(
+            f"{int(unassigned.sum())} of {n_faces} faces are in no part "
+            "(widen a selector or add a part with `select: rest`)",
+            spec_path,
+        )
+    for i, part in enumerate(spec.parts):
+        if not chosen[i].any():
+            raise InputError(f"part {part.name!r} selects no faces", spec_path)
+    return np.argmax(chosen, axis=0)
+
+
+def part_center_of_mass(part_mesh: trimesh.Trimesh) -> tuple[np.ndarray, str]:
+    """Centre of mass of a part (object frame) and the method used.
+
+    1. "volume": the part is watertight with positive volume -> solid centre of mass.
+    2. "volume-filled": holes filled (simple boundary loops, as left by a planar cut) make it
+       watertight -> solid centre of mass of the filled copy.
+    3. "surface": otherwise (open scans) -> area-weighted centroid of its triangles, i.e. the
+       centre of mass of a thin shell of uniform density.
+    """
+    if part_mesh.is_watertight and part_mesh.volume > 0:
+        return np.asarray(part_mesh.center_mass, dtype=float), "volume"
+    filled = part_mesh.copy()
+    filled.merge_vertices()
+    filled.fill_holes()
+    if filled.is_watertight and filled.is_volume and filled.volume > 0:
+        return np.asarray(filled.center_mass, dtype=float), "volume-filled"
+    areas = part_mesh.area_faces
+    return (part_mesh.triangles_center * areas[:, None]).sum(0) / areas.sum(), "surface"
+
+
+def _digest(spec_path: Path, mesh_path: Path) -> str:
+    h = hashlib.sha256()
+    h.update(spec_path.read_bytes())
+    h.update(mesh_path.read_bytes())
+    return h.hexdigest()[:16]
+
+
+def load_object(
+    spec_path: Path,
+    models_dirs: Sequence[Path] = (),
+    mesh_override: Path | None = None,
+    scale_override: float | None = None,
+) -> ObjectModel:
+    """Read a spec, load its mesh (or `mesh_override`, e.g. a BOP model in mm with
+    `scale_override=0.001`), split it into parts and compute every T_obj_part."""
+    spec_path = Path(spec_path)
+    spec = read_spec(spec_path)
+    mesh_path = Path(mesh_override) if mesh_override else resolve_mesh(spec, spec_path, models_dirs)
+    scale = spec.scale if scale_override is None else scale_override
+    mesh = load_mesh(mesh_path, scale)
+    face_part = _select(spec, spec_path, mesh)
+    parts = []
+    for i, ps in enumerate(spec.parts):
+        face_ids = np.nonzero(face_part == i)[0]
+        pm = mesh.submesh([face_ids], append=True)
+        com, method = part_center_of_mass(pm)
+        R = R_from_euler_deg(ps.rotation_deg) if ps.rotation_deg is not None else np.eye(3)
+        parts.append(Part(ps, i, face_ids, pm, make_T(R, com), method))
+    return ObjectModel(spec, spec_path, mesh_path, mesh, parts, _digest(spec_path, mesh_path),
+                       face_part)

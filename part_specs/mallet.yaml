@@ -1,0 +1,17 @@
+# ARL AffPose mallet: wooden handle (grasp) and a cylindrical head (pound).
+name: mallet
+id: 101
+mesh: tools/mallet.obj
+description: procedural mallet, handle along +x, head across y at the high-x end
+physics: {mass: 0.35, friction: 0.8}
+parts:
+  - name: handle
+    id: 1
+    affordance: grasp
+    color: [0.80, 0.62, 0.40]
+    select: {coords: object, halfspace: {axis: x, below: 0.093}}
+  - name: head
+    id: 2
+    affordance: pound
+    color: [0.45, 0.45, 0.50]
+    select: rest

@@ -1,0 +1,17 @@
+# ARL AffPose spatula: handle and neck (grasp), flat blade (support).
+name: spatula
+id: 102
+mesh: tools/spatula.obj
+description: procedural spatula, handle along +x, blade in the xy plane at the high-x end
+physics: {mass: 0.08, friction: 0.6}
+parts:
+  - name: handle
+    id: 1
+    affordance: grasp
+    color: [0.15, 0.15, 0.15]
+    select: {coords: object, halfspace: {axis: x, below: 0.0551}}
+  - name: blade
+    id: 2
+    affordance: support
+    color: [0.75, 0.75, 0.78]
+    select: rest

@@ -1,0 +1,17 @@
+# ARL AffPose wooden spoon: handle (grasp), bowl (scoop).
+name: wooden_spoon
+id: 103
+mesh: tools/wooden_spoon.obj
+description: procedural wooden spoon, handle along +x, bowl at the high-x end
+physics: {mass: 0.05, friction: 0.7}
+parts:
+  - name: handle
+    id: 1
+    affordance: grasp
+    color: [0.78, 0.60, 0.38]
+    select: {coords: object, halfspace: {axis: x, below: 0.075}}
+  - name: bowl
+    id: 2
+    affordance: scoop
+    color: [0.70, 0.52, 0.30]
+    select: rest

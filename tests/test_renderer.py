@@ -1,0 +1,82 @@
+"""The pybullet label renderer against an independent ray caster (open3d RaycastingScene)."""
+
+from __future__ import annotations
+
+import numpy as np
+import open3d as o3d
+import pytest
+from scipy import ndimage
+
+from datagen.geometry.camera import Camera, pixel_rays
+from datagen.geometry.se3 import R_from_euler_deg, make_T, transform_points
+from datagen.render.pybullet_backend import Renderer
+from datagen.specs.load import load_object
+
+
+def raycast(cam: Camera, models, poses):
+    """Brute-force reference: (instance, part, depth) by casting one ray per pixel centre."""
+    scene = o3d.t.geometry.RaycastingScene()
+    keys = {}
+    for i, (m, T) in enumerate(zip(models, poses, strict=True)):
+        for part in m.parts:
+            v = transform_points(T, np.asarray(part.mesh.vertices))
+            gid = scene.add_triangles(o3d.core.Tensor(v.astype(np.float32)),
+                                      o3d.core.Tensor(part.mesh.faces.astype(np.uint32)))
+            keys[gid] = (i + 1, part.index + 1)
+    d = pixel_rays(cam.K, cam.width, cam.height).reshape(-1, 3)
+    rays = np.concatenate([np.zeros_like(d), d], axis=1).astype(np.float32)
+    hit = scene.cast_rays(o3d.core.Tensor(rays))
+    t = hit["t_hit"].numpy()
+    gid = hit["geometry_ids"].numpy()
+    inst = np.zeros(len(t), np.int32)
+    part = np.zeros(len(t), np.int32)
+    ok = np.isfinite(t)
+    for g, (a, b) in keys.items():
+        sel = ok & (gid == g)
+        inst[sel], part[sel] = a, b
+    shape = (cam.height, cam.width)
+    return inst.reshape(shape), part.reshape(shape), np.where(ok, t, 0).reshape(shape)
+
+
+@pytest.fixture(scope="module")
+def tools(repo):
+    return [load_object(repo / "part_specs" / f"{n}.yaml") for n in ("mallet", "screwdriver",
+                                                                     "spatula")]
+
+
+CAMERAS = [
+    Camera.from_fxfy(300.0, 300.0, 159.5, 119.5, 320, 240),  # centred, square pixels
+    Camera.from_fxfy(280.0, 330.0, 190.3, 101.7, 320, 240),  # off-centre, non-square pixels
+    Camera.from_fxfy(420.0, 385.0, 140.0, 150.0, 300, 260),  # odd size, off-centre
+]
+
+
+@pytest.mark.parametrize("backend", ["tiny", "egl"])
+@pytest.mark.parametrize("cam_index", range(len(CAMERAS)))
+def test_render_matches_raycaster(tools, backend, cam_index):
+    cam = CAMERAS[cam_index]
+    try:
+        r = Renderer(backend=backend)
+    except RuntimeError:
+        pytest.skip("EGL not available")
+    poses = [make_T(R_from_euler_deg([30, 20, 10]), [0.02, -0.03, 0.55]),
+             make_T(R_from_euler_deg([-10, 60, 40]), [-0.03, 0.04, 0.50]),  # in front
+             make_T(R_from_euler_deg([80, -20, 0]), [0.05, 0.05, 0.70])]
+    out, _ = r.render_instances(cam, tools, poses)
+    ref_inst, ref_part, ref_depth = raycast(cam, tools, poses)
+    r.close()
+    checked = 0
+    for i, m in enumerate(tools):
+        for part in m.parts:
+            a = (out.instance == i + 1) & (out.part == part.index + 1)
+            b = (ref_inst == i + 1) & (ref_part == part.index + 1)
+            if b.sum() < 30:
+                continue
+            iou = (a & b).sum() / (a | b).sum()
+            assert iou >= 0.99 or (a ^ b).sum() <= 4, (m.name, part.name, iou)
+            interior = ndimage.binary_erosion(a & b, iterations=2)
+            if interior.any():
+                err = np.abs(out.depth[interior] - ref_depth[interior]).max()
+                assert err < 1e-3, (m.name, part.name, err)
+            checked += 1
+    assert checked >= 5
