@@ -278,22 +278,22 @@ class Renderer:
 
     def render_instances(self, cam: Camera, models: Sequence[ObjectModel],
                          T_cam_objs: Sequence[np.ndarray], light: Light | None = None,
-                         amodal: bool = False) -> tuple[RenderOutput, list[np.ndarray]]:
+                         amodal: bool = False) -> tuple[RenderOutput, list[RenderOutput]]:
         """Render objects at poses given in the camera frame (the camera is the world).
 
-        Returns the joint render and, with `amodal`, each object's mask rendered alone
-        (the BOP `mask/` images); otherwise an empty list.
+        Returns the joint render and, with `amodal`, each object rendered alone (amodal
+        object and part masks: the BOP `mask/` images); otherwise an empty list.
         """
         uids = self.bodies_for(models)
         for uid, T in zip(uids, T_cam_objs, strict=True):
             self.set_pose(uid, T)
         out = self.render(cam, np.eye(4), uids, light)
-        alone: list[np.ndarray] = []
+        alone: list[RenderOutput] = []
         if amodal:
             for k, uid in enumerate(uids):
                 for j, other in enumerate(uids):
                     self.set_pose(other, T_cam_objs[j] if j == k else None)
-                alone.append(self.render(cam, np.eye(4), [uid], light).instance > 0)
+                alone.append(self.render(cam, np.eye(4), [uid], light))
             for uid, T in zip(uids, T_cam_objs, strict=True):
                 self.set_pose(uid, T)
         return out, alone

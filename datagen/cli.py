@@ -1,0 +1,170 @@
+"""Command-line interface. Each command: parse -> config -> one library call."""
+
+from __future__ import annotations
+
+import logging
+import shlex
+import sys
+from pathlib import Path
+from typing import Annotated, Literal
+
+import typer
+from rich.console import Console
+from rich.logging import RichHandler
+
+from datagen import __version__
+from datagen.errors import InputError
+
+app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
+                  help="Training data for robot perception: object and affordance masks, "
+                       "object and part 6-DoF poses, in COCO and BOP form.")
+specs_app = typer.Typer(no_args_is_help=True, help="Check and preview part specs.")
+app.add_typer(specs_app, name="specs", help="Check and preview part specs.")
+err = Console(stderr=True)
+MaskFormat = Literal["rle", "polygon"]
+
+
+def _fail(e: InputError) -> typer.Exit:
+    err.print(f"error: {e.line()}", markup=False, highlight=False, soft_wrap=True)
+    return typer.Exit(2)
+
+
+def _command_line() -> str:
+    return shlex.join(["datagen", *sys.argv[1:]])
+
+
+def _canonical(cmd: str) -> str:
+    """Command line without execution-only options, so it does not vary with --workers."""
+    parts = shlex.split(cmd)
+    out, skip = [], False
+    for p in parts:
+        if skip:
+            skip = False
+            continue
+        if p in ("--workers", "-j"):
+            skip = True
+            continue
+        if p.startswith("--workers=") or p == "--resume":
+            continue
+        out.append(p)
+    return shlex.join(out)
+
+
+def _version(value: bool) -> None:
+    if value:
+        typer.echo(f"datagen {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def main(
+    version: Annotated[bool, typer.Option("--version", callback=_version, is_eager=True,
+                                          help="Show the version and exit.")] = False,
+    verbose: Annotated[bool, typer.Option("--verbose", "-v", help="More log output.")] = False,
+) -> None:
+    logging.basicConfig(level=logging.DEBUG if verbose else logging.INFO, format="%(message)s",
+                        handlers=[RichHandler(console=err, show_time=False, show_path=False)])
+
+
+@specs_app.command("check")
+def specs_check(
+    directory: Annotated[Path | None, typer.Argument(help="Folder of specs (default: shipped "
+                                                          "part_specs/).")] = None,
+    models: Annotated[list[Path] | None, typer.Option("--models", help="Extra folder to find "
+                                                      "meshes in (repeatable).")] = None,
+) -> None:
+    """Validate every part spec; split the meshes that can be found into parts."""
+    from datagen.specs.check import check_specs
+
+    try:
+        ok = check_specs(directory, models or [], Console())
+    except InputError as e:
+        raise _fail(e) from None
+    raise typer.Exit(0 if ok else 2)
+
+
+@specs_app.command("preview")
+def specs_preview(
+    spec: Annotated[Path, typer.Argument(help="A part spec YAML file.")],
+    out: Annotated[Path, typer.Option("--out", help="PNG file to write.")],
+    models: Annotated[list[Path] | None, typer.Option("--models", help="Extra folder to find "
+                                                      "meshes in (repeatable).")] = None,
+    size: Annotated[int, typer.Option(help="Pixels per view.", min=64)] = 400,
+) -> None:
+    """Render a spec's mesh from 4 views, coloured by part, with the part frames drawn."""
+    from datagen.specs.load import load_object
+    from datagen.specs.preview import write_preview
+
+    try:
+        model = load_object(spec, models or [])
+    except InputError as e:
+        raise _fail(e) from None
+    write_preview(model, out, size)
+    err.print(f"wrote {out}")
+
+
+@app.command()
+def demo(
+    out: Annotated[Path, typer.Option("--out", help="Output dataset folder.")] = Path(
+        "outputs/demo"),
+    images: Annotated[int, typer.Option(help="Number of images.", min=1)] = 12,
+    objects: Annotated[str, typer.Option(help="Comma-separated spec names.")] =
+        "mallet,spatula,wooden_spoon,screwdriver,garden_shovel",
+    resolution: Annotated[str, typer.Option(help="WxH in pixels.")] = "640x480",
+    seed: Annotated[int, typer.Option(help="Dataset seed.")] = 0,
+    workers: Annotated[int, typer.Option("--workers", "-j", help="Worker processes.",
+                                         min=1)] = 1,
+    resume: Annotated[bool, typer.Option(help="Continue a killed run in --out.")] = False,
+    mask_format: Annotated[MaskFormat, typer.Option(help="COCO segmentation format.")] = "rle",
+    renderer: Annotated[Literal["auto", "egl", "tiny"], typer.Option(
+        help="pybullet renderer.")] = "auto",
+) -> None:
+    """Render a small labelled dataset of the shipped objects at random poses (no physics)."""
+    from pydantic import ValidationError
+
+    from datagen.demo import DemoConfig, run_demo
+
+    try:
+        w, h = _resolution(resolution)
+        cfg = DemoConfig(images=images, objects=[o for o in objects.split(",") if o],
+                         width=w, height=h, renderer=renderer,
+                         intrinsics=(615.0 * w / 640, 615.0 * w / 640, (w - 1) / 2, (h - 1) / 2))
+        manifest = run_demo(cfg, out, seed, workers, resume, mask_format,
+                            _canonical(_command_line()))
+    except ValidationError as e:
+        raise _fail(InputError(e.errors()[0]["msg"])) from None
+    except InputError as e:
+        raise _fail(e) from None
+    c = manifest["counts"]
+    err.print(f"wrote {out}: {c['images']} images, {c['visible_instances']} visible instances, "
+              f"{sum(c['parts'].values())} part masks ({manifest['run']['items_per_s']} images/s)")
+
+
+def _resolution(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise InputError(f"--resolution {text!r}: expected WxH, e.g. 640x480") from None
+    if w <= 0 or h <= 0:
+        raise InputError(f"--resolution {text!r}: width and height must be positive")
+    return w, h
+
+
+@app.command()
+def validate(
+    dataset: Annotated[Path, typer.Argument(help="A datagen output folder.")],
+) -> None:
+    """Check every invariant of an output folder; exit 1 and list failures if any."""
+    from datagen.io.validate import validate as run_validate
+
+    try:
+        rep = run_validate(dataset)
+    except InputError as e:
+        raise _fail(e) from None
+    fails = rep.summary()
+    if fails:
+        for f in fails:
+            err.print(f"FAIL {f}", markup=False, highlight=False)
+        err.print(f"{dataset}: {len(rep.failures)} of {rep.checked} checks failed")
+        raise typer.Exit(1)
+    err.print(f"{dataset}: all {rep.checked} checks passed")

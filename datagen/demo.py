@@ -1,0 +1,129 @@
+"""`datagen demo`: a small labelled dataset of the shipped objects at random poses.
+
+No physics: objects float in front of the camera at random orientations, so they overlap and
+occlude each other. It exercises the whole chain (specs -> renderer -> labels -> COCO/BOP
+writers -> validate) on shipped data alone.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from datagen.errors import InputError
+from datagen.geometry.camera import Camera
+from datagen.geometry.se3 import make_T, random_rotation
+from datagen.io import bop
+from datagen.io.dataset import finish
+from datagen.io.masks import write_png
+from datagen.io.records import frame_record
+from datagen.labels.instances import instance_labels
+from datagen.paths import specs_dir
+from datagen.render.pybullet_backend import Light, Renderer
+from datagen.run.runner import Job, LocalBackend, run_job
+from datagen.specs.load import ObjectModel, load_object
+
+DEFAULT_OBJECTS = ["mallet", "spatula", "wooden_spoon", "screwdriver", "garden_shovel"]
+SPLIT = "train"
+DEPTH_SCALE = 0.1  # BOP depth_scale: depth in mm = png value x 0.1
+
+
+class DemoConfig(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    images: int = Field(12, ge=1)
+    objects: list[str] = Field(default_factory=lambda: list(DEFAULT_OBJECTS), min_length=1)
+    min_objects: int = Field(3, ge=1)
+    max_objects: int = Field(5, ge=1)
+    width: int = Field(640, ge=8)
+    height: int = Field(480, ge=8)
+    intrinsics: tuple[float, float, float, float] = (615.0, 615.0, 319.5, 239.5)
+    distance: tuple[float, float] = (0.45, 0.9)
+    images_per_scene: int = Field(1000, ge=1)
+    specs: str = ""  # folder of part specs; empty = shipped part_specs/
+    renderer: str = "auto"
+
+    @model_validator(mode="after")
+    def _limits(self) -> DemoConfig:
+        if self.min_objects > self.max_objects:
+            raise ValueError(f"min_objects {self.min_objects} > max_objects {self.max_objects}")
+        if not 0 < self.distance[0] <= self.distance[1]:
+            raise ValueError("distance must satisfy 0 < min <= max")
+        return self
+
+    def camera(self) -> Camera:
+        return Camera.from_fxfy(*self.intrinsics, self.width, self.height)
+
+
+@dataclass
+class Context:
+    cfg: DemoConfig
+    out: Path
+    renderer: Renderer
+    models: dict[str, ObjectModel]
+
+
+def load_models(cfg: DemoConfig) -> dict[str, ObjectModel]:
+    folder = Path(cfg.specs) if cfg.specs else specs_dir()
+    models = {}
+    for name in cfg.objects:
+        path = folder / f"{name}.yaml"
+        if not path.exists():
+            raise InputError(f"no part spec for object {name!r} in {folder}", path)
+        models[name] = load_object(path)
+    return models
+
+
+def setup(config: dict, out: Path) -> Context:
+    cfg = DemoConfig.model_validate(config["demo"])
+    return Context(cfg, Path(out), Renderer(backend=cfg.renderer),  # type: ignore[arg-type]
+                   load_models(cfg))
+
+
+def sample_poses(cfg: DemoConfig, cam: Camera, n: int, rng: np.random.Generator) -> list:
+    poses = []
+    for _ in range(n):
+        z = rng.uniform(*cfg.distance)
+        u = rng.uniform(0.2, 0.8) * cam.width
+        v = rng.uniform(0.2, 0.8) * cam.height
+        t = np.array([(u - cam.K[0, 2]) / cam.K[0, 0] * z, (v - cam.K[1, 2]) / cam.K[1, 1] * z, z])
+        poses.append(make_T(random_rotation(rng), t))
+    return poses
+
+
+def work(ctx: Context, index: int, rng: np.random.Generator) -> dict:
+    cfg = ctx.cfg
+    cam = cfg.camera()
+    n = int(rng.integers(cfg.min_objects, cfg.max_objects + 1))
+    names = [cfg.objects[int(k)] for k in rng.integers(0, len(cfg.objects), size=n)]
+    models = [ctx.models[nm] for nm in names]
+    poses = sample_poses(cfg, cam, n, rng)
+    d = rng.normal(size=3)
+    light = Light(direction=tuple(d / np.linalg.norm(d) + [0, 0, 1.0]),
+                  ambient=float(rng.uniform(0.4, 0.7)), diffuse=float(rng.uniform(0.3, 0.6)))
+    out, alone = ctx.renderer.render_instances(cam, models, poses, light, amodal=True)
+    labels = instance_labels(out, models, poses, alone)
+    scene_id, im_id = divmod(index, cfg.images_per_scene)
+    files = bop.frame_paths(SPLIT, scene_id, im_id)
+    root = ctx.out
+    write_png(root / files["rgb"], out.rgb[..., ::-1])
+    bop.write_frame_images(root, SPLIT, scene_id, im_id, labels, out.depth, DEPTH_SCALE, files)
+    return frame_record(index, scene_id, im_id, cam.K, cam.width, cam.height, files, labels,
+                        DEPTH_SCALE)
+
+
+def run_demo(cfg: DemoConfig, out: Path, seed: int, workers: int = 1, resume: bool = False,
+             mask_format: str = "rle", command: str = "datagen demo") -> dict:
+    models = load_models(cfg)  # validate objects before anything is written
+    job = Job(name="demo", out=Path(out), seed=seed, n_items=cfg.images,
+              config={"demo": cfg.model_dump(mode="json"), "seed": seed,
+                      "mask_format": mask_format},
+              setup=setup, work=work)
+    records, stats = run_job(job, LocalBackend(workers), resume)
+    manifest = finish(Path(out), records, list(models.values()), command, seed,
+                      cfg.model_dump(mode="json"), SPLIT, mask_format)  # type: ignore[arg-type]
+    manifest["run"] = stats
+    return manifest

@@ -1,0 +1,107 @@
+"""BOP writer (bop19 layout) with the datagen part extension.
+
+Per scene `<root>/<split>/<scene:06d>/`: rgb/, depth/ (uint16, mm = value x depth_scale),
+mask/ (amodal, object rendered alone), mask_visib/, scene_camera.json, scene_gt.json,
+scene_gt_info.json; extension: scene_gt_parts.json, part_label/ (uint16) and
+affordance_label/ (uint8). See docs/formats.md.
+"""
+
+from __future__ import annotations
+
+import json
+from collections import defaultdict
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from datagen.io.masks import write_png
+from datagen.labels.instances import InstanceLabel
+from datagen.paths import atomic_write_text
+
+#: part_label value = PART_LABEL_STRIDE * (gt index + 1) + part id (so up to 64 instances
+#: and 999 parts per object fit in uint16; 0 = background).
+PART_LABEL_STRIDE = 1000
+
+
+def scene_dir(root: Path, split: str, scene_id: int) -> Path:
+    return Path(root) / split / f"{scene_id:06d}"
+
+
+def frame_paths(split: str, scene_id: int, im_id: int, rgb_ext: str = "png") -> dict[str, str]:
+    """Paths (relative to the dataset root) of one frame's per-image files."""
+    base = f"{split}/{scene_id:06d}"
+    return {"rgb": f"{base}/rgb/{im_id:06d}.{rgb_ext}", "depth": f"{base}/depth/{im_id:06d}.png",
+            "part_label": f"{base}/part_label/{im_id:06d}.png",
+            "affordance_label": f"{base}/affordance_label/{im_id:06d}.png"}
+
+
+def write_frame_images(root: Path, split: str, scene_id: int, im_id: int,
+                       labels: Sequence[InstanceLabel], depth_m: np.ndarray | None,
+                       depth_scale: float, files: dict[str, str]) -> None:
+    """Masks, label images and depth of one frame (RGB is written by the caller)."""
+    sd = scene_dir(root, split, scene_id)
+    h, w = labels[0].mask.shape if labels else (0, 0)
+    part_img = np.zeros((h, w), np.uint16)
+    aff_img = np.zeros((h, w), np.uint8)
+    for gt, lab in enumerate(labels):
+        amodal = lab.amodal if lab.amodal is not None else lab.mask
+        write_png(sd / "mask" / f"{im_id:06d}_{gt:06d}.png", amodal.astype(np.uint8) * 255)
+        write_png(sd / "mask_visib" / f"{im_id:06d}_{gt:06d}.png",
+                  lab.mask.astype(np.uint8) * 255)
+        for p in lab.parts:
+            part_img[p.mask] = PART_LABEL_STRIDE * (gt + 1) + p.part_id
+            aff_img[p.mask] = p.affordance_id
+    if labels:
+        write_png(Path(root) / files["part_label"], part_img)
+        write_png(Path(root) / files["affordance_label"], aff_img)
+    if depth_m is not None:
+        mm = np.round(depth_m * 1000.0 / depth_scale)
+        write_png(Path(root) / files["depth"], np.clip(mm, 0, 65535).astype(np.uint16))
+
+
+def _R_t_mm(T: list[list[float]]) -> tuple[list[float], list[float]]:
+    A = np.asarray(T)
+    return [float(x) for x in A[:3, :3].reshape(9)], [float(x) * 1000.0 for x in A[:3, 3]]
+
+
+def write_scene_files(root: Path, split: str, records: Sequence[dict]) -> list[Path]:
+    """scene_camera / scene_gt / scene_gt_info / scene_gt_parts for every scene in `records`."""
+    by_scene: dict[int, list[dict]] = defaultdict(list)
+    for r in records:
+        by_scene[r["scene_id"]].append(r)
+    written = []
+    for sid, recs in sorted(by_scene.items()):
+        cam, gt, info, parts = {}, {}, {}, {}
+        for r in sorted(recs, key=lambda r: r["im_id"]):
+            k = str(r["im_id"])
+            cam[k] = {"cam_K": r["cam_K"], "depth_scale": r["depth_scale"]}
+            if "T_cam_world" in r:
+                R, t = _R_t_mm(r["T_cam_world"])
+                cam[k].update(cam_R_w2c=R, cam_t_w2c=t)
+            gt[k], info[k], parts[k] = [], [], []
+            for inst in r["instances"]:
+                R, t = _R_t_mm(inst["T_cam_obj"])
+                gt[k].append({"cam_R_m2c": R, "cam_t_m2c": t, "obj_id": inst["obj_id"]})
+                info[k].append({"bbox_obj": inst["bbox_obj"], "bbox_visib": inst["bbox_visib"],
+                                "px_count_all": inst["px_count_all"],
+                                "px_count_valid": inst.get("px_count_valid",
+                                                           inst["px_count_all"]),
+                                "px_count_visib": inst["px_count_visib"],
+                                "visib_fract": inst["visib_fract"] or 0.0})
+                plist = []
+                for p in inst["parts"]:
+                    R, t = _R_t_mm(p["T_cam_part"])
+                    plist.append({"part_id": p["part_id"], "affordance_id": p["affordance_id"],
+                                  "cam_R_m2c": R, "cam_t_m2c": t,
+                                  "px_count_all": p["px_count_all"],
+                                  "px_count_visib": p["px_count_visib"],
+                                  "visib_fract": p["visib_fract"] or 0.0})
+                parts[k].append({"obj_id": inst["obj_id"], "parts": plist})
+        sd = scene_dir(root, split, sid)
+        for name, data in (("scene_camera", cam), ("scene_gt", gt), ("scene_gt_info", info),
+                           ("scene_gt_parts", parts)):
+            p = sd / f"{name}.json"
+            atomic_write_text(p, json.dumps(data, indent=1, sort_keys=True))
+            written.append(p)
+    return written

@@ -1,0 +1,1 @@
+"""Run layer: independent items, per-item seeds, done records, process pool, resume."""

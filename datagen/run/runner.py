@@ -1,0 +1,187 @@
+"""Run a job's items on a backend, with per-item seeds, done records and resume.
+
+Each item i gets `np.random.default_rng(np.random.SeedSequence([seed, i]))`, writes its own
+files atomically and then its done record `<out>/.done/<i:06d>.json` (the item's record).
+The merge step reads the records in item order, so the dataset does not depend on the
+number of workers or on where a run was killed and resumed.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import os
+import sys
+import time
+from collections.abc import Callable, Iterable
+from concurrent.futures import FIRST_EXCEPTION, ProcessPoolExecutor, wait
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Protocol
+
+import numpy as np
+
+from datagen.errors import InputError
+from datagen.paths import atomic_write_text
+
+log = logging.getLogger(__name__)
+
+DONE_DIR = ".done"
+
+
+@dataclass
+class Job:
+    """What the run layer needs from a command.
+
+    `setup(config, out)` builds a per-process context (e.g. a renderer and loaded models);
+    `work(ctx, index, rng)` produces item `index`, writes its files under `out` and returns its
+    record (JSON-serialisable). Both must be module-level functions (picklable).
+    """
+
+    name: str
+    out: Path
+    seed: int
+    n_items: int
+    config: dict  # JSON-serialisable; its digest guards --resume against a changed config
+    setup: Callable[[dict, Path], Any]
+    work: Callable[[Any, int, np.random.Generator], dict]
+    labels: list[str] = field(default_factory=list)  # optional per-item names for messages
+
+
+def item_rng(seed: int, index: int) -> np.random.Generator:
+    return np.random.default_rng(np.random.SeedSequence([seed, index]))
+
+
+def config_digest(config: dict) -> str:
+    return hashlib.sha256(json.dumps(config, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def done_path(out: Path, index: int) -> Path:
+    return Path(out) / DONE_DIR / f"{index:06d}.json"
+
+
+# -- per-process state for pool workers ---------------------------------------------------
+_CTX: Any = None
+_JOB: Job | None = None
+
+
+def _init_worker(job: Job) -> None:
+    global _CTX, _JOB
+    logging.basicConfig(level=logging.WARNING)
+    _JOB = job
+    _CTX = job.setup(job.config, job.out)
+
+
+def _do_item(index: int) -> int:
+    assert _JOB is not None
+    _run_one(_JOB, _CTX, index)
+    return index
+
+
+def _run_one(job: Job, ctx: Any, index: int) -> None:
+    record = job.work(ctx, index, item_rng(job.seed, index))
+    atomic_write_text(done_path(job.out, index), json.dumps(record, sort_keys=True))
+
+
+class Backend(Protocol):
+    """Executes `job` for `indices`, calling `tick()` after each finished item."""
+
+    def run(self, job: Job, indices: list[int], tick: Callable[[], None]) -> None: ...
+
+
+@dataclass
+class LocalBackend:
+    """In-process for 1 worker, a process pool (one context per process) otherwise."""
+
+    workers: int = 1
+
+    def run(self, job: Job, indices: list[int], tick: Callable[[], None]) -> None:
+        if not indices:
+            return
+        if self.workers <= 1:
+            ctx = job.setup(job.config, job.out)
+            for i in indices:
+                _run_one(job, ctx, i)
+                tick()
+            return
+        import multiprocessing as mp
+
+        with ProcessPoolExecutor(max_workers=self.workers, mp_context=mp.get_context("spawn"),
+                                 initializer=_init_worker, initargs=(job,)) as pool:
+            futures = {pool.submit(_do_item, i) for i in indices}
+            pending = futures
+            while pending:
+                done, pending = wait(pending, return_when=FIRST_EXCEPTION, timeout=0.5)
+                for f in done:
+                    f.result()  # re-raise a worker's error here
+                    tick()
+
+
+def pending_items(job: Job, resume: bool) -> list[int]:
+    """Indices still to do; guards against mixing runs with different configs."""
+    out = Path(job.out)
+    marker = out / DONE_DIR / "config.json"
+    digest = config_digest(job.config)
+    if out.exists() and any(out.iterdir()):
+        if not resume:
+            raise InputError("output folder is not empty; pass --resume to continue that run "
+                             "or choose another --out", out)
+        if marker.exists() and json.loads(marker.read_text())["digest"] != digest:
+            raise InputError("--resume with a different configuration than the run in this "
+                             "folder (same arguments needed, except --workers)", out)
+    atomic_write_text(marker, json.dumps({"digest": digest, "job": job.name}))
+    return [i for i in range(job.n_items) if not done_path(out, i).exists()]
+
+
+def load_records(out: Path, n_items: int) -> list[dict]:
+    return [json.loads(done_path(out, i).read_text()) for i in range(n_items)]
+
+
+def _progress(total: int, done0: int, name: str):
+    """(tick, close): a rich bar on a terminal, a log line per ~10 % otherwise."""
+    if sys.stderr.isatty() and os.environ.get("CI") is None:
+        from rich.progress import (BarColumn, MofNCompleteColumn, Progress, TaskProgressColumn,
+                                   TextColumn, TimeRemainingColumn)
+
+        class Rate(TextColumn):
+            def render(self, task):  # noqa: ANN001, ANN201
+                speed = task.finished_speed or task.speed
+                return super().render(task) if speed is None else f"{speed:.1f} items/s"
+
+        prog = Progress(TextColumn(name), BarColumn(), MofNCompleteColumn(),
+                        TaskProgressColumn(), Rate(""), TimeRemainingColumn(), transient=False)
+        prog.start()
+        task = prog.add_task(name, total=total, completed=done0)
+        return (lambda: prog.advance(task)), prog.stop
+    state = {"n": done0, "t0": time.time(), "last": -1}
+
+    def tick() -> None:
+        state["n"] += 1
+        step = max(1, total // 10)
+        if state["n"] // step != state["last"] or state["n"] == total:
+            state["last"] = state["n"] // step
+            rate = (state["n"] - done0) / max(time.time() - state["t0"], 1e-9)
+            log.info("%s: %d/%d items (%.1f items/s)", name, state["n"], total, rate)
+
+    return tick, (lambda: None)
+
+
+def run_job(job: Job, backend: Backend, resume: bool = False) -> tuple[list[dict], dict]:
+    """Run every pending item, then return all records (item order) and run statistics."""
+    todo = pending_items(job, resume)
+    t0 = time.time()
+    tick, close = _progress(job.n_items, job.n_items - len(todo), job.name)
+    try:
+        backend.run(job, todo, tick)
+    finally:
+        close()
+    wall = time.time() - t0
+    stats = {"items": job.n_items, "items_run": len(todo), "resumed": job.n_items - len(todo),
+             "wall_s": round(wall, 3), "items_per_s": round(len(todo) / wall, 3) if wall else None}
+    return load_records(job.out, job.n_items), stats
+
+
+def iter_chunks(seq: list, n: int) -> Iterable[list]:
+    for i in range(0, len(seq), n):
+        yield seq[i:i + n]

@@ -1,0 +1,77 @@
+"""`datagen specs preview`: the object from 4 views, coloured by part, part frames drawn."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from datagen.geometry.camera import Camera, project
+from datagen.geometry.se3 import inv_T, look_at, transform_points
+from datagen.render.pybullet_backend import Light, Renderer
+from datagen.specs.load import ObjectModel
+from datagen.viz import color_for, grid
+
+VIEW_DIRS = [(1.0, -1.0, 0.7), (-1.0, 1.0, 0.7), (0.0, -0.02, 1.0), (0.0, -1.0, 0.0)]
+VIEW_NAMES = ["iso +x-y", "iso -x+y", "top (-z)", "front (+y)"]
+
+
+def _draw_frame(img: np.ndarray, T_cam_part: np.ndarray, K: np.ndarray, length: float) -> None:
+    pts = np.array([[0, 0, 0], [length, 0, 0], [0, length, 0], [0, 0, length]], float)
+    cam_pts = transform_points(T_cam_part, pts)
+    if (cam_pts[:, 2] <= 0).any():
+        return
+    uv = np.round(project(cam_pts, K)).astype(int)
+    o = tuple(int(v) for v in uv[0])
+    for k, col in enumerate([(255, 40, 40), (40, 200, 40), (60, 90, 255)]):
+        cv2.line(img, o, tuple(int(v) for v in uv[k + 1]), col, 2, cv2.LINE_AA)
+    cv2.circle(img, o, 3, (0, 0, 0), -1)
+
+
+def render_preview(model: ObjectModel, size: int = 400, renderer: Renderer | None = None):
+    """RGB (H, W, 3) uint8: 2x2 views plus a legend strip."""
+    r = renderer or Renderer()
+    centre = model.mesh.bounds.mean(axis=0)
+    radius = float(np.linalg.norm(model.mesh.extents)) / 2
+    f = size * 1.1
+    cam = Camera.from_fxfy(f, f, (size - 1) / 2, (size - 1) / 2, size, size)
+    dist = radius * f / (0.42 * size)
+    uid = r.bodies_for([model])[0]
+    r.set_colors(uid, [color_for(i)[:3] / 255.0 for i in range(len(model.parts))])
+    views = []
+    for d, name in zip(VIEW_DIRS, VIEW_NAMES, strict=True):
+        d = np.asarray(d) / np.linalg.norm(d)
+        T_cam_obj = inv_T(look_at(centre + dist * d, centre))
+        r.set_pose(uid, T_cam_obj)
+        out = r.render(cam, np.eye(4), [uid], Light(direction=tuple(d + [0, 0, 0.5]),
+                                                    ambient=0.55, diffuse=0.6))
+        img = np.where(out.instance[..., None] > 0, out.rgb, 255).astype(np.uint8).copy()
+        for part in model.parts:
+            ext = float(np.linalg.norm(part.mesh.extents))
+            _draw_frame(img, T_cam_obj @ part.T_obj_part, cam.K, max(0.25 * ext, 0.2 * radius))
+        cv2.putText(img, name, (8, 20), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (60, 60, 60), 1,
+                    cv2.LINE_AA)
+        views.append(img)
+    r.set_colors(uid, [p.color for p in model.parts])
+    r.set_pose(uid, None)
+    canvas = grid(views, 2)
+    line_h = 22
+    legend = np.full((line_h * (len(model.parts) + 2), canvas.shape[1], 3), 255, np.uint8)
+    cv2.putText(legend, f"{model.name} (id {model.id})  {Path(model.mesh_path).name}  "
+                f"{len(model.mesh.faces)} faces  frames: x red, y green, z blue",
+                (8, 16), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 1, cv2.LINE_AA)
+    for i, p in enumerate(model.parts):
+        y = line_h * (i + 2) - 6
+        cv2.rectangle(legend, (8, y - 12), (24, y + 2), tuple(int(c) for c in color_for(i)), -1)
+        cv2.putText(legend, f"part {p.id} {p.name}: {p.spec.affordance}  {len(p.face_ids)} faces"
+                    f"  centre of mass ({p.com_method})", (32, y), cv2.FONT_HERSHEY_SIMPLEX,
+                    0.5, (0, 0, 0), 1, cv2.LINE_AA)
+    return np.concatenate([canvas, legend], axis=0)
+
+
+def write_preview(model: ObjectModel, out: Path, size: int = 400) -> Path:
+    from datagen.io.masks import write_png
+
+    write_png(Path(out), render_preview(model, size)[..., ::-1])
+    return Path(out)
