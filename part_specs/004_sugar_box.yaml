@@ -1,0 +1,13 @@
+# YCB-Video 004_sugar_box (class 3; BOP ycbv obj_id 3). Mesh: the YCB-Video model, found under a
+# dataset's models folder (--models); the pybullet YCB mesh as a fallback where one exists.
+name: 004_sugar_box
+id: 3
+mesh:
+  - 004_sugar_box/textured_simple.obj
+  - 004_sugar_box/textured.obj
+physics: {mass: 0.514, friction: 0.8}
+parts:
+  - name: body
+    id: 1
+    affordance: wrap-grasp
+    select: rest

@@ -1,0 +1,13 @@
+# YCB-Video 021_bleach_cleanser (class 12; BOP ycbv obj_id 12). Mesh: the YCB-Video model, found under a
+# dataset's models folder (--models); the pybullet YCB mesh as a fallback where one exists.
+name: 021_bleach_cleanser
+id: 12
+mesh:
+  - 021_bleach_cleanser/textured_simple.obj
+  - 021_bleach_cleanser/textured.obj
+physics: {mass: 1.131, friction: 0.8}
+parts:
+  - name: body
+    id: 1
+    affordance: wrap-grasp
+    select: rest

@@ -1,0 +1,13 @@
+# YCB-Video 036_wood_block (class 16; BOP ycbv obj_id 16). Mesh: the YCB-Video model, found under a
+# dataset's models folder (--models); the pybullet YCB mesh as a fallback where one exists.
+name: 036_wood_block
+id: 16
+mesh:
+  - 036_wood_block/textured_simple.obj
+  - 036_wood_block/textured.obj
+physics: {mass: 0.729, friction: 0.8}
+parts:
+  - name: body
+    id: 1
+    affordance: support
+    select: rest
