@@ -192,21 +192,59 @@ def _select(spec: ObjectSpec, spec_path: Path, mesh: trimesh.Trimesh) -> np.ndar
     return np.argmax(chosen, axis=0)
 
 
+def cap_holes(mesh: trimesh.Trimesh) -> trimesh.Trimesh | None:
+    """Close every boundary loop with a fan around its centroid (None if a boundary is not a
+    set of simple loops). Planar cuts of closed meshes leave exactly such loops."""
+    m = trimesh.Trimesh(mesh.vertices, mesh.faces, process=True)  # merge duplicate vertices
+    edges = m.edges  # directed, per face, in winding order
+    sorted_e = np.sort(edges, axis=1)
+    uniq, inverse, counts = np.unique(sorted_e, axis=0, return_inverse=True, return_counts=True)
+    boundary = edges[counts[inverse.reshape(-1)] == 1]
+    if len(boundary) == 0:
+        return m
+    nxt: dict[int, int] = {}
+    for a, b in boundary:
+        if a in nxt:
+            return None  # a vertex with two outgoing boundary edges: not simple loops
+        nxt[int(a)] = int(b)
+    verts = [m.vertices]
+    faces = [m.faces]
+    n = len(m.vertices)
+    seen: set[int] = set()
+    for start in list(nxt):
+        if start in seen:
+            continue
+        loop = [start]
+        seen.add(start)
+        while nxt.get(loop[-1], start) != start:
+            v = nxt.get(loop[-1])
+            if v is None or v in seen:
+                return None
+            loop.append(v)
+            seen.add(v)
+        centre = m.vertices[loop].mean(axis=0)
+        verts.append(centre[None])
+        # boundary edge a->b belongs to an existing face; the cap uses b->a to stay consistent
+        faces.append(np.array([[loop[(k + 1) % len(loop)], loop[k], n]
+                               for k in range(len(loop))]))
+        n += 1
+    return trimesh.Trimesh(np.vstack(verts), np.vstack(faces), process=False)
+
+
 def part_center_of_mass(part_mesh: trimesh.Trimesh) -> tuple[np.ndarray, str]:
     """Centre of mass of a part (object frame) and the method used.
 
     1. "volume": the part is watertight with positive volume -> solid centre of mass.
-    2. "volume-filled": holes filled (simple boundary loops, as left by a planar cut) make it
-       watertight -> solid centre of mass of the filled copy.
+    2. "volume-filled": its holes are simple boundary loops (as a planar cut leaves them);
+       capped with fans around their centroids it is watertight -> solid centre of mass of
+       the capped copy.
     3. "surface": otherwise (open scans) -> area-weighted centroid of its triangles, i.e. the
        centre of mass of a thin shell of uniform density.
     """
     if part_mesh.is_watertight and part_mesh.volume > 0:
         return np.asarray(part_mesh.center_mass, dtype=float), "volume"
-    filled = part_mesh.copy()
-    filled.merge_vertices()
-    filled.fill_holes()
-    if filled.is_watertight and filled.is_volume and filled.volume > 0:
+    filled = cap_holes(part_mesh)
+    if filled is not None and filled.is_watertight and filled.is_volume and filled.volume > 0:
         return np.asarray(filled.center_mass, dtype=float), "volume-filled"
     areas = part_mesh.area_faces
     return (part_mesh.triangles_center * areas[:, None]).sum(0) / areas.sum(), "surface"

@@ -1,0 +1,154 @@
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import trimesh
+
+from datagen.errors import InputError
+from datagen.specs.affordances import affordance_names, map_to_set
+from datagen.specs.load import find_specs, load_object, part_center_of_mass
+from datagen.specs.schema import read_spec
+
+TOOLS = ["mallet", "spatula", "wooden_spoon", "screwdriver", "garden_shovel"]
+
+
+def test_every_shipped_spec_is_valid(repo):
+    paths = find_specs(repo / "part_specs")
+    specs = [read_spec(p) for p in paths]
+    assert len(specs) == 26
+    assert len({s.id for s in specs}) == len(specs)
+    ycb = [s for s in specs if s.name[:3].isdigit()]
+    assert len(ycb) == 21 and sum(len(s.parts) for s in ycb) == 31  # the YCB-Video split
+
+
+@pytest.mark.parametrize("name", TOOLS)
+def test_tool_split_is_complete_and_frames_sensible(repo, name):
+    m = load_object(repo / "part_specs" / f"{name}.yaml")
+    assert sorted(np.concatenate([p.face_ids for p in m.parts])) == list(range(len(m.mesh.faces)))
+    for p in m.parts:
+        assert p.com_method == "volume"  # procedural parts are closed surfaces
+        lo, hi = p.mesh.bounds
+        assert np.all(p.T_obj_part[:3, 3] >= lo - 1e-9) and np.all(p.T_obj_part[:3, 3] <= hi + 1e-9)
+        np.testing.assert_allclose(p.T_obj_part[:3, :3], np.eye(3))
+    grasp = [p for p in m.parts if p.spec.affordance == "grasp"]
+    assert len(grasp) == 1 and grasp[0].T_obj_part[0, 3] < 0  # handle at low x
+
+
+def _write(tmp: Path, body: str, mesh: trimesh.Trimesh | None = None) -> Path:
+    (mesh or trimesh.creation.box(extents=(0.2, 0.1, 0.05)).subdivide_to_size(0.01)).export(
+        tmp / "m.obj")
+    p = tmp / "s.yaml"
+    p.write_text(body)
+    return p
+
+
+BASE = "name: thing\nid: 7\nmesh: m.obj\nparts:\n"
+
+
+@pytest.mark.parametrize("parts, words", [
+    ("  - {name: a, id: 1, affordance: hammer, select: rest}\n", "unknown affordance"),
+    ("  - {name: a, id: 1, affordance: grasp, select: {halfspace: {axis: x, below: 0.6}}}\n"
+     "  - {name: b, id: 2, affordance: cut, select: {halfspace: {axis: x, above: 0.4}}}\n",
+     "both select"),
+    ("  - {name: a, id: 1, affordance: grasp, select: {halfspace: {axis: x, below: 0.5}}}\n",
+     "in no part"),
+    ("  - {name: a, id: 1, affordance: grasp, select: {halfspace: {axis: x, below: -1}}}\n"
+     "  - {name: b, id: 2, affordance: cut, select: rest}\n", "selects no faces"),
+    ("  - {name: a, id: 1, affordance: grasp, select: rest}\n"
+     "  - {name: a, id: 2, affordance: cut, select: rest}\n", "duplicate part name"),
+    ("  - {name: a, id: 1, affordance: grasp, select: {}}\n", "exactly one of"),
+    ("  - {name: a, id: 0, affordance: grasp, select: rest}\n", "parts.0.id"),
+])
+def test_bad_specs_name_file_and_problem(tmp_path, parts, words):
+    p = _write(tmp_path, BASE + parts)
+    with pytest.raises(InputError) as e:
+        load_object(p)
+    assert words in e.value.line() and str(p) in e.value.line()
+
+
+def test_broken_yaml_and_missing_mesh(tmp_path):
+    p = tmp_path / "s.yaml"
+    p.write_text("name: [unclosed\n")
+    with pytest.raises(InputError, match="broken YAML at line"):
+        read_spec(p)
+    p.write_text(BASE.replace("m.obj", "nope.obj") + "  - {name: a, id: 1, affordance: grasp, "
+                 "select: rest}\n")
+    with pytest.raises(InputError, match="mesh not found"):
+        load_object(p)
+
+
+def test_normalized_selectors_ignore_translation(tmp_path):
+    """YCB-Video vs BOP ycbv frames differ by a translation (and mm): same split."""
+    mesh = trimesh.load(Path(__file__).parent.parent / "meshes/tools/mallet.obj", process=False)
+    body = BASE + ("  - {name: a, id: 1, affordance: grasp, select: {halfspace: {axis: x, "
+                   "below: 0.7}}}\n  - {name: b, id: 2, affordance: pound, select: rest}\n")
+    a = load_object(_write(tmp_path, body, mesh))
+    shifted = mesh.copy()
+    shifted.apply_translation([0.013, -0.2, 0.05])
+    shifted.apply_scale(1000.0)  # BOP models are in mm
+    shifted.export(tmp_path / "bop.obj")
+    b = load_object(tmp_path / "s.yaml", mesh_override=tmp_path / "bop.obj", scale_override=0.001)
+    for pa, pb in zip(a.parts, b.parts, strict=True):
+        np.testing.assert_array_equal(pa.face_ids, pb.face_ids)
+        np.testing.assert_allclose(pb.T_obj_part[:3, 3] - pa.T_obj_part[:3, 3],
+                                   [0.013, -0.2, 0.05], atol=1e-6)
+
+
+def test_center_of_mass_methods():
+    box = trimesh.creation.box(extents=(0.2, 0.1, 0.1))
+    com, method = part_center_of_mass(box)
+    assert method == "volume" and np.allclose(com, 0)
+    # a planar cut leaves one boundary loop: filled, it is a solid again
+    cyl = trimesh.creation.cylinder(radius=0.05, height=0.2, sections=32)
+    cut = cyl.submesh([np.nonzero(cyl.triangles_center[:, 2] > -0.099)[0]], append=True)
+    com, method = part_center_of_mass(cut)
+    assert method == "volume-filled" and np.allclose(com, 0, atol=1e-6)
+    # a boundary that is not a set of simple loops (two triangles touching at one vertex):
+    # area-weighted surface centroid
+    bowtie = trimesh.Trimesh([[0, 0, 0], [1, 0, 0], [0, 1, 0], [-1, 0, 0], [0, -1, 0]],
+                             [[0, 1, 2], [0, 3, 4]], process=False)
+    com, method = part_center_of_mass(bowtie)
+    assert method == "surface" and np.allclose(com, 0)
+
+
+def test_surface_fallback_on_real_scan(shared_data, repo):
+    m = load_object(repo / "part_specs/037_scissors.yaml", [shared_data / "ycb_meshes"])
+    assert not m.mesh.is_watertight
+    assert {p.com_method for p in m.parts} <= {"surface", "volume-filled"}
+    handles, blades = m.parts
+    assert handles.T_obj_part[0, 3] < blades.T_obj_part[0, 3]
+
+
+def test_hull_depth_separates_container_inside(tmp_path):
+    """A procedural mug: inside wall and floor are deep inside the hull, outside is on it."""
+    wall = trimesh.creation.annulus(r_min=0.035, r_max=0.04, height=0.09, sections=48)
+    floor = trimesh.creation.cylinder(radius=0.035, height=0.006, sections=48)
+    floor.apply_translation([0, 0, -0.042])
+    handle = trimesh.creation.torus(major_radius=0.025, minor_radius=0.006)
+    handle.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, [1, 0, 0]))
+    handle.apply_translation([0.055, 0, 0])
+    mug = trimesh.util.concatenate([wall, floor, handle]).subdivide_to_size(0.006)
+    p = _write(tmp_path, BASE + (
+        "  - {name: handle, id: 1, affordance: grasp, select: {box: {min: [0.64, null, null]}}}\n"
+        "  - {name: inside, id: 2, affordance: contain, select: {box: {max: [0.639, null, null]},"
+        " hull_depth: {min: 0.003}}}\n"
+        "  - {name: body, id: 3, affordance: wrap-grasp, select: rest}\n"), mug)
+    m = load_object(p)
+    inside = m.parts[1].mesh.triangles_center
+    radial = np.linalg.norm(inside[:, :2], axis=1)
+    # all but a sliver where the handle meets the wall lies on the inner wall or the floor
+    assert len(inside) > 100 and (radial <= 0.0351).mean() > 0.99
+    body = m.parts[2].mesh.triangles_center
+    on_outside = (np.linalg.norm(body[:, :2], axis=1) > 0.0399) | (np.abs(body[:, 2]) > 0.0449)
+    assert on_outside.all()
+
+
+def test_vocabulary_and_mappings():
+    assert affordance_names() == {1: "grasp", 2: "screw", 3: "scoop", 4: "pound", 5: "support",
+                                  6: "cut", 7: "wrap-grasp", 8: "contain", 9: "clamp"}
+    umd = map_to_set("umd")
+    assert umd[1] == 1 and umd[6] == 2 and umd[2] == 0  # grasp, cut; screw has none
+    iit = map_to_set("iit-aff")
+    assert iit[8] == 1 and iit[7] == 9
