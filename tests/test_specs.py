@@ -128,20 +128,19 @@ def test_hull_depth_separates_container_inside(tmp_path):
     floor.apply_translation([0, 0, -0.042])
     handle = trimesh.creation.torus(major_radius=0.025, minor_radius=0.006)
     handle.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, [1, 0, 0]))
-    handle.apply_translation([0.055, 0, 0])
+    handle.apply_translation([0.0715, 0, 0])  # just clear of the wall
     mug = trimesh.util.concatenate([wall, floor, handle]).subdivide_to_size(0.006)
     p = _write(tmp_path, BASE + (
-        "  - {name: handle, id: 1, affordance: grasp, select: {box: {min: [0.64, null, null]}}}\n"
-        "  - {name: inside, id: 2, affordance: contain, select: {box: {max: [0.639, null, null]},"
+        "  - {name: handle, id: 1, affordance: grasp, select: {box: {min: [0.563, null, null]}}}\n"
+        "  - {name: inside, id: 2, affordance: contain, select: {box: {max: [0.5629, null, null]},"
         " hull_depth: {min: 0.003}}}\n"
         "  - {name: body, id: 3, affordance: wrap-grasp, select: rest}\n"), mug)
     m = load_object(p)
     inside = m.parts[1].mesh.triangles_center
     radial = np.linalg.norm(inside[:, :2], axis=1)
-    # all but a sliver where the handle meets the wall lies on the inner wall or the floor
-    assert len(inside) > 100 and (radial <= 0.0351).mean() > 0.99
+    assert len(inside) > 100 and radial.max() <= 0.0351  # inner wall and floor only
     body = m.parts[2].mesh.triangles_center
-    on_outside = (np.linalg.norm(body[:, :2], axis=1) > 0.0399) | (np.abs(body[:, 2]) > 0.0449)
+    on_outside = (np.linalg.norm(body[:, :2], axis=1) > 0.0399) | (np.abs(body[:, 2]) > 0.042)
     assert on_outside.all()
 
 

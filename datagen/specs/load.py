@@ -148,7 +148,7 @@ def _select(spec: ObjectSpec, spec_path: Path, mesh: trimesh.Trimesh) -> np.ndar
     pts = mesh.triangles_center
     n_faces = len(pts)
     chosen = np.zeros((len(spec.parts), n_faces), dtype=bool)
-    hull_depth: np.ndarray | None = None
+    deferred = []
     for i, part in enumerate(spec.parts):
         sel = part.select
         if sel.rest:
@@ -159,15 +159,23 @@ def _select(spec: ObjectSpec, spec_path: Path, mesh: trimesh.Trimesh) -> np.ndar
                 part_path = meshes_dir() / sel.mesh
             pm = load_mesh(part_path, spec.scale)
             chosen[i] = _distance_to_surface(pm, pts) <= sel.mesh_tolerance
-            continue
-        m = _region_mask(sel, pts, mesh.bounds)
-        if sel.hull_depth is not None:
-            if hull_depth is None:
-                hull_depth = _distance_to_surface(mesh.convex_hull, pts)
-            m &= hull_depth >= sel.hull_depth.min
+        elif sel.hull_depth is not None:
+            deferred.append(i)
+        else:
+            chosen[i] = _region_mask(sel, pts, mesh.bounds)
+    if deferred:
+        # Depth inside the convex hull of the faces no other explicit part took: a mug's
+        # handle would otherwise pull the hull away from the body's outer wall.
+        free = ~chosen.any(axis=0)
+        base = mesh.submesh([np.nonzero(free)[0]], append=True) if free.any() else mesh
+        hull_depth = _distance_to_surface(base.convex_hull, pts)
+        for i in deferred:
+            sel = spec.parts[i].select
+            assert sel.hull_depth is not None
+            m = _region_mask(sel, pts, mesh.bounds) & (hull_depth >= sel.hull_depth.min)
             if sel.hull_depth.max is not None:
                 m &= hull_depth <= sel.hull_depth.max
-        chosen[i] = m
+            chosen[i] = m
     count = chosen.sum(axis=0)
     if (count > 1).any():
         i, j = np.nonzero(chosen[:, count > 1].any(axis=1))[0][:2]

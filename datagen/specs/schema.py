@@ -45,7 +45,8 @@ class HalfSpace(_Strict):
 
 
 class HullDepth(_Strict):
-    """Distance (metres) of a face centroid inside the mesh's convex hull.
+    """Distance (metres) of a face centroid inside a convex hull: that of the faces which no
+    part without `hull_depth` selects (so a mug's handle does not count).
 
     Separates the inside of containers (bowl, mug, pitcher interiors lie deeper than the wall
     thickness) from their outside (on the hull).
