@@ -105,6 +105,13 @@ def _check_parts_vs_objects(objs: dict, parts: dict, affs: dict, rep: Report) ->
         if o is None:
             rep.check(False, "parts", f"part annotations reference missing object {oid}")
             continue
+        if not isinstance(o["segmentation"], dict):
+            # polygons are approximations of the pixel masks: only a loose agreement holds
+            union = np.logical_or.reduce([p["_mask"] for p in plist])
+            iou = (union & o["_mask"]).sum() / max((union | o["_mask"]).sum(), 1)
+            rep.check(iou >= 0.8, "parts", f"object {oid}: polygon parts cover the object "
+                      f"polygon poorly (IoU {iou:.2f})")
+            continue
         union = np.zeros_like(o["_mask"])
         for p in plist:
             m = p["_mask"]
@@ -116,6 +123,8 @@ def _check_parts_vs_objects(objs: dict, parts: dict, affs: dict, rep: Report) ->
         rep.check(bool((union == o["_mask"]).all()), "parts",
                   f"object {oid}: union of part masks != object mask")
     for a in affs.values():
+        if not isinstance(a["segmentation"], dict):
+            continue
         plist = [p for p in by_obj.get(a["object_ann_id"], [])
                  if p["affordance_id"] == a["affordance_id"]]
         union = np.zeros_like(a["_mask"])

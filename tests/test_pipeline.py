@@ -1,0 +1,134 @@
+"""End to end on shipped data: demo -> COCO/BOP -> validate, COCOeval, determinism, resume."""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import io
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pycocotools.coco import COCO
+from pycocotools.cocoeval import COCOeval
+
+from datagen.demo import DemoConfig, run_demo
+from datagen.io.masks import decode_segmentation
+from datagen.io.validate import validate
+
+SMALL = dict(images=4, width=160, height=120, intrinsics=(160.0, 160.0, 79.5, 59.5))
+
+
+def tree_digest(root: Path) -> dict[str, str]:
+    """sha256 of every dataset file (the run log and done records excluded)."""
+    out = {}
+    for p in sorted(root.rglob("*")):
+        rel = p.relative_to(root).as_posix()
+        if p.is_file() and not rel.startswith(".done"):
+            out[rel] = hashlib.sha256(p.read_bytes()).hexdigest()
+    return out
+
+
+@pytest.fixture(scope="module")
+def demo_out(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("demo") / "ds"
+    run_demo(DemoConfig(**SMALL), out, seed=3, workers=1)
+    return out
+
+
+def test_demo_output_validates(demo_out):
+    rep = validate(demo_out)
+    assert rep.summary() == [] and rep.checked > 100
+
+
+def test_masks_agree_across_views(demo_out):
+    objs = json.loads((demo_out / "coco/objects.json").read_text())
+    parts = json.loads((demo_out / "coco/parts.json").read_text())
+    assert objs["annotations"] and parts["annotations"]
+    assert min(a["id"] for a in objs["annotations"]) == 1
+    assert all(isinstance(a["segmentation"]["counts"], str) for a in objs["annotations"])
+    # part label image agrees with the part masks of the COCO view
+    rec = json.loads((demo_out / ".done/000000.json").read_text())
+    import cv2
+    lab = cv2.imread(str(demo_out / rec["files"]["part_label"]), cv2.IMREAD_UNCHANGED)
+    for gt, inst in enumerate(rec["instances"]):
+        for p in inst["parts"]:
+            m = decode_segmentation(p["mask"], 120, 160)
+            assert (lab[m] == 1000 * (gt + 1) + p["part_id"]).all()
+
+
+def test_depth_agrees_with_pose(demo_out):
+    import cv2
+    rec = json.loads((demo_out / ".done/000001.json").read_text())
+    depth = cv2.imread(str(demo_out / rec["files"]["depth"]), cv2.IMREAD_UNCHANGED) * 0.1 / 1000
+    for inst in rec["instances"]:
+        m = decode_segmentation(inst["mask"], 120, 160)
+        if m.sum() > 20:
+            z = np.asarray(inst["T_cam_obj"])[2, 3]
+            assert abs(np.median(depth[m]) - z) < 0.2  # object surface near its centre depth
+
+
+@pytest.mark.parametrize("view", ["objects", "parts", "affordances"])
+def test_cocoeval_ground_truth_as_detections_scores_one(demo_out, view):
+    with contextlib.redirect_stdout(io.StringIO()):
+        gt = COCO(str(demo_out / f"coco/{view}.json"))
+        dets = [{"image_id": a["image_id"], "category_id": a["category_id"],
+                 "segmentation": a["segmentation"], "score": 1.0, "bbox": a["bbox"]}
+                for a in gt.dataset["annotations"]]
+        ev = COCOeval(gt, gt.loadRes(dets), "segm")
+        ev.evaluate()
+        ev.accumulate()
+        ev.summarize()
+    assert ev.stats[0] == pytest.approx(1.0)
+
+
+def test_polygon_format_loads(tmp_path):
+    out = tmp_path / "poly"
+    run_demo(DemoConfig(**{**SMALL, "images": 2}), out, seed=1, mask_format="polygon")
+    data = json.loads((out / "coco/parts.json").read_text())
+    seg = data["annotations"][0]["segmentation"]
+    assert isinstance(seg, list) and all(len(p) >= 6 for p in seg)
+    assert validate(out).summary() == []
+    with contextlib.redirect_stdout(io.StringIO()):
+        COCO(str(out / "coco/parts.json"))
+
+
+def test_byte_identical_for_any_worker_count(tmp_path):
+    # TinyRenderer is deterministic; Mesa llvmpipe EGL can differ by one grey level in a few
+    # RGB pixels depending on draw history (labels stay identical), see docs/formats.md.
+    cfg = DemoConfig(**{**SMALL, "renderer": "tiny"})
+    run_demo(cfg, tmp_path / "w1", seed=3, workers=1)
+    run_demo(cfg, tmp_path / "w2", seed=3, workers=2)
+    assert tree_digest(tmp_path / "w1") == tree_digest(tmp_path / "w2")
+
+
+def test_labels_identical_for_any_worker_count_with_default_renderer(tmp_path, demo_out):
+    run_demo(DemoConfig(**SMALL), tmp_path / "w2", seed=3, workers=2)
+    a, b = tree_digest(tmp_path / "w2"), tree_digest(demo_out)
+    assert a.keys() == b.keys()
+    assert {k for k in a if a[k] != b[k]} <= {k for k in a if "/rgb/" in k}
+
+
+def test_resume_after_sigkill_gives_the_same_files(tmp_path):
+    args = ["--images", "10", "--resolution", "160x120", "--seed", "5", "--renderer", "tiny"]
+    out = tmp_path / "ds"  # same --out for both runs: the command line is part of the data
+    subprocess.run([sys.executable, "-m", "datagen", "demo", "--out", str(out), *args],
+                   check=True, capture_output=True)
+    ref = out.rename(tmp_path / "ref")
+    proc = subprocess.Popen([sys.executable, "-m", "datagen", "demo", "--out", str(out), *args],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 120
+    while time.time() < deadline and len(list((out / ".done").glob("0*.json"))) < 3:
+        time.sleep(0.05)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert not (out / "dataset.json").exists()  # killed before the merge
+    subprocess.run([sys.executable, "-m", "datagen", "demo", "--out", str(out), *args,
+                    "--resume"], check=True, capture_output=True)
+    assert tree_digest(out) == tree_digest(ref)
