@@ -3,10 +3,25 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from datagen.geometry.camera import (Camera, depth_to_ray_distance, gl_projection, gl_view,
-                                     pixel_rays, project, zbuffer_to_depth)
-from datagen.geometry.se3 import (R_from_quat_xyzw, check_pose, inv_T, look_at, make_T,
-                                  quat_xyzw_from_R, random_rotation, transform_points)
+from datagen.geometry.camera import (
+    Camera,
+    depth_to_ray_distance,
+    gl_projection,
+    gl_view,
+    pixel_rays,
+    project,
+    zbuffer_to_depth,
+)
+from datagen.geometry.se3 import (
+    R_from_quat_xyzw,
+    check_pose,
+    inv_T,
+    look_at,
+    make_T,
+    quat_xyzw_from_R,
+    random_rotation,
+    transform_points,
+)
 
 
 def test_gl_projection_matches_pinhole():

@@ -5,6 +5,8 @@ Naming: `T_a_b` maps coordinates in frame b to frame a (p_a = T_a_b @ p_b). Metr
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 from scipy.spatial.transform import Rotation
 
@@ -62,13 +64,13 @@ def R_from_quat_xyzw(q: np.ndarray) -> np.ndarray:
     return Rotation.from_quat(np.asarray(q, dtype=float)).as_matrix()
 
 
-def R_from_euler_deg(xyz_deg: list[float] | np.ndarray) -> np.ndarray:
+def R_from_euler_deg(xyz_deg: Sequence[float] | np.ndarray) -> np.ndarray:
     """Rotation from extrinsic x-y-z Euler angles in degrees (roll, pitch, yaw)."""
     return Rotation.from_euler("xyz", np.asarray(xyz_deg, dtype=float), degrees=True).as_matrix()
 
 
 def look_at(eye: np.ndarray, target: np.ndarray, up: np.ndarray | None = None) -> np.ndarray:
-    """T_world_cam for an OpenCV camera (x right, y down, z forward) at `eye` looking at `target`."""
+    """T_world_cam of an OpenCV camera (x right, y down, z forward) at `eye` facing `target`."""
     up = np.array([0.0, 0.0, 1.0]) if up is None else np.asarray(up, dtype=float)
     z = np.asarray(target, float) - np.asarray(eye, float)
     z /= np.linalg.norm(z)

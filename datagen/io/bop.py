@@ -72,7 +72,10 @@ def write_scene_files(root: Path, split: str, records: Sequence[dict]) -> list[P
         by_scene[r["scene_id"]].append(r)
     written = []
     for sid, recs in sorted(by_scene.items()):
-        cam, gt, info, parts = {}, {}, {}, {}
+        cam: dict[str, dict] = {}
+        gt: dict[str, list] = {}
+        info: dict[str, list] = {}
+        parts: dict[str, list] = {}
         for r in sorted(recs, key=lambda r: r["im_id"]):
             k = str(r["im_id"])
             cam[k] = {"cam_K": r["cam_K"], "depth_scale": r["depth_scale"]}

@@ -34,7 +34,7 @@ class CatalogEntry:
 
 def part_categories(catalog: Sequence[CatalogEntry]) -> list[dict]:
     """Part categories 1..N in (object id, part id) order, named "<object>/<part>"."""
-    cats = []
+    cats: list[dict] = []
     for entry in sorted(catalog, key=lambda e: e.obj_id):
         for pid, pname, aff in sorted(entry.parts):
             cats.append({"id": len(cats) + 1, "name": f"{entry.name}/{pname}",

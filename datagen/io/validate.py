@@ -172,7 +172,8 @@ def validate(root: Path) -> Report:
     root = Path(root)
     if not root.is_dir():
         raise InputError("dataset folder not found", root)
-    views = {v: root / "coco" / f"{v}.json" for v in VIEWS if (root / "coco" / f"{v}.json").exists()}
+    views = {v: root / "coco" / f"{v}.json" for v in VIEWS
+             if (root / "coco" / f"{v}.json").exists()}
     scenes = list(root.glob("*/*/scene_gt.json"))
     if not views and not scenes:
         raise InputError("no coco/*.json and no BOP scenes (<split>/<scene>/scene_gt.json) "

@@ -15,7 +15,7 @@ import os
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 
@@ -205,7 +205,7 @@ class Renderer:
             physicsClientId=self.client,
         )
 
-    def set_colors(self, uid: int, colors: Sequence[Sequence[float]]) -> None:
+    def set_colors(self, uid: int, colors: Sequence[Any]) -> None:
         """Override part colours (RGB 0..1, one per link), e.g. for part-coloured previews."""
         for i, c in enumerate(colors):
             self._p.changeVisualShape(uid, i, rgbaColor=[*c, 1.0], textureUniqueId=-1,
@@ -228,9 +228,9 @@ class Renderer:
         return uids
 
     def set_pose(self, uid: int, T_world_obj: np.ndarray | None) -> None:
-        if T_world_obj is None:
-            pos, quat = HIDDEN_POSITION, (0.0, 0.0, 0.0, 1.0)
-        else:
+        pos: Any = HIDDEN_POSITION
+        quat: Any = (0.0, 0.0, 0.0, 1.0)
+        if T_world_obj is not None:
             pos, quat = T_world_obj[:3, 3], quat_xyzw_from_R(T_world_obj[:3, :3])
         self._p.resetBasePositionAndOrientation(uid, list(pos), list(quat),
                                                 physicsClientId=self.client)

@@ -141,8 +141,14 @@ def load_records(out: Path, n_items: int) -> list[dict]:
 def _progress(total: int, done0: int, name: str):
     """(tick, close): a rich bar on a terminal, a log line per ~10 % otherwise."""
     if sys.stderr.isatty() and os.environ.get("CI") is None:
-        from rich.progress import (BarColumn, MofNCompleteColumn, Progress, TaskProgressColumn,
-                                   TextColumn, TimeRemainingColumn)
+        from rich.progress import (
+            BarColumn,
+            MofNCompleteColumn,
+            Progress,
+            TaskProgressColumn,
+            TextColumn,
+            TimeRemainingColumn,
+        )
 
         class Rate(TextColumn):
             def render(self, task):  # noqa: ANN001, ANN201

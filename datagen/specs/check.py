@@ -28,15 +28,15 @@ def check_specs(directory: Path | None, models: Sequence[Path], console: Console
     for col in ("spec", "object (id)", "mesh", "parts", "status"):
         table.add_column(col)
     ok = True
-    ids: dict[int, str] = {}
-    names: dict[str, str] = {}
+    seen_keys: dict[tuple[str, object], str] = {}
     for p in paths:
         try:
             spec = read_spec(p)
-            for key, seen, val in (("id", ids, spec.id), ("name", names, spec.name)):
-                if val in seen:
-                    raise InputError(f"object {key} {val!r} also used by {seen[val]}", p)
-                seen[val] = p.name  # type: ignore[index]
+            for key, val in (("id", spec.id), ("name", spec.name)):
+                if (key, val) in seen_keys:
+                    raise InputError(f"object {key} {val!r} also used by "
+                                     f"{seen_keys[(key, val)]}", p)
+                seen_keys[(key, val)] = p.name
             try:
                 resolve_mesh(spec, p, models)
             except InputError:

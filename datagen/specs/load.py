@@ -168,6 +168,7 @@ def _select(spec: ObjectSpec, spec_path: Path, mesh: trimesh.Trimesh) -> np.ndar
         # handle would otherwise pull the hull away from the body's outer wall.
         free = ~chosen.any(axis=0)
         base = mesh.submesh([np.nonzero(free)[0]], append=True) if free.any() else mesh
+        assert isinstance(base, trimesh.Trimesh)
         hull_depth = _distance_to_surface(base.convex_hull, pts)
         for i in deferred:
             sel = spec.parts[i].select
@@ -215,8 +216,8 @@ def cap_holes(mesh: trimesh.Trimesh) -> trimesh.Trimesh | None:
         if a in nxt:
             return None  # a vertex with two outgoing boundary edges: not simple loops
         nxt[int(a)] = int(b)
-    verts = [m.vertices]
-    faces = [m.faces]
+    verts: list[np.ndarray] = [np.asarray(m.vertices)]
+    faces: list[np.ndarray] = [np.asarray(m.faces)]
     n = len(m.vertices)
     seen: set[int] = set()
     for start in list(nxt):
@@ -283,6 +284,7 @@ def load_object(
     for i, ps in enumerate(spec.parts):
         face_ids = np.nonzero(face_part == i)[0]
         pm = mesh.submesh([face_ids], append=True)
+        assert isinstance(pm, trimesh.Trimesh)
         com, method = part_center_of_mass(pm)
         R = R_from_euler_deg(ps.rotation_deg) if ps.rotation_deg is not None else np.eye(3)
         parts.append(Part(ps, i, face_ids, pm, make_T(R, com), method))
