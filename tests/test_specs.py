@@ -151,3 +151,19 @@ def test_vocabulary_and_mappings():
     assert umd[1] == 1 and umd[6] == 2 and umd[2] == 0  # grasp, cut; screw has none
     iit = map_to_set("iit-aff")
     assert iit[8] == 1 and iit[7] == 9
+
+
+def test_part_mesh_selector(tmp_path):
+    """A separate part mesh picks the object faces on its surface."""
+    mesh = trimesh.load(Path(__file__).parent.parent / "meshes/tools/mallet.obj", process=False)
+    head = trimesh.creation.cylinder(radius=0.032, height=0.12, sections=40)
+    head.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, [1, 0, 0]))
+    head.apply_translation([0.1571 - 0.032, 0, 0])
+    head.export(tmp_path / "head.obj")
+    # tolerance under the 0.2 mm gap between head and handle end cap
+    p = _write(tmp_path, BASE + "  - {name: head, id: 1, affordance: pound, select: "
+               "{mesh: head.obj, mesh_tolerance: 0.0001}}\n"
+               "  - {name: handle, id: 2, affordance: grasp, select: rest}\n", mesh)
+    m = load_object(p)
+    ref = load_object(Path(__file__).parent.parent / "part_specs/mallet.yaml")
+    np.testing.assert_array_equal(m.parts[0].face_ids, ref.parts[1].face_ids)

@@ -14,7 +14,7 @@ from typing import Literal
 
 import numpy as np
 
-from datagen.io.masks import decode_segmentation, mask_to_polygons, rle_area_bbox
+from datagen.io.masks import decode_segmentation, encode_rle, mask_to_polygons, rle_area_bbox
 from datagen.paths import atomic_write_text
 from datagen.specs.affordances import affordance_names
 
@@ -62,8 +62,6 @@ def _union(rles: list[dict]) -> dict:
     m = np.zeros((h, w), dtype=bool)
     for r in rles:
         m |= decode_segmentation(r, h, w)
-    from datagen.io.masks import encode_rle
-
     return encode_rle(m)
 
 

@@ -20,7 +20,7 @@ from typing import Any, Literal
 import numpy as np
 
 from datagen.geometry.camera import Camera, gl_projection, gl_view, to_gl_list, zbuffer_to_depth
-from datagen.geometry.se3 import inv_T, quat_xyzw_from_R
+from datagen.geometry.se3 import quat_xyzw_from_R
 from datagen.specs.load import ObjectModel
 
 log = logging.getLogger(__name__)
@@ -297,7 +297,3 @@ class Renderer:
             for uid, T in zip(uids, T_cam_objs, strict=True):
                 self.set_pose(uid, T)
         return out, alone
-
-
-def camera_pose_T_cam_world(T_world_cam: np.ndarray) -> np.ndarray:
-    return inv_T(T_world_cam)

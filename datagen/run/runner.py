@@ -14,7 +14,7 @@ import logging
 import os
 import sys
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Callable
 from concurrent.futures import FIRST_EXCEPTION, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -186,8 +186,3 @@ def run_job(job: Job, backend: Backend, resume: bool = False) -> tuple[list[dict
     stats = {"items": job.n_items, "items_run": len(todo), "resumed": job.n_items - len(todo),
              "wall_s": round(wall, 3), "items_per_s": round(len(todo) / wall, 3) if wall else None}
     return load_records(job.out, job.n_items), stats
-
-
-def iter_chunks(seq: list, n: int) -> Iterable[list]:
-    for i in range(0, len(seq), n):
-        yield seq[i:i + n]
