@@ -66,14 +66,22 @@ class Context:
     models: dict[str, ObjectModel]
 
 
+_LOADED: dict[tuple[str, tuple[str, ...]], dict[str, ObjectModel]] = {}
+
+
 def load_models(cfg: DemoConfig) -> dict[str, ObjectModel]:
+    """Load (once per process: the in-process backend reuses the check-time load)."""
     folder = Path(cfg.specs) if cfg.specs else specs_dir()
+    key = (str(folder), tuple(cfg.objects))
+    if key in _LOADED:
+        return _LOADED[key]
     models = {}
     for name in cfg.objects:
         path = folder / f"{name}.yaml"
         if not path.exists():
             raise InputError(f"no part spec for object {name!r} in {folder}", path)
         models[name] = load_object(path)
+    _LOADED[key] = models
     return models
 
 

@@ -18,13 +18,6 @@ from datagen.specs.schema import ObjectSpec, PartSpec, Selector, read_spec
 
 log = logging.getLogger(__name__)
 
-#: The palette parts get when the spec gives no colour (RGB 0..1), by part index.
-PALETTE = np.array(
-    [[0.90, 0.30, 0.25], [0.25, 0.55, 0.90], [0.35, 0.80, 0.35], [0.95, 0.75, 0.20],
-     [0.70, 0.40, 0.85], [0.20, 0.80, 0.80], [0.95, 0.55, 0.75], [0.60, 0.60, 0.60]]
-)
-
-
 @dataclass
 class Part:
     """One part of an object. `mesh` is in the object frame (metres)."""
@@ -51,7 +44,11 @@ class Part:
     @property
     def color(self) -> np.ndarray:
         c = self.spec.color
-        return np.array(c) if c is not None else PALETTE[self.index % len(PALETTE)]
+        if c is not None:
+            return np.array(c)
+        from datagen.viz import color_for
+
+        return color_for(self.index) / 255.0
 
 
 @dataclass
