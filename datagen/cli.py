@@ -140,6 +140,85 @@ def demo(
               f"{sum(c['parts'].values())} part masks ({manifest['run']['items_per_s']} images/s)")
 
 
+@app.command("parts-from-poses")
+def parts_from_poses(
+    dataset: Annotated[Path, typer.Argument(help="A YCB-Video or BOP dataset folder.")],
+    specs: Annotated[Path | None, typer.Option(help="Folder of part specs (default: shipped "
+                                               "part_specs/).")] = None,
+    out: Annotated[Path | None, typer.Option("--out", help="Output folder (default: "
+                                             "outputs/<dataset name>-parts).")] = None,
+    layout: Annotated[Literal["auto", "ycbv", "bop"], typer.Option(
+        help="Dataset layout.")] = "auto",
+    split: Annotated[str, typer.Option(help="YCB-Video image set (image_sets/NAME.txt; "
+                                       "default: every frame) or BOP split folder.")] = "",
+    depth_test: Annotated[float, typer.Option("--depth-test", metavar="MM", min=0,
+                                              help="Depth-test delta in mm (BOP rule).")] = 15.0,
+    no_depth_test: Annotated[bool, typer.Option("--no-depth-test",
+                                                help="Do not test against depth.")] = False,
+    frames: Annotated[str, typer.Option(help="Frames: indices, a:b[:step] ranges or "
+                                        "NNNN/NNNNNN keys, comma-separated.")] = "",
+    id_map: Annotated[Path | None, typer.Option(help="BOP obj_id -> spec name YAML (default: "
+                                                "shipped table, else spec ids).")] = None,
+    ycbv_compat: Annotated[bool, typer.Option(help="Also write the YCB-Video extension files "
+                                              "(-obj_part_label.png, -aff_label.png, "
+                                              "-meta.mat).")] = False,
+    workers: Annotated[int, typer.Option("--workers", "-j", help="Worker processes.",
+                                         min=1)] = 1,
+    resume: Annotated[bool, typer.Option(help="Continue a killed run in --out.")] = False,
+    mask_format: Annotated[MaskFormat, typer.Option(help="COCO segmentation format.")] = "rle",
+    skip_bad: Annotated[bool, typer.Option(help="Skip unusable frames (listed in "
+                                           "dataset.json) instead of stopping.")] = False,
+    renderer: Annotated[Literal["auto", "egl", "tiny"], typer.Option(
+        help="pybullet renderer.")] = "auto",
+) -> None:
+    """Affordance masks and object-part 6-DoF poses from a dataset's object poses."""
+    from datagen.paths import specs_dir
+    from datagen.poses.job import PfpConfig, run_parts_from_poses
+
+    target = out or Path("outputs") / f"{dataset.resolve().name}-parts"
+    try:
+        cfg = PfpConfig(dataset=str(dataset.resolve()), layout=layout, split=split,
+                        specs=str((specs or specs_dir()).resolve()),
+                        id_map=str(id_map.resolve()) if id_map else "", frames=frames,
+                        depth_test_mm=None if no_depth_test else depth_test,
+                        ycbv_compat=ycbv_compat, renderer=renderer)
+        manifest = run_parts_from_poses(cfg, target, workers, resume, mask_format, skip_bad,
+                                        _canonical(_command_line()))
+    except InputError as e:
+        raise _fail(e) from None
+    sm, c = manifest["summary"], manifest["counts"]
+    err.print(f"wrote {target}: {sm['frames_labelled']} frames labelled, "
+              f"{sm['frames_skipped']} skipped, {c['visible_instances']} visible instances, "
+              f"{sum(c['parts'].values())} part masks ({manifest['run']['items_per_s']} "
+              "frames/s)")
+
+
+@app.command("sample-dataset")
+def sample_dataset(
+    out: Annotated[Path, typer.Argument(help="Folder to create.")],
+    layout: Annotated[Literal["ycbv", "bop"], typer.Option(help="Dataset layout.")] = "ycbv",
+    objects: Annotated[str, typer.Option(help="Comma-separated spec names.")] =
+        "mallet,spatula,screwdriver",
+    scenes: Annotated[int, typer.Option(help="Videos (YCB-Video) or scenes (BOP).",
+                                        min=1)] = 2,
+    frames: Annotated[int, typer.Option(help="Frames per scene.", min=1)] = 3,
+    specs: Annotated[Path | None, typer.Option(help="Folder of part specs.")] = None,
+    models: Annotated[list[Path] | None, typer.Option("--models", help="Extra folder to find "
+                                                      "meshes in (repeatable).")] = None,
+    seed: Annotated[int, typer.Option(help="Random seed.")] = 0,
+) -> None:
+    """Write a small YCB-Video- or BOP-layout dataset with known poses and an unmodelled
+    occluder, rendered from meshes (to try parts-from-poses without downloading data)."""
+    from datagen.sample_data import make_sample
+
+    try:
+        make_sample(out, layout, [o for o in objects.split(",") if o], scenes, frames, seed,
+                    specs=specs, models_dirs=models or [])
+    except InputError as e:
+        raise _fail(e) from None
+    err.print(f"wrote {out} ({layout} layout, {scenes * frames} frames)")
+
+
 def _resolution(text: str) -> tuple[int, int]:
     try:
         w, h = (int(v) for v in text.lower().split("x"))

@@ -17,10 +17,10 @@ from datagen.errors import InputError
 from datagen.geometry.camera import Camera
 from datagen.geometry.se3 import make_T, random_rotation
 from datagen.io import bop
-from datagen.io.dataset import finish
+from datagen.io.dataset import catalog_of, finish, specs_info
 from datagen.io.masks import write_png
 from datagen.io.records import frame_record
-from datagen.labels.instances import instance_labels
+from datagen.labels.instances import Amodal, instance_labels
 from datagen.paths import specs_dir
 from datagen.render.pybullet_backend import Light, Renderer
 from datagen.run.runner import Job, LocalBackend, run_job
@@ -113,7 +113,8 @@ def work(ctx: Context, index: int, rng: np.random.Generator) -> dict:
     light = Light(direction=tuple(d / np.linalg.norm(d) + [0, 0, 1.0]),
                   ambient=float(rng.uniform(0.4, 0.7)), diffuse=float(rng.uniform(0.3, 0.6)))
     out, alone = ctx.renderer.render_instances(cam, models, poses, light, amodal=True)
-    labels = instance_labels(out, models, poses, alone)
+    amodal = [Amodal.from_render(a, len(m.parts)) for a, m in zip(alone, models, strict=True)]
+    labels = instance_labels(out, models, poses, amodal)
     scene_id, im_id = divmod(index, cfg.images_per_scene)
     files = bop.frame_paths(SPLIT, scene_id, im_id)
     root = ctx.out
@@ -131,7 +132,8 @@ def run_demo(cfg: DemoConfig, out: Path, seed: int, workers: int = 1, resume: bo
                       "mask_format": mask_format},
               setup=setup, work=work)
     records, stats = run_job(job, LocalBackend(workers), resume)
-    manifest = finish(Path(out), records, list(models.values()), command, seed,
+    ms = list(models.values())
+    manifest = finish(Path(out), records, catalog_of(ms), specs_info(ms), command, seed,
                       cfg.model_dump(mode="json"), SPLIT, mask_format)  # type: ignore[arg-type]
     manifest["run"] = stats
     return manifest

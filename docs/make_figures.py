@@ -1,6 +1,9 @@
-"""Regenerate the pictures in docs/ from a demo dataset.
+"""Regenerate the pictures in docs/ from a demo dataset and a parts-from-poses run.
 
     .venv/bin/datagen demo --out outputs/demo && .venv/bin/python docs/make_figures.py outputs/demo
+    .venv/bin/datagen sample-dataset outputs/sample-ycbv
+    .venv/bin/datagen parts-from-poses outputs/sample-ycbv --out outputs/sample-ycbv-parts
+    .venv/bin/python docs/make_figures.py --pfp outputs/sample-ycbv outputs/sample-ycbv-parts
 """
 
 from __future__ import annotations
@@ -47,5 +50,26 @@ def main(root: Path) -> None:
     cv2.imwrite(str(DOCS / "images" / "label_images.png"), grid(tiles, 3)[..., ::-1])
 
 
+def parts_from_poses(dataset: Path, root: Path) -> None:
+    """RGB | the dataset's label.png | parts.json | affordances.json, two frames."""
+    views = {v: json.loads((root / f"coco/{v}.json").read_text())
+             for v in ("parts", "affordances")}
+    tiles = []
+    for image in views["parts"]["images"][:2]:
+        rgb = cv2.imread(str(dataset / image["file_name"]))[..., ::-1]
+        label = cv2.imread(str(dataset / image["file_name"].replace("-color", "-label")),
+                           cv2.IMREAD_UNCHANGED)
+        lab = cv2.applyColorMap((label * 70 % 255).astype(np.uint8), cv2.COLORMAP_JET)[..., ::-1]
+        lab = np.where((label > 0)[..., None], lab, 255).astype(np.uint8)
+        tiles += [rgb, lab] + [coco_overlay(rgb, views[v], image["id"]) for v in views]
+    tiles = [cv2.resize(t, (400, 300), interpolation=cv2.INTER_AREA) for t in tiles]
+    for k, title in enumerate(["RGB", "dataset -label.png", "parts.json", "affordances.json"]):
+        cv2.putText(tiles[k], title, (8, 22), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (0, 0, 0), 2)
+    cv2.imwrite(str(DOCS / "images" / "parts_from_poses.png"), grid(tiles, 4)[..., ::-1])
+
+
 if __name__ == "__main__":
-    main(Path(sys.argv[1] if len(sys.argv) > 1 else "outputs/demo"))
+    if sys.argv[1:2] == ["--pfp"]:
+        parts_from_poses(Path(sys.argv[2]), Path(sys.argv[3]))
+    else:
+        main(Path(sys.argv[1] if len(sys.argv) > 1 else "outputs/demo"))

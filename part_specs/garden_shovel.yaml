@@ -9,7 +9,7 @@ parts:
     id: 1
     affordance: grasp
     color: [0.20, 0.50, 0.25]
-    select: {coords: object, halfspace: {axis: x, below: 0.0151}}
+    select: {halfspace: {axis: x, below: 0.548710}}  # x = 0.0151 m
   - name: blade
     id: 2
     affordance: scoop

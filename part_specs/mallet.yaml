@@ -9,7 +9,7 @@ parts:
     id: 1
     affordance: grasp
     color: [0.80, 0.62, 0.40]
-    select: {coords: object, halfspace: {axis: x, below: 0.093}}
+    select: {halfspace: {axis: x, below: 0.795990}}  # x = 0.093 m
   - name: head
     id: 2
     affordance: pound

@@ -10,7 +10,7 @@ parts:
     id: 1
     affordance: grasp
     color: [0.85, 0.20, 0.15]
-    select: {coords: object, halfspace: {axis: x, below: -0.004}}
+    select: {halfspace: {axis: x, below: 0.480788}}  # x = -0.004 m
   - name: shaft
     id: 2
     affordance: screw

@@ -9,7 +9,7 @@ parts:
     id: 1
     affordance: grasp
     color: [0.15, 0.15, 0.15]
-    select: {coords: object, halfspace: {axis: x, below: 0.0551}}
+    select: {halfspace: {axis: x, below: 0.666768}}  # x = 0.0551 m
   - name: blade
     id: 2
     affordance: support

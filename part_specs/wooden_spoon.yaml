@@ -9,7 +9,7 @@ parts:
     id: 1
     affordance: grasp
     color: [0.78, 0.60, 0.38]
-    select: {coords: object, halfspace: {axis: x, below: 0.075}}
+    select: {halfspace: {axis: x, below: 0.758442}}  # x = 0.075 m
   - name: bowl
     id: 2
     affordance: scoop

@@ -83,3 +83,4 @@ def test_ray_distance_is_longer_off_axis():
     d = depth_to_ray_distance(np.ones((20, 20)), K)
     assert d[10, 10] == pytest.approx(np.linalg.norm(pixel_rays(K, 20, 20)[10, 10]))
     assert d[0, 0] > d[10, 10] >= 1.0
+

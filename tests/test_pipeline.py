@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import contextlib
-import hashlib
 import io
 import json
 import os
@@ -15,24 +14,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from helpers import gt_as_detections_ap, tree_digest
 from pycocotools.coco import COCO
-from pycocotools.cocoeval import COCOeval
 
 from datagen.demo import DemoConfig, run_demo
 from datagen.io.masks import decode_segmentation
 from datagen.io.validate import validate
 
 SMALL = dict(images=4, width=160, height=120, intrinsics=(160.0, 160.0, 79.5, 59.5))
-
-
-def tree_digest(root: Path) -> dict[str, str]:
-    """sha256 of every dataset file (the run log and done records excluded)."""
-    out = {}
-    for p in sorted(root.rglob("*")):
-        rel = p.relative_to(root).as_posix()
-        if p.is_file() and not rel.startswith(".done"):
-            out[rel] = hashlib.sha256(p.read_bytes()).hexdigest()
-    return out
 
 
 @pytest.fixture(scope="module")
@@ -76,16 +65,7 @@ def test_depth_agrees_with_pose(demo_out):
 
 @pytest.mark.parametrize("view", ["objects", "parts", "affordances"])
 def test_cocoeval_ground_truth_as_detections_scores_one(demo_out, view):
-    with contextlib.redirect_stdout(io.StringIO()):
-        gt = COCO(str(demo_out / f"coco/{view}.json"))
-        dets = [{"image_id": a["image_id"], "category_id": a["category_id"],
-                 "segmentation": a["segmentation"], "score": 1.0, "bbox": a["bbox"]}
-                for a in gt.dataset["annotations"]]
-        ev = COCOeval(gt, gt.loadRes(dets), "segm")
-        ev.evaluate()
-        ev.accumulate()
-        ev.summarize()
-    assert ev.stats[0] == pytest.approx(1.0)
+    assert gt_as_detections_ap(demo_out / f"coco/{view}.json") == pytest.approx(1.0)
 
 
 def test_polygon_format_loads(tmp_path):

@@ -36,25 +36,41 @@ def frame_paths(split: str, scene_id: int, im_id: int, rgb_ext: str = "png") -> 
             "affordance_label": f"{base}/affordance_label/{im_id:06d}.png"}
 
 
+def label_images(labels: Sequence[InstanceLabel],
+                 shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
+    """(part_label uint16, affordance_label uint8) of one frame; 0 = background."""
+    part_img = np.zeros(shape, np.uint16)
+    aff_img = np.zeros(shape, np.uint8)
+    for gt, lab in enumerate(labels):
+        for p in lab.parts:
+            if not p.px or p.bbox is None:
+                continue
+            x, y, w, h = p.bbox
+            m = p.mask[y:y + h, x:x + w]
+            part_img[y:y + h, x:x + w][m] = PART_LABEL_STRIDE * (gt + 1) + p.part_id
+            aff_img[y:y + h, x:x + w][m] = p.affordance_id
+    return part_img, aff_img
+
+
+def write_label_images(root: Path, labels: Sequence[InstanceLabel], shape: tuple[int, int],
+                       files: dict[str, str]) -> None:
+    part_img, aff_img = label_images(labels, shape)
+    write_png(Path(root) / files["part_label"], part_img)
+    write_png(Path(root) / files["affordance_label"], aff_img)
+
+
 def write_frame_images(root: Path, split: str, scene_id: int, im_id: int,
                        labels: Sequence[InstanceLabel], depth_m: np.ndarray | None,
                        depth_scale: float, files: dict[str, str]) -> None:
     """Masks, label images and depth of one frame (RGB is written by the caller)."""
     sd = scene_dir(root, split, scene_id)
-    h, w = labels[0].mask.shape if labels else (0, 0)
-    part_img = np.zeros((h, w), np.uint16)
-    aff_img = np.zeros((h, w), np.uint8)
     for gt, lab in enumerate(labels):
-        amodal = lab.amodal if lab.amodal is not None else lab.mask
+        amodal = lab.amodal.mask if lab.amodal is not None else lab.mask
         write_png(sd / "mask" / f"{im_id:06d}_{gt:06d}.png", amodal.astype(np.uint8) * 255)
         write_png(sd / "mask_visib" / f"{im_id:06d}_{gt:06d}.png",
                   lab.mask.astype(np.uint8) * 255)
-        for p in lab.parts:
-            part_img[p.mask] = PART_LABEL_STRIDE * (gt + 1) + p.part_id
-            aff_img[p.mask] = p.affordance_id
     if labels:
-        write_png(Path(root) / files["part_label"], part_img)
-        write_png(Path(root) / files["affordance_label"], aff_img)
+        write_label_images(root, labels, labels[0].mask.shape, files)
     if depth_m is not None:
         mm = np.round(depth_m * 1000.0 / depth_scale)
         write_png(Path(root) / files["depth"], np.clip(mm, 0, 65535).astype(np.uint16))
@@ -65,8 +81,12 @@ def _R_t_mm(T: list[list[float]]) -> tuple[list[float], list[float]]:
     return [float(x) for x in A[:3, :3].reshape(9)], [float(x) * 1000.0 for x in A[:3, 3]]
 
 
-def write_scene_files(root: Path, split: str, records: Sequence[dict]) -> list[Path]:
-    """scene_camera / scene_gt / scene_gt_info / scene_gt_parts for every scene in `records`."""
+SCENE_FILES = ("scene_camera", "scene_gt", "scene_gt_info", "scene_gt_parts")
+
+
+def write_scene_files(root: Path, split: str, records: Sequence[dict],
+                      names: Sequence[str] = SCENE_FILES) -> list[Path]:
+    """The scene files `names` (default: all four) for every scene in `records`."""
     by_scene: dict[int, list[dict]] = defaultdict(list)
     for r in records:
         by_scene[r["scene_id"]].append(r)
@@ -104,6 +124,8 @@ def write_scene_files(root: Path, split: str, records: Sequence[dict]) -> list[P
         sd = scene_dir(root, split, sid)
         for name, data in (("scene_camera", cam), ("scene_gt", gt), ("scene_gt_info", info),
                            ("scene_gt_parts", parts)):
+            if name not in names:
+                continue
             p = sd / f"{name}.json"
             atomic_write_text(p, json.dumps(data, indent=1, sort_keys=True))
             written.append(p)

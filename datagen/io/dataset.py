@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import platform
 import sys
 from collections import Counter
@@ -53,23 +54,42 @@ def tool_info(command: str, seed: int | None) -> dict:
             "command": command, "seed": seed, "url": "", "year": 2026, "contributor": "datagen"}
 
 
-def finish(out: Path, records: Sequence[dict], models: Sequence[ObjectModel], command: str,
-           seed: int | None, config: dict, split: str, mask_format: coco.MaskFormat = "rle",
-           extra: dict | None = None) -> dict:
-    """Write coco/*.json, the BOP scene files and dataset.json; return the manifest."""
+def specs_info(models: Sequence[ObjectModel]) -> dict:
+    return {m.name: {"id": m.id, "spec": str(m.spec_path.name), "digest": m.digest}
+            for m in models}
+
+
+def finish(out: Path, records: Sequence[dict], catalog: Sequence[coco.CatalogEntry],
+           specs: dict, command: str, seed: int | None, config: dict, split: str,
+           mask_format: coco.MaskFormat = "rle",
+           extra: dict | None = None, scene_files: Sequence[str] = bop.SCENE_FILES,
+           image_root: Path | None = None) -> dict:
+    """Write coco/*.json, the BOP scene files and dataset.json; return the manifest.
+
+    Records with a "skipped" reason are left out of every file and listed in the manifest.
+    `image_root`: where COCO `file_name`s point (default: `out` itself).
+    """
+    out = Path(out)
+    kept = [r for r in records if "skipped" not in r]
+    skipped = [{"index": r["index"], "frame": r.get("frame"), "reason": r["skipped"]}
+               for r in records if "skipped" in r]
     info = tool_info(command, seed)
-    coco.write_views(out, coco.build_views(records, catalog_of(models), info, mask_format))
-    bop.write_scene_files(out, split, records)
+    coco.write_views(out, coco.build_views(kept, catalog, info, mask_format))
+    if scene_files:
+        bop.write_scene_files(out, split, kept, scene_files)
     manifest = {
         "tool": "datagen", "version": __version__, "command": command, "seed": seed,
         "python": sys.version.split()[0], "platform": platform.system(),
         "config": config,
-        "specs": {m.name: {"id": m.id, "spec": str(m.spec_path.name), "digest": m.digest}
-                  for m in models},
-        "counts": counts(records),
+        "specs": specs,
+        "counts": counts(kept),
+        "skipped": skipped,
         "files": {"coco": ["coco/objects.json", "coco/parts.json", "coco/affordances.json"],
-                  "bop_split": split},
+                  "bop_split": split if scene_files else None},
         **(extra or {}),
     }
-    atomic_write_text(Path(out) / "dataset.json", json.dumps(manifest, indent=2, sort_keys=True))
+    if image_root is not None:
+        manifest["image_root"] = os.path.relpath(Path(image_root).resolve(), out.resolve())
+        manifest["image_root_abs"] = str(Path(image_root).resolve())
+    atomic_write_text(out / "dataset.json", json.dumps(manifest, indent=2, sort_keys=True))
     return manifest

@@ -18,6 +18,31 @@ def encode_rle(mask: np.ndarray) -> dict:
             "counts": rle["counts"].decode("ascii")}
 
 
+def encode_rle_box(crop: np.ndarray, x: int, y: int, height: int, width: int) -> dict:
+    """`encode_rle` of a (height, width) mask that is zero outside `crop`, whose top-left
+    pixel is at column x, row y — without building the full mask. COCO RLE runs go down
+    each column: only the crop's columns (full height) are scanned."""
+    hc, wc = crop.shape
+    strip = np.zeros((wc, height), np.int8)  # row k = image column x + k
+    strip[:, y:y + hc] = crop.T
+    change = np.flatnonzero(np.diff(strip.ravel(), prepend=0, append=0))
+    starts, ends = change[0::2] + x * height, change[1::2] + x * height  # runs of ones
+    total = height * width
+    if len(starts) == 0:
+        counts = [total]
+    else:
+        runs = np.empty(2 * len(starts) + 1, np.int64)  # zeros, ones, zeros, ..., zeros
+        runs[0] = starts[0]
+        runs[1:-1:2] = ends - starts
+        runs[2:-1:2] = starts[1:] - ends[:-1]
+        runs[-1] = total - ends[-1]
+        counts = runs.tolist()
+        if counts[-1] == 0:
+            counts.pop()
+    rle = mask_util.frPyObjects({"size": [height, width], "counts": counts}, height, width)
+    return {"size": [int(height), int(width)], "counts": rle["counts"].decode("ascii")}
+
+
 def decode_segmentation(seg: dict | list, height: int, width: int) -> np.ndarray:
     """bool (H, W) mask from COCO RLE (str or list counts) or polygons."""
     if isinstance(seg, list):
@@ -36,35 +61,42 @@ def rle_area_bbox(rle: dict) -> tuple[int, list[float]]:
 
 
 def mask_to_polygons(mask: np.ndarray) -> list[list[float]]:
-    """Outer contours as COCO polygons; drops those under 3 points (a 4-number list would be
-    read as a box, and < 3 points are discarded by detectron2 and mmdet)."""
+    """Outer contours as COCO polygons (vertices at pixel centres). Degenerate contours —
+    under 3 points or under one pixel of area: one-pixel-wide lines and dots, which
+    rasterize to nothing (and a 4-number list would be read as a box) — become the box
+    around their pixels."""
     contours, _ = cv2.findContours(mask.astype(np.uint8), cv2.RETR_EXTERNAL,
                                    cv2.CHAIN_APPROX_SIMPLE)
     polys = []
     for c in contours:
-        if len(c) >= 3:
-            polys.append([float(x) for x in c.reshape(-1)])
+        pts = c.reshape(-1, 2)
+        if len(pts) >= 3 and cv2.contourArea(c) >= 1.0:
+            polys.append([float(x) for x in pts.reshape(-1)])
+        else:
+            (x0, y0), (x1, y1) = pts.min(0) - 0.5, pts.max(0) + 0.5
+            polys.append([float(v) for v in (x0, y0, x1, y0, x1, y1, x0, y1)])
     return polys
 
 
 def bbox_xywh(mask: np.ndarray) -> list[int]:
     """Tight [x, y, w, h] in pixels (BOP convention); [-1, -1, -1, -1] for an empty mask."""
-    ys, xs = np.nonzero(mask)
-    if len(xs) == 0:
+    rows, cols = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
+    if len(rows) == 0:
         return [-1, -1, -1, -1]
-    return [int(xs.min()), int(ys.min()), int(xs.max() - xs.min() + 1),
-            int(ys.max() - ys.min() + 1)]
+    return [int(cols[0]), int(rows[0]), int(cols[-1] - cols[0] + 1),
+            int(rows[-1] - rows[0] + 1)]
 
 
 def write_png(path: Path, img: np.ndarray) -> None:
-    ok, buf = cv2.imencode(".png", img)
+    ok, buf = cv2.imencode(".png", np.ascontiguousarray(img))
     if not ok:
         raise RuntimeError(f"PNG encoding failed for {path}")
     atomic_write_bytes(path, buf.tobytes())
 
 
 def write_jpg(path: Path, img: np.ndarray, quality: int = 95) -> None:
-    ok, buf = cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, quality])
+    ok, buf = cv2.imencode(".jpg", np.ascontiguousarray(img),
+                           [cv2.IMWRITE_JPEG_QUALITY, quality])
     if not ok:
         raise RuntimeError(f"JPEG encoding failed for {path}")
     atomic_write_bytes(path, buf.tobytes())

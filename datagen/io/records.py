@@ -11,7 +11,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from datagen.io.masks import bbox_xywh, encode_rle
+from datagen.io.masks import encode_rle_box
 from datagen.labels.instances import InstanceLabel
 
 
@@ -19,18 +19,27 @@ def pose_list(T: np.ndarray) -> list[list[float]]:
     return [[float(x) for x in row] for row in np.asarray(T)]
 
 
+def _rle(mask: np.ndarray, bbox: list[int] | None) -> dict:
+    """RLE of a mask whose tight box is known (only that box is scanned)."""
+    h, w = mask.shape
+    if bbox is None or bbox[2] <= 0:
+        return encode_rle_box(np.zeros((0, 0), bool), 0, 0, h, w)
+    x, y, bw, bh = bbox
+    return encode_rle_box(mask[y:y + bh, x:x + bw], x, y, h, w)
+
+
 def instance_record(lab: InstanceLabel) -> dict:
-    amodal = lab.amodal if lab.amodal is not None else lab.mask
+    known = lab.amodal is not None
     return {
         "obj_id": lab.obj_id,
         "obj_name": lab.obj_name,
         "T_cam_obj": pose_list(lab.T_cam_obj),
-        "px_count_all": int(amodal.sum()),
-        "px_count_visib": int(lab.mask.sum()),
-        "visib_fract": lab.visib_fract if lab.amodal is not None else None,
-        "bbox_obj": bbox_xywh(amodal),
-        "bbox_visib": bbox_xywh(lab.mask),
-        "mask": encode_rle(lab.mask),
+        "px_count_all": lab.px_all if known else lab.px,
+        "px_count_visib": lab.px,
+        "visib_fract": lab.visib_fract if known else None,
+        "bbox_obj": lab.amodal.bbox if lab.amodal is not None else lab.bbox,
+        "bbox_visib": lab.bbox,
+        "mask": _rle(lab.mask, lab.bbox),
         "parts": [
             {
                 "part_id": p.part_id,
@@ -38,9 +47,9 @@ def instance_record(lab: InstanceLabel) -> dict:
                 "affordance_id": p.affordance_id,
                 "T_cam_part": pose_list(p.T_cam_part),
                 "px_count_all": p.px_count_all,
-                "px_count_visib": int(p.mask.sum()),
-                "visib_fract": p.visib_fract if lab.amodal is not None else None,
-                "mask": encode_rle(p.mask),
+                "px_count_visib": p.px,
+                "visib_fract": p.visib_fract if known else None,
+                "mask": _rle(p.mask, p.bbox),
             }
             for p in lab.parts
         ],

@@ -11,6 +11,7 @@ import numpy as np
 
 from datagen.errors import InputError
 from datagen.geometry.se3 import check_pose
+from datagen.io.bop import PART_LABEL_STRIDE
 from datagen.io.masks import decode_segmentation, image_size
 
 VIEWS = ("objects", "parts", "affordances")
@@ -41,7 +42,8 @@ def _pose(T: list, where: str, rep: Report) -> None:
     rep.check(problem is None, "pose", f"{where}: {problem}")
 
 
-def _check_coco(root: Path, view: str, data: dict, rep: Report) -> dict[int, dict]:
+def _check_coco(root: Path, view: str, data: dict, rep: Report,
+                image_root: Path | None = None) -> dict[int, dict]:
     f = f"coco/{view}.json"
     for key in ("info", "licenses", "images", "annotations", "categories"):
         rep.check(key in data, "coco-structure", f"{f}: missing key {key!r}")
@@ -51,7 +53,7 @@ def _check_coco(root: Path, view: str, data: dict, rep: Report) -> dict[int, dic
     cats = {c["id"] for c in data.get("categories", [])}
     rep.check(all(c >= 1 for c in cats), "ids", f"{f}: category id < 1")
     for im in images.values():
-        p = root / im["file_name"]
+        p = (image_root or root) / im["file_name"]
         if not p.exists():
             rep.check(False, "files", f"{f}: image {im['id']} file missing: {im['file_name']}")
             continue
@@ -135,6 +137,20 @@ def _check_parts_vs_objects(objs: dict, parts: dict, affs: dict, rep: Report) ->
 
 
 def _check_bop(root: Path, rep: Report) -> int:
+    for p in sorted(root.glob("*/*/scene_gt_parts.json")):
+        rel = p.relative_to(root)
+        try:
+            gtp = json.loads(p.read_text())
+        except (OSError, json.JSONDecodeError) as e:
+            rep.check(False, "bop", f"{rel}: {e}")
+            continue
+        for im, insts in gtp.items():
+            for k, inst in enumerate(insts):
+                for part in inst["parts"]:
+                    T = np.eye(4)
+                    T[:3, :3] = np.asarray(part["cam_R_m2c"]).reshape(3, 3)
+                    T[:3, 3] = np.asarray(part["cam_t_m2c"]) / 1000.0
+                    _pose(T.tolist(), f"{rel} im {im} gt {k} part {part['part_id']}", rep)
     scenes = sorted(p.parent for p in root.glob("*/*/scene_gt.json"))
     for sd in scenes:
         rel = sd.relative_to(root)
@@ -167,6 +183,55 @@ def _check_bop(root: Path, rep: Report) -> int:
     return len(scenes)
 
 
+def _check_label_images(root: Path, images: list[dict], parts: dict, affs: dict,
+                        rep: Report) -> None:
+    """Each image's part_label / affordance_label PNG equals what its COCO masks say."""
+    by_image: dict[int, list[dict]] = defaultdict(list)
+    for p in parts.values():
+        by_image[p["image_id"]].append(p)
+    affs_by_image: dict[int, list[dict]] = defaultdict(list)
+    for a in affs.values():
+        affs_by_image[a["image_id"]].append(a)
+    for im in images:
+        for role, anns, value in (
+                ("part_label", by_image[im["id"]],
+                 lambda a: PART_LABEL_STRIDE * (a["instance_id"] + 1) + a["part_id"]),
+                ("affordance_label", affs_by_image[im["id"]], lambda a: a["affordance_id"])):
+            rel = im.get(f"{role}_file")
+            if rel is None or any(not isinstance(a["segmentation"], dict) for a in anns):
+                continue
+            img = cv2.imread(str(root / rel), cv2.IMREAD_UNCHANGED)
+            if img is None:
+                rep.check(False, "files", f"{rel}: missing or unreadable")
+                continue
+            expected = np.zeros((im["height"], im["width"]), np.int64)
+            for a in anns:
+                expected[a["_mask"]] = value(a)
+            rep.check(img.shape == expected.shape and bool((img == expected).all()), "labels",
+                      f"{rel}: pixels disagree with coco/{role.split('_')[0]}s.json "
+                      f"(image {im['id']})")
+
+
+def image_root_of(root: Path, rep: Report) -> Path:
+    """Where COCO file_names point: dataset.json's image_root (relative, then absolute)."""
+    manifest = root / "dataset.json"
+    if not manifest.exists():
+        return root
+    try:
+        m = json.loads(manifest.read_text())
+    except json.JSONDecodeError as e:
+        rep.check(False, "manifest", f"dataset.json: invalid JSON ({e})")
+        return root
+    if "image_root" not in m:
+        return root
+    for cand in (root / m["image_root"], Path(m.get("image_root_abs", ""))):
+        if cand.is_dir():
+            return cand
+    rep.check(False, "files", f"dataset.json: image root {m['image_root']} (or "
+              f"{m.get('image_root_abs')}) not found")
+    return root
+
+
 def validate(root: Path) -> Report:
     """Check a dataset folder (COCO views under coco/, BOP scenes under <split>/<scene>/)."""
     root = Path(root)
@@ -174,20 +239,24 @@ def validate(root: Path) -> Report:
         raise InputError("dataset folder not found", root)
     views = {v: root / "coco" / f"{v}.json" for v in VIEWS
              if (root / "coco" / f"{v}.json").exists()}
-    scenes = list(root.glob("*/*/scene_gt.json"))
+    scenes = list(root.glob("*/*/scene_gt.json")) + list(root.glob("*/*/scene_gt_parts.json"))
     if not views and not scenes:
         raise InputError("no coco/*.json and no BOP scenes (<split>/<scene>/scene_gt.json) "
                          "found: not a datagen output folder", root)
     rep = Report()
+    images_at = image_root_of(root, rep)
     loaded = {}
+    images: list[dict] = []
     for v, p in views.items():
         try:
             data = json.loads(p.read_text())
         except json.JSONDecodeError as e:
             rep.check(False, "coco-structure", f"coco/{v}.json: invalid JSON ({e})")
             continue
-        loaded[v] = _check_coco(root, v, data, rep)
+        loaded[v] = _check_coco(root, v, data, rep, images_at)
+        images = data.get("images", images)
     if {"objects", "parts", "affordances"} <= set(loaded):
         _check_parts_vs_objects(loaded["objects"], loaded["parts"], loaded["affordances"], rep)
+        _check_label_images(root, images, loaded["parts"], loaded["affordances"], rep)
     _check_bop(root, rep)
     return rep

@@ -34,13 +34,17 @@ _LINK_SHIFT = 24  # ER_SEGMENTATION_MASK_OBJECT_AND_LINKINDEX: body + ((link + 1
 
 
 @contextlib.contextmanager
-def quiet_fds() -> Iterator[None]:
-    """Silence C-level stdout/stderr (pybullet and the EGL plugin print banners)."""
+def quiet_fds(capture: list[str] | None = None) -> Iterator[None]:
+    """Silence C-level stdout/stderr (pybullet and the EGL plugin print banners); with
+    `capture`, what was printed is appended to it."""
+    import tempfile
+
     saved = [os.dup(1), os.dup(2)]
-    devnull = os.open(os.devnull, os.O_WRONLY)
+    sink = tempfile.TemporaryFile() if capture is not None else None
+    target = sink.fileno() if sink is not None else os.open(os.devnull, os.O_WRONLY)
     try:
-        os.dup2(devnull, 1)
-        os.dup2(devnull, 2)
+        os.dup2(target, 1)
+        os.dup2(target, 2)
         yield
     finally:
         import ctypes
@@ -48,8 +52,20 @@ def quiet_fds() -> Iterator[None]:
         ctypes.CDLL(None).fflush(None)  # C stdio buffers would print after we restore fds
         os.dup2(saved[0], 1)
         os.dup2(saved[1], 2)
-        for fd in (*saved, devnull):
+        for fd in saved:
             os.close(fd)
+        if sink is not None:
+            assert capture is not None
+            sink.seek(0)
+            capture.append(sink.read().decode(errors="replace"))
+            sink.close()
+        else:
+            os.close(target)
+
+
+#: GL_RENDERER names of Mesa's CPU rasterizers: there TinyRenderer is faster and
+#: single-threaded (so worker processes scale), and "auto" prefers it
+SOFTWARE_GL = ("llvmpipe", "softpipe", "swrast")
 
 
 def cache_dir() -> Path:
@@ -136,6 +152,7 @@ class Renderer:
     far: float = 10.0
     client: int = field(init=False, default=-1)
     used: str = field(init=False, default="")
+    gl_renderer: str = field(init=False, default="")  # EGL's GL_RENDERER, when probed
     _pool: dict[str, list[_Body]] = field(init=False, default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -145,36 +162,44 @@ class Renderer:
             self.client = p.connect(p.DIRECT)
         self.used = "tiny"
         if self.backend in ("auto", "egl"):
-            if self._load_egl() and self._egl_draws():
-                self.used = "egl"
+            banner: list[str] = []
+            if self._load_egl(banner) and self._egl_draws(banner):
+                self.gl_renderer = next((ln.split("=", 1)[1].strip() for ln in
+                                         "".join(banner).splitlines()
+                                         if ln.startswith("GL_RENDERER=")), "")
+                software = any(k in self.gl_renderer for k in SOFTWARE_GL)
+                if self.backend == "egl" or not software:
+                    self.used = "egl"
             elif self.backend == "egl":
                 raise RuntimeError("EGL renderer requested but the eglRenderer plugin failed")
-            else:
-                # a failed plugin may leave state behind: start from a clean client
+            if self.used == "tiny":
+                # start from a clean client (a failed or unused plugin may leave state behind)
                 with quiet_fds():
                     p.disconnect(self.client)
                     self.client = p.connect(p.DIRECT)
-        log.info("pybullet renderer: %s", self.used)
+        why = f" (EGL is {self.gl_renderer}, a CPU rasterizer)" if self.used == "tiny" and \
+            self.gl_renderer else ""
+        log.info("pybullet renderer: %s%s", self.used, why)
         atexit.register(self.close)
 
-    def _load_egl(self) -> bool:
+    def _load_egl(self, banner: list[str]) -> bool:
         spec = importlib.util.find_spec("eglRenderer")
         if spec is None or spec.origin is None:
             return False
-        with quiet_fds():
+        with quiet_fds(banner):
             plugin = self._p.loadPlugin(spec.origin, "_eglRendererPlugin",
                                         physicsClientId=self.client)
         return plugin >= 0
 
-    def _egl_draws(self) -> bool:
+    def _egl_draws(self, banner: list[str]) -> bool:
         """Self-test: a box in front of the camera must show up in the segmentation."""
         p = self._p
         vis = p.createVisualShape(p.GEOM_BOX, halfExtents=[0.1, 0.1, 0.1],
                                   physicsClientId=self.client)
         body = p.createMultiBody(baseVisualShapeIndex=vis, basePosition=[0, 0, 1],
                                  physicsClientId=self.client)
-        with quiet_fds():
-            out = self._raw_render(Camera.from_fxfy(8, 8, 3.5, 3.5, 8, 8), np.eye(4), Light())
+        out = self._raw_render(Camera.from_fxfy(8, 8, 3.5, 3.5, 8, 8), np.eye(4), Light(),
+                               banner)
         p.removeBody(body, physicsClientId=self.client)
         return bool((out[2] == body).any())
 
@@ -236,11 +261,12 @@ class Renderer:
                                                 physicsClientId=self.client)
 
     # -- rendering ------------------------------------------------------------------------
-    def _raw_render(self, cam: Camera, T_cam_world: np.ndarray, light: Light):
+    def _raw_render(self, cam: Camera, T_cam_world: np.ndarray, light: Light,
+                    capture: list[str] | None = None):
         p = self._p
         shift = TINY_SHIFT if self.used == "tiny" else (0.0, 0.0)
         proj = gl_projection(cam.K, cam.width, cam.height, self.near, self.far, shift)
-        with quiet_fds():  # the EGL plugin prints a banner whenever the buffer size changes
+        with quiet_fds(capture):  # the EGL plugin prints a banner when the buffer size changes
             _, _, rgba, zbuf, seg = p.getCameraImage(
                 cam.width, cam.height,
                 viewMatrix=to_gl_list(gl_view(T_cam_world)),
@@ -265,16 +291,17 @@ class Renderer:
         """Render the current scene; `uids[i]` becomes instance i + 1 in the output."""
         rgba, zbuf, seg = self._raw_render(cam, T_cam_world, light or Light())
         drawn = zbuf < 1.0
-        depth = np.where(drawn, zbuffer_to_depth(zbuf, self.near, self.far), 0.0)
-        body = np.where(seg >= 0, seg & ((1 << _LINK_SHIFT) - 1), -1)
-        link = np.where(seg >= 0, (seg >> _LINK_SHIFT) - 1, -1)
-        lut = np.zeros(max([*uids, int(body.max()), 0]) + 2, dtype=np.int32)
+        depth = np.zeros(zbuf.shape, np.float32)
+        depth[drawn] = zbuffer_to_depth(zbuf[drawn], self.near, self.far)
+        seg = seg.astype(np.int32, copy=False)
+        # seg = body + ((link + 1) << 24), or -1 where nothing is drawn
+        lut = np.zeros(max([*uids, 0]) + 2, dtype=np.int32)  # last entry: "not ours"
         for i, uid in enumerate(uids):
             lut[uid] = i + 1
-        instance = np.where(body >= 0, lut[body], 0)
-        part = np.where(instance > 0, link + 1, 0).astype(np.int32)
-        return RenderOutput(np.ascontiguousarray(rgba[..., :3]), depth.astype(np.float32),
-                            instance.astype(np.int32), part)
+        body = np.where(drawn, seg & ((1 << _LINK_SHIFT) - 1), len(lut) - 1)
+        instance = lut[np.minimum(body, len(lut) - 1)]
+        part = np.where(instance > 0, seg >> _LINK_SHIFT, 0).astype(np.int32)
+        return RenderOutput(rgba[..., :3], depth, instance, part)
 
     def render_instances(self, cam: Camera, models: Sequence[ObjectModel],
                          T_cam_objs: Sequence[np.ndarray], light: Light | None = None,

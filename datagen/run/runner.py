@@ -54,7 +54,10 @@ def item_rng(seed: int, index: int) -> np.random.Generator:
 
 
 def config_digest(config: dict) -> str:
-    return hashlib.sha256(json.dumps(config, sort_keys=True).encode()).hexdigest()[:16]
+    """Digest of the configuration; top-level keys starting with "_" are execution options
+    (e.g. whether bad frames are skipped) that may change between a kill and --resume."""
+    kept = {k: v for k, v in config.items() if not k.startswith("_")}
+    return hashlib.sha256(json.dumps(kept, sort_keys=True).encode()).hexdigest()[:16]
 
 
 def done_path(out: Path, index: int) -> Path:
@@ -107,15 +110,19 @@ class LocalBackend:
             return
         import multiprocessing as mp
 
-        with ProcessPoolExecutor(max_workers=self.workers, mp_context=mp.get_context("spawn"),
-                                 initializer=_init_worker, initargs=(job,)) as pool:
-            futures = {pool.submit(_do_item, i) for i in indices}
-            pending = futures
+        pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=mp.get_context("spawn"),
+                                   initializer=_init_worker, initargs=(job,))
+        try:
+            pending = {pool.submit(_do_item, i) for i in indices}
             while pending:
                 done, pending = wait(pending, return_when=FIRST_EXCEPTION, timeout=0.5)
                 for f in done:
                     f.result()  # re-raise a worker's error here
                     tick()
+        except BaseException:
+            pool.shutdown(wait=True, cancel_futures=True)  # stop at the first error
+            raise
+        pool.shutdown(wait=True)
 
 
 def pending_items(job: Job, resume: bool) -> list[int]:
@@ -177,7 +184,14 @@ def run_job(job: Job, backend: Backend, resume: bool = False) -> tuple[list[dict
     """Run every pending item, then return all records (item order) and run statistics."""
     todo = pending_items(job, resume)
     t0 = time.time()
-    tick, close = _progress(job.n_items, job.n_items - len(todo), job.name)
+    show, close = _progress(job.n_items, job.n_items - len(todo), job.name)
+    first: list[float] = []
+
+    def tick() -> None:
+        if not first:
+            first.append(time.time())
+        show()
+
     try:
         backend.run(job, todo, tick)
     finally:
@@ -185,4 +199,7 @@ def run_job(job: Job, backend: Backend, resume: bool = False) -> tuple[list[dict
     wall = time.time() - t0
     stats = {"items": job.n_items, "items_run": len(todo), "resumed": job.n_items - len(todo),
              "wall_s": round(wall, 3), "items_per_s": round(len(todo) / wall, 3) if wall else None}
+    if len(todo) > 1 and first and t0 + wall > first[0]:
+        # after the first item: excludes process start-up and model loading
+        stats["steady_items_per_s"] = round((len(todo) - 1) / (t0 + wall - first[0]), 3)
     return load_records(job.out, job.n_items), stats

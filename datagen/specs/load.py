@@ -256,10 +256,11 @@ def part_center_of_mass(part_mesh: trimesh.Trimesh) -> tuple[np.ndarray, str]:
     return (part_mesh.triangles_center * areas[:, None]).sum(0) / areas.sum(), "surface"
 
 
-def _digest(spec_path: Path, mesh_path: Path) -> str:
+def _digest(spec_path: Path, mesh_path: Path, scale: float) -> str:
     h = hashlib.sha256()
     h.update(spec_path.read_bytes())
     h.update(mesh_path.read_bytes())
+    h.update(repr(float(scale)).encode())
     return h.hexdigest()[:16]
 
 
@@ -285,5 +286,6 @@ def load_object(
         com, method = part_center_of_mass(pm)
         R = R_from_euler_deg(ps.rotation_deg) if ps.rotation_deg is not None else np.eye(3)
         parts.append(Part(ps, i, face_ids, pm, make_T(R, com), method))
-    return ObjectModel(spec, spec_path, mesh_path, mesh, parts, _digest(spec_path, mesh_path),
+    return ObjectModel(spec, spec_path, mesh_path, mesh, parts,
+                       _digest(spec_path, mesh_path, scale),
                        face_part)

@@ -1,0 +1,145 @@
+"""Benchmark `parts-from-poses`: frames/s for 1 and 2 workers against the bare render rate,
+and resident memory over a long run.
+
+A YCB-Video-layout dataset of 640x480 frames with 5 YCB-size objects (the real YCB meshes,
+~16k faces each, from ../shared/data/ycb_meshes when present; else the shipped tools) is
+generated once: `--distinct` rendered frames, hard-linked into as many videos as needed.
+
+    .venv/bin/python bench/parts_from_poses.py [--frames 300] [--rss-frames 2000]
+
+Prints: the bare getCameraImage rate of the same frames (same renderer, same meshes), the
+end-to-end rate for 1 and 2 workers and their ratios, and RSS samples of the 1-worker run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+from datagen.geometry.camera import Camera
+from datagen.poses.job import PfpConfig, prepare, run_parts_from_poses
+from datagen.poses.specmap import load_dataset_model
+from datagen.render.pybullet_backend import Light, Renderer
+from datagen.sample_data import make_sample
+
+REPO = Path(__file__).resolve().parent.parent
+YCB = REPO.parent / "shared" / "data" / "ycb_meshes"
+YCB_SPECS = ["035_power_drill", "006_mustard_bottle", "003_cracker_box", "005_tomato_soup_can",
+             "037_scissors"]
+TOOLS = ["mallet", "spatula", "wooden_spoon", "screwdriver", "garden_shovel"]
+
+
+def build_dataset(root: Path, distinct: int, total: int) -> None:
+    names = YCB_SPECS if YCB.is_dir() else TOOLS
+    # objects 0.7-1.0 m from the camera, as on the YCB-Video tables
+    make_sample(root, "ycbv", names, scenes=1, frames_per_scene=distinct, seed=0,
+                models_dirs=[YCB] if YCB.is_dir() else [], distance=(0.7, 1.0))
+    src = sorted((root / "data" / "0000").glob("*-meta.mat"))
+    keys = []
+    for i in range(total):
+        video, frame = divmod(i, distinct)
+        stem = src[frame].name.removesuffix("-meta.mat")
+        d = root / "data" / f"{video:04d}"
+        d.mkdir(parents=True, exist_ok=True)
+        if video:
+            for suffix in ("-meta.mat", "-color.png", "-depth.png", "-label.png"):
+                os.link(root / "data" / "0000" / f"{stem}{suffix}", d / f"{stem}{suffix}")
+        keys.append(f"{video:04d}/{stem}")
+    (root / "image_sets" / "bench.txt").write_text("".join(f"{k}\n" for k in keys))
+
+
+def bare_rate(cfg: PfpConfig, n: int) -> float:
+    """getCameraImage alone, on the same frames, meshes and renderer as the job."""
+    reader, frames, index = prepare(cfg)
+    r = Renderer(backend=cfg.renderer)
+    data = [reader.read(f) for f in frames[:min(n, 40)]]
+    models = {k: load_dataset_model(index, reader, k) for k in data[0].objects}
+    r.bodies_for([models[k] for k in data[0].objects])
+    t = time.perf_counter()
+    for i in range(n):
+        fr = data[i % len(data)]
+        uids = r.bodies_for([models[k] for k in fr.objects])
+        for uid, T in zip(uids, fr.poses, strict=True):
+            r.set_pose(uid, T)
+        r._raw_render(Camera(fr.K, fr.width, fr.height), np.eye(4), Light())
+    rate = n / (time.perf_counter() - t)
+    r.close()
+    return rate
+
+
+def rss_mb() -> float:
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
+
+
+def timed_run(cfg: PfpConfig, out: Path, workers: int, sample_rss: bool = False):
+    samples: list[tuple[float, float]] = []
+    stop = threading.Event()
+
+    def sampler() -> None:
+        t0 = time.time()
+        while not stop.wait(1.0):
+            samples.append((time.time() - t0, rss_mb()))
+
+    th = threading.Thread(target=sampler, daemon=True)
+    if sample_rss:
+        th.start()
+    man = run_parts_from_poses(cfg, out, workers=workers)
+    stop.set()
+    shutil.rmtree(out)
+    return man["run"], samples
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--frames", type=int, default=300, help="frames per throughput run")
+    ap.add_argument("--rss-frames", type=int, default=2000, help="frames of the memory run "
+                    "(0: skip)")
+    ap.add_argument("--distinct", type=int, default=40)
+    ap.add_argument("--renderer", default="auto", choices=["auto", "egl", "tiny"])
+    args = ap.parse_args()
+    tmp = Path(tempfile.mkdtemp(prefix="bench-pfp-"))
+    try:
+        ds = tmp / "ycbv"
+        build_dataset(ds, args.distinct, max(args.frames, args.rss_frames))
+        base = dict(dataset=str(ds), specs=str(REPO / "part_specs"), split="bench",
+                    renderer=args.renderer)
+        cfg = PfpConfig(**base, frames=f"0:{args.frames}")  # type: ignore[arg-type]
+        names = YCB_SPECS if YCB.is_dir() else TOOLS
+        print(f"objects: {', '.join(names)}; 640x480; renderer {args.renderer}; "
+              f"{os.cpu_count()} CPUs")
+        bare = bare_rate(cfg, args.frames)
+        print(f"bare getCameraImage           : {bare:6.1f} frames/s")
+        s1, _ = timed_run(cfg, tmp / "o1", 1)
+        s2, _ = timed_run(cfg, tmp / "o2", 2)
+        r1, r2 = s1["steady_items_per_s"], s2["steady_items_per_s"]
+        print(f"parts-from-poses, 1 worker    : {r1:6.1f} frames/s  ({r1 / bare:.2f} of bare)"
+              f"   [incl. start-up: {s1['items_per_s']:.1f}]")
+        print(f"parts-from-poses, 2 workers   : {r2:6.1f} frames/s  ({r2 / r1:.2f}x of 1 worker,"
+              f" {r2 / 2 / bare:.2f} of bare per worker)   [incl. start-up: "
+              f"{s2['items_per_s']:.1f}]")
+        if args.rss_frames:
+            cfg_rss = PfpConfig(**base, frames=f"0:{args.rss_frames}")  # type: ignore[arg-type]
+            st, samples = timed_run(cfg_rss, tmp / "o3", 1, sample_rss=True)
+            rate = st["steady_items_per_s"]
+            n = len(samples)
+            picks = [samples[int(n * q)] for q in (0.1, 0.25, 0.5, 0.75)] + [samples[-1]]
+            ref = picks[0][1]
+            print(f"memory, {args.rss_frames} frames, 1 worker ({rate:.1f} frames/s): RSS " +
+                  ", ".join(f"{mb:.0f} MB @ {t:.0f}s" for t, mb in picks) +
+                  f"; last vs 10 %: {100 * (picks[-1][1] - ref) / ref:+.1f} %")
+            print(f"estimate for YCB-Video (133,827 frames): {133827 / r2 / 3600:.1f} h with 2 "
+                  "workers")
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+if __name__ == "__main__":
+    main()

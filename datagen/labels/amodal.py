@@ -1,0 +1,114 @@
+"""Amodal extent of every object in a joint render, without rendering each object alone.
+
+A pixel belongs to object i's amodal mask when object i would be drawn there if it were
+alone. In the joint render that is known everywhere except where *another* object is drawn
+in front: background pixels cannot hold object i (it would have been drawn), and pixels where
+i is drawn are in its mask. So only the pixels of the other objects inside i's projected
+bounding box need a test — one ray each against i's mesh (open3d `RaycastingScene`, built
+once per model in the object frame). The hit face gives the part, so part counts include
+self-occlusion by the object's other parts, as in a render of the object alone.
+
+This costs a few thousand rays per frame instead of one extra render per object.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import cv2
+import numpy as np
+
+from datagen.geometry.camera import project
+from datagen.labels.instances import Amodal
+from datagen.render.pybullet_backend import RenderOutput
+from datagen.specs.load import ObjectModel
+
+
+class AmodalCompleter:
+    """Per-process cache of ray-casting scenes and hull vertices (one per loaded model)."""
+
+    def __init__(self) -> None:
+        self._scenes: dict[tuple[str, str], object] = {}
+        self._hulls: dict[tuple[str, str], np.ndarray] = {}
+
+    def _scene(self, model: ObjectModel):  # noqa: ANN202 - open3d type
+        key = (model.name, model.digest)
+        if key not in self._scenes:
+            import open3d as o3d
+
+            s = o3d.t.geometry.RaycastingScene()
+            s.add_triangles(o3d.core.Tensor(np.asarray(model.mesh.vertices, np.float32)),
+                            o3d.core.Tensor(np.asarray(model.mesh.faces, np.uint32)))
+            self._scenes[key] = s
+        return self._scenes[key]
+
+    def _hull(self, model: ObjectModel) -> np.ndarray:
+        """Vertices of the convex hull: their projection bounds the mesh's projection."""
+        key = (model.name, model.digest)
+        if key not in self._hulls:
+            try:
+                self._hulls[key] = np.asarray(model.mesh.convex_hull.vertices)
+            except Exception:  # degenerate (flat) meshes: fall back to every vertex
+                self._hulls[key] = np.asarray(model.mesh.vertices)
+        return self._hulls[key]
+
+    def _extent(self, model: ObjectModel, T: np.ndarray, K: np.ndarray, w: int, h: int
+                ) -> tuple[tuple[int, int, int, int], np.ndarray | None, float] | None:
+        """Where the mesh can project: pixel box (u0, v0, u1, v1) inclusive, a mask over that
+        box (the projected convex hull, dilated by a pixel; None = the whole box) and the
+        largest z. None when it misses the image."""
+        v = self._hull(model) @ T[:3, :3].T + T[:3, 3]
+        z_max = float(v[:, 2].max())
+        if (v[:, 2] <= 1e-6).any():  # crosses the camera plane: test the whole image
+            return (0, 0, w - 1, h - 1), None, z_max
+        uv = project(v, K)
+        u0, v0 = np.floor(uv.min(0)).astype(int) - 1
+        u1, v1 = np.ceil(uv.max(0)).astype(int) + 1
+        u0, v0, u1, v1 = int(max(u0, 0)), int(max(v0, 0)), int(min(u1, w - 1)), int(min(v1, h - 1))
+        if u0 > u1 or v0 > v1:
+            return None
+        poly = cv2.convexHull(np.round((uv - [u0, v0]) * 16).astype(np.int32))
+        region = np.zeros((v1 - v0 + 1, u1 - u0 + 1), np.uint8)
+        cv2.fillConvexPoly(region, poly, 1, cv2.LINE_8, 4)
+        region = cv2.dilate(region, np.ones((3, 3), np.uint8)) > 0
+        return (u0, v0, u1, v1), region, z_max
+
+    def complete(self, out: RenderOutput, models: Sequence[ObjectModel],
+                 T_cam_objs: Sequence[np.ndarray], K: np.ndarray) -> list[Amodal]:
+        """Amodal mask and per-part pixel counts of every instance of a joint render."""
+        import open3d as o3d
+
+        h, w = out.instance.shape
+        result = []
+        for i, (m, T) in enumerate(zip(models, T_cam_objs, strict=True)):
+            n = len(m.parts)
+            ext = self._extent(m, T, K, w, h)
+            if ext is None:
+                result.append(Amodal(np.zeros((0, 0), bool), (0, 0, 0, 0), (h, w),
+                                     np.zeros(n, np.int64)))
+                continue
+            (u0, v0, u1, v1), region, z_max = ext
+            inst = out.instance[v0:v1 + 1, u0:u1 + 1]
+            crop = inst == i + 1
+            counts = np.bincount(out.part[v0:v1 + 1, u0:u1 + 1][crop], minlength=n + 1)[1:]
+            counts = counts.astype(np.int64)
+            # another object drawn no farther than this one's far side may hide it
+            cand = (inst > 0) & ~crop & (out.depth[v0:v1 + 1, u0:u1 + 1] <= z_max)
+            if region is not None:
+                cand &= region
+            vs, us = np.nonzero(cand)
+            if len(us):
+                d = np.stack([(us + u0 - K[0, 2]) / K[0, 0], (vs + v0 - K[1, 2]) / K[1, 1],
+                              np.ones(len(us))], axis=1)
+                R, t = T[:3, :3], T[:3, 3]
+                origin = -R.T @ t  # camera centre in the object frame
+                rays = np.concatenate([np.broadcast_to(origin, d.shape), d @ R], axis=1)
+                # one thread: worker processes already use every core
+                hit = self._scene(m).cast_rays(o3d.core.Tensor(rays.astype(np.float32)),
+                                               nthreads=1)
+                ok = np.isfinite(hit["t_hit"].numpy())
+                faces = hit["primitive_ids"].numpy()[ok].astype(np.int64)
+                crop[vs[ok], us[ok]] = True
+                counts += np.bincount(m.face_part[faces], minlength=n)
+            result.append(Amodal(crop, (v0, v1 + 1, u0, u1 + 1), (h, w), counts))
+        return result

@@ -1,0 +1,348 @@
+"""`datagen parts-from-poses`: part masks, affordance masks and part poses from object poses.
+
+Per frame: render every object of the frame at its pose in one z-buffered pass (the frame's
+own K and size), with one link per part; keep a part pixel only where the dataset's own
+visible mask of that object agrees (YCB-Video -label.png, BOP mask_visib) and, optionally,
+where the rendered depth is not behind the measured depth by more than delta (BOP rule).
+Part poses are T_cam_part = T_cam_obj @ T_obj_part for every part, visible or not.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+import logging
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+from datagen.errors import InputError
+from datagen.geometry.camera import Camera, pixel_rays
+from datagen.io import bop
+from datagen.io.coco import CatalogEntry, part_categories
+from datagen.io.dataset import finish
+from datagen.io.masks import write_png
+from datagen.io.records import frame_record, pose_list
+from datagen.labels.amodal import AmodalCompleter
+from datagen.labels.instances import InstanceLabel, instance_labels
+from datagen.paths import atomic_write_bytes, atomic_write_text
+from datagen.poses.readers import FrameData, FrameRef, Reader, open_reader
+from datagen.poses.specmap import SpecIndex, load_dataset_model
+from datagen.render.pybullet_backend import Renderer
+from datagen.run.runner import Job, LocalBackend, run_job
+from datagen.specs.load import ObjectModel
+
+log = logging.getLogger(__name__)
+
+
+class PfpConfig(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    dataset: str  # absolute path
+    layout: Literal["auto", "ycbv", "bop"] = "auto"
+    split: str = ""
+    specs: str  # absolute path of the specs folder
+    id_map: str = ""
+    frames: str = ""  # selection (see select_frames); "" = all
+    depth_test_mm: float | None = Field(15.0, ge=0)
+    ycbv_compat: bool = False
+    renderer: Literal["auto", "egl", "tiny"] = "auto"
+
+
+def select_frames(refs: list[FrameRef], text: str) -> list[FrameRef]:
+    """`text`: comma-separated items, each an index, a Python range `a:b[:step]` into the
+    frame list, or a frame key such as `0048/000001`. Order and duplicates follow the list."""
+    if not text:
+        return refs
+    by_key = {r.key: i for i, r in enumerate(refs)}
+    chosen: set[int] = set()
+    for item in (t.strip() for t in text.split(",")):
+        if not item:
+            continue
+        try:
+            if "/" in item:
+                if item not in by_key:
+                    raise InputError(f"--frames: no frame {item!r} in the dataset")
+                chosen.add(by_key[item])
+            elif ":" in item:
+                bits = [int(b) if b else None for b in item.split(":")]
+                if len(bits) > 3:
+                    raise ValueError
+                chosen.update(range(len(refs))[slice(*bits)])
+            else:
+                i = int(item)
+                if not -len(refs) <= i < len(refs):
+                    raise InputError(f"--frames: index {i} outside 0..{len(refs) - 1}")
+                chosen.add(i % len(refs))
+        except ValueError:
+            raise InputError(f"--frames: cannot parse {item!r} (use indices, a:b[:step] or "
+                             "NNNN/NNNNNN keys)") from None
+    if not chosen:
+        raise InputError(f"--frames {text!r} selects no frames")
+    return [refs[i] for i in sorted(chosen)]
+
+
+def output_files(layout: str, split: str, ref: FrameRef) -> dict[str, str]:
+    """Per-frame output paths (relative to --out), mirroring the dataset tree."""
+    if layout == "ycbv":
+        b = f"data/{ref.key}"
+        return {"part_label": f"{b}-part_label.png",
+                "affordance_label": f"{b}-affordance_label.png",
+                "parts": f"{b}-parts.json",
+                "compat_obj_part_label": f"{b}-obj_part_label.png",
+                "compat_aff_label": f"{b}-aff_label.png",
+                "compat_meta": f"{b}-meta.mat"}
+    b = f"{split}/{ref.scene_id:06d}"
+    return {"part_label": f"{b}/part_label/{ref.im_id:06d}.png",
+            "affordance_label": f"{b}/affordance_label/{ref.im_id:06d}.png"}
+
+
+@dataclass
+class Context:
+    cfg: PfpConfig
+    out: Path
+    reader: Reader
+    frames: list[FrameRef]
+    index: SpecIndex
+    renderer: Renderer
+    completer: AmodalCompleter = field(default_factory=AmodalCompleter)
+    models: dict[str, ObjectModel] = field(default_factory=dict)
+    obj_part_ids: dict[tuple[int, int], int] = field(default_factory=dict)
+    skip_bad: bool = False
+    _rays: dict = field(default_factory=dict)
+
+    def model(self, key: str) -> ObjectModel:
+        if key not in self.models:
+            self.models[key] = load_dataset_model(self.index, self.reader, key)
+        return self.models[key]
+
+    def ray_norm(self, K: np.ndarray, w: int, h: int) -> np.ndarray:
+        """|ray| per pixel for z = 1: turns z differences into distances along the ray."""
+        k = (tuple(K.reshape(-1)), w, h)
+        if k not in self._rays:
+            self._rays = {k: np.linalg.norm(pixel_rays(K, w, h), axis=-1).astype(np.float32)}
+        return self._rays[k]
+
+
+def prepare(cfg: PfpConfig) -> tuple[Reader, list[FrameRef], SpecIndex]:
+    reader = open_reader(Path(cfg.dataset), cfg.layout, cfg.split)
+    frames = select_frames(reader.frames(), cfg.frames)
+    index = SpecIndex(Path(cfg.specs), reader.layout, Path(cfg.dataset).resolve().name,
+                      Path(cfg.id_map) if cfg.id_map else None)
+    return reader, frames, index
+
+
+def dataset_catalog(reader: Reader, index: SpecIndex) -> list[CatalogEntry]:
+    """COCO categories: every dataset object (classes.txt / models_info.json) with a spec,
+    so category ids do not depend on which frames are processed."""
+    keys = []
+    for k in reader.object_keys():
+        try:
+            index.spec_for(k)
+        except InputError:
+            continue
+        keys.append(k)
+    return index.catalog(keys)
+
+
+def setup(config: dict, out: Path) -> Context:
+    cfg = PfpConfig.model_validate(config["pfp"])
+    reader, frames, index = prepare(cfg)
+    ctx = Context(cfg, Path(out), reader, frames, index, Renderer(backend=cfg.renderer),
+                  skip_bad=bool(config.get("_skip_bad")))
+    ctx.obj_part_ids = {(c["object_id"], c["part_id"]): c["id"]
+                        for c in part_categories(dataset_catalog(reader, index))}
+    return ctx
+
+
+def depth_test(fr: FrameData, out_depth: np.ndarray, drawn: np.ndarray, delta_mm: float,
+               ray_norm: np.ndarray) -> tuple[np.ndarray, dict]:
+    """BOP 'bop19' visibility: a rendered pixel stays where (rendered - measured distance
+    along the ray) <= delta or the measurement is missing. Returns (ok mask, report)."""
+    assert fr.depth_m is not None
+    measured = fr.depth_m
+    missing = measured <= 0
+    diff_mm = (out_depth - measured) * ray_norm * 1000.0
+    ok = missing | (diff_mm <= delta_mm)
+    report = {"delta_mm": delta_mm, "px_tested": int((drawn & ~missing).sum()),
+              "px_missing_depth": int((drawn & missing).sum()),
+              "px_removed": int((drawn & ~ok).sum())}
+    return ok, report
+
+
+def _iou(a: np.ndarray, b: np.ndarray) -> float:
+    u = int((a | b).sum())
+    return float((a & b).sum() / u) if u else 1.0
+
+
+def _part_pose_json(fr: FrameData, labels: list[InstanceLabel], models: list[ObjectModel],
+                    obj_part_ids: dict, depth_report: dict | None) -> dict:
+    objects = []
+    for k, (lab, m) in enumerate(zip(labels, models, strict=True)):
+        parts = []
+        for p, part in zip(lab.parts, m.parts, strict=True):
+            parts.append({"part_id": p.part_id, "part_name": p.part_name,
+                          "affordance_id": p.affordance_id,
+                          "obj_part_id": obj_part_ids.get((lab.obj_id, p.part_id)),
+                          "T_cam_part": pose_list(p.T_cam_part),
+                          "T_obj_part": pose_list(part.T_obj_part),
+                          "px_count_visib": p.px, "px_count_all": p.px_count_all,
+                          "visib_fract": p.visib_fract, "bbox_visib": p.bbox})
+        objects.append({"instance_id": k, "cls_index": fr.meta["cls_indexes"][k],
+                        "obj_name": lab.obj_name, "obj_id": lab.obj_id,
+                        "T_cam_obj": pose_list(lab.T_cam_obj), "visib_fract": lab.visib_fract,
+                        "parts": parts})
+    return {"frame": fr.ref.key, "units": "metres; 4x4 transforms, OpenCV camera frame",
+            "objects": objects, "depth_test": depth_report}
+
+
+def _write_compat(root: Path, files: dict, fr: FrameData, labels: list[InstanceLabel],
+                  obj_part_ids: dict) -> None:
+    """YCB-Video extension files of DenseFusion-style part-pose loaders (docs/formats.md)."""
+    from scipy.io import savemat
+
+    h, w = fr.height, fr.width
+    op_img = np.zeros((h, w), np.uint8)
+    aff_img = np.zeros((h, w), np.uint8)
+    meta = {k: v for k, v in fr.meta["mat"].items() if not k.startswith("__")}
+    ids = []
+    for lab in labels:
+        for p in lab.parts:
+            opid = obj_part_ids[(lab.obj_id, p.part_id)]
+            if opid > 255:
+                raise InputError(f"object-part id {opid} does not fit the uint8 "
+                                 "-obj_part_label.png of --ycbv-compat")
+            op_img[p.mask] = opid
+            aff_img[p.mask] = p.affordance_id
+            ids.append(opid)
+            tag = f"{opid:03d}"
+            meta[f"obj_part_rotation_{tag}"] = p.T_cam_part[:3, :3]
+            meta[f"obj_part_translation_{tag}"] = p.T_cam_part[:3, 3]
+            x, y, bw, bh = p.bbox or [-1, -1, -1, -1]
+            meta[f"obj_part_bbox_{tag}"] = np.array([x, y, x + bw, y + bh], dtype=np.int64)
+            meta[f"obj_part_visib_fract_{tag}"] = np.float64(p.visib_fract)
+    meta["obj_part_ids"] = np.array(ids, dtype=np.int64)
+    meta["aff_ids"] = np.unique(aff_img[aff_img > 0]).astype(np.int64)
+    write_png(root / files["compat_obj_part_label"], op_img)
+    write_png(root / files["compat_aff_label"], aff_img)
+    buf = io.BytesIO()
+    savemat(buf, meta, do_compression=True)
+    atomic_write_bytes(root / files["compat_meta"], buf.getvalue())
+
+
+def work(ctx: Context, index: int, rng: np.random.Generator) -> dict:
+    cfg, ref = ctx.cfg, ctx.frames[index]
+    try:
+        fr = ctx.reader.read(ref)
+        models = [ctx.model(k) for k in fr.objects]
+    except InputError as e:
+        if ctx.skip_bad:
+            return {"index": index, "frame": ref.key, "skipped": e.line()}
+        raise InputError(f"{e.problem} (frame {ref.key}; --skip-bad skips such frames)",
+                         e.where) from None
+    cam = Camera(fr.K, fr.width, fr.height)
+    out, _ = ctx.renderer.render_instances(cam, models, fr.poses)
+    amodal = ctx.completer.complete(out, models, fr.poses, fr.K)
+    drawn = out.instance > 0
+    depth_report = None
+    keep = list(fr.visible)
+    if cfg.depth_test_mm is not None and fr.depth_m is not None:
+        ok, depth_report = depth_test(fr, out.depth, drawn & np.logical_or.reduce(fr.visible)
+                                      if fr.visible else drawn, cfg.depth_test_mm,
+                                      ctx.ray_norm(fr.K, fr.width, fr.height))
+        keep = [v & ok for v in keep]
+    labels = instance_labels(out, models, fr.poses, amodal, keep)
+    files = output_files(ctx.reader.layout, ctx.reader.split, ref)
+    bop.write_label_images(ctx.out, labels, (fr.height, fr.width), files)
+    if ctx.reader.layout == "ycbv":
+        atomic_write_text(ctx.out / files["parts"], json.dumps(
+            _part_pose_json(fr, labels, models, ctx.obj_part_ids, depth_report), indent=1))
+        if cfg.ycbv_compat:
+            _write_compat(ctx.out, files, fr, labels, ctx.obj_part_ids)
+    rec_files = {"rgb": fr.rgb, "part_label": files["part_label"],
+                 "affordance_label": files["affordance_label"]}
+    if "parts" in files:
+        rec_files["parts"] = files["parts"]
+    depth_scale = float(fr.meta.get("depth_scale", 1.0))
+    return frame_record(index, ref.scene_id, ref.im_id, fr.K, fr.width, fr.height, rec_files,
+                        labels, depth_scale, extra={
+                            "frame": ref.key, "depth_test": depth_report,
+                            "dataset_mask_iou": [_iou(out.instance == i + 1, v)
+                                                 for i, v in enumerate(fr.visible)],
+                            "models": {k: {"mesh": str(m.mesh_path.relative_to(
+                                Path(cfg.dataset))), "digest": m.digest}
+                                for k, m in zip(fr.objects, models, strict=True)}})
+
+
+def _summary(records: list[dict]) -> dict:
+    kept = [r for r in records if "skipped" not in r]
+    tested = [r["depth_test"] for r in kept if r.get("depth_test")]
+    ious = [x for r in kept for x in r.get("dataset_mask_iou", [])]
+    models: dict[str, dict] = {}
+    for r in kept:
+        models.update(r.get("models", {}))
+    return {
+        "frames": len(records), "frames_labelled": len(kept),
+        "frames_skipped": len(records) - len(kept),
+        "depth_test": {"frames_tested": len(tested),
+                       "px_tested": sum(t["px_tested"] for t in tested),
+                       "px_missing_depth": sum(t["px_missing_depth"] for t in tested),
+                       "px_removed": sum(t["px_removed"] for t in tested)},
+        "dataset_mask_iou": {"mean": float(np.mean(ious)) if ious else None,
+                             "min": float(np.min(ious)) if ious else None},
+        "models": dict(sorted(models.items())),
+    }
+
+
+def preflight(reader: Reader, frames: list[FrameRef], index: SpecIndex) -> None:
+    """Fail before anything is written on what can be checked up front: every BOP obj_id
+    has a spec and a model; the first frame reads and its models load."""
+    for oid, where in sorted(getattr(reader, "ids_in_gt", {}).items()):
+        try:
+            reader.model(str(oid))
+        except InputError as e:
+            raise InputError(f"{e.problem} ({e.where})", where) from None
+        index.spec_for(str(oid))
+    first = reader.read(frames[0])
+    for k in dict.fromkeys(first.objects):
+        load_dataset_model(index, reader, k)
+
+
+def run_parts_from_poses(cfg: PfpConfig, out: Path, workers: int = 1, resume: bool = False,
+                         mask_format: str = "rle", skip_bad: bool = False,
+                         command: str = "datagen parts-from-poses") -> dict:
+    # everything that can be checked before a frame is written, is checked here
+    reader, frames, index = prepare(cfg)
+    cfg = cfg.model_copy(update={"layout": reader.layout, "split": reader.split})
+    if cfg.ycbv_compat and reader.layout != "ycbv":
+        raise InputError("--ycbv-compat needs a YCB-Video layout dataset")
+    catalog = dataset_catalog(reader, index)
+    if not skip_bad:
+        preflight(reader, frames, index)
+    pfp = cfg.model_dump(mode="json")
+    config = {"pfp": pfp, "specs_digest": index.digest(),
+              "mask_format": mask_format, "_skip_bad": skip_bad}
+    job = Job(name="parts-from-poses", out=Path(out), seed=0, n_items=len(frames),
+              config=config, setup=setup, work=work,
+              labels=[f.key for f in frames])
+    records, stats = run_job(job, LocalBackend(workers), resume)
+    summary = _summary(records)
+    specs = {e.name: {"id": e.obj_id, "spec": index.by_name[e.name][0].name,
+                      "spec_digest": _file_digest(index.by_name[e.name][0])} for e in catalog}
+    manifest = finish(Path(out), records, catalog, specs, command, None,
+                      pfp, reader.split if reader.layout == "bop" else "",
+                      mask_format,  # type: ignore[arg-type]
+                      extra={"layout": reader.layout, "specs_digest": index.digest(),
+                             "id_map": index.table_source or None, "summary": summary},
+                      scene_files=("scene_gt_parts",) if reader.layout == "bop" else (),
+                      image_root=Path(cfg.dataset))
+    manifest["run"] = stats  # timings vary: returned, not written (reruns stay byte-identical)
+    return manifest
+
+
+def _file_digest(p: Path) -> str:
+    return hashlib.sha256(p.read_bytes()).hexdigest()[:16]

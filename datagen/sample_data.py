@@ -1,0 +1,208 @@
+"""`datagen sample-dataset`: a small dataset in YCB-Video or BOP layout, rendered from meshes.
+
+Objects float at known random poses in front of the camera and a box that has no model in
+the dataset (an unmodelled occluder, like a hand) covers part of one object in every frame.
+The dataset's own visible masks (-label.png / mask_visib) include that occlusion, so a
+correct parts-from-poses must remove the occluded pixels from the part masks.
+
+Written so that tests, the benchmark and newcomers can run `parts-from-poses` without
+downloading YCB-Video. BOP models are written in millimetres with their origin at the
+bounding-box minimum corner — a different frame from the spec's mesh, as BOP ycbv models
+differ from the YCB-Video ones by a translation — and the poses are changed to match.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+
+from datagen.errors import InputError
+from datagen.geometry.camera import Camera
+from datagen.geometry.se3 import make_T, random_rotation
+from datagen.io.masks import bbox_xywh, write_png
+from datagen.labels.amodal import AmodalCompleter
+from datagen.paths import atomic_write_bytes, atomic_write_text, meshes_dir, specs_dir
+from datagen.render.pybullet_backend import Light, Renderer
+from datagen.specs.load import ObjectModel, load_object
+
+Layout = Literal["ycbv", "bop"]
+DEFAULT_OBJECTS = ["mallet", "spatula", "screwdriver"]
+YCBV_FACTOR_DEPTH = 10000.0  # YCB-Video depth PNG: metres = value / factor_depth
+BOP_DEPTH_SCALE = 0.1  # BOP depth PNG: mm = value x depth_scale
+
+
+@dataclass
+class SampleTruth:
+    """What the generator knows and the dataset files do not say directly (for tests)."""
+
+    occluder: dict[str, np.ndarray] = field(default_factory=dict)  # frame key -> bool mask
+    T_cam_obj: dict[str, list[np.ndarray]] = field(default_factory=dict)  # spec-mesh frame
+    objects: dict[str, list[str]] = field(default_factory=dict)  # frame key -> spec names
+    bop_offset: dict[str, np.ndarray] = field(default_factory=dict)  # name -> c (m)
+
+
+def _occluder_model(tmp: Path) -> ObjectModel:
+    spec = tmp / "occluder.yaml"
+    spec.write_text(f"name: occluder\nid: 999\nmesh: {meshes_dir() / 'distractors' / 'box.obj'}\n"
+                    "parts:\n  - {name: all, id: 1, affordance: support, select: rest}\n")
+    return load_object(spec)
+
+
+def _poses(rng: np.random.Generator, cam: Camera, n: int,
+           distance: tuple[float, float]) -> list[np.ndarray]:
+    out = []
+    for k in range(n):
+        z = rng.uniform(*distance)
+        u = (0.25 + 0.5 * (k + rng.uniform(0.2, 0.8)) / n) * cam.width
+        v = rng.uniform(0.35, 0.65) * cam.height
+        t = np.array([(u - cam.K[0, 2]) / cam.K[0, 0] * z, (v - cam.K[1, 2]) / cam.K[1, 1] * z, z])
+        out.append(make_T(random_rotation(rng), t))
+    return out
+
+
+def _occluder_pose(rng: np.random.Generator, target: np.ndarray) -> np.ndarray:
+    """In front of the target object, at 60 % of its distance, shifted so it covers a part."""
+    t = target[:3, 3] * 0.6 + np.r_[rng.uniform(-0.03, 0.03), rng.uniform(-0.03, 0.03), 0]
+    return make_T(random_rotation(rng), t)
+
+
+def make_sample(out: Path, layout: Layout, objects: list[str] | None = None, scenes: int = 2,
+                frames_per_scene: int = 3, seed: int = 0, width: int = 640, height: int = 480,
+                specs: Path | None = None, models_dirs: list[Path] | None = None,
+                renderer: str = "auto", distance: tuple[float, float] = (0.5, 0.75)
+                ) -> SampleTruth:
+    out = Path(out)
+    if out.exists() and any(out.iterdir()):
+        raise InputError("output folder is not empty", out)
+    names = objects or list(DEFAULT_OBJECTS)
+    folder = Path(specs) if specs else specs_dir()
+    models = []
+    for n in names:
+        path = folder / f"{n}.yaml"
+        if not path.exists():
+            raise InputError(f"no part spec for object {n!r}", path)
+        models.append(load_object(path, models_dirs or []))
+    rng = np.random.default_rng(seed)
+    cam = Camera.from_fxfy(1066.8 * width / 640, 1067.5 * width / 640, 312.99 * width / 640,
+                           241.31 * height / 480, width, height)
+    r = Renderer(backend=renderer)  # type: ignore[arg-type]
+    truth = SampleTruth()
+    offsets = {m.name: np.asarray(m.mesh.bounds[0]) for m in models}
+    truth.bop_offset = offsets
+    with tempfile.TemporaryDirectory() as td:
+        occ = _occluder_model(Path(td))
+        _write_models(out, layout, models, offsets)
+        keys = []
+        for s in range(scenes):
+            scene_cam: dict[str, dict] = {}
+            scene_gt: dict[str, list] = {}
+            scene_info: dict[str, list] = {}
+            for f in range(frames_per_scene):
+                poses = _poses(rng, cam, len(models), distance)
+                T_occ = _occluder_pose(rng, poses[0])
+                o, _ = r.render_instances(cam, [*models, occ], [*poses, T_occ],
+                                          Light(direction=(0.2, -0.4, 1.0)))
+                occ_mask = o.instance == len(models) + 1
+                if layout == "ycbv":
+                    key = f"{s:04d}/{f + 1:06d}"
+                    _write_ycbv_frame(out, key, o, models, poses, cam)
+                else:
+                    key = f"{s:06d}/{f:06d}"
+                    am = AmodalCompleter().complete(o, models, poses, cam.K)
+                    scene_cam[str(f)] = {"cam_K": cam.K.reshape(-1).tolist(),
+                                         "depth_scale": BOP_DEPTH_SCALE}
+                    scene_gt[str(f)], scene_info[str(f)] = _write_bop_frame(
+                        out, s, f, o, am, models, poses, offsets)
+                keys.append(key)
+                truth.occluder[key] = occ_mask
+                truth.T_cam_obj[key] = poses
+                truth.objects[key] = names
+            if layout == "bop":
+                sd = out / "test" / f"{s:06d}"
+                for fname, data in (("scene_camera", scene_cam), ("scene_gt", scene_gt),
+                                    ("scene_gt_info", scene_info)):
+                    atomic_write_text(sd / f"{fname}.json", json.dumps(data, indent=1))
+        if layout == "ycbv":
+            atomic_write_text(out / "classes.txt", "".join(f"{n}\n" for n in names))
+            half = max(1, len(keys) // 2)
+            atomic_write_text(out / "image_sets" / "train.txt",
+                              "".join(f"{k}\n" for k in keys[:half]))
+            atomic_write_text(out / "image_sets" / "val.txt",
+                              "".join(f"{k}\n" for k in keys[half:]))
+    r.close()
+    return truth
+
+
+def _write_models(out: Path, layout: Layout, models: list[ObjectModel],
+                  offsets: dict[str, np.ndarray]) -> None:
+    import trimesh
+
+    info = {}
+    for m in models:
+        if layout == "ycbv":
+            mesh = trimesh.Trimesh(m.mesh.vertices, m.mesh.faces, process=False)
+            data = mesh.export(file_type="obj")
+            atomic_write_text(out / "models" / m.name / "textured_simple.obj", str(data))
+        else:
+            v = (np.asarray(m.mesh.vertices) - offsets[m.name]) * 1000.0
+            mesh = trimesh.Trimesh(v, m.mesh.faces, process=False)
+            ply = mesh.export(file_type="ply")
+            assert isinstance(ply, bytes)
+            atomic_write_bytes(out / "models" / f"obj_{m.id:06d}.ply", ply)
+            lo, hi = mesh.bounds
+            info[str(m.id)] = {"diameter": float(np.linalg.norm(hi - lo)),
+                               "min_x": lo[0], "min_y": lo[1], "min_z": lo[2],
+                               "size_x": hi[0] - lo[0], "size_y": hi[1] - lo[1],
+                               "size_z": hi[2] - lo[2]}
+    if layout == "bop":
+        atomic_write_text(out / "models" / "models_info.json",
+                          json.dumps({k: {kk: float(vv) for kk, vv in v.items()}
+                                      for k, v in info.items()}, indent=1))
+
+
+def _write_ycbv_frame(out: Path, key: str, o, models: list[ObjectModel],  # noqa: ANN001
+                      poses: list[np.ndarray], cam: Camera) -> None:
+    from scipy.io import savemat
+
+    base = out / "data" / key
+    label = np.where(o.instance <= len(models), o.instance, 0).astype(np.uint8)
+    write_png(Path(f"{base}-color.png"), o.rgb[..., ::-1])
+    write_png(Path(f"{base}-label.png"), label)
+    depth = np.clip(np.round(o.depth * YCBV_FACTOR_DEPTH), 0, 65535).astype(np.uint16)
+    write_png(Path(f"{base}-depth.png"), depth)
+    P = np.stack([T[:3, :4] for T in poses], axis=2)
+    centers = np.array([(cam.K @ T[:3, 3])[:2] / T[2, 3] for T in poses])
+    meta = {"poses": P, "cls_indexes": np.arange(1, len(models) + 1, dtype=np.float64)[:, None],
+            "intrinsic_matrix": cam.K, "factor_depth": np.array([[YCBV_FACTOR_DEPTH]]),
+            "center": centers, "rotation_translation_matrix": np.eye(4)[:3]}
+    buf = io.BytesIO()
+    savemat(buf, meta)
+    atomic_write_bytes(Path(f"{base}-meta.mat"), buf.getvalue())
+
+
+def _write_bop_frame(out: Path, s: int, f: int, o, am, models: list[ObjectModel],  # noqa: ANN001
+                     poses: list[np.ndarray], offsets: dict[str, np.ndarray]):  # noqa: ANN202
+    sd = out / "test" / f"{s:06d}"
+    write_png(sd / "rgb" / f"{f:06d}.png", o.rgb[..., ::-1])
+    depth = np.clip(np.round(o.depth * 1000.0 / BOP_DEPTH_SCALE), 0, 65535).astype(np.uint16)
+    write_png(sd / "depth" / f"{f:06d}.png", depth)
+    gts, infos = [], []
+    for k, (m, T) in enumerate(zip(models, poses, strict=True)):
+        T_bop = T @ make_T(np.eye(3), offsets[m.name])  # the model frame moved to its corner
+        gts.append({"cam_R_m2c": T_bop[:3, :3].reshape(-1).tolist(),
+                    "cam_t_m2c": (T_bop[:3, 3] * 1000.0).tolist(), "obj_id": m.id})
+        visib = o.instance == k + 1
+        write_png(sd / "mask" / f"{f:06d}_{k:06d}.png", am[k].mask.astype(np.uint8) * 255)
+        write_png(sd / "mask_visib" / f"{f:06d}_{k:06d}.png", visib.astype(np.uint8) * 255)
+        n_all = am[k].px
+        infos.append({"bbox_obj": am[k].bbox, "bbox_visib": bbox_xywh(visib),
+                      "px_count_all": n_all, "px_count_valid": n_all,
+                      "px_count_visib": int(visib.sum()),
+                      "visib_fract": float(visib.sum() / n_all) if n_all else 0.0})
+    return gts, infos
