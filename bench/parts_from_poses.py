@@ -14,6 +14,7 @@ end-to-end rate for 1 and 2 workers and their ratios, and RSS samples of the 1-w
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import shutil
 import tempfile
@@ -93,6 +94,8 @@ def timed_run(cfg: PfpConfig, out: Path, workers: int, sample_rss: bool = False)
         th.start()
     man = run_parts_from_poses(cfg, out, workers=workers)
     stop.set()
+    objs = json.loads((out / "coco" / "objects.json").read_text())["annotations"]
+    man["run"]["mean_visib_fract"] = float(np.mean([a["visib_fract"] for a in objs]))
     shutil.rmtree(out)
     return man["run"], samples
 
@@ -120,6 +123,7 @@ def main() -> None:
         s1, _ = timed_run(cfg, tmp / "o1", 1)
         s2, _ = timed_run(cfg, tmp / "o2", 2)
         r1, r2 = s1["steady_items_per_s"], s2["steady_items_per_s"]
+        print(f"scene: mean visible fraction of the objects {s1['mean_visib_fract']:.2f}")
         print(f"parts-from-poses, 1 worker    : {r1:6.1f} frames/s  ({r1 / bare:.2f} of bare)"
               f"   [incl. start-up: {s1['items_per_s']:.1f}]")
         print(f"parts-from-poses, 2 workers   : {r2:6.1f} frames/s  ({r2 / r1:.2f}x of 1 worker,"

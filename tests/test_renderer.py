@@ -80,3 +80,29 @@ def test_render_matches_raycaster(tools, backend, cam_index):
                 assert err < 1e-3, (m.name, part.name, err)
             checked += 1
     assert checked >= 5
+
+
+@pytest.mark.parametrize("backend", ["tiny", "egl"])
+def test_amodal_completion_matches_rendering_each_object_alone(tools, backend):
+    from datagen.labels.amodal import AmodalCompleter
+    from datagen.labels.instances import Amodal
+
+    cam = CAMERAS[1]
+    try:
+        r = Renderer(backend=backend)
+    except RuntimeError:
+        pytest.skip("EGL not available")
+    poses = [make_T(R_from_euler_deg([30, 20, 10]), [0.02, -0.03, 0.55]),
+             make_T(R_from_euler_deg([-10, 60, 40]), [-0.03, 0.04, 0.50]),
+             make_T(R_from_euler_deg([0, 0, 30]), [-0.01, 0.0, 0.60])]
+    out, alone = r.render_instances(cam, tools, poses, amodal=True)
+    r.close()
+    got = AmodalCompleter().complete(out, tools, poses, cam.K)
+    hidden = 0
+    for m, a, solo in zip(tools, got, alone, strict=True):
+        ref = Amodal.from_render(solo, len(m.parts))
+        hidden += ref.px - int((out.instance == tools.index(m) + 1).sum())
+        assert (a.mask ^ ref.mask).sum() <= max(3, 0.002 * ref.px)
+        assert np.abs(a.part_px - ref.part_px).max() <= max(3, 0.002 * ref.px)
+        assert a.bbox == ref.bbox or np.abs(np.subtract(a.bbox, ref.bbox)).max() <= 1
+    assert hidden > 500  # the scene really has occlusion between the objects

@@ -9,7 +9,6 @@ affordance_label/ (uint8). See docs/formats.md.
 from __future__ import annotations
 
 import json
-from collections import defaultdict
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -84,49 +83,64 @@ def _R_t_mm(T: list[list[float]]) -> tuple[list[float], list[float]]:
 SCENE_FILES = ("scene_camera", "scene_gt", "scene_gt_info", "scene_gt_parts")
 
 
-def write_scene_files(root: Path, split: str, records: Sequence[dict],
-                      names: Sequence[str] = SCENE_FILES) -> list[Path]:
-    """The scene files `names` (default: all four) for every scene in `records`."""
-    by_scene: dict[int, list[dict]] = defaultdict(list)
-    for r in records:
-        by_scene[r["scene_id"]].append(r)
-    written = []
-    for sid, recs in sorted(by_scene.items()):
-        cam: dict[str, dict] = {}
-        gt: dict[str, list] = {}
-        info: dict[str, list] = {}
-        parts: dict[str, list] = {}
-        for r in sorted(recs, key=lambda r: r["im_id"]):
-            k = str(r["im_id"])
-            cam[k] = {"cam_K": r["cam_K"], "depth_scale": r["depth_scale"]}
-            if "T_cam_world" in r:
-                R, t = _R_t_mm(r["T_cam_world"])
-                cam[k].update(cam_R_w2c=R, cam_t_w2c=t)
-            gt[k], info[k], parts[k] = [], [], []
-            for inst in r["instances"]:
-                R, t = _R_t_mm(inst["T_cam_obj"])
-                gt[k].append({"cam_R_m2c": R, "cam_t_m2c": t, "obj_id": inst["obj_id"]})
-                info[k].append({"bbox_obj": inst["bbox_obj"], "bbox_visib": inst["bbox_visib"],
-                                "px_count_all": inst["px_count_all"],
-                                "px_count_valid": inst.get("px_count_valid",
-                                                           inst["px_count_all"]),
-                                "px_count_visib": inst["px_count_visib"],
-                                "visib_fract": inst["visib_fract"] or 0.0})
-                plist = []
-                for p in inst["parts"]:
-                    R, t = _R_t_mm(p["T_cam_part"])
-                    plist.append({"part_id": p["part_id"], "affordance_id": p["affordance_id"],
-                                  "cam_R_m2c": R, "cam_t_m2c": t,
-                                  "px_count_all": p["px_count_all"],
-                                  "px_count_visib": p["px_count_visib"],
-                                  "visib_fract": p["visib_fract"] or 0.0})
-                parts[k].append({"obj_id": inst["obj_id"], "parts": plist})
-        sd = scene_dir(root, split, sid)
-        for name, data in (("scene_camera", cam), ("scene_gt", gt), ("scene_gt_info", info),
-                           ("scene_gt_parts", parts)):
-            if name not in names:
-                continue
+class SceneFilesWriter:
+    """The scene files `names` for records that arrive grouped by scene (item order): each
+    scene is written when the next one starts, so memory holds one scene at a time."""
+
+    def __init__(self, root: Path, split: str, names: Sequence[str] = SCENE_FILES) -> None:
+        self.root, self.split, self.names = Path(root), split, tuple(names)
+        self.scene: int | None = None
+        self.done: set[int] = set()
+        self.data: dict[str, dict] = {}
+        self.written: list[Path] = []
+
+    def add(self, r: dict) -> None:
+        sid = r["scene_id"]
+        if sid != self.scene:
+            self._flush()
+            if sid in self.done:
+                raise RuntimeError(f"records of scene {sid} are not consecutive")
+            self.scene = sid
+            self.data = {n: {} for n in SCENE_FILES}
+        k = str(r["im_id"])
+        cam = {"cam_K": r["cam_K"], "depth_scale": r["depth_scale"]}
+        if "T_cam_world" in r:
+            R, t = _R_t_mm(r["T_cam_world"])
+            cam.update(cam_R_w2c=R, cam_t_w2c=t)
+        gt, info, parts = [], [], []
+        for inst in r["instances"]:
+            R, t = _R_t_mm(inst["T_cam_obj"])
+            gt.append({"cam_R_m2c": R, "cam_t_m2c": t, "obj_id": inst["obj_id"]})
+            info.append({"bbox_obj": inst["bbox_obj"], "bbox_visib": inst["bbox_visib"],
+                         "px_count_all": inst["px_count_all"],
+                         "px_count_valid": inst.get("px_count_valid", inst["px_count_all"]),
+                         "px_count_visib": inst["px_count_visib"],
+                         "visib_fract": inst["visib_fract"] or 0.0})
+            plist = []
+            for p in inst["parts"]:
+                R, t = _R_t_mm(p["T_cam_part"])
+                plist.append({"part_id": p["part_id"], "affordance_id": p["affordance_id"],
+                              "cam_R_m2c": R, "cam_t_m2c": t,
+                              "px_count_all": p["px_count_all"],
+                              "px_count_visib": p["px_count_visib"],
+                              "visib_fract": p["visib_fract"] or 0.0})
+            parts.append({"obj_id": inst["obj_id"], "parts": plist})
+        for name, value in (("scene_camera", cam), ("scene_gt", gt), ("scene_gt_info", info),
+                            ("scene_gt_parts", parts)):
+            self.data[name][k] = value
+
+    def _flush(self) -> None:
+        if self.scene is None:
+            return
+        sd = scene_dir(self.root, self.split, self.scene)
+        for name in self.names:
+            data = dict(sorted(self.data[name].items(), key=lambda kv: int(kv[0])))
             p = sd / f"{name}.json"
             atomic_write_text(p, json.dumps(data, indent=1, sort_keys=True))
-            written.append(p)
-    return written
+            self.written.append(p)
+        self.done.add(self.scene)
+        self.scene = None
+
+    def close(self) -> list[Path]:
+        self._flush()
+        return self.written

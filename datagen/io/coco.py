@@ -7,7 +7,8 @@ Contract: ids start at 1; `area` and `bbox` come from the final mask; RLE `count
 from __future__ import annotations
 
 import json
-from collections.abc import Sequence
+import os
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
@@ -15,7 +16,6 @@ from typing import Literal
 import numpy as np
 
 from datagen.io.masks import decode_segmentation, encode_rle, mask_to_polygons, rle_area_bbox
-from datagen.paths import atomic_write_text
 from datagen.specs.affordances import affordance_names
 
 MaskFormat = Literal["rle", "polygon"]
@@ -68,58 +68,118 @@ def _union(rles: list[dict]) -> dict:
     return encode_rle(m)
 
 
-def build_views(records: Sequence[dict], catalog: Sequence[CatalogEntry], info: dict,
-                mask_format: MaskFormat = "rle", image_key: str = "rgb") -> dict[str, dict]:
-    """The three COCO dicts from merged records (in item order)."""
-    images = [{"id": i + 1, "file_name": r["files"][image_key], "width": r["width"],
-               "height": r["height"], "license": 1, "scene_id": r["scene_id"],
-               "im_id": r["im_id"], "cam_K": r["cam_K"],
-               **{f"{k}_file": r["files"][k] for k in LABEL_FILES if k in r["files"]}}
-              for i, r in enumerate(records)]
-    obj_cats = [{"id": e.obj_id, "name": e.name, "supercategory": "object"}
-                for e in sorted(catalog, key=lambda e: e.obj_id)]
-    part_cats = part_categories(catalog)
-    part_cat_id = {(c["object_id"], c["part_id"]): c["id"] for c in part_cats}
-    aff_cats = [{"id": k, "name": v, "supercategory": "affordance"}
-                for k, v in sorted(affordance_names().items())]
-    objs: list[dict] = []
-    parts: list[dict] = []
-    affs: list[dict] = []
-    for img, rec in zip(images, records, strict=True):
-        for k, inst in enumerate(rec["instances"]):
-            if inst["px_count_visib"] == 0:
+def image_entry(image_id: int, r: dict, image_key: str = "rgb") -> dict:
+    return {"id": image_id, "file_name": r["files"][image_key], "width": r["width"],
+            "height": r["height"], "license": 1, "scene_id": r["scene_id"],
+            "im_id": r["im_id"], "cam_K": r["cam_K"],
+            **{f"{k}_file": r["files"][k] for k in LABEL_FILES if k in r["files"]}}
+
+
+def record_annotations(rec: dict, image_id: int, part_cat_id: dict[tuple[int, int], int],
+                       next_ids: dict[str, int], mask_format: MaskFormat) -> dict[str, list]:
+    """The objects/parts/affordances annotations of one record; `next_ids` (per view) is
+    advanced, so ids run 1..M over the whole dataset in record order."""
+    out: dict[str, list] = {"objects": [], "parts": [], "affordances": []}
+
+    def new_id(view: str) -> int:
+        next_ids[view] += 1
+        return next_ids[view]
+
+    for k, inst in enumerate(rec["instances"]):
+        if inst["px_count_visib"] == 0:
+            continue
+        oid = new_id("objects")
+        out["objects"].append(_ann(oid, image_id, inst["obj_id"], inst["mask"], mask_format,
+                                   instance_id=k, T_cam_obj=inst["T_cam_obj"],
+                                   visib_fract=inst["visib_fract"]))
+        by_aff: dict[int, list[dict]] = {}
+        for p in inst["parts"]:
+            if p["px_count_visib"] == 0:
                 continue
-            oid = len(objs) + 1
-            objs.append(_ann(oid, img["id"], inst["obj_id"], inst["mask"], mask_format,
-                             instance_id=k, T_cam_obj=inst["T_cam_obj"],
-                             visib_fract=inst["visib_fract"]))
-            by_aff: dict[int, list[dict]] = {}
-            for p in inst["parts"]:
-                if p["px_count_visib"] == 0:
-                    continue
-                parts.append(_ann(len(parts) + 1, img["id"], part_cat_id[(inst["obj_id"],
-                                                                          p["part_id"])],
-                                  p["mask"], mask_format, object_ann_id=oid,
-                                  instance_id=k, part_id=p["part_id"],
-                                  affordance_id=p["affordance_id"], T_cam_part=p["T_cam_part"],
-                                  visib_fract=p["visib_fract"]))
-                by_aff.setdefault(p["affordance_id"], []).append(p["mask"])
-            for aff_id in sorted(by_aff):
-                rle = by_aff[aff_id][0] if len(by_aff[aff_id]) == 1 else _union(by_aff[aff_id])
-                affs.append(_ann(len(affs) + 1, img["id"], aff_id, rle, mask_format,
-                                 object_ann_id=oid, instance_id=k, affordance_id=aff_id))
-    out = {}
-    for view, cats, anns in (("objects", obj_cats, objs), ("parts", part_cats, parts),
-                             ("affordances", aff_cats, affs)):
-        out[view] = {"info": {**info, "view": view}, "licenses": LICENSES, "images": images,
-                     "annotations": anns, "categories": cats}
+            out["parts"].append(_ann(new_id("parts"), image_id,
+                                     part_cat_id[(inst["obj_id"], p["part_id"])], p["mask"],
+                                     mask_format, object_ann_id=oid, instance_id=k,
+                                     part_id=p["part_id"], affordance_id=p["affordance_id"],
+                                     T_cam_part=p["T_cam_part"], visib_fract=p["visib_fract"]))
+            by_aff.setdefault(p["affordance_id"], []).append(p["mask"])
+        for aff_id in sorted(by_aff):
+            rle = by_aff[aff_id][0] if len(by_aff[aff_id]) == 1 else _union(by_aff[aff_id])
+            out["affordances"].append(_ann(new_id("affordances"), image_id, aff_id, rle,
+                                           mask_format, object_ann_id=oid, instance_id=k,
+                                           affordance_id=aff_id))
     return out
 
 
-def write_views(root: Path, views: dict[str, dict]) -> list[Path]:
-    paths = []
-    for view, data in views.items():
-        p = Path(root) / "coco" / f"{view}.json"
-        atomic_write_text(p, json.dumps(data, separators=(",", ":")))
-        paths.append(p)
-    return paths
+def categories(catalog: Sequence[CatalogEntry]) -> dict[str, list[dict]]:
+    return {
+        "objects": [{"id": e.obj_id, "name": e.name, "supercategory": "object"}
+                    for e in sorted(catalog, key=lambda e: e.obj_id)],
+        "parts": part_categories(catalog),
+        "affordances": [{"id": k, "name": v, "supercategory": "affordance"}
+                        for k, v in sorted(affordance_names().items())],
+    }
+
+
+class ViewsWriter:
+    """Writes the three COCO files from records one at a time (memory does not grow with
+    the dataset): annotations go to temporary files, the final files are assembled at
+    `close()` and moved into place atomically."""
+
+    def __init__(self, root: Path, catalog: Sequence[CatalogEntry], info: dict,
+                 mask_format: MaskFormat = "rle", image_key: str = "rgb") -> None:
+        import tempfile
+
+        self.root, self.info, self.fmt, self.image_key = Path(root), info, mask_format, image_key
+        self.cats = categories(catalog)
+        self.part_cat_id = {(c["object_id"], c["part_id"]): c["id"] for c in self.cats["parts"]}
+        (self.root / "coco").mkdir(parents=True, exist_ok=True)
+        self.tmp = {v: tempfile.TemporaryFile("w+", dir=self.root / "coco") for v in VIEWS}
+        self.first = dict.fromkeys(VIEWS, True)
+        self.next_ids = dict.fromkeys(VIEWS, 0)
+        self.images: list[dict] = []
+
+    def add(self, rec: dict) -> None:
+        image_id = len(self.images) + 1
+        self.images.append(image_entry(image_id, rec, self.image_key))
+        for view, anns in record_annotations(rec, image_id, self.part_cat_id, self.next_ids,
+                                             self.fmt).items():
+            f = self.tmp[view]
+            for a in anns:
+                f.write(("" if self.first[view] else ",") + _dumps(a))
+                self.first[view] = False
+
+    def close(self) -> list[Path]:
+        paths = []
+        for view in VIEWS:
+            f = self.tmp[view]
+            f.seek(0)
+            p = self.root / "coco" / f"{view}.json"
+            part = p.with_name(f".{p.name}.part")
+            with open(part, "w") as out:
+                out.write('{"info":' + _dumps({**self.info, "view": view}) +
+                          ',"licenses":' + _dumps(LICENSES) + ',"images":' +
+                          _dumps(self.images) + ',"annotations":[')
+                while chunk := f.read(1 << 20):
+                    out.write(chunk)
+                out.write('],"categories":' + _dumps(self.cats[view]) + "}")
+                out.flush()
+                os.fsync(out.fileno())
+            os.replace(part, p)
+            f.close()
+            paths.append(p)
+        return paths
+
+
+VIEWS = ("objects", "parts", "affordances")
+
+
+def _dumps(obj: object) -> str:
+    return json.dumps(obj, separators=(",", ":"))
+
+
+def write_views(root: Path, records: Iterable[dict], catalog: Sequence[CatalogEntry],
+                info: dict, mask_format: MaskFormat = "rle") -> list[Path]:
+    w = ViewsWriter(root, catalog, info, mask_format)
+    for r in records:
+        w.add(r)
+    return w.close()

@@ -7,7 +7,7 @@ import os
 import platform
 import sys
 from collections import Counter
-from collections.abc import Sequence
+from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 
 from datagen import __version__
@@ -23,28 +23,37 @@ def catalog_of(models: Sequence[ObjectModel]) -> list[coco.CatalogEntry]:
             for m in models]
 
 
-def counts(records: Sequence[dict]) -> dict:
-    objs: Counter[str] = Counter()
-    parts: Counter[str] = Counter()
-    affs: Counter[str] = Counter()
-    names = affordance_names()
-    for r in records:
+class Counts:
+    """Per-object, per-part and per-affordance counts of visible instances, accumulated."""
+
+    def __init__(self) -> None:
+        self.images = self.instances = 0
+        self.objs: Counter[str] = Counter()
+        self.parts: Counter[str] = Counter()
+        self.affs: Counter[str] = Counter()
+        self.names = affordance_names()
+
+    def add(self, r: dict) -> None:
+        self.images += 1
+        self.instances += len(r["instances"])
         for inst in r["instances"]:
             if inst["px_count_visib"] == 0:
                 continue
-            objs[inst["obj_name"]] += 1
+            self.objs[inst["obj_name"]] += 1
             seen = set()
             for p in inst["parts"]:
                 if p["px_count_visib"]:
-                    parts[f"{inst['obj_name']}/{p['part_name']}"] += 1
-                    seen.add(names[p["affordance_id"]])
+                    self.parts[f"{inst['obj_name']}/{p['part_name']}"] += 1
+                    seen.add(self.names[p["affordance_id"]])
             for a in seen:
-                affs[a] += 1
-    return {"images": len(records),
-            "instances": sum(len(r["instances"]) for r in records),
-            "visible_instances": sum(objs.values()),
-            "objects": dict(sorted(objs.items())), "parts": dict(sorted(parts.items())),
-            "affordances": dict(sorted(affs.items()))}
+                self.affs[a] += 1
+
+    def as_dict(self) -> dict:
+        return {"images": self.images, "instances": self.instances,
+                "visible_instances": sum(self.objs.values()),
+                "objects": dict(sorted(self.objs.items())),
+                "parts": dict(sorted(self.parts.items())),
+                "affordances": dict(sorted(self.affs.items()))}
 
 
 def tool_info(command: str, seed: int | None) -> dict:
@@ -59,34 +68,49 @@ def specs_info(models: Sequence[ObjectModel]) -> dict:
             for m in models}
 
 
-def finish(out: Path, records: Sequence[dict], catalog: Sequence[coco.CatalogEntry],
+def finish(out: Path, records: Iterable[dict], catalog: Sequence[coco.CatalogEntry],
            specs: dict, command: str, seed: int | None, config: dict, split: str,
            mask_format: coco.MaskFormat = "rle",
-           extra: dict | None = None, scene_files: Sequence[str] = bop.SCENE_FILES,
-           image_root: Path | None = None) -> dict:
-    """Write coco/*.json, the BOP scene files and dataset.json; return the manifest.
+           extra: dict | Callable[[], dict] | None = None,
+           scene_files: Sequence[str] = bop.SCENE_FILES, image_root: Path | None = None,
+           observers: Sequence[Callable[[dict], None]] = ()) -> dict:
+    """Write coco/*.json, the BOP scene files and dataset.json in one pass over `records`
+    (item order; memory does not grow with their number); return the manifest.
 
     Records with a "skipped" reason are left out of every file and listed in the manifest.
-    `image_root`: where COCO `file_name`s point (default: `out` itself).
+    `image_root`: where COCO `file_name`s point (default: `out` itself). `observers` see
+    every record (e.g. to build command-specific summaries); `extra` (manifest keys) may be a
+    function, called after the pass.
     """
     out = Path(out)
-    kept = [r for r in records if "skipped" not in r]
-    skipped = [{"index": r["index"], "frame": r.get("frame"), "reason": r["skipped"]}
-               for r in records if "skipped" in r]
-    info = tool_info(command, seed)
-    coco.write_views(out, coco.build_views(kept, catalog, info, mask_format))
-    if scene_files:
-        bop.write_scene_files(out, split, kept, scene_files)
+    views = coco.ViewsWriter(out, catalog, tool_info(command, seed), mask_format)
+    scenes = bop.SceneFilesWriter(out, split, scene_files) if scene_files else None
+    tally = Counts()
+    skipped = []
+    for r in records:
+        for obs in observers:
+            obs(r)
+        if "skipped" in r:
+            skipped.append({"index": r["index"], "frame": r.get("frame"),
+                            "reason": r["skipped"]})
+            continue
+        views.add(r)
+        tally.add(r)
+        if scenes is not None:
+            scenes.add(r)
+    views.close()
+    if scenes is not None:
+        scenes.close()
     manifest = {
         "tool": "datagen", "version": __version__, "command": command, "seed": seed,
         "python": sys.version.split()[0], "platform": platform.system(),
         "config": config,
         "specs": specs,
-        "counts": counts(kept),
+        "counts": tally.as_dict(),
         "skipped": skipped,
         "files": {"coco": ["coco/objects.json", "coco/parts.json", "coco/affordances.json"],
                   "bop_split": split if scene_files else None},
-        **(extra or {}),
+        **((extra() if callable(extra) else extra) or {}),
     }
     if image_root is not None:
         manifest["image_root"] = os.path.relpath(Path(image_root).resolve(), out.resolve())

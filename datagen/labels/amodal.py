@@ -68,10 +68,9 @@ class AmodalCompleter:
         if u0 > u1 or v0 > v1:
             return None
         poly = cv2.convexHull(np.round((uv - [u0, v0]) * 16).astype(np.int32))
-        region = np.zeros((v1 - v0 + 1, u1 - u0 + 1), np.uint8)
-        cv2.fillConvexPoly(region, poly, 1, cv2.LINE_8, 4)
-        region = cv2.dilate(region, np.ones((3, 3), np.uint8)) > 0
-        return (u0, v0, u1, v1), region, z_max
+        hull = np.zeros((v1 - v0 + 1, u1 - u0 + 1), np.uint8)
+        cv2.fillConvexPoly(hull, poly, 1, cv2.LINE_8, 4)
+        return (u0, v0, u1, v1), cv2.dilate(hull, np.ones((3, 3), np.uint8)) > 0, z_max
 
     def complete(self, out: RenderOutput, models: Sequence[ObjectModel],
                  T_cam_objs: Sequence[np.ndarray], K: np.ndarray) -> list[Amodal]:

@@ -278,24 +278,36 @@ def work(ctx: Context, index: int, rng: np.random.Generator) -> dict:
                                 for k, m in zip(fr.objects, models, strict=True)}})
 
 
-def _summary(records: list[dict]) -> dict:
-    kept = [r for r in records if "skipped" not in r]
-    tested = [r["depth_test"] for r in kept if r.get("depth_test")]
-    ious = [x for r in kept for x in r.get("dataset_mask_iou", [])]
-    models: dict[str, dict] = {}
-    for r in kept:
-        models.update(r.get("models", {}))
-    return {
-        "frames": len(records), "frames_labelled": len(kept),
-        "frames_skipped": len(records) - len(kept),
-        "depth_test": {"frames_tested": len(tested),
-                       "px_tested": sum(t["px_tested"] for t in tested),
-                       "px_missing_depth": sum(t["px_missing_depth"] for t in tested),
-                       "px_removed": sum(t["px_removed"] for t in tested)},
-        "dataset_mask_iou": {"mean": float(np.mean(ious)) if ious else None,
-                             "min": float(np.min(ious)) if ious else None},
-        "models": dict(sorted(models.items())),
-    }
+class Summary:
+    """What `dataset.json` says about the frames: counts, depth test, mask agreement."""
+
+    def __init__(self) -> None:
+        self.frames = self.labelled = self.tested = 0
+        self.depth = {"px_tested": 0, "px_missing_depth": 0, "px_removed": 0}
+        self.iou_sum, self.iou_n, self.iou_min = 0.0, 0, 1.0
+        self.models: dict[str, dict] = {}
+
+    def add(self, r: dict) -> None:
+        self.frames += 1
+        if "skipped" in r:
+            return
+        self.labelled += 1
+        if r.get("depth_test"):
+            self.tested += 1
+            for k in self.depth:
+                self.depth[k] += r["depth_test"][k]
+        for x in r.get("dataset_mask_iou", []):
+            self.iou_sum, self.iou_n, self.iou_min = self.iou_sum + x, self.iou_n + 1, \
+                min(self.iou_min, x)
+        self.models.update(r.get("models", {}))
+
+    def as_dict(self) -> dict:
+        return {"frames": self.frames, "frames_labelled": self.labelled,
+                "frames_skipped": self.frames - self.labelled,
+                "depth_test": {"frames_tested": self.tested, **self.depth},
+                "dataset_mask_iou": {"mean": self.iou_sum / self.iou_n if self.iou_n else None,
+                                     "min": self.iou_min if self.iou_n else None},
+                "models": dict(sorted(self.models.items()))}
 
 
 def preflight(reader: Reader, frames: list[FrameRef], index: SpecIndex) -> None:
@@ -330,14 +342,16 @@ def run_parts_from_poses(cfg: PfpConfig, out: Path, workers: int = 1, resume: bo
               config=config, setup=setup, work=work,
               labels=[f.key for f in frames])
     records, stats = run_job(job, LocalBackend(workers), resume)
-    summary = _summary(records)
+    summary = Summary()
     specs = {e.name: {"id": e.obj_id, "spec": index.by_name[e.name][0].name,
                       "spec_digest": _file_digest(index.by_name[e.name][0])} for e in catalog}
     manifest = finish(Path(out), records, catalog, specs, command, None,
                       pfp, reader.split if reader.layout == "bop" else "",
                       mask_format,  # type: ignore[arg-type]
-                      extra={"layout": reader.layout, "specs_digest": index.digest(),
-                             "id_map": index.table_source or None, "summary": summary},
+                      extra=lambda: {"layout": reader.layout, "specs_digest": index.digest(),
+                                     "id_map": index.table_source or None,
+                                     "summary": summary.as_dict()},
+                      observers=[summary.add],
                       scene_files=("scene_gt_parts",) if reader.layout == "bop" else (),
                       image_root=Path(cfg.dataset))
     manifest["run"] = stats  # timings vary: returned, not written (reruns stay byte-identical)

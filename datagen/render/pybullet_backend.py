@@ -1,4 +1,5 @@
-"""pybullet label renderer: one client per process, EGL when it works, TinyRenderer otherwise.
+"""pybullet label renderer: one client per process; EGL when it works on a GPU, TinyRenderer
+otherwise (also when EGL is Mesa's CPU rasterizer, which is slower than TinyRenderer there).
 
 Each object is one multibody whose links are its parts (link i = part i, link frame = object
 frame), so one `getCameraImage` returns RGB, depth and (object, part) segmentation that agree

@@ -14,7 +14,7 @@ import logging
 import os
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from concurrent.futures import FIRST_EXCEPTION, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -141,8 +141,19 @@ def pending_items(job: Job, resume: bool) -> list[int]:
     return [i for i in range(job.n_items) if not done_path(out, i).exists()]
 
 
-def load_records(out: Path, n_items: int) -> list[dict]:
-    return [json.loads(done_path(out, i).read_text()) for i in range(n_items)]
+@dataclass
+class Records:
+    """The done records of a run, read one at a time in item order (re-iterable)."""
+
+    out: Path
+    n_items: int
+
+    def __len__(self) -> int:
+        return self.n_items
+
+    def __iter__(self) -> Iterator[dict]:
+        for i in range(self.n_items):
+            yield json.loads(done_path(self.out, i).read_text())
 
 
 def _progress(total: int, done0: int, name: str):
@@ -180,7 +191,7 @@ def _progress(total: int, done0: int, name: str):
     return tick, (lambda: None)
 
 
-def run_job(job: Job, backend: Backend, resume: bool = False) -> tuple[list[dict], dict]:
+def run_job(job: Job, backend: Backend, resume: bool = False) -> tuple[Records, dict]:
     """Run every pending item, then return all records (item order) and run statistics."""
     todo = pending_items(job, resume)
     t0 = time.time()
@@ -202,4 +213,4 @@ def run_job(job: Job, backend: Backend, resume: bool = False) -> tuple[list[dict
     if len(todo) > 1 and first and t0 + wall > first[0]:
         # after the first item: excludes process start-up and model loading
         stats["steady_items_per_s"] = round((len(todo) - 1) / (t0 + wall - first[0]), 3)
-    return load_records(job.out, job.n_items), stats
+    return Records(Path(job.out), job.n_items), stats
