@@ -57,9 +57,10 @@ def build_dataset(root: Path, distinct: int, total: int) -> None:
 
 
 def bare_rate(cfg: PfpConfig, n: int) -> float:
-    """getCameraImage alone, on the same frames, meshes and renderer as the job."""
+    """getCameraImage alone, on the same frames, meshes and renderer (untextured, as the
+    job renders for labels) as the job."""
     reader, frames, index = prepare(cfg)
-    r = Renderer(backend=cfg.renderer)
+    r = Renderer(backend=cfg.renderer, textures=False)
     data = [reader.read(f) for f in frames[:min(n, 40)]]
     models = {k: load_dataset_model(index, reader, k) for k in data[0].objects}
     r.bodies_for([models[k] for k in data[0].objects])

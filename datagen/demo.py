@@ -130,7 +130,7 @@ def run_demo(cfg: DemoConfig, out: Path, seed: int, workers: int = 1, resume: bo
     job = Job(name="demo", out=Path(out), seed=seed, n_items=cfg.images,
               config={"demo": cfg.model_dump(mode="json"), "seed": seed,
                       "mask_format": mask_format},
-              setup=setup, work=work)
+              setup=setup, work=work, unit="images")
     records, stats = run_job(job, LocalBackend(workers), resume)
     ms = list(models.values())
     manifest = finish(Path(out), records, catalog_of(ms), specs_info(ms), command, seed,

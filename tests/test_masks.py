@@ -17,6 +17,14 @@ def test_rle_of_a_box_equals_pycocotools_on_the_full_mask():
         m[y0:y1, x0:x1] = rng.random((y1 - y0, x1 - x0)) < rng.random()
         assert encode_rle_box(m[y0:y1, x0:x1], x0, y0, h, w) == encode_rle(m)
     assert encode_rle_box(np.zeros((0, 0), bool), 0, 0, 4, 5) == encode_rle(np.zeros((4, 5), bool))
+    for _ in range(500):  # dense masks: runs continue from a column's bottom to the next's top
+        h, w = (int(v) for v in rng.integers(1, 8, 2))
+        m = rng.random((h, w)) < 0.8
+        ys, xs = np.nonzero(m)
+        if len(ys):
+            y0, x0 = ys.min(), xs.min()
+            box = m[y0:ys.max() + 1, x0:xs.max() + 1]
+            assert encode_rle_box(box, int(x0), int(y0), h, w) == encode_rle(m)
 
 
 def test_polygons_of_thin_masks_keep_three_points():

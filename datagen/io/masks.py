@@ -21,12 +21,18 @@ def encode_rle(mask: np.ndarray) -> dict:
 def encode_rle_box(crop: np.ndarray, x: int, y: int, height: int, width: int) -> dict:
     """`encode_rle` of a (height, width) mask that is zero outside `crop`, whose top-left
     pixel is at column x, row y — without building the full mask. COCO RLE runs go down
-    each column: only the crop's columns (full height) are scanned."""
+    each column (column-major order); only the crop is scanned."""
     hc, wc = crop.shape
-    strip = np.zeros((wc, height), np.int8)  # row k = image column x + k
-    strip[:, y:y + hc] = crop.T
-    change = np.flatnonzero(np.diff(strip.ravel(), prepend=0, append=0))
-    starts, ends = change[0::2] + x * height, change[1::2] + x * height  # runs of ones
+    strip = np.zeros((wc, hc + 2), bool)  # row k = image column x + k, padded top and bottom
+    strip[:, 1:hc + 1] = crop.T
+    flat = strip.ravel()
+    change = np.flatnonzero(flat[1:] != flat[:-1]) + 1  # run boundaries, alternating 0->1, 1->0
+    col, row = np.divmod(change, hc + 2)
+    pos = (col + x).astype(np.int64) * height + (row - 1 + y)  # column-major index in the image
+    starts, ends = pos[0::2], pos[1::2]  # runs of ones, end-exclusive
+    if len(starts) > 1:  # a run down to the bottom row continues at the top of the next column
+        keep = np.r_[True, starts[1:] != ends[:-1]]
+        starts, ends = starts[keep], ends[np.r_[keep[1:], True]]
     total = height * width
     if len(starts) == 0:
         counts = [total]

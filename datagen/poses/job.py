@@ -152,7 +152,9 @@ def dataset_catalog(reader: Reader, index: SpecIndex) -> list[CatalogEntry]:
 def setup(config: dict, out: Path) -> Context:
     cfg = PfpConfig.model_validate(config["pfp"])
     reader, frames, index = prepare(cfg)
-    ctx = Context(cfg, Path(out), reader, frames, index, Renderer(backend=cfg.renderer),
+    # labels only: flat colours render faster than textures
+    ctx = Context(cfg, Path(out), reader, frames, index,
+                  Renderer(backend=cfg.renderer, textures=False),
                   skip_bad=bool(config.get("_skip_bad")))
     ctx.obj_part_ids = {(c["object_id"], c["part_id"]): c["id"]
                         for c in part_categories(dataset_catalog(reader, index))}
@@ -340,7 +342,7 @@ def run_parts_from_poses(cfg: PfpConfig, out: Path, workers: int = 1, resume: bo
               "mask_format": mask_format, "_skip_bad": skip_bad}
     job = Job(name="parts-from-poses", out=Path(out), seed=0, n_items=len(frames),
               config=config, setup=setup, work=work,
-              labels=[f.key for f in frames])
+              unit="frames")
     records, stats = run_job(job, LocalBackend(workers), resume)
     summary = Summary()
     specs = {e.name: {"id": e.obj_id, "spec": index.by_name[e.name][0].name,

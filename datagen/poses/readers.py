@@ -358,6 +358,9 @@ class BopReader:
             objects.append(str(oid))
             Ts.append(checked_pose(R, t, where))
             mp = sd / "mask_visib" / f"{ref.im_id:06d}_{gi:06d}.png"
+            if not mp.is_file():
+                raise InputError("mask_visib image missing (parts are cut by the dataset's "
+                                 "visible masks; bop_toolkit's calc_gt_masks.py makes them)", mp)
             visible.append(read_png(mp, "mask_visib", (h, w)) > 0)
         return FrameData(ref, K, w, h, str(rgb.relative_to(self.root)), depth, objects, Ts,
                          visible, {"depth_scale": depth_scale})

@@ -16,7 +16,7 @@ import sys
 import time
 from collections.abc import Callable, Iterator
 from concurrent.futures import FIRST_EXCEPTION, ProcessPoolExecutor, wait
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -46,7 +46,7 @@ class Job:
     config: dict  # JSON-serialisable; its digest guards --resume against a changed config
     setup: Callable[[dict, Path], Any]
     work: Callable[[Any, int, np.random.Generator], dict]
-    labels: list[str] = field(default_factory=list)  # optional per-item names for messages
+    unit: str = "items"  # what an item is, for the progress display ("frames", "images")
 
 
 def item_rng(seed: int, index: int) -> np.random.Generator:
@@ -156,7 +156,7 @@ class Records:
             yield json.loads(done_path(self.out, i).read_text())
 
 
-def _progress(total: int, done0: int, name: str):
+def _progress(total: int, done0: int, name: str, unit: str = "items"):
     """(tick, close): a rich bar on a terminal, a log line per ~10 % otherwise."""
     if sys.stderr.isatty() and os.environ.get("CI") is None:
         from rich.progress import (
@@ -171,7 +171,7 @@ def _progress(total: int, done0: int, name: str):
         class Rate(TextColumn):
             def render(self, task):  # noqa: ANN001, ANN201
                 speed = task.finished_speed or task.speed
-                return super().render(task) if speed is None else f"{speed:.1f} items/s"
+                return super().render(task) if speed is None else f"{speed:.1f} {unit}/s"
 
         prog = Progress(TextColumn(name), BarColumn(), MofNCompleteColumn(),
                         TaskProgressColumn(), Rate(""), TimeRemainingColumn(), transient=False)
@@ -186,7 +186,7 @@ def _progress(total: int, done0: int, name: str):
         if state["n"] // step != state["last"] or state["n"] == total:
             state["last"] = state["n"] // step
             rate = (state["n"] - done0) / max(time.time() - state["t0"], 1e-9)
-            log.info("%s: %d/%d items (%.1f items/s)", name, state["n"], total, rate)
+            log.info("%s: %d/%d %s (%.1f %s/s)", name, state["n"], total, unit, rate, unit)
 
     return tick, (lambda: None)
 
@@ -195,7 +195,7 @@ def run_job(job: Job, backend: Backend, resume: bool = False) -> tuple[Records, 
     """Run every pending item, then return all records (item order) and run statistics."""
     todo = pending_items(job, resume)
     t0 = time.time()
-    show, close = _progress(job.n_items, job.n_items - len(todo), job.name)
+    show, close = _progress(job.n_items, job.n_items - len(todo), job.name, job.unit)
     first: list[float] = []
 
     def tick() -> None:
