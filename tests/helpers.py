@@ -33,3 +33,26 @@ def gt_as_detections_ap(coco_json: Path) -> float:
         ev.accumulate()
         ev.summarize()
     return float(ev.stats[0])
+
+
+def assert_resume_after_sigkill_matches(args: list[str], out: Path, after: int = 3) -> None:
+    """Run `args` (a datagen command line writing to `out`) to the end; run it again, SIGKILL
+    it once `after` items are done, continue with --resume: the files must be identical."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    cmd = [sys.executable, "-m", "datagen", *args]
+    subprocess.run(cmd, check=True, capture_output=True)
+    ref = out.rename(out.with_name(out.name + "-ref"))
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 120
+    while time.time() < deadline and len(list((out / ".done").glob("0*.json"))) < after:
+        time.sleep(0.02)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert not (out / "dataset.json").exists()  # killed before the merge
+    subprocess.run([*cmd, "--resume"], check=True, capture_output=True)
+    assert tree_digest(out) == tree_digest(ref)

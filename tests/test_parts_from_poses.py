@@ -5,16 +5,12 @@ from __future__ import annotations
 import json
 import os
 import shutil
-import signal
-import subprocess
-import sys
-import time
 from pathlib import Path
 
 import cv2
 import numpy as np
 import pytest
-from helpers import gt_as_detections_ap, tree_digest
+from helpers import assert_resume_after_sigkill_matches, gt_as_detections_ap, tree_digest
 from scipy.io import loadmat, savemat
 from typer.testing import CliRunner
 
@@ -195,20 +191,9 @@ def test_identical_for_any_worker_count(ycbv, tmp_path):
 def test_resume_after_sigkill_gives_the_same_files(tmp_path):
     ds = tmp_path / "ds"
     make_sample(ds, "ycbv", scenes=2, frames_per_scene=6, seed=2, width=320, height=240)
-    out = tmp_path / "out"
-    args = [sys.executable, "-m", "datagen", "parts-from-poses", str(ds), "--out", str(out),
-            "--renderer", "tiny"]
-    subprocess.run(args, check=True, capture_output=True)
-    ref = out.rename(tmp_path / "ref")
-    proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    deadline = time.time() + 120
-    while time.time() < deadline and len(list((out / ".done").glob("0*.json"))) < 3:
-        time.sleep(0.02)
-    os.kill(proc.pid, signal.SIGKILL)
-    proc.wait()
-    assert not (out / "dataset.json").exists()  # killed before the merge
-    subprocess.run([*args, "--resume"], check=True, capture_output=True)
-    assert tree_digest(out) == tree_digest(ref)
+    out = tmp_path / "out"  # same --out for both runs: the command line is part of the data
+    assert_resume_after_sigkill_matches(["parts-from-poses", str(ds), "--out", str(out),
+                                         "--renderer", "tiny"], out)
 
 
 def test_depth_test_removes_pixels_behind_an_unmodelled_surface(ycbv, tmp_path):

@@ -5,16 +5,11 @@ from __future__ import annotations
 import contextlib
 import io
 import json
-import os
-import signal
-import subprocess
-import sys
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import gt_as_detections_ap, tree_digest
+from helpers import assert_resume_after_sigkill_matches, gt_as_detections_ap, tree_digest
 from pycocotools.coco import COCO
 
 from datagen.demo import DemoConfig, run_demo
@@ -96,19 +91,7 @@ def test_labels_identical_for_any_worker_count_with_default_renderer(tmp_path, d
 
 
 def test_resume_after_sigkill_gives_the_same_files(tmp_path):
-    args = ["--images", "10", "--resolution", "160x120", "--seed", "5", "--renderer", "tiny"]
     out = tmp_path / "ds"  # same --out for both runs: the command line is part of the data
-    subprocess.run([sys.executable, "-m", "datagen", "demo", "--out", str(out), *args],
-                   check=True, capture_output=True)
-    ref = out.rename(tmp_path / "ref")
-    proc = subprocess.Popen([sys.executable, "-m", "datagen", "demo", "--out", str(out), *args],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    deadline = time.time() + 120
-    while time.time() < deadline and len(list((out / ".done").glob("0*.json"))) < 3:
-        time.sleep(0.05)
-    os.kill(proc.pid, signal.SIGKILL)
-    proc.wait()
-    assert not (out / "dataset.json").exists()  # killed before the merge
-    subprocess.run([sys.executable, "-m", "datagen", "demo", "--out", str(out), *args,
-                    "--resume"], check=True, capture_output=True)
-    assert tree_digest(out) == tree_digest(ref)
+    assert_resume_after_sigkill_matches(["demo", "--out", str(out), "--images", "10",
+                                         "--resolution", "160x120", "--seed", "5",
+                                         "--renderer", "tiny"], out)
