@@ -140,6 +140,74 @@ def demo(
               f"{sum(c['parts'].values())} part masks ({manifest['run']['items_per_s']} images/s)")
 
 
+@app.command()
+def render(
+    config: Annotated[Path | None, typer.Option("--config", help="Scene config YAML (every "
+                                                "key of docs/usage.md#render).")] = None,
+    preset: Annotated[Literal["pr", "dr", "mix"] | None, typer.Option(
+        help="pr: textured room; dr: domain-randomized; mix: alternate (default).")] = None,
+    objects: Annotated[str | None, typer.Option(help="Comma-separated spec names, or all.")] =
+        None,
+    scenes: Annotated[int | None, typer.Option(help="Scenes (physics drops).", min=1)] = None,
+    views: Annotated[int | None, typer.Option(help="Camera views per scene.", min=1)] = None,
+    resolution: Annotated[str | None, typer.Option(help="WxH in pixels.")] = None,
+    intrinsics: Annotated[str | None, typer.Option(help="fx,fy,cx,cy in pixels.")] = None,
+    camera: Annotated[Literal["zed", "xtion", "realsense"] | None, typer.Option(
+        help="Camera preset (intrinsics scaled to --resolution).")] = None,
+    backgrounds: Annotated[Path | None, typer.Option(help="Folder of photos for DR "
+                                                     "backgrounds.")] = None,
+    depth_noise: Annotated[Literal["none", "kinect", "stereo"] | None, typer.Option(
+        help="Depth sensor model for the depth images.")] = None,
+    formats: Annotated[str | None, typer.Option(help="coco,bop[,usd].")] = None,
+    seed: Annotated[int, typer.Option(help="Dataset seed.")] = 0,
+    out: Annotated[Path, typer.Option("--out", help="Output folder.")] = Path("outputs/render"),
+    workers: Annotated[int, typer.Option("--workers", "-j", help="Worker processes.",
+                                         min=1)] = 1,
+    resume: Annotated[bool, typer.Option(help="Continue a killed run in --out.")] = False,
+    mask_format: Annotated[MaskFormat, typer.Option(help="COCO segmentation format.")] = "rle",
+    renderer: Annotated[Literal["auto", "egl", "tiny"] | None, typer.Option(
+        help="pybullet renderer.")] = None,
+) -> None:
+    """Synthetic scenes: objects dropped with physics, PR or DR style, many camera views."""
+    from datagen.scene.config import load_config
+    from datagen.scene.job import run_render
+
+    try:
+        over: dict = {"preset": preset, "scenes": scenes, "views": views,
+                      "camera_model": camera, "depth_noise": depth_noise,
+                      "renderer": renderer,
+                      "backgrounds": str(backgrounds) if backgrounds else None}
+        if objects is not None:
+            if objects == "all":
+                from datagen.paths import specs_dir
+                from datagen.specs.load import find_specs
+
+                over["objects"] = [p.stem for p in find_specs(specs_dir())]
+            else:
+                over["objects"] = [o for o in objects.split(",") if o]
+        if resolution is not None:
+            over["width"], over["height"] = _resolution(resolution)
+        if intrinsics is not None:
+            try:
+                vals = tuple(float(v) for v in intrinsics.split(","))
+            except ValueError:
+                vals = ()
+            if len(vals) != 4:
+                raise InputError(f"--intrinsics {intrinsics!r}: expected fx,fy,cx,cy")
+            over["intrinsics"] = vals
+        if formats is not None:
+            over["formats"] = [f for f in formats.split(",") if f]
+        cfg = load_config(config, over)
+        manifest = run_render(cfg, out, seed, workers, resume, mask_format,
+                              _canonical(_command_line()))
+    except InputError as e:
+        raise _fail(e) from None
+    c = manifest["counts"]
+    err.print(f"wrote {out}: {c['images']} images of {cfg.scenes} scenes, "
+              f"{c['visible_instances']} visible instances, {sum(c['parts'].values())} part "
+              f"masks ({manifest['run']['items_per_s']} scenes/s)")
+
+
 @app.command("parts-from-poses")
 def parts_from_poses(
     dataset: Annotated[Path, typer.Argument(help="A YCB-Video or BOP dataset folder.")],

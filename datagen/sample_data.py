@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import io
 import json
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
@@ -29,7 +28,7 @@ from datagen.io.masks import bbox_xywh, write_png
 from datagen.labels.amodal import AmodalCompleter
 from datagen.paths import atomic_write_bytes, atomic_write_text, meshes_dir, specs_dir
 from datagen.render.pybullet_backend import Light, Renderer
-from datagen.specs.load import ObjectModel, load_object
+from datagen.specs.load import ObjectModel, load_object, simple_model
 
 Layout = Literal["ycbv", "bop"]
 DEFAULT_OBJECTS = ["mallet", "spatula", "screwdriver"]
@@ -47,11 +46,8 @@ class SampleTruth:
     bop_offset: dict[str, np.ndarray] = field(default_factory=dict)  # name -> c (m)
 
 
-def _occluder_model(tmp: Path) -> ObjectModel:
-    spec = tmp / "occluder.yaml"
-    spec.write_text(f"name: occluder\nid: 999\nmesh: {meshes_dir() / 'distractors' / 'box.obj'}\n"
-                    "parts:\n  - {name: all, id: 1, affordance: support, select: rest}\n")
-    return load_object(spec)
+def _occluder_model() -> ObjectModel:
+    return simple_model("occluder", 999, meshes_dir() / "distractors" / "box.obj")
 
 
 def _poses(rng: np.random.Generator, cam: Camera, n: int,
@@ -95,46 +91,45 @@ def make_sample(out: Path, layout: Layout, objects: list[str] | None = None, sce
     truth = SampleTruth()
     offsets = {m.name: np.asarray(m.mesh.bounds[0]) for m in models}
     truth.bop_offset = offsets
-    with tempfile.TemporaryDirectory() as td:
-        occ = _occluder_model(Path(td))
-        _write_models(out, layout, models, offsets)
-        keys = []
-        for s in range(scenes):
-            scene_cam: dict[str, dict] = {}
-            scene_gt: dict[str, list] = {}
-            scene_info: dict[str, list] = {}
-            for f in range(frames_per_scene):
-                poses = _poses(rng, cam, len(models), distance)
-                T_occ = _occluder_pose(rng, poses[0])
-                o, _ = r.render_instances(cam, [*models, occ], [*poses, T_occ],
-                                          Light(direction=(0.2, -0.4, 1.0)))
-                occ_mask = o.instance == len(models) + 1
-                if layout == "ycbv":
-                    key = f"{s:04d}/{f + 1:06d}"
-                    _write_ycbv_frame(out, key, o, models, poses, cam)
-                else:
-                    key = f"{s:06d}/{f:06d}"
-                    am = AmodalCompleter().complete(o, models, poses, cam.K)
-                    scene_cam[str(f)] = {"cam_K": cam.K.reshape(-1).tolist(),
-                                         "depth_scale": BOP_DEPTH_SCALE}
-                    scene_gt[str(f)], scene_info[str(f)] = _write_bop_frame(
-                        out, s, f, o, am, models, poses, offsets)
-                keys.append(key)
-                truth.occluder[key] = occ_mask
-                truth.T_cam_obj[key] = poses
-                truth.objects[key] = names
-            if layout == "bop":
-                sd = out / "test" / f"{s:06d}"
-                for fname, data in (("scene_camera", scene_cam), ("scene_gt", scene_gt),
-                                    ("scene_gt_info", scene_info)):
-                    atomic_write_text(sd / f"{fname}.json", json.dumps(data, indent=1))
-        if layout == "ycbv":
-            atomic_write_text(out / "classes.txt", "".join(f"{n}\n" for n in names))
-            half = max(1, len(keys) // 2)
-            atomic_write_text(out / "image_sets" / "train.txt",
-                              "".join(f"{k}\n" for k in keys[:half]))
-            atomic_write_text(out / "image_sets" / "val.txt",
-                              "".join(f"{k}\n" for k in keys[half:]))
+    occ = _occluder_model()
+    _write_models(out, layout, models, offsets)
+    keys = []
+    for s in range(scenes):
+        scene_cam: dict[str, dict] = {}
+        scene_gt: dict[str, list] = {}
+        scene_info: dict[str, list] = {}
+        for f in range(frames_per_scene):
+            poses = _poses(rng, cam, len(models), distance)
+            T_occ = _occluder_pose(rng, poses[0])
+            o, _ = r.render_instances(cam, [*models, occ], [*poses, T_occ],
+                                      Light(direction=(0.2, -0.4, 1.0)))
+            occ_mask = o.instance == len(models) + 1
+            if layout == "ycbv":
+                key = f"{s:04d}/{f + 1:06d}"
+                _write_ycbv_frame(out, key, o, models, poses, cam)
+            else:
+                key = f"{s:06d}/{f:06d}"
+                am = AmodalCompleter().complete(o, models, poses, cam.K)
+                scene_cam[str(f)] = {"cam_K": cam.K.reshape(-1).tolist(),
+                                     "depth_scale": BOP_DEPTH_SCALE}
+                scene_gt[str(f)], scene_info[str(f)] = _write_bop_frame(
+                    out, s, f, o, am, models, poses, offsets)
+            keys.append(key)
+            truth.occluder[key] = occ_mask
+            truth.T_cam_obj[key] = poses
+            truth.objects[key] = names
+        if layout == "bop":
+            sd = out / "test" / f"{s:06d}"
+            for fname, data in (("scene_camera", scene_cam), ("scene_gt", scene_gt),
+                                ("scene_gt_info", scene_info)):
+                atomic_write_text(sd / f"{fname}.json", json.dumps(data, indent=1))
+    if layout == "ycbv":
+        atomic_write_text(out / "classes.txt", "".join(f"{n}\n" for n in names))
+        half = max(1, len(keys) // 2)
+        atomic_write_text(out / "image_sets" / "train.txt",
+                          "".join(f"{k}\n" for k in keys[:half]))
+        atomic_write_text(out / "image_sets" / "val.txt",
+                          "".join(f"{k}\n" for k in keys[half:]))
     r.close()
     return truth
 

@@ -1,12 +1,13 @@
 """Amodal extent of every object in a joint render, without rendering each object alone.
 
 A pixel belongs to object i's amodal mask when object i would be drawn there if it were
-alone. In the joint render that is known everywhere except where *another* object is drawn
+alone. In the joint render that is known everywhere except where *something else* is drawn
 in front: background pixels cannot hold object i (it would have been drawn), and pixels where
-i is drawn are in its mask. So only the pixels of the other objects inside i's projected
-bounding box need a test — one ray each against i's mesh (open3d `RaycastingScene`, built
-once per model in the object frame). The hit face gives the part, so part counts include
-self-occlusion by the object's other parts, as in a render of the object alone.
+i is drawn are in its mask. So only the pixels of other bodies (objects, distractors, walls)
+inside i's projected convex hull, and no farther than i's far side, need a test — one ray
+each against i's mesh (open3d `RaycastingScene`, built once per model in the object frame).
+The hit face gives the part, so part counts include self-occlusion by the object's other
+parts, as in a render of the object alone.
 
 This costs a few thousand rays per frame instead of one extra render per object.
 """
@@ -91,8 +92,10 @@ class AmodalCompleter:
             crop = inst == i + 1
             counts = np.bincount(out.part[v0:v1 + 1, u0:u1 + 1][crop], minlength=n + 1)[1:]
             counts = counts.astype(np.int64)
-            # another object drawn no farther than this one's far side may hide it
-            cand = (inst > 0) & ~crop & (out.depth[v0:v1 + 1, u0:u1 + 1] <= z_max)
+            # anything else drawn (another object, a distractor, a wall) no farther than
+            # this object's far side may hide it; where nothing is drawn it is not
+            depth = out.depth[v0:v1 + 1, u0:u1 + 1]
+            cand = ~crop & (depth > 0) & (depth <= z_max)
             if region is not None:
                 cand &= region
             vs, us = np.nonzero(cand)

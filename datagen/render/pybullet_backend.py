@@ -108,6 +108,49 @@ def part_mesh_files(model: ObjectModel) -> list[Path]:
     return files
 
 
+def textured_box_file(half: np.ndarray, texture: Path, period: float) -> Path:
+    """OBJ + MTL of a box with planar UVs per face (the texture repeats every `period` m),
+    cached by size and texture."""
+    import hashlib
+
+    key = hashlib.sha256(f"{half.round(6).tolist()}|{texture.resolve()}|{period}".encode())
+    root = cache_dir() / "boxes" / key.hexdigest()[:16]
+    obj = root / "box.obj"
+    if obj.exists():
+        return obj
+    root.mkdir(parents=True, exist_ok=True)
+    hx, hy, hz = half
+    lines, uvs, faces = [], [], []
+    corners = np.array([[sx * hx, sy * hy, sz * hz] for sx in (-1, 1) for sy in (-1, 1)
+                        for sz in (-1, 1)])
+    lines += [f"v {x:.6f} {y:.6f} {z:.6f}" for x, y, z in corners]
+    # each face: 4 corner indices (counter-clockwise seen from outside) and its two UV axes
+    quads = [((0, 2, 3, 1), (1, 2)), ((4, 5, 7, 6), (1, 2)),  # -x, +x
+             ((0, 1, 5, 4), (0, 2)), ((2, 6, 7, 3), (0, 2)),  # -y, +y
+             ((0, 4, 6, 2), (0, 1)), ((1, 3, 7, 5), (0, 1))]  # -z, +z
+    for quad, (a, b) in quads:
+        ids = []
+        for c in quad:
+            uvs.append(f"vt {corners[c][a] / period:.6f} {corners[c][b] / period:.6f}")
+            ids.append((c + 1, len(uvs)))
+        faces.append(ids)
+    lines.append("mtllib box.mtl")
+    lines.append("usemtl surface")
+    lines += uvs
+    for q in faces:
+        lines.append("f " + " ".join(f"{v}/{t}" for v, t in q[:3]))
+        lines.append("f " + " ".join(f"{v}/{t}" for v, t in (q[0], q[2], q[3])))
+    import shutil
+
+    shutil.copyfile(texture, root / "texture.png")
+    (root / "box.mtl").write_text("newmtl surface\nKa 1 1 1\nKd 1 1 1\nKs 0 0 0\n"
+                                  "map_Kd texture.png\n")
+    tmp = root / "box.obj.tmp"
+    tmp.write_text("\n".join(lines) + "\n")
+    os.replace(tmp, obj)
+    return obj
+
+
 def _pybullet():  # noqa: ANN202 - module object
     with quiet_fds():
         import pybullet
@@ -150,6 +193,9 @@ class Renderer:
 
     backend: Backend = "auto"
     textures: bool = True  # False: flat part colours (labels only; ~13 % faster on a CPU)
+    #: with backend "auto" on a CPU rasterizer: "tiny" (faster for objects on an empty
+    #: background) or "egl" (faster when floors and walls fill the view), see FACTS
+    on_cpu: Literal["tiny", "egl"] = "tiny"
     near: float = 0.01
     far: float = 10.0
     client: int = field(init=False, default=-1)
@@ -170,7 +216,7 @@ class Renderer:
                                          "".join(banner).splitlines()
                                          if ln.startswith("GL_RENDERER=")), "")
                 software = any(k in self.gl_renderer for k in SOFTWARE_GL)
-                if self.backend == "egl" or not software:
+                if self.backend == "egl" or not software or self.on_cpu == "egl":
                     self.used = "egl"
             elif self.backend == "egl":
                 raise RuntimeError("EGL renderer requested but the eglRenderer plugin failed")
@@ -234,6 +280,37 @@ class Renderer:
         if not self.textures:
             self.set_colors(uid, [part.color.tolist() for part in model.parts])
         return uid
+
+    # -- environment (bodies that occlude but are not instances) --------------------------
+    def add_box(self, half_extents: Sequence[float], T_world_box: np.ndarray,
+                rgba: Sequence[float] = (0.8, 0.8, 0.8, 1.0), texture: Path | None = None,
+                texture_period: float = 0.3) -> int:
+        """A static box that occludes but is no instance; `texture` (a PNG) repeats every
+        `texture_period` metres. Textures travel in an OBJ + MTL (the EGL plugin ignores
+        textures set with changeVisualShape)."""
+        p = self._p
+        if texture is None:
+            vis = p.createVisualShape(p.GEOM_BOX, halfExtents=list(half_extents),
+                                      rgbaColor=list(rgba), physicsClientId=self.client)
+        else:
+            path = textured_box_file(np.asarray(half_extents, float), Path(texture),
+                                     texture_period)
+            vis = p.createVisualShape(p.GEOM_MESH, fileName=str(path), rgbaColor=[1, 1, 1, 1],
+                                      physicsClientId=self.client)
+        return p.createMultiBody(baseMass=0, baseVisualShapeIndex=vis,
+                                 basePosition=list(T_world_box[:3, 3]),
+                                 baseOrientation=quat_xyzw_from_R(T_world_box[:3, :3]).tolist(),
+                                 physicsClientId=self.client)
+
+    def remove(self, uid: int) -> None:
+        self._p.removeBody(uid, physicsClientId=self.client)
+
+    def set_body_color(self, uid: int, rgba: Sequence[float]) -> None:
+        """Colour every link of a body (drops its texture), e.g. a DR distractor."""
+        p = self._p
+        for link in range(-1, p.getNumJoints(uid, physicsClientId=self.client)):
+            p.changeVisualShape(uid, link, rgbaColor=list(rgba), textureUniqueId=-1,
+                                physicsClientId=self.client)
 
     def set_colors(self, uid: int, colors: Sequence[Any]) -> None:
         """Override part colours (RGB 0..1, one per link), e.g. for part-coloured previews."""

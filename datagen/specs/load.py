@@ -289,3 +289,19 @@ def load_object(
     return ObjectModel(spec, spec_path, mesh_path, mesh, parts,
                        _digest(spec_path, mesh_path, scale),
                        face_part)
+
+
+def simple_model(name: str, obj_id: int, mesh: Path, affordance: str = "support",
+                 scale: float = 1.0) -> ObjectModel:
+    """A one-part model of a mesh that has no spec (distractors, occluders): its spec is
+    written once under the cache folder (DATAGEN_CACHE), so its digest is stable."""
+    from datagen.render.pybullet_backend import cache_dir
+
+    text = (f"name: {name}\nid: {obj_id}\nmesh: {Path(mesh).resolve()}\nscale: {scale}\n"
+            f"parts:\n  - {{name: all, id: 1, affordance: {affordance}, select: rest}}\n")
+    path = cache_dir() / "specs" / f"{name}.yaml"
+    if not path.exists() or path.read_text() != text:
+        from datagen.paths import atomic_write_text
+
+        atomic_write_text(path, text)
+    return load_object(path)

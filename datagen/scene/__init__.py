@@ -1,0 +1,1 @@
+"""Synthetic scenes: physics drop, environments, cameras, depth noise, the render job."""

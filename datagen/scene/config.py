@@ -1,0 +1,140 @@
+"""Configuration of `datagen render` (a YAML file, presets and command-line overrides)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Literal
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from datagen.errors import InputError
+from datagen.geometry.camera import Camera
+
+#: nominal colour-camera intrinsics (fx, fy, cx, cy) at the native resolution; other
+#: resolutions scale them
+CAMERAS: dict[str, tuple[tuple[int, int], tuple[float, float, float, float]]] = {
+    "realsense": ((640, 480), (615.0, 615.0, 319.5, 239.5)),  # D435 colour, 640x480
+    "xtion": ((640, 480), (570.3, 570.3, 319.5, 239.5)),  # Asus Xtion PRO Live RGB
+    "zed": ((1280, 720), (700.0, 700.0, 639.5, 359.5)),  # ZED 2, HD720 left camera
+}
+Range = tuple[float, float]
+
+
+def _ordered(name: str, r: Range) -> None:
+    if r[0] > r[1]:
+        raise ValueError(f"{name}: min {r[0]} > max {r[1]}")
+
+
+class CameraLimits(BaseModel):
+    """Views look at a point near the objects from a uniformly sampled yaw, pitch (elevation
+    above the support plane) and distance, with a small roll."""
+
+    model_config = ConfigDict(extra="forbid")
+    yaw_deg: Range = (0.0, 360.0)
+    pitch_deg: Range = (30.0, 75.0)
+    distance: Range = (0.55, 0.9)
+    roll_jitter_deg: float = Field(5.0, ge=0)
+    target_jitter: float = Field(0.04, ge=0, description="m, look-at point around the objects")
+
+    @model_validator(mode="after")
+    def _limits(self) -> CameraLimits:
+        for name in ("yaw_deg", "pitch_deg", "distance"):
+            _ordered(f"camera.{name}", getattr(self, name))
+        if not 0 < self.distance[0]:
+            raise ValueError("camera.distance must be > 0")
+        if not (0 < self.pitch_deg[0] and self.pitch_deg[1] < 90):
+            raise ValueError("camera.pitch_deg must lie inside (0, 90): views from above the "
+                             "support")
+        return self
+
+
+class RenderConfig(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    preset: Literal["pr", "dr", "mix"] = "mix"  # mix: even scenes PR, odd scenes DR
+    objects: list[str] = Field(default_factory=lambda: ["mallet", "spatula", "wooden_spoon",
+                                                        "screwdriver", "garden_shovel"])
+    objects_per_scene: tuple[int, int] = (3, 6)
+    distractors_per_scene: tuple[int, int] = (1, 3)  # DR only
+    scenes: int = Field(4, ge=1)
+    views: int = Field(5, ge=1)
+    width: int = 640
+    height: int = 480
+    intrinsics: tuple[float, float, float, float] | None = None  # fx, fy, cx, cy (pixels)
+    camera_model: Literal["realsense", "xtion", "zed"] = "realsense"
+    camera: CameraLimits = Field(default_factory=CameraLimits)
+    support: Literal["table", "bin"] = "table"
+    support_size: tuple[float, float] = (0.6, 0.45)
+    backgrounds: str = ""  # folder of photos for DR backgrounds
+    dr_lights: int = Field(1, ge=1, le=4)  # DR: renders combined in linear light
+    depth_noise: Literal["none", "kinect", "stereo"] = "none"
+    # COCO views and the BOP tree are always written (the output contract); "usd" adds a
+    # USD stage per scene
+    formats: list[Literal["coco", "bop", "usd"]] = Field(
+        default_factory=lambda: ["coco", "bop"])  # type: ignore[arg-type]
+    image_format: Literal["png", "jpg"] = "png"
+    specs: str = ""  # folder of part specs; "" = shipped part_specs/
+    models: list[str] = Field(default_factory=list)  # extra mesh folders (e.g. YCB models)
+    renderer: Literal["auto", "egl", "tiny"] = "auto"
+    max_steps: int = Field(2400, ge=10)
+
+    @model_validator(mode="after")
+    def _check(self) -> RenderConfig:
+        if self.width <= 0 or self.height <= 0:
+            raise ValueError(f"resolution {self.width}x{self.height}: width and height must "
+                             "be positive")
+        lo, hi = self.objects_per_scene
+        if lo < 1:
+            raise ValueError("objects_per_scene: at least 1 object per scene")
+        if lo > hi:
+            raise ValueError(f"objects_per_scene: min {lo} > max {hi}")
+        d0, d1 = self.distractors_per_scene
+        if d0 < 0 or d0 > d1:
+            raise ValueError(f"distractors_per_scene: need 0 <= min <= max, got {d0}, {d1}")
+        if not self.objects:
+            raise ValueError("objects: the list is empty")
+        if self.intrinsics is not None and (self.intrinsics[0] <= 0 or self.intrinsics[1] <= 0):
+            raise ValueError("intrinsics: fx and fy must be positive")
+        if min(self.support_size) <= 0:
+            raise ValueError("support_size must be positive")
+        return self
+
+    def camera_intrinsics(self) -> Camera:
+        if self.intrinsics is not None:
+            return Camera.from_fxfy(*self.intrinsics, self.width, self.height)
+        (w0, h0), (fx, fy, cx, cy) = CAMERAS[self.camera_model]
+        sx, sy = self.width / w0, self.height / h0
+        return Camera.from_fxfy(fx * sx, fy * sy, (cx + 0.5) * sx - 0.5, (cy + 0.5) * sy - 0.5,
+                                self.width, self.height)
+
+    def is_pr(self, scene: int) -> bool:
+        return self.preset == "pr" or (self.preset == "mix" and scene % 2 == 0)
+
+
+def _msg(e: ValidationError) -> str:
+    first = e.errors()[0]
+    key = ".".join(str(x) for x in first["loc"])
+    msg = first["msg"].removeprefix("Value error, ")
+    return f"{key}: {msg}" if key else msg
+
+
+def load_config(path: Path | None, overrides: dict) -> RenderConfig:
+    """A YAML config (optional) with command-line `overrides` on top; one-line errors."""
+    raw: dict = {}
+    if path is not None:
+        try:
+            raw = yaml.safe_load(Path(path).read_text()) or {}
+        except FileNotFoundError:
+            raise InputError("config file not found", path) from None
+        except yaml.YAMLError as e:
+            raise InputError(f"broken YAML: {e}", path) from None
+        if not isinstance(raw, dict):
+            raise InputError("config must be a YAML mapping", path)
+    merged = {**raw, **{k: v for k, v in overrides.items() if v is not None}}
+    if "camera" in raw and "camera" in overrides and overrides["camera"] is not None:
+        merged["camera"] = {**raw["camera"], **overrides["camera"]}
+    try:
+        return RenderConfig.model_validate(merged)
+    except ValidationError as e:
+        raise InputError(_msg(e), path) from None

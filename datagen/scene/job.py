@@ -1,0 +1,311 @@
+"""`datagen render`: synthetic scenes of objects dropped with physics, PR and DR styles.
+
+One run-layer item is one scene: objects (and, for DR, distractor shapes) are dropped onto a
+table or into a bin until at rest; then `views` cameras look at them from sampled yaw, pitch
+and distance. Scene i uses `SeedSequence([seed, i])`, so the dataset is the same for any
+number of workers and after kill + --resume.
+
+PR ("photorealistic-style", Falling Things): a fixed room (tiled floor, plaster walls, wood
+table) with textures shipped as code, one light per scene (varied across scenes), shadows.
+DR (domain-randomized): background of a solid colour, a multi-colour grid or a photo, random
+textures/colours on the support and on distractors, a random light per view — or
+`dr_lights` lights, each rendered and summed in linear light (cost: one render each).
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from datagen.errors import InputError
+from datagen.geometry.camera import Camera
+from datagen.geometry.se3 import inv_T, look_at, make_T
+from datagen.io import bop
+from datagen.io.dataset import catalog_of, finish, specs_info
+from datagen.io.masks import write_jpg, write_png
+from datagen.io.records import frame_record, pose_list
+from datagen.labels.amodal import AmodalCompleter
+from datagen.labels.instances import instance_labels
+from datagen.paths import meshes_dir, specs_dir
+from datagen.render.pybullet_backend import Light, Renderer, RenderOutput
+from datagen.run.runner import Job, LocalBackend, run_job
+from datagen.scene import depth_noise, textures
+from datagen.scene.config import RenderConfig
+from datagen.scene.physics import Physics, Support
+from datagen.specs.load import ObjectModel, load_object, simple_model
+
+log = logging.getLogger(__name__)
+SPLIT = "train"
+DEPTH_SCALE = 0.1
+DISTRACTORS = ("box", "cylinder", "sphere", "cone", "capsule", "torus")
+DISTRACTOR_ID = 900  # distractors are not annotated; ids only name their bodies
+
+
+def load_models(cfg: RenderConfig) -> dict[str, ObjectModel]:
+    folder = Path(cfg.specs) if cfg.specs else specs_dir()
+    models = {}
+    for name in dict.fromkeys(cfg.objects):
+        path = folder / f"{name}.yaml"
+        if not path.exists():
+            have = sorted(p.stem for p in folder.glob("*.yaml"))
+            raise InputError(f"unknown object {name!r} (no {name}.yaml; have: "
+                             f"{', '.join(have)})", folder)
+        models[name] = load_object(path, [Path(m) for m in cfg.models])
+    return models
+
+
+def distractor_models() -> list[ObjectModel]:
+    return [simple_model(f"distractor_{n}", DISTRACTOR_ID + k,
+                         meshes_dir() / "distractors" / f"{n}.obj")
+            for k, n in enumerate(DISTRACTORS)]
+
+
+@dataclass
+class Context:
+    cfg: RenderConfig
+    out: Path
+    renderer: Renderer
+    physics: Physics
+    models: dict[str, ObjectModel]
+    distractors: list[ObjectModel]
+    photos: list[Path]
+    completer: AmodalCompleter = field(default_factory=AmodalCompleter)
+
+
+def setup(config: dict, out: Path) -> Context:
+    cfg = RenderConfig.model_validate(config["render"])
+    photos = textures.photos_in(Path(cfg.backgrounds)) if cfg.backgrounds else []
+    return Context(cfg, Path(out), Renderer(backend=cfg.renderer, on_cpu="egl"),
+                   Physics(Support(cfg.support, cfg.support_size), cfg.max_steps),
+                   load_models(cfg), distractor_models(), photos)
+
+
+# -- environment -------------------------------------------------------------------------------
+
+def _support_boxes(ctx: Context, rgba, texture, period: float = 0.5) -> list[int]:  # noqa: ANN001
+    return [ctx.renderer.add_box(half.tolist(), make_T(np.eye(3), centre), rgba, texture,
+                                 period) for half, centre in ctx.physics.support.boxes()]
+
+
+def build_environment(ctx: Context, pr: bool, rng: np.random.Generator) -> list[int]:
+    """Renderer bodies of the room (PR) or the randomized support (DR); not instances."""
+    r = ctx.renderer
+    if pr:
+        tex = textures.pr_textures()
+        uids = _support_boxes(ctx, (1, 1, 1, 1), tex["table"] if ctx.cfg.support == "table"
+                              else None)
+        if ctx.cfg.support == "bin":
+            for u in uids:
+                r.set_body_color(u, (0.25, 0.45, 0.75, 1.0))
+        floor_z, half = -0.75, 2.5
+        floor = make_T(np.eye(3), np.array([0, 0, floor_z - 0.01]))
+        uids.append(r.add_box((half, half, 0.01), floor, (1, 1, 1, 1), tex["floor"], 1.0))
+        for x, y, hx, hy in ((half, 0, 0.01, half), (-half, 0, 0.01, half),
+                             (0, half, half, 0.01), (0, -half, half, 0.01)):
+            uids.append(r.add_box((hx, hy, 1.4), make_T(np.eye(3), np.array([x, y, floor_z + 1.4])),
+                                  (1, 1, 1, 1), tex["wall"], 1.0))
+        return uids
+    use_tex = rng.random() < 0.6
+    colour = (*rng.uniform(0.1, 0.95, 3), 1.0)
+    return _support_boxes(ctx, colour, textures.dr_texture(rng) if use_tex else None,
+                          float(rng.uniform(0.1, 0.6)))
+
+
+def scene_light(rng: np.random.Generator, pr: bool) -> Light:
+    """PR: a warm-white light from above, shadows on. DR: anything plausible."""
+    az = rng.uniform(0, 2 * np.pi)
+    el = rng.uniform(np.radians(35), np.radians(75)) if pr else \
+        rng.uniform(np.radians(10), np.radians(85))
+    d = (float(np.cos(el) * np.cos(az)), float(np.cos(el) * np.sin(az)), float(np.sin(el)))
+    if pr:
+        t = rng.uniform(0.92, 1.0, 3)
+        return Light(direction=d, color=(float(t[0]), float(t[1]), float(t[2])), distance=3.0,
+                     ambient=float(rng.uniform(0.45, 0.65)),
+                     diffuse=float(rng.uniform(0.45, 0.65)),
+                     specular=float(rng.uniform(0.1, 0.3)), shadow=True)
+    c = rng.uniform(0.5, 1.0, 3)
+    return Light(direction=d, color=(float(c[0]), float(c[1]), float(c[2])),
+                 distance=float(rng.uniform(1.0, 4.0)), ambient=float(rng.uniform(0.15, 0.8)),
+                 diffuse=float(rng.uniform(0.2, 0.9)), specular=float(rng.uniform(0.0, 0.6)),
+                 shadow=bool(rng.random() < 0.5))
+
+
+def sample_camera(cfg: RenderConfig, target: np.ndarray, rng: np.random.Generator
+                  ) -> tuple[np.ndarray, dict]:
+    """T_world_cam looking at `target` (jittered) and the sampled yaw/pitch/distance/roll."""
+    c = cfg.camera
+    yaw = rng.uniform(*c.yaw_deg)
+    pitch = rng.uniform(*c.pitch_deg)
+    dist = rng.uniform(*c.distance)
+    roll = rng.uniform(-c.roll_jitter_deg, c.roll_jitter_deg)
+    look = target + rng.uniform(-c.target_jitter, c.target_jitter, 3)
+    y, p = np.radians(yaw), np.radians(pitch)
+    eye = look + dist * np.array([np.cos(p) * np.cos(y), np.cos(p) * np.sin(y), np.sin(p)])
+    r = np.radians(roll)
+    Rz = np.array([[np.cos(r), -np.sin(r), 0], [np.sin(r), np.cos(r), 0], [0, 0, 1]])
+    T = look_at(eye, look) @ make_T(Rz, np.zeros(3))
+    return T, {"yaw_deg": float(yaw), "pitch_deg": float(pitch), "distance_m": float(dist),
+               "roll_deg": float(roll)}
+
+
+def render_lit(ctx: Context, cam: Camera, T_cam_world: np.ndarray, uids: list[int],
+               lights: list[Light]) -> RenderOutput:
+    """Render under one light, or several summed in linear light (labels from the first)."""
+    out = ctx.renderer.render(cam, T_cam_world, uids, lights[0])
+    if len(lights) == 1:
+        return out
+    acc = (out.rgb.astype(np.float32) / 255.0) ** 2.2
+    for light in lights[1:]:
+        o = ctx.renderer.render(cam, T_cam_world, uids, light)
+        acc += (o.rgb.astype(np.float32) / 255.0) ** 2.2
+    rgb = (np.clip(acc, 0, 1) ** (1 / 2.2) * 255 + 0.5).astype(np.uint8)
+    return RenderOutput(rgb, out.depth, out.instance, out.part)
+
+
+def _dr_lights(rng: np.random.Generator, k: int) -> list[Light]:
+    lights = [scene_light(rng, pr=False) for _ in range(k)]
+    if k == 1:
+        return lights
+    # k lights share the ambient term once; each keeps its diffuse and specular part
+    amb = lights[0].ambient / k
+    return [Light(li.direction, li.color, li.distance, amb, li.diffuse, li.specular, li.shadow)
+            for li in lights]
+
+
+def work(ctx: Context, index: int, rng: np.random.Generator) -> dict:
+    cfg = ctx.cfg
+    pr = cfg.is_pr(index)
+    n = int(rng.integers(cfg.objects_per_scene[0], cfg.objects_per_scene[1] + 1))
+    models = [ctx.models[cfg.objects[int(k)]] for k in rng.integers(0, len(cfg.objects), n)]
+    dist: list[ObjectModel] = []
+    if not pr:
+        nd = int(rng.integers(cfg.distractors_per_scene[0], cfg.distractors_per_scene[1] + 1))
+        dist = [ctx.distractors[int(k)] for k in rng.integers(0, len(ctx.distractors), nd)]
+    try:
+        drop = ctx.physics.drop(models + dist, rng)
+    except RuntimeError as e:
+        raise InputError(f"scene {index}: {e}") from None
+    env = build_environment(ctx, pr, rng)
+    r = ctx.renderer
+    uids = r.bodies_for(models + dist)
+    for uid, T in zip(uids, drop.poses, strict=True):
+        r.set_pose(uid, T)
+    for uid in uids[n:]:  # DR distractors: a random colour
+        r.set_body_color(uid, (*rng.uniform(0.05, 1.0, 3), 1.0))
+    cam = cfg.camera_intrinsics()
+    target = np.mean([T[:3, 3] for T in drop.poses[:n]], axis=0)
+    light = scene_light(rng, pr=True) if pr else None
+    records, cameras = [], []
+    for v in range(cfg.views):
+        T_world_cam, cam_info = sample_camera(cfg, target, rng)
+        T_cam_world = inv_T(T_world_cam)
+        lights = [light] if light is not None else _dr_lights(rng, cfg.dr_lights)
+        out = render_lit(ctx, cam, T_cam_world, uids[:n], lights)  # type: ignore[arg-type]
+        T_cam_objs = [T_cam_world @ T for T in drop.poses[:n]]
+        amodal = ctx.completer.complete(out, models, T_cam_objs, cam.K)
+        labels = instance_labels(out, models, T_cam_objs, amodal)
+        rgb = out.rgb
+        bg_kind = "room"
+        if not pr:
+            bg, bg_kind = textures.background(rng, cam.width, cam.height, ctx.photos)
+            rgb = np.where((out.depth > 0)[..., None], rgb, bg)
+        depth = depth_noise.apply(out.depth, cam.K, cfg.depth_noise, rng)
+        files = bop.frame_paths(SPLIT, index, v, cfg.image_format)
+        write_rgb = write_png if cfg.image_format == "png" else write_jpg
+        write_rgb(ctx.out / files["rgb"], rgb[..., ::-1])
+        bop.write_frame_images(ctx.out, SPLIT, index, v, labels, depth, DEPTH_SCALE, files)
+        records.append(frame_record(
+            index * cfg.views + v, index, v, cam.K, cam.width, cam.height, files, labels,
+            DEPTH_SCALE, extra={"T_cam_world": pose_list(T_cam_world), "camera": cam_info,
+                                "style": "pr" if pr else "dr", "background": bg_kind,
+                                "lights": len(lights)}))
+        cameras.append((cam, T_world_cam))
+    if "usd" in cfg.formats:
+        from datagen.io.usd import write_scene_usd
+
+        write_scene_usd(ctx.out / "usd" / f"{index:06d}.usda", models, drop.poses[:n], cameras)
+    for u in env:
+        r.remove(u)
+    return {"index": index, "scene_id": index, "style": "pr" if pr else "dr",
+            "objects": [m.name for m in models], "distractors": [m.name for m in dist],
+            "physics": {"steps": drop.steps, "attempts": drop.attempts,
+                        "rest_motion_m": drop.rest_motion_m,
+                        "rest_rotation_deg": drop.rest_rotation_deg},
+            "T_world_objs": [pose_list(T) for T in drop.poses[:n]],
+            "views": records}
+
+
+def _hist(values: list[float], lo: float, hi: float, bins: int = 10) -> dict:
+    if not values:
+        return {"n": 0}
+    counts, edges = np.histogram(values, bins=bins, range=(lo, hi) if hi > lo else None)
+    return {"n": len(values), "min": float(np.min(values)), "mean": float(np.mean(values)),
+            "max": float(np.max(values)), "bins": [float(e) for e in edges],
+            "counts": [int(c) for c in counts]}
+
+
+class SceneStats:
+    """What the manifest reports about the scenes actually rendered."""
+
+    def __init__(self, cfg: RenderConfig, seed: int) -> None:
+        self.cfg, self.seed = cfg, seed
+        self.scenes: list[dict] = []
+        self.cams: dict[str, list[float]] = {"yaw_deg": [], "pitch_deg": [], "distance_m": [],
+                                             "roll_deg": []}
+        self.visib: list[float] = []
+
+    def frames(self, scene_records):  # noqa: ANN001, ANN201 - iterable of frame records
+        for sr in scene_records:
+            self.scenes.append({"scene_id": sr["scene_id"], "seed": [self.seed, sr["index"]],
+                                "style": sr["style"], "objects": sr["objects"],
+                                "distractors": sr["distractors"], "physics": sr["physics"]})
+            for rec in sr["views"]:
+                for k, v in rec["camera"].items():
+                    self.cams[k].append(v)
+                self.visib += [i["visib_fract"] for i in rec["instances"]
+                               if i["visib_fract"] is not None]
+                yield rec
+
+    def as_dict(self) -> dict:
+        c = self.cfg.camera
+        return {"scenes": self.scenes,
+                "styles": {s: sum(x["style"] == s for x in self.scenes) for s in ("pr", "dr")},
+                "camera": {"yaw_deg": _hist(self.cams["yaw_deg"], *c.yaw_deg),
+                           "pitch_deg": _hist(self.cams["pitch_deg"], *c.pitch_deg),
+                           "distance_m": _hist(self.cams["distance_m"], *c.distance),
+                           "roll_deg": _hist(self.cams["roll_deg"], -c.roll_jitter_deg,
+                                             c.roll_jitter_deg)},
+                "visib_fract": _hist(self.visib, 0.0, 1.0),
+                "physics": {"max_rest_motion_m": max((s["physics"]["rest_motion_m"]
+                                                      for s in self.scenes), default=None),
+                            "max_attempts": max((s["physics"]["attempts"]
+                                                 for s in self.scenes), default=None)}}
+
+
+def run_render(cfg: RenderConfig, out: Path, seed: int, workers: int = 1, resume: bool = False,
+               mask_format: str = "rle", command: str = "datagen render") -> dict:
+    models = load_models(cfg)  # unknown objects fail here, before anything is written
+    if cfg.backgrounds:
+        folder = Path(cfg.backgrounds)
+        if not folder.is_dir():
+            raise InputError("background folder not found", folder)
+        if not textures.photos_in(folder):
+            raise InputError("background folder has no images (.jpg, .png, .bmp)", folder)
+    job = Job(name="render", out=Path(out), seed=seed, n_items=cfg.scenes,
+              config={"render": cfg.model_dump(mode="json"), "seed": seed,
+                      "mask_format": mask_format},
+              setup=setup, work=work, unit="scenes")
+    records, stats = run_job(job, LocalBackend(workers), resume)
+    ms = list(models.values())
+    scene_stats = SceneStats(cfg, seed)
+    manifest = finish(Path(out), scene_stats.frames(records), catalog_of(ms), specs_info(ms),
+                      command, seed, cfg.model_dump(mode="json"), SPLIT,
+                      mask_format,  # type: ignore[arg-type]
+                      extra=lambda: {"scenes": scene_stats.as_dict(),
+                                     "formats": cfg.formats},
+                      scene_files=bop.SCENE_FILES)
+    manifest["run"] = stats
+    return manifest

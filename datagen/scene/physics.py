@@ -1,0 +1,232 @@
+"""Drop objects onto a support surface with pybullet physics, until they are at rest.
+
+Collision shapes come from a convex decomposition of each mesh, cached on disk: meshes
+whose connected components are each convex (the shipped procedural meshes) are split into
+those components' hulls; other meshes go through pybullet's V-HACD. Each piece is one
+object ("o") in a cached OBJ, which pybullet turns into a compound of convex hulls.
+
+The physics client is separate from the renderer's client: the drop gives poses, the
+renderer draws the visual bodies at those poses.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import trimesh
+
+from datagen.geometry.se3 import make_T, quat_xyzw_from_R, random_rotation
+from datagen.render.pybullet_backend import _pybullet, cache_dir, quiet_fds
+from datagen.specs.load import ObjectModel
+
+log = logging.getLogger(__name__)
+
+#: a component counts as convex when its volume is at least this fraction of its hull's
+CONVEX_FILL = 0.97
+TIME_STEP = 1.0 / 240.0
+REST_STEPS = 30  # consecutive slow steps that mean "at rest"
+REST_SPEED = 0.005  # m/s and rad/s
+PENETRATION_TOL = 0.004  # m: deeper contacts mean interpenetration
+
+
+def convex_pieces(mesh: trimesh.Trimesh) -> list[trimesh.Trimesh] | None:
+    """Hulls of the connected components if every component is convex, else None."""
+    parts = mesh.split(only_watertight=False)
+    hulls = []
+    for c in parts:
+        try:
+            hull = c.convex_hull
+        except Exception:  # noqa: BLE001 - flat or degenerate component
+            return None
+        if not c.is_watertight or hull.volume <= 0 or abs(c.volume) < CONVEX_FILL * hull.volume:
+            return None
+        hulls.append(hull)
+    return hulls or None
+
+
+def collision_file(model: ObjectModel) -> Path:
+    """OBJ with one convex piece per object, cached by the model's digest."""
+    path = cache_dir() / "collision" / f"{model.name}-{model.digest}.obj"
+    if path.exists():
+        return path
+    path.parent.mkdir(parents=True, exist_ok=True)
+    pieces = convex_pieces(model.mesh)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".obj")
+    os.close(fd)
+    if pieces is not None:
+        lines, base = [], 1
+        for k, h in enumerate(pieces):
+            lines.append(f"o piece{k}")
+            lines += [f"v {x:.6f} {y:.6f} {z:.6f}" for x, y, z in h.vertices]
+            lines += [f"f {a + base} {b + base} {c + base}" for a, b, c in h.faces]
+            base += len(h.vertices)
+        Path(tmp).write_text("\n".join(lines) + "\n")
+        method = f"{len(pieces)} convex components"
+    else:
+        p = _pybullet()
+        src = Path(tmp).with_suffix(".in.obj")
+        trimesh.Trimesh(model.mesh.vertices, model.mesh.faces, process=False).export(str(src))
+        with quiet_fds():
+            cid = p.connect(p.DIRECT)
+            p.vhacd(str(src), tmp, str(Path(tmp).with_suffix(".log")), resolution=200000,
+                    physicsClientId=cid)
+            p.disconnect(cid)
+        src.unlink(missing_ok=True)
+        Path(tmp).with_suffix(".log").unlink(missing_ok=True)
+        method = "V-HACD"
+    os.replace(tmp, path)
+    log.info("collision shape of %s: %s (cached in %s)", model.name, method, path.parent)
+    return path
+
+
+def _R(quat_xyzw: tuple) -> np.ndarray:
+    from datagen.geometry.se3 import R_from_quat_xyzw
+
+    return R_from_quat_xyzw(np.asarray(quat_xyzw))
+
+
+@dataclass
+class Support:
+    """What objects are dropped on: a table top (z = 0 is its surface) or a bin."""
+
+    kind: str = "table"  # "table" or "bin"
+    size: tuple[float, float] = (0.6, 0.45)  # inner x, y extent of the drop area (m)
+    wall_height: float = 0.12  # bin walls
+    wall: float = 0.01  # bin wall thickness
+
+    def boxes(self) -> list[tuple[np.ndarray, np.ndarray]]:
+        """(half extents, centre) of the static boxes; the top of the floor is z = 0."""
+        sx, sy = self.size
+        if self.kind == "table":
+            return [(np.array([sx / 2 + 0.15, sy / 2 + 0.15, 0.02]), np.array([0, 0, -0.02]))]
+        w, h = self.wall, self.wall_height
+        return [(np.array([sx / 2 + w, sy / 2 + w, w / 2]), np.array([0, 0, -w / 2])),
+                (np.array([w / 2, sy / 2 + w, h / 2]), np.array([sx / 2 + w / 2, 0, h / 2])),
+                (np.array([w / 2, sy / 2 + w, h / 2]), np.array([-sx / 2 - w / 2, 0, h / 2])),
+                (np.array([sx / 2, w / 2, h / 2]), np.array([0, sy / 2 + w / 2, h / 2])),
+                (np.array([sx / 2, w / 2, h / 2]), np.array([0, -sy / 2 - w / 2, h / 2]))]
+
+
+@dataclass
+class DropResult:
+    poses: list[np.ndarray]  # T_world_obj per dropped object
+    steps: int
+    attempts: int
+    rest_motion_m: float  # largest translation of any object over the last REST_STEPS steps
+    rest_rotation_deg: float
+
+
+@dataclass
+class Physics:
+    """One physics client per worker process; bodies are pooled per model."""
+
+    support: Support = field(default_factory=Support)
+    max_steps: int = 2400
+    max_attempts: int = 5
+    client: int = field(init=False, default=-1)
+    _shapes: dict[str, int] = field(init=False, default_factory=dict)
+    _bodies: dict[str, list[int]] = field(init=False, default_factory=dict)
+    _com: dict[str, np.ndarray] = field(init=False, default_factory=dict)
+
+    def __post_init__(self) -> None:
+        p = _pybullet()
+        self._p = p
+        with quiet_fds():
+            self.client = p.connect(p.DIRECT)
+        p.setGravity(0, 0, -9.81, physicsClientId=self.client)
+        p.setTimeStep(TIME_STEP, physicsClientId=self.client)
+        for half, centre in self.support.boxes():
+            col = p.createCollisionShape(p.GEOM_BOX, halfExtents=half.tolist(),
+                                         physicsClientId=self.client)
+            b = p.createMultiBody(0, col, basePosition=centre.tolist(),
+                                  physicsClientId=self.client)
+            p.changeDynamics(b, -1, lateralFriction=0.8, physicsClientId=self.client)
+
+    def close(self) -> None:
+        if self.client >= 0:
+            with quiet_fds():
+                self._p.disconnect(self.client)
+            self.client = -1
+
+    def _body(self, model: ObjectModel, k: int) -> int:
+        p = self._p
+        pool = self._bodies.setdefault(model.name, [])
+        while len(pool) <= k:
+            if model.name not in self._shapes:
+                self._shapes[model.name] = p.createCollisionShape(
+                    p.GEOM_MESH, fileName=str(collision_file(model)), physicsClientId=self.client)
+            phys = model.spec.physics
+            com = np.asarray(model.mesh.center_mass if model.mesh.is_watertight
+                             else model.mesh.bounds.mean(axis=0))
+            self._com[model.name] = com
+            b = p.createMultiBody(phys.mass, self._shapes[model.name], basePosition=[0, 0, -10],
+                                  baseInertialFramePosition=com.tolist(),
+                                  physicsClientId=self.client)
+            p.changeDynamics(b, -1, lateralFriction=phys.friction, restitution=phys.restitution,
+                             rollingFriction=0.001, spinningFriction=0.001,
+                             physicsClientId=self.client)
+            pool.append(b)
+        return pool[k]
+
+    def drop(self, models: list[ObjectModel], rng: np.random.Generator) -> DropResult:
+        """Drop `models` from random poses above the support; retry a scene whose objects
+        fall off or interpenetrate (up to max_attempts)."""
+        p = self._p
+        counts: dict[str, int] = {}
+        bodies = []
+        for m in models:
+            bodies.append(self._body(m, counts.get(m.name, 0)))
+            counts[m.name] = counts.get(m.name, 0) + 1
+        for name, pool in self._bodies.items():  # park unused bodies far away, asleep
+            for b in pool[counts.get(name, 0):]:
+                p.resetBasePositionAndOrientation(b, [50 + b, 0, -10], [0, 0, 0, 1],
+                                                  physicsClientId=self.client)
+                p.resetBaseVelocity(b, [0, 0, 0], [0, 0, 0], physicsClientId=self.client)
+        sx, sy = self.support.size
+        for attempt in range(1, self.max_attempts + 1):
+            for k, b in enumerate(bodies):
+                xy = rng.uniform([-0.35 * sx, -0.35 * sy], [0.35 * sx, 0.35 * sy])
+                pos = [float(xy[0]), float(xy[1]), 0.12 + 0.09 * k]
+                quat = quat_xyzw_from_R(random_rotation(rng))  # of the centre-of-mass frame
+                p.resetBasePositionAndOrientation(b, pos, quat.tolist(),
+                                                  physicsClientId=self.client)
+                p.resetBaseVelocity(b, [0, 0, 0], [0, 0, 0], physicsClientId=self.client)
+            history: list[list[tuple]] = []
+            slow, steps = 0, 0
+            while steps < self.max_steps:
+                p.stepSimulation(physicsClientId=self.client)
+                steps += 1
+                history.append([p.getBasePositionAndOrientation(b, physicsClientId=self.client)
+                                for b in bodies])
+                history = history[-REST_STEPS - 1:]
+                speed = 0.0
+                for b in bodies:
+                    lin, ang = p.getBaseVelocity(b, physicsClientId=self.client)
+                    speed = max(speed, float(np.abs(lin).max()), float(np.abs(ang).max()))
+                slow = slow + 1 if speed < REST_SPEED else 0
+                if slow >= REST_STEPS:
+                    break
+            # pybullet reports the centre-of-mass frame; the object frame is offset by -com
+            poses = [make_T(_R(quat), pos) @ make_T(np.eye(3), -self._com[m.name])
+                     for (pos, quat), m in zip(history[-1], models, strict=True)]
+            fell = any(abs(T[0, 3]) > sx / 2 + 0.05 or abs(T[1, 3]) > sy / 2 + 0.05 or
+                       T[2, 3] < -0.05 for T in poses)
+            deep = any(c[8] < -PENETRATION_TOL for b in bodies
+                       for c in p.getContactPoints(bodyA=b, physicsClientId=self.client))
+            if not fell and not deep and slow >= REST_STEPS:
+                first, last = history[0], history[-1]
+                motion = max(float(np.linalg.norm(np.subtract(a[0], b[0])))
+                             for a, b in zip(first, last, strict=True))
+                turn = max(float(np.degrees(np.arccos(np.clip(
+                    abs(np.dot(a[1], b[1])), -1.0, 1.0)) * 2))
+                    for a, b in zip(first, last, strict=True))
+                return DropResult(poses, steps, attempt, motion, turn)
+            log.debug("drop attempt %d rejected (fell %s, penetrating %s, rest %s)", attempt,
+                      fell, deep, slow >= REST_STEPS)
+        raise RuntimeError(f"no stable drop of {len(models)} objects in {self.max_attempts} "
+                           "attempts: use a larger support or fewer objects")
