@@ -123,7 +123,7 @@ class DropResult:
 
 @dataclass
 class Physics:
-    """One physics client per worker process; bodies are pooled per model."""
+    """One physics client per worker process, reset for every drop."""
 
     support: Support = field(default_factory=Support)
     max_steps: int = 2400
@@ -138,6 +138,14 @@ class Physics:
         self._p = p
         with quiet_fds():
             self.client = p.connect(p.DIRECT)
+
+    def _reset(self) -> None:
+        """A fresh world for every drop: Bullet keeps contact caches and solver state that
+        would make a scene depend on the scenes simulated before it in this process."""
+        p = self._p
+        p.resetSimulation(physicsClientId=self.client)
+        self._shapes.clear()
+        self._bodies.clear()
         p.setGravity(0, 0, -9.81, physicsClientId=self.client)
         p.setTimeStep(TIME_STEP, physicsClientId=self.client)
         for half, centre in self.support.boxes():
@@ -177,16 +185,12 @@ class Physics:
         """Drop `models` from random poses above the support; retry a scene whose objects
         fall off or interpenetrate (up to max_attempts)."""
         p = self._p
+        self._reset()
         counts: dict[str, int] = {}
         bodies = []
         for m in models:
             bodies.append(self._body(m, counts.get(m.name, 0)))
             counts[m.name] = counts.get(m.name, 0) + 1
-        for name, pool in self._bodies.items():  # park unused bodies far away, asleep
-            for b in pool[counts.get(name, 0):]:
-                p.resetBasePositionAndOrientation(b, [50 + b, 0, -10], [0, 0, 0, 1],
-                                                  physicsClientId=self.client)
-                p.resetBaseVelocity(b, [0, 0, 0], [0, 0, 0], physicsClientId=self.client)
         sx, sy = self.support.size
         for attempt in range(1, self.max_attempts + 1):
             for k, b in enumerate(bodies):

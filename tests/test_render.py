@@ -1,0 +1,228 @@
+"""`datagen render`: physics scenes, PR/DR, labels against geometry, USD, determinism."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import cv2
+import numpy as np
+import open3d as o3d
+import pytest
+from helpers import assert_resume_after_sigkill_matches, gt_as_detections_ap, tree_digest
+from typer.testing import CliRunner
+
+from datagen.cli import app
+from datagen.geometry.camera import pixel_rays
+from datagen.io.masks import decode_segmentation
+from datagen.io.validate import validate
+from datagen.scene import depth_noise
+from datagen.scene.config import RenderConfig
+from datagen.scene.job import run_render
+from datagen.specs.load import load_object
+
+runner = CliRunner()
+SMALL = dict(scenes=2, views=2, width=320, height=240, objects_per_scene=(3, 4))
+
+
+@pytest.fixture(scope="module")
+def rendered(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("render") / "ds"
+    run_render(RenderConfig(**SMALL, formats=["coco", "bop", "usd"]), out, seed=7)
+    return out
+
+
+def load(out: Path, name: str) -> dict:
+    return json.loads((out / name).read_text())
+
+
+def test_output_validates_and_scores_ap_one(rendered):
+    assert validate(rendered).summary() == []
+    for view in ("objects", "parts", "affordances"):
+        assert gt_as_detections_ap(rendered / f"coco/{view}.json") == pytest.approx(1.0)
+
+
+def test_styles_alternate_and_manifest_reports_distributions(rendered):
+    man = load(rendered, "dataset.json")
+    sc = man["scenes"]
+    assert [s["style"] for s in sc["scenes"]] == ["pr", "dr"]
+    assert [s["seed"] for s in sc["scenes"]] == [[7, 0], [7, 1]]
+    assert sc["camera"]["pitch_deg"]["n"] == 4
+    lo, hi = RenderConfig().camera.pitch_deg
+    assert lo <= sc["camera"]["pitch_deg"]["min"] <= sc["camera"]["pitch_deg"]["max"] <= hi
+    assert sc["visib_fract"]["n"] >= 6
+
+
+def test_objects_are_at_rest_on_the_support(rendered):
+    man = load(rendered, "dataset.json")
+    for s in man["scenes"]["scenes"]:
+        assert s["physics"]["rest_motion_m"] < 1e-3
+        assert s["physics"]["rest_rotation_deg"] < 0.5
+
+
+def test_depth_inside_masks_is_in_front_of_the_support(rendered):
+    cam = load(rendered, "train/000000/scene_camera.json")
+    for im, c in cam.items():
+        K = np.reshape(c["cam_K"], (3, 3))
+        R, t = np.reshape(c["cam_R_w2c"], (3, 3)), np.asarray(c["cam_t_w2c"]) / 1000.0
+        depth = cv2.imread(str(rendered / f"train/000000/depth/{int(im):06d}.png"), -1) * 1e-4
+        h, w = depth.shape
+        # depth of the support plane z = 0 along every pixel ray (world frame)
+        rays_cam = pixel_rays(K, w, h)
+        rays_world = rays_cam @ R  # R_w2c^T applied to each ray
+        centre = -R.T @ t
+        z_plane = -centre[2] / rays_world[..., 2]  # ray parameter = z-depth (rays have z = 1)
+        part = cv2.imread(str(rendered / f"train/000000/part_label/{int(im):06d}.png"), -1)
+        on = part > 0
+        assert on.sum() > 500
+        assert (depth[on] <= z_plane[on] + 1e-3).all()
+
+
+def test_projected_mesh_reproduces_the_amodal_mask(rendered, repo):
+    gt = load(rendered, "train/000001/scene_gt.json")
+    cam = load(rendered, "train/000001/scene_camera.json")
+    checked = 0
+    for im, insts in gt.items():
+        K = np.reshape(cam[im]["cam_K"], (3, 3))
+        for k, g in enumerate(insts):
+            name = {101: "mallet", 102: "spatula", 103: "wooden_spoon", 104: "screwdriver",
+                    105: "garden_shovel"}[g["obj_id"]]
+            m = load_object(repo / "part_specs" / f"{name}.yaml")
+            R, t = np.reshape(g["cam_R_m2c"], (3, 3)), np.asarray(g["cam_t_m2c"]) / 1000.0
+            v = m.mesh.vertices @ R.T + t
+            scene = o3d.t.geometry.RaycastingScene()
+            scene.add_triangles(o3d.core.Tensor(v.astype(np.float32)),
+                                o3d.core.Tensor(m.mesh.faces.astype(np.uint32)))
+            amodal = cv2.imread(str(rendered / f"train/000001/mask/{int(im):06d}_{k:06d}.png"),
+                                -1) > 0
+            h, w = amodal.shape
+            d = pixel_rays(K, w, h).reshape(-1, 3)
+            hit = scene.cast_rays(o3d.core.Tensor(
+                np.concatenate([np.zeros_like(d), d], 1).astype(np.float32)))
+            proj = np.isfinite(hit["t_hit"].numpy()).reshape(h, w)
+            if proj.sum() < 50:
+                continue
+            iou = (proj & amodal).sum() / (proj | amodal).sum()
+            assert iou >= 0.98, (im, k, iou)
+            checked += 1
+    assert checked >= 4
+
+
+def test_instance_mask_is_the_union_of_its_parts(rendered):
+    objs, parts = load(rendered, "coco/objects.json"), load(rendered, "coco/parts.json")
+    for o in objs["annotations"][:10]:
+        h, w = o["segmentation"]["size"]
+        om = decode_segmentation(o["segmentation"], h, w)
+        pm = [decode_segmentation(p["segmentation"], h, w) for p in parts["annotations"]
+              if p["object_ann_id"] == o["id"]]
+        assert (np.logical_or.reduce(pm) == om).all()
+
+
+def test_usd_stage_reprojects_an_object(rendered):
+    from pxr import Gf, Usd, UsdGeom
+
+    stage = Usd.Stage.Open(str(rendered / "usd" / "000000.usda"))
+    gt = load(rendered, "train/000000/scene_gt.json")
+    cam_prim = UsdGeom.Camera(stage.GetPrimAtPath("/World/Cameras/view_000"))
+    frustum = cam_prim.GetCamera(Usd.TimeCode.Default()).frustum
+    view, projm = frustum.ComputeViewMatrix(), frustum.ComputeProjectionMatrix()
+    objects = stage.GetPrimAtPath("/World/Objects").GetChildren()
+    assert len(objects) == len(gt["0"])
+    w, h = 320, 240
+    K = np.reshape(load(rendered, "train/000000/scene_camera.json")["0"]["cam_K"], (3, 3))
+    obj = objects[0]
+    g = gt["0"][int(obj.GetAttribute("datagen:instance_id").Get())]
+    R, t = np.reshape(g["cam_R_m2c"], (3, 3)), np.asarray(g["cam_t_m2c"]) / 1000.0
+    labels = []
+    for part in obj.GetChildren():
+        mesh = UsdGeom.Mesh(part)
+        M = UsdGeom.Xformable(part).ComputeLocalToWorldTransform(Usd.TimeCode.Default())
+        pts = np.asarray(mesh.GetPointsAttr().Get())[::50]
+        for p in pts:
+            world = M.Transform(Gf.Vec3d(*map(float, p)))
+            clip = Gf.Vec4d(world[0], world[1], world[2], 1.0) * view * projm
+            ndc = np.array([clip[0], clip[1]]) / clip[3]
+            uv_usd = np.array([(ndc[0] + 1) / 2 * w - 0.5, (1 - ndc[1]) / 2 * h - 0.5])
+            pc = R @ p + t  # the same point through our pose and K
+            uv = (K @ pc)[:2] / pc[2]
+            assert np.abs(uv_usd - uv).max() < 0.05
+        labels.append(part.GetAttribute("semantics:labels:affordance").Get()[0])
+    assert set(labels) <= {"grasp", "pound", "scoop", "support", "screw"} and labels
+
+
+def test_identical_for_any_worker_count(tmp_path):
+    cfg = RenderConfig(**SMALL, renderer="tiny")
+    run_render(cfg, tmp_path / "w1", seed=3, workers=1)
+    run_render(cfg, tmp_path / "w2", seed=3, workers=2)
+    assert tree_digest(tmp_path / "w1") == tree_digest(tmp_path / "w2")
+
+
+def test_resume_after_sigkill_gives_the_same_files(tmp_path):
+    out = tmp_path / "ds"
+    assert_resume_after_sigkill_matches(["render", "--out", str(out), "--scenes", "6",
+                                         "--views", "1", "--resolution", "160x120",
+                                         "--renderer", "tiny", "--seed", "2"], out, after=2)
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--objects", "hammer"], "unknown object 'hammer'"),
+    (["--resolution", "0x480"], "width and height must be positive"),
+    (["--backgrounds", "/nonexistent/photos", "--preset", "dr"], "background folder not found"),
+    (["--intrinsics", "1,2,3"], "expected fx,fy,cx,cy"),
+])
+def test_bad_arguments_are_one_line_and_exit_2(tmp_path, args, message):
+    out = tmp_path / "out"
+    res = runner.invoke(app, ["render", "--out", str(out), *args])
+    assert res.exit_code == 2, res.output
+    assert message in res.output.replace("\n", "")
+    assert [ln for ln in res.output.splitlines() if ln.startswith("error:")]
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("yaml_text, message", [
+    ("objects_per_scene: [4, 2]\n", "objects_per_scene: min 4 > max 2"),
+    ("objects_per_scene: [0, 0]\n", "at least 1 object"),
+    ("camera: {distance: [1.0, 0.5]}\n", "camera.distance: min 1.0 > max 0.5"),
+    ("camera: {pitch_deg: [10, 95]}\n", "pitch_deg must lie inside (0, 90)"),
+    ("scenes: 0\n", "scenes"),
+    ("colour: red\n", "colour"),
+])
+def test_bad_config_is_one_line_and_exit_2(tmp_path, yaml_text, message):
+    cfg = tmp_path / "scene.yaml"
+    cfg.write_text(yaml_text)
+    out = tmp_path / "out"
+    res = runner.invoke(app, ["render", "--config", str(cfg), "--out", str(out)])
+    assert res.exit_code == 2, res.output
+    assert message in res.output.replace("\n", ""), res.output
+    assert not out.exists()
+
+
+def test_dr_photo_backgrounds(tmp_path):
+    photos = tmp_path / "photos"
+    photos.mkdir()
+    img = np.zeros((90, 120, 3), np.uint8)
+    img[:, :, 1] = 200  # a green "photo"
+    cv2.imwrite(str(photos / "green.png"), img)
+    out = tmp_path / "out"
+    run_render(RenderConfig(**{**SMALL, "scenes": 1, "views": 3}, preset="dr",
+                            backgrounds=str(photos)), out, seed=1)
+    recs = [json.loads(p.read_text()) for p in sorted((out / ".done").glob("0*.json"))]
+    kinds = [v["background"] for r in recs for v in r["views"]]
+    assert "photo" in kinds or set(kinds) <= {"solid", "grid"}
+    assert validate(out).summary() == []
+
+
+@pytest.mark.parametrize("model", ["kinect", "stereo"])
+def test_depth_noise_models(model):
+    rng = np.random.default_rng(0)
+    K = np.array([[300.0, 0, 79.5], [0, 300.0, 59.5], [0, 0, 1]])
+    z = np.full((120, 160), 1.2, np.float32)
+    z[40:80, 60:100] = 0.8  # a box in front of a wall
+    noisy = depth_noise.apply(z, K, model, rng)
+    valid = noisy > 0
+    assert 0.8 < valid.mean() < 1.0  # some pixels lost (edges, occlusion band, dropouts)
+    err = np.abs(noisy[valid] - z[valid])
+    assert np.median(err) < 0.01 and err.max() < 0.05
+    if model == "stereo":  # the band left of the box is missing
+        assert not valid[40:80, 50:58].any() and valid[40:80, 20:40].mean() > 0.98
+    assert depth_noise.apply(z, K, "none", rng) is z
