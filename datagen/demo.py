@@ -65,6 +65,9 @@ class Context:
     renderer: Renderer
     models: dict[str, ObjectModel]
 
+    def close(self) -> None:
+        self.renderer.close()
+
 
 _LOADED: dict[tuple[str, tuple[str, ...]], dict[str, ObjectModel]] = {}
 

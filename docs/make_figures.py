@@ -4,6 +4,7 @@
     .venv/bin/datagen sample-dataset outputs/sample-ycbv
     .venv/bin/datagen parts-from-poses outputs/sample-ycbv --out outputs/sample-ycbv-parts
     .venv/bin/python docs/make_figures.py --pfp outputs/sample-ycbv outputs/sample-ycbv-parts
+    .venv/bin/python docs/make_figures.py --render     # PR/DR examples, DR lights, depth noise
 """
 
 from __future__ import annotations
@@ -68,8 +69,85 @@ def parts_from_poses(dataset: Path, root: Path) -> None:
     cv2.imwrite(str(DOCS / "images" / "parts_from_poses.png"), grid(tiles, 4)[..., ::-1])
 
 
+def render_figures() -> None:
+    """PR and DR examples with part overlays; one vs three DR lights; depth noise models."""
+    import shutil
+    import tempfile
+    import time
+
+    from datagen.geometry.se3 import inv_T
+    from datagen.scene import depth_noise
+    from datagen.scene.config import RenderConfig
+    from datagen.scene.job import (
+        _dr_lights,
+        build_environment,
+        render_lit,
+        run_render,
+        sample_camera,
+        setup,
+    )
+
+    tmp = Path(tempfile.mkdtemp())
+    out = tmp / "render"
+    run_render(RenderConfig(scenes=4, views=2, formats=["coco", "bop"]), out, seed=0)
+    parts = json.loads((out / "coco/parts.json").read_text())
+    tiles = []
+    for image in parts["images"][::2]:
+        rgb = cv2.imread(str(out / image["file_name"]))[..., ::-1]
+        tiles += [rgb, coco_overlay(rgb, parts, image["id"])]
+    tiles = [cv2.resize(t, (400, 300), interpolation=cv2.INTER_AREA) for t in tiles]
+    for k, title in enumerate(["PR scene", "parts.json", "DR scene", "parts.json"]):
+        cv2.putText(tiles[k], title, (8, 22), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (0, 0, 0), 2)
+    cv2.imwrite(str(DOCS / "images" / "render_examples.png"), grid(tiles, 4)[..., ::-1])
+
+    # one richly randomized light vs three lights summed in linear light, same view
+    cfg = RenderConfig(preset="dr", objects_per_scene=(5, 5), distractors_per_scene=(2, 2))
+    ctx = setup({"render": cfg.model_dump(mode="json")}, tmp / "ctx")
+    rng = np.random.default_rng(5)
+    models = [ctx.models[n] for n in cfg.objects]
+    drop = ctx.physics.drop(models + ctx.distractors[:2], rng)
+    build_environment(ctx, False, rng)
+    uids = ctx.renderer.bodies_for(models + ctx.distractors[:2])
+    for u, T in zip(uids, drop.poses, strict=True):
+        ctx.renderer.set_pose(u, T)
+    cam = cfg.camera_intrinsics()
+    target = np.mean([T[:3, 3] for T in drop.poses[:5]], axis=0)
+    T_cw = inv_T(sample_camera(cfg, target, rng)[0])
+    row, cost = [], []
+    for k in (1, 3):
+        lights = _dr_lights(np.random.default_rng(9), k)
+        t = time.perf_counter()
+        o = render_lit(ctx, cam, T_cw, uids[:5], lights)
+        cost.append((time.perf_counter() - t) * 1000)
+        row.append(o)
+    tiles = [cv2.resize(o.rgb, (400, 300), interpolation=cv2.INTER_AREA) for o in row]
+    for t, title in zip(tiles, [f"1 light ({cost[0]:.0f} ms)", f"3 lights ({cost[1]:.0f} ms)"],
+                        strict=True):
+        cv2.putText(t, title, (8, 22), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (255, 255, 255), 2)
+    cv2.imwrite(str(DOCS / "images" / "dr_lights.png"), grid(tiles, 2)[..., ::-1])
+
+    # depth sensor models on the same view
+    depth = row[0].depth
+    tiles = []
+    for model in ("none", "kinect", "stereo"):
+        d = depth_noise.apply(depth, cam.K, model, np.random.default_rng(0))
+        on = d > 0
+        lo, hi = depth[depth > 0].min(), depth[depth > 0].max()
+        v = np.where(on, 255 - 255 * (d - lo) / max(hi - lo, 1e-6), 0).clip(0, 255)
+        img = cv2.applyColorMap(v.astype(np.uint8), cv2.COLORMAP_VIRIDIS)[..., ::-1]
+        img = np.where(on[..., None], img, 0).astype(np.uint8)  # black = no return
+        img = cv2.resize(img, (400, 300), interpolation=cv2.INTER_NEAREST)
+        cv2.putText(img, f"--depth-noise {model}", (8, 22), cv2.FONT_HERSHEY_SIMPLEX, 0.6,
+                    (255, 255, 255), 2)
+        tiles.append(img)
+    cv2.imwrite(str(DOCS / "images" / "depth_noise.png"), grid(tiles, 3)[..., ::-1])
+    shutil.rmtree(tmp, ignore_errors=True)
+
+
 if __name__ == "__main__":
-    if sys.argv[1:2] == ["--pfp"]:
+    if sys.argv[1:2] == ["--render"]:
+        render_figures()
+    elif sys.argv[1:2] == ["--pfp"]:
         parts_from_poses(Path(sys.argv[2]), Path(sys.argv[3]))
     else:
         main(Path(sys.argv[1] if len(sys.argv) > 1 else "outputs/demo"))

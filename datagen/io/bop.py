@@ -9,7 +9,7 @@ affordance_label/ (uint8). See docs/formats.md.
 from __future__ import annotations
 
 import json
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -52,27 +52,28 @@ def label_images(labels: Sequence[InstanceLabel],
 
 
 def write_label_images(root: Path, labels: Sequence[InstanceLabel], shape: tuple[int, int],
-                       files: dict[str, str]) -> None:
+                       files: dict[str, str], png: Callable = write_png) -> None:
     part_img, aff_img = label_images(labels, shape)
-    write_png(Path(root) / files["part_label"], part_img)
-    write_png(Path(root) / files["affordance_label"], aff_img)
+    png(Path(root) / files["part_label"], part_img)
+    png(Path(root) / files["affordance_label"], aff_img)
 
 
 def write_frame_images(root: Path, split: str, scene_id: int, im_id: int,
                        labels: Sequence[InstanceLabel], depth_m: np.ndarray | None,
-                       depth_scale: float, files: dict[str, str]) -> None:
-    """Masks, label images and depth of one frame (RGB is written by the caller)."""
+                       depth_scale: float, files: dict[str, str],
+                       png: Callable = write_png) -> None:
+    """Masks, label images and depth of one frame (RGB is written by the caller). `png`
+    writes one image (e.g. `BackgroundWriter.png`)."""
     sd = scene_dir(root, split, scene_id)
     for gt, lab in enumerate(labels):
         amodal = lab.amodal.mask if lab.amodal is not None else lab.mask
-        write_png(sd / "mask" / f"{im_id:06d}_{gt:06d}.png", amodal.astype(np.uint8) * 255)
-        write_png(sd / "mask_visib" / f"{im_id:06d}_{gt:06d}.png",
-                  lab.mask.astype(np.uint8) * 255)
+        png(sd / "mask" / f"{im_id:06d}_{gt:06d}.png", amodal.astype(np.uint8) * 255)
+        png(sd / "mask_visib" / f"{im_id:06d}_{gt:06d}.png", lab.mask.astype(np.uint8) * 255)
     if labels:
-        write_label_images(root, labels, labels[0].mask.shape, files)
+        write_label_images(root, labels, labels[0].mask.shape, files, png)
     if depth_m is not None:
         mm = np.round(depth_m * 1000.0 / depth_scale)
-        write_png(Path(root) / files["depth"], np.clip(mm, 0, 65535).astype(np.uint16))
+        png(Path(root) / files["depth"], np.clip(mm, 0, 65535).astype(np.uint16))
 
 
 def _R_t_mm(T: list[list[float]]) -> tuple[list[float], list[float]]:

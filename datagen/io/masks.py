@@ -108,6 +108,33 @@ def write_jpg(path: Path, img: np.ndarray, quality: int = 95) -> None:
     atomic_write_bytes(path, buf.tobytes())
 
 
+class BackgroundWriter:
+    """Encodes and writes images on one helper thread (OpenCV's encoders and file I/O release
+    the GIL, so this overlaps with rendering). `wait()` blocks until every submitted file is
+    on disk and re-raises the first error: call it before writing an item's done record."""
+
+    def __init__(self) -> None:
+        from concurrent.futures import ThreadPoolExecutor
+
+        self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="datagen-writer")
+        self._pending: list = []
+
+    def png(self, path: Path, img: np.ndarray) -> None:
+        self._pending.append(self._pool.submit(write_png, path, img))
+
+    def jpg(self, path: Path, img: np.ndarray, quality: int = 95) -> None:
+        self._pending.append(self._pool.submit(write_jpg, path, img, quality))
+
+    def wait(self) -> None:
+        pending, self._pending = self._pending, []
+        for f in pending:
+            f.result()
+
+    def close(self) -> None:
+        self.wait()
+        self._pool.shutdown()
+
+
 def image_size(path: Path) -> tuple[int, int] | None:
     """(width, height) of an image file from its header (PNG) or by decoding; None if unreadable."""
     with open(path, "rb") as f:

@@ -127,6 +127,9 @@ class Context:
             self._rays = {k: np.linalg.norm(pixel_rays(K, w, h), axis=-1).astype(np.float32)}
         return self._rays[k]
 
+    def close(self) -> None:
+        self.renderer.close()
+
 
 def prepare(cfg: PfpConfig) -> tuple[Reader, list[FrameRef], SpecIndex]:
     reader = open_reader(Path(cfg.dataset), cfg.layout, cfg.split)

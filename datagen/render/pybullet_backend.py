@@ -256,6 +256,7 @@ class Renderer:
             with quiet_fds():
                 self._p.disconnect(self.client)
             self.client = -1
+            atexit.unregister(self.close)
 
     # -- bodies ---------------------------------------------------------------------------
     def _create_body(self, model: ObjectModel) -> int:

@@ -34,7 +34,8 @@ DONE_DIR = ".done"
 class Job:
     """What the run layer needs from a command.
 
-    `setup(config, out)` builds a per-process context (e.g. a renderer and loaded models);
+    `setup(config, out)` builds a per-process context (e.g. a renderer and loaded models;
+    a `close()` method, if it has one, is called when the in-process backend is done);
     `work(ctx, index, rng)` produces item `index`, writes its files under `out` and returns its
     record (JSON-serialisable). Both must be module-level functions (picklable).
     """
@@ -104,9 +105,13 @@ class LocalBackend:
             return
         if self.workers <= 1:
             ctx = job.setup(job.config, job.out)
-            for i in indices:
-                _run_one(job, ctx, i)
-                tick()
+            try:
+                for i in indices:
+                    _run_one(job, ctx, i)
+                    tick()
+            finally:
+                if hasattr(ctx, "close"):  # free renderer/physics clients in this process
+                    ctx.close()
             return
         import multiprocessing as mp
 
@@ -196,11 +201,10 @@ def run_job(job: Job, backend: Backend, resume: bool = False) -> tuple[Records, 
     todo = pending_items(job, resume)
     t0 = time.time()
     show, close = _progress(job.n_items, job.n_items - len(todo), job.name, job.unit)
-    first: list[float] = []
+    done_at: list[float] = []
 
     def tick() -> None:
-        if not first:
-            first.append(time.time())
+        done_at.append(time.time())
         show()
 
     try:
@@ -210,7 +214,9 @@ def run_job(job: Job, backend: Backend, resume: bool = False) -> tuple[Records, 
     wall = time.time() - t0
     stats = {"items": job.n_items, "items_run": len(todo), "resumed": job.n_items - len(todo),
              "wall_s": round(wall, 3), "items_per_s": round(len(todo) / wall, 3) if wall else None}
-    if len(todo) > 1 and first and t0 + wall > first[0]:
-        # after the first item: excludes process start-up and model loading
-        stats["steady_items_per_s"] = round((len(todo) - 1) / (t0 + wall - first[0]), 3)
+    w = max(1, int(getattr(backend, "workers", 1)))
+    if len(done_at) > w and done_at[-1] > done_at[w - 1]:
+        # after each worker's first item: excludes process start-up and model loading
+        stats["steady_items_per_s"] = round((len(done_at) - w) / (done_at[-1] - done_at[w - 1]),
+                                            3)
     return Records(Path(job.out), job.n_items), stats

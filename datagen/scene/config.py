@@ -73,7 +73,7 @@ class RenderConfig(BaseModel):
     # USD stage per scene
     formats: list[Literal["coco", "bop", "usd"]] = Field(
         default_factory=lambda: ["coco", "bop"])  # type: ignore[arg-type]
-    image_format: Literal["png", "jpg"] = "png"
+    image_format: Literal["png", "jpg"] = "jpg"  # JPEG q95 as BOP's PBR sets (PNG: 3x slower)
     specs: str = ""  # folder of part specs; "" = shipped part_specs/
     models: list[str] = Field(default_factory=list)  # extra mesh folders (e.g. YCB models)
     renderer: Literal["auto", "egl", "tiny"] = "auto"

@@ -25,7 +25,7 @@ from datagen.geometry.camera import Camera
 from datagen.geometry.se3 import inv_T, look_at, make_T
 from datagen.io import bop
 from datagen.io.dataset import catalog_of, finish, specs_info
-from datagen.io.masks import write_jpg, write_png
+from datagen.io.masks import BackgroundWriter
 from datagen.io.records import frame_record, pose_list
 from datagen.labels.amodal import AmodalCompleter
 from datagen.labels.instances import instance_labels
@@ -73,6 +73,12 @@ class Context:
     distractors: list[ObjectModel]
     photos: list[Path]
     completer: AmodalCompleter = field(default_factory=AmodalCompleter)
+    writer: BackgroundWriter = field(default_factory=BackgroundWriter)
+
+    def close(self) -> None:
+        self.writer.close()
+        self.renderer.close()
+        self.physics.close()
 
 
 def setup(config: dict, out: Path) -> Context:
@@ -214,9 +220,10 @@ def work(ctx: Context, index: int, rng: np.random.Generator) -> dict:
             rgb = np.where((out.depth > 0)[..., None], rgb, bg)
         depth = depth_noise.apply(out.depth, cam.K, cfg.depth_noise, rng)
         files = bop.frame_paths(SPLIT, index, v, cfg.image_format)
-        write_rgb = write_png if cfg.image_format == "png" else write_jpg
-        write_rgb(ctx.out / files["rgb"], rgb[..., ::-1])
-        bop.write_frame_images(ctx.out, SPLIT, index, v, labels, depth, DEPTH_SCALE, files)
+        w = ctx.writer
+        (w.png if cfg.image_format == "png" else w.jpg)(ctx.out / files["rgb"], rgb[..., ::-1])
+        bop.write_frame_images(ctx.out, SPLIT, index, v, labels, depth, DEPTH_SCALE, files,
+                               w.png)
         records.append(frame_record(
             index * cfg.views + v, index, v, cam.K, cam.width, cam.height, files, labels,
             DEPTH_SCALE, extra={"T_cam_world": pose_list(T_cam_world), "camera": cam_info,
@@ -229,6 +236,7 @@ def work(ctx: Context, index: int, rng: np.random.Generator) -> dict:
         write_scene_usd(ctx.out / "usd" / f"{index:06d}.usda", models, drop.poses[:n], cameras)
     for u in env:
         r.remove(u)
+    ctx.writer.wait()  # every file of the scene is on disk before its done record
     return {"index": index, "scene_id": index, "style": "pr" if pr else "dr",
             "objects": [m.name for m in models], "distractors": [m.name for m in dist],
             "physics": {"steps": drop.steps, "attempts": drop.attempts,

@@ -29,9 +29,12 @@ log = logging.getLogger(__name__)
 #: a component counts as convex when its volume is at least this fraction of its hull's
 CONVEX_FILL = 0.97
 TIME_STEP = 1.0 / 240.0
-REST_STEPS = 30  # consecutive slow steps that mean "at rest"
-REST_SPEED = 0.005  # m/s and rad/s
+REST_STEPS = 30  # at rest: over the last 30 steps (1/8 s) no object moved more than
+REST_MOTION = 0.0005  # this many metres
+REST_TURN_DEG = 0.2  # nor turned more than this
+CHECK_EVERY = 5  # steps between pose snapshots
 PENETRATION_TOL = 0.004  # m: deeper contacts mean interpenetration
+ROLLING_FRICTION = 0.01
 
 
 def convex_pieces(mesh: trimesh.Trimesh) -> list[trimesh.Trimesh] | None:
@@ -82,6 +85,16 @@ def collision_file(model: ObjectModel) -> Path:
     os.replace(tmp, path)
     log.info("collision shape of %s: %s (cached in %s)", model.name, method, path.parent)
     return path
+
+
+def _motion(before: list[tuple], after: list[tuple]) -> tuple[float, float]:
+    """Largest (translation m, rotation deg) of any body between two snapshots of
+    (position, quaternion)."""
+    move = max(float(np.linalg.norm(np.subtract(a[0], b[0]))) for a, b in zip(before, after,
+                                                                              strict=True))
+    turn = max(float(np.degrees(2 * np.arccos(np.clip(abs(np.dot(a[1], b[1])), 0.0, 1.0))))
+               for a, b in zip(before, after, strict=True))
+    return move, turn
 
 
 def _R(quat_xyzw: tuple) -> np.ndarray:
@@ -175,8 +188,11 @@ class Physics:
             b = p.createMultiBody(phys.mass, self._shapes[model.name], basePosition=[0, 0, -10],
                                   baseInertialFramePosition=com.tolist(),
                                   physicsClientId=self.client)
+            # rolling/spinning friction and damping: spheres and cylinders come to rest on a
+            # table within a second instead of rolling off it
             p.changeDynamics(b, -1, lateralFriction=phys.friction, restitution=phys.restitution,
-                             rollingFriction=0.001, spinningFriction=0.001,
+                             rollingFriction=ROLLING_FRICTION, spinningFriction=ROLLING_FRICTION,
+                             linearDamping=0.1, angularDamping=0.3,
                              physicsClientId=self.client)
             pool.append(b)
         return pool[k]
@@ -201,20 +217,17 @@ class Physics:
                                                   physicsClientId=self.client)
                 p.resetBaseVelocity(b, [0, 0, 0], [0, 0, 0], physicsClientId=self.client)
             history: list[list[tuple]] = []
-            slow, steps = 0, 0
-            while steps < self.max_steps:
-                p.stepSimulation(physicsClientId=self.client)
-                steps += 1
+            steps, rest = 0, False
+            while steps < self.max_steps and not rest:
+                for _ in range(CHECK_EVERY):
+                    p.stepSimulation(physicsClientId=self.client)
+                steps += CHECK_EVERY
                 history.append([p.getBasePositionAndOrientation(b, physicsClientId=self.client)
                                 for b in bodies])
-                history = history[-REST_STEPS - 1:]
-                speed = 0.0
-                for b in bodies:
-                    lin, ang = p.getBaseVelocity(b, physicsClientId=self.client)
-                    speed = max(speed, float(np.abs(lin).max()), float(np.abs(ang).max()))
-                slow = slow + 1 if speed < REST_SPEED else 0
-                if slow >= REST_STEPS:
-                    break
+                history = history[-REST_STEPS // CHECK_EVERY - 1:]
+                if len(history) > REST_STEPS // CHECK_EVERY:
+                    move, turn = _motion(history[0], history[-1])
+                    rest = move < REST_MOTION and turn < REST_TURN_DEG
             # pybullet reports the centre-of-mass frame; the object frame is offset by -com
             poses = [make_T(_R(quat), pos) @ make_T(np.eye(3), -self._com[m.name])
                      for (pos, quat), m in zip(history[-1], models, strict=True)]
@@ -222,15 +235,10 @@ class Physics:
                        T[2, 3] < -0.05 for T in poses)
             deep = any(c[8] < -PENETRATION_TOL for b in bodies
                        for c in p.getContactPoints(bodyA=b, physicsClientId=self.client))
-            if not fell and not deep and slow >= REST_STEPS:
-                first, last = history[0], history[-1]
-                motion = max(float(np.linalg.norm(np.subtract(a[0], b[0])))
-                             for a, b in zip(first, last, strict=True))
-                turn = max(float(np.degrees(np.arccos(np.clip(
-                    abs(np.dot(a[1], b[1])), -1.0, 1.0)) * 2))
-                    for a, b in zip(first, last, strict=True))
+            if not fell and not deep and rest:
+                motion, turn = _motion(history[0], history[-1])
                 return DropResult(poses, steps, attempt, motion, turn)
-            log.debug("drop attempt %d rejected (fell %s, penetrating %s, rest %s)", attempt,
-                      fell, deep, slow >= REST_STEPS)
+            log.debug("drop attempt %d rejected (fell %s, penetrating %s, at rest %s)",
+                      attempt, fell, deep, rest)
         raise RuntimeError(f"no stable drop of {len(models)} objects in {self.max_attempts} "
                            "attempts: use a larger support or fewer objects")

@@ -1,0 +1,123 @@
+"""Benchmark `datagen render`: images/s for PR and DR at 640x480 and 1280x720 with 5 objects
+per scene, 1 and 2 workers, next to the bare getCameraImage rate of the same scenes; and
+resident memory over a long run.
+
+    .venv/bin/python bench/render.py [--scenes 6] [--views 5] [--rss-images 1000]
+        [--renderer auto|egl|tiny] [--lights 1]
+
+End-to-end includes physics, labels, amodal masks, PNG encoding and writing. The bare rate
+renders the same scene's views (same bodies, environment, lights) with nothing else.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+from datagen.geometry.se3 import inv_T
+from datagen.scene.config import RenderConfig
+from datagen.scene.job import (
+    _dr_lights,
+    build_environment,
+    run_render,
+    sample_camera,
+    scene_light,
+    setup,
+)
+
+
+def bare_rate(cfg: RenderConfig, frames: int) -> float:
+    """getCameraImage of one scene's views (built with the job's own code)."""
+    ctx = setup({"render": cfg.model_dump(mode="json")}, Path(tempfile.mkdtemp()))
+    rng = np.random.default_rng(0)
+    pr = cfg.preset == "pr"
+    models = [ctx.models[cfg.objects[k % len(cfg.objects)]] for k in range(5)]
+    dist = [] if pr else ctx.distractors[:2]
+    drop = ctx.physics.drop(models + dist, rng)
+    build_environment(ctx, pr, rng)
+    uids = ctx.renderer.bodies_for(models + dist)
+    for u, T in zip(uids, drop.poses, strict=True):
+        ctx.renderer.set_pose(u, T)
+    cam = cfg.camera_intrinsics()
+    target = np.mean([T[:3, 3] for T in drop.poses[:5]], axis=0)
+    views = [inv_T(sample_camera(cfg, target, rng)[0]) for _ in range(8)]
+    lights = [scene_light(rng, True)] if pr else _dr_lights(rng, cfg.dr_lights)
+    ctx.renderer._raw_render(cam, views[0], lights[0])
+    t = time.perf_counter()
+    for i in range(frames):
+        for light in lights:
+            ctx.renderer._raw_render(cam, views[i % len(views)], light)
+    rate = frames / (time.perf_counter() - t)
+    ctx.renderer.close()
+    ctx.physics.close()
+    return rate
+
+
+def rss_mb() -> float:
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--scenes", type=int, default=6)
+    ap.add_argument("--views", type=int, default=5)
+    ap.add_argument("--rss-images", type=int, default=1000)
+    ap.add_argument("--renderer", default="auto", choices=["auto", "egl", "tiny"])
+    ap.add_argument("--lights", type=int, default=1, help="DR lights per view")
+    args = ap.parse_args()
+    tmp = Path(tempfile.mkdtemp(prefix="bench-render-"))
+    base = dict(objects_per_scene=(5, 5), distractors_per_scene=(2, 2), views=args.views,
+                renderer=args.renderer, dr_lights=args.lights)
+    print(f"5 shipped tools per scene, {args.views} views per scene, renderer {args.renderer}, "
+          f"{os.cpu_count()} CPUs; images/s after start-up (steady)")
+    try:
+        for w, h in ((640, 480), (1280, 720)):
+            for preset in ("pr", "dr"):
+                cfg = RenderConfig(**base, preset=preset, width=w, height=h,  # type: ignore
+                                   scenes=args.scenes)
+                bare = bare_rate(cfg, 3 * args.views)
+                rates = []
+                for workers in (1, 2):
+                    out = tmp / f"{preset}{w}-{workers}"
+                    man = run_render(cfg, out, seed=0, workers=workers)
+                    rates.append(man["run"]["steady_items_per_s"] * args.views)
+                    shutil.rmtree(out)
+                print(f"{w}x{h} {preset}: bare {bare:5.1f}/s | 1 worker {rates[0]:5.1f}/s "
+                      f"({rates[0] / bare:.2f} of bare) | 2 workers {rates[1]:5.1f}/s "
+                      f"({rates[1] / rates[0]:.2f}x)")
+        if args.rss_images:
+            scenes = max(1, args.rss_images // args.views)
+            cfg = RenderConfig(**base, preset="mix", scenes=scenes)  # type: ignore[arg-type]
+            samples: list[tuple[float, float]] = []
+            stop = threading.Event()
+
+            def sampler() -> None:
+                t0 = time.time()
+                while not stop.wait(1.0):
+                    samples.append((time.time() - t0, rss_mb()))
+
+            th = threading.Thread(target=sampler, daemon=True)
+            th.start()
+            man = run_render(cfg, tmp / "rss", seed=0, workers=1)
+            stop.set()
+            n = len(samples)
+            picks = [samples[int(n * q)] for q in (0.1, 0.25, 0.5, 0.75)] + [samples[-1]]
+            ref = picks[0][1]
+            print(f"memory, {scenes * args.views} images (640x480 mix), 1 worker "
+                  f"({man['run']['steady_items_per_s'] * args.views:.1f} images/s): RSS " +
+                  ", ".join(f"{mb:.0f} MB @ {t:.0f}s" for t, mb in picks) +
+                  f"; last vs 10 %: {100 * (picks[-1][1] - ref) / ref:+.1f} %")
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+if __name__ == "__main__":
+    main()
