@@ -208,6 +208,85 @@ def render(
               f"masks ({manifest['run']['items_per_s']} scenes/s)")
 
 
+def _pair(text: str, name: str) -> tuple[float, float]:
+    try:
+        lo, hi = (float(v) for v in text.replace(",", " ").split())
+    except ValueError:
+        raise InputError(f"{name} {text!r}: expected two numbers, e.g. 0.5,0.75") from None
+    return lo, hi
+
+
+@app.command()
+def transmixup(
+    coco_json: Annotated[Path, typer.Argument(help="A COCO instance file (the annotated "
+                                              "real images).")],
+    images_root: Annotated[Path | None, typer.Option(help="Where file_names are relative to "
+                                                     "(default: the JSON's folder).")] = None,
+    shots: Annotated[int, typer.Option(help="Annotated images to use.", min=1)] = 10,
+    num_images: Annotated[int, typer.Option(help="Images to make.", min=1)] = 100,
+    max_pastes: Annotated[int, typer.Option(help="K ~ U{1..max} pastes per image.", min=1)] = 5,
+    alpha: Annotated[str, typer.Option(help="Blend weight range lo,hi.")] = "0.5,0.75",
+    rotate: Annotated[float, typer.Option(help="Rotation range ± degrees.", min=0)] = 180.0,
+    scale: Annotated[str, typer.Option(help="Scale range lo,hi.")] = "0.6,1.0",
+    shear: Annotated[float, typer.Option(help="Shear range ± degrees.", min=0)] = 10.0,
+    region: Annotated[str, typer.Option(help="Where paste centres go: bin, image or "
+                                        "x,y,w,h.")] = "bin",
+    occlusion: Annotated[Literal["subtract", "keep"], typer.Option(
+        help="subtract: pastes occlude earlier masks; keep: masks stay whole.")] = "subtract",
+    min_visible: Annotated[float, typer.Option(help="Drop instances with less of their area "
+                                               "visible.", min=0, max=1)] = 0.2,
+    seed: Annotated[int, typer.Option(help="Random seed.")] = 0,
+    out: Annotated[Path, typer.Option("--out", help="Output folder.")] = Path(
+        "outputs/transmixup"),
+    workers: Annotated[int, typer.Option("--workers", "-j", help="Worker processes.",
+                                         min=1)] = 1,
+    resume: Annotated[bool, typer.Option(help="Continue a killed run in --out.")] = False,
+    image_format: Annotated[Literal["jpg", "png"], typer.Option(help="Output images.")] =
+        "jpg",
+) -> None:
+    """Few-shot instance data by alpha-blended copy-paste (TrInSeg's TransMixup)."""
+    from pydantic import ValidationError
+
+    from datagen.transmixup.job import MixConfig, run_transmixup
+
+    try:
+        cfg = MixConfig(coco=str(coco_json.resolve()),
+                        images_root=str(images_root.resolve()) if images_root else "",
+                        shots=shots, num_images=num_images, max_pastes=max_pastes,
+                        alpha=_pair(alpha, "--alpha"), rotate_deg=rotate,
+                        scale=_pair(scale, "--scale"), shear_deg=shear, region=region,
+                        occlusion=occlusion, min_visible=min_visible, image_format=image_format)
+        man = run_transmixup(cfg, out, seed, workers, resume, _canonical(_command_line()))
+    except ValidationError as e:
+        raise _fail(InputError(e.errors()[0]["msg"].removeprefix("Value error, "))) from None
+    except InputError as e:
+        raise _fail(e) from None
+    c = man["counts"]
+    err.print(f"wrote {out}: {c['images']} images, {c['annotations']} instances "
+              f"({c['pasted']} pasted) from {len(man['shots'])} shots "
+              f"({man['run']['items_per_s']} images/s)")
+
+
+@app.command()
+def templates(
+    coco_json: Annotated[Path, typer.Argument(help="A COCO instance file.")],
+    out: Annotated[Path, typer.Option("--out", help="Output folder.")],
+    shots: Annotated[int, typer.Option(help="Annotated images to use.", min=1)] = 10,
+    images_root: Annotated[Path | None, typer.Option(help="Where file_names are relative "
+                                                     "to.")] = None,
+    seed: Annotated[int, typer.Option(help="Random seed (shot choice).")] = 0,
+) -> None:
+    """Per-category templates: isolated instance patches (RGBA) and masks, centred."""
+    from datagen.transmixup.job import write_templates
+
+    try:
+        man = write_templates(coco_json, out, shots, seed, images_root)
+    except InputError as e:
+        raise _fail(e) from None
+    err.print(f"wrote {out}: {len(man['templates'])} templates of "
+              f"{len(man['categories'])} categories")
+
+
 @app.command("parts-from-poses")
 def parts_from_poses(
     dataset: Annotated[Path, typer.Argument(help="A YCB-Video or BOP dataset folder.")],

@@ -1,0 +1,254 @@
+"""TransMixup on generated few-shot COCO sets (and on the real ClearGrasp set when present)."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+from helpers import assert_resume_after_sigkill_matches, gt_as_detections_ap, tree_digest
+from pycocotools import mask as mask_util
+from typer.testing import CliRunner
+
+from datagen.cli import app
+from datagen.io.masks import decode_segmentation, encode_rle, mask_to_polygons
+from datagen.io.validate import validate
+from datagen.transmixup.job import MixConfig, affine, paste_one, run_transmixup
+from datagen.transmixup.source import load_coco
+
+runner = CliRunner()
+
+
+def make_set(root: Path, n_images: int = 3, w: int = 160, h: int = 120, seed: int = 0,
+             polygons: bool = False, cat_ids: tuple[int, ...] = (1, 2)) -> Path:
+    """Images with a textured background and 3 ellipses each."""
+    rng = np.random.default_rng(seed)
+    (root / "images").mkdir(parents=True)
+    images, anns = [], []
+    for i in range(n_images):
+        img = (rng.random((h, w, 3)) * 60 + 80).astype(np.uint8)
+        masks = []
+        for cx, cy in [(35, 35), (115, 40), (80, 90)]:
+            m = np.zeros((h, w), np.uint8)
+            cv2.ellipse(m, (cx + int(rng.integers(-4, 5)), cy), (18, 11),
+                        float(rng.uniform(0, 180)), 0, 360, 1, -1)
+            img[m > 0] = rng.integers(0, 255, 3)
+            masks.append(m > 0)
+        images.append({"id": i + 10, "file_name": f"images/{i}.png", "width": w, "height": h})
+        cv2.imwrite(str(root / f"images/{i}.png"), img)
+        for k, m in enumerate(masks):
+            seg = mask_to_polygons(m) if polygons else encode_rle(m)
+            anns.append({"id": len(anns) + 100, "image_id": i + 10,
+                         "category_id": cat_ids[k % len(cat_ids)], "segmentation": seg,
+                         "area": int(m.sum()), "bbox": [0, 0, 1, 1], "iscrowd": 0})
+    cats = [{"id": c, "name": f"thing{c}", "supercategory": "x"} for c in sorted(set(cat_ids))]
+    path = root / "annotations.json"
+    path.write_text(json.dumps({"images": images, "annotations": anns, "categories": cats}))
+    return path
+
+
+def mix(coco: Path, out: Path, seed: int = 0, workers: int = 1, **kw) -> dict:
+    cfg = MixConfig(coco=str(coco), **{"num_images": 12, "shots": 3, **kw})
+    return run_transmixup(cfg, out, seed, workers)
+
+
+@pytest.fixture(scope="module")
+def small(tmp_path_factory):
+    coco = make_set(tmp_path_factory.mktemp("src"))
+    out = tmp_path_factory.mktemp("mix") / "ds"
+    mix(coco, out)
+    return coco, out
+
+
+def test_output_validates_and_scores_ap_one(small):
+    _, out = small
+    assert validate(out).summary() == []
+    assert gt_as_detections_ap(out / "coco/objects.json") == pytest.approx(1.0)
+
+
+def test_no_pixel_in_two_instances_and_areas_are_exact(small):
+    _, out = small
+    data = json.loads((out / "coco/objects.json").read_text())
+    assert data["categories"][0]["id"] == 1 and "source_id" in data["categories"][0]
+    assert min(a["id"] for a in data["annotations"]) == 1
+    for im in data["images"]:
+        owner = np.zeros((im["height"], im["width"]), np.int32)
+        for a in data["annotations"]:
+            if a["image_id"] != im["id"]:
+                continue
+            m = decode_segmentation(a["segmentation"], im["height"], im["width"])
+            assert int(m.sum()) == a["area"] and m.shape == (im["height"], im["width"])
+            assert not (owner[m] > 0).any()  # subtract mode: a partition
+            owner[m] = a["id"]
+            assert {"source_image_id", "source_ann_id", "alpha", "depth_order",
+                    "occluded_fraction", "affine"} <= set(a)
+    pasted = [a for a in data["annotations"] if a["depth_order"] > 0]
+    assert pasted and all(0.5 <= a["alpha"] <= 0.75 for a in pasted)
+
+
+def test_keep_mode_lets_masks_overlap(small, tmp_path):
+    coco, _ = small
+    mix(coco, tmp_path / "keep", occlusion="keep", num_images=8, max_pastes=5)
+    data = json.loads((tmp_path / "keep/coco/objects.json").read_text())
+    overlap = 0
+    for im in data["images"]:
+        total = np.zeros((im["height"], im["width"]), np.int32)
+        for a in data["annotations"]:
+            if a["image_id"] == im["id"]:
+                total += decode_segmentation(a["segmentation"], im["height"], im["width"])
+        overlap += int((total > 1).sum())
+    assert overlap > 0
+
+
+def test_alpha_one_identity_paste_reproduces_the_source_pixels(small):
+    coco, _ = small
+    src = load_coco(coco)
+    im = src.images[10]
+    img = cv2.imread(str(im.path))
+    inst = im.instances[0]
+    ys, xs = np.nonzero(inst.mask)
+    x0, y0, x1, y1 = xs.min(), ys.min(), xs.max() + 1, ys.max() + 1
+    from datagen.transmixup.job import Paste
+
+    p = Paste(img[y0:y1, x0:x1].copy(), inst.mask[y0:y1, x0:x1].astype(np.float32),
+              (int(x0), int(y0)), inst, 10)
+    cfg = MixConfig(coco="x", rotate_deg=0, scale=(1, 1), shear_deg=0)
+    A, cw, ch = affine(np.random.default_rng(0), cfg, x1 - x0, y1 - y0)
+    target = np.zeros_like(img)
+    label, box = paste_one(target, p, A, cw, ch, int(x0), int(y0), 1.0)
+    assert (target[inst.mask] == img[inst.mask]).all()
+    assert (target[~inst.mask] == 0).all()
+    full = np.zeros(inst.mask.shape, bool)
+    full[box[1]:box[3], box[0]:box[2]] = label
+    assert (full == inst.mask).all()
+
+
+def test_identical_for_any_worker_count(small, tmp_path):
+    coco, _ = small
+    mix(coco, tmp_path / "w1", seed=5, workers=1)
+    mix(coco, tmp_path / "w2", seed=5, workers=2)
+    assert tree_digest(tmp_path / "w1") == tree_digest(tmp_path / "w2")
+
+
+def test_resume_after_sigkill_gives_the_same_files(small, tmp_path):
+    coco, _ = small
+    out = tmp_path / "ds"
+    assert_resume_after_sigkill_matches(["transmixup", str(coco), "--shots", "3",
+                                         "--num-images", "300", "--out", str(out)], out,
+                                        after=20)
+
+
+def test_polygons_sparse_categories_and_crowd(tmp_path):
+    coco = make_set(tmp_path / "src", polygons=True, cat_ids=(0, 7))
+    data = json.loads(coco.read_text())
+    data["annotations"][2]["iscrowd"] = 1  # crowd: carried over, never pasted
+    data["images"].append({"id": 99, "file_name": "images/absent.png", "width": 160,
+                           "height": 120})
+    coco.write_text(json.dumps(data))
+    man = mix(coco, tmp_path / "out")
+    assert [c["source_id"] for c in man["categories"]] == [0, 7]
+    assert man["input"]["images_missing"] == ["images/absent.png"]
+    out = json.loads((tmp_path / "out/coco/objects.json").read_text())
+    assert {c["id"] for c in out["categories"]} == {1, 2}
+    pasted_from = {a["source_ann_id"] for a in out["annotations"] if a["depth_order"] > 0}
+    assert data["annotations"][2]["id"] not in pasted_from
+    assert validate(tmp_path / "out").summary() == []
+
+
+def _list_counts(coco: Path) -> None:
+    data = json.loads(coco.read_text())
+    for a in data["annotations"]:
+        rle = a["segmentation"]
+        m = mask_util.decode({"size": rle["size"], "counts": rle["counts"].encode()})
+        flat = m.reshape(-1, order="F")
+        change = np.flatnonzero(np.diff(np.r_[0, flat, 0]))
+        runs = np.diff(np.r_[0, change, flat.size])
+        a["segmentation"] = {"size": rle["size"], "counts": [int(r) for r in runs[:-1]] +
+                             ([int(runs[-1])] if runs[-1] else [])}
+    coco.write_text(json.dumps(data))
+
+
+def test_rle_with_list_counts(tmp_path):
+    coco = make_set(tmp_path / "src")
+    ref = load_coco(coco)
+    _list_counts(coco)
+    got = load_coco(coco)
+    for iid, im in ref.images.items():
+        for a, b in zip(im.instances, got.images[iid].instances, strict=True):
+            assert (a.mask == b.mask).all()
+
+
+def _edit(coco: Path, fn) -> None:  # noqa: ANN001
+    data = json.loads(coco.read_text())
+    fn(data)
+    coco.write_text(json.dumps(data))
+
+
+BAD = {
+    "annotation on an unlisted image": (lambda d: d["annotations"][0].update(image_id=555),
+                                        "annotation 100: image_id 555 is not in 'images'"),
+    "mask larger than the image": (
+        lambda d: d["annotations"][1].update(segmentation={"size": [240, 320],
+                                                           "counts": "PP0"}),
+        "annotation 101: RLE size [240, 320] differs from the image size [120, 160]"),
+    "no segmentation": (lambda d: d["annotations"][2].pop("segmentation"),
+                        "annotation 102: no usable segmentation"),
+    "unknown category": (lambda d: d["annotations"][0].update(category_id=42),
+                         "category_id 42 is not in 'categories'"),
+    "short polygon": (lambda d: d["annotations"][0].update(segmentation=[[1, 2, 3, 4]]),
+                      "polygon with fewer than 3 points"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD))
+def test_messy_coco_is_rejected_with_one_line(case, tmp_path):
+    coco = make_set(tmp_path / "src")
+    fn, message = BAD[case]
+    _edit(coco, fn)
+    out = tmp_path / "out"
+    res = runner.invoke(app, ["transmixup", str(coco), "--shots", "3", "--out", str(out)])
+    assert res.exit_code == 2, res.output
+    assert message in res.output.replace("\n", ""), res.output
+    assert len([ln for ln in res.output.splitlines() if ln.startswith("error:")]) == 1
+    assert not out.exists()
+
+
+def test_no_isolated_instance_is_said_clearly(tmp_path):
+    coco = make_set(tmp_path / "src", n_images=1)
+    _edit(coco, lambda d: [a.update(iscrowd=1) for a in d["annotations"]])
+    res = runner.invoke(app, ["transmixup", str(coco), "--out", str(tmp_path / "out")])
+    assert res.exit_code == 2 and "no isolated instances" in res.output
+
+
+def test_bad_arguments(tmp_path):
+    coco = make_set(tmp_path / "src")
+    for args, message in ((["--alpha", "0.9,0.5"], "min 0.9 > max 0.5"),
+                          (["--region", "1,2,3"], "expected bin, image or x,y,w,h"),
+                          (["--scale", "abc"], "expected two numbers")):
+        res = runner.invoke(app, ["transmixup", str(coco), "--out", str(tmp_path / "o"),
+                                  *args])
+        assert res.exit_code == 2 and message in res.output.replace("\n", ""), res.output
+
+
+def test_templates(small, tmp_path):
+    coco, _ = small
+    res = runner.invoke(app, ["templates", str(coco), "--shots", "3", "--out",
+                              str(tmp_path / "t")])
+    assert res.exit_code == 0, res.output
+    man = json.loads((tmp_path / "t/templates.json").read_text())
+    assert len(man["templates"]) >= 3
+    t = man["templates"][0]
+    rgba = cv2.imread(str(tmp_path / "t" / t["file"]), cv2.IMREAD_UNCHANGED)
+    assert rgba.shape == (t["size"], t["size"], 4) and int((rgba[..., 3] > 0).sum()) == t["area"]
+
+
+def test_real_cleargrasp_set(shared_data, tmp_path):
+    coco = shared_data / "cleargrasp_coco" / "annotations.json"
+    man = mix(coco, tmp_path / "cg", num_images=6, shots=3)
+    assert man["sources"] >= 1  # 2 of its 11 bottles are isolated
+    assert validate(tmp_path / "cg").summary() == []
+    assert gt_as_detections_ap(tmp_path / "cg/coco/objects.json") == pytest.approx(1.0)
+    shutil.rmtree(tmp_path / "cg")
