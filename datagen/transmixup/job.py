@@ -41,6 +41,7 @@ class MixConfig(BaseModel):
     shots: int = Field(10, ge=1)
     num_images: int = Field(100, ge=1)
     max_pastes: int = Field(5, ge=1)
+    min_pastes: int = Field(1, ge=1)  # K ~ U{min..max}; the paper's recipe is 1
     alpha: tuple[float, float] = (0.5, 0.75)
     rotate_deg: float = Field(180.0, ge=0)
     scale: tuple[float, float] = (0.6, 1.0)
@@ -52,6 +53,8 @@ class MixConfig(BaseModel):
 
     @model_validator(mode="after")
     def _check(self) -> MixConfig:
+        if self.min_pastes > self.max_pastes:
+            raise ValueError(f"min_pastes {self.min_pastes} > max_pastes {self.max_pastes}")
         for name in ("alpha", "scale"):
             lo, hi = getattr(self, name)
             if lo > hi:
@@ -138,7 +141,7 @@ class Context:
     images: dict[int, np.ndarray]  # decoded shot images (BGR)
     sources: list[Paste]
     region: tuple[str, tuple[int, int, int, int] | None]
-    _unused: dict = field(default_factory=dict)
+    base_crops: dict[int, list] = field(default_factory=dict)  # per shot: (crop, box) each
 
 
 def prepare(cfg: MixConfig, seed: int) -> tuple[CocoSource, list[int], list[Paste]]:
@@ -173,19 +176,40 @@ def setup(config: dict, out: Path) -> Context:
         p.mask = p.inst.mask[y0:y1, x0:x1].astype(np.float32)
         p.box = (int(x0), int(y0))
     any_im = src.images[shots[0]]
+    crops = {iid: [_crop_of(i.mask) for i in src.images[iid].instances] for iid in shots}
     return Context(cfg, Path(out), src, shots, images, sources,
-                   parse_region(cfg.region, any_im.width, any_im.height))
+                   parse_region(cfg.region, any_im.width, any_im.height), crops)
 
 
 @dataclass
 class Layer:
-    """One instance of the output image: its label mask (full size) and provenance."""
+    """One instance of the output image: its label mask as a crop over `box` (x0, y0, x1, y1
+    in the image) and its provenance."""
 
     category: int
-    mask: np.ndarray
+    crop: np.ndarray  # bool, (y1 - y0, x1 - x0)
+    box: tuple[int, int, int, int]
     area0: int
     iscrowd: bool
     info: dict
+    touched: bool = False
+
+    def subtract(self, label: np.ndarray, box: tuple[int, int, int, int]) -> None:
+        """Remove `label` (a crop over `box`) from this mask where they overlap."""
+        x0, y0 = max(self.box[0], box[0]), max(self.box[1], box[1])
+        x1, y1 = min(self.box[2], box[2]), min(self.box[3], box[3])
+        if x0 >= x1 or y0 >= y1:
+            return
+        mine = self.crop[y0 - self.box[1]:y1 - self.box[1], x0 - self.box[0]:x1 - self.box[0]]
+        theirs = label[y0 - box[1]:y1 - box[1], x0 - box[0]:x1 - box[0]]
+        if (mine & theirs).any():
+            mine &= ~theirs
+            self.touched = True
+
+
+def _crop_of(mask: np.ndarray) -> tuple[np.ndarray, tuple[int, int, int, int]]:
+    x, y, bw, bh = bbox_xywh(mask)
+    return mask[y:y + bh, x:x + bw].copy(), (x, y, x + bw, y + bh)
 
 
 def _region_box(ctx: Context, base: int, w: int, h: int) -> tuple[int, int, int, int]:
@@ -194,10 +218,13 @@ def _region_box(ctx: Context, base: int, w: int, h: int) -> tuple[int, int, int,
         assert box is not None
         return box
     if kind == "bin":  # the box around the base image's own objects, 10 % larger
-        ms = [i.mask for i in ctx.src.images[base].instances if not i.iscrowd]
-        if ms:
-            x, y, bw, bh = bbox_xywh(np.logical_or.reduce(ms))
-            return (int(x - 0.1 * bw), int(y - 0.1 * bh), int(1.2 * bw), int(1.2 * bh))
+        boxes = [b for i, (_, b) in zip(ctx.src.images[base].instances, ctx.base_crops[base],
+                                        strict=True) if not i.iscrowd]
+        if boxes:
+            x0, y0 = min(b[0] for b in boxes), min(b[1] for b in boxes)
+            bw = max(b[2] for b in boxes) - x0
+            bh = max(b[3] for b in boxes) - y0
+            return (int(x0 - 0.1 * bw), int(y0 - 0.1 * bh), int(1.2 * bw), int(1.2 * bh))
     return (0, 0, w, h)
 
 
@@ -243,12 +270,13 @@ def work(ctx: Context, index: int, rng: np.random.Generator) -> dict:
     base = ctx.shots[int(rng.integers(len(ctx.shots)))]
     img = ctx.images[base].copy()
     h, w = img.shape[:2]
-    layers = [Layer(i.category, i.mask.copy(), int(i.mask.sum()), i.iscrowd,
-                    {"source_image_id": base, "source_ann_id": i.ann_id, "affine": None,
-                     "alpha": None, "depth_order": 0})
-              for i in ctx.src.images[base].instances]
+    layers = []
+    for i, (crop, box) in zip(ctx.src.images[base].instances, ctx.base_crops[base], strict=True):
+        layers.append(Layer(i.category, crop.copy(), box, int(crop.sum()), i.iscrowd,
+                            {"source_image_id": base, "source_ann_id": i.ann_id,
+                             "affine": None, "alpha": None, "depth_order": 0}))
     rx, ry, rw, rh = _region_box(ctx, base, w, h)
-    k = int(rng.integers(1, cfg.max_pastes + 1))
+    k = int(rng.integers(cfg.min_pastes, cfg.max_pastes + 1))
     for order in range(1, k + 1):
         p = ctx.sources[int(rng.integers(len(ctx.sources)))]
         A, cw, ch = affine(rng, cfg, p.rgb.shape[1], p.rgb.shape[0])
@@ -258,15 +286,13 @@ def work(ctx: Context, index: int, rng: np.random.Generator) -> dict:
         res = paste_one(img, p, A, cw, ch, x0, y0, alpha)
         if res is None:
             continue
-        label, (bx0, by0, bx1, by1) = res
+        label, box = res
         if cfg.occlusion == "subtract":
             for lay in layers:
-                lay.mask[by0:by1, bx0:bx1] &= ~label
-        full = np.zeros((h, w), bool)
-        full[by0:by1, bx0:bx1] = label
+                lay.subtract(label, box)
         A_img = A.copy()
         A_img[:, 2] += (x0, y0)  # patch (source box) -> output image pixels
-        layers.append(Layer(p.inst.category, full, int(label.sum()), False,
+        layers.append(Layer(p.inst.category, label, box, int(label.sum()), False,
                             {"source_image_id": p.image_id, "source_ann_id": p.inst.ann_id,
                              "source_box_xy": list(p.box),
                              "affine": [[float(v) for v in row] for row in A_img],
@@ -274,14 +300,15 @@ def work(ctx: Context, index: int, rng: np.random.Generator) -> dict:
     floor = pixel_floor(w, h)
     instances = []
     for lay in layers:
-        if cfg.occlusion == "subtract":
-            lay.mask = _clean(lay.mask, max(4, floor // 4))
-        px = int(lay.mask.sum())
+        crop = _clean(lay.crop, max(4, floor // 4)) if lay.touched else lay.crop
+        px = int(crop.sum())
         if px == 0 or (not lay.iscrowd and (px < floor or px < cfg.min_visible * lay.area0)):
             continue
-        x, y, bw, bh = bbox_xywh(lay.mask)
+        x, y, bw, bh = bbox_xywh(crop)
+        x, y = x + lay.box[0], y + lay.box[1]
+        sub = crop[y - lay.box[1]:y - lay.box[1] + bh, x - lay.box[0]:x - lay.box[0] + bw]
         instances.append({"category_id": lay.category, "iscrowd": int(lay.iscrowd),
-                          "mask": encode_rle_box(lay.mask[y:y + bh, x:x + bw], x, y, h, w),
+                          "mask": encode_rle_box(sub, x, y, h, w),
                           "occluded_fraction": 1.0 - px / lay.area0 if lay.area0 else 0.0,
                           **lay.info})
     name = f"images/{index:06d}.{cfg.image_format}"
@@ -291,25 +318,40 @@ def work(ctx: Context, index: int, rng: np.random.Generator) -> dict:
 
 
 def _write_coco(out: Path, records, categories: list[dict], info: dict) -> dict:  # noqa: ANN001
-    """coco/objects.json from the records (ids from 1, area/bbox from the final masks)."""
+    """coco/objects.json from the records, one at a time (ids from 1, area/bbox from the
+    final masks); annotations are streamed to a temporary file, so memory stays flat."""
+    import os
+    import tempfile
+
     images: list[dict] = []
-    anns: list[dict] = []
-    for r in records:
-        iid = len(images) + 1
-        images.append({"id": iid, "file_name": r["file_name"], "width": r["width"],
-                       "height": r["height"], "license": 1,
-                       "base_image_id": r["base_image_id"]})
-        for inst in r["instances"]:
-            extra = {k: v for k, v in inst.items() if k not in ("category_id", "mask",
-                                                                "iscrowd")}
-            a = _ann(len(anns) + 1, iid, inst["category_id"], inst["mask"], "rle", **extra)
-            a["iscrowd"] = inst["iscrowd"]
-            anns.append(a)
-    data = {"info": {**info, "view": "objects"}, "licenses": LICENSES, "images": images,
-            "annotations": anns, "categories": categories}
-    atomic_write_text(out / "coco" / "objects.json", json.dumps(data, separators=(",", ":")))
-    return {"images": len(images), "annotations": len(anns),
-            "pasted": sum(a["depth_order"] > 0 for a in anns)}
+    n_anns = n_pasted = 0
+    (out / "coco").mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryFile("w+", dir=out / "coco") as tmp:
+        for r in records:
+            iid = len(images) + 1
+            images.append({"id": iid, "file_name": r["file_name"], "width": r["width"],
+                           "height": r["height"], "license": 1,
+                           "base_image_id": r["base_image_id"]})
+            for inst in r["instances"]:
+                extra = {k: v for k, v in inst.items()
+                         if k not in ("category_id", "mask", "iscrowd")}
+                a = _ann(n_anns + 1, iid, inst["category_id"], inst["mask"], "rle", **extra)
+                a["iscrowd"] = inst["iscrowd"]
+                tmp.write(("," if n_anns else "") + json.dumps(a, separators=(",", ":")))
+                n_anns += 1
+                n_pasted += a["depth_order"] > 0
+        tmp.seek(0)
+        dst = out / "coco" / "objects.json"
+        part = dst.with_name(".objects.json.part")
+        with open(part, "w") as f:
+            f.write('{"info":' + json.dumps({**info, "view": "objects"}) + ',"licenses":' +
+                    json.dumps(LICENSES) + ',"images":' +
+                    json.dumps(images, separators=(",", ":")) + ',"annotations":[')
+            while chunk := tmp.read(1 << 20):
+                f.write(chunk)
+            f.write('],"categories":' + json.dumps(categories) + "}")
+        os.replace(part, dst)
+    return {"images": len(images), "annotations": n_anns, "pasted": int(n_pasted)}
 
 
 def run_transmixup(cfg: MixConfig, out: Path, seed: int, workers: int = 1,
