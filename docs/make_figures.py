@@ -5,6 +5,9 @@
     .venv/bin/datagen parts-from-poses outputs/sample-ycbv --out outputs/sample-ycbv-parts
     .venv/bin/python docs/make_figures.py --pfp outputs/sample-ycbv outputs/sample-ycbv-parts
     .venv/bin/python docs/make_figures.py --render     # PR/DR examples, DR lights, depth noise
+    .venv/bin/datagen transmixup ../shared/data/cleargrasp_coco/annotations.json --shots 3 \
+        --num-images 200 --out outputs/transmixup
+    .venv/bin/python docs/make_figures.py --transmixup ../shared/data/cleargrasp_coco outputs/transmixup
 """
 
 from __future__ import annotations
@@ -144,8 +147,28 @@ def render_figures() -> None:
     shutil.rmtree(tmp, ignore_errors=True)
 
 
+def transmixup_figure(source: Path, root: Path) -> None:
+    """The 3 ClearGrasp originals, then generated images, and two with their masks."""
+    src = json.loads((source / "annotations.json").read_text())
+    out = json.loads((root / "coco/objects.json").read_text())
+    tiles = []
+    for im in src["images"][:3]:
+        img = np.ascontiguousarray(cv2.imread(str(source / im["file_name"]))[..., ::-1])
+        cv2.putText(img, "original", (20, 60), cv2.FONT_HERSHEY_SIMPLEX, 2, (255, 255, 255), 4)
+        tiles.append(img)
+    for im in out["images"][3:12]:
+        tiles.append(cv2.imread(str(root / im["file_name"]))[..., ::-1])
+    for im in out["images"][:4]:
+        rgb = cv2.imread(str(root / im["file_name"]))[..., ::-1]
+        tiles.append(coco_overlay(rgb, out, im["id"], names=False))
+    tiles = [cv2.resize(t, (384, 216), interpolation=cv2.INTER_AREA) for t in tiles]
+    cv2.imwrite(str(DOCS / "images" / "transmixup_examples.png"), grid(tiles, 4)[..., ::-1])
+
+
 if __name__ == "__main__":
-    if sys.argv[1:2] == ["--render"]:
+    if sys.argv[1:2] == ["--transmixup"]:
+        transmixup_figure(Path(sys.argv[2]), Path(sys.argv[3]))
+    elif sys.argv[1:2] == ["--render"]:
         render_figures()
     elif sys.argv[1:2] == ["--pfp"]:
         parts_from_poses(Path(sys.argv[2]), Path(sys.argv[3]))
