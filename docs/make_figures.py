@@ -7,7 +7,8 @@
     .venv/bin/python docs/make_figures.py --render     # PR/DR examples, DR lights, depth noise
     .venv/bin/datagen transmixup ../shared/data/cleargrasp_coco/annotations.json --shots 3 \
         --num-images 200 --out outputs/transmixup
-    .venv/bin/python docs/make_figures.py --transmixup ../shared/data/cleargrasp_coco outputs/transmixup
+    .venv/bin/python docs/make_figures.py --transmixup ../shared/data/cleargrasp_coco \
+        outputs/transmixup
 """
 
 from __future__ import annotations
