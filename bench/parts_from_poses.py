@@ -18,11 +18,11 @@ import json
 import os
 import shutil
 import tempfile
-import threading
 import time
 from pathlib import Path
 
 import numpy as np
+from _rss import RssSampler
 
 from datagen.geometry.camera import Camera
 from datagen.poses.job import PfpConfig, prepare, run_parts_from_poses
@@ -76,29 +76,13 @@ def bare_rate(cfg: PfpConfig, n: int) -> float:
     return rate
 
 
-def rss_mb() -> float:
-    with open("/proc/self/statm") as f:
-        return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
-
-
-def timed_run(cfg: PfpConfig, out: Path, workers: int, sample_rss: bool = False):
-    samples: list[tuple[float, float]] = []
-    stop = threading.Event()
-
-    def sampler() -> None:
-        t0 = time.time()
-        while not stop.wait(1.0):
-            samples.append((time.time() - t0, rss_mb()))
-
-    th = threading.Thread(target=sampler, daemon=True)
-    if sample_rss:
-        th.start()
-    man = run_parts_from_poses(cfg, out, workers=workers)
-    stop.set()
+def timed_run(cfg: PfpConfig, out: Path, workers: int) -> tuple[dict, RssSampler]:
+    with RssSampler() as rss:
+        man = run_parts_from_poses(cfg, out, workers=workers)
     objs = json.loads((out / "coco" / "objects.json").read_text())["annotations"]
     man["run"]["mean_visib_fract"] = float(np.mean([a["visib_fract"] for a in objs]))
     shutil.rmtree(out)
-    return man["run"], samples
+    return man["run"], rss
 
 
 def main() -> None:
@@ -132,14 +116,9 @@ def main() -> None:
               f"{s2['items_per_s']:.1f}]")
         if args.rss_frames:
             cfg_rss = PfpConfig(**base, frames=f"0:{args.rss_frames}")  # type: ignore[arg-type]
-            st, samples = timed_run(cfg_rss, tmp / "o3", 1, sample_rss=True)
-            rate = st["steady_items_per_s"]
-            n = len(samples)
-            picks = [samples[int(n * q)] for q in (0.1, 0.25, 0.5, 0.75)] + [samples[-1]]
-            ref = picks[0][1]
-            print(f"memory, {args.rss_frames} frames, 1 worker ({rate:.1f} frames/s): RSS " +
-                  ", ".join(f"{mb:.0f} MB @ {t:.0f}s" for t, mb in picks) +
-                  f"; last vs 10 %: {100 * (picks[-1][1] - ref) / ref:+.1f} %")
+            st, rss = timed_run(cfg_rss, tmp / "o3", 1)
+            print(f"memory, {args.rss_frames} frames, 1 worker "
+                  f"({st['steady_items_per_s']:.1f} frames/s): {rss.report()}")
             print(f"estimate for YCB-Video (133,827 frames): {133827 / r2 / 3600:.1f} h with 2 "
                   "workers")
     finally:

@@ -15,11 +15,11 @@ import argparse
 import os
 import shutil
 import tempfile
-import threading
 import time
 from pathlib import Path
 
 import numpy as np
+from _rss import RssSampler
 
 from datagen.geometry.se3 import inv_T
 from datagen.scene.config import RenderConfig
@@ -60,11 +60,6 @@ def bare_rate(cfg: RenderConfig, frames: int) -> float:
     return rate
 
 
-def rss_mb() -> float:
-    with open("/proc/self/statm") as f:
-        return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
-
-
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--scenes", type=int, default=6)
@@ -96,25 +91,11 @@ def main() -> None:
         if args.rss_images:
             scenes = max(1, args.rss_images // args.views)
             cfg = RenderConfig(**base, preset="mix", scenes=scenes)  # type: ignore[arg-type]
-            samples: list[tuple[float, float]] = []
-            stop = threading.Event()
-
-            def sampler() -> None:
-                t0 = time.time()
-                while not stop.wait(1.0):
-                    samples.append((time.time() - t0, rss_mb()))
-
-            th = threading.Thread(target=sampler, daemon=True)
-            th.start()
-            man = run_render(cfg, tmp / "rss", seed=0, workers=1)
-            stop.set()
-            n = len(samples)
-            picks = [samples[int(n * q)] for q in (0.1, 0.25, 0.5, 0.75)] + [samples[-1]]
-            ref = picks[0][1]
+            with RssSampler() as rss:
+                man = run_render(cfg, tmp / "rss", seed=0, workers=1)
             print(f"memory, {scenes * args.views} images (640x480 mix), 1 worker "
-                  f"({man['run']['steady_items_per_s'] * args.views:.1f} images/s): RSS " +
-                  ", ".join(f"{mb:.0f} MB @ {t:.0f}s" for t, mb in picks) +
-                  f"; last vs 10 %: {100 * (picks[-1][1] - ref) / ref:+.1f} %")
+                  f"({man['run']['steady_items_per_s'] * args.views:.1f} images/s): "
+                  f"{rss.report()}")
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
 

@@ -16,12 +16,12 @@ import json
 import os
 import shutil
 import tempfile
-import threading
 import time
 from pathlib import Path
 
 import cv2
 import numpy as np
+from _rss import RssSampler
 
 from datagen.io.masks import encode_rle, encode_rle_box
 from datagen.transmixup.job import MixConfig, affine, paste_one, run_transmixup, setup
@@ -78,11 +78,6 @@ def bare_rate(cfg: MixConfig, n: int) -> float:
     return n / (time.perf_counter() - t)
 
 
-def rss_mb() -> float:
-    with open("/proc/self/statm") as f:
-        return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
-
-
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--images", type=int, default=400)
@@ -109,24 +104,10 @@ def main() -> None:
             coco = tmp / "src640" / "annotations.json"
             cfg = MixConfig(coco=str(coco), shots=3, num_images=args.rss_images, min_pastes=5,
                             max_pastes=5, region="image")
-            samples: list[tuple[float, float]] = []
-            stop = threading.Event()
-
-            def sampler() -> None:
-                t0 = time.time()
-                while not stop.wait(0.5):
-                    samples.append((time.time() - t0, rss_mb()))
-
-            threading.Thread(target=sampler, daemon=True).start()
-            man = run_transmixup(cfg, tmp / "rss", 0, 1)
-            stop.set()
-            n = len(samples)
-            picks = [samples[int(n * q)] for q in (0.1, 0.25, 0.5, 0.75)] + [samples[-1]]
-            ref = picks[0][1]
+            with RssSampler(0.5) as rss:
+                man = run_transmixup(cfg, tmp / "rss", 0, 1)
             print(f"memory, {args.rss_images} images (640x480), 1 worker "
-                  f"({man['run']['steady_items_per_s']:.1f} images/s): RSS " +
-                  ", ".join(f"{mb:.0f} MB @ {t:.0f}s" for t, mb in picks) +
-                  f"; last vs 10 %: {100 * (picks[-1][1] - ref) / ref:+.1f} %")
+                  f"({man['run']['steady_items_per_s']:.1f} images/s): {rss.report()}")
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
 
