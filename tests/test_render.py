@@ -226,3 +226,18 @@ def test_depth_noise_models(model):
     if model == "stereo":  # the band left of the box is missing
         assert not valid[40:80, 50:58].any() and valid[40:80, 20:40].mean() > 0.98
     assert depth_noise.apply(z, K, "none", rng) is z
+
+
+def test_non_convex_meshes_go_through_vhacd_and_come_to_rest(repo):
+    from datagen.scene.physics import Physics, Support, collision_file, convex_pieces
+    from datagen.specs.load import simple_model
+
+    torus = simple_model("distractor_torus", 905, repo / "meshes/distractors/torus.obj")
+    mallet = load_object(repo / "part_specs" / "mallet.yaml")
+    assert convex_pieces(torus.mesh) is None  # a ring is not convex: V-HACD
+    assert convex_pieces(mallet.mesh) is not None  # handle and head are
+    text = collision_file(torus).read_text()
+    assert text.count("\no ") + text.startswith("o ") >= 4  # several convex pieces
+    drop = Physics(Support()).drop([torus, mallet], np.random.default_rng(1))
+    assert drop.rest_motion_m < 1e-3
+    assert all(-0.01 < T[2, 3] < 0.1 for T in drop.poses)  # lying on the table
