@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import json
 import os
-from collections.abc import Iterable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
@@ -120,21 +120,49 @@ def categories(catalog: Sequence[CatalogEntry]) -> dict[str, list[dict]]:
     }
 
 
+class CocoFile:
+    """One COCO file written as its annotations arrive (memory does not grow with the
+    dataset): annotations go to a temporary file next to it; `close(images)` assembles the
+    file and moves it into place atomically."""
+
+    def __init__(self, path: Path, info: dict, categories: list[dict]) -> None:
+        import tempfile
+
+        self.path, self.info, self.categories = Path(path), info, categories
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._tmp = tempfile.TemporaryFile("w+", dir=self.path.parent)
+        self.n = 0  # annotations written
+
+    def add(self, ann: dict) -> None:
+        self._tmp.write(("," if self.n else "") + _dumps(ann))
+        self.n += 1
+
+    def close(self, images: list[dict]) -> Path:
+        self._tmp.seek(0)
+        part = self.path.with_name(f".{self.path.name}.part")
+        with open(part, "w") as out:
+            out.write('{"info":' + _dumps(self.info) + ',"licenses":' + _dumps(LICENSES) +
+                      ',"images":' + _dumps(images) + ',"annotations":[')
+            while chunk := self._tmp.read(1 << 20):
+                out.write(chunk)
+            out.write('],"categories":' + _dumps(self.categories) + "}")
+            out.flush()
+            os.fsync(out.fileno())
+        os.replace(part, self.path)
+        self._tmp.close()
+        return self.path
+
+
 class ViewsWriter:
-    """Writes the three COCO files from records one at a time (memory does not grow with
-    the dataset): annotations go to temporary files, the final files are assembled at
-    `close()` and moved into place atomically."""
+    """The three COCO views, from records one at a time."""
 
     def __init__(self, root: Path, catalog: Sequence[CatalogEntry], info: dict,
                  mask_format: MaskFormat = "rle", image_key: str = "rgb") -> None:
-        import tempfile
-
-        self.root, self.info, self.fmt, self.image_key = Path(root), info, mask_format, image_key
-        self.cats = categories(catalog)
-        self.part_cat_id = {(c["object_id"], c["part_id"]): c["id"] for c in self.cats["parts"]}
-        (self.root / "coco").mkdir(parents=True, exist_ok=True)
-        self.tmp = {v: tempfile.TemporaryFile("w+", dir=self.root / "coco") for v in VIEWS}
-        self.first = dict.fromkeys(VIEWS, True)
+        self.fmt, self.image_key = mask_format, image_key
+        cats = categories(catalog)
+        self.part_cat_id = {(c["object_id"], c["part_id"]): c["id"] for c in cats["parts"]}
+        self.files = {v: CocoFile(Path(root) / "coco" / f"{v}.json", {**info, "view": v},
+                                  cats[v]) for v in VIEWS}
         self.next_ids = dict.fromkeys(VIEWS, 0)
         self.images: list[dict] = []
 
@@ -143,31 +171,11 @@ class ViewsWriter:
         self.images.append(image_entry(image_id, rec, self.image_key))
         for view, anns in record_annotations(rec, image_id, self.part_cat_id, self.next_ids,
                                              self.fmt).items():
-            f = self.tmp[view]
             for a in anns:
-                f.write(("" if self.first[view] else ",") + _dumps(a))
-                self.first[view] = False
+                self.files[view].add(a)
 
     def close(self) -> list[Path]:
-        paths = []
-        for view in VIEWS:
-            f = self.tmp[view]
-            f.seek(0)
-            p = self.root / "coco" / f"{view}.json"
-            part = p.with_name(f".{p.name}.part")
-            with open(part, "w") as out:
-                out.write('{"info":' + _dumps({**self.info, "view": view}) +
-                          ',"licenses":' + _dumps(LICENSES) + ',"images":' +
-                          _dumps(self.images) + ',"annotations":[')
-                while chunk := f.read(1 << 20):
-                    out.write(chunk)
-                out.write('],"categories":' + _dumps(self.cats[view]) + "}")
-                out.flush()
-                os.fsync(out.fileno())
-            os.replace(part, p)
-            f.close()
-            paths.append(p)
-        return paths
+        return [f.close(self.images) for f in self.files.values()]
 
 
 VIEWS = ("objects", "parts", "affordances")
@@ -175,11 +183,3 @@ VIEWS = ("objects", "parts", "affordances")
 
 def _dumps(obj: object) -> str:
     return json.dumps(obj, separators=(",", ":"))
-
-
-def write_views(root: Path, records: Iterable[dict], catalog: Sequence[CatalogEntry],
-                info: dict, mask_format: MaskFormat = "rle") -> list[Path]:
-    w = ViewsWriter(root, catalog, info, mask_format)
-    for r in records:
-        w.add(r)
-    return w.close()

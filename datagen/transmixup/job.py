@@ -23,7 +23,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from datagen.errors import InputError
-from datagen.io.coco import LICENSES, _ann
+from datagen.io.coco import CocoFile, _ann
 from datagen.io.dataset import tool_info
 from datagen.io.masks import bbox_xywh, encode_rle_box, write_jpg, write_png
 from datagen.paths import atomic_write_text
@@ -319,39 +319,24 @@ def work(ctx: Context, index: int, rng: np.random.Generator) -> dict:
 
 def _write_coco(out: Path, records, categories: list[dict], info: dict) -> dict:  # noqa: ANN001
     """coco/objects.json from the records, one at a time (ids from 1, area/bbox from the
-    final masks); annotations are streamed to a temporary file, so memory stays flat."""
-    import os
-    import tempfile
-
+    final masks)."""
+    f = CocoFile(out / "coco" / "objects.json", {**info, "view": "objects"}, categories)
     images: list[dict] = []
-    n_anns = n_pasted = 0
-    (out / "coco").mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryFile("w+", dir=out / "coco") as tmp:
-        for r in records:
-            iid = len(images) + 1
-            images.append({"id": iid, "file_name": r["file_name"], "width": r["width"],
-                           "height": r["height"], "license": 1,
-                           "base_image_id": r["base_image_id"]})
-            for inst in r["instances"]:
-                extra = {k: v for k, v in inst.items()
-                         if k not in ("category_id", "mask", "iscrowd")}
-                a = _ann(n_anns + 1, iid, inst["category_id"], inst["mask"], "rle", **extra)
-                a["iscrowd"] = inst["iscrowd"]
-                tmp.write(("," if n_anns else "") + json.dumps(a, separators=(",", ":")))
-                n_anns += 1
-                n_pasted += a["depth_order"] > 0
-        tmp.seek(0)
-        dst = out / "coco" / "objects.json"
-        part = dst.with_name(".objects.json.part")
-        with open(part, "w") as f:
-            f.write('{"info":' + json.dumps({**info, "view": "objects"}) + ',"licenses":' +
-                    json.dumps(LICENSES) + ',"images":' +
-                    json.dumps(images, separators=(",", ":")) + ',"annotations":[')
-            while chunk := tmp.read(1 << 20):
-                f.write(chunk)
-            f.write('],"categories":' + json.dumps(categories) + "}")
-        os.replace(part, dst)
-    return {"images": len(images), "annotations": n_anns, "pasted": int(n_pasted)}
+    n_pasted = 0
+    for r in records:
+        iid = len(images) + 1
+        images.append({"id": iid, "file_name": r["file_name"], "width": r["width"],
+                       "height": r["height"], "license": 1,
+                       "base_image_id": r["base_image_id"]})
+        for inst in r["instances"]:
+            extra = {k: v for k, v in inst.items() if k not in ("category_id", "mask",
+                                                                "iscrowd")}
+            a = _ann(f.n + 1, iid, inst["category_id"], inst["mask"], "rle", **extra)
+            a["iscrowd"] = inst["iscrowd"]
+            f.add(a)
+            n_pasted += a["depth_order"] > 0
+    f.close(images)
+    return {"images": len(images), "annotations": f.n, "pasted": int(n_pasted)}
 
 
 def run_transmixup(cfg: MixConfig, out: Path, seed: int, workers: int = 1,
