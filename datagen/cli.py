@@ -13,7 +13,7 @@ from rich.console import Console
 from rich.logging import RichHandler
 
 from datagen import __version__
-from datagen.errors import InputError
+from datagen.errors import InputError, validation_line
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
                   help="Training data for robot perception: object and affordance masks, "
@@ -132,7 +132,7 @@ def demo(
         manifest = run_demo(cfg, out, seed, workers, resume, mask_format,
                             _canonical(_command_line()))
     except ValidationError as e:
-        raise _fail(InputError(e.errors()[0]["msg"])) from None
+        raise _fail(InputError(validation_line(e))) from None
     except InputError as e:
         raise _fail(e) from None
     c = manifest["counts"]
@@ -258,7 +258,7 @@ def transmixup(
                         occlusion=occlusion, min_visible=min_visible, image_format=image_format)
         man = run_transmixup(cfg, out, seed, workers, resume, _canonical(_command_line()))
     except ValidationError as e:
-        raise _fail(InputError(e.errors()[0]["msg"].removeprefix("Value error, "))) from None
+        raise _fail(InputError(validation_line(e))) from None
     except InputError as e:
         raise _fail(e) from None
     c = man["counts"]

@@ -13,7 +13,6 @@ from pathlib import Path
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from datagen.errors import InputError
 from datagen.geometry.camera import Camera
 from datagen.geometry.se3 import make_T, random_rotation
 from datagen.io import bop
@@ -24,7 +23,7 @@ from datagen.labels.instances import Amodal, instance_labels
 from datagen.paths import specs_dir
 from datagen.render.pybullet_backend import Light, Renderer
 from datagen.run.runner import Job, LocalBackend, run_job
-from datagen.specs.load import ObjectModel, load_object
+from datagen.specs.load import ObjectModel, load_named
 
 DEFAULT_OBJECTS = ["mallet", "spatula", "wooden_spoon", "screwdriver", "garden_shovel"]
 SPLIT = "train"
@@ -69,23 +68,8 @@ class Context:
         self.renderer.close()
 
 
-_LOADED: dict[tuple[str, tuple[str, ...]], dict[str, ObjectModel]] = {}
-
-
 def load_models(cfg: DemoConfig) -> dict[str, ObjectModel]:
-    """Load (once per process: the in-process backend reuses the check-time load)."""
-    folder = Path(cfg.specs) if cfg.specs else specs_dir()
-    key = (str(folder), tuple(cfg.objects))
-    if key in _LOADED:
-        return _LOADED[key]
-    models = {}
-    for name in cfg.objects:
-        path = folder / f"{name}.yaml"
-        if not path.exists():
-            raise InputError(f"no part spec for object {name!r} in {folder}", path)
-        models[name] = load_object(path)
-    _LOADED[key] = models
-    return models
+    return load_named(Path(cfg.specs) if cfg.specs else specs_dir(), cfg.objects)
 
 
 def setup(config: dict, out: Path) -> Context:

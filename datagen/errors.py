@@ -18,3 +18,14 @@ class InputError(Exception):
 
     def line(self) -> str:
         return f"{self.where}: {self.problem}" if self.where else self.problem
+
+
+def validation_line(e: Exception, key_word: str = "") -> str:
+    """One line for a pydantic ValidationError: the first error's key and message (our
+    validators' ValueErrors without pydantic's "Value error, " prefix), plus how many more."""
+    errors = e.errors()  # type: ignore[attr-defined]
+    first = errors[0]
+    key = ".".join(str(x) for x in first["loc"])
+    msg = first["msg"].removeprefix("Value error, ")
+    more = f" (+{len(errors) - 1} more)" if len(errors) > 1 else ""
+    return f"{key_word}{key}: {msg}{more}" if key else f"{msg}{more}"

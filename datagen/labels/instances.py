@@ -98,10 +98,9 @@ class InstanceLabel:
 
 
 def _box(mask: np.ndarray) -> tuple[int, int, int, int] | None:
-    rows, cols = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
-    if len(rows) == 0:
-        return None
-    return int(rows[0]), int(rows[-1]) + 1, int(cols[0]), int(cols[-1]) + 1
+    """(v0, v1, u0, u1), end-exclusive, of the mask's pixels; None when empty."""
+    x, y, w, h = bbox_xywh(mask)
+    return None if w < 0 else (y, y + h, x, x + w)
 
 
 def instance_labels(

@@ -8,7 +8,7 @@ from typing import Literal
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from datagen.errors import InputError
+from datagen.errors import InputError, validation_line
 from datagen.geometry.camera import Camera
 
 #: nominal colour-camera intrinsics (fx, fy, cx, cy) at the native resolution; other
@@ -112,13 +112,6 @@ class RenderConfig(BaseModel):
         return self.preset == "pr" or (self.preset == "mix" and scene % 2 == 0)
 
 
-def _msg(e: ValidationError) -> str:
-    first = e.errors()[0]
-    key = ".".join(str(x) for x in first["loc"])
-    msg = first["msg"].removeprefix("Value error, ")
-    return f"{key}: {msg}" if key else msg
-
-
 def load_config(path: Path | None, overrides: dict) -> RenderConfig:
     """A YAML config (optional) with command-line `overrides` on top; one-line errors."""
     raw: dict = {}
@@ -137,4 +130,4 @@ def load_config(path: Path | None, overrides: dict) -> RenderConfig:
     try:
         return RenderConfig.model_validate(merged)
     except ValidationError as e:
-        raise InputError(_msg(e), path) from None
+        raise InputError(validation_line(e), path) from None

@@ -35,7 +35,7 @@ from datagen.run.runner import Job, LocalBackend, run_job
 from datagen.scene import depth_noise, textures
 from datagen.scene.config import RenderConfig
 from datagen.scene.physics import Physics, Support
-from datagen.specs.load import ObjectModel, load_object, simple_model
+from datagen.specs.load import ObjectModel, load_named, simple_model
 
 log = logging.getLogger(__name__)
 SPLIT = "train"
@@ -45,16 +45,8 @@ DISTRACTOR_ID = 900  # distractors are not annotated; ids only name their bodies
 
 
 def load_models(cfg: RenderConfig) -> dict[str, ObjectModel]:
-    folder = Path(cfg.specs) if cfg.specs else specs_dir()
-    models = {}
-    for name in dict.fromkeys(cfg.objects):
-        path = folder / f"{name}.yaml"
-        if not path.exists():
-            have = sorted(p.stem for p in folder.glob("*.yaml"))
-            raise InputError(f"unknown object {name!r} (no {name}.yaml; have: "
-                             f"{', '.join(have)})", folder)
-        models[name] = load_object(path, [Path(m) for m in cfg.models])
-    return models
+    return load_named(Path(cfg.specs) if cfg.specs else specs_dir(), cfg.objects,
+                      [Path(m) for m in cfg.models])
 
 
 def distractor_models() -> list[ObjectModel]:

@@ -305,3 +305,25 @@ def simple_model(name: str, obj_id: int, mesh: Path, affordance: str = "support"
 
         atomic_write_text(path, text)
     return load_object(path)
+
+
+_NAMED: dict[tuple, dict[str, ObjectModel]] = {}
+
+
+def load_named(folder: Path, names: Sequence[str],
+               models_dirs: Sequence[Path] = ()) -> dict[str, ObjectModel]:
+    """The specs `<folder>/<name>.yaml` for `names`, loaded once per process (the in-process
+    backend reuses what the pre-run check loaded)."""
+    folder = Path(folder)
+    key = (str(folder), tuple(names), tuple(str(m) for m in models_dirs))
+    if key not in _NAMED:
+        models = {}
+        for name in dict.fromkeys(names):
+            path = folder / f"{name}.yaml"
+            if not path.exists():
+                have = sorted(p.stem for p in folder.glob("*.yaml"))
+                raise InputError(f"unknown object {name!r} (no {name}.yaml; have: "
+                                 f"{', '.join(have)})", folder)
+            models[name] = load_object(path, models_dirs)
+        _NAMED[key] = models
+    return _NAMED[key]

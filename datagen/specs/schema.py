@@ -13,7 +13,7 @@ from typing import Literal
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
-from datagen.errors import InputError
+from datagen.errors import InputError, validation_line
 from datagen.specs.affordances import affordance_ids
 
 Vec3 = tuple[float, float, float]
@@ -162,14 +162,6 @@ class ObjectSpec(_Strict):
         return self
 
 
-def _format_error(e: ValidationError) -> str:
-    first = e.errors()[0]
-    key = ".".join(str(x) for x in first["loc"]) or "(top level)"
-    msg = first["msg"].removeprefix("Value error, ")
-    more = f" (+{e.error_count() - 1} more)" if e.error_count() > 1 else ""
-    return f"key {key}: {msg}{more}"
-
-
 def read_spec(path: Path) -> ObjectSpec:
     """Parse and validate one spec file; InputError names the file, key and problem."""
     path = Path(path)
@@ -186,4 +178,4 @@ def read_spec(path: Path) -> ObjectSpec:
     try:
         return ObjectSpec.model_validate(raw)
     except ValidationError as e:
-        raise InputError(_format_error(e), path) from None
+        raise InputError(validation_line(e, "key "), path) from None
