@@ -52,10 +52,13 @@ def label_images(labels: Sequence[InstanceLabel],
 
 
 def write_label_images(root: Path, labels: Sequence[InstanceLabel], shape: tuple[int, int],
-                       files: dict[str, str], png: Callable = write_png) -> None:
+                       files: dict[str, str], png: Callable = write_png
+                       ) -> tuple[np.ndarray, np.ndarray]:
+    """Write the part and affordance label images; return them."""
     part_img, aff_img = label_images(labels, shape)
     png(Path(root) / files["part_label"], part_img)
     png(Path(root) / files["affordance_label"], aff_img)
+    return part_img, aff_img
 
 
 def write_frame_images(root: Path, split: str, scene_id: int, im_id: int,

@@ -206,13 +206,12 @@ def _part_pose_json(fr: FrameData, labels: list[InstanceLabel], models: list[Obj
 
 
 def _write_compat(root: Path, files: dict, fr: FrameData, labels: list[InstanceLabel],
-                  obj_part_ids: dict) -> None:
+                  obj_part_ids: dict, aff_img: np.ndarray) -> None:
     """YCB-Video extension files of DenseFusion-style part-pose loaders (docs/formats.md)."""
     from scipy.io import savemat
 
     h, w = fr.height, fr.width
     op_img = np.zeros((h, w), np.uint8)
-    aff_img = np.zeros((h, w), np.uint8)
     meta = {k: v for k, v in fr.meta["mat"].items() if not k.startswith("__")}
     ids = []
     for lab in labels:
@@ -222,7 +221,6 @@ def _write_compat(root: Path, files: dict, fr: FrameData, labels: list[InstanceL
                 raise InputError(f"object-part id {opid} does not fit the uint8 "
                                  "-obj_part_label.png of --ycbv-compat")
             op_img[p.mask] = opid
-            aff_img[p.mask] = p.affordance_id
             ids.append(opid)
             tag = f"{opid:03d}"
             meta[f"obj_part_rotation_{tag}"] = p.T_cam_part[:3, :3]
@@ -262,12 +260,12 @@ def work(ctx: Context, index: int, rng: np.random.Generator) -> dict:
         keep = [v & ok for v in keep]
     labels = instance_labels(out, models, fr.poses, amodal, keep)
     files = output_files(ctx.reader.layout, ctx.reader.split, ref)
-    bop.write_label_images(ctx.out, labels, (fr.height, fr.width), files)
+    _, aff_img = bop.write_label_images(ctx.out, labels, (fr.height, fr.width), files)
     if ctx.reader.layout == "ycbv":
         atomic_write_text(ctx.out / files["parts"], json.dumps(
             _part_pose_json(fr, labels, models, ctx.obj_part_ids, depth_report), indent=1))
         if cfg.ycbv_compat:
-            _write_compat(ctx.out, files, fr, labels, ctx.obj_part_ids)
+            _write_compat(ctx.out, files, fr, labels, ctx.obj_part_ids, aff_img)
     rec_files = {"rgb": fr.rgb, "part_label": files["part_label"],
                  "affordance_label": files["affordance_label"]}
     if "parts" in files:
