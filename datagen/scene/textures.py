@@ -7,6 +7,7 @@ multi-colour grid, or a photo from --backgrounds).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 
 import cv2
@@ -77,25 +78,26 @@ def random_pattern(rng: np.random.Generator, size: int = SIZE) -> np.ndarray:
     return (np.clip(img, 0, 1) * 255).astype(np.uint8)
 
 
-def texture_file(name: str, img: np.ndarray) -> Path:
-    """Cache `img` (RGB) as a PNG pybullet can load; same name, same content."""
+def texture_file(name: str, make: Callable[[], np.ndarray]) -> Path:
+    """The PNG of texture `name`, made (RGB, by `make`) only the first time; same name, same
+    content."""
     path = cache_dir() / "textures" / f"{name}.png"
     if not path.exists():
-        write_png(path, img[..., ::-1])
+        write_png(path, make()[..., ::-1])
     return path
 
 
 def pr_textures() -> dict[str, Path]:
     """The PR room's fixed textures (seeded: the same on every machine)."""
-    return {"table": texture_file("pr_wood", wood(np.random.default_rng(11))),
-            "floor": texture_file("pr_tiles", tiles(np.random.default_rng(12))),
-            "wall": texture_file("pr_plaster", plaster(np.random.default_rng(13)))}
+    return {"table": texture_file("pr_wood", lambda: wood(np.random.default_rng(11))),
+            "floor": texture_file("pr_tiles", lambda: tiles(np.random.default_rng(12))),
+            "wall": texture_file("pr_plaster", lambda: plaster(np.random.default_rng(13)))}
 
 
 def dr_texture(rng: np.random.Generator) -> Path:
     """One of a fixed bank of 32 DR textures (cached once, chosen per use)."""
     k = int(rng.integers(32))
-    return texture_file(f"dr_{k:02d}", random_pattern(np.random.default_rng(1000 + k)))
+    return texture_file(f"dr_{k:02d}", lambda: random_pattern(np.random.default_rng(1000 + k)))
 
 
 def background(rng: np.random.Generator, width: int, height: int,
