@@ -170,11 +170,10 @@ def setup(config: dict, out: Path) -> Context:
     src, shots, sources = prepare(cfg, config["seed"])
     images = {iid: read_image(src.images[iid]) for iid in shots}
     for p in sources:  # cut each source out by its box
-        ys, xs = np.nonzero(p.inst.mask)
-        x0, y0, x1, y1 = xs.min(), ys.min(), xs.max() + 1, ys.max() + 1
+        crop, (x0, y0, x1, y1) = _crop_of(p.inst.mask)
         p.rgb = images[p.image_id][y0:y1, x0:x1].copy()
-        p.mask = p.inst.mask[y0:y1, x0:x1].astype(np.float32)
-        p.box = (int(x0), int(y0))
+        p.mask = crop.astype(np.float32)
+        p.box = (x0, y0)
     any_im = src.images[shots[0]]
     crops = {iid: [_crop_of(i.mask) for i in src.images[iid].instances] for iid in shots}
     return Context(cfg, Path(out), src, shots, images, sources,
