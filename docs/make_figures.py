@@ -118,11 +118,13 @@ def render_figures() -> None:
     target = np.mean([T[:3, 3] for T in drop.poses[:5]], axis=0)
     T_cw = inv_T(sample_camera(cfg, target, rng)[0])
     row, cost = [], []
+    render_lit(ctx, cam, T_cw, uids[:5], _dr_lights(np.random.default_rng(9), 1))  # warm-up
     for k in (1, 3):
         lights = _dr_lights(np.random.default_rng(9), k)
         t = time.perf_counter()
-        o = render_lit(ctx, cam, T_cw, uids[:5], lights)
-        cost.append((time.perf_counter() - t) * 1000)
+        for _ in range(3):
+            o = render_lit(ctx, cam, T_cw, uids[:5], lights)
+        cost.append((time.perf_counter() - t) / 3 * 1000)
         row.append(o)
     tiles = [cv2.resize(o.rgb, (400, 300), interpolation=cv2.INTER_AREA) for o in row]
     for t, title in zip(tiles, [f"1 light ({cost[0]:.0f} ms)", f"3 lights ({cost[1]:.0f} ms)"],
