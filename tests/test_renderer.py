@@ -106,3 +106,29 @@ def test_amodal_completion_matches_rendering_each_object_alone(tools, backend):
         assert np.abs(a.part_px - ref.part_px).max() <= max(3, 0.002 * ref.px)
         assert a.bbox == ref.bbox or np.abs(np.subtract(a.bbox, ref.bbox)).max() <= 1
     assert hidden > 500  # the scene really has occlusion between the objects
+
+
+def test_closing_one_egl_renderer_leaves_the_others_drawing():
+    """Disconnecting an EGL client tears down the plugin's shared context (the other clients
+    then return their last image forever); Renderer.close keeps it until the last one."""
+    cam = Camera.from_fxfy(100.0, 100.0, 31.5, 31.5, 64, 64)
+    try:
+        a = Renderer(backend="egl")
+        b = Renderer(backend="egl")
+    except RuntimeError:
+        pytest.skip("EGL not available")
+    box = a.add_box([0.1, 0.1, 0.001], make_T(np.eye(3), [0.0, 0.0, 1.0]))
+    b.add_box([0.1, 0.1, 0.001], make_T(np.eye(3), [0.1, 0.0, 1.0]))
+
+    def column(r: Renderer, uid: int) -> float:
+        return float(np.argwhere(r.render(cam, np.eye(4), [uid]).instance > 0)[:, 1].mean())
+
+    assert column(a, box) == pytest.approx(31.5, abs=0.5)
+    b.close()
+    a.set_pose(box, make_T(np.eye(3), [0.15, 0.0, 1.0]))
+    assert column(a, box) == pytest.approx(46.5, abs=0.5)  # the new pose, not the last image
+    a.close()
+    c = Renderer(backend="egl")  # and a renderer made after all were closed draws too
+    box = c.add_box([0.1, 0.1, 0.001], make_T(np.eye(3), [-0.15, 0.0, 1.0]))
+    assert column(c, box) == pytest.approx(16.5, abs=0.5)
+    c.close()

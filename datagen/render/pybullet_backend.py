@@ -151,6 +151,28 @@ def textured_box_file(half: np.ndarray, texture: Path, period: float) -> Path:
     return obj
 
 
+#: clients that loaded the EGL plugin: disconnecting one of them tears down the plugin's
+#: shared GL context, after which every other EGL client returns its last image again.
+#: So a client is only disconnected when it is the last one; until then it is kept as it is
+#: ("retired"; resetSimulation on it would break the others too).
+_EGL_LIVE: set[int] = set()
+_EGL_RETIRED: set[int] = set()
+
+
+def _release(p, client: int) -> None:  # noqa: ANN001 - pybullet module
+    """Disconnect `client`, or retire it while other EGL clients are alive."""
+    with quiet_fds():
+        if client in _EGL_LIVE:
+            _EGL_LIVE.discard(client)
+            if _EGL_LIVE:
+                _EGL_RETIRED.add(client)
+                return
+            for c in sorted(_EGL_RETIRED):
+                p.disconnect(c)
+            _EGL_RETIRED.clear()
+        p.disconnect(client)
+
+
 def _pybullet():  # noqa: ANN202 - module object
     with quiet_fds():
         import pybullet
@@ -222,8 +244,8 @@ class Renderer:
                 raise RuntimeError("EGL renderer requested but the eglRenderer plugin failed")
             if self.used == "tiny":
                 # start from a clean client (a failed or unused plugin may leave state behind)
+                _release(p, self.client)
                 with quiet_fds():
-                    p.disconnect(self.client)
                     self.client = p.connect(p.DIRECT)
         why = f" (EGL is {self.gl_renderer}, a CPU rasterizer)" if self.used == "tiny" and \
             self.gl_renderer else ""
@@ -237,6 +259,8 @@ class Renderer:
         with quiet_fds(banner):
             plugin = self._p.loadPlugin(spec.origin, "_eglRendererPlugin",
                                         physicsClientId=self.client)
+        if plugin >= 0:
+            _EGL_LIVE.add(self.client)
         return plugin >= 0
 
     def _egl_draws(self, banner: list[str]) -> bool:
@@ -253,8 +277,7 @@ class Renderer:
 
     def close(self) -> None:
         if self.client >= 0:
-            with quiet_fds():
-                self._p.disconnect(self.client)
+            _release(self._p, self.client)
             self.client = -1
             atexit.unregister(self.close)
 
