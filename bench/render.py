@@ -25,7 +25,6 @@ from datagen.geometry.se3 import inv_T
 from datagen.scene.config import RenderConfig
 from datagen.scene.job import (
     _dr_lights,
-    build_environment,
     run_render,
     sample_camera,
     scene_light,
@@ -41,7 +40,7 @@ def bare_rate(cfg: RenderConfig, frames: int) -> float:
     models = [ctx.models[cfg.objects[k % len(cfg.objects)]] for k in range(5)]
     dist = [] if pr else ctx.distractors[:2]
     drop = ctx.physics.drop(models + dist, rng)
-    build_environment(ctx, pr, rng)
+    ctx.envs.show(pr, rng)
     uids = ctx.renderer.bodies_for(models + dist)
     for u, T in zip(uids, drop.poses, strict=True):
         ctx.renderer.set_pose(u, T)

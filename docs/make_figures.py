@@ -84,7 +84,6 @@ def render_figures() -> None:
     from datagen.scene.config import RenderConfig
     from datagen.scene.job import (
         _dr_lights,
-        build_environment,
         render_lit,
         run_render,
         sample_camera,
@@ -110,7 +109,7 @@ def render_figures() -> None:
     rng = np.random.default_rng(5)
     models = [ctx.models[n] for n in cfg.objects]
     drop = ctx.physics.drop(models + ctx.distractors[:2], rng)
-    build_environment(ctx, False, rng)
+    ctx.envs.show(False, rng)
     uids = ctx.renderer.bodies_for(models + ctx.distractors[:2])
     for u, T in zip(uids, drop.poses, strict=True):
         ctx.renderer.set_pose(u, T)

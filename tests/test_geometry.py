@@ -39,6 +39,13 @@ def test_gl_projection_matches_pinhole():
     np.testing.assert_allclose(np.c_[u_gl, v_gl], uv, atol=1e-9)
     zbuf = (ndc[:, 2] + 1) / 2
     np.testing.assert_allclose(zbuffer_to_depth(zbuf, near, far), pts[:, 2], rtol=1e-9)
+    # a float32 buffer (what pybullet returns) stays float32 and loses no accuracy to it:
+    # same depth as float64 arithmetic on the same buffer values, to 1e-6 relative
+    z32 = zbuf.astype(np.float32)
+    d32 = zbuffer_to_depth(z32, near, far)
+    assert d32.dtype == np.float32
+    np.testing.assert_allclose(d32, zbuffer_to_depth(z32.astype(np.float64), near, far),
+                               rtol=1e-6)
 
 
 def test_pose_roundtrips():

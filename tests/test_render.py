@@ -151,6 +151,8 @@ def test_usd_stage_reprojects_an_object(rendered):
 
 
 def test_identical_for_any_worker_count(tmp_path):
+    # TinyRenderer: exact. With EGL (llvmpipe) a pixel on the edge between two parts can
+    # flip with what the worker drew before (measured: 1 pixel in 2 scenes), see usage.md
     cfg = RenderConfig(**SMALL, renderer="tiny")
     run_render(cfg, tmp_path / "w1", seed=3, workers=1)
     run_render(cfg, tmp_path / "w2", seed=3, workers=2)
@@ -241,3 +243,30 @@ def test_non_convex_meshes_go_through_vhacd_and_come_to_rest(repo):
     drop = Physics(Support()).drop([torus, mallet], np.random.default_rng(1))
     assert drop.rest_motion_m < 1e-3
     assert all(-0.01 < T[2, 3] < 0.1 for T in drop.poses)  # lying on the table
+
+
+def test_a_scene_does_not_depend_on_what_the_worker_rendered_before(tmp_path):
+    """Environments (PR room, DR supports) are cached per worker and parked out of sight;
+    a scene's files must be the same whether its environment is new or reused."""
+    from datagen.scene.job import setup, work
+
+    cfg = RenderConfig(**{**SMALL, "views": 1}, preset="mix")
+    config = {"render": cfg.model_dump(mode="json")}
+
+    def scene_files(ctx, index: int, out: Path) -> str:  # noqa: ANN001
+        ctx.out = out
+        work(ctx, index, np.random.default_rng(index))
+        return tree_digest(out)
+
+    fresh = {}
+    for index in (3, 4):  # a DR scene, a PR scene, each in a new worker
+        ctx = setup(config, tmp_path / "unused")
+        fresh[index] = scene_files(ctx, index, tmp_path / f"fresh{index}")
+        ctx.close()
+    ctx = setup(config, tmp_path / "unused")
+    scene_files(ctx, 2, tmp_path / "warm2")  # builds the PR room
+    assert scene_files(ctx, 3, tmp_path / "warm3") == fresh[3]  # builds a DR support
+    assert scene_files(ctx, 4, tmp_path / "warm4") == fresh[4]  # PR room reused
+    assert scene_files(ctx, 3, tmp_path / "again3") == fresh[3]  # DR support reused
+    assert ctx.envs.shown is not None and len(ctx.envs.built) == 2
+    ctx.close()

@@ -71,8 +71,16 @@ def to_gl_list(M: np.ndarray) -> list[float]:
 
 
 def zbuffer_to_depth(zbuf: np.ndarray, near: float, far: float) -> np.ndarray:
-    """Metric z-depth (metres, along the optical axis) from a [0, 1] OpenGL depth buffer."""
-    return far * near / (far - (far - near) * zbuf)
+    """Metric z-depth (metres, along the optical axis) from a [0, 1] OpenGL depth buffer, in
+    the buffer's float type.
+
+    Written with w = 1 - z, which is exact in floating point for z >= 0.5 (everything past
+    twice the near plane): the usual far - (far - near) z cancels there and loses ~0.06 mm
+    at 1-3 m in float32; this form keeps float32 to ~1e-7 relative."""
+    z = np.asarray(zbuf)
+    dt = z.dtype if np.issubdtype(z.dtype, np.floating) else np.float64
+    n, f = dt.type(near), dt.type(far)
+    return (f * n) / (n + (f - n) * (dt.type(1.0) - z))
 
 
 def project(pts_cam: np.ndarray, K: np.ndarray) -> np.ndarray:

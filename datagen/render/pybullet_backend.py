@@ -224,6 +224,7 @@ class Renderer:
     used: str = field(init=False, default="")
     gl_renderer: str = field(init=False, default="")  # EGL's GL_RENDERER, when probed
     _pool: dict[str, list[_Body]] = field(init=False, default_factory=dict)
+    _warm: bool = field(init=False, default=False)  # a full-size image has been drawn
 
     def __post_init__(self) -> None:
         p = _pybullet()
@@ -272,6 +273,7 @@ class Renderer:
                                  physicsClientId=self.client)
         out = self._raw_render(Camera.from_fxfy(8, 8, 3.5, 3.5, 8, 8), np.eye(4), Light(),
                                banner)
+        self._warm = False  # the self-test image does not count
         p.removeBody(body, physicsClientId=self.client)
         return bool((out[2] == body).any())
 
@@ -372,6 +374,22 @@ class Renderer:
         p = self._p
         shift = TINY_SHIFT if self.used == "tiny" else (0.0, 0.0)
         proj = gl_projection(cam.K, cam.width, cam.height, self.near, self.far, shift)
+        # The EGL plugin's first image of a client differs from every later one of the same
+        # scene (with textured bodies it lacks the shading the plugin sets up while drawing
+        # it), so the first is drawn twice: an image must not depend on whether it was a
+        # worker's first (worker count, resume).
+        repeat = 2 if self.used == "egl" and not self._warm else 1
+        self._warm = True
+        for _ in range(repeat):
+            rgba, zbuf, seg = self._get_image(p, cam, T_cam_world, light, proj, capture)
+        shape = (cam.height, cam.width)  # pybullet hands back numpy arrays: no copies here
+        rgba = np.asarray(rgba, dtype=np.uint8).reshape(*shape, 4)
+        zbuf = np.asarray(zbuf, dtype=np.float32).reshape(shape)
+        seg = np.asarray(seg, dtype=np.int32).reshape(shape)
+        return rgba, zbuf, seg
+
+    def _get_image(self, p, cam: Camera, T_cam_world: np.ndarray, light: Light,  # noqa: ANN001
+                   proj: np.ndarray, capture: list[str] | None):  # noqa: ANN202
         with quiet_fds(capture):  # the EGL plugin prints a banner when the buffer size changes
             _, _, rgba, zbuf, seg = p.getCameraImage(
                 cam.width, cam.height,
@@ -386,10 +404,6 @@ class Renderer:
                 flags=p.ER_SEGMENTATION_MASK_OBJECT_AND_LINKINDEX,
                 physicsClientId=self.client,
             )
-        shape = (cam.height, cam.width)
-        rgba = np.asarray(rgba, dtype=np.uint8).reshape(*shape, 4)
-        zbuf = np.asarray(zbuf, dtype=np.float64).reshape(shape)
-        seg = np.asarray(seg, dtype=np.int64).reshape(shape)
         return rgba, zbuf, seg
 
     def render(self, cam: Camera, T_cam_world: np.ndarray, uids: Sequence[int],
@@ -397,16 +411,17 @@ class Renderer:
         """Render the current scene; `uids[i]` becomes instance i + 1 in the output."""
         rgba, zbuf, seg = self._raw_render(cam, T_cam_world, light or Light())
         drawn = zbuf < 1.0
-        depth = np.zeros(zbuf.shape, np.float32)
-        depth[drawn] = zbuffer_to_depth(zbuf[drawn], self.near, self.far)
-        seg = seg.astype(np.int32, copy=False)
+        depth = zbuffer_to_depth(zbuf, self.near, self.far)
+        depth[~drawn] = 0.0
         # seg = body + ((link + 1) << 24), or -1 where nothing is drawn
         lut = np.zeros(max([*uids, 0]) + 2, dtype=np.int32)  # last entry: "not ours"
         for i, uid in enumerate(uids):
             lut[uid] = i + 1
-        body = np.where(drawn, seg & ((1 << _LINK_SHIFT) - 1), len(lut) - 1)
-        instance = lut[np.minimum(body, len(lut) - 1)]
-        part = np.where(instance > 0, seg >> _LINK_SHIFT, 0).astype(np.int32)
+        body = np.minimum(seg & ((1 << _LINK_SHIFT) - 1), len(lut) - 1)
+        body[~drawn] = len(lut) - 1
+        instance = lut[body]
+        part = seg >> _LINK_SHIFT
+        part[instance == 0] = 0
         return RenderOutput(rgba[..., :3], depth, instance, part)
 
     def render_instances(self, cam: Camera, models: Sequence[ObjectModel],

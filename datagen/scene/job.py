@@ -66,6 +66,10 @@ class Context:
     photos: list[Path]
     completer: AmodalCompleter = field(default_factory=AmodalCompleter)
     writer: BackgroundWriter = field(default_factory=BackgroundWriter)
+    envs: Environments = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.envs = Environments(self.renderer, self.physics.support, self.cfg.support)
 
     def close(self) -> None:
         self.writer.close()
@@ -83,33 +87,76 @@ def setup(config: dict, out: Path) -> Context:
 
 # -- environment -------------------------------------------------------------------------------
 
-def _support_boxes(ctx: Context, rgba, texture, period: float = 0.5) -> list[int]:  # noqa: ANN001
-    return [ctx.renderer.add_box(half.tolist(), make_T(np.eye(3), centre), rgba, texture,
-                                 period) for half, centre in ctx.physics.support.boxes()]
+#: DR texture repeat lengths (m): a small set, so a support with a given texture and repeat
+#: is built once per worker and reused (building one and uploading its texture costs more
+#: than a view's labels)
+DR_PERIODS = (0.1, 0.15, 0.2, 0.3, 0.45, 0.6)
+ENV_CACHE = 8  # environments kept per worker (the PR room and the latest DR supports)
 
 
-def build_environment(ctx: Context, pr: bool, rng: np.random.Generator) -> list[int]:
-    """Renderer bodies of the room (PR) or the randomized support (DR); not instances."""
-    r = ctx.renderer
-    if pr:
+class Environments:
+    """The room (PR) or the support (DR) of the current scene: renderer bodies that occlude
+    but are no instances. Each distinct environment is built once and parked (moved out of
+    sight) while another scene is drawn; the least recently used beyond ENV_CACHE are
+    removed. Parked bodies draw nothing, so the images do not depend on what is cached."""
+
+    def __init__(self, renderer: Renderer, support: Support, support_kind: str) -> None:
+        self.r, self.support, self.kind = renderer, support, support_kind
+        self.built: dict[tuple, list[tuple[int, np.ndarray]]] = {}  # key -> (uid, T_world)
+        self.shown: tuple | None = None
+
+    def _boxes(self, rgba, texture: Path | None, period: float):  # noqa: ANN001, ANN202
+        out = []
+        for half, centre in self.support.boxes():
+            T = make_T(np.eye(3), centre)
+            out.append((self.r.add_box(half.tolist(), T, rgba, texture, period), T))
+        return out
+
+    def _room(self) -> list[tuple[int, np.ndarray]]:
         tex = textures.pr_textures()
-        uids = _support_boxes(ctx, (1, 1, 1, 1), tex["table"] if ctx.cfg.support == "table"
-                              else None)
-        if ctx.cfg.support == "bin":
-            for u in uids:
-                r.set_body_color(u, (0.25, 0.45, 0.75, 1.0))
+        bodies = self._boxes((1, 1, 1, 1), tex["table"] if self.kind == "table" else None, 0.5)
+        if self.kind == "bin":
+            for u, _ in bodies:
+                self.r.set_body_color(u, (0.25, 0.45, 0.75, 1.0))
         floor_z, half = -0.75, 2.5
-        floor = make_T(np.eye(3), np.array([0, 0, floor_z - 0.01]))
-        uids.append(r.add_box((half, half, 0.01), floor, (1, 1, 1, 1), tex["floor"], 1.0))
+        T = make_T(np.eye(3), np.array([0, 0, floor_z - 0.01]))
+        bodies.append((self.r.add_box((half, half, 0.01), T, (1, 1, 1, 1), tex["floor"], 1.0), T))
         for x, y, hx, hy in ((half, 0, 0.01, half), (-half, 0, 0.01, half),
                              (0, half, half, 0.01), (0, -half, half, 0.01)):
-            uids.append(r.add_box((hx, hy, 1.4), make_T(np.eye(3), np.array([x, y, floor_z + 1.4])),
-                                  (1, 1, 1, 1), tex["wall"], 1.0))
-        return uids
-    use_tex = rng.random() < 0.6
-    colour = (*rng.uniform(0.1, 0.95, 3), 1.0)
-    return _support_boxes(ctx, colour, textures.dr_texture(rng) if use_tex else None,
-                          float(rng.uniform(0.1, 0.6)))
+            T = make_T(np.eye(3), np.array([x, y, floor_z + 1.4]))
+            bodies.append((self.r.add_box((hx, hy, 1.4), T, (1, 1, 1, 1), tex["wall"], 1.0), T))
+        return bodies
+
+    def show(self, pr: bool, rng: np.random.Generator) -> None:
+        """Draw this scene's environment (and park the previous one). DR draws its random
+        choices from `rng` in the same order whether or not the support is cached."""
+        colour = None
+        if pr:
+            key: tuple = ("pr",)
+        else:
+            use_tex = rng.random() < 0.6
+            colour = (*rng.uniform(0.1, 0.95, 3), 1.0)
+            tex = textures.dr_texture(rng) if use_tex else None
+            u = float(rng.uniform(0.1, 0.6))
+            period = min(DR_PERIODS, key=lambda p: abs(p - u))
+            key = ("dr", str(tex), period) if tex is not None else ("dr", None)
+        if self.shown is not None and self.shown != key:
+            for uid, _ in self.built[self.shown]:
+                self.r.set_pose(uid, None)
+        if key not in self.built:
+            self.built[key] = self._room() if pr else self._boxes(colour, tex, period)
+            while len(self.built) > ENV_CACHE:  # dicts keep insertion order: oldest first
+                old = next(k for k in self.built if k != key)
+                for uid, _ in self.built.pop(old):
+                    self.r.remove(uid)
+        else:
+            self.built[key] = self.built.pop(key)  # most recently used last
+            for uid, T in self.built[key]:
+                self.r.set_pose(uid, T)
+        if key == ("dr", None):  # the untextured support takes the scene's colour
+            for uid, _ in self.built[key]:
+                self.r.set_body_color(uid, colour)
+        self.shown = key
 
 
 def scene_light(rng: np.random.Generator, pr: bool) -> Light:
@@ -186,7 +233,7 @@ def work(ctx: Context, index: int, rng: np.random.Generator) -> dict:
         drop = ctx.physics.drop(models + dist, rng)
     except RuntimeError as e:
         raise InputError(f"scene {index}: {e}") from None
-    env = build_environment(ctx, pr, rng)
+    ctx.envs.show(pr, rng)
     r = ctx.renderer
     uids = r.bodies_for(models + dist)
     for uid, T in zip(uids, drop.poses, strict=True):
@@ -226,8 +273,6 @@ def work(ctx: Context, index: int, rng: np.random.Generator) -> dict:
         from datagen.io.usd import write_scene_usd
 
         write_scene_usd(ctx.out / "usd" / f"{index:06d}.usda", models, drop.poses[:n], cameras)
-    for u in env:
-        r.remove(u)
     ctx.writer.wait()  # every file of the scene is on disk before its done record
     return {"index": index, "scene_id": index, "style": "pr" if pr else "dr",
             "objects": [m.name for m in models], "distractors": [m.name for m in dist],
