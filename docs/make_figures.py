@@ -84,7 +84,6 @@ def render_figures() -> None:
     from datagen.scene.config import RenderConfig
     from datagen.scene.job import (
         _dr_lights,
-        render_lit,
         run_render,
         sample_camera,
         setup,
@@ -117,17 +116,18 @@ def render_figures() -> None:
     target = np.mean([T[:3, 3] for T in drop.poses[:5]], axis=0)
     T_cw = inv_T(sample_camera(cfg, target, rng)[0])
     row, cost = [], []
-    render_lit(ctx, cam, T_cw, uids[:5], _dr_lights(np.random.default_rng(9), 1))  # warm-up
-    for k in (1, 3):
-        lights = _dr_lights(np.random.default_rng(9), k)
+    ctx.renderer.render(cam, T_cw, uids[:5], _dr_lights(np.random.default_rng(9), 1))  # warm-up
+    for seed, k in ((9, 1), (10, 1), (11, 1), (9, 3)):
+        lights = _dr_lights(np.random.default_rng(seed), k)
         t = time.perf_counter()
         for _ in range(3):
-            o = render_lit(ctx, cam, T_cw, uids[:5], lights)
+            o = ctx.renderer.render(cam, T_cw, uids[:5], lights)
         cost.append((time.perf_counter() - t) / 3 * 1000)
         row.append(o)
     tiles = [cv2.resize(o.rgb, (400, 300), interpolation=cv2.INTER_AREA) for o in row]
-    for t, title in zip(tiles, [f"1 light ({cost[0]:.0f} ms)", f"3 lights ({cost[1]:.0f} ms)"],
-                        strict=True):
+    titles = [f"random light {i + 1} ({cost[i]:.0f} ms)" for i in range(3)] + \
+        [f"3 lights summed ({cost[3]:.0f} ms)"]
+    for t, title in zip(tiles, titles, strict=True):
         cv2.putText(t, title, (8, 22), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (255, 255, 255), 2)
     cv2.imwrite(str(DOCS / "images" / "dr_lights.png"), grid(tiles, 2)[..., ::-1])
 

@@ -132,3 +132,36 @@ def test_closing_one_egl_renderer_leaves_the_others_drawing():
     box = c.add_box([0.1, 0.1, 0.001], make_T(np.eye(3), [-0.15, 0.0, 1.0]))
     assert column(c, box) == pytest.approx(16.5, abs=0.5)
     c.close()
+
+
+@pytest.mark.parametrize("backend", ["tiny", "egl"])
+def test_light_colour_and_intensity_reach_the_image(backend):
+    """EGL ignores pybullet's light colour and coefficients; Renderer applies colour (EGL)
+    and intensity (both) in linear light, and several lights sum in linear light."""
+    from datagen.render.pybullet_backend import Light
+
+    cam = Camera.from_fxfy(120.0, 120.0, 39.5, 29.5, 80, 60)
+    try:
+        r = Renderer(backend=backend)
+    except RuntimeError:
+        pytest.skip("EGL not available")
+    box = r.add_box([0.3, 0.3, 0.001], make_T(np.eye(3), [0.0, 0.0, 1.0]), (0.7, 0.7, 0.7, 1))
+    white = Light(direction=(0.0, 0.0, -1.0))
+
+    def lin(light) -> np.ndarray:  # noqa: ANN001 - mean linear RGB of the box
+        out = r.render(cam, np.eye(4), [box], light)
+        return ((out.rgb[out.instance > 0] / 255.0) ** 2.2).mean(0)
+
+    base = lin(white)
+    assert base.min() > 0.05
+    half = lin(Light(direction=white.direction, intensity=0.5))
+    np.testing.assert_allclose(half / base, 0.5, rtol=0.03)
+    red = lin(Light(direction=white.direction, color=(1.0, 0.4, 0.4)))
+    assert red[0] > 1.5 * red[1] and abs(red[1] - red[2]) < 0.01
+    # the same light twice at half intensity is the light once (to 8-bit rounding)
+    twice = lin([Light(direction=white.direction, intensity=0.5)] * 2)
+    np.testing.assert_allclose(twice, base, rtol=0.03)
+    # a neutral light leaves the rendered bytes untouched (no round trip through linear)
+    raw = r._raw_render(cam, np.eye(4), white)[0][..., :3]
+    assert np.array_equal(r.render(cam, np.eye(4), [box], white).rgb, raw)
+    r.close()

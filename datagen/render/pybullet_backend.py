@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
+import cv2
 import numpy as np
 
 from datagen.geometry.camera import Camera, gl_projection, gl_view, to_gl_list, zbuffer_to_depth
@@ -182,7 +183,13 @@ def _pybullet():  # noqa: ANN202 - module object
 
 @dataclass(frozen=True)
 class Light:
-    """pybullet's single directional light (direction points from the scene to the light)."""
+    """pybullet's single directional light (direction points from the scene to the light).
+
+    TinyRenderer honours every field. The EGL plugin honours only `direction` (measured:
+    colour, distance, the three coefficients and the shadow flag change no pixel), so
+    `Renderer` applies `color` itself there, in linear light after rendering; `intensity`
+    scales the rendered colour (linear light) with both renderers.
+    """
 
     direction: tuple[float, float, float] = (0.3, -0.5, 1.0)
     color: tuple[float, float, float] = (1.0, 1.0, 1.0)
@@ -191,6 +198,18 @@ class Light:
     diffuse: float = 0.5
     specular: float = 0.1
     shadow: bool = False
+    intensity: float = 1.0
+
+
+GAMMA = 2.2  # 8-bit render values are treated as gamma-2.2 encoded
+_TO_LINEAR = ((np.arange(256) / 255.0) ** GAMMA).astype(np.float32)
+#: linear -> 8 bit, indexed by sqrt(linear) * 4095 (fine steps near black as well)
+_FROM_SQRT_LINEAR = np.round((np.arange(4096) / 4095.0) ** (2 / GAMMA) * 255).astype(np.uint8)
+
+
+def _from_linear(lin: np.ndarray) -> np.ndarray:
+    idx = (np.sqrt(np.clip(lin, 0.0, 1.0)) * 4095 + 0.5).astype(np.int32)
+    return _FROM_SQRT_LINEAR[idx]
 
 
 @dataclass
@@ -406,10 +425,40 @@ class Renderer:
             )
         return rgba, zbuf, seg
 
+    def gain(self, light: Light) -> np.ndarray:
+        """Per-channel factor (linear light) this renderer leaves to be applied after
+        rendering: intensity, and on EGL the colour as well."""
+        g = np.full(3, light.intensity, np.float32)
+        if self.used == "egl":
+            g *= np.asarray(light.color, np.float32)
+        return g
+
+    def _lit(self, rgba: np.ndarray, light: Light) -> np.ndarray:
+        """RGB of one render with `gain(light)` applied (exact copy when it is 1)."""
+        g = self.gain(light)
+        rgb = np.ascontiguousarray(rgba[..., :3])
+        if np.all(g == 1.0):
+            return rgb
+        lut = _from_linear(_TO_LINEAR[:, None] * g[None, :])  # (256, 3): per channel
+        return cv2.LUT(rgb, lut.reshape(1, 256, 3))
+
     def render(self, cam: Camera, T_cam_world: np.ndarray, uids: Sequence[int],
-               light: Light | None = None) -> RenderOutput:
-        """Render the current scene; `uids[i]` becomes instance i + 1 in the output."""
-        rgba, zbuf, seg = self._raw_render(cam, T_cam_world, light or Light())
+               light: Light | Sequence[Light] | None = None) -> RenderOutput:
+        """Render the current scene; `uids[i]` becomes instance i + 1 in the output.
+
+        Several lights: one render each, summed in linear light (each with its gain); depth
+        and labels come from the first (they do not depend on the light)."""
+        lights = [light or Light()] if light is None or isinstance(light, Light) else \
+            list(light)
+        rgba, zbuf, seg = self._raw_render(cam, T_cam_world, lights[0])
+        if len(lights) == 1:
+            rgb = self._lit(rgba, lights[0])
+        else:
+            acc = _TO_LINEAR[rgba[..., :3]] * self.gain(lights[0])
+            for li in lights[1:]:
+                acc += _TO_LINEAR[self._raw_render(cam, T_cam_world, li)[0][..., :3]] * \
+                    self.gain(li)
+            rgb = _from_linear(acc)
         drawn = zbuf < 1.0
         depth = zbuffer_to_depth(zbuf, self.near, self.far)
         depth[~drawn] = 0.0
@@ -422,7 +471,7 @@ class Renderer:
         instance = lut[body]
         part = seg >> _LINK_SHIFT
         part[instance == 0] = 0
-        return RenderOutput(rgba[..., :3], depth, instance, part)
+        return RenderOutput(rgb, depth, instance, part)
 
     def render_instances(self, cam: Camera, models: Sequence[ObjectModel],
                          T_cam_objs: Sequence[np.ndarray], light: Light | None = None,

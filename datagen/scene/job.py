@@ -14,6 +14,7 @@ textures/colours on the support and on distractors, a random light per view — 
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -21,7 +22,6 @@ from pathlib import Path
 import numpy as np
 
 from datagen.errors import InputError
-from datagen.geometry.camera import Camera
 from datagen.geometry.se3 import inv_T, look_at, make_T
 from datagen.io import bop
 from datagen.io.dataset import catalog_of, finish, specs_info
@@ -30,7 +30,7 @@ from datagen.io.records import frame_record, pose_list
 from datagen.labels.amodal import AmodalCompleter
 from datagen.labels.instances import instance_labels
 from datagen.paths import meshes_dir, specs_dir
-from datagen.render.pybullet_backend import Light, Renderer, RenderOutput
+from datagen.render.pybullet_backend import Light, Renderer
 from datagen.run.runner import Job, LocalBackend, run_job
 from datagen.scene import depth_noise, textures
 from datagen.scene.config import RenderConfig
@@ -170,12 +170,13 @@ def scene_light(rng: np.random.Generator, pr: bool) -> Light:
         return Light(direction=d, color=(float(t[0]), float(t[1]), float(t[2])), distance=3.0,
                      ambient=float(rng.uniform(0.45, 0.65)),
                      diffuse=float(rng.uniform(0.45, 0.65)),
-                     specular=float(rng.uniform(0.1, 0.3)), shadow=True)
+                     specular=float(rng.uniform(0.1, 0.3)), shadow=True,
+                     intensity=float(rng.uniform(0.85, 1.15)))
     c = rng.uniform(0.5, 1.0, 3)
     return Light(direction=d, color=(float(c[0]), float(c[1]), float(c[2])),
                  distance=float(rng.uniform(1.0, 4.0)), ambient=float(rng.uniform(0.15, 0.8)),
                  diffuse=float(rng.uniform(0.2, 0.9)), specular=float(rng.uniform(0.0, 0.6)),
-                 shadow=bool(rng.random() < 0.5))
+                 shadow=bool(rng.random() < 0.5), intensity=float(rng.uniform(0.6, 1.4)))
 
 
 def sample_camera(cfg: RenderConfig, target: np.ndarray, rng: np.random.Generator
@@ -196,28 +197,13 @@ def sample_camera(cfg: RenderConfig, target: np.ndarray, rng: np.random.Generato
                "roll_deg": float(roll)}
 
 
-def render_lit(ctx: Context, cam: Camera, T_cam_world: np.ndarray, uids: list[int],
-               lights: list[Light]) -> RenderOutput:
-    """Render under one light, or several summed in linear light (labels from the first)."""
-    out = ctx.renderer.render(cam, T_cam_world, uids, lights[0])
-    if len(lights) == 1:
-        return out
-    acc = (out.rgb.astype(np.float32) / 255.0) ** 2.2
-    for light in lights[1:]:
-        o = ctx.renderer.render(cam, T_cam_world, uids, light)
-        acc += (o.rgb.astype(np.float32) / 255.0) ** 2.2
-    rgb = (np.clip(acc, 0, 1) ** (1 / 2.2) * 255 + 0.5).astype(np.uint8)
-    return RenderOutput(rgb, out.depth, out.instance, out.part)
-
-
 def _dr_lights(rng: np.random.Generator, k: int) -> list[Light]:
+    """k random lights whose intensities share one budget: the sum of their renders keeps
+    the ambient level of one light and averages the directional parts."""
     lights = [scene_light(rng, pr=False) for _ in range(k)]
     if k == 1:
         return lights
-    # k lights share the ambient term once; each keeps its diffuse and specular part
-    amb = lights[0].ambient / k
-    return [Light(li.direction, li.color, li.distance, amb, li.diffuse, li.specular, li.shadow)
-            for li in lights]
+    return [dataclasses.replace(li, intensity=li.intensity / k) for li in lights]
 
 
 def work(ctx: Context, index: int, rng: np.random.Generator) -> dict:
@@ -248,7 +234,7 @@ def work(ctx: Context, index: int, rng: np.random.Generator) -> dict:
         T_world_cam, cam_info = sample_camera(cfg, target, rng)
         T_cam_world = inv_T(T_world_cam)
         lights = [light] if light is not None else _dr_lights(rng, cfg.dr_lights)
-        out = render_lit(ctx, cam, T_cam_world, uids[:n], lights)  # type: ignore[arg-type]
+        out = r.render(cam, T_cam_world, uids[:n], lights)  # type: ignore[arg-type]
         T_cam_objs = [T_cam_world @ T for T in drop.poses[:n]]
         amodal = ctx.completer.complete(out, models, T_cam_objs, cam.K)
         labels = instance_labels(out, models, T_cam_objs, amodal)
