@@ -48,7 +48,7 @@ def bare_rate(cfg: RenderConfig, frames: int) -> float:
     target = np.mean([T[:3, 3] for T in drop.poses[:5]], axis=0)
     views = [inv_T(sample_camera(cfg, target, rng)[0]) for _ in range(8)]
     lights = [scene_light(rng, True)] if pr else _dr_lights(rng, cfg.dr_lights)
-    ctx.renderer._raw_render(cam, views[0], lights[0])
+    ctx.renderer._raw_render(cam, views[0], lights[0])  # the first image is drawn twice
     t = time.perf_counter()
     for i in range(frames):
         for light in lights:
@@ -63,6 +63,9 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--scenes", type=int, default=6)
     ap.add_argument("--views", type=int, default=5)
+    ap.add_argument("--rounds", type=int, default=3,
+                    help="bare, 1-worker and 2-worker runs alternate this many times; "
+                         "medians are printed (this machine's speed drifts by 10-20 %%)")
     ap.add_argument("--rss-images", type=int, default=1000)
     ap.add_argument("--renderer", default="auto", choices=["auto", "egl", "tiny"])
     ap.add_argument("--lights", type=int, default=1, help="DR lights per view")
@@ -71,22 +74,28 @@ def main() -> None:
     base = dict(objects_per_scene=(5, 5), distractors_per_scene=(2, 2), views=args.views,
                 renderer=args.renderer, dr_lights=args.lights)
     print(f"5 shipped tools per scene, {args.views} views per scene, renderer {args.renderer}, "
-          f"{os.cpu_count()} CPUs; images/s after start-up (steady)")
+          f"{os.cpu_count()} CPUs; images/s after start-up (steady), median of "
+          f"{args.rounds} alternating rounds")
     try:
         for w, h in ((640, 480), (1280, 720)):
             for preset in ("pr", "dr"):
                 cfg = RenderConfig(**base, preset=preset, width=w, height=h,  # type: ignore
                                    scenes=args.scenes)
-                bare = bare_rate(cfg, 3 * args.views)
-                rates = []
-                for workers in (1, 2):
-                    out = tmp / f"{preset}{w}-{workers}"
-                    man = run_render(cfg, out, seed=0, workers=workers)
-                    rates.append(man["run"]["steady_items_per_s"] * args.views)
-                    shutil.rmtree(out)
-                print(f"{w}x{h} {preset}: bare {bare:5.1f}/s | 1 worker {rates[0]:5.1f}/s "
-                      f"({rates[0] / bare:.2f} of bare) | 2 workers {rates[1]:5.1f}/s "
-                      f"({rates[1] / rates[0]:.2f}x)")
+                rows = []
+                for _ in range(args.rounds):
+                    bare = bare_rate(cfg, 3 * args.views)
+                    rates = []
+                    for workers in (1, 2):
+                        out = tmp / f"{preset}{w}-{workers}"
+                        man = run_render(cfg, out, seed=0, workers=workers)
+                        rates.append(man["run"]["steady_items_per_s"] * args.views)
+                        shutil.rmtree(out)
+                    rows.append((bare, rates[0], rates[1], rates[0] / bare, rates[1] / rates[0]))
+                b, r1, r2, share, scale = np.median(np.array(rows), axis=0)
+                spread = ", ".join(f"{r[3]:.2f}" for r in rows)
+                print(f"{w}x{h} {preset}: bare {b:5.1f}/s | 1 worker {r1:5.1f}/s "
+                      f"({share:.2f} of bare; rounds {spread}) | 2 workers {r2:5.1f}/s "
+                      f"({scale:.2f}x)")
         if args.rss_images:
             scenes = max(1, args.rss_images // args.views)
             cfg = RenderConfig(**base, preset="mix", scenes=scenes)  # type: ignore[arg-type]

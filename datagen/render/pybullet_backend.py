@@ -237,6 +237,7 @@ class Renderer:
     #: with backend "auto" on a CPU rasterizer: "tiny" (faster for objects on an empty
     #: background) or "egl" (faster when floors and walls fill the view), see FACTS
     on_cpu: Literal["tiny", "egl"] = "tiny"
+    keep_parked: bool = True  # False: bodies a render does not need are removed (see bodies_for)
     near: float = 0.01
     far: float = 10.0
     client: int = field(init=False, default=-1)
@@ -364,7 +365,21 @@ class Renderer:
                                       physicsClientId=self.client)
 
     def bodies_for(self, models: Sequence[ObjectModel]) -> list[int]:
-        """One body per requested instance, reusing pooled bodies; the rest are parked."""
+        """One body per requested instance, reusing pooled bodies. The others are parked out
+        of sight, or with `keep_parked=False` removed: a parked body is still drawn (vertex
+        work in every pass, ~2.5 ms per render for a shipped tool on llvmpipe), which costs
+        more over a scene's views than making it again when needed (~10 ms)."""
+        need: dict[str, int] = {}
+        for m in models:
+            need[m.name] = need.get(m.name, 0) + 1
+        for name, pool in self._pool.items():
+            for b in pool[need.get(name, 0):]:
+                if self.keep_parked:
+                    self.set_pose(b.uid, None)
+                else:
+                    self.remove(b.uid)
+            if not self.keep_parked:
+                del pool[need.get(name, 0):]
         taken: dict[str, int] = {}
         uids = []
         for m in models:
@@ -374,9 +389,6 @@ class Renderer:
                 pool.append(_Body(self._create_body(m), m.name))
             uids.append(pool[k].uid)
             taken[m.name] = k + 1
-        for name, pool in self._pool.items():
-            for b in pool[taken.get(name, 0):]:
-                self.set_pose(b.uid, None)
         return uids
 
     def set_pose(self, uid: int, T_world_obj: np.ndarray | None) -> None:
