@@ -242,7 +242,8 @@ def work(ctx: Context, index: int, rng: np.random.Generator) -> dict:
         bg_kind = "room"
         if not pr:
             bg, bg_kind = textures.background(rng, cam.width, cam.height, ctx.photos)
-            rgb = np.where((out.depth > 0)[..., None], rgb, bg)
+            np.copyto(bg, rgb, where=(out.depth > 0)[..., None])
+            rgb = bg
         depth = depth_noise.apply(out.depth, cam.K, cfg.depth_noise, rng)
         files = bop.frame_paths(SPLIT, index, v, cfg.image_format)
         w = ctx.writer
