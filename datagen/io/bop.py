@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from datagen.io.masks import write_png
+from datagen.io.masks import bbox_xywh, write_png
 from datagen.labels.instances import InstanceLabel
 from datagen.paths import atomic_write_text
 
@@ -61,6 +61,15 @@ def write_label_images(root: Path, labels: Sequence[InstanceLabel], shape: tuple
     return part_img, aff_img
 
 
+def _mask255(shape: tuple[int, int], crop: np.ndarray | None, x: int, y: int) -> np.ndarray:
+    """A BOP mask image (uint8, 255 = object) from a bool crop whose top-left is (x, y)."""
+    m = np.zeros(shape, np.uint8)
+    if crop is not None and crop.size:
+        h, w = crop.shape
+        m[y:y + h, x:x + w][crop] = 255
+    return m
+
+
 def write_frame_images(root: Path, split: str, scene_id: int, im_id: int,
                        labels: Sequence[InstanceLabel], depth_m: np.ndarray | None,
                        depth_scale: float, files: dict[str, str],
@@ -69,9 +78,16 @@ def write_frame_images(root: Path, split: str, scene_id: int, im_id: int,
     writes one image (e.g. `BackgroundWriter.png`)."""
     sd = scene_dir(root, split, scene_id)
     for gt, lab in enumerate(labels):
-        amodal = lab.amodal.mask if lab.amodal is not None else lab.mask
-        png(sd / "mask" / f"{im_id:06d}_{gt:06d}.png", amodal.astype(np.uint8) * 255)
-        png(sd / "mask_visib" / f"{im_id:06d}_{gt:06d}.png", lab.mask.astype(np.uint8) * 255)
+        shape = lab.mask.shape
+        x, y, w, h = lab.bbox if lab.bbox is not None else bbox_xywh(lab.mask)
+        visib = _mask255(shape, lab.mask[y:y + h, x:x + w] if w > 0 else None, x, y)
+        if lab.amodal is not None:
+            v0, _, u0, _ = lab.amodal.box
+            amodal = _mask255(shape, lab.amodal.crop, u0, v0)
+        else:
+            amodal = visib
+        png(sd / "mask" / f"{im_id:06d}_{gt:06d}.png", amodal)
+        png(sd / "mask_visib" / f"{im_id:06d}_{gt:06d}.png", visib)
     if labels:
         write_label_images(root, labels, labels[0].mask.shape, files, png)
     if depth_m is not None:

@@ -13,6 +13,7 @@ import contextlib
 import importlib.util
 import logging
 import os
+import sys
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -174,6 +175,33 @@ def _release(p, client: int) -> None:  # noqa: ANN001 - pybullet module
         p.disconnect(client)
 
 
+def _decode_segmentation(seg: np.ndarray, uids: Sequence[int], drawn: np.ndarray,
+                         max_body: int) -> tuple[np.ndarray, np.ndarray]:
+    """(instance, part) int32 images from pybullet's segmentation buffer, where a pixel is
+    body + ((link + 1) << 24), or -1 where nothing is drawn; `uids[i]` -> instance i + 1,
+    other bodies -> 0, and part = link + 1 of an instance pixel. `max_body`: the largest
+    body id in the client (pybullet reuses the ids of removed bodies)."""
+    h, w = seg.shape
+    if sys.byteorder == "little" and max_body < 0xFFFF:
+        # read the body id as the low 16 bits and link + 1 as the top byte, without
+        # masking: -1 (nothing drawn) reads as body 0xFFFF, which maps to 0
+        lut = np.zeros(1 << 16, np.int32)
+        lut[list(uids)] = np.arange(1, len(uids) + 1, dtype=np.int32)
+        words = np.ascontiguousarray(seg).view(np.uint16).reshape(h, w, 2)
+        instance = np.take(lut, words[..., 0])
+        top = seg.view(np.uint8).reshape(h, w, 4)[..., 3]
+        return instance, np.where(instance > 0, top, 0).astype(np.int32)
+    lut = np.zeros(max([*uids, 0]) + 2, dtype=np.int32)  # last entry: "not ours"
+    for i, uid in enumerate(uids):
+        lut[uid] = i + 1
+    body = np.minimum(seg & ((1 << _LINK_SHIFT) - 1), len(lut) - 1)
+    body[~drawn] = len(lut) - 1
+    instance = np.take(lut, body)
+    part = seg >> _LINK_SHIFT
+    part[instance == 0] = 0
+    return instance, part
+
+
 def _pybullet():  # noqa: ANN202 - module object
     with quiet_fds():
         import pybullet
@@ -245,6 +273,7 @@ class Renderer:
     gl_renderer: str = field(init=False, default="")  # EGL's GL_RENDERER, when probed
     _pool: dict[str, list[_Body]] = field(init=False, default_factory=dict)
     _warm: bool = field(init=False, default=False)  # a full-size image has been drawn
+    _max_body: int = field(init=False, default=0)  # largest body id created in this client
 
     def __post_init__(self) -> None:
         p = _pybullet()
@@ -323,6 +352,7 @@ class Renderer:
             linkJointTypes=[p.JOINT_FIXED] * n, linkJointAxis=[[0, 0, 1]] * n,
             physicsClientId=self.client,
         )
+        self._max_body = max(self._max_body, uid)
         if not self.textures:
             self.set_colors(uid, [part.color.tolist() for part in model.parts])
         return uid
@@ -343,10 +373,12 @@ class Renderer:
                                      texture_period)
             vis = p.createVisualShape(p.GEOM_MESH, fileName=str(path), rgbaColor=[1, 1, 1, 1],
                                       physicsClientId=self.client)
-        return p.createMultiBody(baseMass=0, baseVisualShapeIndex=vis,
-                                 basePosition=list(T_world_box[:3, 3]),
-                                 baseOrientation=quat_xyzw_from_R(T_world_box[:3, :3]).tolist(),
-                                 physicsClientId=self.client)
+        uid = p.createMultiBody(baseMass=0, baseVisualShapeIndex=vis,
+                                basePosition=list(T_world_box[:3, 3]),
+                                baseOrientation=quat_xyzw_from_R(T_world_box[:3, :3]).tolist(),
+                                physicsClientId=self.client)
+        self._max_body = max(self._max_body, uid)
+        return uid
 
     def remove(self, uid: int) -> None:
         self._p.removeBody(uid, physicsClientId=self.client)
@@ -474,15 +506,7 @@ class Renderer:
         drawn = zbuf < 1.0
         depth = zbuffer_to_depth(zbuf, self.near, self.far)
         depth[~drawn] = 0.0
-        # seg = body + ((link + 1) << 24), or -1 where nothing is drawn
-        lut = np.zeros(max([*uids, 0]) + 2, dtype=np.int32)  # last entry: "not ours"
-        for i, uid in enumerate(uids):
-            lut[uid] = i + 1
-        body = np.minimum(seg & ((1 << _LINK_SHIFT) - 1), len(lut) - 1)
-        body[~drawn] = len(lut) - 1
-        instance = np.take(lut, body)
-        part = seg >> _LINK_SHIFT
-        part[instance == 0] = 0
+        instance, part = _decode_segmentation(seg, uids, drawn, self._max_body)
         return RenderOutput(rgb, depth, instance, part)
 
     def render_instances(self, cam: Camera, models: Sequence[ObjectModel],
