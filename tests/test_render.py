@@ -270,22 +270,3 @@ def test_a_scene_does_not_depend_on_what_the_worker_rendered_before(tmp_path):
     assert scene_files(ctx, 3, tmp_path / "again3") == fresh[3]  # DR support reused
     assert ctx.envs.shown is not None and len(ctx.envs.built) == 2
     ctx.close()
-
-
-def test_collision_hulls_are_reduced_within_tolerance():
-    """Fewer hull vertices (cheaper contacts) while no surface point is lost by more than
-    HULL_TOL: an object rests at most that much lower."""
-    import trimesh
-
-    from datagen.scene.physics import HULL_TOL, reduced_hull
-
-    for mesh in (trimesh.creation.icosphere(subdivisions=3, radius=0.03),
-                 trimesh.creation.cylinder(radius=0.015, height=0.2, sections=64),
-                 trimesh.creation.box((0.1, 0.05, 0.02))):
-        hull = mesh.convex_hull
-        small = reduced_hull(hull)
-        assert len(small.vertices) <= max(len(hull.vertices) // 2, 8)
-        d = np.asarray(hull.vertices) @ small.face_normals.T - \
-            np.einsum("fj,fj->f", small.face_normals, small.triangles[:, 0])
-        assert d.max() <= HULL_TOL + 1e-9
-        assert small.volume <= hull.volume + 1e-12 and small.volume > 0.95 * hull.volume

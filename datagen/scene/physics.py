@@ -37,39 +37,6 @@ PENETRATION_TOL = 0.004  # m: deeper contacts mean interpenetration
 ROLLING_FRICTION = 0.01
 
 
-#: collision hulls keep at most this few vertices where that loses < HULL_TOL of the surface
-HULL_VERTICES = 32
-HULL_TOL = 0.001  # m
-
-
-def reduced_hull(hull: trimesh.Trimesh, k: int = HULL_VERTICES,
-                 tol: float = HULL_TOL) -> trimesh.Trimesh:
-    """A hull of k of `hull`'s vertices (farthest-point order) that no vertex of `hull` lies
-    more than `tol` outside; k doubles until it holds. Bullet's convex-convex contact costs
-    grow with the vertex count: 32-vertex pieces make a drop ~40 % faster than the 300-600
-    vertex hulls of round shapes, and an object rests at most `tol` lower."""
-    v = np.asarray(hull.vertices)
-    if len(v) <= k:
-        return hull
-    order = [int(np.argmax(np.linalg.norm(v - v.mean(axis=0), axis=1)))]
-    dist = np.linalg.norm(v - v[order[0]], axis=1)
-    while True:
-        while len(order) < min(k, len(v)):
-            i = int(np.argmax(dist))
-            order.append(i)
-            dist = np.minimum(dist, np.linalg.norm(v - v[i], axis=1))
-        try:
-            small = trimesh.convex.convex_hull(v[order])
-        except Exception:  # noqa: BLE001 - degenerate subset: keep the full hull
-            return hull
-        # signed distance of every vertex to every face plane: > 0 is outside that face
-        outside = np.einsum("fj,nj->nf", small.face_normals, v) - \
-            np.einsum("fj,fj->f", small.face_normals, small.triangles[:, 0])[None, :]
-        if len(order) >= len(v) or float(outside.max()) <= tol:
-            return small
-        k *= 2
-
-
 def convex_pieces(mesh: trimesh.Trimesh) -> list[trimesh.Trimesh] | None:
     """Hulls of the connected components if every component is convex, else None."""
     parts = mesh.split(only_watertight=False)
@@ -81,14 +48,13 @@ def convex_pieces(mesh: trimesh.Trimesh) -> list[trimesh.Trimesh] | None:
             return None
         if not c.is_watertight or hull.volume <= 0 or abs(c.volume) < CONVEX_FILL * hull.volume:
             return None
-        hulls.append(reduced_hull(hull))
+        hulls.append(hull)
     return hulls or None
 
 
 def collision_file(model: ObjectModel) -> Path:
     """OBJ with one convex piece per object, cached by the model's digest."""
-    # "-r": pieces are reduced hulls (older cache files hold the full hulls)
-    path = cache_dir() / "collision" / f"{model.name}-{model.digest}-r.obj"
+    path = cache_dir() / "collision" / f"{model.name}-{model.digest}.obj"
     if path.exists():
         return path
     path.parent.mkdir(parents=True, exist_ok=True)
