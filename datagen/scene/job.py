@@ -216,7 +216,7 @@ def work(ctx: Context, index: int, rng: np.random.Generator) -> dict:
         nd = int(rng.integers(cfg.distractors_per_scene[0], cfg.distractors_per_scene[1] + 1))
         dist = [ctx.distractors[int(k)] for k in rng.integers(0, len(ctx.distractors), nd)]
     try:
-        drop = ctx.physics.drop(models + dist, rng)
+        drop = ctx.physics.drop(models + dist, rng, settle=n)
     except RuntimeError as e:
         raise InputError(f"scene {index}: {e}") from None
     ctx.envs.show(pr, rng)

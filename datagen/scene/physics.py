@@ -197,9 +197,13 @@ class Physics:
             pool.append(b)
         return pool[k]
 
-    def drop(self, models: list[ObjectModel], rng: np.random.Generator) -> DropResult:
+    def drop(self, models: list[ObjectModel], rng: np.random.Generator,
+             settle: int | None = None) -> DropResult:
         """Drop `models` from random poses above the support; retry a scene whose objects
-        fall off or interpenetrate (up to max_attempts)."""
+        fall off or interpenetrate (up to max_attempts). The drop ends when the first
+        `settle` bodies (default: all) are at rest: unannotated distractors (spheres, tori)
+        may still be rolling in the pose snapshot, which is what is rendered."""
+        settle = len(models) if settle is None else settle
         p = self._p
         self._reset()
         counts: dict[str, int] = {}
@@ -223,14 +227,16 @@ class Physics:
                     p.stepSimulation(physicsClientId=self.client)
                 steps += CHECK_EVERY
                 history.append([p.getBasePositionAndOrientation(b, physicsClientId=self.client)
-                                for b in bodies])
+                                for b in bodies[:settle]])
                 history = history[-REST_STEPS // CHECK_EVERY - 1:]
                 if len(history) > REST_STEPS // CHECK_EVERY:
                     move, turn = _motion(history[0], history[-1])
                     rest = move < REST_MOTION and turn < REST_TURN_DEG
             # pybullet reports the centre-of-mass frame; the object frame is offset by -com
+            now = [p.getBasePositionAndOrientation(b, physicsClientId=self.client)
+                   for b in bodies]
             poses = [make_T(_R(quat), pos) @ make_T(np.eye(3), -self._com[m.name])
-                     for (pos, quat), m in zip(history[-1], models, strict=True)]
+                     for (pos, quat), m in zip(now, models, strict=True)]
             fell = any(abs(T[0, 3]) > sx / 2 + 0.05 or abs(T[1, 3]) > sy / 2 + 0.05 or
                        T[2, 3] < -0.05 for T in poses)
             deep = any(c[8] < -PENETRATION_TOL for b in bodies
