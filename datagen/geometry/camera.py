@@ -78,9 +78,10 @@ def zbuffer_to_depth(zbuf: np.ndarray, near: float, far: float) -> np.ndarray:
     twice the near plane): the usual far - (far - near) z cancels there and loses ~0.06 mm
     at 1-3 m in float32; this form keeps float32 to ~1e-7 relative."""
     z = np.asarray(zbuf)
-    dt = z.dtype if np.issubdtype(z.dtype, np.floating) else np.float64
-    n, f = dt.type(near), dt.type(far)
-    return (f * n) / (n + (f - n) * (dt.type(1.0) - z))
+    if not np.issubdtype(z.dtype, np.floating):
+        z = z.astype(np.float64)
+    n, f, one = (np.asarray(x, z.dtype) for x in (near, far, 1.0))
+    return (f * n) / (n + (f - n) * (one - z))
 
 
 def project(pts_cam: np.ndarray, K: np.ndarray) -> np.ndarray:

@@ -153,7 +153,7 @@ class Environments:
             self.built[key] = self.built.pop(key)  # most recently used last
             for uid, T in self.built[key]:
                 self.r.set_pose(uid, T)
-        if key == ("dr", None):  # the untextured support takes the scene's colour
+        if key == ("dr", None) and colour is not None:  # untextured: the scene's colour
             for uid, _ in self.built[key]:
                 self.r.set_body_color(uid, colour)
         self.shown = key
