@@ -265,7 +265,6 @@ class Renderer:
     #: with backend "auto" on a CPU rasterizer: "tiny" (faster for objects on an empty
     #: background) or "egl" (faster when floors and walls fill the view), see FACTS
     on_cpu: Literal["tiny", "egl"] = "tiny"
-    keep_parked: bool = True  # False: bodies a render does not need are removed (see bodies_for)
     near: float = 0.01
     far: float = 10.0
     client: int = field(init=False, default=-1)
@@ -397,21 +396,18 @@ class Renderer:
                                       physicsClientId=self.client)
 
     def bodies_for(self, models: Sequence[ObjectModel]) -> list[int]:
-        """One body per requested instance, reusing pooled bodies. The others are parked out
-        of sight, or with `keep_parked=False` removed: a parked body is still drawn (vertex
-        work in every pass, ~2.5 ms per render for a shipped tool on llvmpipe), which costs
-        more over a scene's views than making it again when needed (~10 ms)."""
+        """One body per requested instance, reusing pooled bodies; bodies not requested are
+        removed. A parked body would still be drawn in every render (vertex work in every
+        pass): measured at 640x480, 5 parked YCB meshes (16k faces) took a 5-object render
+        from 30 to 54 ms (TinyRenderer) and 54 to 95 ms (EGL on llvmpipe), a parked tool
+        ~2.5 ms, while making a body again costs 4-10 ms."""
         need: dict[str, int] = {}
         for m in models:
             need[m.name] = need.get(m.name, 0) + 1
         for name, pool in self._pool.items():
             for b in pool[need.get(name, 0):]:
-                if self.keep_parked:
-                    self.set_pose(b.uid, None)
-                else:
-                    self.remove(b.uid)
-            if not self.keep_parked:
-                del pool[need.get(name, 0):]
+                self.remove(b.uid)
+            del pool[need.get(name, 0):]
         taken: dict[str, int] = {}
         uids = []
         for m in models:

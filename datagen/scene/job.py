@@ -80,7 +80,7 @@ class Context:
 def setup(config: dict, out: Path) -> Context:
     cfg = RenderConfig.model_validate(config["render"])
     photos = textures.photos_in(Path(cfg.backgrounds)) if cfg.backgrounds else []
-    return Context(cfg, Path(out), Renderer(backend=cfg.renderer, on_cpu="egl", keep_parked=False),
+    return Context(cfg, Path(out), Renderer(backend=cfg.renderer, on_cpu="egl"),
                    Physics(Support(cfg.support, cfg.support_size), cfg.max_steps),
                    load_models(cfg), distractor_models(), photos)
 
