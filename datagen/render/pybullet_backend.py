@@ -29,7 +29,7 @@ from datagen.specs.load import ObjectModel
 log = logging.getLogger(__name__)
 
 Backend = Literal["auto", "egl", "tiny"]
-HIDDEN_POSITION = (1e5, 1e5, 1e5)  # beyond any far plane: parked bodies are never drawn
+HIDDEN_POSITION = (1e5, 1e5, 1e5)  # beyond any far plane: parked bodies are never seen
 #: TinyRenderer samples pixel corners, not centres: measured against a ray caster its image
 #: sits half a pixel right and up, compensated by moving the principal point (pixels).
 TINY_SHIFT = (-0.5, 0.5)

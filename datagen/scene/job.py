@@ -98,7 +98,9 @@ class Environments:
     """The room (PR) or the support (DR) of the current scene: renderer bodies that occlude
     but are no instances. Each distinct environment is built once and parked (moved out of
     sight) while another scene is drawn; the least recently used beyond ENV_CACHE are
-    removed. Parked bodies draw nothing, so the images do not depend on what is cached."""
+    removed. Parked bodies are out of every view (with TinyRenderer the images are
+    byte-identical either way; EGL see docs/usage.md), and a few parked boxes cost little
+    draw time, unlike parked meshes (Renderer.bodies_for)."""
 
     def __init__(self, renderer: Renderer, support: Support, support_kind: str) -> None:
         self.r, self.support, self.kind = renderer, support, support_kind
