@@ -27,7 +27,8 @@ from _rss import RssSampler
 from datagen.geometry.camera import Camera
 from datagen.poses.job import PfpConfig, prepare, run_parts_from_poses
 from datagen.poses.specmap import load_dataset_model
-from datagen.render.pybullet_backend import Light, Renderer
+from datagen.render.lighting import Light
+from datagen.render.pybullet_backend import Renderer
 from datagen.sample_data import make_sample
 
 REPO = Path(__file__).resolve().parent.parent

@@ -18,7 +18,8 @@ import numpy as np
 from datagen.geometry.camera import Camera
 from datagen.geometry.se3 import make_T, random_rotation
 from datagen.labels.instances import instance_labels
-from datagen.render.pybullet_backend import Light, Renderer
+from datagen.render.lighting import Light
+from datagen.render.pybullet_backend import Renderer
 from datagen.specs.load import load_object
 
 REPO = Path(__file__).resolve().parent.parent

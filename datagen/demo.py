@@ -21,7 +21,8 @@ from datagen.io.masks import write_png
 from datagen.io.records import frame_record
 from datagen.labels.instances import Amodal, instance_labels
 from datagen.paths import specs_dir
-from datagen.render.pybullet_backend import Light, Renderer
+from datagen.render.lighting import Light
+from datagen.render.pybullet_backend import Renderer
 from datagen.run.runner import Job, LocalBackend, run_job
 from datagen.specs.load import ObjectModel, load_named
 

@@ -27,7 +27,8 @@ from datagen.geometry.se3 import make_T, random_rotation
 from datagen.io.masks import bbox_xywh, write_png
 from datagen.labels.amodal import AmodalCompleter
 from datagen.paths import atomic_write_bytes, atomic_write_text, meshes_dir, specs_dir
-from datagen.render.pybullet_backend import Light, Renderer
+from datagen.render.lighting import Light
+from datagen.render.pybullet_backend import Renderer
 from datagen.specs.load import ObjectModel, load_object, simple_model
 
 Layout = Literal["ycbv", "bop"]

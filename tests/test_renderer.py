@@ -138,7 +138,7 @@ def test_closing_one_egl_renderer_leaves_the_others_drawing():
 def test_light_colour_and_intensity_reach_the_image(backend):
     """EGL ignores pybullet's light colour and coefficients; Renderer applies colour (EGL)
     and intensity (both) in linear light, and several lights sum in linear light."""
-    from datagen.render.pybullet_backend import Light
+    from datagen.render.lighting import Light
 
     cam = Camera.from_fxfy(120.0, 120.0, 39.5, 29.5, 80, 60)
     try:

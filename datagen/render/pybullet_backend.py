@@ -24,6 +24,8 @@ import numpy as np
 
 from datagen.geometry.camera import Camera, gl_projection, gl_view, to_gl_list, zbuffer_to_depth
 from datagen.geometry.se3 import quat_xyzw_from_R
+from datagen.render.assets import part_mesh_files, textured_box_file
+from datagen.render.lighting import TO_LINEAR, Light, from_linear
 from datagen.specs.load import ObjectModel
 
 log = logging.getLogger(__name__)
@@ -69,88 +71,6 @@ def quiet_fds(capture: list[str] | None = None) -> Iterator[None]:
 #: GL_RENDERER names of Mesa's CPU rasterizers: there TinyRenderer is faster and
 #: single-threaded (so worker processes scale), and "auto" prefers it
 SOFTWARE_GL = ("llvmpipe", "softpipe", "swrast")
-
-
-def cache_dir() -> Path:
-    """Where part meshes are exported for pybullet (override with DATAGEN_CACHE)."""
-    default = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "datagen"
-    return Path(os.environ.get("DATAGEN_CACHE", default))
-
-
-def part_mesh_files(model: ObjectModel) -> list[Path]:
-    """OBJ file per part (object frame, metres), exported once per model digest.
-
-    pybullet loads meshes from files reliably with both renderers (its in-memory vertex
-    path is not drawn by the EGL plugin); textures travel as .mtl + image.
-    """
-    import shutil
-    import tempfile
-
-    import trimesh
-
-    root = cache_dir() / "parts" / f"{model.name}-{model.digest}"
-    files = [root / f"part_{i:02d}" / "part.obj" for i in range(len(model.parts))]
-    if all(f.exists() for f in files):
-        return files
-    cache_dir().mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=".tmp-", dir=cache_dir()))
-    for i, part in enumerate(model.parts):
-        d = tmp / f"part_{i:02d}"
-        d.mkdir()
-        m = part.mesh
-        has_tex = getattr(getattr(m.visual, "material", None), "image", None) is not None
-        if not has_tex:
-            m = trimesh.Trimesh(m.vertices, m.faces, process=False)
-        m.export(str(d / "part.obj"), include_normals=True, mtl_name="part.mtl")
-    try:
-        root.parent.mkdir(parents=True, exist_ok=True)
-        os.replace(tmp, root)  # atomic: concurrent workers race harmlessly
-    except OSError:
-        shutil.rmtree(tmp, ignore_errors=True)
-    return files
-
-
-def textured_box_file(half: np.ndarray, texture: Path, period: float) -> Path:
-    """OBJ + MTL of a box with planar UVs per face (the texture repeats every `period` m),
-    cached by size and texture."""
-    import hashlib
-
-    key = hashlib.sha256(f"{half.round(6).tolist()}|{texture.resolve()}|{period}".encode())
-    root = cache_dir() / "boxes" / key.hexdigest()[:16]
-    obj = root / "box.obj"
-    if obj.exists():
-        return obj
-    root.mkdir(parents=True, exist_ok=True)
-    hx, hy, hz = half
-    lines, uvs, faces = [], [], []
-    corners = np.array([[sx * hx, sy * hy, sz * hz] for sx in (-1, 1) for sy in (-1, 1)
-                        for sz in (-1, 1)])
-    lines += [f"v {x:.6f} {y:.6f} {z:.6f}" for x, y, z in corners]
-    # each face: 4 corner indices (counter-clockwise seen from outside) and its two UV axes
-    quads = [((0, 2, 3, 1), (1, 2)), ((4, 5, 7, 6), (1, 2)),  # -x, +x
-             ((0, 1, 5, 4), (0, 2)), ((2, 6, 7, 3), (0, 2)),  # -y, +y
-             ((0, 4, 6, 2), (0, 1)), ((1, 3, 7, 5), (0, 1))]  # -z, +z
-    for quad, (a, b) in quads:
-        ids = []
-        for c in quad:
-            uvs.append(f"vt {corners[c][a] / period:.6f} {corners[c][b] / period:.6f}")
-            ids.append((c + 1, len(uvs)))
-        faces.append(ids)
-    lines.append("mtllib box.mtl")
-    lines.append("usemtl surface")
-    lines += uvs
-    for q in faces:
-        lines.append("f " + " ".join(f"{v}/{t}" for v, t in q[:3]))
-        lines.append("f " + " ".join(f"{v}/{t}" for v, t in (q[0], q[2], q[3])))
-    import shutil
-
-    shutil.copyfile(texture, root / "texture.png")
-    (root / "box.mtl").write_text("newmtl surface\nKa 1 1 1\nKd 1 1 1\nKs 0 0 0\n"
-                                  "map_Kd texture.png\n")
-    tmp = root / "box.obj.tmp"
-    tmp.write_text("\n".join(lines) + "\n")
-    os.replace(tmp, obj)
-    return obj
 
 
 #: clients that loaded the EGL plugin: disconnecting one of them tears down the plugin's
@@ -207,37 +127,6 @@ def _pybullet():  # noqa: ANN202 - module object
         import pybullet
 
     return pybullet
-
-
-@dataclass(frozen=True)
-class Light:
-    """pybullet's single directional light (direction points from the scene to the light).
-
-    TinyRenderer honours every field. The EGL plugin honours only `direction` (measured:
-    colour, distance, the three coefficients and the shadow flag change no pixel), so
-    `Renderer` applies `color` itself there, in linear light after rendering; `intensity`
-    scales the rendered colour (linear light) with both renderers.
-    """
-
-    direction: tuple[float, float, float] = (0.3, -0.5, 1.0)
-    color: tuple[float, float, float] = (1.0, 1.0, 1.0)
-    distance: float = 2.0
-    ambient: float = 0.6
-    diffuse: float = 0.5
-    specular: float = 0.1
-    shadow: bool = False
-    intensity: float = 1.0
-
-
-GAMMA = 2.2  # 8-bit render values are treated as gamma-2.2 encoded
-_TO_LINEAR = ((np.arange(256) / 255.0) ** GAMMA).astype(np.float32)
-#: linear -> 8 bit, indexed by sqrt(linear) * 4095 (fine steps near black as well)
-_FROM_SQRT_LINEAR = np.round((np.arange(4096) / 4095.0) ** (2 / GAMMA) * 255).astype(np.uint8)
-
-
-def _from_linear(lin: np.ndarray) -> np.ndarray:
-    idx = (np.sqrt(np.clip(lin, 0.0, 1.0)) * 4095 + 0.5).astype(np.int32)
-    return _FROM_SQRT_LINEAR[idx]
 
 
 @dataclass
@@ -479,7 +368,7 @@ class Renderer:
         rgb = cv2.cvtColor(rgba, cv2.COLOR_RGBA2RGB)  # contiguous; 10x faster than a slice copy
         if np.all(g == 1.0):
             return rgb
-        lut = _from_linear(_TO_LINEAR[:, None] * g[None, :])  # (256, 3): per channel
+        lut = from_linear(TO_LINEAR[:, None] * g[None, :])  # (256, 3): per channel
         return cv2.LUT(rgb, lut.reshape(1, 256, 3), dst=rgb)
 
     def render(self, cam: Camera, T_cam_world: np.ndarray, uids: Sequence[int],
@@ -488,17 +377,19 @@ class Renderer:
 
         Several lights: one render each, summed in linear light (each with its gain); depth
         and labels come from the first (they do not depend on the light)."""
-        lights = [light or Light()] if light is None or isinstance(light, Light) else \
-            list(light)
+        if light is None or isinstance(light, Light):
+            lights = [light or Light()]
+        else:
+            lights = list(light)
         rgba, zbuf, seg = self._raw_render(cam, T_cam_world, lights[0])
         if len(lights) == 1:
             rgb = self._lit(rgba, lights[0])
         else:
-            acc = _TO_LINEAR[rgba[..., :3]] * self.gain(lights[0])
+            acc = TO_LINEAR[rgba[..., :3]] * self.gain(lights[0])
             for li in lights[1:]:
-                acc += _TO_LINEAR[self._raw_render(cam, T_cam_world, li)[0][..., :3]] * \
+                acc += TO_LINEAR[self._raw_render(cam, T_cam_world, li)[0][..., :3]] * \
                     self.gain(li)
-            rgb = _from_linear(acc)
+            rgb = from_linear(acc)
         drawn = zbuf < 1.0
         depth = zbuffer_to_depth(zbuf, self.near, self.far)
         depth[~drawn] = 0.0

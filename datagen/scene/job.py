@@ -30,7 +30,8 @@ from datagen.io.records import frame_record, pose_list
 from datagen.labels.amodal import AmodalCompleter
 from datagen.labels.instances import instance_labels
 from datagen.paths import meshes_dir, specs_dir
-from datagen.render.pybullet_backend import Light, Renderer
+from datagen.render.lighting import Light
+from datagen.render.pybullet_backend import Renderer
 from datagen.run.runner import Job, LocalBackend, run_job
 from datagen.scene import depth_noise, textures
 from datagen.scene.config import RenderConfig

@@ -21,7 +21,8 @@ import numpy as np
 import trimesh
 
 from datagen.geometry.se3 import make_T, quat_xyzw_from_R, random_rotation
-from datagen.render.pybullet_backend import _pybullet, cache_dir, quiet_fds
+from datagen.render.assets import cache_dir
+from datagen.render.pybullet_backend import _pybullet, quiet_fds
 from datagen.specs.load import ObjectModel
 
 log = logging.getLogger(__name__)

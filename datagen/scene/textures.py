@@ -14,7 +14,7 @@ import cv2
 import numpy as np
 
 from datagen.io.masks import write_png
-from datagen.render.pybullet_backend import cache_dir
+from datagen.render.assets import cache_dir
 
 SIZE = 256
 

@@ -295,7 +295,7 @@ def simple_model(name: str, obj_id: int, mesh: Path, affordance: str = "support"
                  scale: float = 1.0) -> ObjectModel:
     """A one-part model of a mesh that has no spec (distractors, occluders): its spec is
     written once under the cache folder (DATAGEN_CACHE), so its digest is stable."""
-    from datagen.render.pybullet_backend import cache_dir
+    from datagen.render.assets import cache_dir
 
     text = (f"name: {name}\nid: {obj_id}\nmesh: {Path(mesh).resolve()}\nscale: {scale}\n"
             f"parts:\n  - {{name: all, id: 1, affordance: {affordance}, select: rest}}\n")

@@ -9,7 +9,8 @@ import numpy as np
 
 from datagen.geometry.camera import Camera, project
 from datagen.geometry.se3 import inv_T, look_at, transform_points
-from datagen.render.pybullet_backend import Light, Renderer
+from datagen.render.lighting import Light
+from datagen.render.pybullet_backend import Renderer
 from datagen.specs.load import ObjectModel
 from datagen.viz import color_for, grid
 
