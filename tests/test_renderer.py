@@ -171,17 +171,18 @@ def test_segmentation_decoding_fast_path_matches_the_general_one():
     from datagen.render import pybullet_backend as pb
 
     rng = np.random.default_rng(0)
-    body = rng.choice([0, 1, 3, 5, 8, 12, 70000], (40, 50))
+    body = rng.choice([0, 1, 3, 5, 8, 12, 254, 70000], (40, 50))
     seg = (body + ((rng.integers(0, 30, body.shape) + 1) << 24)).astype(np.int32)
     drawn = rng.random(body.shape) < 0.8
     seg[~drawn] = -1
-    fast = pb._decode_segmentation(seg, [3, 5, 8, 0], drawn, max_body=12)
-    general = pb._decode_segmentation(seg, [3, 5, 8, 0, 70000], drawn, max_body=70000)
-    assert (general[0] == 5).any()  # body 70000 is instance 5 there
-    seg[body == 70000] = -1  # the fast path is only taken while every body id fits 16 bits
-    fast = pb._decode_segmentation(seg, [3, 5, 8, 0], drawn, max_body=12)
+    uids = [3, 5, 254, 8, 0]
+    general = pb._decode_segmentation(seg, [*uids, 70000], drawn, max_body=70000)
+    assert general[0].dtype == np.int32 and (general[0] == 6).any()  # 70000 = instance 6
+    seg[body == 70000] = -1  # the byte path is only taken while every body id is < 255
+    fast = pb._decode_segmentation(seg, uids, drawn, max_body=254)
+    assert fast[0].dtype == np.uint8 and fast[1].dtype == np.uint8
     for f, g in zip(fast, general, strict=True):
-        g = np.where(general[0] == 5, 0, g)  # not drawn in the fast call
+        g = np.where(general[0] == 6, 0, g)  # not drawn in the fast call
         np.testing.assert_array_equal(f, g)
-    assert set(np.unique(fast[0])) == {0, 1, 2, 3, 4}
+    assert set(np.unique(fast[0])) == {0, 1, 2, 3, 4, 5}
     assert fast[1][fast[0] == 0].max() == 0 and fast[1][fast[0] > 0].min() >= 1

@@ -97,26 +97,28 @@ def _release(p, client: int) -> None:  # noqa: ANN001 - pybullet module
 
 def _decode_segmentation(seg: np.ndarray, uids: Sequence[int], drawn: np.ndarray,
                          max_body: int) -> tuple[np.ndarray, np.ndarray]:
-    """(instance, part) int32 images from pybullet's segmentation buffer, where a pixel is
+    """(instance, part) images from pybullet's segmentation buffer, where a pixel is
     body + ((link + 1) << 24), or -1 where nothing is drawn; `uids[i]` -> instance i + 1,
     other bodies -> 0, and part = link + 1 of an instance pixel. `max_body`: the largest
-    body id in the client (pybullet reuses the ids of removed bodies)."""
+    body id in the client (pybullet reuses the ids of removed bodies, so it stays small).
+    uint8 images while body ids and instances fit a byte (always in practice), else int32."""
     h, w = seg.shape
-    if sys.byteorder == "little" and max_body < 0xFFFF:
-        # read the body id as the low 16 bits and link + 1 as the top byte, without
-        # masking: -1 (nothing drawn) reads as body 0xFFFF, which maps to 0
-        lut = np.zeros(1 << 16, np.int32)
-        lut[list(uids)] = np.arange(1, len(uids) + 1, dtype=np.int32)
-        words = np.ascontiguousarray(seg).view(np.uint16).reshape(h, w, 2)
-        instance = np.take(lut, words[..., 0])
-        top = seg.view(np.uint8).reshape(h, w, 4)[..., 3]
-        return instance, np.where(instance > 0, top, 0).astype(np.int32)
-    lut = np.zeros(max([*uids, 0]) + 2, dtype=np.int32)  # last entry: "not ours"
+    if sys.byteorder == "little" and max_body < 0xFF and len(uids) < 0xFF:
+        # every body id is the buffer's low byte (its second byte is 0) and link + 1 the top
+        # byte; -1 (nothing drawn) reads as body 0xFF, which maps to 0. Byte-plane lookups
+        # in OpenCV: a quarter of the memory traffic of int32 arithmetic
+        lut = np.zeros(256, np.uint8)
+        lut[list(uids)] = np.arange(1, len(uids) + 1, dtype=np.uint8)
+        planes = np.ascontiguousarray(seg).view(np.uint8).reshape(h, w, 4)
+        instance = cv2.LUT(cv2.extractChannel(planes, 0), lut)
+        ours = cv2.compare(instance, 0, cv2.CMP_GT)  # 255 on instance pixels
+        return instance, cv2.bitwise_and(cv2.extractChannel(planes, 3), ours)
+    lut32 = np.zeros(max([*uids, 0]) + 2, dtype=np.int32)  # last entry: "not ours"
     for i, uid in enumerate(uids):
-        lut[uid] = i + 1
-    body = np.minimum(seg & ((1 << _LINK_SHIFT) - 1), len(lut) - 1)
-    body[~drawn] = len(lut) - 1
-    instance = np.take(lut, body)
+        lut32[uid] = i + 1
+    body = np.minimum(seg & ((1 << _LINK_SHIFT) - 1), len(lut32) - 1)
+    body[~drawn] = len(lut32) - 1
+    instance = np.take(lut32, body)
     part = seg >> _LINK_SHIFT
     part[instance == 0] = 0
     return instance, part
@@ -135,8 +137,8 @@ class RenderOutput:
 
     rgb: np.ndarray  # (H, W, 3) uint8
     depth: np.ndarray  # (H, W) float32 z-depth in metres, 0 where nothing was drawn
-    instance: np.ndarray  # (H, W) int32: instance index + 1, 0 = background / non-instance body
-    part: np.ndarray  # (H, W) int32: part index + 1 within that instance, 0 = background
+    instance: np.ndarray  # (H, W) uint8 (int32 past 254): instance index + 1, 0 = background
+    part: np.ndarray  # (H, W) uint8 (or int32): part index + 1 within that instance, 0 = none
 
 
 @dataclass
