@@ -15,6 +15,7 @@ from pycocotools.coco import COCO
 from datagen.demo import DemoConfig, run_demo
 from datagen.io.masks import decode_segmentation
 from datagen.io.validate import validate
+from datagen.run.runner import steady_rate
 
 SMALL = dict(images=4, width=160, height=120, intrinsics=(160.0, 160.0, 79.5, 59.5))
 
@@ -95,3 +96,13 @@ def test_resume_after_sigkill_gives_the_same_files(tmp_path):
     assert_resume_after_sigkill_matches(["demo", "--out", str(out), "--images", "10",
                                          "--resolution", "160x120", "--seed", "5",
                                          "--renderer", "tiny"], out)
+
+
+def test_steady_rate_sums_each_workers_rate():
+    # worker A starts early and does 3 items at 1/s; B starts 5 s later, 3 items at 0.5/s.
+    # One window over all completions (from the 2nd to the last) would give 4 / 8 s.
+    a, b = [1.0, 2.0, 3.0], [6.0, 8.0, 10.0]
+    assert steady_rate([a, b]) == pytest.approx(1.0 + 0.5)
+    assert steady_rate([[0.0, 4.0]]) == pytest.approx(0.25)
+    assert steady_rate([a, [7.0]]) is None  # a worker with one item: no rate after start-up
+    assert steady_rate([]) is None

@@ -78,9 +78,10 @@ def _init_worker(job: Job) -> None:
 
 
 def _do_item(index: int) -> int:
+    """Run one item in a pool worker; returns the worker's pid (for per-worker rates)."""
     assert _JOB is not None
     _run_one(_JOB, _CTX, index)
-    return index
+    return os.getpid()
 
 
 def _run_one(job: Job, ctx: Any, index: int) -> None:
@@ -89,9 +90,10 @@ def _run_one(job: Job, ctx: Any, index: int) -> None:
 
 
 class Backend(Protocol):
-    """Executes `job` for `indices`, calling `tick()` after each finished item."""
+    """Executes `job` for `indices`, calling `tick(worker)` after each finished item, where
+    `worker` names the process (or node) that did it."""
 
-    def run(self, job: Job, indices: list[int], tick: Callable[[], None]) -> None: ...
+    def run(self, job: Job, indices: list[int], tick: Callable[[int], None]) -> None: ...
 
 
 @dataclass
@@ -100,7 +102,7 @@ class LocalBackend:
 
     workers: int = 1
 
-    def run(self, job: Job, indices: list[int], tick: Callable[[], None]) -> None:
+    def run(self, job: Job, indices: list[int], tick: Callable[[int], None]) -> None:
         if not indices:
             return
         if self.workers <= 1:
@@ -108,7 +110,7 @@ class LocalBackend:
             try:
                 for i in indices:
                     _run_one(job, ctx, i)
-                    tick()
+                    tick(os.getpid())
             finally:
                 if hasattr(ctx, "close"):  # free renderer/physics clients in this process
                     ctx.close()
@@ -122,8 +124,7 @@ class LocalBackend:
             while pending:
                 done, pending = wait(pending, return_when=FIRST_EXCEPTION, timeout=0.5)
                 for f in done:
-                    f.result()  # re-raise a worker's error here
-                    tick()
+                    tick(f.result())  # re-raises a worker's error here
         except BaseException:
             pool.shutdown(wait=True, cancel_futures=True)  # stop at the first error
             raise
@@ -196,15 +197,26 @@ def _progress(total: int, done0: int, name: str, unit: str = "items"):
     return tick, (lambda: None)
 
 
+def steady_rate(times: list[list[float]]) -> float | None:
+    """Items/s after start-up: the sum over workers of each one's rate from its first to its
+    last finished item (its first item carries process start-up and model loading). Per
+    worker, because workers start and finish at different moments: one window over all
+    completions counts items whose work was done before it began. None when a worker
+    finished fewer than 2 items."""
+    if not times or any(len(t) < 2 or t[-1] <= t[0] for t in times):
+        return None
+    return sum((len(t) - 1) / (t[-1] - t[0]) for t in times)
+
+
 def run_job(job: Job, backend: Backend, resume: bool = False) -> tuple[Records, dict]:
     """Run every pending item, then return all records (item order) and run statistics."""
     todo = pending_items(job, resume)
     t0 = time.time()
     show, close = _progress(job.n_items, job.n_items - len(todo), job.name, job.unit)
-    done_at: list[float] = []
+    done_at: dict[int, list[float]] = {}  # worker -> completion times
 
-    def tick() -> None:
-        done_at.append(time.time())
+    def tick(worker: int) -> None:
+        done_at.setdefault(worker, []).append(time.time())
         show()
 
     try:
@@ -214,9 +226,7 @@ def run_job(job: Job, backend: Backend, resume: bool = False) -> tuple[Records, 
     wall = time.time() - t0
     stats = {"items": job.n_items, "items_run": len(todo), "resumed": job.n_items - len(todo),
              "wall_s": round(wall, 3), "items_per_s": round(len(todo) / wall, 3) if wall else None}
-    w = max(1, int(getattr(backend, "workers", 1)))
-    if len(done_at) > w and done_at[-1] > done_at[w - 1]:
-        # after each worker's first item: excludes process start-up and model loading
-        stats["steady_items_per_s"] = round((len(done_at) - w) / (done_at[-1] - done_at[w - 1]),
-                                            3)
+    steady = steady_rate(list(done_at.values()))
+    if steady is not None:
+        stats["steady_items_per_s"] = round(steady, 3)
     return Records(Path(job.out), job.n_items), stats
