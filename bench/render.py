@@ -6,13 +6,21 @@ resident memory over a long run.
         [--renderer auto|egl|tiny] [--lights 1]
 
 End-to-end includes physics, labels, amodal masks, PNG encoding and writing. The bare rate
-renders the same scene's views (same bodies, environment, lights) with nothing else.
+renders the same scene's views (same bodies, environment, lights) with nothing else; it is
+measured just before and just after each 1-worker run and the two are averaged, because this
+machine's speed drifts.
+
+"cores" is the CPU time the 1-worker run used per second of wall time (all its threads:
+llvmpipe rasterizes on every core). N workers cannot beat N-worker rate = CPUs / (CPU
+seconds per image), so "ceiling" = CPUs / cores is the most that 2 workers can gain over 1
+on this machine, however well they scale.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import resource
 import shutil
 import tempfile
 import time
@@ -59,6 +67,12 @@ def bare_rate(cfg: RenderConfig, frames: int) -> float:
     return rate
 
 
+def cpu_s() -> float:
+    """CPU seconds of this process, all threads."""
+    r = resource.getrusage(resource.RUSAGE_SELF)
+    return r.ru_utime + r.ru_stime
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--scenes", type=int, default=6)
@@ -83,19 +97,25 @@ def main() -> None:
                                    scenes=args.scenes)
                 rows = []
                 for _ in range(args.rounds):
-                    bare = bare_rate(cfg, 3 * args.views)
-                    rates = []
+                    before = bare_rate(cfg, 3 * args.views)
+                    rates, cores = [], 0.0
                     for workers in (1, 2):
                         out = tmp / f"{preset}{w}-{workers}"
+                        c, t = cpu_s(), time.perf_counter()
                         man = run_render(cfg, out, seed=0, workers=workers)
+                        if workers == 1:
+                            cores = (cpu_s() - c) / (time.perf_counter() - t)
+                            bare = (before + bare_rate(cfg, 3 * args.views)) / 2
                         rates.append(man["run"]["steady_items_per_s"] * args.views)
                         shutil.rmtree(out)
-                    rows.append((bare, rates[0], rates[1], rates[0] / bare, rates[1] / rates[0]))
-                b, r1, r2, share, scale = np.median(np.array(rows), axis=0)
+                    rows.append((bare, rates[0], rates[1], rates[0] / bare, rates[1] / rates[0],
+                                 cores))
+                b, r1, r2, share, scale, cores = np.median(np.array(rows), axis=0)
                 spread = ", ".join(f"{r[3]:.2f}" for r in rows)
+                ncpu = os.cpu_count() or 1
                 print(f"{w}x{h} {preset}: bare {b:5.1f}/s | 1 worker {r1:5.1f}/s "
-                      f"({share:.2f} of bare; rounds {spread}) | 2 workers {r2:5.1f}/s "
-                      f"({scale:.2f}x)")
+                      f"({share:.2f} of bare; rounds {spread}; {cores:.2f} cores) | "
+                      f"2 workers {r2:5.1f}/s ({scale:.2f}x; ceiling {ncpu / cores:.2f}x)")
         if args.rss_images:
             scenes = max(1, args.rss_images // args.views)
             cfg = RenderConfig(**base, preset="mix", scenes=scenes)  # type: ignore[arg-type]
