@@ -9,18 +9,12 @@ End-to-end includes physics, labels, amodal masks, PNG encoding and writing. The
 renders the same scene's views (same bodies, environment, lights) with nothing else; it is
 measured just before and just after each 1-worker run and the two are averaged, because this
 machine's speed drifts.
-
-"cores" is the CPU time the 1-worker run used per second of wall time (all its threads:
-llvmpipe rasterizes on every core). N workers cannot beat N-worker rate = CPUs / (CPU
-seconds per image), so "ceiling" = CPUs / cores is the most that 2 workers can gain over 1
-on this machine, however well they scale.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
-import resource
 import shutil
 import tempfile
 import time
@@ -67,15 +61,9 @@ def bare_rate(cfg: RenderConfig, frames: int) -> float:
     return rate
 
 
-def cpu_s() -> float:
-    """CPU seconds of this process, all threads."""
-    r = resource.getrusage(resource.RUSAGE_SELF)
-    return r.ru_utime + r.ru_stime
-
-
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--scenes", type=int, default=6)
+    ap.add_argument("--scenes", type=int, default=8)
     ap.add_argument("--views", type=int, default=5)
     ap.add_argument("--rounds", type=int, default=3,
                     help="bare, 1-worker and 2-worker runs alternate this many times; "
@@ -98,24 +86,25 @@ def main() -> None:
                 rows = []
                 for _ in range(args.rounds):
                     before = bare_rate(cfg, 3 * args.views)
-                    rates, cores = [], 0.0
+                    rates = []
                     for workers in (1, 2):
                         out = tmp / f"{preset}{w}-{workers}"
-                        c, t = cpu_s(), time.perf_counter()
                         man = run_render(cfg, out, seed=0, workers=workers)
                         if workers == 1:
-                            cores = (cpu_s() - c) / (time.perf_counter() - t)
                             bare = (before + bare_rate(cfg, 3 * args.views)) / 2
-                        rates.append(man["run"]["steady_items_per_s"] * args.views)
+                        steady = man["run"].get("steady_items_per_s")
+                        if steady is None:
+                            raise SystemExit(f"{workers} workers: too few scenes for a rate "
+                                             "after start-up; raise --scenes")
+                        rates.append(steady * args.views)
                         shutil.rmtree(out)
-                    rows.append((bare, rates[0], rates[1], rates[0] / bare, rates[1] / rates[0],
-                                 cores))
-                b, r1, r2, share, scale, cores = np.median(np.array(rows), axis=0)
+                    rows.append((bare, rates[0], rates[1], rates[0] / bare, rates[1] / rates[0]))
+                b, r1, r2, share, scale = np.median(np.array(rows), axis=0)
                 spread = ", ".join(f"{r[3]:.2f}" for r in rows)
-                ncpu = os.cpu_count() or 1
+                scales = ", ".join(f"{r[4]:.2f}" for r in rows)
                 print(f"{w}x{h} {preset}: bare {b:5.1f}/s | 1 worker {r1:5.1f}/s "
-                      f"({share:.2f} of bare; rounds {spread}; {cores:.2f} cores) | "
-                      f"2 workers {r2:5.1f}/s ({scale:.2f}x; ceiling {ncpu / cores:.2f}x)")
+                      f"({share:.2f} of bare; rounds {spread}) | 2 workers {r2:5.1f}/s "
+                      f"({scale:.2f}x; rounds {scales})")
         if args.rss_images:
             scenes = max(1, args.rss_images // args.views)
             cfg = RenderConfig(**base, preset="mix", scenes=scenes)  # type: ignore[arg-type]

@@ -98,11 +98,11 @@ def test_resume_after_sigkill_gives_the_same_files(tmp_path):
                                          "--renderer", "tiny"], out)
 
 
-def test_steady_rate_sums_each_workers_rate():
-    # worker A starts early and does 3 items at 1/s; B starts 5 s later, 3 items at 0.5/s.
-    # One window over all completions (from the 2nd to the last) would give 4 / 8 s.
-    a, b = [1.0, 2.0, 3.0], [6.0, 8.0, 10.0]
-    assert steady_rate([a, b]) == pytest.approx(1.0 + 0.5)
-    assert steady_rate([[0.0, 4.0]]) == pytest.approx(0.25)
-    assert steady_rate([a, [7.0]]) is None  # a worker with one item: no rate after start-up
+def test_steady_rate_counts_only_while_every_worker_is_busy():
+    # A starts at once and finishes an item every 1 s; B loads for 5 s, then every 2 s;
+    # A runs out of items at 9 s. Both busy from 6 s (B's first) to 9 s: A's 7, 8, 9
+    a, b = [1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0], [6.0, 8.0, 10.0, 12.0]
+    assert steady_rate([a, b]) == pytest.approx((3 + 1) / 3)  # 1/s + 0.5/s, sampled
+    assert steady_rate([[0.0, 4.0, 6.0]]) == pytest.approx(2 / 6)
+    assert steady_rate([a, [9.5]]) is None  # B finished its first after A's last
     assert steady_rate([]) is None

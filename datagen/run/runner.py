@@ -198,14 +198,16 @@ def _progress(total: int, done0: int, name: str, unit: str = "items"):
 
 
 def steady_rate(times: list[list[float]]) -> float | None:
-    """Items/s after start-up: the sum over workers of each one's rate from its first to its
-    last finished item (its first item carries process start-up and model loading). Per
-    worker, because workers start and finish at different moments: one window over all
-    completions counts items whose work was done before it began. None when a worker
-    finished fewer than 2 items."""
-    if not times or any(len(t) < 2 or t[-1] <= t[0] for t in times):
+    """Items/s while every worker is busy past its start-up: completions after the last
+    worker's first item (which carries process start-up and model loading) and up to the
+    first worker's last item (after that, workers run out of items one by one and the
+    rest have the machine to themselves), over that window. `times`: each worker's
+    completion times. None when the window holds no completion."""
+    if not times or any(not t for t in times):
         return None
-    return sum((len(t) - 1) / (t[-1] - t[0]) for t in times)
+    t0, t1 = max(t[0] for t in times), min(t[-1] for t in times)
+    n = sum(t0 < x <= t1 for t in times for x in t)
+    return n / (t1 - t0) if n and t1 > t0 else None
 
 
 def run_job(job: Job, backend: Backend, resume: bool = False) -> tuple[Records, dict]:
