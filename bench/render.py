@@ -8,17 +8,24 @@ resident memory over a long run.
 End-to-end includes physics, labels, amodal masks, PNG encoding and writing. The bare rate
 renders the same scene's views (same bodies, environment, lights) with nothing else; it is
 measured just before and just after each 1-worker run and the two are averaged, because this
-machine's speed drifts.
+machine's speed drifts. "2 bare processes" renders in two processes side by side: the most
+that 2 workers could gain over the bare rate if labelling and writing were free. With P that
+gain, R the bare time per image and s the 1-worker share of bare: side by side a render
+takes 2R/P of the machine's 2 cores, and the rest of a view R(1 - s)/s of one core; even if
+that rest scaled perfectly, 2 workers stay below 2 / (2 s / P + 1 - s) times 1 worker
+(printed as the bound).
 """
 
 from __future__ import annotations
 
 import argparse
+import multiprocessing as mp
 import os
 import shutil
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from _rss import RssSampler
@@ -34,8 +41,9 @@ from datagen.scene.job import (
 )
 
 
-def bare_rate(cfg: RenderConfig, frames: int) -> float:
-    """getCameraImage of one scene's views (built with the job's own code)."""
+def bare_rate(cfg: RenderConfig, frames: int, ready: Any = None) -> float:
+    """getCameraImage of one scene's views (built with the job's own code). `ready`: a
+    barrier to wait at before timing (processes measured side by side)."""
     ctx = setup({"render": cfg.model_dump(mode="json")}, Path(tempfile.mkdtemp()))
     rng = np.random.default_rng(0)
     pr = cfg.preset == "pr"
@@ -51,6 +59,8 @@ def bare_rate(cfg: RenderConfig, frames: int) -> float:
     views = [inv_T(sample_camera(cfg, target, rng)[0]) for _ in range(8)]
     lights = [scene_light(rng, True)] if pr else _dr_lights(rng, cfg.dr_lights)
     ctx.renderer._raw_render(cam, views[0], lights[0])  # the first image is drawn twice
+    if ready is not None:
+        ready.wait()
     t = time.perf_counter()
     for i in range(frames):
         for light in lights:
@@ -59,6 +69,26 @@ def bare_rate(cfg: RenderConfig, frames: int) -> float:
     ctx.renderer.close()
     ctx.physics.close()
     return rate
+
+
+def _bare_in_process(cfg_json: dict, frames: int, ready: Any, results: Any) -> None:
+    results.put(bare_rate(RenderConfig.model_validate(cfg_json), frames, ready))
+
+
+def bare_pair(cfg: RenderConfig, frames: int) -> float:
+    """Bare images/s of two processes rendering side by side (summed): the most that two
+    workers can reach on this machine, with nothing but the render to do."""
+    ctx = mp.get_context("spawn")
+    ready, results = ctx.Barrier(2), ctx.Queue()
+    procs = [ctx.Process(target=_bare_in_process,
+                         args=(cfg.model_dump(mode="json"), frames, ready, results))
+             for _ in range(2)]
+    for pr in procs:
+        pr.start()
+    rates = [results.get() for _ in procs]
+    for pr in procs:
+        pr.join()
+    return sum(rates)
 
 
 def main() -> None:
@@ -98,13 +128,16 @@ def main() -> None:
                                              "after start-up; raise --scenes")
                         rates.append(steady * args.views)
                         shutil.rmtree(out)
-                    rows.append((bare, rates[0], rates[1], rates[0] / bare, rates[1] / rates[0]))
-                b, r1, r2, share, scale = np.median(np.array(rows), axis=0)
+                    pair = bare_pair(cfg, 3 * args.views)
+                    rows.append((bare, rates[0], rates[1], rates[0] / bare, rates[1] / rates[0],
+                                 pair / bare))
+                b, r1, r2, share, scale, pair = np.median(np.array(rows), axis=0)
                 spread = ", ".join(f"{r[3]:.2f}" for r in rows)
                 scales = ", ".join(f"{r[4]:.2f}" for r in rows)
                 print(f"{w}x{h} {preset}: bare {b:5.1f}/s | 1 worker {r1:5.1f}/s "
                       f"({share:.2f} of bare; rounds {spread}) | 2 workers {r2:5.1f}/s "
-                      f"({scale:.2f}x; rounds {scales})")
+                      f"({scale:.2f}x; rounds {scales}) | 2 bare processes {pair:.2f}x bare, "
+                      f"so 2 workers <= {2 / (2 * share / pair + 1 - share):.2f}x")
         if args.rss_images:
             scenes = max(1, args.rss_images // args.views)
             cfg = RenderConfig(**base, preset="mix", scenes=scenes)  # type: ignore[arg-type]

@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import io
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -15,7 +16,7 @@ from pycocotools.coco import COCO
 from datagen.demo import DemoConfig, run_demo
 from datagen.io.masks import decode_segmentation
 from datagen.io.validate import validate
-from datagen.run.runner import steady_rate
+from datagen.run.runner import share_cores, steady_rate
 
 SMALL = dict(images=4, width=160, height=120, intrinsics=(160.0, 160.0, 79.5, 59.5))
 
@@ -106,3 +107,13 @@ def test_steady_rate_counts_only_while_every_worker_is_busy():
     assert steady_rate([[0.0, 4.0, 6.0]]) == pytest.approx(2 / 6)
     assert steady_rate([a, [9.5]]) is None  # B finished its first after A's last
     assert steady_rate([]) is None
+
+
+def test_share_cores_splits_llvmpipe_threads_and_keeps_a_user_setting(monkeypatch):
+    monkeypatch.delenv("LP_NUM_THREADS", raising=False)
+    monkeypatch.setattr("os.cpu_count", lambda: 8)
+    share_cores(3)
+    assert os.environ["LP_NUM_THREADS"] == "2"
+    monkeypatch.setenv("LP_NUM_THREADS", "5")
+    share_cores(16)
+    assert os.environ["LP_NUM_THREADS"] == "5"

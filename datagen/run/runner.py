@@ -70,9 +70,19 @@ _CTX: Any = None
 _JOB: Job | None = None
 
 
-def _init_worker(job: Job) -> None:
+def share_cores(workers: int) -> None:
+    """Give each of `workers` processes its share of the cores for the threads a library
+    starts on its own: Mesa llvmpipe (the EGL renderer without a GPU) starts one rasterizer
+    thread per core in every process, and N workers x N threads on N cores lose ~10 % of
+    the throughput to switching. A value the user set is kept. Call before the library
+    starts (before the renderer is created); the images do not depend on it."""
+    os.environ.setdefault("LP_NUM_THREADS", str(max(1, (os.cpu_count() or 1) // workers)))
+
+
+def _init_worker(job: Job, workers: int) -> None:
     global _CTX, _JOB
     logging.basicConfig(level=logging.WARNING)
+    share_cores(workers)
     _JOB = job
     _CTX = job.setup(job.config, job.out)
 
@@ -118,7 +128,7 @@ class LocalBackend:
         import multiprocessing as mp
 
         pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=mp.get_context("spawn"),
-                                   initializer=_init_worker, initargs=(job,))
+                                   initializer=_init_worker, initargs=(job, self.workers))
         try:
             pending = {pool.submit(_do_item, i) for i in indices}
             while pending:
