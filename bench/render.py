@@ -31,6 +31,7 @@ import numpy as np
 from _rss import RssSampler
 
 from datagen.geometry.se3 import inv_T
+from datagen.run.runner import share_cores
 from datagen.scene.config import RenderConfig
 from datagen.scene.job import (
     _dr_lights,
@@ -72,6 +73,7 @@ def bare_rate(cfg: RenderConfig, frames: int, ready: Any = None) -> float:
 
 
 def _bare_in_process(cfg_json: dict, frames: int, ready: Any, results: Any) -> None:
+    share_cores(2)  # as a pool worker of a 2-worker run
     results.put(bare_rate(RenderConfig.model_validate(cfg_json), frames, ready))
 
 
