@@ -73,9 +73,10 @@ _JOB: Job | None = None
 def share_cores(workers: int) -> None:
     """Give each of `workers` processes its share of the cores for the threads a library
     starts on its own: Mesa llvmpipe (the EGL renderer without a GPU) starts one rasterizer
-    thread per core in every process, and N workers x N threads on N cores lose ~10 % of
-    the throughput to switching. A value the user set is kept. Call before the library
-    starts (before the renderer is created); the images do not depend on it."""
+    thread per core in every process, and N workers x N threads on N cores lose throughput
+    to switching (2 workers on 2 cores: median 17 % in paired runs). A value the user set
+    is kept. Call before the library starts (before the renderer is created); the images
+    do not depend on it."""
     os.environ.setdefault("LP_NUM_THREADS", str(max(1, (os.cpu_count() or 1) // workers)))
 
 
