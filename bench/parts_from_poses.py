@@ -25,11 +25,11 @@ import numpy as np
 from _rss import RssSampler
 
 from datagen.geometry.camera import Camera
-from datagen.poses.job import PfpConfig, prepare, run_parts_from_poses
+from datagen.jobs.parts_from_poses import PfpConfig, prepare, run_parts_from_poses
+from datagen.jobs.sample_dataset import make_sample
 from datagen.poses.specmap import load_dataset_model
 from datagen.render.lighting import Light
 from datagen.render.pybullet_backend import Renderer
-from datagen.sample_data import make_sample
 
 REPO = Path(__file__).resolve().parent.parent
 YCB = REPO.parent / "shared" / "data" / "ycb_meshes"

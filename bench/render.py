@@ -31,21 +31,18 @@ import numpy as np
 from _rss import RssSampler
 
 from datagen.geometry.se3 import inv_T
+from datagen.jobs.render import run_render, setup
 from datagen.run.runner import share_cores
+from datagen.scene.cameras import sample_camera
 from datagen.scene.config import RenderConfig
-from datagen.scene.job import (
-    _dr_lights,
-    run_render,
-    sample_camera,
-    scene_light,
-    setup,
-)
+from datagen.scene.lights import dr_lights, scene_light
 
 
 def bare_rate(cfg: RenderConfig, frames: int, ready: Any = None) -> float:
     """getCameraImage of one scene's views (built with the job's own code). `ready`: a
     barrier to wait at before timing (processes measured side by side)."""
-    ctx = setup({"render": cfg.model_dump(mode="json")}, Path(tempfile.mkdtemp()))
+    ctx = setup({"render": cfg.model_dump(mode="json"), "mask_format": "rle"},
+                Path(tempfile.mkdtemp()))
     rng = np.random.default_rng(0)
     pr = cfg.preset == "pr"
     models = [ctx.models[cfg.objects[k % len(cfg.objects)]] for k in range(5)]
@@ -57,8 +54,8 @@ def bare_rate(cfg: RenderConfig, frames: int, ready: Any = None) -> float:
         ctx.renderer.set_pose(u, T)
     cam = cfg.camera_intrinsics()
     target = np.mean([T[:3, 3] for T in drop.poses[:5]], axis=0)
-    views = [inv_T(sample_camera(cfg, target, rng)[0]) for _ in range(8)]
-    lights = [scene_light(rng, True)] if pr else _dr_lights(rng, cfg.dr_lights)
+    views = [inv_T(sample_camera(cfg.camera, target, rng)[0]) for _ in range(8)]
+    lights = [scene_light(rng, True)] if pr else dr_lights(rng, cfg.dr_lights)
     ctx.renderer._raw_render(cam, views[0], lights[0])  # the first image is drawn twice
     if ready is not None:
         ready.wait()

@@ -23,8 +23,9 @@ import cv2
 import numpy as np
 from _rss import RssSampler
 
-from datagen.io.masks import encode_rle, encode_rle_box
-from datagen.transmixup.job import MixConfig, affine, paste_one, run_transmixup, setup
+from datagen.jobs.transmixup import run_transmixup, setup
+from datagen.masks import encode_rle
+from datagen.transmixup.mix import MixConfig, affine, paste_one
 
 
 def make_set(root: Path, w: int, h: int) -> Path:
@@ -58,22 +59,23 @@ def bare_rate(cfg: MixConfig, n: int) -> float:
     image's own and the pasted ones, each from its box), JPEG-encode."""
     ctx = setup({"mix": cfg.model_dump(mode="json"), "seed": 0}, Path(tempfile.mkdtemp()))
     base = ctx.images[ctx.shots[0]]
-    crops = ctx.base_crops[ctx.shots[0]]
+    base_masks = [i.mask for i in ctx.src.images[ctx.shots[0]].instances]
     h, w = base.shape[:2]
     rng = np.random.default_rng(0)
     t = time.perf_counter()
     for _ in range(n):
         img = base.copy()
-        masks = [(c, b) for c, b in crops]
+        masks = list(base_masks)
         for _k in range(5):
             p = ctx.sources[int(rng.integers(len(ctx.sources)))]
+            assert p.rgb is not None
             A, cw, ch = affine(rng, cfg, p.rgb.shape[1], p.rgb.shape[0])
             x0, y0 = int(rng.uniform(0, w - cw)), int(rng.uniform(0, h - ch))
             res = paste_one(img, p, A, cw, ch, x0, y0, 0.6)
             if res is not None:
                 masks.append(res)
-        for m, (bx0, by0, _, _) in masks:
-            encode_rle_box(m, bx0, by0, h, w)
+        for m in masks:
+            m.rle()
         cv2.imencode(".jpg", img, [cv2.IMWRITE_JPEG_QUALITY, 95])
     return n / (time.perf_counter() - t)
 

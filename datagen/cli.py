@@ -1,12 +1,18 @@
-"""Command-line interface. Each command: parse -> config -> one library call."""
+"""Command-line interface. Each command: parse -> config -> one call into datagen.jobs.
+
+Every command is registered through `command()`, which maps the domain errors (`InputError`,
+a pydantic `ValidationError`) to one line on stderr and exit code 2.
+"""
 
 from __future__ import annotations
 
+import functools
 import logging
 import shlex
 import sys
+from collections.abc import Callable
 from pathlib import Path
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
 import typer
 from rich.console import Console
@@ -22,6 +28,30 @@ specs_app = typer.Typer(no_args_is_help=True, help="Check and preview part specs
 app.add_typer(specs_app, name="specs", help="Check and preview part specs.")
 err = Console(stderr=True)
 MaskFormat = Literal["rle", "polygon"]
+Renderer = Literal["auto", "egl", "tiny"]
+#: options that change how a run executes, not what it produces (left out of the recorded
+#: command line, so the output does not depend on them); the value-taking ones first
+EXECUTION_OPTIONS = ("--workers", "-j", "--backend", "--ray-address")
+EXECUTION_FLAGS = ("--resume",)
+
+
+def command(group: typer.Typer = app, name: str | None = None) -> Callable:
+    """Register `f` as a command of `group`, with the one error handler of the CLI."""
+    def register(f: Callable) -> Callable:
+        @functools.wraps(f)
+        def run(*args: Any, **kwargs: Any) -> Any:
+            from pydantic import ValidationError
+
+            try:
+                return f(*args, **kwargs)
+            except ValidationError as e:
+                raise _fail(InputError(validation_line(e))) from None
+            except InputError as e:
+                raise _fail(e) from None
+
+        return group.command(name)(run)
+
+    return register
 
 
 def _fail(e: InputError) -> typer.Exit:
@@ -29,25 +59,21 @@ def _fail(e: InputError) -> typer.Exit:
     return typer.Exit(2)
 
 
-def _command_line() -> str:
-    return shlex.join(["datagen", *sys.argv[1:]])
-
-
-def _canonical(cmd: str) -> str:
-    """Command line without execution-only options, so it does not vary with --workers."""
-    parts = shlex.split(cmd)
+def recorded_command() -> str:
+    """The command line as the outputs record it: without execution-only options, so it
+    does not vary with --workers, --backend or --resume."""
     out, skip = [], False
-    for p in parts:
+    for p in sys.argv[1:]:
         if skip:
             skip = False
             continue
-        if p in ("--workers", "-j"):
+        if p in EXECUTION_OPTIONS:
             skip = True
             continue
-        if p.startswith("--workers=") or p == "--resume":
+        if p.split("=", 1)[0] in EXECUTION_OPTIONS or p in EXECUTION_FLAGS:
             continue
         out.append(p)
-    return shlex.join(out)
+    return shlex.join(["datagen", *out])
 
 
 def _version(value: bool) -> None:
@@ -66,44 +92,78 @@ def main(
                         handlers=[RichHandler(console=err, show_time=False, show_path=False)])
 
 
-@specs_app.command("check")
+# -- options shared by the dataset commands ----------------------------------------------------
+Workers = Annotated[int, typer.Option("--workers", "-j", help="Worker processes (local) or "
+                                      "CPUs of a local Ray.", min=1)]
+Resume = Annotated[bool, typer.Option(help="Continue a killed run in --out (any backend).")]
+BackendOpt = Annotated[Literal["local", "ray"], typer.Option(
+    "--backend", help="Where items run: local processes, or Ray (docs/scaling.md).")]
+RayAddress = Annotated[str, typer.Option("--ray-address", help="Ray cluster to join (e.g. "
+                                         "auto, ray://head:10001); default: a local Ray.")]
+Models = Annotated[list[Path] | None, typer.Option("--models", help="Extra folder to find "
+                                                   "meshes in (repeatable).")]
+
+
+def _backend(name: str, workers: int, address: str):  # noqa: ANN202 - run.Backend
+    from datagen.run.runner import make_backend
+
+    return make_backend(name, workers, address or None)
+
+
+def _list(text: str) -> list[str]:
+    return [t for t in text.split(",") if t]
+
+
+def _resolution(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise InputError(f"--resolution {text!r}: expected WxH, e.g. 640x480") from None
+    if w <= 0 or h <= 0:
+        raise InputError(f"--resolution {text!r}: width and height must be positive")
+    return w, h
+
+
+def _numbers(text: str, name: str, n: int, example: str) -> tuple[float, ...]:
+    try:
+        vals = tuple(float(v) for v in text.replace(",", " ").split())
+    except ValueError:
+        vals = ()
+    if len(vals) != n:
+        raise InputError(f"{name} {text!r}: expected {example}")
+    return vals
+
+
+# -- specs ---------------------------------------------------------------------------------------
+@command(specs_app, "check")
 def specs_check(
     directory: Annotated[Path | None, typer.Argument(help="Folder of specs (default: shipped "
                                                           "part_specs/).")] = None,
-    models: Annotated[list[Path] | None, typer.Option("--models", help="Extra folder to find "
-                                                      "meshes in (repeatable).")] = None,
+    models: Models = None,
 ) -> None:
     """Validate every part spec; split the meshes that can be found into parts."""
-    from datagen.specs.check import check_specs
+    from datagen.jobs.specs import check_specs
 
-    try:
-        ok = check_specs(directory, models or [], Console())
-    except InputError as e:
-        raise _fail(e) from None
-    raise typer.Exit(0 if ok else 2)
+    raise typer.Exit(0 if check_specs(directory, models or [], Console()) else 2)
 
 
-@specs_app.command("preview")
+@command(specs_app, "preview")
 def specs_preview(
     spec: Annotated[Path, typer.Argument(help="A part spec YAML file.")],
     out: Annotated[Path, typer.Option("--out", help="PNG file to write.")],
-    models: Annotated[list[Path] | None, typer.Option("--models", help="Extra folder to find "
-                                                      "meshes in (repeatable).")] = None,
+    models: Models = None,
     size: Annotated[int, typer.Option(help="Pixels per view.", min=64)] = 400,
 ) -> None:
     """Render a spec's mesh from 4 views, coloured by part, with the part frames drawn."""
+    from datagen.jobs.specs import write_preview
     from datagen.specs.load import load_object
-    from datagen.specs.preview import write_preview
 
-    try:
-        model = load_object(spec, models or [])
-    except InputError as e:
-        raise _fail(e) from None
-    write_preview(model, out, size)
+    write_preview(load_object(spec, models or []), out, size)
     err.print(f"wrote {out}")
 
 
-@app.command()
+# -- dataset commands ---------------------------------------------------------------------------
+@command()
 def demo(
     out: Annotated[Path, typer.Option("--out", help="Output dataset folder.")] = Path(
         "outputs/demo"),
@@ -111,112 +171,91 @@ def demo(
     objects: Annotated[str, typer.Option(help="Comma-separated spec names.")] =
         "mallet,spatula,wooden_spoon,screwdriver,garden_shovel",
     resolution: Annotated[str, typer.Option(help="WxH in pixels.")] = "640x480",
+    formats: Annotated[str, typer.Option(help="coco,bop (writers by name).")] = "coco,bop",
     seed: Annotated[int, typer.Option(help="Dataset seed.")] = 0,
-    workers: Annotated[int, typer.Option("--workers", "-j", help="Worker processes.",
-                                         min=1)] = 1,
-    resume: Annotated[bool, typer.Option(help="Continue a killed run in --out.")] = False,
+    workers: Workers = 1,
+    resume: Resume = False,
+    backend: BackendOpt = "local",
+    ray_address: RayAddress = "",
     mask_format: Annotated[MaskFormat, typer.Option(help="COCO segmentation format.")] = "rle",
-    renderer: Annotated[Literal["auto", "egl", "tiny"], typer.Option(
-        help="pybullet renderer.")] = "auto",
+    renderer: Annotated[Renderer, typer.Option(help="pybullet renderer.")] = "auto",
 ) -> None:
     """Render a small labelled dataset of the shipped objects at random poses (no physics)."""
-    from pydantic import ValidationError
+    from datagen.jobs.demo import DemoConfig, run_demo
 
-    from datagen.demo import DemoConfig, run_demo
-
-    try:
-        w, h = _resolution(resolution)
-        cfg = DemoConfig(images=images, objects=[o for o in objects.split(",") if o],
-                         width=w, height=h, renderer=renderer,
-                         intrinsics=(615.0 * w / 640, 615.0 * w / 640, (w - 1) / 2, (h - 1) / 2))
-        manifest = run_demo(cfg, out, seed, workers, resume, mask_format,
-                            _canonical(_command_line()))
-    except ValidationError as e:
-        raise _fail(InputError(validation_line(e))) from None
-    except InputError as e:
-        raise _fail(e) from None
+    w, h = _resolution(resolution)
+    cfg = DemoConfig(images=images, objects=_list(objects), width=w, height=h,
+                     renderer=renderer, formats=_list(formats))  # type: ignore[arg-type]
+    manifest = run_demo(cfg, out, seed, resume=resume, mask_format=mask_format,
+                        command=recorded_command(),
+                        backend=_backend(backend, workers, ray_address))
     c = manifest["counts"]
     err.print(f"wrote {out}: {c['images']} images, {c['visible_instances']} visible instances, "
               f"{sum(c['parts'].values())} part masks ({manifest['run']['items_per_s']} images/s)")
 
 
-@app.command()
+@command()
 def render(
     config: Annotated[Path | None, typer.Option("--config", help="Scene config YAML (every "
                                                 "key of docs/usage.md#render).")] = None,
-    preset: Annotated[Literal["pr", "dr", "mix"] | None, typer.Option(
-        help="pr: textured room; dr: domain-randomized; mix: alternate (default).")] = None,
+    preset: Annotated[Literal["pr", "dr", "mix", "pair"] | None, typer.Option(
+        help="pr: textured room; dr: domain-randomized; mix: alternate (default); pair: "
+             "every scene and camera as PR and DR with identical labels.")] = None,
     objects: Annotated[str | None, typer.Option(help="Comma-separated spec names, or all.")] =
         None,
     scenes: Annotated[int | None, typer.Option(help="Scenes (physics drops).", min=1)] = None,
     views: Annotated[int | None, typer.Option(help="Camera views per scene.", min=1)] = None,
     resolution: Annotated[str | None, typer.Option(help="WxH in pixels.")] = None,
     intrinsics: Annotated[str | None, typer.Option(help="fx,fy,cx,cy in pixels.")] = None,
-    camera: Annotated[Literal["zed", "xtion", "realsense"] | None, typer.Option(
+    camera: Annotated[Literal["zed", "xtion", "realsense", "ycbv"] | None, typer.Option(
         help="Camera preset (intrinsics scaled to --resolution).")] = None,
     backgrounds: Annotated[Path | None, typer.Option(help="Folder of photos for DR "
                                                      "backgrounds.")] = None,
     depth_noise: Annotated[Literal["none", "kinect", "stereo"] | None, typer.Option(
         help="Depth sensor model for the depth images.")] = None,
-    formats: Annotated[str | None, typer.Option(help="coco,bop[,usd].")] = None,
+    formats: Annotated[str | None, typer.Option(help="Writers by name: coco,bop[,usd].")] =
+        None,
     seed: Annotated[int, typer.Option(help="Dataset seed.")] = 0,
     out: Annotated[Path, typer.Option("--out", help="Output folder.")] = Path("outputs/render"),
-    workers: Annotated[int, typer.Option("--workers", "-j", help="Worker processes.",
-                                         min=1)] = 1,
-    resume: Annotated[bool, typer.Option(help="Continue a killed run in --out.")] = False,
+    workers: Workers = 1,
+    resume: Resume = False,
+    backend: BackendOpt = "local",
+    ray_address: RayAddress = "",
     mask_format: Annotated[MaskFormat, typer.Option(help="COCO segmentation format.")] = "rle",
-    renderer: Annotated[Literal["auto", "egl", "tiny"] | None, typer.Option(
-        help="pybullet renderer.")] = None,
+    renderer: Annotated[Renderer | None, typer.Option(help="pybullet renderer.")] = None,
 ) -> None:
     """Synthetic scenes: objects dropped with physics, PR or DR style, many camera views."""
+    from datagen.jobs.render import run_render
     from datagen.scene.config import load_config
-    from datagen.scene.job import run_render
 
-    try:
-        over: dict = {"preset": preset, "scenes": scenes, "views": views,
-                      "camera_model": camera, "depth_noise": depth_noise,
-                      "renderer": renderer,
-                      "backgrounds": str(backgrounds) if backgrounds else None}
-        if objects is not None:
-            if objects == "all":
-                from datagen.paths import specs_dir
-                from datagen.specs.load import find_specs
+    over: dict = {"preset": preset, "scenes": scenes, "views": views, "camera_model": camera,
+                  "depth_noise": depth_noise, "renderer": renderer,
+                  "backgrounds": str(backgrounds) if backgrounds else None}
+    if objects is not None:
+        if objects == "all":
+            from datagen.paths import specs_dir
+            from datagen.specs.load import find_specs
 
-                over["objects"] = [p.stem for p in find_specs(specs_dir())]
-            else:
-                over["objects"] = [o for o in objects.split(",") if o]
-        if resolution is not None:
-            over["width"], over["height"] = _resolution(resolution)
-        if intrinsics is not None:
-            try:
-                vals = tuple(float(v) for v in intrinsics.split(","))
-            except ValueError:
-                vals = ()
-            if len(vals) != 4:
-                raise InputError(f"--intrinsics {intrinsics!r}: expected fx,fy,cx,cy")
-            over["intrinsics"] = vals
-        if formats is not None:
-            over["formats"] = [f for f in formats.split(",") if f]
-        cfg = load_config(config, over)
-        manifest = run_render(cfg, out, seed, workers, resume, mask_format,
-                              _canonical(_command_line()))
-    except InputError as e:
-        raise _fail(e) from None
+            over["objects"] = [p.stem for p in find_specs(specs_dir())]
+        else:
+            over["objects"] = _list(objects)
+    if resolution is not None:
+        over["width"], over["height"] = _resolution(resolution)
+    if intrinsics is not None:
+        over["intrinsics"] = _numbers(intrinsics, "--intrinsics", 4, "fx,fy,cx,cy")
+    if formats is not None:
+        over["formats"] = _list(formats)
+    cfg = load_config(config, over)
+    manifest = run_render(cfg, out, seed, resume=resume, mask_format=mask_format,
+                          command=recorded_command(),
+                          backend=_backend(backend, workers, ray_address))
     c = manifest["counts"]
     err.print(f"wrote {out}: {c['images']} images of {cfg.scenes} scenes, "
               f"{c['visible_instances']} visible instances, {sum(c['parts'].values())} part "
               f"masks ({manifest['run']['items_per_s']} scenes/s)")
 
 
-def _pair(text: str, name: str) -> tuple[float, float]:
-    try:
-        lo, hi = (float(v) for v in text.replace(",", " ").split())
-    except ValueError:
-        raise InputError(f"{name} {text!r}: expected two numbers, e.g. 0.5,0.75") from None
-    return lo, hi
-
-
-@app.command()
+@command()
 def transmixup(
     coco_json: Annotated[Path, typer.Argument(help="A COCO instance file (the annotated "
                                               "real images).")],
@@ -238,36 +277,34 @@ def transmixup(
     seed: Annotated[int, typer.Option(help="Random seed.")] = 0,
     out: Annotated[Path, typer.Option("--out", help="Output folder.")] = Path(
         "outputs/transmixup"),
-    workers: Annotated[int, typer.Option("--workers", "-j", help="Worker processes.",
-                                         min=1)] = 1,
-    resume: Annotated[bool, typer.Option(help="Continue a killed run in --out.")] = False,
+    workers: Workers = 1,
+    resume: Resume = False,
+    backend: BackendOpt = "local",
+    ray_address: RayAddress = "",
     image_format: Annotated[Literal["jpg", "png"], typer.Option(help="Output images.")] =
         "jpg",
 ) -> None:
     """Few-shot instance data by alpha-blended copy-paste (TrInSeg's TransMixup)."""
-    from pydantic import ValidationError
+    from datagen.jobs.transmixup import run_transmixup
+    from datagen.transmixup.mix import MixConfig
 
-    from datagen.transmixup.job import MixConfig, run_transmixup
-
-    try:
-        cfg = MixConfig(coco=str(coco_json.resolve()),
-                        images_root=str(images_root.resolve()) if images_root else "",
-                        shots=shots, num_images=num_images, max_pastes=max_pastes,
-                        alpha=_pair(alpha, "--alpha"), rotate_deg=rotate,
-                        scale=_pair(scale, "--scale"), shear_deg=shear, region=region,
-                        occlusion=occlusion, min_visible=min_visible, image_format=image_format)
-        man = run_transmixup(cfg, out, seed, workers, resume, _canonical(_command_line()))
-    except ValidationError as e:
-        raise _fail(InputError(validation_line(e))) from None
-    except InputError as e:
-        raise _fail(e) from None
+    cfg = MixConfig(coco=str(coco_json.resolve()),
+                    images_root=str(images_root.resolve()) if images_root else "",
+                    shots=shots, num_images=num_images, max_pastes=max_pastes,
+                    alpha=_numbers(alpha, "--alpha", 2, "two numbers, e.g. 0.5,0.75"),
+                    rotate_deg=rotate,
+                    scale=_numbers(scale, "--scale", 2, "two numbers, e.g. 0.6,1.0"),
+                    shear_deg=shear, region=region, occlusion=occlusion,
+                    min_visible=min_visible, image_format=image_format)
+    man = run_transmixup(cfg, out, seed, resume=resume, command=recorded_command(),
+                         backend=_backend(backend, workers, ray_address))
     c = man["counts"]
     err.print(f"wrote {out}: {c['images']} images, {c['annotations']} instances "
               f"({c['pasted']} pasted) from {len(man['shots'])} shots "
               f"({man['run']['items_per_s']} images/s)")
 
 
-@app.command()
+@command()
 def templates(
     coco_json: Annotated[Path, typer.Argument(help="A COCO instance file.")],
     out: Annotated[Path, typer.Option("--out", help="Output folder.")],
@@ -277,17 +314,14 @@ def templates(
     seed: Annotated[int, typer.Option(help="Random seed (shot choice).")] = 0,
 ) -> None:
     """Per-category templates: isolated instance patches (RGBA) and masks, centred."""
-    from datagen.transmixup.job import write_templates
+    from datagen.jobs.templates import write_templates
 
-    try:
-        man = write_templates(coco_json, out, shots, seed, images_root)
-    except InputError as e:
-        raise _fail(e) from None
+    man = write_templates(coco_json, out, shots, seed, images_root)
     err.print(f"wrote {out}: {len(man['templates'])} templates of "
               f"{len(man['categories'])} categories")
 
 
-@app.command("parts-from-poses")
+@command(name="parts-from-poses")
 def parts_from_poses(
     dataset: Annotated[Path, typer.Argument(help="A YCB-Video or BOP dataset folder.")],
     specs: Annotated[Path | None, typer.Option(help="Folder of part specs (default: shipped "
@@ -309,30 +343,28 @@ def parts_from_poses(
     ycbv_compat: Annotated[bool, typer.Option(help="Also write the YCB-Video extension files "
                                               "(-obj_part_label.png, -aff_label.png, "
                                               "-meta.mat).")] = False,
-    workers: Annotated[int, typer.Option("--workers", "-j", help="Worker processes.",
-                                         min=1)] = 1,
-    resume: Annotated[bool, typer.Option(help="Continue a killed run in --out.")] = False,
+    workers: Workers = 1,
+    resume: Resume = False,
+    backend: BackendOpt = "local",
+    ray_address: RayAddress = "",
     mask_format: Annotated[MaskFormat, typer.Option(help="COCO segmentation format.")] = "rle",
     skip_bad: Annotated[bool, typer.Option(help="Skip unusable frames (listed in "
                                            "dataset.json) instead of stopping.")] = False,
-    renderer: Annotated[Literal["auto", "egl", "tiny"], typer.Option(
-        help="pybullet renderer.")] = "auto",
+    renderer: Annotated[Renderer, typer.Option(help="pybullet renderer.")] = "auto",
 ) -> None:
     """Affordance masks and object-part 6-DoF poses from a dataset's object poses."""
+    from datagen.jobs.parts_from_poses import PfpConfig, run_parts_from_poses
     from datagen.paths import specs_dir
-    from datagen.poses.job import PfpConfig, run_parts_from_poses
 
     target = out or Path("outputs") / f"{dataset.resolve().name}-parts"
-    try:
-        cfg = PfpConfig(dataset=str(dataset.resolve()), layout=layout, split=split,
-                        specs=str((specs or specs_dir()).resolve()),
-                        id_map=str(id_map.resolve()) if id_map else "", frames=frames,
-                        depth_test_mm=None if no_depth_test else depth_test,
-                        ycbv_compat=ycbv_compat, renderer=renderer)
-        manifest = run_parts_from_poses(cfg, target, workers, resume, mask_format, skip_bad,
-                                        _canonical(_command_line()))
-    except InputError as e:
-        raise _fail(e) from None
+    cfg = PfpConfig(dataset=str(dataset.resolve()), layout=layout, split=split,
+                    specs=str((specs or specs_dir()).resolve()),
+                    id_map=str(id_map.resolve()) if id_map else "", frames=frames,
+                    depth_test_mm=None if no_depth_test else depth_test,
+                    ycbv_compat=ycbv_compat, renderer=renderer)
+    manifest = run_parts_from_poses(cfg, target, resume=resume, mask_format=mask_format,
+                                    skip_bad=skip_bad, command=recorded_command(),
+                                    backend=_backend(backend, workers, ray_address))
     sm, c = manifest["summary"], manifest["counts"]
     err.print(f"wrote {target}: {sm['frames_labelled']} frames labelled, "
               f"{sm['frames_skipped']} skipped, {c['visible_instances']} visible instances, "
@@ -340,7 +372,7 @@ def parts_from_poses(
               "frames/s)")
 
 
-@app.command("sample-dataset")
+@command(name="sample-dataset")
 def sample_dataset(
     out: Annotated[Path, typer.Argument(help="Folder to create.")],
     layout: Annotated[Literal["ycbv", "bop"], typer.Option(help="Dataset layout.")] = "ycbv",
@@ -350,43 +382,26 @@ def sample_dataset(
                                         min=1)] = 2,
     frames: Annotated[int, typer.Option(help="Frames per scene.", min=1)] = 3,
     specs: Annotated[Path | None, typer.Option(help="Folder of part specs.")] = None,
-    models: Annotated[list[Path] | None, typer.Option("--models", help="Extra folder to find "
-                                                      "meshes in (repeatable).")] = None,
+    models: Models = None,
     seed: Annotated[int, typer.Option(help="Random seed.")] = 0,
 ) -> None:
     """Write a small YCB-Video- or BOP-layout dataset with known poses and an unmodelled
     occluder, rendered from meshes (to try parts-from-poses without downloading data)."""
-    from datagen.sample_data import make_sample
+    from datagen.jobs.sample_dataset import make_sample
 
-    try:
-        make_sample(out, layout, [o for o in objects.split(",") if o], scenes, frames, seed,
-                    specs=specs, models_dirs=models or [])
-    except InputError as e:
-        raise _fail(e) from None
+    make_sample(out, layout, _list(objects), scenes, frames, seed, specs=specs,
+                models_dirs=models or [])
     err.print(f"wrote {out} ({layout} layout, {scenes * frames} frames)")
 
 
-def _resolution(text: str) -> tuple[int, int]:
-    try:
-        w, h = (int(v) for v in text.lower().split("x"))
-    except ValueError:
-        raise InputError(f"--resolution {text!r}: expected WxH, e.g. 640x480") from None
-    if w <= 0 or h <= 0:
-        raise InputError(f"--resolution {text!r}: width and height must be positive")
-    return w, h
-
-
-@app.command()
+@command()
 def validate(
     dataset: Annotated[Path, typer.Argument(help="A datagen output folder.")],
 ) -> None:
     """Check every invariant of an output folder; exit 1 and list failures if any."""
-    from datagen.io.validate import validate as run_validate
+    from datagen.jobs.validate import validate as run_validate
 
-    try:
-        rep = run_validate(dataset)
-    except InputError as e:
-        raise _fail(e) from None
+    rep = run_validate(dataset)
     fails = rep.summary()
     if fails:
         for f in fails:

@@ -1,4 +1,5 @@
-"""Locations of the files the project ships (meshes/, part_specs/) and the atomic write helper."""
+"""Locations of the files the project ships (meshes/, part_specs/), the cache folder and the
+atomic write helpers."""
 
 from __future__ import annotations
 
@@ -18,6 +19,13 @@ def meshes_dir() -> Path:
 def specs_dir() -> Path:
     """Directory of shipped part specs (override with DATAGEN_SPECS)."""
     return Path(os.environ.get("DATAGEN_SPECS", REPO_DIR / "part_specs"))
+
+
+def cache_dir() -> Path:
+    """Where derived files are cached: part meshes for pybullet, collision shapes, textures,
+    specs of unannotated shapes (override with DATAGEN_CACHE)."""
+    default = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "datagen"
+    return Path(os.environ.get("DATAGEN_CACHE", default))
 
 
 def atomic_write_bytes(path: Path, data: bytes) -> None:

@@ -80,14 +80,11 @@ def render_figures() -> None:
     import time
 
     from datagen.geometry.se3 import inv_T
+    from datagen.jobs.render import run_render, setup
     from datagen.scene import depth_noise
+    from datagen.scene.cameras import sample_camera
     from datagen.scene.config import RenderConfig
-    from datagen.scene.job import (
-        _dr_lights,
-        run_render,
-        sample_camera,
-        setup,
-    )
+    from datagen.scene.lights import dr_lights
 
     tmp = Path(tempfile.mkdtemp())
     out = tmp / "render"
@@ -104,7 +101,7 @@ def render_figures() -> None:
 
     # one richly randomized light vs three lights summed in linear light, same view
     cfg = RenderConfig(preset="dr", objects_per_scene=(5, 5), distractors_per_scene=(2, 2))
-    ctx = setup({"render": cfg.model_dump(mode="json")}, tmp / "ctx")
+    ctx = setup({"render": cfg.model_dump(mode="json"), "mask_format": "rle"}, tmp / "ctx")
     rng = np.random.default_rng(5)
     models = [ctx.models[n] for n in cfg.objects]
     drop = ctx.physics.drop(models + ctx.distractors[:2], rng)
@@ -114,11 +111,11 @@ def render_figures() -> None:
         ctx.renderer.set_pose(u, T)
     cam = cfg.camera_intrinsics()
     target = np.mean([T[:3, 3] for T in drop.poses[:5]], axis=0)
-    T_cw = inv_T(sample_camera(cfg, target, rng)[0])
+    T_cw = inv_T(sample_camera(cfg.camera, target, rng)[0])
     row, cost = [], []
-    ctx.renderer.render(cam, T_cw, uids[:5], _dr_lights(np.random.default_rng(9), 1))  # warm-up
+    ctx.renderer.render(cam, T_cw, uids[:5], dr_lights(np.random.default_rng(9), 1))  # warm-up
     for seed, k in ((9, 1), (10, 1), (11, 1), (9, 3)):
-        lights = _dr_lights(np.random.default_rng(seed), k)
+        lights = dr_lights(np.random.default_rng(seed), k)
         t = time.perf_counter()
         for _ in range(3):
             o = ctx.renderer.render(cam, T_cw, uids[:5], lights)

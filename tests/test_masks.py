@@ -6,7 +6,7 @@ import numpy as np
 
 
 def test_rle_of_a_box_equals_pycocotools_on_the_full_mask():
-    from datagen.io.masks import encode_rle, encode_rle_box
+    from datagen.masks import encode_rle, encode_rle_box
 
     rng = np.random.default_rng(0)
     for _ in range(500):
@@ -28,7 +28,7 @@ def test_rle_of_a_box_equals_pycocotools_on_the_full_mask():
 
 
 def test_polygons_of_thin_masks_keep_three_points():
-    from datagen.io.masks import decode_segmentation, mask_to_polygons
+    from datagen.masks import decode_segmentation, mask_to_polygons
 
     m = np.zeros((10, 12), bool)
     m[2, 3:8] = True  # a one-pixel line: its contour has 2 points
@@ -40,7 +40,7 @@ def test_polygons_of_thin_masks_keep_three_points():
 
 
 def test_polygons_of_diagonal_lines_are_not_empty():
-    from datagen.io.masks import decode_segmentation, mask_to_polygons
+    from datagen.masks import decode_segmentation, mask_to_polygons
 
     m = np.zeros((10, 10), bool)
     for k in range(4):

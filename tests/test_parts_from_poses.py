@@ -16,11 +16,11 @@ from typer.testing import CliRunner
 
 from datagen.cli import app
 from datagen.errors import InputError
-from datagen.io.masks import decode_segmentation
-from datagen.io.validate import validate
-from datagen.poses.job import PfpConfig, run_parts_from_poses, select_frames
-from datagen.poses.readers import FrameRef
-from datagen.sample_data import make_sample
+from datagen.io.readers import FrameRef
+from datagen.jobs.parts_from_poses import PfpConfig, run_parts_from_poses, select_frames
+from datagen.jobs.sample_dataset import make_sample
+from datagen.jobs.validate import validate
+from datagen.masks import decode_segmentation
 
 runner = CliRunner()
 

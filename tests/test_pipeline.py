@@ -13,9 +13,9 @@ import pytest
 from helpers import assert_resume_after_sigkill_matches, gt_as_detections_ap, tree_digest
 from pycocotools.coco import COCO
 
-from datagen.demo import DemoConfig, run_demo
-from datagen.io.masks import decode_segmentation
-from datagen.io.validate import validate
+from datagen.jobs.demo import DemoConfig, run_demo
+from datagen.jobs.validate import validate
+from datagen.masks import decode_segmentation
 from datagen.run.runner import share_cores, steady_rate
 
 SMALL = dict(images=4, width=160, height=120, intrinsics=(160.0, 160.0, 79.5, 59.5))
@@ -45,7 +45,9 @@ def test_masks_agree_across_views(demo_out):
     lab = cv2.imread(str(demo_out / rec["files"]["part_label"]), cv2.IMREAD_UNCHANGED)
     for gt, inst in enumerate(rec["instances"]):
         for p in inst["parts"]:
-            m = decode_segmentation(p["mask"], 120, 160)
+            if p["mask"] is None:
+                continue
+            m = decode_segmentation(p["mask"]["segmentation"], 120, 160)
             assert (lab[m] == 1000 * (gt + 1) + p["part_id"]).all()
 
 
@@ -54,7 +56,9 @@ def test_depth_agrees_with_pose(demo_out):
     rec = json.loads((demo_out / ".done/000001.json").read_text())
     depth = cv2.imread(str(demo_out / rec["files"]["depth"]), cv2.IMREAD_UNCHANGED) * 0.1 / 1000
     for inst in rec["instances"]:
-        m = decode_segmentation(inst["mask"], 120, 160)
+        if inst["mask"] is None:
+            continue
+        m = decode_segmentation(inst["mask"]["segmentation"], 120, 160)
         if m.sum() > 20:
             z = np.asarray(inst["T_cam_obj"])[2, 3]
             assert abs(np.median(depth[m]) - z) < 0.2  # object surface near its centre depth

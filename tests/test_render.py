@@ -14,11 +14,12 @@ from typer.testing import CliRunner
 
 from datagen.cli import app
 from datagen.geometry.camera import pixel_rays
-from datagen.io.masks import decode_segmentation
-from datagen.io.validate import validate
+from datagen.jobs.render import run_render
+from datagen.jobs.validate import validate
+from datagen.masks import decode_segmentation
+from datagen.run.seeds import Streams
 from datagen.scene import depth_noise
 from datagen.scene.config import RenderConfig
-from datagen.scene.job import run_render
 from datagen.specs.load import load_object
 
 runner = CliRunner()
@@ -245,18 +246,37 @@ def test_non_convex_meshes_go_through_vhacd_and_come_to_rest(repo):
     assert all(-0.01 < T[2, 3] < 0.1 for T in drop.poses)  # lying on the table
 
 
-def test_a_scene_does_not_depend_on_what_the_worker_rendered_before(tmp_path):
+def _near_identical(a: Path, b: Path) -> None:
+    """Same files; masks, depth and JSON byte-identical; part/affordance labels within 2
+    pixels and RGB within 1 % of pixels (EGL on llvmpipe flips a pixel on a part boundary
+    with what the process drew before, docs/formats.md#determinism)."""
+    da, db = tree_digest(a), tree_digest(b)
+    assert da.keys() == db.keys()
+    for k in da:
+        if da[k] == db[k]:
+            continue
+        assert "/part_label/" in k or "/affordance_label/" in k or "/rgb/" in k, k
+        x, y = cv2.imread(str(a / k), -1).astype(int), cv2.imread(str(b / k), -1).astype(int)
+        diff = (x != y) if x.ndim == 2 else (np.abs(x - y) > 8).any(-1)
+        assert diff.sum() <= (2 if x.ndim == 2 else 0.01 * diff.size), (k, diff.sum())
+
+
+@pytest.mark.parametrize("renderer", ["tiny", "egl"])
+def test_a_scene_does_not_depend_on_what_the_worker_rendered_before(tmp_path, renderer):
     """Environments (PR room, DR supports) are cached per worker and parked out of sight;
-    a scene's files must be the same whether its environment is new or reused."""
-    from datagen.scene.job import setup, work
+    a scene's files must be the same whether its environment is new or reused (and EGL's
+    first image of a client is drawn twice: it lacked shading)."""
+    from datagen.jobs.render import setup, work
 
-    cfg = RenderConfig(**{**SMALL, "views": 1}, preset="mix")
-    config = {"render": cfg.model_dump(mode="json")}
+    cfg = RenderConfig(**{**SMALL, "views": 1}, preset="mix", renderer=renderer)
+    config = {"render": cfg.model_dump(mode="json"), "mask_format": "rle"}
+    same = (lambda a, b: tree_digest(a) == tree_digest(b)) if renderer == "tiny" else \
+        (lambda a, b: _near_identical(a, b) or True)
 
-    def scene_files(ctx, index: int, out: Path) -> str:  # noqa: ANN001
+    def scene_files(ctx, index: int, out: Path) -> Path:  # noqa: ANN001
         ctx.out = out
-        work(ctx, index, np.random.default_rng(index))
-        return tree_digest(out)
+        work(ctx, index, Streams(0, index))
+        return out
 
     fresh = {}
     for index in (3, 4):  # a DR scene, a PR scene, each in a new worker
@@ -265,8 +285,8 @@ def test_a_scene_does_not_depend_on_what_the_worker_rendered_before(tmp_path):
         ctx.close()
     ctx = setup(config, tmp_path / "unused")
     scene_files(ctx, 2, tmp_path / "warm2")  # builds the PR room
-    assert scene_files(ctx, 3, tmp_path / "warm3") == fresh[3]  # builds a DR support
-    assert scene_files(ctx, 4, tmp_path / "warm4") == fresh[4]  # PR room reused
-    assert scene_files(ctx, 3, tmp_path / "again3") == fresh[3]  # DR support reused
+    assert same(scene_files(ctx, 3, tmp_path / "warm3"), fresh[3])  # builds a DR support
+    assert same(scene_files(ctx, 4, tmp_path / "warm4"), fresh[4])  # PR room reused
+    assert same(scene_files(ctx, 3, tmp_path / "again3"), fresh[3])  # DR support reused
     assert ctx.envs.shown is not None and len(ctx.envs.built) == 2
     ctx.close()

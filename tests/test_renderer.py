@@ -102,9 +102,10 @@ def test_amodal_completion_matches_rendering_each_object_alone(tools, backend):
     for m, a, solo in zip(tools, got, alone, strict=True):
         ref = Amodal.from_render(solo, len(m.parts))
         hidden += ref.px - int((out.instance == tools.index(m) + 1).sum())
-        assert (a.mask ^ ref.mask).sum() <= max(3, 0.002 * ref.px)
+        assert (a.mask.full() ^ ref.mask.full()).sum() <= max(3, 0.002 * ref.px)
         assert np.abs(a.part_px - ref.part_px).max() <= max(3, 0.002 * ref.px)
-        assert a.bbox == ref.bbox or np.abs(np.subtract(a.bbox, ref.bbox)).max() <= 1
+        assert a.mask.bbox == ref.mask.bbox or \
+            np.abs(np.subtract(a.mask.bbox, ref.mask.bbox)).max() <= 1
     assert hidden > 500  # the scene really has occlusion between the objects
 
 

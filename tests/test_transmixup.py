@@ -14,9 +14,10 @@ from pycocotools import mask as mask_util
 from typer.testing import CliRunner
 
 from datagen.cli import app
-from datagen.io.masks import decode_segmentation, encode_rle, mask_to_polygons
-from datagen.io.validate import validate
-from datagen.transmixup.job import MixConfig, affine, paste_one, run_transmixup
+from datagen.jobs.transmixup import run_transmixup
+from datagen.jobs.validate import validate
+from datagen.masks import decode_segmentation, encode_rle, mask_to_polygons
+from datagen.transmixup.mix import MixConfig, affine, paste_one
 from datagen.transmixup.source import load_coco
 
 runner = CliRunner()
@@ -109,21 +110,19 @@ def test_alpha_one_identity_paste_reproduces_the_source_pixels(small):
     im = src.images[10]
     img = cv2.imread(str(im.path))
     inst = im.instances[0]
-    ys, xs = np.nonzero(inst.mask)
-    x0, y0, x1, y1 = xs.min(), ys.min(), xs.max() + 1, ys.max() + 1
-    from datagen.transmixup.job import Paste
+    mask = inst.mask.full()
+    x0, y0, x1, y1 = inst.mask.box
+    from datagen.transmixup.mix import Paste
 
-    p = Paste(img[y0:y1, x0:x1].copy(), inst.mask[y0:y1, x0:x1].astype(np.float32),
-              (int(x0), int(y0)), inst, 10)
+    p = Paste(inst, 10)
+    p.cut(img)
     cfg = MixConfig(coco="x", rotate_deg=0, scale=(1, 1), shear_deg=0)
     A, cw, ch = affine(np.random.default_rng(0), cfg, x1 - x0, y1 - y0)
     target = np.zeros_like(img)
-    label, box = paste_one(target, p, A, cw, ch, int(x0), int(y0), 1.0)
-    assert (target[inst.mask] == img[inst.mask]).all()
-    assert (target[~inst.mask] == 0).all()
-    full = np.zeros(inst.mask.shape, bool)
-    full[box[1]:box[3], box[0]:box[2]] = label
-    assert (full == inst.mask).all()
+    label = paste_one(target, p, A, cw, ch, int(x0), int(y0), 1.0)
+    assert (target[mask] == img[mask]).all()
+    assert (target[~mask] == 0).all()
+    assert (label.full() == mask).all()
 
 
 def test_identical_for_any_worker_count(small, tmp_path):
@@ -178,7 +177,7 @@ def test_rle_with_list_counts(tmp_path):
     got = load_coco(coco)
     for iid, im in ref.images.items():
         for a, b in zip(im.instances, got.images[iid].instances, strict=True):
-            assert (a.mask == b.mask).all()
+            assert (a.mask.full() == b.mask.full()).all()
 
 
 def _edit(coco: Path, fn) -> None:  # noqa: ANN001

@@ -13,6 +13,16 @@ import numpy as np
 #: OpenCV camera frame -> OpenGL camera frame (x right, y up, z backward).
 GL_FROM_CV = np.diag([1.0, -1.0, -1.0, 1.0])
 
+#: nominal colour-camera intrinsics (fx, fy, cx, cy) at the native (width, height); other
+#: resolutions scale them (`preset_camera`)
+CAMERA_PRESETS: dict[str, tuple[tuple[int, int], tuple[float, float, float, float]]] = {
+    "realsense": ((640, 480), (615.0, 615.0, 319.5, 239.5)),  # D435 colour, 640x480
+    "xtion": ((640, 480), (570.3, 570.3, 319.5, 239.5)),  # Asus Xtion PRO Live RGB
+    "zed": ((1280, 720), (700.0, 700.0, 639.5, 359.5)),  # ZED 2, HD720 left camera
+    # YCB-Video's first camera (videos 0-59), from its -meta.mat intrinsic_matrix
+    "ycbv": ((640, 480), (1066.778, 1067.487, 312.9869, 241.3109)),
+}
+
 
 @dataclass(frozen=True)
 class Camera:
@@ -34,6 +44,15 @@ class Camera:
         K[0, 2] = (K[0, 2] + 0.5) * factor - 0.5
         K[1, 2] = (K[1, 2] + 0.5) * factor - 0.5
         return Camera(K, round(self.width * factor), round(self.height * factor))
+
+
+def preset_camera(name: str, width: int, height: int) -> Camera:
+    """Camera `name` of CAMERA_PRESETS at width x height: focal lengths scale with the size,
+    the principal point keeps its place relative to the pixel grid."""
+    (w0, h0), (fx, fy, cx, cy) = CAMERA_PRESETS[name]
+    sx, sy = width / w0, height / h0
+    return Camera.from_fxfy(fx * sx, fy * sy, (cx + 0.5) * sx - 0.5, (cy + 0.5) * sy - 0.5,
+                            width, height)
 
 
 def gl_projection(K: np.ndarray, width: int, height: int, near: float, far: float,

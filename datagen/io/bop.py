@@ -2,8 +2,7 @@
 
 Per scene `<root>/<split>/<scene:06d>/`: rgb/, depth/ (uint16, mm = value x depth_scale),
 mask/ (amodal, object rendered alone), mask_visib/, scene_camera.json, scene_gt.json,
-scene_gt_info.json; extension: scene_gt_parts.json, part_label/ (uint16) and
-affordance_label/ (uint8). See docs/formats.md.
+scene_gt_info.json; extension: scene_gt_parts.json (part poses). See docs/formats.md.
 """
 
 from __future__ import annotations
@@ -14,13 +13,11 @@ from pathlib import Path
 
 import numpy as np
 
-from datagen.io.masks import bbox_xywh, write_png
+from datagen.io.images import write_png
 from datagen.labels.instances import InstanceLabel
+from datagen.labels.records import FrameRecord
+from datagen.masks import CropMask
 from datagen.paths import atomic_write_text
-
-#: part_label value = PART_LABEL_STRIDE * (gt index + 1) + part id (so up to 64 instances
-#: and 999 parts per object fit in uint16; 0 = background).
-PART_LABEL_STRIDE = 1000
 
 
 def scene_dir(root: Path, split: str, scene_id: int) -> Path:
@@ -35,64 +32,23 @@ def frame_paths(split: str, scene_id: int, im_id: int, rgb_ext: str = "png") -> 
             "affordance_label": f"{base}/affordance_label/{im_id:06d}.png"}
 
 
-def label_images(labels: Sequence[InstanceLabel],
-                 shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
-    """(part_label uint16, affordance_label uint8) of one frame; 0 = background."""
-    part_img = np.zeros(shape, np.uint16)
-    aff_img = np.zeros(shape, np.uint8)
-    for gt, lab in enumerate(labels):
-        for p in lab.parts:
-            if not p.px or p.bbox is None:
-                continue
-            x, y, w, h = p.bbox
-            m = p.mask[y:y + h, x:x + w]
-            part_img[y:y + h, x:x + w][m] = PART_LABEL_STRIDE * (gt + 1) + p.part_id
-            aff_img[y:y + h, x:x + w][m] = p.affordance_id
-    return part_img, aff_img
+def _mask255(m: CropMask) -> np.ndarray:
+    """A BOP mask image (uint8, 255 = object)."""
+    img = np.zeros(m.shape, np.uint8)
+    m.paint(img, 255)
+    return img
 
 
-def write_label_images(root: Path, labels: Sequence[InstanceLabel], shape: tuple[int, int],
-                       files: dict[str, str], png: Callable = write_png
-                       ) -> tuple[np.ndarray, np.ndarray]:
-    """Write the part and affordance label images; return them."""
-    part_img, aff_img = label_images(labels, shape)
-    png(Path(root) / files["part_label"], part_img)
-    png(Path(root) / files["affordance_label"], aff_img)
-    return part_img, aff_img
-
-
-def _mask255(shape: tuple[int, int], crop: np.ndarray | None, x: int, y: int) -> np.ndarray:
-    """A BOP mask image (uint8, 255 = object) from a bool crop whose top-left is (x, y)."""
-    m = np.zeros(shape, np.uint8)
-    if crop is not None and crop.size:
-        h, w = crop.shape
-        m[y:y + h, x:x + w][crop] = 255
-    return m
-
-
-def write_frame_images(root: Path, split: str, scene_id: int, im_id: int,
-                       labels: Sequence[InstanceLabel], depth_m: np.ndarray | None,
-                       depth_scale: float, files: dict[str, str],
-                       png: Callable = write_png) -> None:
-    """Masks, label images and depth of one frame (RGB is written by the caller). `png`
-    writes one image (e.g. `BackgroundWriter.png`)."""
+def write_masks(root: Path, split: str, scene_id: int, im_id: int,
+                labels: Sequence[InstanceLabel], png: Callable = write_png) -> None:
+    """mask/ (amodal; the visible mask when the amodal extent is unknown) and mask_visib/
+    of one frame. `png` writes one image (e.g. `BackgroundWriter.png`)."""
     sd = scene_dir(root, split, scene_id)
     for gt, lab in enumerate(labels):
-        shape = lab.mask.shape
-        x, y, w, h = lab.bbox if lab.bbox is not None else bbox_xywh(lab.mask)
-        visib = _mask255(shape, lab.mask[y:y + h, x:x + w] if w > 0 else None, x, y)
-        if lab.amodal is not None:
-            v0, _, u0, _ = lab.amodal.box
-            amodal = _mask255(shape, lab.amodal.crop, u0, v0)
-        else:
-            amodal = visib
+        visib = _mask255(lab.mask)
+        amodal = _mask255(lab.amodal.mask) if lab.amodal is not None else visib
         png(sd / "mask" / f"{im_id:06d}_{gt:06d}.png", amodal)
         png(sd / "mask_visib" / f"{im_id:06d}_{gt:06d}.png", visib)
-    if labels:
-        write_label_images(root, labels, labels[0].mask.shape, files, png)
-    if depth_m is not None:
-        mm = np.round(depth_m * 1000.0 / depth_scale)
-        png(Path(root) / files["depth"], np.clip(mm, 0, 65535).astype(np.uint16))
 
 
 def _R_t_mm(T: list[list[float]]) -> tuple[list[float], list[float]]:
@@ -114,7 +70,7 @@ class SceneFilesWriter:
         self.data: dict[str, dict] = {}
         self.written: list[Path] = []
 
-    def add(self, r: dict) -> None:
+    def add(self, r: FrameRecord) -> None:
         sid = r["scene_id"]
         if sid != self.scene:
             self._flush()
@@ -133,7 +89,7 @@ class SceneFilesWriter:
             gt.append({"cam_R_m2c": R, "cam_t_m2c": t, "obj_id": inst["obj_id"]})
             info.append({"bbox_obj": inst["bbox_obj"], "bbox_visib": inst["bbox_visib"],
                          "px_count_all": inst["px_count_all"],
-                         "px_count_valid": inst.get("px_count_valid", inst["px_count_all"]),
+                         "px_count_valid": inst["px_count_all"],
                          "px_count_visib": inst["px_count_visib"],
                          "visib_fract": inst["visib_fract"] or 0.0})
             plist = []

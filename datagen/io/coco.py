@@ -1,7 +1,9 @@
 """COCO writer: three views of one dataset (objects, parts, affordances).
 
 Contract: ids start at 1; `area` and `bbox` come from the final mask; RLE `counts` are str;
-`info` and `licenses` are present; `file_name` is relative to the dataset root.
+`info` and `licenses` are present; `file_name` is relative to the dataset root. The writer
+takes worker records whose masks are already in their final form (datagen.labels.records):
+it assigns ids and writes, it decodes nothing.
 """
 
 from __future__ import annotations
@@ -11,14 +13,10 @@ import os
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Literal
 
-import numpy as np
-
-from datagen.io.masks import decode_segmentation, encode_rle, mask_to_polygons, rle_area_bbox
+from datagen.labels.records import FrameRecord, MaskRecord
 from datagen.specs.affordances import affordance_names
 
-MaskFormat = Literal["rle", "polygon"]
 #: per-image label files named in each COCO image entry as `<role>_file` (relative to the
 #: output folder; `file_name` is relative to the image root)
 LABEL_FILES = ("part_label", "affordance_label")
@@ -46,37 +44,24 @@ def part_categories(catalog: Sequence[CatalogEntry]) -> list[dict]:
     return cats
 
 
-def _segmentation(rle: dict, fmt: MaskFormat) -> dict | list:
-    if fmt == "rle":
-        return rle
-    h, w = rle["size"]
-    return mask_to_polygons(decode_segmentation(rle, h, w))
-
-
-def _ann(ann_id: int, image_id: int, cat: int, rle: dict, fmt: MaskFormat, **extra) -> dict:
-    area, bbox = rle_area_bbox(rle)
-    return {"id": ann_id, "image_id": image_id, "category_id": cat,
-            "segmentation": _segmentation(rle, fmt), "area": area, "bbox": bbox,
+def annotation(ann_id: int, image_id: int, category_id: int, mask: MaskRecord,
+               **extra: object) -> dict:
+    """A COCO annotation of a mask record (segmentation, area and bbox as recorded)."""
+    return {"id": ann_id, "image_id": image_id, "category_id": category_id,
+            "segmentation": mask["segmentation"], "area": mask["area"], "bbox": mask["bbox"],
             "iscrowd": 0, **extra}
 
 
-def _union(rles: list[dict]) -> dict:
-    h, w = rles[0]["size"]
-    m = np.zeros((h, w), dtype=bool)
-    for r in rles:
-        m |= decode_segmentation(r, h, w)
-    return encode_rle(m)
-
-
-def image_entry(image_id: int, r: dict, image_key: str = "rgb") -> dict:
+def image_entry(image_id: int, r: FrameRecord, image_key: str = "rgb") -> dict:
     return {"id": image_id, "file_name": r["files"][image_key], "width": r["width"],
             "height": r["height"], "license": 1, "scene_id": r["scene_id"],
             "im_id": r["im_id"], "cam_K": r["cam_K"],
             **{f"{k}_file": r["files"][k] for k in LABEL_FILES if k in r["files"]}}
 
 
-def record_annotations(rec: dict, image_id: int, part_cat_id: dict[tuple[int, int], int],
-                       next_ids: dict[str, int], mask_format: MaskFormat) -> dict[str, list]:
+def record_annotations(rec: FrameRecord, image_id: int,
+                       part_cat_id: dict[tuple[int, int], int],
+                       next_ids: dict[str, int]) -> dict[str, list]:
     """The objects/parts/affordances annotations of one record; `next_ids` (per view) is
     advanced, so ids run 1..M over the whole dataset in record order."""
     out: dict[str, list] = {"objects": [], "parts": [], "affordances": []}
@@ -86,27 +71,24 @@ def record_annotations(rec: dict, image_id: int, part_cat_id: dict[tuple[int, in
         return next_ids[view]
 
     for k, inst in enumerate(rec["instances"]):
-        if inst["px_count_visib"] == 0:
+        if inst["mask"] is None:
             continue
         oid = new_id("objects")
-        out["objects"].append(_ann(oid, image_id, inst["obj_id"], inst["mask"], mask_format,
-                                   instance_id=k, T_cam_obj=inst["T_cam_obj"],
-                                   visib_fract=inst["visib_fract"]))
-        by_aff: dict[int, list[dict]] = {}
+        out["objects"].append(annotation(oid, image_id, inst["obj_id"], inst["mask"],
+                                         instance_id=k, T_cam_obj=inst["T_cam_obj"],
+                                         visib_fract=inst["visib_fract"]))
         for p in inst["parts"]:
-            if p["px_count_visib"] == 0:
+            if p["mask"] is None:
                 continue
-            out["parts"].append(_ann(new_id("parts"), image_id,
-                                     part_cat_id[(inst["obj_id"], p["part_id"])], p["mask"],
-                                     mask_format, object_ann_id=oid, instance_id=k,
-                                     part_id=p["part_id"], affordance_id=p["affordance_id"],
-                                     T_cam_part=p["T_cam_part"], visib_fract=p["visib_fract"]))
-            by_aff.setdefault(p["affordance_id"], []).append(p["mask"])
-        for aff_id in sorted(by_aff):
-            rle = by_aff[aff_id][0] if len(by_aff[aff_id]) == 1 else _union(by_aff[aff_id])
-            out["affordances"].append(_ann(new_id("affordances"), image_id, aff_id, rle,
-                                           mask_format, object_ann_id=oid, instance_id=k,
-                                           affordance_id=aff_id))
+            out["parts"].append(annotation(
+                new_id("parts"), image_id, part_cat_id[(inst["obj_id"], p["part_id"])],
+                p["mask"], object_ann_id=oid, instance_id=k, part_id=p["part_id"],
+                affordance_id=p["affordance_id"], T_cam_part=p["T_cam_part"],
+                visib_fract=p["visib_fract"]))
+        for a in inst["affordances"]:
+            out["affordances"].append(annotation(
+                new_id("affordances"), image_id, a["affordance_id"], a["mask"],
+                object_ann_id=oid, instance_id=k, affordance_id=a["affordance_id"]))
     return out
 
 
@@ -157,8 +139,8 @@ class ViewsWriter:
     """The three COCO views, from records one at a time."""
 
     def __init__(self, root: Path, catalog: Sequence[CatalogEntry], info: dict,
-                 mask_format: MaskFormat = "rle", image_key: str = "rgb") -> None:
-        self.fmt, self.image_key = mask_format, image_key
+                 image_key: str = "rgb") -> None:
+        self.image_key = image_key
         cats = categories(catalog)
         self.part_cat_id = {(c["object_id"], c["part_id"]): c["id"] for c in cats["parts"]}
         self.files = {v: CocoFile(Path(root) / "coco" / f"{v}.json", {**info, "view": v},
@@ -166,11 +148,11 @@ class ViewsWriter:
         self.next_ids = dict.fromkeys(VIEWS, 0)
         self.images: list[dict] = []
 
-    def add(self, rec: dict) -> None:
+    def add(self, rec: FrameRecord) -> None:
         image_id = len(self.images) + 1
         self.images.append(image_entry(image_id, rec, self.image_key))
-        for view, anns in record_annotations(rec, image_id, self.part_cat_id, self.next_ids,
-                                             self.fmt).items():
+        for view, anns in record_annotations(rec, image_id, self.part_cat_id,
+                                             self.next_ids).items():
             for a in anns:
                 self.files[view].add(a)
 

@@ -12,6 +12,8 @@ from pathlib import Path
 
 from datagen import __version__
 from datagen.io import bop, coco
+from datagen.io.formats import MergeInfo, get_formats
+from datagen.labels.records import FrameRecord
 from datagen.paths import atomic_write_text
 from datagen.specs.affordances import affordance_names
 from datagen.specs.load import ObjectModel
@@ -33,16 +35,16 @@ class Counts:
         self.affs: Counter[str] = Counter()
         self.names = affordance_names()
 
-    def add(self, r: dict) -> None:
+    def add(self, r: FrameRecord) -> None:
         self.images += 1
         self.instances += len(r["instances"])
         for inst in r["instances"]:
-            if inst["px_count_visib"] == 0:
+            if inst["mask"] is None:
                 continue
             self.objs[inst["obj_name"]] += 1
             seen = set()
             for p in inst["parts"]:
-                if p["px_count_visib"]:
+                if p["mask"] is not None:
                     self.parts[f"{inst['obj_name']}/{p['part_name']}"] += 1
                     seen.add(self.names[p["affordance_id"]])
             for a in seen:
@@ -68,14 +70,20 @@ def specs_info(models: Sequence[ObjectModel]) -> dict:
             for m in models}
 
 
+#: bumped whenever the bytes of an output change for the same command line (e.g. version 2:
+#: one random stream per purpose moved every draw)
+FORMAT_VERSION = 2
+
+
 def finish(out: Path, records: Iterable[dict], catalog: Sequence[coco.CatalogEntry],
            specs: dict, command: str, seed: int | None, config: dict, split: str,
-           mask_format: coco.MaskFormat = "rle",
+           formats: Sequence[str] = ("coco", "bop"),
            extra: dict | Callable[[], dict] | None = None,
            scene_files: Sequence[str] = bop.SCENE_FILES, image_root: Path | None = None,
            observers: Sequence[Callable[[dict], None]] = ()) -> dict:
-    """Write coco/*.json, the BOP scene files and dataset.json in one pass over `records`
-    (item order; memory does not grow with their number); return the manifest.
+    """Write what each of `formats` writes at the merge (coco/*.json, the BOP scene files) and
+    dataset.json in one pass over `records` (item order; memory does not grow with their
+    number); return the manifest.
 
     Records with a "skipped" reason are left out of every file and listed in the manifest.
     `image_root`: where COCO `file_name`s point (default: `out` itself). `observers` see
@@ -83,8 +91,10 @@ def finish(out: Path, records: Iterable[dict], catalog: Sequence[coco.CatalogEnt
     function, called after the pass.
     """
     out = Path(out)
-    views = coco.ViewsWriter(out, catalog, tool_info(command, seed), mask_format)
-    scenes = bop.SceneFilesWriter(out, split, scene_files) if scene_files else None
+    fmts = get_formats(formats)
+    info = MergeInfo(out, catalog, tool_info(command, seed), split, scene_files)
+    mergers = [f.merger(info) for f in fmts if f.merger is not None and
+               (f.name != "bop" or scene_files)]
     tally = Counts()
     skipped = []
     for r in records:
@@ -94,22 +104,24 @@ def finish(out: Path, records: Iterable[dict], catalog: Sequence[coco.CatalogEnt
             skipped.append({"index": r["index"], "frame": r.get("frame"),
                             "reason": r["skipped"]})
             continue
-        views.add(r)
-        tally.add(r)
-        if scenes is not None:
-            scenes.add(r)
-    views.close()
-    if scenes is not None:
-        scenes.close()
+        for m in mergers:
+            m.add(r)  # type: ignore[arg-type]
+        tally.add(r)  # type: ignore[arg-type]
+    for m in mergers:
+        m.close()
+    has_bop = "bop" in formats and bool(scene_files)
     manifest = {
-        "tool": "datagen", "version": __version__, "command": command, "seed": seed,
+        "tool": "datagen", "version": __version__, "format_version": FORMAT_VERSION,
+        "command": command, "seed": seed,
         "python": sys.version.split()[0], "platform": platform.system(),
         "config": config,
         "specs": specs,
         "counts": tally.as_dict(),
         "skipped": skipped,
-        "files": {"coco": ["coco/objects.json", "coco/parts.json", "coco/affordances.json"],
-                  "bop_split": split if scene_files else None},
+        "files": {"coco": [f"coco/{v}.json" for v in coco.VIEWS] if "coco" in formats
+                  else [],
+                  "bop_split": split if has_bop else None},
+        "formats": [f.name for f in fmts],
         **((extra() if callable(extra) else extra) or {}),
     }
     if image_root is not None:

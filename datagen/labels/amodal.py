@@ -21,6 +21,7 @@ import numpy as np
 
 from datagen.geometry.camera import project
 from datagen.labels.instances import Amodal
+from datagen.masks import Box, CropMask, clip_box
 from datagen.render.pybullet_backend import RenderOutput
 from datagen.specs.load import ObjectModel
 
@@ -54,22 +55,22 @@ class AmodalCompleter:
         return self._hulls[key]
 
     def _extent(self, model: ObjectModel, T: np.ndarray, K: np.ndarray, w: int, h: int
-                ) -> tuple[tuple[int, int, int, int], np.ndarray | None, float] | None:
-        """Where the mesh can project: pixel box (u0, v0, u1, v1) inclusive, a mask over that
-        box (the projected convex hull, dilated by a pixel; None = the whole box) and the
-        largest z. None when it misses the image."""
+                ) -> tuple[Box, np.ndarray | None, float] | None:
+        """Where the mesh can project: a pixel box (datagen.masks convention), a mask over
+        that box (the projected convex hull, dilated by a pixel; None = the whole box) and
+        the largest z. None when it misses the image."""
         v = self._hull(model) @ T[:3, :3].T + T[:3, 3]
         z_max = float(v[:, 2].max())
         if (v[:, 2] <= 1e-6).any():  # crosses the camera plane: test the whole image
-            return (0, 0, w - 1, h - 1), None, z_max
+            return (0, 0, w, h), None, z_max
         uv = project(v, K)
-        u0, v0 = np.floor(uv.min(0)).astype(int) - 1
-        u1, v1 = np.ceil(uv.max(0)).astype(int) + 1
-        u0, v0, u1, v1 = int(max(u0, 0)), int(max(v0, 0)), int(min(u1, w - 1)), int(min(v1, h - 1))
-        if u0 > u1 or v0 > v1:
+        lo = np.floor(uv.min(0)).astype(int) - 1
+        hi = np.ceil(uv.max(0)).astype(int) + 2
+        u0, v0, u1, v1 = clip_box((int(lo[0]), int(lo[1]), int(hi[0]), int(hi[1])), (h, w))
+        if u0 >= u1 or v0 >= v1:
             return None
         poly = cv2.convexHull(np.round((uv - [u0, v0]) * 16).astype(np.int32))
-        hull = np.zeros((v1 - v0 + 1, u1 - u0 + 1), np.uint8)
+        hull = np.zeros((v1 - v0, u1 - u0), np.uint8)
         cv2.fillConvexPoly(hull, poly, 1, cv2.LINE_8, 4)
         return (u0, v0, u1, v1), cv2.dilate(hull, np.ones((3, 3), np.uint8)) > 0, z_max
 
@@ -84,17 +85,16 @@ class AmodalCompleter:
             n = len(m.parts)
             ext = self._extent(m, T, K, w, h)
             if ext is None:
-                result.append(Amodal(np.zeros((0, 0), bool), (0, 0, 0, 0), (h, w),
-                                     np.zeros(n, np.int64)))
+                result.append(Amodal(CropMask.empty((h, w)), np.zeros(n, np.int64)))
                 continue
-            (u0, v0, u1, v1), region, z_max = ext
-            inst = out.instance[v0:v1 + 1, u0:u1 + 1]
-            crop = inst == i + 1
-            counts = np.bincount(out.part[v0:v1 + 1, u0:u1 + 1][crop], minlength=n + 1)[1:]
+            box, region, z_max = ext
+            u0, v0, u1, v1 = box
+            crop = out.instance[v0:v1, u0:u1] == i + 1
+            counts = np.bincount(out.part[v0:v1, u0:u1][crop], minlength=n + 1)[1:]
             counts = counts.astype(np.int64)
             # anything else drawn (another object, a distractor, a wall) no farther than
             # this object's far side may hide it; where nothing is drawn it is not
-            depth = out.depth[v0:v1 + 1, u0:u1 + 1]
+            depth = out.depth[v0:v1, u0:u1]
             cand = ~crop & (depth > 0) & (depth <= z_max)
             if region is not None:
                 cand &= region
@@ -112,5 +112,5 @@ class AmodalCompleter:
                 faces = hit["primitive_ids"].numpy()[ok].astype(np.int64)
                 crop[vs[ok], us[ok]] = True
                 counts += np.bincount(m.face_part[faces], minlength=n)
-            result.append(Amodal(crop, (v0, v1 + 1, u0, u1 + 1), (h, w), counts))
+            result.append(Amodal(CropMask(crop, box, (h, w)).tight(), counts))
         return result

@@ -17,7 +17,7 @@ import yaml
 
 from datagen.errors import InputError
 from datagen.io.coco import CatalogEntry
-from datagen.poses.readers import Reader
+from datagen.io.readers import Reader
 from datagen.specs.load import ObjectModel, find_specs, load_mesh, load_object, resolve_mesh
 from datagen.specs.schema import ObjectSpec, read_spec
 
@@ -116,17 +116,26 @@ def _uses_object_coords(spec: ObjectSpec) -> bool:
                for p in spec.parts)
 
 
-_LOADED: dict[tuple[str, str, float], ObjectModel] = {}
+@dataclass
+class ModelCache:
+    """Dataset models split by their specs, loaded on first use (one per worker context)."""
+
+    index: SpecIndex
+    reader: Reader
+    _models: dict[str, ObjectModel] = field(init=False, default_factory=dict)
+
+    def get(self, key: str) -> ObjectModel:
+        """The spec for dataset object `key`, split on the dataset's own mesh (the one its
+        poses refer to)."""
+        if key not in self._models:
+            self._models[key] = load_dataset_model(self.index, self.reader, key)
+        return self._models[key]
 
 
 def load_dataset_model(index: SpecIndex, reader: Reader, key: str) -> ObjectModel:
-    """The spec for `key`, split on the dataset's own mesh (the one its poses refer to).
-    Cached per process, so the in-process worker reuses what the pre-flight check loaded."""
+    """The spec for `key`, split on the dataset's own mesh (the one its poses refer to)."""
     spec_path, spec = index.spec_for(key)
     ref = reader.model(key)
-    cache_key = (str(spec_path), str(ref.mesh), ref.scale)
-    if cache_key in _LOADED:
-        return _LOADED[cache_key]
     model = load_object(spec_path, mesh_override=ref.mesh, scale_override=ref.scale)
     if _uses_object_coords(spec):
         try:
@@ -141,5 +150,4 @@ def load_dataset_model(index: SpecIndex, reader: Reader, key: str) -> ObjectMode
                     f"uses object-frame selectors written for {own.name}, but the dataset "
                     f"model {ref.mesh.name} is offset by {np.round(offset * 1000, 1).tolist()} "
                     "mm: the part split would be wrong; use normalized selectors", spec_path)
-    _LOADED[cache_key] = model
     return model

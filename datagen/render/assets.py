@@ -7,13 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
+from datagen.paths import cache_dir
 from datagen.specs.load import ObjectModel
-
-
-def cache_dir() -> Path:
-    """Where part meshes are exported for pybullet (override with DATAGEN_CACHE)."""
-    default = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "datagen"
-    return Path(os.environ.get("DATAGEN_CACHE", default))
 
 
 def part_mesh_files(model: ObjectModel) -> list[Path]:

@@ -9,12 +9,9 @@ pixel for pixel.
 from __future__ import annotations
 
 import atexit
-import contextlib
-import importlib.util
 import logging
-import os
 import sys
-from collections.abc import Iterator, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -25,6 +22,7 @@ import numpy as np
 from datagen.geometry.camera import Camera, gl_projection, gl_view, to_gl_list, zbuffer_to_depth
 from datagen.geometry.se3 import quat_xyzw_from_R
 from datagen.render.assets import part_mesh_files, textured_box_file
+from datagen.render.bullet import BulletClient, quiet_fds
 from datagen.render.lighting import TO_LINEAR, Light, from_linear
 from datagen.specs.load import ObjectModel
 
@@ -38,61 +36,9 @@ TINY_SHIFT = (-0.5, 0.5)
 _LINK_SHIFT = 24  # ER_SEGMENTATION_MASK_OBJECT_AND_LINKINDEX: body + ((link + 1) << 24)
 
 
-@contextlib.contextmanager
-def quiet_fds(capture: list[str] | None = None) -> Iterator[None]:
-    """Silence C-level stdout/stderr (pybullet and the EGL plugin print banners); with
-    `capture`, what was printed is appended to it."""
-    import tempfile
-
-    saved = [os.dup(1), os.dup(2)]
-    sink = tempfile.TemporaryFile() if capture is not None else None
-    target = sink.fileno() if sink is not None else os.open(os.devnull, os.O_WRONLY)
-    try:
-        os.dup2(target, 1)
-        os.dup2(target, 2)
-        yield
-    finally:
-        import ctypes
-
-        ctypes.CDLL(None).fflush(None)  # C stdio buffers would print after we restore fds
-        os.dup2(saved[0], 1)
-        os.dup2(saved[1], 2)
-        for fd in saved:
-            os.close(fd)
-        if sink is not None:
-            assert capture is not None
-            sink.seek(0)
-            capture.append(sink.read().decode(errors="replace"))
-            sink.close()
-        else:
-            os.close(target)
-
-
 #: GL_RENDERER names of Mesa's CPU rasterizers: there TinyRenderer is faster and
 #: single-threaded (so worker processes scale), and "auto" prefers it
 SOFTWARE_GL = ("llvmpipe", "softpipe", "swrast")
-
-
-#: clients that loaded the EGL plugin: disconnecting one of them tears down the plugin's
-#: shared GL context, after which every other EGL client returns its last image again.
-#: So a client is only disconnected when it is the last one; until then it is kept as it is
-#: ("retired"; resetSimulation on it would break the others too).
-_EGL_LIVE: set[int] = set()
-_EGL_RETIRED: set[int] = set()
-
-
-def _release(p, client: int) -> None:  # noqa: ANN001 - pybullet module
-    """Disconnect `client`, or retire it while other EGL clients are alive."""
-    with quiet_fds():
-        if client in _EGL_LIVE:
-            _EGL_LIVE.discard(client)
-            if _EGL_LIVE:
-                _EGL_RETIRED.add(client)
-                return
-            for c in sorted(_EGL_RETIRED):
-                p.disconnect(c)
-            _EGL_RETIRED.clear()
-        p.disconnect(client)
 
 
 def _decode_segmentation(seg: np.ndarray, uids: Sequence[int], drawn: np.ndarray,
@@ -124,13 +70,6 @@ def _decode_segmentation(seg: np.ndarray, uids: Sequence[int], drawn: np.ndarray
     return instance, part
 
 
-def _pybullet():  # noqa: ANN202 - module object
-    with quiet_fds():
-        import pybullet
-
-    return pybullet
-
-
 @dataclass
 class RenderOutput:
     """One render. Pixel (v, u) = row v, column u; OpenCV camera frame."""
@@ -158,7 +97,7 @@ class Renderer:
     on_cpu: Literal["tiny", "egl"] = "tiny"
     near: float = 0.01
     far: float = 10.0
-    client: int = field(init=False, default=-1)
+    bc: BulletClient = field(init=False, repr=False)
     used: str = field(init=False, default="")
     gl_renderer: str = field(init=False, default="")  # EGL's GL_RENDERER, when probed
     _pool: dict[str, list[_Body]] = field(init=False, default_factory=dict)
@@ -166,14 +105,11 @@ class Renderer:
     _max_body: int = field(init=False, default=0)  # largest body id created in this client
 
     def __post_init__(self) -> None:
-        p = _pybullet()
-        self._p = p
-        with quiet_fds():
-            self.client = p.connect(p.DIRECT)
+        self.bc = BulletClient()
         self.used = "tiny"
         if self.backend in ("auto", "egl"):
             banner: list[str] = []
-            if self._load_egl(banner) and self._egl_draws(banner):
+            if self.bc.load_egl(banner) and self._egl_draws(banner):
                 self.gl_renderer = next((ln.split("=", 1)[1].strip() for ln in
                                          "".join(banner).splitlines()
                                          if ln.startswith("GL_RENDERER=")), "")
@@ -184,63 +120,47 @@ class Renderer:
                 raise RuntimeError("EGL renderer requested but the eglRenderer plugin failed")
             if self.used == "tiny":
                 # start from a clean client (a failed or unused plugin may leave state behind)
-                _release(p, self.client)
-                with quiet_fds():
-                    self.client = p.connect(p.DIRECT)
+                self.bc.close()
+                self.bc = BulletClient()
         why = f" (EGL is {self.gl_renderer}, a CPU rasterizer)" if self.used == "tiny" and \
             self.gl_renderer else ""
         log.info("pybullet renderer: %s%s", self.used, why)
         atexit.register(self.close)
 
-    def _load_egl(self, banner: list[str]) -> bool:
-        spec = importlib.util.find_spec("eglRenderer")
-        if spec is None or spec.origin is None:
-            return False
-        with quiet_fds(banner):
-            plugin = self._p.loadPlugin(spec.origin, "_eglRendererPlugin",
-                                        physicsClientId=self.client)
-        if plugin >= 0:
-            _EGL_LIVE.add(self.client)
-        return plugin >= 0
-
     def _egl_draws(self, banner: list[str]) -> bool:
         """Self-test: a box in front of the camera must show up in the segmentation."""
-        p = self._p
-        vis = p.createVisualShape(p.GEOM_BOX, halfExtents=[0.1, 0.1, 0.1],
-                                  physicsClientId=self.client)
-        body = p.createMultiBody(baseVisualShapeIndex=vis, basePosition=[0, 0, 1],
-                                 physicsClientId=self.client)
+        bc = self.bc
+        vis = bc.createVisualShape(bc.GEOM_BOX, halfExtents=[0.1, 0.1, 0.1])
+        body = bc.createMultiBody(baseVisualShapeIndex=vis, basePosition=[0, 0, 1])
         out = self._raw_render(Camera.from_fxfy(8, 8, 3.5, 3.5, 8, 8), np.eye(4), Light(),
                                banner)
         self._warm = False  # the self-test image does not count
-        p.removeBody(body, physicsClientId=self.client)
+        bc.removeBody(body)
         return bool((out[2] == body).any())
 
     def close(self) -> None:
-        if self.client >= 0:
-            _release(self._p, self.client)
-            self.client = -1
+        if self.bc.connected:
+            self.bc.close()
             atexit.unregister(self.close)
 
     # -- bodies ---------------------------------------------------------------------------
     def _create_body(self, model: ObjectModel) -> int:
-        p = self._p
+        bc = self.bc
         files = part_mesh_files(model)
         vis_ids = []
         for part, path in zip(model.parts, files, strict=True):
             textured = path.with_suffix(".mtl").exists()
             color = [1.0, 1.0, 1.0, 1.0] if textured else [*part.color.tolist(), 1.0]
-            vis_ids.append(p.createVisualShape(p.GEOM_MESH, fileName=str(path), rgbaColor=color,
-                                               physicsClientId=self.client))
+            vis_ids.append(bc.createVisualShape(bc.GEOM_MESH, fileName=str(path),
+                                                rgbaColor=color))
         n = len(vis_ids)
-        uid = p.createMultiBody(
+        uid = bc.createMultiBody(
             baseMass=0, baseVisualShapeIndex=-1, basePosition=HIDDEN_POSITION,
             linkMasses=[0] * n, linkCollisionShapeIndices=[-1] * n,
             linkVisualShapeIndices=vis_ids, linkPositions=[[0, 0, 0]] * n,
             linkOrientations=[[0, 0, 0, 1]] * n, linkInertialFramePositions=[[0, 0, 0]] * n,
             linkInertialFrameOrientations=[[0, 0, 0, 1]] * n, linkParentIndices=[0] * n,
-            linkJointTypes=[p.JOINT_FIXED] * n, linkJointAxis=[[0, 0, 1]] * n,
-            physicsClientId=self.client,
+            linkJointTypes=[bc.JOINT_FIXED] * n, linkJointAxis=[[0, 0, 1]] * n,
         )
         self._max_body = max(self._max_body, uid)
         if not self.textures:
@@ -254,37 +174,32 @@ class Renderer:
         """A static box that occludes but is no instance; `texture` (a PNG) repeats every
         `texture_period` metres. Textures travel in an OBJ + MTL (the EGL plugin ignores
         textures set with changeVisualShape)."""
-        p = self._p
+        bc = self.bc
         if texture is None:
-            vis = p.createVisualShape(p.GEOM_BOX, halfExtents=list(half_extents),
-                                      rgbaColor=list(rgba), physicsClientId=self.client)
+            vis = bc.createVisualShape(bc.GEOM_BOX, halfExtents=list(half_extents),
+                                       rgbaColor=list(rgba))
         else:
             path = textured_box_file(np.asarray(half_extents, float), Path(texture),
                                      texture_period)
-            vis = p.createVisualShape(p.GEOM_MESH, fileName=str(path), rgbaColor=[1, 1, 1, 1],
-                                      physicsClientId=self.client)
-        uid = p.createMultiBody(baseMass=0, baseVisualShapeIndex=vis,
-                                basePosition=list(T_world_box[:3, 3]),
-                                baseOrientation=quat_xyzw_from_R(T_world_box[:3, :3]).tolist(),
-                                physicsClientId=self.client)
+            vis = bc.createVisualShape(bc.GEOM_MESH, fileName=str(path), rgbaColor=[1, 1, 1, 1])
+        uid = bc.createMultiBody(baseMass=0, baseVisualShapeIndex=vis,
+                                 basePosition=list(T_world_box[:3, 3]),
+                                 baseOrientation=quat_xyzw_from_R(T_world_box[:3, :3]).tolist())
         self._max_body = max(self._max_body, uid)
         return uid
 
     def remove(self, uid: int) -> None:
-        self._p.removeBody(uid, physicsClientId=self.client)
+        self.bc.removeBody(uid)
 
     def set_body_color(self, uid: int, rgba: Sequence[float]) -> None:
         """Colour every link of a body (drops its texture), e.g. a DR distractor."""
-        p = self._p
-        for link in range(-1, p.getNumJoints(uid, physicsClientId=self.client)):
-            p.changeVisualShape(uid, link, rgbaColor=list(rgba), textureUniqueId=-1,
-                                physicsClientId=self.client)
+        for link in range(-1, self.bc.getNumJoints(uid)):
+            self.bc.changeVisualShape(uid, link, rgbaColor=list(rgba), textureUniqueId=-1)
 
     def set_colors(self, uid: int, colors: Sequence[Any]) -> None:
         """Override part colours (RGB 0..1, one per link), e.g. for part-coloured previews."""
         for i, c in enumerate(colors):
-            self._p.changeVisualShape(uid, i, rgbaColor=[*c, 1.0], textureUniqueId=-1,
-                                      physicsClientId=self.client)
+            self.bc.changeVisualShape(uid, i, rgbaColor=[*c, 1.0], textureUniqueId=-1)
 
     def bodies_for(self, models: Sequence[ObjectModel]) -> list[int]:
         """One body per requested instance, reusing pooled bodies; bodies not requested are
@@ -315,13 +230,11 @@ class Renderer:
         quat: Any = (0.0, 0.0, 0.0, 1.0)
         if T_world_obj is not None:
             pos, quat = T_world_obj[:3, 3], quat_xyzw_from_R(T_world_obj[:3, :3])
-        self._p.resetBasePositionAndOrientation(uid, list(pos), list(quat),
-                                                physicsClientId=self.client)
+        self.bc.resetBasePositionAndOrientation(uid, list(pos), list(quat))
 
     # -- rendering ------------------------------------------------------------------------
     def _raw_render(self, cam: Camera, T_cam_world: np.ndarray, light: Light,
                     capture: list[str] | None = None):
-        p = self._p
         shift = TINY_SHIFT if self.used == "tiny" else (0.0, 0.0)
         proj = gl_projection(cam.K, cam.width, cam.height, self.near, self.far, shift)
         # The EGL plugin's first image of a client differs from every later one of the same
@@ -331,17 +244,18 @@ class Renderer:
         repeat = 2 if self.used == "egl" and not self._warm else 1
         self._warm = True
         for _ in range(repeat):
-            rgba, zbuf, seg = self._get_image(p, cam, T_cam_world, light, proj, capture)
+            rgba, zbuf, seg = self._get_image(cam, T_cam_world, light, proj, capture)
         shape = (cam.height, cam.width)  # pybullet hands back numpy arrays: no copies here
         rgba = np.asarray(rgba, dtype=np.uint8).reshape(*shape, 4)
         zbuf = np.asarray(zbuf, dtype=np.float32).reshape(shape)
         seg = np.asarray(seg, dtype=np.int32).reshape(shape)
         return rgba, zbuf, seg
 
-    def _get_image(self, p, cam: Camera, T_cam_world: np.ndarray, light: Light,  # noqa: ANN001
+    def _get_image(self, cam: Camera, T_cam_world: np.ndarray, light: Light,
                    proj: np.ndarray, capture: list[str] | None):  # noqa: ANN202
+        bc = self.bc
         with quiet_fds(capture):  # the EGL plugin prints a banner when the buffer size changes
-            _, _, rgba, zbuf, seg = p.getCameraImage(
+            _, _, rgba, zbuf, seg = bc.getCameraImage(
                 cam.width, cam.height,
                 viewMatrix=to_gl_list(gl_view(T_cam_world)),
                 projectionMatrix=to_gl_list(proj),
@@ -349,10 +263,9 @@ class Renderer:
                 lightDistance=light.distance, shadow=int(light.shadow),
                 lightAmbientCoeff=light.ambient, lightDiffuseCoeff=light.diffuse,
                 lightSpecularCoeff=light.specular,
-                renderer=p.ER_BULLET_HARDWARE_OPENGL if self.used == "egl"
-                else p.ER_TINY_RENDERER,
-                flags=p.ER_SEGMENTATION_MASK_OBJECT_AND_LINKINDEX,
-                physicsClientId=self.client,
+                renderer=bc.ER_BULLET_HARDWARE_OPENGL if self.used == "egl"
+                else bc.ER_TINY_RENDERER,
+                flags=bc.ER_SEGMENTATION_MASK_OBJECT_AND_LINKINDEX,
             )
         return rgba, zbuf, seg
 

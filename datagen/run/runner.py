@@ -1,9 +1,10 @@
 """Run a job's items on a backend, with per-item seeds, done records and resume.
 
-Each item i gets `np.random.default_rng(np.random.SeedSequence([seed, i]))`, writes its own
-files atomically and then its done record `<out>/.done/<i:06d>.json` (the item's record).
-The merge step reads the records in item order, so the dataset does not depend on the
-number of workers or on where a run was killed and resumed.
+Each item i gets its random streams (`Streams(seed, i)`: one generator per purpose, from
+`SeedSequence([seed, i])`), writes its own files atomically and then its done record
+`<out>/.done/<i:06d>.json` (the item's record). The merge step reads the records in item
+order, so the dataset does not depend on the number of workers, on the backend (local
+processes or Ray) or on where a run was killed and resumed.
 """
 
 from __future__ import annotations
@@ -14,16 +15,15 @@ import logging
 import os
 import sys
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Hashable, Iterator, Mapping
 from concurrent.futures import FIRST_EXCEPTION, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
 
-import numpy as np
-
 from datagen.errors import InputError
 from datagen.paths import atomic_write_text
+from datagen.run.seeds import Streams
 
 log = logging.getLogger(__name__)
 
@@ -36,8 +36,8 @@ class Job:
 
     `setup(config, out)` builds a per-process context (e.g. a renderer and loaded models;
     a `close()` method, if it has one, is called when the in-process backend is done);
-    `work(ctx, index, rng)` produces item `index`, writes its files under `out` and returns its
-    record (JSON-serialisable). Both must be module-level functions (picklable).
+    `work(ctx, index, streams)` produces item `index`, writes its files under `out` and
+    returns its record (JSON-serialisable). Both must be module-level functions (picklable).
     """
 
     name: str
@@ -46,12 +46,8 @@ class Job:
     n_items: int
     config: dict  # JSON-serialisable; its digest guards --resume against a changed config
     setup: Callable[[dict, Path], Any]
-    work: Callable[[Any, int, np.random.Generator], dict]
+    work: Callable[[Any, int, Streams], Mapping[str, Any]]
     unit: str = "items"  # what an item is, for the progress display ("frames", "images")
-
-
-def item_rng(seed: int, index: int) -> np.random.Generator:
-    return np.random.default_rng(np.random.SeedSequence([seed, index]))
 
 
 def config_digest(config: dict) -> str:
@@ -96,7 +92,7 @@ def _do_item(index: int) -> int:
 
 
 def _run_one(job: Job, ctx: Any, index: int) -> None:
-    record = job.work(ctx, index, item_rng(job.seed, index))
+    record = job.work(ctx, index, Streams(job.seed, index))
     atomic_write_text(done_path(job.out, index), json.dumps(record, sort_keys=True))
 
 
@@ -104,7 +100,7 @@ class Backend(Protocol):
     """Executes `job` for `indices`, calling `tick(worker)` after each finished item, where
     `worker` names the process (or node) that did it."""
 
-    def run(self, job: Job, indices: list[int], tick: Callable[[int], None]) -> None: ...
+    def run(self, job: Job, indices: list[int], tick: Callable[[Hashable], None]) -> None: ...
 
 
 @dataclass
@@ -113,7 +109,7 @@ class LocalBackend:
 
     workers: int = 1
 
-    def run(self, job: Job, indices: list[int], tick: Callable[[int], None]) -> None:
+    def run(self, job: Job, indices: list[int], tick: Callable[[Hashable], None]) -> None:
         if not indices:
             return
         if self.workers <= 1:
@@ -140,6 +136,21 @@ class LocalBackend:
             pool.shutdown(wait=True, cancel_futures=True)  # stop at the first error
             raise
         pool.shutdown(wait=True)
+
+
+def make_backend(name: str = "local", workers: int = 1,
+                 address: str | None = None) -> Backend:
+    """The backend a command line asks for: "local" (in-process for 1 worker, else a process
+    pool) or "ray" (a local Ray with `workers` CPUs, or the cluster at `address`)."""
+    if name == "local":
+        if address:
+            raise InputError("--ray-address needs --backend ray")
+        return LocalBackend(workers)
+    if name == "ray":
+        from datagen.run.ray_backend import RayBackend
+
+        return RayBackend(address=address or None, workers=workers if not address else None)
+    raise InputError(f"unknown backend {name!r} (local or ray)")
 
 
 def pending_items(job: Job, resume: bool) -> list[int]:
@@ -226,9 +237,9 @@ def run_job(job: Job, backend: Backend, resume: bool = False) -> tuple[Records, 
     todo = pending_items(job, resume)
     t0 = time.time()
     show, close = _progress(job.n_items, job.n_items - len(todo), job.name, job.unit)
-    done_at: dict[int, list[float]] = {}  # worker -> completion times
+    done_at: dict[Hashable, list[float]] = {}  # worker -> completion times
 
-    def tick(worker: int) -> None:
+    def tick(worker: Hashable) -> None:
         done_at.setdefault(worker, []).append(time.time())
         show()
 

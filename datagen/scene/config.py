@@ -9,15 +9,9 @@ import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from datagen.errors import InputError, validation_line
-from datagen.geometry.camera import Camera
+from datagen.geometry.camera import Camera, preset_camera
 
-#: nominal colour-camera intrinsics (fx, fy, cx, cy) at the native resolution; other
-#: resolutions scale them
-CAMERAS: dict[str, tuple[tuple[int, int], tuple[float, float, float, float]]] = {
-    "realsense": ((640, 480), (615.0, 615.0, 319.5, 239.5)),  # D435 colour, 640x480
-    "xtion": ((640, 480), (570.3, 570.3, 319.5, 239.5)),  # Asus Xtion PRO Live RGB
-    "zed": ((1280, 720), (700.0, 700.0, 639.5, 359.5)),  # ZED 2, HD720 left camera
-}
+Style = Literal["pr", "dr", "pair"]
 Range = tuple[float, float]
 
 
@@ -52,7 +46,9 @@ class CameraLimits(BaseModel):
 class RenderConfig(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
-    preset: Literal["pr", "dr", "mix"] = "mix"  # mix: even scenes PR, odd scenes DR
+    #: mix: even scenes PR, odd scenes DR; pair: every scene and camera twice, PR and DR,
+    #: with identical labels
+    preset: Literal["pr", "dr", "mix", "pair"] = "mix"
     objects: list[str] = Field(default_factory=lambda: ["mallet", "spatula", "wooden_spoon",
                                                         "screwdriver", "garden_shovel"])
     objects_per_scene: tuple[int, int] = (3, 6)
@@ -62,15 +58,14 @@ class RenderConfig(BaseModel):
     width: int = 640
     height: int = 480
     intrinsics: tuple[float, float, float, float] | None = None  # fx, fy, cx, cy (pixels)
-    camera_model: Literal["realsense", "xtion", "zed"] = "realsense"
+    camera_model: Literal["realsense", "xtion", "zed", "ycbv"] = "realsense"
     camera: CameraLimits = Field(default_factory=CameraLimits)
     support: Literal["table", "bin"] = "table"
     support_size: tuple[float, float] = (0.6, 0.45)
     backgrounds: str = ""  # folder of photos for DR backgrounds
     dr_lights: int = Field(1, ge=1, le=4)  # DR: renders combined in linear light
     depth_noise: Literal["none", "kinect", "stereo"] = "none"
-    # COCO views and the BOP tree are always written (the output contract); "usd" adds a
-    # USD stage per scene
+    # writers by name (datagen.io.formats): coco views, the BOP tree, a USD stage per scene
     formats: list[Literal["coco", "bop", "usd"]] = Field(
         default_factory=lambda: ["coco", "bop"])  # type: ignore[arg-type]
     image_format: Literal["png", "jpg"] = "jpg"  # JPEG q95 as BOP's PBR sets (PNG: 3x slower)
@@ -103,13 +98,16 @@ class RenderConfig(BaseModel):
     def camera_intrinsics(self) -> Camera:
         if self.intrinsics is not None:
             return Camera.from_fxfy(*self.intrinsics, self.width, self.height)
-        (w0, h0), (fx, fy, cx, cy) = CAMERAS[self.camera_model]
-        sx, sy = self.width / w0, self.height / h0
-        return Camera.from_fxfy(fx * sx, fy * sy, (cx + 0.5) * sx - 0.5, (cy + 0.5) * sy - 0.5,
-                                self.width, self.height)
+        return preset_camera(self.camera_model, self.width, self.height)
 
-    def is_pr(self, scene: int) -> bool:
-        return self.preset == "pr" or (self.preset == "mix" and scene % 2 == 0)
+    @property
+    def images_per_scene(self) -> int:
+        return self.views * (2 if self.preset == "pair" else 1)
+
+    def style(self, scene: int) -> Style:
+        if self.preset == "mix":
+            return "pr" if scene % 2 == 0 else "dr"
+        return self.preset
 
 
 def load_config(path: Path | None, overrides: dict) -> RenderConfig:

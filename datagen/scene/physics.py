@@ -20,9 +20,9 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
-from datagen.geometry.se3 import make_T, quat_xyzw_from_R, random_rotation
-from datagen.render.assets import cache_dir
-from datagen.render.pybullet_backend import _pybullet, quiet_fds
+from datagen.geometry.se3 import R_from_quat_xyzw, make_T, quat_xyzw_from_R, random_rotation
+from datagen.paths import cache_dir
+from datagen.render.bullet import BulletClient, quiet_fds
 from datagen.specs.load import ObjectModel
 
 log = logging.getLogger(__name__)
@@ -72,14 +72,12 @@ def collision_file(model: ObjectModel) -> Path:
         Path(tmp).write_text("\n".join(lines) + "\n")
         method = f"{len(pieces)} convex components"
     else:
-        p = _pybullet()
         src = Path(tmp).with_suffix(".in.obj")
         trimesh.Trimesh(model.mesh.vertices, model.mesh.faces, process=False).export(str(src))
+        bc = BulletClient()
         with quiet_fds():
-            cid = p.connect(p.DIRECT)
-            p.vhacd(str(src), tmp, str(Path(tmp).with_suffix(".log")), resolution=200000,
-                    physicsClientId=cid)
-            p.disconnect(cid)
+            bc.vhacd(str(src), tmp, str(Path(tmp).with_suffix(".log")), resolution=200000)
+        bc.close()
         src.unlink(missing_ok=True)
         Path(tmp).with_suffix(".log").unlink(missing_ok=True)
         method = "V-HACD"
@@ -96,12 +94,6 @@ def _motion(before: list[tuple], after: list[tuple]) -> tuple[float, float]:
     turn = max(float(np.degrees(2 * np.arccos(np.clip(abs(np.dot(a[1], b[1])), 0.0, 1.0))))
                for a, b in zip(before, after, strict=True))
     return move, turn
-
-
-def _R(quat_xyzw: tuple) -> np.ndarray:
-    from datagen.geometry.se3 import R_from_quat_xyzw
-
-    return R_from_quat_xyzw(np.asarray(quat_xyzw))
 
 
 @dataclass
@@ -142,59 +134,49 @@ class Physics:
     support: Support = field(default_factory=Support)
     max_steps: int = 2400
     max_attempts: int = 5
-    client: int = field(init=False, default=-1)
+    bc: BulletClient = field(init=False, repr=False)
     _shapes: dict[str, int] = field(init=False, default_factory=dict)
     _bodies: dict[str, list[int]] = field(init=False, default_factory=dict)
     _com: dict[str, np.ndarray] = field(init=False, default_factory=dict)
 
     def __post_init__(self) -> None:
-        p = _pybullet()
-        self._p = p
-        with quiet_fds():
-            self.client = p.connect(p.DIRECT)
+        self.bc = BulletClient()
 
     def _reset(self) -> None:
         """A fresh world for every drop: Bullet keeps contact caches and solver state that
         would make a scene depend on the scenes simulated before it in this process."""
-        p = self._p
-        p.resetSimulation(physicsClientId=self.client)
+        p = self.bc
+        p.resetSimulation()
         self._shapes.clear()
         self._bodies.clear()
-        p.setGravity(0, 0, -9.81, physicsClientId=self.client)
-        p.setTimeStep(TIME_STEP, physicsClientId=self.client)
+        p.setGravity(0, 0, -9.81)
+        p.setTimeStep(TIME_STEP)
         for half, centre in self.support.boxes():
-            col = p.createCollisionShape(p.GEOM_BOX, halfExtents=half.tolist(),
-                                         physicsClientId=self.client)
-            b = p.createMultiBody(0, col, basePosition=centre.tolist(),
-                                  physicsClientId=self.client)
-            p.changeDynamics(b, -1, lateralFriction=0.8, physicsClientId=self.client)
+            col = p.createCollisionShape(p.GEOM_BOX, halfExtents=half.tolist())
+            b = p.createMultiBody(0, col, basePosition=centre.tolist())
+            p.changeDynamics(b, -1, lateralFriction=0.8)
 
     def close(self) -> None:
-        if self.client >= 0:
-            with quiet_fds():
-                self._p.disconnect(self.client)
-            self.client = -1
+        self.bc.close()
 
     def _body(self, model: ObjectModel, k: int) -> int:
-        p = self._p
+        p = self.bc
         pool = self._bodies.setdefault(model.name, [])
         while len(pool) <= k:
             if model.name not in self._shapes:
                 self._shapes[model.name] = p.createCollisionShape(
-                    p.GEOM_MESH, fileName=str(collision_file(model)), physicsClientId=self.client)
+                    p.GEOM_MESH, fileName=str(collision_file(model)))
             phys = model.spec.physics
             com = np.asarray(model.mesh.center_mass if model.mesh.is_watertight
                              else model.mesh.bounds.mean(axis=0))
             self._com[model.name] = com
             b = p.createMultiBody(phys.mass, self._shapes[model.name], basePosition=[0, 0, -10],
-                                  baseInertialFramePosition=com.tolist(),
-                                  physicsClientId=self.client)
+                                  baseInertialFramePosition=com.tolist())
             # rolling/spinning friction and damping: spheres and cylinders come to rest on a
             # table within a second instead of rolling off it
             p.changeDynamics(b, -1, lateralFriction=phys.friction, restitution=phys.restitution,
                              rollingFriction=ROLLING_FRICTION, spinningFriction=ROLLING_FRICTION,
-                             linearDamping=0.1, angularDamping=0.3,
-                             physicsClientId=self.client)
+                             linearDamping=0.1, angularDamping=0.3)
             pool.append(b)
         return pool[k]
 
@@ -205,7 +187,7 @@ class Physics:
         `settle` bodies (default: all) are at rest: unannotated distractors (spheres, tori)
         may still be rolling in the pose snapshot, which is what is rendered."""
         settle = len(models) if settle is None else settle
-        p = self._p
+        p = self.bc
         self._reset()
         counts: dict[str, int] = {}
         bodies = []
@@ -218,30 +200,29 @@ class Physics:
                 xy = rng.uniform([-0.35 * sx, -0.35 * sy], [0.35 * sx, 0.35 * sy])
                 pos = [float(xy[0]), float(xy[1]), 0.12 + 0.09 * k]
                 quat = quat_xyzw_from_R(random_rotation(rng))  # of the centre-of-mass frame
-                p.resetBasePositionAndOrientation(b, pos, quat.tolist(),
-                                                  physicsClientId=self.client)
-                p.resetBaseVelocity(b, [0, 0, 0], [0, 0, 0], physicsClientId=self.client)
+                p.resetBasePositionAndOrientation(b, pos, quat.tolist())
+                p.resetBaseVelocity(b, [0, 0, 0], [0, 0, 0])
             history: list[list[tuple]] = []
             steps, rest = 0, False
             while steps < self.max_steps and not rest:
                 for _ in range(CHECK_EVERY):
-                    p.stepSimulation(physicsClientId=self.client)
+                    p.stepSimulation()
                 steps += CHECK_EVERY
-                history.append([p.getBasePositionAndOrientation(b, physicsClientId=self.client)
+                history.append([p.getBasePositionAndOrientation(b)
                                 for b in bodies[:settle]])
                 history = history[-REST_STEPS // CHECK_EVERY - 1:]
                 if len(history) > REST_STEPS // CHECK_EVERY:
                     move, turn = _motion(history[0], history[-1])
                     rest = move < REST_MOTION and turn < REST_TURN_DEG
             # pybullet reports the centre-of-mass frame; the object frame is offset by -com
-            now = [p.getBasePositionAndOrientation(b, physicsClientId=self.client)
-                   for b in bodies]
-            poses = [make_T(_R(quat), pos) @ make_T(np.eye(3), -self._com[m.name])
+            now = [p.getBasePositionAndOrientation(b) for b in bodies]
+            poses = [make_T(R_from_quat_xyzw(np.asarray(quat)), pos) @
+                     make_T(np.eye(3), -self._com[m.name])
                      for (pos, quat), m in zip(now, models, strict=True)]
             fell = any(abs(T[0, 3]) > sx / 2 + 0.05 or abs(T[1, 3]) > sy / 2 + 0.05 or
                        T[2, 3] < -0.05 for T in poses)
             deep = any(c[8] < -PENETRATION_TOL for b in bodies
-                       for c in p.getContactPoints(bodyA=b, physicsClientId=self.client))
+                       for c in p.getContactPoints(bodyA=b))
             if not fell and not deep and rest:
                 motion, turn = _motion(history[0], history[-1])
                 return DropResult(poses, steps, attempt, motion, turn)

@@ -13,8 +13,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from datagen.io.masks import write_png
-from datagen.render.assets import cache_dir
+from datagen.io.images import write_png
+from datagen.paths import cache_dir
 
 SIZE = 256
 

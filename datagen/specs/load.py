@@ -13,8 +13,9 @@ import trimesh
 
 from datagen.errors import InputError
 from datagen.geometry.se3 import R_from_euler_deg, make_T
-from datagen.paths import meshes_dir
+from datagen.paths import atomic_write_text, cache_dir, meshes_dir
 from datagen.specs.schema import ObjectSpec, PartSpec, Selector, read_spec
+from datagen.viz import color_for
 
 log = logging.getLogger(__name__)
 
@@ -46,8 +47,6 @@ class Part:
         c = self.spec.color
         if c is not None:
             return np.array(c)
-        from datagen.viz import color_for
-
         return color_for(self.index) / 255.0
 
 
@@ -295,35 +294,24 @@ def simple_model(name: str, obj_id: int, mesh: Path, affordance: str = "support"
                  scale: float = 1.0) -> ObjectModel:
     """A one-part model of a mesh that has no spec (distractors, occluders): its spec is
     written once under the cache folder (DATAGEN_CACHE), so its digest is stable."""
-    from datagen.render.assets import cache_dir
-
     text = (f"name: {name}\nid: {obj_id}\nmesh: {Path(mesh).resolve()}\nscale: {scale}\n"
             f"parts:\n  - {{name: all, id: 1, affordance: {affordance}, select: rest}}\n")
     path = cache_dir() / "specs" / f"{name}.yaml"
     if not path.exists() or path.read_text() != text:
-        from datagen.paths import atomic_write_text
-
         atomic_write_text(path, text)
     return load_object(path)
 
 
-_NAMED: dict[tuple, dict[str, ObjectModel]] = {}
-
-
 def load_named(folder: Path, names: Sequence[str],
                models_dirs: Sequence[Path] = ()) -> dict[str, ObjectModel]:
-    """The specs `<folder>/<name>.yaml` for `names`, loaded once per process (the in-process
-    backend reuses what the pre-run check loaded)."""
+    """The specs `<folder>/<name>.yaml` for `names` (each loaded once), by name."""
     folder = Path(folder)
-    key = (str(folder), tuple(names), tuple(str(m) for m in models_dirs))
-    if key not in _NAMED:
-        models = {}
-        for name in dict.fromkeys(names):
-            path = folder / f"{name}.yaml"
-            if not path.exists():
-                have = sorted(p.stem for p in folder.glob("*.yaml"))
-                raise InputError(f"unknown object {name!r} (no {name}.yaml; have: "
-                                 f"{', '.join(have)})", folder)
-            models[name] = load_object(path, models_dirs)
-        _NAMED[key] = models
-    return _NAMED[key]
+    models = {}
+    for name in dict.fromkeys(names):
+        path = folder / f"{name}.yaml"
+        if not path.exists():
+            have = sorted(p.stem for p in folder.glob("*.yaml"))
+            raise InputError(f"unknown object {name!r} (no {name}.yaml; have: "
+                             f"{', '.join(have)})", folder)
+        models[name] = load_object(path, models_dirs)
+    return models

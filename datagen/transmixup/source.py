@@ -20,13 +20,14 @@ import numpy as np
 from pycocotools import mask as mask_util
 
 from datagen.errors import InputError
+from datagen.masks import CropMask
 
 
 @dataclass
 class Instance:
     ann_id: int
     category: int  # remapped id, 1..C
-    mask: np.ndarray  # (H, W) bool
+    mask: CropMask
     iscrowd: bool
 
 
@@ -137,8 +138,8 @@ def load_coco(path: Path, images_root: Path | None = None,
         annotated.add(iid)
         if decode is not None and iid not in decode:
             continue
-        mask = _decode(a.get("segmentation"), im.height, im.width, where)
-        if not mask.any():
+        mask = CropMask.from_full(_decode(a.get("segmentation"), im.height, im.width, where))
+        if mask.area == 0:
             continue  # empty masks carry no pixels to paste or to occlude
         im.instances.append(Instance(int(a.get("id", 0)), remap[cat], mask,
                                      bool(a.get("iscrowd", 0))))
@@ -165,12 +166,15 @@ def isolated(im: SourceImage, min_area: int, gap: int) -> list[Instance]:
     kernel = np.ones((2 * gap + 1, 2 * gap + 1), np.uint8)
     for k, inst in enumerate(im.instances):
         m = inst.mask
-        if inst.iscrowd or m.sum() < min_area:
+        if inst.iscrowd or m.area < min_area:
             continue
-        if m[0].any() or m[-1].any() or m[:, 0].any() or m[:, -1].any():
+        x0, y0, x1, y1 = m.box
+        if x0 == 0 or y0 == 0 or x1 == im.width or y1 == im.height:
             continue
-        grown = cv2.dilate(m.astype(np.uint8), kernel) > 0
-        if any((grown & o.mask).any() for j, o in enumerate(im.instances) if j != k):
+        grown_box = (x0 - gap, y0 - gap, x1 + gap, y1 + gap)
+        grown = cv2.dilate(m.window(grown_box).astype(np.uint8), kernel) > 0
+        if any((grown & o.mask.window(grown_box)).any()
+               for j, o in enumerate(im.instances) if j != k):
             continue
         out.append(inst)
     return out

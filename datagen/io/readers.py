@@ -17,7 +17,7 @@ import numpy as np
 
 from datagen.errors import InputError
 from datagen.geometry.se3 import check_pose
-from datagen.io.masks import image_size
+from datagen.io.images import image_size
 
 #: rotation orthonormality tolerance for input poses (max |R^T R - I|), see docs/formats.md
 POSE_TOL = 1e-4

@@ -10,7 +10,6 @@ Part poses are T_cam_part = T_cam_obj @ T_obj_part for every part, visible or no
 from __future__ import annotations
 
 import hashlib
-import io
 import json
 import logging
 from dataclasses import dataclass, field
@@ -22,19 +21,23 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from datagen.errors import InputError
 from datagen.geometry.camera import Camera, pixel_rays
-from datagen.io import bop
 from datagen.io.coco import CatalogEntry, part_categories
 from datagen.io.dataset import finish
-from datagen.io.masks import write_png
-from datagen.io.records import frame_record, pose_list
+from datagen.io.formats import Format
+from datagen.io.images import BackgroundWriter
+from datagen.io.label_images import label_images
+from datagen.io.readers import FrameRef, Reader, open_reader
+from datagen.io.ycbv import part_poses, write_compat
+from datagen.jobs.frame import Frame, write_frame
 from datagen.labels.amodal import AmodalCompleter
-from datagen.labels.instances import InstanceLabel, instance_labels
-from datagen.paths import atomic_write_bytes, atomic_write_text
-from datagen.poses.readers import FrameData, FrameRef, Reader, open_reader
-from datagen.poses.specmap import SpecIndex, load_dataset_model
+from datagen.labels.instances import instance_labels
+from datagen.labels.records import FrameRecord, MaskFormat, SkippedRecord
+from datagen.paths import atomic_write_text
+from datagen.poses.specmap import ModelCache, SpecIndex
+from datagen.poses.visibility import depth_test
 from datagen.render.pybullet_backend import Renderer
-from datagen.run.runner import Job, LocalBackend, run_job
-from datagen.specs.load import ObjectModel
+from datagen.run.runner import Backend, Job, LocalBackend, run_job
+from datagen.run.seeds import Streams
 
 log = logging.getLogger(__name__)
 
@@ -107,18 +110,15 @@ class Context:
     out: Path
     reader: Reader
     frames: list[FrameRef]
-    index: SpecIndex
+    models: ModelCache
     renderer: Renderer
+    mask_format: MaskFormat
+    formats: list[Format]
     completer: AmodalCompleter = field(default_factory=AmodalCompleter)
-    models: dict[str, ObjectModel] = field(default_factory=dict)
+    writer: BackgroundWriter = field(default_factory=BackgroundWriter)
     obj_part_ids: dict[tuple[int, int], int] = field(default_factory=dict)
     skip_bad: bool = False
     _rays: dict = field(default_factory=dict)
-
-    def model(self, key: str) -> ObjectModel:
-        if key not in self.models:
-            self.models[key] = load_dataset_model(self.index, self.reader, key)
-        return self.models[key]
 
     def ray_norm(self, K: np.ndarray, w: int, h: int) -> np.ndarray:
         """|ray| per pixel for z = 1: turns z differences into distances along the ray."""
@@ -128,6 +128,7 @@ class Context:
         return self._rays[k]
 
     def close(self) -> None:
+        self.writer.close()
         self.renderer.close()
 
 
@@ -152,31 +153,22 @@ def dataset_catalog(reader: Reader, index: SpecIndex) -> list[CatalogEntry]:
     return index.catalog(keys)
 
 
+def _formats(layout: str) -> list[str]:
+    """COCO always; for a BOP dataset also the BOP part extension (scene_gt_parts.json)."""
+    return ["coco", "bop"] if layout == "bop" else ["coco"]
+
+
 def setup(config: dict, out: Path) -> Context:
     cfg = PfpConfig.model_validate(config["pfp"])
     reader, frames, index = prepare(cfg)
-    # labels only: flat colours render faster than textures
-    ctx = Context(cfg, Path(out), reader, frames, index,
-                  Renderer(backend=cfg.renderer, textures=False),
-                  skip_bad=bool(config.get("_skip_bad")))
+    # labels only: flat colours render faster than textures; no per-frame format files
+    # (the dataset has its own masks and scene files)
+    ctx = Context(cfg, Path(out), reader, frames, ModelCache(index, reader),
+                  Renderer(backend=cfg.renderer, textures=False), config["mask_format"],
+                  [], skip_bad=bool(config.get("_skip_bad")))
     ctx.obj_part_ids = {(c["object_id"], c["part_id"]): c["id"]
                         for c in part_categories(dataset_catalog(reader, index))}
     return ctx
-
-
-def depth_test(fr: FrameData, out_depth: np.ndarray, drawn: np.ndarray, delta_mm: float,
-               ray_norm: np.ndarray) -> tuple[np.ndarray, dict]:
-    """BOP 'bop19' visibility: a rendered pixel stays where (rendered - measured distance
-    along the ray) <= delta or the measurement is missing. Returns (ok mask, report)."""
-    assert fr.depth_m is not None
-    measured = fr.depth_m
-    missing = measured <= 0
-    diff_mm = (out_depth - measured) * ray_norm * 1000.0
-    ok = missing | (diff_mm <= delta_mm)
-    report = {"delta_mm": delta_mm, "px_tested": int((drawn & ~missing).sum()),
-              "px_missing_depth": int((drawn & missing).sum()),
-              "px_removed": int((drawn & ~ok).sum())}
-    return ok, report
 
 
 def _iou(a: np.ndarray, b: np.ndarray) -> float:
@@ -184,64 +176,11 @@ def _iou(a: np.ndarray, b: np.ndarray) -> float:
     return float((a & b).sum() / u) if u else 1.0
 
 
-def _part_pose_json(fr: FrameData, labels: list[InstanceLabel], models: list[ObjectModel],
-                    obj_part_ids: dict, depth_report: dict | None) -> dict:
-    objects = []
-    for k, (lab, m) in enumerate(zip(labels, models, strict=True)):
-        parts = []
-        for p, part in zip(lab.parts, m.parts, strict=True):
-            parts.append({"part_id": p.part_id, "part_name": p.part_name,
-                          "affordance_id": p.affordance_id,
-                          "obj_part_id": obj_part_ids.get((lab.obj_id, p.part_id)),
-                          "T_cam_part": pose_list(p.T_cam_part),
-                          "T_obj_part": pose_list(part.T_obj_part),
-                          "px_count_visib": p.px, "px_count_all": p.px_count_all,
-                          "visib_fract": p.visib_fract, "bbox_visib": p.bbox})
-        objects.append({"instance_id": k, "cls_index": fr.meta["cls_indexes"][k],
-                        "obj_name": lab.obj_name, "obj_id": lab.obj_id,
-                        "T_cam_obj": pose_list(lab.T_cam_obj), "visib_fract": lab.visib_fract,
-                        "parts": parts})
-    return {"frame": fr.ref.key, "units": "metres; 4x4 transforms, OpenCV camera frame",
-            "objects": objects, "depth_test": depth_report}
-
-
-def _write_compat(root: Path, files: dict, fr: FrameData, labels: list[InstanceLabel],
-                  obj_part_ids: dict, aff_img: np.ndarray) -> None:
-    """YCB-Video extension files of DenseFusion-style part-pose loaders (docs/formats.md)."""
-    from scipy.io import savemat
-
-    h, w = fr.height, fr.width
-    op_img = np.zeros((h, w), np.uint8)
-    meta = {k: v for k, v in fr.meta["mat"].items() if not k.startswith("__")}
-    ids = []
-    for lab in labels:
-        for p in lab.parts:
-            opid = obj_part_ids[(lab.obj_id, p.part_id)]
-            if opid > 255:
-                raise InputError(f"object-part id {opid} does not fit the uint8 "
-                                 "-obj_part_label.png of --ycbv-compat")
-            op_img[p.mask] = opid
-            ids.append(opid)
-            tag = f"{opid:03d}"
-            meta[f"obj_part_rotation_{tag}"] = p.T_cam_part[:3, :3]
-            meta[f"obj_part_translation_{tag}"] = p.T_cam_part[:3, 3]
-            x, y, bw, bh = p.bbox or [-1, -1, -1, -1]
-            meta[f"obj_part_bbox_{tag}"] = np.array([x, y, x + bw, y + bh], dtype=np.int64)
-            meta[f"obj_part_visib_fract_{tag}"] = np.float64(p.visib_fract)
-    meta["obj_part_ids"] = np.array(ids, dtype=np.int64)
-    meta["aff_ids"] = np.unique(aff_img[aff_img > 0]).astype(np.int64)
-    write_png(root / files["compat_obj_part_label"], op_img)
-    write_png(root / files["compat_aff_label"], aff_img)
-    buf = io.BytesIO()
-    savemat(buf, meta, do_compression=True)
-    atomic_write_bytes(root / files["compat_meta"], buf.getvalue())
-
-
-def work(ctx: Context, index: int, rng: np.random.Generator) -> dict:
+def work(ctx: Context, index: int, streams: Streams) -> FrameRecord | SkippedRecord:
     cfg, ref = ctx.cfg, ctx.frames[index]
     try:
         fr = ctx.reader.read(ref)
-        models = [ctx.model(k) for k in fr.objects]
+        models = [ctx.models.get(k) for k in fr.objects]
     except InputError as e:
         if ctx.skip_bad:
             return {"index": index, "frame": ref.key, "skipped": e.line()}
@@ -254,31 +193,34 @@ def work(ctx: Context, index: int, rng: np.random.Generator) -> dict:
     depth_report = None
     keep = list(fr.visible)
     if cfg.depth_test_mm is not None and fr.depth_m is not None:
-        ok, depth_report = depth_test(fr, out.depth, drawn & np.logical_or.reduce(fr.visible)
+        ok, depth_report = depth_test(fr.depth_m, out.depth,
+                                      drawn & np.logical_or.reduce(fr.visible)
                                       if fr.visible else drawn, cfg.depth_test_mm,
                                       ctx.ray_norm(fr.K, fr.width, fr.height))
         keep = [v & ok for v in keep]
     labels = instance_labels(out, models, fr.poses, amodal, keep)
     files = output_files(ctx.reader.layout, ctx.reader.split, ref)
-    _, aff_img = bop.write_label_images(ctx.out, labels, (fr.height, fr.width), files)
-    if ctx.reader.layout == "ycbv":
-        atomic_write_text(ctx.out / files["parts"], json.dumps(
-            _part_pose_json(fr, labels, models, ctx.obj_part_ids, depth_report), indent=1))
-        if cfg.ycbv_compat:
-            _write_compat(ctx.out, files, fr, labels, ctx.obj_part_ids, aff_img)
     rec_files = {"rgb": fr.rgb, "part_label": files["part_label"],
                  "affordance_label": files["affordance_label"]}
-    if "parts" in files:
+    if ctx.reader.layout == "ycbv":
         rec_files["parts"] = files["parts"]
+        atomic_write_text(ctx.out / files["parts"], json.dumps(
+            part_poses(fr, labels, models, ctx.obj_part_ids, depth_report), indent=1))
+        if cfg.ycbv_compat:
+            _, aff_img = label_images(labels, (fr.height, fr.width))
+            write_compat(ctx.out, files, fr, labels, ctx.obj_part_ids, aff_img)
     depth_scale = float(fr.meta.get("depth_scale", 1.0))
-    return frame_record(index, ref.scene_id, ref.im_id, fr.K, fr.width, fr.height, rec_files,
-                        labels, depth_scale, extra={
-                            "frame": ref.key, "depth_test": depth_report,
-                            "dataset_mask_iou": [_iou(out.instance == i + 1, v)
-                                                 for i, v in enumerate(fr.visible)],
-                            "models": {k: {"mesh": str(m.mesh_path.relative_to(
-                                Path(cfg.dataset))), "digest": m.digest}
-                                for k, m in zip(fr.objects, models, strict=True)}})
+    frame = Frame(index, ref.scene_id, ref.im_id, cam, labels, rec_files, ctx.reader.split,
+                  depth_scale=depth_scale)
+    rec = write_frame(ctx.out, frame, ctx.formats, ctx.mask_format, ctx.writer)
+    ctx.writer.wait()
+    rec.update({"frame": ref.key, "depth_test": depth_report,
+                "dataset_mask_iou": [_iou(out.instance == i + 1, v)
+                                     for i, v in enumerate(fr.visible)],
+                "models": {k: {"mesh": str(m.mesh_path.relative_to(Path(cfg.dataset))),
+                               "digest": m.digest}
+                           for k, m in zip(fr.objects, models, strict=True)}})
+    return rec
 
 
 class Summary:
@@ -323,13 +265,15 @@ def preflight(reader: Reader, frames: list[FrameRef], index: SpecIndex) -> None:
             raise InputError(f"{e.problem} ({e.where})", where) from None
         index.spec_for(str(oid))
     first = reader.read(frames[0])
+    models = ModelCache(index, reader)
     for k in dict.fromkeys(first.objects):
-        load_dataset_model(index, reader, k)
+        models.get(k)
 
 
 def run_parts_from_poses(cfg: PfpConfig, out: Path, workers: int = 1, resume: bool = False,
-                         mask_format: str = "rle", skip_bad: bool = False,
-                         command: str = "datagen parts-from-poses") -> dict:
+                         mask_format: MaskFormat = "rle", skip_bad: bool = False,
+                         command: str = "datagen parts-from-poses",
+                         backend: Backend | None = None) -> dict:
     # everything that can be checked before a frame is written, is checked here
     reader, frames, index = prepare(cfg)
     cfg = cfg.model_copy(update={"layout": reader.layout, "split": reader.split})
@@ -344,13 +288,13 @@ def run_parts_from_poses(cfg: PfpConfig, out: Path, workers: int = 1, resume: bo
     job = Job(name="parts-from-poses", out=Path(out), seed=0, n_items=len(frames),
               config=config, setup=setup, work=work,
               unit="frames")
-    records, stats = run_job(job, LocalBackend(workers), resume)
+    records, stats = run_job(job, backend or LocalBackend(workers), resume)
     summary = Summary()
     specs = {e.name: {"id": e.obj_id, "spec": index.by_name[e.name][0].name,
                       "spec_digest": _file_digest(index.by_name[e.name][0])} for e in catalog}
     manifest = finish(Path(out), records, catalog, specs, command, None,
                       pfp, reader.split if reader.layout == "bop" else "",
-                      mask_format,  # type: ignore[arg-type]
+                      _formats(reader.layout),
                       extra=lambda: {"layout": reader.layout, "specs_digest": index.digest(),
                                      "id_map": index.table_source or None,
                                      "summary": summary.as_dict()},

@@ -22,10 +22,11 @@ from typing import Literal
 import numpy as np
 
 from datagen.errors import InputError
-from datagen.geometry.camera import Camera
+from datagen.geometry.camera import Camera, preset_camera
 from datagen.geometry.se3 import make_T, random_rotation
-from datagen.io.masks import bbox_xywh, write_png
+from datagen.io.images import depth_png, write_png
 from datagen.labels.amodal import AmodalCompleter
+from datagen.masks import bbox_xywh
 from datagen.paths import atomic_write_bytes, atomic_write_text, meshes_dir, specs_dir
 from datagen.render.lighting import Light
 from datagen.render.pybullet_backend import Renderer
@@ -86,8 +87,7 @@ def make_sample(out: Path, layout: Layout, objects: list[str] | None = None, sce
             raise InputError(f"no part spec for object {n!r}", path)
         models.append(load_object(path, models_dirs or []))
     rng = np.random.default_rng(seed)
-    cam = Camera.from_fxfy(1066.8 * width / 640, 1067.5 * width / 640, 312.99 * width / 640,
-                           241.31 * height / 480, width, height)
+    cam = preset_camera("ycbv", width, height)
     r = Renderer(backend=renderer)  # type: ignore[arg-type]
     truth = SampleTruth()
     offsets = {m.name: np.asarray(m.mesh.bounds[0]) for m in models}
@@ -186,18 +186,17 @@ def _write_bop_frame(out: Path, s: int, f: int, o, am, models: list[ObjectModel]
                      poses: list[np.ndarray], offsets: dict[str, np.ndarray]):  # noqa: ANN202
     sd = out / "test" / f"{s:06d}"
     write_png(sd / "rgb" / f"{f:06d}.png", o.rgb[..., ::-1])
-    depth = np.clip(np.round(o.depth * 1000.0 / BOP_DEPTH_SCALE), 0, 65535).astype(np.uint16)
-    write_png(sd / "depth" / f"{f:06d}.png", depth)
+    write_png(sd / "depth" / f"{f:06d}.png", depth_png(o.depth, BOP_DEPTH_SCALE))
     gts, infos = [], []
     for k, (m, T) in enumerate(zip(models, poses, strict=True)):
         T_bop = T @ make_T(np.eye(3), offsets[m.name])  # the model frame moved to its corner
         gts.append({"cam_R_m2c": T_bop[:3, :3].reshape(-1).tolist(),
                     "cam_t_m2c": (T_bop[:3, 3] * 1000.0).tolist(), "obj_id": m.id})
         visib = o.instance == k + 1
-        write_png(sd / "mask" / f"{f:06d}_{k:06d}.png", am[k].mask.astype(np.uint8) * 255)
+        write_png(sd / "mask" / f"{f:06d}_{k:06d}.png", am[k].mask.full().astype(np.uint8) * 255)
         write_png(sd / "mask_visib" / f"{f:06d}_{k:06d}.png", visib.astype(np.uint8) * 255)
         n_all = am[k].px
-        infos.append({"bbox_obj": am[k].bbox, "bbox_visib": bbox_xywh(visib),
+        infos.append({"bbox_obj": am[k].mask.bbox, "bbox_visib": bbox_xywh(visib),
                       "px_count_all": n_all, "px_count_valid": n_all,
                       "px_count_visib": int(visib.sum()),
                       "visib_fract": float(visib.sum() / n_all) if n_all else 0.0})

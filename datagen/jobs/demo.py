@@ -7,23 +7,27 @@ writers -> validate) on shipped data alone.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from datagen.geometry.camera import Camera
+from datagen.geometry.camera import Camera, preset_camera
 from datagen.geometry.se3 import make_T, random_rotation
 from datagen.io import bop
 from datagen.io.dataset import catalog_of, finish, specs_info
-from datagen.io.masks import write_png
-from datagen.io.records import frame_record
+from datagen.io.formats import Format, get_formats
+from datagen.io.images import BackgroundWriter
+from datagen.jobs.frame import Frame, write_frame
 from datagen.labels.instances import Amodal, instance_labels
+from datagen.labels.records import FrameRecord, MaskFormat
 from datagen.paths import specs_dir
 from datagen.render.lighting import Light
 from datagen.render.pybullet_backend import Renderer
-from datagen.run.runner import Job, LocalBackend, run_job
+from datagen.run.runner import Backend, Job, LocalBackend, run_job
+from datagen.run.seeds import Streams
 from datagen.specs.load import ObjectModel, load_named
 
 DEFAULT_OBJECTS = ["mallet", "spatula", "wooden_spoon", "screwdriver", "garden_shovel"]
@@ -40,11 +44,15 @@ class DemoConfig(BaseModel):
     max_objects: int = Field(5, ge=1)
     width: int = Field(640, ge=8)
     height: int = Field(480, ge=8)
-    intrinsics: tuple[float, float, float, float] = (615.0, 615.0, 319.5, 239.5)
+    #: fx, fy, cx, cy in pixels; None: the camera preset scaled to width x height
+    intrinsics: tuple[float, float, float, float] | None = None
+    camera_model: Literal["realsense", "xtion", "zed", "ycbv"] = "realsense"
     distance: tuple[float, float] = (0.45, 0.9)
     images_per_scene: int = Field(1000, ge=1)
     specs: str = ""  # folder of part specs; empty = shipped part_specs/
-    renderer: str = "auto"
+    renderer: Literal["auto", "egl", "tiny"] = "auto"
+    formats: list[Literal["coco", "bop"]] = Field(
+        default_factory=lambda: ["coco", "bop"])  # type: ignore[arg-type]
 
     @model_validator(mode="after")
     def _limits(self) -> DemoConfig:
@@ -55,6 +63,8 @@ class DemoConfig(BaseModel):
         return self
 
     def camera(self) -> Camera:
+        if self.intrinsics is None:
+            return preset_camera(self.camera_model, self.width, self.height)
         return Camera.from_fxfy(*self.intrinsics, self.width, self.height)
 
 
@@ -64,8 +74,12 @@ class Context:
     out: Path
     renderer: Renderer
     models: dict[str, ObjectModel]
+    formats: list[Format]
+    mask_format: MaskFormat
+    writer: BackgroundWriter = field(default_factory=BackgroundWriter)
 
     def close(self) -> None:
+        self.writer.close()
         self.renderer.close()
 
 
@@ -75,8 +89,8 @@ def load_models(cfg: DemoConfig) -> dict[str, ObjectModel]:
 
 def setup(config: dict, out: Path) -> Context:
     cfg = DemoConfig.model_validate(config["demo"])
-    return Context(cfg, Path(out), Renderer(backend=cfg.renderer),  # type: ignore[arg-type]
-                   load_models(cfg))
+    return Context(cfg, Path(out), Renderer(backend=cfg.renderer), load_models(cfg),
+                   get_formats(cfg.formats), config["mask_format"])
 
 
 def sample_poses(cfg: DemoConfig, cam: Camera, n: int, rng: np.random.Generator) -> list:
@@ -90,38 +104,41 @@ def sample_poses(cfg: DemoConfig, cam: Camera, n: int, rng: np.random.Generator)
     return poses
 
 
-def work(ctx: Context, index: int, rng: np.random.Generator) -> dict:
+def work(ctx: Context, index: int, streams: Streams) -> FrameRecord:
     cfg = ctx.cfg
     cam = cfg.camera()
+    rng = streams.rng("layout")
     n = int(rng.integers(cfg.min_objects, cfg.max_objects + 1))
     names = [cfg.objects[int(k)] for k in rng.integers(0, len(cfg.objects), size=n)]
     models = [ctx.models[nm] for nm in names]
     poses = sample_poses(cfg, cam, n, rng)
-    d = rng.normal(size=3)
+    lrng = streams.rng("light")
+    d = lrng.normal(size=3)
     light = Light(direction=tuple(d / np.linalg.norm(d) + [0, 0, 1.0]),
-                  ambient=float(rng.uniform(0.4, 0.7)), diffuse=float(rng.uniform(0.3, 0.6)))
+                  ambient=float(lrng.uniform(0.4, 0.7)), diffuse=float(lrng.uniform(0.3, 0.6)))
     out, alone = ctx.renderer.render_instances(cam, models, poses, light, amodal=True)
     amodal = [Amodal.from_render(a, len(m.parts)) for a, m in zip(alone, models, strict=True)]
     labels = instance_labels(out, models, poses, amodal)
     scene_id, im_id = divmod(index, cfg.images_per_scene)
-    files = bop.frame_paths(SPLIT, scene_id, im_id)
-    root = ctx.out
-    write_png(root / files["rgb"], out.rgb[..., ::-1])
-    bop.write_frame_images(root, SPLIT, scene_id, im_id, labels, out.depth, DEPTH_SCALE, files)
-    return frame_record(index, scene_id, im_id, cam.K, cam.width, cam.height, files, labels,
-                        DEPTH_SCALE)
+    frame = Frame(index, scene_id, im_id, cam, labels, bop.frame_paths(SPLIT, scene_id, im_id),
+                  SPLIT, out.rgb, out.depth, DEPTH_SCALE)
+    rec = write_frame(ctx.out, frame, ctx.formats, ctx.mask_format, ctx.writer)
+    ctx.writer.wait()
+    return rec
 
 
 def run_demo(cfg: DemoConfig, out: Path, seed: int, workers: int = 1, resume: bool = False,
-             mask_format: str = "rle", command: str = "datagen demo") -> dict:
+             mask_format: MaskFormat = "rle", command: str = "datagen demo",
+             backend: Backend | None = None) -> dict:
     models = load_models(cfg)  # validate objects before anything is written
+    get_formats(cfg.formats)
     job = Job(name="demo", out=Path(out), seed=seed, n_items=cfg.images,
               config={"demo": cfg.model_dump(mode="json"), "seed": seed,
                       "mask_format": mask_format},
               setup=setup, work=work, unit="images")
-    records, stats = run_job(job, LocalBackend(workers), resume)
+    records, stats = run_job(job, backend or LocalBackend(workers), resume)
     ms = list(models.values())
     manifest = finish(Path(out), records, catalog_of(ms), specs_info(ms), command, seed,
-                      cfg.model_dump(mode="json"), SPLIT, mask_format)  # type: ignore[arg-type]
+                      cfg.model_dump(mode="json"), SPLIT, cfg.formats)
     manifest["run"] = stats
     return manifest

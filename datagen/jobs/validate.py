@@ -11,8 +11,9 @@ import numpy as np
 
 from datagen.errors import InputError
 from datagen.geometry.se3 import check_pose
-from datagen.io.bop import PART_LABEL_STRIDE
-from datagen.io.masks import decode_segmentation, image_size
+from datagen.io.images import image_size
+from datagen.io.label_images import PART_LABEL_STRIDE
+from datagen.masks import decode_segmentation
 
 VIEWS = ("objects", "parts", "affordances")
 

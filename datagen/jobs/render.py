@@ -1,0 +1,268 @@
+"""`datagen render`: synthetic scenes of objects dropped with physics, PR and DR styles.
+
+One run-layer item is one scene: objects (and, for DR, distractor shapes) are dropped onto a
+table or into a bin until at rest; then `views` cameras look at them from sampled yaw, pitch
+and distance. Scene i draws from its own streams (`Streams(seed, i)`): "layout" (which
+objects), "physics" (the drop), "environment" (DR support and distractor colours), "light"
+(the PR light), and per view v ("camera", v), ("light", v), ("background", v), ("noise", v).
+So the dataset is the same for any number of workers, after kill + --resume, and an
+optional stage (depth noise, more DR lights, photo backgrounds) changes no other draw.
+
+PR ("photorealistic-style", Falling Things): a fixed room (tiled floor, plaster walls, wood
+table) with textures shipped as code, one light per scene (varied across scenes), shadows.
+DR (domain-randomized): background of a solid colour, a multi-colour grid or a photo, random
+textures/colours on the support and on distractors, a random light per view — or
+`dr_lights` lights, each rendered and summed in linear light (cost: one render each).
+Pair (`--preset pair`): each scene and camera twice, first PR (views 0..V-1) then DR (views
+V..2V-1) of the same drop without distractors; the DR twin reuses the PR view's labels, so
+masks, parts, poses and amodal masks are identical and only the pixels differ.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from datagen.errors import InputError
+from datagen.geometry.se3 import inv_T
+from datagen.io import bop
+from datagen.io.dataset import catalog_of, finish, specs_info
+from datagen.io.formats import Format, get_formats
+from datagen.io.images import BackgroundWriter
+from datagen.jobs.frame import Frame, write_frame
+from datagen.labels.amodal import AmodalCompleter
+from datagen.labels.instances import InstanceLabel, instance_labels
+from datagen.labels.records import FrameRecord, MaskFormat, SceneRecord, pose_list
+from datagen.paths import meshes_dir, specs_dir
+from datagen.render.pybullet_backend import Renderer
+from datagen.run.runner import Backend, Job, LocalBackend, run_job
+from datagen.run.seeds import Streams
+from datagen.scene import depth_noise, textures
+from datagen.scene.cameras import sample_camera
+from datagen.scene.config import RenderConfig
+from datagen.scene.environments import Environments
+from datagen.scene.lights import dr_lights, scene_light
+from datagen.scene.physics import Physics, Support
+from datagen.specs.load import ObjectModel, load_named, simple_model
+
+log = logging.getLogger(__name__)
+SPLIT = "train"
+DEPTH_SCALE = 0.1
+DISTRACTORS = ("box", "cylinder", "sphere", "cone", "capsule", "torus")
+DISTRACTOR_ID = 900  # distractors are not annotated; ids only name their bodies
+
+
+def load_models(cfg: RenderConfig) -> dict[str, ObjectModel]:
+    return load_named(Path(cfg.specs) if cfg.specs else specs_dir(), cfg.objects,
+                      [Path(m) for m in cfg.models])
+
+
+def distractor_models() -> list[ObjectModel]:
+    return [simple_model(f"distractor_{n}", DISTRACTOR_ID + k,
+                         meshes_dir() / "distractors" / f"{n}.obj")
+            for k, n in enumerate(DISTRACTORS)]
+
+
+@dataclass
+class Context:
+    cfg: RenderConfig
+    out: Path
+    renderer: Renderer
+    physics: Physics
+    models: dict[str, ObjectModel]
+    distractors: list[ObjectModel]
+    photos: list[Path]
+    formats: list[Format]
+    mask_format: MaskFormat
+    completer: AmodalCompleter = field(default_factory=AmodalCompleter)
+    writer: BackgroundWriter = field(default_factory=BackgroundWriter)
+    envs: Environments = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.envs = Environments(self.renderer, self.physics.support, self.cfg.support)
+
+    def close(self) -> None:
+        self.writer.close()
+        self.renderer.close()
+        self.physics.close()
+
+
+def setup(config: dict, out: Path) -> Context:
+    cfg = RenderConfig.model_validate(config["render"])
+    photos = textures.photos_in(Path(cfg.backgrounds)) if cfg.backgrounds else []
+    return Context(cfg, Path(out), Renderer(backend=cfg.renderer, on_cpu="egl"),
+                   Physics(Support(cfg.support, cfg.support_size), cfg.max_steps),
+                   load_models(cfg), distractor_models(), photos, get_formats(cfg.formats),
+                   config["mask_format"])
+
+
+@dataclass
+class _View:
+    """What the two images of a pair share: the camera and the labels."""
+
+    T_world_cam: np.ndarray
+    info: dict
+    labels: list[InstanceLabel] | None = None
+
+
+def _variant(ctx: Context, index: int, streams: Streams, style: str, models: list[ObjectModel],
+             dist: list[ObjectModel], poses: list[np.ndarray], views: list[_View],
+             im0: int) -> list[FrameRecord]:
+    """Render every view of one style (pr or dr) of the current drop as images im0, im0+1..
+    of scene `index`; views whose labels are already known (the PR twin of a pair) keep
+    them."""
+    cfg, r = ctx.cfg, ctx.renderer
+    pr = style == "pr"
+    n = len(models)
+    env_rng = streams.rng("environment")
+    ctx.envs.show(pr, env_rng)
+    uids = r.bodies_for(models + dist)
+    for uid, T in zip(uids, poses, strict=True):
+        r.set_pose(uid, T)
+    for uid in uids[n:]:  # DR distractors: a random colour
+        r.set_body_color(uid, (*env_rng.uniform(0.05, 1.0, 3), 1.0))
+    cam = cfg.camera_intrinsics()
+    pr_light = scene_light(streams.rng("light"), pr=True) if pr else None
+    records = []
+    for v, view in enumerate(views):
+        T_cam_world = inv_T(view.T_world_cam)
+        lights = [pr_light] if pr_light is not None else \
+            dr_lights(streams.rng("light", v), cfg.dr_lights)
+        out = r.render(cam, T_cam_world, uids[:n], lights)  # type: ignore[arg-type]
+        if view.labels is None:
+            T_cam_objs = [T_cam_world @ T for T in poses[:n]]
+            amodal = ctx.completer.complete(out, models, T_cam_objs, cam.K)
+            view.labels = instance_labels(out, models, T_cam_objs, amodal)
+        rgb, bg_kind = out.rgb, "room"
+        if not pr:
+            bg, bg_kind = textures.background(streams.rng("background", v), cam.width,
+                                              cam.height, ctx.photos)
+            np.copyto(bg, rgb, where=(out.depth > 0)[..., None])
+            rgb = bg
+        depth = depth_noise.apply(out.depth, cam.K, cfg.depth_noise, streams.rng("noise", v))
+        im_id = im0 + v
+        frame = Frame(index * cfg.images_per_scene + im_id, index, im_id, cam, view.labels,
+                      bop.frame_paths(SPLIT, index, im_id, cfg.image_format), SPLIT, rgb,
+                      depth, DEPTH_SCALE)
+        rec = write_frame(ctx.out, frame, ctx.formats, ctx.mask_format, ctx.writer)
+        rec.update({"T_cam_world": pose_list(T_cam_world), "camera": view.info,
+                    "style": style, "background": bg_kind, "lights": len(lights)})
+        records.append(rec)
+    return records
+
+
+def work(ctx: Context, index: int, streams: Streams) -> SceneRecord:
+    cfg = ctx.cfg
+    style = cfg.style(index)
+    rng = streams.rng("layout")
+    n = int(rng.integers(cfg.objects_per_scene[0], cfg.objects_per_scene[1] + 1))
+    models = [ctx.models[cfg.objects[int(k)]] for k in rng.integers(0, len(cfg.objects), n)]
+    dist: list[ObjectModel] = []
+    if style == "dr":
+        nd = int(rng.integers(cfg.distractors_per_scene[0], cfg.distractors_per_scene[1] + 1))
+        dist = [ctx.distractors[int(k)] for k in rng.integers(0, len(ctx.distractors), nd)]
+    try:
+        drop = ctx.physics.drop(models + dist, streams.rng("physics"), settle=n)
+    except RuntimeError as e:
+        raise InputError(f"scene {index}: {e}") from None
+    target = np.mean([T[:3, 3] for T in drop.poses[:n]], axis=0)
+    views = [_View(*sample_camera(cfg.camera, target, streams.rng("camera", v)))
+             for v in range(cfg.views)]
+    records: list[FrameRecord] = []
+    for k, variant in enumerate(("pr", "dr") if style == "pair" else (style,)):
+        records += _variant(ctx, index, streams, variant, models, dist, drop.poses, views,
+                            k * cfg.views)
+    if style == "pair":
+        for v in range(cfg.views):
+            records[v]["pair_im_id"] = cfg.views + v
+            records[cfg.views + v]["pair_im_id"] = v
+    cam = cfg.camera_intrinsics()
+    for fmt in ctx.formats:
+        if fmt.scene is not None:
+            fmt.scene(ctx.out, index, models, drop.poses[:n],
+                      [(cam, view.T_world_cam) for view in views])
+    ctx.writer.wait()  # every file of the scene is on disk before its done record
+    return {"index": index, "scene_id": index, "style": style,
+            "objects": [m.name for m in models], "distractors": [m.name for m in dist],
+            "physics": {"steps": drop.steps, "attempts": drop.attempts,
+                        "rest_motion_m": drop.rest_motion_m,
+                        "rest_rotation_deg": drop.rest_rotation_deg},
+            "T_world_objs": [pose_list(T) for T in drop.poses[:n]],
+            "views": records}
+
+
+def _hist(values: list[float], lo: float, hi: float, bins: int = 10) -> dict:
+    if not values:
+        return {"n": 0}
+    counts, edges = np.histogram(values, bins=bins, range=(lo, hi) if hi > lo else None)
+    return {"n": len(values), "min": float(np.min(values)), "mean": float(np.mean(values)),
+            "max": float(np.max(values)), "bins": [float(e) for e in edges],
+            "counts": [int(c) for c in counts]}
+
+
+class SceneStats:
+    """What the manifest reports about the scenes actually rendered."""
+
+    def __init__(self, cfg: RenderConfig, seed: int) -> None:
+        self.cfg, self.seed = cfg, seed
+        self.scenes: list[dict] = []
+        self.cams: dict[str, list[float]] = {"yaw_deg": [], "pitch_deg": [], "distance_m": [],
+                                             "roll_deg": []}
+        self.visib: list[float] = []
+
+    def frames(self, scene_records):  # noqa: ANN001, ANN201 - iterable of frame records
+        for sr in scene_records:
+            self.scenes.append({"scene_id": sr["scene_id"], "seed": [self.seed, sr["index"]],
+                                "style": sr["style"], "objects": sr["objects"],
+                                "distractors": sr["distractors"], "physics": sr["physics"]})
+            for rec in sr["views"]:
+                if rec.get("pair_im_id", rec["im_id"]) >= rec["im_id"]:  # a pair counts once
+                    for k, v in rec["camera"].items():
+                        self.cams[k].append(v)
+                    self.visib += [i["visib_fract"] for i in rec["instances"]
+                                   if i["visib_fract"] is not None]
+                yield rec
+
+    def as_dict(self) -> dict:
+        c = self.cfg.camera
+        return {"scenes": self.scenes,
+                "styles": {s: sum(x["style"] == s for x in self.scenes)
+                           for s in ("pr", "dr", "pair")},
+                "camera": {"yaw_deg": _hist(self.cams["yaw_deg"], *c.yaw_deg),
+                           "pitch_deg": _hist(self.cams["pitch_deg"], *c.pitch_deg),
+                           "distance_m": _hist(self.cams["distance_m"], *c.distance),
+                           "roll_deg": _hist(self.cams["roll_deg"], -c.roll_jitter_deg,
+                                             c.roll_jitter_deg)},
+                "visib_fract": _hist(self.visib, 0.0, 1.0),
+                "physics": {"max_rest_motion_m": max((s["physics"]["rest_motion_m"]
+                                                      for s in self.scenes), default=None),
+                            "max_attempts": max((s["physics"]["attempts"]
+                                                 for s in self.scenes), default=None)}}
+
+
+def run_render(cfg: RenderConfig, out: Path, seed: int, workers: int = 1, resume: bool = False,
+               mask_format: MaskFormat = "rle", command: str = "datagen render",
+               backend: Backend | None = None) -> dict:
+    models = load_models(cfg)  # unknown objects fail here, before anything is written
+    get_formats(cfg.formats)
+    if cfg.backgrounds:
+        folder = Path(cfg.backgrounds)
+        if not folder.is_dir():
+            raise InputError("background folder not found", folder)
+        if not textures.photos_in(folder):
+            raise InputError("background folder has no images (.jpg, .png, .bmp)", folder)
+    job = Job(name="render", out=Path(out), seed=seed, n_items=cfg.scenes,
+              config={"render": cfg.model_dump(mode="json"), "seed": seed,
+                      "mask_format": mask_format},
+              setup=setup, work=work, unit="scenes")
+    records, stats = run_job(job, backend or LocalBackend(workers), resume)
+    ms = list(models.values())
+    scene_stats = SceneStats(cfg, seed)
+    manifest = finish(Path(out), scene_stats.frames(records), catalog_of(ms), specs_info(ms),
+                      command, seed, cfg.model_dump(mode="json"), SPLIT, cfg.formats,
+                      extra=lambda: {"scenes": scene_stats.as_dict()})
+    manifest["run"] = stats
+    return manifest
