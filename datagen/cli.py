@@ -9,7 +9,6 @@ from __future__ import annotations
 import functools
 import logging
 import shlex
-import sys
 from collections.abc import Callable
 from pathlib import Path
 from typing import Annotated, Any, Literal
@@ -29,10 +28,9 @@ app.add_typer(specs_app, name="specs", help="Check and preview part specs.")
 err = Console(stderr=True)
 MaskFormat = Literal["rle", "polygon"]
 Renderer = Literal["auto", "egl", "tiny"]
-#: options that change how a run executes, not what it produces (left out of the recorded
-#: command line, so the output does not depend on them); the value-taking ones first
-EXECUTION_OPTIONS = ("--workers", "-j", "--backend", "--ray-address")
-EXECUTION_FLAGS = ("--resume",)
+#: parameters that change how a run executes, not what it produces: left out of the recorded
+#: command line, so the output does not depend on them
+EXECUTION_PARAMS = ("workers", "resume", "backend", "ray_address")
 
 
 def command(group: typer.Typer = app, name: str | None = None) -> Callable:
@@ -59,21 +57,38 @@ def _fail(e: InputError) -> typer.Exit:
     return typer.Exit(2)
 
 
-def recorded_command() -> str:
-    """The command line as the outputs record it: without execution-only options, so it
-    does not vary with --workers, --backend or --resume."""
-    out, skip = [], False
-    for p in sys.argv[1:]:
-        if skip:
-            skip = False
+def recorded_command(ctx: typer.Context) -> str:
+    """The command line as the outputs record it, normalised from what was parsed (not
+    argv): the command, then every argument and option that is not at its default, in the
+    command's own order and long spelling, without the execution-only ones. So `-j 2` and
+    `--workers 2`, or a reordered line, record the same text."""
+    names = []
+    c: typer.Context | None = ctx
+    while c is not None and c.parent is not None:
+        names.append(c.info_name or "")
+        c = c.parent
+    out = ["datagen", *reversed(names)]
+    for p in ctx.command.params:
+        name = p.name or ""
+        source = ctx.get_parameter_source(name)
+        if name in EXECUTION_PARAMS or source is None or source.name == "DEFAULT":
             continue
-        if p in EXECUTION_OPTIONS:
-            skip = True
+        value = ctx.params[name]
+        if p.param_type_name == "argument":
+            out.append(str(value))
             continue
-        if p.split("=", 1)[0] in EXECUTION_OPTIONS or p in EXECUTION_FLAGS:
-            continue
-        out.append(p)
-    return shlex.join(["datagen", *out])
+        long = next((o for o in p.opts if o.startswith("--")), p.opts[0])
+        flag, secondary = getattr(p, "is_flag", False), getattr(p, "secondary_opts", [])
+        if flag and secondary:
+            out.append(long if value else secondary[0])
+        elif flag:
+            out.append(long)
+        elif isinstance(value, (list, tuple)):
+            for v in value:
+                out += [long, str(v)]
+        else:
+            out += [long, str(value)]
+    return shlex.join(out)
 
 
 def _version(value: bool) -> None:
@@ -165,6 +180,7 @@ def specs_preview(
 # -- dataset commands ---------------------------------------------------------------------------
 @command()
 def demo(
+    ctx: typer.Context,
     out: Annotated[Path, typer.Option("--out", help="Output dataset folder.")] = Path(
         "outputs/demo"),
     images: Annotated[int, typer.Option(help="Number of images.", min=1)] = 12,
@@ -187,7 +203,7 @@ def demo(
     cfg = DemoConfig(images=images, objects=_list(objects), width=w, height=h,
                      renderer=renderer, formats=_list(formats))  # type: ignore[arg-type]
     manifest = run_demo(cfg, out, seed, resume=resume, mask_format=mask_format,
-                        command=recorded_command(),
+                        command=recorded_command(ctx),
                         backend=_backend(backend, workers, ray_address))
     c = manifest["counts"]
     err.print(f"wrote {out}: {c['images']} images, {c['visible_instances']} visible instances, "
@@ -196,6 +212,7 @@ def demo(
 
 @command()
 def render(
+    ctx: typer.Context,
     config: Annotated[Path | None, typer.Option("--config", help="Scene config YAML (every "
                                                 "key of docs/usage.md#render).")] = None,
     preset: Annotated[Literal["pr", "dr", "mix", "pair"] | None, typer.Option(
@@ -247,7 +264,7 @@ def render(
         over["formats"] = _list(formats)
     cfg = load_config(config, over)
     manifest = run_render(cfg, out, seed, resume=resume, mask_format=mask_format,
-                          command=recorded_command(),
+                          command=recorded_command(ctx),
                           backend=_backend(backend, workers, ray_address))
     c = manifest["counts"]
     err.print(f"wrote {out}: {c['images']} images of {cfg.scenes} scenes, "
@@ -257,6 +274,7 @@ def render(
 
 @command()
 def transmixup(
+    ctx: typer.Context,
     coco_json: Annotated[Path, typer.Argument(help="A COCO instance file (the annotated "
                                               "real images).")],
     images_root: Annotated[Path | None, typer.Option(help="Where file_names are relative to "
@@ -296,7 +314,7 @@ def transmixup(
                     scale=_numbers(scale, "--scale", 2, "two numbers, e.g. 0.6,1.0"),
                     shear_deg=shear, region=region, occlusion=occlusion,
                     min_visible=min_visible, image_format=image_format)
-    man = run_transmixup(cfg, out, seed, resume=resume, command=recorded_command(),
+    man = run_transmixup(cfg, out, seed, resume=resume, command=recorded_command(ctx),
                          backend=_backend(backend, workers, ray_address))
     c = man["counts"]
     err.print(f"wrote {out}: {c['images']} images, {c['annotations']} instances "
@@ -323,6 +341,7 @@ def templates(
 
 @command(name="parts-from-poses")
 def parts_from_poses(
+    ctx: typer.Context,
     dataset: Annotated[Path, typer.Argument(help="A YCB-Video or BOP dataset folder.")],
     specs: Annotated[Path | None, typer.Option(help="Folder of part specs (default: shipped "
                                                "part_specs/).")] = None,
@@ -363,7 +382,7 @@ def parts_from_poses(
                     depth_test_mm=None if no_depth_test else depth_test,
                     ycbv_compat=ycbv_compat, renderer=renderer)
     manifest = run_parts_from_poses(cfg, target, resume=resume, mask_format=mask_format,
-                                    skip_bad=skip_bad, command=recorded_command(),
+                                    skip_bad=skip_bad, command=recorded_command(ctx),
                                     backend=_backend(backend, workers, ray_address))
     sm, c = manifest["summary"], manifest["counts"]
     err.print(f"wrote {target}: {sm['frames_labelled']} frames labelled, "

@@ -5,10 +5,15 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import io
+import json
 from pathlib import Path
 
+import cv2
+import numpy as np
 from pycocotools.coco import COCO
 from pycocotools.cocoeval import COCOeval
+
+from datagen.masks import encode_rle, mask_to_polygons
 
 
 def tree_digest(root: Path) -> dict[str, str]:
@@ -35,9 +40,9 @@ def gt_as_detections_ap(coco_json: Path) -> float:
     return float(ev.stats[0])
 
 
-def assert_resume_after_sigkill_matches(args: list[str], out: Path, after: int = 3) -> None:
-    """Run `args` (a datagen command line writing to `out`) to the end; run it again, SIGKILL
-    it once `after` items are done, continue with --resume: the files must be identical."""
+def kill_and_resume(args: list[str], out: Path, after: int) -> None:
+    """Run `datagen <args>` (writing to `out`) as a process, SIGKILL it once `after` items
+    are done, then finish the run with --resume. The killed run must not have merged."""
     import os
     import signal
     import subprocess
@@ -45,14 +50,43 @@ def assert_resume_after_sigkill_matches(args: list[str], out: Path, after: int =
     import time
 
     cmd = [sys.executable, "-m", "datagen", *args]
-    subprocess.run(cmd, check=True, capture_output=True)
-    ref = out.rename(out.with_name(out.name + "-ref"))
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.time() + 120
     while time.time() < deadline and len(list((out / ".done").glob("0*.json"))) < after:
-        time.sleep(0.02)
+        if proc.poll() is not None:
+            raise AssertionError(f"the run ended before {after} items were done: {cmd}")
+        time.sleep(0.01)
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
     assert not (out / "dataset.json").exists()  # killed before the merge
     subprocess.run([*cmd, "--resume"], check=True, capture_output=True)
-    assert tree_digest(out) == tree_digest(ref)
+
+
+def make_set(root: Path, n_images: int = 3, w: int = 160, h: int = 120, seed: int = 0,
+             polygons: bool = False, cat_ids: tuple[int, ...] = (1, 2)) -> Path:
+    """Images with a textured background and 3 ellipses each."""
+    rng = np.random.default_rng(seed)
+    (root / "images").mkdir(parents=True)
+    images, anns = [], []
+    for i in range(n_images):
+        img = (rng.random((h, w, 3)) * 60 + 80).astype(np.uint8)
+        masks = []
+        for cx, cy in [(35, 35), (115, 40), (80, 90)]:
+            m = np.zeros((h, w), np.uint8)
+            cv2.ellipse(m, (cx + int(rng.integers(-4, 5)), cy), (18, 11),
+                        float(rng.uniform(0, 180)), 0, 360, 1, -1)
+            img[m > 0] = rng.integers(0, 255, 3)
+            masks.append(m > 0)
+        images.append({"id": i + 10, "file_name": f"images/{i}.png", "width": w, "height": h})
+        cv2.imwrite(str(root / f"images/{i}.png"), img)
+        for k, m in enumerate(masks):
+            seg = mask_to_polygons(m) if polygons else encode_rle(m)
+            anns.append({"id": len(anns) + 100, "image_id": i + 10,
+                         "category_id": cat_ids[k % len(cat_ids)], "segmentation": seg,
+                         "area": int(m.sum()), "bbox": [0, 0, 1, 1], "iscrowd": 0})
+    cats = [{"id": c, "name": f"thing{c}", "supercategory": "x"} for c in sorted(set(cat_ids))]
+    path = root / "annotations.json"
+    path.write_text(json.dumps({"images": images, "annotations": anns, "categories": cats}))
+    return path
+
+

@@ -10,7 +10,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
-from helpers import assert_resume_after_sigkill_matches, gt_as_detections_ap, tree_digest
+from helpers import gt_as_detections_ap
 from scipy.io import loadmat, savemat
 from typer.testing import CliRunner
 
@@ -72,9 +72,8 @@ def masks_by_image(data: dict) -> dict[int, list[tuple[dict, np.ndarray]]]:
     return res
 
 
-@pytest.mark.parametrize("which", ["ycbv_out", "bop_out"])
-def test_output_validates_and_scores_ap_one(which, request):
-    out = request.getfixturevalue(which)
+def test_bop_output_validates_and_scores_ap_one(bop_out):
+    out = bop_out  # the YCB-Video layout is in test_contract.py
     assert validate(out).summary() == []
     for view in ("objects", "parts", "affordances"):
         assert gt_as_detections_ap(out / f"coco/{view}.json") == pytest.approx(1.0)
@@ -180,20 +179,6 @@ def test_ycbv_compat_files(ycbv_out):
             here = part_img == 1000 * (k + 1) + p["part_id"]
             assert (op[here] == p["obj_part_id"]).all()
             assert (aff[here] == p["affordance_id"]).all()
-
-
-def test_identical_for_any_worker_count(ycbv, tmp_path):
-    pfp(ycbv[0], tmp_path / "w1", workers=1, renderer="tiny")
-    pfp(ycbv[0], tmp_path / "w2", workers=2, renderer="tiny")
-    assert tree_digest(tmp_path / "w1") == tree_digest(tmp_path / "w2")
-
-
-def test_resume_after_sigkill_gives_the_same_files(tmp_path):
-    ds = tmp_path / "ds"
-    make_sample(ds, "ycbv", scenes=2, frames_per_scene=6, seed=2, width=320, height=240)
-    out = tmp_path / "out"  # same --out for both runs: the command line is part of the data
-    assert_resume_after_sigkill_matches(["parts-from-poses", str(ds), "--out", str(out),
-                                         "--renderer", "tiny"], out)
 
 
 def test_depth_test_removes_pixels_behind_an_unmodelled_surface(ycbv, tmp_path):
@@ -327,6 +312,18 @@ def test_object_frame_selectors_on_an_offset_bop_model_are_refused(bop, tmp_path
         (specs / f"{n}.yaml").write_text(text)
     with pytest.raises(InputError, match="offset by .* mm: the part split would be wrong"):
         pfp(bop[0], tmp_path / "out", specs=specs)
+
+
+def test_split_reads_only_the_image_set(ycbv, tmp_path):
+    root, _ = ycbv
+    val = (root / "image_sets/val.txt").read_text().split()
+    man = pfp(root, tmp_path / "val", split="val")
+    images = load(tmp_path / "val", "objects")["images"]
+    assert [im["file_name"] for im in images] == [f"data/{k}-color.png" for k in val]
+    assert man["summary"]["frames"] == len(val) < 6
+    res = runner.invoke(app, ["parts-from-poses", str(root), "--split", "nope", "--out",
+                              str(tmp_path / "x")])
+    assert res.exit_code == 2 and "no image set 'nope' (have: train, val)" in res.output
 
 
 def test_select_frames():

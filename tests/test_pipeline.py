@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from helpers import assert_resume_after_sigkill_matches, gt_as_detections_ap, tree_digest
+from helpers import tree_digest
 from pycocotools.coco import COCO
 
 from datagen.jobs.demo import DemoConfig, run_demo
@@ -26,11 +26,6 @@ def demo_out(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("demo") / "ds"
     run_demo(DemoConfig(**SMALL), out, seed=3, workers=1)
     return out
-
-
-def test_demo_output_validates(demo_out):
-    rep = validate(demo_out)
-    assert rep.summary() == [] and rep.checked > 100
 
 
 def test_masks_agree_across_views(demo_out):
@@ -64,11 +59,6 @@ def test_depth_agrees_with_pose(demo_out):
             assert abs(np.median(depth[m]) - z) < 0.2  # object surface near its centre depth
 
 
-@pytest.mark.parametrize("view", ["objects", "parts", "affordances"])
-def test_cocoeval_ground_truth_as_detections_scores_one(demo_out, view):
-    assert gt_as_detections_ap(demo_out / f"coco/{view}.json") == pytest.approx(1.0)
-
-
 def test_polygon_format_loads(tmp_path):
     out = tmp_path / "poly"
     run_demo(DemoConfig(**{**SMALL, "images": 2}), out, seed=1, mask_format="polygon")
@@ -80,27 +70,11 @@ def test_polygon_format_loads(tmp_path):
         COCO(str(out / "coco/parts.json"))
 
 
-def test_byte_identical_for_any_worker_count(tmp_path):
-    # TinyRenderer is deterministic; Mesa llvmpipe EGL can differ by one grey level in a few
-    # RGB pixels depending on draw history (labels stay identical), see docs/formats.md.
-    cfg = DemoConfig(**{**SMALL, "renderer": "tiny"})
-    run_demo(cfg, tmp_path / "w1", seed=3, workers=1)
-    run_demo(cfg, tmp_path / "w2", seed=3, workers=2)
-    assert tree_digest(tmp_path / "w1") == tree_digest(tmp_path / "w2")
-
-
 def test_labels_identical_for_any_worker_count_with_default_renderer(tmp_path, demo_out):
     run_demo(DemoConfig(**SMALL), tmp_path / "w2", seed=3, workers=2)
     a, b = tree_digest(tmp_path / "w2"), tree_digest(demo_out)
     assert a.keys() == b.keys()
     assert {k for k in a if a[k] != b[k]} <= {k for k in a if "/rgb/" in k}
-
-
-def test_resume_after_sigkill_gives_the_same_files(tmp_path):
-    out = tmp_path / "ds"  # same --out for both runs: the command line is part of the data
-    assert_resume_after_sigkill_matches(["demo", "--out", str(out), "--images", "10",
-                                         "--resolution", "160x120", "--seed", "5",
-                                         "--renderer", "tiny"], out)
 
 
 def test_steady_rate_counts_only_while_every_worker_is_busy():
@@ -121,3 +95,18 @@ def test_share_cores_splits_llvmpipe_threads_and_keeps_a_user_setting(monkeypatc
     monkeypatch.setenv("LP_NUM_THREADS", "5")
     share_cores(16)
     assert os.environ["LP_NUM_THREADS"] == "5"
+
+
+def test_streams_are_named_children_of_the_item_seed():
+    from datagen.run.seeds import Streams
+
+    s = Streams(3, 7)
+    a = s.rng("camera", 0).random(4)
+    s.rng("noise", 0).random(1000)  # drawing from another stream changes nothing here
+    assert (s.rng("camera", 0).random(4) == a).all()
+    assert not (s.rng("camera", 1).random(4) == a).any()
+    assert not (Streams(3, 8).rng("camera", 0).random(4) == a).any()
+    assert not (Streams(4, 7).rng("camera", 0).random(4) == a).any()
+    assert s.entropy == [3, 7]
+    # a child of SeedSequence([seed, index]) in the SeedSequence.spawn sense
+    assert s.seed_sequence("camera", 0).entropy == np.random.SeedSequence([3, 7]).entropy

@@ -9,7 +9,7 @@ import cv2
 import numpy as np
 import open3d as o3d
 import pytest
-from helpers import assert_resume_after_sigkill_matches, gt_as_detections_ap, tree_digest
+from helpers import tree_digest
 from typer.testing import CliRunner
 
 from datagen.cli import app
@@ -35,12 +35,6 @@ def rendered(tmp_path_factory) -> Path:
 
 def load(out: Path, name: str) -> dict:
     return json.loads((out / name).read_text())
-
-
-def test_output_validates_and_scores_ap_one(rendered):
-    assert validate(rendered).summary() == []
-    for view in ("objects", "parts", "affordances"):
-        assert gt_as_detections_ap(rendered / f"coco/{view}.json") == pytest.approx(1.0)
 
 
 def test_styles_alternate_and_manifest_reports_distributions(rendered):
@@ -151,22 +145,6 @@ def test_usd_stage_reprojects_an_object(rendered):
     assert set(labels) <= {"grasp", "pound", "scoop", "support", "screw"} and labels
 
 
-def test_identical_for_any_worker_count(tmp_path):
-    # TinyRenderer: exact. With EGL (llvmpipe) a pixel on the edge between two parts can
-    # flip with what the worker drew before (measured: 1 pixel in 2 scenes), see usage.md
-    cfg = RenderConfig(**SMALL, renderer="tiny")
-    run_render(cfg, tmp_path / "w1", seed=3, workers=1)
-    run_render(cfg, tmp_path / "w2", seed=3, workers=2)
-    assert tree_digest(tmp_path / "w1") == tree_digest(tmp_path / "w2")
-
-
-def test_resume_after_sigkill_gives_the_same_files(tmp_path):
-    out = tmp_path / "ds"
-    assert_resume_after_sigkill_matches(["render", "--out", str(out), "--scenes", "6",
-                                         "--views", "1", "--resolution", "160x120",
-                                         "--renderer", "tiny", "--seed", "2"], out, after=2)
-
-
 @pytest.mark.parametrize("args, message", [
     (["--objects", "hammer"], "unknown object 'hammer'"),
     (["--resolution", "0x480"], "width and height must be positive"),
@@ -201,18 +179,175 @@ def test_bad_config_is_one_line_and_exit_2(tmp_path, yaml_text, message):
 
 
 def test_dr_photo_backgrounds(tmp_path):
+    """Photos are drawn as backgrounds, covered to the image border and behind the objects."""
     photos = tmp_path / "photos"
     photos.mkdir()
     img = np.zeros((90, 120, 3), np.uint8)
-    img[:, :, 1] = 200  # a green "photo"
+    img[:, :, 1] = 200  # a green "photo" (BGR)
     cv2.imwrite(str(photos / "green.png"), img)
     out = tmp_path / "out"
-    run_render(RenderConfig(**{**SMALL, "scenes": 1, "views": 3}, preset="dr",
-                            backgrounds=str(photos)), out, seed=1)
-    recs = [json.loads(p.read_text()) for p in sorted((out / ".done").glob("0*.json"))]
-    kinds = [v["background"] for r in recs for v in r["views"]]
-    assert "photo" in kinds or set(kinds) <= {"solid", "grid"}
+    run_render(RenderConfig(**{**SMALL, "scenes": 1, "views": 4}, preset="dr",
+                            backgrounds=str(photos), image_format="png", renderer="tiny"),
+               out, seed=1)
+    views = json.loads((out / ".done/000000.json").read_text())["views"]
+    photo = [v for v in views if v["background"] == "photo"]
+    assert photo, [v["background"] for v in views]  # seed 1 draws a photo (kinds are random)
+    for v in photo:
+        rgb = cv2.imread(str(out / v["files"]["rgb"]))
+        depth = cv2.imread(str(out / v["files"]["depth"]), -1)
+        bg = depth == 0
+        assert bg.sum() > 500
+        assert (np.abs(rgb[bg].astype(int) - [0, 200, 0]) <= 1).all()
+        assert not (np.abs(rgb[~bg].astype(int) - [0, 200, 0]) <= 1).all(axis=1).all()
     assert validate(out).summary() == []
+
+
+def _views(out: Path) -> list[dict]:
+    return [v for p in sorted((out / ".done").glob("0*.json"))
+            for v in json.loads(p.read_text())["views"]]
+
+
+def test_an_optional_stage_changes_no_other_draw(tmp_path):
+    """Depth noise and more DR lights draw from their own streams: the cameras, the objects
+    and their poses stay; only the depth images (noise) and RGB (lights) change."""
+    base = dict(SMALL, preset="dr", renderer="tiny")
+    runs = {"plain": RenderConfig(**base),
+            "noise": RenderConfig(**base, depth_noise="kinect"),
+            "lights": RenderConfig(**base, dr_lights=3)}
+    for name, cfg in runs.items():
+        run_render(cfg, tmp_path / name, seed=3)
+    plain = _views(tmp_path / "plain")
+    for name in ("noise", "lights"):
+        other = _views(tmp_path / name)
+        assert [v["T_cam_world"] for v in other] == [v["T_cam_world"] for v in plain]
+        assert [[i["T_cam_obj"] for i in v["instances"]] for v in other] == \
+            [[i["T_cam_obj"] for i in v["instances"]] for v in plain]
+        assert [v["background"] for v in other] == [v["background"] for v in plain]
+    a, n = tree_digest(tmp_path / "plain"), tree_digest(tmp_path / "noise")
+    changed = {k for k in a if a[k] != n[k]}
+    assert changed and all("/depth/" in k or k.startswith(("coco/", "dataset")) for k in changed)
+    assert [v["lights"] for v in _views(tmp_path / "lights")] == [3] * len(plain)
+    assert validate(tmp_path / "noise").summary() == []
+    assert validate(tmp_path / "lights").summary() == []
+    # kinect noise: missing returns inside the objects, none in the exact depth
+    v = _views(tmp_path / "noise")[0]
+    dn = cv2.imread(str(tmp_path / "noise" / v["files"]["depth"]), -1)
+    dp = cv2.imread(str(tmp_path / "plain" / v["files"]["depth"]), -1)
+    on = cv2.imread(str(tmp_path / "plain" / v["files"]["part_label"]), -1) > 0
+    assert (dp[on] > 0).all() and (dn[on] == 0).any()
+
+
+def test_pair_preset_gives_pr_and_dr_twins_with_identical_labels(tmp_path):
+    cfg = RenderConfig(**{**SMALL, "scenes": 1, "views": 2}, preset="pair", renderer="tiny")
+    out = tmp_path / "pair"
+    man = run_render(cfg, out, seed=4)
+    views = _views(out)
+    assert [(v["im_id"], v["style"], v["pair_im_id"]) for v in views] == \
+        [(0, "pr", 2), (1, "pr", 3), (2, "dr", 0), (3, "dr", 1)]
+    sd = out / "train/000000"
+    digest = tree_digest(sd)
+    for v in views[:2]:
+        a, b = v["im_id"], v["pair_im_id"]
+        assert v["T_cam_world"] == views[b]["T_cam_world"]
+        for sub in ("part_label", "affordance_label"):
+            assert digest[f"{sub}/{a:06d}.png"] == digest[f"{sub}/{b:06d}.png"]
+        n = len(v["instances"])
+        for sub in ("mask", "mask_visib"):
+            for k in range(n):
+                assert digest[f"{sub}/{a:06d}_{k:06d}.png"] == digest[f"{sub}/{b:06d}_{k:06d}.png"]
+        assert digest[f"rgb/{a:06d}.jpg"] != digest[f"rgb/{b:06d}.jpg"]
+        assert views[b]["instances"] == v["instances"]
+    gt = json.loads((sd / "scene_gt.json").read_text())
+    assert gt["0"] == gt["2"] and gt["1"] == gt["3"]
+    assert man["scenes"]["pairs"] == [[0, 0, 2], [0, 1, 3]]
+    images = json.loads((out / "coco/objects.json").read_text())["images"]
+    assert [im["pair_im_id"] for im in images] == [2, 3, 0, 1]
+    assert man["scenes"]["styles"] == {"pr": 0, "dr": 0, "pair": 1}
+    assert validate(out).summary() == []
+
+
+@pytest.mark.parametrize("formats", [["coco"], ["bop"], ["coco", "usd"]])
+def test_formats_write_only_what_they_name(tmp_path, formats):
+    out = tmp_path / "out"
+    man = run_render(RenderConfig(**{**SMALL, "scenes": 1}, formats=formats,
+                                  renderer="tiny"), out, seed=0)
+    files = {p.relative_to(out).as_posix() for p in out.rglob("*") if p.is_file()}
+    has = {"coco": any(f.startswith("coco/") for f in files),
+           "bop": any(f.endswith("scene_gt.json") or "/mask" in f for f in files),
+           "usd": any(f.startswith("usd/") for f in files)}
+    assert {k for k, v in has.items() if v} == set(formats)
+    assert man["formats"] == formats
+    # the frame images every format shares are always there
+    assert any("/rgb/" in f for f in files) and any("/part_label/" in f for f in files)
+    assert validate(out).summary() == []
+
+
+def test_unknown_format_is_refused_before_anything_is_written(tmp_path):
+    out = tmp_path / "out"
+    res = runner.invoke(app, ["render", "--out", str(out), "--formats", "coco,vrml"])
+    assert res.exit_code == 2 and "formats" in res.output and not out.exists()
+
+
+def test_bin_support_keeps_objects_inside_its_walls(tmp_path):
+    cfg = tmp_path / "bin.yaml"
+    cfg.write_text("support: bin\nsupport_size: [0.4, 0.3]\nscenes: 2\nviews: 1\n"
+                   "width: 160\nheight: 120\nrenderer: tiny\n")
+    out = tmp_path / "out"
+    res = runner.invoke(app, ["render", "--config", str(cfg), "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    for p in sorted((out / ".done").glob("0*.json")):
+        for T in json.loads(p.read_text())["T_world_objs"]:
+            x, y, z = np.asarray(T)[:3, 3]
+            assert abs(x) < 0.2 and abs(y) < 0.15 and -0.01 < z < 0.3  # may lie stacked
+    assert json.loads((out / "dataset.json").read_text())["config"]["support"] == "bin"
+    assert validate(out).summary() == []
+
+
+def test_camera_preset_is_scaled_to_the_resolution(tmp_path):
+    out = tmp_path / "out"
+    res = runner.invoke(app, ["render", "--out", str(out), "--camera", "zed", "--resolution",
+                              "320x180", "--scenes", "1", "--views", "1", "--renderer", "tiny"])
+    assert res.exit_code == 0, res.output
+    K = json.loads((out / "train/000000/scene_camera.json").read_text())["0"]["cam_K"]
+    # ZED HD720: fx 700, cx 639.5 at 1280x720; a quarter: 175, (639.5 + 0.5) / 4 - 0.5
+    assert K == pytest.approx([175.0, 0, 159.5, 0, 175.0, 89.5, 0, 0, 1])
+
+
+def test_polygon_output_of_render_validates(tmp_path):
+    out = tmp_path / "out"
+    run_render(RenderConfig(**{**SMALL, "scenes": 1}, renderer="tiny"), out, seed=0,
+               mask_format="polygon")
+    anns = json.loads((out / "coco/parts.json").read_text())["annotations"]
+    assert anns and all(isinstance(a["segmentation"], list) for a in anns)
+    assert validate(out).summary() == []
+
+
+def test_physics_retries_a_failed_drop_and_reports_a_hopeless_one(repo):
+    """Objects dropped onto a support too small for them fall off: the drop is retried with
+    new poses, and after max_attempts the scene fails with a clear message."""
+    from datagen.scene.physics import Physics, Support
+
+    tools = [load_object(repo / "part_specs" / f"{n}.yaml")
+             for n in ("mallet", "spatula", "wooden_spoon", "screwdriver")]
+    mallet, spatula = tools[:2]
+    ok = Physics(Support("table", (0.15, 0.1)), max_attempts=8)
+    drop = ok.drop(tools, np.random.default_rng(4))  # its first two attempts fall off
+    assert drop.attempts == 3 and drop.rest_motion_m < 1e-3
+    assert all(abs(T[0, 3]) < 0.125 and abs(T[1, 3]) < 0.1 for T in drop.poses)
+    ok.close()
+    hopeless = Physics(Support("table", (0.02, 0.02)), max_attempts=2)
+    with pytest.raises(RuntimeError, match="no stable drop of 2 objects in 2 attempts"):
+        hopeless.drop([mallet, spatula], np.random.default_rng(0))
+    hopeless.close()
+
+
+def test_a_failed_drop_is_one_line_and_exit_2(tmp_path):
+    cfg = tmp_path / "tiny.yaml"
+    cfg.write_text("support_size: [0.02, 0.02]\nscenes: 1\nviews: 1\nwidth: 80\n"
+                   "height: 60\nrenderer: tiny\nmax_steps: 60\n")
+    res = runner.invoke(app, ["render", "--config", str(cfg), "--out", str(tmp_path / "o")])
+    assert res.exit_code == 2, res.output
+    assert "scene 0: no stable drop" in res.output.replace("\n", "")
 
 
 @pytest.mark.parametrize("model", ["kinect", "stereo"])

@@ -9,46 +9,18 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
-from helpers import assert_resume_after_sigkill_matches, gt_as_detections_ap, tree_digest
+from helpers import gt_as_detections_ap, make_set
 from pycocotools import mask as mask_util
 from typer.testing import CliRunner
 
 from datagen.cli import app
 from datagen.jobs.transmixup import run_transmixup
 from datagen.jobs.validate import validate
-from datagen.masks import decode_segmentation, encode_rle, mask_to_polygons
+from datagen.masks import decode_segmentation
 from datagen.transmixup.mix import MixConfig, affine, paste_one
 from datagen.transmixup.source import load_coco
 
 runner = CliRunner()
-
-
-def make_set(root: Path, n_images: int = 3, w: int = 160, h: int = 120, seed: int = 0,
-             polygons: bool = False, cat_ids: tuple[int, ...] = (1, 2)) -> Path:
-    """Images with a textured background and 3 ellipses each."""
-    rng = np.random.default_rng(seed)
-    (root / "images").mkdir(parents=True)
-    images, anns = [], []
-    for i in range(n_images):
-        img = (rng.random((h, w, 3)) * 60 + 80).astype(np.uint8)
-        masks = []
-        for cx, cy in [(35, 35), (115, 40), (80, 90)]:
-            m = np.zeros((h, w), np.uint8)
-            cv2.ellipse(m, (cx + int(rng.integers(-4, 5)), cy), (18, 11),
-                        float(rng.uniform(0, 180)), 0, 360, 1, -1)
-            img[m > 0] = rng.integers(0, 255, 3)
-            masks.append(m > 0)
-        images.append({"id": i + 10, "file_name": f"images/{i}.png", "width": w, "height": h})
-        cv2.imwrite(str(root / f"images/{i}.png"), img)
-        for k, m in enumerate(masks):
-            seg = mask_to_polygons(m) if polygons else encode_rle(m)
-            anns.append({"id": len(anns) + 100, "image_id": i + 10,
-                         "category_id": cat_ids[k % len(cat_ids)], "segmentation": seg,
-                         "area": int(m.sum()), "bbox": [0, 0, 1, 1], "iscrowd": 0})
-    cats = [{"id": c, "name": f"thing{c}", "supercategory": "x"} for c in sorted(set(cat_ids))]
-    path = root / "annotations.json"
-    path.write_text(json.dumps({"images": images, "annotations": anns, "categories": cats}))
-    return path
 
 
 def mix(coco: Path, out: Path, seed: int = 0, workers: int = 1, **kw) -> dict:
@@ -62,12 +34,6 @@ def small(tmp_path_factory):
     out = tmp_path_factory.mktemp("mix") / "ds"
     mix(coco, out)
     return coco, out
-
-
-def test_output_validates_and_scores_ap_one(small):
-    _, out = small
-    assert validate(out).summary() == []
-    assert gt_as_detections_ap(out / "coco/objects.json") == pytest.approx(1.0)
 
 
 def test_no_pixel_in_two_instances_and_areas_are_exact(small):
@@ -125,19 +91,25 @@ def test_alpha_one_identity_paste_reproduces_the_source_pixels(small):
     assert (label.full() == mask).all()
 
 
-def test_identical_for_any_worker_count(small, tmp_path):
+@pytest.mark.parametrize("region", ["20,30,40,25", "image"])
+def test_paste_centres_lie_in_the_region(small, tmp_path, region):
     coco, _ = small
-    mix(coco, tmp_path / "w1", seed=5, workers=1)
-    mix(coco, tmp_path / "w2", seed=5, workers=2)
-    assert tree_digest(tmp_path / "w1") == tree_digest(tmp_path / "w2")
-
-
-def test_resume_after_sigkill_gives_the_same_files(small, tmp_path):
-    coco, _ = small
-    out = tmp_path / "ds"
-    assert_resume_after_sigkill_matches(["transmixup", str(coco), "--shots", "3",
-                                         "--num-images", "300", "--out", str(out)], out,
-                                        after=20)
+    mix(coco, tmp_path / "out", seed=2, num_images=20, region=region, rotate_deg=0,
+        shear_deg=0, scale=(0.6, 0.6))
+    data = json.loads((tmp_path / "out/coco/objects.json").read_text())
+    x0, y0, x1, y1 = (20, 30, 60, 55) if region != "image" else (0, 0, 160, 120)
+    pasted = [a for a in data["annotations"] if a["depth_order"] > 0]
+    assert len(pasted) > 10
+    sources = {(a["image_id"], a["id"]): a for a in
+               json.loads(coco.read_text())["annotations"]}
+    for a in pasted:
+        src = sources[(a["source_image_id"], a["source_ann_id"])]
+        m = decode_segmentation(src["segmentation"], 120, 160)
+        ys, xs = np.nonzero(m)
+        w, h = xs.max() - xs.min() + 1, ys.max() - ys.min() + 1
+        centre = np.asarray(a["affine"]) @ [(w - 1) / 2, (h - 1) / 2, 1.0]
+        # the canvas is placed by rounding: its centre lies within a pixel of the draw
+        assert x0 - 1 <= centre[0] <= x1 + 1 and y0 - 1 <= centre[1] <= y1 + 1, centre
 
 
 def test_polygons_sparse_categories_and_crowd(tmp_path):

@@ -53,10 +53,13 @@ def annotation(ann_id: int, image_id: int, category_id: int, mask: MaskRecord,
 
 
 def image_entry(image_id: int, r: FrameRecord, image_key: str = "rgb") -> dict:
-    return {"id": image_id, "file_name": r["files"][image_key], "width": r["width"],
-            "height": r["height"], "license": 1, "scene_id": r["scene_id"],
-            "im_id": r["im_id"], "cam_K": r["cam_K"],
-            **{f"{k}_file": r["files"][k] for k in LABEL_FILES if k in r["files"]}}
+    entry = {"id": image_id, "file_name": r["files"][image_key], "width": r["width"],
+             "height": r["height"], "license": 1, "scene_id": r["scene_id"],
+             "im_id": r["im_id"], "cam_K": r["cam_K"],
+             **{f"{k}_file": r["files"][k] for k in LABEL_FILES if k in r["files"]}}
+    if "pair_im_id" in r:  # render --preset pair: the twin image (same scene_id)
+        entry["pair_im_id"] = r["pair_im_id"]
+    return entry
 
 
 def record_annotations(rec: FrameRecord, image_id: int,

@@ -73,4 +73,13 @@ def write_compat(root: Path, files: dict[str, str], fr: FrameData,
     write_png(root / files["compat_aff_label"], aff_img)
     buf = io.BytesIO()
     savemat(buf, meta, do_compression=True)
-    atomic_write_bytes(root / files["compat_meta"], buf.getvalue())
+    atomic_write_bytes(root / files["compat_meta"], mat_without_timestamp(buf.getvalue()))
+
+
+#: the 116-byte text at the start of a MAT 5 file; scipy writes its creation time there
+MAT_HEADER = b"MATLAB 5.0 MAT-file, written by datagen".ljust(116, b" ")
+
+
+def mat_without_timestamp(data: bytes) -> bytes:
+    """A MAT 5 file with a fixed descriptive header (reruns give identical bytes)."""
+    return MAT_HEADER + data[116:]

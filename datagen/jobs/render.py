@@ -212,6 +212,7 @@ class SceneStats:
         self.cams: dict[str, list[float]] = {"yaw_deg": [], "pitch_deg": [], "distance_m": [],
                                              "roll_deg": []}
         self.visib: list[float] = []
+        self.pairs: list[list[int]] = []
 
     def frames(self, scene_records):  # noqa: ANN001, ANN201 - iterable of frame records
         for sr in scene_records:
@@ -219,6 +220,8 @@ class SceneStats:
                                 "style": sr["style"], "objects": sr["objects"],
                                 "distractors": sr["distractors"], "physics": sr["physics"]})
             for rec in sr["views"]:
+                if "pair_im_id" in rec and rec["pair_im_id"] > rec["im_id"]:
+                    self.pairs.append([rec["scene_id"], rec["im_id"], rec["pair_im_id"]])
                 if rec.get("pair_im_id", rec["im_id"]) >= rec["im_id"]:  # a pair counts once
                     for k, v in rec["camera"].items():
                         self.cams[k].append(v)
@@ -237,6 +240,7 @@ class SceneStats:
                            "roll_deg": _hist(self.cams["roll_deg"], -c.roll_jitter_deg,
                                              c.roll_jitter_deg)},
                 "visib_fract": _hist(self.visib, 0.0, 1.0),
+                "pairs": self.pairs,
                 "physics": {"max_rest_motion_m": max((s["physics"]["rest_motion_m"]
                                                       for s in self.scenes), default=None),
                             "max_attempts": max((s["physics"]["attempts"]

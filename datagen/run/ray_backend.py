@@ -36,13 +36,13 @@ def _close_contexts() -> None:
 
 def _run_item(job: Any, key: str, index: int) -> str:
     """Body of the Ray task: item `index` of `job`; returns the worker's name (node:pid)."""
-    from datagen.run.runner import _run_one
+    from datagen.run.job import run_one
 
     if key not in _CONTEXTS:
         if not _CONTEXTS:
             atexit.register(_close_contexts)
         _CONTEXTS[key] = job.setup(job.config, job.out)
-    _run_one(job, _CONTEXTS[key], index)
+    run_one(job, _CONTEXTS[key], index)
     import ray
 
     return f"{ray.get_runtime_context().get_node_id()[:8]}:{os.getpid()}"
@@ -91,7 +91,7 @@ class RayBackend:
                 ray.shutdown()
 
     def _run(self, ray: Any, job: Any, indices: list[int], tick: Callable[[Any], None]) -> None:
-        from datagen.run.runner import config_digest
+        from datagen.run.job import config_digest
 
         task = ray.remote(_run_item).options(num_cpus=self.cpus_per_item,
                                              max_retries=self.max_retries,

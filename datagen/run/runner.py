@@ -9,13 +9,12 @@ processes or Ray) or on where a run was killed and resumed.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import logging
 import os
 import sys
 import time
-from collections.abc import Callable, Hashable, Iterator, Mapping
+from collections.abc import Callable, Hashable
 from concurrent.futures import FIRST_EXCEPTION, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from pathlib import Path
@@ -23,42 +22,12 @@ from typing import Any, Protocol
 
 from datagen.errors import InputError
 from datagen.paths import atomic_write_text
-from datagen.run.seeds import Streams
+from datagen.run.job import DONE_DIR, Job, Records, config_digest, done_path, run_one
 
 log = logging.getLogger(__name__)
 
-DONE_DIR = ".done"
-
-
-@dataclass
-class Job:
-    """What the run layer needs from a command.
-
-    `setup(config, out)` builds a per-process context (e.g. a renderer and loaded models;
-    a `close()` method, if it has one, is called when the in-process backend is done);
-    `work(ctx, index, streams)` produces item `index`, writes its files under `out` and
-    returns its record (JSON-serialisable). Both must be module-level functions (picklable).
-    """
-
-    name: str
-    out: Path
-    seed: int
-    n_items: int
-    config: dict  # JSON-serialisable; its digest guards --resume against a changed config
-    setup: Callable[[dict, Path], Any]
-    work: Callable[[Any, int, Streams], Mapping[str, Any]]
-    unit: str = "items"  # what an item is, for the progress display ("frames", "images")
-
-
-def config_digest(config: dict) -> str:
-    """Digest of the configuration; top-level keys starting with "_" are execution options
-    (e.g. whether bad frames are skipped) that may change between a kill and --resume."""
-    kept = {k: v for k, v in config.items() if not k.startswith("_")}
-    return hashlib.sha256(json.dumps(kept, sort_keys=True).encode()).hexdigest()[:16]
-
-
-def done_path(out: Path, index: int) -> Path:
-    return Path(out) / DONE_DIR / f"{index:06d}.json"
+__all__ = ["DONE_DIR", "Backend", "Job", "LocalBackend", "Records", "make_backend", "run_job",
+           "steady_rate", "share_cores"]
 
 
 # -- per-process state for pool workers ---------------------------------------------------
@@ -87,13 +56,8 @@ def _init_worker(job: Job, workers: int) -> None:
 def _do_item(index: int) -> int:
     """Run one item in a pool worker; returns the worker's pid (for per-worker rates)."""
     assert _JOB is not None
-    _run_one(_JOB, _CTX, index)
+    run_one(_JOB, _CTX, index)
     return os.getpid()
-
-
-def _run_one(job: Job, ctx: Any, index: int) -> None:
-    record = job.work(ctx, index, Streams(job.seed, index))
-    atomic_write_text(done_path(job.out, index), json.dumps(record, sort_keys=True))
 
 
 class Backend(Protocol):
@@ -116,7 +80,7 @@ class LocalBackend:
             ctx = job.setup(job.config, job.out)
             try:
                 for i in indices:
-                    _run_one(job, ctx, i)
+                    run_one(job, ctx, i)
                     tick(os.getpid())
             finally:
                 if hasattr(ctx, "close"):  # free renderer/physics clients in this process
@@ -167,21 +131,6 @@ def pending_items(job: Job, resume: bool) -> list[int]:
                              "folder (same arguments needed, except --workers)", out)
     atomic_write_text(marker, json.dumps({"digest": digest, "job": job.name}))
     return [i for i in range(job.n_items) if not done_path(out, i).exists()]
-
-
-@dataclass
-class Records:
-    """The done records of a run, read one at a time in item order (re-iterable)."""
-
-    out: Path
-    n_items: int
-
-    def __len__(self) -> int:
-        return self.n_items
-
-    def __iter__(self) -> Iterator[dict]:
-        for i in range(self.n_items):
-            yield json.loads(done_path(self.out, i).read_text())
 
 
 def _progress(total: int, done0: int, name: str, unit: str = "items"):

@@ -126,6 +126,11 @@ def load_config(path: Path | None, overrides: dict) -> RenderConfig:
     if "camera" in raw and "camera" in overrides and overrides["camera"] is not None:
         merged["camera"] = {**raw["camera"], **overrides["camera"]}
     try:
-        return RenderConfig.model_validate(merged)
+        cfg = RenderConfig.model_validate(merged)
     except ValidationError as e:
         raise InputError(validation_line(e), path) from None
+    # folders as absolute paths: workers (Ray tasks on other nodes) run elsewhere
+    absolute = {k: str(Path(getattr(cfg, k)).absolute()) for k in ("specs", "backgrounds")
+                if getattr(cfg, k)}
+    return cfg.model_copy(update={**absolute,
+                                  "models": [str(Path(m).absolute()) for m in cfg.models]})

@@ -1,0 +1,73 @@
+"""A job as the run layer sees it: independent items, each producing its files and a done
+record; the records are read back in item order."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from collections.abc import Callable, Iterator, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from datagen.paths import atomic_write_text
+from datagen.run.seeds import Streams
+
+DONE_DIR = ".done"
+
+
+@dataclass
+class Job:
+    """What the run layer needs from a command.
+
+    `setup(config, out)` builds a per-process context (e.g. a renderer and loaded models;
+    a `close()` method, if it has one, is called when the in-process backend is done);
+    `work(ctx, index, streams)` produces item `index`, writes its files under `out` and
+    returns its record (JSON-serialisable). Both must be module-level functions (picklable).
+    """
+
+    name: str
+    out: Path
+    seed: int
+    n_items: int
+    config: dict  # JSON-serialisable; its digest guards --resume against a changed config
+    setup: Callable[[dict, Path], Any]
+    work: Callable[[Any, int, Streams], Mapping[str, Any]]
+    unit: str = "items"  # what an item is, for the progress display ("frames", "images")
+
+    def __post_init__(self) -> None:
+        # absolute: Ray workers (and any process) may run in another working folder
+        self.out = Path(self.out).absolute()
+
+
+def config_digest(config: dict) -> str:
+    """Digest of the configuration; top-level keys starting with "_" are execution options
+    (e.g. whether bad frames are skipped) that may change between a kill and --resume."""
+    kept = {k: v for k, v in config.items() if not k.startswith("_")}
+    return hashlib.sha256(json.dumps(kept, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def done_path(out: Path, index: int) -> Path:
+    return Path(out) / DONE_DIR / f"{index:06d}.json"
+
+
+def run_one(job: Job, ctx: Any, index: int) -> None:
+    """Run item `index` with its streams; its files are on disk before its done record."""
+    record = job.work(ctx, index, Streams(job.seed, index))
+    atomic_write_text(done_path(job.out, index), json.dumps(record, sort_keys=True))
+
+
+
+@dataclass
+class Records:
+    """The done records of a run, read one at a time in item order (re-iterable)."""
+
+    out: Path
+    n_items: int
+
+    def __len__(self) -> int:
+        return self.n_items
+
+    def __iter__(self) -> Iterator[dict]:
+        for i in range(self.n_items):
+            yield json.loads(done_path(self.out, i).read_text())

@@ -1,0 +1,122 @@
+"""The run contract, for every dataset command: the output validates and its ground truth
+scores AP 1 as detections; it is byte-identical for 1 and 2 workers, after SIGKILL + --resume,
+and when Ray runs (part of) it, resuming a local run across backends.
+
+Every run writes to `ds` in its own working folder, so the recorded command line (part of
+the data) is the same for all of them.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+from collections.abc import Callable
+from pathlib import Path
+
+import pytest
+from helpers import gt_as_detections_ap, kill_and_resume, make_set, tree_digest
+from typer.testing import CliRunner
+
+from datagen.cli import app
+from datagen.jobs.sample_dataset import make_sample
+from datagen.jobs.validate import validate
+
+runner = CliRunner()
+
+#: command -> (arguments, given the source paths; items after which the run is killed)
+CASES: dict[str, tuple[Callable[[dict], list[str]], int]] = {
+    "demo": (lambda s: ["demo", "--out", "ds", "--images", "8", "--resolution", "160x120",
+                        "--renderer", "tiny", "--seed", "5"], 3),
+    "render": (lambda s: ["render", "--out", "ds", "--scenes", "5", "--views", "1",
+                          "--resolution", "160x120", "--renderer", "tiny", "--seed", "2",
+                          "--formats", "coco,bop,usd"], 2),
+    "parts-from-poses": (lambda s: ["parts-from-poses", s["ycbv"], "--out", "ds",
+                                    "--renderer", "tiny", "--ycbv-compat"], 3),
+    "transmixup": (lambda s: ["transmixup", s["coco"], "--shots", "3", "--num-images", "300",
+                              "--out", "ds"], 40),
+}
+
+
+@pytest.fixture(scope="module")
+def sources(tmp_path_factory) -> dict:
+    root = tmp_path_factory.mktemp("sources")
+    make_sample(root / "ycbv", "ycbv", scenes=2, frames_per_scene=3, seed=4, renderer="tiny")
+    return {"ycbv": str(root / "ycbv"), "coco": str(make_set(root / "coco"))}
+
+
+def invoke(args: list[str], cwd: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
+    cwd.mkdir(parents=True, exist_ok=True)
+    monkeypatch.chdir(cwd)
+    res = runner.invoke(app, args)
+    assert res.exit_code == 0, res.output
+    return cwd / "ds"
+
+
+@pytest.fixture(scope="module")
+def reference(sources, tmp_path_factory) -> Callable[[str], Path]:
+    """The 1-worker output of each command, made once."""
+    made: dict[str, Path] = {}
+
+    def get(name: str) -> Path:
+        if name not in made:
+            with pytest.MonkeyPatch.context() as mp:
+                made[name] = invoke(CASES[name][0](sources) + ["--workers", "1"],
+                                    tmp_path_factory.mktemp(f"ref-{name}"), mp)
+        return made[name]
+
+    return get
+
+
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_output_validates_and_scores_ap_one(name, reference):
+    out = reference(name)
+    rep = validate(out)
+    assert rep.summary() == [] and rep.checked > 50
+    views = sorted((out / "coco").glob("*.json"))
+    assert views
+    for view in views:
+        assert gt_as_detections_ap(view) == pytest.approx(1.0), view.name
+
+
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_identical_for_any_worker_count(name, sources, reference, tmp_path, monkeypatch):
+    out = invoke(CASES[name][0](sources) + ["-j", "2"], tmp_path, monkeypatch)
+    assert tree_digest(out) == tree_digest(reference(name))
+
+
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_identical_after_sigkill_and_resume(name, sources, reference, tmp_path, monkeypatch):
+    args, after = CASES[name]
+    monkeypatch.chdir(tmp_path)
+    kill_and_resume(args(sources), tmp_path / "ds", after)
+    assert tree_digest(tmp_path / "ds") == tree_digest(reference(name))
+
+
+@pytest.fixture(scope="module")
+def ray_session():
+    ray = pytest.importorskip("ray", reason="Ray is not installed (pip install 'datagen[ray]')")
+    import os
+
+    env = {"LP_NUM_THREADS": "1", "DATAGEN_CACHE": os.environ["DATAGEN_CACHE"]}
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False,
+             configure_logging=False, runtime_env={"env_vars": env})
+    yield ray
+    ray.shutdown()
+
+
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_ray_resumes_a_local_run_with_identical_output(name, sources, reference, ray_session,
+                                                      tmp_path, monkeypatch):
+    """Half of a local run's items are lost (as after a kill); Ray does them with --resume."""
+    ref = reference(name)
+    out = tmp_path / "ds"
+    shutil.copytree(ref, out)
+    (out / "dataset.json").unlink()
+    shutil.rmtree(out / "coco")
+    done = sorted((out / ".done").glob("0*.json"))
+    for p in done[1::2]:
+        p.unlink()
+    invoke(CASES[name][0](sources) + ["--backend", "ray", "--resume"], tmp_path, monkeypatch)
+    assert tree_digest(out) == tree_digest(ref)
+    man = json.loads((out / "dataset.json").read_text())
+    assert "--backend" not in man["command"]
