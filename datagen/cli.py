@@ -63,7 +63,7 @@ def recorded_command(ctx: typer.Context) -> str:
     command's own order and long spelling, without the execution-only ones. So `-j 2` and
     `--workers 2`, or a reordered line, record the same text."""
     names = []
-    c: typer.Context | None = ctx
+    c: Any = ctx
     while c is not None and c.parent is not None:
         names.append(c.info_name or "")
         c = c.parent
