@@ -99,6 +99,21 @@ def render_figures() -> None:
         cv2.putText(tiles[k], title, (8, 22), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (0, 0, 0), 2)
     cv2.imwrite(str(DOCS / "images" / "render_examples.png"), grid(tiles, 4)[..., ::-1])
 
+    # --preset pair: PR image | its parts | DR twin | its parts (the same labels)
+    pair = tmp / "pair"
+    run_render(RenderConfig(scenes=1, views=2, preset="pair"), pair, seed=0)
+    parts = json.loads((pair / "coco/parts.json").read_text())
+    by_im = {im["im_id"]: im for im in parts["images"]}
+    tiles = []
+    for im_id in (0, 1):
+        for im in (by_im[im_id], by_im[by_im[im_id]["pair_im_id"]]):
+            rgb = cv2.imread(str(pair / im["file_name"]))[..., ::-1]
+            tiles += [rgb, coco_overlay(rgb, parts, im["id"], names=False)]
+    tiles = [cv2.resize(t, (320, 240), interpolation=cv2.INTER_AREA) for t in tiles]
+    for k, title in enumerate(["PR image", "its parts", "DR twin", "its parts"]):
+        cv2.putText(tiles[k], title, (8, 22), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (0, 0, 0), 2)
+    cv2.imwrite(str(DOCS / "images" / "render_pairs.png"), grid(tiles, 4)[..., ::-1])
+
     # one richly randomized light vs three lights summed in linear light, same view
     cfg = RenderConfig(preset="dr", objects_per_scene=(5, 5), distractors_per_scene=(2, 2))
     ctx = setup({"render": cfg.model_dump(mode="json"), "mask_format": "rle"}, tmp / "ctx")

@@ -110,3 +110,23 @@ def test_streams_are_named_children_of_the_item_seed():
     assert s.entropy == [3, 7]
     # a child of SeedSequence([seed, index]) in the SeedSequence.spawn sense
     assert s.seed_sequence("camera", 0).entropy == np.random.SeedSequence([3, 7]).entropy
+
+
+def test_resume_removes_temp_files_of_a_killed_run_and_files_honour_the_umask(tmp_path):
+    """A kill between writing a temporary file and renaming it leaves `.tmp-*` behind; the
+    resumed run removes it. Written files get the umask's mode (mkstemp alone gives 0600)."""
+    from datagen.paths import FILE_MODE, TMP_PREFIX
+
+    cfg = DemoConfig(**{**SMALL, "images": 2, "renderer": "tiny"})
+    run_demo(cfg, tmp_path / "ref", seed=1)
+    out = tmp_path / "ds"
+    run_demo(cfg, out, seed=1)
+    (out / "dataset.json").unlink()
+    (out / ".done/000001.json").unlink()
+    stale = out / "train/000000/rgb" / f"{TMP_PREFIX}abc123"
+    stale.write_bytes(b"half an image")
+    run_demo(cfg, out, seed=1, resume=True)
+    assert not stale.exists()
+    assert tree_digest(out) == tree_digest(tmp_path / "ref")
+    assert all(p.stat().st_mode & 0o777 == FILE_MODE for p in out.rglob("*") if p.is_file())
+    assert FILE_MODE & 0o044  # readable by the group and others under the usual umask 022

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from datagen.labels.records import FrameRecord, MaskRecord
+from datagen.paths import TMP_PREFIX
 from datagen.specs.affordances import affordance_names
 
 #: per-image label files named in each COCO image entry as `<role>_file` (relative to the
@@ -124,8 +125,8 @@ class CocoFile:
 
     def close(self, images: list[dict]) -> Path:
         self._tmp.seek(0)
-        part = self.path.with_name(f".{self.path.name}.part")
-        with open(part, "w") as out:
+        part = self.path.with_name(f"{TMP_PREFIX}{self.path.name}")
+        with open(part, "w") as out:  # open() honours the umask
             out.write('{"info":' + _dumps(self.info) + ',"licenses":' + _dumps(LICENSES) +
                       ',"images":' + _dumps(images) + ',"annotations":[')
             while chunk := self._tmp.read(1 << 20):

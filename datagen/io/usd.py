@@ -18,12 +18,12 @@ from pathlib import Path
 
 import numpy as np
 
-from datagen.geometry.camera import Camera
+from datagen.geometry.camera import GL_FROM_CV, Camera
+from datagen.paths import TMP_PREFIX
 from datagen.specs.affordances import affordance_names
 from datagen.specs.load import ObjectModel
 
 PIXEL_PITCH = 1e-3  # scene units (tenths of, for USD's lens attributes) per pixel
-GL_FROM_CV = np.diag([1.0, -1.0, -1.0, 1.0])
 
 
 def _name(text: str) -> str:
@@ -58,7 +58,7 @@ def write_scene_usd(path: Path, models: Sequence[ObjectModel], T_world_objs: Seq
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
+    tmp = path.with_name(f"{TMP_PREFIX}{path.name}")
     stage = Usd.Stage.CreateNew(str(tmp))
     UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.z)
     UsdGeom.SetStageMetersPerUnit(stage, 1.0)

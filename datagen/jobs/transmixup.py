@@ -158,7 +158,7 @@ def run_transmixup(cfg: MixConfig, out: Path, seed: int, workers: int = 1,
         read_image(src.images[iid])
     job = Job(name="transmixup", out=Path(out), seed=seed, n_items=cfg.num_images,
               config={"mix": cfg.model_dump(mode="json"), "seed": seed}, setup=setup,
-              work=work, unit="images")
+              work=work, unit="images", batch=16)
     records, stats = run_job(job, backend or LocalBackend(workers), resume)
     info = {**tool_info(command, seed), "arguments": cfg.model_dump(mode="json")}
     counts = write_coco(Path(out), records, src.categories, info)

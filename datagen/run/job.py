@@ -34,6 +34,9 @@ class Job:
     setup: Callable[[dict, Path], Any]
     work: Callable[[Any, int, Streams], Mapping[str, Any]]
     unit: str = "items"  # what an item is, for the progress display ("frames", "images")
+    #: items per remote call on a cluster backend: >1 for items of a few ms (transmixup),
+    #: so scheduling does not cost more than the work; done records stay per item
+    batch: int = 1
 
     def __post_init__(self) -> None:
         # absolute: Ray workers (and any process) may run in another working folder

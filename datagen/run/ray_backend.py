@@ -34,18 +34,20 @@ def _close_contexts() -> None:
     _CONTEXTS.clear()
 
 
-def _run_item(job: Any, key: str, index: int) -> str:
-    """Body of the Ray task: item `index` of `job`; returns the worker's name (node:pid)."""
+def _run_items(job: Any, key: str, indices: list[int]) -> list[str]:
+    """Body of the Ray task: items `indices` of `job`; returns the worker's name
+    (node:pid) once per item."""
+    import ray
+
     from datagen.run.job import run_one
 
     if key not in _CONTEXTS:
         if not _CONTEXTS:
             atexit.register(_close_contexts)
         _CONTEXTS[key] = job.setup(job.config, job.out)
-    run_one(job, _CONTEXTS[key], index)
-    import ray
-
-    return f"{ray.get_runtime_context().get_node_id()[:8]}:{os.getpid()}"
+    for i in indices:
+        run_one(job, _CONTEXTS[key], i)
+    return [f"{ray.get_runtime_context().get_node_id()[:8]}:{os.getpid()}"] * len(indices)
 
 
 @dataclass
@@ -93,18 +95,20 @@ class RayBackend:
     def _run(self, ray: Any, job: Any, indices: list[int], tick: Callable[[Any], None]) -> None:
         from datagen.run.job import config_digest
 
-        task = ray.remote(_run_item).options(num_cpus=self.cpus_per_item,
-                                             max_retries=self.max_retries,
-                                             retry_exceptions=False)
+        task = ray.remote(_run_items).options(num_cpus=self.cpus_per_item,
+                                              max_retries=self.max_retries,
+                                              retry_exceptions=False)
         key = f"{job.name}-{config_digest(job.config)}-{job.out}"
         job_ref = ray.put(job)
-        pending = [task.remote(job_ref, key, i) for i in indices]
+        b = max(1, job.batch)
+        pending = [task.remote(job_ref, key, indices[k:k + b]) for k in range(0, len(indices), b)]
         try:
             while pending:
                 done, pending = ray.wait(pending, num_returns=1, timeout=0.5)
                 for ref in done:
                     try:
-                        tick(ray.get(ref))
+                        for worker in ray.get(ref):
+                            tick(worker)
                     except ray.exceptions.RayTaskError as e:
                         cause = getattr(e, "cause", None)
                         raise (cause if isinstance(cause, BaseException) else e) from None

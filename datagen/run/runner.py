@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Any, Protocol
 
 from datagen.errors import InputError
-from datagen.paths import atomic_write_text
+from datagen.paths import atomic_write_text, remove_stale_temps
 from datagen.run.job import DONE_DIR, Job, Records, config_digest, done_path, run_one
 
 log = logging.getLogger(__name__)
@@ -45,8 +45,33 @@ def share_cores(workers: int) -> None:
     os.environ.setdefault("LP_NUM_THREADS", str(max(1, (os.cpu_count() or 1) // workers)))
 
 
+def die_with_parent() -> None:
+    """Make this worker process exit when its parent does (a SIGKILLed main process would
+    otherwise leave its pool workers alive, each holding its renderer and models): Linux's
+    PR_SET_PDEATHSIG where available, else a thread that watches the parent id."""
+    import signal
+    import threading
+
+    parent = os.getppid()
+    try:
+        import ctypes
+
+        if ctypes.CDLL(None).prctl(1, signal.SIGKILL) == 0 and os.getppid() == parent:
+            return  # PR_SET_PDEATHSIG = 1
+    except (OSError, AttributeError):
+        pass
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(1.0)
+        os._exit(1)
+
+    threading.Thread(target=watch, daemon=True, name="datagen-parent-watch").start()
+
+
 def _init_worker(job: Job, workers: int) -> None:
     global _CTX, _JOB
+    die_with_parent()
     logging.basicConfig(level=logging.WARNING)
     share_cores(workers)
     _JOB = job
@@ -129,6 +154,9 @@ def pending_items(job: Job, resume: bool) -> list[int]:
         if marker.exists() and json.loads(marker.read_text())["digest"] != digest:
             raise InputError("--resume with a different configuration than the run in this "
                              "folder (same arguments needed, except --workers)", out)
+        stale = remove_stale_temps(out)
+        if stale:
+            log.info("removed %d temporary files of the killed run", stale)
     atomic_write_text(marker, json.dumps({"digest": digest, "job": job.name}))
     return [i for i in range(job.n_items) if not done_path(out, i).exists()]
 
