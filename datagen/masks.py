@@ -224,8 +224,90 @@ def encode_rle_box(crop: np.ndarray, x: int, y: int, height: int, width: int) ->
     return {"size": [int(height), int(width)], "counts": rle["counts"].decode("ascii")}
 
 
+def rle_string_counts(counts: str) -> np.ndarray:
+    """The run lengths of a compressed COCO RLE string (pycocotools' rleFrString, written
+    out in numpy): ValueError for a string pycocotools would read past its end or turn into
+    negative runs (both corrupt its memory)."""
+    if not counts:
+        return np.zeros(0, np.int64)
+    try:
+        raw = counts.encode("ascii")
+    except UnicodeEncodeError:
+        raise ValueError("RLE counts hold non-ASCII characters") from None
+    b = np.frombuffer(raw, np.uint8).astype(np.int64) - 48
+    if (b < 0).any() or (b > 63).any():
+        raise ValueError("RLE counts hold characters outside the RLE alphabet")
+    more = (b & 0x20) != 0
+    if more[-1]:
+        raise ValueError("RLE counts end inside a number")
+    ends = np.flatnonzero(~more)
+    starts = np.r_[0, ends[:-1] + 1]
+    lengths = ends - starts + 1
+    if lengths.max() > 7:
+        raise ValueError("RLE counts hold a number too large for a mask")
+    k = np.arange(len(b)) - np.repeat(starts, lengths)
+    x = np.add.reduceat((b & 0x1F) << (5 * k), starts)
+    x -= np.where(b[ends] & 0x10, 1 << (5 * lengths), 0)  # sign of the last 5-bit group
+    out = x.copy()
+    out[3::2] = out[1] + np.cumsum(x[3::2]) if len(x) > 3 else out[3::2]
+    out[4::2] = out[2] + np.cumsum(x[4::2]) if len(x) > 4 else out[4::2]
+    return out
+
+
+def segmentation_problem(seg: object, height: int, width: int) -> str | None:
+    """What is wrong with a COCO segmentation for an image of height x width, or None:
+    the checks that keep malformed input away from pycocotools (huge or NaN polygon
+    coordinates and broken RLE strings crash it)."""
+    if isinstance(seg, list):
+        polys = [p for p in seg if isinstance(p, list)]
+        if not polys or len(polys) != len(seg):
+            return "polygons must be a list of coordinate lists"
+        for p in polys:
+            if len(p) < 6 or len(p) % 2:
+                return "polygon with fewer than 3 points or an odd number of coordinates"
+            if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in p):
+                return "polygon coordinates must be numbers"
+            a = np.asarray(p, float)
+            if not np.isfinite(a).all():
+                return "polygon coordinate is NaN or infinite"
+            xs, ys = a[0::2], a[1::2]
+            if xs.min() < -width or xs.max() > 2 * width or ys.min() < -height or \
+                    ys.max() > 2 * height:
+                return f"polygon coordinates far outside the {width}x{height} image"
+        return None
+    if not isinstance(seg, dict) or "counts" not in seg or "size" not in seg:
+        return "no usable segmentation (need polygons or RLE with counts and size)"
+    size = seg["size"]
+    if not (isinstance(size, list) and len(size) == 2 and
+            all(isinstance(v, int) and not isinstance(v, bool) for v in size)):
+        return f"RLE size {size!r} is not [height, width]"
+    if size != [height, width]:
+        return f"RLE size {size} differs from the image size [{height}, {width}]"
+    counts = seg["counts"]
+    if isinstance(counts, list):
+        if not all(isinstance(c, int) and not isinstance(c, bool) and c >= 0 for c in counts):
+            return "RLE counts must be non-negative integers"
+        runs = np.asarray(counts, np.int64)
+    elif isinstance(counts, str):
+        try:
+            runs = rle_string_counts(counts)
+        except ValueError as e:
+            return str(e)
+        if (runs < 0).any():
+            return "RLE counts decode to negative run lengths"
+    else:
+        return "RLE counts must be a string or a list of integers"
+    if int(runs.sum()) != height * width:
+        return f"RLE runs add up to {int(runs.sum())} pixels, not H x W = {height * width}"
+    return None
+
+
 def decode_segmentation(seg: dict | list, height: int, width: int) -> np.ndarray:
-    """bool (H, W) mask from COCO RLE (str or list counts) or polygons."""
+    """bool (H, W) mask from COCO RLE (str or list counts) or polygons; ValueError (with the
+    problem) for a segmentation that `segmentation_problem` refuses."""
+    problem = segmentation_problem(seg, height, width)
+    if problem is not None:
+        raise ValueError(problem)
     if isinstance(seg, list):
         rles = mask_util.frPyObjects(seg, height, width)
         rle = mask_util.merge(rles)

@@ -70,6 +70,23 @@ def atomic_write_text(path: Path, text: str) -> None:
     atomic_write_bytes(path, text.encode("utf-8"))
 
 
+def files_digest(paths: list[Path], content: bool = False) -> str:
+    """Digest of a list of input files: by name, size and modification time, or (with
+    `content`) by their bytes. Goes into a run's config digest, so --resume refuses a run
+    whose inputs changed."""
+    import hashlib
+
+    h = hashlib.sha256()
+    for p in paths:
+        h.update(str(p).encode())
+        if content:
+            h.update(Path(p).read_bytes())
+        else:
+            st = Path(p).stat()
+            h.update(f"{st.st_size}:{st.st_mtime_ns}".encode())
+    return h.hexdigest()[:16]
+
+
 def remove_stale_temps(root: Path) -> int:
     """Delete the temporary files a killed run left under `root`; returns how many."""
     n = 0
@@ -78,3 +95,116 @@ def remove_stale_temps(root: Path) -> int:
             p.unlink(missing_ok=True)
             n += 1
     return n
+
+
+# -- paths and names that come from data ---------------------------------------------------------
+def inside(root: Path, rel: str, what: str, where: str | Path | None = None) -> Path:
+    """`root / rel` resolved, refused unless it stays inside `root`: a path from data (a COCO
+    file_name, an image-set line, a key) may not be absolute nor climb out with `..` or a
+    link. Checked before the file is looked at, so the error says nothing about files
+    outside `root`."""
+    from datagen.errors import InputError
+
+    if not isinstance(rel, str) or not rel or "\x00" in rel:
+        raise InputError(f"{what} {rel!r} is not a usable relative path", where)
+    p = Path(rel)
+    if p.is_absolute() or ".." in p.parts:
+        raise InputError(f"{what} {rel!r} must be a path inside {root} (no absolute path, "
+                         "no '..')", where)
+    base = Path(root).resolve()
+    full = (base / p).resolve()
+    if not full.is_relative_to(base):
+        raise InputError(f"{what} {rel!r} leads outside {root} (through a link)", where)
+    return full
+
+
+def slug(name: str, max_len: int = 64) -> str:
+    """A file-name-safe version of a name from data: letters, digits, '-', '_' and '.'
+    kept, anything else '_', no leading dot, at most `max_len` characters, never empty."""
+    out = "".join(c if c.isascii() and (c.isalnum() or c in "-_.") else "_" for c in name)
+    out = out.lstrip(".")[:max_len]
+    return out or "_"
+
+
+def check_output_folder(out: Path, inputs: tuple[Path, ...] = (),
+                        datasets: tuple[Path, ...] = ()) -> None:
+    """Refuse an --out that cannot be a dataset folder: an existing file, a dangling link, an
+    input itself or a folder holding one (`inputs`: files or folders read), or a folder inside
+    a dataset that is read (`datasets`)."""
+    from datagen.errors import InputError
+
+    out = Path(out)
+    if out.is_symlink() and not out.exists():
+        raise InputError("--out is a link to nothing", out)
+    if out.exists() and not out.is_dir():
+        raise InputError("--out is a file, not a folder", out)
+    o = out.resolve()
+    for inp in (*inputs, *datasets):
+        i = Path(inp).resolve()
+        if o == i or i.is_relative_to(o):
+            raise InputError(f"--out would hold the input {inp}: choose a folder outside it",
+                             out)
+    for ds in datasets:
+        if o.is_relative_to(Path(ds).resolve()):
+            raise InputError(f"--out is inside the dataset {ds}: choose a folder outside it",
+                             out)
+
+
+# -- config and data files ----------------------------------------------------------------------
+def read_text(path: Path, what: str = "file") -> str:
+    """A text file as UTF-8; InputError (one line) when missing, unreadable or not UTF-8."""
+    from datagen.errors import InputError
+
+    try:
+        return Path(path).read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise InputError(f"{what} not found", path) from None
+    except IsADirectoryError:
+        raise InputError(f"{what} is a folder, not a file", path) from None
+    except UnicodeDecodeError as e:
+        raise InputError(f"{what} is not UTF-8 text (byte {e.start})", path) from None
+    except OSError as e:
+        raise InputError(f"{what} cannot be read: {e.strerror}", path) from None
+
+
+def read_yaml(path: Path, what: str = "YAML file") -> object:
+    """safe_load of a YAML file that also refuses duplicate keys (PyYAML keeps the last)."""
+    import yaml
+
+    from datagen.errors import InputError
+
+    class _Loader(yaml.SafeLoader):
+        pass
+
+    def mapping(loader: yaml.SafeLoader, node: yaml.MappingNode) -> dict:
+        keys = set()
+        for k, _ in node.value:
+            key = loader.construct_object(k)
+            if key in keys:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f"duplicate key {key!r}", k.start_mark)
+            keys.add(key)
+        return loader.construct_mapping(node)
+
+    _Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, mapping)
+    text = read_text(path, what)
+    try:
+        return yaml.load(text, Loader=_Loader)  # noqa: S506 - a SafeLoader subclass
+    except yaml.YAMLError as e:
+        mark = getattr(e, "problem_mark", None)
+        at = f" at line {mark.line + 1}" if mark is not None else ""
+        raise InputError(f"broken YAML{at}: {getattr(e, 'problem', None) or e}", path) from None
+
+
+def read_json(path: Path, what: str = "JSON file") -> object:
+    import json
+
+    from datagen.errors import InputError
+
+    text = read_text(path, what)
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as e:
+        raise InputError(f"invalid JSON: {e}", path) from None
+    except RecursionError:
+        raise InputError("invalid JSON: nested too deeply", path) from None

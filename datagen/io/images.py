@@ -57,16 +57,50 @@ class BackgroundWriter:
         self._pool.shutdown()
 
 
-def image_size(path: Path) -> tuple[int, int] | None:
-    """(width, height) of an image file from its header (PNG) or by decoding; None if unreadable."""
+def _truncated_jpeg(path: Path) -> bool:
+    """A JPEG whose end-of-image marker is missing: OpenCV decodes it anyway (the missing
+    rows grey), so it is checked here."""
     with open(path, "rb") as f:
-        head = f.read(24)
+        if f.read(2) != b"\xff\xd8":
+            return False
+        f.seek(0, 2)
+        f.seek(max(f.tell() - 64, 0))
+        tail = f.read().rstrip(b"\x00\r\n ")
+    return not tail.endswith(b"\xff\xd9")
+
+
+def image_size(path: Path) -> tuple[int, int] | None:
+    """(width, height) of an image file from its header (PNG) or by decoding; None if
+    unreadable."""
+    try:
+        with open(path, "rb") as f:
+            head = f.read(24)
+    except OSError:
+        return None
     if head[:8] == b"\x89PNG\r\n\x1a\n":
         return int.from_bytes(head[16:20], "big"), int.from_bytes(head[20:24], "big")
     img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
     if img is None:
         return None
     return img.shape[1], img.shape[0]
+
+
+def read_image(path: Path, what: str = "image", flags: int = cv2.IMREAD_COLOR) -> np.ndarray:
+    """An image decoded with OpenCV (BGR for colour); InputError when it is missing, empty,
+    undecodable or a truncated JPEG."""
+    from datagen.errors import InputError
+
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"{what} missing", path)
+    if path.stat().st_size == 0:
+        raise InputError(f"{what} is an empty file", path)
+    img = cv2.imread(str(path), flags)
+    if img is None:
+        raise InputError(f"{what} cannot be decoded (corrupt or not an image)", path)
+    if _truncated_jpeg(path):
+        raise InputError(f"{what} is a truncated JPEG (no end-of-image marker)", path)
+    return img
 
 
 def depth_png(depth_m: np.ndarray, depth_scale: float) -> np.ndarray:

@@ -132,13 +132,15 @@ def run_demo(cfg: DemoConfig, out: Path, seed: int, workers: int = 1, resume: bo
              backend: Backend | None = None) -> dict:
     models = load_models(cfg)  # validate objects before anything is written
     get_formats(cfg.formats)
+    ms = list(models.values())
     job = Job(name="demo", out=Path(out), seed=seed, n_items=cfg.images,
               config={"demo": cfg.model_dump(mode="json"), "seed": seed,
-                      "mask_format": mask_format},
-              setup=setup, work=work, unit="images")
-    records, stats = run_job(job, backend or LocalBackend(workers), resume)
-    ms = list(models.values())
-    manifest = finish(Path(out), records, catalog_of(ms), specs_info(ms), command, seed,
-                      cfg.model_dump(mode="json"), SPLIT, cfg.formats)
+                      "mask_format": mask_format,
+                      "inputs": {"models": {m.name: m.digest for m in ms}}},
+              setup=setup, work=work, unit="images",
+              inputs=(Path(cfg.specs),) if cfg.specs else ())
+    with run_job(job, backend or LocalBackend(workers), resume) as (records, stats):
+        manifest = finish(Path(out), records, catalog_of(ms), specs_info(ms), command, seed,
+                          cfg.model_dump(mode="json"), SPLIT, cfg.formats)
     manifest["run"] = stats
     return manifest

@@ -32,7 +32,7 @@ from datagen.jobs.frame import Frame, write_frame
 from datagen.labels.amodal import AmodalCompleter
 from datagen.labels.instances import instance_labels
 from datagen.labels.records import FrameRecord, MaskFormat, SkippedRecord
-from datagen.paths import atomic_write_text
+from datagen.paths import atomic_write_text, files_digest
 from datagen.poses.specmap import ModelCache, SpecIndex
 from datagen.poses.visibility import depth_test
 from datagen.render.pybullet_backend import Renderer
@@ -143,14 +143,7 @@ def prepare(cfg: PfpConfig) -> tuple[Reader, list[FrameRef], SpecIndex]:
 def dataset_catalog(reader: Reader, index: SpecIndex) -> list[CatalogEntry]:
     """COCO categories: every dataset object (classes.txt / models_info.json) with a spec,
     so category ids do not depend on which frames are processed."""
-    keys = []
-    for k in reader.object_keys():
-        try:
-            index.spec_for(k)
-        except InputError:
-            continue
-        keys.append(k)
-    return index.catalog(keys)
+    return index.catalog([k for k in reader.object_keys() if _has_spec(index, k)])
 
 
 def _formats(layout: str) -> list[str]:
@@ -283,26 +276,49 @@ def run_parts_from_poses(cfg: PfpConfig, out: Path, workers: int = 1, resume: bo
     if not skip_bad:
         preflight(reader, frames, index)
     pfp = cfg.model_dump(mode="json")
-    config = {"pfp": pfp, "specs_digest": index.digest(),
-              "mask_format": mask_format, "_skip_bad": skip_bad}
+    # the specs, the dataset's models they split and the frame list: --resume refuses a run
+    # whose inputs changed (frame files are not hashed: 100k+ of them)
+    models = []
+    for k in reader.object_keys():
+        if _has_spec(index, k):
+            try:
+                models.append(reader.model(k).mesh)
+            except InputError:  # a model no frame uses may be missing
+                continue
+    inputs = {"specs": index.digest(), "models": files_digest(models, content=True),
+              "frames": hashlib.sha256("\n".join(f.key for f in frames).encode()
+                                       ).hexdigest()[:16]}
+    config = {"pfp": pfp, "inputs": inputs, "mask_format": mask_format,
+              "_skip_bad": skip_bad}
     job = Job(name="parts-from-poses", out=Path(out), seed=0, n_items=len(frames),
-              config=config, setup=setup, work=work,
-              unit="frames")
-    records, stats = run_job(job, backend or LocalBackend(workers), resume)
-    summary = Summary()
-    specs = {e.name: {"id": e.obj_id, "spec": index.by_name[e.name][0].name,
-                      "spec_digest": _file_digest(index.by_name[e.name][0])} for e in catalog}
-    manifest = finish(Path(out), records, catalog, specs, command, None,
-                      pfp, reader.split if reader.layout == "bop" else "",
-                      _formats(reader.layout),
-                      extra=lambda: {"layout": reader.layout, "specs_digest": index.digest(),
-                                     "id_map": index.table_source or None,
-                                     "summary": summary.as_dict()},
-                      observers=[summary.add],
-                      scene_files=("scene_gt_parts",) if reader.layout == "bop" else (),
-                      image_root=Path(cfg.dataset))
+              config=config, setup=setup, work=work, unit="frames",
+              inputs=(Path(cfg.specs), *((Path(cfg.id_map),) if cfg.id_map else ())),
+              datasets=(Path(cfg.dataset),))
+    with run_job(job, backend or LocalBackend(workers), resume) as (records, stats):
+        summary = Summary()
+        specs = {e.name: {"id": e.obj_id, "spec": index.by_name[e.name][0].name,
+                          "spec_digest": _file_digest(index.by_name[e.name][0])}
+                 for e in catalog}
+        manifest = finish(Path(out), records, catalog, specs, command, None,
+                          pfp, reader.split if reader.layout == "bop" else "",
+                          _formats(reader.layout),
+                          extra=lambda: {"layout": reader.layout,
+                                         "specs_digest": index.digest(),
+                                         "id_map": index.table_source or None,
+                                         "summary": summary.as_dict()},
+                          observers=[summary.add],
+                          scene_files=("scene_gt_parts",) if reader.layout == "bop" else (),
+                          image_root=Path(cfg.dataset))
     manifest["run"] = stats  # timings vary: returned, not written (reruns stay byte-identical)
     return manifest
+
+
+def _has_spec(index: SpecIndex, key: str) -> bool:
+    try:
+        index.spec_for(key)
+    except InputError:
+        return False
+    return True
 
 
 def _file_digest(p: Path) -> str:

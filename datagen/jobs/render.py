@@ -36,7 +36,7 @@ from datagen.jobs.frame import Frame, write_frame
 from datagen.labels.amodal import AmodalCompleter
 from datagen.labels.instances import InstanceLabel, instance_labels
 from datagen.labels.records import FrameRecord, MaskFormat, SceneRecord, pose_list
-from datagen.paths import meshes_dir, specs_dir
+from datagen.paths import files_digest, meshes_dir, specs_dir
 from datagen.render.pybullet_backend import Renderer
 from datagen.run.runner import Backend, Job, LocalBackend, run_job
 from datagen.run.seeds import Streams
@@ -250,23 +250,30 @@ class SceneStats:
 def run_render(cfg: RenderConfig, out: Path, seed: int, workers: int = 1, resume: bool = False,
                mask_format: MaskFormat = "rle", command: str = "datagen render",
                backend: Backend | None = None) -> dict:
-    models = load_models(cfg)  # unknown objects fail here, before anything is written
+    # everything that can be refused is refused here, before anything is written
+    models = load_models(cfg)
     get_formats(cfg.formats)
+    photos: list[Path] = []
     if cfg.backgrounds:
         folder = Path(cfg.backgrounds)
         if not folder.is_dir():
             raise InputError("background folder not found", folder)
-        if not textures.photos_in(folder):
+        photos = textures.photos_in(folder)
+        if not photos:
             raise InputError("background folder has no images (.jpg, .png, .bmp)", folder)
+        textures.check_photos(photos)
+    ms = list(models.values()) + distractor_models()
+    inputs = {"models": {m.name: m.digest for m in ms}, "photos": files_digest(photos)}
     job = Job(name="render", out=Path(out), seed=seed, n_items=cfg.scenes,
               config={"render": cfg.model_dump(mode="json"), "seed": seed,
-                      "mask_format": mask_format},
-              setup=setup, work=work, unit="scenes")
-    records, stats = run_job(job, backend or LocalBackend(workers), resume)
-    ms = list(models.values())
-    scene_stats = SceneStats(cfg, seed)
-    manifest = finish(Path(out), scene_stats.frames(records), catalog_of(ms), specs_info(ms),
-                      command, seed, cfg.model_dump(mode="json"), SPLIT, cfg.formats,
-                      extra=lambda: {"scenes": scene_stats.as_dict()})
+                      "mask_format": mask_format, "inputs": inputs},
+              setup=setup, work=work, unit="scenes",
+              inputs=tuple(Path(p) for p in (cfg.specs, cfg.backgrounds, *cfg.models) if p))
+    with run_job(job, backend or LocalBackend(workers), resume) as (records, stats):
+        ms = list(models.values())
+        scene_stats = SceneStats(cfg, seed)
+        manifest = finish(Path(out), scene_stats.frames(records), catalog_of(ms),
+                          specs_info(ms), command, seed, cfg.model_dump(mode="json"), SPLIT,
+                          cfg.formats, extra=lambda: {"scenes": scene_stats.as_dict()})
     manifest["run"] = stats
     return manifest

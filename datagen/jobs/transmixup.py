@@ -11,11 +11,12 @@ from typing import TypedDict
 
 import numpy as np
 
+from datagen import __version__
 from datagen.io.coco import CocoFile, annotation
 from datagen.io.dataset import tool_info
 from datagen.io.images import write_jpg, write_png
 from datagen.labels.records import MaskRecord, mask_record
-from datagen.paths import atomic_write_text
+from datagen.paths import atomic_write_text, files_digest
 from datagen.run.runner import Backend, Job, LocalBackend, Records, run_job
 from datagen.run.seeds import Streams
 from datagen.transmixup.mix import (
@@ -156,21 +157,26 @@ def run_transmixup(cfg: MixConfig, out: Path, seed: int, workers: int = 1,
     src, shots, sources = sources_of(cfg, seed)  # input errors surface before any output
     for iid in shots:
         read_image(src.images[iid])
+    # the COCO file and the shot images by content: --resume refuses changed inputs
+    inputs = {"coco": files_digest([Path(cfg.coco)], content=True),
+              "shots": files_digest([src.images[i].path for i in shots], content=True)}
     job = Job(name="transmixup", out=Path(out), seed=seed, n_items=cfg.num_images,
-              config={"mix": cfg.model_dump(mode="json"), "seed": seed}, setup=setup,
-              work=work, unit="images", batch=16)
-    records, stats = run_job(job, backend or LocalBackend(workers), resume)
-    info = {**tool_info(command, seed), "arguments": cfg.model_dump(mode="json")}
-    counts = write_coco(Path(out), records, src.categories, info)
-    manifest = {"tool": "datagen", "command": command, "seed": seed,
-                "config": cfg.model_dump(mode="json"),
-                "shots": [{"image_id": i, "file_name": str(src.images[i].path.relative_to(
-                    src.images_root)) if src.images[i].path.is_relative_to(src.images_root)
-                    else str(src.images[i].path)} for i in shots],
-                "sources": len(sources), "categories": src.categories,
-                "input": {"images_missing": src.missing, "images_unannotated": src.unannotated},
-                "counts": counts, "files": {"coco": ["coco/objects.json"]}}
-    atomic_write_text(Path(out) / "dataset.json", json.dumps(manifest, indent=2,
-                                                             sort_keys=True))
+              config={"mix": cfg.model_dump(mode="json"), "seed": seed, "inputs": inputs},
+              setup=setup, work=work, unit="images", batch=16,
+              inputs=(Path(cfg.coco), src.images_root))
+    with run_job(job, backend or LocalBackend(workers), resume) as (records, stats):
+        info = {**tool_info(command, seed), "arguments": cfg.model_dump(mode="json")}
+        counts = write_coco(Path(out), records, src.categories, info)
+        shot_files = [{"image_id": i,
+                       "file_name": str(src.images[i].path.relative_to(src.images_root))}
+                      for i in shots]
+        manifest = {"tool": "datagen", "version": __version__, "command": command,
+                    "seed": seed, "config": cfg.model_dump(mode="json"), "shots": shot_files,
+                    "sources": len(sources), "categories": src.categories,
+                    "input": {"images_missing": src.missing,
+                              "images_unannotated": src.unannotated},
+                    "counts": counts, "files": {"coco": ["coco/objects.json"]}}
+        atomic_write_text(Path(out) / "dataset.json", json.dumps(manifest, indent=2,
+                                                                 sort_keys=True))
     manifest["run"] = stats
     return manifest

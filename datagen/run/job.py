@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -37,6 +38,10 @@ class Job:
     #: items per remote call on a cluster backend: >1 for items of a few ms (transmixup),
     #: so scheduling does not cost more than the work; done records stay per item
     batch: int = 1
+    #: what the run reads: refused as --out (or inside it); `datasets` also refuse an --out
+    #: inside them (datagen.paths.check_output_folder)
+    inputs: tuple[Path, ...] = ()
+    datasets: tuple[Path, ...] = ()
 
     def __post_init__(self) -> None:
         # absolute: Ray workers (and any process) may run in another working folder
@@ -52,6 +57,16 @@ def config_digest(config: dict) -> str:
 
 def done_path(out: Path, index: int) -> Path:
     return Path(out) / DONE_DIR / f"{index:06d}.json"
+
+
+def done_indices(out: Path) -> set[int]:
+    """The items with a done record (one listing of .done/, not one stat per item)."""
+    folder = Path(out) / DONE_DIR
+    if not folder.is_dir():
+        return set()
+    with os.scandir(folder) as it:
+        return {int(e.name[:-5]) for e in it
+                if e.name.endswith(".json") and e.name[:-5].isdigit()}
 
 
 def run_one(job: Job, ctx: Any, index: int) -> None:

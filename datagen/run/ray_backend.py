@@ -16,6 +16,7 @@ it stops the run like it does locally.
 from __future__ import annotations
 
 import atexit
+import itertools
 import os
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -101,10 +102,16 @@ class RayBackend:
         key = f"{job.name}-{config_digest(job.config)}-{job.out}"
         job_ref = ray.put(job)
         b = max(1, job.batch)
-        pending = [task.remote(job_ref, key, indices[k:k + b]) for k in range(0, len(indices), b)]
+        chunks = (indices[k:k + b] for k in range(0, len(indices), b))
+        # a bounded window of tasks in flight: the driver's memory does not grow with the run
+        cpus = ray.cluster_resources().get("CPU", 1.0)
+        window = max(8, int(4 * cpus / self.cpus_per_item))
+        pending = [task.remote(job_ref, key, c) for c in itertools.islice(chunks, window)]
         try:
             while pending:
                 done, pending = ray.wait(pending, num_returns=1, timeout=0.5)
+                pending += [task.remote(job_ref, key, c)
+                            for c in itertools.islice(chunks, len(done))]
                 for ref in done:
                     try:
                         for worker in ray.get(ref):

@@ -9,12 +9,15 @@ processes or Ray) or on where a run was killed and resumed.
 
 from __future__ import annotations
 
+import contextlib
+import itertools
 import json
 import logging
 import os
+import shutil
 import sys
 import time
-from collections.abc import Callable, Hashable
+from collections.abc import Callable, Hashable, Iterator
 from concurrent.futures import FIRST_EXCEPTION, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,7 +25,7 @@ from typing import Any, Protocol
 
 from datagen.errors import InputError
 from datagen.paths import atomic_write_text, remove_stale_temps
-from datagen.run.job import DONE_DIR, Job, Records, config_digest, done_path, run_one
+from datagen.run.job import DONE_DIR, Job, Records, config_digest, done_indices, run_one
 
 log = logging.getLogger(__name__)
 
@@ -115,12 +118,17 @@ class LocalBackend:
 
         pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=mp.get_context("spawn"),
                                    initializer=_init_worker, initargs=(job, self.workers))
+        todo = iter(indices)
         try:
-            pending = {pool.submit(_do_item, i) for i in indices}
+            # a bounded window of submitted items: memory does not grow with the run
+            first = itertools.islice(todo, 4 * self.workers)
+            pending = {pool.submit(_do_item, i) for i in first}
             while pending:
                 done, pending = wait(pending, return_when=FIRST_EXCEPTION, timeout=0.5)
                 for f in done:
                     tick(f.result())  # re-raises a worker's error here
+                pending |= {pool.submit(_do_item, i)
+                            for i in itertools.islice(todo, len(done))}
         except BaseException:
             pool.shutdown(wait=True, cancel_futures=True)  # stop at the first error
             raise
@@ -142,23 +150,91 @@ def make_backend(name: str = "local", workers: int = 1,
     raise InputError(f"unknown backend {name!r} (local or ray)")
 
 
-def pending_items(job: Job, resume: bool) -> list[int]:
-    """Indices still to do; guards against mixing runs with different configs."""
+MARKER = "config.json"  # in .done/: the run's job name and config digest
+LOCK = "lock"  # in .done/: held (flock) by the process that runs the job
+
+
+class RunLock:
+    """An exclusive lock on an output folder for one run (fcntl.flock on .done/lock): a
+    second run into the same --out is refused instead of racing the first."""
+
+    def __init__(self, out: Path) -> None:
+        import fcntl
+
+        path = Path(out) / DONE_DIR / LOCK
+        path.parent.mkdir(parents=True, exist_ok=True)
+        self._f = open(path, "a+")  # noqa: SIM115 - held until release()
+        try:
+            fcntl.flock(self._f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            self._f.seek(0)
+            holder = self._f.read().strip() or "?"
+            self._f.close()
+            raise InputError(f"another datagen run (pid {holder}) is writing into this "
+                             "folder; wait for it or choose another --out", out) from None
+        self._f.seek(0)
+        self._f.truncate()
+        self._f.write(str(os.getpid()))
+        self._f.flush()
+
+    def release(self) -> None:
+        if not self._f.closed:
+            self._f.close()  # closing the file releases the lock
+
+
+def check_job(job: Job) -> None:
+    """What can be refused before the output folder is touched."""
+    from datagen.limits import MAX_ITEMS
+    from datagen.paths import check_output_folder
+
+    if job.n_items > MAX_ITEMS:
+        raise InputError(f"{job.n_items} {job.unit} in one run is over the limit of "
+                         f"{MAX_ITEMS}: split the run (different --seed or --out)")
+    if job.seed < 0:
+        raise InputError(f"--seed {job.seed}: the seed must be 0 or more")
+    check_output_folder(job.out, job.inputs, job.datasets)
+
+
+def open_run(job: Job, resume: bool) -> tuple[list[int], RunLock, bool]:
+    """Claim the output folder for `job`: (indices still to do, the held lock, whether the
+    folder started empty). A non-empty folder is only continued with --resume, only when it
+    is a run of the same command with the same configuration and inputs."""
+    check_job(job)
     out = Path(job.out)
-    marker = out / DONE_DIR / "config.json"
+    marker = out / DONE_DIR / MARKER
     digest = config_digest(job.config)
-    if out.exists() and any(out.iterdir()):
+    started = out.exists() and any(out.iterdir())
+    if started:
         if not resume:
             raise InputError("output folder is not empty; pass --resume to continue that run "
                              "or choose another --out", out)
-        if marker.exists() and json.loads(marker.read_text())["digest"] != digest:
-            raise InputError("--resume with a different configuration than the run in this "
-                             "folder (same arguments needed, except --workers)", out)
-        stale = remove_stale_temps(out)
-        if stale:
-            log.info("removed %d temporary files of the killed run", stale)
-    atomic_write_text(marker, json.dumps({"digest": digest, "job": job.name}))
-    return [i for i in range(job.n_items) if not done_path(out, i).exists()]
+        if not marker.is_file():
+            raise InputError("output folder is not a datagen run (no .done/config.json): "
+                             "--resume only continues a run of datagen; choose another --out",
+                             out)
+        try:
+            m = json.loads(marker.read_text())
+            name, old = m["job"], m["digest"]
+        except (OSError, ValueError, KeyError, TypeError):
+            raise InputError("the run marker .done/config.json is unreadable", out) from None
+        if name != job.name:
+            raise InputError(f"output folder holds a `{name}` run, not `{job.name}`", out)
+        if old != digest:
+            raise InputError("--resume with a different configuration or changed inputs "
+                             "(specs, meshes, COCO file, images) than the run in this folder: "
+                             "the items would not fit together; choose another --out", out)
+    lock = RunLock(out)
+    try:
+        if started:
+            stale = remove_stale_temps(out)
+            if stale:
+                log.info("removed %d temporary files of the killed run", stale)
+        atomic_write_text(marker, json.dumps({"digest": digest, "job": job.name}))
+        done = done_indices(out)
+    except BaseException:
+        lock.release()
+        raise
+    return [i for i in range(job.n_items) if i not in done], lock, not started
 
 
 def _progress(total: int, done0: int, name: str, unit: str = "items"):
@@ -209,25 +285,39 @@ def steady_rate(times: list[list[float]]) -> float | None:
     return n / (t1 - t0) if n and t1 > t0 else None
 
 
-def run_job(job: Job, backend: Backend, resume: bool = False) -> tuple[Records, dict]:
-    """Run every pending item, then return all records (item order) and run statistics."""
-    todo = pending_items(job, resume)
-    t0 = time.time()
-    show, close = _progress(job.n_items, job.n_items - len(todo), job.name, job.unit)
-    done_at: dict[Hashable, list[float]] = {}  # worker -> completion times
-
-    def tick(worker: Hashable) -> None:
-        done_at.setdefault(worker, []).append(time.time())
-        show()
-
+@contextlib.contextmanager
+def run_job(job: Job, backend: Backend, resume: bool = False
+            ) -> Iterator[tuple[Records, dict]]:
+    """Run every pending item; inside the `with`, merge from the records (item order) while
+    the folder is still locked. A run that fails before any item of a fresh folder is done
+    leaves nothing behind."""
+    todo, lock, fresh = open_run(job, resume)
+    created = fresh and not any(p.name != DONE_DIR for p in Path(job.out).iterdir())
     try:
-        backend.run(job, todo, tick)
+        t0 = time.time()
+        show, close = _progress(job.n_items, job.n_items - len(todo), job.name, job.unit)
+        done_at: dict[Hashable, list[float]] = {}  # worker -> completion times
+
+        def tick(worker: Hashable) -> None:
+            done_at.setdefault(worker, []).append(time.time())
+            show()
+
+        try:
+            backend.run(job, todo, tick)
+        finally:
+            close()
+        wall = time.time() - t0
+        stats = {"items": job.n_items, "items_run": len(todo),
+                 "resumed": job.n_items - len(todo), "wall_s": round(wall, 3),
+                 "items_per_s": round(len(todo) / wall, 3) if wall else None}
+        steady = steady_rate(list(done_at.values()))
+        if steady is not None:
+            stats["steady_items_per_s"] = round(steady, 3)
+        yield Records(Path(job.out), job.n_items), stats
+    except BaseException:
+        if created and not done_indices(job.out):
+            lock.release()
+            shutil.rmtree(job.out, ignore_errors=True)  # nothing half-written
+        raise
     finally:
-        close()
-    wall = time.time() - t0
-    stats = {"items": job.n_items, "items_run": len(todo), "resumed": job.n_items - len(todo),
-             "wall_s": round(wall, 3), "items_per_s": round(len(todo) / wall, 3) if wall else None}
-    steady = steady_rate(list(done_at.values()))
-    if steady is not None:
-        stats["steady_items_per_s"] = round(steady, 3)
-    return Records(Path(job.out), job.n_items), stats
+        lock.release()

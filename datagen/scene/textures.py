@@ -13,7 +13,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from datagen.io.images import write_png
+from datagen.io.images import read_image, write_png
+from datagen.limits import check_image_size
 from datagen.paths import cache_dir
 
 SIZE = 256
@@ -113,11 +114,7 @@ def background(rng: np.random.Generator, width: int, height: int,
         cells = (rng.random((n, n * width // max(height, 1) + 1, 3)) * 255).astype(np.uint8)
         return cv2.resize(cells, (width, height), interpolation=cv2.INTER_NEAREST), kind
     path = photos[int(rng.integers(len(photos)))]
-    img = cv2.imread(str(path), cv2.IMREAD_COLOR)
-    if img is None:
-        from datagen.errors import InputError
-
-        raise InputError("background image cannot be decoded", path)
+    img = read_image(path, "background image")
     h, w = img.shape[:2]
     s = max(width / w, height / h)  # cover, then crop a random window
     img = cv2.resize(img, (int(np.ceil(w * s)), int(np.ceil(h * s))),
@@ -128,6 +125,13 @@ def background(rng: np.random.Generator, width: int, height: int,
 
 
 PHOTO_EXTS = (".jpg", ".jpeg", ".png", ".bmp")
+
+
+def check_photos(photos: list[Path]) -> None:
+    """Every background photo decodes (at 1/8 size: fast), before a run starts."""
+    for p in photos:
+        img = read_image(p, "background image", cv2.IMREAD_REDUCED_COLOR_8)
+        check_image_size(img.shape[1] * 8, img.shape[0] * 8, str(p), "background image")
 
 
 def photos_in(folder: Path) -> list[Path]:
