@@ -1,3 +1,3 @@
-from datagen.cli import app
+from datagen.cli import run
 
-app()
+run()

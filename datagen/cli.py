@@ -9,6 +9,7 @@ from __future__ import annotations
 import functools
 import logging
 import shlex
+import sys
 from collections.abc import Callable
 from pathlib import Path
 from typing import Annotated, Any, Literal
@@ -188,7 +189,7 @@ def demo(
         "mallet,spatula,wooden_spoon,screwdriver,garden_shovel",
     resolution: Annotated[str, typer.Option(help="WxH in pixels.")] = "640x480",
     formats: Annotated[str, typer.Option(help="coco,bop (writers by name).")] = "coco,bop",
-    seed: Annotated[int, typer.Option(help="Dataset seed.")] = 0,
+    seed: Annotated[int, typer.Option(help="Dataset seed (0 or more).", min=0)] = 0,
     workers: Workers = 1,
     resume: Resume = False,
     backend: BackendOpt = "local",
@@ -232,7 +233,7 @@ def render(
         help="Depth sensor model for the depth images.")] = None,
     formats: Annotated[str | None, typer.Option(help="Writers by name: coco,bop[,usd].")] =
         None,
-    seed: Annotated[int, typer.Option(help="Dataset seed.")] = 0,
+    seed: Annotated[int, typer.Option(help="Dataset seed (0 or more).", min=0)] = 0,
     out: Annotated[Path, typer.Option("--out", help="Output folder.")] = Path("outputs/render"),
     workers: Workers = 1,
     resume: Resume = False,
@@ -292,7 +293,7 @@ def transmixup(
         help="subtract: pastes occlude earlier masks; keep: masks stay whole.")] = "subtract",
     min_visible: Annotated[float, typer.Option(help="Drop instances with less of their area "
                                                "visible.", min=0, max=1)] = 0.2,
-    seed: Annotated[int, typer.Option(help="Random seed.")] = 0,
+    seed: Annotated[int, typer.Option(help="Random seed (0 or more).", min=0)] = 0,
     out: Annotated[Path, typer.Option("--out", help="Output folder.")] = Path(
         "outputs/transmixup"),
     workers: Workers = 1,
@@ -329,7 +330,7 @@ def templates(
     shots: Annotated[int, typer.Option(help="Annotated images to use.", min=1)] = 10,
     images_root: Annotated[Path | None, typer.Option(help="Where file_names are relative "
                                                      "to.")] = None,
-    seed: Annotated[int, typer.Option(help="Random seed (shot choice).")] = 0,
+    seed: Annotated[int, typer.Option(help="Random seed (shot choice).", min=0)] = 0,
 ) -> None:
     """Per-category templates: isolated instance patches (RGBA) and masks, centred."""
     from datagen.jobs.templates import write_templates
@@ -402,7 +403,7 @@ def sample_dataset(
     frames: Annotated[int, typer.Option(help="Frames per scene.", min=1)] = 3,
     specs: Annotated[Path | None, typer.Option(help="Folder of part specs.")] = None,
     models: Models = None,
-    seed: Annotated[int, typer.Option(help="Random seed.")] = 0,
+    seed: Annotated[int, typer.Option(help="Random seed (0 or more).", min=0)] = 0,
 ) -> None:
     """Write a small YCB-Video- or BOP-layout dataset with known poses and an unmodelled
     occluder, rendered from meshes (to try parts-from-poses without downloading data)."""
@@ -428,3 +429,25 @@ def validate(
         err.print(f"{dataset}: {len(rep.failures)} of {rep.checked} checks failed")
         raise typer.Exit(1)
     err.print(f"{dataset}: all {rep.checked} checks passed")
+
+
+def run() -> None:
+    """The `datagen` entry point: the typer app, with command-line usage errors (an unknown
+    option, a value out of range) as one line `error: ...` and exit code 2, like every
+    other bad input."""
+    try:
+        rc = app(standalone_mode=False)
+    except (KeyboardInterrupt, EOFError):
+        err.print("aborted", highlight=False)
+        sys.exit(130)
+    except Exception as e:  # click's UsageError / BadParameter (typer vendors click)
+        fmt = getattr(e, "format_message", None)
+        if fmt is None or not hasattr(e, "exit_code"):
+            raise
+        ctx = getattr(e, "ctx", None)
+        where = f"{ctx.command_path}: " if ctx is not None else ""
+        if fmt():  # (no arguments at all: the help was shown, nothing to add)
+            err.print(f"error: {where}{fmt()}", markup=False, highlight=False,
+                      soft_wrap=True)
+        sys.exit(2)
+    sys.exit(rc if isinstance(rc, int) else 0)

@@ -7,7 +7,7 @@ Readers are picklable (worker processes rebuild their caches).
 
 from __future__ import annotations
 
-import json
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Protocol
@@ -18,6 +18,8 @@ import numpy as np
 from datagen.errors import InputError
 from datagen.geometry.se3 import check_pose
 from datagen.io.images import image_size
+from datagen.limits import MAX_INSTANCES, check_image_size, check_intrinsics, check_name
+from datagen.paths import inside, read_json, read_text
 
 #: rotation orthonormality tolerance for input poses (max |R^T R - I|), see docs/formats.md
 POSE_TOL = 1e-4
@@ -65,28 +67,66 @@ class Reader(Protocol):
     def object_keys(self) -> list[str]: ...
 
 
-def read_png(path: Path, what: str, shape: tuple[int, int] | None = None) -> np.ndarray:
-    """A PNG as stored (8 or 16 bit); InputError for missing, corrupt or wrong-size files."""
+def read_png(path: Path, what: str, shape: tuple[int, int] | None = None,
+             dtype: type | None = None) -> np.ndarray:
+    """A PNG as stored (8 or 16 bit); InputError for missing, corrupt or wrong-size files,
+    and for a `dtype` other than the one asked for (a depth image must be uint16)."""
     if not path.is_file():
         raise InputError(f"{what} image missing", path)
     img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
     if img is None:
         raise InputError(f"{what} image cannot be decoded (corrupt or not an image)", path)
-    if img.ndim == 3:  # some label PNGs are stored as RGB with equal channels
-        img = img[..., 0]
+    if img.ndim == 3:
+        if dtype is np.uint16:
+            raise InputError(f"{what} image has {img.shape[2]} channels; expected one "
+                             "16-bit channel", path)
+        img = img[..., 0]  # some label PNGs are stored as RGB with equal channels
+    if dtype is not None and img.dtype != dtype:
+        raise InputError(f"{what} image is {img.dtype}, expected {np.dtype(dtype).name}", path)
     if shape is not None and img.shape != shape:
         raise InputError(f"{what} image is {img.shape[1]}x{img.shape[0]}, the colour image is "
                          f"{shape[1]}x{shape[0]}", path)
     return img
 
 
+def numbers(value: object, shape: tuple[int, ...], what: str, where: str | Path,
+            finite: bool = True) -> np.ndarray:
+    """`value` as a float array of `shape`, finite unless `finite` is False (numbers only:
+    no strings, no booleans); InputError naming `what` otherwise."""
+    try:
+        a = np.asarray(value)
+        if a.dtype.kind not in "iuf" or a.dtype == bool:
+            raise ValueError
+        a = a.astype(float).reshape(shape)
+    except (ValueError, TypeError):
+        raise InputError(f"{what} must be {int(np.prod(shape))} numbers", where) from None
+    if finite and not np.isfinite(a).all():
+        raise InputError(f"{what} holds NaN or infinity", where)
+    return a
+
+
+def strict_int(value: object, what: str, where: str | Path) -> int:
+    """An integer that is written as one: not a float (101.5, or 101.0 from JSON), not a
+    boolean, not a string."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise InputError(f"{what} must be an integer, got {value!r}", where)
+    return int(value)
+
+
+def checked_K(value: object, width: int, height: int, where: str | Path) -> np.ndarray:
+    """A 3x3 pinhole camera matrix within the documented limits (no skew)."""
+    K = numbers(value, (3, 3), "camera matrix", where)
+    if not np.allclose(K[2], [0, 0, 1]) or abs(K[1, 0]) > 1e-9 or abs(K[0, 1]) > 1e-6:
+        raise InputError(f"camera matrix {K.reshape(-1).tolist()} is not a pinhole matrix "
+                         "[[fx, 0, cx], [0, fy, cy], [0, 0, 1]]", where)
+    check_intrinsics(K[0, 0], K[1, 1], K[0, 2], K[1, 2], width, height, str(where))
+    return K
+
+
 def checked_pose(R: np.ndarray, t_m: np.ndarray, where: str) -> np.ndarray:
     T = np.eye(4)
-    try:
-        T[:3, :3] = np.asarray(R, dtype=float).reshape(3, 3)
-        T[:3, 3] = np.asarray(t_m, dtype=float).reshape(3)
-    except (ValueError, TypeError):
-        raise InputError("pose is not a 3x3 rotation and a 3-vector", where) from None
+    T[:3, :3] = numbers(R, (3, 3), "rotation", where)
+    T[:3, 3] = numbers(t_m, (3,), "translation", where)
     problem = check_pose(T, POSE_TOL)
     if problem is not None:
         raise InputError(problem, where)
@@ -99,12 +139,19 @@ def _image_wh(path: Path, what: str) -> tuple[int, int]:
     size = image_size(path)
     if size is None:
         raise InputError(f"{what} image cannot be decoded (corrupt or not an image)", path)
-    return size
+    return check_image_size(size[0], size[1], str(path), f"{what} image")
+
+
+def _instances(n: int, where: str | Path) -> None:
+    if n > MAX_INSTANCES:
+        raise InputError(f"{n} object instances in one frame (at most {MAX_INSTANCES})", where)
 
 
 # -- YCB-Video -------------------------------------------------------------------------------
 
 YCBV_MODEL_FILES = ("textured_simple.obj", "textured.obj")
+#: a video frame key of YCB-Video's data/ (image_sets lines): NNNN/NNNNNN
+YCBV_KEY = re.compile(r"(\d{4})/(\d{6})")
 
 
 def _ycbv_classes_file(root: Path) -> Path | None:
@@ -134,9 +181,13 @@ class YcbvReader:
         if cf is None:
             raise InputError("classes.txt not found (looked in the dataset root and "
                              "image_sets/)", self.root)
-        self.classes = [ln.strip() for ln in cf.read_text().splitlines() if ln.strip()]
+        self.classes = [check_name(ln.strip(), f"class name on line {k + 1}", str(cf))
+                        for k, ln in enumerate(read_text(cf, "classes.txt").splitlines())
+                        if ln.strip()]
         if not self.classes:
             raise InputError("classes.txt lists no classes", cf)
+        if len(set(self.classes)) != len(self.classes):
+            raise InputError("classes.txt names a class twice", cf)
 
     def frames(self) -> list[FrameRef]:
         if self.split:
@@ -146,18 +197,21 @@ class YcbvReader:
                               if q.stem != "classes")
                 raise InputError(f"no image set {self.split!r} (have: {', '.join(have) or 'none'})",
                                  p)
-            keys = [ln.strip() for ln in p.read_text().splitlines() if ln.strip()]
+            lines = [(k + 1, ln.strip()) for k, ln in
+                     enumerate(read_text(p, "image set").splitlines()) if ln.strip()]
         else:
-            keys = sorted(str(m.relative_to(self.root / "data")).removesuffix("-meta.mat")
-                          for m in (self.root / "data").glob("*/*-meta.mat"))
+            p = self.root / "data"
+            lines = [(0, str(m.relative_to(p)).removesuffix("-meta.mat"))
+                     for m in sorted(p.glob("*/*-meta.mat"))]
         refs = []
-        for k in keys:
-            parts = k.split("/")
-            try:
-                refs.append(FrameRef(k, int(parts[-2]), int(parts[-1])))
-            except (ValueError, IndexError):
-                raise InputError(f"image set line {k!r} is not of the form NNNN/NNNNNN",
-                                 self.root / "image_sets" / f"{self.split}.txt") from None
+        for line, k in lines:
+            # a frame key names files (data/<key>-*) in the dataset and in --out: only
+            # NNNN/NNNNNN, nothing that could climb out of either folder
+            m = YCBV_KEY.fullmatch(k)
+            if m is None:
+                raise InputError(f"line {line}: {k[:80]!r} is not a frame key NNNN/NNNNNN "
+                                 "(video/frame)", p)
+            refs.append(FrameRef(k, int(m[1]), int(m[2])))
         if not refs:
             raise InputError("no frames found (data/*/*-meta.mat)", self.root / "data")
         return refs
@@ -166,7 +220,7 @@ class YcbvReader:
         return list(self.classes)
 
     def model(self, key: str) -> ModelRef:
-        d = self.root / "models" / key
+        d = inside(self.root / "models", key, "class name", self.root / "classes.txt")
         for name in YCBV_MODEL_FILES:
             if (d / name).is_file():
                 return ModelRef(d / name, 1.0)
@@ -187,35 +241,43 @@ class YcbvReader:
         for key in ("poses", "cls_indexes", "intrinsic_matrix", "factor_depth"):
             if key not in meta:
                 raise InputError(f"missing meta field {key!r}", meta_path)
-        cls = np.asarray(meta["cls_indexes"]).reshape(-1)
-        poses = np.asarray(meta["poses"], dtype=float)
-        if poses.ndim == 2:
-            poses = poses[:, :, None]
-        if poses.shape[:2] != (3, 4) or poses.shape[2] != len(cls):
-            raise InputError(f"meta field 'poses' has shape {poses.shape}, expected "
-                             f"(3, 4, {len(cls)}) for {len(cls)} cls_indexes", meta_path)
-        K = np.asarray(meta["intrinsic_matrix"], dtype=float)
-        if K.shape != (3, 3) or not np.isfinite(K).all() or K[0, 0] <= 0 or K[1, 1] <= 0:
-            raise InputError("meta field 'intrinsic_matrix' is not a valid 3x3 camera matrix",
-                             meta_path)
-        factor = float(np.asarray(meta["factor_depth"]).reshape(-1)[0])
+        n = np.asarray(meta["cls_indexes"]).size
+        _instances(n, meta_path)
+        cls_f = numbers(meta["cls_indexes"], (n,), "meta field 'cls_indexes'", meta_path)
+        cls = cls_f.astype(int)
+        poses_raw = np.asarray(meta["poses"])
+        if poses_raw.ndim == 2:
+            poses_raw = poses_raw[:, :, None]
+        if poses_raw.shape[:2] != (3, 4) or poses_raw.ndim != 3 or poses_raw.shape[2] != n:
+            raise InputError(f"meta field 'poses' has shape {poses_raw.shape}, expected "
+                             f"(3, 4, {n}) for {n} cls_indexes", meta_path)
+        poses = numbers(poses_raw, poses_raw.shape, "meta field 'poses'", meta_path,
+                        finite=False)  # each pose is checked below, by its index
+        factor_raw = np.asarray(meta["factor_depth"]).reshape(-1)
+        if factor_raw.size != 1:
+            raise InputError(f"meta field 'factor_depth' must be one number, it holds "
+                             f"{factor_raw.size}", meta_path)
+        factor = float(numbers(factor_raw, (1,), "meta field 'factor_depth'", meta_path)[0])
         if not factor > 0:
             raise InputError(f"meta field 'factor_depth' must be > 0, got {factor}", meta_path)
         rgb_path = Path(f"{base}-color.png")
         if not rgb_path.is_file() and Path(f"{base}-color.jpg").is_file():
             rgb_path = Path(f"{base}-color.jpg")
         w, h = _image_wh(rgb_path, "colour")
+        K = checked_K(meta["intrinsic_matrix"], w, h, f"{meta_path}: intrinsic_matrix")
         label = read_png(Path(f"{base}-label.png"), "label", (h, w))
         depth_path = Path(f"{base}-depth.png")
         depth = None
         if depth_path.is_file():
-            depth = read_png(depth_path, "depth", (h, w)).astype(np.float32) / factor
+            depth = read_png(depth_path, "depth", (h, w), np.uint16).astype(np.float32) / factor
         objects, Ts, visible = [], [], []
-        for k, c in enumerate(cls):
-            ci = int(c)
+        for k, (c, ci) in enumerate(zip(cls_f, cls, strict=True)):
             if ci != c or not 1 <= ci <= len(self.classes):
-                raise InputError(f"cls_indexes[{k}] = {c} is outside classes.txt "
+                raise InputError(f"cls_indexes[{k}] = {c:g} is not a class of classes.txt "
                                  f"(1..{len(self.classes)})", meta_path)
+            if ci in cls[:k]:
+                raise InputError(f"cls_indexes lists class {ci} twice (YCB-Video labels hold "
+                                 "one instance per class)", meta_path)
             objects.append(self.classes[ci - 1])
             Ts.append(checked_pose(poses[:, :3, k], poses[:, 3, k],
                                    f"{meta_path}: poses[:, :, {k}]"))
@@ -237,13 +299,17 @@ def is_bop(root: Path) -> bool:
 def _read_json(path: Path) -> dict:
     if not path.is_file():
         raise InputError("file missing", path)
-    try:
-        data = json.loads(path.read_text())
-    except json.JSONDecodeError as e:
-        raise InputError(f"invalid JSON: {e}", path) from None
+    data = read_json(path)
     if not isinstance(data, dict):
         raise InputError("expected a JSON object", path)
     return data
+
+
+def _image_keys(data: dict, path: Path) -> None:
+    """BOP image keys are decimal image ids."""
+    for k in data:
+        if not (isinstance(k, str) and k.isdigit() and len(k) <= 9):
+            raise InputError(f"key {k[:40]!r} is not an image id (a decimal number)", path)
 
 
 @dataclass
@@ -269,32 +335,49 @@ class BopReader:
         elif self.split not in splits:
             raise InputError(f"no BOP split {self.split!r} (have: {', '.join(splits)})",
                              self.root)
-        info = _read_json(self.root / "models" / "models_info.json")
-        try:
-            self._known_ids = {int(k) for k in info}
-        except ValueError:
-            raise InputError("models_info.json keys must be object ids",
-                             self.root / "models" / "models_info.json") from None
+        info_path = self.root / "models" / "models_info.json"
+        info = _read_json(info_path)
+        if not all(isinstance(k, str) and k.isdigit() and len(k) <= 9 for k in info):
+            raise InputError("models_info.json keys must be object ids", info_path)
+        self._known_ids = {int(k) for k in info}
 
     def _scene(self, scene_id: int) -> tuple[dict, dict]:
         if scene_id not in self._scene_cache:
             sd = self.root / self.split / f"{scene_id:06d}"
-            self._scene_cache = {scene_id: (_read_json(sd / "scene_camera.json"),
-                                            _read_json(sd / "scene_gt.json"))}
+            cams = _read_json(sd / "scene_camera.json")
+            _image_keys(cams, sd / "scene_camera.json")
+            self._scene_cache = {scene_id: (cams, self._gt(sd / "scene_gt.json"))}
         return self._scene_cache[scene_id]
+
+    def _gt(self, path: Path) -> dict:
+        """scene_gt.json, its structure checked: {image id: [{obj_id: int, ...}, ...]}."""
+        gt = _read_json(path)
+        _image_keys(gt, path)
+        for im, insts in gt.items():
+            if not isinstance(insts, list) or not all(isinstance(g, dict) for g in insts):
+                raise InputError(f"image {im}: expected a list of ground-truth objects", path)
+            _instances(len(insts), path)
+            for k, g in enumerate(insts):
+                oid = strict_int(g.get("obj_id"), f"image {im} gt {k}: obj_id", path)
+                self.ids_in_gt.setdefault(oid, path)
+        return gt
 
     def frames(self) -> list[FrameRef]:
         refs = []
         for sd in sorted((self.root / self.split).glob("*/scene_gt.json")):
-            try:
-                sid = int(sd.parent.name)
-            except ValueError:
+            if not (sd.parent.name.isdigit() and len(sd.parent.name) <= 9):
                 continue
-            gt = _read_json(sd)
-            for insts in gt.values():
-                for g in insts:
-                    if isinstance(g, dict) and isinstance(g.get("obj_id"), int):
-                        self.ids_in_gt.setdefault(g["obj_id"], sd)
+            sid = int(sd.parent.name)
+            gt = self._gt(sd)
+            cam_path = sd.parent / "scene_camera.json"
+            cams = _read_json(cam_path)
+            _image_keys(cams, cam_path)
+            for im, cam in cams.items():  # refused here, before anything is written
+                K = numbers(cam.get("cam_K") if isinstance(cam, dict) else None, (3, 3),
+                            f"image {im}: cam_K", cam_path)
+                if not (K[0, 0] > 0 and K[1, 1] > 0):
+                    raise InputError(f"image {im}: cam_K has no positive focal lengths",
+                                     cam_path)
             for im in sorted(gt, key=int):
                 refs.append(FrameRef(f"{sid:06d}/{int(im):06d}", sid, int(im)))
         if not refs:
@@ -305,7 +388,7 @@ class BopReader:
         return [str(i) for i in sorted(self._known_ids)]
 
     def model(self, key: str) -> ModelRef:
-        oid = int(key)
+        oid = int(key)  # keys come from models_info.json / scene_gt.json ids, checked
         p = self.root / "models" / f"obj_{oid:06d}.ply"
         if oid not in self._known_ids:
             raise InputError(f"unknown BOP obj_id {oid}: not in models_info.json",
@@ -322,12 +405,13 @@ class BopReader:
             raise InputError(f"image {ref.im_id} missing from scene_camera.json",
                              sd / "scene_camera.json")
         cam = cams[k]
-        try:
-            K = np.asarray(cam["cam_K"], dtype=float).reshape(3, 3)
-            depth_scale = float(cam.get("depth_scale", 1.0))
-        except (KeyError, ValueError, TypeError):
-            raise InputError(f"image {ref.im_id}: cam_K must be 9 numbers",
-                             sd / "scene_camera.json") from None
+        where = f"{sd / 'scene_camera.json'}: image {ref.im_id}"
+        if not isinstance(cam, dict) or "cam_K" not in cam:
+            raise InputError("needs cam_K", where)
+        scale = numbers(cam.get("depth_scale", 1.0), (), "depth_scale", where)
+        depth_scale = float(scale)
+        if not depth_scale > 0:
+            raise InputError(f"depth_scale must be > 0, got {depth_scale:g}", where)
         rgb = None
         for sub in ("rgb", "gray"):
             for ext in ("png", "jpg", "tif"):
@@ -341,18 +425,20 @@ class BopReader:
             raise InputError(f"colour image missing (rgb/ or gray/ {ref.im_id:06d}.png|jpg|tif)",
                              sd)
         w, h = _image_wh(rgb, "colour")
+        K = checked_K(cam["cam_K"], w, h, f"{where}: cam_K")
         depth = None
         dp = sd / "depth" / f"{ref.im_id:06d}.png"
         if dp.is_file():
-            depth = read_png(dp, "depth", (h, w)).astype(np.float32) * (depth_scale / 1000.0)
+            depth = read_png(dp, "depth", (h, w), np.uint16).astype(np.float32) * \
+                (depth_scale / 1000.0)
         objects, Ts, visible = [], [], []
         for gi, g in enumerate(gts.get(k, [])):
             where = f"{sd / 'scene_gt.json'}: image {ref.im_id} gt {gi}"
-            try:
-                oid = int(g["obj_id"])
-                R, t = g["cam_R_m2c"], np.asarray(g["cam_t_m2c"], dtype=float) / 1000.0
-            except (KeyError, ValueError, TypeError):
-                raise InputError("needs obj_id, cam_R_m2c and cam_t_m2c", where) from None
+            if "cam_R_m2c" not in g or "cam_t_m2c" not in g:
+                raise InputError("needs obj_id, cam_R_m2c and cam_t_m2c", where)
+            oid = strict_int(g["obj_id"], "obj_id", where)
+            R = g["cam_R_m2c"]
+            t = numbers(g["cam_t_m2c"], (3,), "cam_t_m2c", where) / 1000.0
             if oid not in self._known_ids:
                 raise InputError(f"unknown BOP obj_id {oid}: not in models_info.json", where)
             objects.append(str(oid))

@@ -12,8 +12,9 @@ from pathlib import Path
 from typing import Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, StrictInt, model_validator
 
+from datagen.errors import InputError
 from datagen.geometry.camera import Camera, preset_camera
 from datagen.geometry.se3 import make_T, random_rotation
 from datagen.io import bop
@@ -23,6 +24,7 @@ from datagen.io.images import BackgroundWriter
 from datagen.jobs.frame import Frame, write_frame
 from datagen.labels.instances import Amodal, instance_labels
 from datagen.labels.records import FrameRecord, MaskFormat
+from datagen.limits import MAX_INSTANCES, MAX_ITEMS, check_image_size, check_intrinsics
 from datagen.paths import specs_dir
 from datagen.render.lighting import Light
 from datagen.render.pybullet_backend import Renderer
@@ -36,18 +38,18 @@ DEPTH_SCALE = 0.1  # BOP depth_scale: depth in mm = png value x 0.1
 
 
 class DemoConfig(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, strict=False)
 
-    images: int = Field(12, ge=1)
+    images: int = Field(12, ge=1, le=MAX_ITEMS)
     objects: list[str] = Field(default_factory=lambda: list(DEFAULT_OBJECTS), min_length=1)
     min_objects: int = Field(3, ge=1)
-    max_objects: int = Field(5, ge=1)
-    width: int = Field(640, ge=8)
-    height: int = Field(480, ge=8)
+    max_objects: int = Field(5, ge=1, le=MAX_INSTANCES)
+    width: StrictInt = Field(640, ge=8)
+    height: StrictInt = Field(480, ge=8)
     #: fx, fy, cx, cy in pixels; None: the camera preset scaled to width x height
     intrinsics: tuple[float, float, float, float] | None = None
     camera_model: Literal["realsense", "xtion", "zed", "ycbv"] = "realsense"
-    distance: tuple[float, float] = (0.45, 0.9)
+    distance: tuple[float, float] = (0.45, 0.9)  # metres
     images_per_scene: int = Field(1000, ge=1)
     specs: str = ""  # folder of part specs; empty = shipped part_specs/
     renderer: Literal["auto", "egl", "tiny"] = "auto"
@@ -58,8 +60,14 @@ class DemoConfig(BaseModel):
     def _limits(self) -> DemoConfig:
         if self.min_objects > self.max_objects:
             raise ValueError(f"min_objects {self.min_objects} > max_objects {self.max_objects}")
-        if not 0 < self.distance[0] <= self.distance[1]:
-            raise ValueError("distance must satisfy 0 < min <= max")
+        if not 0 < self.distance[0] <= self.distance[1] <= 9:
+            raise ValueError("distance must satisfy 0 < min <= max <= 9 (metres)")
+        try:
+            check_image_size(self.width, self.height, what="resolution")
+            if self.intrinsics is not None:
+                check_intrinsics(*self.intrinsics, self.width, self.height)
+        except InputError as e:
+            raise ValueError(e.problem) from None
         return self
 
     def camera(self) -> Camera:

@@ -43,7 +43,7 @@ log = logging.getLogger(__name__)
 
 
 class PfpConfig(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, strict=False)
 
     dataset: str  # absolute path
     layout: Literal["auto", "ycbv", "bop"] = "auto"
@@ -51,7 +51,7 @@ class PfpConfig(BaseModel):
     specs: str  # absolute path of the specs folder
     id_map: str = ""
     frames: str = ""  # selection (see select_frames); "" = all
-    depth_test_mm: float | None = Field(15.0, ge=0)
+    depth_test_mm: float | None = Field(15.0, ge=0, le=10_000)
     ycbv_compat: bool = False
     renderer: Literal["auto", "egl", "tiny"] = "auto"
 

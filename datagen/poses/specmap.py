@@ -18,6 +18,7 @@ import yaml
 from datagen.errors import InputError
 from datagen.io.coco import CatalogEntry
 from datagen.io.readers import Reader
+from datagen.paths import read_yaml
 from datagen.specs.load import ObjectModel, find_specs, load_mesh, load_object, resolve_mesh
 from datagen.specs.schema import ObjectSpec, read_spec
 
@@ -28,13 +29,12 @@ FRAME_OFFSET_TOL = 0.001
 
 
 def _read_map(path: Path) -> dict[int, str]:
-    try:
-        raw = yaml.safe_load(Path(path).read_text())
-        return {int(k): str(v) for k, v in (raw or {}).items()}
-    except FileNotFoundError:
-        raise InputError("id map file not found", path) from None
-    except (yaml.YAMLError, ValueError, AttributeError, TypeError):
-        raise InputError("id map must be a YAML mapping obj_id: spec name", path) from None
+    raw = read_yaml(path, "id map file") or {}
+    if not isinstance(raw, dict) or not all(
+            isinstance(k, int) and not isinstance(k, bool) and isinstance(v, str)
+            for k, v in raw.items()):
+        raise InputError("id map must be a YAML mapping obj_id (an integer): spec name", path)
+    return dict(raw)
 
 
 def shipped_table(dataset_name: str) -> dict[int, str]:

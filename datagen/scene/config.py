@@ -5,11 +5,18 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Literal
 
-import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, StrictInt, ValidationError, model_validator
 
 from datagen.errors import InputError, validation_line
 from datagen.geometry.camera import Camera, preset_camera
+from datagen.limits import (
+    MAX_INSTANCES,
+    MAX_ITEMS,
+    MAX_VIEWS,
+    check_image_size,
+    check_intrinsics,
+)
+from datagen.paths import read_yaml
 
 Style = Literal["pr", "dr", "pair"]
 Range = tuple[float, float]
@@ -24,19 +31,21 @@ class CameraLimits(BaseModel):
     """Views look at a point near the objects from a uniformly sampled yaw, pitch (elevation
     above the support plane) and distance, with a small roll."""
 
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, strict=False)
     yaw_deg: Range = (0.0, 360.0)
     pitch_deg: Range = (30.0, 75.0)
     distance: Range = (0.55, 0.9)
-    roll_jitter_deg: float = Field(5.0, ge=0)
-    target_jitter: float = Field(0.04, ge=0, description="m, look-at point around the objects")
+    roll_jitter_deg: float = Field(5.0, ge=0, le=180)
+    target_jitter: float = Field(0.04, ge=0, le=1, description="m, look-at point around the "
+                                 "objects")
 
     @model_validator(mode="after")
     def _limits(self) -> CameraLimits:
         for name in ("yaw_deg", "pitch_deg", "distance"):
             _ordered(f"camera.{name}", getattr(self, name))
-        if not 0 < self.distance[0]:
-            raise ValueError("camera.distance must be > 0")
+        if not 0 < self.distance[0] or self.distance[1] > 9:
+            raise ValueError("camera.distance must lie in (0, 9] metres (the far plane is "
+                             "10 m)")
         if not (0 < self.pitch_deg[0] and self.pitch_deg[1] < 90):
             raise ValueError("camera.pitch_deg must lie inside (0, 90): views from above the "
                              "support")
@@ -44,7 +53,7 @@ class CameraLimits(BaseModel):
 
 
 class RenderConfig(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, strict=False)
 
     #: mix: even scenes PR, odd scenes DR; pair: every scene and camera twice, PR and DR,
     #: with identical labels
@@ -53,10 +62,10 @@ class RenderConfig(BaseModel):
                                                         "screwdriver", "garden_shovel"])
     objects_per_scene: tuple[int, int] = (3, 6)
     distractors_per_scene: tuple[int, int] = (1, 3)  # DR only
-    scenes: int = Field(4, ge=1)
-    views: int = Field(5, ge=1)
-    width: int = 640
-    height: int = 480
+    scenes: int = Field(4, ge=1, le=MAX_ITEMS)
+    views: int = Field(5, ge=1, le=MAX_VIEWS)
+    width: StrictInt = 640
+    height: StrictInt = 480
     intrinsics: tuple[float, float, float, float] | None = None  # fx, fy, cx, cy (pixels)
     camera_model: Literal["realsense", "xtion", "zed", "ycbv"] = "realsense"
     camera: CameraLimits = Field(default_factory=CameraLimits)
@@ -72,27 +81,37 @@ class RenderConfig(BaseModel):
     specs: str = ""  # folder of part specs; "" = shipped part_specs/
     models: list[str] = Field(default_factory=list)  # extra mesh folders (e.g. YCB models)
     renderer: Literal["auto", "egl", "tiny"] = "auto"
-    max_steps: int = Field(2400, ge=10)
+    max_steps: int = Field(2400, ge=10, le=100_000)
 
     @model_validator(mode="after")
     def _check(self) -> RenderConfig:
         if self.width <= 0 or self.height <= 0:
             raise ValueError(f"resolution {self.width}x{self.height}: width and height must "
                              "be positive")
+        try:
+            check_image_size(self.width, self.height, what="resolution")
+        except InputError as e:
+            raise ValueError(e.problem) from None
         lo, hi = self.objects_per_scene
         if lo < 1:
             raise ValueError("objects_per_scene: at least 1 object per scene")
         if lo > hi:
             raise ValueError(f"objects_per_scene: min {lo} > max {hi}")
+        if hi > MAX_INSTANCES:
+            raise ValueError(f"objects_per_scene: at most {MAX_INSTANCES} objects per scene")
         d0, d1 = self.distractors_per_scene
-        if d0 < 0 or d0 > d1:
-            raise ValueError(f"distractors_per_scene: need 0 <= min <= max, got {d0}, {d1}")
+        if d0 < 0 or d0 > d1 or d1 > 32:
+            raise ValueError(f"distractors_per_scene: need 0 <= min <= max <= 32, got {d0}, "
+                             f"{d1}")
         if not self.objects:
             raise ValueError("objects: the list is empty")
-        if self.intrinsics is not None and (self.intrinsics[0] <= 0 or self.intrinsics[1] <= 0):
-            raise ValueError("intrinsics: fx and fy must be positive")
-        if min(self.support_size) <= 0:
-            raise ValueError("support_size must be positive")
+        if self.intrinsics is not None:
+            try:
+                check_intrinsics(*self.intrinsics, self.width, self.height)
+            except InputError as e:
+                raise ValueError(e.problem) from None
+        if not all(0 < v <= 10 for v in self.support_size):
+            raise ValueError("support_size must lie in (0, 10] metres")
         return self
 
     def camera_intrinsics(self) -> Camera:
@@ -114,14 +133,10 @@ def load_config(path: Path | None, overrides: dict) -> RenderConfig:
     """A YAML config (optional) with command-line `overrides` on top; one-line errors."""
     raw: dict = {}
     if path is not None:
-        try:
-            raw = yaml.safe_load(Path(path).read_text()) or {}
-        except FileNotFoundError:
-            raise InputError("config file not found", path) from None
-        except yaml.YAMLError as e:
-            raise InputError(f"broken YAML: {e}", path) from None
-        if not isinstance(raw, dict):
+        loaded = read_yaml(path, "config file") or {}
+        if not isinstance(loaded, dict):
             raise InputError("config must be a YAML mapping", path)
+        raw = loaded
     merged = {**raw, **{k: v for k, v in overrides.items() if v is not None}}
     if "camera" in raw and "camera" in overrides and overrides["camera"] is not None:
         merged["camera"] = {**raw["camera"], **overrides["camera"]}

@@ -308,6 +308,8 @@ def load_named(folder: Path, names: Sequence[str],
     folder = Path(folder)
     models = {}
     for name in dict.fromkeys(names):
+        if not name or "/" in name or "\\" in name or name.startswith("."):
+            raise InputError(f"object name {name!r} is not a spec name", folder)
         path = folder / f"{name}.yaml"
         if not path.exists():
             have = sorted(p.stem for p in folder.glob("*.yaml"))

@@ -8,19 +8,20 @@ which differ by a translation) or `object` (metres in the object frame, after `s
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Literal
+from typing import Annotated, Literal
 
-import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from datagen.errors import InputError, validation_line
+from datagen.limits import MAX_NAME
+from datagen.paths import read_yaml
 from datagen.specs.affordances import affordance_ids
 
 Vec3 = tuple[float, float, float]
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 class Box(_Strict):
@@ -107,8 +108,11 @@ class Physics(_Strict):
     restitution: float = Field(0.1, ge=0, le=1)
 
 
+Name = Annotated[str, Field(min_length=1, max_length=MAX_NAME, pattern=r"^[^\x00-\x1f\x7f]+$")]
+
+
 class PartSpec(_Strict):
-    name: str = Field(min_length=1)
+    name: Name
     id: int = Field(ge=1, description="part id, unique within the object")
     affordance: str
     select: Selector
@@ -134,7 +138,7 @@ class PartSpec(_Strict):
 
 
 class ObjectSpec(_Strict):
-    name: str = Field(min_length=1)
+    name: Name
     id: int = Field(ge=1, description="object (category) id, unique across specs")
     mesh: list[str] = Field(min_length=1, description="candidate mesh paths, first found wins")
     scale: float = Field(1.0, gt=0, description="mesh units -> metres")
@@ -165,14 +169,7 @@ class ObjectSpec(_Strict):
 def read_spec(path: Path) -> ObjectSpec:
     """Parse and validate one spec file; InputError names the file, key and problem."""
     path = Path(path)
-    try:
-        raw = yaml.safe_load(path.read_text())
-    except FileNotFoundError:
-        raise InputError("spec file not found", path) from None
-    except yaml.YAMLError as e:
-        mark = getattr(e, "problem_mark", None)
-        at = f" at line {mark.line + 1}" if mark is not None else ""
-        raise InputError(f"broken YAML{at}: {getattr(e, 'problem', e)}", path) from None
+    raw = read_yaml(path, "spec file")
     if not isinstance(raw, dict):
         raise InputError("spec must be a YAML mapping", path)
     try:

@@ -22,23 +22,24 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from datagen.errors import InputError
+from datagen.limits import MAX_ITEMS, MAX_PASTES
 from datagen.masks import Box, CropMask, clip_box
 from datagen.transmixup.source import CocoSource, Instance, isolated, load_coco
 
 
 class MixConfig(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, strict=False)
 
     coco: str  # absolute path
     images_root: str = ""
-    shots: int = Field(10, ge=1)
-    num_images: int = Field(100, ge=1)
-    max_pastes: int = Field(5, ge=1)
+    shots: int = Field(10, ge=1, le=100_000)
+    num_images: int = Field(100, ge=1, le=MAX_ITEMS)
+    max_pastes: int = Field(5, ge=1, le=MAX_PASTES)
     min_pastes: int = Field(1, ge=1)  # K ~ U{min..max}; the paper's recipe is 1
     alpha: tuple[float, float] = (0.5, 0.75)
-    rotate_deg: float = Field(180.0, ge=0)
+    rotate_deg: float = Field(180.0, ge=0, le=180)
     scale: tuple[float, float] = (0.6, 1.0)
-    shear_deg: float = Field(10.0, ge=0)
+    shear_deg: float = Field(10.0, ge=0, lt=90)
     region: str = "bin"  # bin | image | x,y,w,h
     occlusion: Literal["subtract", "keep"] = "subtract"
     min_visible: float = Field(0.2, ge=0, le=1)
@@ -54,8 +55,8 @@ class MixConfig(BaseModel):
                 raise ValueError(f"--{name}: min {lo} > max {hi}")
         if not 0 < self.alpha[0] <= self.alpha[1] <= 1:
             raise ValueError("--alpha must satisfy 0 < lo <= hi <= 1")
-        if not 0 < self.scale[0]:
-            raise ValueError("--scale must be > 0")
+        if not 0 < self.scale[0] <= self.scale[1] <= 10:
+            raise ValueError("--scale must satisfy 0 < lo <= hi <= 10")
         parse_region(self.region)
         return self
 

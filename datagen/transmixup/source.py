@@ -11,16 +11,18 @@ whose size differs from the listed one or that cannot be decoded.
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import cv2
 import numpy as np
-from pycocotools import mask as mask_util
 
 from datagen.errors import InputError
-from datagen.masks import CropMask
+from datagen.io.images import read_image as decode_image
+from datagen.io.readers import strict_int
+from datagen.limits import check_image_size, check_name
+from datagen.masks import CropMask, decode_segmentation, segmentation_problem
+from datagen.paths import inside, read_json
 
 
 @dataclass
@@ -52,97 +54,93 @@ class CocoSource:
 
 
 def _decode(seg: object, h: int, w: int, where: str) -> np.ndarray:
+    """The bool mask of a segmentation, checked before pycocotools sees it."""
     try:
-        if isinstance(seg, list):
-            polys = [p for p in seg if isinstance(p, list)]
-            if not polys or any(len(p) < 6 or len(p) % 2 for p in polys):
-                raise InputError("polygon with fewer than 3 points or an odd number of "
-                                 "coordinates", where)
-            rle = mask_util.merge(mask_util.frPyObjects(polys, h, w))
-        elif isinstance(seg, dict) and "counts" in seg and "size" in seg:
-            if [int(v) for v in seg["size"]] != [h, w]:
-                raise InputError(f"RLE size {list(seg['size'])} differs from the image size "
-                                 f"[{h}, {w}]", where)
-            if isinstance(seg["counts"], list):
-                if sum(seg["counts"]) != h * w:
-                    raise InputError(f"RLE counts sum to {sum(seg['counts'])}, not H*W = "
-                                     f"{h * w}", where)
-                rle = mask_util.frPyObjects(seg, h, w)
-            else:
-                rle = {"size": [h, w], "counts": str(seg["counts"]).encode("ascii")}
-        else:
-            raise InputError("no usable segmentation (need polygons or RLE)", where)
-        return mask_util.decode(rle).astype(bool)
-    except InputError:
-        raise
-    except Exception as e:  # pycocotools raises bare exceptions on malformed input
-        raise InputError(f"segmentation cannot be decoded ({e})", where) from None
+        return decode_segmentation(seg, h, w)  # type: ignore[arg-type]
+    except ValueError as e:
+        raise InputError(str(e), where) from None
+
+
+def _entries(data: dict, key: str, path: Path) -> list[dict]:
+    items = data.get(key)
+    if key == "categories" and items is None:
+        return []
+    if not isinstance(items, list):
+        raise InputError(f"not a COCO instance file ('{key}' must be a list)", path)
+    for k, x in enumerate(items):
+        if not isinstance(x, dict):
+            raise InputError(f"{key}[{k}] is not an object", path)
+    return items
+
+
+def _ids(items: list[dict], what: str, path: Path) -> list[int]:
+    """The integer `id` of every entry, unique."""
+    ids = [strict_int(x.get("id"), f"{what} id", path) for x in items]
+    seen: set[int] = set()
+    for i in ids:
+        if i in seen:
+            raise InputError(f"{what} id {i} is used twice", path)
+        seen.add(i)
+    return ids
 
 
 def load_coco(path: Path, images_root: Path | None = None,
               decode: set[int] | None = None) -> CocoSource:
     """Check the whole file; decode masks of the images in `decode` (None: all)."""
     path = Path(path)
-    try:
-        data = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise InputError("COCO file not found", path) from None
-    except json.JSONDecodeError as e:
-        raise InputError(f"invalid JSON: {e}", path) from None
-    if not isinstance(data, dict) or not isinstance(data.get("images"), list) or \
-            not isinstance(data.get("annotations"), list):
+    data = read_json(path, "COCO file")
+    if not isinstance(data, dict):
         raise InputError("not a COCO instance file (needs 'images' and 'annotations' lists)",
                          path)
+    images_in, anns_in = _entries(data, "images", path), _entries(data, "annotations", path)
+    cats_in = _entries(data, "categories", path)
     root = Path(images_root) if images_root else path.parent
-    cats_in = data.get("categories") or []
-    try:
-        src_ids = sorted({int(c["id"]) for c in cats_in})
-    except (KeyError, TypeError, ValueError):
-        raise InputError("every category needs an integer 'id'", path) from None
-    remap = {sid: k + 1 for k, sid in enumerate(src_ids)}
-    by_id = {int(c["id"]): c for c in cats_in}
-    categories = [{"id": remap[sid], "name": str(by_id[sid].get("name", sid)),
+    src_ids = _ids(cats_in, "category", path)
+    remap = {sid: k + 1 for k, sid in enumerate(sorted(src_ids))}
+    by_id = dict(zip(src_ids, cats_in, strict=True))
+    categories = [{"id": remap[sid],
+                   "name": check_name(by_id[sid].get("name", str(sid)),
+                                      f"category {sid} name", str(path)),
                    "supercategory": str(by_id[sid].get("supercategory", "")),
-                   "source_id": sid} for sid in src_ids]
-    listed: dict[int, dict] = {}
-    for im in data["images"]:
-        try:
-            listed[int(im["id"])] = im
-        except (KeyError, TypeError, ValueError):
-            raise InputError("every image needs an integer 'id'", path) from None
+                   "source_id": sid} for sid in sorted(src_ids)]
+    listed = dict(zip(_ids(images_in, "image", path), images_in, strict=True))
     images: dict[int, SourceImage] = {}
     missing = []
     for iid, im in listed.items():
-        p = root / str(im.get("file_name", ""))
+        where = f"{path}: image {iid}"
+        # inside the image root before anything is looked up: no absolute path, no '..'
+        p = inside(root, im.get("file_name"), "file_name", where)  # type: ignore[arg-type]
+        w, h = check_image_size(im.get("width"), im.get("height"), where)
         if not p.is_file():
             missing.append(str(im.get("file_name")))
             continue
-        try:
-            images[iid] = SourceImage(iid, p, int(im["width"]), int(im["height"]))
-        except (KeyError, TypeError, ValueError):
-            raise InputError(f"image {iid}: needs width and height", path) from None
+        images[iid] = SourceImage(iid, p, w, h)
+    _ids(anns_in, "annotation", path)
     annotated: set[int] = set()
-    for a in data["annotations"]:
+    for a in anns_in:
         where = f"{path}: annotation {a.get('id')}"
-        try:
-            iid, cat = int(a["image_id"]), int(a["category_id"])
-        except (KeyError, TypeError, ValueError):
-            raise InputError("needs integer image_id and category_id", where) from None
+        iid = strict_int(a.get("image_id"), "image_id", where)
+        cat = strict_int(a.get("category_id"), "category_id", where)
+        crowd = a.get("iscrowd", 0)
+        if crowd not in (0, 1):  # also False / True
+            raise InputError(f"iscrowd must be 0 or 1, got {crowd!r}", where)
         if iid not in listed:
             raise InputError(f"image_id {iid} is not in 'images'", where)
         if cat not in remap:
             raise InputError(f"category_id {cat} is not in 'categories'", where)
         if iid not in images:
             continue  # its image is absent: reported with the missing images
-        im = images[iid]
+        src = images[iid]
         annotated.add(iid)
         if decode is not None and iid not in decode:
+            problem = segmentation_problem(a.get("segmentation"), src.height, src.width)
+            if problem is not None:
+                raise InputError(problem, where)
             continue
-        mask = CropMask.from_full(_decode(a.get("segmentation"), im.height, im.width, where))
+        mask = CropMask.from_full(_decode(a.get("segmentation"), src.height, src.width, where))
         if mask.area == 0:
             continue  # empty masks carry no pixels to paste or to occlude
-        im.instances.append(Instance(int(a.get("id", 0)), remap[cat], mask,
-                                     bool(a.get("iscrowd", 0))))
+        src.instances.append(Instance(int(a["id"]), remap[cat], mask, bool(crowd)))
     annotated_images = {k: v for k, v in images.items() if k in annotated}
     return CocoSource(path, root, categories, annotated_images, missing,
                       len(images) - len(annotated_images))
@@ -150,9 +148,7 @@ def load_coco(path: Path, images_root: Path | None = None,
 
 def read_image(im: SourceImage) -> np.ndarray:
     """BGR image, checked against the listed size."""
-    img = cv2.imread(str(im.path), cv2.IMREAD_COLOR)
-    if img is None:
-        raise InputError("image cannot be decoded", im.path)
+    img = decode_image(im.path)
     if img.shape[:2] != (im.height, im.width):
         raise InputError(f"image is {img.shape[1]}x{img.shape[0]}, the COCO file says "
                          f"{im.width}x{im.height}", im.path)
