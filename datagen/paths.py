@@ -208,3 +208,33 @@ def read_json(path: Path, what: str = "JSON file") -> object:
         raise InputError(f"invalid JSON: {e}", path) from None
     except RecursionError:
         raise InputError("invalid JSON: nested too deeply", path) from None
+
+
+class staged_folder:  # noqa: N801 - used as a context manager, like tempfile's
+    """Write a whole output folder next to `out` and move it into place at the end, so a
+    failure leaves nothing at `out`: `with staged_folder(out) as tmp: write under tmp`.
+    `out` must not exist or be an empty folder."""
+
+    def __init__(self, out: Path) -> None:
+        from datagen.errors import InputError
+
+        self.out = Path(out)
+        if self.out.exists() and (not self.out.is_dir() or any(self.out.iterdir())):
+            raise InputError("output folder is not empty", self.out)
+
+    def __enter__(self) -> Path:
+        self.out.parent.mkdir(parents=True, exist_ok=True)
+        self.tmp = Path(tempfile.mkdtemp(prefix=f"{TMP_PREFIX}{self.out.name}-",
+                                         dir=self.out.parent))
+        os.chmod(self.tmp, 0o777 & ~_umask())
+        return self.tmp
+
+    def __exit__(self, kind: type | None, *rest: object) -> None:
+        import shutil
+
+        if kind is not None:
+            shutil.rmtree(self.tmp, ignore_errors=True)
+            return
+        if self.out.is_dir():
+            self.out.rmdir()  # empty, checked above
+        os.replace(self.tmp, self.out)

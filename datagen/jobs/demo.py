@@ -22,6 +22,7 @@ from datagen.io.dataset import catalog_of, finish, specs_info
 from datagen.io.formats import Format, get_formats
 from datagen.io.images import BackgroundWriter
 from datagen.jobs.frame import Frame, write_frame
+from datagen.labels.amodal import AmodalCompleter
 from datagen.labels.instances import Amodal, instance_labels
 from datagen.labels.records import FrameRecord, MaskFormat
 from datagen.limits import MAX_INSTANCES, MAX_ITEMS, check_image_size, check_intrinsics
@@ -85,6 +86,7 @@ class Context:
     formats: list[Format]
     mask_format: MaskFormat
     writer: BackgroundWriter = field(default_factory=BackgroundWriter)
+    completer: AmodalCompleter = field(default_factory=AmodalCompleter)
 
     def close(self) -> None:
         self.writer.close()
@@ -125,6 +127,9 @@ def work(ctx: Context, index: int, streams: Streams) -> FrameRecord:
     light = Light(direction=tuple(d / np.linalg.norm(d) + [0, 0, 1.0]),
                   ambient=float(lrng.uniform(0.4, 0.7)), diffuse=float(lrng.uniform(0.3, 0.6)))
     out, alone = ctx.renderer.render_instances(cam, models, poses, light, amodal=True)
+    ctx.completer.settle_part_edges(out, models, poses, cam.K)
+    for a, m, T in zip(alone, models, poses, strict=True):
+        ctx.completer.settle_part_edges(a, [m], [T], cam.K)
     amodal = [Amodal.from_render(a, len(m.parts)) for a, m in zip(alone, models, strict=True)]
     labels = instance_labels(out, models, poses, amodal)
     scene_id, im_id = divmod(index, cfg.images_per_scene)

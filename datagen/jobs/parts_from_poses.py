@@ -181,6 +181,7 @@ def work(ctx: Context, index: int, streams: Streams) -> FrameRecord | SkippedRec
                          e.where) from None
     cam = Camera(fr.K, fr.width, fr.height)
     out, _ = ctx.renderer.render_instances(cam, models, fr.poses)
+    ctx.completer.settle_part_edges(out, models, fr.poses, fr.K)
     amodal = ctx.completer.complete(out, models, fr.poses, fr.K)
     drawn = out.instance > 0
     depth_report = None

@@ -134,6 +134,7 @@ def _variant(ctx: Context, index: int, streams: Streams, style: str, models: lis
         out = r.render(cam, T_cam_world, uids[:n], lights)  # type: ignore[arg-type]
         if view.labels is None:
             T_cam_objs = [T_cam_world @ T for T in poses[:n]]
+            ctx.completer.settle_part_edges(out, models, T_cam_objs, cam.K)
             amodal = ctx.completer.complete(out, models, T_cam_objs, cam.K)
             view.labels = instance_labels(out, models, T_cam_objs, amodal)
         rgb, bg_kind = out.rgb, "room"

@@ -26,11 +26,19 @@ from datagen.geometry.camera import Camera, preset_camera
 from datagen.geometry.se3 import make_T, random_rotation
 from datagen.io.images import depth_png, write_png
 from datagen.labels.amodal import AmodalCompleter
+from datagen.limits import check_image_size
 from datagen.masks import bbox_xywh
-from datagen.paths import atomic_write_bytes, atomic_write_text, meshes_dir, specs_dir
+from datagen.paths import (
+    atomic_write_bytes,
+    atomic_write_text,
+    check_output_folder,
+    meshes_dir,
+    specs_dir,
+    staged_folder,
+)
 from datagen.render.lighting import Light
 from datagen.render.pybullet_backend import Renderer
-from datagen.specs.load import ObjectModel, load_object, simple_model
+from datagen.specs.load import ObjectModel, load_named, simple_model
 
 Layout = Literal["ycbv", "bop"]
 DEFAULT_OBJECTS = ["mallet", "spatula", "screwdriver"]
@@ -76,16 +84,22 @@ def make_sample(out: Path, layout: Layout, objects: list[str] | None = None, sce
                 renderer: str = "auto", distance: tuple[float, float] = (0.5, 0.75)
                 ) -> SampleTruth:
     out = Path(out)
-    if out.exists() and any(out.iterdir()):
-        raise InputError("output folder is not empty", out)
+    check_output_folder(out)
+    if not 1 <= scenes * frames_per_scene <= 100_000 or seed < 0:
+        raise InputError("sample-dataset makes 1 to 100,000 frames from a seed >= 0")
+    check_image_size(width, height)
     names = objects or list(DEFAULT_OBJECTS)
     folder = Path(specs) if specs else specs_dir()
-    models = []
-    for n in names:
-        path = folder / f"{n}.yaml"
-        if not path.exists():
-            raise InputError(f"no part spec for object {n!r}", path)
-        models.append(load_object(path, models_dirs or []))
+    by_name = load_named(folder, names, models_dirs or [])
+    models = [by_name[n] for n in names]
+    with staged_folder(out) as tmp:
+        return _make(tmp, layout, names, models, scenes, frames_per_scene, seed, width,
+                     height, renderer, distance)
+
+
+def _make(out: Path, layout: Layout, names: list[str], models: list[ObjectModel],
+          scenes: int, frames_per_scene: int, seed: int, width: int, height: int,
+          renderer: str, distance: tuple[float, float]) -> SampleTruth:
     rng = np.random.default_rng(seed)
     cam = preset_camera("ycbv", width, height)
     r = Renderer(backend=renderer)  # type: ignore[arg-type]

@@ -8,9 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
-from datagen.errors import InputError
 from datagen.io.images import write_png
-from datagen.paths import atomic_write_text
+from datagen.paths import atomic_write_text, check_output_folder, slug, staged_folder
 from datagen.transmixup.mix import MixConfig, sources_of
 from datagen.transmixup.source import read_image
 
@@ -20,10 +19,15 @@ def write_templates(coco: Path, out: Path, shots: int, seed: int,
     """Per category: each isolated instance of the shot images as a centred square patch
     (RGBA, alpha = mask) and its mask, plus `templates.json`."""
     out = Path(out)
-    if out.exists() and any(out.iterdir()):
-        raise InputError("output folder is not empty", out)
     cfg = MixConfig(coco=str(coco), images_root=str(images_root or ""), shots=shots)
     src, shot_ids, sources = sources_of(cfg, seed)
+    check_output_folder(out, inputs=(Path(coco), src.images_root))
+    with staged_folder(out) as tmp:
+        return _write(tmp, coco, seed, src, shot_ids, sources)
+
+
+def _write(out: Path, coco: Path, seed: int, src, shot_ids: list[int],  # noqa: ANN001
+           sources: list) -> dict:
     names = {c["id"]: c["name"] for c in src.categories}
     entries = []
     images = {iid: read_image(src.images[iid]) for iid in shot_ids}
@@ -37,7 +41,8 @@ def write_templates(coco: Path, out: Path, shots: int, seed: int,
         cm = m.tight().crop
         patch[oy:oy + bh, ox:ox + bw, :3][cm] = crop[cm]
         patch[oy:oy + bh, ox:ox + bw, 3] = cm.astype(np.uint8) * 255
-        folder = f"{p.inst.category:03d}_{names[p.inst.category]}"
+        # category names come from the COCO file: slugged, so no name leaves --out
+        folder = f"{p.inst.category:03d}_{slug(names[p.inst.category])}"
         stem = f"{folder}/img{p.image_id}_ann{p.inst.ann_id}"
         write_png(out / f"{stem}.png", patch)
         write_png(out / f"{stem}_mask.png", patch[..., 3])

@@ -1,8 +1,18 @@
-"""`datagen validate`: check every invariant of a dataset folder, list what fails."""
+"""`datagen validate`: check every invariant of a dataset folder, list what fails.
+
+What is checked (each a counted check; failures listed per kind, five at most):
+- COCO files: structure and types, ids (>= 1, unique), every image file present, decodable
+  (truncated files caught) and of the listed size, every segmentation well-formed for its
+  image (checked before pycocotools sees it), `area` = the mask's pixels, `bbox` = the
+  mask's tight box, poses rigid;
+- between the three views: parts disjoint, their union the object mask, affordances the
+  union of their parts, label images equal to the masks, categories consistent;
+- BOP scenes (datagen.jobs.validate_bop): files, mask_visib inside mask, pixel counts, and
+  that the COCO views and the BOP files tell the same story (cam_K, obj_id, poses, depth).
+"""
 
 from __future__ import annotations
 
-import json
 from collections import defaultdict
 from pathlib import Path
 
@@ -10,104 +20,144 @@ import cv2
 import numpy as np
 
 from datagen.errors import InputError
-from datagen.geometry.se3 import check_pose
-from datagen.io.images import image_size
+from datagen.io.images import read_image
 from datagen.io.label_images import PART_LABEL_STRIDE
-from datagen.masks import decode_segmentation
+from datagen.jobs.checks import Report, is_int, is_number, pose_ok
+from datagen.jobs.validate_bop import check_bop, check_coco_against_bop
+from datagen.masks import decode_segmentation, segmentation_problem, tight_box
+from datagen.paths import read_json
 
 VIEWS = ("objects", "parts", "affordances")
 
 
-class Report:
-    def __init__(self, limit_per_kind: int = 5) -> None:
-        self.failures: list[str] = []
-        self.checked = 0
-        self._per_kind: dict[str, int] = defaultdict(int)
-        self.limit = limit_per_kind
+def _images(data: dict, f: str, root: Path, rep: Report) -> dict[int, dict]:
+    images: dict[int, dict] = {}
+    for im in data.get("images", []):
+        if not rep.check(isinstance(im, dict) and is_int(im.get("id")) and
+                         isinstance(im.get("file_name"), str) and is_int(im.get("width")) and
+                         is_int(im.get("height")), "coco-structure",
+                         f"{f}: image entry {str(im)[:80]} lacks an integer id, file_name, "
+                         "width or height"):
+            continue
+        rep.check(im["id"] >= 1 and im["id"] not in images, "ids",
+                  f"{f}: image id {im['id']} < 1 or duplicate")
+        images[im["id"]] = im
+        p = root / im["file_name"]
+        if not rep.check(p.is_file(), "files",
+                         f"{f}: image {im['id']} file missing: {im['file_name']}"):
+            continue
+        try:
+            img = read_image(p, "image", cv2.IMREAD_UNCHANGED)
+        except InputError as e:
+            rep.check(False, "files", f"{f}: {im['file_name']}: {e.problem}")
+            continue
+        rep.check(img.shape[:2] == (im["height"], im["width"]), "files",
+                  f"{f}: {im['file_name']} is {img.shape[1]}x{img.shape[0]}, listed as "
+                  f"{im['width']}x{im['height']}")
+    return images
 
-    def check(self, ok: bool, kind: str, msg: str) -> None:
-        self.checked += 1
-        if not ok:
-            self._per_kind[kind] += 1
-            if self._per_kind[kind] <= self.limit:
-                self.failures.append(f"{kind}: {msg}")
 
-    def summary(self) -> list[str]:
-        extra = [f"{k}: {n - self.limit} more failures not listed"
-                 for k, n in self._per_kind.items() if n > self.limit]
-        return self.failures + extra
+def _annotation(a: object, f: str, images: dict, cats: set, rep: Report,
+                ids: set) -> dict | None:
+    """One annotation checked; with its decoded mask under "_mask", or None if unusable."""
+    if not rep.check(isinstance(a, dict), "coco-structure", f"{f}: annotation is not an object"):
+        return None
+    assert isinstance(a, dict)
+    where = f"{f} annotation {a.get('id')}"
+    for key in ("id", "image_id", "category_id"):
+        if not rep.check(is_int(a.get(key)), "coco-structure",
+                         f"{where}: {key} must be an integer"):
+            return None
+    rep.check(a["id"] >= 1 and a["id"] not in ids, "ids", f"{where}: id < 1 or duplicate")
+    ids.add(a["id"])
+    rep.check(a["category_id"] in cats, "ids", f"{where}: unknown category {a['category_id']}")
+    im = images.get(a["image_id"])
+    if not rep.check(im is not None, "ids", f"{where}: unknown image_id {a['image_id']}"):
+        return None
+    assert im is not None
+    seg = a.get("segmentation")
+    problem = segmentation_problem(seg, im["height"], im["width"])
+    if not rep.check(problem is None, "masks", f"{where}: {problem}"):
+        return None
+    if isinstance(seg, dict):
+        rep.check(isinstance(seg["counts"], str), "masks", f"{where}: RLE counts not str")
+    m = decode_segmentation(seg, im["height"], im["width"])  # type: ignore[arg-type]
+    if not rep.check(m.any(), "masks", f"{where}: empty mask"):
+        return None
+    area, bbox = a.get("area"), a.get("bbox")
+    if isinstance(seg, dict):
+        rep.check(area == int(m.sum()), "area",
+                  f"{where}: area {area} != mask pixel count {int(m.sum())}")
+    box = tight_box(m)
+    assert box is not None
+    tight = [box[0], box[1], box[2] - box[0], box[3] - box[1]]
+    ok = isinstance(bbox, list) and len(bbox) == 4 and all(is_number(v) for v in bbox)
+    if ok and isinstance(seg, dict):
+        ok = bool(np.allclose(np.asarray(bbox, float), tight, atol=1e-6))
+    elif ok:  # polygons (outer contours) rasterize inside the pixel mask whose box is
+        # written, thin pieces losing a few pixels: the box holds them, and not much more
+        x, y, w, h = (float(v) for v in bbox)  # type: ignore[union-attr]
+        t0, t1 = np.asarray(tight[:2], float), np.asarray(tight[:2], float) + tight[2:]
+        b0, b1 = np.array([x, y]), np.array([x + w, y + h])
+        slack = np.maximum(4.0, 0.25 * (t1 - t0))
+        ok = bool((b0 <= t0 + 1e-6).all() and (b1 >= t1 - 1e-6).all() and
+                  (t0 - b0 <= slack).all() and (b1 - t1 <= slack).all())
+    rep.check(ok, "bbox", f"{where}: bbox {bbox} is not the mask's box {tight}")
+    for key in ("T_cam_obj", "T_cam_part"):
+        if key in a:
+            pose_ok(a[key], where, rep)
+    return {**a, "_mask": m}
 
 
-def _pose(T: list, where: str, rep: Report) -> None:
-    problem = check_pose(np.asarray(T, dtype=float))
-    rep.check(problem is None, "pose", f"{where}: {problem}")
-
-
-def _check_coco(root: Path, view: str, data: dict, rep: Report,
-                image_root: Path | None = None) -> dict[int, dict]:
+def check_coco(root: Path, view: str, data: object, rep: Report,
+               image_root: Path) -> tuple[dict[int, dict], list[dict], dict[int, dict]]:
+    """(annotations by id with their masks, images, categories by id) of one view."""
     f = f"coco/{view}.json"
+    if not rep.check(isinstance(data, dict), "coco-structure",
+                     f"{f}: not a COCO object (a JSON object with images, annotations, ...)"):
+        return {}, [], {}
+    assert isinstance(data, dict)
     for key in ("info", "licenses", "images", "annotations", "categories"):
         rep.check(key in data, "coco-structure", f"{f}: missing key {key!r}")
-    images = {im["id"]: im for im in data.get("images", [])}
-    rep.check(len(images) == len(data.get("images", [])), "ids", f"{f}: duplicate image ids")
-    rep.check(all(i >= 1 for i in images), "ids", f"{f}: image id < 1")
-    cats = {c["id"] for c in data.get("categories", [])}
+    for key in ("images", "annotations", "categories"):
+        if not rep.check(isinstance(data.get(key, []), list), "coco-structure",
+                         f"{f}: {key!r} is not a list"):
+            return {}, [], {}
+    cats = {c["id"]: c for c in data.get("categories", [])
+            if isinstance(c, dict) and is_int(c.get("id"))}
+    rep.check(len(cats) == len(data.get("categories", [])), "coco-structure",
+              f"{f}: a category without an integer id")
     rep.check(all(c >= 1 for c in cats), "ids", f"{f}: category id < 1")
-    for im in images.values():
-        p = (image_root or root) / im["file_name"]
-        if not p.exists():
-            rep.check(False, "files", f"{f}: image {im['id']} file missing: {im['file_name']}")
-            continue
-        size = image_size(p)
-        rep.check(size == (im["width"], im["height"]), "files",
-                  f"{f}: {im['file_name']} is {size}, listed as {(im['width'], im['height'])}")
-    ann_ids: set[int] = set()
-    anns = {}
+    images = _images(data, f, image_root, rep)
+    anns: dict[int, dict] = {}
+    ids: set[int] = set()
     for a in data.get("annotations", []):
-        where = f"{f} annotation {a.get('id')}"
-        rep.check(a["id"] >= 1 and a["id"] not in ann_ids, "ids", f"{where}: id < 1 or duplicate")
-        ann_ids.add(a["id"])
-        rep.check(a["category_id"] in cats, "ids", f"{where}: unknown category {a['category_id']}")
-        im = images.get(a["image_id"])
-        if im is None:
-            rep.check(False, "ids", f"{where}: unknown image_id {a['image_id']}")
-            continue
-        seg = a["segmentation"]
-        if isinstance(seg, dict):
-            rep.check(list(seg["size"]) == [im["height"], im["width"]], "masks",
-                      f"{where}: mask size {seg['size']} != image size")
-            rep.check(isinstance(seg["counts"], str), "masks", f"{where}: RLE counts not str")
-        else:
-            rep.check(all(len(p) >= 6 and len(p) % 2 == 0 for p in seg), "masks",
-                      f"{where}: polygon with < 3 points")
-        m = decode_segmentation(seg, im["height"], im["width"])
-        if isinstance(seg, dict):
-            rep.check(int(m.sum()) == a["area"], "area",
-                      f"{where}: area {a['area']} != mask pixel count {int(m.sum())}")
-        ys, xs = np.nonzero(m)
-        if len(xs):
-            x, y, w, h = a["bbox"]
-            inside = x <= xs.min() + 1e-6 and y <= ys.min() + 1e-6 and \
-                xs.max() + 1 <= x + w + 1e-6 and ys.max() + 1 <= y + h + 1e-6
-            rep.check(inside, "bbox", f"{where}: bbox {a['bbox']} does not enclose the mask")
-        else:
-            rep.check(False, "masks", f"{where}: empty mask")
-        for key in ("T_cam_obj", "T_cam_part"):
-            if key in a:
-                _pose(a[key], where, rep)
-        anns[a["id"]] = {**a, "_mask": m}
-    return anns
+        checked = _annotation(a, f, images, set(cats), rep, ids)
+        if checked is not None:
+            anns[checked["id"]] = checked
+    return anns, list(images.values()), cats
 
 
-def _check_parts_vs_objects(objs: dict, parts: dict, affs: dict, rep: Report) -> None:
+def check_views(objs: dict, parts: dict, affs: dict, cats: dict[str, dict],
+                rep: Report) -> None:
+    """Parts partition their object; affordances are unions of parts; categories agree."""
     by_obj: dict[int, list[dict]] = defaultdict(list)
     for p in parts.values():
-        by_obj[p["object_ann_id"]].append(p)
+        by_obj[p.get("object_ann_id", -1)].append(p)
+        c = cats["parts"].get(p["category_id"], {})
+        o = objs.get(p.get("object_ann_id", -1))
+        if o is not None and c:
+            rep.check(c.get("object_id") == o["category_id"] and
+                      c.get("part_id") == p.get("part_id") and
+                      c.get("affordance_id") == p.get("affordance_id"), "categories",
+                      f"parts.json annotation {p['id']}: category {p['category_id']} is not "
+                      f"part {p.get('part_id')} of object category {o['category_id']}")
     for oid, plist in by_obj.items():
         o = objs.get(oid)
-        if o is None:
-            rep.check(False, "parts", f"part annotations reference missing object {oid}")
+        if not rep.check(o is not None, "parts",
+                         f"part annotations reference missing object {oid}"):
             continue
+        assert o is not None
         if not isinstance(o["segmentation"], dict):
             # polygons are approximations of the pixel masks: only a loose agreement holds
             union = np.logical_or.reduce([p["_mask"] for p in plist])
@@ -118,6 +168,8 @@ def _check_parts_vs_objects(objs: dict, parts: dict, affs: dict, rep: Report) ->
         union = np.zeros_like(o["_mask"])
         for p in plist:
             m = p["_mask"]
+            if m.shape != union.shape:
+                continue
             rep.check(not (m & ~o["_mask"]).any(), "parts",
                       f"parts.json annotation {p['id']}: part mask not inside object {oid}")
             rep.check(not (m & union).any(), "parts",
@@ -126,66 +178,23 @@ def _check_parts_vs_objects(objs: dict, parts: dict, affs: dict, rep: Report) ->
         rep.check(bool((union == o["_mask"]).all()), "parts",
                   f"object {oid}: union of part masks != object mask")
     for a in affs.values():
+        rep.check(a["category_id"] == a.get("affordance_id"), "categories",
+                  f"affordances.json annotation {a['id']}: category {a['category_id']} != "
+                  f"affordance_id {a.get('affordance_id')}")
         if not isinstance(a["segmentation"], dict):
             continue
-        plist = [p for p in by_obj.get(a["object_ann_id"], [])
-                 if p["affordance_id"] == a["affordance_id"]]
+        plist = [p for p in by_obj.get(a.get("object_ann_id", -1), [])
+                 if p.get("affordance_id") == a.get("affordance_id")]
         union = np.zeros_like(a["_mask"])
         for p in plist:
-            union |= p["_mask"]
+            if p["_mask"].shape == union.shape:
+                union |= p["_mask"]
         rep.check(bool((union == a["_mask"]).all()), "affordances",
                   f"affordances.json annotation {a['id']}: != union of its parts")
 
 
-def _check_bop(root: Path, rep: Report) -> int:
-    for p in sorted(root.glob("*/*/scene_gt_parts.json")):
-        rel = p.relative_to(root)
-        try:
-            gtp = json.loads(p.read_text())
-        except (OSError, json.JSONDecodeError) as e:
-            rep.check(False, "bop", f"{rel}: {e}")
-            continue
-        for im, insts in gtp.items():
-            for k, inst in enumerate(insts):
-                for part in inst["parts"]:
-                    T = np.eye(4)
-                    T[:3, :3] = np.asarray(part["cam_R_m2c"]).reshape(3, 3)
-                    T[:3, 3] = np.asarray(part["cam_t_m2c"]) / 1000.0
-                    _pose(T.tolist(), f"{rel} im {im} gt {k} part {part['part_id']}", rep)
-    scenes = sorted(p.parent for p in root.glob("*/*/scene_gt.json"))
-    for sd in scenes:
-        rel = sd.relative_to(root)
-        try:
-            gt = json.loads((sd / "scene_gt.json").read_text())
-            cam = json.loads((sd / "scene_camera.json").read_text())
-            info = json.loads((sd / "scene_gt_info.json").read_text())
-        except (OSError, json.JSONDecodeError) as e:
-            rep.check(False, "bop", f"{rel}: {e}")
-            continue
-        rep.check(set(gt) == set(cam) == set(info), "bop", f"{rel}: image ids differ "
-                  "between scene_gt, scene_camera and scene_gt_info")
-        for im, insts in gt.items():
-            for k, g in enumerate(insts):
-                T = np.eye(4)
-                T[:3, :3] = np.asarray(g["cam_R_m2c"]).reshape(3, 3)
-                T[:3, 3] = np.asarray(g["cam_t_m2c"]) / 1000.0
-                _pose(T.tolist(), f"{rel}/scene_gt.json im {im} gt {k}", rep)
-                for sub in ("mask", "mask_visib"):
-                    p = sd / sub / f"{int(im):06d}_{k:06d}.png"
-                    if not p.exists():
-                        rep.check(False, "files", f"{rel}: missing {sub}/{p.name}")
-                        continue
-                    if sub == "mask_visib" and im in info and k < len(info[im]):
-                        m = cv2.imread(str(p), cv2.IMREAD_UNCHANGED)
-                        n = int((m > 0).sum()) if m is not None else -1
-                        rep.check(n == info[im][k]["px_count_visib"], "bop",
-                                  f"{rel}: {sub}/{p.name} has {n} px, scene_gt_info says "
-                                  f"{info[im][k]['px_count_visib']}")
-    return len(scenes)
-
-
-def _check_label_images(root: Path, images: list[dict], parts: dict, affs: dict,
-                        rep: Report) -> None:
+def check_label_images(root: Path, images: list[dict], parts: dict, affs: dict,
+                       rep: Report) -> None:
     """Each image's part_label / affordance_label PNG equals what its COCO masks say."""
     by_image: dict[int, list[dict]] = defaultdict(list)
     for p in parts.values():
@@ -196,10 +205,11 @@ def _check_label_images(root: Path, images: list[dict], parts: dict, affs: dict,
     for im in images:
         for role, anns, value in (
                 ("part_label", by_image[im["id"]],
-                 lambda a: PART_LABEL_STRIDE * (a["instance_id"] + 1) + a["part_id"]),
+                 lambda a: PART_LABEL_STRIDE * (a.get("instance_id", 0) + 1) + a["part_id"]),
                 ("affordance_label", affs_by_image[im["id"]], lambda a: a["affordance_id"])):
             rel = im.get(f"{role}_file")
-            if rel is None or any(not isinstance(a["segmentation"], dict) for a in anns):
+            if not isinstance(rel, str) or any(not isinstance(a["segmentation"], dict)
+                                               for a in anns):
                 continue
             img = cv2.imread(str(root / rel), cv2.IMREAD_UNCHANGED)
             if img is None:
@@ -207,29 +217,38 @@ def _check_label_images(root: Path, images: list[dict], parts: dict, affs: dict,
                 continue
             expected = np.zeros((im["height"], im["width"]), np.int64)
             for a in anns:
-                expected[a["_mask"]] = value(a)
-            rep.check(img.shape == expected.shape and bool((img == expected).all()), "labels",
+                if a["_mask"].shape == expected.shape:
+                    expected[a["_mask"]] = value(a)
+            same = img.shape == expected.shape and bool(np.array_equal(img, expected))
+            rep.check(same, "labels",
                       f"{rel}: pixels disagree with coco/{role.split('_')[0]}s.json "
                       f"(image {im['id']})")
 
 
-def image_root_of(root: Path, rep: Report) -> Path:
-    """Where COCO file_names point: dataset.json's image_root (relative, then absolute)."""
-    manifest = root / "dataset.json"
-    if not manifest.exists():
-        return root
+def _manifest(root: Path, rep: Report) -> dict:
+    p = root / "dataset.json"
+    if not p.exists():
+        return {}
     try:
-        m = json.loads(manifest.read_text())
-    except json.JSONDecodeError as e:
-        rep.check(False, "manifest", f"dataset.json: invalid JSON ({e})")
+        m = read_json(p)
+    except InputError as e:
+        rep.check(False, "manifest", f"dataset.json: {e.problem}")
+        return {}
+    if not isinstance(m, dict):
+        rep.check(False, "manifest", "dataset.json: not an object")
+        return {}
+    return m
+
+
+def image_root_of(root: Path, manifest: dict, rep: Report) -> Path:
+    """Where COCO file_names point: dataset.json's image_root (relative, then absolute)."""
+    if "image_root" not in manifest:
         return root
-    if "image_root" not in m:
-        return root
-    for cand in (root / m["image_root"], Path(m.get("image_root_abs", ""))):
+    for cand in (root / str(manifest["image_root"]), Path(manifest.get("image_root_abs", ""))):
         if cand.is_dir():
             return cand
-    rep.check(False, "files", f"dataset.json: image root {m['image_root']} (or "
-              f"{m.get('image_root_abs')}) not found")
+    rep.check(False, "files", f"dataset.json: image root {manifest['image_root']} (or "
+              f"{manifest.get('image_root_abs')}) not found")
     return root
 
 
@@ -245,19 +264,22 @@ def validate(root: Path) -> Report:
         raise InputError("no coco/*.json and no BOP scenes (<split>/<scene>/scene_gt.json) "
                          "found: not a datagen output folder", root)
     rep = Report()
-    images_at = image_root_of(root, rep)
-    loaded = {}
+    manifest = _manifest(root, rep)
+    images_at = image_root_of(root, manifest, rep)
+    loaded, cats = {}, {}
     images: list[dict] = []
     for v, p in views.items():
         try:
-            data = json.loads(p.read_text())
-        except json.JSONDecodeError as e:
-            rep.check(False, "coco-structure", f"coco/{v}.json: invalid JSON ({e})")
+            data = read_json(p)
+        except InputError as e:
+            rep.check(False, "coco-structure", f"coco/{v}.json: {e.problem}")
             continue
-        loaded[v] = _check_coco(root, v, data, rep, images_at)
-        images = data.get("images", images)
+        loaded[v], ims, cats[v] = check_coco(root, v, data, rep, images_at)
+        images = ims or images
     if {"objects", "parts", "affordances"} <= set(loaded):
-        _check_parts_vs_objects(loaded["objects"], loaded["parts"], loaded["affordances"], rep)
-        _check_label_images(root, images, loaded["parts"], loaded["affordances"], rep)
-    _check_bop(root, rep)
+        check_views(loaded["objects"], loaded["parts"], loaded["affordances"], cats, rep)
+        check_label_images(root, images, loaded["parts"], loaded["affordances"], rep)
+    bop = check_bop(root, rep)
+    if "objects" in loaded and bop:
+        check_coco_against_bop(images, loaded["objects"], loaded.get("parts", {}), bop, rep)
     return rep

@@ -21,7 +21,7 @@ import numpy as np
 
 from datagen.geometry.camera import project
 from datagen.labels.instances import Amodal
-from datagen.masks import Box, CropMask, clip_box
+from datagen.masks import Box, CropMask, clip_box, tight_box
 from datagen.render.pybullet_backend import RenderOutput
 from datagen.specs.load import ObjectModel
 
@@ -74,11 +74,62 @@ class AmodalCompleter:
         cv2.fillConvexPoly(hull, poly, 1, cv2.LINE_8, 4)
         return (u0, v0, u1, v1), cv2.dilate(hull, np.ones((3, 3), np.uint8)) > 0, z_max
 
+    def _cast(self, model: ObjectModel, T: np.ndarray, K: np.ndarray, us: np.ndarray,
+              vs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Rays through pixel centres (us, vs) against the model at pose T (camera frame):
+        (hit mask, part index of each hit)."""
+        import open3d as o3d
+
+        d = np.stack([(us - K[0, 2]) / K[0, 0], (vs - K[1, 2]) / K[1, 1],
+                      np.ones(len(us))], axis=1)
+        R, t = T[:3, :3], T[:3, 3]
+        origin = -R.T @ t  # camera centre in the object frame
+        rays = np.concatenate([np.broadcast_to(origin, d.shape), d @ R], axis=1)
+        # one thread: worker processes already use every core
+        hit = self._scene(model).cast_rays(o3d.core.Tensor(rays.astype(np.float32)),
+                                           nthreads=1)
+        ok = np.isfinite(hit["t_hit"].numpy())
+        faces = hit["primitive_ids"].numpy()[ok].astype(np.int64)
+        return ok, model.face_part[faces]
+
+    def settle_part_edges(self, out: RenderOutput, models: Sequence[ObjectModel],
+                          T_cam_objs: Sequence[np.ndarray], K: np.ndarray) -> int:
+        """Give every pixel on a boundary between two parts of an object (in `out.part`,
+        in place) the part a ray through its centre hits. Where two parts meet, their
+        triangles share edges at equal depth, and which one a rasterizer keeps can change
+        with what it drew before (EGL on llvmpipe: 1-2 pixels a scene); the ray decides the
+        same way every time. Returns the number of pixels that changed."""
+        changed = 0
+        for i, (m, T) in enumerate(zip(models, T_cam_objs, strict=True)):
+            if len(m.parts) < 2:
+                continue
+            box = tight_box(out.instance == i + 1)
+            if box is None:
+                continue
+            x0, y0, x1, y1 = box
+            mine = out.instance[y0:y1, x0:x1] == i + 1
+            part = out.part[y0:y1, x0:x1]  # a view: written in place
+            edge = np.zeros_like(mine)
+            for a, b, ea, eb in (
+                    ((slice(None), slice(None, -1)), (slice(None), slice(1, None)),
+                     (slice(None), slice(None, -1)), (slice(None), slice(1, None))),
+                    ((slice(None, -1), slice(None)), (slice(1, None), slice(None)),
+                     (slice(None, -1), slice(None)), (slice(1, None), slice(None)))):
+                diff = mine[a] & mine[b] & (part[a] != part[b])
+                edge[ea] |= diff
+                edge[eb] |= diff
+            vs, us = np.nonzero(edge)
+            if not len(us):
+                continue
+            ok, parts = self._cast(m, T, K, us + x0, vs + y0)
+            new = (parts + 1).astype(part.dtype)
+            changed += int((part[vs[ok], us[ok]] != new).sum())
+            part[vs[ok], us[ok]] = new
+        return changed
+
     def complete(self, out: RenderOutput, models: Sequence[ObjectModel],
                  T_cam_objs: Sequence[np.ndarray], K: np.ndarray) -> list[Amodal]:
         """Amodal mask and per-part pixel counts of every instance of a joint render."""
-        import open3d as o3d
-
         h, w = out.instance.shape
         result = []
         for i, (m, T) in enumerate(zip(models, T_cam_objs, strict=True)):
@@ -100,17 +151,8 @@ class AmodalCompleter:
                 cand &= region
             vs, us = np.nonzero(cand)
             if len(us):
-                d = np.stack([(us + u0 - K[0, 2]) / K[0, 0], (vs + v0 - K[1, 2]) / K[1, 1],
-                              np.ones(len(us))], axis=1)
-                R, t = T[:3, :3], T[:3, 3]
-                origin = -R.T @ t  # camera centre in the object frame
-                rays = np.concatenate([np.broadcast_to(origin, d.shape), d @ R], axis=1)
-                # one thread: worker processes already use every core
-                hit = self._scene(m).cast_rays(o3d.core.Tensor(rays.astype(np.float32)),
-                                               nthreads=1)
-                ok = np.isfinite(hit["t_hit"].numpy())
-                faces = hit["primitive_ids"].numpy()[ok].astype(np.int64)
+                ok, parts = self._cast(m, T, K, us + u0, vs + v0)
                 crop[vs[ok], us[ok]] = True
-                counts += np.bincount(m.face_part[faces], minlength=n)
+                counts += np.bincount(parts, minlength=n)
             result.append(Amodal(CropMask(crop, box, (h, w)).tight(), counts))
         return result
