@@ -436,7 +436,7 @@ def run() -> None:
     option, a value out of range) as one line `error: ...` and exit code 2, like every
     other bad input."""
     try:
-        rc = app(standalone_mode=False)
+        rc = app(prog_name="datagen", standalone_mode=False)
     except (KeyboardInterrupt, EOFError):
         err.print("aborted", highlight=False)
         sys.exit(130)

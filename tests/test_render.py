@@ -425,3 +425,15 @@ def test_a_scene_does_not_depend_on_what_the_worker_rendered_before(tmp_path, re
     assert same(scene_files(ctx, 3, tmp_path / "again3"), fresh[3])  # DR support reused
     assert ctx.envs.shown is not None and len(ctx.envs.built) == 2
     ctx.close()
+
+
+def test_labels_identical_for_any_worker_count_with_egl(tmp_path):
+    """With EGL on llvmpipe (the default renderer of render on a CPU) part edges used to
+    flip with the worker's history; they are settled by ray casts now: every label, mask,
+    depth and JSON file is identical for 1 and 2 workers (RGB may differ by grey levels)."""
+    cfg = RenderConfig(**{**SMALL, "scenes": 4}, renderer="egl")
+    run_render(cfg, tmp_path / "w1", seed=6, workers=1)
+    run_render(cfg, tmp_path / "w2", seed=6, workers=2)
+    a, b = tree_digest(tmp_path / "w1"), tree_digest(tmp_path / "w2")
+    assert a.keys() == b.keys()
+    assert {k for k in a if a[k] != b[k]} <= {k for k in a if "/rgb/" in k}

@@ -99,7 +99,9 @@ def numbers(value: object, shape: tuple[int, ...], what: str, where: str | Path,
             raise ValueError
         a = a.astype(float).reshape(shape)
     except (ValueError, TypeError):
-        raise InputError(f"{what} must be {int(np.prod(shape))} numbers", where) from None
+        n = int(np.prod(shape))
+        raise InputError(f"{what} must be {'a number' if n == 1 else f'{n} numbers'}",
+                         where) from None
     if finite and not np.isfinite(a).all():
         raise InputError(f"{what} holds NaN or infinity", where)
     return a

@@ -1,0 +1,545 @@
+"""Hostile and broken inputs, one row each: what a careful user or an attacker would try.
+
+Every row builds its inputs in its own folder, runs one command and checks the exit code,
+the first `error:` line, that no file outside `--out` changed (the file system, not the
+message) and that a failed run left no output folder behind. The rows of `TAMPER` break a
+real output and expect `datagen validate` to report it (exit 1, no traceback).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import uuid
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+from helpers import make_set
+from scipy.io import loadmat, savemat
+from typer.testing import CliRunner
+
+from datagen.cli import app
+from datagen.jobs.render import run_render
+from datagen.jobs.sample_dataset import make_sample
+from datagen.scene.config import RenderConfig
+
+runner = CliRunner()
+EVIL = f"/tmp/datagen-evil-{uuid.uuid4().hex[:8]}"  # nothing may ever appear here
+
+
+@pytest.fixture(scope="module")
+def fixtures(tmp_path_factory) -> dict[str, Path]:
+    root = tmp_path_factory.mktemp("fixtures")
+    make_set(root / "coco")
+    make_sample(root / "ycbv", "ycbv", scenes=1, frames_per_scene=2, seed=1, renderer="tiny")
+    make_sample(root / "bop", "bop", scenes=1, frames_per_scene=2, seed=1, renderer="tiny")
+    run_render(RenderConfig(scenes=1, views=2, width=160, height=120, renderer="tiny",
+                            image_format="png"), root / "render", seed=0)
+    return {p.name: p for p in root.iterdir()}
+
+
+@dataclass
+class Row:
+    """`setup(d, copy)` prepares inputs in folder d (`copy(name)` copies a fixture there)
+    and returns the command line; `out` is d / "out" unless setup made it otherwise."""
+
+    setup: Callable[[Path, Callable[[str], Path]], list[str]]
+    code: int
+    message: str  # expected in the first error line
+
+
+# -- input editors ------------------------------------------------------------------------------
+def coco_edit(path: Path, fn: Callable[[dict], object]) -> Path:
+    data = json.loads(path.read_text())
+    fn(data)
+    path.write_text(json.dumps(data))
+    return path
+
+
+def meta_edit(path: Path, **fields: object) -> None:
+    m = {k: v for k, v in loadmat(str(path)).items() if not k.startswith("__")}
+    m.update(fields)
+    savemat(str(path), m)
+
+
+def yaml_cfg(d: Path, text: str) -> str:
+    (d / "scene.yaml").write_text(text)
+    return str(d / "scene.yaml")
+
+
+def json_edit(path: Path, fn: Callable[[dict], object]) -> None:
+    data = json.loads(path.read_text())
+    fn(data)
+    path.write_text(json.dumps(data))
+
+
+def _coco(d: Path, c: Callable, fn: Callable[[dict], object], *extra: str) -> list[str]:
+    src = c("coco")
+    coco_edit(src / "annotations.json", fn)
+    return ["transmixup", str(src / "annotations.json"), "--num-images", "2", "--out",
+            str(d / "out"), *extra]
+
+
+def _pfp(d: Path, c: Callable, which: str, edit: Callable[[Path], object],
+         *extra: str) -> list[str]:
+    ds = c(which)
+    edit(ds)
+    return ["parts-from-poses", str(ds), "--out", str(d / "out"), *extra]
+
+
+def _render(d: Path, *args: str) -> list[str]:
+    return ["render", "--out", str(d / "out"), "--scenes", "1", "--views", "1",
+            "--resolution", "80x60", "--renderer", "tiny", *args]
+
+
+def _set(path: list, value: object) -> Callable[[dict], None]:
+    """An editor setting data[path[0]][path[1]]... = value."""
+    def fn(data: dict) -> None:
+        x = data
+        for k in path[:-1]:
+            x = x[k]
+        x[path[-1]] = value
+    return fn
+
+
+def _image_sets_escape(ds: Path) -> None:
+    (ds.parent / "elsewhere/0001").mkdir(parents=True)
+    for f in (ds / "data/0000").glob("000001-*"):
+        shutil.copy(f, ds.parent / "elsewhere/0001" / f.name)
+    (ds / "image_sets/train.txt").write_text("0000/../../../elsewhere/0001/000001\n")
+
+
+def _link_out(d: Path, c: Callable) -> list[str]:
+    src = c("coco")
+    (d / "outside.png").write_bytes((src / "images/0.png").read_bytes())
+    os.symlink(d / "outside.png", src / "images/link.png")
+    coco_edit(src / "annotations.json", _set(["images", 0, "file_name"], "images/link.png"))
+    return ["transmixup", str(src / "annotations.json"), "--out", str(d / "out")]
+
+
+def _truncated_jpeg(d: Path, c: Callable) -> list[str]:
+    src = c("coco")
+    img = cv2.imread(str(src / "images/0.png"))
+    ok, buf = cv2.imencode(".jpg", img)
+    (src / "images/0.jpg").write_bytes(buf.tobytes()[: len(buf) // 2])
+    coco_edit(src / "annotations.json", _set(["images", 0, "file_name"], "images/0.jpg"))
+    return ["transmixup", str(src / "annotations.json"), "--out", str(d / "out")]
+
+
+def _bad_spec(text: bytes) -> Callable[[Path, Callable], list[str]]:
+    def setup(d: Path, c: Callable) -> list[str]:
+        specs = d / "specs"
+        shutil.copytree(Path(__file__).resolve().parent.parent / "part_specs", specs)
+        (specs / "mallet.yaml").write_bytes(text)
+        ds = c("ycbv")
+        return ["parts-from-poses", str(ds), "--specs", str(specs), "--out", str(d / "out")]
+    return setup
+
+
+def _resume_into(target: Callable[[Path, Callable], Path]) -> Callable:
+    def setup(d: Path, c: Callable) -> list[str]:
+        out = target(d, c)
+        return ["render", "--out", str(out), "--resume", "--scenes", "1", "--views", "1",
+                "--resolution", "80x60", "--renderer", "tiny"]
+    return setup
+
+
+def _changed_spec_resume(d: Path, c: Callable) -> list[str]:
+    specs = d / "specs"
+    shutil.copytree(Path(__file__).resolve().parent.parent / "part_specs", specs)
+    args = _render(d, "--objects", "mallet", "--config", yaml_cfg(d, f"specs: {specs}\n"))
+    res = runner.invoke(app, args)
+    assert res.exit_code == 0, res.output
+    (d / "out/dataset.json").unlink()
+    spec = specs / "mallet.yaml"
+    spec.write_text(spec.read_text().replace("name: head", "name: striker"))
+    return [*args, "--resume"]
+
+
+def _changed_coco_resume(d: Path, c: Callable) -> list[str]:
+    src = c("coco")
+    args = ["transmixup", str(src / "annotations.json"), "--num-images", "4", "--out",
+            str(d / "out")]
+    res = runner.invoke(app, args)
+    assert res.exit_code == 0, res.output
+    coco_edit(src / "annotations.json", _set(["categories", 0, "name"], "renamed"))
+    return [*args, "--resume"]
+
+
+def _locked(d: Path, c: Callable) -> list[str]:
+    from datagen.run.runner import RunLock
+
+    args = _render(d)
+    res = runner.invoke(app, args)
+    assert res.exit_code == 0, res.output
+    (d / "out/dataset.json").unlink()
+    d.joinpath("lock").write_text("")  # keeps the lock object alive for the row
+    _LOCKS.append(RunLock(d / "out"))
+    return [*args, "--resume"]
+
+
+_LOCKS: list = []
+
+
+ROWS: dict[str, Row] = {
+    # -- security: nothing read or written outside its root
+    "templates: category name with ../": Row(lambda d, c: [
+        "templates", str(coco_edit(c("coco") / "annotations.json",
+                                   _set(["categories", 0, "name"], "../../../escaped"))),
+        "--out", str(d / "out"), "--shots", "3"], 0, ""),
+    "templates: absolute category name": Row(lambda d, c: [
+        "templates", str(coco_edit(c("coco") / "annotations.json",
+                                   _set(["categories", 0, "name"], EVIL))),
+        "--out", str(d / "out"), "--shots", "3"], 0, ""),
+    "pfp: image-set line climbing out": Row(lambda d, c: _pfp(
+        d, c, "ycbv", _image_sets_escape, "--split", "train"), 2, "is not a frame key"),
+    "pfp --ycbv-compat: image-set line climbing out": Row(lambda d, c: _pfp(
+        d, c, "ycbv", _image_sets_escape, "--split", "train", "--ycbv-compat"), 2,
+        "is not a frame key"),
+    "transmixup: file_name ../": Row(lambda d, c: _coco(
+        d, c, _set(["images", 0, "file_name"], "../outside.png")), 2,
+        "must be a path inside"),
+    "transmixup: file_name /etc/passwd": Row(lambda d, c: _coco(
+        d, c, _set(["images", 0, "file_name"], "/etc/passwd")), 2, "must be a path inside"),
+    "transmixup: file_name through a link": Row(_link_out, 2, "leads outside"),
+    "transmixup: polygon at 1e9": Row(lambda d, c: _coco(
+        d, c, _set(["annotations", 0, "segmentation"], [[0, 0, 1e9, 0, 1e9, 1e9]])), 2,
+        "far outside"),
+    "templates: polygon at 1e9": Row(lambda d, c: [
+        "templates", str(coco_edit(c("coco") / "annotations.json",
+                                   _set(["annotations", 0, "segmentation"],
+                                        [[0, 0, 1e9, 0, 1e9, 1e9]]))),
+        "--out", str(d / "out")], 2, "far outside"),
+    "transmixup: garbage RLE string": Row(lambda d, c: _coco(
+        d, c, _set(["annotations", 0, "segmentation", "counts"], "0o0o0o0o0o")), 2, "RLE"),
+    # -- bad values refused before anything is written
+    "render: NaN camera yaw": Row(lambda d, c: _render(d, "--config", yaml_cfg(
+        d, "camera: {yaw_deg: [.nan, 10]}\n")), 2, "finite number"),
+    "render: inf camera distance": Row(lambda d, c: _render(d, "--config", yaml_cfg(
+        d, "camera: {distance: [0.5, .inf]}\n")), 2, "finite number"),
+    "render: NaN target jitter": Row(lambda d, c: _render(d, "--config", yaml_cfg(
+        d, "camera: {target_jitter: .nan}\n")), 2, "finite number"),
+    "render: NaN support size": Row(lambda d, c: _render(d, "--config", yaml_cfg(
+        d, "support_size: [.nan, 0.4]\n")), 2, "finite number"),
+    "render: negative seed": Row(lambda d, c: _render(d, "--seed", "-1"), 2, "--seed"),
+    "transmixup: --scale inf,inf": Row(lambda d, c: _coco(
+        d, c, lambda data: None, "--scale", "inf,inf"), 2, "finite number"),
+    "render: zero-byte background": Row(lambda d, c: (
+        (d / "bg").mkdir(), (d / "bg/x.png").write_bytes(b""),
+        _render(d, "--backgrounds", str(d / "bg"), "--preset", "dr"))[-1], 2, "empty file"),
+    "render: NaN intrinsics": Row(lambda d, c: _render(
+        d, "--intrinsics", "nan,100,40,30"), 2, "finite number"),
+    "render: inf intrinsics": Row(lambda d, c: _render(
+        d, "--intrinsics", "100,inf,40,30"), 2, "finite number"),
+    "render: zero intrinsics": Row(lambda d, c: _render(
+        d, "--intrinsics", "0,0,40,30"), 2, "fx 0 and fy 0 must lie in"),
+    "pfp: BOP cam_K NaN": Row(lambda d, c: _pfp(d, c, "bop", lambda ds: json_edit(
+        ds / "test/000000/scene_camera.json", _set(["1", "cam_K", 0], float("nan")))), 2,
+        "cam_K holds NaN"),
+    "pfp: BOP cam_K zeros": Row(lambda d, c: _pfp(d, c, "bop", lambda ds: json_edit(
+        ds / "test/000000/scene_camera.json", _set(["1", "cam_K"], [0] * 9))), 2,
+        "no positive focal lengths"),
+    # -- malformed input: one line, exit 2
+    "COCO: an annotation that is not an object": Row(lambda d, c: _coco(
+        d, c, lambda data: data["annotations"].append(5)), 2, "is not an object"),
+    "COCO: category name with NUL": Row(lambda d, c: _coco(
+        d, c, _set(["categories", 0, "name"], "bott\x00le")), 2, "control characters"),
+    "COCO: category name of 300 characters": Row(lambda d, c: _coco(
+        d, c, _set(["categories", 0, "name"], "x" * 300)), 2, "300 characters long"),
+    "YCB-Video: poses as strings": Row(lambda d, c: _pfp(d, c, "ycbv", lambda ds: meta_edit(
+        ds / "data/0000/000001-meta.mat", poses="abc")), 2, "'poses'"),
+    "YCB-Video: intrinsic_matrix as a string": Row(lambda d, c: _pfp(
+        d, c, "ycbv", lambda ds: meta_edit(ds / "data/0000/000001-meta.mat",
+                                           intrinsic_matrix="K")), 2,
+        "camera matrix must be 9 numbers"),
+    "YCB-Video: factor_depth as a string": Row(lambda d, c: _pfp(
+        d, c, "ycbv", lambda ds: meta_edit(ds / "data/0000/000001-meta.mat",
+                                           factor_depth="10000")), 2, "'factor_depth'"),
+    "YCB-Video: factor_depth empty": Row(lambda d, c: _pfp(
+        d, c, "ycbv", lambda ds: meta_edit(ds / "data/0000/000001-meta.mat",
+                                           factor_depth=np.zeros((0, 0)))), 2,
+        "'factor_depth' must be one number"),
+    "YCB-Video: NaN cls_indexes": Row(lambda d, c: _pfp(d, c, "ycbv", lambda ds: meta_edit(
+        ds / "data/0000/000001-meta.mat", cls_indexes=np.array([[1.0], [np.nan], [3.0]]))),
+        2, "'cls_indexes' holds NaN"),
+    "BOP: image key abc": Row(lambda d, c: _pfp(d, c, "bop", lambda ds: json_edit(
+        ds / "test/000000/scene_gt.json", lambda g: g.update(abc=g.pop("0")))), 2,
+        "'abc' is not an image id"),
+    "BOP: scene_gt {0: 5}": Row(lambda d, c: _pfp(d, c, "bop", lambda ds: json_edit(
+        ds / "test/000000/scene_gt.json", _set(["0"], 5))), 2,
+        "expected a list of ground-truth objects"),
+    "render: non-UTF-8 config": Row(lambda d, c: (
+        (d / "scene.yaml").write_bytes(b"scenes: 1\n# caf\xe9\n"),
+        _render(d, "--config", str(d / "scene.yaml")))[-1], 2, "not UTF-8"),
+    "pfp: non-UTF-8 spec": Row(_bad_spec(b"name: mallet\n# caf\xe9\n"), 2, "not UTF-8"),
+    "render: --out is a file": Row(lambda d, c: (
+        (d / "out").write_text("x"), _render(d))[-1], 2, "--out is a file"),
+    "render: --out is a dangling link": Row(lambda d, c: (
+        os.symlink(d / "nowhere", d / "out"), _render(d))[-1], 2, "link to nothing"),
+    "demo: --out is a file": Row(lambda d, c: (
+        (d / "out").write_text("x"), ["demo", "--out", str(d / "out")])[-1], 2,
+        "--out is a file"),
+    "transmixup: --out is a file": Row(lambda d, c: (
+        (d / "out").write_text("x"), _coco(d, c, lambda data: None))[-1], 2,
+        "--out is a file"),
+    "pfp: --out is a file": Row(lambda d, c: (
+        (d / "out").write_text("x"), _pfp(d, c, "ycbv", lambda ds: None))[-1], 2,
+        "--out is a file"),
+    "templates: --out is a file": Row(lambda d, c: (
+        (d / "out").write_text("x"),
+        ["templates", str(c("coco") / "annotations.json"), "--out", str(d / "out")])[-1],
+        2, "--out is a file"),
+    "sample-dataset: out is a dangling link": Row(lambda d, c: (
+        os.symlink(d / "nowhere", d / "out"), ["sample-dataset", str(d / "out")])[-1], 2,
+        "link to nothing"),
+    # -- accepted silently before, refused now
+    "COCO: duplicate image ids": Row(lambda d, c: _coco(
+        d, c, _set(["images", 1, "id"], 10)), 2, "image id 10 is used twice"),
+    "COCO: duplicate category ids": Row(lambda d, c: _coco(
+        d, c, lambda data: data["categories"].append({"id": 1, "name": "again"})), 2,
+        "category id 1 is used twice"),
+    "COCO: duplicate annotation ids": Row(lambda d, c: _coco(
+        d, c, _set(["annotations", 1, "id"], 100)), 2, "annotation id 100 is used twice"),
+    "COCO: NaN polygon": Row(lambda d, c: _coco(
+        d, c, _set(["annotations", 0, "segmentation"], [[0, 0, float("nan"), 0, 5, 5]])), 2,
+        "NaN"),
+    "COCO: truncated JPEG": Row(_truncated_jpeg, 2, "truncated JPEG"),
+    "COCO: width 1920.7": Row(lambda d, c: _coco(d, c, _set(["images", 0, "width"], 160.7)),
+                              2, "width must be an integer"),
+    "COCO: width true": Row(lambda d, c: _coco(d, c, _set(["images", 0, "width"], True)), 2,
+                            "width must be an integer"),
+    "YCB-Video: 8-bit depth": Row(lambda d, c: _pfp(d, c, "ycbv", lambda ds: cv2.imwrite(
+        str(ds / "data/0000/000001-depth.png"), np.zeros((480, 640), np.uint8))), 2,
+        "depth image is uint8, expected uint16"),
+    "YCB-Video: RGB depth": Row(lambda d, c: _pfp(d, c, "ycbv", lambda ds: cv2.imwrite(
+        str(ds / "data/0000/000001-depth.png"), np.zeros((480, 640, 3), np.uint16))), 2,
+        "depth image has 3 channels"),
+    "BOP: obj_id 101.5": Row(lambda d, c: _pfp(d, c, "bop", lambda ds: json_edit(
+        ds / "test/000000/scene_gt.json", _set(["0", 0, "obj_id"], 101.5))), 2,
+        "obj_id must be an integer, got 101.5"),
+    "YCB-Video: duplicate cls_indexes": Row(lambda d, c: _pfp(
+        d, c, "ycbv", lambda ds: meta_edit(ds / "data/0000/000001-meta.mat",
+                                           cls_indexes=np.array([[1.0], [1.0], [3.0]]))), 2,
+        "lists class 1 twice"),
+    "render: duplicate YAML keys": Row(lambda d, c: _render(d, "--config", yaml_cfg(
+        d, "scenes: 1\nscenes: 2\n")), 2, "duplicate key 'scenes'"),
+    "pfp: duplicate YAML keys in a spec": Row(_bad_spec(
+        b"name: mallet\nname: hammer\nid: 101\n"), 2, "duplicate key 'name'"),
+    # -- sizes that would allocate gigabytes or hang
+    "COCO: a 40000x40000 image": Row(lambda d, c: _coco(d, c, lambda data: data["images"][0]
+                                                        .update(width=40000, height=40000)),
+                                     2, "over the limit"),
+    "COCO: a 100000x100000 image": Row(lambda d, c: _coco(
+        d, c, lambda data: data["images"][0].update(width=100000, height=100000)), 2,
+        "over the limit"),
+    "render: --resolution 100000x100000": Row(lambda d, c: [
+        "render", "--out", str(d / "out"), "--resolution", "100000x100000"], 2,
+        "over the limit"),
+    "render: fx = 1e12": Row(lambda d, c: _render(d, "--intrinsics", "1e12,1e12,40,30"), 2,
+                             "must lie in (0,"),
+    "render: --scenes 1e9": Row(lambda d, c: [
+        "render", "--out", str(d / "out"), "--scenes", "1000000000"], 2,
+        "less than or equal to"),
+    "transmixup: --max-pastes 1e8": Row(lambda d, c: _coco(
+        d, c, lambda data: None, "--max-pastes", "100000000"), 2, "less than or equal to"),
+    # -- resume that cannot go wrong
+    "pfp: --out = the dataset, --resume": Row(lambda d, c: [
+        "parts-from-poses", str(c("ycbv")), "--out", str(d / "ycbv"), "--ycbv-compat",
+        "--resume"], 2, "would hold the input"),
+    "pfp: --out inside the dataset": Row(lambda d, c: [
+        "parts-from-poses", str(c("ycbv")), "--out", str(d / "ycbv/parts")], 2,
+        "inside the dataset"),
+    "render: --resume into a foreign folder": Row(_resume_into(lambda d, c: (
+        (d / "out").mkdir(), (d / "out/dataset.json").write_text("{\"mine\": 1}"),
+        d / "out")[-1]), 2, "not a datagen run"),
+    "render: --resume into a transmixup run": Row(lambda d, c: (
+        runner.invoke(app, _coco(d, c, lambda data: None)),
+        _render(d, "--resume"))[-1], 2, "holds a `transmixup` run"),
+    "render: --resume after a spec was edited": Row(_changed_spec_resume, 2,
+                                                    "changed inputs"),
+    "transmixup: --resume after the COCO file was edited": Row(_changed_coco_resume, 2,
+                                                               "changed inputs"),
+    "render: a second run into a locked folder": Row(_locked, 2, "another datagen run"),
+}
+
+
+def snapshot(root: Path, skip: Path) -> dict[str, tuple[int, int]]:
+    out = {}
+    for p in sorted(root.rglob("*")):
+        if p.is_file() and not p.is_symlink() and not p.is_relative_to(skip):
+            st = p.stat()
+            out[str(p.relative_to(root))] = (st.st_size, st.st_mtime_ns)
+    return out
+
+
+@pytest.mark.parametrize("name", list(ROWS))
+def test_hostile_input(name, fixtures, tmp_path):
+    row = ROWS[name]
+    d = tmp_path / "row"
+    d.mkdir()
+
+    def copy(fixture: str) -> Path:
+        dst = d / fixture
+        if not dst.exists():
+            shutil.copytree(fixtures[fixture], dst, symlinks=True)
+        return dst
+
+    args = row.setup(d, copy)
+    out = Path(args[args.index("--out") + 1]) if "--out" in args else d / "out"
+    before = snapshot(d, out)
+    existed = out.exists() or out.is_symlink()
+    out_before = snapshot(out, out / ".done") if out.is_dir() else {}
+    res = runner.invoke(app, args)
+    assert res.exit_code == row.code, res.output
+    assert res.exception is None or isinstance(res.exception, SystemExit), res.exception
+    after = snapshot(d, out)
+    assert after == before, "files outside --out changed: " + str(
+        set(after.items()) ^ set(before.items()))
+    assert not Path(EVIL).exists() and not list(Path("/tmp").glob("escaped*"))
+    if row.code == 2:
+        lines = [ln for ln in res.output.splitlines() if ln.startswith("error:")]
+        first = lines[0] if lines else res.output.replace("\n", " ")
+        assert row.message in first, res.output
+        if not existed:
+            assert not out.exists() and not out.is_symlink(), "a failed run left --out behind"
+        elif out.is_dir():
+            assert snapshot(out, out / ".done") == out_before
+    else:
+        files = [p for p in out.rglob("*") if p.is_file()]
+        assert files and all(p.resolve().is_relative_to(out.resolve()) for p in files)
+    if "/etc/passwd" in name:  # the message tells nothing about files outside the root
+        assert "decod" not in res.output and "exist" not in res.output
+
+
+# -- validate catches what a user would break -----------------------------------------------
+def _first_ann(view: str, fn: Callable[[dict], object]) -> Callable[[Path], None]:
+    def edit(out: Path) -> None:
+        coco_edit(out / f"coco/{view}.json", lambda data: fn(data["annotations"][0]))
+    return edit
+
+
+def _truncate_rgb(out: Path) -> None:
+    p = sorted(out.glob("train/*/rgb/*.png"))[0]
+    p.write_bytes(p.read_bytes()[:60])
+
+
+def _zero_amodal(out: Path) -> None:
+    p = sorted(out.glob("train/*/mask/*.png"))[0]
+    cv2.imwrite(str(p), np.zeros_like(cv2.imread(str(p), -1)))
+
+
+def _swap_category(out: Path) -> None:
+    def fn(data: dict) -> None:
+        cats = [c["id"] for c in data["categories"]]
+        a = data["annotations"][0]
+        a["category_id"] = next(c for c in cats if c != a["category_id"])
+    coco_edit(out / "coco/objects.json", fn)
+
+
+TAMPER: dict[str, tuple[Callable[[Path], object], str]] = {
+    "bbox enlarged to the whole image": (_first_ann("objects", lambda a: a.update(
+        bbox=[0, 0, 160, 120])), "bbox:"),
+    "RGB PNG truncated after its header": (_truncate_rgb, "files:"),
+    "amodal mask/ zeroed": (_zero_amodal, "bop:"),
+    "cam_K changed": (lambda out: json_edit(out / "train/000000/scene_camera.json",
+                                            _set(["0", "cam_K", 0], 200.0)), "cam_K"),
+    "a category swapped": (_swap_category, "categories:"),
+    "a scene_gt translation moved 100 mm": (lambda out: json_edit(
+        out / "train/000000/scene_gt.json",
+        lambda g: g["0"][0].update(cam_t_m2c=[v + (100 if k == 0 else 0) for k, v in
+                                              enumerate(g["0"][0]["cam_t_m2c"])])), "pose:"),
+    "a depth file deleted": (lambda out: next(out.glob("train/*/depth/*.png")).unlink(),
+                             "missing depth"),
+    "bbox strings": (_first_ann("objects", lambda a: a.update(bbox=["a", "b", "c", "d"])),
+                     "bbox:"),
+    "a missing segmentation": (_first_ann("parts", lambda a: a.pop("segmentation")),
+                               "masks:"),
+    "objects.json = []": (lambda out: (out / "coco/objects.json").write_text("[]"),
+                          "not a COCO object"),
+    "a changed RLE size": (_first_ann("objects", lambda a: a["segmentation"].update(
+        size=[10, 10])), "RLE size [10, 10] differs"),
+    "a polygon at 1e9": (_first_ann("objects", lambda a: a.update(
+        segmentation=[[0, 0, 1e9, 0, 1e9, 1e9]])), "far outside"),
+}
+
+
+@pytest.mark.parametrize("name", list(TAMPER))
+def test_validate_reports_a_tampered_output(name, fixtures, tmp_path):
+    out = tmp_path / "render"
+    shutil.copytree(fixtures["render"], out)
+    edit, expected = TAMPER[name]
+    res = runner.invoke(app, ["validate", str(out)])
+    assert res.exit_code == 0, res.output
+    edit(out)
+    res = runner.invoke(app, ["validate", str(out)])
+    assert res.exit_code == 1 and res.exception is None or \
+        isinstance(res.exception, SystemExit), res.output
+    assert res.exit_code == 1, res.output
+    assert expected in res.output, res.output
+
+
+def test_usage_errors_are_one_line_from_the_datagen_command(tmp_path):
+    import subprocess
+    import sys
+
+    res = subprocess.run([sys.executable, "-m", "datagen", "render", "--seed", "-1",
+                          "--out", str(tmp_path / "o")], capture_output=True, text=True)
+    assert res.returncode == 2
+    assert res.stderr.strip().splitlines() == [
+        "error: datagen render: Invalid value for '--seed': Input should be greater than or "
+        "equal to 0"]
+    assert not (tmp_path / "o").exists()
+
+
+def test_ycbv_compat_meta_files_are_identical_across_reruns(fixtures, tmp_path):
+    import time
+
+    ds = fixtures["ycbv"]
+    for k in (1, 2):
+        res = runner.invoke(app, ["parts-from-poses", str(ds), "--out", str(tmp_path / f"o{k}"),
+                                  "--ycbv-compat", "--renderer", "tiny"])
+        assert res.exit_code == 0, res.output
+        time.sleep(1.1)  # savemat's header carries the time to the second
+    a = sorted((tmp_path / "o1").rglob("*-meta.mat"))
+    assert a and all(p.read_bytes() == (tmp_path / "o2" / p.relative_to(tmp_path / "o1"))
+                     .read_bytes() for p in a)
+
+
+def test_pool_workers_exit_when_the_main_process_is_killed(tmp_path):
+    """kill -9 of `datagen ... -j 2` must not leave its workers (renderer and models each)
+    running forever."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "ds"
+    proc = subprocess.Popen([sys.executable, "-m", "datagen", "render", "--out", str(out),
+                             "--scenes", "40", "--views", "1", "--resolution", "80x60",
+                             "--renderer", "tiny", "-j", "2"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 60
+    while time.time() < deadline and not list((out / ".done").glob("0*.json")):
+        time.sleep(0.05)
+    children = [int(c) for t in Path(f"/proc/{proc.pid}/task").glob("*")
+                for c in (t / "children").read_text().split()]
+    assert children
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    t0 = time.time()
+
+    def running(c: int) -> bool:
+        try:
+            return Path(f"/proc/{c}/stat").read_text().split()[2] not in ("Z", "X")
+        except OSError:
+            return False
+
+    while time.time() < t0 + 60 and any(running(c) for c in children):
+        time.sleep(0.2)
+    alive = [c for c in children if running(c)]
+    assert not alive, alive
