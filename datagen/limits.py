@@ -7,7 +7,7 @@ from datagen.errors import InputError
 
 MAX_SIDE = 16384  # pixels, width or height of any image read or written
 MAX_PIXELS = 64_000_000  # width x height
-MAX_ITEMS = 10_000_000  # items of one run (scenes, images, frames)
+MAX_ITEMS = 2_000_000  # items of one run (scenes, images, frames)
 MAX_VIEWS = 10_000  # camera views per render scene
 MAX_INSTANCES = 64  # object instances per frame (part_label: 1000 x (k + 1) + part in uint16)
 MAX_PASTES = 1000  # transmixup pastes per image
