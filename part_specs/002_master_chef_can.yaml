@@ -5,7 +5,10 @@ id: 1
 mesh:
   - 002_master_chef_can/textured_simple.obj
   - 002_master_chef_can/textured.obj
-  - YcbMasterChefCan/textured_simple_reoriented.obj
+  # the pybullet YCB mesh, rotated 0 deg against the YCB-Video frame: moved into it
+  - path: YcbMasterChefCan/textured_simple_reoriented.obj
+    T_obj_mesh: [0.999999, 0.001389, 0.000001, 0.006995, -0.001389, 0.999999, 0.00019,
+                 -0.01403, -0.000001, -0.00019, 1, 0.000002, 0, 0, 0, 1]
 symmetry: {type: continuous, axis: [0, 0, 1]}
 physics: {mass: 0.414, friction: 0.8}
 parts:

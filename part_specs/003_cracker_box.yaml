@@ -5,7 +5,10 @@ id: 2
 mesh:
   - 003_cracker_box/textured_simple.obj
   - 003_cracker_box/textured.obj
-  - YcbCrackerBox/textured_simple_reoriented.obj
+  # the pybullet YCB mesh, rotated 0 deg against the YCB-Video frame: moved into it
+  - path: YcbCrackerBox/textured_simple_reoriented.obj
+    T_obj_mesh: [1, -0.000278, 0.000111, -0.030006, 0.000278, 1, -0.000496,
+                 0.010072, -0.000111, 0.000495, 1, 0.000019, 0, 0, 0, 1]
 physics: {mass: 0.411, friction: 0.8}
 parts:
   - name: body

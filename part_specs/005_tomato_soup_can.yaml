@@ -5,7 +5,10 @@ id: 4
 mesh:
   - 005_tomato_soup_can/textured_simple.obj
   - 005_tomato_soup_can/textured.obj
-  - YcbTomatoSoupCan/textured_simple_reoriented.obj
+  # the pybullet YCB mesh, rotated 0 deg against the YCB-Video frame: moved into it
+  - path: YcbTomatoSoupCan/textured_simple_reoriented.obj
+    T_obj_mesh: [0.999998, -0.001593, -0.000147, -0.004986, 0.001593, 0.999998, -0.000191,
+                 -0.006024, 0.000147, 0.000192, 1, -0.000987, 0, 0, 0, 1]
 symmetry: {type: continuous, axis: [0, 0, 1]}
 physics: {mass: 0.349, friction: 0.8}
 parts:

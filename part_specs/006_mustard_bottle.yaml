@@ -5,7 +5,10 @@ id: 5
 mesh:
   - 006_mustard_bottle/textured_simple.obj
   - 006_mustard_bottle/textured.obj
-  - YcbMustardBottle/textured_simple_reoriented.obj
+  # the pybullet YCB mesh, rotated 28 deg against the YCB-Video frame: moved into it
+  - path: YcbMustardBottle/textured_simple_reoriented.obj
+    T_obj_mesh: [0.886683, 0.462355, 0.004649, -0.002038, -0.462376, 0.886665, 0.00587,
+                 0.007325, -0.001407, -0.007354, 0.999972, -0.00001, 0, 0, 0, 1]
 physics: {mass: 0.603, friction: 0.8}
 parts:
   - name: body

@@ -5,7 +5,10 @@ id: 8
 mesh:
   - 009_gelatin_box/textured_simple.obj
   - 009_gelatin_box/textured.obj
-  - YcbGelatinBox/textured_simple_reoriented.obj
+  # the pybullet YCB mesh, rotated 94 deg against the YCB-Video frame: moved into it
+  - path: YcbGelatinBox/textured_simple_reoriented.obj
+    T_obj_mesh: [0.729013, 0.658124, -0.188181, 0.002527, 0.135199, 0.131059, 0.982113,
+                 -0.030501, 0.671015, -0.741416, 0.006566, -0.002218, 0, 0, 0, 1]
 physics: {mass: 0.097, friction: 0.8}
 parts:
   - name: body

@@ -5,7 +5,10 @@ id: 9
 mesh:
   - 010_potted_meat_can/textured_simple.obj
   - 010_potted_meat_can/textured.obj
-  - YcbPottedMeatCan/textured_simple_reoriented.obj
+  # the pybullet YCB mesh, rotated 35 deg against the YCB-Video frame: moved into it
+  - path: YcbPottedMeatCan/textured_simple_reoriented.obj
+    T_obj_mesh: [0.820641, -0.571397, -0.0073, 0.003938, 0.571333, 0.820666, -0.009214,
+                 -0.010854, 0.011256, 0.003391, 0.999931, -0.000054, 0, 0, 0, 1]
 physics: {mass: 0.37, friction: 0.8}
 parts:
   - name: body

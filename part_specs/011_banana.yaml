@@ -5,7 +5,10 @@ id: 10
 mesh:
   - 011_banana/textured_simple.obj
   - 011_banana/textured.obj
-  - YcbBanana/textured_simple_reoriented.obj
+  # the pybullet YCB mesh, rotated 174 deg against the YCB-Video frame: moved into it
+  - path: YcbBanana/textured_simple_reoriented.obj
+    T_obj_mesh: [-0.286442, -0.941388, -0.178156, 0.003864, -0.958058, 0.279759, 0.062118,
+                 0.015591, -0.008637, 0.188477, -0.982039, 0.015609, 0, 0, 0, 1]
 physics: {mass: 0.066, friction: 0.8}
 parts:
   - name: body

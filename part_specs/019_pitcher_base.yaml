@@ -1,7 +1,10 @@
-# YCB-Video 019_pitcher_base (class 11; BOP ycbv obj_id 11). Mesh: the YCB-Video model, found under a
-# dataset's models folder (--models); the pybullet YCB mesh as a fallback where one exists.
-# Not checked on a real mesh here (none in ../shared/data). Selectors assume the handle on the +x side of the body, opening up (+z);
-# check with: datagen specs preview part_specs/019_pitcher_base.yaml --models <YCB-Video>/models --out p.png
+# YCB-Video 019_pitcher_base (class 11; BOP ycbv obj_id 11), in the YCB-Video model frame (m):
+# upright (opening +z, rim at z = 96 mm), the body a cylinder of radius ~58 mm about the
+# vertical axis through (-13.3, -13.4) mm, the handle toward azimuth +45 deg (+x+y, out to
+# 105 mm from the axis), the spout toward -135 deg at the top. `centered` coordinates (from the
+# bounds centre, (-5.3, -5.9, -25.6) mm): the axis is at (-8.0, -7.5) mm, the rim at z = 121.6
+# mm. Checked on ../shared/data/ycbv_models (a surface rebuilt from the points, one sheet
+# without an inner wall) and by tests/test_ycbv_parts.py.
 name: 019_pitcher_base
 id: 11
 mesh:
@@ -12,11 +15,18 @@ parts:
   - name: handle
     id: 1
     affordance: grasp
-    select: {box: {min: [0.75, null, null]}}
+    # beyond the body (64 mm from the axis) on the +45 deg side: 40 mm past the axis along
+    # (0.7071, 0.7071, 0)
+    select: {coords: centered,
+             cylinder: {axis: [0, 0, 1], point: [-0.008, -0.0075, 0], radius: [0.064, null]},
+             halfspace: {direction: [0.7071, 0.7071, 0], above: 0.029}}
   - name: interior
     id: 2
     affordance: contain
-    select: {box: {max: [0.749, null, null]}, hull_depth: {min: 0.005}}
+    # within the body, facing the centre of the opening
+    select: {coords: centered, cylinder: {axis: [0, 0, 1], point: [-0.008, -0.0075, 0],
+                                          radius: [null, 0.060]},
+             facing: [-0.008, -0.0075, 0.1216]}
   - name: body
     id: 3
     affordance: wrap-grasp

@@ -1,6 +1,9 @@
-# YCB-Video 024_bowl (class 13; BOP ycbv obj_id 13). Mesh: the YCB-Video model, found under a
-# dataset's models folder (--models); the pybullet YCB mesh as a fallback where one exists.
-# Frame-independent: the inside of the bowl lies deeper than the wall inside the convex hull.
+# YCB-Video 024_bowl (class 13; BOP ycbv obj_id 13), in the YCB-Video model frame (m): upright,
+# opening +z, rim at z = 30 mm, axis through (0.1, -1.0) mm. `centered` coordinates (from the
+# bounds centre, (0.2, -0.8, 3.0) mm): the axis at (-0.1, -0.2) mm, the rim at z = 27 mm. The
+# inside faces the centre of the opening; the outside faces away from it. Checked on
+# ../shared/data/ycbv_models (one sheet without an inner wall: there `inside` is only the rim)
+# and by tests/test_ycbv_parts.py.
 name: 024_bowl
 id: 13
 mesh:
@@ -12,7 +15,7 @@ parts:
   - name: inside
     id: 1
     affordance: contain
-    select: {hull_depth: {min: 0.003}}
+    select: {coords: centered, facing: [-0.0001, -0.0002, 0.027]}
   - name: outside
     id: 2
     affordance: wrap-grasp

@@ -1,7 +1,10 @@
-# YCB-Video 025_mug (class 14; BOP ycbv obj_id 14). Mesh: the YCB-Video model, found under a
-# dataset's models folder (--models); the pybullet YCB mesh as a fallback where one exists.
-# Not checked on a real mesh here (none in ../shared/data). Selectors assume the handle on the +x side of the body, opening up (+z);
-# check with: datagen specs preview part_specs/025_mug.yaml --models <YCB-Video>/models --out p.png
+# YCB-Video 025_mug (class 14; BOP ycbv obj_id 14), in the YCB-Video model frame (m): upright
+# (opening +z, rim at z = 42 mm), the body a cylinder of radius ~40 mm about the vertical axis
+# through (-3.7, 0.7) mm with a flared rim up to ~47 mm, the handle at +x (out to 70 mm from
+# the axis). `centered` coordinates (from the bounds centre, (8.5, 0.7, 1.6) mm): the axis is
+# at (-12.2, 0) mm, the rim at z = 40.4 mm. Checked on ../shared/data/ycbv_models (a surface
+# rebuilt from the points, one sheet without an inner wall: there `interior` is only the rim)
+# and by tests/test_ycbv_parts.py.
 name: 025_mug
 id: 14
 mesh:
@@ -12,11 +15,16 @@ parts:
   - name: handle
     id: 1
     affordance: grasp
-    select: {box: {min: [0.78, null, null]}}
+    # farther than 48 mm from the body's axis (the rim flares to 47 mm)
+    select: {coords: centered, cylinder: {axis: [0, 0, 1], point: [-0.0122, 0, 0],
+                                          radius: [0.048, null]}}
   - name: interior
     id: 2
     affordance: contain
-    select: {box: {max: [0.779, null, null]}, hull_depth: {min: 0.003}}
+    # within the body, facing the centre of the opening: inner walls and inner bottom
+    select: {coords: centered, cylinder: {axis: [0, 0, 1], point: [-0.0122, 0, 0],
+                                          radius: [null, 0.046]},
+             facing: [-0.0122, 0, 0.040]}
   - name: body
     id: 3
     affordance: wrap-grasp

@@ -1,20 +1,23 @@
-# YCB-Video 037_scissors (class 17; BOP ycbv obj_id 17). Mesh: the YCB-Video model, found under a
-# dataset's models folder (--models); the pybullet YCB mesh as a fallback where one exists.
-# Checked on ../shared/data/ycb_meshes/YcbScissors (docs/previews/037_scissors.png): flat in xy,
-# finger loops at low x, blades at high x. The YCB-Video model frame is assumed to match up to a
-# translation; check with --models <YCB-Video>/models.
+# YCB-Video 037_scissors (class 17; BOP ycbv obj_id 17), in the YCB-Video model frame (m):
+# flat in xy, the blades pointing to +y (y > 15 mm), the finger loops at -y (y < -10 mm),
+# the pivot in between. `centered` coordinates (from the bounds centre, (-7.1, 28.1, 0) mm in
+# the YCB-Video frame) fit BOP ycbv as well. Checked on ../shared/data/ycbv_models
+# (docs/previews/037_scissors.png) and by tests/test_ycbv_parts.py.
 name: 037_scissors
 id: 17
 mesh:
   - 037_scissors/textured_simple.obj
   - 037_scissors/textured.obj
-  - YcbScissors/textured_simple_reoriented.obj
+  - path: YcbScissors/textured_simple_reoriented.obj  # rotated 80 deg: moved into the frame
+    T_obj_mesh: [0.173098, -0.984889, 0.005513, 0.0045, 0.984283, 0.173185, 0.034559,
+                 0.02531, -0.034991, -0.000557, 0.999388, -0.097991, 0, 0, 0, 1]
 physics: {mass: 0.082, friction: 0.8}
 parts:
   - name: handles
     id: 1
     affordance: grasp
-    select: {halfspace: {axis: x, below: 0.52}}
+    # the loops and the pivot's lower half: y < 5 mm in the YCB-Video frame
+    select: {coords: centered, halfspace: {axis: y, below: -0.023}}
   - name: blades
     id: 2
     affordance: cut

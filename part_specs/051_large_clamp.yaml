@@ -1,18 +1,21 @@
-# YCB-Video 051_large_clamp (class 19; BOP ycbv obj_id 19). Mesh: the YCB-Video model, found under a
-# dataset's models folder (--models); the pybullet YCB mesh as a fallback where one exists.
-# Not checked on a real mesh here (none in ../shared/data). Selectors assume the long axis along x with the jaws at high x;
-# check with: datagen specs preview part_specs/051_large_clamp.yaml --models <YCB-Video>/models --out p.png
+# YCB-Video 051_large_clamp (class 19; BOP ycbv obj_id 19), in the YCB-Video model frame (m):
+# flat in xy, lying along y: the closed jaw loop at -y, the pivot near y = -10 mm, the two
+# spread handles at +y. `centered` coordinates (from the bounds centre, (-10.5, 2.0, 0.5) mm)
+# fit BOP ycbv as well. Checked on ../shared/data/ycbv_models (a surface rebuilt from the
+# model's points, docs/previews/051_large_clamp.png) and by tests/test_ycbv_parts.py.
 name: 051_large_clamp
 id: 19
 mesh:
   - 051_large_clamp/textured_simple.obj
   - 051_large_clamp/textured.obj
+symmetry: {type: none}
 physics: {mass: 0.125, friction: 0.8}
 parts:
   - name: handle
     id: 1
     affordance: wrap-grasp
-    select: {halfspace: {axis: x, below: 0.55}}
+    # the spread handles: y > -10 mm in the YCB-Video frame
+    select: {coords: centered, halfspace: {axis: y, above: -0.012}}
   - name: jaws
     id: 2
     affordance: clamp

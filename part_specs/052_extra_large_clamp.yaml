@@ -1,7 +1,8 @@
-# YCB-Video 052_extra_large_clamp (class 20; BOP ycbv obj_id 20). Mesh: the YCB-Video model, found under a
-# dataset's models folder (--models); the pybullet YCB mesh as a fallback where one exists.
-# Not checked on a real mesh here (none in ../shared/data). Selectors assume the long axis along x with the jaws at high x;
-# check with: datagen specs preview part_specs/052_extra_large_clamp.yaml --models <YCB-Video>/models --out p.png
+# YCB-Video 052_extra_large_clamp (class 20; BOP ycbv obj_id 20), in the YCB-Video model frame
+# (m): flat in xy, lying along x: the closed jaw loop at -x, the pivot near x = -10 mm, the
+# spread handles at +x. `centered` coordinates (from the bounds centre, (0.4, 10.4, -0.2) mm)
+# fit BOP ycbv as well. Checked on ../shared/data/ycbv_models (a surface rebuilt from the
+# model's points, docs/previews/052_extra_large_clamp.png) and by tests/test_ycbv_parts.py.
 name: 052_extra_large_clamp
 id: 20
 mesh:
@@ -12,7 +13,8 @@ parts:
   - name: handle
     id: 1
     affordance: wrap-grasp
-    select: {halfspace: {axis: x, below: 0.55}}
+    # the spread handles: x > -10 mm in the YCB-Video frame
+    select: {coords: centered, halfspace: {axis: x, above: -0.0104}}
   - name: jaws
     id: 2
     affordance: clamp

@@ -5,7 +5,10 @@ id: 21
 mesh:
   - 061_foam_brick/textured_simple.obj
   - 061_foam_brick/textured.obj
-  - YcbFoamBrick/textured_simple_reoriented.obj
+  # the pybullet YCB mesh, rotated 19 deg against the YCB-Video frame: moved into it
+  - path: YcbFoamBrick/textured_simple_reoriented.obj
+    T_obj_mesh: [0.947487, -0.316531, -0.045575, 0.008851, 0.317616, 0.948034, 0.018762,
+                 0.004998, 0.037268, -0.032252, 0.998784, 0.000305, 0, 0, 0, 1]
 physics: {mass: 0.028, friction: 0.8}
 parts:
   - name: body

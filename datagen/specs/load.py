@@ -78,18 +78,27 @@ def find_specs(directory: Path) -> list[Path]:
     return sorted(directory.glob("*.yaml")) + sorted(directory.glob("*.yml"))
 
 
-def resolve_mesh(spec: ObjectSpec, spec_path: Path, models_dirs: Sequence[Path] = ()) -> Path:
-    """First existing candidate among spec.mesh, searched in: the spec's folder, meshes/, and
-    each `models_dirs` entry (a dataset's models folder)."""
+def resolve_mesh_ref(spec: ObjectSpec, spec_path: Path, models_dirs: Sequence[Path] = ()
+                     ) -> tuple[Path, np.ndarray | None]:
+    """(path, T_obj_mesh or None) of the first existing candidate among spec.mesh, searched
+    in: the spec's folder, meshes/, and each `models_dirs` entry (a dataset's models
+    folder)."""
     roots = [spec_path.parent, meshes_dir(), *map(Path, models_dirs)]
     for cand in spec.mesh:
         for root in roots:
-            p = (root / cand).resolve()
+            p = (root / cand.path).resolve()
             if p.is_file():
-                return p
-    tried = ", ".join(spec.mesh)
+                T = None if cand.T_obj_mesh is None else \
+                    np.asarray(cand.T_obj_mesh, float).reshape(4, 4)
+                return p, T
+    tried = ", ".join(c.path for c in spec.mesh)
     where = ", ".join(str(r) for r in roots)
     raise InputError(f"mesh not found: tried {tried} under {where}", spec_path)
+
+
+def resolve_mesh(spec: ObjectSpec, spec_path: Path, models_dirs: Sequence[Path] = ()) -> Path:
+    """The path of the first existing candidate mesh (see resolve_mesh_ref)."""
+    return resolve_mesh_ref(spec, spec_path, models_dirs)[0]
 
 
 def load_mesh(path: Path, scale: float) -> trimesh.Trimesh:
@@ -105,11 +114,15 @@ def load_mesh(path: Path, scale: float) -> trimesh.Trimesh:
     return loaded
 
 
-def _region_mask(sel: Selector, pts: np.ndarray, bounds: np.ndarray) -> np.ndarray:
-    """Faces (by centroid `pts`, object frame) inside the selector's box/halfspace."""
+def _region_mask(sel: Selector, pts: np.ndarray, bounds: np.ndarray,
+                 normals: np.ndarray | None = None) -> np.ndarray:
+    """Faces (by centroid `pts` and unit `normals`, object frame) inside every region the
+    selector gives."""
     if sel.coords == "normalized":
         ext = np.where(bounds[1] - bounds[0] > 0, bounds[1] - bounds[0], 1.0)
         pts = (pts - bounds[0]) / ext
+    elif sel.coords == "centered":
+        pts = pts - bounds.mean(axis=0)
     mask = np.ones(len(pts), dtype=bool)
     if sel.box is not None:
         for ax in range(3):
@@ -118,12 +131,36 @@ def _region_mask(sel: Selector, pts: np.ndarray, bounds: np.ndarray) -> np.ndarr
                 mask &= pts[:, ax] >= lo
             if hi is not None:
                 mask &= pts[:, ax] <= hi
-    if sel.halfspace is not None:
-        ax = "xyz".index(sel.halfspace.axis)
-        if sel.halfspace.below is not None:
-            mask &= pts[:, ax] < sel.halfspace.below
-        if sel.halfspace.above is not None:
-            mask &= pts[:, ax] >= sel.halfspace.above
+    hs = sel.halfspace
+    if hs is not None:
+        if hs.axis is not None:
+            s = pts[:, "xyz".index(hs.axis)]
+        else:
+            d = np.asarray(hs.direction, float)
+            s = pts @ (d / np.linalg.norm(d))
+        if hs.below is not None:
+            mask &= s < hs.below
+        if hs.above is not None:
+            mask &= s >= hs.above
+    if sel.obox is not None:
+        R = R_from_euler_deg(sel.obox.rotation_deg)
+        local = (pts - np.asarray(sel.obox.center)) @ R  # coordinates along the box axes
+        mask &= (np.abs(local) <= np.asarray(sel.obox.half)).all(axis=1)
+    cyl = sel.cylinder
+    if cyl is not None:
+        a = np.asarray(cyl.axis, float)
+        a /= np.linalg.norm(a)
+        rel = pts - np.asarray(cyl.point)
+        h = rel @ a
+        r = np.linalg.norm(rel - h[:, None] * a, axis=1)
+        for v, (lo, hi) in ((r, cyl.radius), (h, cyl.height)):
+            if lo is not None:
+                mask &= v >= lo
+            if hi is not None:
+                mask &= v <= hi
+    if sel.facing is not None:
+        assert normals is not None
+        mask &= ((np.asarray(sel.facing) - pts) * normals).sum(axis=1) > 0
     return mask
 
 
@@ -158,7 +195,7 @@ def _select(spec: ObjectSpec, spec_path: Path, mesh: trimesh.Trimesh) -> np.ndar
         elif sel.hull_depth is not None:
             deferred.append(i)
         else:
-            chosen[i] = _region_mask(sel, pts, mesh.bounds)
+            chosen[i] = _region_mask(sel, pts, mesh.bounds, mesh.face_normals)
     if deferred:
         # Depth inside the convex hull of the faces no other explicit part took: a mug's
         # handle would otherwise pull the hull away from the body's outer wall.
@@ -169,7 +206,8 @@ def _select(spec: ObjectSpec, spec_path: Path, mesh: trimesh.Trimesh) -> np.ndar
         for i in deferred:
             sel = spec.parts[i].select
             assert sel.hull_depth is not None
-            m = _region_mask(sel, pts, mesh.bounds) & (hull_depth >= sel.hull_depth.min)
+            m = _region_mask(sel, pts, mesh.bounds, mesh.face_normals) & \
+                (hull_depth >= sel.hull_depth.min)
             if sel.hull_depth.max is not None:
                 m &= hull_depth <= sel.hull_depth.max
             chosen[i] = m
@@ -255,11 +293,14 @@ def part_center_of_mass(part_mesh: trimesh.Trimesh) -> tuple[np.ndarray, str]:
     return (part_mesh.triangles_center * areas[:, None]).sum(0) / areas.sum(), "surface"
 
 
-def _digest(spec_path: Path, mesh_path: Path, scale: float) -> str:
+def _digest(spec_path: Path, mesh_path: Path, scale: float,
+            T_obj_mesh: np.ndarray | None = None) -> str:
     h = hashlib.sha256()
     h.update(spec_path.read_bytes())
     h.update(mesh_path.read_bytes())
     h.update(repr(float(scale)).encode())
+    if T_obj_mesh is not None:
+        h.update(np.asarray(T_obj_mesh, float).tobytes())
     return h.hexdigest()[:16]
 
 
@@ -273,9 +314,15 @@ def load_object(
     `scale_override=0.001`), split it into parts and compute every T_obj_part."""
     spec_path = Path(spec_path)
     spec = read_spec(spec_path)
-    mesh_path = Path(mesh_override) if mesh_override else resolve_mesh(spec, spec_path, models_dirs)
+    T_obj_mesh = None
+    if mesh_override:
+        mesh_path = Path(mesh_override)
+    else:
+        mesh_path, T_obj_mesh = resolve_mesh_ref(spec, spec_path, models_dirs)
     scale = spec.scale if scale_override is None else scale_override
     mesh = load_mesh(mesh_path, scale)
+    if T_obj_mesh is not None:  # e.g. a pybullet YCB mesh moved into the YCB-Video frame
+        mesh.apply_transform(T_obj_mesh)
     face_part = _select(spec, spec_path, mesh)
     parts = []
     for i, ps in enumerate(spec.parts):
@@ -286,8 +333,7 @@ def load_object(
         R = R_from_euler_deg(ps.rotation_deg) if ps.rotation_deg is not None else np.eye(3)
         parts.append(Part(ps, i, face_ids, pm, make_T(R, com), method))
     return ObjectModel(spec, spec_path, mesh_path, mesh, parts,
-                       _digest(spec_path, mesh_path, scale),
-                       face_part)
+                       _digest(spec_path, mesh_path, scale, T_obj_mesh), face_part)
 
 
 def simple_model(name: str, obj_id: int, mesh: Path, affordance: str = "support",

@@ -32,9 +32,11 @@ class Box(_Strict):
 
 
 class HalfSpace(_Strict):
-    """Points with coordinate `axis` below and/or above a value."""
+    """Points whose coordinate along `axis` (x, y, z) or along any `direction` (a vector,
+    normalised) lies below and/or above a value."""
 
-    axis: Literal["x", "y", "z"]
+    axis: Literal["x", "y", "z"] | None = None
+    direction: Vec3 | None = None
     below: float | None = None
     above: float | None = None
 
@@ -42,6 +44,43 @@ class HalfSpace(_Strict):
     def _one_bound(self) -> HalfSpace:
         if self.below is None and self.above is None:
             raise ValueError("halfspace needs `below` or `above`")
+        if (self.axis is None) == (self.direction is None):
+            raise ValueError("halfspace needs exactly one of `axis` and `direction`")
+        if self.direction is not None and not any(self.direction):
+            raise ValueError("halfspace direction must not be zero")
+        return self
+
+
+class OrientedBox(_Strict):
+    """A box in any orientation: its `center`, `half` extents along its own axes, which are
+    the object's axes rotated by `rotation_deg` (extrinsic x-y-z Euler angles)."""
+
+    center: Vec3
+    half: Vec3
+    rotation_deg: Vec3 = (0.0, 0.0, 0.0)
+
+    @model_validator(mode="after")
+    def _positive(self) -> OrientedBox:
+        if min(self.half) <= 0:
+            raise ValueError("obox half extents must be positive")
+        return self
+
+
+class Cylinder(_Strict):
+    """Points by their distance from an axis (the line through `point` along `axis`) and
+    their height along it: `radius: [min, max]`, `height: [min, max]`, `null` = open."""
+
+    axis: Vec3
+    point: Vec3 = (0.0, 0.0, 0.0)
+    radius: tuple[float | None, float | None] = (None, None)
+    height: tuple[float | None, float | None] = (None, None)
+
+    @model_validator(mode="after")
+    def _axis(self) -> Cylinder:
+        if not any(self.axis):
+            raise ValueError("cylinder axis must not be zero")
+        if self.radius == (None, None) and self.height == (None, None):
+            raise ValueError("cylinder needs a radius or a height bound")
         return self
 
 
@@ -60,14 +99,25 @@ class HullDepth(_Strict):
 class Selector(_Strict):
     """Which faces of the object mesh belong to a part (by face centroid).
 
-    Exactly one of: a region (`box` and/or `halfspace`, optionally filtered by `hull_depth`),
-    `mesh` (a separate part mesh: faces within `mesh_tolerance` metres of its surface), or
-    `rest` (every face no other part selects).
+    Exactly one of: a region (`box`, `halfspace`, `obox`, `cylinder`, all that are given
+    must hold, optionally filtered by `hull_depth`), `mesh` (a separate part mesh: faces
+    within `mesh_tolerance` metres of its surface), or `rest` (every face no other part
+    selects). Coordinates: `normalized` (0..1 along each axis of the mesh's bounds),
+    `object` (metres in the object frame) or `centered` (metres from the centre of the
+    mesh's bounds: the same numbers fit the YCB-Video model frame and the BOP ycbv frame,
+    which differ by that translation). Directions, oriented boxes and cylinders are metric:
+    they need `object` or `centered`.
     """
 
-    coords: Literal["normalized", "object"] = "normalized"
+    coords: Literal["normalized", "object", "centered"] = "normalized"
     box: Box | None = None
     halfspace: HalfSpace | None = None
+    obox: OrientedBox | None = None
+    cylinder: Cylinder | None = None
+    #: a point the face's normal points towards (n . (point - centroid) > 0): with a point
+    #: on a container's axis at rim height, the faces of its inside (inner walls, inner
+    #: bottom) and not those of its outside
+    facing: Vec3 | None = None
     hull_depth: HullDepth | None = None
     mesh: str | None = None
     mesh_tolerance: float = Field(0.002, gt=0)
@@ -75,10 +125,18 @@ class Selector(_Strict):
 
     @model_validator(mode="after")
     def _one_kind(self) -> Selector:
-        region = self.box is not None or self.halfspace is not None or self.hull_depth is not None
+        region = any(x is not None for x in (self.box, self.halfspace, self.obox,
+                                              self.cylinder, self.facing, self.hull_depth))
         kinds = int(region) + int(self.mesh is not None) + int(self.rest)
         if kinds != 1:
-            raise ValueError("give exactly one of: box/halfspace/hull_depth, mesh, rest")
+            raise ValueError("give exactly one of: box/halfspace/obox/cylinder/facing/"
+                             "hull_depth, mesh, rest")
+        metric = self.obox is not None or self.cylinder is not None or \
+            self.facing is not None or \
+            (self.halfspace is not None and self.halfspace.direction is not None)
+        if metric and self.coords == "normalized":
+            raise ValueError("direction, obox, cylinder and facing are metric: use coords: "
+                             "object or centered")
         return self
 
 
@@ -137,10 +195,35 @@ class PartSpec(_Strict):
         return affordance_ids()[self.affordance]
 
 
+class MeshRef(_Strict):
+    """A candidate mesh: its path and, for a mesh in another frame than the object's (a
+    pybullet YCB mesh for a YCB-Video spec), `T_obj_mesh`: 16 numbers, row-major, mapping
+    mesh coordinates (metres, after `scale`) into the object frame."""
+
+    path: str = Field(min_length=1)
+    T_obj_mesh: tuple[float, ...] | None = None
+
+    @field_validator("T_obj_mesh")
+    @classmethod
+    def _rigid(cls, v: tuple[float, ...] | None) -> tuple[float, ...] | None:
+        if v is None:
+            return v
+        if len(v) != 16:
+            raise ValueError("T_obj_mesh needs 16 numbers (a row-major 4x4)")
+        import numpy as np
+
+        from datagen.geometry.se3 import check_pose
+
+        problem = check_pose(np.asarray(v).reshape(4, 4), 1e-3)
+        if problem is not None:
+            raise ValueError(f"T_obj_mesh: {problem}")
+        return v
+
+
 class ObjectSpec(_Strict):
     name: Name
     id: int = Field(ge=1, description="object (category) id, unique across specs")
-    mesh: list[str] = Field(min_length=1, description="candidate mesh paths, first found wins")
+    mesh: list[MeshRef] = Field(min_length=1, description="candidate meshes, first found wins")
     scale: float = Field(1.0, gt=0, description="mesh units -> metres")
     symmetry: Symmetry = Symmetry()
     physics: Physics = Physics()
@@ -150,7 +233,10 @@ class ObjectSpec(_Strict):
     @field_validator("mesh", mode="before")
     @classmethod
     def _mesh_list(cls, v: object) -> object:
-        return [v] if isinstance(v, str) else v
+        items = [v] if isinstance(v, (str, dict)) else v
+        if isinstance(items, list):
+            return [{"path": x} if isinstance(x, str) else x for x in items]
+        return items
 
     @model_validator(mode="after")
     def _unique_parts(self) -> ObjectSpec:
