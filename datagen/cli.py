@@ -178,6 +178,19 @@ def specs_preview(
     err.print(f"wrote {out}")
 
 
+@command(specs_app, "export")
+def specs_export(
+    specs: Annotated[list[Path], typer.Argument(help="Part spec YAML files.")],
+    out: Annotated[Path, typer.Option("--out", help="Folder to write <object>/ folders in.")],
+    models: Models = None,
+) -> None:
+    """Write each spec's parts as PLY files (object frame, metres) with a parts.json."""
+    from datagen.jobs.specs import export_specs
+
+    for p in export_specs(specs, models or [], out):
+        typer.echo(str(p))
+
+
 # -- dataset commands ---------------------------------------------------------------------------
 @command()
 def demo(

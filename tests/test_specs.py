@@ -167,3 +167,32 @@ def test_part_mesh_selector(tmp_path):
     m = load_object(p)
     ref = load_object(Path(__file__).parent.parent / "part_specs/mallet.yaml")
     np.testing.assert_array_equal(m.parts[0].face_ids, ref.parts[1].face_ids)
+
+
+def test_specs_export_writes_each_part_as_ply_in_the_object_frame(tmp_path, repo):
+    import json
+
+    import trimesh
+    from typer.testing import CliRunner
+
+    from datagen.cli import app
+
+    res = CliRunner().invoke(app, ["specs", "export", str(repo / "part_specs/mallet.yaml"),
+                                   str(repo / "part_specs/screwdriver.yaml"),
+                                   "--out", str(tmp_path / "exp")])
+    assert res.exit_code == 0, res.output
+    for name in ("mallet", "screwdriver"):
+        info = json.loads((tmp_path / "exp" / name / "parts.json").read_text())
+        model = load_object(repo / "part_specs" / f"{name}.yaml")
+        assert info["object"] == name and len(info["parts"]) == len(model.parts)
+        faces = 0
+        for entry, part in zip(info["parts"], model.parts, strict=True):
+            ply = trimesh.load(tmp_path / "exp" / name / entry["file"], process=False)
+            faces += len(ply.faces)
+            assert entry["affordance"] == part.spec.affordance
+            assert np.allclose(entry["T_obj_part"], part.T_obj_part)
+            assert np.allclose(ply.bounds, part.mesh.bounds, atol=1e-6)  # object frame, m
+        assert faces == len(model.mesh.faces)
+    again = CliRunner().invoke(app, ["specs", "export", str(repo / "part_specs/mallet.yaml"),
+                                     "--out", str(tmp_path / "exp")])
+    assert again.exit_code == 2 and "not empty" in again.output

@@ -123,3 +123,37 @@ def render_preview(model: ObjectModel, size: int = 400, renderer: Renderer | Non
 def write_preview(model: ObjectModel, out: Path, size: int = 400) -> Path:
     write_png(Path(out), render_preview(model, size)[..., ::-1])
     return Path(out)
+
+
+def export_specs(specs: Sequence[Path], models: Sequence[Path], out: Path) -> list[Path]:
+    """Per spec, `out/<object>/parts.json` and one PLY per part (the part's faces in the
+    object frame, metres), for MeshLab, Blender or tests. Each object folder is written
+    whole or not at all. Returns the parts.json files."""
+    import json
+
+    from datagen.paths import atomic_write_bytes, atomic_write_text, check_output_folder, slug
+    from datagen.paths import staged_folder as staged
+
+    check_output_folder(Path(out), inputs=tuple(Path(p) for p in (*specs, *models)))
+    loaded = [load_object(Path(p), models) for p in specs]  # every spec loads first
+    written = []
+    for m in loaded:
+        with staged(Path(out) / slug(m.name)) as tmp:
+            parts = []
+            for part in m.parts:
+                name = f"part_{part.id:02d}_{slug(part.name)}.ply"
+                data = part.mesh.export(file_type="ply")
+                atomic_write_bytes(tmp / name, data if isinstance(data, bytes) else
+                                   str(data).encode())
+                parts.append({"id": part.id, "name": part.name,
+                              "affordance": part.spec.affordance,
+                              "affordance_id": part.affordance_id, "file": name,
+                              "faces": len(part.face_ids), "com_method": part.com_method,
+                              "T_obj_part": [[float(v) for v in row] for row in part.T_obj_part]})
+            info = {"object": m.name, "id": m.id, "spec": m.spec_path.name,
+                    "mesh": str(m.mesh_path), "digest": m.digest,
+                    "units": "metres; 4x4 transforms; PLY vertices in the object frame",
+                    "parts": parts}
+            atomic_write_text(tmp / "parts.json", json.dumps(info, indent=1))
+        written.append(Path(out) / slug(m.name) / "parts.json")
+    return written
