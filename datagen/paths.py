@@ -87,6 +87,18 @@ def files_digest(paths: list[Path], content: bool = False) -> str:
     return h.hexdigest()[:16]
 
 
+def link_file(link: Path, target: Path) -> None:
+    """`link` made a symbolic link to `target` (relative, so the two folders can move
+    together), atomically; an existing link is replaced."""
+    link = Path(link)
+    link.parent.mkdir(parents=True, exist_ok=True)
+    rel = os.path.relpath(Path(target).resolve(), link.parent.resolve())
+    tmp = link.with_name(f"{TMP_PREFIX}{link.name}.{os.getpid()}")
+    tmp.unlink(missing_ok=True)
+    os.symlink(rel, tmp)
+    os.replace(tmp, link)
+
+
 def remove_stale_temps(root: Path) -> int:
     """Delete the temporary files a killed run left under `root`; returns how many."""
     n = 0

@@ -323,7 +323,48 @@ def test_split_reads_only_the_image_set(ycbv, tmp_path):
     assert man["summary"]["frames"] == len(val) < 6
     res = runner.invoke(app, ["parts-from-poses", str(root), "--split", "nope", "--out",
                               str(tmp_path / "x")])
-    assert res.exit_code == 2 and "no image set 'nope' (have: train, val)" in res.output
+    assert res.exit_code == 2 and "no image set 'nope' (have: train, val, syn)" in res.output
+
+
+def test_a_loader_rooted_at_the_output_opens_every_image(ycbv, ycbv_out, bop, bop_out):
+    """torchvision's CocoDetection opens Image.open(os.path.join(root, file_name)): with
+    root = the output folder, every image of every view opens (linked to the dataset)."""
+    from PIL import Image
+
+    for (src, _), out in ((ycbv, ycbv_out), (bop, bop_out)):
+        for view in ("objects", "parts", "affordances"):
+            for im in load(out, view)["images"]:
+                path = os.path.join(out, im["file_name"])
+                with Image.open(path) as img:
+                    assert img.size == (im["width"], im["height"])
+                assert Path(path).is_symlink() and Path(path).resolve() == \
+                    (src / im["file_name"]).resolve()
+        man = json.loads((out / "dataset.json").read_text())
+        assert Path(man["source_dataset_abs"]) == src.resolve()
+
+
+def test_synthetic_frames_and_keyframes_are_read(ycbv, tmp_path):
+    """data_syn/NNNNNN-* frames (--split syn, or data_syn/ lines in an image set) and
+    image_sets/keyframe.txt."""
+    root = tmp_path / "ds"
+    shutil.copytree(ycbv[0], root)
+    (root / "data_syn").mkdir()
+    for k, f in enumerate(("0000/000001", "0001/000002")):
+        for p in (root / "data").glob(f"{f}-*"):
+            shutil.copy(p, root / "data_syn" / p.name.replace(f.split("/")[1], f"{k:06d}"))
+    (root / "image_sets/keyframe.txt").write_text("0001/000003\ndata_syn/000001\n")
+    man = pfp(root, tmp_path / "syn", split="syn")
+    images = load(tmp_path / "syn", "objects")["images"]
+    assert [im["file_name"] for im in images] == ["data_syn/000000-color.png",
+                                                  "data_syn/000001-color.png"]
+    assert [im["scene_id"] for im in images] == [-1, -1]
+    assert (tmp_path / "syn/data_syn/000001-part_label.png").exists()
+    assert man["summary"]["frames_labelled"] == 2
+    pfp(root, tmp_path / "key", split="keyframe")
+    images = load(tmp_path / "key", "objects")["images"]
+    assert [im["file_name"] for im in images] == ["data/0001/000003-color.png",
+                                                  "data_syn/000001-color.png"]
+    assert validate(tmp_path / "key").summary() == []
 
 
 def test_select_frames():
@@ -339,9 +380,6 @@ def test_select_frames():
 def test_validate_catches_a_tampered_part_label(ycbv_out, tmp_path):
     out = tmp_path / "copy"
     shutil.copytree(ycbv_out, out, ignore=shutil.ignore_patterns(".done"))
-    man = json.loads((out / "dataset.json").read_text())
-    man["image_root"] = os.path.relpath(ycbv_out / man["image_root"], out)
-    (out / "dataset.json").write_text(json.dumps(man))
     f = out / "data/0000/000002-part_label.png"
     img = cv2.imread(str(f), cv2.IMREAD_UNCHANGED)
     img[img == img.max()] = 0

@@ -79,14 +79,14 @@ def finish(out: Path, records: Iterable[dict], catalog: Sequence[coco.CatalogEnt
            specs: dict, command: str, seed: int | None, config: dict, split: str,
            formats: Sequence[str] = ("coco", "bop"),
            extra: dict | Callable[[], dict] | None = None,
-           scene_files: Sequence[str] = bop.SCENE_FILES, image_root: Path | None = None,
+           scene_files: Sequence[str] = bop.SCENE_FILES, source: Path | None = None,
            observers: Sequence[Callable[[dict], None]] = ()) -> dict:
     """Write what each of `formats` writes at the merge (coco/*.json, the BOP scene files) and
     dataset.json in one pass over `records` (item order; memory does not grow with their
     number); return the manifest.
 
     Records with a "skipped" reason are left out of every file and listed in the manifest.
-    `image_root`: where COCO `file_name`s point (default: `out` itself). `observers` see
+    `source`: the dataset whose images the output links to (parts-from-poses). `observers` see
     every record (e.g. to build command-specific summaries); `extra` (manifest keys) may be a
     function, called after the pass.
     """
@@ -124,8 +124,8 @@ def finish(out: Path, records: Iterable[dict], catalog: Sequence[coco.CatalogEnt
         "formats": [f.name for f in fmts],
         **((extra() if callable(extra) else extra) or {}),
     }
-    if image_root is not None:
-        manifest["image_root"] = os.path.relpath(Path(image_root).resolve(), out.resolve())
-        manifest["image_root_abs"] = str(Path(image_root).resolve())
+    if source is not None:
+        manifest["source_dataset"] = os.path.relpath(Path(source).resolve(), out.resolve())
+        manifest["source_dataset_abs"] = str(Path(source).resolve())
     atomic_write_text(out / "dataset.json", json.dumps(manifest, indent=2, sort_keys=True))
     return manifest

@@ -152,8 +152,29 @@ def _instances(n: int, where: str | Path) -> None:
 # -- YCB-Video -------------------------------------------------------------------------------
 
 YCBV_MODEL_FILES = ("textured_simple.obj", "textured.obj")
-#: a video frame key of YCB-Video's data/ (image_sets lines): NNNN/NNNNNN
-YCBV_KEY = re.compile(r"(\d{4})/(\d{6})")
+#: a frame key: NNNN/NNNNNN (a video frame of data/, as image_sets lines write it; also
+#: written data/NNNN/NNNNNN) or data_syn/NNNNNN (a synthetic frame, as DenseFusion's lists)
+YCBV_KEY = re.compile(r"(?:data/)?(\d{4})/(\d{6})")
+YCBV_SYN_KEY = re.compile(r"data_syn/(\d{6})")
+#: --split value for every frame of data_syn/ (80,000 synthetic frames in YCB-Video)
+SYN_SPLIT = "syn"
+SYN_SCENE = -1  # scene_id of a data_syn frame (it belongs to no video)
+
+
+def ycbv_stem(ref: FrameRef) -> str:
+    """A frame's files, relative to the dataset root, without the -color.png etc. suffix:
+    data/0048/000001 or data_syn/000001."""
+    return ref.key if ref.scene_id == SYN_SCENE else f"data/{ref.key}"
+
+
+def _ycbv_ref(key: str) -> FrameRef | None:
+    m = YCBV_KEY.fullmatch(key)
+    if m is not None:
+        return FrameRef(f"{m[1]}/{m[2]}", int(m[1]), int(m[2]))
+    m = YCBV_SYN_KEY.fullmatch(key)
+    if m is not None:
+        return FrameRef(f"data_syn/{m[1]}", SYN_SCENE, int(m[1]))
+    return None
 
 
 def _ycbv_classes_file(root: Path) -> Path | None:
@@ -164,16 +185,20 @@ def _ycbv_classes_file(root: Path) -> Path | None:
 
 
 def is_ycbv(root: Path) -> bool:
-    return (root / "data").is_dir() and _ycbv_classes_file(root) is not None
+    return ((root / "data").is_dir() or (root / "data_syn").is_dir()) and \
+        _ycbv_classes_file(root) is not None
 
 
 @dataclass
 class YcbvReader:
-    """YCB-Video: data/NNNN/NNNNNN-{color,depth,label}.png + -meta.mat, classes.txt,
-    models/<class>/textured_simple.obj, image_sets/<split>.txt ("NNNN/NNNNNN" per line)."""
+    """YCB-Video: data/NNNN/NNNNNN-{color,depth,label}.png + -meta.mat, data_syn/NNNNNN-*
+    (synthetic frames), classes.txt, models/<class>/textured_simple.obj,
+    image_sets/<split>.txt (a frame key per line)."""
 
     root: Path
-    split: str = ""  # an image_sets/<split>.txt; "" = every frame under data/
+    #: an image_sets/<split>.txt (train, val, trainval, keyframe, ...); "syn" = every frame
+    #: under data_syn/; "" = every frame under data/
+    split: str = ""
     layout: str = "ycbv"
     classes: list[str] = field(init=False)
 
@@ -192,13 +217,18 @@ class YcbvReader:
             raise InputError("classes.txt names a class twice", cf)
 
     def frames(self) -> list[FrameRef]:
-        if self.split:
+        if self.split == SYN_SPLIT and not (self.root / "image_sets" / f"{SYN_SPLIT}.txt"
+                                            ).is_file():
+            p = self.root / "data_syn"
+            lines = [(0, f"data_syn/{m.name.removesuffix('-meta.mat')}")
+                     for m in sorted(p.glob("*-meta.mat"))]
+        elif self.split:
             p = self.root / "image_sets" / f"{self.split}.txt"
             if not p.is_file():
                 have = sorted(q.stem for q in (self.root / "image_sets").glob("*.txt")
                               if q.stem != "classes")
-                raise InputError(f"no image set {self.split!r} (have: {', '.join(have) or 'none'})",
-                                 p)
+                raise InputError(f"no image set {self.split!r} (have: "
+                                 f"{', '.join([*have, SYN_SPLIT]) or 'none'})", p)
             lines = [(k + 1, ln.strip()) for k, ln in
                      enumerate(read_text(p, "image set").splitlines()) if ln.strip()]
         else:
@@ -207,15 +237,16 @@ class YcbvReader:
                      for m in sorted(p.glob("*/*-meta.mat"))]
         refs = []
         for line, k in lines:
-            # a frame key names files (data/<key>-*) in the dataset and in --out: only
-            # NNNN/NNNNNN, nothing that could climb out of either folder
-            m = YCBV_KEY.fullmatch(k)
-            if m is None:
+            # a frame key names files in the dataset and in --out: only NNNN/NNNNNN or
+            # data_syn/NNNNNN, nothing that could climb out of either folder
+            ref = _ycbv_ref(k)
+            if ref is None:
                 raise InputError(f"line {line}: {k[:80]!r} is not a frame key NNNN/NNNNNN "
-                                 "(video/frame)", p)
-            refs.append(FrameRef(k, int(m[1]), int(m[2])))
+                                 "(video/frame) or data_syn/NNNNNN", p)
+            refs.append(ref)
         if not refs:
-            raise InputError("no frames found (data/*/*-meta.mat)", self.root / "data")
+            where = "data_syn/*-meta.mat" if self.split == SYN_SPLIT else "data/*/*-meta.mat"
+            raise InputError(f"no frames found ({where})", p)
         return refs
 
     def object_keys(self) -> list[str]:
@@ -232,7 +263,7 @@ class YcbvReader:
     def read(self, ref: FrameRef) -> FrameData:
         from scipy.io import loadmat
 
-        base = self.root / "data" / ref.key
+        base = self.root / ycbv_stem(ref)
         meta_path = Path(f"{base}-meta.mat")
         if not meta_path.is_file():
             raise InputError("meta file missing", meta_path)
@@ -468,8 +499,8 @@ def open_reader(root: Path, layout: str = "auto", split: str = "") -> Reader:
                              "classes.txt) nor a BOP dataset (expected "
                              "<split>/<scene>/scene_gt.json and models/)", root)
     if layout == "ycbv":
-        if not (root / "data").is_dir():
-            raise InputError("not a YCB-Video dataset: no data/ folder", root)
+        if not (root / "data").is_dir() and not (root / "data_syn").is_dir():
+            raise InputError("not a YCB-Video dataset: no data/ or data_syn/ folder", root)
         return YcbvReader(root, split)
     if layout == "bop":
         if not is_bop(root):

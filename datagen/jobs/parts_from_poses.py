@@ -26,13 +26,13 @@ from datagen.io.dataset import finish
 from datagen.io.formats import Format
 from datagen.io.images import BackgroundWriter
 from datagen.io.label_images import label_images
-from datagen.io.readers import FrameRef, Reader, open_reader
+from datagen.io.readers import FrameRef, Reader, open_reader, ycbv_stem
 from datagen.io.ycbv import part_poses, write_compat
 from datagen.jobs.frame import Frame, write_frame
 from datagen.labels.amodal import AmodalCompleter
 from datagen.labels.instances import instance_labels
 from datagen.labels.records import FrameRecord, MaskFormat, SkippedRecord
-from datagen.paths import atomic_write_text, files_digest
+from datagen.paths import atomic_write_text, files_digest, link_file
 from datagen.poses.specmap import ModelCache, SpecIndex
 from datagen.poses.visibility import depth_test
 from datagen.render.pybullet_backend import Renderer
@@ -92,7 +92,7 @@ def select_frames(refs: list[FrameRef], text: str) -> list[FrameRef]:
 def output_files(layout: str, split: str, ref: FrameRef) -> dict[str, str]:
     """Per-frame output paths (relative to --out), mirroring the dataset tree."""
     if layout == "ycbv":
-        b = f"data/{ref.key}"
+        b = ycbv_stem(ref)
         return {"part_label": f"{b}-part_label.png",
                 "affordance_label": f"{b}-affordance_label.png",
                 "parts": f"{b}-parts.json",
@@ -204,6 +204,9 @@ def work(ctx: Context, index: int, streams: Streams) -> FrameRecord | SkippedRec
             _, aff_img = label_images(labels, (fr.height, fr.width))
             write_compat(ctx.out, files, fr, labels, ctx.obj_part_ids, aff_img)
     depth_scale = float(fr.meta.get("depth_scale", 1.0))
+    # the colour image, linked at the same relative path in --out: every file_name of the
+    # COCO views resolves from --out (a loader needs one root)
+    link_file(ctx.out / fr.rgb, Path(cfg.dataset) / fr.rgb)
     frame = Frame(index, ref.scene_id, ref.im_id, cam, labels, rec_files, ctx.reader.split,
                   depth_scale=depth_scale)
     rec = write_frame(ctx.out, frame, ctx.formats, ctx.mask_format, ctx.writer)
@@ -243,7 +246,10 @@ class Summary:
     def as_dict(self) -> dict:
         return {"frames": self.frames, "frames_labelled": self.labelled,
                 "frames_skipped": self.frames - self.labelled,
-                "depth_test": {"frames_tested": self.tested, **self.depth},
+                # frames untested: no depth image (or --no-depth-test); pixels without a
+                # depth measurement keep their labels and are counted in px_missing_depth
+                "depth_test": {"frames_tested": self.tested,
+                               "frames_untested": self.labelled - self.tested, **self.depth},
                 "dataset_mask_iou": {"mean": self.iou_sum / self.iou_n if self.iou_n else None,
                                      "min": self.iou_min if self.iou_n else None},
                 "models": dict(sorted(self.models.items()))}
@@ -309,7 +315,7 @@ def run_parts_from_poses(cfg: PfpConfig, out: Path, workers: int = 1, resume: bo
                                          "summary": summary.as_dict()},
                           observers=[summary.add],
                           scene_files=("scene_gt_parts",) if reader.layout == "bop" else (),
-                          image_root=Path(cfg.dataset))
+                          source=Path(cfg.dataset))
     manifest["run"] = stats  # timings vary: returned, not written (reruns stay byte-identical)
     return manifest
 

@@ -240,18 +240,6 @@ def _manifest(root: Path, rep: Report) -> dict:
     return m
 
 
-def image_root_of(root: Path, manifest: dict, rep: Report) -> Path:
-    """Where COCO file_names point: dataset.json's image_root (relative, then absolute)."""
-    if "image_root" not in manifest:
-        return root
-    for cand in (root / str(manifest["image_root"]), Path(manifest.get("image_root_abs", ""))):
-        if cand.is_dir():
-            return cand
-    rep.check(False, "files", f"dataset.json: image root {manifest['image_root']} (or "
-              f"{manifest.get('image_root_abs')}) not found")
-    return root
-
-
 def validate(root: Path) -> Report:
     """Check a dataset folder (COCO views under coco/, BOP scenes under <split>/<scene>/)."""
     root = Path(root)
@@ -264,8 +252,8 @@ def validate(root: Path) -> Report:
         raise InputError("no coco/*.json and no BOP scenes (<split>/<scene>/scene_gt.json) "
                          "found: not a datagen output folder", root)
     rep = Report()
-    manifest = _manifest(root, rep)
-    images_at = image_root_of(root, manifest, rep)
+    _manifest(root, rep)
+    images_at = root  # every file_name resolves from the output folder (links included)
     loaded, cats = {}, {}
     images: list[dict] = []
     for v, p in views.items():

@@ -84,6 +84,22 @@ def _ids(items: list[dict], what: str, path: Path) -> list[int]:
     return ids
 
 
+def default_images_root(coco: Path) -> Path:
+    """Where a COCO file's `file_name`s are relative to, when --images-root is not given:
+    its folder; for a datagen output's `coco/<view>.json`, the output folder (or, for
+    parts-from-poses, whose images are links, the source dataset they link to)."""
+    coco = Path(coco)
+    out = coco.parent.parent
+    if coco.parent.name == "coco" and (out / "dataset.json").is_file():
+        try:
+            man = read_json(out / "dataset.json")
+        except InputError:
+            return out
+        src = man.get("source_dataset_abs") if isinstance(man, dict) else None
+        return Path(src) if isinstance(src, str) and Path(src).is_dir() else out
+    return coco.parent
+
+
 def load_coco(path: Path, images_root: Path | None = None,
               decode: set[int] | None = None) -> CocoSource:
     """Check the whole file; decode masks of the images in `decode` (None: all)."""
@@ -94,7 +110,7 @@ def load_coco(path: Path, images_root: Path | None = None,
                          path)
     images_in, anns_in = _entries(data, "images", path), _entries(data, "annotations", path)
     cats_in = _entries(data, "categories", path)
-    root = Path(images_root) if images_root else path.parent
+    root = Path(images_root) if images_root else default_images_root(path)
     src_ids = _ids(cats_in, "category", path)
     remap = {sid: k + 1 for k, sid in enumerate(sorted(src_ids))}
     by_id = dict(zip(src_ids, cats_in, strict=True))
