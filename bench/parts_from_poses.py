@@ -1,14 +1,18 @@
-"""Benchmark `parts-from-poses`: frames/s for 1 and 2 workers against the bare render rate,
-and resident memory over a long run.
+"""Benchmark `parts-from-poses`: frames/s of the ray-casting labeler (the default) against
+the pybullet labeler (`--labeler render`, how labels were made before), for 1 and 2 workers;
+resident memory over a long run and with all 21 YCB-Video models.
 
 A YCB-Video-layout dataset of 640x480 frames with 5 YCB-size objects (the real YCB meshes,
-~16k faces each, from ../shared/data/ycb_meshes when present; else the shipped tools) is
-generated once: `--distinct` rendered frames, hard-linked into as many videos as needed.
+~16k faces each, from ../shared/data/ycb_meshes when present; else the shipped tools) and an
+unmodelled occluder is generated once: `--distinct` rendered frames, hard-linked into as many
+videos as needed.
 
     .venv/bin/python bench/parts_from_poses.py [--frames 300] [--rss-frames 2000]
 
 Prints: the bare getCameraImage rate of the same frames (same renderer, same meshes), the
-end-to-end rate for 1 and 2 workers and their ratios, and RSS samples of the 1-worker run.
+end-to-end rate of each labeler for 1 and 2 workers and their ratios, RSS samples of the
+1-worker run, and the peak RSS of a run with all 21 YCB-Video models (../shared/data/
+ycbv_models) in one process.
 """
 
 from __future__ import annotations
@@ -86,6 +90,37 @@ def timed_run(cfg: PfpConfig, out: Path, workers: int) -> tuple[dict, RssSampler
     return man["run"], rss
 
 
+def all_models_rss(tmp: Path) -> None:
+    """Peak RSS of `datagen parts-from-poses` (its own process) on frames that show all 21
+    YCB-Video models."""
+    import subprocess
+    import sys
+
+    models = REPO.parent / "shared" / "data" / "ycbv_models"
+    if not models.is_dir():
+        print("all 21 YCB-Video models: skipped (../shared/data/ycbv_models absent)")
+        return
+    names = sorted(p.name for p in models.iterdir() if p.is_dir())
+    make_sample(tmp / "all21", "ycbv", names, scenes=1, frames_per_scene=6, seed=0,
+                models_dirs=[models], distance=(1.2, 1.6))
+    proc = subprocess.Popen([sys.executable, "-m", "datagen", "parts-from-poses",
+                             str(tmp / "all21"), "--out", str(tmp / "all21-out")],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    # the child's own peak: VmHWM of its address space after exec (getrusage would count
+    # this process's pages shared at fork)
+    peak = 0
+    while proc.poll() is None:
+        try:
+            for line in Path(f"/proc/{proc.pid}/status").read_text().splitlines():
+                if line.startswith("VmHWM:"):
+                    peak = max(peak, int(line.split()[1]))
+        except OSError:
+            pass
+        time.sleep(0.05)
+    print(f"all {len(names)} YCB-Video models in one run (6 frames, exit {proc.returncode}): "
+          f"peak RSS {peak / 1024:.0f} MB")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--frames", type=int, default=300, help="frames per throughput run")
@@ -105,16 +140,20 @@ def main() -> None:
         print(f"objects: {', '.join(names)}; 640x480; renderer {args.renderer}; "
               f"{os.cpu_count()} CPUs")
         bare = bare_rate(cfg, args.frames)
-        print(f"bare getCameraImage           : {bare:6.1f} frames/s")
-        s1, _ = timed_run(cfg, tmp / "o1", 1)
-        s2, _ = timed_run(cfg, tmp / "o2", 2)
-        r1, r2 = s1["steady_items_per_s"], s2["steady_items_per_s"]
+        print(f"bare getCameraImage              : {bare:6.1f} frames/s")
+        rates = {}
+        for labeler in ("render", "rays"):
+            c = cfg.model_copy(update={"labeler": labeler})
+            s1, _ = timed_run(c, tmp / "o1", 1)
+            s2, _ = timed_run(c, tmp / "o2", 2)
+            r1, r2 = s1["steady_items_per_s"], s2["steady_items_per_s"]
+            rates[labeler] = r1
+            print(f"--labeler {labeler:6} 1 worker    : {r1:6.1f} frames/s  "
+                  f"[incl. start-up: {s1['items_per_s']:.1f}]")
+            print(f"--labeler {labeler:6} 2 workers   : {r2:6.1f} frames/s  ({r2 / r1:.2f}x of "
+                  f"1 worker)  [incl. start-up: {s2['items_per_s']:.1f}]")
         print(f"scene: mean visible fraction of the objects {s1['mean_visib_fract']:.2f}")
-        print(f"parts-from-poses, 1 worker    : {r1:6.1f} frames/s  ({r1 / bare:.2f} of bare)"
-              f"   [incl. start-up: {s1['items_per_s']:.1f}]")
-        print(f"parts-from-poses, 2 workers   : {r2:6.1f} frames/s  ({r2 / r1:.2f}x of 1 worker,"
-              f" {r2 / 2 / bare:.2f} of bare per worker)   [incl. start-up: "
-              f"{s2['items_per_s']:.1f}]")
+        print(f"rays / render, 1 worker: {rates['rays'] / rates['render']:.2f}x")
         if args.rss_frames:
             cfg_rss = PfpConfig(**base, frames=f"0:{args.rss_frames}")  # type: ignore[arg-type]
             st, rss = timed_run(cfg_rss, tmp / "o3", 1)
@@ -122,6 +161,7 @@ def main() -> None:
                   f"({st['steady_items_per_s']:.1f} frames/s): {rss.report()}")
             print(f"estimate for YCB-Video (133,827 frames): {133827 / r2 / 3600:.1f} h with 2 "
                   "workers")
+        all_models_rss(tmp)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
 

@@ -383,7 +383,10 @@ def parts_from_poses(
     mask_format: Annotated[MaskFormat, typer.Option(help="COCO segmentation format.")] = "rle",
     skip_bad: Annotated[bool, typer.Option(help="Skip unusable frames (listed in "
                                            "dataset.json) instead of stopping.")] = False,
-    renderer: Annotated[Renderer, typer.Option(help="pybullet renderer.")] = "auto",
+    labeler: Annotated[Literal["rays", "render"], typer.Option(
+        help="rays: labels by ray casting (no renderer); render: pybullet.")] = "rays",
+    renderer: Annotated[Renderer, typer.Option(help="pybullet renderer (--labeler "
+                                               "render).")] = "auto",
 ) -> None:
     """Affordance masks and object-part 6-DoF poses from a dataset's object poses."""
     from datagen.jobs.parts_from_poses import PfpConfig, run_parts_from_poses
@@ -394,7 +397,7 @@ def parts_from_poses(
                     specs=str((specs or specs_dir()).resolve()),
                     id_map=str(id_map.resolve()) if id_map else "", frames=frames,
                     depth_test_mm=None if no_depth_test else depth_test,
-                    ycbv_compat=ycbv_compat, renderer=renderer)
+                    ycbv_compat=ycbv_compat, labeler=labeler, renderer=renderer)
     manifest = run_parts_from_poses(cfg, target, resume=resume, mask_format=mask_format,
                                     skip_bad=skip_bad, command=recorded_command(ctx),
                                     backend=_backend(backend, workers, ray_address))

@@ -56,6 +56,7 @@ class CropMask:
     box: Box
     shape: tuple[int, int]  # (H, W) of the image
     _area: int | None = field(default=None, repr=False, compare=False)
+    _tight: bool = field(default=False, repr=False, compare=False)  # box known to be tight
 
     def __post_init__(self) -> None:
         x0, y0, x1, y1 = self.box
@@ -64,7 +65,8 @@ class CropMask:
 
     @classmethod
     def empty(cls, shape: tuple[int, int]) -> CropMask:
-        return cls(np.zeros((0, 0), bool), (0, 0, 0, 0), (int(shape[0]), int(shape[1])), 0)
+        return cls(np.zeros((0, 0), bool), (0, 0, 0, 0), (int(shape[0]), int(shape[1])), 0,
+                   True)
 
     @classmethod
     def from_full(cls, mask: np.ndarray) -> CropMask:
@@ -74,7 +76,7 @@ class CropMask:
         if box is None:
             return cls.empty(shape)
         x0, y0, x1, y1 = box
-        return cls(np.ascontiguousarray(mask[y0:y1, x0:x1]), box, shape)
+        return cls(np.ascontiguousarray(mask[y0:y1, x0:x1]), box, shape, None, True)
 
     @classmethod
     def from_window(cls, window: np.ndarray, x0: int, y0: int, shape: tuple[int, int],
@@ -92,16 +94,19 @@ class CropMask:
         return self._area
 
     def tight(self) -> CropMask:
-        """The same pixels over their tight box."""
+        """The same pixels over their tight box (the box is scanned once per mask)."""
+        if self._tight:
+            return self
         box = tight_box(self.crop) if self.crop.size else None
         if box is None:
             return CropMask.empty(self.shape)
         bx0, by0, bx1, by1 = box
         if (bx0, by0, bx1, by1) == (0, 0, self.crop.shape[1], self.crop.shape[0]):
+            self._tight = True
             return self
         x0, y0 = self.box[0], self.box[1]
         return CropMask(self.crop[by0:by1, bx0:bx1], (x0 + bx0, y0 + by0, x0 + bx1, y0 + by1),
-                        self.shape, self._area)
+                        self.shape, self._area, True)
 
     @property
     def bbox(self) -> list[int]:

@@ -29,8 +29,8 @@ from datagen.io.label_images import label_images
 from datagen.io.readers import FrameRef, Reader, open_reader, ycbv_stem
 from datagen.io.ycbv import part_poses, write_compat
 from datagen.jobs.frame import Frame, write_frame
-from datagen.labels.amodal import AmodalCompleter
 from datagen.labels.instances import instance_labels
+from datagen.labels.raycast import RayLabeler
 from datagen.labels.records import FrameRecord, MaskFormat, SkippedRecord
 from datagen.paths import atomic_write_text, files_digest, link_file
 from datagen.poses.specmap import ModelCache, SpecIndex
@@ -53,7 +53,9 @@ class PfpConfig(BaseModel):
     frames: str = ""  # selection (see select_frames); "" = all
     depth_test_mm: float | None = Field(15.0, ge=0, le=10_000)
     ycbv_compat: bool = False
-    renderer: Literal["auto", "egl", "tiny"] = "auto"
+    #: rays: labels by ray casting (no RGB needed; the default); render: pybullet
+    labeler: Literal["rays", "render"] = "rays"
+    renderer: Literal["auto", "egl", "tiny"] = "auto"  # for labeler "render"
 
 
 def select_frames(refs: list[FrameRef], text: str) -> list[FrameRef]:
@@ -111,10 +113,10 @@ class Context:
     reader: Reader
     frames: list[FrameRef]
     models: ModelCache
-    renderer: Renderer
+    renderer: Renderer | None  # only for labeler "render"
     mask_format: MaskFormat
     formats: list[Format]
-    completer: AmodalCompleter = field(default_factory=AmodalCompleter)
+    labeler: RayLabeler = field(default_factory=RayLabeler)
     writer: BackgroundWriter = field(default_factory=BackgroundWriter)
     obj_part_ids: dict[tuple[int, int], int] = field(default_factory=dict)
     skip_bad: bool = False
@@ -129,7 +131,8 @@ class Context:
 
     def close(self) -> None:
         self.writer.close()
-        self.renderer.close()
+        if self.renderer is not None:
+            self.renderer.close()
 
 
 def prepare(cfg: PfpConfig) -> tuple[Reader, list[FrameRef], SpecIndex]:
@@ -156,9 +159,10 @@ def setup(config: dict, out: Path) -> Context:
     reader, frames, index = prepare(cfg)
     # labels only: flat colours render faster than textures; no per-frame format files
     # (the dataset has its own masks and scene files)
-    ctx = Context(cfg, Path(out), reader, frames, ModelCache(index, reader),
-                  Renderer(backend=cfg.renderer, textures=False), config["mask_format"],
-                  [], skip_bad=bool(config.get("_skip_bad")))
+    renderer = Renderer(backend=cfg.renderer, textures=False) if cfg.labeler == "render" \
+        else None
+    ctx = Context(cfg, Path(out), reader, frames, ModelCache(index, reader), renderer,
+                  config["mask_format"], [], skip_bad=bool(config.get("_skip_bad")))
     ctx.obj_part_ids = {(c["object_id"], c["part_id"]): c["id"]
                         for c in part_categories(dataset_catalog(reader, index))}
     return ctx
@@ -180,9 +184,12 @@ def work(ctx: Context, index: int, streams: Streams) -> FrameRecord | SkippedRec
         raise InputError(f"{e.problem} (frame {ref.key}; --skip-bad skips such frames)",
                          e.where) from None
     cam = Camera(fr.K, fr.width, fr.height)
-    out, _ = ctx.renderer.render_instances(cam, models, fr.poses)
-    ctx.completer.settle_part_edges(out, models, fr.poses, fr.K)
-    amodal = ctx.completer.complete(out, models, fr.poses, fr.K)
+    if ctx.renderer is None:  # rays: exact at part edges, amodal masks included
+        out, amodal = ctx.labeler.label(models, fr.poses, fr.K, fr.width, fr.height)
+    else:
+        out, _ = ctx.renderer.render_instances(cam, models, fr.poses)
+        ctx.labeler.settle_part_edges(out, models, fr.poses, fr.K)
+        amodal = ctx.labeler.complete(out, models, fr.poses, fr.K)
     drawn = out.instance > 0
     depth_report = None
     keep = list(fr.visible)

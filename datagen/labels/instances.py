@@ -113,7 +113,7 @@ def instance_labels(
             mask = CropMask.empty(shape)
         else:
             x0, y0, x1, y1 = box
-            mask = CropMask(inst[y0:y1, x0:x1], box, shape)
+            mask = CropMask(inst[y0:y1, x0:x1], box, shape, None, True)  # a tight box
             psub = out.part[y0:y1, x0:x1]
         parts = []
         for part in m.parts:

@@ -136,7 +136,9 @@ def load_dataset_model(index: SpecIndex, reader: Reader, key: str) -> ObjectMode
     """The spec for `key`, split on the dataset's own mesh (the one its poses refer to)."""
     spec_path, spec = index.spec_for(key)
     ref = reader.model(key)
-    model = load_object(spec_path, mesh_override=ref.mesh, scale_override=ref.scale)
+    # labels only (no RGB): the meshes' texture images are not loaded
+    model = load_object(spec_path, mesh_override=ref.mesh, scale_override=ref.scale,
+                        textures=False)
     if _uses_object_coords(spec):
         try:
             own = resolve_mesh(spec, spec_path)

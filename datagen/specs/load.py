@@ -101,10 +101,12 @@ def resolve_mesh(spec: ObjectSpec, spec_path: Path, models_dirs: Sequence[Path] 
     return resolve_mesh_ref(spec, spec_path, models_dirs)[0]
 
 
-def load_mesh(path: Path, scale: float) -> trimesh.Trimesh:
-    """Load a mesh file as one Trimesh in metres, keeping face order (and UVs, if any)."""
+def load_mesh(path: Path, scale: float, textures: bool = True) -> trimesh.Trimesh:
+    """Load a mesh file as one Trimesh in metres, keeping face order (and UVs and texture
+    images, if any, unless `textures` is False: a 4096x4096 YCB texture costs ~300 MB)."""
     try:
-        loaded = trimesh.load(str(path), force="mesh", process=False)
+        loaded = trimesh.load(str(path), force="mesh", process=False,
+                              skip_materials=not textures)
     except Exception as e:  # trimesh raises many types for broken files
         raise InputError(f"cannot read mesh: {e}", path) from None
     if not isinstance(loaded, trimesh.Trimesh) or len(loaded.faces) == 0:
@@ -309,9 +311,11 @@ def load_object(
     models_dirs: Sequence[Path] = (),
     mesh_override: Path | None = None,
     scale_override: float | None = None,
+    textures: bool = True,
 ) -> ObjectModel:
     """Read a spec, load its mesh (or `mesh_override`, e.g. a BOP model in mm with
-    `scale_override=0.001`), split it into parts and compute every T_obj_part."""
+    `scale_override=0.001`), split it into parts and compute every T_obj_part. Labels alone
+    need no `textures`."""
     spec_path = Path(spec_path)
     spec = read_spec(spec_path)
     T_obj_mesh = None
@@ -320,7 +324,7 @@ def load_object(
     else:
         mesh_path, T_obj_mesh = resolve_mesh_ref(spec, spec_path, models_dirs)
     scale = spec.scale if scale_override is None else scale_override
-    mesh = load_mesh(mesh_path, scale)
+    mesh = load_mesh(mesh_path, scale, textures)
     if T_obj_mesh is not None:  # e.g. a pybullet YCB mesh moved into the YCB-Video frame
         mesh.apply_transform(T_obj_mesh)
     face_part = _select(spec, spec_path, mesh)
@@ -332,6 +336,10 @@ def load_object(
         com, method = part_center_of_mass(pm)
         R = R_from_euler_deg(ps.rotation_deg) if ps.rotation_deg is not None else np.eye(3)
         parts.append(Part(ps, i, face_ids, pm, make_T(R, com), method))
+    # what trimesh cached while splitting (centroids, adjacency, hulls: ~5 MB a 16k-face
+    # model) is dropped; it is recomputed where needed
+    for m in (mesh, *(p.mesh for p in parts)):
+        m._cache.clear()
     return ObjectModel(spec, spec_path, mesh_path, mesh, parts,
                        _digest(spec_path, mesh_path, scale, T_obj_mesh), face_part)
 
