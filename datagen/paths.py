@@ -11,14 +11,23 @@ PACKAGE_DIR = Path(__file__).resolve().parent
 REPO_DIR = PACKAGE_DIR.parent
 
 
+def _shipped(name: str) -> Path:
+    """A folder the project ships: inside an installed wheel `datagen/shipped/<name>`
+    (package data, found with importlib.resources), in a source checkout `<repo>/<name>`."""
+    from importlib.resources import files
+
+    installed = Path(str(files("datagen"))) / "shipped" / name
+    return installed if installed.is_dir() else REPO_DIR / name
+
+
 def meshes_dir() -> Path:
     """Directory of shipped meshes (override with DATAGEN_MESHES)."""
-    return Path(os.environ.get("DATAGEN_MESHES", REPO_DIR / "meshes"))
+    return Path(os.environ.get("DATAGEN_MESHES") or _shipped("meshes"))
 
 
 def specs_dir() -> Path:
     """Directory of shipped part specs (override with DATAGEN_SPECS)."""
-    return Path(os.environ.get("DATAGEN_SPECS", REPO_DIR / "part_specs"))
+    return Path(os.environ.get("DATAGEN_SPECS") or _shipped("part_specs"))
 
 
 def cache_dir() -> Path:

@@ -1,0 +1,58 @@
+"""A wheel install (not editable) outside the checkout: the shipped specs, meshes and data
+files travel inside the package, so `datagen render` and `validate` work from anywhere."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import sysconfig
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+def test_a_wheel_installed_outside_the_checkout_renders_and_validates(tmp_path):
+    whl = tmp_path / "whl"
+    build = subprocess.run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps",
+                            "--no-build-isolation", str(REPO), "-w", str(whl)],
+                           capture_output=True, text=True)
+    if build.returncode != 0:
+        pytest.fail(f"pip wheel failed: {build.stderr[-2000:]}")
+    (wheel,) = whl.glob("datagen-*.whl")
+    venv = tmp_path / "venv"
+    subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True)
+    py = venv / "bin" / "python"
+    subprocess.run([str(py), "-m", "pip", "install", "-q", "--no-deps", "--no-index",
+                    str(wheel)], check=True)
+    # the dependencies come from the test environment (a plain path entry: its editable
+    # datagen finder is not activated), datagen itself from the wheel
+    site = subprocess.run([str(py), "-c", "import sysconfig; print(sysconfig.get_paths()"
+                           "['purelib'])"], capture_output=True, text=True, check=True)
+    (Path(site.stdout.strip()) / "deps.pth").write_text(sysconfig.get_paths()["purelib"] + "\n")
+    env = {k: v for k, v in os.environ.items() if not k.startswith("DATAGEN_")}
+    env["DATAGEN_CACHE"] = str(tmp_path / "cache")
+    run = tmp_path / "elsewhere"
+    run.mkdir()
+    where = subprocess.run([str(py), "-c", "import datagen; print(datagen.__file__)"],
+                           cwd=run, env=env, capture_output=True, text=True, check=True)
+    assert Path(where.stdout.strip()).is_relative_to(venv)
+    version = subprocess.run([str(venv / "bin" / "datagen"), "--version"], cwd=run, env=env,
+                             capture_output=True, text=True, check=True)
+    assert version.stdout.strip() == "datagen 0.1.0"
+    res = subprocess.run([str(venv / "bin" / "datagen"), "render", "--scenes", "1", "--views",
+                          "1", "--resolution", "160x120", "--renderer", "tiny", "--out", "o"],
+                         cwd=run, env=env, capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr[-2000:]
+    res = subprocess.run([str(venv / "bin" / "datagen"), "validate", "o"], cwd=run, env=env,
+                         capture_output=True, text=True)
+    assert res.returncode == 0 and "checks passed" in res.stderr, res.stderr[-2000:]
+    man = json.loads((run / "o" / "dataset.json").read_text())
+    assert man["version"] == "0.1.0"
+    assert man["counts"]["images"] == 1 and set(man["specs"]) == set(man["config"]["objects"])
+    res = subprocess.run([str(venv / "bin" / "datagen"), "specs", "check"], cwd=run, env=env,
+                         capture_output=True, text=True)
+    assert res.returncode == 0, res.stdout[-2000:]
