@@ -21,10 +21,23 @@ done
 if ! "$PY" -c "import ensurepip, venv" >/dev/null 2>&1; then
   missing+=("python3-venv")
 fi
+# the test suite loads `datagen report`'s page in headless Chromium (Debian's package; where
+# it cannot be installed, e.g. Ubuntu's snap-only chromium, that one test skips)
+want_chromium=no
+if [ "$extra" = dev ] && ! command -v chromium >/dev/null && ! command -v chromium-browser >/dev/null &&
+   command -v apt-get >/dev/null; then
+  want_chromium=yes
+fi
 if [ ${#missing[@]} -gt 0 ] && command -v apt-get >/dev/null; then
   echo "installing system packages: ${missing[*]}"
   as_root apt-get update -qq
   as_root env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "${missing[@]}" >/dev/null
+fi
+if [ "$want_chromium" = yes ]; then
+  echo "installing system package: chromium (for the report test)"
+  { [ ${#missing[@]} -gt 0 ] || as_root apt-get update -qq; } &&
+    as_root env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null ||
+    echo "chromium could not be installed: the report page test will skip" >&2
 fi
 
 [ -x .venv/bin/python ] || "$PY" -m venv .venv

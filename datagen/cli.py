@@ -7,9 +7,11 @@ a pydantic `ValidationError`) to one line on stderr and exit code 2.
 from __future__ import annotations
 
 import functools
+import inspect
 import logging
 import shlex
 import sys
+import typing
 from collections.abc import Callable
 from pathlib import Path
 from typing import Annotated, Any, Literal
@@ -26,21 +28,26 @@ app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_
                        "object and part 6-DoF poses, in COCO and BOP form.")
 specs_app = typer.Typer(no_args_is_help=True, help="Check and preview part specs.")
 app.add_typer(specs_app, name="specs", help="Check and preview part specs.")
-err = Console(stderr=True)
+#: logs and errors (stderr), results (stdout); neither hard-wraps lines when piped
+err = Console(stderr=True, soft_wrap=True)
+say = Console(soft_wrap=True, highlight=False, markup=False)
 MaskFormat = Literal["rle", "polygon"]
 Renderer = Literal["auto", "egl", "tiny"]
 #: parameters that change how a run executes, not what it produces: left out of the recorded
 #: command line, so the output does not depend on them
-EXECUTION_PARAMS = ("workers", "resume", "backend", "ray_address")
+EXECUTION_PARAMS = ("workers", "resume", "backend", "ray_address", "verbose", "overwrite")
 
 
-def command(group: typer.Typer = app, name: str | None = None) -> Callable:
-    """Register `f` as a command of `group`, with the one error handler of the CLI."""
+def command(group: typer.Typer = app, name: str | None = None, **settings: Any) -> Callable:
+    """Register `f` as a command of `group`, with the one error handler of the CLI and a
+    `--verbose/-v` option of its own (so `-v` works after the command's name too)."""
     def register(f: Callable) -> Callable:
         @functools.wraps(f)
         def run(*args: Any, **kwargs: Any) -> Any:
             from pydantic import ValidationError
 
+            if kwargs.pop("verbose", False):
+                logging.getLogger().setLevel(logging.DEBUG)
             try:
                 return f(*args, **kwargs)
             except ValidationError as e:
@@ -48,7 +55,18 @@ def command(group: typer.Typer = app, name: str | None = None) -> Callable:
             except InputError as e:
                 raise _fail(e) from None
 
-        return group.command(name)(run)
+        # the annotations resolved (this module defers them), so typer sees every
+        # typer.Option inside Annotated, its help included
+        hints = typing.get_type_hints(f, include_extras=True)
+        sig = inspect.signature(f)
+        sig = sig.replace(parameters=[q.replace(annotation=hints.get(q.name, q.annotation))
+                                      for q in sig.parameters.values()])
+        verbose = inspect.Parameter("verbose", inspect.Parameter.KEYWORD_ONLY, default=False,
+                                    annotation=Annotated[bool, typer.Option(
+                                        "--verbose", "-v", help="More log output.")])
+        run.__signature__ = sig.replace(  # type: ignore[attr-defined]
+            parameters=[*sig.parameters.values(), verbose])
+        return group.command(name, **settings)(run)
 
     return register
 
@@ -112,10 +130,14 @@ def main(
 Workers = Annotated[int, typer.Option("--workers", "-j", help="Worker processes (local) or "
                                       "CPUs of a local Ray.", min=1)]
 Resume = Annotated[bool, typer.Option(help="Continue a killed run in --out (any backend).")]
+Overwrite = Annotated[bool, typer.Option(help="Delete what --out holds first (a datagen output "
+                                         "or any folder without the inputs), on purpose.")]
 BackendOpt = Annotated[Literal["local", "ray"], typer.Option(
     "--backend", help="Where items run: local processes, or Ray (docs/scaling.md).")]
 RayAddress = Annotated[str, typer.Option("--ray-address", help="Ray cluster to join (e.g. "
                                          "auto, ray://head:10001); default: a local Ray.")]
+ContiguousIds = Annotated[bool, typer.Option(
+    "--contiguous-ids", help="objects.json category ids 1..C (object_id keeps the spec id).")]
 Models = Annotated[list[Path] | None, typer.Option("--models", help="Extra folder to find "
                                                    "meshes in (repeatable).")]
 
@@ -175,7 +197,7 @@ def specs_preview(
     from datagen.specs.load import load_object
 
     write_preview(load_object(spec, models or []), out, size)
-    err.print(f"wrote {out}")
+    say.print(f"wrote {out}", markup=False)
 
 
 @command(specs_app, "export")
@@ -205,55 +227,107 @@ def demo(
     seed: Annotated[int, typer.Option(help="Dataset seed (0 or more).", min=0)] = 0,
     workers: Workers = 1,
     resume: Resume = False,
+    overwrite: Overwrite = False,
     backend: BackendOpt = "local",
     ray_address: RayAddress = "",
     mask_format: Annotated[MaskFormat, typer.Option(help="COCO segmentation format.")] = "rle",
     renderer: Annotated[Renderer, typer.Option(help="pybullet renderer.")] = "auto",
+    contiguous_ids: ContiguousIds = False,
 ) -> None:
     """Render a small labelled dataset of the shipped objects at random poses (no physics)."""
     from datagen.jobs.demo import DemoConfig, run_demo
 
     w, h = _resolution(resolution)
     cfg = DemoConfig(images=images, objects=_list(objects), width=w, height=h,
-                     renderer=renderer, formats=_list(formats))  # type: ignore[arg-type]
-    manifest = run_demo(cfg, out, seed, resume=resume, mask_format=mask_format,
+                     renderer=renderer, formats=_list(formats),  # type: ignore[arg-type]
+                     contiguous_ids=contiguous_ids)
+    manifest = run_demo(cfg, out, seed, resume=resume, overwrite=overwrite, mask_format=mask_format,
                         command=recorded_command(ctx),
                         backend=_backend(backend, workers, ray_address))
     c = manifest["counts"]
-    err.print(f"wrote {out}: {c['images']} images, {c['visible_instances']} visible instances, "
+    say.print(f"wrote {out}: {c['images']} images, {c['visible_instances']} visible instances, "
               f"{sum(c['parts'].values())} part masks ({manifest['run']['items_per_s']} images/s)")
 
 
-@command()
+def _render_defaults() -> dict[str, Any]:
+    from datagen.scene.config import RenderConfig
+
+    return {k: f.get_default(call_default_factory=True)
+            for k, f in RenderConfig.model_fields.items()}
+
+
+#: render's options are None unless given, so a --config file can set the same keys; the
+#: help shows the defaults of RenderConfig instead
+RD = _render_defaults()
+#: RenderConfig keys with a command-line option (the rest are set in --config only)
+RENDER_OPTION_KEYS = {"preset", "objects", "scenes", "views", "width", "height", "intrinsics",
+                      "camera_model", "backgrounds", "depth_noise", "formats", "renderer",
+                      "bop_split", "bop_targets", "bop_visib_delta", "contiguous_ids"}
+
+
+def _shown(v: Any) -> str:
+    if isinstance(v, (list, tuple)):
+        return ",".join(_shown(x) for x in v) if v else "none"
+    if hasattr(v, "model_dump"):
+        return ", ".join(f"{k}={_shown(x)}" for k, x in v.model_dump().items())
+    return "none" if v in ("", None) else str(v)
+
+
+RENDER_EPILOG = "Keys only a --config YAML sets, with their defaults: " + "; ".join(
+    f"{k} = {_shown(v) if k != 'specs' else 'the shipped part_specs/'}"
+    for k, v in RD.items() if k not in RENDER_OPTION_KEYS) + ". See docs/usage.md#render."
+
+
+@command(epilog=RENDER_EPILOG)
 def render(
     ctx: typer.Context,
     config: Annotated[Path | None, typer.Option("--config", help="Scene config YAML (every "
                                                 "key of docs/usage.md#render).")] = None,
     preset: Annotated[Literal["pr", "dr", "mix", "pair"] | None, typer.Option(
-        help="pr: textured room; dr: domain-randomized; mix: alternate (default); pair: "
-             "every scene and camera as PR and DR with identical labels.")] = None,
-    objects: Annotated[str | None, typer.Option(help="Comma-separated spec names, or all.")] =
-        None,
-    scenes: Annotated[int | None, typer.Option(help="Scenes (physics drops).", min=1)] = None,
-    views: Annotated[int | None, typer.Option(help="Camera views per scene.", min=1)] = None,
-    resolution: Annotated[str | None, typer.Option(help="WxH in pixels.")] = None,
-    intrinsics: Annotated[str | None, typer.Option(help="fx,fy,cx,cy in pixels.")] = None,
+        help="pr: textured room; dr: domain-randomized; mix: alternate; pair: every scene "
+             "and camera as PR and DR with identical labels.",
+        show_default=RD["preset"])] = None,
+    objects: Annotated[str | None, typer.Option(help="Comma-separated spec names, or all.",
+                                                show_default=_shown(RD["objects"]))] = None,
+    scenes: Annotated[int | None, typer.Option(help="Scenes (physics drops).", min=1,
+                                               show_default=str(RD["scenes"]))] = None,
+    views: Annotated[int | None, typer.Option(help="Camera views per scene.", min=1,
+                                              show_default=str(RD["views"]))] = None,
+    resolution: Annotated[str | None, typer.Option(
+        help="WxH in pixels.", show_default=f"{RD['width']}x{RD['height']}")] = None,
+    intrinsics: Annotated[str | None, typer.Option(
+        help="fx,fy,cx,cy in pixels.", show_default="the --camera preset")] = None,
     camera: Annotated[Literal["zed", "xtion", "realsense", "ycbv"] | None, typer.Option(
-        help="Camera preset (intrinsics scaled to --resolution).")] = None,
-    backgrounds: Annotated[Path | None, typer.Option(help="Folder of photos for DR "
-                                                     "backgrounds.")] = None,
+        help="Camera preset (intrinsics scaled to --resolution).",
+        show_default=RD["camera_model"])] = None,
+    backgrounds: Annotated[Path | None, typer.Option(
+        help="Folder of photos for DR backgrounds.", show_default="random textures")] = None,
     depth_noise: Annotated[Literal["none", "kinect", "stereo"] | None, typer.Option(
-        help="Depth sensor model for the depth images.")] = None,
-    formats: Annotated[str | None, typer.Option(help="Writers by name: coco,bop[,usd].")] =
-        None,
+        help="Depth sensor model for the depth images.",
+        show_default=RD["depth_noise"])] = None,
+    formats: Annotated[str | None, typer.Option(help="Writers by name: coco,bop[,usd].",
+                                                show_default=_shown(RD["formats"]))] = None,
     seed: Annotated[int, typer.Option(help="Dataset seed (0 or more).", min=0)] = 0,
     out: Annotated[Path, typer.Option("--out", help="Output folder.")] = Path("outputs/render"),
     workers: Workers = 1,
     resume: Resume = False,
+    overwrite: Overwrite = False,
     backend: BackendOpt = "local",
     ray_address: RayAddress = "",
     mask_format: Annotated[MaskFormat, typer.Option(help="COCO segmentation format.")] = "rle",
-    renderer: Annotated[Renderer | None, typer.Option(help="pybullet renderer.")] = None,
+    renderer: Annotated[Renderer | None, typer.Option(help="pybullet renderer.",
+                                                      show_default=RD["renderer"])] = None,
+    bop_split: Annotated[str | None, typer.Option(
+        help="BOP split folder.", show_default="train_pbr for JPEG images, train for PNG")] = None,
+    bop_targets: Annotated[bool | None, typer.Option(
+        "--bop-targets", help="Also write test_targets_bop19.json.", show_default=False)] = None,
+    bop_visib_delta: Annotated[float | None, typer.Option(
+        metavar="MM", help="scene_gt_info and mask_visib/ by BOP's depth rule with this "
+        "delta (15, or 5 as BOP's PBR sets) instead of the exact labels.",
+        show_default="exact labels")] = None,
+    contiguous_ids: Annotated[bool | None, typer.Option(
+        "--contiguous-ids", help="objects.json category ids 1..C (object_id keeps the spec "
+        "id).", show_default=False)] = None,
 ) -> None:
     """Synthetic scenes: objects dropped with physics, PR or DR style, many camera views."""
     from datagen.jobs.render import run_render
@@ -261,7 +335,9 @@ def render(
 
     over: dict = {"preset": preset, "scenes": scenes, "views": views, "camera_model": camera,
                   "depth_noise": depth_noise, "renderer": renderer,
-                  "backgrounds": str(backgrounds) if backgrounds else None}
+                  "backgrounds": str(backgrounds) if backgrounds else None,
+                  "bop_split": bop_split, "bop_targets": bop_targets,
+                  "bop_visib_delta": bop_visib_delta, "contiguous_ids": contiguous_ids}
     if objects is not None:
         if objects == "all":
             from datagen.paths import specs_dir
@@ -277,11 +353,12 @@ def render(
     if formats is not None:
         over["formats"] = _list(formats)
     cfg = load_config(config, over)
-    manifest = run_render(cfg, out, seed, resume=resume, mask_format=mask_format,
+    manifest = run_render(cfg, out, seed, resume=resume, overwrite=overwrite,
+                          mask_format=mask_format,
                           command=recorded_command(ctx),
                           backend=_backend(backend, workers, ray_address))
     c = manifest["counts"]
-    err.print(f"wrote {out}: {c['images']} images of {cfg.scenes} scenes, "
+    say.print(f"wrote {out}: {c['images']} images of {cfg.scenes} scenes, "
               f"{c['visible_instances']} visible instances, {sum(c['parts'].values())} part "
               f"masks ({manifest['run']['items_per_s']} scenes/s)")
 
@@ -311,6 +388,7 @@ def transmixup(
         "outputs/transmixup"),
     workers: Workers = 1,
     resume: Resume = False,
+    overwrite: Overwrite = False,
     backend: BackendOpt = "local",
     ray_address: RayAddress = "",
     image_format: Annotated[Literal["jpg", "png"], typer.Option(help="Output images.")] =
@@ -328,10 +406,11 @@ def transmixup(
                     scale=_numbers(scale, "--scale", 2, "two numbers, e.g. 0.6,1.0"),
                     shear_deg=shear, region=region, occlusion=occlusion,
                     min_visible=min_visible, image_format=image_format)
-    man = run_transmixup(cfg, out, seed, resume=resume, command=recorded_command(ctx),
+    man = run_transmixup(cfg, out, seed, resume=resume, overwrite=overwrite,
+                         command=recorded_command(ctx),
                          backend=_backend(backend, workers, ray_address))
     c = man["counts"]
-    err.print(f"wrote {out}: {c['images']} images, {c['annotations']} instances "
+    say.print(f"wrote {out}: {c['images']} images, {c['annotations']} instances "
               f"({c['pasted']} pasted) from {len(man['shots'])} shots "
               f"({man['run']['items_per_s']} images/s)")
 
@@ -349,7 +428,7 @@ def templates(
     from datagen.jobs.templates import write_templates
 
     man = write_templates(coco_json, out, shots, seed, images_root)
-    err.print(f"wrote {out}: {len(man['templates'])} templates of "
+    say.print(f"wrote {out}: {len(man['templates'])} templates of "
               f"{len(man['categories'])} categories")
 
 
@@ -378,6 +457,7 @@ def parts_from_poses(
                                               "-meta.mat).")] = False,
     workers: Workers = 1,
     resume: Resume = False,
+    overwrite: Overwrite = False,
     backend: BackendOpt = "local",
     ray_address: RayAddress = "",
     mask_format: Annotated[MaskFormat, typer.Option(help="COCO segmentation format.")] = "rle",
@@ -387,6 +467,7 @@ def parts_from_poses(
         help="rays: labels by ray casting (no renderer); render: pybullet.")] = "rays",
     renderer: Annotated[Renderer, typer.Option(help="pybullet renderer (--labeler "
                                                "render).")] = "auto",
+    contiguous_ids: ContiguousIds = False,
 ) -> None:
     """Affordance masks and object-part 6-DoF poses from a dataset's object poses."""
     from datagen.jobs.parts_from_poses import PfpConfig, run_parts_from_poses
@@ -397,12 +478,14 @@ def parts_from_poses(
                     specs=str((specs or specs_dir()).resolve()),
                     id_map=str(id_map.resolve()) if id_map else "", frames=frames,
                     depth_test_mm=None if no_depth_test else depth_test,
-                    ycbv_compat=ycbv_compat, labeler=labeler, renderer=renderer)
-    manifest = run_parts_from_poses(cfg, target, resume=resume, mask_format=mask_format,
+                    ycbv_compat=ycbv_compat, labeler=labeler, renderer=renderer,
+                    contiguous_ids=contiguous_ids)
+    manifest = run_parts_from_poses(cfg, target, resume=resume, overwrite=overwrite,
+                                    mask_format=mask_format,
                                     skip_bad=skip_bad, command=recorded_command(ctx),
                                     backend=_backend(backend, workers, ray_address))
     sm, c = manifest["summary"], manifest["counts"]
-    err.print(f"wrote {target}: {sm['frames_labelled']} frames labelled, "
+    say.print(f"wrote {target}: {sm['frames_labelled']} frames labelled, "
               f"{sm['frames_skipped']} skipped, {c['visible_instances']} visible instances, "
               f"{sum(c['parts'].values())} part masks ({manifest['run']['items_per_s']} "
               "frames/s)")
@@ -427,7 +510,38 @@ def sample_dataset(
 
     make_sample(out, layout, _list(objects), scenes, frames, seed, specs=specs,
                 models_dirs=models or [])
-    err.print(f"wrote {out} ({layout} layout, {scenes * frames} frames)")
+    say.print(f"wrote {out} ({layout} layout, {scenes * frames} frames)")
+
+
+@command()
+def show(
+    dataset: Annotated[Path, typer.Argument(help="A datagen output folder.")],
+    out: Annotated[Path, typer.Option("--out", help="PNG file to write.")],
+    image: Annotated[int | None, typer.Option(help="COCO image id.",
+                                              show_default="the first")] = None,
+    view: Annotated[Literal["objects", "parts", "affordances"], typer.Option(
+        help="Which COCO file: colours by object class, part or affordance.")] = "objects",
+    poses: Annotated[bool, typer.Option("--poses", help="Draw object (objects view) or part "
+                                        "(parts view) frames: x red, y green, z blue.")] =
+        False,
+) -> None:
+    """Draw one image of an output: masks coloured by class with a legend, boxes, poses."""
+    from datagen.jobs.show import write_show
+
+    say.print(f"wrote {write_show(dataset, out, image, view, poses)}")
+
+
+@command()
+def report(
+    dataset: Annotated[Path, typer.Argument(help="A datagen output folder.")],
+    out: Annotated[Path, typer.Option("--out", help="Folder to write index.html and its "
+                                      "figures in (new or empty).")],
+) -> None:
+    """A static HTML dataset card: counts, visibility and size histograms, camera coverage,
+    a contact sheet and the manifest."""
+    from datagen.jobs.report import build_report
+
+    say.print(f"wrote {build_report(dataset, out)}")
 
 
 @command()
@@ -441,10 +555,11 @@ def validate(
     fails = rep.summary()
     if fails:
         for f in fails:
-            err.print(f"FAIL {f}", markup=False, highlight=False)
-        err.print(f"{dataset}: {len(rep.failures)} of {rep.checked} checks failed")
+            say.print(f"FAIL {f}", markup=False)
+        say.print(f"{dataset}: {len(rep.failures)} of {rep.checked} checks failed",
+                  markup=False)
         raise typer.Exit(1)
-    err.print(f"{dataset}: all {rep.checked} checks passed")
+    say.print(f"{dataset}: all {rep.checked} checks passed", markup=False)
 
 
 def run() -> None:

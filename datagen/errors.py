@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import difflib
 from pathlib import Path
 
 
@@ -22,10 +23,40 @@ class InputError(Exception):
 
 def validation_line(e: Exception, key_word: str = "") -> str:
     """One line for a pydantic ValidationError: the first error's key and message (our
-    validators' ValueErrors without pydantic's "Value error, " prefix), plus how many more."""
+    validators' ValueErrors without pydantic's "Value error, " prefix), plus how many more.
+    An unknown key gets the closest valid key of its model as a suggestion."""
     errors = e.errors()  # type: ignore[attr-defined]
     first = errors[0]
     key = ".".join(str(x) for x in first["loc"])
     msg = first["msg"].removeprefix("Value error, ")
+    if first["type"] == "extra_forbidden":
+        valid = _keys_at(getattr(e, "title", ""), first["loc"][:-1])
+        close = difflib.get_close_matches(str(first["loc"][-1]), valid, n=1, cutoff=0.6)
+        msg = "unknown key" + (f"; did you mean `{close[0]}`?" if close else
+                               f" (valid: {', '.join(sorted(valid))})" if valid else "")
     more = f" (+{len(errors) - 1} more)" if len(errors) > 1 else ""
     return f"{key_word}{key}: {msg}{more}" if key else f"{msg}{more}"
+
+
+def _keys_at(model_name: str, loc: tuple) -> list[str]:
+    """The field names of the pydantic model named `model_name` (the error's title), or of
+    the nested model at `loc` inside it; [] when not found."""
+    from pydantic import BaseModel
+
+    def subclasses(c: type) -> list[type]:
+        out: list[type] = [c]
+        children: list[type] = c.__subclasses__()
+        for d in children:
+            out += subclasses(d)
+        return out
+
+    model = next((c for c in subclasses(BaseModel) if c.__name__ == model_name), None)
+    for part in loc:
+        if model is None or isinstance(part, int):
+            continue  # list items: the same model
+        field = model.model_fields.get(str(part))  # type: ignore[attr-defined]
+        ann = field.annotation if field is not None else None
+        args = [ann, *getattr(ann, "__args__", ())]
+        model = next((a for a in args if isinstance(a, type) and issubclass(a, BaseModel)),
+                     None)
+    return list(model.model_fields) if model is not None else []  # type: ignore[attr-defined]

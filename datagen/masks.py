@@ -117,6 +117,11 @@ class CropMask:
         x0, y0, x1, y1 = t.box
         return [x0, y0, x1 - x0, y1 - y0]
 
+    def count_in(self, where: np.ndarray) -> int:
+        """Pixels of the mask where the bool (H, W) image `where` is True."""
+        x0, y0, x1, y1 = self.box
+        return int((self.crop & where[y0:y1, x0:x1]).sum()) if self.crop.size else 0
+
     def full(self) -> np.ndarray:
         """The bool (H, W) mask."""
         out = np.zeros(self.shape, bool)

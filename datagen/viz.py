@@ -60,3 +60,41 @@ def grid(images: list[np.ndarray], cols: int) -> np.ndarray:
         r, c = divmod(k, cols)
         canvas[r * h:(r + 1) * h, c * w:(c + 1) * w] = im
     return canvas
+
+
+#: axis colours of a frame, RGB: x red, y green, z blue
+AXIS_COLORS = ((230, 25, 25), (25, 200, 25), (40, 80, 255))
+
+
+def draw_axes(img: np.ndarray, T_cam: np.ndarray, K: np.ndarray, length: float,
+              thickness: int = 2) -> bool:
+    """Draw the frame T_cam (frame -> camera, metres) as three axes of `length` metres
+    projected with K (pixel centres at integer coordinates); False when it is behind the
+    camera."""
+    T = np.asarray(T_cam, np.float64)
+    pts = np.vstack([T[:3, 3], T[:3, 3] + T[:3, :3].T[:3] * length])  # origin, x, y, z ends
+    if (pts[:, 2] <= 1e-6).any():
+        return False
+    uv = (pts @ np.asarray(K, np.float64).T)
+    uv = uv[:, :2] / uv[:, 2:]
+    o = tuple(int(round(v)) for v in uv[0])
+    for k in range(3):
+        end = tuple(int(round(v)) for v in uv[k + 1])
+        cv2.line(img, o, end, AXIS_COLORS[k], thickness, cv2.LINE_AA)
+    return True
+
+
+def legend(entries: list[tuple[str, np.ndarray]], height: int, width: int = 220
+           ) -> np.ndarray:
+    """A white panel (height, width, 3) listing (name, colour) pairs, one per row."""
+    panel = np.full((height, width, 3), 255, np.uint8)
+    row = 18
+    for k, (name, c) in enumerate(entries[: max(1, (height - 6) // row)]):
+        y = 6 + k * row
+        cv2.rectangle(panel, (6, y), (20, y + 12), tuple(int(x) for x in c), -1)
+        cv2.putText(panel, name[:28], (26, y + 11), cv2.FONT_HERSHEY_SIMPLEX, 0.4,
+                    (0, 0, 0), 1, cv2.LINE_AA)
+    if len(entries) > (height - 6) // row:
+        cv2.putText(panel, f"... {len(entries)} in all", (6, height - 6),
+                    cv2.FONT_HERSHEY_SIMPLEX, 0.4, (0, 0, 0), 1, cv2.LINE_AA)
+    return panel

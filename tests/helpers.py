@@ -90,3 +90,47 @@ def make_set(root: Path, n_images: int = 3, w: int = 160, h: int = 120, seed: in
     return path
 
 
+
+
+#: the public attribute names of FiftyOne's `Detection` (fiftyone 1.22.1, `dir(Detection)`):
+#: FiftyOne's COCO parser refuses an annotation key with any of these names, or one that
+#: starts with "_" (its `DynamicEmbeddedDocumentException: ... reserved keyword`)
+FIFTYONE_DETECTION_RESERVED = frozenset(
+    "STRICT attributes bounding_box clean clear_field confidence copy delete_attribute "
+    "export_mask fancy_repr field_names field_to_mongo field_to_python from_dict from_json "
+    "from_mask get_attribute_value get_field get_mask get_text_score has_attribute has_field "
+    "has_mask id import_mask index instance_id iter_attributes iter_fields label mask "
+    "mask_path merge my_metaclass set_attribute_value set_field tags to_dict to_json "
+    "to_mongo to_polyline to_segmentation to_shapely validate".split())
+#: the keys FiftyOne's parser reads itself rather than as attributes
+FIFTYONE_COCO_KEYS = frozenset({"id", "image_id", "category_id", "bbox", "segmentation",
+                                "area", "iscrowd", "score", "keypoints", "num_keypoints"})
+
+
+def fiftyone_detections(coco_json: Path) -> int:
+    """Parse every annotation of a COCO file as FiftyOne's COCO importer does
+    (`fiftyone.utils.coco.load_coco_detection_annotations(extra_attrs=True)`, then
+    `to_detection(load_segmentation=True)`), where fiftyone is installed; otherwise check the
+    annotation keys against its reserved names. Returns the number of detections."""
+    data = json.loads(coco_json.read_text())
+    try:
+        import fiftyone.utils.coco as fouc
+    except ImportError:
+        for a in data["annotations"]:
+            extras = set(a) - FIFTYONE_COCO_KEYS
+            bad = sorted(k for k in extras
+                         if k in FIFTYONE_DETECTION_RESERVED or k.startswith("_"))
+            assert not bad, f"{coco_json.name}: FiftyOne reserves {bad}"
+        return len(data["annotations"])
+    _, _, _, images, anns = fouc.load_coco_detection_annotations(str(coco_json),
+                                                                extra_attrs=True)
+    classes = {c["id"]: c["name"] for c in data["categories"]}
+    n = 0
+    for image_id, objs in anns.items():
+        size = (images[image_id]["width"], images[image_id]["height"])
+        for o in objs:
+            d = o.to_detection(size, classes_map=classes, load_segmentation=True,
+                               include_id=True)
+            assert d is not None and d.mask is not None and d.mask.any()
+            n += 1
+    return n

@@ -80,3 +80,82 @@ def test_validate_reports_broken_dataset(tmp_path):
 def test_validate_not_a_dataset(tmp_path):
     r = runner.invoke(app, ["validate", str(tmp_path)])
     assert r.exit_code == 2 and "not a datagen output folder" in r.output
+
+
+def test_render_help_shows_defaults_and_the_config_only_keys():
+    r = runner.invoke(app, ["render", "--help"], env={"COLUMNS": "240"})
+    assert r.exit_code == 0
+    text = " ".join(r.output.replace("│", " ").split())
+    for shown in ("Scenes (physics drops).", "[default: (4)]", "[default: (640x480)]",
+                  "[default: (realsense)]", "[default: (coco,bop)]"):
+        assert shown in text, shown
+    for key in ("specs", "models", "image_format", "dr_lights", "support"):
+        assert f"{key} = " in text, key
+    assert "image_format = jpg" in text and "dr_lights = 1" in text
+
+
+def test_an_unknown_config_key_names_the_closest_valid_one(tmp_path):
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text("objets: [mallet]\n")
+    r = runner.invoke(app, ["render", "--config", str(cfg), "--out", str(tmp_path / "o")])
+    assert r.exit_code == 2
+    lines = [ln for ln in r.output.splitlines() if ln.strip()]
+    assert len(lines) == 1 and "did you mean `objects`?" in lines[0], r.output
+    cfg.write_text("camera: {yaw: [0, 90]}\n")
+    r = runner.invoke(app, ["render", "--config", str(cfg), "--out", str(tmp_path / "o")])
+    assert "camera.yaw: unknown key; did you mean `yaw_deg`?" in r.output
+
+
+def test_results_go_to_stdout_unwrapped_logs_to_stderr_and_v_works_after_the_command(
+        tmp_path):
+    import subprocess
+    import sys
+
+    out = tmp_path / ("a-long-folder-name-" * 4) / "ds"
+    r = subprocess.run([sys.executable, "-m", "datagen", "demo", "--images", "1",
+                        "--resolution", "96x72", "--renderer", "tiny", "--out", str(out), "-v"],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    lines = r.stdout.splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"wrote {out}: 1 images"), r.stdout
+    assert "DEBUG" in r.stderr  # -v after the command turned on debug logs
+    r = subprocess.run([sys.executable, "-m", "datagen", "validate", str(out)],
+                       capture_output=True, text=True)
+    assert r.returncode == 0 and r.stdout.startswith(f"{out}: all ") and not r.stderr
+
+
+def test_shots_beyond_the_annotated_images_say_so(tmp_path):
+    import subprocess
+    import sys
+
+    from helpers import make_set
+
+    coco = make_set(tmp_path / "src", n_images=3)
+    for cmd in (["transmixup", str(coco), "--shots", "5", "--num-images", "2", "--out",
+                 str(tmp_path / "o")],
+                ["templates", str(coco), "--shots", "5", "--out", str(tmp_path / "t")]):
+        r = subprocess.run([sys.executable, "-m", "datagen", *cmd], capture_output=True,
+                           text=True)
+        assert r.returncode == 0, r.stderr
+        assert "--shots 5:" in r.stderr and "has only 3 annotated images" in r.stderr
+        assert "using all 3" in " ".join(r.stderr.split()), r.stderr
+
+
+def test_overwrite_replaces_a_non_empty_out_and_refuses_the_working_folder(tmp_path,
+                                                                          monkeypatch):
+    out = tmp_path / "ds"
+    out.mkdir()
+    (out / "old.txt").write_text("something else")
+    args = ["demo", "--images", "1", "--resolution", "96x72", "--renderer", "tiny", "--out",
+            str(out)]
+    r = runner.invoke(app, args)
+    assert r.exit_code == 2 and "--overwrite" in r.output
+    r = runner.invoke(app, [*args, "--overwrite"])
+    assert r.exit_code == 0, r.output
+    assert not (out / "old.txt").exists() and (out / "dataset.json").exists()
+    r = runner.invoke(app, [*args, "--overwrite", "--resume"])
+    assert r.exit_code == 2 and "pass one of them" in r.output
+    monkeypatch.chdir(out)
+    r = runner.invoke(app, [*args[:-1], ".", "--overwrite"])
+    assert r.exit_code == 2 and "refuses to delete" in r.output
+    assert (out / "dataset.json").exists()

@@ -13,8 +13,15 @@ import shutil
 from collections.abc import Callable
 from pathlib import Path
 
+import numpy as np
 import pytest
-from helpers import gt_as_detections_ap, kill_and_resume, make_set, tree_digest
+from helpers import (
+    fiftyone_detections,
+    gt_as_detections_ap,
+    kill_and_resume,
+    make_set,
+    tree_digest,
+)
 from typer.testing import CliRunner
 
 from datagen.cli import app
@@ -120,3 +127,52 @@ def test_ray_resumes_a_local_run_with_identical_output(name, sources, reference,
     assert tree_digest(out) == tree_digest(ref)
     man = json.loads((out / "dataset.json").read_text())
     assert "--backend" not in man["command"]
+
+
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_coco_loads_in_fiftyone_and_every_file_name_opens_from_the_output(name, reference):
+    """FiftyOne's COCO parser takes every annotation (no reserved key); every `file_name`
+    opens from OUT, as torchvision's CocoDetection(root=OUT) joins it."""
+    import cv2
+
+    out = reference(name)
+    for view in sorted((out / "coco").glob("*.json")):
+        data = json.loads(view.read_text())
+        assert fiftyone_detections(view) == len(data["annotations"]) > 0, view.name
+        for im in data["images"]:
+            img = cv2.imread(str(out / im["file_name"]), cv2.IMREAD_UNCHANGED)
+            assert img is not None and img.shape[:2] == (im["height"], im["width"])
+
+
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_show_draws_every_view_of_every_output(name, reference, tmp_path):
+    """`datagen show` on each view: the picture is the image plus a legend, tinted exactly
+    where the image's masks are, with axes drawn where poses exist."""
+    import cv2
+
+    from datagen.masks import decode_segmentation
+
+    out = reference(name)
+    for view in sorted(p.stem for p in (out / "coco").glob("*.json")):
+        data = json.loads((out / "coco" / f"{view}.json").read_text())
+        im = next(i for i in data["images"]
+                  if any(a["image_id"] == i["id"] for a in data["annotations"]))
+        png = tmp_path / f"{view}.png"
+        poses = view in ("objects", "parts") and "cam_K" in im
+        res = runner.invoke(app, ["show", str(out), "--image", str(im["id"]), "--view", view,
+                                  "--out", str(png), *(["--poses"] if poses else [])])
+        assert res.exit_code == 0, res.output
+        pic = cv2.imread(str(png))
+        h, w = im["height"], im["width"]
+        assert pic.shape[0] >= h and pic.shape[1] == w + 220
+        rgb = cv2.imread(str(out / im["file_name"]))
+        changed = (pic[:h, :w].astype(int) - rgb).any(axis=2)
+        masks = np.zeros((h, w), bool)
+        for a in data["annotations"]:
+            if a["image_id"] == im["id"]:
+                masks |= decode_segmentation(a["segmentation"], h, w)
+        assert changed[masks].mean() > 0.9  # tinted where the masks are
+        assert changed[~masks].mean() < 0.2  # only outlines, boxes and axes elsewhere
+    res = runner.invoke(app, ["show", str(out), "--image", "999999", "--out",
+                              str(tmp_path / "x.png")])
+    assert res.exit_code == 2 and "no such image id" in res.output

@@ -465,6 +465,16 @@ TAMPER: dict[str, tuple[Callable[[Path], object], str]] = {
         size=[10, 10])), "RLE size [10, 10] differs"),
     "a polygon at 1e9": (_first_ann("objects", lambda a: a.update(
         segmentation=[[0, 0, 1e9, 0, 1e9, 1e9]])), "far outside"),
+    "the BOP models deleted": (lambda out: [p.unlink() for p in out.glob("models/*.ply")],
+                               ".ply missing"),
+    "px_count_all below the mask": (lambda out: json_edit(
+        out / "train/000000/scene_gt_info.json",
+        lambda g: g["0"][0].update(px_count_all=1)), "more than px_count_all"),
+    "bbox_visib in COCO's convention": (lambda out: json_edit(
+        out / "train/000000/scene_gt_info.json",
+        lambda g: g["0"][0].update(bbox_visib=[v + (1 if k >= 2 else 0) for k, v in
+                                               enumerate(g["0"][0]["bbox_visib"])])),
+        "is not the box of mask_visib"),
 }
 
 

@@ -49,7 +49,7 @@ def test_a_wheel_installed_outside_the_checkout_renders_and_validates(tmp_path):
     assert res.returncode == 0, res.stderr[-2000:]
     res = subprocess.run([str(venv / "bin" / "datagen"), "validate", "o"], cwd=run, env=env,
                          capture_output=True, text=True)
-    assert res.returncode == 0 and "checks passed" in res.stderr, res.stderr[-2000:]
+    assert res.returncode == 0 and "checks passed" in res.stdout, res.stderr[-2000:]
     man = json.loads((run / "o" / "dataset.json").read_text())
     assert man["version"] == "0.1.0"
     assert man["counts"]["images"] == 1 and set(man["specs"]) == set(man["config"]["objects"])

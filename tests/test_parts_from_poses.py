@@ -93,7 +93,7 @@ def test_part_masks_partition_the_visible_object_mask(ycbv, ycbv_out):
             assert (union == om).all()
             assert sum(int(m.sum()) for m in pm) == int(om.sum())  # disjoint
             # inside the dataset's own visible mask of that object (classes 1..n in order)
-            assert not (om & (label != oa["instance_id"] + 1)).any()
+            assert not (om & (label != oa["gt_index"] + 1)).any()
             n_checked += 1
     assert n_checked == 18
 
@@ -414,9 +414,9 @@ def test_ray_labels_match_the_rendered_labels(ycbv, ycbv_out, tmp_path, renderer
         masks_by_image(load(tmp_path / "render", "parts"))
     inter = union = 0
     for image_id, anns in rays.items():
-        by_key = {(a["instance_id"], a["part_id"]): m for a, m in rend[image_id]}
+        by_key = {(a["gt_index"], a["part_id"]): m for a, m in rend[image_id]}
         for a, m in anns:
-            r = by_key.get((a["instance_id"], a["part_id"]), np.zeros_like(m))
+            r = by_key.get((a["gt_index"], a["part_id"]), np.zeros_like(m))
             inter += int((m & r).sum())
             union += int((m | r).sum())
     assert union > 10000 and inter / union >= 0.999, inter / union

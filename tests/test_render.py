@@ -56,26 +56,26 @@ def test_objects_are_at_rest_on_the_support(rendered):
 
 
 def test_depth_inside_masks_is_in_front_of_the_support(rendered):
-    cam = load(rendered, "train/000000/scene_camera.json")
+    cam = load(rendered, "train_pbr/000000/scene_camera.json")
     for im, c in cam.items():
         K = np.reshape(c["cam_K"], (3, 3))
         R, t = np.reshape(c["cam_R_w2c"], (3, 3)), np.asarray(c["cam_t_w2c"]) / 1000.0
-        depth = cv2.imread(str(rendered / f"train/000000/depth/{int(im):06d}.png"), -1) * 1e-4
+        depth = cv2.imread(str(rendered / f"train_pbr/000000/depth/{int(im):06d}.png"), -1) * 1e-4
         h, w = depth.shape
         # depth of the support plane z = 0 along every pixel ray (world frame)
         rays_cam = pixel_rays(K, w, h)
         rays_world = rays_cam @ R  # R_w2c^T applied to each ray
         centre = -R.T @ t
         z_plane = -centre[2] / rays_world[..., 2]  # ray parameter = z-depth (rays have z = 1)
-        part = cv2.imread(str(rendered / f"train/000000/part_label/{int(im):06d}.png"), -1)
+        part = cv2.imread(str(rendered / f"train_pbr/000000/part_label/{int(im):06d}.png"), -1)
         on = part > 0
         assert on.sum() > 500
         assert (depth[on] <= z_plane[on] + 1e-3).all()
 
 
 def test_projected_mesh_reproduces_the_amodal_mask(rendered, repo):
-    gt = load(rendered, "train/000001/scene_gt.json")
-    cam = load(rendered, "train/000001/scene_camera.json")
+    gt = load(rendered, "train_pbr/000001/scene_gt.json")
+    cam = load(rendered, "train_pbr/000001/scene_camera.json")
     checked = 0
     for im, insts in gt.items():
         K = np.reshape(cam[im]["cam_K"], (3, 3))
@@ -88,7 +88,7 @@ def test_projected_mesh_reproduces_the_amodal_mask(rendered, repo):
             scene = o3d.t.geometry.RaycastingScene()
             scene.add_triangles(o3d.core.Tensor(v.astype(np.float32)),
                                 o3d.core.Tensor(m.mesh.faces.astype(np.uint32)))
-            amodal = cv2.imread(str(rendered / f"train/000001/mask/{int(im):06d}_{k:06d}.png"),
+            amodal = cv2.imread(str(rendered / f"train_pbr/000001/mask/{int(im):06d}_{k:06d}.png"),
                                 -1) > 0
             h, w = amodal.shape
             d = pixel_rays(K, w, h).reshape(-1, 3)
@@ -117,14 +117,14 @@ def test_usd_stage_reprojects_an_object(rendered):
     from pxr import Gf, Usd, UsdGeom
 
     stage = Usd.Stage.Open(str(rendered / "usd" / "000000.usda"))
-    gt = load(rendered, "train/000000/scene_gt.json")
+    gt = load(rendered, "train_pbr/000000/scene_gt.json")
     cam_prim = UsdGeom.Camera(stage.GetPrimAtPath("/World/Cameras/view_000"))
     frustum = cam_prim.GetCamera(Usd.TimeCode.Default()).frustum
     view, projm = frustum.ComputeViewMatrix(), frustum.ComputeProjectionMatrix()
     objects = stage.GetPrimAtPath("/World/Objects").GetChildren()
     assert len(objects) == len(gt["0"])
     w, h = 320, 240
-    K = np.reshape(load(rendered, "train/000000/scene_camera.json")["0"]["cam_K"], (3, 3))
+    K = np.reshape(load(rendered, "train_pbr/000000/scene_camera.json")["0"]["cam_K"], (3, 3))
     obj = objects[0]
     g = gt["0"][int(obj.GetAttribute("datagen:instance_id").Get())]
     R, t = np.reshape(g["cam_R_m2c"], (3, 3)), np.asarray(g["cam_t_m2c"]) / 1000.0
@@ -225,7 +225,9 @@ def test_an_optional_stage_changes_no_other_draw(tmp_path):
         assert [v["background"] for v in other] == [v["background"] for v in plain]
     a, n = tree_digest(tmp_path / "plain"), tree_digest(tmp_path / "noise")
     changed = {k for k in a if a[k] != n[k]}
-    assert changed and all("/depth/" in k or k.startswith(("coco/", "dataset")) for k in changed)
+    # scene_gt_info: px_count_valid counts the pixels with a depth measurement (BOP)
+    assert changed and all("/depth/" in k or k.startswith(("coco/", "dataset")) or
+                           k.endswith("scene_gt_info.json") for k in changed)
     assert [v["lights"] for v in _views(tmp_path / "lights")] == [3] * len(plain)
     assert validate(tmp_path / "noise").summary() == []
     assert validate(tmp_path / "lights").summary() == []
@@ -244,7 +246,7 @@ def test_pair_preset_gives_pr_and_dr_twins_with_identical_labels(tmp_path):
     views = _views(out)
     assert [(v["im_id"], v["style"], v["pair_im_id"]) for v in views] == \
         [(0, "pr", 2), (1, "pr", 3), (2, "dr", 0), (3, "dr", 1)]
-    sd = out / "train/000000"
+    sd = out / "train_pbr/000000"
     digest = tree_digest(sd)
     for v in views[:2]:
         a, b = v["im_id"], v["pair_im_id"]
@@ -308,7 +310,7 @@ def test_camera_preset_is_scaled_to_the_resolution(tmp_path):
     res = runner.invoke(app, ["render", "--out", str(out), "--camera", "zed", "--resolution",
                               "320x180", "--scenes", "1", "--views", "1", "--renderer", "tiny"])
     assert res.exit_code == 0, res.output
-    K = json.loads((out / "train/000000/scene_camera.json").read_text())["0"]["cam_K"]
+    K = json.loads((out / "train_pbr/000000/scene_camera.json").read_text())["0"]["cam_K"]
     # ZED HD720: fx 700, cx 639.5 at 1280x720; a quarter: 175, (639.5 + 0.5) / 4 - 0.5
     assert K == pytest.approx([175.0, 0, 159.5, 0, 175.0, 89.5, 0, 0, 1])
 

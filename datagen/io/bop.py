@@ -17,7 +17,8 @@ from datagen.io.images import write_png
 from datagen.labels.instances import InstanceLabel
 from datagen.labels.records import FrameRecord
 from datagen.masks import CropMask
-from datagen.paths import atomic_write_text
+from datagen.paths import atomic_write_bytes, atomic_write_text
+from datagen.specs.load import ObjectModel
 
 
 def scene_dir(root: Path, split: str, scene_id: int) -> Path:
@@ -40,15 +41,17 @@ def _mask255(m: CropMask) -> np.ndarray:
 
 
 def write_masks(root: Path, split: str, scene_id: int, im_id: int,
-                labels: Sequence[InstanceLabel], png: Callable = write_png) -> None:
-    """mask/ (amodal; the visible mask when the amodal extent is unknown) and mask_visib/
-    of one frame. `png` writes one image (e.g. `BackgroundWriter.png`)."""
+                labels: Sequence[InstanceLabel], png: Callable = write_png,
+                visib: Sequence[CropMask] | None = None) -> None:
+    """mask/ (the in-image part of the whole silhouette; the visible mask when the amodal
+    extent is unknown) and mask_visib/ (the exact visible mask, or `visib[k]`: BOP's depth
+    rule) of one frame. `png` writes one image (e.g. `BackgroundWriter.png`)."""
     sd = scene_dir(root, split, scene_id)
     for gt, lab in enumerate(labels):
-        visib = _mask255(lab.mask)
-        amodal = _mask255(lab.amodal.mask) if lab.amodal is not None else visib
+        seen = _mask255(lab.mask if visib is None else visib[gt])
+        amodal = _mask255(lab.amodal.mask) if lab.amodal is not None else seen
         png(sd / "mask" / f"{im_id:06d}_{gt:06d}.png", amodal)
-        png(sd / "mask_visib" / f"{im_id:06d}_{gt:06d}.png", visib)
+        png(sd / "mask_visib" / f"{im_id:06d}_{gt:06d}.png", seen)
 
 
 def _R_t_mm(T: list[list[float]]) -> tuple[list[float], list[float]]:
@@ -63,8 +66,11 @@ class SceneFilesWriter:
     """The scene files `names` for records that arrive grouped by scene (item order): each
     scene is written when the next one starts, so memory holds one scene at a time."""
 
-    def __init__(self, root: Path, split: str, names: Sequence[str] = SCENE_FILES) -> None:
+    def __init__(self, root: Path, split: str, names: Sequence[str] = SCENE_FILES,
+                 with_targets: bool = False) -> None:
         self.root, self.split, self.names = Path(root), split, tuple(names)
+        #: test_targets_bop19.json entries, when asked for (render --bop-targets)
+        self.targets: list[dict] | None = [] if with_targets else None
         self.scene: int | None = None
         self.done: set[int] = set()
         self.data: dict[str, dict] = {}
@@ -78,6 +84,8 @@ class SceneFilesWriter:
                 raise RuntimeError(f"records of scene {sid} are not consecutive")
             self.scene = sid
             self.data = {n: {} for n in SCENE_FILES}
+        if self.targets is not None:
+            self.targets += targets([r])
         k = str(r["im_id"])
         cam = {"cam_K": r["cam_K"], "depth_scale": r["depth_scale"]}
         if "T_cam_world" in r:
@@ -87,11 +95,12 @@ class SceneFilesWriter:
         for inst in r["instances"]:
             R, t = _R_t_mm(inst["T_cam_obj"])
             gt.append({"cam_R_m2c": R, "cam_t_m2c": t, "obj_id": inst["obj_id"]})
-            info.append({"bbox_obj": inst["bbox_obj"], "bbox_visib": inst["bbox_visib"],
+            seen = inst.get("bop_visib") or inst  # BOP's depth rule, when asked for
+            info.append({"bbox_obj": seen["bbox_obj"], "bbox_visib": seen["bbox_visib"],
                          "px_count_all": inst["px_count_all"],
-                         "px_count_valid": inst["px_count_all"],
-                         "px_count_visib": inst["px_count_visib"],
-                         "visib_fract": inst["visib_fract"] or 0.0})
+                         "px_count_valid": inst["px_count_valid"],
+                         "px_count_visib": seen["px_count_visib"],
+                         "visib_fract": seen["visib_fract"] or 0.0})
             plist = []
             for p in inst["parts"]:
                 R, t = _R_t_mm(p["T_cam_part"])
@@ -119,4 +128,87 @@ class SceneFilesWriter:
 
     def close(self) -> list[Path]:
         self._flush()
+        if self.targets is not None:
+            p = self.root / "test_targets_bop19.json"
+            atomic_write_text(p, json.dumps(self.targets, indent=1))
+            self.written.append(p)
         return self.written
+
+
+# -- the dataset files bop_toolkit needs beside the scenes ----------------------------------
+def models_info_entry(model: ObjectModel) -> dict:
+    """models_info.json's entry of one object, in mm as BOP: the diameter (largest distance
+    between two vertices), the axis-aligned bounds (min_*, size_*) and the spec's symmetries."""
+    v = np.asarray(model.mesh.vertices, np.float64) * 1000.0
+    try:
+        hull = np.asarray(model.mesh.convex_hull.vertices, np.float64) * 1000.0
+    except Exception:  # a flat mesh: every vertex
+        hull = v
+    diameter = 0.0
+    for i in range(0, len(hull), 512):  # the farthest pair lies on the hull
+        d = np.linalg.norm(hull[i:i + 512, None, :] - hull[None, :, :], axis=-1)
+        diameter = max(diameter, float(d.max()))
+    lo, hi = v.min(0), v.max(0)
+    info: dict = {"diameter": diameter,
+                  **{f"min_{a}": float(lo[k]) for k, a in enumerate("xyz")},
+                  **{f"size_{a}": float(hi[k] - lo[k]) for k, a in enumerate("xyz")}}
+    sym = model.spec.symmetry
+    if sym.type == "discrete":
+        info["symmetries_discrete"] = [list(map(float, t)) for t in sym.transforms]
+    elif sym.type == "continuous":
+        info["symmetries_continuous"] = [{"axis": list(map(float, sym.axis or ())),
+                                          "offset": list(map(float, sym.offset))}]
+    return info
+
+
+def write_models(root: Path, models: Sequence[ObjectModel]) -> list[Path]:
+    """models/obj_NNNNNN.ply (binary, mm, with vertex normals: the object frame of the
+    poses in scene_gt.json) and models/models_info.json, as bop_toolkit's
+    dataset_params.get_model_params finds them."""
+    import trimesh
+
+    out = Path(root) / "models"
+    written = []
+    info = {}
+    for m in sorted({m.id: m for m in models}.values(), key=lambda m: m.id):
+        mesh = trimesh.Trimesh(np.asarray(m.mesh.vertices) * 1000.0, np.asarray(m.mesh.faces),
+                               process=False)
+        data = trimesh.exchange.ply.export_ply(mesh, encoding="binary", vertex_normal=True)
+        p = out / f"obj_{m.id:06d}.ply"
+        atomic_write_bytes(p, data)
+        written.append(p)
+        info[str(m.id)] = models_info_entry(m)
+    p = out / "models_info.json"
+    atomic_write_text(p, json.dumps(info, indent=1, sort_keys=True))
+    return [*written, p]
+
+
+def write_camera(root: Path, K: np.ndarray, width: int, height: int,
+                 depth_scale: float) -> Path:
+    """camera.json (dataset_params.get_camera_params): the intrinsics every image shares."""
+    K = np.asarray(K, np.float64)
+    cam = {"cx": float(K[0, 2]), "cy": float(K[1, 2]), "fx": float(K[0, 0]),
+           "fy": float(K[1, 1]), "width": int(width), "height": int(height),
+           "depth_scale": float(depth_scale)}
+    p = Path(root) / "camera.json"
+    atomic_write_text(p, json.dumps(cam, indent=1, sort_keys=True))
+    return p
+
+
+#: BOP'19 test targets: instances with at least this visible fraction
+TARGET_MIN_VISIB = 0.1
+
+
+def targets(records: Sequence[FrameRecord]) -> list[dict]:
+    """test_targets_bop19.json entries of some frames: per image and object, the number of
+    instances at least 10 % visible (scripts/enumerate_test_targets.py)."""
+    out = []
+    for r in records:
+        count: dict[int, int] = {}
+        for inst in r["instances"]:
+            seen = inst.get("bop_visib") or inst
+            if (seen["visib_fract"] or 0.0) >= TARGET_MIN_VISIB:
+                count[inst["obj_id"]] = count.get(inst["obj_id"], 0) + 1
+        out += [{"im_id": r["im_id"], "inst_count": n, "obj_id": o, "scene_id": r["scene_id"]}
+                for o, n in sorted(count.items())]
+    return out

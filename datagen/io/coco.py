@@ -65,9 +65,11 @@ def image_entry(image_id: int, r: FrameRecord, image_key: str = "rgb") -> dict:
 
 def record_annotations(rec: FrameRecord, image_id: int,
                        part_cat_id: dict[tuple[int, int], int],
-                       next_ids: dict[str, int]) -> dict[str, list]:
+                       next_ids: dict[str, int],
+                       obj_cat_id: dict[int, int] | None = None) -> dict[str, list]:
     """The objects/parts/affordances annotations of one record; `next_ids` (per view) is
-    advanced, so ids run 1..M over the whole dataset in record order."""
+    advanced, so ids run 1..M over the whole dataset in record order. `obj_cat_id` maps an
+    object id to its objects.json category id (default: the same)."""
     out: dict[str, list] = {"objects": [], "parts": [], "affordances": []}
 
     def new_id(view: str) -> int:
@@ -78,28 +80,35 @@ def record_annotations(rec: FrameRecord, image_id: int,
         if inst["mask"] is None:
             continue
         oid = new_id("objects")
-        out["objects"].append(annotation(oid, image_id, inst["obj_id"], inst["mask"],
-                                         instance_id=k, T_cam_obj=inst["T_cam_obj"],
+        cat = obj_cat_id[inst["obj_id"]] if obj_cat_id else inst["obj_id"]
+        out["objects"].append(annotation(oid, image_id, cat, inst["mask"],
+                                         gt_index=k, T_cam_obj=inst["T_cam_obj"],
                                          visib_fract=inst["visib_fract"]))
         for p in inst["parts"]:
             if p["mask"] is None:
                 continue
             out["parts"].append(annotation(
                 new_id("parts"), image_id, part_cat_id[(inst["obj_id"], p["part_id"])],
-                p["mask"], object_ann_id=oid, instance_id=k, part_id=p["part_id"],
+                p["mask"], object_ann_id=oid, gt_index=k, part_id=p["part_id"],
                 affordance_id=p["affordance_id"], T_cam_part=p["T_cam_part"],
                 visib_fract=p["visib_fract"]))
         for a in inst["affordances"]:
             out["affordances"].append(annotation(
                 new_id("affordances"), image_id, a["affordance_id"], a["mask"],
-                object_ann_id=oid, instance_id=k, affordance_id=a["affordance_id"]))
+                object_ann_id=oid, gt_index=k, affordance_id=a["affordance_id"]))
     return out
 
 
-def categories(catalog: Sequence[CatalogEntry]) -> dict[str, list[dict]]:
+def categories(catalog: Sequence[CatalogEntry], contiguous_ids: bool = False
+               ) -> dict[str, list[dict]]:
+    """The categories of each view. Object categories have the spec's object id as `id`, or
+    with `contiguous_ids` 1..C in object-id order; `object_id` always holds the spec's id.
+    Part (1..P) and affordance (the fixed vocabulary, 1..9) ids are dense already."""
+    objs = sorted(catalog, key=lambda e: e.obj_id)
     return {
-        "objects": [{"id": e.obj_id, "name": e.name, "supercategory": "object"}
-                    for e in sorted(catalog, key=lambda e: e.obj_id)],
+        "objects": [{"id": k + 1 if contiguous_ids else e.obj_id, "name": e.name,
+                     "supercategory": "object", "object_id": e.obj_id}
+                    for k, e in enumerate(objs)],
         "parts": part_categories(catalog),
         "affordances": [{"id": k, "name": v, "supercategory": "affordance"}
                         for k, v in sorted(affordance_names().items())],
@@ -143,10 +152,11 @@ class ViewsWriter:
     """The three COCO views, from records one at a time."""
 
     def __init__(self, root: Path, catalog: Sequence[CatalogEntry], info: dict,
-                 image_key: str = "rgb") -> None:
+                 image_key: str = "rgb", contiguous_ids: bool = False) -> None:
         self.image_key = image_key
-        cats = categories(catalog)
+        cats = categories(catalog, contiguous_ids)
         self.part_cat_id = {(c["object_id"], c["part_id"]): c["id"] for c in cats["parts"]}
+        self.obj_cat_id = {c["object_id"]: c["id"] for c in cats["objects"]}
         self.files = {v: CocoFile(Path(root) / "coco" / f"{v}.json", {**info, "view": v},
                                   cats[v]) for v in VIEWS}
         self.next_ids = dict.fromkeys(VIEWS, 0)
@@ -156,7 +166,7 @@ class ViewsWriter:
         image_id = len(self.images) + 1
         self.images.append(image_entry(image_id, rec, self.image_key))
         for view, anns in record_annotations(rec, image_id, self.part_cat_id,
-                                             self.next_ids).items():
+                                             self.next_ids, self.obj_cat_id).items():
             for a in anns:
                 self.files[view].add(a)
 

@@ -8,7 +8,10 @@ import platform
 import sys
 from collections import Counter
 from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
+
+import numpy as np
 
 from datagen import __version__
 from datagen.io import bop, coco
@@ -65,14 +68,28 @@ def tool_info(command: str, seed: int | None) -> dict:
             "command": command, "seed": seed, "url": "", "year": 2026, "contributor": "datagen"}
 
 
+@dataclass(frozen=True)
+class BopDataset:
+    """What a BOP tree holds beside its scenes, for a command that makes the whole tree
+    (render, demo): the object models, the camera every image shares, the test targets."""
+
+    models: Sequence[ObjectModel]
+    K: np.ndarray
+    width: int
+    height: int
+    depth_scale: float
+    targets: bool = False
+
+
 def specs_info(models: Sequence[ObjectModel]) -> dict:
     return {m.name: {"id": m.id, "spec": str(m.spec_path.name), "digest": m.digest}
             for m in models}
 
 
 #: bumped whenever the bytes of an output change for the same command line (e.g. version 2:
-#: one random stream per purpose moved every draw)
-FORMAT_VERSION = 2
+#: one random stream per purpose moved every draw; 3: COCO `gt_index` for FiftyOne,
+#: the BOP tree as bop_toolkit reads it)
+FORMAT_VERSION = 3
 
 
 def finish(out: Path, records: Iterable[dict], catalog: Sequence[coco.CatalogEntry],
@@ -80,7 +97,8 @@ def finish(out: Path, records: Iterable[dict], catalog: Sequence[coco.CatalogEnt
            formats: Sequence[str] = ("coco", "bop"),
            extra: dict | Callable[[], dict] | None = None,
            scene_files: Sequence[str] = bop.SCENE_FILES, source: Path | None = None,
-           observers: Sequence[Callable[[dict], None]] = ()) -> dict:
+           observers: Sequence[Callable[[dict], None]] = (),
+           bop_dataset: BopDataset | None = None, contiguous_ids: bool = False) -> dict:
     """Write what each of `formats` writes at the merge (coco/*.json, the BOP scene files) and
     dataset.json in one pass over `records` (item order; memory does not grow with their
     number); return the manifest.
@@ -88,11 +106,15 @@ def finish(out: Path, records: Iterable[dict], catalog: Sequence[coco.CatalogEnt
     Records with a "skipped" reason are left out of every file and listed in the manifest.
     `source`: the dataset whose images the output links to (parts-from-poses). `observers` see
     every record (e.g. to build command-specific summaries); `extra` (manifest keys) may be a
-    function, called after the pass.
+    function, called after the pass. `bop_dataset`: what the BOP tree needs beside its scenes
+    (models/, camera.json, test targets) when this command makes the whole tree.
     """
     out = Path(out)
     fmts = get_formats(formats)
-    info = MergeInfo(out, catalog, tool_info(command, seed), split, scene_files)
+    has_bop = "bop" in formats and bool(scene_files)
+    info = MergeInfo(out, catalog, tool_info(command, seed), split, scene_files,
+                     contiguous_ids=contiguous_ids,
+                     bop_targets=bool(has_bop and bop_dataset and bop_dataset.targets))
     mergers = [f.merger(info) for f in fmts if f.merger is not None and
                (f.name != "bop" or scene_files)]
     tally = Counts()
@@ -109,7 +131,10 @@ def finish(out: Path, records: Iterable[dict], catalog: Sequence[coco.CatalogEnt
         tally.add(r)  # type: ignore[arg-type]
     for m in mergers:
         m.close()
-    has_bop = "bop" in formats and bool(scene_files)
+    if has_bop and bop_dataset is not None:
+        bop.write_models(out, bop_dataset.models)
+        bop.write_camera(out, bop_dataset.K, bop_dataset.width, bop_dataset.height,
+                         bop_dataset.depth_scale)
     manifest = {
         "tool": "datagen", "version": __version__, "format_version": FORMAT_VERSION,
         "command": command, "seed": seed,

@@ -17,6 +17,7 @@ from datagen.errors import InputError
 from datagen.io import bop, coco
 from datagen.labels.instances import InstanceLabel
 from datagen.labels.records import FrameRecord
+from datagen.masks import CropMask
 
 
 @dataclass(frozen=True)
@@ -27,6 +28,9 @@ class FrameLabels:
     scene_id: int
     im_id: int
     labels: Sequence[InstanceLabel]
+    #: BOP's mask_visib per instance when visibility follows BOP's depth rule (render
+    #: --bop-visib-delta); None: the exact visible masks of `labels`
+    bop_visib: Sequence[CropMask] | None = None
 
 
 @dataclass(frozen=True)
@@ -38,6 +42,8 @@ class MergeInfo:
     info: dict  # the COCO `info` block
     split: str
     scene_files: Sequence[str] = bop.SCENE_FILES
+    contiguous_ids: bool = False  # objects.json category ids 1..C
+    bop_targets: bool = False  # test_targets_bop19.json
 
 
 class Merger(Protocol):
@@ -56,7 +62,7 @@ class Format:
 
 
 def _bop_frame(root: Path, f: FrameLabels, png: Callable) -> None:
-    bop.write_masks(root, f.split, f.scene_id, f.im_id, f.labels, png)
+    bop.write_masks(root, f.split, f.scene_id, f.im_id, f.labels, png, f.bop_visib)
 
 
 def _usd_scene(root: Path, scene_id: int, models: Sequence, T_world_objs: Sequence,
@@ -68,11 +74,13 @@ def _usd_scene(root: Path, scene_id: int, models: Sequence, T_world_objs: Sequen
 
 FORMATS: dict[str, Format] = {
     "coco": Format("coco", "coco/objects.json, parts.json, affordances.json",
-                   merger=lambda m: coco.ViewsWriter(m.root, m.catalog, m.info),
+                   merger=lambda m: coco.ViewsWriter(m.root, m.catalog, m.info,
+                                                     contiguous_ids=m.contiguous_ids),
                    files=tuple(f"coco/{v}.json" for v in coco.VIEWS)),
     "bop": Format("bop", "mask/, mask_visib/ and the scene_*.json files of each scene",
                   frame=_bop_frame,
-                  merger=lambda m: bop.SceneFilesWriter(m.root, m.split, m.scene_files)),
+                  merger=lambda m: bop.SceneFilesWriter(m.root, m.split, m.scene_files,
+                                                        m.bop_targets)),
     "usd": Format("usd", "usd/<scene>.usda: a USD stage per scene", scene=_usd_scene),
 }
 

@@ -18,7 +18,7 @@ from datagen.errors import InputError
 from datagen.geometry.camera import Camera, preset_camera
 from datagen.geometry.se3 import make_T, random_rotation
 from datagen.io import bop
-from datagen.io.dataset import catalog_of, finish, specs_info
+from datagen.io.dataset import BopDataset, catalog_of, finish, specs_info
 from datagen.io.formats import Format, get_formats
 from datagen.io.images import BackgroundWriter
 from datagen.jobs.frame import Frame, write_frame
@@ -56,6 +56,7 @@ class DemoConfig(BaseModel):
     renderer: Literal["auto", "egl", "tiny"] = "auto"
     formats: list[Literal["coco", "bop"]] = Field(
         default_factory=lambda: ["coco", "bop"])  # type: ignore[arg-type]
+    contiguous_ids: bool = False  # objects.json category ids 1..C (object_id: the spec id)
 
     @model_validator(mode="after")
     def _limits(self) -> DemoConfig:
@@ -131,6 +132,7 @@ def work(ctx: Context, index: int, streams: Streams) -> FrameRecord:
     for a, m, T in zip(alone, models, poses, strict=True):
         ctx.completer.settle_part_edges(a, [m], [T], cam.K)
     amodal = [Amodal.from_render(a, len(m.parts)) for a, m in zip(alone, models, strict=True)]
+    amodal = ctx.completer.widen(amodal, models, poses, cam.K, cam.width, cam.height)
     labels = instance_labels(out, models, poses, amodal)
     scene_id, im_id = divmod(index, cfg.images_per_scene)
     frame = Frame(index, scene_id, im_id, cam, labels, bop.frame_paths(SPLIT, scene_id, im_id),
@@ -141,6 +143,7 @@ def work(ctx: Context, index: int, streams: Streams) -> FrameRecord:
 
 
 def run_demo(cfg: DemoConfig, out: Path, seed: int, workers: int = 1, resume: bool = False,
+        overwrite: bool = False,
              mask_format: MaskFormat = "rle", command: str = "datagen demo",
              backend: Backend | None = None) -> dict:
     models = load_models(cfg)  # validate objects before anything is written
@@ -152,8 +155,11 @@ def run_demo(cfg: DemoConfig, out: Path, seed: int, workers: int = 1, resume: bo
                       "inputs": {"models": {m.name: m.digest for m in ms}}},
               setup=setup, work=work, unit="images",
               inputs=(Path(cfg.specs),) if cfg.specs else ())
-    with run_job(job, backend or LocalBackend(workers), resume) as (records, stats):
+    with run_job(job, backend or LocalBackend(workers), resume, overwrite) as (records, stats):
+        cam = cfg.camera()
         manifest = finish(Path(out), records, catalog_of(ms), specs_info(ms), command, seed,
-                          cfg.model_dump(mode="json"), SPLIT, cfg.formats)
+                          cfg.model_dump(mode="json"), SPLIT, cfg.formats,
+                          bop_dataset=BopDataset(ms, cam.K, cam.width, cam.height, DEPTH_SCALE),
+                          contiguous_ids=cfg.contiguous_ids)
     manifest["run"] = stats
     return manifest

@@ -18,7 +18,8 @@ from datagen.io.formats import Format, FrameLabels
 from datagen.io.images import BackgroundWriter, depth_png
 from datagen.io.label_images import write_label_images
 from datagen.labels.instances import InstanceLabel
-from datagen.labels.records import FrameRecord, MaskFormat, frame_record
+from datagen.labels.records import FrameRecord, MaskFormat, frame_record, visib_record
+from datagen.masks import CropMask
 
 
 @dataclass
@@ -37,6 +38,8 @@ class Frame:
     rgb: np.ndarray | None = None  # (H, W, 3) uint8 RGB
     depth: np.ndarray | None = None  # (H, W) metres, 0 = no measurement
     depth_scale: float = 1.0  # BOP: depth in mm = png value x depth_scale
+    #: BOP's visible masks by its depth rule (render --bop-visib-delta), one per label
+    bop_visib: list[CropMask] | None = None
 
 
 def write_frame(root: Path, frame: Frame, formats: Sequence[Format], mask_format: MaskFormat,
@@ -48,13 +51,21 @@ def write_frame(root: Path, frame: Frame, formats: Sequence[Format], mask_format
     if frame.rgb is not None:
         bgr = frame.rgb[..., ::-1]
         (writer.jpg if f["rgb"].endswith(".jpg") else writer.png)(root / f["rgb"], bgr)
+    stored_depth = None
     if frame.depth is not None:
-        writer.png(root / f["depth"], depth_png(frame.depth, frame.depth_scale))
+        stored_depth = depth_png(frame.depth, frame.depth_scale)
+        writer.png(root / f["depth"], stored_depth)
     shape = (frame.cam.height, frame.cam.width)
     write_label_images(root, frame.labels, shape, f, writer.png)
     for fmt in formats:
         if fmt.frame is not None:
-            fmt.frame(root, FrameLabels(frame.split, frame.scene_id, frame.im_id, frame.labels),
-                      writer.png)
-    return frame_record(frame.index, frame.scene_id, frame.im_id, frame.cam.K, frame.cam.width,
-                        frame.cam.height, f, frame.labels, frame.depth_scale, mask_format)
+            fmt.frame(root, FrameLabels(frame.split, frame.scene_id, frame.im_id, frame.labels,
+                                        frame.bop_visib), writer.png)
+    rec = frame_record(frame.index, frame.scene_id, frame.im_id, frame.cam.K, frame.cam.width,
+                       frame.cam.height, f, frame.labels, frame.depth_scale, mask_format)
+    for k, (inst, lab) in enumerate(zip(rec["instances"], frame.labels, strict=True)):
+        if stored_depth is not None and lab.amodal is not None:  # BOP's px_count_valid
+            inst["px_count_valid"] = lab.amodal.mask.count_in(stored_depth > 0)
+        if frame.bop_visib is not None:
+            inst["bop_visib"] = visib_record(frame.bop_visib[k], lab)
+    return rec

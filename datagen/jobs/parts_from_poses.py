@@ -56,6 +56,7 @@ class PfpConfig(BaseModel):
     #: rays: labels by ray casting (no RGB needed; the default); render: pybullet
     labeler: Literal["rays", "render"] = "rays"
     renderer: Literal["auto", "egl", "tiny"] = "auto"  # for labeler "render"
+    contiguous_ids: bool = False  # objects.json category ids 1..C (object_id: the spec id)
 
 
 def select_frames(refs: list[FrameRef], text: str) -> list[FrameRef]:
@@ -190,6 +191,7 @@ def work(ctx: Context, index: int, streams: Streams) -> FrameRecord | SkippedRec
         out, _ = ctx.renderer.render_instances(cam, models, fr.poses)
         ctx.labeler.settle_part_edges(out, models, fr.poses, fr.K)
         amodal = ctx.labeler.complete(out, models, fr.poses, fr.K)
+    amodal = ctx.labeler.widen(amodal, models, fr.poses, fr.K, fr.width, fr.height)
     drawn = out.instance > 0
     depth_report = None
     keep = list(fr.visible)
@@ -278,6 +280,7 @@ def preflight(reader: Reader, frames: list[FrameRef], index: SpecIndex) -> None:
 
 
 def run_parts_from_poses(cfg: PfpConfig, out: Path, workers: int = 1, resume: bool = False,
+        overwrite: bool = False,
                          mask_format: MaskFormat = "rle", skip_bad: bool = False,
                          command: str = "datagen parts-from-poses",
                          backend: Backend | None = None) -> dict:
@@ -308,7 +311,7 @@ def run_parts_from_poses(cfg: PfpConfig, out: Path, workers: int = 1, resume: bo
               config=config, setup=setup, work=work, unit="frames",
               inputs=(Path(cfg.specs), *((Path(cfg.id_map),) if cfg.id_map else ())),
               datasets=(Path(cfg.dataset),))
-    with run_job(job, backend or LocalBackend(workers), resume) as (records, stats):
+    with run_job(job, backend or LocalBackend(workers), resume, overwrite) as (records, stats):
         summary = Summary()
         specs = {e.name: {"id": e.obj_id, "spec": index.by_name[e.name][0].name,
                           "spec_digest": _file_digest(index.by_name[e.name][0])}
@@ -322,7 +325,7 @@ def run_parts_from_poses(cfg: PfpConfig, out: Path, workers: int = 1, resume: bo
                                          "summary": summary.as_dict()},
                           observers=[summary.add],
                           scene_files=("scene_gt_parts",) if reader.layout == "bop" else (),
-                          source=Path(cfg.dataset))
+                          source=Path(cfg.dataset), contiguous_ids=cfg.contiguous_ids)
     manifest["run"] = stats  # timings vary: returned, not written (reruns stay byte-identical)
     return manifest
 

@@ -29,9 +29,9 @@ import numpy as np
 from datagen.errors import InputError
 from datagen.geometry.se3 import inv_T
 from datagen.io import bop
-from datagen.io.dataset import catalog_of, finish, specs_info
+from datagen.io.dataset import BopDataset, catalog_of, finish, specs_info
 from datagen.io.formats import Format, get_formats
-from datagen.io.images import BackgroundWriter
+from datagen.io.images import BackgroundWriter, depth_png
 from datagen.jobs.frame import Frame, write_frame
 from datagen.labels.amodal import AmodalCompleter
 from datagen.labels.instances import InstanceLabel, instance_labels
@@ -49,7 +49,6 @@ from datagen.scene.physics import Physics, Support
 from datagen.specs.load import ObjectModel, load_named, simple_model
 
 log = logging.getLogger(__name__)
-SPLIT = "train"
 DEPTH_SCALE = 0.1
 DISTRACTORS = ("box", "cylinder", "sphere", "cone", "capsule", "torus")
 DISTRACTOR_ID = 900  # distractors are not annotated; ids only name their bodies
@@ -136,6 +135,8 @@ def _variant(ctx: Context, index: int, streams: Streams, style: str, models: lis
             T_cam_objs = [T_cam_world @ T for T in poses[:n]]
             ctx.completer.settle_part_edges(out, models, T_cam_objs, cam.K)
             amodal = ctx.completer.complete(out, models, T_cam_objs, cam.K)
+            amodal = ctx.completer.widen(amodal, models, T_cam_objs, cam.K, cam.width,
+                                         cam.height)
             view.labels = instance_labels(out, models, T_cam_objs, amodal)
         rgb, bg_kind = out.rgb, "room"
         if not pr:
@@ -145,9 +146,16 @@ def _variant(ctx: Context, index: int, streams: Streams, style: str, models: lis
             rgb = bg
         depth = depth_noise.apply(out.depth, cam.K, cfg.depth_noise, streams.rng("noise", v))
         im_id = im0 + v
+        bop_visib = None
+        if cfg.bop_visib_delta is not None:  # BOP's depth rule, on the depth as stored
+            stored = depth_png(depth, DEPTH_SCALE).astype(np.float64) * DEPTH_SCALE
+            bop_visib = [ctx.completer.depth_rule_visible(
+                lab.amodal, m, lab.T_cam_obj, cam.K, stored, cfg.bop_visib_delta)
+                if lab.amodal is not None else lab.mask
+                for lab, m in zip(view.labels, models, strict=True)]
         frame = Frame(index * cfg.images_per_scene + im_id, index, im_id, cam, view.labels,
-                      bop.frame_paths(SPLIT, index, im_id, cfg.image_format), SPLIT, rgb,
-                      depth, DEPTH_SCALE)
+                      bop.frame_paths(cfg.split, index, im_id, cfg.image_format), cfg.split,
+                      rgb, depth, DEPTH_SCALE, bop_visib)
         rec = write_frame(ctx.out, frame, ctx.formats, ctx.mask_format, ctx.writer)
         rec.update({"T_cam_world": pose_list(T_cam_world), "camera": view.info,
                     "style": style, "background": bg_kind, "lights": len(lights)})
@@ -249,6 +257,7 @@ class SceneStats:
 
 
 def run_render(cfg: RenderConfig, out: Path, seed: int, workers: int = 1, resume: bool = False,
+        overwrite: bool = False,
                mask_format: MaskFormat = "rle", command: str = "datagen render",
                backend: Backend | None = None) -> dict:
     # everything that can be refused is refused here, before anything is written
@@ -270,11 +279,15 @@ def run_render(cfg: RenderConfig, out: Path, seed: int, workers: int = 1, resume
                       "mask_format": mask_format, "inputs": inputs},
               setup=setup, work=work, unit="scenes",
               inputs=tuple(Path(p) for p in (cfg.specs, cfg.backgrounds, *cfg.models) if p))
-    with run_job(job, backend or LocalBackend(workers), resume) as (records, stats):
+    with run_job(job, backend or LocalBackend(workers), resume, overwrite) as (records, stats):
         ms = list(models.values())
         scene_stats = SceneStats(cfg, seed)
+        cam = cfg.camera_intrinsics()
         manifest = finish(Path(out), scene_stats.frames(records), catalog_of(ms),
-                          specs_info(ms), command, seed, cfg.model_dump(mode="json"), SPLIT,
-                          cfg.formats, extra=lambda: {"scenes": scene_stats.as_dict()})
+                          specs_info(ms), command, seed, cfg.model_dump(mode="json"), cfg.split,
+                          cfg.formats, extra=lambda: {"scenes": scene_stats.as_dict()},
+                          bop_dataset=BopDataset(ms, cam.K, cam.width, cam.height, DEPTH_SCALE,
+                                                 cfg.bop_targets),
+                          contiguous_ids=cfg.contiguous_ids)
     manifest["run"] = stats
     return manifest

@@ -26,8 +26,9 @@ from datagen.geometry.camera import Camera, preset_camera
 from datagen.geometry.se3 import make_T, random_rotation
 from datagen.io.images import depth_png, write_png
 from datagen.labels.amodal import AmodalCompleter
+from datagen.labels.records import bop_box
 from datagen.limits import check_image_size
-from datagen.masks import bbox_xywh
+from datagen.masks import tight_box
 from datagen.paths import (
     atomic_write_bytes,
     atomic_write_text,
@@ -124,7 +125,9 @@ def _make(out: Path, layout: Layout, names: list[str], models: list[ObjectModel]
                 _write_ycbv_frame(out, key, o, models, poses, cam)
             else:
                 key = f"{s:06d}/{f:06d}"
-                am = AmodalCompleter().complete(o, models, poses, cam.K)
+                completer = AmodalCompleter()
+                am = completer.widen(completer.complete(o, models, poses, cam.K), models, poses,
+                                     cam.K, cam.width, cam.height)
                 scene_cam[str(f)] = {"cam_K": cam.K.reshape(-1).tolist(),
                                      "depth_scale": BOP_DEPTH_SCALE}
                 scene_gt[str(f)], scene_info[str(f)] = _write_bop_frame(
@@ -210,8 +213,12 @@ def _write_bop_frame(out: Path, s: int, f: int, o, am, models: list[ObjectModel]
         write_png(sd / "mask" / f"{f:06d}_{k:06d}.png", am[k].mask.full().astype(np.uint8) * 255)
         write_png(sd / "mask_visib" / f"{f:06d}_{k:06d}.png", visib.astype(np.uint8) * 255)
         n_all = am[k].px
-        infos.append({"bbox_obj": am[k].mask.bbox, "bbox_visib": bbox_xywh(visib),
-                      "px_count_all": n_all, "px_count_valid": n_all,
+        shown = bool(visib.any())
+        infos.append({"bbox_obj": bop_box(am[k].box_all or am[k].mask.tight().box)
+                      if shown else bop_box(None),
+                      "bbox_visib": bop_box(tight_box(visib)),
+                      "px_count_all": n_all,
+                      "px_count_valid": int((am[k].mask.full() & (o.depth > 0)).sum()),
                       "px_count_visib": int(visib.sum()),
                       "visib_fract": float(visib.sum() / n_all) if n_all else 0.0})
     return gts, infos

@@ -10,7 +10,7 @@ import numpy as np
 
 from datagen.io.images import write_png
 from datagen.paths import atomic_write_text, check_output_folder, slug, staged_folder
-from datagen.transmixup.mix import MixConfig, sources_of
+from datagen.transmixup.mix import MixConfig, sources_of, warn_few_shots
 from datagen.transmixup.source import read_image
 
 
@@ -21,6 +21,7 @@ def write_templates(coco: Path, out: Path, shots: int, seed: int,
     out = Path(out)
     cfg = MixConfig(coco=str(coco), images_root=str(images_root or ""), shots=shots)
     src, shot_ids, sources = sources_of(cfg, seed)
+    warn_few_shots(cfg.shots, len(shot_ids), cfg.coco)
     check_output_folder(out, inputs=(Path(coco), src.images_root))
     with staged_folder(out) as tmp:
         return _write(tmp, coco, seed, src, shot_ids, sources)

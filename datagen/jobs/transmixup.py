@@ -31,6 +31,7 @@ from datagen.transmixup.mix import (
     pixel_floor,
     region_box,
     sources_of,
+    warn_few_shots,
 )
 from datagen.transmixup.source import CocoSource, read_image
 
@@ -152,9 +153,11 @@ def write_coco(out: Path, records: Records, categories: list[dict], info: dict) 
 
 
 def run_transmixup(cfg: MixConfig, out: Path, seed: int, workers: int = 1,
-                   resume: bool = False, command: str = "datagen transmixup",
+                   resume: bool = False,
+        overwrite: bool = False, command: str = "datagen transmixup",
                    backend: Backend | None = None) -> dict:
     src, shots, sources = sources_of(cfg, seed)  # input errors surface before any output
+    warn_few_shots(cfg.shots, len(shots), cfg.coco)
     for iid in shots:
         read_image(src.images[iid])
     # the COCO file and the shot images by content: --resume refuses changed inputs
@@ -164,7 +167,7 @@ def run_transmixup(cfg: MixConfig, out: Path, seed: int, workers: int = 1,
               config={"mix": cfg.model_dump(mode="json"), "seed": seed, "inputs": inputs},
               setup=setup, work=work, unit="images", batch=16,
               inputs=(Path(cfg.coco), src.images_root))
-    with run_job(job, backend or LocalBackend(workers), resume) as (records, stats):
+    with run_job(job, backend or LocalBackend(workers), resume, overwrite) as (records, stats):
         info = {**tool_info(command, seed), "arguments": cfg.model_dump(mode="json")}
         counts = write_coco(Path(out), records, src.categories, info)
         shot_files = [{"image_id": i,

@@ -138,16 +138,23 @@ def check_coco(root: Path, view: str, data: object, rep: Report,
     return anns, list(images.values()), cats
 
 
+def object_ids(categories: dict[int, dict]) -> dict[int, int]:
+    """objects.json category id -> the spec's object id (`object_id`; the same number
+    unless the output was made with --contiguous-ids)."""
+    return {cid: c.get("object_id", cid) for cid, c in categories.items()}
+
+
 def check_views(objs: dict, parts: dict, affs: dict, cats: dict[str, dict],
                 rep: Report) -> None:
     """Parts partition their object; affordances are unions of parts; categories agree."""
     by_obj: dict[int, list[dict]] = defaultdict(list)
+    obj_id = object_ids(cats["objects"])
     for p in parts.values():
         by_obj[p.get("object_ann_id", -1)].append(p)
         c = cats["parts"].get(p["category_id"], {})
         o = objs.get(p.get("object_ann_id", -1))
         if o is not None and c:
-            rep.check(c.get("object_id") == o["category_id"] and
+            rep.check(c.get("object_id") == obj_id.get(o["category_id"]) and
                       c.get("part_id") == p.get("part_id") and
                       c.get("affordance_id") == p.get("affordance_id"), "categories",
                       f"parts.json annotation {p['id']}: category {p['category_id']} is not "
@@ -205,7 +212,7 @@ def check_label_images(root: Path, images: list[dict], parts: dict, affs: dict,
     for im in images:
         for role, anns, value in (
                 ("part_label", by_image[im["id"]],
-                 lambda a: PART_LABEL_STRIDE * (a.get("instance_id", 0) + 1) + a["part_id"]),
+                 lambda a: PART_LABEL_STRIDE * (a.get("gt_index", 0) + 1) + a["part_id"]),
                 ("affordance_label", affs_by_image[im["id"]], lambda a: a["affordance_id"])):
             rel = im.get(f"{role}_file")
             if not isinstance(rel, str) or any(not isinstance(a["segmentation"], dict)
@@ -269,5 +276,6 @@ def validate(root: Path) -> Report:
         check_label_images(root, images, loaded["parts"], loaded["affordances"], rep)
     bop = check_bop(root, rep)
     if "objects" in loaded and bop:
-        check_coco_against_bop(images, loaded["objects"], loaded.get("parts", {}), bop, rep)
+        check_coco_against_bop(images, loaded["objects"], loaded.get("parts", {}), bop, rep,
+                               object_ids(cats["objects"]))
     return rep

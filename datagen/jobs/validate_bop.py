@@ -11,7 +11,8 @@ import numpy as np
 
 from datagen.errors import InputError
 from datagen.jobs.checks import Report, is_int, pose_ok
-from datagen.masks import bbox_xywh
+from datagen.labels.records import bop_box
+from datagen.masks import tight_box
 from datagen.paths import read_json
 
 #: scene id -> {"dir", "camera", "gt", "info", "parts"} (the scene files as read)
@@ -108,16 +109,42 @@ def _scene(sd: Path, root: Path, rep: Report) -> dict | None:
                 rep.check(int(visib.sum()) == gi.get("px_count_visib"), "bop",
                           f"{rel}: mask_visib/{iid:06d}_{k:06d}.png has {int(visib.sum())} px, "
                           f"scene_gt_info says {gi.get('px_count_visib')}")
-                rep.check(bbox_xywh(visib) == gi.get("bbox_visib"), "bop",
+                rep.check(bop_box(tight_box(visib)) == gi.get("bbox_visib"), "bop",
                           f"{rel}: im {im} gt {k}: bbox_visib {gi.get('bbox_visib')} is not "
-                          f"the box of mask_visib {bbox_xywh(visib)}")
+                          f"the box of mask_visib {bop_box(tight_box(visib))} (BOP: "
+                          "[x, y, x_max - x, y_max - y])")
             if visib is not None and amodal is not None and visib.shape == amodal.shape:
                 rep.check(not (visib & ~amodal).any(), "bop",
                           f"{rel}: im {im} gt {k}: mask_visib is not inside mask (amodal)")
-                rep.check(int(amodal.sum()) == gi.get("px_count_all"), "bop",
-                          f"{rel}: mask/{iid:06d}_{k:06d}.png has {int(amodal.sum())} px, "
-                          f"scene_gt_info says px_count_all {gi.get('px_count_all')}")
+                _whole_silhouette(amodal, gi, f"{rel}: im {im} gt {k}", rep)
     return {"dir": sd, "camera": cam, "gt": gt, "info": info}
+
+
+def _whole_silhouette(amodal: np.ndarray, gi: dict, where: str, rep: Report) -> None:
+    """scene_gt_info counts the whole silhouette, beyond the image too (BOP's calc_gt_info):
+    px_count_all >= the pixels of mask/, equal when bbox_obj lies inside the image, and
+    bbox_obj holds the mask's box."""
+    n, n_all, bb = int(amodal.sum()), gi.get("px_count_all"), gi.get("bbox_obj")
+    if not rep.check(is_int(n_all) and n <= n_all, "bop",  # type: ignore[operator]
+                     f"{where}: mask/ has {n} px, more than px_count_all {n_all}"):
+        return
+    valid = gi.get("px_count_valid")
+    rep.check(is_int(valid) and 0 <= valid <= n, "bop",  # type: ignore[operator]
+              f"{where}: px_count_valid {valid} is not within 0..{n} (the pixels of mask/)")
+    if not (isinstance(bb, list) and len(bb) == 4 and all(is_int(v) for v in bb)):
+        rep.check(False, "bop", f"{where}: bbox_obj {bb!r} is not 4 integers")
+        return
+    if bb == [-1, -1, -1, -1]:
+        return
+    h, w = amodal.shape
+    x0, y0, x1, y1 = bb[0], bb[1], bb[0] + bb[2] + 1, bb[1] + bb[3] + 1
+    if x0 >= 0 and y0 >= 0 and x1 <= w and y1 <= h:
+        rep.check(n == n_all, "bop", f"{where}: bbox_obj {bb} is inside the image but "
+                  f"px_count_all {n_all} is not the {n} px of mask/")
+    box = tight_box(amodal)
+    rep.check(box is None or (x0 <= box[0] and y0 <= box[1] and box[2] <= x1 and
+                              box[3] <= y1), "bop",
+              f"{where}: bbox_obj {bb} does not hold mask/'s box {bop_box(box)}")
 
 
 def _parts_file(p: Path, root: Path, rep: Report) -> dict | None:
@@ -152,7 +179,50 @@ def check_bop(root: Path, rep: Report) -> Scenes:
         s = _scene(sd, root, rep)
         if s is not None and sd.name.isdigit():
             scenes[sd.parent.name].setdefault(int(sd.name), {}).update(s)
+    if (root / "models").is_dir() or (root / "camera.json").exists():
+        _dataset_files(root, scenes, rep)
     return next(iter(scenes.values())) if len(scenes) == 1 else {}
+
+
+def _dataset_files(root: Path, scenes: dict[str, Scenes], rep: Report) -> None:
+    """What bop_toolkit reads beside the scenes: camera.json, a model and a models_info
+    entry for every obj_id of scene_gt.json, well-formed test targets."""
+    cam = _json(root / "camera.json", rep)
+    rep.check(isinstance(cam, dict) and all(
+        isinstance(cam.get(k), (int, float)) and cam[k] > 0
+        for k in ("fx", "fy", "cx", "cy", "width", "height", "depth_scale")), "bop",
+        "camera.json: needs positive fx, fy, cx, cy, width, height and depth_scale")
+    info = _json(root / "models" / "models_info.json", rep)
+    if not rep.check(isinstance(info, dict), "bop", "models/models_info.json missing"):
+        return
+    used = {g.get("obj_id") for split in scenes.values() for s in split.values()
+            for insts in s.get("gt", {}).values() if isinstance(insts, list)
+            for g in insts if isinstance(g, dict)}
+    for obj_id in sorted(o for o in used if is_int(o)):
+        e = info.get(str(obj_id))  # type: ignore[attr-defined]
+        rep.check(isinstance(e, dict) and isinstance(e.get("diameter"), (int, float)) and
+                  e["diameter"] > 0, "bop",
+                  f"models/models_info.json: no entry with a diameter for obj_id {obj_id}")
+        rep.check((root / "models" / f"obj_{obj_id:06d}.ply").exists(), "bop",
+                  f"models/obj_{obj_id:06d}.ply missing (scene_gt.json uses obj_id {obj_id})")
+    targets = root / "test_targets_bop19.json"
+    if targets.exists():
+        t = _json(targets, rep)
+        rep.check(isinstance(t, list) and all(
+            isinstance(e, dict) and all(is_int(e.get(k)) for k in
+                                        ("scene_id", "im_id", "obj_id", "inst_count"))
+            for e in t), "bop", "test_targets_bop19.json: entries need integer scene_id, "
+            "im_id, obj_id and inst_count")
+
+
+def _json(path: Path, rep: Report) -> object:
+    if not path.exists():
+        return None
+    try:
+        return read_json(path)
+    except InputError as e:
+        rep.check(False, "bop", f"{path.name}: {e.problem}")
+        return None
 
 
 def _close(a: object, b: object, atol: float) -> bool:
@@ -163,9 +233,11 @@ def _close(a: object, b: object, atol: float) -> bool:
 
 
 def check_coco_against_bop(images: list[dict], objs: dict, parts: dict, scenes: Scenes,
-                           rep: Report) -> None:
+                           rep: Report, obj_id: dict[int, int] | None = None) -> None:
     """The COCO images and annotations agree with the BOP files of their scene and image:
-    the camera matrix, each object's obj_id and pose, each part's pose."""
+    the camera matrix, each object's obj_id (`obj_id` maps category ids to object ids) and
+    pose, each part's pose."""
+    obj_id = obj_id or {}
     by_key = {(im.get("scene_id"), im.get("im_id")): im for im in images}
     anns: dict[int, list[dict]] = defaultdict(list)
     for a in objs.values():
@@ -185,14 +257,15 @@ def check_coco_against_bop(images: list[dict], objs: dict, parts: dict, scenes: 
         gts = s.get("gt", {}).get(key, [])
         gtp = s.get("parts", {}).get(key, [])
         for a in anns[im["id"]]:
-            k = a.get("instance_id")
+            k = a.get("gt_index")
             if not is_int(k):
                 continue
             if "gt" in s and rep.check(0 <= k < len(gts), "bop",
                                        f"coco annotation {a['id']}: instance {k} not in "
                                        f"scene_gt.json (scene {sid}, im {im_id})"):
                 g = gts[k]
-                rep.check(g.get("obj_id") == a["category_id"], "categories",
+                rep.check(g.get("obj_id") == obj_id.get(a["category_id"], a["category_id"]),
+                          "categories",
                           f"coco annotation {a['id']}: category {a['category_id']} but "
                           f"scene_gt.json says obj_id {g.get('obj_id')} (scene {sid}, im "
                           f"{im_id}, gt {k})")

@@ -21,7 +21,7 @@ import numpy as np
 
 from datagen.geometry.camera import project
 from datagen.labels.instances import Amodal
-from datagen.masks import Box, CropMask, clip_box, tight_box
+from datagen.masks import Box, CropMask, tight_box
 from datagen.render.pybullet_backend import RenderOutput
 from datagen.specs.load import ObjectModel
 
@@ -29,9 +29,10 @@ from datagen.specs.load import ObjectModel
 class AmodalCompleter:
     """Per-process cache of ray-casting scenes and hull vertices (one per loaded model)."""
 
-    def __init__(self) -> None:
+    def __init__(self, threads: int = 1) -> None:
         self._scenes: dict[tuple[str, str], object] = {}
         self._hulls: dict[tuple[str, str], np.ndarray] = {}
+        self.threads = threads  # one by default: worker processes already use every core
 
     def _scene(self, model: ObjectModel):  # noqa: ANN202 - open3d type
         key = (model.name, model.digest)
@@ -54,19 +55,22 @@ class AmodalCompleter:
                 self._hulls[key] = np.asarray(model.mesh.vertices)
         return self._hulls[key]
 
-    def _extent(self, model: ObjectModel, T: np.ndarray, K: np.ndarray, w: int, h: int
-                ) -> tuple[Box, np.ndarray | None, float] | None:
-        """Where the mesh can project: a pixel box (datagen.masks convention), a mask over
-        that box (the projected convex hull, dilated by a pixel; None = the whole box) and
-        the largest z. None when it misses the image."""
+    def _extent(self, model: ObjectModel, T: np.ndarray, K: np.ndarray, w: int, h: int,
+                window: Box | None = None) -> tuple[Box, np.ndarray | None, float] | None:
+        """Where the mesh can project: a pixel box (datagen.masks convention) inside `window`
+        (default: the image, (0, 0, w, h)), a mask over that box (the projected convex hull,
+        dilated by a pixel; None = the whole box) and the largest z. None when it misses the
+        window."""
+        wx0, wy0, wx1, wy1 = window or (0, 0, w, h)
         v = self._hull(model) @ T[:3, :3].T + T[:3, 3]
         z_max = float(v[:, 2].max())
-        if (v[:, 2] <= 1e-6).any():  # crosses the camera plane: test the whole image
-            return (0, 0, w, h), None, z_max
+        if (v[:, 2] <= 1e-6).any():  # crosses the camera plane: test the whole window
+            return (wx0, wy0, wx1, wy1), None, z_max
         uv = project(v, K)
         lo = np.floor(uv.min(0)).astype(int) - 1
         hi = np.ceil(uv.max(0)).astype(int) + 2
-        u0, v0, u1, v1 = clip_box((int(lo[0]), int(lo[1]), int(hi[0]), int(hi[1])), (h, w))
+        u0, v0 = max(int(lo[0]), wx0), max(int(lo[1]), wy0)
+        u1, v1 = min(int(hi[0]), wx1), min(int(hi[1]), wy1)
         if u0 >= u1 or v0 >= v1:
             return None
         poly = cv2.convexHull(np.round((uv - [u0, v0]) * 16).astype(np.int32))
@@ -74,23 +78,81 @@ class AmodalCompleter:
         cv2.fillConvexPoly(hull, poly, 1, cv2.LINE_8, 4)
         return (u0, v0, u1, v1), cv2.dilate(hull, np.ones((3, 3), np.uint8)) > 0, z_max
 
-    def _cast(self, model: ObjectModel, T: np.ndarray, K: np.ndarray, us: np.ndarray,
-              vs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def cast(self, model: ObjectModel, T: np.ndarray, K: np.ndarray, us: np.ndarray,
+             vs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Rays through pixel centres (us, vs) against the model at pose T (camera frame):
-        (hit mask, part index of each hit)."""
+        (hit mask, z-depth of each hit, part index of each hit)."""
         import open3d as o3d
 
-        d = np.stack([(us - K[0, 2]) / K[0, 0], (vs - K[1, 2]) / K[1, 1],
-                      np.ones(len(us))], axis=1)
         R, t = T[:3, :3], T[:3, 3]
-        origin = -R.T @ t  # camera centre in the object frame
-        rays = np.concatenate([np.broadcast_to(origin, d.shape), d @ R], axis=1)
-        # one thread: worker processes already use every core
-        hit = self._scene(model).cast_rays(o3d.core.Tensor(rays.astype(np.float32)),
-                                           nthreads=1)
-        ok = np.isfinite(hit["t_hit"].numpy())
-        faces = hit["primitive_ids"].numpy()[ok].astype(np.int64)
-        return ok, model.face_part[faces]
+        # the ray (x, y, 1) of the camera frame, x = (u - cx) / fx, y = (v - cy) / fy, in the
+        # object frame: (u, v, 1) @ M with the rows of M a = R^T e_x / fx, b = R^T e_y / fy,
+        # c = R^T e_z - a cx - b cy (R's rows are R^T's columns)
+        a, b = R[0] / K[0, 0], R[1] / K[1, 1]
+        M = np.stack([a, b, R[2] - a * K[0, 2] - b * K[1, 2]]).astype(np.float32)
+        uv1 = np.empty((len(us), 3), np.float32)
+        uv1[:, 0], uv1[:, 1], uv1[:, 2] = us, vs, 1.0
+        rays = np.empty((len(us), 6), np.float32)
+        rays[:, :3] = -R.T @ t  # the camera centre in the object frame
+        np.matmul(uv1, M, out=rays[:, 3:])
+        hit = self._scene(model).cast_rays(o3d.core.Tensor(rays), nthreads=self.threads)
+        z = hit["t_hit"].numpy()
+        ok = np.isfinite(z)
+        return ok, z[ok], model.face_part[hit["primitive_ids"].numpy()[ok]]
+
+    def outside(self, model: ObjectModel, T: np.ndarray, K: np.ndarray, w: int, h: int
+                ) -> tuple[np.ndarray, Box | None]:
+        """The object's silhouette beyond the image, as BOP's calc_gt_info sees it (a render
+        3x as wide and high with the image in its middle): (pixel count of each part
+        outside the image, the box of those pixels or None when there are none). An object
+        that crosses the camera plane counts only in the image."""
+        n = len(model.parts)
+        ext = self._extent(model, T, K, w, h, window=(-w, -h, 2 * w, 2 * h))
+        if ext is None:
+            return np.zeros(n, np.int64), None
+        (u0, v0, u1, v1), region, _ = ext
+        if region is None or u0 >= 0 and v0 >= 0 and u1 <= w and v1 <= h:
+            return np.zeros(n, np.int64), None
+        vs, us = np.nonzero(region)
+        us, vs = us + u0, vs + v0
+        beyond = (us < 0) | (vs < 0) | (us >= w) | (vs >= h)
+        us, vs = us[beyond], vs[beyond]
+        ok, _, parts = self.cast(model, T, K, us, vs)
+        if not ok.any():
+            return np.zeros(n, np.int64), None
+        us, vs = us[ok], vs[ok]
+        box = (int(us.min()), int(vs.min()), int(us.max()) + 1, int(vs.max()) + 1)
+        return np.bincount(parts, minlength=n).astype(np.int64), box
+
+    def widen(self, amodal: Sequence[Amodal], models: Sequence[ObjectModel],
+              T_cam_objs: Sequence[np.ndarray], K: np.ndarray, w: int, h: int
+              ) -> list[Amodal]:
+        """Each silhouette with its pixels beyond the image (only objects whose projection
+        leaves the image cost rays)."""
+        return [a.widened(*self.outside(m, T, K, w, h))
+                for a, m, T in zip(amodal, models, T_cam_objs, strict=True)]
+
+    def depth_rule_visible(self, amodal: Amodal, model: ObjectModel, T: np.ndarray,
+                           K: np.ndarray, depth_mm: np.ndarray, delta_mm: float) -> CropMask:
+        """The visible mask as bop_toolkit estimates it from a depth image (visibility.py,
+        mode bop19): a pixel of the object's in-image silhouette is visible where the
+        object's distance is at most `delta_mm` behind the measured one, or where the depth
+        image has no measurement. `depth_mm`: the depth image as stored (mm, 0 = none)."""
+        m = amodal.mask.tight()
+        if m.area == 0:
+            return m
+        x0, y0 = m.box[0], m.box[1]
+        vs, us = np.nonzero(m.crop)
+        ok, z, _ = self.cast(model, T, K, us + x0, vs + y0)
+        d_im = depth_mm[vs + y0, us + x0].astype(np.float64)
+        norm = np.hypot(np.hypot((us + x0 - K[0, 2]) / K[0, 0], (vs + y0 - K[1, 2]) / K[1, 1]),
+                        1.0)  # distance = z-depth x |(x, y, 1)|, as misc.depth_im_to_dist_im
+        d_model = np.zeros(len(us))
+        d_model[ok] = z * 1000.0
+        seen = (d_model > 0) & (((d_model - d_im) * norm <= delta_mm) | (d_im == 0))
+        crop = np.zeros_like(m.crop)
+        crop[vs[seen], us[seen]] = True
+        return CropMask(crop, m.box, m.shape).tight()
 
     def settle_part_edges(self, out: RenderOutput, models: Sequence[ObjectModel],
                           T_cam_objs: Sequence[np.ndarray], K: np.ndarray) -> int:
@@ -121,7 +183,7 @@ class AmodalCompleter:
             vs, us = np.nonzero(edge)
             if not len(us):
                 continue
-            ok, parts = self._cast(m, T, K, us + x0, vs + y0)
+            ok, _, parts = self.cast(m, T, K, us + x0, vs + y0)
             new = (parts + 1).astype(part.dtype)
             changed += int((part[vs[ok], us[ok]] != new).sum())
             part[vs[ok], us[ok]] = new
@@ -151,7 +213,7 @@ class AmodalCompleter:
                 cand &= region
             vs, us = np.nonzero(cand)
             if len(us):
-                ok, parts = self._cast(m, T, K, us + u0, vs + v0)
+                ok, _, parts = self.cast(m, T, K, us + u0, vs + v0)
                 crop[vs[ok], us[ok]] = True
                 counts += np.bincount(parts, minlength=n)
             result.append(Amodal(CropMask(crop, box, (h, w)).tight(), counts))

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from datagen.masks import CropMask, tight_box
+from datagen.masks import Box, CropMask, tight_box
 from datagen.render.pybullet_backend import RenderOutput
 from datagen.specs.load import ObjectModel
 
@@ -24,12 +24,25 @@ class Amodal:
     the object rendered alone).
     """
 
-    mask: CropMask
-    part_px: np.ndarray  # (n_parts,) int, indexed by part.index
+    mask: CropMask  # in the image
+    part_px: np.ndarray  # (n_parts,) int, indexed by part.index: the whole silhouette's
+    #: the box (datagen.masks convention) of the whole silhouette, which may extend beyond
+    #: the image; None: the silhouette is inside the image (the box of `mask`)
+    box_all: Box | None = None
 
     @property
     def px(self) -> int:
+        """Pixels of the whole silhouette, in the image or beyond it (BOP's px_count_all)."""
         return int(self.part_px.sum())
+
+    def widened(self, part_px_outside: np.ndarray, box_outside: Box | None) -> Amodal:
+        """This silhouette with the pixels beyond the image added (AmodalCompleter.outside)."""
+        if box_outside is None:
+            return self
+        boxes = [box_outside] + ([self.mask.box] if self.mask.area else [])
+        box = (min(b[0] for b in boxes), min(b[1] for b in boxes),
+               max(b[2] for b in boxes), max(b[3] for b in boxes))
+        return Amodal(self.mask, self.part_px + part_px_outside, box)
 
     @classmethod
     def from_render(cls, solo: RenderOutput, n_parts: int) -> Amodal:

@@ -33,30 +33,7 @@ class RayLabeler(AmodalCompleter):
     ray-casting scene per model, in the object frame)."""
 
     def __init__(self, threads: int | None = None) -> None:
-        super().__init__()
-        self.threads = threads or ray_threads()
-
-    def cast(self, model: ObjectModel, T: np.ndarray, K: np.ndarray, us: np.ndarray,
-             vs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Rays through pixel centres (us, vs): (hit mask, z-depth of each hit, part index
-        of each hit)."""
-        import open3d as o3d
-
-        R, t = T[:3, :3], T[:3, 3]
-        # the ray (x, y, 1) of the camera frame, x = (u - cx) / fx, y = (v - cy) / fy, in the
-        # object frame: (u, v, 1) @ M with the rows of M a = R^T e_x / fx, b = R^T e_y / fy,
-        # c = R^T e_z - a cx - b cy (R's rows are R^T's columns)
-        a, b = R[0] / K[0, 0], R[1] / K[1, 1]
-        M = np.stack([a, b, R[2] - a * K[0, 2] - b * K[1, 2]]).astype(np.float32)
-        uv1 = np.empty((len(us), 3), np.float32)
-        uv1[:, 0], uv1[:, 1], uv1[:, 2] = us, vs, 1.0
-        rays = np.empty((len(us), 6), np.float32)
-        rays[:, :3] = -R.T @ t  # the camera centre in the object frame
-        np.matmul(uv1, M, out=rays[:, 3:])
-        hit = self._scene(model).cast_rays(o3d.core.Tensor(rays), nthreads=self.threads)
-        z = hit["t_hit"].numpy()
-        ok = np.isfinite(z)
-        return ok, z[ok], model.face_part[hit["primitive_ids"].numpy()[ok]]
+        super().__init__(threads or ray_threads())
 
     def label(self, models: Sequence[ObjectModel], T_cam_objs: Sequence[np.ndarray],
               K: np.ndarray, width: int, height: int

@@ -15,7 +15,7 @@ from typing import Literal, NotRequired, TypedDict
 import numpy as np
 
 from datagen.labels.instances import InstanceLabel
-from datagen.masks import CropMask
+from datagen.masks import EMPTY_XYWH, Box, CropMask
 
 MaskFormat = Literal["rle", "polygon"]
 Matrix = list[list[float]]
@@ -43,6 +43,13 @@ class AffordanceRecord(TypedDict):
     mask: MaskRecord  # union of the instance's visible parts with this affordance
 
 
+class VisibRecord(TypedDict):
+    px_count_visib: int
+    visib_fract: float
+    bbox_obj: list[int]
+    bbox_visib: list[int]
+
+
 class InstanceRecord(TypedDict):
     obj_id: int
     obj_name: str
@@ -50,8 +57,13 @@ class InstanceRecord(TypedDict):
     px_count_all: int
     px_count_visib: int
     visib_fract: float | None
-    bbox_obj: list[int]  # BOP [x, y, w, h] of the amodal mask ([-1]*4 when empty)
+    #: BOP's [x, y, w, h], w = x_max - x_min (bop_toolkit misc.calc_2d_bbox), of the whole
+    #: silhouette (may extend beyond the image); [-1]*4 when empty
+    bbox_obj: list[int]
     bbox_visib: list[int]
+    px_count_valid: int  # in-image silhouette pixels with a depth measurement (BOP)
+    #: scene_gt_info's visibility by BOP's depth rule (render --bop-visib-delta)
+    bop_visib: NotRequired[VisibRecord]
     mask: MaskRecord | None
     parts: list[PartRecord]
     affordances: list[AffordanceRecord]
@@ -104,6 +116,16 @@ class SceneRecord(TypedDict):
     views: list[FrameRecord]
 
 
+def bop_box(box: Box | None) -> list[int]:
+    """A box (datagen.masks convention) as BOP writes it: [x_min, y_min, x_max - x_min,
+    y_max - y_min] over the pixel indices (bop_toolkit's misc.calc_2d_bbox); [-1]*4 for
+    none."""
+    if box is None:
+        return list(EMPTY_XYWH)
+    x0, y0, x1, y1 = box
+    return [x0, y0, x1 - 1 - x0, y1 - 1 - y0]
+
+
 def pose_list(T: np.ndarray) -> Matrix:
     return [[float(x) for x in row] for row in np.asarray(T)]
 
@@ -119,8 +141,21 @@ def mask_record(m: CropMask, fmt: MaskFormat) -> MaskRecord | None:
             "bbox": [float(x), float(y), float(w), float(h)]}
 
 
+def visib_record(seen: CropMask, lab: InstanceLabel) -> VisibRecord:
+    """scene_gt_info's visibility fields for a visible mask `seen` of instance `lab`."""
+    n_all = lab.px_all if lab.amodal is not None else lab.px
+    shown = seen.area > 0
+    whole = (lab.amodal.box_all or lab.amodal.mask.tight().box) if lab.amodal is not None \
+        and lab.amodal.px else seen.tight().box if shown else None
+    return {"px_count_visib": seen.area,
+            "visib_fract": float(seen.area / n_all) if n_all > 0 else 0.0,
+            "bbox_obj": bop_box(whole if shown else None),
+            "bbox_visib": bop_box(seen.tight().box if shown else None)}
+
+
 def instance_record(lab: InstanceLabel, fmt: MaskFormat) -> InstanceRecord:
     known = lab.amodal is not None
+    seen = visib_record(lab.mask, lab)
     parts: list[PartRecord] = [
         {"part_id": p.part_id, "part_name": p.part_name, "affordance_id": p.affordance_id,
          "T_cam_part": pose_list(p.T_cam_part), "px_count_all": p.px_count_all,
@@ -139,8 +174,10 @@ def instance_record(lab: InstanceLabel, fmt: MaskFormat) -> InstanceRecord:
         "px_count_all": lab.px_all if known else lab.px,
         "px_count_visib": lab.px,
         "visib_fract": lab.visib_fract if known else None,
-        "bbox_obj": lab.amodal.mask.bbox if lab.amodal is not None else lab.mask.bbox,
-        "bbox_visib": lab.mask.bbox,
+        # as bop_toolkit's calc_gt_info: no box for an instance with no visible pixel
+        "bbox_obj": seen["bbox_obj"],
+        "bbox_visib": seen["bbox_visib"],
+        "px_count_valid": lab.amodal.mask.area if lab.amodal is not None else lab.px,
         "mask": mask_record(lab.mask, fmt),
         "parts": parts,
         "affordances": affs,

@@ -195,19 +195,49 @@ def check_job(job: Job) -> None:
     check_output_folder(job.out, job.inputs, job.datasets)
 
 
-def open_run(job: Job, resume: bool) -> tuple[list[int], RunLock, bool]:
+def clear_output_folder(out: Path) -> None:
+    """--overwrite: delete what `out` holds, after refusing the folders no one means to
+    replace (the filesystem root, the home folder, the working folder or one above it).
+    check_output_folder has already refused an --out that holds an input."""
+    o = Path(out).resolve()
+    cwd, home = Path.cwd().resolve(), Path.home().resolve()
+    if o == Path(o.anchor) or o == home or cwd.is_relative_to(o):
+        raise InputError("--overwrite refuses to delete the root, home or working folder "
+                         "(or one above it): name the dataset folder itself", out)
+    lock = RunLock(o)  # not while another run writes there; its lock file stays
+    try:
+        for child in [*o.iterdir(), *(o / DONE_DIR).iterdir()]:
+            if child == o / DONE_DIR or child == o / DONE_DIR / LOCK:
+                continue
+            if child.is_dir() and not child.is_symlink():
+                shutil.rmtree(child)
+            else:
+                child.unlink()
+    finally:
+        lock.release()
+
+
+def open_run(job: Job, resume: bool, overwrite: bool = False
+             ) -> tuple[list[int], RunLock, bool]:
     """Claim the output folder for `job`: (indices still to do, the held lock, whether the
     folder started empty). A non-empty folder is only continued with --resume, only when it
-    is a run of the same command with the same configuration and inputs."""
+    is a run of the same command with the same configuration and inputs; with `overwrite`
+    it is emptied first."""
     check_job(job)
     out = Path(job.out)
     marker = out / DONE_DIR / MARKER
     digest = config_digest(job.config)
-    started = out.exists() and any(out.iterdir())
+    if resume and overwrite:
+        raise InputError("--resume continues the run in --out, --overwrite deletes it: pass "
+                         "one of them")
+    cleared = overwrite and out.is_dir() and any(out.iterdir())
+    if cleared:
+        clear_output_folder(out)
+    started = not cleared and out.exists() and any(out.iterdir())
     if started:
         if not resume:
-            raise InputError("output folder is not empty; pass --resume to continue that run "
-                             "or choose another --out", out)
+            raise InputError("output folder is not empty; pass --resume to continue that run, "
+                             "--overwrite to replace it, or choose another --out", out)
         if not marker.is_file():
             raise InputError("output folder is not a datagen run (no .done/config.json): "
                              "--resume only continues a run of datagen; choose another --out",
@@ -286,12 +316,12 @@ def steady_rate(times: list[list[float]]) -> float | None:
 
 
 @contextlib.contextmanager
-def run_job(job: Job, backend: Backend, resume: bool = False
+def run_job(job: Job, backend: Backend, resume: bool = False, overwrite: bool = False
             ) -> Iterator[tuple[Records, dict]]:
     """Run every pending item; inside the `with`, merge from the records (item order) while
     the folder is still locked. A run that fails before any item of a fresh folder is done
     leaves nothing behind."""
-    todo, lock, fresh = open_run(job, resume)
+    todo, lock, fresh = open_run(job, resume, overwrite)
     created = fresh and not any(p.name != DONE_DIR for p in Path(job.out).iterdir())
     try:
         t0 = time.time()

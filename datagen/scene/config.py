@@ -82,6 +82,13 @@ class RenderConfig(BaseModel):
     models: list[str] = Field(default_factory=list)  # extra mesh folders (e.g. YCB models)
     renderer: Literal["auto", "egl", "tiny"] = "auto"
     max_steps: int = Field(2400, ge=10, le=100_000)
+    #: the BOP split folder; "" = train_pbr for JPEG images (as BOP's PBR sets), else train
+    bop_split: str = Field("", pattern=r"^([a-z][a-z0-9_]{0,31})?$")
+    bop_targets: bool = False  # also write test_targets_bop19.json (BOP'19 test targets)
+    #: mm: scene_gt_info and mask_visib/ by BOP's depth rule with this delta (bop_toolkit
+    #: calc_gt_info; 15, or 5 as BOP's PBR sets) instead of the exact labels; None = exact
+    bop_visib_delta: float | None = Field(None, gt=0, le=1000)
+    contiguous_ids: bool = False  # objects.json category ids 1..C (object_id: the spec id)
 
     @model_validator(mode="after")
     def _check(self) -> RenderConfig:
@@ -118,6 +125,11 @@ class RenderConfig(BaseModel):
         if self.intrinsics is not None:
             return Camera.from_fxfy(*self.intrinsics, self.width, self.height)
         return preset_camera(self.camera_model, self.width, self.height)
+
+    @property
+    def split(self) -> str:
+        """The BOP split folder the images and scene files go in."""
+        return self.bop_split or ("train_pbr" if self.image_format == "jpg" else "train")
 
     @property
     def images_per_scene(self) -> int:

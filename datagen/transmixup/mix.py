@@ -12,6 +12,7 @@ whole (the pasted object is transparent).
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -25,6 +26,8 @@ from datagen.errors import InputError
 from datagen.limits import MAX_ITEMS, MAX_PASTES
 from datagen.masks import Box, CropMask, clip_box
 from datagen.transmixup.source import CocoSource, Instance, isolated, load_coco
+
+log = logging.getLogger(__name__)
 
 
 class MixConfig(BaseModel):
@@ -108,6 +111,8 @@ def isolation_gap(w: int, h: int) -> int:
 
 
 def choose_shots(src: CocoSource, shots: int, seed: int) -> list[int]:
+    """`shots` annotated images with their files on disk (all of them when there are fewer:
+    `warn_few_shots` says so)."""
     ids = sorted(src.images)
     if not ids:
         raise InputError("no annotated image of the COCO file is present on disk (looked "
@@ -115,6 +120,13 @@ def choose_shots(src: CocoSource, shots: int, seed: int) -> list[int]:
     rng = np.random.default_rng(np.random.SeedSequence([seed, 2**31 - 1]))
     k = min(shots, len(ids))
     return sorted(int(i) for i in rng.choice(ids, size=k, replace=False))
+
+
+def warn_few_shots(asked: int, got: int, coco: str | Path) -> None:
+    if got < asked:
+        log.warning("--shots %d: %s has only %d annotated image%s with %s file on disk; "
+                    "using %s", asked, coco, got, "s" if got != 1 else "",
+                    "their" if got != 1 else "its", f"all {got}" if got != 1 else "it")
 
 
 @dataclass

@@ -1,0 +1,74 @@
+"""Our outputs in the consumers users train and evaluate with, where they are installed here:
+bop_toolkit (tests/bop_toolkit_check.py, run under the Python named by BOP_TOOLKIT_PYTHON,
+or this one when it imports bop_toolkit_lib). FiftyOne and torchvision-style loading are in
+test_contract.py (every command); pycocotools everywhere."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from datagen.jobs.render import run_render
+from datagen.jobs.validate import validate
+from datagen.scene.config import RenderConfig
+
+HERE = Path(__file__).parent
+
+
+def _bop_python() -> str | None:
+    py = os.environ.get("BOP_TOOLKIT_PYTHON") or sys.executable
+    ok = subprocess.run([py, "-c", "import bop_toolkit_lib.rendering.renderer_vispy"],
+                        capture_output=True, env={**os.environ,
+                                                  "EGL_PLATFORM": "surfaceless"})
+    return py if ok.returncode == 0 else None
+
+
+@pytest.mark.parametrize("delta", [None, 15.0])
+def test_bop_toolkit_reads_the_render_tree_and_recomputes_its_gt_info(tmp_path, delta):
+    py = _bop_python()
+    if py is None:
+        pytest.skip("bop_toolkit is not installed (set BOP_TOOLKIT_PYTHON to a Python that "
+                    "has it)")
+    out = tmp_path / "ds"
+    run_render(RenderConfig(scenes=2, views=3, width=320, height=240, renderer="tiny",
+                            bop_targets=True, bop_visib_delta=delta), out, seed=3)
+    assert validate(out).summary() == []
+    args = [py, str(HERE / "bop_toolkit_check.py"), str(out)]
+    if delta is not None:
+        args += ["--delta", str(delta)]
+    res = subprocess.run(args, capture_output=True, text=True,
+                         env={**os.environ, "EGL_PLATFORM": "surfaceless"})
+    assert res.returncode == 0, res.stderr[-3000:]
+    stats = json.loads(res.stdout.strip().splitlines()[-1])
+    assert stats["instances"] > 10 and stats["targets"] > 0
+    assert stats["outside_instances"] > 0  # objects cut by the border are in the check
+
+
+def test_contiguous_ids_number_object_categories_densely_and_keep_the_spec_id(tmp_path):
+    from helpers import gt_as_detections_ap
+    from typer.testing import CliRunner
+
+    from datagen.cli import app
+
+    out = tmp_path / "ds"
+    res = CliRunner().invoke(app, ["render", "--out", str(out), "--scenes", "2", "--views",
+                                   "1", "--resolution", "160x120", "--renderer", "tiny",
+                                   "--contiguous-ids"])
+    assert res.exit_code == 0, res.output
+    data = json.loads((out / "coco/objects.json").read_text())
+    cats = data["categories"]
+    assert [c["id"] for c in cats] == list(range(1, len(cats) + 1))
+    assert [c["object_id"] for c in cats] == [101, 102, 103, 104, 105]
+    spec_of = {c["id"]: c["object_id"] for c in cats}
+    gt = json.loads((out / "train_pbr/000000/scene_gt.json").read_text())
+    for a in data["annotations"]:
+        im = next(i for i in data["images"] if i["id"] == a["image_id"])
+        if im["scene_id"] == 0:
+            assert gt[str(im["im_id"])][a["gt_index"]]["obj_id"] == spec_of[a["category_id"]]
+    assert validate(out).summary() == []
+    assert gt_as_detections_ap(out / "coco/objects.json") == pytest.approx(1.0)
