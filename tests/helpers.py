@@ -134,3 +134,16 @@ def fiftyone_detections(coco_json: Path) -> int:
             assert d is not None and d.mask is not None and d.mask.any()
             n += 1
     return n
+
+
+def consumer_python(env_var: str, module: str) -> str | None:
+    """A Python that imports `module`: the one named by the environment variable `env_var`,
+    else this one; None when neither does (the consumer is not installed here)."""
+    import os
+    import subprocess
+    import sys
+
+    py = os.environ.get(env_var) or sys.executable
+    ok = subprocess.run([py, "-c", f"import {module}"], capture_output=True,
+                        env={**os.environ, "EGL_PLATFORM": "surfaceless"})
+    return py if ok.returncode == 0 else None

@@ -1,17 +1,17 @@
 """Our outputs in the consumers users train and evaluate with, where they are installed here:
 bop_toolkit (tests/bop_toolkit_check.py, run under the Python named by BOP_TOOLKIT_PYTHON,
-or this one when it imports bop_toolkit_lib). FiftyOne and torchvision-style loading are in
-test_contract.py (every command); pycocotools everywhere."""
+or this one when it imports bop_toolkit_lib). FiftyOne and torchvision on the output of
+every command are in test_contract.py; pycocotools everywhere."""
 
 from __future__ import annotations
 
 import json
 import os
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
+from helpers import consumer_python
 
 from datagen.jobs.render import run_render
 from datagen.jobs.validate import validate
@@ -20,17 +20,9 @@ from datagen.scene.config import RenderConfig
 HERE = Path(__file__).parent
 
 
-def _bop_python() -> str | None:
-    py = os.environ.get("BOP_TOOLKIT_PYTHON") or sys.executable
-    ok = subprocess.run([py, "-c", "import bop_toolkit_lib.rendering.renderer_vispy"],
-                        capture_output=True, env={**os.environ,
-                                                  "EGL_PLATFORM": "surfaceless"})
-    return py if ok.returncode == 0 else None
-
-
 @pytest.mark.parametrize("delta", [None, 15.0])
 def test_bop_toolkit_reads_the_render_tree_and_recomputes_its_gt_info(tmp_path, delta):
-    py = _bop_python()
+    py = consumer_python("BOP_TOOLKIT_PYTHON", "bop_toolkit_lib.rendering.renderer_vispy")
     if py is None:
         pytest.skip("bop_toolkit is not installed (set BOP_TOOLKIT_PYTHON to a Python that "
                     "has it)")

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from helpers import (
+    consumer_python,
     fiftyone_detections,
     gt_as_detections_ap,
     kill_and_resume,
@@ -176,3 +177,26 @@ def test_show_draws_every_view_of_every_output(name, reference, tmp_path):
     res = runner.invoke(app, ["show", str(out), "--image", "999999", "--out",
                               str(tmp_path / "x.png")])
     assert res.exit_code == 2 and "no such image id" in res.output
+
+
+#: consumer check scripts in tests/: (script, environment variable naming a Python that has
+#: the consumer, the module it needs); each skips where the consumer is not installed
+CONSUMERS = {"torchvision": ("torchvision_check.py", "TORCHVISION_PYTHON", "torchvision"),
+             "fiftyone": ("fiftyone_check.py", "FIFTYONE_PYTHON", "fiftyone.utils.coco")}
+
+
+@pytest.mark.parametrize("consumer", sorted(CONSUMERS))
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_every_view_loads_in_the_consumer(name, consumer, reference):
+    import subprocess
+
+    script, env, module = CONSUMERS[consumer]
+    py = consumer_python(env, module)
+    if py is None:
+        pytest.skip(f"{consumer} is not installed (set {env} to a Python that has it)")
+    out = reference(name)
+    res = subprocess.run([py, str(Path(__file__).parent / script), str(out)],
+                         capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr[-3000:]
+    assert len([ln for ln in res.stdout.splitlines() if ".json:" in ln]) == \
+        len(list((out / "coco").glob("*.json")))
