@@ -113,6 +113,17 @@ def test_instance_mask_is_the_union_of_its_parts(rendered):
         assert (np.logical_or.reduce(pm) == om).all()
 
 
+def test_usd_stages_pass_every_usd_core_validator(rendered):
+    from pxr import Usd, UsdValidation
+
+    validators = UsdValidation.ValidationRegistry().GetOrLoadAllValidators()
+    assert len(validators) > 10
+    context = UsdValidation.ValidationContext(validators)
+    for usda in sorted((rendered / "usd").glob("*.usda")):
+        errors = context.Validate(Usd.Stage.Open(str(usda)))
+        assert not errors, [(e.GetName(), e.GetMessage()) for e in errors][:5]
+
+
 def test_usd_stage_reprojects_an_object(rendered):
     from pxr import Gf, Usd, UsdGeom
 
