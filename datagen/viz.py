@@ -5,8 +5,6 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from datagen.masks import decode_segmentation
-
 PALETTE = np.array(
     [[230, 25, 75], [60, 180, 75], [255, 225, 25], [0, 130, 200], [245, 130, 48],
      [145, 30, 180], [70, 240, 240], [240, 50, 230], [210, 245, 60], [250, 190, 212],
@@ -38,17 +36,6 @@ def overlay(rgb: np.ndarray, masks: list[np.ndarray], labels: list[str] | None =
             cv2.putText(out8, labels[k], org, cv2.FONT_HERSHEY_SIMPLEX, 0.4, (0, 0, 0), 3)
             cv2.putText(out8, labels[k], org, cv2.FONT_HERSHEY_SIMPLEX, 0.4, (255, 255, 255), 1)
     return out8
-
-
-def coco_overlay(rgb: np.ndarray, coco: dict, image_id: int, names: bool = True) -> np.ndarray:
-    """Overlay every annotation of `image_id` from a COCO dict (one colour per category)."""
-    h, w = rgb.shape[:2]
-    cats = {c["id"]: c["name"] for c in coco["categories"]}
-    anns = [a for a in coco["annotations"] if a["image_id"] == image_id]
-    masks = [decode_segmentation(a["segmentation"], h, w) for a in anns]
-    labels = [cats[a["category_id"]] for a in anns] if names else None
-    colors = [color_for(a["category_id"]) for a in anns]
-    return overlay(rgb, masks, labels, colors)
 
 
 def grid(images: list[np.ndarray], cols: int) -> np.ndarray:

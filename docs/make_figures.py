@@ -1,4 +1,5 @@
-"""Regenerate the pictures in docs/ from a demo dataset and a parts-from-poses run.
+"""Regenerate the pictures in docs/ from a demo dataset and a parts-from-poses run. Every
+mask overlay is drawn by `datagen show` (datagen.jobs.show.render_image).
 
     .venv/bin/datagen demo --out outputs/demo && .venv/bin/python docs/make_figures.py outputs/demo
     .venv/bin/datagen sample-dataset outputs/sample-ycbv
@@ -20,7 +21,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from datagen.viz import coco_overlay, grid
+from datagen.jobs.show import render_image
+from datagen.viz import grid
 
 DOCS = Path(__file__).resolve().parent
 
@@ -31,7 +33,7 @@ def main(root: Path) -> None:
     rows = []
     for image in views["objects"]["images"][:2]:
         rgb = cv2.imread(str(root / image["file_name"]))[..., ::-1]
-        rows.append([rgb] + [coco_overlay(rgb, views[v], image["id"]) for v in views])
+        rows.append([rgb] + [render_image(root, image["id"], v, legend=False) for v in views])
     tiles = [cv2.resize(t, (400, 300), interpolation=cv2.INTER_AREA) for r in rows for t in r]
     for k, title in enumerate(["RGB", "objects.json", "parts.json", "affordances.json"]):
         cv2.putText(tiles[k], title, (8, 22), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (0, 0, 0), 2)
@@ -66,7 +68,8 @@ def parts_from_poses(dataset: Path, root: Path) -> None:
                            cv2.IMREAD_UNCHANGED)
         lab = cv2.applyColorMap((label * 70 % 255).astype(np.uint8), cv2.COLORMAP_JET)[..., ::-1]
         lab = np.where((label > 0)[..., None], lab, 255).astype(np.uint8)
-        tiles += [rgb, lab] + [coco_overlay(rgb, views[v], image["id"]) for v in views]
+        tiles += [rgb, lab] + [render_image(root, image["id"], v, legend=False)
+                              for v in views]
     tiles = [cv2.resize(t, (400, 300), interpolation=cv2.INTER_AREA) for t in tiles]
     for k, title in enumerate(["RGB", "dataset -label.png", "parts.json", "affordances.json"]):
         cv2.putText(tiles[k], title, (8, 22), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (0, 0, 0), 2)
@@ -93,7 +96,7 @@ def render_figures() -> None:
     tiles = []
     for image in parts["images"][::2]:
         rgb = cv2.imread(str(out / image["file_name"]))[..., ::-1]
-        tiles += [rgb, coco_overlay(rgb, parts, image["id"])]
+        tiles += [rgb, render_image(out, image["id"], "parts", legend=False)]
     tiles = [cv2.resize(t, (400, 300), interpolation=cv2.INTER_AREA) for t in tiles]
     for k, title in enumerate(["PR scene", "parts.json", "DR scene", "parts.json"]):
         cv2.putText(tiles[k], title, (8, 22), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (0, 0, 0), 2)
@@ -108,7 +111,7 @@ def render_figures() -> None:
     for im_id in (0, 1):
         for im in (by_im[im_id], by_im[by_im[im_id]["pair_im_id"]]):
             rgb = cv2.imread(str(pair / im["file_name"]))[..., ::-1]
-            tiles += [rgb, coco_overlay(rgb, parts, im["id"], names=False)]
+            tiles += [rgb, render_image(pair, im["id"], "parts", boxes=False, legend=False)]
     tiles = [cv2.resize(t, (320, 240), interpolation=cv2.INTER_AREA) for t in tiles]
     for k, title in enumerate(["PR image", "its parts", "DR twin", "its parts"]):
         cv2.putText(tiles[k], title, (8, 22), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (0, 0, 0), 2)
@@ -173,8 +176,7 @@ def transmixup_figure(source: Path, root: Path) -> None:
     for im in out["images"][3:12]:
         tiles.append(cv2.imread(str(root / im["file_name"]))[..., ::-1])
     for im in out["images"][:4]:
-        rgb = cv2.imread(str(root / im["file_name"]))[..., ::-1]
-        tiles.append(coco_overlay(rgb, out, im["id"], names=False))
+        tiles.append(render_image(root, im["id"], "objects", boxes=False, legend=False))
     tiles = [cv2.resize(t, (384, 216), interpolation=cv2.INTER_AREA) for t in tiles]
     cv2.imwrite(str(DOCS / "images" / "transmixup_examples.png"), grid(tiles, 4)[..., ::-1])
 

@@ -16,9 +16,16 @@ REPO = Path(__file__).resolve().parent.parent
 
 
 def test_a_wheel_installed_outside_the_checkout_renders_and_validates(tmp_path):
+    import shutil
+
+    # built from a copy of the sources: setuptools' build/ cache in the checkout could hold
+    # files that no longer exist, and the wheel must be made of what is there now
+    src = tmp_path / "src"
+    shutil.copytree(REPO, src, ignore=shutil.ignore_patterns(
+        ".venv", "outputs", "build", "*.egg-info", ".git", "__pycache__", ".*_cache"))
     whl = tmp_path / "whl"
     build = subprocess.run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps",
-                            "--no-build-isolation", str(REPO), "-w", str(whl)],
+                            "--no-build-isolation", str(src), "-w", str(whl)],
                            capture_output=True, text=True)
     if build.returncode != 0:
         pytest.fail(f"pip wheel failed: {build.stderr[-2000:]}")
