@@ -491,10 +491,67 @@ def parts_from_poses(
               "frames/s)")
 
 
+@command(name="label-icp")
+def label_icp(
+    ctx: typer.Context,
+    capture: Annotated[Path, typer.Argument(help="An RGB-D capture folder (rgb/, depth/, "
+                                            "camera.json) or a BOP scene folder.")],
+    objects: Annotated[str, typer.Option(help="Comma-separated spec names of the objects "
+                                         "in the scene.")] = "",
+    models: Models = None,
+    init: Annotated[Path | None, typer.Option(help="init.yaml: per object T_world_obj or "
+                                              ">= 3 point pairs.")] = None,
+    global_init: Annotated[bool, typer.Option("--global", help="Find each object without "
+                                              "an initial pose (FPFH + RANSAC).")] = False,
+    specs: Annotated[Path | None, typer.Option(help="Folder of part specs.",
+                                               show_default="shipped part_specs/")] = None,
+    out: Annotated[Path | None, typer.Option("--out", help="Output folder.",
+                                             show_default="outputs/<capture>-icp")] = None,
+    voxel: Annotated[float, typer.Option(help="TSDF voxel size in metres.", min=0.001,
+                                         max=0.05)] = 0.004,
+    per_frame: Annotated[bool, typer.Option("--per-frame", help="Polish each frame's pose "
+                                            "on its own depth (bounded).")] = False,
+    min_coverage: Annotated[float, typer.Option(help="Refuse fits whose visible surface "
+                                                "coverage is lower.", min=0, max=1)] = 0.7,
+    min_fitness: Annotated[float, typer.Option(help="Refuse fits whose ICP fitness is "
+                                               "lower.", min=0, max=1)] = 0.3,
+    visib_delta: Annotated[float, typer.Option(metavar="MM", help="mask_visib by BOP's depth "
+                                               "rule with this delta.", min=0.1)] = 15.0,
+    bop_split: Annotated[str, typer.Option(help="BOP split folder.")] = "train",
+    fuse_only: Annotated[bool, typer.Option("--fuse-only", help="Only fuse: write scene.ply "
+                                            "and the trajectory (to pick init pairs on).")]
+        = False,
+) -> None:
+    """Object poses for a real RGB-D capture: fuse it, register each mesh by ICP, write a
+    BOP dataset that parts-from-poses labels."""
+    from datagen.jobs.label_icp import IcpConfig, run_label_icp
+
+    target = out or Path("outputs") / f"{capture.resolve().name}-icp"
+    cfg = IcpConfig(capture=str(capture.resolve()), objects=_list(objects),
+                    specs=str(specs.resolve()) if specs else "",
+                    models=[str(m.resolve()) for m in models or []],
+                    init=str(init.resolve()) if init else "", global_init=global_init,
+                    voxel=voxel, per_frame=per_frame, min_coverage=min_coverage,
+                    min_fitness=min_fitness, visib_delta_mm=visib_delta, bop_split=bop_split,
+                    fuse_only=fuse_only)
+    man = run_label_icp(cfg, target, command=recorded_command(ctx))
+    if fuse_only:
+        say.print(f"wrote {target}: scene.ply fused from {man['capture']['frames']} frames "
+                  f"(trajectory {man['trajectory']['source']})")
+        return
+    worst = min(man["objects"].values(), key=lambda o: o["coverage"])
+    say.print(f"wrote {target}: {len(man['objects'])} objects in {man['capture']['frames']} "
+              f"frames (trajectory {man['trajectory']['source']}; lowest coverage "
+              f"{worst['coverage']:.2f}, largest RMSE "
+              f"{max(o['rmse_mm'] for o in man['objects'].values()):.1f} mm)")
+
+
 @command(name="sample-dataset")
 def sample_dataset(
+    ctx: typer.Context,
     out: Annotated[Path, typer.Argument(help="Folder to create.")],
-    layout: Annotated[Literal["ycbv", "bop"], typer.Option(help="Dataset layout.")] = "ycbv",
+    layout: Annotated[Literal["ycbv", "bop", "capture"], typer.Option(
+        help="Dataset layout (capture: an RGB-D orbit for label-icp).")] = "ycbv",
     objects: Annotated[str, typer.Option(help="Comma-separated spec names.")] =
         "mallet,spatula,screwdriver",
     scenes: Annotated[int, typer.Option(help="Videos (YCB-Video) or scenes (BOP).",
@@ -505,9 +562,19 @@ def sample_dataset(
     seed: Annotated[int, typer.Option(help="Random seed (0 or more).", min=0)] = 0,
 ) -> None:
     """Write a small YCB-Video- or BOP-layout dataset with known poses and an unmodelled
-    occluder, rendered from meshes (to try parts-from-poses without downloading data)."""
+    occluder (to try parts-from-poses), or an RGB-D capture with its true poses (to try
+    label-icp), rendered from meshes."""
     from datagen.jobs.sample_dataset import make_sample
 
+    source = ctx.get_parameter_source("frames")
+    frames_given = source is not None and source.name != "DEFAULT"
+    if layout == "capture":  # one scene: an orbit of `frames` views (60 unless given)
+        from datagen.jobs.sample_capture import make_capture
+
+        n = frames if frames_given else 60
+        make_capture(out, _list(objects), n, seed, models_dirs=models or [], specs=specs)
+        say.print(f"wrote {out} (capture layout, {n} frames; truth.json holds the poses)")
+        return
     make_sample(out, layout, _list(objects), scenes, frames, seed, specs=specs,
                 models_dirs=models or [])
     say.print(f"wrote {out} ({layout} layout, {scenes * frames} frames)")

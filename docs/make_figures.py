@@ -10,6 +10,11 @@ mask overlay is drawn by `datagen show` (datagen.jobs.show.render_image).
         --num-images 200 --out outputs/transmixup
     .venv/bin/python docs/make_figures.py --transmixup ../shared/data/cleargrasp_coco \
         outputs/transmixup
+    .venv/bin/datagen sample-dataset outputs/sample-capture --layout capture
+    .venv/bin/datagen label-icp outputs/sample-capture --objects mallet,spatula,screwdriver \
+        --global --out outputs/capture-icp
+    .venv/bin/datagen parts-from-poses outputs/capture-icp --out outputs/capture-parts
+    .venv/bin/python docs/make_figures.py --label-icp outputs/capture-icp outputs/capture-parts
 """
 
 from __future__ import annotations
@@ -181,11 +186,26 @@ def transmixup_figure(source: Path, root: Path) -> None:
     cv2.imwrite(str(DOCS / "images" / "transmixup_examples.png"), grid(tiles, 4)[..., ::-1])
 
 
+def label_icp_figure(icp: Path, parts: Path) -> None:
+    """Top: the first row of label-icp's contact sheet (fitted models over the RGB); below:
+    the affordances parts-from-poses labels on four frames of the same capture."""
+    sheet = cv2.imread(str(icp / "contact_sheet.png"))[..., ::-1]
+    top = sheet[:240]
+    images = json.loads((parts / "coco/affordances.json").read_text())["images"]
+    picks = [images[k]["id"] for k in np.linspace(0, len(images) - 1, 4).round().astype(int)]
+    tiles = [cv2.resize(render_image(parts, i, "affordances", legend=False), (320, 240),
+                        interpolation=cv2.INTER_AREA) for i in picks]
+    cv2.imwrite(str(DOCS / "images" / "label_icp.png"),
+                np.concatenate([top, grid(tiles, 4)], axis=0)[..., ::-1])
+
+
 if __name__ == "__main__":
     if sys.argv[1:2] == ["--transmixup"]:
         transmixup_figure(Path(sys.argv[2]), Path(sys.argv[3]))
     elif sys.argv[1:2] == ["--render"]:
         render_figures()
+    elif sys.argv[1:2] == ["--label-icp"]:
+        label_icp_figure(Path(sys.argv[2]), Path(sys.argv[3]))
     elif sys.argv[1:2] == ["--pfp"]:
         parts_from_poses(Path(sys.argv[2]), Path(sys.argv[3]))
     else:

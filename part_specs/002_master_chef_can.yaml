@@ -9,7 +9,7 @@ mesh:
   - path: YcbMasterChefCan/textured_simple_reoriented.obj
     T_obj_mesh: [0.999999, 0.001389, 0.000001, 0.006995, -0.001389, 0.999999, 0.00019,
                  -0.01403, -0.000001, -0.00019, 1, 0.000002, 0, 0, 0, 1]
-symmetry: {type: continuous, axis: [0, 0, 1]}
+symmetry: {type: continuous, axis: [0, 0, 1], offset: [-1.3, 0.5, 0]}  # the can axis, fitted to the YCB-Video model
 physics: {mass: 0.414, friction: 0.8}
 parts:
   - name: body

@@ -9,7 +9,7 @@ mesh:
   - path: YcbTomatoSoupCan/textured_simple_reoriented.obj
     T_obj_mesh: [0.999998, -0.001593, -0.000147, -0.004986, 0.001593, 0.999998, -0.000191,
                  -0.006024, 0.000147, 0.000192, 1, -0.000987, 0, 0, 0, 1]
-symmetry: {type: continuous, axis: [0, 0, 1]}
+symmetry: {type: continuous, axis: [0, 0, 1], offset: [-0.5, 2.1, 0]}  # the can axis, fitted to the YCB-Video model
 physics: {mass: 0.349, friction: 0.8}
 parts:
   - name: body

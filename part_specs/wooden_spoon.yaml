@@ -3,6 +3,7 @@ name: wooden_spoon
 id: 103
 mesh: tools/wooden_spoon.obj
 description: procedural wooden spoon, handle along +x, bowl at the high-x end
+symmetry: {type: discrete, transforms: [[1, 0, 0, 0, 0, -1, 0, 0, 0, 0, -1, 0, 0, 0, 0, 1]]}  # 180 deg about x
 physics: {mass: 0.05, friction: 0.7}
 parts:
   - name: handle

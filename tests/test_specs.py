@@ -196,3 +196,51 @@ def test_specs_export_writes_each_part_as_ply_in_the_object_frame(tmp_path, repo
     again = CliRunner().invoke(app, ["specs", "export", str(repo / "part_specs/mallet.yaml"),
                                      "--out", str(tmp_path / "exp")])
     assert again.exit_code == 2 and "not empty" in again.output
+
+
+def _symmetry_misfit(m) -> float:  # noqa: ANN001 - ObjectModel
+    """The largest distance (as a share of the diameter) from the object's surface, moved
+    by each declared symmetry, back to the surface (95th percentile: a scan has its dents;
+    object frame, offset in mm)."""
+    from scipy.spatial import cKDTree
+    from scipy.spatial.transform import Rotation
+
+    sym = m.spec.symmetry
+    surf = np.asarray(m.mesh.sample(40000, seed=0) if hasattr(m.mesh, "sample") else [])
+    pts = surf[::8]
+    moves = []
+    for t in sym.transforms:
+        T = np.reshape(np.asarray(t, float), (4, 4))
+        T[:3, 3] /= 1000
+        moves.append(T)
+    if sym.type == "continuous":
+        c = np.asarray(sym.offset) / 1000
+        for a in (30, 90, 145, 200):
+            T = np.eye(4)
+            T[:3, :3] = Rotation.from_rotvec(np.radians(a) * np.asarray(sym.axis)).as_matrix()
+            T[:3, 3] = c - T[:3, :3] @ c
+            moves.append(T)
+    tree = cKDTree(surf)
+    diam = float(np.linalg.norm(np.ptp(surf, axis=0)))
+    return max(np.percentile(tree.query(pts @ T[:3, :3].T + T[:3, 3])[0], 95)
+               for T in moves) / diam
+
+
+def test_declared_symmetries_hold_on_the_meshes(repo, request):
+    """Every symmetry a spec declares maps the mesh onto itself within 2 % of its diameter
+    (the shipped tools here; the YCB-Video objects with their real models when present)."""
+    ycbv = repo.parent / "shared" / "data" / "ycbv_models"
+    checked = []
+    for p in find_specs(repo / "part_specs"):
+        spec = read_spec(p)
+        if spec.symmetry.type == "none":
+            continue
+        try:
+            m = load_object(p, [ycbv], textures=False)
+        except InputError:  # a YCB-Video model that is not here
+            continue
+        if spec.name[:3].isdigit() and not (ycbv / spec.name).is_dir():
+            continue  # a pybullet stand-in, not the model the symmetry is declared for
+        assert _symmetry_misfit(m) < 0.02, spec.name
+        checked.append(spec.name)
+    assert {"mallet", "spatula", "wooden_spoon", "screwdriver"} <= set(checked)

@@ -1,0 +1,216 @@
+"""An RGB-D capture on disk (docs/formats.md#rgb-d-captures):
+
+    CAPTURE/rgb/NNNNNN.png|jpg       colour frames, in frame order
+    CAPTURE/depth/NNNNNN.png         uint16 depth, metres = value x depth_scale, 0 = none
+    CAPTURE/camera.json              {"K": 3x3, "width", "height", "depth_scale"}
+    CAPTURE/trajectory.txt           optional: camera-to-world per frame, TUM format
+    CAPTURE/models/<name>/...        optional: a YCB-Video-style models folder
+
+or a BOP scene folder (scene_camera.json, rgb/, depth/; depth_scale there is mm per unit and
+cam_R_w2c / cam_t_w2c, when present, give the trajectory).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from datagen.errors import InputError
+from datagen.geometry.se3 import inv_T, make_T
+from datagen.io.images import image_size
+from datagen.limits import check_image_size, check_intrinsics
+from datagen.paths import atomic_write_text, read_json, read_text
+
+IMAGE_EXT = (".png", ".jpg", ".jpeg")
+
+
+@dataclass
+class Capture:
+    root: Path
+    rgb: list[Path]
+    depth: list[Path]
+    K: np.ndarray  # (3, 3) pixels
+    width: int
+    height: int
+    depth_scale: float  # metres per depth unit
+    trajectory: list[np.ndarray] | None  # T_world_cam per frame, metres
+    models_dir: Path | None  # CAPTURE/models when present
+    layout: str  # "capture" or "bop"
+
+    def __len__(self) -> int:
+        return len(self.rgb)
+
+    def read_depth(self, i: int) -> np.ndarray:
+        """Frame i's depth in metres (float32, 0 = no measurement)."""
+        import cv2
+
+        d = cv2.imread(str(self.depth[i]), cv2.IMREAD_UNCHANGED)
+        if d is None or d.ndim != 2 or d.dtype != np.uint16:
+            raise InputError("depth image is not a single-channel uint16 PNG", self.depth[i])
+        if d.shape != (self.height, self.width):
+            raise InputError(f"depth image is {d.shape[1]}x{d.shape[0]}, the camera says "
+                             f"{self.width}x{self.height}", self.depth[i])
+        return d.astype(np.float32) * np.float32(self.depth_scale)
+
+    def read_rgb(self, i: int) -> np.ndarray:
+        """Frame i's colour image, RGB uint8."""
+        import cv2
+
+        img = cv2.imread(str(self.rgb[i]), cv2.IMREAD_COLOR)
+        if img is None:
+            raise InputError("colour image cannot be read", self.rgb[i])
+        if img.shape[:2] != (self.height, self.width):
+            raise InputError(f"colour image is {img.shape[1]}x{img.shape[0]}, the camera "
+                             f"says {self.width}x{self.height}", self.rgb[i])
+        return np.ascontiguousarray(img[..., ::-1])
+
+
+def _frames(folder: Path, exts: tuple[str, ...], what: str) -> dict[str, Path]:
+    if not folder.is_dir():
+        raise InputError(f"no {what} folder", folder)
+    out = {p.stem: p for p in sorted(folder.iterdir())
+           if p.suffix.lower() in exts and p.stem.isdigit()}
+    if not out:
+        raise InputError(f"no {what} frames (NNNNNN{'|'.join(exts)})", folder)
+    return out
+
+
+def _paired(root: Path) -> tuple[list[Path], list[Path]]:
+    rgb = _frames(root / "rgb", IMAGE_EXT, "rgb")
+    depth = _frames(root / "depth", (".png",), "depth")
+    if set(rgb) != set(depth):
+        only = sorted(set(rgb) ^ set(depth))[:3]
+        raise InputError(f"rgb/ and depth/ hold different frames (e.g. {', '.join(only)})",
+                         root)
+    keys = sorted(rgb, key=int)
+    return [rgb[k] for k in keys], [depth[k] for k in keys]
+
+
+def read_tum(path: Path, n: int) -> list[np.ndarray]:
+    """A TUM trajectory (`t tx ty tz qx qy qz qw` per line, camera-to-world; `#` comments)
+    with at least `n` poses; the first `n` are used, in order."""
+    poses = []
+    for k, line in enumerate(read_text(path, "trajectory").splitlines()):
+        if not line.strip() or line.lstrip().startswith("#"):
+            continue
+        try:
+            v = [float(x) for x in line.split()]
+        except ValueError:
+            raise InputError(f"line {k + 1}: expected 8 numbers (t tx ty tz qx qy qz qw)",
+                             path) from None
+        if len(v) != 8 or not np.all(np.isfinite(v)):
+            raise InputError(f"line {k + 1}: expected 8 finite numbers (t tx ty tz qx qy qz "
+                             "qw)", path)
+        q = np.asarray(v[4:8])
+        if abs(np.linalg.norm(q) - 1.0) > 1e-3:
+            raise InputError(f"line {k + 1}: the quaternion (qx qy qz qw) is not of unit "
+                             f"length ({np.linalg.norm(q):.4f})", path)
+        poses.append(make_T(Rotation.from_quat(q).as_matrix(), np.asarray(v[1:4])))
+    if len(poses) < n:
+        raise InputError(f"the trajectory has {len(poses)} poses for {n} frames: one "
+                         "camera-to-world pose per frame is needed", path)
+    return poses[:n]
+
+
+def tum_lines(poses: list[np.ndarray]) -> str:
+    """A TUM trajectory of camera-to-world poses (time = the frame index)."""
+    lines = ["# timestamp tx ty tz qx qy qz qw (camera-to-world, metres)"]
+    for i, T in enumerate(poses):
+        q = Rotation.from_matrix(np.asarray(T)[:3, :3]).as_quat()
+        t = np.asarray(T)[:3, 3]
+        lines.append(" ".join(f"{x:.9g}" for x in (i, *t, *q)))
+    return "\n".join(lines) + "\n"
+
+
+def write_camera_json(root: Path, K: np.ndarray, width: int, height: int,
+                      depth_scale: float) -> None:
+    import json
+
+    atomic_write_text(Path(root) / "camera.json", json.dumps(
+        {"K": np.asarray(K, float).tolist(), "width": int(width), "height": int(height),
+         "depth_scale": float(depth_scale)}, indent=1))
+
+
+def _check_camera(K: np.ndarray, w: int, h: int, image: Path, where: Path) -> None:
+    try:
+        check_image_size(w, h, what="camera.json width x height")
+        check_intrinsics(K[0, 0], K[1, 1], K[0, 2], K[1, 2], w, h)
+    except InputError as e:
+        raise InputError(e.problem, where) from None
+    size = image_size(image)
+    if size is None:
+        raise InputError("colour image cannot be read", image)
+    iw, ih = size
+    if (iw, ih) != (w, h):
+        raise InputError(f"the intrinsics are for {w}x{h} images but {image.name} is "
+                         f"{iw}x{ih}", where)
+
+
+def read_capture(root: Path) -> Capture:
+    root = Path(root)
+    if not root.is_dir():
+        raise InputError("capture folder not found", root)
+    if (root / "scene_camera.json").is_file():
+        return _read_bop_scene(root)
+    cam_path = root / "camera.json"
+    if not cam_path.is_file():
+        raise InputError("not a capture: no camera.json (nor a BOP scene_camera.json)", root)
+    cam = read_json(cam_path)
+    if not isinstance(cam, dict):
+        raise InputError("expected a JSON object", cam_path)
+    try:
+        K = np.asarray(cam["K"], float).reshape(3, 3)
+        w, h, scale = int(cam["width"]), int(cam["height"]), float(cam["depth_scale"])
+    except (KeyError, ValueError, TypeError):
+        raise InputError('needs "K" (3x3), "width", "height" and "depth_scale" (metres per '
+                         "depth unit)", cam_path) from None
+    if not (np.all(np.isfinite(K)) and 0 < scale < 1):
+        raise InputError("K must be finite and depth_scale in (0, 1) metres per unit (e.g. "
+                         "0.001 for millimetre depth)", cam_path)
+    rgb, depth = _paired(root)
+    _check_camera(K, w, h, rgb[0], cam_path)
+    traj = read_tum(root / "trajectory.txt", len(rgb)) \
+        if (root / "trajectory.txt").is_file() else None
+    models = root / "models" if (root / "models").is_dir() else None
+    return Capture(root, rgb, depth, K, w, h, scale, traj, models, "capture")
+
+
+def _read_bop_scene(root: Path) -> Capture:
+    path = root / "scene_camera.json"
+    cams = read_json(path)
+    if not isinstance(cams, dict) or not cams:
+        raise InputError("expected an object keyed by image ids", path)
+    rgb, depth = _paired(root)
+    ids = [int(p.stem) for p in rgb]
+    missing = [i for i in ids if str(i) not in cams]
+    if missing:
+        raise InputError(f"image {missing[0]} has no entry", path)
+    first = cams[str(ids[0])]
+    try:
+        K = np.asarray(first["cam_K"], float).reshape(3, 3)
+        scale = float(first.get("depth_scale", 1.0)) / 1000.0
+    except (KeyError, ValueError, TypeError, AttributeError):
+        raise InputError(f"image {ids[0]}: needs cam_K (9 numbers)", path) from None
+    size = image_size(rgb[0])
+    if size is None:
+        raise InputError("colour image cannot be read", rgb[0])
+    w, h = size
+    _check_camera(K, w, h, rgb[0], path)
+    for i in ids:
+        Ki = np.asarray(cams[str(i)].get("cam_K"), float).reshape(3, 3)
+        if not np.allclose(Ki, K):
+            raise InputError(f"image {i}: cam_K differs from image {ids[0]}'s (one camera "
+                             "per capture)", path)
+    traj = None
+    if all("cam_R_w2c" in cams[str(i)] and "cam_t_w2c" in cams[str(i)] for i in ids):
+        traj = []
+        for i in ids:
+            c = cams[str(i)]
+            T_cw = make_T(np.asarray(c["cam_R_w2c"], float).reshape(3, 3),
+                          np.asarray(c["cam_t_w2c"], float).reshape(3) / 1000.0)
+            traj.append(inv_T(T_cw))
+    # (a BOP dataset's models/ holds obj_*.ply, not spec meshes: --models names those)
+    return Capture(root, rgb, depth, K, w, h, scale, traj, None, "bop")

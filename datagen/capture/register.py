@@ -1,0 +1,245 @@
+"""Object meshes registered to a fused scene.
+
+- Initial pose: given (`T_world_obj`), from point pairs (>= 3 mesh point / scene point
+  pairs, as LabelFusion's clicks: a least-squares rigid fit), or global: FPFH features and
+  RANSAC on the scene without its support plane, several hypotheses, each refined and scored.
+- Refinement: point-to-plane ICP coarse to fine (4, 2, 1 cm, 4 mm) with a Tukey robust
+  kernel, fitted scene -> model on the scene points around the current pose (fitting the
+  model to the partial scene drifts on small objects: most of a model is unseen).
+- Quality: the ICP fitness and inlier RMSE at the finest scale, and the coverage: of the
+  model's surface that faces a camera and is not hidden behind something nearer in that
+  frame's depth, the share the measured depth confirms within 1 cm (over up to 12 frames).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from datagen.capture.reader import Capture
+from datagen.geometry.se3 import inv_T
+from datagen.specs.load import ObjectModel
+
+SCALES = (0.04, 0.02, 0.01, 0.004)  # metres
+CONFIRM_M = 0.01  # coverage: measured depth within this of the model surface
+COVERAGE_FRAMES = 12
+
+
+@dataclass
+class Fit:
+    name: str
+    T_world_obj: np.ndarray
+    fitness: float
+    rmse: float  # metres
+    coverage: float
+    init: str  # given | pairs | global
+    hypotheses: int = 1
+    notes: list[str] = field(default_factory=list)
+    seconds: float = 0.0  # time spent finding it
+
+    @property
+    def score(self) -> float:
+        """What ranks the hypotheses: a pose must both explain the scene points around it
+        (fitness) and be confirmed where the model should be seen (coverage)."""
+        return self.coverage * self.fitness
+
+    def as_dict(self) -> dict:
+        return {"init": self.init, "hypotheses": self.hypotheses,
+                "fitness": round(self.fitness, 4), "rmse_mm": round(self.rmse * 1000, 3),
+                "coverage": round(self.coverage, 4), "seconds": round(self.seconds, 3),
+                "notes": self.notes}
+
+
+class ModelCloud:
+    """Points sampled evenly on a model's surface (object frame) with their normals, and the
+    model's size."""
+
+    def __init__(self, model: ObjectModel, n: int = 6000) -> None:
+        import open3d as o3d
+        import trimesh
+
+        mesh = model.mesh
+        pts, faces = trimesh.sample.sample_surface_even(mesh, n, seed=0)
+        self.points = np.asarray(pts, np.float64)
+        self.normals = np.asarray(mesh.face_normals[faces], np.float64)
+        self.centre = self.points.mean(0)
+        self.lo, self.hi = np.asarray(mesh.bounds[0]), np.asarray(mesh.bounds[1])
+        self.diameter = float(np.linalg.norm(self.hi - self.lo))
+        self.pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(self.points))
+        self.pcd.normals = o3d.utility.Vector3dVector(self.normals)
+        self._down: dict[float, object] = {}
+
+    def down(self, voxel: float):  # noqa: ANN201 - open3d PointCloud
+        if voxel not in self._down:
+            self._down[voxel] = self.pcd.voxel_down_sample(voxel)
+        return self._down[voxel]
+
+
+def _crop(scene, mc: ModelCloud, T_world_obj: np.ndarray, margin: float):  # noqa: ANN001, ANN202
+    """The scene points inside the model's bounding box at the pose, grown by `margin`."""
+    pts = np.asarray(scene.points)
+    T = inv_T(T_world_obj)
+    local = pts @ T[:3, :3].T + T[:3, 3]
+    inside = np.all((local > mc.lo - margin) & (local < mc.hi + margin), axis=1)
+    return scene.select_by_index(np.flatnonzero(inside))
+
+
+def refine(scene, mc: ModelCloud, T_world_obj: np.ndarray,  # noqa: ANN001 - open3d cloud
+           scales: tuple[float, ...] = SCALES) -> tuple[np.ndarray, float, float]:
+    """(T_world_obj, fitness, inlier RMSE) after scene -> model ICP at each scale, on the
+    scene points in the model's box (grown by twice the scale). The fitness is the share of
+    those points within the finest scale of the model."""
+    import open3d as o3d
+
+    reg = o3d.pipelines.registration
+    T_ow = inv_T(T_world_obj)
+    rmse = float("inf")
+    for s in scales:
+        crop = _crop(scene, mc, inv_T(T_ow), 2 * s).voxel_down_sample(s / 2)
+        if len(crop.points) < 10:
+            return inv_T(T_ow), 0.0, float("inf")
+        est = reg.TransformationEstimationPointToPlane(reg.TukeyLoss(k=s))
+        res = reg.registration_icp(crop, mc.down(s / 2), 1.5 * s, T_ow, est,
+                                   reg.ICPConvergenceCriteria(max_iteration=40))
+        T_ow, rmse = np.asarray(res.transformation), float(res.inlier_rmse)
+    return inv_T(T_ow), fitness_at(scene, mc, inv_T(T_ow), scales[-1]), rmse
+
+
+def fitness_at(scene, mc: ModelCloud, T_world_obj: np.ndarray,  # noqa: ANN001
+               s: float) -> float:
+    """The share of the scene points in the model's box (grown by `s`) within `s` of the
+    model posed at T_world_obj."""
+    import open3d as o3d
+
+    crop = _crop(scene, mc, T_world_obj, s)
+    if len(crop.points) < 10:
+        return 0.0
+    ev = o3d.pipelines.registration.evaluate_registration(crop, mc.down(s / 4), s,
+                                                          inv_T(T_world_obj))
+    return float(ev.fitness)
+
+
+def coverage(mc: ModelCloud, T_world_obj: np.ndarray, cap: Capture, poses: list[np.ndarray],
+             depth: dict[int, np.ndarray]) -> float:
+    """Share of the model's surface, facing some camera and not hidden behind nearer
+    measured depth there, that the measured depth confirms within CONFIRM_M."""
+    n = len(cap)
+    frames = sorted(set(np.linspace(0, n - 1, min(n, COVERAGE_FRAMES)).round().astype(int)))
+    expected = np.zeros(len(mc.points), bool)
+    confirmed = np.zeros(len(mc.points), bool)
+    K = cap.K
+    for f in frames:
+        if f not in depth:
+            depth[f] = cap.read_depth(f)
+        d_img = depth[f]
+        T = inv_T(poses[f]) @ T_world_obj
+        p = mc.points @ T[:3, :3].T + T[:3, 3]
+        nrm = mc.normals @ T[:3, :3].T
+        z = p[:, 2]
+        front = (z > 1e-3) & ((nrm * p).sum(1) < 0)
+        u = np.round(K[0, 0] * p[:, 0] / np.maximum(z, 1e-6) + K[0, 2]).astype(np.int64)
+        v = np.round(K[1, 1] * p[:, 1] / np.maximum(z, 1e-6) + K[1, 2]).astype(np.int64)
+        inside = front & (u >= 0) & (v >= 0) & (u < cap.width) & (v < cap.height)
+        d = np.zeros(len(z))
+        d[inside] = d_img[v[inside], u[inside]]
+        seen = inside & (d > 0) & (d > z - CONFIRM_M)  # measured, not hidden by nearer stuff
+        expected |= seen
+        confirmed |= seen & (np.abs(d - z) < CONFIRM_M)
+    if expected.sum() < 50:  # the model is (almost) out of every view
+        return 0.0
+    return float(confirmed.sum() / expected.sum())
+
+
+def from_pairs(pairs: list[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
+    """T_world_obj from (mesh point, scene point) pairs: the least-squares rigid fit."""
+    import open3d as o3d
+
+    src = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.array([p for p, _ in pairs])))
+    dst = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.array([q for _, q in pairs])))
+    corres = o3d.utility.Vector2iVector(np.array([[k, k] for k in range(len(pairs))]))
+    est = o3d.pipelines.registration.TransformationEstimationPointToPoint()
+    return np.asarray(est.compute_transformation(src, dst, corres))
+
+
+def _fpfh(pcd, voxel: float):  # noqa: ANN001, ANN202
+    import open3d as o3d
+
+    down = pcd.voxel_down_sample(voxel)
+    down.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=2 * voxel, max_nn=30))
+    feat = o3d.pipelines.registration.compute_fpfh_feature(  # type: ignore[call-arg]
+        down, o3d.geometry.KDTreeSearchParamHybrid(radius=5 * voxel, max_nn=100))
+    return down, feat
+
+
+def global_hypotheses(scene, mc: ModelCloud, voxel: float = 0.005,  # noqa: ANN001
+                      n: int = 6) -> list[np.ndarray]:
+    """Candidate T_world_obj by FPFH feature matching and RANSAC (model -> scene), `n`
+    runs with different seeds; the caller refines and scores them."""
+    import open3d as o3d
+
+    reg = o3d.pipelines.registration
+    s_down, s_feat = _fpfh(scene, voxel)
+    m_down, m_feat = _fpfh(mc.pcd, voxel)
+    if len(s_down.points) < 10:
+        return []
+    out = []
+    for k in range(n):
+        o3d.utility.random.seed(k)
+        res = reg.registration_ransac_based_on_feature_matching(
+            m_down, s_down, m_feat, s_feat, True, 1.5 * voxel,
+            reg.TransformationEstimationPointToPoint(False), 3,
+            [reg.CorrespondenceCheckerBasedOnEdgeLength(0.9),
+             reg.CorrespondenceCheckerBasedOnDistance(1.5 * voxel)],
+            reg.RANSACConvergenceCriteria(100_000, 0.999))
+        if res.fitness > 0:
+            out.append(np.asarray(res.transformation))
+    return out
+
+
+def explained(scene, mc: ModelCloud, T_world_obj: np.ndarray,  # noqa: ANN001
+              dist: float = 0.006):  # noqa: ANN201 - open3d PointCloud
+    """The scene without the points within `dist` of the posed model (so that the next
+    object's global search does not find this one again)."""
+    import open3d as o3d
+
+    pts = mc.points @ T_world_obj[:3, :3].T + T_world_obj[:3, 3]
+    model = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts))
+    d = np.asarray(scene.compute_point_cloud_distance(model))
+    return scene.select_by_index(np.flatnonzero(d > dist))
+
+
+def observable_step(scene, mc: ModelCloud, T_from: np.ndarray, T_to: np.ndarray,  # noqa: ANN001
+                    dist: float = 0.004, ratio: float = 0.01) -> tuple[np.ndarray, int]:
+    """The move from T_from to T_to kept only along the directions the scene constrains
+    (degeneracy-aware, after Zhang, Kaess and Singh 2016): the point-to-plane normal matrix
+    JᵀJ of the scene points within `dist` of the model at T_from (rotations about the model's
+    centre scaled by its radius, so both halves are in metres) is decomposed, and the step's
+    components along eigenvectors whose eigenvalue is below `ratio` of the largest are
+    dropped. A flat spatula seen from one side, for one, cannot tell a slide along its blade
+    from noise at its edges. Returns the pose and the number of directions kept (0-6)."""
+    from scipy.spatial import cKDTree
+    from scipy.spatial.transform import Rotation
+
+    R0, R1 = T_from[:3, :3], T_to[:3, :3]
+    c0 = R0 @ mc.centre + T_from[:3, 3]
+    pts = np.asarray(_crop(scene, mc, T_from, dist).points)
+    model = mc.points @ R0.T + T_from[:3, 3]
+    d, j = cKDTree(model).query(pts) if len(pts) else (np.zeros(0), np.zeros(0, int))
+    near = d < dist
+    if near.sum() < 10:
+        return T_from, 0
+    r = max(mc.diameter / 2, 1e-3)
+    n = mc.normals[j[near]] @ R0.T
+    J = np.concatenate([np.cross(pts[near] - c0, n) / r, n], axis=1)
+    ev, V = np.linalg.eigh(J.T @ J / len(J))
+    dR = R1 @ R0.T
+    x = np.concatenate([Rotation.from_matrix(dR).as_rotvec() * r,
+                        R1 @ mc.centre + T_to[:3, 3] - c0])
+    keep = ev > ratio * ev.max()
+    x = V[:, keep] @ (V[:, keep].T @ x)
+    R = Rotation.from_rotvec(x[:3] / r).as_matrix() @ R0
+    out = np.eye(4)
+    out[:3, :3] = R
+    out[:3, 3] = c0 + x[3:] - R @ mc.centre
+    return out, int(keep.sum())

@@ -1,0 +1,103 @@
+"""`datagen sample-dataset OUT --layout capture`: a synthetic RGB-D capture with known
+ground truth, to try (and test) `datagen label-icp` without a sensor.
+
+Objects are dropped with physics on the textured table of the PR room (as `render` does),
+then a camera orbits them: yaw sweeping `sweep_deg` around the objects, pitch and distance
+varying smoothly, looking at their centre. Depth comes through the Kinect-like sensor model
+by default (axial noise, no return at depth edges and grazing angles, dropouts). The capture
+layout is docs/formats.md#rgb-d-captures; `truth.json` holds what a labeler should find:
+T_world_obj per object and the trajectory (world = the first camera, as label-icp's).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from datagen.capture.reader import tum_lines, write_camera_json
+from datagen.errors import InputError
+from datagen.geometry.se3 import inv_T, look_at
+from datagen.io.images import depth_png, write_png
+from datagen.paths import atomic_write_text, check_output_folder, link_file, staged_folder
+from datagen.scene import depth_noise
+from datagen.scene.lights import scene_light
+
+DEPTH_SCALE_M = 0.0001  # metres per depth unit (0.1 mm), as datagen's BOP depth
+
+
+def make_capture(out: Path, objects: list[str], frames: int = 60, seed: int = 0,
+                 width: int = 640, height: int = 480, models_dirs: list[Path] | None = None,
+                 specs: Path | None = None, noise: str = "kinect", trajectory: bool = True,
+                 sweep_deg: float = 300.0, renderer: str = "tiny",
+                 copy_models: bool = True) -> dict:
+    """Write the capture into `out` (new or empty); return the truth (also truth.json)."""
+    out = Path(out)
+    check_output_folder(out)
+    if not 1 <= frames <= 10_000 or seed < 0:
+        raise InputError("a sample capture has 1 to 10,000 frames and a seed >= 0")
+    if noise not in depth_noise.MODELS:
+        raise InputError(f"depth noise {noise!r}: one of {', '.join(depth_noise.MODELS)}")
+    with staged_folder(out) as tmp:
+        return _make(tmp, objects, frames, seed, width, height, models_dirs or [], specs,
+                     noise, trajectory, sweep_deg, renderer, copy_models)
+
+
+def _make(out: Path, objects: list[str], frames: int, seed: int, width: int, height: int,
+          models_dirs: list[Path], specs: Path | None, noise: str, trajectory: bool,
+          sweep_deg: float, renderer: str, copy_models: bool) -> dict:
+    from datagen.jobs.render import setup
+    from datagen.scene.config import RenderConfig
+
+    cfg = RenderConfig(preset="pr", objects=objects, objects_per_scene=(len(objects),
+                                                                         len(objects)),
+                       width=width, height=height, camera_model="realsense",
+                       renderer=renderer,  # type: ignore[arg-type]
+                       specs=str(specs or ""), models=[str(m) for m in models_dirs])
+    ctx = setup({"render": cfg.model_dump(mode="json"), "mask_format": "rle"}, out)
+    try:
+        rng = np.random.default_rng(seed)
+        models = [ctx.models[n] for n in objects]
+        drop = ctx.physics.drop(models, rng, settle=len(models))
+        ctx.envs.show(True, rng)
+        uids = ctx.renderer.bodies_for(models)
+        for u, T in zip(uids, drop.poses, strict=True):
+            ctx.renderer.set_pose(u, T)
+        cam = cfg.camera_intrinsics()
+        light = scene_light(rng, pr=True)
+        target = np.mean([T[:3, 3] for T in drop.poses], axis=0)
+        yaw0 = rng.uniform(0, 2 * np.pi)
+        T_world_cams = []
+        for i in range(frames):
+            a = i / max(frames - 1, 1)
+            yaw = yaw0 + np.radians(sweep_deg) * a
+            pitch = np.radians(50 + 12 * np.sin(2 * np.pi * a))
+            dist = 0.62 + 0.06 * np.cos(2 * np.pi * a)
+            eye = target + dist * np.array([np.cos(pitch) * np.cos(yaw),
+                                            np.cos(pitch) * np.sin(yaw), np.sin(pitch)])
+            T_wc = look_at(eye, target)
+            T_world_cams.append(T_wc)
+            o = ctx.renderer.render(cam, inv_T(T_wc), uids, [light])
+            d = depth_noise.apply(o.depth, cam.K, noise, np.random.default_rng([seed, i]))
+            write_png(out / "rgb" / f"{i:06d}.png", o.rgb[..., ::-1])
+            write_png(out / "depth" / f"{i:06d}.png", depth_png(d, DEPTH_SCALE_M * 1000))
+    finally:
+        ctx.close()
+    write_camera_json(out, cam.K, width, height, DEPTH_SCALE_M)
+    # ground truth in the frame label-icp uses when it estimates the trajectory: the first
+    # camera's
+    T0 = inv_T(T_world_cams[0])
+    traj = [T0 @ T for T in T_world_cams]
+    if trajectory:
+        atomic_write_text(out / "trajectory.txt", tum_lines(traj))
+    if copy_models:  # a YCB-Video-style models folder (<class>/<mesh>), as captures ship
+        for m in models:
+            if m.mesh_path.parent.name == m.name:
+                link_file(out / "models" / m.name / m.mesh_path.name, m.mesh_path)
+    truth = {"objects": {m.name: (T0 @ T).tolist() for m, T in zip(models, drop.poses,
+                                                                      strict=True)},
+             "trajectory": [T.tolist() for T in traj], "seed": seed, "noise": noise,
+             "frames": frames}
+    atomic_write_text(out / "truth.json", json.dumps(truth))
+    return truth

@@ -1,0 +1,342 @@
+"""label-icp on synthetic captures with known poses (sample-dataset --layout capture): the
+recovered poses, the estimated trajectory, global search, single frames of YCB-Video models,
+the failure modes, and the output labelled by parts-from-poses."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+import yaml
+from scipy.spatial import cKDTree
+from scipy.spatial.transform import Rotation
+from typer.testing import CliRunner
+
+from datagen.capture.reader import read_capture, read_tum, tum_lines
+from datagen.cli import app
+from datagen.errors import InputError
+from datagen.jobs.label_icp import keep_spin
+from datagen.jobs.sample_capture import make_capture
+from datagen.jobs.validate import validate
+from datagen.paths import specs_dir
+from datagen.specs.load import load_named
+
+runner = CliRunner()
+TOOLS = ["mallet", "spatula", "screwdriver"]
+
+
+def _objects(shared: Path) -> tuple[list[str], list[Path]]:
+    """Two shipped tools and a YCB-Video model when ../shared/data has them, else three
+    tools."""
+    ycbv = shared / "ycbv_models"
+    if (ycbv / "006_mustard_bottle" / "textured_simple.obj").is_file():
+        return ["mallet", "spatula", "006_mustard_bottle"], [ycbv]
+    return TOOLS, []
+
+
+@pytest.fixture(scope="module")
+def capture(tmp_path_factory, request) -> dict:
+    shared = Path(__file__).resolve().parents[1].parent / "shared" / "data"
+    names, models = _objects(shared)
+    root = tmp_path_factory.mktemp("capture") / "cap"
+    truth = make_capture(root, names, frames=30, seed=3, models_dirs=models)
+    return {"root": root, "names": names, "models": models, "truth": truth}
+
+
+def _perturbed(truth: dict, seed: int, shift: float = 0.03, turn_deg: float = 20.0) -> dict:
+    rng = np.random.default_rng(seed)
+    out = {}
+    for name, T in truth["objects"].items():
+        axis = rng.normal(size=3)
+        d = rng.normal(size=3)
+        P = np.eye(4)
+        P[:3, :3] = Rotation.from_rotvec(axis / np.linalg.norm(axis) *
+                                         np.radians(turn_deg)).as_matrix()
+        T2 = np.asarray(T) @ P
+        T2[:3, 3] += d / np.linalg.norm(d) * shift
+        out[name] = {"T_world_obj": T2.tolist()}
+    return out
+
+
+def _errors(out: Path, cap: dict) -> dict[str, float]:
+    """ADD (mm) per object, ADD-S for the objects whose spec has a symmetry."""
+    man = json.loads((out / "dataset.json").read_text())
+    models = load_named(specs_dir(), cap["names"], cap["models"])
+    errs = {}
+    for name, o in man["objects"].items():
+        m = models[name]
+        pts = np.asarray(m.mesh.vertices)
+        Te, Tg = np.asarray(o["T_world_obj"]), np.asarray(cap["truth"]["objects"][name])
+        pe, pg = pts @ Te[:3, :3].T + Te[:3, 3], pts @ Tg[:3, :3].T + Tg[:3, 3]
+        sym = m.spec.symmetry.type != "none"
+        errs[name] = 1000 * float(cKDTree(pe).query(pg)[0].mean() if sym else
+                                  np.linalg.norm(pe - pg, axis=1).mean())
+    return errs
+
+
+def _run(args: list[str]) -> str:
+    res = runner.invoke(app, ["label-icp", *args])
+    assert res.exit_code == 0, res.output
+    return res.output
+
+
+def _init(tmp_path: Path, cap: dict, seed: int) -> Path:
+    p = tmp_path / "init.yaml"
+    p.write_text(yaml.safe_dump(_perturbed(cap["truth"], seed)))
+    return p
+
+
+def _models_args(cap: dict) -> list[str]:
+    return [a for m in cap["models"] for a in ("--models", str(m))]
+
+
+def test_recovers_poses_from_perturbed_guesses_with_the_given_trajectory(capture, tmp_path):
+    out = tmp_path / "out"
+    _run([str(capture["root"]), "--objects", ",".join(capture["names"]), "--init",
+          str(_init(tmp_path, capture, 1)), "--out", str(out), *_models_args(capture)])
+    errs = _errors(out, capture)
+    assert all(e < 5.0 for e in errs.values()), errs
+    man = json.loads((out / "dataset.json").read_text())
+    assert man["trajectory"]["source"] == "given"
+    for o in man["objects"].values():
+        assert o["coverage"] > 0.8 and o["fitness"] > 0.5 and o["rmse_mm"] < 4
+    assert validate(out).summary() == []
+
+
+def test_recovers_poses_with_an_estimated_trajectory(capture, tmp_path):
+    cap = tmp_path / "cap"
+    shutil.copytree(capture["root"], cap, symlinks=True)
+    (cap / "trajectory.txt").unlink()
+    out = tmp_path / "out"
+    _run([str(cap), "--objects", ",".join(capture["names"]), "--init",
+          str(_init(tmp_path, capture, 2)), "--out", str(out), *_models_args(capture)])
+    errs = _errors(out, capture)
+    assert all(e < 5.0 for e in errs.values()), errs
+    man = json.loads((out / "dataset.json").read_text())
+    traj = man["trajectory"]
+    assert traj["source"] == "estimated" and traj["edges"] >= 29 and traj["worst_edges"]
+    est = read_tum(out / "trajectory.txt", 30)
+    truth = [np.asarray(T) for T in capture["truth"]["trajectory"]]
+    drift = max(np.linalg.norm(a[:3, 3] - b[:3, 3]) for a, b in zip(est, truth, strict=True))
+    assert drift < 0.01, drift  # the camera path itself, within 1 cm everywhere
+
+
+def test_global_search_finds_the_objects_without_a_guess(capture, tmp_path):
+    out = tmp_path / "out"
+    _run([str(capture["root"]), "--objects", ",".join(capture["names"]), "--global",
+          "--out", str(out), *_models_args(capture)])
+    errs = _errors(out, capture)
+    assert sum(e < 5.0 for e in errs.values()) >= 2, errs
+
+
+def test_per_frame_polish_stays_within_its_bounds_and_labels_validate(capture, tmp_path):
+    out = tmp_path / "out"
+    _run([str(capture["root"]), "--objects", ",".join(capture["names"]), "--init",
+          str(_init(tmp_path, capture, 4)), "--per-frame", "--out", str(out),
+          *_models_args(capture)])
+    man = json.loads((out / "dataset.json").read_text())
+    fused = {o["obj_id"]: np.asarray(o["T_world_obj"]) for o in man["objects"].values()}
+    gt = json.loads((out / "train/000000/scene_gt.json").read_text())
+    traj = read_tum(out / "trajectory.txt", 30)
+    for im, insts in gt.items():
+        for g in insts:
+            T = np.eye(4)
+            T[:3, :3] = np.reshape(g["cam_R_m2c"], (3, 3))
+            T[:3, 3] = np.asarray(g["cam_t_m2c"]) / 1000
+            T_world = traj[int(im)] @ T
+            assert np.linalg.norm(T_world[:3, 3] - fused[g["obj_id"]][:3, 3]) <= 0.0101
+    parts = tmp_path / "parts"
+    res = runner.invoke(app, ["parts-from-poses", str(out), "--out", str(parts)])
+    assert res.exit_code == 0, res.output
+    assert validate(parts).summary() == []
+    coco = json.loads((parts / "coco/parts.json").read_text())
+    assert len(coco["images"]) == 30 and len(coco["annotations"]) > 100
+
+
+def test_a_single_frame_of_ycbv_models_registers(tmp_path, shared_data):
+    ycbv = shared_data / "ycbv_models"
+    names = ["003_cracker_box", "035_power_drill", "006_mustard_bottle"]
+    if not all((ycbv / n / "textured_simple.obj").is_file() for n in names):
+        pytest.skip("../shared/data/ycbv_models is not here")
+    cap = {"names": names, "models": [ycbv], "root": tmp_path / "cap"}
+    cap["truth"] = make_capture(cap["root"], names, frames=1, seed=6, models_dirs=[ycbv])
+    out = tmp_path / "out"
+    _run([str(cap["root"]), "--objects", ",".join(names), "--init",
+          str(_init(tmp_path, cap, 5)), "--out", str(out), "--models", str(ycbv)])
+    errs = _errors(out, cap)
+    assert all(e < 5.0 for e in errs.values()), errs
+    man = json.loads((out / "dataset.json").read_text())
+    assert man["capture"]["frames"] == 1
+
+
+# -- failure modes: one line, exit 2, nothing written ------------------------------------------
+def _small(capture: dict, dst: Path, frames: int = 3) -> Path:
+    """The first `frames` frames of the capture (with its trajectory and models)."""
+    src = capture["root"]
+    for sub in ("rgb", "depth"):
+        (dst / sub).mkdir(parents=True)
+        for i in range(frames):
+            shutil.copy(src / sub / f"{i:06d}.png", dst / sub / f"{i:06d}.png")
+    shutil.copy(src / "camera.json", dst / "camera.json")
+    traj = read_tum(src / "trajectory.txt", 30)[:frames]
+    (dst / "trajectory.txt").write_text(tum_lines(traj))
+    if (src / "models").exists():
+        shutil.copytree(src / "models", dst / "models", symlinks=True)
+    return dst
+
+
+def _mm_specs(tmp_path: Path) -> Path:
+    d = tmp_path / "specs"
+    d.mkdir()
+    text = (specs_dir() / "mallet.yaml").read_text()
+    (d / "mallet.yaml").write_text(text.replace("mesh: tools/mallet.obj",
+                                                "mesh: tools/mallet.obj\nscale: 1000"))
+    return d
+
+
+FAILURES = {
+    "an object not in the scene": (
+        lambda cap, t: [str(cap), "--objects", "garden_shovel", "--global"],
+        "no pose good enough to write"),
+    "a mesh in mm instead of m": (
+        lambda cap, t: [str(cap), "--objects", "mallet", "--global", "--specs",
+                        str(_mm_specs(t))], "looks like millimetres"),
+    "an empty depth frame": (
+        lambda cap, t: (cv2.imwrite(str(cap / "depth/000001.png"),
+                                    np.zeros((480, 640), np.uint16)),
+                        [str(cap), "--objects", "mallet", "--global"])[1],
+        "frame 1: the depth image is empty"),
+    "a trajectory with fewer poses than frames": (
+        lambda cap, t: ((cap / "trajectory.txt").write_text(
+            "\n".join((cap / "trajectory.txt").read_text().splitlines()[:2]) + "\n"),
+            [str(cap), "--objects", "mallet", "--global"])[1],
+        "the trajectory has 1 poses for 3 frames"),
+    "intrinsics for another image size": (
+        lambda cap, t: ((cap / "camera.json").write_text(json.dumps(
+            {**json.loads((cap / "camera.json").read_text()), "width": 320,
+             "height": 240})), [str(cap), "--objects", "mallet", "--global"])[1],
+        "the intrinsics are for 320x240 images but 000000.png is 640x480"),
+    "no initial pose and no --global": (
+        lambda cap, t: [str(cap), "--objects", "mallet"], "no initial pose for 'mallet'"),
+}
+
+
+@pytest.mark.parametrize("name", list(FAILURES))
+def test_failure_modes_say_what_is_wrong_and_write_nothing(name, capture, tmp_path):
+    cap = _small(capture, tmp_path / "cap")
+    make_args, message = FAILURES[name]
+    out = tmp_path / "out"
+    res = runner.invoke(app, ["label-icp", *make_args(cap, tmp_path), "--out", str(out)])
+    assert res.exit_code == 2, res.output
+    lines = [ln for ln in res.output.splitlines() if ln.startswith("error:")]
+    assert len(lines) == 1 and message in lines[0], res.output
+    assert not out.exists()
+
+
+# -- pieces ---------------------------------------------------------------------------------
+def test_tum_round_trip_and_the_bop_scene_layout(tmp_path, capture):
+    rng = np.random.default_rng(0)
+    poses = []
+    for _ in range(5):
+        T = np.eye(4)
+        T[:3, :3] = Rotation.random(random_state=rng.integers(1 << 30)).as_matrix()
+        T[:3, 3] = rng.normal(size=3)
+        poses.append(T)
+    p = tmp_path / "t.txt"
+    p.write_text(tum_lines(poses))
+    back = read_tum(p, 5)
+    assert all(np.allclose(a, b, atol=1e-7) for a, b in zip(poses, back, strict=True))
+    with pytest.raises(InputError, match="not of unit length"):
+        p.write_text("0 0 0 0 0 0 0 2\n")
+        read_tum(p, 1)
+    # a BOP scene folder (a label-icp output's, here) reads as a capture with its trajectory
+    out = tmp_path / "out"
+    _run([str(_small(capture, tmp_path / "cap")), "--objects", "mallet", "--init",
+          str(_init(tmp_path, {"truth": {"objects": {
+              "mallet": capture["truth"]["objects"]["mallet"]}}}, 0)),
+          "--out", str(out)] if "mallet" in capture["names"] else [])
+    scene = read_capture(out / "train" / "000000")
+    assert scene.layout == "bop" and len(scene) == 3 and scene.trajectory is not None
+    first = read_capture(tmp_path / "cap")
+    assert np.allclose(scene.K, first.K) and abs(scene.depth_scale - first.depth_scale) < 1e-12
+    assert np.allclose(scene.read_depth(1), first.read_depth(1))
+
+
+def test_keep_spin_keeps_the_reference_spin_about_the_symmetry_axis():
+    axis = np.array([0.0, 0.0, 1.0])
+    ref = np.eye(4)
+    spun = np.eye(4)
+    spun[:3, :3] = Rotation.from_euler("zx", [70, 3], degrees=True).as_matrix()
+    out = keep_spin(ref, spun, axis)
+    assert np.allclose(out[:3, :3] @ axis, spun[:3, :3] @ axis)  # the axis as refined
+    angle = np.degrees(np.arccos((np.trace(out[:3, :3]) - 1) / 2))
+    assert angle == pytest.approx(3.0, abs=1e-6)  # no spin, only the axis' tilt
+
+
+def test_observable_step_drops_the_slide_a_flat_face_cannot_see():
+    import open3d as o3d
+    import trimesh
+
+    from datagen.capture.register import ModelCloud, observable_step
+
+    class _Model:  # what ModelCloud reads of an ObjectModel
+        mesh = trimesh.creation.box((0.2, 0.2, 0.01))
+
+    mc = ModelCloud(_Model())  # type: ignore[arg-type]
+    g = np.linspace(-0.08, 0.08, 60)
+    top = np.stack([*np.meshgrid(g, g), np.full((60, 60), 0.005)], -1).reshape(-1, 3)
+    scene = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(top))
+    step = np.eye(4)
+    step[:3, :3] = Rotation.from_euler("zx", [4, 1], degrees=True).as_matrix()
+    step[:3, 3] = [0.003, -0.002, 0.002]
+    T, kept = observable_step(scene, mc, np.eye(4), step)
+    assert kept == 3  # along the normal and the two tilts; not the slides and the spin
+    assert np.allclose(T[:3, 3], [0, 0, 0.002], atol=2e-4)
+    tilt = Rotation.from_matrix(T[:3, :3]).as_euler("zyx", degrees=True)
+    assert abs(tilt[0]) < 0.1 and abs(tilt[2] - 1) < 0.1
+
+
+def test_keep_spin_keeps_an_offset_axis_in_place():
+    axis, c = np.array([0.0, 0.0, 1.0]), np.array([0.002, -0.001, 0.0])
+    ref = np.eye(4)
+    spun = np.eye(4)
+    spun[:3, :3] = Rotation.from_euler("z", 40, degrees=True).as_matrix()
+    spun[:3, 3] = c - spun[:3, :3] @ c + [0.01, 0, 0]  # spun about the offset axis, moved
+    out = keep_spin(ref, spun, axis, c)
+    assert np.allclose(out[:3, :3], np.eye(3))
+    assert np.allclose(out[:3, :3] @ c + out[:3, 3], spun[:3, :3] @ c + spun[:3, 3])
+
+
+def test_point_pairs_picked_on_the_fused_scene_initialise_a_fit(capture, tmp_path):
+    """--fuse-only writes the scene to click on; pairs clicked a few mm off still converge."""
+    import open3d as o3d
+
+    cap = _small(capture, tmp_path / "cap", frames=6)
+    res = runner.invoke(app, ["label-icp", str(cap), "--fuse-only", "--out",
+                              str(tmp_path / "fused")])
+    assert res.exit_code == 0, res.output
+    cloud = o3d.io.read_point_cloud(str(tmp_path / "fused" / "scene.ply"))
+    assert len(cloud.points) > 10_000 and cloud.has_colors()
+    assert not (tmp_path / "fused" / "train").exists()
+    name = capture["names"][0]
+    model = load_named(specs_dir(), [name], capture["models"])[name]
+    T = np.asarray(capture["truth"]["objects"][name])
+    rng = np.random.default_rng(7)
+    v = np.asarray(model.mesh.vertices)
+    picks = v[[int(np.argmin(v[:, 0])), int(np.argmax(v[:, 0])), int(np.argmax(v[:, 1])),
+               int(np.argmin(v[:, 2]))]]
+    scene_pts = picks @ T[:3, :3].T + T[:3, 3] + rng.normal(scale=0.004, size=picks.shape)
+    (tmp_path / "init.yaml").write_text(yaml.safe_dump(
+        {name: {"pairs": [[a.tolist(), b.tolist()] for a, b in zip(picks, scene_pts,
+                                                                    strict=True)]}}))
+    out = tmp_path / "out"
+    _run([str(cap), "--objects", name, "--init", str(tmp_path / "init.yaml"), "--out",
+          str(out), *_models_args(capture)])
+    man = json.loads((out / "dataset.json").read_text())
+    assert man["objects"][name]["init"] == "pairs"
+    assert _errors(out, {**capture, "names": [name]})[name] < 5.0
+    assert (out / "scene.ply").is_file()
