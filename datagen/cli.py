@@ -28,6 +28,9 @@ app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_
                        "object and part 6-DoF poses, in COCO and BOP form.")
 specs_app = typer.Typer(no_args_is_help=True, help="Check and preview part specs.")
 app.add_typer(specs_app, name="specs", help="Check and preview part specs.")
+eval_app = typer.Typer(no_args_is_help=True, help="Score predictions against our labels.")
+app.add_typer(eval_app, name="eval", help="Score pose or mask predictions against ground "
+              "truth (ADD, ADD-S, AUC; F-measure, IoU, AP).")
 #: logs and errors (stderr), results (stdout); neither hard-wraps lines when piped
 err = Console(stderr=True, soft_wrap=True)
 say = Console(soft_wrap=True, highlight=False, markup=False)
@@ -489,6 +492,87 @@ def parts_from_poses(
               f"{sm['frames_skipped']} skipped, {c['visible_instances']} visible instances, "
               f"{sum(c['parts'].values())} part masks ({manifest['run']['items_per_s']} "
               "frames/s)")
+
+
+# -- eval -------------------------------------------------------------------------------------
+@command(eval_app, "poses")
+def eval_poses(
+    gt: Annotated[Path, typer.Argument(help="Ground truth: a YCB-Video or BOP tree, or a "
+                                       "datagen output.")],
+    pred: Annotated[Path, typer.Argument(help="Predictions: BOP results .csv, a .json list, "
+                                         "or a folder of YCB-Video results .mat files.")],
+    parts: Annotated[bool, typer.Option("--parts", help="Also score every part's pose.")]
+        = False,
+    symmetric: Annotated[str, typer.Option(help="Objects scored by ADD-S in add_or_adds: "
+                                           "auto (spec symmetry), densefusion, bop, none or "
+                                           "a comma-separated list.")] = "auto",
+    split: Annotated[str, typer.Option(help="YCB-Video image set or BOP split folder.")] = "",
+    specs: Annotated[Path | None, typer.Option(help="Folder of part specs.",
+                                               show_default="shipped part_specs/")] = None,
+    bop: Annotated[bool, typer.Option("--bop", help="Also BOP 2019's MSSD and MSPD "
+                                      "recalls.")] = False,
+    out: Annotated[Path | None, typer.Option("--out", help="report.json to write.")] = None,
+) -> None:
+    """ADD, ADD-S, their AUC up to 10 cm and the share below 2 cm, per object (and part)."""
+    from datagen.jobs.eval_poses import evaluate_poses, print_table, write_report
+
+    report = evaluate_poses(gt, pred, parts=parts, symmetric=symmetric, split=split,
+                            specs=specs, bop=bop)
+    write_report(report, out)
+    print_table(report["poses"], say)
+
+
+@command(eval_app, "masks")
+def eval_masks(
+    gt: Annotated[Path, typer.Argument(help="Ground truth: a COCO file of ours, or a datagen "
+                                       "output (with --view).")],
+    pred: Annotated[Path, typer.Argument(help="A COCO results .json list, or a folder of "
+                                         "label PNGs.")],
+    view: Annotated[str, typer.Option(help="objects, parts or affordances (the coco/ file of "
+                                      "a datagen output).")] = "objects",
+    score_threshold: Annotated[float, typer.Option(help="Results below this score are left "
+                                                   "out of the semantic maps and mIoU.",
+                                                   min=0, max=1)] = 0.5,
+    out: Annotated[Path | None, typer.Option("--out", help="report.json to write.")] = None,
+) -> None:
+    """Weighted F-measure, IoU and pixel accuracy per class; COCO AP and instance mIoU."""
+    from datagen.jobs.eval_masks import evaluate_masks, print_masks
+    from datagen.jobs.eval_poses import write_report
+
+    if view not in ("objects", "parts", "affordances"):
+        raise InputError(f"--view must be objects, parts or affordances, not {view!r}")
+    report = evaluate_masks(gt, pred, view, score_threshold)
+    write_report(report, out)
+    print_masks(report["masks"], say)
+
+
+@command(name="filter")
+def filter_cmd(
+    pred: Annotated[Path, typer.Argument(help="Predicted instances: a COCO results .json "
+                                         "list (RLE) or a COCO file.")],
+    templates: Annotated[Path, typer.Option(help="A `datagen templates` output folder.")],
+    out: Annotated[Path, typer.Option("--out", help="The filtered .json to write.")],
+    threshold: Annotated[float, typer.Option(help="eta_c: keep when the template IoU >= it "
+                                             "(--mode iou) or 1 - IoU <= it (distance).",
+                                             min=0, max=1)] = 0.7,
+    score_threshold: Annotated[float, typer.Option(help="eta_M: the detector score to pass.",
+                                                   min=0, max=1)] = 0.5,
+    mode: Annotated[str, typer.Option(help="How to read eta_c: iou or distance.")] = "iou",
+    mirror: Annotated[bool, typer.Option(help="Also try each template mirrored.")] = True,
+) -> None:
+    """TrInSeg's template filter: keep a predicted instance whose mask matches a template of
+    its class after turning, scaling and mirroring, and whose score passes."""
+    from datagen.jobs.filter_templates import filter_predictions
+
+    if out.resolve() == pred.resolve():
+        raise InputError("--out must not be the predictions file", out)
+    r = filter_predictions(pred, templates, out, threshold, score_threshold, mode, mirror)
+    say.print(f"wrote {out}: kept {r['kept']} of {r['predictions']} predictions")
+    say.print("| eta_c | " + " | ".join(r["kept_fraction_by_threshold"]["iou"]) + " |")
+    say.print("|---" * (1 + len(r["kept_fraction_by_threshold"]["iou"])) + "|")
+    for m, row in r["kept_fraction_by_threshold"].items():
+        label = "IoU >= eta_c" if m == "iou" else "1 - IoU <= eta_c"
+        say.print(f"| {label} | " + " | ".join(f"{v:.2f}" for v in row.values()) + " |")
 
 
 @command(name="label-icp")

@@ -1,0 +1,305 @@
+"""`datagen eval poses GT PRED`: ADD, ADD-S, AUC and < 2 cm per object and per part, with the
+YCB-Video toolbox's conventions; optionally BOP 2019's MSSD and MSPD recalls.
+
+Ground truth is read with the parts-from-poses readers: a YCB-Video tree (`-meta.mat`), a
+BOP tree (render, demo and label-icp outputs are BOP trees too), or a parts-from-poses
+output (its source dataset, recorded in its dataset.json). Part poses of the truth are
+T_cam_obj · T_obj_part from the spec split on the dataset's own mesh: the numbers COCO's
+`T_cam_part` and BOP's `scene_gt_parts.json` hold.
+"""
+
+from __future__ import annotations
+
+import json
+from collections import defaultdict
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from datagen.errors import InputError
+from datagen.eval import metrics
+from datagen.eval.predictions import Prediction, read_predictions
+from datagen.io.readers import FrameRef, Reader, open_reader
+from datagen.paths import read_json, specs_dir
+from datagen.poses.specmap import SpecIndex, load_dataset_model
+from datagen.specs.load import ObjectModel
+
+#: --symmetric densefusion: the objects DenseFusion's YCB-Video evaluation scores by ADD-S
+DENSEFUSION_SYMMETRIC = ("024_bowl", "036_wood_block", "051_large_clamp",
+                         "052_extra_large_clamp", "061_foam_brick")
+#: --symmetric bop: BOP's ycbv models_info symmetries add these
+BOP_SYMMETRIC = DENSEFUSION_SYMMETRIC + ("002_master_chef_can", "025_mug", "040_large_marker")
+
+FIELDS = ("add_mean_mm", "adds_mean_mm", "add_auc", "adds_auc", "add_lt2cm", "adds_lt2cm",
+          "add_or_adds_auc", "add_or_adds_lt2cm")
+
+
+@dataclass
+class Points:
+    """What the metrics move: the object's points (YCB-Video's points.xyz when the model
+    folder has it, else the mesh vertices) and each part's vertices in the part's frame."""
+    name: str
+    obj: np.ndarray
+    parts: dict[int, tuple[str, np.ndarray, np.ndarray]]  # part id -> (name, pts, T_obj_part)
+    symmetric: bool
+    syms: list[np.ndarray]
+    diameter: float
+
+
+@dataclass
+class Errors:
+    add: list[float] = field(default_factory=list)  # metres, inf = missed
+    adds: list[float] = field(default_factory=list)
+    mssd: list[float] = field(default_factory=list)  # share of the diameter
+    mspd: list[float] = field(default_factory=list)  # pixels at 640 px width
+    symmetric: bool = False
+
+    def summary(self, bop: bool) -> dict:
+        add, adds = np.asarray(self.add), np.asarray(self.adds)
+        best = adds if self.symmetric else add
+        out = {"n": len(add), "missed": int(np.isinf(add).sum()), "symmetric": self.symmetric,
+               "add_mean_mm": _mean_mm(add), "adds_mean_mm": _mean_mm(adds),
+               "add_auc": 100 * metrics.vocap(add), "adds_auc": 100 * metrics.vocap(adds),
+               "add_lt2cm": 100 * metrics.below(add), "adds_lt2cm": 100 * metrics.below(adds),
+               "add_or_adds_auc": 100 * metrics.vocap(best),
+               "add_or_adds_lt2cm": 100 * metrics.below(best)}
+        if bop:
+            out["mssd_recall"] = 100 * metrics.bop_recall(self.mssd, metrics.BOP_MSSD_TAU)
+            out["mspd_recall"] = 100 * metrics.bop_recall(self.mspd, metrics.BOP_MSPD_TAU)
+        return {k: (round(v, 4) if isinstance(v, float) else v) for k, v in out.items()}
+
+
+def _mean_mm(e: np.ndarray) -> float | None:
+    """Mean over the instances that were predicted (misses are counted in `missed`)."""
+    f = e[np.isfinite(e)]
+    return float(f.mean() * 1000) if f.size else None
+
+
+def symmetric_names(mode: str, models: dict[str, ObjectModel]) -> set[str]:
+    if mode == "auto":
+        return {n for n, m in models.items() if m.spec.symmetry.type != "none"}
+    if mode == "densefusion":
+        return set(DENSEFUSION_SYMMETRIC)
+    if mode == "bop":
+        return set(BOP_SYMMETRIC)
+    if mode == "none":
+        return set()
+    return {s.strip() for s in mode.split(",") if s.strip()}
+
+
+def gt_reader(gt: Path, split: str) -> tuple[Reader, Path]:
+    """The reader of the ground truth, and where COCO image ids are looked up."""
+    gt = Path(gt)
+    man = gt / "dataset.json"
+    try:
+        return open_reader(gt, "auto", split), gt
+    except InputError:
+        if not man.is_file():
+            raise
+    src = read_json(man, "dataset.json")
+    source = src.get("source_dataset_abs") if isinstance(src, dict) else None
+    if not source or not Path(source).is_dir():
+        raise InputError("not a YCB-Video or BOP dataset, nor a parts-from-poses output whose "
+                         "source dataset is still where it was", gt)
+    return open_reader(Path(source), "auto", split), gt
+
+
+def _coco_ids(root: Path) -> dict[int, tuple[int, int]]:
+    p = root / "coco" / "objects.json"
+    if not p.is_file():
+        return {}
+    data = read_json(p, "COCO file")
+    images = data.get("images", []) if isinstance(data, dict) else []
+    return {int(im["id"]): (int(im["scene_id"]), int(im["im_id"]))
+            for im in images if "scene_id" in im and "im_id" in im}
+
+
+def _points(model: ObjectModel, mesh_path: Path, symmetric: bool) -> Points:
+    xyz = mesh_path.parent / "points.xyz"
+    obj = np.loadtxt(xyz, ndmin=2)[:, :3] if xyz.is_file() else np.asarray(model.mesh.vertices)
+    parts = {}
+    for p in model.parts:
+        v = np.asarray(model.mesh.vertices)[np.unique(model.mesh.faces[p.face_ids])]
+        Tpo = np.linalg.inv(p.T_obj_part)
+        parts[p.id] = (p.name, v @ Tpo[:3, :3].T + Tpo[:3, 3], p.T_obj_part)
+    s = model.spec.symmetry
+    diameter = float(np.linalg.norm(np.ptp(np.asarray(model.mesh.vertices), axis=0)))
+    return Points(model.name, obj, parts, symmetric,
+                  metrics.symmetries(s.type, s.transforms, s.axis, s.offset), diameter)
+
+
+def evaluate_poses(gt: Path, pred: Path, parts: bool = False, symmetric: str = "auto",
+                   split: str = "", specs: Path | None = None, bop: bool = False) -> dict:
+    reader, coco_root = gt_reader(gt, split)
+    preds = read_predictions(pred)
+    frames = reader.frames()
+    if not frames:
+        raise InputError("the ground truth has no frames", gt)
+    index = SpecIndex(Path(specs) if specs else specs_dir(), reader.layout, reader.root.name)
+    by_pos = {(r.scene_id, r.im_id): r for r in frames}
+    by_key = {r.key: r for r in frames}
+    coco = _coco_ids(coco_root)
+    keys = reader.object_keys()
+
+    def frame_of(p: Prediction, k: int) -> FrameRef | None:
+        if p.frame_key is not None:
+            return by_key.get(p.frame_key)
+        if p.frame_index is not None:
+            return frames[p.frame_index] if p.frame_index < len(frames) else None
+        if p.image_id is not None:
+            if p.image_id not in coco:
+                raise InputError(f"prediction {k}: image_id {p.image_id} is not a COCO image "
+                                 f"of the ground truth", pred)
+            return by_pos.get(coco[p.image_id])
+        return by_pos.get((int(p.scene_id or 0), int(p.im_id or 0)))
+
+    def key_of(p: Prediction, k: int) -> str:
+        o = p.obj
+        if reader.layout == "bop":
+            if isinstance(o, int) or str(o).isdigit():
+                return str(int(o))
+            for kk in keys:
+                if index.spec_for(kk)[1].name == o:
+                    return kk
+        else:
+            if isinstance(o, int):
+                if 1 <= o <= len(keys):
+                    return keys[o - 1]
+            elif o in keys:
+                return o
+        raise InputError(f"prediction {k}: object {o!r} is not an object of the ground truth",
+                         pred)
+
+    grouped: dict[tuple[str, str], list[Prediction]] = defaultdict(list)
+    unmatched = 0
+    for k, p in enumerate(preds):
+        ref = frame_of(p, k)
+        if ref is None:
+            unmatched += 1
+            continue
+        grouped[(ref.key, key_of(p, k))].append(p)
+
+    models: dict[str, ObjectModel] = {}
+    pts: dict[str, Points] = {}
+    names: dict[str, str] = {}
+    per_obj: dict[str, Errors] = defaultdict(Errors)
+    per_part: dict[str, Errors] = defaultdict(Errors)
+    sym_mode = symmetric
+    for ref in frames:
+        fr = reader.read(ref)
+        for key in dict.fromkeys(fr.objects):
+            if key not in names:
+                spec_path, spec = index.spec_for(key)
+                m = load_dataset_model(index, reader, key)
+                models[spec.name], names[key] = m, spec.name
+        sym = symmetric_names(sym_mode, models)
+        for key in dict.fromkeys(fr.objects):
+            name = names[key]
+            if name not in pts:
+                pts[name] = _points(models[name], reader.model(key).mesh, name in sym)
+            P = pts[name]
+            gts = [T for o, T in zip(fr.objects, fr.poses, strict=True) if o == key]
+            cand = grouped.get((ref.key, key), [])
+            obj_preds = sorted((p for p in cand if p.part_id is None), key=lambda p: -p.score)
+            matched = _match(P, gts, [p.T for p in obj_preds])
+            for T_gt, T_est in zip(gts, matched, strict=True):
+                _score(per_obj[name], P.obj, T_gt, T_est, P, fr.K, fr.width, bop)
+                if not parts:
+                    continue
+                for pid, (pname, ppts, T_op) in P.parts.items():
+                    own = [p.T for p in cand if p.part_id == pid]
+                    T_pe = _closest(own, T_gt @ T_op) if own else \
+                        (None if T_est is None else T_est @ T_op)
+                    e = per_part[f"{name}/{pname}"]
+                    _score(e, ppts, T_gt @ T_op, T_pe, P, fr.K, fr.width, False)
+    report = {"poses": {"per_object": {n: e.summary(bop) for n, e in sorted(per_obj.items())},
+                        "mean": _mean([e.summary(bop) for e in per_obj.values()]),
+                        "frames": len(frames), "predictions": len(preds),
+                        "predictions_not_in_ground_truth": unmatched,
+                        "symmetric": sorted(symmetric_names(sym_mode, models))}}
+    if parts:
+        report["poses"]["per_part"] = {n: e.summary(False) for n, e in sorted(per_part.items())}
+        report["poses"]["mean_parts"] = _mean([e.summary(False) for e in per_part.values()])
+    return report
+
+
+def _mean(rows: list[dict]) -> dict:
+    out: dict = {}
+    for k in (*FIELDS, "mssd_recall", "mspd_recall"):
+        vals = [r[k] for r in rows if r.get(k) is not None]
+        if vals:
+            out[k] = round(float(np.mean(vals)), 4)
+    return out
+
+
+def _match(P: Points, gts: list[np.ndarray], ests: list[np.ndarray]) -> list[np.ndarray | None]:
+    """One estimate per true instance: the best-scored one for a single instance; for
+    several, the assignment with the least ADD-S (Hungarian) over as many of the
+    best-scored estimates."""
+    if not ests:
+        return [None] * len(gts)
+    if len(gts) == 1:
+        return [ests[0]]
+    from scipy.optimize import linear_sum_assignment
+
+    ests = ests[:len(gts)]
+    cost = np.array([[metrics.adds(P.obj, g, e) for e in ests] for g in gts])
+    rows, cols = linear_sum_assignment(cost)
+    out: list[np.ndarray | None] = [None] * len(gts)
+    for r, c in zip(rows, cols, strict=True):
+        out[r] = ests[c]
+    return out
+
+
+def _closest(ests: list[np.ndarray], T_gt: np.ndarray) -> np.ndarray:
+    return min(ests, key=lambda T: float(np.linalg.norm(T[:3, 3] - T_gt[:3, 3])))
+
+
+def _score(e: Errors, pts: np.ndarray, T_gt: np.ndarray, T_est: np.ndarray | None, P: Points,
+           K: np.ndarray, width: int, bop: bool) -> None:
+    e.symmetric = P.symmetric
+    if T_est is None:
+        e.add.append(np.inf)
+        e.adds.append(np.inf)
+        if bop:
+            e.mssd.append(np.inf)
+            e.mspd.append(np.inf)
+        return
+    e.add.append(metrics.add(pts, T_gt, T_est))
+    e.adds.append(metrics.adds(pts, T_gt, T_est))
+    if bop:
+        e.mssd.append(metrics.mssd(pts, T_gt, T_est, P.syms) / P.diameter)
+        e.mspd.append(metrics.mspd(pts, T_gt, T_est, P.syms, K) * 640.0 / width)
+
+
+def write_report(report: dict, out: Path | None) -> None:
+    if out is not None:
+        from datagen.paths import atomic_write_text
+
+        atomic_write_text(Path(out), json.dumps(report, indent=2, sort_keys=True))
+
+
+def print_table(poses: dict, console) -> None:  # noqa: ANN001 - rich Console
+    """The report as Markdown tables (objects, then parts)."""
+    cols = [("n", "n"), ("missed", "missed"), ("ADD mm", "add_mean_mm"),
+            ("ADD-S mm", "adds_mean_mm"), ("ADD AUC", "add_auc"), ("ADD-S AUC", "adds_auc"),
+            ("ADD(-S) AUC", "add_or_adds_auc"), ("ADD<2cm", "add_lt2cm"),
+            ("ADD-S<2cm", "adds_lt2cm")]
+    if any("mssd_recall" in r for r in poses["per_object"].values()):
+        cols += [("AR_MSSD", "mssd_recall"), ("AR_MSPD", "mspd_recall")]
+
+    def fmt(v: object) -> str:
+        return "-" if v is None else f"{v:.2f}" if isinstance(v, float) else str(v)
+
+    for title, rows, mean in (("object", poses["per_object"], poses["mean"]),
+                              ("part", poses.get("per_part", {}), poses.get("mean_parts", {}))):
+        if not rows:
+            continue
+        console.print(f"| {title} | " + " | ".join(c for c, _ in cols) + " |")
+        console.print("|---" * (len(cols) + 1) + "|")
+        for name, r in rows.items():
+            console.print(f"| {name} | " + " | ".join(fmt(r.get(k)) for _, k in cols) + " |")
+        console.print("| **mean** | " + " | ".join(fmt(mean.get(k)) if k in mean else ""
+                                                 for _, k in cols) + " |")
+        console.print("")

@@ -1,0 +1,99 @@
+"""`datagen filter PRED --templates DIR`: TrInSeg's template filtering of predicted instance
+masks (datagen.eval.template_filter), with the kept fraction for a range of thresholds."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from datagen.errors import InputError
+from datagen.eval.template_filter import match
+from datagen.paths import atomic_write_text, read_json
+
+#: the two readings of TrInSeg's threshold: keep when IoU >= eta, or when 1 - IoU <= eta
+MODES = ("iou", "distance")
+SWEEP = (0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9)
+
+
+def read_templates(folder: Path) -> dict[int, list[tuple[str, np.ndarray]]]:
+    from datagen.io.readers import read_png
+
+    man = Path(folder) / "templates.json"
+    data = read_json(man, "templates.json (a `datagen templates` output)")
+    if not isinstance(data, dict) or not isinstance(data.get("templates"), list):
+        raise InputError("not a `datagen templates` output (no 'templates' list)", man)
+    out: dict[int, list[tuple[str, np.ndarray]]] = {}
+    for k, t in enumerate(data["templates"]):
+        try:
+            cat, rel = int(t["category_id"]), str(t["mask"])
+        except (KeyError, TypeError, ValueError):
+            raise InputError(f"template {k}: needs category_id and mask", man) from None
+        p = (Path(folder) / rel).resolve()
+        if Path(folder).resolve() not in p.parents:
+            raise InputError(f"template {k}: its mask path leaves the templates folder", man)
+        out.setdefault(cat, []).append((rel, read_png(p, "template mask") > 127))
+    if not out:
+        raise InputError("the templates folder holds no templates", man)
+    return out
+
+
+def _passes(iou: float, eta: float, mode: str) -> bool:
+    return iou >= eta if mode == "iou" else 1.0 - iou <= eta
+
+
+def filter_predictions(pred: Path, templates: Path, out: Path, threshold: float = 0.7,
+                       score_threshold: float = 0.5, mode: str = "iou",
+                       mirror: bool = True) -> dict:
+    from datagen.jobs.eval_masks import _decode
+
+    if mode not in MODES:
+        raise InputError(f"--mode must be iou or distance, not {mode!r}")
+    tpl = read_templates(templates)
+    data = read_json(pred, "predictions")
+    if isinstance(data, dict) and isinstance(data.get("annotations"), list):
+        anns, sizes = data["annotations"], {im["id"]: (im["height"], im["width"])
+                                             for im in data.get("images", [])}
+    elif isinstance(data, list):
+        anns, sizes = data, {}
+    else:
+        raise InputError("expected a COCO results list or a COCO file with annotations", pred)
+    scored = []
+    for k, a in enumerate(anns):
+        if not isinstance(a, dict) or "segmentation" not in a or "category_id" not in a:
+            raise InputError(f"prediction {k}: needs category_id and segmentation", pred)
+        cat = a["category_id"]
+        if cat not in tpl:
+            raise InputError(f"prediction {k}: no template of category {cat} (the templates "
+                             f"have {sorted(tpl)})", pred)
+        seg = a["segmentation"]
+        if isinstance(seg, dict) and "size" in seg:
+            h, w = seg["size"]
+        elif a.get("image_id") in sizes:
+            h, w = sizes[a["image_id"]]
+        else:
+            raise InputError(f"prediction {k}: polygons need the image size: give a COCO "
+                             "file with images, or RLE", pred)
+        m = _decode(seg, int(h), int(w), f"{pred}: prediction {k}")
+        best = match(m, [t for _, t in tpl[cat]], mirror=mirror)
+        scored.append((a, best))
+    kept = []
+    for a, best in scored:
+        if float(a.get("score", 1.0)) >= score_threshold and _passes(best.iou, threshold, mode):
+            kept.append({**a, "template_score": round(best.iou, 4),
+                         "template_angle_deg": round(best.angle_deg, 2),
+                         "template_scale": best.scale, "template_mirror": best.mirror,
+                         "template": tpl[a["category_id"]][best.template][0]
+                         if best.template >= 0 else None})
+    n = len(scored)
+    sweep = {m: {f"{eta:.1f}": round(sum(float(a.get("score", 1.0)) >= score_threshold and
+                                         _passes(b.iou, eta, m) for a, b in scored) / n, 4)
+                 if n else 0.0 for eta in SWEEP} for m in MODES}
+    result = {**data, "annotations": kept} if isinstance(data, dict) else kept
+    atomic_write_text(Path(out), json.dumps(result))
+    report = {"predictions": n, "kept": len(kept), "threshold": threshold, "mode": mode,
+              "score_threshold": score_threshold, "kept_fraction_by_threshold": sweep}
+    atomic_write_text(Path(out).with_name(Path(out).stem + "_report.json"),
+                      json.dumps(report, indent=2))
+    return report
