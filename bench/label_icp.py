@@ -24,28 +24,13 @@ from pathlib import Path
 
 import numpy as np
 from scipy.spatial import cKDTree
-from scipy.spatial.transform import Rotation
 
 from datagen.jobs.label_icp import IcpConfig, run_label_icp
-from datagen.jobs.sample_capture import make_capture
+from datagen.jobs.sample_capture import make_capture, perturbed_init
 from datagen.paths import specs_dir
 from datagen.specs.load import load_named
 
 YCBV = Path(__file__).resolve().parent.parent.parent / "shared" / "data" / "ycbv_models"
-
-
-def perturbed(objects: dict, seed: int = 1, shift: float = 0.03, turn_deg: float = 20.0) -> dict:
-    rng = np.random.default_rng(seed)
-    out = {}
-    for name, T in objects.items():
-        axis, d = rng.normal(size=3), rng.normal(size=3)
-        P = np.eye(4)
-        P[:3, :3] = Rotation.from_rotvec(axis / np.linalg.norm(axis) *
-                                         np.radians(turn_deg)).as_matrix()
-        T2 = np.asarray(T) @ P
-        T2[:3, 3] += d / np.linalg.norm(d) * shift
-        out[name] = {"T_world_obj": T2.tolist()}
-    return out
 
 
 def pose_error_mm(model, T_est: np.ndarray, T_true: np.ndarray) -> tuple[str, float]:
@@ -95,7 +80,7 @@ def main() -> None:
         init = Path(tmp) / "init.yaml"
         import yaml
 
-        init.write_text(yaml.safe_dump(perturbed(truth["objects"])))
+        init.write_text(yaml.safe_dump(perturbed_init(truth["objects"])))
         print(f"capture: {args.frames} frames 640x480, objects {', '.join(names)}")
         blind = Path(tmp) / "blind"  # the same capture without its trajectory.txt
         shutil.copytree(root, blind, symlinks=True)

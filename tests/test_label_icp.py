@@ -20,7 +20,7 @@ from datagen.capture.reader import read_capture, read_tum, tum_lines
 from datagen.cli import app
 from datagen.errors import InputError
 from datagen.jobs.label_icp import keep_spin
-from datagen.jobs.sample_capture import make_capture
+from datagen.jobs.sample_capture import make_capture, perturbed_init
 from datagen.jobs.validate import validate
 from datagen.paths import specs_dir
 from datagen.specs.load import load_named
@@ -47,19 +47,8 @@ def capture(tmp_path_factory, request) -> dict:
     return {"root": root, "names": names, "models": models, "truth": truth}
 
 
-def _perturbed(truth: dict, seed: int, shift: float = 0.03, turn_deg: float = 20.0) -> dict:
-    rng = np.random.default_rng(seed)
-    out = {}
-    for name, T in truth["objects"].items():
-        axis = rng.normal(size=3)
-        d = rng.normal(size=3)
-        P = np.eye(4)
-        P[:3, :3] = Rotation.from_rotvec(axis / np.linalg.norm(axis) *
-                                         np.radians(turn_deg)).as_matrix()
-        T2 = np.asarray(T) @ P
-        T2[:3, 3] += d / np.linalg.norm(d) * shift
-        out[name] = {"T_world_obj": T2.tolist()}
-    return out
+def _perturbed(truth: dict, seed: int) -> dict:
+    return perturbed_init(truth["objects"], seed)
 
 
 def _errors(out: Path, cap: dict) -> dict[str, float]:

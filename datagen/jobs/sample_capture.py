@@ -100,4 +100,29 @@ def _make(out: Path, objects: list[str], frames: int, seed: int, width: int, hei
              "trajectory": [T.tolist() for T in traj], "seed": seed, "noise": noise,
              "frames": frames}
     atomic_write_text(out / "truth.json", json.dumps(truth))
+    import yaml
+
+    # guesses 3 cm and 20 degrees off, to try `label-icp --init` with
+    atomic_write_text(out / "init_guess.yaml",
+                      yaml.safe_dump(perturbed_init(truth["objects"], seed)))
     return truth
+
+
+def perturbed_init(objects: dict, seed: int = 1, shift: float = 0.03,
+                   turn_deg: float = 20.0) -> dict:
+    """init.yaml content from true poses: each T_world_obj turned `turn_deg` about a random
+    axis through the object origin and moved `shift` metres in a random direction (the
+    guesses label-icp's tests and benchmark start from)."""
+    from scipy.spatial.transform import Rotation
+
+    rng = np.random.default_rng(seed)
+    out = {}
+    for name, T in objects.items():
+        axis, d = rng.normal(size=3), rng.normal(size=3)
+        P = np.eye(4)
+        P[:3, :3] = Rotation.from_rotvec(axis / np.linalg.norm(axis) *
+                                         np.radians(turn_deg)).as_matrix()
+        T2 = np.asarray(T) @ P
+        T2[:3, 3] += d / np.linalg.norm(d) * shift
+        out[name] = {"T_world_obj": T2.tolist()}
+    return out
