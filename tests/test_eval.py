@@ -93,6 +93,32 @@ def test_exact_predictions_score_zero_error_and_full_auc(demo, tmp_path):
         assert r["add_mean_mm"] == pytest.approx(0, abs=1e-6) and r["add_auc"] == 100
         assert r["missed"] == 0 and r["adds_lt2cm"] == 100
     assert rep["mean"]["mssd_recall"] == 100 and rep["mean"]["mspd_recall"] == 100
+    assert rep["mean"]["vsd_recall"] == 100 and rep["mean"]["bop_ar"] == 100
+
+
+def test_vsd_on_hand_made_depth_maps():
+    gt = np.zeros((10, 10))
+    gt[2:6, 2:6] = 0.5
+    test = gt.copy()
+    assert np.all(metrics.vsd(gt, gt, test, 0.1) == 0)
+    far = np.zeros_like(gt)
+    far[6:9, 6:9] = 0.5  # no overlap: every visible pixel is in the complement
+    assert np.all(metrics.vsd(far, gt, test, 0.1) == 1)
+    off = np.where(gt > 0, gt + 0.012, 0.0)  # 12 mm behind: visible, misaligned by 12 mm
+    e = metrics.vsd(off, gt, test, 0.1)  # diameter 10 cm: tau = 5 mm .. 50 mm
+    assert np.all(e[metrics.BOP_VSD_TAU * 0.1 <= 0.012] == 1)
+    assert np.all(e[metrics.BOP_VSD_TAU * 0.1 > 0.012] == 0)
+    occluder = test.copy()
+    occluder[2:6, 2:4] = 0.3  # half the object hidden: those pixels count for neither
+    assert np.all(metrics.vsd(gt, gt, occluder, 0.1) == 0)
+    r = metrics.DepthRenderer(np.array([[-1, -1, 0], [1, -1, 0], [0, 1, 0.0]]) * 0.05,
+                              np.array([[0, 1, 2]]))
+    T = np.eye(4)
+    T[2, 3] = 0.5
+    K = np.array([[500.0, 0, 50], [0, 500, 50], [0, 0, 1]])
+    box = r.window(T, K, 100, 100)
+    d = r.depth(T, K, box)
+    assert box[2] - box[0] > 40 and np.allclose(d[d > 0], 0.5, atol=1e-6)
 
 
 def test_a_known_shift_gives_add_of_that_shift_and_misses_count(demo, tmp_path):

@@ -124,3 +124,76 @@ def bop_recall(errors: npt.ArrayLike, taus: np.ndarray) -> float:
     if e.size == 0:
         return 0.0
     return float(np.mean([(e < t).mean() for t in taus]))
+
+
+#: BOP 2019's VSD: misalignment tolerance tau (share of the diameter), the visibility
+#: tolerance delta (metres) and the correctness thresholds theta
+BOP_VSD_TAU = np.arange(0.05, 0.51, 0.05)
+BOP_VSD_DELTA = 0.015
+BOP_VSD_THETA = np.arange(0.05, 0.51, 0.05)
+
+
+class DepthRenderer:
+    """Z-depth of one mesh at a pose by ray casting (open3d), pixels in a window only."""
+
+    def __init__(self, vertices: np.ndarray, faces: np.ndarray) -> None:
+        import open3d as o3d
+
+        self.vertices = np.asarray(vertices, float)
+        self.scene = o3d.t.geometry.RaycastingScene()
+        self.scene.add_triangles(o3d.core.Tensor(self.vertices.astype(np.float32)),
+                                 o3d.core.Tensor(np.asarray(faces, np.uint32)))
+
+    def window(self, T: np.ndarray, K: np.ndarray, w: int, h: int) -> tuple[int, int, int, int]:
+        p = transform(self.vertices, T)
+        p = p[p[:, 2] > 1e-6]
+        if not len(p):
+            return 0, 0, 0, 0
+        u = K[0, 0] * p[:, 0] / p[:, 2] + K[0, 2]
+        v = K[1, 1] * p[:, 1] / p[:, 2] + K[1, 2]
+        x0, x1 = np.clip([np.floor(u.min()) - 1, np.ceil(u.max()) + 2], 0, w)
+        y0, y1 = np.clip([np.floor(v.min()) - 1, np.ceil(v.max()) + 2], 0, h)
+        return int(x0), int(y0), int(x1), int(y1)
+
+    def depth(self, T: np.ndarray, K: np.ndarray, box: tuple[int, int, int, int]) -> np.ndarray:
+        """Z-depth (metres, 0 = no surface) in the window `box` = (x0, y0, x1, y1)."""
+        import open3d as o3d
+
+        x0, y0, x1, y1 = box
+        if x1 <= x0 or y1 <= y0:
+            return np.zeros((max(y1 - y0, 0), max(x1 - x0, 0)))
+        vs, us = np.mgrid[y0:y1, x0:x1]
+        d = np.stack([(us.ravel() - K[0, 2]) / K[0, 0], (vs.ravel() - K[1, 2]) / K[1, 1],
+                      np.ones(us.size)], 1)
+        R, t = T[:3, :3], T[:3, 3]
+        rays = np.concatenate([np.broadcast_to(-R.T @ t, d.shape), d @ R], 1)
+        hit = self.scene.cast_rays(o3d.core.Tensor(rays.astype(np.float32)))["t_hit"].numpy()
+        z = np.where(np.isfinite(hit), hit, 0.0)  # along rays with z = 1 in the camera
+        return z.reshape(y1 - y0, x1 - x0)
+
+
+def vsd(d_est: np.ndarray, d_gt: np.ndarray, d_test: np.ndarray, diameter: float,
+        taus: np.ndarray = BOP_VSD_TAU, delta: float = BOP_VSD_DELTA) -> np.ndarray:
+    """BOP's Visible Surface Discrepancy for each tau (times the diameter), as bop_toolkit's
+    `vsd` in its bop19 visibility mode: all depths in metres, one window, 0 = none."""
+    def visible(d_model: np.ndarray) -> np.ndarray:
+        return ((d_model - d_test <= delta) | (d_test == 0)) & (d_model > 0)
+
+    v_gt = visible(d_gt)
+    v_est = visible(d_est) | (v_gt & (d_est > 0))
+    inter, union = v_gt & v_est, v_gt | v_est
+    n_union = int(union.sum())
+    if n_union == 0:
+        return np.ones(len(taus))
+    dist = np.abs(d_est - d_gt)[inter]
+    comp = int(n_union - inter.sum())
+    return np.array([((dist >= tau * diameter).sum() + comp) / n_union for tau in taus])
+
+
+def vsd_recall(errors: list[np.ndarray], thetas: np.ndarray = BOP_VSD_THETA) -> float:
+    """Average over taus and thetas of the share of instances with VSD < theta (a miss is an
+    error of 1 at every tau)."""
+    if not errors:
+        return 0.0
+    E = np.stack(errors)  # (instances, taus)
+    return float(np.mean([(E < th).mean() for th in thetas]))

@@ -45,6 +45,7 @@ class Points:
     symmetric: bool
     syms: list[np.ndarray]
     diameter: float
+    renderer: metrics.DepthRenderer | None = None  # for VSD, made on first use
 
 
 @dataclass
@@ -53,6 +54,7 @@ class Errors:
     adds: list[float] = field(default_factory=list)
     mssd: list[float] = field(default_factory=list)  # share of the diameter
     mspd: list[float] = field(default_factory=list)  # pixels at 640 px width
+    vsd: list[np.ndarray] = field(default_factory=list)  # per tau; frames with depth only
     symmetric: bool = False
 
     def summary(self, bop: bool) -> dict:
@@ -67,6 +69,12 @@ class Errors:
         if bop:
             out["mssd_recall"] = 100 * metrics.bop_recall(self.mssd, metrics.BOP_MSSD_TAU)
             out["mspd_recall"] = 100 * metrics.bop_recall(self.mspd, metrics.BOP_MSPD_TAU)
+            if self.vsd:
+                ar = [100 * metrics.vsd_recall(self.vsd),
+                      100 * metrics.bop_recall(self.mssd, metrics.BOP_MSSD_TAU),
+                      100 * metrics.bop_recall(self.mspd, metrics.BOP_MSPD_TAU)]
+                out["vsd_recall"], out["vsd_n"] = ar[0], len(self.vsd)
+                out["bop_ar"] = float(np.mean(ar))
         return {k: (round(v, 4) if isinstance(v, float) else v) for k, v in out.items()}
 
 
@@ -126,7 +134,8 @@ def _points(model: ObjectModel, mesh_path: Path, symmetric: bool) -> Points:
     s = model.spec.symmetry
     diameter = float(np.linalg.norm(np.ptp(np.asarray(model.mesh.vertices), axis=0)))
     return Points(model.name, obj, parts, symmetric,
-                  metrics.symmetries(s.type, s.transforms, s.axis, s.offset), diameter)
+                  metrics.symmetries(s.type, s.transforms, s.axis, s.offset), diameter,
+                  metrics.DepthRenderer(model.mesh.vertices, model.mesh.faces))
 
 
 def evaluate_poses(gt: Path, pred: Path, parts: bool = False, symmetric: str = "auto",
@@ -205,6 +214,8 @@ def evaluate_poses(gt: Path, pred: Path, parts: bool = False, symmetric: str = "
             matched = _match(P, gts, [p.T for p in obj_preds])
             for T_gt, T_est in zip(gts, matched, strict=True):
                 _score(per_obj[name], P.obj, T_gt, T_est, P, fr.K, fr.width, bop)
+                if bop and fr.depth_m is not None:
+                    per_obj[name].vsd.append(_vsd(P, T_gt, T_est, fr.K, fr.depth_m))
                 if not parts:
                     continue
                 for pid, (pname, ppts, T_op) in P.parts.items():
@@ -226,7 +237,7 @@ def evaluate_poses(gt: Path, pred: Path, parts: bool = False, symmetric: str = "
 
 def _mean(rows: list[dict]) -> dict:
     out: dict = {}
-    for k in (*FIELDS, "mssd_recall", "mspd_recall"):
+    for k in (*FIELDS, "mssd_recall", "mspd_recall", "vsd_recall", "bop_ar"):
         vals = [r[k] for r in rows if r.get(k) is not None]
         if vals:
             out[k] = round(float(np.mean(vals)), 4)
@@ -250,6 +261,18 @@ def _match(P: Points, gts: list[np.ndarray], ests: list[np.ndarray]) -> list[np.
     for r, c in zip(rows, cols, strict=True):
         out[r] = ests[c]
     return out
+
+
+def _vsd(P: Points, T_gt: np.ndarray, T_est: np.ndarray | None, K: np.ndarray,
+         depth: np.ndarray) -> np.ndarray:
+    """VSD at each BOP tau on the window both poses project into (1 everywhere: a miss)."""
+    if T_est is None or P.renderer is None:
+        return np.ones(len(metrics.BOP_VSD_TAU))
+    h, w = depth.shape
+    a, b = P.renderer.window(T_gt, K, w, h), P.renderer.window(T_est, K, w, h)
+    box = (min(a[0], b[0]), min(a[1], b[1]), max(a[2], b[2]), max(a[3], b[3]))
+    d_gt, d_est = P.renderer.depth(T_gt, K, box), P.renderer.depth(T_est, K, box)
+    return metrics.vsd(d_est, d_gt, depth[box[1]:box[3], box[0]:box[2]], P.diameter)
 
 
 def _closest(ests: list[np.ndarray], T_gt: np.ndarray) -> np.ndarray:
@@ -288,6 +311,8 @@ def print_table(poses: dict, console) -> None:  # noqa: ANN001 - rich Console
             ("ADD-S<2cm", "adds_lt2cm")]
     if any("mssd_recall" in r for r in poses["per_object"].values()):
         cols += [("AR_MSSD", "mssd_recall"), ("AR_MSPD", "mspd_recall")]
+    if any("vsd_recall" in r for r in poses["per_object"].values()):
+        cols += [("AR_VSD", "vsd_recall"), ("AR", "bop_ar")]
 
     def fmt(v: object) -> str:
         return "-" if v is None else f"{v:.2f}" if isinstance(v, float) else str(v)

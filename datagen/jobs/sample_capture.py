@@ -95,8 +95,8 @@ def _make(out: Path, objects: list[str], frames: int, seed: int, width: int, hei
         for m in models:
             if m.mesh_path.parent.name == m.name:
                 link_file(out / "models" / m.name / m.mesh_path.name, m.mesh_path)
-    truth = {"objects": {m.name: (T0 @ T).tolist() for m, T in zip(models, drop.poses,
-                                                                      strict=True)},
+    poses = {m.name: (T0 @ T).tolist() for m, T in zip(models, drop.poses, strict=True)}
+    truth = {"objects": poses,
              "trajectory": [T.tolist() for T in traj], "seed": seed, "noise": noise,
              "frames": frames}
     atomic_write_text(out / "truth.json", json.dumps(truth))
@@ -104,7 +104,7 @@ def _make(out: Path, objects: list[str], frames: int, seed: int, width: int, hei
 
     # guesses 3 cm and 20 degrees off, to try `label-icp --init` with
     atomic_write_text(out / "init_guess.yaml",
-                      yaml.safe_dump(perturbed_init(truth["objects"], seed)))
+                      yaml.safe_dump(perturbed_init(poses, seed)))
     return truth
 
 
