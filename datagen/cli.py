@@ -331,6 +331,8 @@ def render(
     contiguous_ids: Annotated[bool | None, typer.Option(
         "--contiguous-ids", help="objects.json category ids 1..C (object_id keeps the spec "
         "id).", show_default=False)] = None,
+    refer: Annotated[bool, typer.Option("--refer", help="Then write referring expressions "
+                                        "(datagen refer OUT with its defaults).")] = False,
 ) -> None:
     """Synthetic scenes: objects dropped with physics, PR or DR style, many camera views."""
     from datagen.jobs.render import run_render
@@ -364,6 +366,11 @@ def render(
     say.print(f"wrote {out}: {c['images']} images of {cfg.scenes} scenes, "
               f"{c['visible_instances']} visible instances, {sum(c['parts'].values())} part "
               f"masks ({manifest['run']['items_per_s']} scenes/s)")
+    if refer:
+        from datagen.jobs.refer import ReferConfig, run_refer
+
+        _say_refer(out, run_refer(ReferConfig(out=str(Path(out).resolve()),
+                                              overwrite=overwrite or resume)))
 
 
 @command()
@@ -492,6 +499,43 @@ def parts_from_poses(
               f"{sm['frames_skipped']} skipped, {c['visible_instances']} visible instances, "
               f"{sum(c['parts'].values())} part masks ({manifest['run']['items_per_s']} "
               "frames/s)")
+
+
+@command()
+def refer(
+    out: Annotated[Path, typer.Argument(help="A datagen output (render, demo, "
+                                        "parts-from-poses, label-icp + parts-from-poses).")],
+    templates: Annotated[Path | None, typer.Option(help="Sentence templates YAML.",
+                                                   show_default="shipped")] = None,
+    kinds: Annotated[str, typer.Option(help="Comma-separated expression kinds.")] =
+        "class,attribute,location,relation,part",
+    per_object: Annotated[int, typer.Option(help="Expressions per target object.", min=1)] = 3,
+    min_visible: Annotated[float, typer.Option(help="Objects less visible are never targets "
+                                               "or anchors.", min=0, max=1)] = 0.3,
+    xyz: Annotated[bool, typer.Option("--xyz", help="Also write xyz/NNNNNN.npy per view.")]
+        = False,
+    seed: Annotated[int, typer.Option(help="Template choice and splits.", min=0)] = 0,
+    formats: Annotated[str, typer.Option(help="refcoco (REFER layout) and/or ocid.")] =
+        "refcoco,ocid",
+    overwrite: Overwrite = False,
+) -> None:
+    """Referring expressions for every view, each verified to pick out exactly its target,
+    in the REFER layout (refer.py, LAVT, CRIS) and OCID-Ref's; optionally xyz maps."""
+    from datagen.jobs.refer import ReferConfig, run_refer
+
+    man = run_refer(ReferConfig(out=str(out.resolve()), templates=str(templates or ""),
+                                kinds=_list(kinds), per_object=per_object,
+                                min_visible=min_visible, xyz=xyz, seed=seed,
+                                formats=_list(formats), overwrite=overwrite))
+    _say_refer(out, man)
+
+
+def _say_refer(out: Path, man: dict) -> None:
+    by = man["by_kind"]
+    say.print(f"wrote {out}/refer: {man['refs']} object refs, {man['part_refs']} part refs ("
+              + ", ".join(f"{k} {v['written']}" for k, v in by.items()) + "); dropped as "
+              "ambiguous: " + ", ".join(f"{k} {v['dropped_ambiguous']}" for k, v in by.items()
+                                         if k != "part"))
 
 
 # -- eval -------------------------------------------------------------------------------------

@@ -15,6 +15,8 @@ mask overlay is drawn by `datagen show` (datagen.jobs.show.render_image).
         --global --out outputs/capture-icp
     .venv/bin/datagen parts-from-poses outputs/capture-icp --out outputs/capture-parts
     .venv/bin/python docs/make_figures.py --label-icp outputs/capture-icp outputs/capture-parts
+    .venv/bin/datagen render --preset dr --scenes 4 --views 2 --out outputs/render-refer --refer
+    .venv/bin/python docs/make_figures.py --refer outputs/render-refer
 """
 
 from __future__ import annotations
@@ -199,11 +201,50 @@ def label_icp_figure(icp: Path, parts: Path) -> None:
                 np.concatenate([top, grid(tiles, 4)], axis=0)[..., ::-1])
 
 
+def refer_figure(root: Path) -> None:
+    """Six refs of different kinds: the target tinted red, an anchor blue, the sentence."""
+    import pickle
+
+    from pycocotools import mask as mu
+
+    refs = pickle.loads((root / "refer" / "refs(unc).p").read_bytes())
+    inst = json.loads((root / "refer" / "instances.json").read_text())
+    anns = {a["id"]: a for a in inst["annotations"]}
+    ims = {i["id"]: i for i in inst["images"]}
+    picks = []
+    for kind in ("class", "location", "relation", "relation", "location", "class"):
+        r = next((r for r in refs if r["kind"] == kind and r not in picks
+                  and r["image_id"] not in {p["image_id"] for p in picks}), None)
+        if r is not None:
+            picks.append(r)
+    tiles = []
+    for r in picks:
+        img = cv2.imread(str(root / ims[r["image_id"]]["file_name"]))[..., ::-1].copy()
+        for ann_id, colour in [(r["ann_id"], (255, 40, 40))] + \
+                [(a, (40, 90, 255)) for a in r["anchor_ann_ids"]]:
+            m = mu.decode(anns[ann_id]["segmentation"]).astype(bool)
+            img[m] = (0.3 * img[m] + 0.7 * np.array(colour)).astype(np.uint8)
+            edge, _ = cv2.findContours(m.astype(np.uint8), cv2.RETR_EXTERNAL,
+                                       cv2.CHAIN_APPROX_NONE)
+            cv2.drawContours(img, edge, -1, (255, 255, 255), 2)
+        tile = cv2.resize(img, (480, 360), interpolation=cv2.INTER_AREA)
+        text = r["sentences"][0]["raw"]
+        lines = [text[:48], text[48:]] if len(text) > 48 else [text]
+        cv2.rectangle(tile, (0, 0), (480, 10 + 22 * len(lines)), (0, 0, 0), -1)
+        for k, line in enumerate(lines):
+            cv2.putText(tile, line, (8, 24 + 22 * k), cv2.FONT_HERSHEY_SIMPLEX, 0.6,
+                        (255, 255, 255), 1, cv2.LINE_AA)
+        tiles.append(tile)
+    cv2.imwrite(str(DOCS / "images" / "refer_examples.png"), grid(tiles, 3)[..., ::-1])
+
+
 if __name__ == "__main__":
     if sys.argv[1:2] == ["--transmixup"]:
         transmixup_figure(Path(sys.argv[2]), Path(sys.argv[3]))
     elif sys.argv[1:2] == ["--render"]:
         render_figures()
+    elif sys.argv[1:2] == ["--refer"]:
+        refer_figure(Path(sys.argv[2]))
     elif sys.argv[1:2] == ["--label-icp"]:
         label_icp_figure(Path(sys.argv[2]), Path(sys.argv[3]))
     elif sys.argv[1:2] == ["--pfp"]:

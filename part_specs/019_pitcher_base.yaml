@@ -11,6 +11,7 @@ mesh:
   - 019_pitcher_base/textured_simple.obj
   - 019_pitcher_base/textured.obj
 physics: {mass: 0.178, friction: 0.8}
+names: ["pitcher", "jug"]
 parts:
   - name: handle
     id: 1

@@ -11,6 +11,7 @@ mesh:
   - 024_bowl/textured.obj
 symmetry: {type: continuous, axis: [0, 0, 1]}
 physics: {mass: 0.147, friction: 0.8}
+names: ["bowl"]
 parts:
   - name: inside
     id: 1

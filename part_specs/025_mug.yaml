@@ -11,6 +11,7 @@ mesh:
   - 025_mug/textured_simple.obj
   - 025_mug/textured.obj
 physics: {mass: 0.118, friction: 0.8}
+names: ["mug", "cup"]
 parts:
   - name: handle
     id: 1

@@ -63,3 +63,16 @@ def test_a_wheel_installed_outside_the_checkout_renders_and_validates(tmp_path):
     res = subprocess.run([str(venv / "bin" / "datagen"), "specs", "check"], cwd=run, env=env,
                          capture_output=True, text=True)
     assert res.returncode == 0, res.stdout[-2000:]
+
+
+def test_every_package_of_the_source_tree_is_listed_for_the_wheel():
+    """pyproject lists the packages by hand (the shipped data needs package-dir): a new
+    folder under datagen/ that is not listed would be missing from every wheel install."""
+    import tomllib
+
+    root = Path(__file__).resolve().parents[1]
+    listed = set(tomllib.loads((root / "pyproject.toml").read_text())["tool"]["setuptools"]
+                 ["packages"])
+    found = {".".join(p.parent.relative_to(root).parts)
+             for p in (root / "datagen").rglob("__init__.py")}
+    assert found - listed == set(), "add these to [tool.setuptools] packages"

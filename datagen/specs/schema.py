@@ -228,7 +228,26 @@ class ObjectSpec(_Strict):
     symmetry: Symmetry = Symmetry()
     physics: Physics = Physics()
     description: str = ""
+    #: what people call it, for referring expressions (`datagen refer`); the first is the
+    #: one used most; default: the name without its number prefix, underscores as spaces
+    names: list[str] = Field(default_factory=list)
     parts: list[PartSpec] = Field(min_length=1)
+
+    @field_validator("names")
+    @classmethod
+    def _plain_names(cls, v: list[str]) -> list[str]:
+        for n in v:
+            if not n or len(n) > 60 or not all(c.isalnum() or c in " -'" for c in n):
+                raise ValueError(f"names: {n!r} must be 1-60 letters, digits, spaces, - or '")
+        return v
+
+    def spoken_names(self) -> list[str]:
+        """`names`, or the name made readable ("035_power_drill" -> "power drill")."""
+        if self.names:
+            return [n.lower() for n in self.names]
+        base = self.name.split("_", 1)[1] if self.name[:3].isdigit() and "_" in self.name \
+            else self.name
+        return [base.replace("_", " ").lower()]
 
     @field_validator("mesh", mode="before")
     @classmethod

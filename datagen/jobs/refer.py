@@ -1,0 +1,368 @@
+"""`datagen refer OUT`: referring expressions for every labelled view of a datagen output,
+each verified to pick out exactly its target, in the REFER layout (refer.py, LAVT, CRIS)
+and OCID-Ref's expression layout; optionally an xyz map per view.
+
+Reads OUT/coco/objects.json (and parts.json for the part kind), the images, and for xyz the
+depth: a BOP tree's `<split>/<scene>/depth/` with scene_camera.json's depth_scale, or a
+YCB-Video frame's `-depth.png` with its `-meta.mat` factor_depth (through the colour link).
+"""
+
+from __future__ import annotations
+
+import json
+import pickle
+from collections import Counter, defaultdict
+from pathlib import Path
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+from datagen.errors import InputError
+from datagen.paths import (
+    atomic_write_text,
+    link_file,
+    read_json,
+    read_yaml,
+    specs_dir,
+    staged_folder,
+)
+from datagen.refer.expressions import KINDS, Obj, Query, colour_name, phrase, tokens, verified
+
+DEFAULT_TEMPLATES = Path(__file__).resolve().parent.parent / "data" / "refer_templates.yaml"
+TEMPLATE_KINDS = ("class", "attribute", "location", "relation", "superlative", "part")
+SPLITS = (("train", 0.7), ("val", 0.1), ("testA", 0.1), ("testB", 0.1))
+
+
+class ReferConfig(BaseModel):
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+    out: str
+    templates: str = ""  # "" = the shipped datagen/data/refer_templates.yaml
+    kinds: list[str] = Field(default_factory=lambda: list(KINDS))
+    per_object: int = Field(3, ge=1, le=100)
+    min_visible: float = Field(0.3, ge=0, le=1)
+    xyz: bool = False
+    seed: int = Field(0, ge=0)
+    formats: list[str] = Field(default_factory=lambda: ["refcoco", "ocid"])
+    overwrite: bool = False
+
+
+def read_templates(path: Path) -> dict[str, list[str]]:
+    data = read_yaml(path, "templates file")
+    if not isinstance(data, dict):
+        raise InputError("expected a mapping of kind -> list of templates", path)
+    out = {}
+    for kind, items in data.items():
+        if kind not in TEMPLATE_KINDS:
+            raise InputError(f"unknown kind {kind!r} (have {', '.join(TEMPLATE_KINDS)})", path)
+        if not isinstance(items, list) or not items or \
+                not all(isinstance(t, str) and t.strip() for t in items):
+            raise InputError(f"{kind}: expected a non-empty list of strings", path)
+        for t in items:
+            try:
+                t.format(name="x", object="x", color="x", where="x", relation="x", anchor="x",
+                         part="x")
+            except (KeyError, IndexError, ValueError) as e:
+                raise InputError(f"{kind}: template {t!r} has an unknown field ({e})",
+                                 path) from None
+        out[kind] = items
+    missing = [k for k in TEMPLATE_KINDS if k not in out]
+    if missing:
+        raise InputError(f"no templates for {', '.join(missing)}", path)
+    return out
+
+
+def _names(root: Path, categories: list[dict]) -> dict[int, list[str]]:
+    """Spoken names per category id: the spec's `names` (the specs the output was made
+    with: dataset.json's config, else the shipped ones), else the category name."""
+    from datagen.specs.load import find_specs
+    from datagen.specs.schema import ObjectSpec, read_spec
+
+    folder = specs_dir()
+    man = root / "dataset.json"
+    if man.is_file():
+        cfg = read_json(man, "dataset.json")
+        s = cfg.get("config", {}).get("specs") if isinstance(cfg, dict) else None
+        if isinstance(s, str) and s and Path(s).is_dir():
+            folder = Path(s)
+    specs: dict[str, ObjectSpec] = {}
+    for p in find_specs(folder):
+        spec = read_spec(p)
+        specs[spec.name] = spec
+    out = {}
+    for c in categories:
+        found = specs.get(c["name"])
+        out[c["id"]] = found.spoken_names() if found else \
+            [c["name"].replace("_", " ").lower()]
+    return out
+
+
+def _up(root: Path, image: dict) -> np.ndarray:
+    """World up (+z) in the camera frame, where the BOP scene camera has cam_R_w2c; else the
+    camera's -y."""
+    parts = Path(image["file_name"]).parts
+    if len(parts) >= 4 and parts[-2] in ("rgb", "gray"):
+        cam = root / Path(*parts[:-2]) / "scene_camera.json"
+        if cam.is_file():
+            data = read_json(cam, "scene_camera.json")
+            rec = data.get(str(int(image.get("im_id", -1)))) if isinstance(data, dict) else None
+            if isinstance(rec, dict) and "cam_R_w2c" in rec:
+                up = np.reshape(np.asarray(rec["cam_R_w2c"], float), (3, 3)) @ [0, 0, 1.0]
+                return up / np.linalg.norm(up)
+    return np.array([0.0, -1.0, 0.0])
+
+
+def depth_of(root: Path, image: dict) -> np.ndarray | None:
+    """The view's depth in metres (0 = none), or None when the output has none."""
+    from datagen.io.readers import read_png
+
+    h, w = int(image["height"]), int(image["width"])
+    rel = Path(image["file_name"])
+    if len(rel.parts) >= 4 and rel.parts[-2] == "rgb":
+        p = root / Path(*rel.parts[:-2]) / "depth" / f"{rel.stem}.png"
+        cam = root / Path(*rel.parts[:-2]) / "scene_camera.json"
+        if p.is_file() and cam.is_file():
+            cams = read_json(cam, "scene_camera.json")
+            rec = cams.get(str(int(image["im_id"])), {}) if isinstance(cams, dict) else {}
+            scale = float(rec.get("depth_scale", 1.0)) / 1000.0
+            return read_png(p, "depth", (h, w), np.uint16).astype(np.float32) * scale
+    colour = (root / rel).resolve()
+    if colour.name.endswith("-color.png") or colour.name.endswith("-color.jpg"):
+        base = str(colour)[: -len("-color.png")]
+        p, meta = Path(base + "-depth.png"), Path(base + "-meta.mat")
+        if p.is_file() and meta.is_file():
+            from scipy.io import loadmat
+
+            factor = float(np.asarray(loadmat(str(meta))["factor_depth"]).reshape(-1)[0])
+            return read_png(p, "depth", (h, w), np.uint16).astype(np.float32) / factor
+    return None
+
+
+def xyz_map(depth: np.ndarray, K: np.ndarray) -> np.ndarray:
+    """H x W x 3 float32 points in the OpenCV camera frame (metres), 0 where depth is 0."""
+    h, w = depth.shape
+    u, v = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
+    z = depth.astype(np.float64)
+    out = np.stack([(u - K[0, 2]) * z / K[0, 0], (v - K[1, 2]) * z / K[1, 1], z], -1)
+    return out.astype(np.float32)
+
+
+def _split_of(scenes: list[int], seed: int) -> dict[int, str]:
+    """Scenes shuffled by the seed and cut 70/10/10/10 (train, val, testA, testB); every
+    split gets a scene once there are four."""
+    rng = np.random.default_rng(seed)
+    order = [scenes[k] for k in rng.permutation(len(scenes))]
+    n = len(order)
+    counts = [max(1, round(f * n)) if n >= 4 else 0 for _, f in SPLITS[1:]]
+    out, k = {}, 0
+    for (name, _), c in zip(SPLITS[1:], counts, strict=True):
+        for s in order[k:k + c]:
+            out[s] = name
+        k += c
+    for s in order[k:]:
+        out[s] = "train"
+    return out
+
+
+def run_refer(cfg: ReferConfig) -> dict:
+    import cv2
+    from pycocotools import mask as mu
+
+    root = Path(cfg.out)
+    bad = [k for k in cfg.kinds if k not in KINDS]
+    if bad or not cfg.kinds:
+        raise InputError(f"--kinds: unknown {', '.join(bad) or '(none)'}; have "
+                         f"{', '.join(KINDS)}")
+    bad = [f for f in cfg.formats if f not in ("refcoco", "ocid")]
+    if bad or not cfg.formats:
+        raise InputError(f"--formats: unknown {', '.join(bad) or '(none)'}; have refcoco, ocid")
+    objects_path = root / "coco" / "objects.json"
+    if not objects_path.is_file():
+        raise InputError("not a datagen output with COCO labels (no coco/objects.json)", root)
+    templates = read_templates(Path(cfg.templates) if cfg.templates else DEFAULT_TEMPLATES)
+    coco = _coco(objects_path)
+    parts_coco = _coco(root / "coco" / "parts.json") \
+        if (root / "coco" / "parts.json").is_file() else None
+    for sub in ("refer", "xyz") if cfg.xyz else ("refer",):
+        if (root / sub).exists() and not cfg.overwrite:
+            raise InputError(f"{sub}/ exists already (pass --overwrite to replace it)", root)
+    names = _names(root, coco["categories"])
+    by_image: dict[int, list[dict]] = defaultdict(list)
+    for a in coco["annotations"]:
+        by_image[a["image_id"]].append(a)
+    part_anns: dict[int, list[dict]] = defaultdict(list)
+    part_name = {}
+    if parts_coco:
+        part_name = {c["id"]: c["name"].split("/", 1)[-1].replace("_", " ")
+                     for c in parts_coco["categories"]}
+        for a in parts_coco["annotations"]:
+            part_anns[a["object_ann_id"]].append(a)
+    rng = np.random.default_rng(cfg.seed)
+    scenes = sorted({int(im.get("scene_id", 0)) for im in coco["images"]})
+    split_of = _split_of(scenes, cfg.seed)
+    refs: list[dict] = []
+    part_refs: list[dict] = []
+    ocid: dict[str, dict] = {}
+    stats: dict[str, Counter] = {k: Counter() for k in KINDS}
+    examples: dict[str, list[str]] = {k: [] for k in KINDS}
+    sent_id = 0
+    xyz_written, xyz_missing = 0, 0
+    if cfg.overwrite and (root / "refer").exists():
+        import shutil
+
+        shutil.rmtree(root / "refer")
+    with staged_folder(root / "refer") as tmp:
+        xyz_tmp = tmp / "_xyz"
+        for im in coco["images"]:
+            anns = by_image.get(im["id"], [])
+            if not anns:
+                continue
+            h, w = int(im["height"]), int(im["width"])
+            rgb = cv2.imread(str(root / im["file_name"]), cv2.IMREAD_COLOR)
+            if rgb is None:
+                raise InputError(f"image {im['id']}: cannot read {im['file_name']}", root)
+            rgb = rgb[..., ::-1]
+            objs = []
+            for a in anns:
+                m = mu.decode(a["segmentation"] if isinstance(a["segmentation"], dict) else
+                              mu.merge(mu.frPyObjects(a["segmentation"], h, w))).astype(bool)
+                if not m.any() or "T_cam_obj" not in a:
+                    continue
+                ys, xs = np.nonzero(m)
+                objs.append(Obj(a["id"], names[a["category_id"]],
+                                (float(xs.mean()) / w, float(ys.mean()) / h),
+                                np.asarray(a["T_cam_obj"], float)[:3, 3],
+                                colour_name(rgb[m]),
+                                float(a.get("visib_fract", 1.0)) >= cfg.min_visible,
+                                {part_name[p["category_id"]]: p["id"]
+                                 for p in part_anns.get(a["id"], [])}))
+            up = _up(root, im)
+            split = split_of.get(int(im.get("scene_id", 0)), "train")
+            cat_of = {a["id"]: a["category_id"] for a in anns}
+            for o in objs:
+                if not o.visible:
+                    continue
+                kept, dropped = verified(o, objs, up)
+                for kind, n in dropped.items():
+                    stats[kind]["dropped"] += n
+                kept = [q for q in kept if q.kind in cfg.kinds]
+                for q in kept:
+                    stats[q.kind]["kept"] += 1
+                order = rng.permutation(len(kept))
+                chosen = _varied([kept[k] for k in order], cfg.per_object)
+                for q in chosen:
+                    tkind = "superlative" if q.relation in ("closest", "farthest") else q.kind
+                    tid = int(rng.integers(len(templates[tkind])))
+                    text = phrase(q, templates[tkind][tid])
+                    sent_id += 1
+                    refs.append(_ref(len(refs), o.ann_id, im, cat_of[o.ann_id], split, sent_id,
+                                     text, q, tid))
+                    ocid[str(sent_id)] = _ocid(im, o, names, cat_of, coco, text, q)
+                    stats[q.kind]["written"] += 1
+                    if len(examples[q.kind]) < 5:
+                        examples[q.kind].append(text)
+                if "part" in cfg.kinds and chosen and o.parts:
+                    q = chosen[0]
+                    tkind = "superlative" if q.relation in ("closest", "farthest") else q.kind
+                    of = phrase(q, templates[tkind][0])
+                    for pname, pid in o.parts.items():
+                        tid = int(rng.integers(len(templates["part"])))
+                        text = phrase(q, templates["part"][tid], part=pname, of=of)
+                        sent_id += 1
+                        pc = next(p["category_id"] for p in part_anns[o.ann_id]
+                                  if p["id"] == pid)
+                        r = _ref(len(part_refs), pid, im, pc, split, sent_id, text, q, tid)
+                        r["kind"], r["object_ann_id"] = "part", o.ann_id
+                        part_refs.append(r)
+                        stats["part"]["written"] += 1
+                        stats["part"]["kept"] += 1
+                        if len(examples["part"]) < 5:
+                            examples["part"].append(text)
+            if cfg.xyz:
+                d = depth_of(root, im)
+                if d is None:
+                    xyz_missing += 1
+                else:
+                    xyz_tmp.mkdir(exist_ok=True)
+                    K = np.reshape(np.asarray(im["cam_K"], float), (3, 3))
+                    np.save(xyz_tmp / f"{int(im['id']):06d}.npy", xyz_map(d, K))
+                    xyz_written += 1
+        _write(tmp, cfg, coco, parts_coco, refs, part_refs, ocid)
+        manifest = {"refs": len(refs), "part_refs": len(part_refs), "sentences": sent_id,
+                    "splits": dict(Counter(r["split"] for r in refs)),
+                    "by_kind": {k: {"written": v["written"], "verified": v["kept"],
+                                    "dropped_ambiguous": v["dropped"],
+                                    "drop_rate": round(v["dropped"] / (v["dropped"] + v["kept"]),
+                                                       4) if v["dropped"] + v["kept"] else 0.0}
+                                for k, v in stats.items()},
+                    "examples": examples, "config": cfg.model_dump(mode="json"),
+                    "xyz": {"written": xyz_written, "no_depth": xyz_missing} if cfg.xyz else None}
+        atomic_write_text(tmp / "manifest.json", json.dumps(manifest, indent=2))
+        if cfg.xyz:
+            import shutil
+
+            if (root / "xyz").exists():
+                shutil.rmtree(root / "xyz")
+            if xyz_tmp.exists():
+                xyz_tmp.rename(root / "xyz")
+    return manifest
+
+
+def _coco(path: Path) -> dict:
+    data = read_json(path, "COCO file")
+    if not isinstance(data, dict) or not all(isinstance(data.get(k), list) for k in
+                                             ("images", "annotations", "categories")):
+        raise InputError("not a COCO file (needs images, annotations and categories lists)",
+                         path)
+    return data
+
+
+def _varied(queries: list[Query], n: int) -> list[Query]:
+    """Up to n queries, one of each kind first (in the shuffled order), then the rest."""
+    first: list[Query] = []
+    rest: list[Query] = []
+    seen: set[str] = set()
+    for q in queries:
+        (rest if q.kind in seen else first).append(q)
+        seen.add(q.kind)
+    return (first + rest)[:n]
+
+
+def _ref(ref_id: int, ann_id: int, im: dict, cat: int, split: str, sent_id: int, text: str,
+         q: Query, tid: int) -> dict:
+    return {"ref_id": ref_id, "ann_id": ann_id, "image_id": im["id"], "category_id": cat,
+            "split": split, "sent_ids": [sent_id], "file_name": im["file_name"],
+            "sentences": [{"tokens": tokens(text), "raw": text, "sent": " ".join(tokens(text)),
+                           "sent_id": sent_id}],
+            "kind": q.kind, "template_id": tid,
+            "anchor_ann_ids": [q.anchor] if q.anchor is not None else [],
+            "relation": q.relation}
+
+
+def _ocid(im: dict, o: Obj, names: dict, cat_of: dict, coco: dict, text: str, q: Query) -> dict:
+    ann = next(a for a in coco["annotations"] if a["id"] == o.ann_id)
+    return {"scene_path": im["file_name"], "instance_id": o.ann_id,
+            "class": names[cat_of[o.ann_id]][0], "sentence": text, "tokens": tokens(text),
+            "bbox": ann["bbox"], "sentence_type": q.kind, "image_id": im["id"]}
+
+
+def _write(tmp: Path, cfg: ReferConfig, coco: dict, parts_coco: dict | None, refs: list,
+           part_refs: list, ocid: dict) -> None:
+    def instances(c: dict) -> str:
+        return json.dumps({k: c[k] for k in ("info", "licenses", "images", "annotations",
+                                             "categories") if k in c})
+
+    if "refcoco" in cfg.formats:
+        (tmp / "refs(unc).p").write_bytes(pickle.dumps(refs, protocol=2))
+        atomic_write_text(tmp / "instances.json", instances(coco))
+        if parts_coco is not None and part_refs:
+            (tmp / "parts").mkdir()
+            (tmp / "parts" / "refs(unc).p").write_bytes(pickle.dumps(part_refs, protocol=2))
+            atomic_write_text(tmp / "parts" / "instances.json", instances(parts_coco))
+        # refer.py: DATA_DIR = data_root/<dataset>, images under
+        # data_root/images/mscoco/images/train2014/<file_name>: with data_root = OUT/refer
+        # and dataset "refcoco" both resolve here
+        link_file(tmp / "refcoco", tmp)
+        link_file(tmp / "images" / "mscoco" / "images" / "train2014", tmp.parent)
+    if "ocid" in cfg.formats:
+        atomic_write_text(tmp / "ocid_style.json", json.dumps(ocid))
