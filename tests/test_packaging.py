@@ -51,7 +51,8 @@ def test_a_wheel_installed_outside_the_checkout_renders_and_validates(tmp_path):
                              capture_output=True, text=True, check=True)
     assert version.stdout.strip() == "datagen 0.1.0"
     res = subprocess.run([str(venv / "bin" / "datagen"), "render", "--scenes", "1", "--views",
-                          "1", "--resolution", "160x120", "--renderer", "tiny", "--out", "o"],
+                          "1", "--resolution", "160x120", "--renderer", "tiny", "--out", "o",
+                          "--refer"],
                          cwd=run, env=env, capture_output=True, text=True)
     assert res.returncode == 0, res.stderr[-2000:]
     res = subprocess.run([str(venv / "bin" / "datagen"), "validate", "o"], cwd=run, env=env,
@@ -63,6 +64,14 @@ def test_a_wheel_installed_outside_the_checkout_renders_and_validates(tmp_path):
     res = subprocess.run([str(venv / "bin" / "datagen"), "specs", "check"], cwd=run, env=env,
                          capture_output=True, text=True)
     assert res.returncode == 0, res.stdout[-2000:]
+    assert (run / "o" / "refer" / "refs(unc).p").is_file()  # refer's templates shipped
+    coco = json.loads((run / "o" / "coco" / "objects.json").read_text())
+    (run / "p.json").write_text(json.dumps([{"image_id": a["image_id"], "object":
+                                             a["category_id"], "T_cam": a["T_cam_obj"]}
+                                            for a in coco["annotations"]]))
+    res = subprocess.run([str(venv / "bin" / "datagen"), "eval", "poses", "o", "p.json"],
+                         cwd=run, env=env, capture_output=True, text=True)
+    assert res.returncode == 0 and "| **mean** |" in res.stdout, res.stderr[-2000:]
 
 
 def test_every_package_of_the_source_tree_is_listed_for_the_wheel():
