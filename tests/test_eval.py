@@ -353,3 +353,86 @@ def test_filter_keeps_whole_instances_and_drops_occluded_merged_and_spurious(tmp
     assert "1 - IoU <= eta_c" in r.output
     r = runner.invoke(app, ["filter", str(p), "--templates", str(tmp_path), "--out", str(out)])
     assert r.exit_code == 2 and "templates.json" in r.output
+
+
+BOP_SCRIPT = r'''
+import json, sys
+import numpy as np
+from bop_toolkit_lib import inout, misc, pose_error
+from bop_toolkit_lib.rendering import renderer_vispy
+a = json.load(open(sys.argv[1]))
+K = np.array(a["K"]); w, h = a["width"], a["height"]
+model = inout.load_ply(a["ply"])
+ren = renderer_vispy.RendererVispy(w, h, mode="depth")
+ren.add_object(a["obj_id"], a["ply"])
+depth = np.load(a["depth"]).astype(np.float64)  # mm
+syms = misc.get_symmetry_transformations(a["info"], 0.01)
+Rg, tg = np.array(a["Rg"]), np.array(a["tg"]).reshape(3, 1)
+out = []
+for Re, te in a["est"]:
+    Re, te = np.array(Re), np.array(te).reshape(3, 1)
+    vsd = pose_error.vsd(Re, te, Rg, tg, depth, K, 15, a["taus"], True, a["info"]["diameter"],
+                         ren, a["obj_id"], "step")
+    out.append({"vsd": [float(v) for v in vsd],
+                "mssd": float(pose_error.mssd(Re, te, Rg, tg, model["pts"], syms)),
+                "mspd": float(pose_error.mspd(Re, te, Rg, tg, K, model["pts"], syms))})
+print(json.dumps(out))
+'''
+
+
+def test_bop_errors_against_bop_toolkit(demo, tmp_path):
+    """VSD, MSSD and MSPD of ours against bop_toolkit's pose_error (its vispy renderer),
+    run under the Python named by BOP_TOOLKIT_PYTHON; skipped where it is not installed."""
+    import trimesh
+
+    from tests.helpers import consumer_python
+
+    py = consumer_python("BOP_TOOLKIT_PYTHON", "bop_toolkit_lib.rendering.renderer_vispy")
+    if py is None:
+        pytest.skip("bop_toolkit is not installed (set BOP_TOOLKIT_PYTHON)")
+    from datagen.jobs.refer import depth_of
+
+    coco = json.loads((demo / "coco/objects.json").read_text())
+    info = json.loads((demo / "models/models_info.json").read_text())
+    im = coco["images"][0]
+    a = max((a for a in coco["annotations"] if a["image_id"] == im["id"] and
+             "symmetries_discrete" not in info[str(a["category_id"])] and
+             "symmetries_continuous" not in info[str(a["category_id"])]),
+            key=lambda a: a["area"])
+    oid = a["category_id"]
+    ply = demo / "models" / f"obj_{oid:06d}.ply"
+    mesh = trimesh.load(ply, process=False)
+    pts = np.asarray(mesh.vertices) / 1000
+    K = np.reshape(im["cam_K"], (3, 3))
+    depth = depth_of(demo, im)
+    assert depth is not None
+    Tg = np.asarray(a["T_cam_obj"])
+    ests = []
+    for shift, turn in [((0.004, 0, 0), 0), ((0, 0.002, 0.01), 4), ((0.02, -0.01, 0), 15)]:
+        T = Tg.copy()
+        T[:3, :3] = T[:3, :3] @ Rotation.from_euler("xz", [turn, turn / 2],
+                                                    degrees=True).as_matrix()
+        T[:3, 3] += shift
+        ests.append(T)
+    np.save(tmp_path / "depth.npy", depth * 1000)
+    (tmp_path / "args.json").write_text(json.dumps({
+        "K": K.tolist(), "width": im["width"], "height": im["height"], "ply": str(ply),
+        "obj_id": oid, "depth": str(tmp_path / "depth.npy"), "info": info[str(oid)],
+        "Rg": Tg[:3, :3].tolist(), "tg": (Tg[:3, 3] * 1000).tolist(),
+        "taus": metrics.BOP_VSD_TAU.tolist(),
+        "est": [[T[:3, :3].tolist(), (T[:3, 3] * 1000).tolist()] for T in ests]}))
+    (tmp_path / "bop.py").write_text(BOP_SCRIPT)
+    r = subprocess.run([py, str(tmp_path / "bop.py"), str(tmp_path / "args.json")],
+                       capture_output=True, text=True, env={**os.environ,
+                                                            "EGL_PLATFORM": "surfaceless"})
+    assert r.returncode == 0, r.stderr[-2000:]
+    theirs = json.loads(r.stdout.strip().splitlines()[-1])
+    ren = metrics.DepthRenderer(pts, np.asarray(mesh.faces))
+    diameter = info[str(oid)]["diameter"] / 1000
+    for T, t in zip(ests, theirs, strict=True):
+        box = (0, 0, im["width"], im["height"])
+        ours_vsd = metrics.vsd(ren.depth(T, K, box), ren.depth(Tg, K, box), depth, diameter)
+        assert np.allclose(ours_vsd, t["vsd"], atol=0.03), (ours_vsd, t["vsd"])
+        assert metrics.mssd(pts, Tg, T, [np.eye(4)]) * 1000 == pytest.approx(t["mssd"],
+                                                                            rel=1e-6)
+        assert metrics.mspd(pts, Tg, T, [np.eye(4)], K) == pytest.approx(t["mspd"], rel=1e-6)
