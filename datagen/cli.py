@@ -553,8 +553,8 @@ def eval_poses(
     split: Annotated[str, typer.Option(help="YCB-Video image set or BOP split folder.")] = "",
     specs: Annotated[Path | None, typer.Option(help="Folder of part specs.",
                                                show_default="shipped part_specs/")] = None,
-    bop: Annotated[bool, typer.Option("--bop", help="Also BOP 2019's MSSD and MSPD "
-                                      "recalls.")] = False,
+    bop: Annotated[bool, typer.Option("--bop", help="Also BOP 2019's MSSD, MSPD and (with "
+                                      "depth) VSD recalls.")] = False,
     out: Annotated[Path | None, typer.Option("--out", help="report.json to write.")] = None,
 ) -> None:
     """ADD, ADD-S, their AUC up to 10 cm and the share below 2 cm, per object (and part)."""
