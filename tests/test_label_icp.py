@@ -144,6 +144,12 @@ def test_per_frame_polish_stays_within_its_bounds_and_labels_validate(capture, t
     assert validate(parts).summary() == []
     coco = json.loads((parts / "coco/parts.json").read_text())
     assert len(coco["images"]) == 30 and len(coco["annotations"]) > 100
+    # refer reads the real frames' depth from the label-icp output the labels came from
+    res = runner.invoke(app, ["refer", str(parts), "--xyz"])
+    assert res.exit_code == 0, res.output
+    man = json.loads((parts / "refer/manifest.json").read_text())
+    assert man["xyz"] == {"written": 30, "no_depth": 0} and man["refs"] > 30
+    assert validate(parts).summary() == []
 
 
 def test_a_single_frame_of_ycbv_models_registers(tmp_path, shared_data):

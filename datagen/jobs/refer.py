@@ -97,30 +97,60 @@ def _names(root: Path, categories: list[dict]) -> dict[int, list[str]]:
     return out
 
 
-def _up(root: Path, image: dict) -> np.ndarray:
-    """World up (+z) in the camera frame, where the BOP scene camera has cam_R_w2c; else the
-    camera's -y."""
+def world_up(base: Path) -> np.ndarray | None:
+    """Up in the world frame of a datagen output's BOP cameras: +z for render and demo
+    (pybullet's world), the support plane's normal for label-icp; None when not known."""
+    man = base / "dataset.json"
+    data = read_json(man, "dataset.json") if man.is_file() else None
+    if not isinstance(data, dict):
+        return None
+    plane = data.get("support_plane")
+    if isinstance(plane, list) and len(plane) == 4:
+        return np.asarray(plane[:3], float) / np.linalg.norm(plane[:3])
+    cmd = str(data.get("command", ""))
+    if cmd.startswith(("datagen render", "datagen demo")):
+        return np.array([0.0, 0.0, 1.0])
+    return None
+
+
+def _up(root: Path, image: dict, source: Path | None = None) -> np.ndarray:
+    """Up in the camera frame: the world's up (world_up) turned by the BOP scene camera's
+    cam_R_w2c, from the output or its source dataset; else the camera's -y."""
     parts = Path(image["file_name"]).parts
-    if len(parts) >= 4 and parts[-2] in ("rgb", "gray"):
-        cam = root / Path(*parts[:-2]) / "scene_camera.json"
-        if cam.is_file():
+    for base in (root, source) if source is not None else (root,):
+        if len(parts) < 4 or parts[-2] not in ("rgb", "gray"):
+            break
+        cam = base / Path(*parts[:-2]) / "scene_camera.json"
+        up_w = world_up(base)
+        if cam.is_file() and up_w is not None:
             data = read_json(cam, "scene_camera.json")
             rec = data.get(str(int(image.get("im_id", -1)))) if isinstance(data, dict) else None
             if isinstance(rec, dict) and "cam_R_w2c" in rec:
-                up = np.reshape(np.asarray(rec["cam_R_w2c"], float), (3, 3)) @ [0, 0, 1.0]
+                up = np.reshape(np.asarray(rec["cam_R_w2c"], float), (3, 3)) @ up_w
                 return up / np.linalg.norm(up)
     return np.array([0.0, -1.0, 0.0])
 
 
-def depth_of(root: Path, image: dict) -> np.ndarray | None:
-    """The view's depth in metres (0 = none), or None when the output has none."""
+def _source(root: Path) -> Path | None:
+    """A parts-from-poses output's source dataset (its depth lives there)."""
+    man = root / "dataset.json"
+    data = read_json(man, "dataset.json") if man.is_file() else None
+    src = data.get("source_dataset_abs") if isinstance(data, dict) else None
+    return Path(src) if isinstance(src, str) and Path(src).is_dir() else None
+
+
+def depth_of(root: Path, image: dict, source: Path | None = None) -> np.ndarray | None:
+    """The view's depth in metres (0 = none), or None when the output (or the dataset it
+    was made from, `source`) has none."""
     from datagen.io.readers import read_png
 
     h, w = int(image["height"]), int(image["width"])
     rel = Path(image["file_name"])
-    if len(rel.parts) >= 4 and rel.parts[-2] == "rgb":
-        p = root / Path(*rel.parts[:-2]) / "depth" / f"{rel.stem}.png"
-        cam = root / Path(*rel.parts[:-2]) / "scene_camera.json"
+    for base in (root, source) if source is not None else (root,):
+        if len(rel.parts) < 4 or rel.parts[-2] != "rgb":
+            break
+        p = base / Path(*rel.parts[:-2]) / "depth" / f"{rel.stem}.png"
+        cam = base / Path(*rel.parts[:-2]) / "scene_camera.json"
         if p.is_file() and cam.is_file():
             cams = read_json(cam, "scene_camera.json")
             rec = cams.get(str(int(image["im_id"])), {}) if isinstance(cams, dict) else {}
@@ -128,8 +158,8 @@ def depth_of(root: Path, image: dict) -> np.ndarray | None:
             return read_png(p, "depth", (h, w), np.uint16).astype(np.float32) * scale
     colour = (root / rel).resolve()
     if colour.name.endswith("-color.png") or colour.name.endswith("-color.jpg"):
-        base = str(colour)[: -len("-color.png")]
-        p, meta = Path(base + "-depth.png"), Path(base + "-meta.mat")
+        stem = str(colour)[: -len("-color.png")]
+        p, meta = Path(stem + "-depth.png"), Path(stem + "-meta.mat")
         if p.is_file() and meta.is_file():
             from scipy.io import loadmat
 
@@ -187,6 +217,7 @@ def run_refer(cfg: ReferConfig) -> dict:
         if (root / sub).exists() and not cfg.overwrite:
             raise InputError(f"{sub}/ exists already (pass --overwrite to replace it)", root)
     names = _names(root, coco["categories"])
+    source = _source(root)
     by_image: dict[int, list[dict]] = defaultdict(list)
     for a in coco["annotations"]:
         by_image[a["image_id"]].append(a)
@@ -236,7 +267,7 @@ def run_refer(cfg: ReferConfig) -> dict:
                                 float(a.get("visib_fract", 1.0)) >= cfg.min_visible,
                                 {part_name[p["category_id"]]: p["id"]
                                  for p in part_anns.get(a["id"], [])}))
-            up = _up(root, im)
+            up = _up(root, im, source)
             split = split_of.get(int(im.get("scene_id", 0)), "train")
             cat_of = {a["id"]: a["category_id"] for a in anns}
             for o in objs:
@@ -279,7 +310,7 @@ def run_refer(cfg: ReferConfig) -> dict:
                         if len(examples["part"]) < 5:
                             examples["part"].append(text)
             if cfg.xyz:
-                d = depth_of(root, im)
+                d = depth_of(root, im, source)
                 if d is None:
                     xyz_missing += 1
                 else:
