@@ -73,14 +73,19 @@ def draw_axes(img: np.ndarray, T_cam: np.ndarray, K: np.ndarray, length: float,
 
 def legend(entries: list[tuple[str, np.ndarray]], height: int, width: int = 220
            ) -> np.ndarray:
-    """A white panel (height, width, 3) listing (name, colour) pairs, one per row."""
+    """A white panel (height, width, 3) listing (name, colour) pairs, one per row; wider
+    than `width` (up to 420 px) when a name needs it, and names cut with "..." beyond."""
+    font, scale = cv2.FONT_HERSHEY_SIMPLEX, 0.4
+    need = max((cv2.getTextSize(n, font, scale, 1)[0][0] for n, _ in entries), default=0)
+    width = int(min(max(width, need + 32), 420))
     panel = np.full((height, width, 3), 255, np.uint8)
     row = 18
     for k, (name, c) in enumerate(entries[: max(1, (height - 6) // row)]):
         y = 6 + k * row
         cv2.rectangle(panel, (6, y), (20, y + 12), tuple(int(x) for x in c), -1)
-        cv2.putText(panel, name[:28], (26, y + 11), cv2.FONT_HERSHEY_SIMPLEX, 0.4,
-                    (0, 0, 0), 1, cv2.LINE_AA)
+        while len(name) > 4 and cv2.getTextSize(name, font, scale, 1)[0][0] > width - 32:
+            name = name[:-4] + "..."
+        cv2.putText(panel, name, (26, y + 11), font, scale, (0, 0, 0), 1, cv2.LINE_AA)
     if len(entries) > (height - 6) // row:
         cv2.putText(panel, f"... {len(entries)} in all", (6, height - 6),
                     cv2.FONT_HERSHEY_SIMPLEX, 0.4, (0, 0, 0), 1, cv2.LINE_AA)
