@@ -108,6 +108,9 @@ def test_recovers_poses_with_an_estimated_trajectory(capture, tmp_path):
     man = json.loads((out / "dataset.json").read_text())
     traj = man["trajectory"]
     assert traj["source"] == "estimated" and traj["edges"] >= 29 and traj["worst_edges"]
+    every = json.loads((out / traj["edges_file"]).read_text())
+    assert len(every) == traj["edges"] and sum(e["loop"] for e in every) == traj["loop_edges"]
+    assert min(e["fitness"] for e in every) == traj["fitness_min"]
     est = read_tum(out / "trajectory.txt", 30)
     truth = [np.asarray(T) for T in capture["truth"]["trajectory"]]
     drift = max(np.linalg.norm(a[:3, 3] - b[:3, 3]) for a, b in zip(est, truth, strict=True))

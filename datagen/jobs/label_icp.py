@@ -324,7 +324,8 @@ def run_label_icp(cfg: IcpConfig, out: Path, command: str = "datagen label-icp")
         "command": command, "config": cfg.model_dump(mode="json"),
         "capture": {"frames": len(cap), "layout": cap.layout, "width": cap.width,
                     "height": cap.height},
-        "trajectory": {"source": source, **({} if not edges else drift_report(edges))},
+        "trajectory": {"source": source, **({} if not edges else drift_report(edges)),
+                       **({"edges_file": "trajectory_edges.json"} if edges else {})},
         "support_plane": None if scene.plane is None else [float(v) for v in scene.plane],
         "objects": {f.name: {"obj_id": m.id, **f.as_dict(),
                              "T_world_obj": pose_list(f.T_world_obj)}
@@ -333,6 +334,9 @@ def run_label_icp(cfg: IcpConfig, out: Path, command: str = "datagen label-icp")
     }
     with staged_folder(out) as tmp:
         o3d.io.write_point_cloud(tmp / "scene.ply", scene.cloud)  # type: ignore[arg-type]
+        if edges:  # every edge of the estimated trajectory's pose graph, scored
+            atomic_write_text(tmp / "trajectory_edges.json",
+                              json.dumps([e.as_dict() for e in edges], indent=1))
         if cfg.fuse_only:
             atomic_write_text(tmp / "trajectory.txt", tum_lines(poses))
             atomic_write_text(tmp / "dataset.json", json.dumps(manifest, indent=2,
