@@ -514,6 +514,8 @@ def refer(
                                                "or anchors.", min=0, max=1)] = 0.3,
     xyz: Annotated[bool, typer.Option("--xyz", help="Also write xyz/NNNNNN.npy per view.")]
         = False,
+    xyz_png: Annotated[bool, typer.Option("--xyz-png", help="With --xyz, also a 16-bit PNG "
+                                          "per view (docs/formats.md).")] = False,
     seed: Annotated[int, typer.Option(help="Template choice and splits.", min=0)] = 0,
     formats: Annotated[str, typer.Option(help="refcoco (REFER layout) and/or ocid.")] =
         "refcoco,ocid",
@@ -525,7 +527,8 @@ def refer(
 
     man = run_refer(ReferConfig(out=str(out.resolve()), templates=str(templates or ""),
                                 kinds=_list(kinds), per_object=per_object,
-                                min_visible=min_visible, xyz=xyz, seed=seed,
+                                min_visible=min_visible, xyz=xyz or xyz_png,
+                                xyz_png=xyz_png, seed=seed,
                                 formats=_list(formats), overwrite=overwrite))
     _say_refer(out, man)
 

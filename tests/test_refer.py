@@ -141,7 +141,7 @@ def test_render_refer_validates_and_every_ref_loads(rendered):
 
 
 def test_xyz_maps_agree_with_depth_and_k(rendered, tmp_path):
-    r = runner.invoke(app, ["refer", str(rendered), "--xyz", "--overwrite", "--kinds",
+    r = runner.invoke(app, ["refer", str(rendered), "--xyz-png", "--overwrite", "--kinds",
                             "class"])
     assert r.exit_code == 0, r.output
     coco = json.loads((rendered / "coco/objects.json").read_text())
@@ -160,6 +160,15 @@ def test_xyz_maps_agree_with_depth_and_k(rendered, tmp_path):
     assert z > 0 and np.allclose(xyz[v, u, :2], [(u - K[0, 2]) * z / K[0, 0],
                                                   (v - K[1, 2]) * z / K[1, 1]], atol=1e-6)
     assert np.all(xyz[xyz[..., 2] == 0] == 0)
+    import cv2
+
+    q = cv2.imread(str(rendered / "xyz" / f"{im['id']:06d}.png"), cv2.IMREAD_UNCHANGED)
+    q = q[..., ::-1].astype(float)  # x, y, z
+    valid = xyz[..., 2] > 0
+    assert np.array_equal(q[..., 2] > 0, valid)
+    back = np.stack([lo + (q[..., c] - 1) / 65534 * (hi - lo) for c, (lo, hi) in
+                     enumerate(((-2, 2), (-2, 2), (0, 4)))], -1)
+    assert np.abs(back[valid] - xyz[valid]).max() < 4e-5
     # an object's T_cam_obj lies among the xyz points of its mask (within its size)
     pts = xyz[m]
     assert np.linalg.norm(pts.mean(0) - np.asarray(a["T_cam_obj"])[:3, 3]) < 0.12

@@ -42,6 +42,7 @@ class ReferConfig(BaseModel):
     per_object: int = Field(3, ge=1, le=100)
     min_visible: float = Field(0.3, ge=0, le=1)
     xyz: bool = False
+    xyz_png: bool = False  # also xyz/NNNNNN.png: 16-bit, XYZ_PNG_RANGE mapped to 1..65535
     seed: int = Field(0, ge=0)
     formats: list[str] = Field(default_factory=lambda: ["refcoco", "ocid"])
     overwrite: bool = False
@@ -166,6 +167,22 @@ def depth_of(root: Path, image: dict, source: Path | None = None) -> np.ndarray 
             factor = float(np.asarray(loadmat(str(meta))["factor_depth"]).reshape(-1)[0])
             return read_png(p, "depth", (h, w), np.uint16).astype(np.float32) / factor
     return None
+
+
+#: --xyz-png: per channel (x, y, z) the metres mapped linearly onto 1..65535; 0 = no depth
+XYZ_PNG_RANGE = ((-2.0, 2.0), (-2.0, 2.0), (0.0, 4.0))
+
+
+def xyz_png(xyz: np.ndarray) -> np.ndarray:
+    """The xyz map as uint16 (H, W, 3) in x, y, z order: v -> 1 + round((v - lo) / (hi - lo)
+    * 65534), clipped to the range; 0 in all three channels where the depth is 0 (about
+    0.06 mm a step in x and y, 0.06 mm in z)."""
+    out = np.zeros(xyz.shape, np.uint16)
+    valid = xyz[..., 2] > 0
+    for c, (lo, hi) in enumerate(XYZ_PNG_RANGE):
+        v = np.clip((xyz[..., c] - lo) / (hi - lo), 0.0, 1.0)
+        out[..., c] = np.where(valid, 1 + np.round(v * 65534), 0).astype(np.uint16)
+    return out
 
 
 def xyz_map(depth: np.ndarray, K: np.ndarray) -> np.ndarray:
@@ -316,7 +333,12 @@ def run_refer(cfg: ReferConfig) -> dict:
                 else:
                     xyz_tmp.mkdir(exist_ok=True)
                     K = np.reshape(np.asarray(im["cam_K"], float), (3, 3))
-                    np.save(xyz_tmp / f"{int(im['id']):06d}.npy", xyz_map(d, K))
+                    xyz = xyz_map(d, K)
+                    np.save(xyz_tmp / f"{int(im['id']):06d}.npy", xyz)
+                    if cfg.xyz_png:  # cv2 writes channel 0 as blue: store z, y, x reversed
+                        from datagen.io.images import write_png
+
+                        write_png(xyz_tmp / f"{int(im['id']):06d}.png", xyz_png(xyz)[..., ::-1])
                     xyz_written += 1
         _write(tmp, cfg, coco, parts_coco, refs, part_refs, ocid)
         manifest = {"refs": len(refs), "part_refs": len(part_refs), "sentences": sent_id,
