@@ -114,7 +114,7 @@ def fiftyone_detections(coco_json: Path) -> int:
     annotation keys against its reserved names. Returns the number of detections."""
     data = json.loads(coco_json.read_text())
     try:
-        import fiftyone.utils.coco as fouc
+        from fiftyone_check import count_detections
     except ImportError:
         for a in data["annotations"]:
             extras = set(a) - FIFTYONE_COCO_KEYS
@@ -122,18 +122,7 @@ def fiftyone_detections(coco_json: Path) -> int:
                          if k in FIFTYONE_DETECTION_RESERVED or k.startswith("_"))
             assert not bad, f"{coco_json.name}: FiftyOne reserves {bad}"
         return len(data["annotations"])
-    _, _, _, images, anns = fouc.load_coco_detection_annotations(str(coco_json),
-                                                                extra_attrs=True)
-    classes = {c["id"]: c["name"] for c in data["categories"]}
-    n = 0
-    for image_id, objs in anns.items():
-        size = (images[image_id]["width"], images[image_id]["height"])
-        for o in objs:
-            d = o.to_detection(size, classes_map=classes, load_segmentation=True,
-                               include_id=True)
-            assert d is not None and d.mask is not None and d.mask.any()
-            n += 1
-    return n
+    return count_detections(coco_json)
 
 
 def consumer_python(env_var: str, module: str) -> str | None:

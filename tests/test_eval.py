@@ -384,8 +384,7 @@ def test_bop_errors_against_bop_toolkit(demo, tmp_path):
     """VSD, MSSD and MSPD of ours against bop_toolkit's pose_error (its vispy renderer),
     run under the Python named by BOP_TOOLKIT_PYTHON; skipped where it is not installed."""
     import trimesh
-
-    from tests.helpers import consumer_python
+    from helpers import consumer_python
 
     py = consumer_python("BOP_TOOLKIT_PYTHON", "bop_toolkit_lib.rendering.renderer_vispy")
     if py is None:

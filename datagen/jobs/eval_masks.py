@@ -19,6 +19,7 @@ import numpy as np
 
 from datagen.errors import InputError
 from datagen.eval.masks import confusion, instance_ious, weighted_fmeasure
+from datagen.masks import decode_segmentation, segmentation_problem
 from datagen.paths import read_json
 
 
@@ -34,22 +35,13 @@ def _coco_path(gt: Path, view: str) -> Path:
     return gt
 
 
-def _decode(seg: object, h: int, w: int, where: str) -> np.ndarray:
-    from pycocotools import mask as mu
-
-    if isinstance(seg, dict) and "counts" in seg and "size" in seg:
-        if list(seg["size"]) != [h, w]:
-            raise InputError(f"{where}: the RLE is {seg['size']} but the image is {[h, w]}")
-        rle = dict(seg)
-        if isinstance(rle["counts"], list):
-            rle = mu.frPyObjects(rle, h, w)
-        elif isinstance(rle["counts"], str):
-            rle["counts"] = rle["counts"].encode()
-        return mu.decode(rle).astype(bool)
-    if isinstance(seg, list) and seg and all(isinstance(p, list) and len(p) >= 6
-                                             for p in seg):
-        return mu.decode(mu.merge(mu.frPyObjects(seg, h, w))).astype(bool)
-    raise InputError(f"{where}: the segmentation is neither RLE nor polygons")
+def decode(seg: object, h: int, w: int, where: str) -> np.ndarray:
+    """A COCO segmentation (RLE or polygons) as a bool mask, checked before pycocotools sees
+    it (datagen.masks.decode_segmentation: broken RLE would crash it); InputError else."""
+    try:
+        return decode_segmentation(seg, h, w)  # type: ignore[arg-type]
+    except ValueError as e:
+        raise InputError(f"{where}: {e}") from None
 
 
 def evaluate_masks(gt: Path, pred: Path, view: str = "objects",
@@ -86,6 +78,14 @@ def evaluate_masks(gt: Path, pred: Path, view: str = "objects",
         if r["category_id"] not in slot:
             raise InputError(f"result {k}: category_id {r['category_id']} is not a category of "
                              f"{gt_path.name}", pred)
+        im = coco.imgs[r["image_id"]]
+        problem = segmentation_problem(r["segmentation"], int(im["height"]), int(im["width"]))
+        if problem is not None:  # every result reaches COCOeval, whatever its score
+            raise InputError(f"result {k}: {problem}", pred)
+        score = r.get("score", 1.0)
+        if isinstance(score, bool) or not isinstance(score, (int, float)) or \
+                not np.isfinite(score):
+            raise InputError(f"result {k}: 'score' must be a finite number", pred)
         by_image[int(r["image_id"])].append(r)
 
     conf = np.zeros((n, n), np.int64)
@@ -97,7 +97,7 @@ def evaluate_masks(gt: Path, pred: Path, view: str = "objects",
         gt_map = np.zeros((h, w), np.int32)
         gt_inst: dict[int, list[np.ndarray]] = defaultdict(list)
         for a in coco.loadAnns(coco.getAnnIds(imgIds=[img_id], iscrowd=None)):
-            m = coco.annToMask(a).astype(bool)
+            m = decode(a["segmentation"], h, w, f"{gt_path}: annotation {a['id']}")
             gt_map[m] = slot[a["category_id"]]
             gt_inst[a["category_id"]].append(m)
         pr_map = np.zeros((h, w), np.int32)
@@ -109,7 +109,7 @@ def evaluate_masks(gt: Path, pred: Path, view: str = "objects",
             kept = [r for r in by_image.get(img_id, [])
                     if float(r.get("score", 1.0)) >= score_threshold]
             for k, r in enumerate(sorted(kept, key=lambda r: float(r.get("score", 1.0)))):
-                m = _decode(r["segmentation"], h, w, f"{pred}: image {img_id} result {k}")
+                m = decode(r["segmentation"], h, w, f"{pred}: image {img_id} result {k}")
                 pr_map[m] = slot[r["category_id"]]  # higher scores painted last, on top
                 pr_inst[r["category_id"]].append(m)
         conf += confusion(gt_map, pr_map, n)

@@ -45,7 +45,7 @@ class Points:
     symmetric: bool
     syms: list[np.ndarray]
     diameter: float
-    renderer: metrics.DepthRenderer | None = None  # for VSD, made on first use
+    renderer: metrics.DepthRenderer | None = None  # for VSD (--bop only)
 
 
 @dataclass
@@ -123,7 +123,7 @@ def _coco_ids(root: Path) -> dict[int, tuple[int, int]]:
             for im in images if "scene_id" in im and "im_id" in im}
 
 
-def _points(model: ObjectModel, mesh_path: Path, symmetric: bool) -> Points:
+def _points(model: ObjectModel, mesh_path: Path, symmetric: bool, bop: bool) -> Points:
     xyz = mesh_path.parent / "points.xyz"
     obj = np.loadtxt(xyz, ndmin=2)[:, :3] if xyz.is_file() else np.asarray(model.mesh.vertices)
     parts = {}
@@ -135,7 +135,7 @@ def _points(model: ObjectModel, mesh_path: Path, symmetric: bool) -> Points:
     diameter = float(np.linalg.norm(np.ptp(np.asarray(model.mesh.vertices), axis=0)))
     return Points(model.name, obj, parts, symmetric,
                   metrics.symmetries(s.type, s.transforms, s.axis, s.offset), diameter,
-                  metrics.DepthRenderer(model.mesh.vertices, model.mesh.faces))
+                  metrics.DepthRenderer(model.mesh.vertices, model.mesh.faces) if bop else None)
 
 
 def evaluate_poses(gt: Path, pred: Path, parts: bool = False, symmetric: str = "auto",
@@ -202,11 +202,11 @@ def evaluate_poses(gt: Path, pred: Path, parts: bool = False, symmetric: str = "
                 spec_path, spec = index.spec_for(key)
                 m = load_dataset_model(index, reader, key)
                 models[spec.name], names[key] = m, spec.name
-        sym = symmetric_names(sym_mode, models)
         for key in dict.fromkeys(fr.objects):
             name = names[key]
             if name not in pts:
-                pts[name] = _points(models[name], reader.model(key).mesh, name in sym)
+                sym = symmetric_names(sym_mode, {name: models[name]})
+                pts[name] = _points(models[name], reader.model(key).mesh, name in sym, bop)
             P = pts[name]
             gts = [T for o, T in zip(fr.objects, fr.poses, strict=True) if o == key]
             cand = grouped.get((ref.key, key), [])

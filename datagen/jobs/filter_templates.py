@@ -46,7 +46,7 @@ def _passes(iou: float, eta: float, mode: str) -> bool:
 def filter_predictions(pred: Path, templates: Path, out: Path, threshold: float = 0.7,
                        score_threshold: float = 0.5, mode: str = "iou",
                        mirror: bool = True) -> dict:
-    from datagen.jobs.eval_masks import _decode
+    from datagen.jobs.eval_masks import decode
 
     if mode not in MODES:
         raise InputError(f"--mode must be iou or distance, not {mode!r}")
@@ -75,7 +75,7 @@ def filter_predictions(pred: Path, templates: Path, out: Path, threshold: float 
         else:
             raise InputError(f"prediction {k}: polygons need the image size: give a COCO "
                              "file with images, or RLE", pred)
-        m = _decode(seg, int(h), int(w), f"{pred}: prediction {k}")
+        m = decode(seg, int(h), int(w), f"{pred}: prediction {k}")
         best = match(m, [t for _, t in tpl[cat]], mirror=mirror)
         scored.append((a, best))
     kept = []

@@ -144,12 +144,12 @@ def _check_depth(cap: Capture) -> dict[int, np.ndarray]:
 
 
 def _register(cfg: IcpConfig, cap: Capture, poses: list[np.ndarray], scene,  # noqa: ANN001
-              models: list[ObjectModel], inits: dict, depth: dict) -> list[Fit]:
+              models: list[ObjectModel], clouds: list[ModelCloud], inits: dict,
+              depth: dict) -> list[Fit]:
     fits = []
     search = scene
-    for m in models:
+    for m, mc in zip(models, clouds, strict=True):
         t_obj = time.perf_counter()
-        mc = ModelCloud(m)
         hyps: list[tuple[str, np.ndarray]] = []
         if m.name in inits:  # the guess, and the guess turned 15 degrees about each axis
             kind, T0 = inits[m.name]
@@ -206,7 +206,8 @@ def _turned(T: np.ndarray, centre: np.ndarray, axis: int, degrees: float) -> np.
 
 
 def _per_frame(cfg: IcpConfig, cap: Capture, poses: list[np.ndarray], fits: list[Fit],
-               models: list[ObjectModel], depth: dict) -> list[list[np.ndarray]]:
+               models: list[ObjectModel], clouds: list[ModelCloud],
+               depth: dict) -> list[list[np.ndarray]]:
     """T_world_obj per frame and object: the fused pose, or with --per-frame the pose
     refined on that frame's depth when it stays within the bounds. For an object with a
     continuous symmetry only its axis is refined (the spin about it stays the fused one:
@@ -219,7 +220,6 @@ def _per_frame(cfg: IcpConfig, cap: Capture, poses: list[np.ndarray], fits: list
     if not cfg.per_frame:
         return out
     dmax = depth_limit(depth[0])
-    clouds = [ModelCloud(m) for m in models]
     kept = [0] * len(fits)
     for i in range(len(cap)):
         pcd = frame_cloud(cap, depth[i], dmax, stride=2).transform(
@@ -314,10 +314,11 @@ def run_label_icp(cfg: IcpConfig, out: Path, command: str = "datagen label-icp")
     lap("odometry")
     scene = remove_support(fuse(cap, poses, cfg.voxel, depth), poses)
     lap("fusion")
-    fits = [] if cfg.fuse_only else _register(cfg, cap, poses, scene.objects, models, inits,
-                                              depth)
+    clouds = [ModelCloud(m) for m in models]  # the points every ICP fits, sampled once
+    fits = [] if cfg.fuse_only else _register(cfg, cap, poses, scene.objects, models, clouds,
+                                              inits, depth)
     lap("registration")
-    per_frame = _per_frame(cfg, cap, poses, fits, models, depth)
+    per_frame = _per_frame(cfg, cap, poses, fits, models, clouds, depth)
     lap("propagation")
     manifest = {
         "tool": "datagen", "version": __version__, "format_version": FORMAT_VERSION,

@@ -213,7 +213,8 @@ def _split_of(scenes: list[int], seed: int) -> dict[int, str]:
 
 def run_refer(cfg: ReferConfig) -> dict:
     import cv2
-    from pycocotools import mask as mu
+
+    from datagen.jobs.eval_masks import decode
 
     root = Path(cfg.out)
     bad = [k for k in cfg.kinds if k not in KINDS]
@@ -272,8 +273,7 @@ def run_refer(cfg: ReferConfig) -> dict:
             rgb = rgb[..., ::-1]
             objs = []
             for a in anns:
-                m = mu.decode(a["segmentation"] if isinstance(a["segmentation"], dict) else
-                              mu.merge(mu.frPyObjects(a["segmentation"], h, w))).astype(bool)
+                m = decode(a["segmentation"], h, w, f"{objects_path}: annotation {a['id']}")
                 if not m.any() or "T_cam_obj" not in a:
                     continue
                 ys, xs = np.nonzero(m)
@@ -287,6 +287,7 @@ def run_refer(cfg: ReferConfig) -> dict:
             up = _up(root, im, source)
             split = split_of.get(int(im.get("scene_id", 0)), "train")
             cat_of = {a["id"]: a["category_id"] for a in anns}
+            bbox_of = {a["id"]: a["bbox"] for a in anns}
             for o in objs:
                 if not o.visible:
                     continue
@@ -305,7 +306,8 @@ def run_refer(cfg: ReferConfig) -> dict:
                     sent_id += 1
                     refs.append(_ref(len(refs), o.ann_id, im, cat_of[o.ann_id], split, sent_id,
                                      text, q, tid))
-                    ocid[str(sent_id)] = _ocid(im, o, names, cat_of, coco, text, q)
+                    ocid[str(sent_id)] = _ocid(im, o, names[cat_of[o.ann_id]][0],
+                                               bbox_of[o.ann_id], text, q)
                     stats[q.kind]["written"] += 1
                     if len(examples[q.kind]) < 5:
                         examples[q.kind].append(text)
@@ -392,11 +394,10 @@ def _ref(ref_id: int, ann_id: int, im: dict, cat: int, split: str, sent_id: int,
             "relation": q.relation}
 
 
-def _ocid(im: dict, o: Obj, names: dict, cat_of: dict, coco: dict, text: str, q: Query) -> dict:
-    ann = next(a for a in coco["annotations"] if a["id"] == o.ann_id)
-    return {"scene_path": im["file_name"], "instance_id": o.ann_id,
-            "class": names[cat_of[o.ann_id]][0], "sentence": text, "tokens": tokens(text),
-            "bbox": ann["bbox"], "sentence_type": q.kind, "image_id": im["id"]}
+def _ocid(im: dict, o: Obj, name: str, bbox: list, text: str, q: Query) -> dict:
+    return {"scene_path": im["file_name"], "instance_id": o.ann_id, "class": name,
+            "sentence": text, "tokens": tokens(text), "bbox": bbox, "sentence_type": q.kind,
+            "image_id": im["id"]}
 
 
 def _write(tmp: Path, cfg: ReferConfig, coco: dict, parts_coco: dict | None, refs: list,

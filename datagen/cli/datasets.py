@@ -1,222 +1,34 @@
-"""Command-line interface. Each command: parse -> config -> one call into datagen.jobs.
-
-Every command is registered through `command()`, which maps the domain errors (`InputError`,
-a pydantic `ValidationError`) to one line on stderr and exit code 2.
-"""
+"""The commands that write datasets: demo, render, transmixup, templates,
+parts-from-poses, label-icp, sample-dataset."""
 
 from __future__ import annotations
 
-import functools
-import inspect
-import logging
-import shlex
-import sys
-import typing
-from collections.abc import Callable
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import typer
-from rich.console import Console
-from rich.logging import RichHandler
 
-from datagen import __version__
-from datagen.errors import InputError, validation_line
-
-app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
-                  help="Training data for robot perception: object and affordance masks, "
-                       "object and part 6-DoF poses, in COCO and BOP form.")
-specs_app = typer.Typer(no_args_is_help=True, help="Check and preview part specs.")
-app.add_typer(specs_app, name="specs", help="Check and preview part specs.")
-eval_app = typer.Typer(no_args_is_help=True, help="Score predictions against our labels.")
-app.add_typer(eval_app, name="eval", help="Score pose or mask predictions against ground "
-              "truth (ADD, ADD-S, AUC; F-measure, IoU, AP).")
-#: logs and errors (stderr), results (stdout); neither hard-wraps lines when piped
-err = Console(stderr=True, soft_wrap=True)
-say = Console(soft_wrap=True, highlight=False, markup=False)
-MaskFormat = Literal["rle", "polygon"]
-Renderer = Literal["auto", "egl", "tiny"]
-#: parameters that change how a run executes, not what it produces: left out of the recorded
-#: command line, so the output does not depend on them
-EXECUTION_PARAMS = ("workers", "resume", "backend", "ray_address", "verbose", "overwrite")
+from datagen.cli.core import (
+    BackendOpt,
+    ContiguousIds,
+    MaskFormat,
+    Models,
+    Overwrite,
+    RayAddress,
+    Renderer,
+    Resume,
+    Workers,
+    _backend,
+    _list,
+    _numbers,
+    _resolution,
+    _say_refer,
+    command,
+    recorded_command,
+    say,
+)
 
 
-def command(group: typer.Typer = app, name: str | None = None, **settings: Any) -> Callable:
-    """Register `f` as a command of `group`, with the one error handler of the CLI and a
-    `--verbose/-v` option of its own (so `-v` works after the command's name too)."""
-    def register(f: Callable) -> Callable:
-        @functools.wraps(f)
-        def run(*args: Any, **kwargs: Any) -> Any:
-            from pydantic import ValidationError
-
-            if kwargs.pop("verbose", False):
-                logging.getLogger().setLevel(logging.DEBUG)
-            try:
-                return f(*args, **kwargs)
-            except ValidationError as e:
-                raise _fail(InputError(validation_line(e))) from None
-            except InputError as e:
-                raise _fail(e) from None
-
-        # the annotations resolved (this module defers them), so typer sees every
-        # typer.Option inside Annotated, its help included
-        hints = typing.get_type_hints(f, include_extras=True)
-        sig = inspect.signature(f)
-        sig = sig.replace(parameters=[q.replace(annotation=hints.get(q.name, q.annotation))
-                                      for q in sig.parameters.values()])
-        verbose = inspect.Parameter("verbose", inspect.Parameter.KEYWORD_ONLY, default=False,
-                                    annotation=Annotated[bool, typer.Option(
-                                        "--verbose", "-v", help="More log output.")])
-        run.__signature__ = sig.replace(  # type: ignore[attr-defined]
-            parameters=[*sig.parameters.values(), verbose])
-        return group.command(name, **settings)(run)
-
-    return register
-
-
-def _fail(e: InputError) -> typer.Exit:
-    err.print(f"error: {e.line()}", markup=False, highlight=False, soft_wrap=True)
-    return typer.Exit(2)
-
-
-def recorded_command(ctx: typer.Context) -> str:
-    """The command line as the outputs record it, normalised from what was parsed (not
-    argv): the command, then every argument and option that is not at its default, in the
-    command's own order and long spelling, without the execution-only ones. So `-j 2` and
-    `--workers 2`, or a reordered line, record the same text."""
-    names = []
-    c: Any = ctx
-    while c is not None and c.parent is not None:
-        names.append(c.info_name or "")
-        c = c.parent
-    out = ["datagen", *reversed(names)]
-    for p in ctx.command.params:
-        name = p.name or ""
-        source = ctx.get_parameter_source(name)
-        if name in EXECUTION_PARAMS or source is None or source.name == "DEFAULT":
-            continue
-        value = ctx.params[name]
-        if p.param_type_name == "argument":
-            out.append(str(value))
-            continue
-        long = next((o for o in p.opts if o.startswith("--")), p.opts[0])
-        flag, secondary = getattr(p, "is_flag", False), getattr(p, "secondary_opts", [])
-        if flag and secondary:
-            out.append(long if value else secondary[0])
-        elif flag:
-            out.append(long)
-        elif isinstance(value, (list, tuple)):
-            for v in value:
-                out += [long, str(v)]
-        else:
-            out += [long, str(value)]
-    return shlex.join(out)
-
-
-def _version(value: bool) -> None:
-    if value:
-        typer.echo(f"datagen {__version__}")
-        raise typer.Exit()
-
-
-@app.callback()
-def main(
-    version: Annotated[bool, typer.Option("--version", callback=_version, is_eager=True,
-                                          help="Show the version and exit.")] = False,
-    verbose: Annotated[bool, typer.Option("--verbose", "-v", help="More log output.")] = False,
-) -> None:
-    logging.basicConfig(level=logging.DEBUG if verbose else logging.INFO, format="%(message)s",
-                        handlers=[RichHandler(console=err, show_time=False, show_path=False)])
-
-
-# -- options shared by the dataset commands ----------------------------------------------------
-Workers = Annotated[int, typer.Option("--workers", "-j", help="Worker processes (local) or "
-                                      "CPUs of a local Ray.", min=1)]
-Resume = Annotated[bool, typer.Option(help="Continue a killed run in --out (any backend).")]
-Overwrite = Annotated[bool, typer.Option(help="Delete what --out holds first (a datagen output "
-                                         "or any folder without the inputs), on purpose.")]
-BackendOpt = Annotated[Literal["local", "ray"], typer.Option(
-    "--backend", help="Where items run: local processes, or Ray (docs/scaling.md).")]
-RayAddress = Annotated[str, typer.Option("--ray-address", help="Ray cluster to join (e.g. "
-                                         "auto, ray://head:10001); default: a local Ray.")]
-ContiguousIds = Annotated[bool, typer.Option(
-    "--contiguous-ids", help="objects.json category ids 1..C (object_id keeps the spec id).")]
-Models = Annotated[list[Path] | None, typer.Option("--models", help="Extra folder to find "
-                                                   "meshes in (repeatable).")]
-
-
-def _backend(name: str, workers: int, address: str):  # noqa: ANN202 - run.Backend
-    from datagen.run.runner import make_backend
-
-    return make_backend(name, workers, address or None)
-
-
-def _list(text: str) -> list[str]:
-    return [t for t in text.split(",") if t]
-
-
-def _resolution(text: str) -> tuple[int, int]:
-    try:
-        w, h = (int(v) for v in text.lower().split("x"))
-    except ValueError:
-        raise InputError(f"--resolution {text!r}: expected WxH, e.g. 640x480") from None
-    if w <= 0 or h <= 0:
-        raise InputError(f"--resolution {text!r}: width and height must be positive")
-    return w, h
-
-
-def _numbers(text: str, name: str, n: int, example: str) -> tuple[float, ...]:
-    try:
-        vals = tuple(float(v) for v in text.replace(",", " ").split())
-    except ValueError:
-        vals = ()
-    if len(vals) != n:
-        raise InputError(f"{name} {text!r}: expected {example}")
-    return vals
-
-
-# -- specs ---------------------------------------------------------------------------------------
-@command(specs_app, "check")
-def specs_check(
-    directory: Annotated[Path | None, typer.Argument(help="Folder of specs (default: shipped "
-                                                          "part_specs/).")] = None,
-    models: Models = None,
-) -> None:
-    """Validate every part spec; split the meshes that can be found into parts."""
-    from datagen.jobs.specs import check_specs
-
-    raise typer.Exit(0 if check_specs(directory, models or [], Console()) else 2)
-
-
-@command(specs_app, "preview")
-def specs_preview(
-    spec: Annotated[Path, typer.Argument(help="A part spec YAML file.")],
-    out: Annotated[Path, typer.Option("--out", help="PNG file to write.")],
-    models: Models = None,
-    size: Annotated[int, typer.Option(help="Pixels per view.", min=64)] = 400,
-) -> None:
-    """Render a spec's mesh from 4 views, coloured by part, with the part frames drawn."""
-    from datagen.jobs.specs import write_preview
-    from datagen.specs.load import load_object
-
-    write_preview(load_object(spec, models or []), out, size)
-    say.print(f"wrote {out}", markup=False)
-
-
-@command(specs_app, "export")
-def specs_export(
-    specs: Annotated[list[Path], typer.Argument(help="Part spec YAML files.")],
-    out: Annotated[Path, typer.Option("--out", help="Folder to write <object>/ folders in.")],
-    models: Models = None,
-) -> None:
-    """Write each spec's parts as PLY files (object frame, metres) with a parts.json."""
-    from datagen.jobs.specs import export_specs
-
-    for p in export_specs(specs, models or [], out):
-        typer.echo(str(p))
-
-
-# -- dataset commands ---------------------------------------------------------------------------
 @command()
 def demo(
     ctx: typer.Context,
@@ -501,127 +313,6 @@ def parts_from_poses(
               "frames/s)")
 
 
-@command()
-def refer(
-    out: Annotated[Path, typer.Argument(help="A datagen output (render, demo, "
-                                        "parts-from-poses, label-icp + parts-from-poses).")],
-    templates: Annotated[Path | None, typer.Option(help="Sentence templates YAML.",
-                                                   show_default="shipped")] = None,
-    kinds: Annotated[str, typer.Option(help="Comma-separated expression kinds.")] =
-        "class,attribute,location,relation,part",
-    per_object: Annotated[int, typer.Option(help="Expressions per target object.", min=1)] = 3,
-    min_visible: Annotated[float, typer.Option(help="Objects less visible are never targets "
-                                               "or anchors.", min=0, max=1)] = 0.3,
-    xyz: Annotated[bool, typer.Option("--xyz", help="Also write xyz/NNNNNN.npy per view.")]
-        = False,
-    xyz_png: Annotated[bool, typer.Option("--xyz-png", help="With --xyz, also a 16-bit PNG "
-                                          "per view (docs/formats.md).")] = False,
-    seed: Annotated[int, typer.Option(help="Template choice and splits.", min=0)] = 0,
-    formats: Annotated[str, typer.Option(help="refcoco (REFER layout) and/or ocid.")] =
-        "refcoco,ocid",
-    overwrite: Overwrite = False,
-) -> None:
-    """Referring expressions for every view, each verified to pick out exactly its target,
-    in the REFER layout (refer.py, LAVT, CRIS) and OCID-Ref's; optionally xyz maps."""
-    from datagen.jobs.refer import ReferConfig, run_refer
-
-    man = run_refer(ReferConfig(out=str(out.resolve()), templates=str(templates or ""),
-                                kinds=_list(kinds), per_object=per_object,
-                                min_visible=min_visible, xyz=xyz or xyz_png,
-                                xyz_png=xyz_png, seed=seed,
-                                formats=_list(formats), overwrite=overwrite))
-    _say_refer(out, man)
-
-
-def _say_refer(out: Path, man: dict) -> None:
-    by = man["by_kind"]
-    say.print(f"wrote {out}/refer: {man['refs']} object refs, {man['part_refs']} part refs ("
-              + ", ".join(f"{k} {v['written']}" for k, v in by.items()) + "); dropped as "
-              "ambiguous: " + ", ".join(f"{k} {v['dropped_ambiguous']}" for k, v in by.items()
-                                         if k != "part"))
-
-
-# -- eval -------------------------------------------------------------------------------------
-@command(eval_app, "poses")
-def eval_poses(
-    gt: Annotated[Path, typer.Argument(help="Ground truth: a YCB-Video or BOP tree, or a "
-                                       "datagen output.")],
-    pred: Annotated[Path, typer.Argument(help="Predictions: BOP results .csv, a .json list, "
-                                         "or a folder of YCB-Video results .mat files.")],
-    parts: Annotated[bool, typer.Option("--parts", help="Also score every part's pose.")]
-        = False,
-    symmetric: Annotated[str, typer.Option(help="Objects scored by ADD-S in add_or_adds: "
-                                           "auto (spec symmetry), densefusion, bop, none or "
-                                           "a comma-separated list.")] = "auto",
-    split: Annotated[str, typer.Option(help="YCB-Video image set or BOP split folder.")] = "",
-    specs: Annotated[Path | None, typer.Option(help="Folder of part specs.",
-                                               show_default="shipped part_specs/")] = None,
-    bop: Annotated[bool, typer.Option("--bop", help="Also BOP 2019's MSSD, MSPD and (with "
-                                      "depth) VSD recalls.")] = False,
-    out: Annotated[Path | None, typer.Option("--out", help="report.json to write.")] = None,
-) -> None:
-    """ADD, ADD-S, their AUC up to 10 cm and the share below 2 cm, per object (and part)."""
-    from datagen.jobs.eval_poses import evaluate_poses, print_table, write_report
-
-    report = evaluate_poses(gt, pred, parts=parts, symmetric=symmetric, split=split,
-                            specs=specs, bop=bop)
-    write_report(report, out)
-    print_table(report["poses"], say)
-
-
-@command(eval_app, "masks")
-def eval_masks(
-    gt: Annotated[Path, typer.Argument(help="Ground truth: a COCO file of ours, or a datagen "
-                                       "output (with --view).")],
-    pred: Annotated[Path, typer.Argument(help="A COCO results .json list, or a folder of "
-                                         "label PNGs.")],
-    view: Annotated[str, typer.Option(help="objects, parts or affordances (the coco/ file of "
-                                      "a datagen output).")] = "objects",
-    score_threshold: Annotated[float, typer.Option(help="Results below this score are left "
-                                                   "out of the semantic maps and mIoU.",
-                                                   min=0, max=1)] = 0.5,
-    out: Annotated[Path | None, typer.Option("--out", help="report.json to write.")] = None,
-) -> None:
-    """Weighted F-measure, IoU and pixel accuracy per class; COCO AP and instance mIoU."""
-    from datagen.jobs.eval_masks import evaluate_masks, print_masks
-    from datagen.jobs.eval_poses import write_report
-
-    if view not in ("objects", "parts", "affordances"):
-        raise InputError(f"--view must be objects, parts or affordances, not {view!r}")
-    report = evaluate_masks(gt, pred, view, score_threshold)
-    write_report(report, out)
-    print_masks(report["masks"], say)
-
-
-@command(name="filter")
-def filter_cmd(
-    pred: Annotated[Path, typer.Argument(help="Predicted instances: a COCO results .json "
-                                         "list (RLE) or a COCO file.")],
-    templates: Annotated[Path, typer.Option(help="A `datagen templates` output folder.")],
-    out: Annotated[Path, typer.Option("--out", help="The filtered .json to write.")],
-    threshold: Annotated[float, typer.Option(help="eta_c: keep when the template IoU >= it "
-                                             "(--mode iou) or 1 - IoU <= it (distance).",
-                                             min=0, max=1)] = 0.7,
-    score_threshold: Annotated[float, typer.Option(help="eta_M: the detector score to pass.",
-                                                   min=0, max=1)] = 0.5,
-    mode: Annotated[str, typer.Option(help="How to read eta_c: iou or distance.")] = "iou",
-    mirror: Annotated[bool, typer.Option(help="Also try each template mirrored.")] = True,
-) -> None:
-    """TrInSeg's template filter: keep a predicted instance whose mask matches a template of
-    its class after turning, scaling and mirroring, and whose score passes."""
-    from datagen.jobs.filter_templates import filter_predictions
-
-    if out.resolve() == pred.resolve():
-        raise InputError("--out must not be the predictions file", out)
-    r = filter_predictions(pred, templates, out, threshold, score_threshold, mode, mirror)
-    say.print(f"wrote {out}: kept {r['kept']} of {r['predictions']} predictions")
-    say.print("| eta_c | " + " | ".join(r["kept_fraction_by_threshold"]["iou"]) + " |")
-    say.print("|---" * (1 + len(r["kept_fraction_by_threshold"]["iou"])) + "|")
-    for m, row in r["kept_fraction_by_threshold"].items():
-        label = "IoU >= eta_c" if m == "iou" else "1 - IoU <= eta_c"
-        say.print(f"| {label} | " + " | ".join(f"{v:.2f}" for v in row.values()) + " |")
-
-
 @command(name="label-icp")
 def label_icp(
     ctx: typer.Context,
@@ -711,72 +402,3 @@ def sample_dataset(
     say.print(f"wrote {out} ({layout} layout, {scenes * frames} frames)")
 
 
-@command()
-def show(
-    dataset: Annotated[Path, typer.Argument(help="A datagen output folder.")],
-    out: Annotated[Path, typer.Option("--out", help="PNG file to write.")],
-    image: Annotated[int | None, typer.Option(help="COCO image id.",
-                                              show_default="the first")] = None,
-    view: Annotated[Literal["objects", "parts", "affordances"], typer.Option(
-        help="Which COCO file: colours by object class, part or affordance.")] = "objects",
-    poses: Annotated[bool, typer.Option("--poses", help="Draw object (objects view) or part "
-                                        "(parts view) frames: x red, y green, z blue.")] =
-        False,
-) -> None:
-    """Draw one image of an output: masks coloured by class with a legend, boxes, poses."""
-    from datagen.jobs.show import write_show
-
-    say.print(f"wrote {write_show(dataset, out, image, view, poses)}")
-
-
-@command()
-def report(
-    dataset: Annotated[Path, typer.Argument(help="A datagen output folder.")],
-    out: Annotated[Path, typer.Option("--out", help="Folder to write index.html and its "
-                                      "figures in (new or empty).")],
-) -> None:
-    """A static HTML dataset card: counts, visibility and size histograms, camera coverage,
-    a contact sheet and the manifest."""
-    from datagen.jobs.report import build_report
-
-    say.print(f"wrote {build_report(dataset, out)}")
-
-
-@command()
-def validate(
-    dataset: Annotated[Path, typer.Argument(help="A datagen output folder.")],
-) -> None:
-    """Check every invariant of an output folder; exit 1 and list failures if any."""
-    from datagen.jobs.validate import validate as run_validate
-
-    rep = run_validate(dataset)
-    fails = rep.summary()
-    if fails:
-        for f in fails:
-            say.print(f"FAIL {f}", markup=False)
-        say.print(f"{dataset}: {len(rep.failures)} of {rep.checked} checks failed",
-                  markup=False)
-        raise typer.Exit(1)
-    say.print(f"{dataset}: all {rep.checked} checks passed", markup=False)
-
-
-def run() -> None:
-    """The `datagen` entry point: the typer app, with command-line usage errors (an unknown
-    option, a value out of range) as one line `error: ...` and exit code 2, like every
-    other bad input."""
-    try:
-        rc = app(prog_name="datagen", standalone_mode=False)
-    except (KeyboardInterrupt, EOFError):
-        err.print("aborted", highlight=False)
-        sys.exit(130)
-    except Exception as e:  # click's UsageError / BadParameter (typer vendors click)
-        fmt = getattr(e, "format_message", None)
-        if fmt is None or not hasattr(e, "exit_code"):
-            raise
-        ctx = getattr(e, "ctx", None)
-        where = f"{ctx.command_path}: " if ctx is not None else ""
-        if fmt():  # (no arguments at all: the help was shown, nothing to add)
-            err.print(f"error: {where}{fmt()}", markup=False, highlight=False,
-                      soft_wrap=True)
-        sys.exit(2)
-    sys.exit(rc if isinstance(rc, int) else 0)

@@ -1,0 +1,44 @@
+"""Command-line interface. Each command: parse -> config -> one call into datagen.jobs.
+
+`core` holds the app and the one error handler every command is registered through; the
+commands live by what they do: `specs`, `datasets` (the commands that write datasets),
+`scoring` (refer, eval, filter) and `outputs` (show, report, validate). Importing them
+registers them, in this order (the order of `datagen --help`).
+"""
+
+from __future__ import annotations
+
+import sys
+
+# isort: off
+# importing a module registers its commands: this order is the order of `datagen --help`
+from datagen.cli import specs  # noqa: F401
+from datagen.cli import datasets  # noqa: F401
+from datagen.cli import scoring  # noqa: F401
+from datagen.cli import outputs  # noqa: F401
+# isort: on
+from datagen.cli.core import app, err
+
+__all__ = ["app", "run"]
+
+
+def run() -> None:
+    """The `datagen` entry point: the typer app, with command-line usage errors (an unknown
+    option, a value out of range) as one line `error: ...` and exit code 2, like every
+    other bad input."""
+    try:
+        rc = app(prog_name="datagen", standalone_mode=False)
+    except (KeyboardInterrupt, EOFError):
+        err.print("aborted", highlight=False)
+        sys.exit(130)
+    except Exception as e:  # click's UsageError / BadParameter (typer vendors click)
+        fmt = getattr(e, "format_message", None)
+        if fmt is None or not hasattr(e, "exit_code"):
+            raise
+        ctx = getattr(e, "ctx", None)
+        where = f"{ctx.command_path}: " if ctx is not None else ""
+        if fmt():  # (no arguments at all: the help was shown, nothing to add)
+            err.print(f"error: {where}{fmt()}", markup=False, highlight=False,
+                      soft_wrap=True)
+        sys.exit(2)
+    sys.exit(rc if isinstance(rc, int) else 0)

@@ -1,0 +1,180 @@
+"""What every command shares: the typer app and its groups, `command()` (the one error
+handler: `InputError` / pydantic `ValidationError` -> one line on stderr, exit code 2), the
+consoles, the recorded command line, and the options and parsers several commands use."""
+
+from __future__ import annotations
+
+import functools
+import inspect
+import logging
+import shlex
+import typing
+from collections.abc import Callable
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import typer
+from rich.console import Console
+from rich.logging import RichHandler
+
+from datagen import __version__
+from datagen.errors import InputError, validation_line
+
+app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
+                  help="Training data for robot perception: object and affordance masks, "
+                       "object and part 6-DoF poses, in COCO and BOP form.")
+specs_app = typer.Typer(no_args_is_help=True, help="Check and preview part specs.")
+app.add_typer(specs_app, name="specs", help="Check and preview part specs.")
+eval_app = typer.Typer(no_args_is_help=True, help="Score predictions against our labels.")
+app.add_typer(eval_app, name="eval", help="Score pose or mask predictions against ground "
+              "truth (ADD, ADD-S, AUC; F-measure, IoU, AP).")
+#: logs and errors (stderr), results (stdout); neither hard-wraps lines when piped
+err = Console(stderr=True, soft_wrap=True)
+say = Console(soft_wrap=True, highlight=False, markup=False)
+MaskFormat = Literal["rle", "polygon"]
+Renderer = Literal["auto", "egl", "tiny"]
+#: parameters that change how a run executes, not what it produces: left out of the recorded
+#: command line, so the output does not depend on them
+EXECUTION_PARAMS = ("workers", "resume", "backend", "ray_address", "verbose", "overwrite")
+
+
+def command(group: typer.Typer = app, name: str | None = None, **settings: Any) -> Callable:
+    """Register `f` as a command of `group`, with the one error handler of the CLI and a
+    `--verbose/-v` option of its own (so `-v` works after the command's name too)."""
+    def register(f: Callable) -> Callable:
+        @functools.wraps(f)
+        def run(*args: Any, **kwargs: Any) -> Any:
+            from pydantic import ValidationError
+
+            if kwargs.pop("verbose", False):
+                logging.getLogger().setLevel(logging.DEBUG)
+            try:
+                return f(*args, **kwargs)
+            except ValidationError as e:
+                raise _fail(InputError(validation_line(e))) from None
+            except InputError as e:
+                raise _fail(e) from None
+
+        # the annotations resolved (this module defers them), so typer sees every
+        # typer.Option inside Annotated, its help included
+        hints = typing.get_type_hints(f, include_extras=True)
+        sig = inspect.signature(f)
+        sig = sig.replace(parameters=[q.replace(annotation=hints.get(q.name, q.annotation))
+                                      for q in sig.parameters.values()])
+        verbose = inspect.Parameter("verbose", inspect.Parameter.KEYWORD_ONLY, default=False,
+                                    annotation=Annotated[bool, typer.Option(
+                                        "--verbose", "-v", help="More log output.")])
+        run.__signature__ = sig.replace(  # type: ignore[attr-defined]
+            parameters=[*sig.parameters.values(), verbose])
+        return group.command(name, **settings)(run)
+
+    return register
+
+
+def _fail(e: InputError) -> typer.Exit:
+    err.print(f"error: {e.line()}", markup=False, highlight=False, soft_wrap=True)
+    return typer.Exit(2)
+
+
+def recorded_command(ctx: typer.Context) -> str:
+    """The command line as the outputs record it, normalised from what was parsed (not
+    argv): the command, then every argument and option that is not at its default, in the
+    command's own order and long spelling, without the execution-only ones. So `-j 2` and
+    `--workers 2`, or a reordered line, record the same text."""
+    names = []
+    c: Any = ctx
+    while c is not None and c.parent is not None:
+        names.append(c.info_name or "")
+        c = c.parent
+    out = ["datagen", *reversed(names)]
+    for p in ctx.command.params:
+        name = p.name or ""
+        source = ctx.get_parameter_source(name)
+        if name in EXECUTION_PARAMS or source is None or source.name == "DEFAULT":
+            continue
+        value = ctx.params[name]
+        if p.param_type_name == "argument":
+            out.append(str(value))
+            continue
+        long = next((o for o in p.opts if o.startswith("--")), p.opts[0])
+        flag, secondary = getattr(p, "is_flag", False), getattr(p, "secondary_opts", [])
+        if flag and secondary:
+            out.append(long if value else secondary[0])
+        elif flag:
+            out.append(long)
+        elif isinstance(value, (list, tuple)):
+            for v in value:
+                out += [long, str(v)]
+        else:
+            out += [long, str(value)]
+    return shlex.join(out)
+
+
+def _version(value: bool) -> None:
+    if value:
+        typer.echo(f"datagen {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def main(
+    version: Annotated[bool, typer.Option("--version", callback=_version, is_eager=True,
+                                          help="Show the version and exit.")] = False,
+    verbose: Annotated[bool, typer.Option("--verbose", "-v", help="More log output.")] = False,
+) -> None:
+    logging.basicConfig(level=logging.DEBUG if verbose else logging.INFO, format="%(message)s",
+                        handlers=[RichHandler(console=err, show_time=False, show_path=False)])
+
+
+# -- options shared by the dataset commands ----------------------------------------------------
+Workers = Annotated[int, typer.Option("--workers", "-j", help="Worker processes (local) or "
+                                      "CPUs of a local Ray.", min=1)]
+Resume = Annotated[bool, typer.Option(help="Continue a killed run in --out (any backend).")]
+Overwrite = Annotated[bool, typer.Option(help="Delete what --out holds first (a datagen output "
+                                         "or any folder without the inputs), on purpose.")]
+BackendOpt = Annotated[Literal["local", "ray"], typer.Option(
+    "--backend", help="Where items run: local processes, or Ray (docs/scaling.md).")]
+RayAddress = Annotated[str, typer.Option("--ray-address", help="Ray cluster to join (e.g. "
+                                         "auto, ray://head:10001); default: a local Ray.")]
+ContiguousIds = Annotated[bool, typer.Option(
+    "--contiguous-ids", help="objects.json category ids 1..C (object_id keeps the spec id).")]
+Models = Annotated[list[Path] | None, typer.Option("--models", help="Extra folder to find "
+                                                   "meshes in (repeatable).")]
+
+
+def _backend(name: str, workers: int, address: str):  # noqa: ANN202 - run.Backend
+    from datagen.run.runner import make_backend
+
+    return make_backend(name, workers, address or None)
+
+
+def _list(text: str) -> list[str]:
+    return [t for t in text.split(",") if t]
+
+
+def _resolution(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise InputError(f"--resolution {text!r}: expected WxH, e.g. 640x480") from None
+    if w <= 0 or h <= 0:
+        raise InputError(f"--resolution {text!r}: width and height must be positive")
+    return w, h
+
+
+def _numbers(text: str, name: str, n: int, example: str) -> tuple[float, ...]:
+    try:
+        vals = tuple(float(v) for v in text.replace(",", " ").split())
+    except ValueError:
+        vals = ()
+    if len(vals) != n:
+        raise InputError(f"{name} {text!r}: expected {example}")
+    return vals
+
+
+def _say_refer(out: Path, man: dict) -> None:
+    by = man["by_kind"]
+    say.print(f"wrote {out}/refer: {man['refs']} object refs, {man['part_refs']} part refs ("
+              + ", ".join(f"{k} {v['written']}" for k, v in by.items()) + "); dropped as "
+              "ambiguous: " + ", ".join(f"{k} {v['dropped_ambiguous']}" for k, v in by.items()
+                                         if k != "part"))
