@@ -139,6 +139,21 @@ def inside(root: Path, rel: str, what: str, where: str | Path | None = None) -> 
     return full
 
 
+def relative_path(rel: object, what: str, where: str | Path | None = None) -> Path:
+    """A relative path from data (a COCO file_name) that may not be absolute nor climb with
+    '..'; unlike `inside`, links are followed (parts-from-poses links its images to the
+    dataset they came from)."""
+    from datagen.errors import InputError
+
+    if not isinstance(rel, str) or not rel or "\x00" in rel:
+        raise InputError(f"{what} {rel!r} is not a usable relative path", where)
+    p = Path(rel)
+    if p.is_absolute() or ".." in p.parts:
+        raise InputError(f"{what} {rel!r} is not a path inside the output (no absolute path, "
+                         "no '..')", where)
+    return p
+
+
 def slug(name: str, max_len: int = 64) -> str:
     """A file-name-safe version of a name from data: letters, digits, '-', '_' and '.'
     kept, anything else '_', no leading dot, at most `max_len` characters, never empty."""

@@ -186,6 +186,31 @@ def _locked(d: Path, c: Callable) -> list[str]:
 _LOCKS: list = []
 
 
+def _preds(d: Path, T: list) -> str:
+    """A pose prediction file for image 1 of the render fixture."""
+    p = d / "pred.json"
+    p.write_text(json.dumps([{"image_id": 1, "object": 101, "T_cam": T}]))
+    return str(p)
+
+
+def _results(d: Path, c: Callable, seg: dict, score: float = 0.9) -> str:
+    """A COCO results list of one mask for image 1 of the render fixture."""
+    cat = json.loads((c("render") / "coco/objects.json").read_text())["categories"][0]["id"]
+    p = d / "results.json"
+    p.write_text(json.dumps([{"image_id": 1, "category_id": cat, "segmentation": seg,
+                              "score": score}]))
+    return str(p)
+
+
+def _templates(d: Path, mask: str) -> str:
+    """A `datagen templates`-style folder with one template of category 1."""
+    (d / "t" / "001").mkdir(parents=True)
+    cv2.imwrite(str(d / "t/001/a.png"), np.full((9, 9), 255, np.uint8))
+    (d / "t" / "templates.json").write_text(json.dumps(
+        {"templates": [{"category_id": 1, "mask": mask}]}))
+    return str(d / "t")
+
+
 ROWS: dict[str, Row] = {
     # -- security: nothing read or written outside its root
     "templates: category name with ../": Row(lambda d, c: [
@@ -365,6 +390,44 @@ ROWS: dict[str, Row] = {
     "transmixup: --resume after the COCO file was edited": Row(_changed_coco_resume, 2,
                                                                "changed inputs"),
     "render: a second run into a locked folder": Row(_locked, 2, "another datagen run"),
+    # -- the scoring commands read predictions and outputs
+    "refer: file_name climbing out": Row(lambda d, c: [
+        "refer", str(c("render")), *(coco_edit(c("render") / "coco/objects.json", _set(
+            ["images", 0, "file_name"], "../../../etc/passwd")) and [])], 2,
+        "is not a path inside the output"),
+    "refer: NaN in T_cam_obj": Row(lambda d, c: [
+        "refer", str(c("render")), *(coco_edit(c("render") / "coco/objects.json", _set(
+            ["annotations", 0, "T_cam_obj"], [[float("nan")] * 4] * 4)) and [])], 2,
+        "NaN or inf"),
+    "refer: a template reaching into attributes": Row(lambda d, c: [
+        "refer", str(c("render")), "--templates", yaml_cfg(d, "class: ['{name.__class__}']")],
+        2, "unknown field"),
+    "eval poses: NaN in T_cam": Row(lambda d, c: [
+        "eval", "poses", str(c("render")), _preds(d, [[float("nan")] * 4] * 4)], 2,
+        "NaN or inf"),
+    "eval poses: a pose 1e300 m away": Row(lambda d, c: [
+        "eval", "poses", str(c("render")), _preds(d, [[1, 0, 0, 1e300], [0, 1, 0, 0],
+                                                      [0, 0, 1, 0], [0, 0, 0, 1]])], 2,
+        "m from the camera"),
+    "eval masks: broken RLE below the score threshold": Row(lambda d, c: [
+        "eval", "masks", str(c("render")), _results(d, c, {"size": [120, 160],
+                                                           "counts": "\x7f\x7f"}, 0.1)],
+        2, "RLE counts"),
+    "eval masks: label PNGs at a file_name climbing out": Row(lambda d, c: [
+        "eval", "masks", str(coco_edit(c("render") / "coco/objects.json", _set(
+            ["images", 0, "file_name"], "../../../etc/passwd"))), str((d / "labels").mkdir()
+                                                                    or d / "labels")], 2,
+        "is not a path inside the output"),
+    "filter: a template mask outside its folder": Row(lambda d, c: [
+        "filter", _results(d, c, {"size": [4, 4], "counts": [16]}), "--templates",
+        _templates(d, "../../../etc/passwd"), "--out", str(d / "out" / "kept.json")], 2,
+        "leaves the templates folder"),
+    "filter: an RLE of 10^12 pixels": Row(lambda d, c: [
+        "filter", str((d / "r.json").write_text(json.dumps([{
+            "image_id": 1, "category_id": 1, "segmentation": {"size": [10**6, 10**6],
+                                                             "counts": [10**12]}}])) and
+                       d / "r.json"), "--templates", _templates(d, "001/a.png"), "--out",
+        str(d / "out" / "kept.json")], 2, "over the limit"),
 }
 
 

@@ -24,6 +24,9 @@ from datagen.errors import InputError
 from datagen.geometry.se3 import check_pose
 from datagen.paths import read_json, read_text
 
+#: a predicted pose farther than this from the camera is refused (metres)
+MAX_DISTANCE_M = 100.0
+
 
 @dataclass
 class Prediction:
@@ -48,6 +51,9 @@ def _pose(T: object, where: str, path: Path) -> np.ndarray:
     bad = check_pose(M, tol=1e-3)
     if bad:
         raise InputError(f"{where}: {bad}", path)
+    if np.linalg.norm(M[:3, 3]) > MAX_DISTANCE_M:
+        raise InputError(f"{where}: the pose is {np.linalg.norm(M[:3, 3]):.3g} m from the "
+                         f"camera (more than {MAX_DISTANCE_M:g} m: wrong units?)", path)
     return M
 
 
@@ -159,9 +165,13 @@ def _read_mats(folder: Path) -> list[Prediction]:
         for k, (q, c) in enumerate(zip(poses, cls, strict=True)):
             T = np.eye(4)
             w, x, y, z = q[:4]
-            if abs(np.linalg.norm(q[:4]) - 1) > 1e-3:
-                raise InputError(f"row {k}: the quaternion (w x y z) is not of unit length", f)
+            if not np.isfinite(q).all() or abs(np.linalg.norm(q[:4]) - 1) > 1e-3:
+                raise InputError(f"row {k}: the pose must be finite with a unit quaternion "
+                                 "(w x y z)", f)
             T[:3, :3] = Rotation.from_quat([x, y, z, w]).as_matrix()
             T[:3, 3] = q[4:]
-            out.append(Prediction(T, int(c), 1.0, frame_key=key, frame_index=index))
+            if not float(c).is_integer():
+                raise InputError(f"row {k}: the class {c!r} is not an integer", f)
+            out.append(Prediction(_pose(T, f"row {k}", f), int(c), 1.0, frame_key=key,
+                                  frame_index=index))
     return out

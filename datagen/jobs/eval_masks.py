@@ -19,8 +19,9 @@ import numpy as np
 
 from datagen.errors import InputError
 from datagen.eval.masks import confusion, instance_ious, weighted_fmeasure
+from datagen.limits import check_image_size
 from datagen.masks import decode_segmentation, segmentation_problem
-from datagen.paths import read_json
+from datagen.paths import read_json, relative_path
 
 
 def _coco_path(gt: Path, view: str) -> Path:
@@ -93,7 +94,8 @@ def evaluate_masks(gt: Path, pred: Path, view: str = "objects",
     inst: list[float] = []
     for img_id in sorted(coco.imgs):
         im = coco.imgs[img_id]
-        h, w = int(im["height"]), int(im["width"])
+        w, h = check_image_size(im.get("width"), im.get("height"), str(gt_path),
+                                f"image {img_id}")
         gt_map = np.zeros((h, w), np.int32)
         gt_inst: dict[int, list[np.ndarray]] = defaultdict(list)
         for a in coco.loadAnns(coco.getAnnIds(imgIds=[img_id], iscrowd=None)):
@@ -103,8 +105,8 @@ def evaluate_masks(gt: Path, pred: Path, view: str = "objects",
         pr_map = np.zeros((h, w), np.int32)
         pr_inst: dict[int, list[np.ndarray]] = defaultdict(list)
         if label_dir is not None:
-            pr_map = _label_png(label_dir / Path(im["file_name"]).with_suffix(".png"), h, w,
-                                slot)
+            rel = relative_path(im.get("file_name"), f"image {img_id}: file_name", gt_path)
+            pr_map = _label_png(label_dir / rel.with_suffix(".png"), h, w, slot)
         else:
             kept = [r for r in by_image.get(img_id, [])
                     if float(r.get("score", 1.0)) >= score_threshold]

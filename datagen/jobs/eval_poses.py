@@ -167,7 +167,8 @@ def evaluate_poses(gt: Path, pred: Path, parts: bool = False, symmetric: str = "
         o = p.obj
         if reader.layout == "bop":
             if isinstance(o, int) or str(o).isdigit():
-                return str(int(o))
+                if str(int(o)) in keys:
+                    return str(int(o))
             for kk in keys:
                 if index.spec_for(kk)[1].name == o:
                     return kk

@@ -10,6 +10,7 @@ import numpy as np
 
 from datagen.errors import InputError
 from datagen.eval.template_filter import match
+from datagen.limits import check_image_size
 from datagen.paths import atomic_write_text, read_json
 
 #: the two readings of TrInSeg's threshold: keep when IoU >= eta, or when 1 - IoU <= eta
@@ -64,7 +65,7 @@ def filter_predictions(pred: Path, templates: Path, out: Path, threshold: float 
         if not isinstance(a, dict) or "segmentation" not in a or "category_id" not in a:
             raise InputError(f"prediction {k}: needs category_id and segmentation", pred)
         cat = a["category_id"]
-        if cat not in tpl:
+        if isinstance(cat, bool) or not isinstance(cat, int) or cat not in tpl:
             raise InputError(f"prediction {k}: no template of category {cat} (the templates "
                              f"have {sorted(tpl)})", pred)
         seg = a["segmentation"]
@@ -75,7 +76,12 @@ def filter_predictions(pred: Path, templates: Path, out: Path, threshold: float 
         else:
             raise InputError(f"prediction {k}: polygons need the image size: give a COCO "
                              "file with images, or RLE", pred)
-        m = decode(seg, int(h), int(w), f"{pred}: prediction {k}")
+        score = a.get("score", 1.0)
+        if isinstance(score, bool) or not isinstance(score, (int, float)) or \
+                not np.isfinite(score):
+            raise InputError(f"prediction {k}: 'score' must be a finite number", pred)
+        w, h = check_image_size(w, h, str(pred), f"prediction {k}: the image")
+        m = decode(seg, h, w, f"{pred}: prediction {k}")
         best = match(m, [t for _, t in tpl[cat]], mirror=mirror)
         scored.append((a, best))
     kept = []

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import pickle
+import string
 from collections import Counter, defaultdict
 from pathlib import Path
 
@@ -23,12 +24,15 @@ from datagen.paths import (
     link_file,
     read_json,
     read_yaml,
+    relative_path,
     specs_dir,
     staged_folder,
 )
 from datagen.refer.expressions import KINDS, Obj, Query, colour_name, phrase, tokens, verified
 
 DEFAULT_TEMPLATES = Path(__file__).resolve().parent.parent / "data" / "refer_templates.yaml"
+#: the fields a template may use, plain (no attribute, index, conversion or format spec)
+FIELDS = ("name", "object", "color", "where", "relation", "anchor", "part")
 TEMPLATE_KINDS = ("class", "attribute", "location", "relation", "superlative", "part")
 SPLITS = (("train", 0.7), ("val", 0.1), ("testA", 0.1), ("testB", 0.1))
 
@@ -61,11 +65,15 @@ def read_templates(path: Path) -> dict[str, list[str]]:
             raise InputError(f"{kind}: expected a non-empty list of strings", path)
         for t in items:
             try:
-                t.format(name="x", object="x", color="x", where="x", relation="x", anchor="x",
-                         part="x")
-            except (KeyError, IndexError, ValueError) as e:
-                raise InputError(f"{kind}: template {t!r} has an unknown field ({e})",
-                                 path) from None
+                fields = [f if not (spec or conv) else f"{f}!{conv}:{spec}"
+                          for _, f, spec, conv in string.Formatter().parse(t) if f is not None]
+            except ValueError as e:
+                raise InputError(f"{kind}: template {t!r}: {e}", path) from None
+            bad = [f for f in fields if f not in FIELDS]
+            if bad or len(t) > 200:
+                raise InputError(f"{kind}: template {t!r} has an unknown field ({bad[0]!r}; "
+                                 f"fields: {', '.join(FIELDS)})" if bad else
+                                 f"{kind}: a template is longer than 200 characters", path)
         out[kind] = items
     missing = [k for k in TEMPLATE_KINDS if k not in out]
     if missing:
@@ -364,11 +372,49 @@ def run_refer(cfg: ReferConfig) -> dict:
 
 
 def _coco(path: Path) -> dict:
+    """A COCO file of a datagen output, checked where refer uses it: ids, image sizes,
+    file_names inside the output, finite poses and visibilities (segmentations are checked
+    when decoded)."""
+    from datagen.geometry.se3 import check_pose
+    from datagen.limits import check_image_size
+
     data = read_json(path, "COCO file")
     if not isinstance(data, dict) or not all(isinstance(data.get(k), list) for k in
                                              ("images", "annotations", "categories")):
         raise InputError("not a COCO file (needs images, annotations and categories lists)",
                          path)
+
+    def is_int(v: object) -> bool:
+        return isinstance(v, int) and not isinstance(v, bool)
+
+    images = set()
+    for k, im in enumerate(data["images"]):
+        if not isinstance(im, dict) or not is_int(im.get("id")):
+            raise InputError(f"images[{k}]: needs an integer id", path)
+        check_image_size(im.get("width"), im.get("height"), str(path), f"image {im['id']}")
+        relative_path(im.get("file_name"), f"image {im['id']}: file_name", path)
+        K = np.asarray(im.get("cam_K", np.eye(3).ravel()), dtype=object)
+        if K.size != 9 or not all(isinstance(v, (int, float)) and np.isfinite(v)
+                                  for v in K.ravel()):
+            raise InputError(f"image {im['id']}: cam_K must be 9 finite numbers", path)
+        images.add(im["id"])
+    cats = {c.get("id") for c in data["categories"] if isinstance(c, dict)}
+    for k, a in enumerate(data["annotations"]):
+        if not isinstance(a, dict) or not is_int(a.get("id")) or \
+                a.get("image_id") not in images or a.get("category_id") not in cats:
+            raise InputError(f"annotations[{k}]: needs an integer id, and an image_id and "
+                             "category_id of this file", path)
+        if "T_cam_obj" in a:
+            try:
+                T = np.asarray(a["T_cam_obj"], float)
+            except (TypeError, ValueError):
+                T = np.zeros(0)
+            bad = "not a 4x4 of numbers" if T.shape != (4, 4) else check_pose(T, tol=1e-3)
+            if bad:
+                raise InputError(f"annotation {a['id']}: T_cam_obj: {bad}", path)
+        v = a.get("visib_fract", 1.0)
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v):
+            raise InputError(f"annotation {a['id']}: visib_fract must be a finite number", path)
     return data
 
 

@@ -14,7 +14,7 @@ import numpy as np
 from datagen.errors import InputError
 from datagen.io.images import write_png
 from datagen.masks import decode_segmentation, segmentation_problem
-from datagen.paths import read_json
+from datagen.paths import read_json, relative_path
 from datagen.viz import color_for, draw_axes, overlay
 from datagen.viz import legend as legend_panel
 
@@ -48,10 +48,7 @@ def render_image(out: Path, image_id: int | None = None, view: View = "objects",
         raise InputError(f"--image {image_id}: no such image id in coco/{view}.json (ids "
                          f"{min(images)}..{max(images)})", out)
     im = images[image_id]
-    rel = Path(str(im.get("file_name", "")))
-    if rel.is_absolute() or ".." in rel.parts or not rel.parts:
-        raise InputError(f"image {image_id}: file_name {str(rel)!r} is not a path inside "
-                         "the output", out)
+    rel = relative_path(im.get("file_name"), f"image {image_id}: file_name", out)
     path = out / rel  # parts-from-poses links its images here: the link is followed
     bgr = cv2.imread(str(path), cv2.IMREAD_COLOR)
     if bgr is None:
