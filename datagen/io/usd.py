@@ -81,7 +81,8 @@ def write_scene_usd(path: Path, models: Sequence[ObjectModel], T_world_objs: Seq
                 np.full(len(faces), 3, dtype=np.int32)))
             mesh.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(faces.reshape(-1)))
             mesh.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
-            mesh.CreateDisplayColorAttr(Vt.Vec3fArray([Gf.Vec3f(*part.color.tolist())]))
+            colour = m.part_material_color(part.index).tolist()
+            mesh.CreateDisplayColorAttr(Vt.Vec3fArray([Gf.Vec3f(*colour)]))
             p = mesh.GetPrim()
             aff = names[part.affordance_id]
             UsdSemantics.LabelsAPI.Apply(p, "affordance").CreateLabelsAttr(Vt.TokenArray([aff]))

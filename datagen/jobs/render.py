@@ -8,18 +8,22 @@ objects), "physics" (the drop), "environment" (DR support and distractor colours
 So the dataset is the same for any number of workers, after kill + --resume, and an
 optional stage (depth noise, more DR lights, photo backgrounds) changes no other draw.
 
-PR ("photorealistic-style", Falling Things): a fixed room (tiled floor, plaster walls, wood
-table) with textures shipped as code, one light per scene (varied across scenes), shadows.
-DR (domain-randomized): background of a solid colour, a multi-colour grid or a photo, random
-textures/colours on the support and on distractors, a random light per view — or
-`dr_lights` lights, each rendered and summed in linear light (cost: one render each).
-Pair (`--preset pair`): each scene and camera twice, first PR (views 0..V-1) then DR (views
-V..2V-1) of the same drop without distractors; the DR twin reuses the PR view's labels, so
-masks, parts, poses and amodal masks are identical and only the pixels differ.
+The colour image is shaded by ray casting (datagen.render.shading; pybullet draws the labels
+and depth): soft shadows of area lights, ambient occlusion, materials (a mesh's texture
+image, the spec's colours — never label colours), `supersample` x `supersample` samples
+per pixel. PR ("photorealistic-style", Falling Things): a room made per scene from seamless
+metric materials (or `textures` photos), 1-3 area lights per scene. DR (domain-randomized,
+Tobin et al. 2017, Tremblay et al. 2018): random materials on objects, distractors and
+support made for each scene, a background of a solid colour, a multi-colour grid or a
+photo, `dr_lights` random lights per view, resting and flying distractors, optional sensor
+effects. Pair (`--preset pair`): each scene and camera twice, first PR (views 0..V-1) then
+DR (views V..2V-1) of the same drop and distractors; the DR twin reuses the PR view's
+labels, so masks, parts, poses and amodal masks are identical and only the pixels differ.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -27,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from datagen.errors import InputError
-from datagen.geometry.se3 import inv_T
+from datagen.geometry.se3 import inv_T, make_T, random_rotation
 from datagen.io import bop
 from datagen.io.dataset import BopDataset, catalog_of, finish, specs_info
 from datagen.io.formats import Format, get_formats
@@ -40,12 +44,24 @@ from datagen.paths import files_digest, meshes_dir, specs_dir
 from datagen.render.pybullet_backend import Renderer
 from datagen.run.runner import Backend, Job, LocalBackend, run_job
 from datagen.run.seeds import Streams
+from datagen.labels.raycast import ray_threads
+from datagen.render.shading import ShadeScene
 from datagen.scene import depth_noise, textures
 from datagen.scene.cameras import sample_camera
 from datagen.scene.config import RenderConfig
 from datagen.scene.environments import Environments
-from datagen.scene.lights import dr_lights, scene_light
+from datagen.scene.lights import dr_lighting, pr_lighting
+from datagen.scene.looks import (
+    add_environment,
+    add_object,
+    dr_materials,
+    env_materials,
+    pr_materials,
+    random_material,
+    read_textures,
+)
 from datagen.scene.physics import Physics, Support
+from datagen.scene.sensor import sensor_effects
 from datagen.specs.load import ObjectModel, load_named, simple_model
 
 log = logging.getLogger(__name__)
@@ -74,6 +90,7 @@ class Context:
     models: dict[str, ObjectModel]
     distractors: list[ObjectModel]
     photos: list[Path]
+    surfaces: list[np.ndarray]  # the user's photo textures (RGB)
     formats: list[Format]
     mask_format: MaskFormat
     completer: AmodalCompleter = field(default_factory=AmodalCompleter)
@@ -81,7 +98,7 @@ class Context:
     envs: Environments = field(init=False)
 
     def __post_init__(self) -> None:
-        self.envs = Environments(self.renderer, self.physics.support, self.cfg.support)
+        self.envs = Environments(self.renderer, self.physics.support)
 
     def close(self) -> None:
         self.writer.close()
@@ -92,10 +109,13 @@ class Context:
 def setup(config: dict, out: Path) -> Context:
     cfg = RenderConfig.model_validate(config["render"])
     photos = textures.photos_in(Path(cfg.backgrounds)) if cfg.backgrounds else []
-    return Context(cfg, Path(out), Renderer(backend=cfg.renderer, on_cpu="egl"),
+    # pybullet draws labels and depth only (the colour image is shaded): no textures
+    return Context(cfg, Path(out), Renderer(backend=cfg.renderer, on_cpu="egl",
+                                            textures=False),
                    Physics(Support(cfg.support, cfg.support_size), cfg.max_steps),
-                   load_models(cfg), distractor_models(), photos, get_formats(cfg.formats),
-                   config["mask_format"])
+                   load_models(cfg), distractor_models(), photos,
+                   read_textures(Path(cfg.textures) if cfg.textures else None),
+                   get_formats(cfg.formats), config["mask_format"])
 
 
 @dataclass
@@ -107,6 +127,22 @@ class _View:
     labels: list[InstanceLabel] | None = None
 
 
+def _shade_scene(ctx: Context, streams: Streams, pr: bool, models: list[ObjectModel],
+                 dist: list[ObjectModel], poses: list[np.ndarray]) -> tuple[ShadeScene, dict]:
+    """The shading scene of one style of the current drop: objects, distractors and the
+    environment with this scene's materials (stream ("look", pr))."""
+    rng = streams.rng("look", int(pr))
+    boxes = ctx.envs.show(pr)
+    shade = ShadeScene(ray_threads())
+    for m, T in zip(models, poses, strict=False):
+        add_object(shade, m, T, pr_materials(m) if pr else dr_materials(m, rng))
+    for m, T in zip(dist, poses[len(models):], strict=True):
+        add_object(shade, m, T, [random_material(rng, "distractor")] * len(m.parts))
+    env, chosen = env_materials(boxes, pr, ctx.cfg.support, rng, ctx.surfaces)
+    add_environment(shade, boxes, env)
+    return shade, chosen
+
+
 def _variant(ctx: Context, index: int, streams: Streams, style: str, models: list[ObjectModel],
              dist: list[ObjectModel], poses: list[np.ndarray], views: list[_View],
              im0: int) -> list[FrameRecord]:
@@ -116,21 +152,21 @@ def _variant(ctx: Context, index: int, streams: Streams, style: str, models: lis
     cfg, r = ctx.cfg, ctx.renderer
     pr = style == "pr"
     n = len(models)
-    env_rng = streams.rng("environment")
-    ctx.envs.show(pr, env_rng)
+    shade, surfaces = _shade_scene(ctx, streams, pr, models, dist, poses)
     uids = r.bodies_for(models + dist)
     for uid, T in zip(uids, poses, strict=True):
         r.set_pose(uid, T)
-    for uid in uids[n:]:  # DR distractors: a random colour
-        r.set_body_color(uid, (*env_rng.uniform(0.05, 1.0, 3), 1.0))
     cam = cfg.camera_intrinsics()
-    pr_light = scene_light(streams.rng("light"), pr=True) if pr else None
+    target = np.mean([T[:3, 3] for T in poses[:n]], axis=0)
+    pr_light = pr_lighting(streams.rng("light"), target, cfg.pr_lights) if pr else None
     records = []
     for v, view in enumerate(views):
         T_cam_world = inv_T(view.T_world_cam)
-        lights = [pr_light] if pr_light is not None else \
-            dr_lights(streams.rng("light", v), cfg.dr_lights)
-        out = r.render(cam, T_cam_world, uids[:n], lights)  # type: ignore[arg-type]
+        lighting = pr_light if pr_light is not None else \
+            dr_lighting(streams.rng("light", v), target, cfg.dr_lights)
+        if not cfg.shadows:
+            lighting = dataclasses.replace(lighting, shadows=False)
+        out = r.render(cam, T_cam_world, uids[:n])  # labels and depth
         if view.labels is None:
             T_cam_objs = [T_cam_world @ T for T in poses[:n]]
             ctx.completer.settle_part_edges(out, models, T_cam_objs, cam.K)
@@ -138,12 +174,15 @@ def _variant(ctx: Context, index: int, streams: Streams, style: str, models: lis
             amodal = ctx.completer.widen(amodal, models, T_cam_objs, cam.K, cam.width,
                                          cam.height)
             view.labels = instance_labels(out, models, T_cam_objs, amodal)
-        rgb, bg_kind = out.rgb, "room"
+        bg, bg_kind = None, "room"
         if not pr:
             bg, bg_kind = textures.background(streams.rng("background", v), cam.width,
                                               cam.height, ctx.photos)
-            np.copyto(bg, rgb, where=(out.depth > 0)[..., None])
-            rgb = bg
+        rgb, _ = shade.render(cam, T_cam_world, lighting, streams.rng("shade", v),
+                              cfg.supersample, bg)
+        sensor = None
+        if cfg.sensor_effects and not pr:
+            rgb, sensor = sensor_effects(rgb, streams.rng("sensor", v))
         depth = depth_noise.apply(out.depth, cam.K, cfg.depth_noise, streams.rng("noise", v))
         im_id = im0 + v
         bop_visib = None
@@ -158,9 +197,21 @@ def _variant(ctx: Context, index: int, streams: Streams, style: str, models: lis
                       rgb, depth, DEPTH_SCALE, bop_visib)
         rec = write_frame(ctx.out, frame, ctx.formats, ctx.mask_format, ctx.writer)
         rec.update({"T_cam_world": pose_list(T_cam_world), "camera": view.info,
-                    "style": style, "background": bg_kind, "lights": len(lights)})
+                    "style": style, "background": bg_kind, "surfaces": surfaces,
+                    "lights": len(lighting.lights)})
+        if sensor is not None:
+            rec["sensor"] = sensor
         records.append(rec)
     return records
+
+
+def _flying(rng: np.random.Generator, k: int, support: Support) -> list[np.ndarray]:
+    """Poses of k distractors in mid-air above the support (Tremblay et al. 2018)."""
+    sx, sy = support.size
+    return [make_T(random_rotation(rng), np.array([rng.uniform(-0.4, 0.4) * sx,
+                                                   rng.uniform(-0.4, 0.4) * sy,
+                                                   rng.uniform(0.12, 0.35)]))
+            for _ in range(k)]
 
 
 def work(ctx: Context, index: int, streams: Streams) -> SceneRecord:
@@ -170,13 +221,19 @@ def work(ctx: Context, index: int, streams: Streams) -> SceneRecord:
     n = int(rng.integers(cfg.objects_per_scene[0], cfg.objects_per_scene[1] + 1))
     models = [ctx.models[cfg.objects[int(k)]] for k in rng.integers(0, len(cfg.objects), n)]
     dist: list[ObjectModel] = []
-    if style == "dr":
+    flying: list[ObjectModel] = []
+    if style != "pr":
         nd = int(rng.integers(cfg.distractors_per_scene[0], cfg.distractors_per_scene[1] + 1))
         dist = [ctx.distractors[int(k)] for k in rng.integers(0, len(ctx.distractors), nd)]
+        nf = int(rng.integers(cfg.flying_distractors[0], cfg.flying_distractors[1] + 1))
+        flying = [ctx.distractors[int(k)] for k in rng.integers(0, len(ctx.distractors), nf)]
     try:
         drop = ctx.physics.drop(models + dist, streams.rng("physics"), settle=n)
     except RuntimeError as e:
         raise InputError(f"scene {index}: {e}") from None
+    if flying:
+        drop.poses = drop.poses + _flying(streams.rng("flying"), len(flying), ctx.physics.support)
+        dist = dist + flying
     target = np.mean([T[:3, 3] for T in drop.poses[:n]], axis=0)
     views = [_View(*sample_camera(cfg.camera, target, streams.rng("camera", v)))
              for v in range(cfg.views)]
@@ -264,21 +321,32 @@ def run_render(cfg: RenderConfig, out: Path, seed: int, workers: int = 1, resume
     models = load_models(cfg)
     get_formats(cfg.formats)
     photos: list[Path] = []
+    if cfg.textures:
+        folder = Path(cfg.textures)
+        if not folder.is_dir():
+            raise InputError("texture folder not found", folder)
+        found = textures.photos_in(folder)
+        if not found:
+            raise InputError("texture folder has no images (.jpg, .png, .bmp)", folder)
+        textures.check_photos(found)
+        photos += found
     if cfg.backgrounds:
         folder = Path(cfg.backgrounds)
         if not folder.is_dir():
             raise InputError("background folder not found", folder)
-        photos = textures.photos_in(folder)
-        if not photos:
+        backgrounds = textures.photos_in(folder)
+        if not backgrounds:
             raise InputError("background folder has no images (.jpg, .png, .bmp)", folder)
-        textures.check_photos(photos)
+        textures.check_photos(backgrounds)
+        photos += backgrounds
     ms = list(models.values()) + distractor_models()
     inputs = {"models": {m.name: m.digest for m in ms}, "photos": files_digest(photos)}
     job = Job(name="render", out=Path(out), seed=seed, n_items=cfg.scenes,
               config={"render": cfg.model_dump(mode="json"), "seed": seed,
                       "mask_format": mask_format, "inputs": inputs},
               setup=setup, work=work, unit="scenes",
-              inputs=tuple(Path(p) for p in (cfg.specs, cfg.backgrounds, *cfg.models) if p))
+              inputs=tuple(Path(p) for p in (cfg.specs, cfg.backgrounds, cfg.textures,
+                                             *cfg.models) if p))
     with run_job(job, backend or LocalBackend(workers), resume, overwrite) as (records, stats):
         ms = list(models.values())
         scene_stats = SceneStats(cfg, seed)

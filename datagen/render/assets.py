@@ -11,8 +11,33 @@ from datagen.paths import cache_dir
 from datagen.specs.load import ObjectModel
 
 
+EXPORT_VERSION = "v2"  # part of the cache key: bump when the exported files change
+
+
+def _closed(mesh) -> bool:  # noqa: ANN001 - a trimesh.Trimesh
+    """Every edge shared by two faces (a closed surface has no visible back faces)."""
+    import trimesh
+
+    return bool(trimesh.Trimesh(mesh.vertices, mesh.faces, process=False).is_watertight)
+
+
+def _two_sided(mesh):  # noqa: ANN001, ANN202 - trimesh.Trimesh in and out
+    """The mesh with every face also wound the other way (pybullet culls back faces: an
+    open scan, a part cut out of a mesh or a bowl's single sheet would be see-through),
+    texture coordinates and normals kept."""
+    import trimesh
+
+    faces = np.asarray(mesh.faces)
+    visual = mesh.visual.copy() if hasattr(mesh.visual, "uv") else None
+    out = trimesh.Trimesh(mesh.vertices, np.vstack([faces, faces[:, ::-1]]), process=False,
+                          visual=visual)
+    return out
+
+
 def part_mesh_files(model: ObjectModel) -> list[Path]:
-    """OBJ file per part (object frame, metres), exported once per model digest.
+    """OBJ file per part (object frame, metres), exported once per model digest; open parts
+    of an open mesh get their faces both ways round (parts of a closed mesh cover each other's
+cuts).
 
     pybullet loads meshes from files reliably with both renderers (its in-memory vertex
     path is not drawn by the EGL plugin); textures travel as .mtl + image.
@@ -22,12 +47,13 @@ def part_mesh_files(model: ObjectModel) -> list[Path]:
 
     import trimesh
 
-    root = cache_dir() / "parts" / f"{model.name}-{model.digest}"
+    root = cache_dir() / "parts" / f"{model.name}-{model.digest}-{EXPORT_VERSION}"
     files = [root / f"part_{i:02d}" / "part.obj" for i in range(len(model.parts))]
     if all(f.exists() for f in files):
         return files
     cache_dir().mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=".tmp-", dir=cache_dir()))
+    two_sided = not _closed(model.mesh)
     for i, part in enumerate(model.parts):
         d = tmp / f"part_{i:02d}"
         d.mkdir()
@@ -35,6 +61,8 @@ def part_mesh_files(model: ObjectModel) -> list[Path]:
         has_tex = getattr(getattr(m.visual, "material", None), "image", None) is not None
         if not has_tex:
             m = trimesh.Trimesh(m.vertices, m.faces, process=False)
+        if two_sided:
+            m = _two_sided(m)
         m.export(str(d / "part.obj"), include_normals=True, mtl_name="part.mtl")
     try:
         root.parent.mkdir(parents=True, exist_ok=True)

@@ -91,7 +91,7 @@ class Renderer:
     """Owns one pybullet client. Not thread-safe; create one per worker process."""
 
     backend: Backend = "auto"
-    textures: bool = True  # False: flat part colours (labels only; ~13 % faster on a CPU)
+    textures: bool = True  # False: flat label colours (labels only; ~13 % faster on a CPU)
     #: with backend "auto" on a CPU rasterizer: "tiny" (faster for objects on an empty
     #: background) or "egl" (faster when floors and walls fill the view), see FACTS
     on_cpu: Literal["tiny", "egl"] = "tiny"
@@ -150,7 +150,8 @@ class Renderer:
         vis_ids = []
         for part, path in zip(model.parts, files, strict=True):
             textured = path.with_suffix(".mtl").exists()
-            color = [1.0, 1.0, 1.0, 1.0] if textured else [*part.color.tolist(), 1.0]
+            color = [1.0, 1.0, 1.0, 1.0] if textured else \
+                [*model.part_material_color(part.index).tolist(), 1.0]
             vis_ids.append(bc.createVisualShape(bc.GEOM_MESH, fileName=str(path),
                                                 rgbaColor=color))
         n = len(vis_ids)

@@ -72,7 +72,15 @@ class RenderConfig(BaseModel):
     support: Literal["table", "bin"] = "table"
     support_size: tuple[float, float] = (0.6, 0.45)
     backgrounds: str = ""  # folder of photos for DR backgrounds
-    dr_lights: int = Field(1, ge=1, le=4)  # DR: renders combined in linear light
+    dr_lights: int = Field(2, ge=1, le=4)  # DR: area lights per view
+    pr_lights: tuple[int, int] = (1, 3)  # PR: area lights per scene (a key light, fills)
+    #: colour samples per pixel along each axis (1 = none): the colour image is shaded at
+    #: this many times the resolution and area-averaged; labels and depth stay native
+    supersample: int = Field(2, ge=1, le=4)
+    shadows: bool = True  # soft shadows and ambient occlusion (ray-cast)
+    textures: str = ""  # folder of photo textures for the room and DR surfaces
+    sensor_effects: bool = False  # DR: random exposure, blur, noise, JPEG quality per view
+    flying_distractors: tuple[int, int] = (0, 2)  # DR and pair: distractors in mid-air
     depth_noise: Literal["none", "kinect", "stereo"] = "none"
     # writers by name (datagen.io.formats): coco views, the BOP tree, a USD stage per scene
     formats: list[Literal["coco", "bop", "usd"]] = Field(
@@ -106,6 +114,13 @@ class RenderConfig(BaseModel):
             raise ValueError(f"objects_per_scene: min {lo} > max {hi}")
         if hi > MAX_INSTANCES:
             raise ValueError(f"objects_per_scene: at most {MAX_INSTANCES} objects per scene")
+        for name in ("pr_lights", "flying_distractors"):
+            a, b = getattr(self, name)
+            if a < 0 or a > b or b > (4 if name == "pr_lights" else 16):
+                raise ValueError(f"{name}: need 0 <= min <= max <= "
+                                 f"{4 if name == 'pr_lights' else 16}, got {a}, {b}")
+        if self.pr_lights[1] < 1:
+            raise ValueError("pr_lights: at least one light")
         d0, d1 = self.distractors_per_scene
         if d0 < 0 or d0 > d1 or d1 > 32:
             raise ValueError(f"distractors_per_scene: need 0 <= min <= max <= 32, got {d0}, "
@@ -157,7 +172,8 @@ def load_config(path: Path | None, overrides: dict) -> RenderConfig:
     except ValidationError as e:
         raise InputError(validation_line(e), path) from None
     # folders as absolute paths: workers (Ray tasks on other nodes) run elsewhere
-    absolute = {k: str(Path(getattr(cfg, k)).absolute()) for k in ("specs", "backgrounds")
+    absolute = {k: str(Path(getattr(cfg, k)).absolute()) for k in ("specs", "backgrounds",
+                                                                    "textures")
                 if getattr(cfg, k)}
     return cfg.model_copy(update={**absolute,
                                   "models": [str(Path(m).absolute()) for m in cfg.models]})

@@ -50,6 +50,9 @@ class Part:
         return color_for(self.index) / 255.0
 
 
+DEFAULT_MATERIAL_COLOR = (0.6, 0.6, 0.6)
+
+
 @dataclass
 class ObjectModel:
     """A loaded spec: the object mesh (metres, object frame) split into parts."""
@@ -69,6 +72,15 @@ class ObjectModel:
     @property
     def id(self) -> int:
         return self.spec.id
+
+    def part_material_color(self, index: int) -> np.ndarray:
+        """Display RGB (0..1) part `index` is drawn in where the mesh has no texture: the
+        part's own `color` (a real material of a procedural tool), else the object's
+        `material.color`, else a neutral grey; never a label colour."""
+        c = self.parts[index].spec.color
+        if c is None:
+            c = self.spec.material.color
+        return np.array(c if c is not None else DEFAULT_MATERIAL_COLOR, float)
 
 
 def find_specs(directory: Path) -> list[Path]:

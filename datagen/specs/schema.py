@@ -160,6 +160,23 @@ class Symmetry(_Strict):
         return self
 
 
+class MaterialSpec(_Strict):
+    """How the object looks where its mesh has no texture image: a base colour (display
+    RGB 0..1; parts may name their own `color`), a roughness 0 (glossy) .. 1 (matte) and a
+    specular level (0.04 plastic or paper, 0.3-0.5 metal)."""
+
+    color: Vec3 | None = None
+    roughness: float = Field(0.6, ge=0, le=1)
+    specular: float = Field(0.04, ge=0, le=1)
+
+    @field_validator("color")
+    @classmethod
+    def _unit(cls, v: Vec3 | None) -> Vec3 | None:
+        if v is not None and not all(0 <= c <= 1 for c in v):
+            raise ValueError("material.color: RGB values in 0..1")
+        return v
+
+
 class Physics(_Strict):
     mass: float = Field(0.1, gt=0, description="kg")
     friction: float = Field(0.8, ge=0, description="lateral friction coefficient")
@@ -227,6 +244,7 @@ class ObjectSpec(_Strict):
     scale: float = Field(1.0, gt=0, description="mesh units -> metres")
     symmetry: Symmetry = Symmetry()
     physics: Physics = Physics()
+    material: MaterialSpec = MaterialSpec()
     description: str = ""
     #: what people call it, for referring expressions (`datagen refer`); the first is the
     #: one used most; default: the name without its number prefix, underscores as spaces

@@ -1,0 +1,367 @@
+"""The colour image, shaded by ray casting: soft shadows, ambient occlusion, materials and
+supersampling, the same with every pybullet backend.
+
+pybullet's EGL plugin honours only a light's direction and bakes a fixed half-ambient,
+smooth-box-normal shading into its pixels (no shadows, no albedo pass); TinyRenderer
+honours more but is 3-4x slower on rooms. So pybullet draws the labels and depth, and the
+colour image is shaded here from the same geometry: primary rays through `s x s` samples
+per pixel (pixel centres at integer image coordinates, OpenCV, as the labels), materials
+looked up per hit, per light one shadow ray per sample towards a random point of the light
+(a sphere of `radius`: soft shadows; the `s x s` samples of a pixel see different points),
+one ambient-occlusion ray per sample, all summed in linear light and area-averaged to the
+native resolution before the 8-bit encoding. Back faces are drawn (their normal turned to
+the viewer), so open scans are not see-through.
+
+Costs on 2 cores at 640x480 with s = 2 (1.2 M samples): primary rays ~85 ms, ~50 ms per
+light and for the occlusion rays, plus shading arithmetic.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from datagen.geometry.camera import Camera
+from datagen.render.lighting import from_linear
+from datagen.render.materials import Material
+
+INVALID = 0xFFFFFFFF  # open3d's geometry id of a ray that hit nothing
+_LIN = ((np.arange(256) / 255.0) ** 2.2).astype(np.float32)
+_BAYER4 = np.array([[0, 8, 2, 10], [12, 4, 14, 6], [3, 11, 1, 9], [15, 7, 13, 5]], np.float32)
+
+
+def _edges(gid: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """(H, W) bool: pixels whose surface differs from a 4-neighbour's (another geometry,
+    nothing, or a depth step over 2 %)."""
+    e = np.zeros(gid.shape, bool)
+    tt = np.where(np.isfinite(t), t, 1e9)
+    for a, b in (((slice(None), slice(1, None)), (slice(None), slice(None, -1))),
+                 ((slice(1, None), slice(None)), (slice(None, -1), slice(None)))):
+        diff = (gid[a] != gid[b]) | (np.abs(tt[a] - tt[b]) > 0.02 * np.minimum(tt[a], tt[b]))
+        e[a] |= diff
+        e[b] |= diff
+    return e
+
+
+def _smooth(img: np.ndarray, gid: np.ndarray, t: np.ndarray, r: int = 3) -> np.ndarray:
+    """Mean of `img` (H, W, C) over the (2r + 1)^2 neighbourhood restricted to the same
+    surface (geometry id, depth within 2 %): shadow and occlusion samples of neighbouring
+    pixels averaged, edges kept. Separable (rows, then columns)."""
+    out = img
+    for axis in (1, 0):
+        acc = out.copy()
+        cnt = np.ones(gid.shape, np.float32)
+        for k in range(1, r + 1):
+            for sgn in (1, -1):
+                sh = np.roll(out, sgn * k, axis=axis)
+                same = (np.roll(gid, sgn * k, axis=axis) == gid) & \
+                    (np.abs(np.roll(t, sgn * k, axis=axis) - t) <= 0.02 * t)
+                acc += sh * same[..., None]
+                cnt += same
+        out = acc / cnt[..., None]
+    return out
+
+
+
+@dataclass(frozen=True)
+class AreaLight:
+    """A spherical light: centre (world, m), radius (m; 0 = hard shadows), colour (linear
+    RGB) and intensity (irradiance on a surface facing it at `reference_m`)."""
+
+    position: tuple[float, float, float]
+    radius: float = 0.1
+    color: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    intensity: float = 1.0
+    reference_m: float = 1.5
+
+
+@dataclass(frozen=True)
+class Lighting:
+    lights: tuple[AreaLight, ...]
+    ambient: tuple[float, float, float] = (0.25, 0.25, 0.25)  # linear, before occlusion
+    ao_distance: float = 0.06  # m: occluders nearer than this darken the ambient term
+    ao_strength: float = 0.85
+    exposure: float = 1.0
+    shadows: bool = True  # False: no shadow or occlusion rays (lights reach everything)
+
+
+def kelvin_rgb(kelvin: float) -> tuple[float, float, float]:
+    """Linear RGB of a black body at `kelvin` (2000-12000 K), normalised to max 1
+    (Tanner Helland's fit of the CIE tables, in display values, then linearised)."""
+    t = float(np.clip(kelvin, 1000, 40000)) / 100.0
+    r = 255.0 if t <= 66 else 329.699 * (t - 60) ** -0.1332
+    g = 99.4708 * np.log(t) - 161.1196 if t <= 66 else 288.122 * (t - 60) ** -0.0755
+    b = 255.0 if t >= 66 else (0.0 if t <= 19 else 138.518 * np.log(t - 10) - 305.045)
+    rgb = np.clip(np.array([r, g, b]) / 255.0, 0, 1) ** 2.2
+    rgb = rgb / rgb.max()
+    return (float(rgb[0]), float(rgb[1]), float(rgb[2]))
+
+
+@dataclass
+class _Geometry:
+    material: Material
+    R_local_world: np.ndarray  # (3, 3)
+    t_local_world: np.ndarray  # (3,)
+    faces: np.ndarray | None = None  # (F, 3) for smooth normals / uv
+    vertex_normals: np.ndarray | None = None  # (V, 3) world
+    uv: np.ndarray | None = None  # (V, 2)
+
+
+@dataclass
+class ShadeScene:
+    """Geometry for shading one scene (world frame). Not thread-safe."""
+
+    threads: int = 0
+    _geoms: list[_Geometry] = field(default_factory=list)
+    _scene: object = None
+
+    def __post_init__(self) -> None:
+        import open3d as o3d
+
+        self._o3d = o3d
+        self._scene = o3d.t.geometry.RaycastingScene(nthreads=self.threads)
+
+    def add(self, vertices: np.ndarray, faces: np.ndarray, T_world_local: np.ndarray,
+            material: Material, uv: np.ndarray | None = None,
+            vertex_normals: np.ndarray | None = None) -> int:
+        """Add a triangle mesh given in its local frame (m); `vertex_normals` (local) give
+        smooth shading, else faces are flat; `uv` per vertex for `mapping="uv"`."""
+        o3d = self._o3d
+        R, t = T_world_local[:3, :3], T_world_local[:3, 3]
+        vw = (np.asarray(vertices, np.float64) @ R.T + t).astype(np.float32)
+        gid = self._scene.add_triangles(o3d.core.Tensor(vw),  # type: ignore[attr-defined]
+                                        o3d.core.Tensor(np.asarray(faces, np.uint32)))
+        assert gid == len(self._geoms)
+        need = vertex_normals is not None or uv is not None
+        self._geoms.append(_Geometry(
+            material, R.T.copy(), -R.T @ t, np.asarray(faces, np.int64) if need else None,
+            None if vertex_normals is None else (np.asarray(vertex_normals) @ R.T)
+            .astype(np.float32),
+            None if uv is None else np.asarray(uv, np.float32)))
+        return gid
+
+    def _occluded(self, origins: np.ndarray, dirs: np.ndarray, tfar: float) -> np.ndarray:
+        """Whether the segment origin + t * dir, 0 < t < tfar, meets a surface."""
+        o3d = self._o3d
+        rays = np.concatenate([origins, dirs], axis=1).astype(np.float32)
+        return self._scene.test_occlusions(  # type: ignore[attr-defined]
+            o3d.core.Tensor(rays), tnear=0.0, tfar=float(tfar)).numpy().astype(bool)
+
+    def _cast(self, cam: Camera, T_cam_world: np.ndarray, u: np.ndarray, v: np.ndarray
+              ) -> tuple[np.ndarray, np.ndarray, dict]:
+        """Rays through image points (u, v) (pixel centres at integers): (origin (3,),
+        directions (N, 3) with z = 1 in the camera frame, open3d's answers as numpy)."""
+        o3d = self._o3d
+        R_wc = T_cam_world[:3, :3].T
+        origin = (-R_wc @ T_cam_world[:3, 3]).astype(np.float32)
+        d = np.empty((len(u), 3), np.float32)
+        d[:, 0] = (u - cam.K[0, 2]) / cam.K[0, 0]
+        d[:, 1] = (v - cam.K[1, 2]) / cam.K[1, 1]
+        d[:, 2] = 1.0
+        d = d @ R_wc.T.astype(np.float32)
+        rays = np.concatenate([np.broadcast_to(origin, d.shape), d], 1)
+        ans = self._scene.cast_rays(o3d.core.Tensor(rays))  # type: ignore[attr-defined]
+        return origin, d, {k: ans[k].numpy() for k in ("t_hit", "geometry_ids",
+                                                        "primitive_ids", "primitive_uvs",
+                                                        "primitive_normals")}
+
+    def render(self, cam: Camera, T_cam_world: np.ndarray, lighting: Lighting,
+               rng: np.random.Generator, supersample: int = 2,
+               background: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """(RGB uint8 (H, W, 3), coverage (H, W) float32: the share of each pixel's samples
+        that hit a surface). `background` (H, W, 3) uint8 shows where no surface is hit.
+
+        Every pixel is shaded at its centre; pixels on a silhouette or depth edge are
+        supersampled (`supersample` x `supersample` samples, colour area-averaged in linear
+        light), each sample lit as the nearest pixel centre on the same surface."""
+        w, h = cam.width, cam.height
+        vv, uu = np.divmod(np.arange(w * h), w)
+        origin, d, ans = self._cast(cam, T_cam_world, uu.astype(np.float32),
+                                    vv.astype(np.float32))
+        gid = ans["geometry_ids"]
+        hit = np.flatnonzero(gid != INVALID)
+        bg = np.zeros((w * h, 3), np.float32) if background is None else \
+            _LIN[background.reshape(-1, 3)]
+        lin = bg.copy()
+        D = np.zeros((w * h, 3), np.float32)  # diffuse irradiance (times albedo: colour)
+        S = np.zeros((w * h, 3), np.float32)  # specular
+        if hit.size:
+            alb, surf = self._surface(hit, ans, d, origin)
+            # 16 strata spread over each 4 x 4 block of pixels (light points, hemisphere
+            # directions), turned at random per pixel; the smoothing below averages them
+            strat = (_BAYER4[vv[hit] % 4, uu[hit] % 4] + rng.random(hit.size, np.float32)) / 16
+            turn = rng.random(hit.size, dtype=np.float32)
+            D[hit], S[hit] = self._light(surf, lighting, rng, strat, turn)
+            t = np.zeros(w * h, np.float32)
+            t[hit] = ans["t_hit"][hit]
+            D = _smooth(D.reshape(h, w, 3), gid.reshape(h, w), t.reshape(h, w)).reshape(-1, 3)
+            lin[hit] = alb * D[hit] + S[hit]
+        cover = np.zeros(w * h, np.float32)
+        cover[hit] = 1.0
+        s = int(supersample)
+        if s > 1:
+            edge = np.flatnonzero(_edges(gid.reshape(h, w), ans["t_hit"].reshape(h, w)))
+            if edge.size:
+                lin[edge], cover[edge] = self._supersample(cam, T_cam_world, edge, s, gid, D,
+                                                           S, bg)
+        out = from_linear(lin.reshape(h, w, 3) * lighting.exposure)
+        return out, cover.reshape(h, w)
+
+    def _supersample(self, cam: Camera, T_cam_world: np.ndarray, edge: np.ndarray, s: int,
+                     gid: np.ndarray, D: np.ndarray, S: np.ndarray, bg: np.ndarray
+                     ) -> tuple[np.ndarray, np.ndarray]:
+        """Mean linear colour and coverage of s x s samples in each `edge` pixel."""
+        w, h = cam.width, cam.height
+        off = (np.arange(s, dtype=np.float32) + 0.5) / s - 0.5
+        ou, ov = np.meshgrid(off, off)
+        pv, pu = np.divmod(edge, w)
+        u = (pu[:, None] + ou.reshape(1, -1)).reshape(-1)
+        v = (pv[:, None] + ov.reshape(1, -1)).reshape(-1)
+        origin, d, ans = self._cast(cam, T_cam_world, u, v)
+        sg = ans["geometry_ids"]
+        pix = np.repeat(edge, s * s)
+        col = bg[pix].copy()
+        hit = np.flatnonzero(sg != INVALID)
+        if hit.size:
+            alb, _ = self._surface(hit, ans, d, origin)
+            # light a sample as the nearest pixel centre (3 x 3) that saw the same surface
+            src = pix[hit].copy()
+            found = gid[src] == sg[hit]
+            for dy, dx in ((0, -1), (0, 1), (-1, 0), (1, 0), (-1, -1), (-1, 1), (1, -1),
+                           (1, 1)):
+                todo = np.flatnonzero(~found)
+                if todo.size == 0:
+                    break
+                y = np.clip(pix[hit[todo]] // w + dy, 0, h - 1)
+                x = np.clip(pix[hit[todo]] % w + dx, 0, w - 1)
+                nb = y * w + x
+                ok = gid[nb] == sg[hit[todo]]
+                src[todo[ok]] = nb[ok]
+                found[todo[ok]] = True
+            col[hit] = alb * D[src] + S[src]
+        cov = np.zeros(len(pix), np.float32)
+        cov[hit] = 1.0
+        n = s * s
+        return col.reshape(-1, n, 3).mean(1), cov.reshape(-1, n).mean(1)
+
+    def _surface(self, hit: np.ndarray, ans: dict, d: np.ndarray, origin: np.ndarray
+                 ) -> tuple[np.ndarray, dict]:
+        """(albedo (N, 3) linear, the hits' geometry: points, normals turned to the viewer,
+        unit view vectors, roughness, specular)."""
+        t = ans["t_hit"][hit]
+        gid = ans["geometry_ids"][hit]
+        prim = ans["primitive_ids"][hit].astype(np.int64)
+        bary = ans["primitive_uvs"][hit]
+        n = ans["primitive_normals"][hit]
+        dh = d[hit]
+        p = origin + dh * t[:, None]
+        view = -dh / np.sqrt(np.einsum("ij,ij->i", dh, dh))[:, None]
+        n = np.where((np.einsum("ij,ij->i", n, view) < 0)[:, None], -n, n)  # double-sided
+        albedo = np.empty((len(hit), 3), np.float32)
+        rough = np.empty(len(hit), np.float32)
+        spec = np.empty(len(hit), np.float32)
+        order = np.argsort(gid, kind="stable")
+        bounds = np.flatnonzero(np.diff(gid[order])) + 1
+        for sel in np.split(order, bounds):
+            geo = self._geoms[int(gid[sel[0]])]
+            wts = None
+            if geo.faces is not None:
+                f = geo.faces[prim[sel]]
+                b = bary[sel]
+                wts = np.stack([1 - b[:, 0] - b[:, 1], b[:, 0], b[:, 1]], 1).astype(np.float32)
+            if geo.vertex_normals is not None and wts is not None:
+                ns = np.einsum("nk,nkc->nc", wts, geo.vertex_normals[f])
+                ns /= np.maximum(np.sqrt(np.einsum("ij,ij->i", ns, ns)), 1e-9)[:, None]
+                ns = np.where((np.einsum("ij,ij->i", ns, n[sel]) < 0)[:, None], -ns, ns)
+                n[sel] = ns
+            uv = None
+            if geo.uv is not None and wts is not None:
+                uv = np.einsum("nk,nkc->nc", wts, geo.uv[f])
+            local = p[sel] @ geo.R_local_world.T + geo.t_local_world
+            albedo[sel] = geo.material.albedo(local, n[sel] @ geo.R_local_world.T, uv)
+            rough[sel] = geo.material.roughness
+            spec[sel] = geo.material.specular
+        return albedo, {"p": p, "n": n, "view": view, "t": t, "rough": rough, "spec": spec}
+
+    def _light(self, surf: dict, lighting: Lighting, rng: np.random.Generator,
+               strat: np.ndarray, turn: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(diffuse irradiance D, specular S), both (N, 3) linear: colour = albedo * D + S.
+        `strat` in [0, 1): stratified numbers (radius on a light, elevation in the
+        hemisphere); `turn` in [0, 1): a random rotation."""
+        p, n, view, t = surf["p"], surf["n"], surf["view"], surf["t"]
+        D = np.asarray(lighting.ambient, np.float32) * \
+            self._ambient_occlusion(p, n, lighting, rng, strat)[:, None]
+        S = np.zeros_like(D)
+        shininess = 2.0 / np.maximum(surf["rough"], 0.05) ** 4 - 2.0
+        eps = (2e-4 + 2e-4 * t)[:, None]
+        for k, li in enumerate(lighting.lights):
+            centre = np.asarray(li.position, np.float32)
+            # irradiance from the light's centre (exact for a sphere above the horizon);
+            # visibility from a point of its disc facing the scene: noise only in penumbrae
+            L = centre - p
+            dist = np.sqrt(np.einsum("ij,ij->i", L, L))
+            ndl = np.einsum("ij,ij->i", n, L) / np.maximum(dist, 1e-9)
+            lit = np.flatnonzero(ndl > 0)
+            if lit.size == 0:
+                continue
+            if lighting.shadows:  # the segment to the light's sample (nothing is inside a light)
+                q = centre + li.radius * _disc(centre - p[lit].mean(0), strat[lit],
+                                               turn[lit] + 0.381966 * k)
+                occ = self._occluded(p[lit] + n[lit] * eps[lit], q - p[lit], 0.9999)
+                lit = lit[~occ]
+            falloff = np.minimum((li.reference_m / np.maximum(dist[lit], 0.05)) ** 2, 4.0)
+            E = (np.asarray(li.color, np.float32) * li.intensity) * (ndl[lit] * falloff)[:, None]
+            D[lit] += E
+            glossy = lit[surf["spec"][lit] > 0]
+            if glossy.size:
+                hv = L[glossy] / dist[glossy, None] + view[glossy]
+                nh = np.einsum("ij,ij->i", n[glossy], hv) / np.maximum(
+                    np.sqrt(np.einsum("ij,ij->i", hv, hv)), 1e-9)
+                sh = shininess[glossy]
+                sp = surf["spec"][glossy] * (sh + 8) / 16 * np.clip(nh, 0, 1) ** sh
+                S[glossy] += E[np.searchsorted(lit, glossy)] * sp[:, None]
+        return D, S
+
+    def _ambient_occlusion(self, p: np.ndarray, n: np.ndarray, lighting: Lighting,
+                           rng: np.random.Generator, strat: np.ndarray) -> np.ndarray:
+        """1 - strength where a cosine-distributed ray from the hit meets a surface within
+        ao_distance (one ray per sample; the s x s samples of a pixel average it)."""
+        if not lighting.shadows or lighting.ao_strength <= 0 or lighting.ao_distance <= 0:
+            return np.ones(len(p), np.float32)
+        a = np.where(np.abs(n[:, :1]) < 0.9, np.array([[1, 0, 0]], np.float32),
+                     np.array([[0, 1, 0]], np.float32))
+        t1 = np.cross(n, a)
+        t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
+        t2 = np.cross(n, t1)
+        u1, u2 = strat, rng.random(len(p), dtype=np.float32)
+        r, phi = np.sqrt(u1), 2 * np.pi * u2
+        dirs = t1 * (r * np.cos(phi))[:, None] + t2 * (r * np.sin(phi))[:, None] + \
+            n * np.sqrt(1 - u1)[:, None]
+        occ = self._occluded(p + n * 3e-4, dirs, lighting.ao_distance)
+        return (1.0 - lighting.ao_strength * occ).astype(np.float32)
+
+
+def _disc(axis: np.ndarray, strat: np.ndarray, turn: np.ndarray) -> np.ndarray:
+    """Points of the unit disc perpendicular to `axis` (3,), one per sample: radius
+    sqrt(strat) (stratified: uniform over the area), angle by the golden ratio of the
+    stratum plus `turn`."""
+    a = axis / max(float(np.linalg.norm(axis)), 1e-9)
+    ref = np.array([1.0, 0, 0]) if abs(a[0]) < 0.9 else np.array([0, 1.0, 0])
+    e1 = np.cross(a, ref)
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(a, e1)
+    r = np.sqrt(strat)
+    phi = 2 * np.pi * (turn + strat * 0.618034 * 7)
+    return (np.outer(r * np.cos(phi), e1) + np.outer(r * np.sin(phi), e2)).astype(np.float32)
+
+
+def box_mesh(half: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
+    """(vertices (8, 3), faces (12, 3)) of an axis-aligned box centred at the origin,
+    faces wound outwards."""
+    import trimesh
+
+    b = trimesh.creation.box(extents=2 * np.asarray(half, float))
+    return np.asarray(b.vertices), np.asarray(b.faces)

@@ -1,0 +1,198 @@
+"""What a rendered scene looks like: materials of objects, distractors and the room, and the
+shading scene built from them (datagen.render.shading).
+
+PR: objects in their own materials — the mesh's texture image where it has one, else the
+spec's colours (a procedural tool's wooden handle and metal head are materials of the real
+tool) or the object's `material` — never label colours; a room made per scene from
+seamless metric materials (a table of wood, laminate, brushed metal or cloth; a floor of
+tiles, planks or painted concrete; painted walls) or from the user's `--textures` photos.
+DR (Tobin et al. 2017, Tremblay et al. 2018): every object, distractor and support gets a
+random colour or a pattern image made for that scene; textured objects keep their texture
+half of the time.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from datagen.render.materials import (
+    PR_SURFACES,
+    Material,
+    random_pattern,
+    solid,
+    surface,
+    textured,
+)
+from datagen.render.shading import ShadeScene, box_mesh
+from datagen.specs.load import ObjectModel
+
+#: display colours of painted walls and plastic bins (PR)
+WALL_TONES = ((0.82, 0.80, 0.74), (0.75, 0.78, 0.80), (0.85, 0.82, 0.70), (0.70, 0.72, 0.66),
+              (0.88, 0.86, 0.84), (0.62, 0.66, 0.70))
+BIN_TONES = ((0.20, 0.38, 0.70), (0.30, 0.30, 0.32), (0.70, 0.15, 0.12), (0.15, 0.50, 0.30),
+             (0.85, 0.85, 0.82), (0.90, 0.60, 0.10))
+TABLES = ("wood", "laminate", "metal", "fabric", "painted")
+FLOORS = ("tiles", "wood", "laminate", "painted")
+
+
+@dataclass
+class _PartMesh:
+    vertices: np.ndarray
+    faces: np.ndarray
+    normals: np.ndarray  # per vertex, creased at sharp edges
+    uv: np.ndarray | None
+    image: np.ndarray | None  # the mesh's own texture (RGB uint8), if any
+
+
+_MESHES: dict[str, list[_PartMesh]] = {}  # per worker, by model digest
+
+
+def part_meshes(model: ObjectModel) -> list[_PartMesh]:
+    """The parts as shading meshes: textured parts keep their UVs and image; untextured
+    ones get normals split at edges sharper than 35 degrees (a cylinder's cap stays flat)."""
+    if model.digest in _MESHES:
+        return _MESHES[model.digest]
+    out = []
+    for part in model.parts:
+        m = part.mesh
+        mat = getattr(getattr(m, "visual", None), "material", None)
+        image = getattr(mat, "image", None)
+        uv = getattr(m.visual, "uv", None)
+        if image is not None and uv is not None and len(uv) == len(m.vertices):
+            out.append(_PartMesh(np.asarray(m.vertices), np.asarray(m.faces),
+                                 np.asarray(m.vertex_normals), np.asarray(uv),
+                                 np.asarray(image.convert("RGB"))))
+            continue
+        import trimesh
+
+        plain = trimesh.Trimesh(m.vertices, m.faces, process=False)
+        sm = trimesh.graph.smooth_shade(plain, angle=np.radians(35), facet_minarea=None)
+        out.append(_PartMesh(np.asarray(sm.vertices), np.asarray(sm.faces),
+                             np.asarray(sm.vertex_normals), None, None))
+    if len(_MESHES) > 64:
+        _MESHES.clear()
+    _MESHES[model.digest] = out
+    return out
+
+
+def pr_materials(model: ObjectModel) -> list[Material]:
+    """One material per part: the texture image, else the part's colour, else the object's."""
+    mats = []
+    spec = model.spec.material
+    for pm, part in zip(part_meshes(model), model.parts, strict=True):
+        if pm.image is not None:
+            mats.append(textured(pm.image, spec.roughness, spec.specular, "uv", name="texture"))
+        else:
+            mats.append(solid(model.part_material_color(part.index), spec.roughness,
+                              spec.specular, name="spec"))
+    return mats
+
+
+def random_material(rng: np.random.Generator, name: str = "dr") -> Material:
+    """A DR material: a random colour (60 %) or a pattern image made now, box-mapped at a
+    random scale; random roughness and specular."""
+    rough = float(rng.uniform(0.15, 1.0))
+    spec = float(rng.uniform(0.0, 0.4))
+    if rng.random() < 0.6:
+        return solid(rng.uniform(0.03, 1.0, 3), rough, spec, name=f"{name}-colour")
+    img = random_pattern(rng, 128, 128)
+    return textured(img, rough, spec, "box", float(rng.uniform(300, 3000)), f"{name}-pattern")
+
+
+def dr_materials(model: ObjectModel, rng: np.random.Generator) -> list[Material]:
+    """DR: textured objects keep their texture half of the time; otherwise the object gets
+    one random material (all parts alike: no colour marks a part)."""
+    pms = part_meshes(model)
+    keep = any(pm.image is not None for pm in pms) and rng.random() < 0.5
+    one = random_material(rng)
+    return pr_materials(model) if keep else [one] * len(pms)
+
+
+def add_object(scene: ShadeScene, model: ObjectModel, T_world_obj: np.ndarray,
+               materials: Sequence[Material]) -> None:
+    for pm, mat in zip(part_meshes(model), materials, strict=True):
+        scene.add(pm.vertices, pm.faces, T_world_obj, mat, pm.uv, pm.normals)
+
+
+@dataclass(frozen=True)
+class EnvBox:
+    """A static box of the environment: half extents, pose, role ("support", "floor",
+    "wall")."""
+
+    half: tuple[float, float, float]
+    T_world: np.ndarray
+    role: str
+
+
+def env_materials(boxes: Sequence[EnvBox], pr: bool, support_kind: str,
+                  rng: np.random.Generator, photos: Sequence[np.ndarray] = ()
+                  ) -> tuple[list[Material], dict]:
+    """A material per box (boxes of one role share it) and what was chosen."""
+    chosen: dict[str, str] = {}
+    by_role: dict[str, Material] = {}
+    extent = {r: max((2 * max(b.half) for b in boxes if b.role == r), default=1.0)
+              for r in ("support", "floor", "wall")}
+
+    def photo(role: str) -> Material | None:
+        if not photos or rng.random() >= 0.5:
+            return None
+        k = int(rng.integers(len(photos)))
+        chosen[role] = f"photo {k}"
+        img = photos[k]
+        period = float(rng.uniform(0.3, 1.5))  # metres one photo covers
+        return textured(img, float(rng.uniform(0.3, 0.9)), 0.05, "box",
+                        max(img.shape[:2]) / period, "photo")
+
+    for role in ("support", "floor", "wall"):
+        if not any(b.role == role for b in boxes):
+            continue
+        m = photo(role)
+        if m is None and not pr:
+            m = random_material(rng, f"dr-{role}")
+            chosen[role] = m.name
+        if m is None and role == "support" and support_kind == "bin":
+            tone = BIN_TONES[int(rng.integers(len(BIN_TONES)))]
+            m = solid(tone, float(rng.uniform(0.35, 0.7)), 0.08, "plastic")
+            chosen[role] = "plastic"
+        if m is None:
+            kinds = TABLES if role == "support" else FLOORS if role == "floor" else ("painted",)
+            kind = kinds[int(rng.integers(len(kinds)))]
+            tone = np.array(WALL_TONES[int(rng.integers(len(WALL_TONES)))]) \
+                if kind == "painted" else None
+            if role == "floor" and kind == "painted":
+                tone = np.array([0.5, 0.5, 0.5]) * rng.uniform(0.7, 1.2)  # concrete
+            px = 1000.0 if role == "support" else 300.0
+            m = surface(kind, rng, (extent[role], extent[role]), px, tone)
+            chosen[role] = kind
+        by_role[role] = m
+    return [by_role[b.role] for b in boxes], chosen
+
+
+def add_environment(scene: ShadeScene, boxes: Sequence[EnvBox],
+                    materials: Sequence[Material]) -> None:
+    for b, m in zip(boxes, materials, strict=True):
+        v, f = box_mesh(b.half)
+        scene.add(v, f, b.T_world, m)
+
+
+def read_textures(folder: Path | None) -> list[np.ndarray]:
+    """The user's photo textures (RGB uint8), at most 1024 px on a side."""
+    if folder is None:
+        return []
+    import cv2
+
+    from datagen.io.images import read_image
+    from datagen.scene.textures import photos_in
+
+    out = []
+    for p in photos_in(folder):
+        img = read_image(p, "texture image")
+        s = 1024 / max(img.shape[:2])
+        if s < 1:
+            img = cv2.resize(img, None, fx=s, fy=s, interpolation=cv2.INTER_AREA)
+        out.append(np.ascontiguousarray(img[..., ::-1]))
+    return out
