@@ -206,7 +206,8 @@ def test_dr_photo_backgrounds(tmp_path):
     for v in photo:
         rgb = cv2.imread(str(out / v["files"]["rgb"]))
         depth = cv2.imread(str(out / v["files"]["depth"]), -1)
-        bg = depth == 0
+        # background pixels off the silhouettes (edge pixels blend: anti-aliasing)
+        bg = cv2.erode((depth == 0).astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
         assert bg.sum() > 500
         assert (np.abs(rgb[bg].astype(int) - [0, 200, 0]) <= 1).all()
         assert not (np.abs(rgb[~bg].astype(int) - [0, 200, 0]) <= 1).all(axis=1).all()

@@ -39,13 +39,13 @@ from datagen.io.images import BackgroundWriter, depth_png
 from datagen.jobs.frame import Frame, write_frame
 from datagen.labels.amodal import AmodalCompleter
 from datagen.labels.instances import InstanceLabel, instance_labels
+from datagen.labels.raycast import ray_threads
 from datagen.labels.records import FrameRecord, MaskFormat, SceneRecord, pose_list
 from datagen.paths import files_digest, meshes_dir, specs_dir
 from datagen.render.pybullet_backend import Renderer
+from datagen.render.shading import ShadeScene
 from datagen.run.runner import Backend, Job, LocalBackend, run_job
 from datagen.run.seeds import Streams
-from datagen.labels.raycast import ray_threads
-from datagen.render.shading import ShadeScene
 from datagen.scene import depth_noise, textures
 from datagen.scene.cameras import sample_camera
 from datagen.scene.config import RenderConfig
@@ -127,11 +127,11 @@ class _View:
     labels: list[InstanceLabel] | None = None
 
 
-def _shade_scene(ctx: Context, streams: Streams, pr: bool, models: list[ObjectModel],
-                 dist: list[ObjectModel], poses: list[np.ndarray]) -> tuple[ShadeScene, dict]:
+def shade_scene(ctx: Context, rng: np.random.Generator, pr: bool, models: list[ObjectModel],
+                dist: list[ObjectModel], poses: list[np.ndarray]) -> tuple[ShadeScene, dict]:
     """The shading scene of one style of the current drop: objects, distractors and the
-    environment with this scene's materials (stream ("look", pr))."""
-    rng = streams.rng("look", int(pr))
+    environment with materials drawn from `rng` (a scene's stream ("look", pr)); puts the
+    style's environment bodies in place in the renderer. Also: what the surfaces are."""
     boxes = ctx.envs.show(pr)
     shade = ShadeScene(ray_threads())
     for m, T in zip(models, poses, strict=False):
@@ -152,7 +152,7 @@ def _variant(ctx: Context, index: int, streams: Streams, style: str, models: lis
     cfg, r = ctx.cfg, ctx.renderer
     pr = style == "pr"
     n = len(models)
-    shade, surfaces = _shade_scene(ctx, streams, pr, models, dist, poses)
+    shade, surfaces = shade_scene(ctx, streams.rng("look", int(pr)), pr, models, dist, poses)
     uids = r.bodies_for(models + dist)
     for uid, T in zip(uids, poses, strict=True):
         r.set_pose(uid, T)

@@ -22,7 +22,7 @@ from datagen.geometry.se3 import inv_T, look_at
 from datagen.io.images import depth_png, write_png
 from datagen.paths import atomic_write_text, check_output_folder, link_file, staged_folder
 from datagen.scene import depth_noise
-from datagen.scene.lights import scene_light
+from datagen.scene.lights import pr_lighting
 
 DEPTH_SCALE_M = 0.0001  # metres per depth unit (0.1 mm), as datagen's BOP depth
 
@@ -47,7 +47,7 @@ def make_capture(out: Path, objects: list[str], frames: int = 60, seed: int = 0,
 def _make(out: Path, objects: list[str], frames: int, seed: int, width: int, height: int,
           models_dirs: list[Path], specs: Path | None, noise: str, trajectory: bool,
           sweep_deg: float, renderer: str, copy_models: bool) -> dict:
-    from datagen.jobs.render import setup
+    from datagen.jobs.render import setup, shade_scene
     from datagen.scene.config import RenderConfig
 
     cfg = RenderConfig(preset="pr", objects=objects, objects_per_scene=(len(objects),
@@ -60,13 +60,13 @@ def _make(out: Path, objects: list[str], frames: int, seed: int, width: int, hei
         rng = np.random.default_rng(seed)
         models = [ctx.models[n] for n in objects]
         drop = ctx.physics.drop(models, rng, settle=len(models))
-        ctx.envs.show(True, rng)
+        shade, _ = shade_scene(ctx, rng, True, models, [], drop.poses)
         uids = ctx.renderer.bodies_for(models)
         for u, T in zip(uids, drop.poses, strict=True):
             ctx.renderer.set_pose(u, T)
         cam = cfg.camera_intrinsics()
-        light = scene_light(rng, pr=True)
         target = np.mean([T[:3, 3] for T in drop.poses], axis=0)
+        lighting = pr_lighting(rng, target)
         yaw0 = rng.uniform(0, 2 * np.pi)
         T_world_cams = []
         for i in range(frames):
@@ -78,9 +78,11 @@ def _make(out: Path, objects: list[str], frames: int, seed: int, width: int, hei
                                             np.cos(pitch) * np.sin(yaw), np.sin(pitch)])
             T_wc = look_at(eye, target)
             T_world_cams.append(T_wc)
-            o = ctx.renderer.render(cam, inv_T(T_wc), uids, [light])
+            o = ctx.renderer.render(cam, inv_T(T_wc), uids)
             d = depth_noise.apply(o.depth, cam.K, noise, np.random.default_rng([seed, i]))
-            write_png(out / "rgb" / f"{i:06d}.png", o.rgb[..., ::-1])
+            rgb, _ = shade.render(cam, inv_T(T_wc), lighting, np.random.default_rng([seed, i, 1]),
+                                  cfg.supersample)
+            write_png(out / "rgb" / f"{i:06d}.png", rgb[..., ::-1])
             write_png(out / "depth" / f"{i:06d}.png", depth_png(d, DEPTH_SCALE_M * 1000))
     finally:
         ctx.close()

@@ -88,6 +88,8 @@ class FrameRecord(TypedDict):
     style: NotRequired[str]  # render: pr or dr
     background: NotRequired[str]
     lights: NotRequired[int]
+    surfaces: NotRequired[dict]  # render: what the support, floor and walls are made of
+    sensor: NotRequired[dict]  # render --sensor-effects: the augmentations drawn
     pair_im_id: NotRequired[int]  # render --preset pair: the twin view's im_id
     frame: NotRequired[str]  # parts-from-poses: the dataset's frame key
     depth_test: NotRequired[dict | None]

@@ -10,7 +10,6 @@ import numpy as np
 from datagen.paths import cache_dir
 from datagen.specs.load import ObjectModel
 
-
 EXPORT_VERSION = "v2"  # part of the cache key: bump when the exported files change
 
 

@@ -33,8 +33,9 @@ def to_linear(srgb: np.ndarray) -> np.ndarray:
 @dataclass(frozen=True, eq=False)
 class Material:
     """Base colour (linear RGB 0..1), optionally modulated by `image` (H, W, 3) uint8
-    display values (kept 8-bit: a scanned texture is 2048 x 2048; linearized after lookup); `roughness` 0 (mirror-like highlight) .. 1 (matte); `specular` the strength of
-    the highlight (0.04 plastic, 0.5 polished metal)."""
+    display values (kept 8-bit: a scanned texture is 2048 x 2048; linearized after
+    lookup); `roughness` 0 (mirror-like highlight) .. 1 (matte); `specular` the strength
+    of the highlight (0.04 plastic, 0.5 polished metal)."""
 
     color: tuple[float, float, float] = (0.6, 0.6, 0.6)
     roughness: float = 0.6

@@ -21,7 +21,6 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
-import cv2
 import numpy as np
 
 from datagen.geometry.camera import Camera
@@ -198,6 +197,8 @@ class ShadeScene:
             t = np.zeros(w * h, np.float32)
             t[hit] = ans["t_hit"][hit]
             D = _smooth(D.reshape(h, w, 3), gid.reshape(h, w), t.reshape(h, w)).reshape(-1, 3)
+            D *= lighting.exposure  # the surfaces' exposure (a background photo is exposed)
+            S *= lighting.exposure
             lin[hit] = alb * D[hit] + S[hit]
         cover = np.zeros(w * h, np.float32)
         cover[hit] = 1.0
@@ -207,7 +208,7 @@ class ShadeScene:
             if edge.size:
                 lin[edge], cover[edge] = self._supersample(cam, T_cam_world, edge, s, gid, D,
                                                            S, bg)
-        out = from_linear(lin.reshape(h, w, 3) * lighting.exposure)
+        out = from_linear(lin.reshape(h, w, 3))
         return out, cover.reshape(h, w)
 
     def _supersample(self, cam: Camera, T_cam_world: np.ndarray, edge: np.ndarray, s: int,

@@ -18,8 +18,8 @@ ROOM_HALF = 2.5  # half the room's width (m)
 
 def environment_boxes(support: Support, pr: bool) -> list[EnvBox]:
     """The support's boxes, and for PR a floor and four walls around it."""
-    boxes = [EnvBox(tuple(float(x) for x in half), make_T(np.eye(3), centre), "support")
-             for half, centre in support.boxes()]
+    boxes = [EnvBox((float(half[0]), float(half[1]), float(half[2])),
+                    make_T(np.eye(3), centre), "support") for half, centre in support.boxes()]
     if not pr:
         return boxes
     half = ROOM_HALF

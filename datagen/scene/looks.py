@@ -20,7 +20,6 @@ from pathlib import Path
 import numpy as np
 
 from datagen.render.materials import (
-    PR_SURFACES,
     Material,
     random_pattern,
     solid,
@@ -155,13 +154,13 @@ def env_materials(boxes: Sequence[EnvBox], pr: bool, support_kind: str,
             m = random_material(rng, f"dr-{role}")
             chosen[role] = m.name
         if m is None and role == "support" and support_kind == "bin":
-            tone = BIN_TONES[int(rng.integers(len(BIN_TONES)))]
-            m = solid(tone, float(rng.uniform(0.35, 0.7)), 0.08, "plastic")
+            bin_tone = BIN_TONES[int(rng.integers(len(BIN_TONES)))]
+            m = solid(bin_tone, float(rng.uniform(0.35, 0.7)), 0.08, "plastic")
             chosen[role] = "plastic"
         if m is None:
             kinds = TABLES if role == "support" else FLOORS if role == "floor" else ("painted",)
             kind = kinds[int(rng.integers(len(kinds)))]
-            tone = np.array(WALL_TONES[int(rng.integers(len(WALL_TONES)))]) \
+            tone: np.ndarray | None = np.array(WALL_TONES[int(rng.integers(len(WALL_TONES)))]) \
                 if kind == "painted" else None
             if role == "floor" and kind == "painted":
                 tone = np.array([0.5, 0.5, 0.5]) * rng.uniform(0.7, 1.2)  # concrete
