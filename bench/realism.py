@@ -64,7 +64,7 @@ def _table_top(depth: np.ndarray, cam: dict) -> np.ndarray:
     v, u = np.indices(depth.shape)
     pts = np.stack([(u - K[0, 2]) / K[0, 0] * depth, (v - K[1, 2]) / K[1, 1] * depth, depth], -1)
     world = (pts - t) @ R  # R^T (p - t)
-    return (depth > 0) & (np.abs(world[..., 2]) < 0.003)
+    return (depth > 0) & (np.abs(world[..., 2]) < 0.006)  # 6 mm: z-buffer steps of old depth
 
 
 def _dilate(m: np.ndarray, r: int) -> np.ndarray:

@@ -91,7 +91,7 @@ def test_render_help_shows_defaults_and_the_config_only_keys():
         assert shown in text, shown
     for key in ("specs", "models", "image_format", "dr_lights", "support"):
         assert f"{key} = " in text, key
-    assert "image_format = jpg" in text and "dr_lights = 1" in text
+    assert "image_format = jpg" in text and "dr_lights = 2" in text
 
 
 def test_an_unknown_config_key_names_the_closest_valid_one(tmp_path):

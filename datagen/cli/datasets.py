@@ -77,7 +77,8 @@ RD = _render_defaults()
 #: RenderConfig keys with a command-line option (the rest are set in --config only)
 RENDER_OPTION_KEYS = {"preset", "objects", "scenes", "views", "width", "height", "intrinsics",
                       "camera_model", "backgrounds", "depth_noise", "formats", "renderer",
-                      "bop_split", "bop_targets", "bop_visib_delta", "contiguous_ids"}
+                      "bop_split", "bop_targets", "bop_visib_delta", "contiguous_ids",
+                      "textures", "supersample", "shadows", "sensor_effects"}
 
 
 def _shown(v: Any) -> str:
@@ -99,7 +100,7 @@ def render(
     config: Annotated[Path | None, typer.Option("--config", help="Scene config YAML (every "
                                                 "key of docs/usage.md#render).")] = None,
     preset: Annotated[Literal["pr", "dr", "mix", "pair"] | None, typer.Option(
-        help="pr: textured room; dr: domain-randomized; mix: alternate; pair: every scene "
+        help="pr: a room made per scene; dr: domain-randomized; mix: alternate; pair: every scene "
              "and camera as PR and DR with identical labels.",
         show_default=RD["preset"])] = None,
     objects: Annotated[str | None, typer.Option(help="Comma-separated spec names, or all.",
@@ -117,6 +118,18 @@ def render(
         show_default=RD["camera_model"])] = None,
     backgrounds: Annotated[Path | None, typer.Option(
         help="Folder of photos for DR backgrounds.", show_default="random textures")] = None,
+    textures: Annotated[Path | None, typer.Option(
+        help="Folder of photo textures (e.g. DTD) for tables, floors, walls and DR surfaces.",
+        show_default="procedural materials")] = None,
+    supersample: Annotated[int | None, typer.Option(
+        min=1, max=4, help="Colour samples per pixel along each axis on edges (1 = none).",
+        show_default=str(RD["supersample"]))] = None,
+    shadows: Annotated[bool | None, typer.Option(
+        "--shadows/--no-shadows", help="Soft shadows and ambient occlusion.",
+        show_default=str(RD["shadows"]).lower())] = None,
+    sensor_effects: Annotated[bool | None, typer.Option(
+        "--sensor-effects", help="DR: random exposure, blur, noise and JPEG quality per view.",
+        show_default=False)] = None,
     depth_noise: Annotated[Literal["none", "kinect", "stereo"] | None, typer.Option(
         help="Depth sensor model for the depth images.",
         show_default=RD["depth_noise"])] = None,
@@ -153,6 +166,8 @@ def render(
     over: dict = {"preset": preset, "scenes": scenes, "views": views, "camera_model": camera,
                   "depth_noise": depth_noise, "renderer": renderer,
                   "backgrounds": str(backgrounds) if backgrounds else None,
+                  "textures": str(textures) if textures else None, "supersample": supersample,
+                  "shadows": shadows, "sensor_effects": sensor_effects,
                   "bop_split": bop_split, "bop_targets": bop_targets,
                   "bop_visib_delta": bop_visib_delta, "contiguous_ids": contiguous_ids}
     if objects is not None:
