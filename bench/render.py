@@ -32,10 +32,10 @@ from _rss import RssSampler
 
 from datagen.geometry.se3 import inv_T
 from datagen.jobs.render import run_render, setup
+from datagen.render.lighting import Light
 from datagen.run.runner import share_cores
 from datagen.scene.cameras import sample_camera
 from datagen.scene.config import RenderConfig
-from datagen.scene.lights import dr_lights, scene_light
 
 
 def bare_rate(cfg: RenderConfig, frames: int, ready: Any = None) -> float:
@@ -48,14 +48,14 @@ def bare_rate(cfg: RenderConfig, frames: int, ready: Any = None) -> float:
     models = [ctx.models[cfg.objects[k % len(cfg.objects)]] for k in range(5)]
     dist = [] if pr else ctx.distractors[:2]
     drop = ctx.physics.drop(models + dist, rng)
-    ctx.envs.show(pr, rng)
+    ctx.envs.show(pr)
     uids = ctx.renderer.bodies_for(models + dist)
     for u, T in zip(uids, drop.poses, strict=True):
         ctx.renderer.set_pose(u, T)
     cam = cfg.camera_intrinsics()
     target = np.mean([T[:3, 3] for T in drop.poses[:5]], axis=0)
     views = [inv_T(sample_camera(cfg.camera, target, rng)[0]) for _ in range(8)]
-    lights = [scene_light(rng, True)] if pr else dr_lights(rng, cfg.dr_lights)
+    lights = [Light()]  # pybullet's pass draws labels and depth: one light is all it needs
     ctx.renderer._raw_render(cam, views[0], lights[0])  # the first image is drawn twice
     if ready is not None:
         ready.wait()

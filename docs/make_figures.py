@@ -87,14 +87,12 @@ def render_figures() -> None:
     """PR and DR examples with part overlays; one vs three DR lights; depth noise models."""
     import shutil
     import tempfile
-    import time
 
     from datagen.geometry.se3 import inv_T
     from datagen.jobs.render import run_render, setup
     from datagen.scene import depth_noise
     from datagen.scene.cameras import sample_camera
     from datagen.scene.config import RenderConfig
-    from datagen.scene.lights import dr_lights
 
     tmp = Path(tempfile.mkdtemp())
     out = tmp / "render"
@@ -124,34 +122,20 @@ def render_figures() -> None:
         cv2.putText(tiles[k], title, (8, 22), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (0, 0, 0), 2)
     cv2.imwrite(str(DOCS / "images" / "render_pairs.png"), grid(tiles, 4)[..., ::-1])
 
-    # one richly randomized light vs three lights summed in linear light, same view
+    # one DR view: its depth feeds the sensor-model figure below
     cfg = RenderConfig(preset="dr", objects_per_scene=(5, 5), distractors_per_scene=(2, 2))
     ctx = setup({"render": cfg.model_dump(mode="json"), "mask_format": "rle"}, tmp / "ctx")
     rng = np.random.default_rng(5)
     models = [ctx.models[n] for n in cfg.objects]
     drop = ctx.physics.drop(models + ctx.distractors[:2], rng)
-    ctx.envs.show(False, rng)
+    ctx.envs.show(False)
     uids = ctx.renderer.bodies_for(models + ctx.distractors[:2])
     for u, T in zip(uids, drop.poses, strict=True):
         ctx.renderer.set_pose(u, T)
     cam = cfg.camera_intrinsics()
     target = np.mean([T[:3, 3] for T in drop.poses[:5]], axis=0)
     T_cw = inv_T(sample_camera(cfg.camera, target, rng)[0])
-    row, cost = [], []
-    ctx.renderer.render(cam, T_cw, uids[:5], dr_lights(np.random.default_rng(9), 1))  # warm-up
-    for seed, k in ((9, 1), (10, 1), (11, 1), (9, 3)):
-        lights = dr_lights(np.random.default_rng(seed), k)
-        t = time.perf_counter()
-        for _ in range(3):
-            o = ctx.renderer.render(cam, T_cw, uids[:5], lights)
-        cost.append((time.perf_counter() - t) / 3 * 1000)
-        row.append(o)
-    tiles = [cv2.resize(o.rgb, (400, 300), interpolation=cv2.INTER_AREA) for o in row]
-    titles = [f"random light {i + 1} ({cost[i]:.0f} ms)" for i in range(3)] + \
-        [f"3 lights summed ({cost[3]:.0f} ms)"]
-    for t, title in zip(tiles, titles, strict=True):
-        cv2.putText(t, title, (8, 22), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (255, 255, 255), 2)
-    cv2.imwrite(str(DOCS / "images" / "dr_lights.png"), grid(tiles, 2)[..., ::-1])
+    row = [ctx.renderer.render(cam, T_cw, uids[:5])]
 
     # depth sensor models on the same view
     depth = row[0].depth

@@ -10,6 +10,7 @@ mesh:
     T_obj_mesh: [1, -0.000278, 0.000111, -0.030006, 0.000278, 1, -0.000496,
                  0.010072, -0.000111, 0.000495, 1, 0.000019, 0, 0, 0, 1]
 physics: {mass: 0.411, friction: 0.8}
+material: {color: [0.75, 0.15, 0.12], roughness: 0.7, specular: 0.04}  # untextured meshes
 names: ["cracker box", "box"]
 parts:
   - name: body

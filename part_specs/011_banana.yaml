@@ -10,6 +10,7 @@ mesh:
     T_obj_mesh: [-0.286442, -0.941388, -0.178156, 0.003864, -0.958058, 0.279759, 0.062118,
                  0.015591, -0.008637, 0.188477, -0.982039, 0.015609, 0, 0, 0, 1]
 physics: {mass: 0.066, friction: 0.8}
+material: {color: [0.9, 0.8, 0.25], roughness: 0.6, specular: 0.04}  # untextured meshes
 parts:
   - name: body
     id: 1

@@ -6,6 +6,7 @@ mesh:
   - 021_bleach_cleanser/textured_simple.obj
   - 021_bleach_cleanser/textured.obj
 physics: {mass: 1.131, friction: 0.8}
+material: {color: [0.9, 0.9, 0.88], roughness: 0.4, specular: 0.1}  # untextured meshes
 parts:
   - name: body
     id: 1

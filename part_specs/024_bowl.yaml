@@ -11,6 +11,7 @@ mesh:
   - 024_bowl/textured.obj
 symmetry: {type: continuous, axis: [0, 0, 1]}
 physics: {mass: 0.147, friction: 0.8}
+material: {color: [0.75, 0.15, 0.12], roughness: 0.4, specular: 0.1}  # untextured meshes
 names: ["bowl"]
 parts:
   - name: inside
