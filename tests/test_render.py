@@ -55,6 +55,27 @@ def test_objects_are_at_rest_on_the_support(rendered):
         assert s["physics"]["rest_rotation_deg"] < 0.5
 
 
+def test_objects_rest_on_the_table_without_a_gap(repo):
+    """pybullet's 1 mm collision margin used to keep every object 1 mm above the table (2 mm
+    between stacked ones); the margin is 0.05 mm now: lowest points within 0.2 mm."""
+    from datagen.jobs.render import load_models
+    from datagen.scene.physics import Physics, Support
+
+    cfg = RenderConfig()
+    models = load_models(cfg)
+    ms = [models[n] for n in cfg.objects]
+    ph = Physics(Support())
+    gaps = []
+    for seed in range(3):
+        drop = ph.drop(ms, np.random.default_rng(seed))
+        for m, T in zip(ms, drop.poses, strict=True):
+            low = float((m.mesh.vertices @ T[:3, :3].T + T[:3, 3])[:, 2].min())
+            if low < 0.003:  # on the table, not on another object
+                gaps.append(low)
+    ph.close()
+    assert len(gaps) >= 10 and max(gaps) < 2e-4, np.round(np.array(gaps) * 1000, 3)
+
+
 def test_depth_inside_masks_is_in_front_of_the_support(rendered):
     cam = load(rendered, "train_pbr/000000/scene_camera.json")
     for im, c in cam.items():
@@ -345,8 +366,8 @@ def test_physics_retries_a_failed_drop_and_reports_a_hopeless_one(repo):
              for n in ("mallet", "spatula", "wooden_spoon", "screwdriver")]
     mallet, spatula = tools[:2]
     ok = Physics(Support("table", (0.15, 0.1)), max_attempts=8)
-    drop = ok.drop(tools, np.random.default_rng(4))  # its first two attempts fall off
-    assert drop.attempts == 3 and drop.rest_motion_m < 1e-3
+    drop = ok.drop(tools, np.random.default_rng(7))  # its first four attempts fall off
+    assert drop.attempts == 5 and drop.rest_motion_m < 1e-3
     assert all(abs(T[0, 3]) < 0.125 and abs(T[1, 3]) < 0.1 for T in drop.poses)
     ok.close()
     hopeless = Physics(Support("table", (0.02, 0.02)), max_attempts=2)

@@ -36,6 +36,7 @@ REST_TURN_DEG = 0.2  # nor turned more than this
 CHECK_EVERY = 5  # steps between pose snapshots
 PENETRATION_TOL = 0.004  # m: deeper contacts mean interpenetration
 ROLLING_FRICTION = 0.01
+MARGIN = 0.00005  # m: collision margin (pybullet: 1 mm): resting gaps 0.05 mm per body
 
 
 def convex_pieces(mesh: trimesh.Trimesh) -> list[trimesh.Trimesh] | None:
@@ -176,7 +177,7 @@ class Physics:
             # table within a second instead of rolling off it
             p.changeDynamics(b, -1, lateralFriction=phys.friction, restitution=phys.restitution,
                              rollingFriction=ROLLING_FRICTION, spinningFriction=ROLLING_FRICTION,
-                             linearDamping=0.1, angularDamping=0.3)
+                             linearDamping=0.1, angularDamping=0.3, collisionMargin=MARGIN)
             pool.append(b)
         return pool[k]
 
