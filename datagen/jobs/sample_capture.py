@@ -60,13 +60,17 @@ def _make(out: Path, objects: list[str], frames: int, seed: int, width: int, hei
         rng = np.random.default_rng(seed)
         models = [ctx.models[n] for n in objects]
         drop = ctx.physics.drop(models, rng, settle=len(models))
-        shade, _ = shade_scene(ctx, rng, True, models, [], drop.poses)
+        # the look and the lights from their own streams: the camera path stays as it was
+        # drawn when the images were pybullet's (label-icp's tests and bench start from it)
+        shade, _ = shade_scene(ctx, np.random.default_rng([seed, 1]), True, models, [],
+                               drop.poses)
         uids = ctx.renderer.bodies_for(models)
         for u, T in zip(uids, drop.poses, strict=True):
             ctx.renderer.set_pose(u, T)
         cam = cfg.camera_intrinsics()
         target = np.mean([T[:3, 3] for T in drop.poses], axis=0)
-        lighting = pr_lighting(rng, target)
+        lighting = pr_lighting(np.random.default_rng([seed, 2]), target)
+        rng.random(9)  # the 9 numbers the former pybullet light took from this stream
         yaw0 = rng.uniform(0, 2 * np.pi)
         T_world_cams = []
         for i in range(frames):

@@ -136,7 +136,8 @@ class ShadeScene:
         assert gid == len(self._geoms)
         need = vertex_normals is not None or uv is not None
         self._geoms.append(_Geometry(
-            material, R.T.copy(), -R.T @ t, np.asarray(faces, np.int64) if need else None,
+            material, R.T.astype(np.float32), (-R.T @ t).astype(np.float32),
+            np.asarray(faces, np.int64) if need else None,
             None if vertex_normals is None else (np.asarray(vertex_normals) @ R.T)
             .astype(np.float32),
             None if uv is None else np.asarray(uv, np.float32)))
@@ -349,14 +350,15 @@ def _disc(axis: np.ndarray, strat: np.ndarray, turn: np.ndarray) -> np.ndarray:
     """Points of the unit disc perpendicular to `axis` (3,), one per sample: radius
     sqrt(strat) (stratified: uniform over the area), angle by the golden ratio of the
     stratum plus `turn`."""
-    a = axis / max(float(np.linalg.norm(axis)), 1e-9)
+    a = np.asarray(axis, np.float64) / max(float(np.linalg.norm(axis)), 1e-9)
     ref = np.array([1.0, 0, 0]) if abs(a[0]) < 0.9 else np.array([0, 1.0, 0])
     e1 = np.cross(a, ref)
     e1 /= np.linalg.norm(e1)
     e2 = np.cross(a, e1)
-    r = np.sqrt(strat)
-    phi = 2 * np.pi * (turn + strat * 0.618034 * 7)
-    return (np.outer(r * np.cos(phi), e1) + np.outer(r * np.sin(phi), e2)).astype(np.float32)
+    r = np.sqrt(strat).astype(np.float32)
+    phi = (np.float32(2 * np.pi) * (turn + strat * np.float32(0.618034 * 7))).astype(np.float32)
+    return (r * np.cos(phi))[:, None] * e1.astype(np.float32) + \
+        (r * np.sin(phi))[:, None] * e2.astype(np.float32)
 
 
 def box_mesh(half: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
