@@ -26,6 +26,10 @@ R_DOWN = np.diag([1.0, -1.0, -1.0])
 T_CW = make_T(R_DOWN, -R_DOWN @ np.array([0, 0, 1.0]))
 
 
+def _rc(shaded):  # noqa: ANN001, ANN202 - (rgb, coverage) of a Shaded
+    return shaded.rgb, shaded.coverage
+
+
 def _plane_and_cube(light_x: float) -> tuple[ShadeScene, Lighting]:
     sc = ShadeScene(2)
     v, f = box_mesh((0.5, 0.5, 0.01))
@@ -42,14 +46,14 @@ def _px(x: float, y: float) -> tuple[int, int]:
 
 def test_a_cube_casts_its_shadow_away_from_the_light():
     sc, light = _plane_and_cube(0.6)  # light over +x: the shadow falls towards -x
-    rgb, cover = sc.render(CAM, T_CW, light, np.random.default_rng(0))
+    rgb, cover = _rc(sc.render(CAM, T_CW, light, np.random.default_rng(0)))
     lum = rgb.mean(-1)
     far, near = lum[_px(-0.07, 0.0)], lum[_px(0.07, 0.0)]
     assert far < 0.6 * near, (far, near)
     assert abs(lum[_px(0.2, 0.15)] - near) < 0.15 * near  # open table: lit as the near side
     assert cover.min() == 1.0
-    no_shadow, _ = sc.render(CAM, T_CW, Lighting(light.lights, light.ambient, shadows=False),
-                             np.random.default_rng(0))
+    no_shadow, _ = _rc(sc.render(CAM, T_CW, Lighting(light.lights, light.ambient, shadows=False),
+                             np.random.default_rng(0)))
     assert no_shadow.mean(-1)[_px(-0.07, 0.0)] > 0.9 * near
 
 
@@ -61,7 +65,7 @@ def test_a_half_covered_edge_pixel_is_a_blend_and_labels_stay_native():
            solid((1.0, 1.0, 1.0)))
     white = Lighting((), (1.0, 1.0, 1.0), ao_strength=0.0)
     for s, blended in ((1, False), (2, True), (3, True)):
-        rgb, cover = sc.render(CAM, T_CW, white, np.random.default_rng(0), supersample=s)
+        rgb, cover = _rc(sc.render(CAM, T_CW, white, np.random.default_rng(0), supersample=s))
         edge = int(rgb[60, 80, 0])
         assert rgb[60, 70, 0] == 0 and rgb[60, 90, 0] == 255
         if blended:
@@ -90,7 +94,7 @@ def test_an_untextured_two_part_mesh_is_drawn_in_one_material(tmp_path):
     sc = ShadeScene(2)
     add_object(sc, model, make_T(np.eye(3), np.array([0, 0, 0.02])), mats)
     light = Lighting((AreaLight((0.0, 0.0, 1.0), 0.0),), (0.2, 0.2, 0.2), ao_strength=0.0)
-    rgb, _ = sc.render(CAM, T_CW, light, np.random.default_rng(0))
+    rgb, _ = _rc(sc.render(CAM, T_CW, light, np.random.default_rng(0)))
     left, right = rgb[_px(-0.03, 0.0)].astype(int), rgb[_px(0.03, 0.0)].astype(int)
     assert np.abs(left - right).max() <= 2, (left, right)
     assert left[2] > left[0]  # blue-ish as the spec says, not a palette colour
@@ -114,7 +118,7 @@ def test_an_open_bowl_seen_from_above_shows_its_inside(tmp_path):
     assert inside == 1  # pybullet draws the inner (back) faces: not see-through
     sc = ShadeScene(2)
     add_object(sc, model, T, pr_materials(model))
-    rgb, cover = sc.render(CAM, T_CW, Lighting((), (1.0, 1.0, 1.0)), np.random.default_rng(0))
+    rgb, cover = _rc(sc.render(CAM, T_CW, Lighting((), (1.0, 1.0, 1.0)), np.random.default_rng(0)))
     assert cover[_px(0.0, 0.0)] == 1.0 and rgb[_px(0.0, 0.0)].max() > 20
 
 
@@ -127,8 +131,8 @@ def test_a_texture_image_is_looked_up_by_uv():
     uv = np.array([[0, 0], [1, 0], [1, 1], [0, 1]], float)
     sc = ShadeScene(2)
     sc.add(v, np.array([[0, 1, 2], [0, 2, 3]]), np.eye(4), textured(img), uv=uv)
-    rgb, _ = sc.render(CAM, T_CW, Lighting((), (1.0, 1.0, 1.0), ao_strength=0.0),
-                       np.random.default_rng(0))
+    rgb, _ = _rc(sc.render(CAM, T_CW, Lighting((), (1.0, 1.0, 1.0), ao_strength=0.0),
+                       np.random.default_rng(0)))
     assert tuple(rgb[_px(-0.05, -0.05)]) == (255, 0, 0)
     assert tuple(rgb[_px(0.05, -0.05)]) == (0, 0, 255)
     assert tuple(rgb[_px(-0.05, 0.05)]) == (255, 255, 0)

@@ -31,6 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from datagen.errors import InputError
+from datagen.geometry.camera import Camera
 from datagen.geometry.se3 import inv_T, make_T, random_rotation
 from datagen.io import bop
 from datagen.io.dataset import BopDataset, catalog_of, finish, specs_info
@@ -42,8 +43,8 @@ from datagen.labels.instances import InstanceLabel, instance_labels
 from datagen.labels.raycast import ray_threads
 from datagen.labels.records import FrameRecord, MaskFormat, SceneRecord, pose_list
 from datagen.paths import files_digest, meshes_dir, specs_dir
-from datagen.render.pybullet_backend import Renderer
-from datagen.render.shading import ShadeScene
+from datagen.render.pybullet_backend import Renderer, RenderOutput
+from datagen.render.shading import Shaded, ShadeScene
 from datagen.run.runner import Backend, Job, LocalBackend, run_job
 from datagen.run.seeds import Streams
 from datagen.scene import depth_noise, textures
@@ -128,14 +129,15 @@ class _View:
 
 
 def shade_scene(ctx: Context, rng: np.random.Generator, pr: bool, models: list[ObjectModel],
-                dist: list[ObjectModel], poses: list[np.ndarray]) -> tuple[ShadeScene, dict]:
+                dist: list[ObjectModel], poses: list[np.ndarray],
+                room_rng: np.random.Generator | None = None) -> tuple[ShadeScene, dict]:
     """The shading scene of one style of the current drop: objects, distractors and the
     environment with materials drawn from `rng` (a scene's stream ("look", pr)); puts the
     style's environment bodies in place in the renderer. Also: what the surfaces are."""
-    boxes = ctx.envs.show(pr)
+    boxes = ctx.envs.show(pr, room_rng)
     shade = ShadeScene(ray_threads())
-    for m, T in zip(models, poses, strict=False):
-        add_object(shade, m, T, pr_materials(m) if pr else dr_materials(m, rng))
+    for i, (m, T) in enumerate(zip(models, poses, strict=False)):
+        add_object(shade, m, T, pr_materials(m) if pr else dr_materials(m, rng), i + 1)
     for m, T in zip(dist, poses[len(models):], strict=True):
         add_object(shade, m, T, [random_material(rng, "distractor")] * len(m.parts))
     env, chosen = env_materials(boxes, pr, ctx.cfg.support, rng, ctx.surfaces)
@@ -152,7 +154,8 @@ def _variant(ctx: Context, index: int, streams: Streams, style: str, models: lis
     cfg, r = ctx.cfg, ctx.renderer
     pr = style == "pr"
     n = len(models)
-    shade, surfaces = shade_scene(ctx, streams.rng("look", int(pr)), pr, models, dist, poses)
+    shade, surfaces = shade_scene(ctx, streams.rng("look", int(pr)), pr, models, dist, poses,
+                                  streams.rng("room"))
     uids = r.bodies_for(models + dist)
     for uid, T in zip(uids, poses, strict=True):
         r.set_pose(uid, T)
@@ -178,12 +181,15 @@ def _variant(ctx: Context, index: int, streams: Streams, style: str, models: lis
         if not pr:
             bg, bg_kind = textures.background(streams.rng("background", v), cam.width,
                                               cam.height, ctx.photos)
-        rgb, _ = shade.render(cam, T_cam_world, lighting, streams.rng("shade", v),
+        shaded = shade.render(cam, T_cam_world, lighting, streams.rng("shade", v),
                               cfg.supersample, bg)
+        rgb = shaded.rgb
+        exact = exact_depth(ctx, shaded, out, models, [T_cam_world @ T for T in poses[:n]],
+                            cam)
         sensor = None
         if cfg.sensor_effects and not pr:
             rgb, sensor = sensor_effects(rgb, streams.rng("sensor", v))
-        depth = depth_noise.apply(out.depth, cam.K, cfg.depth_noise, streams.rng("noise", v))
+        depth = depth_noise.apply(exact, cam.K, cfg.depth_noise, streams.rng("noise", v))
         im_id = im0 + v
         bop_visib = None
         if cfg.bop_visib_delta is not None:  # BOP's depth rule, on the depth as stored
@@ -203,6 +209,28 @@ def _variant(ctx: Context, index: int, streams: Streams, style: str, models: lis
             rec["sensor"] = sensor
         records.append(rec)
     return records
+
+
+def exact_depth(ctx: Context, shaded: Shaded, out: RenderOutput, models: list[ObjectModel],
+                T_cam_objs: list[np.ndarray], cam: Camera) -> np.ndarray:
+    """z-depth from the rays through the pixel centres, exact to float precision (pybullet's
+    depth buffer is a staircase of z^2/656 m steps). Where a ray and pybullet's labels
+    disagree about which instance a pixel shows (a few silhouette pixels), the depth is the
+    labelled object's own (a ray against it alone), or pybullet's on background pixels, so
+    depth and labels always agree."""
+    depth = shaded.depth.copy()
+    odd = shaded.tag != out.instance
+    if not odd.any():
+        return depth
+    depth[odd & (out.instance == 0)] = out.depth[odd & (out.instance == 0)]
+    for i, (m, T) in enumerate(zip(models, T_cam_objs, strict=True)):
+        vs, us = np.nonzero(odd & (out.instance == i + 1))
+        if vs.size:
+            ok, z, _ = ctx.completer.cast(m, T, cam.K, us, vs)  # z of the hits only
+            fix = out.depth[vs, us].copy()
+            fix[ok] = z
+            depth[vs, us] = fix
+    return depth
 
 
 def _flying(rng: np.random.Generator, k: int, support: Support) -> list[np.ndarray]:

@@ -64,9 +64,6 @@ def _make(out: Path, objects: list[str], frames: int, seed: int, width: int, hei
         # drawn when the images were pybullet's (label-icp's tests and bench start from it)
         shade, _ = shade_scene(ctx, np.random.default_rng([seed, 1]), True, models, [],
                                drop.poses)
-        uids = ctx.renderer.bodies_for(models)
-        for u, T in zip(uids, drop.poses, strict=True):
-            ctx.renderer.set_pose(u, T)
         cam = cfg.camera_intrinsics()
         target = np.mean([T[:3, 3] for T in drop.poses], axis=0)
         lighting = pr_lighting(np.random.default_rng([seed, 2]), target)
@@ -82,11 +79,10 @@ def _make(out: Path, objects: list[str], frames: int, seed: int, width: int, hei
                                             np.cos(pitch) * np.sin(yaw), np.sin(pitch)])
             T_wc = look_at(eye, target)
             T_world_cams.append(T_wc)
-            o = ctx.renderer.render(cam, inv_T(T_wc), uids)
-            d = depth_noise.apply(o.depth, cam.K, noise, np.random.default_rng([seed, i]))
-            rgb, _ = shade.render(cam, inv_T(T_wc), lighting, np.random.default_rng([seed, i, 1]),
-                                  cfg.supersample)
-            write_png(out / "rgb" / f"{i:06d}.png", rgb[..., ::-1])
+            shaded = shade.render(cam, inv_T(T_wc), lighting,
+                                  np.random.default_rng([seed, i, 1]), cfg.supersample)
+            d = depth_noise.apply(shaded.depth, cam.K, noise, np.random.default_rng([seed, i]))
+            write_png(out / "rgb" / f"{i:06d}.png", shaded.rgb[..., ::-1])
             write_png(out / "depth" / f"{i:06d}.png", depth_png(d, DEPTH_SCALE_M * 1000))
     finally:
         ctx.close()

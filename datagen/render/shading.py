@@ -100,8 +100,19 @@ def kelvin_rgb(kelvin: float) -> tuple[float, float, float]:
 
 
 @dataclass
+class Shaded:
+    """One shaded view. Pixel (v, u) = row v, column u."""
+
+    rgb: np.ndarray  # (H, W, 3) uint8
+    coverage: np.ndarray  # (H, W) float32: share of a pixel's samples that hit a surface
+    depth: np.ndarray  # (H, W) float32: exact z-depth (m) at the pixel centre, 0 = nothing
+    tag: np.ndarray  # (H, W) int32: the tag of the surface hit at the pixel centre
+
+
+@dataclass
 class _Geometry:
     material: Material
+    tag: int  # the caller's label of the surface (render: instance index + 1, 0 = other)
     R_local_world: np.ndarray  # (3, 3)
     t_local_world: np.ndarray  # (3,)
     faces: np.ndarray | None = None  # (F, 3) for smooth normals / uv
@@ -125,7 +136,7 @@ class ShadeScene:
 
     def add(self, vertices: np.ndarray, faces: np.ndarray, T_world_local: np.ndarray,
             material: Material, uv: np.ndarray | None = None,
-            vertex_normals: np.ndarray | None = None) -> int:
+            vertex_normals: np.ndarray | None = None, tag: int = 0) -> int:
         """Add a triangle mesh given in its local frame (m); `vertex_normals` (local) give
         smooth shading, else faces are flat; `uv` per vertex for `mapping="uv"`."""
         o3d = self._o3d
@@ -136,7 +147,7 @@ class ShadeScene:
         assert gid == len(self._geoms)
         need = vertex_normals is not None or uv is not None
         self._geoms.append(_Geometry(
-            material, R.T.astype(np.float32), (-R.T @ t).astype(np.float32),
+            material, tag, R.T.astype(np.float32), (-R.T @ t).astype(np.float32),
             np.asarray(faces, np.int64) if need else None,
             None if vertex_normals is None else (np.asarray(vertex_normals) @ R.T)
             .astype(np.float32),
@@ -170,9 +181,9 @@ class ShadeScene:
 
     def render(self, cam: Camera, T_cam_world: np.ndarray, lighting: Lighting,
                rng: np.random.Generator, supersample: int = 2,
-               background: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """(RGB uint8 (H, W, 3), coverage (H, W) float32: the share of each pixel's samples
-        that hit a surface). `background` (H, W, 3) uint8 shows where no surface is hit.
+               background: np.ndarray | None = None) -> Shaded:
+        """The colour image and what the pixel centres hit (`Shaded`). `background`
+        (H, W, 3) uint8 shows where no surface is hit.
 
         Every pixel is shaded at its centre; pixels on a silhouette or depth edge are
         supersampled (`supersample` x `supersample` samples, colour area-averaged in linear
@@ -210,7 +221,11 @@ class ShadeScene:
                 lin[edge], cover[edge] = self._supersample(cam, T_cam_world, edge, s, gid, D,
                                                            S, bg)
         out = from_linear(lin.reshape(h, w, 3))
-        return out, cover.reshape(h, w)
+        depth = np.zeros(w * h, np.float32)
+        depth[hit] = ans["t_hit"][hit]  # rays (x, y, 1) in the camera frame: z-depth
+        tags = np.array([g.tag for g in self._geoms] + [0], np.int32)
+        tag = tags[np.where(gid == INVALID, len(self._geoms), gid)]
+        return Shaded(out, cover.reshape(h, w), depth.reshape(h, w), tag.reshape(h, w))
 
     def _supersample(self, cam: Camera, T_cam_world: np.ndarray, edge: np.ndarray, s: int,
                      gid: np.ndarray, D: np.ndarray, S: np.ndarray, bg: np.ndarray

@@ -12,45 +12,54 @@ from datagen.render.pybullet_backend import Renderer
 from datagen.scene.looks import EnvBox
 from datagen.scene.physics import Support
 
-FLOOR_Z = -0.75  # the floor below the table top (m)
-ROOM_HALF = 2.5  # half the room's width (m)
 
-
-def environment_boxes(support: Support, pr: bool) -> list[EnvBox]:
-    """The support's boxes, and for PR a floor and four walls around it."""
+def environment_boxes(support: Support, pr: bool,
+                      rng: np.random.Generator | None = None) -> list[EnvBox]:
+    """The support's boxes; for PR also a floor and four walls around it. With `rng`, a
+    room made for the scene: the table top 10-50 cm wider than the drop area on each side
+    and 2-5 cm thick (drawn only: physics keeps the support), the floor 70-80 cm below it,
+    a room 3.6-7 m across with walls 2.4-3 m high; without, the room of earlier versions."""
     boxes = [EnvBox((float(half[0]), float(half[1]), float(half[2])),
                     make_T(np.eye(3), centre), "support") for half, centre in support.boxes()]
     if not pr:
         return boxes
-    half = ROOM_HALF
-    boxes.append(EnvBox((half, half, 0.01), make_T(np.eye(3), np.array([0, 0, FLOOR_Z - 0.01])),
+    floor_z, half, height = -0.75, 2.5, 2.8
+    if rng is not None:
+        if support.kind == "table":
+            sx, sy = support.size
+            ex, ey = rng.uniform(0.1, 0.5, 2)
+            thick = float(rng.uniform(0.02, 0.05))
+            boxes = [EnvBox((float(sx / 2 + ex), float(sy / 2 + ey), thick / 2),
+                            make_T(np.eye(3), np.array([0, 0, -thick / 2])), "support")]
+        floor_z = -float(rng.uniform(0.7, 0.8))
+        half = float(rng.uniform(1.8, 3.5))
+        height = float(rng.uniform(2.4, 3.0))
+    boxes.append(EnvBox((half, half, 0.01), make_T(np.eye(3), np.array([0, 0, floor_z - 0.01])),
                         "floor"))
+    h2 = height / 2
     for x, y, hx, hy in ((half, 0, 0.01, half), (-half, 0, 0.01, half),
                          (0, half, half, 0.01), (0, -half, half, 0.01)):
-        boxes.append(EnvBox((hx, hy, 1.4), make_T(np.eye(3), np.array([x, y, FLOOR_Z + 1.4])),
+        boxes.append(EnvBox((hx, hy, h2), make_T(np.eye(3), np.array([x, y, floor_z + h2])),
                             "wall"))
     return boxes
 
 
 class Environments:
-    """The pybullet bodies of the PR room and the DR support: each built once per worker
-    and parked (moved out of sight) while the other is drawn."""
+    """The pybullet bodies of the current scene's environment (the PR room or the DR
+    support): rebuilt when the next scene's boxes differ (a few boxes: milliseconds)."""
 
     def __init__(self, renderer: Renderer, support: Support) -> None:
         self.r, self.support = renderer, support
-        self.built: dict[bool, list[tuple[int, np.ndarray]]] = {}  # pr -> (uid, T_world)
-        self.shown: bool | None = None
+        self.built: list[tuple[int, EnvBox]] = []
+        self.shown: tuple | None = None
 
-    def show(self, pr: bool) -> list[EnvBox]:
-        """Put this style's environment in place (parking the other); its boxes."""
-        boxes = environment_boxes(self.support, pr)
-        if self.shown is not None and self.shown != pr:
-            for uid, _ in self.built[self.shown]:
-                self.r.set_pose(uid, None)
-        if pr not in self.built:
-            self.built[pr] = [(self.r.add_box(b.half, b.T_world), b.T_world) for b in boxes]
-        elif self.shown != pr:
-            for uid, T in self.built[pr]:
-                self.r.set_pose(uid, T)
-        self.shown = pr
+    def show(self, pr: bool, rng: np.random.Generator | None = None) -> list[EnvBox]:
+        """Put this scene's environment in place (`environment_boxes`); its boxes."""
+        boxes = environment_boxes(self.support, pr, rng)
+        key = tuple((b.half, b.T_world.round(9).tobytes(), b.role) for b in boxes)
+        if key != self.shown:
+            for uid, _ in self.built:
+                self.r.remove(uid)
+            self.built = [(self.r.add_box(b.half, b.T_world), b) for b in boxes]
+            self.shown = key
         return boxes

@@ -112,9 +112,9 @@ def dr_materials(model: ObjectModel, rng: np.random.Generator) -> list[Material]
 
 
 def add_object(scene: ShadeScene, model: ObjectModel, T_world_obj: np.ndarray,
-               materials: Sequence[Material]) -> None:
+               materials: Sequence[Material], tag: int = 0) -> None:
     for pm, mat in zip(part_meshes(model), materials, strict=True):
-        scene.add(pm.vertices, pm.faces, T_world_obj, mat, pm.uv, pm.normals)
+        scene.add(pm.vertices, pm.faces, T_world_obj, mat, pm.uv, pm.normals, tag)
 
 
 @dataclass(frozen=True)
