@@ -325,21 +325,22 @@ class ShadeScene:
             if lit.size == 0:
                 continue
             if lighting.shadows:  # the segment to the light's sample (nothing is inside a light)
-                q = centre + li.radius * _disc(centre - p[lit].mean(0), strat[lit],
-                                               turn[lit] + 0.381966 * k)
+                disc = _disc(centre - p[lit].mean(0)) * np.float32(li.radius)
+                q = centre + disc[_sample_index(strat[lit], (turn[lit] + 0.381966 * k) % 1)]
                 occ = self._occluded(p[lit] + n[lit] * eps[lit], q - p[lit], 0.9999)
                 lit = lit[~occ]
             falloff = np.minimum((li.reference_m / np.maximum(dist[lit], 0.05)) ** 2, 4.0)
             E = (np.asarray(li.color, np.float32) * li.intensity) * (ndl[lit] * falloff)[:, None]
             D[lit] += E
-            glossy = lit[surf["spec"][lit] > 0]
+            g = surf["spec"][lit] > 0
+            glossy = lit[g]
             if glossy.size:
                 hv = L[glossy] / dist[glossy, None] + view[glossy]
                 nh = np.einsum("ij,ij->i", n[glossy], hv) / np.maximum(
                     np.sqrt(np.einsum("ij,ij->i", hv, hv)), 1e-9)
                 sh = shininess[glossy]
                 sp = surf["spec"][glossy] * (sh + 8) / 16 * np.clip(nh, 0, 1) ** sh
-                S[glossy] += E[np.searchsorted(lit, glossy)] * sp[:, None]
+                S[glossy] += E[g] * sp[:, None]
         return D, S
 
     def _ambient_occlusion(self, p: np.ndarray, n: np.ndarray, lighting: Lighting,
@@ -348,32 +349,57 @@ class ShadeScene:
         ao_distance (one ray per sample; the s x s samples of a pixel average it)."""
         if not lighting.shadows or lighting.ao_strength <= 0 or lighting.ao_distance <= 0:
             return np.ones(len(p), np.float32)
-        a = np.where(np.abs(n[:, :1]) < 0.9, np.array([[1, 0, 0]], np.float32),
-                     np.array([[0, 1, 0]], np.float32))
-        t1 = np.cross(n, a)
-        t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
-        t2 = np.cross(n, t1)
-        u1, u2 = strat, rng.random(len(p), dtype=np.float32)
-        r, phi = np.sqrt(u1), 2 * np.pi * u2
-        dirs = t1 * (r * np.cos(phi))[:, None] + t2 * (r * np.sin(phi))[:, None] + \
-            n * np.sqrt(1 - u1)[:, None]
+        # n + a uniform point of the unit sphere, normalised: cosine-distributed about n
+        u = _SPHERE[_sample_index(strat, rng.random(len(p), dtype=np.float32))]
+        dirs = n + u
+        dirs /= np.maximum(np.sqrt(np.einsum("ij,ij->i", dirs, dirs)), 1e-6)[:, None]
         occ = self._occluded(p + n * 3e-4, dirs, lighting.ao_distance)
         return (1.0 - lighting.ao_strength * occ).astype(np.float32)
 
 
-def _disc(axis: np.ndarray, strat: np.ndarray, turn: np.ndarray) -> np.ndarray:
-    """Points of the unit disc perpendicular to `axis` (3,), one per sample: radius
-    sqrt(strat) (stratified: uniform over the area), angle by the golden ratio of the
-    stratum plus `turn`."""
+#: sample tables: 16 strata (the stratified number of a pixel) x 32 turns (its random one)
+_STRATA, _TURNS = 16, 32
+
+
+def _sample_index(strat: np.ndarray, turn: np.ndarray) -> np.ndarray:
+    """Row of a sample table for stratified numbers `strat` and turns `turn` in [0, 1)."""
+    k = np.minimum((strat * _STRATA).astype(np.int32), _STRATA - 1)
+    j = np.minimum((turn * _TURNS).astype(np.int32), _TURNS - 1)
+    return k * _TURNS + j
+
+
+def _table_2d() -> np.ndarray:
+    """(STRATA * TURNS, 2) points of the unit disc: stratum k at radius sqrt((k + .5) / K)
+    (equal areas), angle by the golden ratio of k plus the turn."""
+    k = (np.arange(_STRATA)[:, None] + 0.5) / _STRATA
+    j = np.arange(_TURNS)[None, :] / _TURNS
+    r = np.sqrt(k) * np.ones_like(j)
+    phi = 2 * np.pi * (j + k * 0.618034 * 7)
+    return np.stack([r * np.cos(phi), r * np.sin(phi)], -1).reshape(-1, 2)
+
+
+def _sphere_table() -> np.ndarray:
+    """(STRATA * TURNS, 3) points of the unit sphere: stratum k a band of equal area in z."""
+    k = (np.arange(_STRATA)[:, None] + 0.5) / _STRATA
+    j = np.arange(_TURNS)[None, :] / _TURNS
+    z = (1 - 2 * k) * np.ones_like(j)
+    phi = 2 * np.pi * (j + k * 0.618034 * 7)
+    rr = np.sqrt(1 - z ** 2)
+    return np.stack([rr * np.cos(phi), rr * np.sin(phi), z], -1).reshape(-1, 3).astype(np.float32)
+
+
+_DISC = _table_2d()
+_SPHERE = _sphere_table()
+
+
+def _disc(axis: np.ndarray) -> np.ndarray:
+    """The disc sample table (STRATA * TURNS, 3) in the plane perpendicular to `axis`."""
     a = np.asarray(axis, np.float64) / max(float(np.linalg.norm(axis)), 1e-9)
     ref = np.array([1.0, 0, 0]) if abs(a[0]) < 0.9 else np.array([0, 1.0, 0])
     e1 = np.cross(a, ref)
     e1 /= np.linalg.norm(e1)
     e2 = np.cross(a, e1)
-    r = np.sqrt(strat).astype(np.float32)
-    phi = (np.float32(2 * np.pi) * (turn + strat * np.float32(0.618034 * 7))).astype(np.float32)
-    return (r * np.cos(phi))[:, None] * e1.astype(np.float32) + \
-        (r * np.sin(phi))[:, None] * e2.astype(np.float32)
+    return (_DISC[:, :1] * e1 + _DISC[:, 1:] * e2).astype(np.float32)
 
 
 def box_mesh(half: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
