@@ -119,7 +119,7 @@ def wood_planks(rng: np.random.Generator, h: int, w: int, px_per_m: float,
         for x0 in range(-offset, w, length):
             cols = slice(max(0, x0), min(w, x0 + length))
             shade = rng.uniform(0.8, 1.15)
-            period = rng.uniform(0.002, 0.006) * px_per_m  # grain lines 2-6 mm apart
+            period = rng.uniform(0.004, 0.009) * px_per_m  # grain lines 4-9 mm apart
             phase = rng.uniform(0, 2 * np.pi)
             g = np.sin((yy[rows, cols] + warp[rows, cols]) * 2 * np.pi / period + phase)
             grain = 0.9 + 0.04 * g + 0.1 * fine[rows, cols]

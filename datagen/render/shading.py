@@ -314,33 +314,32 @@ class ShadeScene:
         S = np.zeros_like(D)
         shininess = 2.0 / np.maximum(surf["rough"], 0.05) ** 4 - 2.0
         eps = (2e-4 + 2e-4 * t)[:, None]
+        spec = surf["spec"]
+        glossy = bool((spec > 0).any())
         for k, li in enumerate(lighting.lights):
             centre = np.asarray(li.position, np.float32)
             # irradiance from the light's centre (exact for a sphere above the horizon);
-            # visibility from a point of its disc facing the scene: noise only in penumbrae
+            # visibility from a point of its disc facing the scene: noise only in penumbrae.
+            # Whole-array arithmetic (masks, not index lists: gathers cost more here)
             L = centre - p
-            dist = np.sqrt(np.einsum("ij,ij->i", L, L))
-            ndl = np.einsum("ij,ij->i", n, L) / np.maximum(dist, 1e-9)
-            lit = np.flatnonzero(ndl > 0)
-            if lit.size == 0:
-                continue
+            inv = 1.0 / np.maximum(np.sqrt(np.einsum("ij,ij->i", L, L)), 1e-9)
+            ndl = np.maximum(np.einsum("ij,ij->i", n, L) * inv, 0.0)
             if lighting.shadows:  # the segment to the light's sample (nothing is inside a light)
+                lit = np.flatnonzero(ndl > 0)
                 disc = _disc(centre - p[lit].mean(0)) * np.float32(li.radius)
                 q = centre + disc[_sample_index(strat[lit], (turn[lit] + 0.381966 * k) % 1)]
-                occ = self._occluded(p[lit] + n[lit] * eps[lit], q - p[lit], 0.9999)
-                lit = lit[~occ]
-            falloff = np.minimum((li.reference_m / np.maximum(dist[lit], 0.05)) ** 2, 4.0)
-            E = (np.asarray(li.color, np.float32) * li.intensity) * (ndl[lit] * falloff)[:, None]
-            D[lit] += E
-            g = surf["spec"][lit] > 0
-            glossy = lit[g]
-            if glossy.size:
-                hv = L[glossy] / dist[glossy, None] + view[glossy]
-                nh = np.einsum("ij,ij->i", n[glossy], hv) / np.maximum(
+                pl = p[lit]
+                occ = self._occluded(pl + n[lit] * eps[lit], q - pl, 0.9999)
+                ndl[lit[occ]] = 0.0
+            w = ndl * np.minimum((np.float32(li.reference_m) * inv) ** 2, 4.0)
+            E = np.asarray(li.color, np.float32) * np.float32(li.intensity) * w[:, None]
+            D += E
+            if glossy:
+                hv = L * inv[:, None] + view
+                nh = np.einsum("ij,ij->i", n, hv) / np.maximum(
                     np.sqrt(np.einsum("ij,ij->i", hv, hv)), 1e-9)
-                sh = shininess[glossy]
-                sp = surf["spec"][glossy] * (sh + 8) / 16 * np.clip(nh, 0, 1) ** sh
-                S[glossy] += E[g] * sp[:, None]
+                sp = spec * (shininess + 8) / 16 * np.clip(nh, 0, 1) ** shininess
+                S += E * sp[:, None]
         return D, S
 
     def _ambient_occlusion(self, p: np.ndarray, n: np.ndarray, lighting: Lighting,

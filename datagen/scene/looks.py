@@ -164,7 +164,7 @@ def env_materials(boxes: Sequence[EnvBox], pr: bool, support_kind: str,
                 if kind == "painted" else None
             if role == "floor" and kind == "painted":
                 tone = np.array([0.5, 0.5, 0.5]) * rng.uniform(0.7, 1.2)  # concrete
-            px = 1000.0 if role == "support" else 150.0  # mm per pixel: 1 on the table, ~7 away
+            px = 600.0 if role == "support" else 150.0  # 1.7 mm per pixel on the table, ~7 away
             m = surface(kind, rng, (extent[role], extent[role]), px, tone)
             chosen[role] = kind
         by_role[role] = m
