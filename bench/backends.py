@@ -51,8 +51,8 @@ def main() -> None:
     backends = {"local, 1 worker": LocalBackend(1), f"local, {n} workers": LocalBackend(n),
                 f"ray, {n} CPUs": make_backend("ray", n)}
     try:
-        cfg = RenderConfig(scenes=args.scenes, views=args.views, renderer="tiny")
-        print(f"render: {args.scenes} scenes x {args.views} views, 640x480, mix, TinyRenderer")
+        cfg = RenderConfig(scenes=args.scenes, views=args.views)
+        print(f"render: {args.scenes} scenes x {args.views} views, 640x480, mix")
         outs = {}
         for name, backend in backends.items():
             out = tmp / f"render-{len(outs)}"

@@ -9,7 +9,7 @@
 - part colour distance: per instance of an untextured YCB-Video mesh in PR, the largest
   Lab distance between the mean colours of its parts (label colours drawn into RGB: ~100),
   median over instances (needs ../shared/data/ycbv_real; skipped without it);
-- seconds per image of PR runs, EGL and TinyRenderer.
+- seconds per image of PR runs (older versions: with pybullet's EGL and TinyRenderer).
 
     .venv/bin/python bench/realism.py [--scenes 3] [--views 4]
 
@@ -155,9 +155,11 @@ def main() -> None:
     args = ap.parse_args()
     tmp = Path(tempfile.mkdtemp())
     base = {"scenes": args.scenes, "views": args.views, "objects_per_scene": (4, 5)}
-    for renderer in ("egl", "tiny"):
+    renderers = ("egl", "tiny") if "renderer" in RenderConfig.model_fields else ("rays",)
+    for renderer in renderers:  # older versions drew with pybullet's renderers
         pr = tmp / f"pr-{renderer}"
-        spi = timed(RenderConfig(**base, preset="pr", renderer=renderer), pr)
+        extra = {"renderer": renderer} if renderer != "rays" else {}
+        spi = timed(RenderConfig(**base, preset="pr", **extra), pr)
         print(f"{renderer:4s} PR: {spi:.2f} s/image, shadow ring ratio {shadow_ring(pr):.3f}, "
               f"blended edge pixels {blended_edges(pr):.3f}")
     dr = tmp / "dr"

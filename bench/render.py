@@ -1,9 +1,9 @@
 """Benchmark `datagen render`: images/s for PR and DR at 640x480 and 1280x720 with 5 objects
-per scene, 1 and 2 workers, next to the bare getCameraImage rate of the same scenes; and
-resident memory over a long run.
+per scene, 1 and 2 workers, next to the bare image rate (ray-cast colour, labels and depth)
+of the same scenes; and resident memory over a long run.
 
     .venv/bin/python bench/render.py [--scenes 6] [--views 5] [--rss-images 1000]
-        [--renderer auto|egl|tiny] [--lights 1]
+        [--lights 2]
 
 End-to-end includes physics, labels, amodal masks, PNG encoding and writing. The bare rate
 renders the same scene's views (same bodies, environment, lights) with nothing else; it is
@@ -31,15 +31,16 @@ import numpy as np
 from _rss import RssSampler
 
 from datagen.geometry.se3 import inv_T
-from datagen.jobs.render import run_render, setup
-from datagen.render.lighting import Light
+from datagen.jobs.render import run_render, setup, shade_scene
 from datagen.run.runner import share_cores
 from datagen.scene.cameras import sample_camera
 from datagen.scene.config import RenderConfig
+from datagen.scene.lights import dr_lighting, pr_lighting
 
 
 def bare_rate(cfg: RenderConfig, frames: int, ready: Any = None) -> float:
-    """getCameraImage of one scene's views (built with the job's own code). `ready`: a
+    """The images of one scene's views alone (built with the job's own code: the ray-cast
+    colour image, labels and depth), without labelling chains or writing. `ready`: a
     barrier to wait at before timing (processes measured side by side)."""
     ctx = setup({"render": cfg.model_dump(mode="json"), "mask_format": "rle"},
                 Path(tempfile.mkdtemp()))
@@ -48,23 +49,17 @@ def bare_rate(cfg: RenderConfig, frames: int, ready: Any = None) -> float:
     models = [ctx.models[cfg.objects[k % len(cfg.objects)]] for k in range(5)]
     dist = [] if pr else ctx.distractors[:2]
     drop = ctx.physics.drop(models + dist, rng)
-    ctx.envs.show(pr)
-    uids = ctx.renderer.bodies_for(models + dist)
-    for u, T in zip(uids, drop.poses, strict=True):
-        ctx.renderer.set_pose(u, T)
+    shade, _ = shade_scene(ctx, rng, pr, models, dist, drop.poses, rng)
     cam = cfg.camera_intrinsics()
     target = np.mean([T[:3, 3] for T in drop.poses[:5]], axis=0)
     views = [inv_T(sample_camera(cfg.camera, target, rng)[0]) for _ in range(8)]
-    lights = [Light()]  # pybullet's pass draws labels and depth: one light is all it needs
-    ctx.renderer._raw_render(cam, views[0], lights[0])  # the first image is drawn twice
+    lighting = pr_lighting(rng, target) if pr else dr_lighting(rng, target, cfg.dr_lights)
     if ready is not None:
         ready.wait()
     t = time.perf_counter()
     for i in range(frames):
-        for light in lights:
-            ctx.renderer._raw_render(cam, views[i % len(views)], light)
+        shade.render(cam, views[i % len(views)], lighting, rng, cfg.supersample)
     rate = frames / (time.perf_counter() - t)
-    ctx.renderer.close()
     ctx.physics.close()
     return rate
 
@@ -98,13 +93,12 @@ def main() -> None:
                     help="bare, 1-worker and 2-worker runs alternate this many times; "
                          "medians are printed (this machine's speed drifts by 10-20 %%)")
     ap.add_argument("--rss-images", type=int, default=1000)
-    ap.add_argument("--renderer", default="auto", choices=["auto", "egl", "tiny"])
-    ap.add_argument("--lights", type=int, default=1, help="DR lights per view")
+    ap.add_argument("--lights", type=int, default=2, help="DR lights per view")
     args = ap.parse_args()
     tmp = Path(tempfile.mkdtemp(prefix="bench-render-"))
     base = dict(objects_per_scene=(5, 5), distractors_per_scene=(2, 2), views=args.views,
-                renderer=args.renderer, dr_lights=args.lights)
-    print(f"5 shipped tools per scene, {args.views} views per scene, renderer {args.renderer}, "
+                dr_lights=args.lights)
+    print(f"5 shipped tools per scene, {args.views} views per scene, "
           f"{os.cpu_count()} CPUs; images/s after start-up (steady), median of "
           f"{args.rounds} alternating rounds")
     try:

@@ -89,10 +89,11 @@ def render_figures() -> None:
     import tempfile
 
     from datagen.geometry.se3 import inv_T
-    from datagen.jobs.render import run_render, setup
+    from datagen.jobs.render import run_render, setup, shade_scene
     from datagen.scene import depth_noise
     from datagen.scene.cameras import sample_camera
     from datagen.scene.config import RenderConfig
+    from datagen.scene.lights import dr_lighting
 
     tmp = Path(tempfile.mkdtemp())
     out = tmp / "render"
@@ -128,14 +129,11 @@ def render_figures() -> None:
     rng = np.random.default_rng(5)
     models = [ctx.models[n] for n in cfg.objects]
     drop = ctx.physics.drop(models + ctx.distractors[:2], rng)
-    ctx.envs.show(False)
-    uids = ctx.renderer.bodies_for(models + ctx.distractors[:2])
-    for u, T in zip(uids, drop.poses, strict=True):
-        ctx.renderer.set_pose(u, T)
+    shade, _ = shade_scene(ctx, rng, False, models, ctx.distractors[:2], drop.poses)
     cam = cfg.camera_intrinsics()
     target = np.mean([T[:3, 3] for T in drop.poses[:5]], axis=0)
     T_cw = inv_T(sample_camera(cfg.camera, target, rng)[0])
-    row = [ctx.renderer.render(cam, T_cw, uids[:5])]
+    row = [shade.render(cam, T_cw, dr_lighting(rng, target, 2), rng)]
 
     # depth sensor models on the same view
     depth = row[0].depth

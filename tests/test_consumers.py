@@ -27,7 +27,7 @@ def test_bop_toolkit_reads_the_render_tree_and_recomputes_its_gt_info(tmp_path, 
         pytest.skip("bop_toolkit is not installed (set BOP_TOOLKIT_PYTHON to a Python that "
                     "has it)")
     out = tmp_path / "ds"
-    run_render(RenderConfig(scenes=2, views=3, width=320, height=240, renderer="tiny",
+    run_render(RenderConfig(scenes=2, views=3, width=320, height=240,
                             bop_targets=True, bop_visib_delta=delta), out, seed=3)
     assert validate(out).summary() == []
     args = [py, str(HERE / "bop_toolkit_check.py"), str(out)]
@@ -49,7 +49,7 @@ def test_contiguous_ids_number_object_categories_densely_and_keep_the_spec_id(tm
 
     out = tmp_path / "ds"
     res = CliRunner().invoke(app, ["render", "--out", str(out), "--scenes", "2", "--views",
-                                   "1", "--resolution", "160x120", "--renderer", "tiny",
+                                   "1", "--resolution", "160x120",
                                    "--contiguous-ids"])
     assert res.exit_code == 0, res.output
     data = json.loads((out / "coco/objects.json").read_text())

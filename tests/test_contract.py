@@ -36,7 +36,7 @@ CASES: dict[str, tuple[Callable[[dict], list[str]], int]] = {
     "demo": (lambda s: ["demo", "--out", "ds", "--images", "8", "--resolution", "160x120",
                         "--renderer", "tiny", "--seed", "5"], 3),
     "render": (lambda s: ["render", "--out", "ds", "--scenes", "5", "--views", "1",
-                          "--resolution", "160x120", "--renderer", "tiny", "--seed", "2",
+                          "--resolution", "160x120", "--seed", "2",
                           "--formats", "coco,bop,usd"], 2),
     "parts-from-poses": (lambda s: ["parts-from-poses", s["ycbv"], "--out", "ds",
                                     "--renderer", "tiny", "--ycbv-compat"], 3),

@@ -38,7 +38,7 @@ def fixtures(tmp_path_factory) -> dict[str, Path]:
     make_set(root / "coco")
     make_sample(root / "ycbv", "ycbv", scenes=1, frames_per_scene=2, seed=1, renderer="tiny")
     make_sample(root / "bop", "bop", scenes=1, frames_per_scene=2, seed=1, renderer="tiny")
-    run_render(RenderConfig(scenes=1, views=2, width=160, height=120, renderer="tiny",
+    run_render(RenderConfig(scenes=1, views=2, width=160, height=120,
                             image_format="png"), root / "render", seed=0)
     return {p.name: p for p in root.iterdir()}
 
@@ -94,7 +94,7 @@ def _pfp(d: Path, c: Callable, which: str, edit: Callable[[Path], object],
 
 def _render(d: Path, *args: str) -> list[str]:
     return ["render", "--out", str(d / "out"), "--scenes", "1", "--views", "1",
-            "--resolution", "80x60", "--renderer", "tiny", *args]
+            "--resolution", "80x60", *args]
 
 
 def _set(path: list, value: object) -> Callable[[dict], None]:
@@ -145,7 +145,7 @@ def _resume_into(target: Callable[[Path, Callable], Path]) -> Callable:
     def setup(d: Path, c: Callable) -> list[str]:
         out = target(d, c)
         return ["render", "--out", str(out), "--resume", "--scenes", "1", "--views", "1",
-                "--resolution", "80x60", "--renderer", "tiny"]
+                "--resolution", "80x60"]
     return setup
 
 
@@ -594,7 +594,7 @@ def test_pool_workers_exit_when_the_main_process_is_killed(tmp_path):
     out = tmp_path / "ds"
     proc = subprocess.Popen([sys.executable, "-m", "datagen", "render", "--out", str(out),
                              "--scenes", "40", "--views", "1", "--resolution", "80x60",
-                             "--renderer", "tiny", "-j", "2"],
+                             "-j", "2"],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.time() + 60
     while time.time() < deadline and not list((out / ".done").glob("0*.json")):

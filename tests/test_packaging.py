@@ -51,7 +51,7 @@ def test_a_wheel_installed_outside_the_checkout_renders_and_validates(tmp_path):
                              capture_output=True, text=True, check=True)
     assert version.stdout.strip() == "datagen 0.1.0"
     res = subprocess.run([str(venv / "bin" / "datagen"), "render", "--scenes", "1", "--views",
-                          "1", "--resolution", "160x120", "--renderer", "tiny", "--out", "o",
+                          "1", "--resolution", "160x120", "--out", "o",
                           "--refer"],
                          cwd=run, env=env, capture_output=True, text=True)
     assert res.returncode == 0, res.stderr[-2000:]

@@ -219,7 +219,7 @@ def test_dr_photo_backgrounds(tmp_path):
     cv2.imwrite(str(photos / "green.png"), img)
     out = tmp_path / "out"
     run_render(RenderConfig(**{**SMALL, "scenes": 1, "views": 4}, preset="dr",
-                            backgrounds=str(photos), image_format="png", renderer="tiny"),
+                            backgrounds=str(photos), image_format="png"),
                out, seed=1)
     views = json.loads((out / ".done/000000.json").read_text())["views"]
     photo = [v for v in views if v["background"] == "photo"]
@@ -243,7 +243,7 @@ def _views(out: Path) -> list[dict]:
 def test_an_optional_stage_changes_no_other_draw(tmp_path):
     """Depth noise and more DR lights draw from their own streams: the cameras, the objects
     and their poses stay; only the depth images (noise) and RGB (lights) change."""
-    base = dict(SMALL, preset="dr", renderer="tiny")
+    base = dict(SMALL, preset="dr")
     runs = {"plain": RenderConfig(**base),
             "noise": RenderConfig(**base, depth_noise="kinect"),
             "lights": RenderConfig(**base, dr_lights=3)}
@@ -273,7 +273,7 @@ def test_an_optional_stage_changes_no_other_draw(tmp_path):
 
 
 def test_pair_preset_gives_pr_and_dr_twins_with_identical_labels(tmp_path):
-    cfg = RenderConfig(**{**SMALL, "scenes": 1, "views": 2}, preset="pair", renderer="tiny")
+    cfg = RenderConfig(**{**SMALL, "scenes": 1, "views": 2}, preset="pair")
     out = tmp_path / "pair"
     man = run_render(cfg, out, seed=4)
     views = _views(out)
@@ -305,7 +305,7 @@ def test_pair_preset_gives_pr_and_dr_twins_with_identical_labels(tmp_path):
 def test_formats_write_only_what_they_name(tmp_path, formats):
     out = tmp_path / "out"
     man = run_render(RenderConfig(**{**SMALL, "scenes": 1}, formats=formats,
-                                  renderer="tiny"), out, seed=0)
+                                  ), out, seed=0)
     files = {p.relative_to(out).as_posix() for p in out.rglob("*") if p.is_file()}
     has = {"coco": any(f.startswith("coco/") for f in files),
            "bop": any(f.endswith("scene_gt.json") or "/mask" in f for f in files),
@@ -326,7 +326,7 @@ def test_unknown_format_is_refused_before_anything_is_written(tmp_path):
 def test_bin_support_keeps_objects_inside_its_walls(tmp_path):
     cfg = tmp_path / "bin.yaml"
     cfg.write_text("support: bin\nsupport_size: [0.4, 0.3]\nscenes: 2\nviews: 1\n"
-                   "width: 160\nheight: 120\nrenderer: tiny\n")
+                   "width: 160\nheight: 120\n")
     out = tmp_path / "out"
     res = runner.invoke(app, ["render", "--config", str(cfg), "--out", str(out)])
     assert res.exit_code == 0, res.output
@@ -341,7 +341,7 @@ def test_bin_support_keeps_objects_inside_its_walls(tmp_path):
 def test_camera_preset_is_scaled_to_the_resolution(tmp_path):
     out = tmp_path / "out"
     res = runner.invoke(app, ["render", "--out", str(out), "--camera", "zed", "--resolution",
-                              "320x180", "--scenes", "1", "--views", "1", "--renderer", "tiny"])
+                              "320x180", "--scenes", "1", "--views", "1"])
     assert res.exit_code == 0, res.output
     K = json.loads((out / "train_pbr/000000/scene_camera.json").read_text())["0"]["cam_K"]
     # ZED HD720: fx 700, cx 639.5 at 1280x720; a quarter: 175, (639.5 + 0.5) / 4 - 0.5
@@ -350,7 +350,7 @@ def test_camera_preset_is_scaled_to_the_resolution(tmp_path):
 
 def test_polygon_output_of_render_validates(tmp_path):
     out = tmp_path / "out"
-    run_render(RenderConfig(**{**SMALL, "scenes": 1}, renderer="tiny"), out, seed=0,
+    run_render(RenderConfig(**{**SMALL, "scenes": 1}), out, seed=0,
                mask_format="polygon")
     anns = json.loads((out / "coco/parts.json").read_text())["annotations"]
     assert anns and all(isinstance(a["segmentation"], list) for a in anns)
@@ -379,7 +379,7 @@ def test_physics_retries_a_failed_drop_and_reports_a_hopeless_one(repo):
 def test_a_failed_drop_is_one_line_and_exit_2(tmp_path):
     cfg = tmp_path / "tiny.yaml"
     cfg.write_text("support_size: [0.02, 0.02]\nscenes: 1\nviews: 1\nwidth: 80\n"
-                   "height: 60\nrenderer: tiny\nmax_steps: 60\n")
+                   "height: 60\nmax_steps: 60\n")
     res = runner.invoke(app, ["render", "--config", str(cfg), "--out", str(tmp_path / "o")])
     assert res.exit_code == 2, res.output
     assert "scene 0: no stable drop" in res.output.replace("\n", "")
@@ -416,37 +416,18 @@ def test_non_convex_meshes_go_through_vhacd_and_come_to_rest(repo):
     assert all(-0.01 < T[2, 3] < 0.1 for T in drop.poses)  # lying on the table
 
 
-def _near_identical(a: Path, b: Path) -> None:
-    """Same files; masks, depth and JSON byte-identical; part/affordance labels within 2
-    pixels and RGB within 1 % of pixels (EGL on llvmpipe flips a pixel on a part boundary
-    with what the process drew before, docs/formats.md#determinism)."""
-    da, db = tree_digest(a), tree_digest(b)
-    assert da.keys() == db.keys()
-    for k in da:
-        if da[k] == db[k]:
-            continue
-        assert "/part_label/" in k or "/affordance_label/" in k or "/rgb/" in k, k
-        x, y = cv2.imread(str(a / k), -1).astype(int), cv2.imread(str(b / k), -1).astype(int)
-        diff = (x != y) if x.ndim == 2 else (np.abs(x - y) > 8).any(-1)
-        assert diff.sum() <= (2 if x.ndim == 2 else 0.01 * diff.size), (k, diff.sum())
-
-
-@pytest.mark.parametrize("renderer", ["tiny", "egl"])
-def test_a_scene_does_not_depend_on_what_the_worker_rendered_before(tmp_path, renderer):
-    """Environments (PR room, DR supports) are cached per worker and parked out of sight;
-    a scene's files must be the same whether its environment is new or reused (and EGL's
-    first image of a client is drawn twice: it lacked shading)."""
+def test_a_scene_does_not_depend_on_what_the_worker_rendered_before(tmp_path):
+    """A worker keeps per-model shading meshes and the collision shapes between scenes; a
+    scene's files must be byte-identical whether it is a worker's first or follows others."""
     from datagen.jobs.render import setup, work
 
-    cfg = RenderConfig(**{**SMALL, "views": 1}, preset="mix", renderer=renderer)
+    cfg = RenderConfig(**{**SMALL, "views": 1}, preset="mix")
     config = {"render": cfg.model_dump(mode="json"), "mask_format": "rle"}
-    same = (lambda a, b: tree_digest(a) == tree_digest(b)) if renderer == "tiny" else \
-        (lambda a, b: _near_identical(a, b) or True)
 
-    def scene_files(ctx, index: int, out: Path) -> Path:  # noqa: ANN001
+    def scene_files(ctx, index: int, out: Path) -> dict:  # noqa: ANN001
         ctx.out = out
         work(ctx, index, Streams(0, index))
-        return out
+        return tree_digest(out)
 
     fresh = {}
     for index in (3, 4):  # a DR scene, a PR scene, each in a new worker
@@ -454,24 +435,21 @@ def test_a_scene_does_not_depend_on_what_the_worker_rendered_before(tmp_path, re
         fresh[index] = scene_files(ctx, index, tmp_path / f"fresh{index}")
         ctx.close()
     ctx = setup(config, tmp_path / "unused")
-    scene_files(ctx, 2, tmp_path / "warm2")  # builds the PR room
-    assert same(scene_files(ctx, 3, tmp_path / "warm3"), fresh[3])  # builds a DR support
-    assert same(scene_files(ctx, 4, tmp_path / "warm4"), fresh[4])  # PR room reused
-    assert same(scene_files(ctx, 3, tmp_path / "again3"), fresh[3])  # DR support reused
-    assert ctx.envs.shown is not None and ctx.envs.built
+    scene_files(ctx, 2, tmp_path / "warm2")
+    assert scene_files(ctx, 3, tmp_path / "warm3") == fresh[3]
+    assert scene_files(ctx, 4, tmp_path / "warm4") == fresh[4]
+    assert scene_files(ctx, 3, tmp_path / "again3") == fresh[3]
     ctx.close()
 
 
-def test_labels_identical_for_any_worker_count_with_egl(tmp_path):
-    """With EGL on llvmpipe (the default renderer of render on a CPU) part edges used to
-    flip with the worker's history; they are settled by ray casts now: every label, mask,
-    depth and JSON file is identical for 1 and 2 workers (RGB may differ by grey levels)."""
-    cfg = RenderConfig(**{**SMALL, "scenes": 4}, renderer="egl")
+def test_every_file_identical_for_any_worker_count(tmp_path):
+    """Labels, depth and colour are all ray-cast: every file, RGB included, is the same for
+    1 and 2 workers."""
+    cfg = RenderConfig(**{**SMALL, "scenes": 4})
     run_render(cfg, tmp_path / "w1", seed=6, workers=1)
     run_render(cfg, tmp_path / "w2", seed=6, workers=2)
     a, b = tree_digest(tmp_path / "w1"), tree_digest(tmp_path / "w2")
-    assert a.keys() == b.keys()
-    assert {k for k in a if a[k] != b[k]} <= {k for k in a if "/rgb/" in k}
+    assert a == b
 
 
 def test_exact_depth_has_no_z_buffer_steps(tmp_path):

@@ -40,7 +40,7 @@ def _plot_pixels(img: np.ndarray) -> int:
 def card(tmp_path_factory) -> Path:
     root = tmp_path_factory.mktemp("report")
     res = runner.invoke(app, ["render", "--out", str(root / "ds"), "--scenes", "2", "--views",
-                              "3", "--resolution", "320x240", "--renderer", "tiny"])
+                              "3", "--resolution", "320x240"])
     assert res.exit_code == 0, res.output
     res = runner.invoke(app, ["report", str(root / "ds"), "--out", str(root / "card")])
     assert res.exit_code == 0, res.output

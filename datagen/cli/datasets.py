@@ -76,7 +76,7 @@ def _render_defaults() -> dict[str, Any]:
 RD = _render_defaults()
 #: RenderConfig keys with a command-line option (the rest are set in --config only)
 RENDER_OPTION_KEYS = {"preset", "objects", "scenes", "views", "width", "height", "intrinsics",
-                      "camera_model", "backgrounds", "depth_noise", "formats", "renderer",
+                      "camera_model", "backgrounds", "depth_noise", "formats",
                       "bop_split", "bop_targets", "bop_visib_delta", "contiguous_ids",
                       "textures", "supersample", "shadows", "sensor_effects"}
 
@@ -143,8 +143,6 @@ def render(
     backend: BackendOpt = "local",
     ray_address: RayAddress = "",
     mask_format: Annotated[MaskFormat, typer.Option(help="COCO segmentation format.")] = "rle",
-    renderer: Annotated[Renderer | None, typer.Option(help="pybullet renderer.",
-                                                      show_default=RD["renderer"])] = None,
     bop_split: Annotated[str | None, typer.Option(
         help="BOP split folder.", show_default="train_pbr for JPEG images, train for PNG")] = None,
     bop_targets: Annotated[bool | None, typer.Option(
@@ -164,7 +162,7 @@ def render(
     from datagen.scene.config import load_config
 
     over: dict = {"preset": preset, "scenes": scenes, "views": views, "camera_model": camera,
-                  "depth_noise": depth_noise, "renderer": renderer,
+                  "depth_noise": depth_noise,
                   "backgrounds": str(backgrounds) if backgrounds else None,
                   "textures": str(textures) if textures else None, "supersample": supersample,
                   "shadows": shadows, "sensor_effects": sensor_effects,

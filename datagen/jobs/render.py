@@ -31,7 +31,6 @@ from pathlib import Path
 import numpy as np
 
 from datagen.errors import InputError
-from datagen.geometry.camera import Camera
 from datagen.geometry.se3 import inv_T, make_T, random_rotation
 from datagen.io import bop
 from datagen.io.dataset import BopDataset, catalog_of, finish, specs_info
@@ -43,14 +42,14 @@ from datagen.labels.instances import InstanceLabel, instance_labels
 from datagen.labels.raycast import ray_threads
 from datagen.labels.records import FrameRecord, MaskFormat, SceneRecord, pose_list
 from datagen.paths import files_digest, meshes_dir, specs_dir
-from datagen.render.pybullet_backend import Renderer, RenderOutput
-from datagen.render.shading import Shaded, ShadeScene
+from datagen.render.pybullet_backend import RenderOutput
+from datagen.render.shading import ShadeScene
 from datagen.run.runner import Backend, Job, LocalBackend, run_job
 from datagen.run.seeds import Streams
 from datagen.scene import depth_noise, textures
 from datagen.scene.cameras import sample_camera
 from datagen.scene.config import RenderConfig
-from datagen.scene.environments import Environments
+from datagen.scene.environments import environment_boxes
 from datagen.scene.lights import dr_lighting, pr_lighting
 from datagen.scene.looks import (
     add_environment,
@@ -86,7 +85,6 @@ def distractor_models() -> list[ObjectModel]:
 class Context:
     cfg: RenderConfig
     out: Path
-    renderer: Renderer
     physics: Physics
     models: dict[str, ObjectModel]
     distractors: list[ObjectModel]
@@ -96,24 +94,16 @@ class Context:
     mask_format: MaskFormat
     completer: AmodalCompleter = field(default_factory=AmodalCompleter)
     writer: BackgroundWriter = field(default_factory=BackgroundWriter)
-    envs: Environments = field(init=False)
-
-    def __post_init__(self) -> None:
-        self.envs = Environments(self.renderer, self.physics.support)
 
     def close(self) -> None:
         self.writer.close()
-        self.renderer.close()
         self.physics.close()
 
 
 def setup(config: dict, out: Path) -> Context:
     cfg = RenderConfig.model_validate(config["render"])
     photos = textures.photos_in(Path(cfg.backgrounds)) if cfg.backgrounds else []
-    # pybullet draws labels and depth only (the colour image is shaded): no textures
-    return Context(cfg, Path(out), Renderer(backend=cfg.renderer, on_cpu="egl",
-                                            textures=False),
-                   Physics(Support(cfg.support, cfg.support_size), cfg.max_steps),
+    return Context(cfg, Path(out), Physics(Support(cfg.support, cfg.support_size), cfg.max_steps),
                    load_models(cfg), distractor_models(), photos,
                    read_textures(Path(cfg.textures) if cfg.textures else None),
                    get_formats(cfg.formats), config["mask_format"])
@@ -133,8 +123,8 @@ def shade_scene(ctx: Context, rng: np.random.Generator, pr: bool, models: list[O
                 room_rng: np.random.Generator | None = None) -> tuple[ShadeScene, dict]:
     """The shading scene of one style of the current drop: objects, distractors and the
     environment with materials drawn from `rng` (a scene's stream ("look", pr)); puts the
-    style's environment bodies in place in the renderer. Also: what the surfaces are."""
-    boxes = ctx.envs.show(pr, room_rng)
+    Also: what the surfaces are."""
+    boxes = environment_boxes(ctx.physics.support, pr, room_rng)
     shade = ShadeScene(ray_threads())
     for i, (m, T) in enumerate(zip(models, poses, strict=False)):
         add_object(shade, m, T, pr_materials(m) if pr else dr_materials(m, rng), i + 1)
@@ -151,14 +141,11 @@ def _variant(ctx: Context, index: int, streams: Streams, style: str, models: lis
     """Render every view of one style (pr or dr) of the current drop as images im0, im0+1..
     of scene `index`; views whose labels are already known (the PR twin of a pair) keep
     them."""
-    cfg, r = ctx.cfg, ctx.renderer
+    cfg = ctx.cfg
     pr = style == "pr"
     n = len(models)
     shade, surfaces = shade_scene(ctx, streams.rng("look", int(pr)), pr, models, dist, poses,
                                   streams.rng("room"))
-    uids = r.bodies_for(models + dist)
-    for uid, T in zip(uids, poses, strict=True):
-        r.set_pose(uid, T)
     cam = cfg.camera_intrinsics()
     target = np.mean([T[:3, 3] for T in poses[:n]], axis=0)
     pr_light = pr_lighting(streams.rng("light"), target, cfg.pr_lights) if pr else None
@@ -169,27 +156,24 @@ def _variant(ctx: Context, index: int, streams: Streams, style: str, models: lis
             dr_lighting(streams.rng("light", v), target, cfg.dr_lights)
         if not cfg.shadows:
             lighting = dataclasses.replace(lighting, shadows=False)
-        out = r.render(cam, T_cam_world, uids[:n])  # labels and depth
-        if view.labels is None:
-            T_cam_objs = [T_cam_world @ T for T in poses[:n]]
-            ctx.completer.settle_part_edges(out, models, T_cam_objs, cam.K)
-            amodal = ctx.completer.complete(out, models, T_cam_objs, cam.K)
-            amodal = ctx.completer.widen(amodal, models, T_cam_objs, cam.K, cam.width,
-                                         cam.height)
-            view.labels = instance_labels(out, models, T_cam_objs, amodal)
         bg, bg_kind = None, "room"
         if not pr:
             bg, bg_kind = textures.background(streams.rng("background", v), cam.width,
                                               cam.height, ctx.photos)
         shaded = shade.render(cam, T_cam_world, lighting, streams.rng("shade", v),
                               cfg.supersample, bg)
+        if view.labels is None:  # labels from the rays through the pixel centres
+            out = RenderOutput(shaded.rgb, shaded.depth, shaded.tag, shaded.part)
+            T_cam_objs = [T_cam_world @ T for T in poses[:n]]
+            amodal = ctx.completer.complete(out, models, T_cam_objs, cam.K)
+            amodal = ctx.completer.widen(amodal, models, T_cam_objs, cam.K, cam.width,
+                                         cam.height)
+            view.labels = instance_labels(out, models, T_cam_objs, amodal)
         rgb = shaded.rgb
-        exact = exact_depth(ctx, shaded, out, models, [T_cam_world @ T for T in poses[:n]],
-                            cam)
         sensor = None
         if cfg.sensor_effects and not pr:
             rgb, sensor = sensor_effects(rgb, streams.rng("sensor", v))
-        depth = depth_noise.apply(exact, cam.K, cfg.depth_noise, streams.rng("noise", v))
+        depth = depth_noise.apply(shaded.depth, cam.K, cfg.depth_noise, streams.rng("noise", v))
         im_id = im0 + v
         bop_visib = None
         if cfg.bop_visib_delta is not None:  # BOP's depth rule, on the depth as stored
@@ -209,28 +193,6 @@ def _variant(ctx: Context, index: int, streams: Streams, style: str, models: lis
             rec["sensor"] = sensor
         records.append(rec)
     return records
-
-
-def exact_depth(ctx: Context, shaded: Shaded, out: RenderOutput, models: list[ObjectModel],
-                T_cam_objs: list[np.ndarray], cam: Camera) -> np.ndarray:
-    """z-depth from the rays through the pixel centres, exact to float precision (pybullet's
-    depth buffer is a staircase of z^2/656 m steps). Where a ray and pybullet's labels
-    disagree about which instance a pixel shows (a few silhouette pixels), the depth is the
-    labelled object's own (a ray against it alone), or pybullet's on background pixels, so
-    depth and labels always agree."""
-    depth = shaded.depth.copy()
-    odd = shaded.tag != out.instance
-    if not odd.any():
-        return depth
-    depth[odd & (out.instance == 0)] = out.depth[odd & (out.instance == 0)]
-    for i, (m, T) in enumerate(zip(models, T_cam_objs, strict=True)):
-        vs, us = np.nonzero(odd & (out.instance == i + 1))
-        if vs.size:
-            ok, z, _ = ctx.completer.cast(m, T, cam.K, us, vs)  # z of the hits only
-            fix = out.depth[vs, us].copy()
-            fix[ok] = z
-            depth[vs, us] = fix
-    return depth
 
 
 def _flying(rng: np.random.Generator, k: int, support: Support) -> list[np.ndarray]:

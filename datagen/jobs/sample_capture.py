@@ -30,8 +30,7 @@ DEPTH_SCALE_M = 0.0001  # metres per depth unit (0.1 mm), as datagen's BOP depth
 def make_capture(out: Path, objects: list[str], frames: int = 60, seed: int = 0,
                  width: int = 640, height: int = 480, models_dirs: list[Path] | None = None,
                  specs: Path | None = None, noise: str = "kinect", trajectory: bool = True,
-                 sweep_deg: float = 300.0, renderer: str = "tiny",
-                 copy_models: bool = True) -> dict:
+                 sweep_deg: float = 300.0, copy_models: bool = True) -> dict:
     """Write the capture into `out` (new or empty); return the truth (also truth.json)."""
     out = Path(out)
     check_output_folder(out)
@@ -41,19 +40,18 @@ def make_capture(out: Path, objects: list[str], frames: int = 60, seed: int = 0,
         raise InputError(f"depth noise {noise!r}: one of {', '.join(depth_noise.MODELS)}")
     with staged_folder(out) as tmp:
         return _make(tmp, objects, frames, seed, width, height, models_dirs or [], specs,
-                     noise, trajectory, sweep_deg, renderer, copy_models)
+                     noise, trajectory, sweep_deg, copy_models)
 
 
 def _make(out: Path, objects: list[str], frames: int, seed: int, width: int, height: int,
           models_dirs: list[Path], specs: Path | None, noise: str, trajectory: bool,
-          sweep_deg: float, renderer: str, copy_models: bool) -> dict:
+          sweep_deg: float, copy_models: bool) -> dict:
     from datagen.jobs.render import setup, shade_scene
     from datagen.scene.config import RenderConfig
 
     cfg = RenderConfig(preset="pr", objects=objects, objects_per_scene=(len(objects),
                                                                          len(objects)),
                        width=width, height=height, camera_model="realsense",
-                       renderer=renderer,  # type: ignore[arg-type]
                        specs=str(specs or ""), models=[str(m) for m in models_dirs])
     ctx = setup({"render": cfg.model_dump(mode="json"), "mask_format": "rle"}, out)
     try:

@@ -48,21 +48,28 @@ def _edges(gid: np.ndarray, t: np.ndarray) -> np.ndarray:
 def _smooth(img: np.ndarray, gid: np.ndarray, t: np.ndarray, r: int = 3) -> np.ndarray:
     """Mean of `img` (H, W, C) over the (2r + 1)^2 neighbourhood restricted to the same
     surface (geometry id, depth within 2 %): shadow and occlusion samples of neighbouring
-    pixels averaged, edges kept. Separable (rows, then columns)."""
+    pixels averaged, edges kept. Separable (rows, then columns); shifted views, no copies."""
     out = img
+    tol = 0.02 * t
     for axis in (1, 0):
         acc = out.copy()
         cnt = np.ones(gid.shape, np.float32)
+        n = gid.shape[axis]
         for k in range(1, r + 1):
-            for sgn in (1, -1):
-                sh = np.roll(out, sgn * k, axis=axis)
-                same = (np.roll(gid, sgn * k, axis=axis) == gid) & \
-                    (np.abs(np.roll(t, sgn * k, axis=axis) - t) <= 0.02 * t)
-                acc += sh * same[..., None]
-                cnt += same
+            a = [slice(None), slice(None)]
+            b = [slice(None), slice(None)]
+            a[axis], b[axis] = slice(k, n), slice(0, n - k)  # a pixel and its neighbour k back
+            ta, tb = tuple(a), tuple(b)
+            same = (gid[ta] == gid[tb]) & (np.abs(t[ta] - t[tb]) <= tol[ta])
+            w = same.astype(np.float32)
+            acc[ta] += out[tb] * w[..., None]
+            cnt[ta] += w
+            same_b = (np.abs(t[ta] - t[tb]) <= tol[tb]) & (gid[ta] == gid[tb])
+            wb = same_b.astype(np.float32)
+            acc[tb] += out[ta] * wb[..., None]
+            cnt[tb] += wb
         out = acc / cnt[..., None]
     return out
-
 
 
 @dataclass(frozen=True)
@@ -106,13 +113,15 @@ class Shaded:
     rgb: np.ndarray  # (H, W, 3) uint8
     coverage: np.ndarray  # (H, W) float32: share of a pixel's samples that hit a surface
     depth: np.ndarray  # (H, W) float32: exact z-depth (m) at the pixel centre, 0 = nothing
-    tag: np.ndarray  # (H, W) int32: the tag of the surface hit at the pixel centre
+    tag: np.ndarray  # (H, W) uint8 (int32 past 254): the tag of the surface at the centre
+    part: np.ndarray  # (H, W) same type: the part tag of the surface at the centre
 
 
 @dataclass
 class _Geometry:
     material: Material
     tag: int  # the caller's label of the surface (render: instance index + 1, 0 = other)
+    part: int  # and of its part (render: part index + 1, 0 = none)
     R_local_world: np.ndarray  # (3, 3)
     t_local_world: np.ndarray  # (3,)
     faces: np.ndarray | None = None  # (F, 3) for smooth normals / uv
@@ -136,7 +145,7 @@ class ShadeScene:
 
     def add(self, vertices: np.ndarray, faces: np.ndarray, T_world_local: np.ndarray,
             material: Material, uv: np.ndarray | None = None,
-            vertex_normals: np.ndarray | None = None, tag: int = 0) -> int:
+            vertex_normals: np.ndarray | None = None, tag: int = 0, part: int = 0) -> int:
         """Add a triangle mesh given in its local frame (m); `vertex_normals` (local) give
         smooth shading, else faces are flat; `uv` per vertex for `mapping="uv"`."""
         o3d = self._o3d
@@ -147,7 +156,7 @@ class ShadeScene:
         assert gid == len(self._geoms)
         need = vertex_normals is not None or uv is not None
         self._geoms.append(_Geometry(
-            material, tag, R.T.astype(np.float32), (-R.T @ t).astype(np.float32),
+            material, tag, part, R.T.astype(np.float32), (-R.T @ t).astype(np.float32),
             np.asarray(faces, np.int64) if need else None,
             None if vertex_normals is None else (np.asarray(vertex_normals) @ R.T)
             .astype(np.float32),
@@ -223,9 +232,13 @@ class ShadeScene:
         out = from_linear(lin.reshape(h, w, 3))
         depth = np.zeros(w * h, np.float32)
         depth[hit] = ans["t_hit"][hit]  # rays (x, y, 1) in the camera frame: z-depth
-        tags = np.array([g.tag for g in self._geoms] + [0], np.int32)
-        tag = tags[np.where(gid == INVALID, len(self._geoms), gid)]
-        return Shaded(out, cover.reshape(h, w), depth.reshape(h, w), tag.reshape(h, w))
+        small = max([g.tag for g in self._geoms] + [g.part for g in self._geoms] + [0]) < 255
+        dtype = np.uint8 if small else np.int32
+        tags = np.array([g.tag for g in self._geoms] + [0], dtype)
+        parts = np.array([g.part for g in self._geoms] + [0], dtype)
+        row = np.where(gid == INVALID, len(self._geoms), gid)
+        return Shaded(out, cover.reshape(h, w), depth.reshape(h, w),
+                      tags[row].reshape(h, w), parts[row].reshape(h, w))
 
     def _supersample(self, cam: Camera, T_cam_world: np.ndarray, edge: np.ndarray, s: int,
                      gid: np.ndarray, D: np.ndarray, S: np.ndarray, bg: np.ndarray
@@ -268,12 +281,13 @@ class ShadeScene:
                  ) -> tuple[np.ndarray, dict]:
         """(albedo (N, 3) linear, the hits' geometry: points, normals turned to the viewer,
         unit view vectors, roughness, specular)."""
-        t = ans["t_hit"][hit]
-        gid = ans["geometry_ids"][hit]
-        prim = ans["primitive_ids"][hit].astype(np.int64)
-        bary = ans["primitive_uvs"][hit]
-        n = ans["primitive_normals"][hit]
-        dh = d[hit]
+        sel_all: np.ndarray | slice = slice(None) if len(hit) == len(d) else hit  # no gathers
+        t = ans["t_hit"][sel_all]
+        gid = ans["geometry_ids"][sel_all]
+        prim = ans["primitive_ids"][sel_all].astype(np.int64)
+        bary = ans["primitive_uvs"][sel_all]
+        n = ans["primitive_normals"][sel_all]
+        dh = d[sel_all]
         p = origin + dh * t[:, None]
         view = -dh / np.sqrt(np.einsum("ij,ij->i", dh, dh))[:, None]
         n = np.where((np.einsum("ij,ij->i", n, view) < 0)[:, None], -n, n)  # double-sided
@@ -315,7 +329,7 @@ class ShadeScene:
         shininess = 2.0 / np.maximum(surf["rough"], 0.05) ** 4 - 2.0
         eps = (2e-4 + 2e-4 * t)[:, None]
         spec = surf["spec"]
-        glossy = bool((spec > 0).any())
+        glossy = bool((spec >= 0.03).any())  # paint, paper and cloth: no highlight worth it
         for k, li in enumerate(lighting.lights):
             centre = np.asarray(li.position, np.float32)
             # irradiance from the light's centre (exact for a sphere above the horizon);

@@ -88,7 +88,6 @@ class RenderConfig(BaseModel):
     image_format: Literal["png", "jpg"] = "jpg"  # JPEG q95 as BOP's PBR sets (PNG: 3x slower)
     specs: str = ""  # folder of part specs; "" = shipped part_specs/
     models: list[str] = Field(default_factory=list)  # extra mesh folders (e.g. YCB models)
-    renderer: Literal["auto", "egl", "tiny"] = "auto"
     max_steps: int = Field(2400, ge=10, le=100_000)
     #: the BOP split folder; "" = train_pbr for JPEG images (as BOP's PBR sets), else train
     bop_split: str = Field("", pattern=r"^([a-z][a-z0-9_]{0,31})?$")

@@ -1,14 +1,11 @@
 """The room (PR) or the support alone (DR) a rendered scene stands in: static boxes that
-occlude but are no instances. pybullet gets them as plain boxes (they shape the depth and
-occlude the labels), built once per worker and parked between scenes; their look is the
-shading scene's (datagen.scene.looks), chosen per scene."""
+occlude but are no instances; their look is chosen per scene (datagen.scene.looks)."""
 
 from __future__ import annotations
 
 import numpy as np
 
 from datagen.geometry.se3 import make_T
-from datagen.render.pybullet_backend import Renderer
 from datagen.scene.looks import EnvBox
 from datagen.scene.physics import Support
 
@@ -42,24 +39,3 @@ def environment_boxes(support: Support, pr: bool,
         boxes.append(EnvBox((hx, hy, h2), make_T(np.eye(3), np.array([x, y, floor_z + h2])),
                             "wall"))
     return boxes
-
-
-class Environments:
-    """The pybullet bodies of the current scene's environment (the PR room or the DR
-    support): rebuilt when the next scene's boxes differ (a few boxes: milliseconds)."""
-
-    def __init__(self, renderer: Renderer, support: Support) -> None:
-        self.r, self.support = renderer, support
-        self.built: list[tuple[int, EnvBox]] = []
-        self.shown: tuple | None = None
-
-    def show(self, pr: bool, rng: np.random.Generator | None = None) -> list[EnvBox]:
-        """Put this scene's environment in place (`environment_boxes`); its boxes."""
-        boxes = environment_boxes(self.support, pr, rng)
-        key = tuple((b.half, b.T_world.round(9).tobytes(), b.role) for b in boxes)
-        if key != self.shown:
-            for uid, _ in self.built:
-                self.r.remove(uid)
-            self.built = [(self.r.add_box(b.half, b.T_world), b) for b in boxes]
-            self.shown = key
-        return boxes

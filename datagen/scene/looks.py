@@ -113,8 +113,10 @@ def dr_materials(model: ObjectModel, rng: np.random.Generator) -> list[Material]
 
 def add_object(scene: ShadeScene, model: ObjectModel, T_world_obj: np.ndarray,
                materials: Sequence[Material], tag: int = 0) -> None:
-    for pm, mat in zip(part_meshes(model), materials, strict=True):
-        scene.add(pm.vertices, pm.faces, T_world_obj, mat, pm.uv, pm.normals, tag)
+    """The object's parts as geometries tagged (tag, part index + 1); tag 0: no labels."""
+    for k, (pm, mat) in enumerate(zip(part_meshes(model), materials, strict=True)):
+        scene.add(pm.vertices, pm.faces, T_world_obj, mat, pm.uv, pm.normals, tag,
+                  k + 1 if tag else 0)
 
 
 @dataclass(frozen=True)
@@ -164,7 +166,7 @@ def env_materials(boxes: Sequence[EnvBox], pr: bool, support_kind: str,
                 if kind == "painted" else None
             if role == "floor" and kind == "painted":
                 tone = np.array([0.5, 0.5, 0.5]) * rng.uniform(0.7, 1.2)  # concrete
-            px = 600.0 if role == "support" else 150.0  # 1.7 mm per pixel on the table, ~7 away
+            px = 600.0 if role == "support" else 100.0  # 1.7 mm per pixel on the table, 1 cm away
             m = surface(kind, rng, (extent[role], extent[role]), px, tone)
             chosen[role] = kind
         by_role[role] = m
