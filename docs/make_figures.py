@@ -138,7 +138,7 @@ def render_figures() -> None:
     # depth sensor models on the same view
     depth = row[0].depth
     tiles = []
-    for model in ("none", "kinect", "stereo"):
+    for model in ("none", "xtion", "stereo"):
         d = depth_noise.apply(depth, cam.K, model, np.random.default_rng(0))
         on = d > 0
         lo, hi = depth[depth > 0].min(), depth[depth > 0].max()

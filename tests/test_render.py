@@ -385,7 +385,7 @@ def test_a_failed_drop_is_one_line_and_exit_2(tmp_path):
     assert "scene 0: no stable drop" in res.output.replace("\n", "")
 
 
-@pytest.mark.parametrize("model", ["kinect", "stereo"])
+@pytest.mark.parametrize("model", ["xtion", "kinect", "stereo"])
 def test_depth_noise_models(model):
     rng = np.random.default_rng(0)
     K = np.array([[300.0, 0, 79.5], [0, 300.0, 59.5], [0, 0, 1]])
@@ -397,7 +397,25 @@ def test_depth_noise_models(model):
     err = np.abs(noisy[valid] - z[valid])
     assert np.median(err) < 0.01 and err.max() < 0.05
     if model == "stereo":  # the band left of the box is missing
-        assert not valid[40:80, 50:58].any() and valid[40:80, 20:40].mean() > 0.98
+        # the camera's fx * 50 mm * step(1/z) = 6.25 px: columns 54-59
+        assert not valid[40:80, 55:59].any() and valid[40:80, 20:40].mean() > 0.98
+    else:
+        # shadows on both sides (projector and IR camera): fx * b * step(1/z) = 3.75 px
+        assert valid[40:80, 57:60].mean() < 0.1 and valid[40:80, 100:103].mean() < 0.1
+        assert valid[40:80, 20:40].mean() > 0.95
+        # whole millimetres, noise correlated in space
+        assert np.allclose(noisy[valid] * 1000, np.round(noisy[valid] * 1000), atol=1e-3)
+        res = np.where(valid, noisy - z, np.nan)[:, 5:50]
+        a, b = res[:, :-1].ravel(), res[:, 1:].ravel()
+        ok = np.isfinite(a) & np.isfinite(b)
+        assert np.corrcoef(a[ok], b[ok])[0, 1] > 0.5  # white: 0 (0.93 at 640 px: scaled)
+        # frames of one scene share part of their noise (real: 0.69)
+        f1 = depth_noise.apply(z, K, model, np.random.default_rng(1),
+                               pattern=np.random.default_rng(9))
+        f2 = depth_noise.apply(z, K, model, np.random.default_rng(2),
+                               pattern=np.random.default_rng(9))
+        m = (f1 > 0) & (f2 > 0) & (np.abs(z - 1.2) < 1e-6)
+        assert 0.4 < np.corrcoef(f1[m] - z[m], f2[m] - z[m])[0, 1] < 0.9
     assert depth_noise.apply(z, K, "none", rng) is z
 
 

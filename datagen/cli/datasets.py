@@ -130,8 +130,9 @@ def render(
     sensor_effects: Annotated[bool | None, typer.Option(
         "--sensor-effects", help="DR: random exposure, blur, noise and JPEG quality per view.",
         show_default=False)] = None,
-    depth_noise: Annotated[Literal["none", "kinect", "stereo"] | None, typer.Option(
-        help="Depth sensor model for the depth images.",
+    depth_noise: Annotated[Literal["none", "xtion", "kinect", "stereo"] | None, typer.Option(
+        help="Depth sensor model for the depth images (xtion = kinect: PrimeSense "
+             "structured light fitted to real Xtion depth; stereo: RealSense-like).",
         show_default=RD["depth_noise"])] = None,
     formats: Annotated[str | None, typer.Option(help="Writers by name: coco,bop[,usd].",
                                                 show_default=_shown(RD["formats"]))] = None,

@@ -173,7 +173,9 @@ def _variant(ctx: Context, index: int, streams: Streams, style: str, models: lis
         sensor = None
         if cfg.sensor_effects and not pr:
             rgb, sensor = sensor_effects(rgb, streams.rng("sensor", v))
-        depth = depth_noise.apply(shaded.depth, cam.K, cfg.depth_noise, streams.rng("noise", v))
+        depth = depth_noise.apply(shaded.depth, cam.K, cfg.depth_noise, streams.rng("noise", v),
+                                  depth_noise.Surface(shaded.albedo, shaded.specular),
+                                  streams.rng("noise-pattern"))
         im_id = im0 + v
         bop_visib = None
         if cfg.bop_visib_delta is not None:  # BOP's depth rule, on the depth as stored

@@ -79,7 +79,9 @@ def _make(out: Path, objects: list[str], frames: int, seed: int, width: int, hei
             T_world_cams.append(T_wc)
             shaded = shade.render(cam, inv_T(T_wc), lighting,
                                   np.random.default_rng([seed, i, 1]), cfg.supersample)
-            d = depth_noise.apply(shaded.depth, cam.K, noise, np.random.default_rng([seed, i]))
+            d = depth_noise.apply(shaded.depth, cam.K, noise, np.random.default_rng([seed, i]),
+                                  depth_noise.Surface(shaded.albedo, shaded.specular),
+                                  np.random.default_rng([seed, 3]))  # shared by the frames
             write_png(out / "rgb" / f"{i:06d}.png", shaded.rgb[..., ::-1])
             write_png(out / "depth" / f"{i:06d}.png", depth_png(d, DEPTH_SCALE_M * 1000))
     finally:

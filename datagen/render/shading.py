@@ -115,6 +115,8 @@ class Shaded:
     depth: np.ndarray  # (H, W) float32: exact z-depth (m) at the pixel centre, 0 = nothing
     tag: np.ndarray  # (H, W) uint8 (int32 past 254): the tag of the surface at the centre
     part: np.ndarray  # (H, W) same type: the part tag of the surface at the centre
+    albedo: np.ndarray  # (H, W) float32: linear luminance of the base colour there
+    specular: np.ndarray  # (H, W) float32: the material's specular level there
 
 
 @dataclass
@@ -166,7 +168,8 @@ class ShadeScene:
     def _occluded(self, origins: np.ndarray, dirs: np.ndarray, tfar: float) -> np.ndarray:
         """Whether the segment origin + t * dir, 0 < t < tfar, meets a surface."""
         o3d = self._o3d
-        rays = np.concatenate([origins, dirs], axis=1).astype(np.float32)
+        rays = np.empty((len(origins), 6), np.float32)
+        rays[:, :3], rays[:, 3:] = origins, dirs
         return self._scene.test_occlusions(  # type: ignore[attr-defined]
             o3d.core.Tensor(rays), tnear=0.0, tfar=float(tfar)).numpy().astype(bool)
 
@@ -206,10 +209,14 @@ class ShadeScene:
         bg = np.zeros((w * h, 3), np.float32) if background is None else \
             _LIN[background.reshape(-1, 3)]
         lin = bg.copy()
+        lum = np.zeros(w * h, np.float32)
+        specular = np.zeros(w * h, np.float32)
         D = np.zeros((w * h, 3), np.float32)  # diffuse irradiance (times albedo: colour)
         S = np.zeros((w * h, 3), np.float32)  # specular
         if hit.size:
             alb, surf = self._surface(hit, ans, d, origin)
+            lum[hit] = alb @ np.array([0.2126, 0.7152, 0.0722], np.float32)
+            specular[hit] = surf["spec"]
             # 16 strata spread over each 4 x 4 block of pixels (light points, hemisphere
             # directions), turned at random per pixel; the smoothing below averages them
             strat = (_BAYER4[vv[hit] % 4, uu[hit] % 4] + rng.random(hit.size, np.float32)) / 16
@@ -238,7 +245,8 @@ class ShadeScene:
         parts = np.array([g.part for g in self._geoms] + [0], dtype)
         row = np.where(gid == INVALID, len(self._geoms), gid)
         return Shaded(out, cover.reshape(h, w), depth.reshape(h, w),
-                      tags[row].reshape(h, w), parts[row].reshape(h, w))
+                      tags[row].reshape(h, w), parts[row].reshape(h, w), lum.reshape(h, w),
+                      specular.reshape(h, w))
 
     def _supersample(self, cam: Camera, T_cam_world: np.ndarray, edge: np.ndarray, s: int,
                      gid: np.ndarray, D: np.ndarray, S: np.ndarray, bg: np.ndarray
@@ -330,6 +338,9 @@ class ShadeScene:
         eps = (2e-4 + 2e-4 * t)[:, None]
         spec = surf["spec"]
         glossy = bool((spec >= 0.03).any())  # paint, paper and cloth: no highlight worth it
+        k_strat = np.minimum((strat * _STRATA).astype(np.int32), _STRATA - 1) * _TURNS
+        j_turn = np.minimum((turn * _TURNS).astype(np.int32), _TURNS - 1)
+        middle = p[::97].mean(0)  # where the scene is, seen from a light
         for k, li in enumerate(lighting.lights):
             centre = np.asarray(li.position, np.float32)
             # irradiance from the light's centre (exact for a sphere above the horizon);
@@ -340,8 +351,10 @@ class ShadeScene:
             ndl = np.maximum(np.einsum("ij,ij->i", n, L) * inv, 0.0)
             if lighting.shadows:  # the segment to the light's sample (nothing is inside a light)
                 lit = np.flatnonzero(ndl > 0)
-                disc = _disc(centre - p[lit].mean(0)) * np.float32(li.radius)
-                q = centre + disc[_sample_index(strat[lit], (turn[lit] + 0.381966 * k) % 1)]
+                disc = _disc(centre - middle) * np.float32(li.radius)
+                # light k turns every pixel's sample by k times the golden angle's share
+                idx = k_strat + (j_turn + int(round(0.381966 * k * _TURNS))) % _TURNS
+                q = centre + disc[idx[lit]]
                 pl = p[lit]
                 occ = self._occluded(pl + n[lit] * eps[lit], q - pl, 0.9999)
                 ndl[lit[occ]] = 0.0

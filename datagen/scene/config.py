@@ -81,7 +81,7 @@ class RenderConfig(BaseModel):
     textures: str = ""  # folder of photo textures for the room and DR surfaces
     sensor_effects: bool = False  # DR: random exposure, blur, noise, JPEG quality per view
     flying_distractors: tuple[int, int] = (0, 2)  # DR and pair: distractors in mid-air
-    depth_noise: Literal["none", "kinect", "stereo"] = "none"
+    depth_noise: Literal["none", "xtion", "kinect", "stereo"] = "none"
     # writers by name (datagen.io.formats): coco views, the BOP tree, a USD stage per scene
     formats: list[Literal["coco", "bop", "usd"]] = Field(
         default_factory=lambda: ["coco", "bop"])  # type: ignore[arg-type]
