@@ -114,7 +114,10 @@ def test_recovers_poses_with_an_estimated_trajectory(capture, tmp_path):
     est = read_tum(out / "trajectory.txt", 30)
     truth = [np.asarray(T) for T in capture["truth"]["trajectory"]]
     drift = max(np.linalg.norm(a[:3, 3] - b[:3, 3]) for a, b in zip(est, truth, strict=True))
-    assert drift < 0.01, drift  # the camera path itself, within 1 cm everywhere
+    # the camera path itself within 2 cm everywhere: with the depth of the Xtion-fitted model
+    # (correlated noise, edge shadows, holes) odometry drifts up to ~1.6 cm over the 300 deg
+    # sweep (it stayed under 1 cm on white noise); the object poses above stay within 5 mm
+    assert drift < 0.02, drift
 
 
 def test_global_search_finds_the_objects_without_a_guess(capture, tmp_path):
