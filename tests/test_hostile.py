@@ -257,6 +257,13 @@ ROWS: dict[str, Row] = {
     "render: zero-byte background": Row(lambda d, c: (
         (d / "bg").mkdir(), (d / "bg/x.png").write_bytes(b""),
         _render(d, "--backgrounds", str(d / "bg"), "--preset", "dr"))[-1], 2, "empty file"),
+    "render: a texture that is not an image": Row(lambda d, c: (
+        (d / "tex").mkdir(), (d / "tex/x.jpg").write_bytes(b"not a jpeg"),
+        _render(d, "--textures", str(d / "tex")))[-1], 2, "cannot be decoded"),
+    "render: a texture folder that is missing": Row(lambda d, c: _render(
+        d, "--textures", str(d / "none")), 2, "texture folder not found"),
+    "render: --supersample 9": Row(lambda d, c: _render(d, "--supersample", "9"), 2,
+                                   "less than or equal to 4"),
     "render: NaN intrinsics": Row(lambda d, c: _render(
         d, "--intrinsics", "nan,100,40,30"), 2, "finite number"),
     "render: inf intrinsics": Row(lambda d, c: _render(

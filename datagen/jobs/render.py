@@ -313,24 +313,9 @@ def run_render(cfg: RenderConfig, out: Path, seed: int, workers: int = 1, resume
     models = load_models(cfg)
     get_formats(cfg.formats)
     photos: list[Path] = []
-    if cfg.textures:
-        folder = Path(cfg.textures)
-        if not folder.is_dir():
-            raise InputError("texture folder not found", folder)
-        found = textures.photos_in(folder)
-        if not found:
-            raise InputError("texture folder has no images (.jpg, .png, .bmp)", folder)
-        textures.check_photos(found)
-        photos += found
-    if cfg.backgrounds:
-        folder = Path(cfg.backgrounds)
-        if not folder.is_dir():
-            raise InputError("background folder not found", folder)
-        backgrounds = textures.photos_in(folder)
-        if not backgrounds:
-            raise InputError("background folder has no images (.jpg, .png, .bmp)", folder)
-        textures.check_photos(backgrounds)
-        photos += backgrounds
+    for folder, what in ((cfg.textures, "texture"), (cfg.backgrounds, "background")):
+        if folder:
+            photos += textures.checked_photos(Path(folder), what)
     ms = list(models.values()) + distractor_models()
     inputs = {"models": {m.name: m.digest for m in ms}, "photos": files_digest(photos)}
     job = Job(name="render", out=Path(out), seed=seed, n_items=cfg.scenes,

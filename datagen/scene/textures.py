@@ -39,11 +39,25 @@ def background(rng: np.random.Generator, width: int, height: int,
 PHOTO_EXTS = (".jpg", ".jpeg", ".png", ".bmp")
 
 
-def check_photos(photos: list[Path]) -> None:
-    """Every background photo decodes (at 1/8 size: fast), before a run starts."""
+def check_photos(photos: list[Path], what: str = "background") -> None:
+    """Every photo decodes (at 1/8 size: fast), before a run starts."""
     for p in photos:
-        img = read_image(p, "background image", cv2.IMREAD_REDUCED_COLOR_8)
-        check_image_size(img.shape[1] * 8, img.shape[0] * 8, str(p), "background image")
+        img = read_image(p, f"{what} image", cv2.IMREAD_REDUCED_COLOR_8)
+        check_image_size(img.shape[1] * 8, img.shape[0] * 8, str(p), f"{what} image")
+
+
+def checked_photos(folder: Path, what: str) -> list[Path]:
+    """The images of a --textures / --backgrounds folder, each checked to decode; one-line
+    errors for a missing or empty folder."""
+    from datagen.errors import InputError
+
+    if not folder.is_dir():
+        raise InputError(f"{what} folder not found", folder)
+    found = photos_in(folder)
+    if not found:
+        raise InputError(f"{what} folder has no images (.jpg, .png, .bmp)", folder)
+    check_photos(found, what)
+    return found
 
 
 def photos_in(folder: Path) -> list[Path]:
