@@ -37,35 +37,38 @@ class StructuredLight:
     #: projector and IR camera on opposite sides of the colour camera (Xtion: projector on
     #: one side, IR camera ~2.5 cm on the other, 7.5 cm apart): the offsets of the shadows
     #: each casts into the colour image (bands fx * b * step(1/z) wide on either side of a
-    #: depth edge), fitted to the real share of holes within 3 px of an edge (0.26; ours 0.22)
+    #: depth edge), fitted to the real share of holes within 3 px of an edge (0.26; ours 0.21)
     projector_m: float = 0.04
     ir_camera_m: float = -0.04
     #: block matching's erosion of both sides of a depth edge (px); 0 fits the real data
     #: once the shadows are there
     erosion_px: float = 0.0
     #: axial noise (1 sigma) at 1 m and its growth with distance (real: sigma ~ z^1.3-1.4;
-    #: MAD after taking out the dataset's pose ramps 0.58 mm at 0.5-0.7 m, 1.17 mm at
-    #: 0.9-1.2 m)
-    sigma_1m: float = 0.0018
+    #: MAD after taking out the dataset's pose ramps 0.58 mm at 0.5-0.7 m, 1.14 mm at
+    #: 0.9-1.2 m; ours 0.61, 1.26)
+    sigma_1m: float = 0.0016
     sigma_power: float = 1.35
-    #: growth with slant (real residual 1.5 mm at 40-60 deg, 4.1 mm at 70-80 deg)
-    slant_gain: float = 0.45  # sigma *= 1 + gain * (1 / cos(slant) - 1), capped at 4x
-    #: spatial correlation of the noise (real: 0.93 / 0.65 / 0.36 at 1 / 4 / 8 px): a white
-    #: share and two Gaussian-filtered shares (sigma in px), the rest the coarse one
+    #: growth with slant (real residual 1.5 mm at 40-60 deg, 4.1 mm at 70-80 deg; the gain
+    #: also fits the real table's fine noise, 1.11 mm, seen at a slant)
+    slant_gain: float = 1.5  # sigma *= 1 + gain * (1 / cos(slant) - 1), capped at 4x
+    #: spatial correlation of the noise (real: 0.93 / 0.65 / 0.37 at 1 / 4 / 8 px; ours
+    #: 0.91 / 0.59 / 0.21): a white share and two Gaussian-filtered shares (sigma in px),
+    #: the rest the coarse one
     white_share: float = 0.05
     fine_share: float = 0.20
     fine_px: float = 2.5
-    coarse_px: float = 6.0
+    coarse_px: float = 9.0
     #: frame-to-frame correlation of the noise of a static scene (real: 0.69)
     frame_share: float = 0.69
     #: disparity quantisation: depth steps z^2 * step_per_m (real steps z^2 / 344 m), blended
     #: by the registration's resampling into the colour image (a Gaussian of smear_px: real
-    #: values sit only weakly on the lattice), rounded to whole millimetres
+    #: values sit only weakly on the lattice, strength 0.049; ours 0.057), rounded to whole
+    #: millimetres
     step_per_m: float = 1.0 / 344.0
-    smear_px: float = 1.0
+    smear_px: float = 0.6
     round_m: float = 0.001
     #: holes away from edges (real: 0.7 % of object and table pixels, 96 % in blobs of
-    #: 10 px or more; ours 1.0 %, 82 %): a smooth random field (sigma 4 px) thresholded at
+    #: 10 px or more; ours 0.8 %, 82 %): a smooth random field (sigma 4 px) thresholded at
     #: each pixel's hole
     #: probability, which grows with slant (real, all pixels: 5.2 % at 60-70 deg, 23 % at
     #: 70-80, 55 % above), specularity (metal can 5.3 %, glossy mug 7.6 %) and darkness
@@ -75,7 +78,7 @@ class StructuredLight:
     hole_specular: float = 0.02  # per unit of the material's specular level
     hole_dark: float = 0.015  # at linear albedo 0, falling to 0 at 0.06 (sRGB ~70)
     hole_slant_max: float = 0.55
-    hole_slant_mid_deg: float = 85.0
+    hole_slant_mid_deg: float = 87.0
     hole_slant_width_deg: float = 4.0
     #: working range of the sensor (m)
     near_m: float = 0.4
