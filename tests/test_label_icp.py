@@ -43,7 +43,10 @@ def capture(tmp_path_factory, request) -> dict:
     shared = Path(__file__).resolve().parents[1].parent / "shared" / "data"
     names, models = _objects(shared)
     root = tmp_path_factory.mktemp("capture") / "cap"
-    truth = make_capture(root, names, frames=30, seed=3, models_dirs=models)
+    # stereo depth: the Xtion model's noise pattern, shared by the frames as a real sensor's
+    # is, pulls frame-to-frame odometry towards standing still (2-3 cm of drift over the
+    # sweep, objects still within 5 mm); these tests are about label-icp's pipeline
+    truth = make_capture(root, names, frames=30, seed=3, models_dirs=models, noise="stereo")
     return {"root": root, "names": names, "models": models, "truth": truth}
 
 
@@ -114,10 +117,7 @@ def test_recovers_poses_with_an_estimated_trajectory(capture, tmp_path):
     est = read_tum(out / "trajectory.txt", 30)
     truth = [np.asarray(T) for T in capture["truth"]["trajectory"]]
     drift = max(np.linalg.norm(a[:3, 3] - b[:3, 3]) for a, b in zip(est, truth, strict=True))
-    # the camera path itself within 2 cm everywhere: with the depth of the Xtion-fitted model
-    # (correlated noise, edge shadows, holes) odometry drifts up to ~1.6 cm over the 300 deg
-    # sweep (it stayed under 1 cm on white noise); the object poses above stay within 5 mm
-    assert drift < 0.02, drift
+    assert drift < 0.01, drift  # the camera path itself, within 1 cm everywhere
 
 
 def test_global_search_finds_the_objects_without_a_guess(capture, tmp_path):
