@@ -26,52 +26,19 @@ import numpy as np
 from datagen.geometry.camera import Camera
 from datagen.render.lighting import from_linear
 from datagen.render.materials import Material
+from datagen.render.sampling import (
+    BAYER4,
+    SPHERE,
+    STRATA,
+    TURNS,
+    disc_table,
+    sample_index,
+    smooth_same_surface,
+    surface_edges,
+)
 
 INVALID = 0xFFFFFFFF  # open3d's geometry id of a ray that hit nothing
 _LIN = ((np.arange(256) / 255.0) ** 2.2).astype(np.float32)
-_BAYER4 = np.array([[0, 8, 2, 10], [12, 4, 14, 6], [3, 11, 1, 9], [15, 7, 13, 5]], np.float32)
-
-
-def _edges(gid: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """(H, W) bool: pixels whose surface differs from a 4-neighbour's (another geometry,
-    nothing, or a depth step over 2 %)."""
-    e = np.zeros(gid.shape, bool)
-    tt = np.where(np.isfinite(t), t, 1e9)
-    for a, b in (((slice(None), slice(1, None)), (slice(None), slice(None, -1))),
-                 ((slice(1, None), slice(None)), (slice(None, -1), slice(None)))):
-        diff = (gid[a] != gid[b]) | (np.abs(tt[a] - tt[b]) > 0.02 * np.minimum(tt[a], tt[b]))
-        e[a] |= diff
-        e[b] |= diff
-    return e
-
-
-def _smooth(img: np.ndarray, gid: np.ndarray, t: np.ndarray, r: int = 3) -> np.ndarray:
-    """Mean of `img` (H, W, C) over the (2r + 1)^2 neighbourhood restricted to the same
-    surface (geometry id, depth within 2 %): shadow and occlusion samples of neighbouring
-    pixels averaged, edges kept. Separable (rows, then columns); shifted views, no copies."""
-    out = img
-    tol = 0.02 * t
-    for axis in (1, 0):
-        acc = out.copy()
-        cnt = np.ones(gid.shape, np.float32)
-        n = gid.shape[axis]
-        for k in range(1, r + 1):
-            a = [slice(None), slice(None)]
-            b = [slice(None), slice(None)]
-            a[axis], b[axis] = slice(k, n), slice(0, n - k)  # a pixel and its neighbour k back
-            ta, tb = tuple(a), tuple(b)
-            same = (gid[ta] == gid[tb]) & (np.abs(t[ta] - t[tb]) <= tol[ta])
-            w = same.astype(np.float32)
-            acc[ta] += out[tb] * w[..., None]
-            cnt[ta] += w
-            same_b = (np.abs(t[ta] - t[tb]) <= tol[tb]) & (gid[ta] == gid[tb])
-            wb = same_b.astype(np.float32)
-            acc[tb] += out[ta] * wb[..., None]
-            cnt[tb] += wb
-        out = acc / cnt[..., None]
-    return out
-
-
 @dataclass(frozen=True)
 class AreaLight:
     """A spherical light: centre (world, m), radius (m; 0 = hard shadows), colour (linear
@@ -219,12 +186,13 @@ class ShadeScene:
             specular[hit] = surf["spec"]
             # 16 strata spread over each 4 x 4 block of pixels (light points, hemisphere
             # directions), turned at random per pixel; the smoothing below averages them
-            strat = (_BAYER4[vv[hit] % 4, uu[hit] % 4] + rng.random(hit.size, np.float32)) / 16
+            strat = (BAYER4[vv[hit] % 4, uu[hit] % 4] + rng.random(hit.size, np.float32)) / 16
             turn = rng.random(hit.size, dtype=np.float32)
             D[hit], S[hit] = self._light(surf, lighting, rng, strat, turn)
             t = np.zeros(w * h, np.float32)
             t[hit] = ans["t_hit"][hit]
-            D = _smooth(D.reshape(h, w, 3), gid.reshape(h, w), t.reshape(h, w)).reshape(-1, 3)
+            D = smooth_same_surface(D.reshape(h, w, 3), gid.reshape(h, w),
+                                    t.reshape(h, w)).reshape(-1, 3)
             D *= lighting.exposure  # the surfaces' exposure (a background photo is exposed)
             S *= lighting.exposure
             lin[hit] = alb * D[hit] + S[hit]
@@ -232,7 +200,7 @@ class ShadeScene:
         cover[hit] = 1.0
         s = int(supersample)
         if s > 1:
-            edge = np.flatnonzero(_edges(gid.reshape(h, w), ans["t_hit"].reshape(h, w)))
+            edge = np.flatnonzero(surface_edges(gid.reshape(h, w), ans["t_hit"].reshape(h, w)))
             if edge.size:
                 lin[edge], cover[edge] = self._supersample(cam, T_cam_world, edge, s, gid, D,
                                                            S, bg)
@@ -338,8 +306,8 @@ class ShadeScene:
         eps = (2e-4 + 2e-4 * t)[:, None]
         spec = surf["spec"]
         glossy = bool((spec >= 0.03).any())  # paint, paper and cloth: no highlight worth it
-        k_strat = np.minimum((strat * _STRATA).astype(np.int32), _STRATA - 1) * _TURNS
-        j_turn = np.minimum((turn * _TURNS).astype(np.int32), _TURNS - 1)
+        k_strat = np.minimum((strat * STRATA).astype(np.int32), STRATA - 1) * TURNS
+        j_turn = np.minimum((turn * TURNS).astype(np.int32), TURNS - 1)
         middle = p[::97].mean(0)  # where the scene is, seen from a light
         for k, li in enumerate(lighting.lights):
             centre = np.asarray(li.position, np.float32)
@@ -351,9 +319,9 @@ class ShadeScene:
             ndl = np.maximum(np.einsum("ij,ij->i", n, L) * inv, 0.0)
             if lighting.shadows:  # the segment to the light's sample (nothing is inside a light)
                 lit = np.flatnonzero(ndl > 0)
-                disc = _disc(centre - middle) * np.float32(li.radius)
+                disc = disc_table(centre - middle) * np.float32(li.radius)
                 # light k turns every pixel's sample by k times the golden angle's share
-                idx = k_strat + (j_turn + int(round(0.381966 * k * _TURNS))) % _TURNS
+                idx = k_strat + (j_turn + int(round(0.381966 * k * TURNS))) % TURNS
                 q = centre + disc[idx[lit]]
                 pl = p[lit]
                 occ = self._occluded(pl + n[lit] * eps[lit], q - pl, 0.9999)
@@ -376,56 +344,11 @@ class ShadeScene:
         if not lighting.shadows or lighting.ao_strength <= 0 or lighting.ao_distance <= 0:
             return np.ones(len(p), np.float32)
         # n + a uniform point of the unit sphere, normalised: cosine-distributed about n
-        u = _SPHERE[_sample_index(strat, rng.random(len(p), dtype=np.float32))]
+        u = SPHERE[sample_index(strat, rng.random(len(p), dtype=np.float32))]
         dirs = n + u
         dirs /= np.maximum(np.sqrt(np.einsum("ij,ij->i", dirs, dirs)), 1e-6)[:, None]
         occ = self._occluded(p + n * 3e-4, dirs, lighting.ao_distance)
         return (1.0 - lighting.ao_strength * occ).astype(np.float32)
-
-
-#: sample tables: 16 strata (the stratified number of a pixel) x 32 turns (its random one)
-_STRATA, _TURNS = 16, 32
-
-
-def _sample_index(strat: np.ndarray, turn: np.ndarray) -> np.ndarray:
-    """Row of a sample table for stratified numbers `strat` and turns `turn` in [0, 1)."""
-    k = np.minimum((strat * _STRATA).astype(np.int32), _STRATA - 1)
-    j = np.minimum((turn * _TURNS).astype(np.int32), _TURNS - 1)
-    return k * _TURNS + j
-
-
-def _table_2d() -> np.ndarray:
-    """(STRATA * TURNS, 2) points of the unit disc: stratum k at radius sqrt((k + .5) / K)
-    (equal areas), angle by the golden ratio of k plus the turn."""
-    k = (np.arange(_STRATA)[:, None] + 0.5) / _STRATA
-    j = np.arange(_TURNS)[None, :] / _TURNS
-    r = np.sqrt(k) * np.ones_like(j)
-    phi = 2 * np.pi * (j + k * 0.618034 * 7)
-    return np.stack([r * np.cos(phi), r * np.sin(phi)], -1).reshape(-1, 2)
-
-
-def _sphere_table() -> np.ndarray:
-    """(STRATA * TURNS, 3) points of the unit sphere: stratum k a band of equal area in z."""
-    k = (np.arange(_STRATA)[:, None] + 0.5) / _STRATA
-    j = np.arange(_TURNS)[None, :] / _TURNS
-    z = (1 - 2 * k) * np.ones_like(j)
-    phi = 2 * np.pi * (j + k * 0.618034 * 7)
-    rr = np.sqrt(1 - z ** 2)
-    return np.stack([rr * np.cos(phi), rr * np.sin(phi), z], -1).reshape(-1, 3).astype(np.float32)
-
-
-_DISC = _table_2d()
-_SPHERE = _sphere_table()
-
-
-def _disc(axis: np.ndarray) -> np.ndarray:
-    """The disc sample table (STRATA * TURNS, 3) in the plane perpendicular to `axis`."""
-    a = np.asarray(axis, np.float64) / max(float(np.linalg.norm(axis)), 1e-9)
-    ref = np.array([1.0, 0, 0]) if abs(a[0]) < 0.9 else np.array([0, 1.0, 0])
-    e1 = np.cross(a, ref)
-    e1 /= np.linalg.norm(e1)
-    e2 = np.cross(a, e1)
-    return (_DISC[:, :1] * e1 + _DISC[:, 1:] * e2).astype(np.float32)
 
 
 def box_mesh(half: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
