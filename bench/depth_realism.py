@@ -116,18 +116,9 @@ def frames(limit: int):  # noqa: ANN201 - yields per-frame dicts
 
 
 def _edges(exact: np.ndarray) -> np.ndarray:
-    e = np.zeros(exact.shape, bool)
-    for axis in (0, 1):
-        d = np.abs(np.diff(exact, axis=axis)) > 0.02 * np.minimum(
-            np.take(exact, range(exact.shape[axis] - 1), axis=axis),
-            np.take(exact, range(1, exact.shape[axis]), axis=axis))
-        if axis == 0:
-            e[:-1] |= d
-            e[1:] |= d
-        else:
-            e[:, :-1] |= d
-            e[:, 1:] |= d
-    return cv2.dilate(e.astype(np.uint8), np.ones((7, 7), np.uint8)) > 0  # within 3 px
+    """Pixels within 3 px of a depth step of more than 2 %."""
+    e = depth_noise.depth_edges(exact, 0.02)
+    return cv2.dilate(e.astype(np.uint8), np.ones((7, 7), np.uint8)) > 0
 
 
 def _high_pass(res: np.ndarray, size: int = 31) -> np.ndarray:

@@ -137,7 +137,8 @@ def shadow_band(depth: np.ndarray, fx: float, offset_m: float) -> np.ndarray:
     return hidden[:, ::-1] if flip else hidden
 
 
-def _edges(depth: np.ndarray, rel: float) -> np.ndarray:
+def depth_edges(depth: np.ndarray, rel: float) -> np.ndarray:
+    """Pixels on either side of a depth step of more than `rel` of the nearer depth."""
     valid = depth > 0
     big = np.zeros_like(valid)
     for axis in (0, 1):
@@ -191,7 +192,7 @@ def structured_light(depth: np.ndarray, K: np.ndarray, rng: np.random.Generator,
     lost = shadow_band(z * valid, fx, p.projector_m) | shadow_band(z * valid, fx, p.ir_camera_m)
     if p.erosion_px > 0:
         r = max(1, int(round(p.erosion_px * scale)))
-        lost |= cv2.dilate(_edges(z, 0.02).astype(np.uint8),
+        lost |= cv2.dilate(depth_edges(z, 0.02).astype(np.uint8),
                            np.ones((2 * r + 1, 2 * r + 1), np.uint8)) > 0
     # holes in blobs, by slant, specularity and darkness
     if surface is None:
