@@ -34,6 +34,7 @@ from datagen.geometry.se3 import inv_T
 from datagen.jobs.render import run_render, setup, shade_scene
 from datagen.run.runner import share_cores
 from datagen.scene.cameras import sample_camera
+from datagen.scene.environments import draw_room
 from datagen.scene.config import RenderConfig
 from datagen.scene.lights import dr_lighting, pr_lighting
 
@@ -48,8 +49,9 @@ def bare_rate(cfg: RenderConfig, frames: int, ready: Any = None) -> float:
     pr = cfg.preset == "pr"
     models = [ctx.models[cfg.objects[k % len(cfg.objects)]] for k in range(5)]
     dist = [] if pr else ctx.distractors[:2]
-    drop = ctx.physics.drop(models + dist, rng)
-    shade, _ = shade_scene(ctx, rng, pr, models, dist, drop.poses, rng)
+    room = draw_room(ctx.physics.support, rng, cfg.furniture)
+    drop = ctx.physics.drop(models + dist, rng, table=room.table if cfg.furniture else None)
+    shade, _ = shade_scene(ctx, rng, pr, models, dist, drop.poses, room)
     cam = cfg.camera_intrinsics()
     target = np.mean([T[:3, 3] for T in drop.poses[:5]], axis=0)
     views = [inv_T(sample_camera(cfg.camera, target, rng)[0]) for _ in range(8)]

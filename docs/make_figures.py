@@ -17,6 +17,7 @@ mask overlay is drawn by `datagen show` (datagen.jobs.show.render_image).
     .venv/bin/python docs/make_figures.py --label-icp outputs/capture-icp outputs/capture-parts
     .venv/bin/datagen render --preset dr --scenes 4 --views 2 --out outputs/render-refer --refer
     .venv/bin/python docs/make_figures.py --refer outputs/render-refer
+    .venv/bin/python docs/make_figures.py --content   # furniture and clutter (YCB-Video meshes)
 """
 
 from __future__ import annotations
@@ -153,6 +154,50 @@ def render_figures() -> None:
     shutil.rmtree(tmp, ignore_errors=True)
 
 
+def content_figure() -> None:
+    """PR views of the YCB-Video classes among furniture and clutter: colour, depth, and
+    the labelled objects (clutter, furniture and room unlabelled)."""
+    import shutil
+    import tempfile
+
+    from pycocotools import mask as mask_util
+
+    from datagen.jobs.render import run_render
+    from datagen.scene.config import RenderConfig
+
+    real = DOCS.parent.parent / "shared" / "data" / "ycbv_real"
+    classes = (real / "classes.txt").read_text().split()
+    tmp = Path(tempfile.mkdtemp())
+    cfg = RenderConfig(preset="pr", scenes=2, views=2, objects=classes,
+                       models=[str(real / "models")], camera_model="ycbv",
+                       objects_per_scene=(4, 8), camera={"distance": (0.5, 1.2),
+                                                         "pitch_deg": (25, 70)})
+    run_render(cfg, tmp, seed=3)
+    coco = json.loads((tmp / "coco/objects.json").read_text())
+    tiles = []
+    for im in coco["images"]:
+        rgb = cv2.imread(str(tmp / im["file_name"]))[..., ::-1]
+        depth = cv2.imread(str(tmp / im["file_name"]).replace("/rgb/", "/depth/")
+                           .replace(".jpg", ".png"), -1).astype(float)
+        on = depth > 0
+        lo, hi = np.percentile(depth[on], [1, 99])
+        v = np.where(on, 255 * (depth - lo) / max(hi - lo, 1), 0).clip(0, 255)
+        dimg = np.where(on[..., None], cv2.applyColorMap(v.astype(np.uint8),
+                                                          cv2.COLORMAP_VIRIDIS)[..., ::-1], 0)
+        objs = np.zeros(depth.shape, bool)
+        for a in coco["annotations"]:
+            if a["image_id"] == im["id"]:
+                objs |= mask_util.decode(a["segmentation"]).astype(bool)
+        lab = (rgb * 0.35).astype(np.uint8)
+        lab[objs] = (0.4 * rgb[objs] + 0.6 * np.array([0, 220, 0])).astype(np.uint8)
+        tiles += [rgb, dimg.astype(np.uint8), lab]
+    tiles = [cv2.resize(t, (320, 240), interpolation=cv2.INTER_AREA) for t in tiles]
+    for k, title in enumerate(["PR image", "depth", "labelled objects"]):
+        cv2.putText(tiles[k], title, (8, 22), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (255, 255, 255), 2)
+    cv2.imwrite(str(DOCS / "images" / "render_content.png"), grid(tiles, 3)[..., ::-1])
+    shutil.rmtree(tmp, ignore_errors=True)
+
+
 def transmixup_figure(source: Path, root: Path) -> None:
     """The 3 ClearGrasp originals, then generated images, and two with their masks."""
     src = json.loads((source / "annotations.json").read_text())
@@ -225,6 +270,8 @@ if __name__ == "__main__":
         transmixup_figure(Path(sys.argv[2]), Path(sys.argv[3]))
     elif sys.argv[1:2] == ["--render"]:
         render_figures()
+    elif sys.argv[1:2] == ["--content"]:
+        content_figure()
     elif sys.argv[1:2] == ["--refer"]:
         refer_figure(Path(sys.argv[2]))
     elif sys.argv[1:2] == ["--label-icp"]:

@@ -93,6 +93,74 @@ def distractors() -> dict[str, trimesh.Trimesh]:
     }
 
 
+def _cable(seed: int, length: float, radius: float = 0.0035) -> trimesh.Trimesh:
+    """A cable lying loose: overlapping capsules along a smooth random curve in the plane,
+    each a convex component of its own (so physics needs no decomposition)."""
+    rng = np.random.default_rng(seed)
+    n = int(length / 0.03)
+    heading = np.cumsum(rng.normal(0, 0.35, n))
+    pts = np.cumsum(0.03 * np.stack([np.cos(heading), np.sin(heading)], 1), 0)
+    parts = []
+    for a, b in zip(pts[:-1], pts[1:], strict=True):
+        seg = trimesh.creation.capsule(radius=radius, height=float(np.linalg.norm(b - a)),
+                                       count=[8, 8])
+        seg.apply_transform(trimesh.transformations.rotation_matrix(np.pi / 2, [0, 1, 0]))
+        seg.apply_transform(trimesh.transformations.rotation_matrix(
+            float(np.arctan2(*(b - a)[::-1])), [0, 0, 1]))
+        seg.apply_translation([*(a + b) / 2, 0])
+        parts.append(seg)
+    mesh = trimesh.util.concatenate(parts)
+    mesh.apply_translation(-mesh.bounds.mean(axis=0))
+    return mesh
+
+
+def _rock(seed: int, size: tuple[float, float, float]) -> trimesh.Trimesh:
+    rng = np.random.default_rng(seed)
+    pts = rng.normal(size=(40, 3))
+    pts /= np.linalg.norm(pts, axis=1, keepdims=True)
+    pts *= rng.uniform(0.7, 1.0, (40, 1)) * np.asarray(size) / 2
+    return trimesh.convex.convex_hull(pts)
+
+
+def clutter() -> dict[str, trimesh.Trimesh]:
+    """Unlabelled things that lie on real tables: flat slabs (books, a keyboard, a phone),
+    cables, cups, boxes and irregular stones. Every component convex."""
+    def cup(r: float, h: float) -> trimesh.Trimesh:
+        body = trimesh.creation.cylinder(radius=r, height=h, sections=32)
+        handle = _box((0.012, 0.01, 0.6 * h), (r + 0.006 + GAP, 0, 0))
+        return trimesh.util.concatenate([body, handle])
+
+    def keyboard() -> trimesh.Trimesh:
+        base = _box((0.44, 0.14, 0.018), (0, 0, 0))
+        keys = _box((0.40, 0.11, 0.008), (0, -0.005, 0.009 + GAP + 0.004))
+        return trimesh.util.concatenate([base, keys])
+
+    def bottle() -> trimesh.Trimesh:
+        body = trimesh.creation.cylinder(radius=0.032, height=0.17, sections=32)
+        neck = trimesh.creation.cylinder(radius=0.013, height=0.05, sections=24)
+        neck.apply_translation([0, 0, 0.085 + GAP + 0.025])
+        return trimesh.util.concatenate([body, neck])
+
+    return {
+        "book": trimesh.creation.box(extents=(0.24, 0.17, 0.03)),
+        "book_thick": trimesh.creation.box(extents=(0.30, 0.22, 0.05)),
+        "notebook": trimesh.creation.box(extents=(0.21, 0.15, 0.012)),
+        "magazine": trimesh.creation.box(extents=(0.28, 0.21, 0.006)),
+        "keyboard": keyboard(),
+        "phone": trimesh.creation.box(extents=(0.15, 0.075, 0.009)),
+        "remote": trimesh.creation.box(extents=(0.2, 0.05, 0.022)),
+        "cable": _cable(1, 0.6),
+        "cable_long": _cable(2, 0.9, 0.0045),
+        "cup": cup(0.04, 0.095),
+        "tumbler": trimesh.creation.cylinder(radius=0.035, height=0.12, sections=32),
+        "bottle": bottle(),
+        "carton": trimesh.creation.box(extents=(0.16, 0.11, 0.07)),
+        "tall_box": trimesh.creation.box(extents=(0.08, 0.06, 0.22)),
+        "stone": _rock(3, (0.09, 0.07, 0.05)),
+        "stone_flat": _rock(4, (0.14, 0.10, 0.035)),
+    }
+
+
 def main() -> None:
     tools = {
         "mallet": mallet(),
@@ -101,7 +169,8 @@ def main() -> None:
         "screwdriver": screwdriver(),
         "garden_shovel": garden_shovel(),
     }
-    for group, meshes in (("tools", tools), ("distractors", distractors())):
+    for group, meshes in (("tools", tools), ("distractors", distractors()),
+                          ("clutter", clutter())):
         (OUT / group).mkdir(exist_ok=True)
         for name, mesh in meshes.items():
             assert mesh.is_watertight, name

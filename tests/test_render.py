@@ -199,6 +199,9 @@ def test_bad_arguments_are_one_line_and_exit_2(tmp_path, args, message):
     ("camera: {pitch_deg: [10, 95]}\n", "pitch_deg must lie inside (0, 90)"),
     ("scenes: 0\n", "scenes"),
     ("colour: red\n", "colour"),
+    ("clutter_per_scene: [5, 2]\n", "clutter_per_scene: need 0 <= min <= max <= 32"),
+    ("object_share: [0.2, 1.5]\n", "object_share: need 0 < min <= max < 1"),
+    ("furniture: maybe\n", "furniture"),
 ])
 def test_bad_config_is_one_line_and_exit_2(tmp_path, yaml_text, message):
     cfg = tmp_path / "scene.yaml"
@@ -218,8 +221,10 @@ def test_dr_photo_backgrounds(tmp_path):
     img[:, :, 1] = 200  # a green "photo" (BGR)
     cv2.imwrite(str(photos / "green.png"), img)
     out = tmp_path / "out"
+    # from 1-1.4 m the table does not fill the view (the photo shows where no ray hits)
     run_render(RenderConfig(**{**SMALL, "scenes": 1, "views": 4}, preset="dr",
-                            backgrounds=str(photos), image_format="png"),
+                            backgrounds=str(photos), image_format="png", object_share=None,
+                            camera={"distance": (1.0, 1.4)}),
                out, seed=1)
     views = json.loads((out / ".done/000000.json").read_text())["views"]
     photo = [v for v in views if v["background"] == "photo"]
@@ -474,7 +479,9 @@ def test_exact_depth_has_no_z_buffer_steps(tmp_path):
     """--depth-noise none: the table top's depth is the plane's own to the PNG's 0.1 mm
     (pybullet's depth buffer was a staircase of z^2/656 m: 0.8 mm steps at 0.75 m)."""
     out = tmp_path / "out"
-    run_render(RenderConfig(**{**SMALL, "scenes": 1}, preset="pr"), out, seed=2)
+    # no clutter: a magazine 6 mm thick would pass for the table top below
+    run_render(RenderConfig(**{**SMALL, "scenes": 1}, preset="pr", clutter_per_scene=(0, 0)),
+               out, seed=2)
     cams = load(out, "train_pbr/000000/scene_camera.json")
     for im, c in cams.items():
         K = np.asarray(c["cam_K"]).reshape(3, 3)
@@ -489,6 +496,8 @@ def test_exact_depth_has_no_z_buffer_steps(tmp_path):
         objects = cv2.imread(str(out / f"train_pbr/000000/part_label/{int(im):06d}.png"), -1)
         objects = cv2.dilate((objects > 0).astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
         table = (np.abs(depth - z) < 0.01) & (depth > 0) & ~objects
+        # off the table's edge (its side face meets the plane there)
+        table = cv2.erode(table.astype(np.uint8), np.ones((5, 5), np.uint8)) > 0
         assert table.sum() > 5000
         err = np.abs(depth - z)[table]
         assert np.percentile(err, 99.9) < 6e-5, np.percentile(err, [50, 99, 99.9])

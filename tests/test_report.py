@@ -50,11 +50,11 @@ def card(tmp_path_factory) -> Path:
 def test_the_card_has_each_section(card):
     page = (card / "index.html").read_text()
     for title in ("Instances per object", "Instances per part", "Instances per affordance",
-                  "Visibility and instance size", "Camera coverage", "Contact sheet",
-                  "Manifest", "datagen render"):
+                  "Visibility and instance size", "Camera coverage", "Scene content",
+                  "Contact sheet", "Manifest", "datagen render"):
         assert title in page, title
-    for fig in ("counts_objects.png", "instances.png", "cameras.png", "viewpoints.png",
-                "contact_sheet.png"):
+    for fig in ("counts_objects.png", "instances.png", "cameras.png", "content.png",
+                "viewpoints.png", "contact_sheet.png"):
         assert (card / fig).is_file() and f'src="{fig}"' in page
 
 

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -49,11 +50,12 @@ from datagen.run.seeds import Streams
 from datagen.scene import depth_noise, textures
 from datagen.scene.cameras import sample_camera
 from datagen.scene.config import RenderConfig
-from datagen.scene.environments import environment_boxes
+from datagen.scene.environments import Room, draw_room, environment_boxes
 from datagen.scene.lights import dr_lighting, pr_lighting
 from datagen.scene.looks import (
     add_environment,
     add_object,
+    clutter_material,
     dr_materials,
     env_materials,
     pr_materials,
@@ -68,6 +70,10 @@ log = logging.getLogger(__name__)
 DEPTH_SCALE = 0.1
 DISTRACTORS = ("box", "cylinder", "sphere", "cone", "capsule", "torus")
 DISTRACTOR_ID = 900  # distractors are not annotated; ids only name their bodies
+CLUTTER = ("book", "book_thick", "notebook", "magazine", "keyboard", "phone", "remote",
+           "cable", "cable_long", "cup", "tumbler", "bottle", "carton", "tall_box", "stone",
+           "stone_flat")
+CLUTTER_ID = 950  # nor is clutter
 
 
 def load_models(cfg: RenderConfig) -> dict[str, ObjectModel]:
@@ -81,6 +87,11 @@ def distractor_models() -> list[ObjectModel]:
             for k, n in enumerate(DISTRACTORS)]
 
 
+def clutter_models() -> list[ObjectModel]:
+    return [simple_model(f"clutter_{n}", CLUTTER_ID + k, meshes_dir() / "clutter" / f"{n}.obj")
+            for k, n in enumerate(CLUTTER)]
+
+
 @dataclass
 class Context:
     cfg: RenderConfig
@@ -88,6 +99,7 @@ class Context:
     physics: Physics
     models: dict[str, ObjectModel]
     distractors: list[ObjectModel]
+    clutter: list[ObjectModel]
     photos: list[Path]
     surfaces: list[np.ndarray]  # the user's photo textures (RGB)
     formats: list[Format]
@@ -104,7 +116,7 @@ def setup(config: dict, out: Path) -> Context:
     cfg = RenderConfig.model_validate(config["render"])
     photos = textures.photos_in(Path(cfg.backgrounds)) if cfg.backgrounds else []
     return Context(cfg, Path(out), Physics(Support(cfg.support, cfg.support_size), cfg.max_steps),
-                   load_models(cfg), distractor_models(), photos,
+                   load_models(cfg), distractor_models(), clutter_models(), photos,
                    read_textures(Path(cfg.textures) if cfg.textures else None),
                    get_formats(cfg.formats), config["mask_format"])
 
@@ -120,32 +132,36 @@ class _View:
 
 def shade_scene(ctx: Context, rng: np.random.Generator, pr: bool, models: list[ObjectModel],
                 dist: list[ObjectModel], poses: list[np.ndarray],
-                room_rng: np.random.Generator | None = None) -> tuple[ShadeScene, dict]:
-    """The shading scene of one style of the current drop: objects, distractors and the
-    environment with materials drawn from `rng` (a scene's stream ("look", pr)); puts the
-    Also: what the surfaces are."""
-    boxes = environment_boxes(ctx.physics.support, pr, room_rng)
+                room: Room | None = None,
+                clutter: Sequence[tuple[ObjectModel, np.ndarray]] = ()
+                ) -> tuple[ShadeScene, dict]:
+    """The shading scene of one style of the current drop: objects, distractors, clutter
+    and the environment with materials drawn from `rng` (a scene's stream ("look", pr));
+    also what the surfaces are."""
+    boxes = environment_boxes(ctx.physics.support, pr, room)
     shade = ShadeScene(ray_threads())
     for i, (m, T) in enumerate(zip(models, poses, strict=False)):
         add_object(shade, m, T, pr_materials(m) if pr else dr_materials(m, rng), i + 1)
     for m, T in zip(dist, poses[len(models):], strict=True):
         add_object(shade, m, T, [random_material(rng, "distractor")] * len(m.parts))
+    for m, T in clutter:
+        mat = clutter_material(rng) if pr else random_material(rng, "clutter")
+        add_object(shade, m, T, [mat] * len(m.parts))
     env, chosen = env_materials(boxes, pr, ctx.cfg.support, rng, ctx.surfaces)
     add_environment(shade, boxes, env)
     return shade, chosen
 
 
 def _variant(ctx: Context, index: int, streams: Streams, style: str, models: list[ObjectModel],
-             dist: list[ObjectModel], poses: list[np.ndarray], views: list[_View],
+             look: tuple[ShadeScene, dict], poses: list[np.ndarray], views: list[_View],
              im0: int) -> list[FrameRecord]:
-    """Render every view of one style (pr or dr) of the current drop as images im0, im0+1..
-    of scene `index`; views whose labels are already known (the PR twin of a pair) keep
-    them."""
+    """Render every view of one style (pr or dr) of the current drop, shaded from `look`,
+    as images im0, im0+1.. of scene `index`; views whose labels are already known (the PR
+    twin of a pair) keep them."""
     cfg = ctx.cfg
     pr = style == "pr"
     n = len(models)
-    shade, surfaces = shade_scene(ctx, streams.rng("look", int(pr)), pr, models, dist, poses,
-                                  streams.rng("room"))
+    shade, surfaces = look
     cam = cfg.camera_intrinsics()
     target = np.mean([T[:3, 3] for T in poses[:n]], axis=0)
     pr_light = pr_lighting(streams.rng("light"), target, cfg.pr_lights) if pr else None
@@ -169,6 +185,7 @@ def _variant(ctx: Context, index: int, streams: Streams, style: str, models: lis
             amodal = ctx.completer.widen(amodal, models, T_cam_objs, cam.K, cam.width,
                                          cam.height)
             view.labels = instance_labels(out, models, T_cam_objs, amodal)
+            view.info["object_share"] = float((shaded.tag > 0).mean())
         rgb = shaded.rgb
         sensor = None
         if cfg.sensor_effects and not pr:
@@ -197,6 +214,30 @@ def _variant(ctx: Context, index: int, streams: Streams, style: str, models: lis
     return records
 
 
+FLOOR_CLUTTER = ("cable", "cable_long", "magazine", "carton", "book_thick")
+
+
+def _floor_clutter(ctx: Context, room: Room, rng: np.random.Generator
+                   ) -> list[tuple[ObjectModel, np.ndarray]]:
+    """0-4 things lying flat on the floor around the table (cables, a magazine, boxes):
+    turned about the vertical only, resting on their largest face, as a plane holds them."""
+    out = []
+    byname = {m.name: m for m in ctx.clutter}
+    t = room.table + np.array([-0.1, -0.1, 0.1, 0.1])
+    for _ in range(int(rng.integers(0, 5))):
+        m = byname[f"clutter_{FLOOR_CLUTTER[int(rng.integers(len(FLOOR_CLUTTER)))]}"]
+        yaw = rng.uniform(0, 2 * np.pi)
+        for _try in range(10):
+            xy = rng.uniform(room.room[:2] + 0.3, room.room[2:] - 0.3)
+            if not (t[0] < xy[0] < t[2] and t[1] < xy[1] < t[3]):
+                c, s_ = np.cos(yaw), np.sin(yaw)
+                R = np.array([[c, -s_, 0], [s_, c, 0], [0, 0, 1]])
+                z = room.floor_z - float(m.mesh.bounds[0, 2])
+                out.append((m, make_T(R, np.array([xy[0], xy[1], z]))))
+                break
+    return out
+
+
 def _flying(rng: np.random.Generator, k: int, support: Support) -> list[np.ndarray]:
     """Poses of k distractors in mid-air above the support (Tremblay et al. 2018)."""
     sx, sy = support.size
@@ -214,30 +255,52 @@ def work(ctx: Context, index: int, streams: Streams) -> SceneRecord:
     models = [ctx.models[cfg.objects[int(k)]] for k in rng.integers(0, len(cfg.objects), n)]
     dist: list[ObjectModel] = []
     flying: list[ObjectModel] = []
+    crng = streams.rng("clutter")
+    nc = int(crng.integers(cfg.clutter_per_scene[0], cfg.clutter_per_scene[1] + 1))
+    clutter = [ctx.clutter[int(k)] for k in crng.integers(0, len(ctx.clutter), nc)] \
+        if cfg.support == "table" else []  # a bin holds only its objects
     if style != "pr":
         nd = int(rng.integers(cfg.distractors_per_scene[0], cfg.distractors_per_scene[1] + 1))
         dist = [ctx.distractors[int(k)] for k in rng.integers(0, len(ctx.distractors), nd)]
         nf = int(rng.integers(cfg.flying_distractors[0], cfg.flying_distractors[1] + 1))
         flying = [ctx.distractors[int(k)] for k in rng.integers(0, len(ctx.distractors), nf)]
     try:
-        drop = ctx.physics.drop(models + dist, streams.rng("physics"), settle=n)
+        room = draw_room(ctx.physics.support, streams.rng("room"), cfg.furniture)
+        drop = ctx.physics.drop(models + dist, streams.rng("physics"), settle=n, clutter=clutter,
+                                table=room.table if cfg.furniture else None)
     except RuntimeError as e:
         raise InputError(f"scene {index}: {e}") from None
     if flying:
         drop.poses = drop.poses + _flying(streams.rng("flying"), len(flying), ctx.physics.support)
         dist = dist + flying
+    clutter = [clutter[k] for k in drop.kept]
+    placed = list(zip(clutter, drop.clutter, strict=True))
+    floor = _floor_clutter(ctx, room, streams.rng("floor")) \
+        if cfg.furniture and style != "dr" else []
+    placed += floor
+    variants = ("pr", "dr") if style == "pair" else (style,)
+    # the first style's scene also places the cameras (a pair's DR twin has no walls and
+    # the same furniture: nothing in it hides what the PR view shows)
+    looks = [shade_scene(ctx, streams.rng("look", int(v == "pr")), v == "pr", models, dist,
+                         drop.poses, room, placed) for v in variants[:1]]
     target = np.mean([T[:3, 3] for T in drop.poses[:n]], axis=0)
-    views = [_View(*sample_camera(cfg.camera, target, streams.rng("camera", v)))
+    placing = cfg.furniture or cfg.object_share is not None
+    cam = cfg.camera_intrinsics()
+    views = [_View(*sample_camera(cfg.camera, target, streams.rng("camera", v),
+                                  looks[0][0] if placing else None, cam, cfg.object_share))
              for v in range(cfg.views)]
     records: list[FrameRecord] = []
-    for k, variant in enumerate(("pr", "dr") if style == "pair" else (style,)):
-        records += _variant(ctx, index, streams, variant, models, dist, drop.poses, views,
+    for k, variant in enumerate(variants):
+        if k == len(looks):
+            looks.append(shade_scene(ctx, streams.rng("look", int(variant == "pr")),
+                                     variant == "pr", models, dist, drop.poses,
+                                     room, placed))
+        records += _variant(ctx, index, streams, variant, models, looks[k], drop.poses, views,
                             k * cfg.views)
     if style == "pair":
         for v in range(cfg.views):
             records[v]["pair_im_id"] = cfg.views + v
             records[cfg.views + v]["pair_im_id"] = v
-    cam = cfg.camera_intrinsics()
     for fmt in ctx.formats:
         if fmt.scene is not None:
             fmt.scene(ctx.out, index, models, drop.poses[:n],
@@ -245,6 +308,7 @@ def work(ctx: Context, index: int, streams: Streams) -> SceneRecord:
     ctx.writer.wait()  # every file of the scene is on disk before its done record
     return {"index": index, "scene_id": index, "style": style,
             "objects": [m.name for m in models], "distractors": [m.name for m in dist],
+            "clutter": [m.name for m in clutter], "floor_clutter": [m.name for m, _ in floor],
             "physics": {"steps": drop.steps, "attempts": drop.attempts,
                         "rest_motion_m": drop.rest_motion_m,
                         "rest_rotation_deg": drop.rest_rotation_deg},
@@ -276,13 +340,14 @@ class SceneStats:
         for sr in scene_records:
             self.scenes.append({"scene_id": sr["scene_id"], "seed": [self.seed, sr["index"]],
                                 "style": sr["style"], "objects": sr["objects"],
-                                "distractors": sr["distractors"], "physics": sr["physics"]})
+                                "distractors": sr["distractors"],
+                                "clutter": sr.get("clutter", []), "physics": sr["physics"]})
             for rec in sr["views"]:
                 if "pair_im_id" in rec and rec["pair_im_id"] > rec["im_id"]:
                     self.pairs.append([rec["scene_id"], rec["im_id"], rec["pair_im_id"]])
                 if rec.get("pair_im_id", rec["im_id"]) >= rec["im_id"]:  # a pair counts once
                     for k, v in rec["camera"].items():
-                        self.cams[k].append(v)
+                        self.cams.setdefault(k, []).append(v)
                     self.visib += [i["visib_fract"] for i in rec["instances"]
                                    if i["visib_fract"] is not None]
                 yield rec
@@ -298,6 +363,11 @@ class SceneStats:
                            "roll_deg": _hist(self.cams["roll_deg"], -c.roll_jitter_deg,
                                              c.roll_jitter_deg)},
                 "visib_fract": _hist(self.visib, 0.0, 1.0),
+                "object_share": _hist(self.cams.get("object_share", []), 0.0, 1.0),
+                "clutter_per_scene": _hist([len(s["clutter"]) for s in self.scenes],
+                                           *self.cfg.clutter_per_scene,
+                                           bins=max(1, self.cfg.clutter_per_scene[1] -
+                                                    self.cfg.clutter_per_scene[0])),
                 "pairs": self.pairs,
                 "physics": {"max_rest_motion_m": max((s["physics"]["rest_motion_m"]
                                                       for s in self.scenes), default=None),
@@ -316,7 +386,7 @@ def run_render(cfg: RenderConfig, out: Path, seed: int, workers: int = 1, resume
     for folder, what in ((cfg.textures, "texture"), (cfg.backgrounds, "background")):
         if folder:
             photos += textures.checked_photos(Path(folder), what)
-    ms = list(models.values()) + distractor_models()
+    ms = list(models.values()) + distractor_models() + clutter_models()
     inputs = {"models": {m.name: m.digest for m in ms}, "photos": files_digest(photos)}
     job = Job(name="render", out=Path(out), seed=seed, n_items=cfg.scenes,
               config={"render": cfg.model_dump(mode="json"), "seed": seed,

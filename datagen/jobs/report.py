@@ -7,6 +7,8 @@ The card (`index.html` and its PNG figures in one folder, no scripts, no network
 - camera coverage: for `render`, the yaw, pitch and distance it drew (dataset.json); for
   outputs with object poses, the viewpoint in each object's frame (azimuth, elevation,
   distance of the camera);
+- scene content, for `render`: the share of each image labelled objects cover and the
+  unlabelled clutter per scene;
 - a contact sheet of images with their object masks;
 - the manifest: command, version, seed and the rest of dataset.json.
 Plots are drawn with matplotlib (Agg backend).
@@ -164,6 +166,14 @@ def _write(root: Path, manifest: dict, coco: dict[str, dict], out: Path) -> None
         sections.append(("Camera coverage (drawn by render)", _hists(
             [("yaw", cam["yaw_deg"], "degrees"), ("pitch", cam["pitch_deg"], "degrees"),
              ("distance", cam["distance_m"], "metres")], out / "cameras.png")))
+    content = manifest.get("scenes") if isinstance(manifest.get("scenes"), dict) else {}
+    panels = [(title, content[key], unit) for title, key, unit in (
+        ("object pixel share", "object_share", "share of the image"),
+        ("clutter per scene", "clutter_per_scene", "unlabelled pieces"))
+        if isinstance(content.get(key), dict) and content[key].get("n")]
+    if panels:
+        sections.append(("Scene content (drawn by render)", _hists(panels,
+                                                                   out / "content.png")))
     vp = _viewpoints(anns)
     if len(vp["distance"]):
         sections.append(("Viewpoints in the object frames", _hists(

@@ -158,6 +158,26 @@ class ShadeScene:
                                                         "primitive_ids", "primitive_uvs",
                                                         "primitive_normals")}
 
+    def tag_share(self, cam: Camera, T_cam_world: np.ndarray, step: int = 8) -> float:
+        """The share of the image whose surface carries a tag (> 0), from rays through
+        every `step`-th pixel centre along each axis."""
+        u, v = np.meshgrid(np.arange(step // 2, cam.width, step, dtype=np.float32),
+                           np.arange(step // 2, cam.height, step, dtype=np.float32))
+        gid = self._cast(cam, T_cam_world, u.ravel(), v.ravel())[2]["geometry_ids"]
+        tags = np.array([g.tag for g in self._geoms] + [0])
+        return float((tags[np.where(gid == INVALID, len(self._geoms), gid)] > 0).mean())
+
+    def first_hit(self, origin: np.ndarray, target: np.ndarray) -> tuple[float, int]:
+        """Along the ray from `origin` towards `target` (world): the distance to the first
+        surface (inf: none) and its tag."""
+        d = np.asarray(target, np.float64) - origin
+        rays = np.concatenate([origin, d / np.linalg.norm(d)]).astype(np.float32)[None]
+        ans = self._scene.cast_rays(self._o3d.core.Tensor(rays))  # type: ignore[attr-defined]
+        gid = int(ans["geometry_ids"].numpy()[0])
+        if gid == INVALID:
+            return float("inf"), 0
+        return float(ans["t_hit"].numpy()[0]), self._geoms[gid].tag
+
     def render(self, cam: Camera, T_cam_world: np.ndarray, lighting: Lighting,
                rng: np.random.Generator, supersample: int = 2,
                background: np.ndarray | None = None) -> Shaded:

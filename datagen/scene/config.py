@@ -81,6 +81,14 @@ class RenderConfig(BaseModel):
     textures: str = ""  # folder of photo textures for the room and DR surfaces
     sensor_effects: bool = False  # DR: random exposure, blur, noise, JPEG quality per view
     flying_distractors: tuple[int, int] = (0, 2)  # DR and pair: distractors in mid-air
+    #: unlabelled things dropped with the objects (books, a keyboard, cables, cups, boxes,
+    #: stones: meshes/clutter), PR and DR; on a table only (a bin holds only its objects)
+    clutter_per_scene: tuple[int, int] = (2, 8)
+    #: table legs, a wall near the table, cabinets, shelves, side tables, floor boxes
+    furniture: bool = True
+    #: share of the image labelled objects cover, drawn per view; the camera distance is
+    #: set to reach it (within camera.distance). None: the distance as drawn
+    object_share: tuple[float, float] | None = (0.1, 0.3)
     depth_noise: Literal["none", "xtion", "kinect", "stereo"] = "none"
     # writers by name (datagen.io.formats): coco views, the BOP tree, a USD stage per scene
     formats: list[Literal["coco", "bop", "usd"]] = Field(
@@ -120,10 +128,14 @@ class RenderConfig(BaseModel):
                                  f"{4 if name == 'pr_lights' else 16}, got {a}, {b}")
         if self.pr_lights[1] < 1:
             raise ValueError("pr_lights: at least one light")
-        d0, d1 = self.distractors_per_scene
-        if d0 < 0 or d0 > d1 or d1 > 32:
-            raise ValueError(f"distractors_per_scene: need 0 <= min <= max <= 32, got {d0}, "
-                             f"{d1}")
+        for name in ("distractors_per_scene", "clutter_per_scene"):
+            d0, d1 = getattr(self, name)
+            if d0 < 0 or d0 > d1 or d1 > 32:
+                raise ValueError(f"{name}: need 0 <= min <= max <= 32, got {d0}, {d1}")
+        if self.object_share is not None:
+            a, b = self.object_share
+            if not 0 < a <= b < 1:
+                raise ValueError(f"object_share: need 0 < min <= max < 1, got {a}, {b}")
         if not self.objects:
             raise ValueError("objects: the list is empty")
         if self.intrinsics is not None:

@@ -36,6 +36,9 @@ BIN_TONES = ((0.20, 0.38, 0.70), (0.30, 0.30, 0.32), (0.70, 0.15, 0.12), (0.15, 
              (0.85, 0.85, 0.82), (0.90, 0.60, 0.10))
 TABLES = ("wood", "laminate", "metal", "fabric", "painted")
 FLOORS = ("tiles", "wood", "laminate", "painted")
+#: the roles of environment boxes (datagen.scene.environments), one material each per scene
+ROLES = ("support", "floor", "wall", "furniture", "box")
+KINDS = {"support": TABLES, "floor": FLOORS, "furniture": ("wood", "laminate", "painted", "metal")}
 
 
 @dataclass
@@ -102,6 +105,18 @@ def random_material(rng: np.random.Generator, name: str = "dr") -> Material:
     return textured(img, rough, spec, "box", float(rng.uniform(300, 3000)), f"{name}-pattern")
 
 
+def clutter_material(rng: np.random.Generator) -> Material:
+    """PR: what household things are made of: a plain colour of moderate saturation
+    (plastic, paper, paint), or wood, metal or cloth, a third of the time."""
+    if rng.random() < 1 / 3:
+        kind = ("wood", "metal", "fabric")[int(rng.integers(3))]
+        return surface(kind, rng, (0.5, 0.5), 400.0)
+    import colorsys
+
+    rgb = colorsys.hsv_to_rgb(rng.random(), rng.uniform(0.05, 0.7), rng.uniform(0.12, 0.9))
+    return solid(rgb, float(rng.uniform(0.25, 0.9)), float(rng.uniform(0.02, 0.2)), "clutter")
+
+
 def dr_materials(model: ObjectModel, rng: np.random.Generator) -> list[Material]:
     """DR: textured objects keep their texture half of the time; otherwise the object gets
     one random material (all parts alike: no colour marks a part)."""
@@ -121,8 +136,7 @@ def add_object(scene: ShadeScene, model: ObjectModel, T_world_obj: np.ndarray,
 
 @dataclass(frozen=True)
 class EnvBox:
-    """A static box of the environment: half extents, pose, role ("support", "floor",
-    "wall")."""
+    """A static box of the environment: half extents, pose, role (`ROLES`)."""
 
     half: tuple[float, float, float]
     T_world: np.ndarray
@@ -136,7 +150,7 @@ def env_materials(boxes: Sequence[EnvBox], pr: bool, support_kind: str,
     chosen: dict[str, str] = {}
     by_role: dict[str, Material] = {}
     extent = {r: max((2 * max(b.half) for b in boxes if b.role == r), default=1.0)
-              for r in ("support", "floor", "wall")}
+              for r in ROLES}
 
     def photo(role: str) -> Material | None:
         if not photos or rng.random() >= 0.5:
@@ -148,7 +162,7 @@ def env_materials(boxes: Sequence[EnvBox], pr: bool, support_kind: str,
         return textured(img, float(rng.uniform(0.3, 0.9)), 0.05, "box",
                         max(img.shape[:2]) / period, "photo")
 
-    for role in ("support", "floor", "wall"):
+    for role in ROLES:
         if not any(b.role == role for b in boxes):
             continue
         m = photo(role)
@@ -160,13 +174,16 @@ def env_materials(boxes: Sequence[EnvBox], pr: bool, support_kind: str,
             m = solid(bin_tone, float(rng.uniform(0.35, 0.7)), 0.08, "plastic")
             chosen[role] = "plastic"
         if m is None:
-            kinds = TABLES if role == "support" else FLOORS if role == "floor" else ("painted",)
+            kinds = KINDS.get(role, ("painted",))
             kind = kinds[int(rng.integers(len(kinds)))]
             tone: np.ndarray | None = np.array(WALL_TONES[int(rng.integers(len(WALL_TONES)))]) \
                 if kind == "painted" else None
             if role == "floor" and kind == "painted":
                 tone = np.array([0.5, 0.5, 0.5]) * rng.uniform(0.7, 1.2)  # concrete
-            px = 600.0 if role == "support" else 100.0  # 1.7 mm per pixel on the table, 1 cm away
+            if role == "box":  # cardboard
+                tone = np.array([0.62, 0.47, 0.32]) * rng.uniform(0.8, 1.15)
+            # pixels per metre: 1.7 mm on the table, 3 mm on furniture, 1 cm on floor and walls
+            px = {"support": 600.0, "furniture": 300.0, "box": 300.0}.get(role, 100.0)
             m = surface(kind, rng, (extent[role], extent[role]), px, tone)
             chosen[role] = kind
         by_role[role] = m

@@ -14,6 +14,7 @@ from __future__ import annotations
 import logging
 import os
 import tempfile
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -126,6 +127,8 @@ class DropResult:
     attempts: int
     rest_motion_m: float  # largest translation of any object over the last REST_STEPS steps
     rest_rotation_deg: float
+    clutter: list[np.ndarray] = field(default_factory=list)  # T_world_obj of the clutter
+    kept: list[int] = field(default_factory=list)  # which clutter items: the rest fell off
 
 
 @dataclass
@@ -143,7 +146,7 @@ class Physics:
     def __post_init__(self) -> None:
         self.bc = BulletClient()
 
-    def _reset(self) -> None:
+    def _reset(self, table: np.ndarray | None = None) -> None:
         """A fresh world for every drop: Bullet keeps contact caches and solver state that
         would make a scene depend on the scenes simulated before it in this process."""
         p = self.bc
@@ -152,7 +155,12 @@ class Physics:
         self._bodies.clear()
         p.setGravity(0, 0, -9.81)
         p.setTimeStep(TIME_STEP)
-        for half, centre in self.support.boxes():
+        boxes = self.support.boxes()
+        if table is not None and self.support.kind == "table":
+            x0, y0, x1, y1 = table
+            boxes = [(np.array([(x1 - x0) / 2, (y1 - y0) / 2, 0.02]),
+                      np.array([(x0 + x1) / 2, (y0 + y1) / 2, -0.02]))]
+        for half, centre in boxes:
             col = p.createCollisionShape(p.GEOM_BOX, halfExtents=half.tolist())
             b = p.createMultiBody(0, col, basePosition=centre.tolist())
             p.changeDynamics(b, -1, lateralFriction=0.8)
@@ -182,24 +190,39 @@ class Physics:
         return pool[k]
 
     def drop(self, models: list[ObjectModel], rng: np.random.Generator,
-             settle: int | None = None) -> DropResult:
+             settle: int | None = None, clutter: Sequence[ObjectModel] = (),
+             table: np.ndarray | None = None) -> DropResult:
         """Drop `models` from random poses above the support; retry a scene whose objects
         fall off or interpenetrate (up to max_attempts). The drop ends when the first
         `settle` bodies (default: all) are at rest: unannotated distractors (spheres, tori)
-        may still be rolling in the pose snapshot, which is what is rendered."""
+        may still be rolling in the pose snapshot, which is what is rendered. `clutter` falls
+        first, lowest, anywhere on the support (a table: also its 15 cm margin), so the
+        objects land on and among it; the poses of the items that stayed on the support are
+        `DropResult.clutter` (which: `kept`). `table` (x0, y0, x1, y1): the table top's
+        rectangle (a drawn room's table) instead of the drop area and a 15 cm margin."""
         settle = len(models) if settle is None else settle
         p = self.bc
-        self._reset()
+        self._reset(table)
         counts: dict[str, int] = {}
         bodies = []
-        for m in models:
+        for m in [*models, *clutter]:
             bodies.append(self._body(m, counts.get(m.name, 0)))
             counts[m.name] = counts.get(m.name, 0) + 1
         sx, sy = self.support.size
+        nc = len(clutter)
+        margin = 0.12 if self.support.kind == "table" else -0.02
+        area = np.array([-sx / 2 - margin, -sy / 2 - margin, sx / 2 + margin, sy / 2 + margin])
+        if table is not None and self.support.kind == "table":
+            area = np.asarray(table, np.float64) + [0.03, 0.03, -0.03, -0.03]
         for attempt in range(1, self.max_attempts + 1):
             for k, b in enumerate(bodies):
-                xy = rng.uniform([-0.35 * sx, -0.35 * sy], [0.35 * sx, 0.35 * sy])
-                pos = [float(xy[0]), float(xy[1]), 0.12 + 0.09 * k]
+                if k < len(models):
+                    xy = rng.uniform([-0.35 * sx, -0.35 * sy], [0.35 * sx, 0.35 * sy])
+                    z = 0.12 + 0.09 * (k + nc)
+                else:
+                    xy = rng.uniform(area[:2], area[2:])
+                    z = 0.12 + 0.09 * (k - len(models))
+                pos = [float(xy[0]), float(xy[1]), z]
                 quat = quat_xyzw_from_R(random_rotation(rng))  # of the centre-of-mass frame
                 p.resetBasePositionAndOrientation(b, pos, quat.tolist())
                 p.resetBaseVelocity(b, [0, 0, 0], [0, 0, 0])
@@ -219,14 +242,23 @@ class Physics:
             now = [p.getBasePositionAndOrientation(b) for b in bodies]
             poses = [make_T(R_from_quat_xyzw(np.asarray(quat)), pos) @
                      make_T(np.eye(3), -self._com[m.name])
-                     for (pos, quat), m in zip(now, models, strict=True)]
-            fell = any(abs(T[0, 3]) > sx / 2 + 0.05 or abs(T[1, 3]) > sy / 2 + 0.05 or
-                       T[2, 3] < -0.05 for T in poses)
+                     for (pos, quat), m in zip(now, [*models, *clutter], strict=True)]
+            if table is None or self.support.kind != "table":
+                off = [abs(T[0, 3]) > sx / 2 + 0.05 or abs(T[1, 3]) > sy / 2 + 0.05 or
+                       T[2, 3] < -0.05 for T in poses[:len(models)]]
+            else:  # anywhere on the table top
+                off = [T[2, 3] < -0.05 or np.any(T[:2, 3] < area[:2]) or
+                       np.any(T[:2, 3] > area[2:]) for T in poses[:len(models)]]
+            off += [T[2, 3] < -0.05 or np.any(T[:2, 3] < area[:2] - 0.03) or
+                    np.any(T[:2, 3] > area[2:] + 0.03) for T in poses[len(models):]]
+            fell = any(off[:len(models)])  # clutter that fell off is left out
             deep = any(c[8] < -PENETRATION_TOL for b in bodies
                        for c in p.getContactPoints(bodyA=b))
             if not fell and not deep and rest:
                 motion, turn = _motion(history[0], history[-1])
-                return DropResult(poses, steps, attempt, motion, turn)
+                kept = [k for k in range(len(models), len(bodies)) if not off[k]]
+                return DropResult(poses[:len(models)], steps, attempt, motion, turn,
+                                  [poses[k] for k in kept], [k - len(models) for k in kept])
             log.debug("drop attempt %d rejected (fell %s, penetrating %s, at rest %s)",
                       attempt, fell, deep, rest)
         raise RuntimeError(f"no stable drop of {len(models)} objects in {self.max_attempts} "
