@@ -34,8 +34,8 @@ from datagen.geometry.se3 import inv_T
 from datagen.jobs.render import run_render, setup, shade_scene
 from datagen.run.runner import share_cores
 from datagen.scene.cameras import sample_camera
-from datagen.scene.environments import draw_room
 from datagen.scene.config import RenderConfig
+from datagen.scene.environments import draw_room
 from datagen.scene.lights import dr_lighting, pr_lighting
 
 

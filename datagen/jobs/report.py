@@ -166,7 +166,8 @@ def _write(root: Path, manifest: dict, coco: dict[str, dict], out: Path) -> None
         sections.append(("Camera coverage (drawn by render)", _hists(
             [("yaw", cam["yaw_deg"], "degrees"), ("pitch", cam["pitch_deg"], "degrees"),
              ("distance", cam["distance_m"], "metres")], out / "cameras.png")))
-    content = manifest.get("scenes") if isinstance(manifest.get("scenes"), dict) else {}
+    scenes = manifest.get("scenes")
+    content: dict = scenes if isinstance(scenes, dict) else {}
     panels = [(title, content[key], unit) for title, key, unit in (
         ("object pixel share", "object_share", "share of the image"),
         ("clutter per scene", "clutter_per_scene", "unlabelled pieces"))

@@ -113,6 +113,8 @@ class SceneRecord(TypedDict):
     style: str  # pr, dr or pair
     objects: list[str]
     distractors: list[str]
+    clutter: list[str]  # unlabelled pieces on the table
+    floor_clutter: list[str]  # and on the floor
     physics: dict[str, float]
     T_world_objs: list[Matrix]
     views: list[FrameRecord]

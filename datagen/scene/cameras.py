@@ -30,7 +30,7 @@ def _clear(scene: ShadeScene, T: np.ndarray, look: np.ndarray) -> bool:
     or lies within CLEAR of the point (the table, clutter around the objects)."""
     eye = T[:3, 3]
     t, tag = scene.first_hit(eye, look)
-    return tag > 0 or t >= np.linalg.norm(look - eye) - CLEAR
+    return bool(tag > 0 or t >= np.linalg.norm(look - eye) - CLEAR)
 
 
 def sample_camera(c: CameraLimits, target: np.ndarray, rng: np.random.Generator,
