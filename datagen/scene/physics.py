@@ -189,6 +189,62 @@ class Physics:
             pool.append(b)
         return pool[k]
 
+    def _settle(self, bodies: list[int], steps: int) -> tuple[bool, list[list[tuple]], int]:
+        """Step until `bodies` are at rest, one has fallen off, or max_steps in all: (at
+        rest, the pose history of the last REST_STEPS steps, steps taken so far)."""
+        p = self.bc
+        history: list[list[tuple]] = []
+        rest = False
+        while steps < self.max_steps and not rest:
+            for _ in range(CHECK_EVERY):
+                p.stepSimulation()
+            steps += CHECK_EVERY
+            history.append([p.getBasePositionAndOrientation(b) for b in bodies])
+            if any(pose[0][2] < -0.1 for pose in history[-1]):
+                break  # fell off: no need to wait for the rest
+            history = history[-REST_STEPS // CHECK_EVERY - 1:]
+            if len(history) > REST_STEPS // CHECK_EVERY:
+                move, turn = _motion(history[0], history[-1])
+                rest = move < REST_MOTION and turn < REST_TURN_DEG
+        return rest, history, steps
+
+    def _poses(self, bodies: list[int], models: list[ObjectModel]) -> list[np.ndarray]:
+        # pybullet reports the centre-of-mass frame; the object frame is offset by -com
+        now = [self.bc.getBasePositionAndOrientation(b) for b in bodies]
+        return [make_T(R_from_quat_xyzw(np.asarray(quat)), pos) @
+                make_T(np.eye(3), -self._com[m.name])
+                for (pos, quat), m in zip(now, models, strict=True)]
+
+    def _off_table(self, poses: list[np.ndarray], n: int, table: np.ndarray | None,
+                   area: np.ndarray) -> list[bool]:
+        """Per body: fell off (objects: beyond the drop area + 5 cm, or with a drawn
+        `table` beyond its top; clutter: beyond where it was dropped + 3 cm)."""
+        sx, sy = self.support.size
+        if table is None or self.support.kind != "table":
+            off = [abs(T[0, 3]) > sx / 2 + 0.05 or abs(T[1, 3]) > sy / 2 + 0.05 or
+                   T[2, 3] < -0.05 for T in poses[:n]]
+        else:
+            off = [bool(T[2, 3] < -0.05 or np.any(T[:2, 3] < area[:2]) or
+                        np.any(T[:2, 3] > area[2:])) for T in poses[:n]]
+        return off + [bool(T[2, 3] < -0.05 or np.any(T[:2, 3] < area[:2] - 0.03) or
+                           np.any(T[:2, 3] > area[2:] + 0.03)) for T in poses[n:]]
+
+    def _penetrations(self, bodies: list[int], n: int) -> tuple[bool, set[int]]:
+        """Contacts deeper than PENETRATION_TOL: whether two objects (the first n bodies)
+        interpenetrate, and which clutter bodies something sank into."""
+        index = {b: k for k, b in enumerate(bodies)}
+        deep, sunk = False, set()
+        for b in bodies:
+            for c in self.bc.getContactPoints(bodyA=b):
+                if c[8] >= -PENETRATION_TOL or c[2] not in index:
+                    continue  # shallow, or the support
+                lo, hi = sorted((index[b], index[c[2]]))
+                if hi < n:
+                    deep = True
+                else:
+                    sunk.add(hi)
+        return deep, sunk
+
     def drop(self, models: list[ObjectModel], rng: np.random.Generator,
              settle: int | None = None, clutter: Sequence[ObjectModel] = (),
              table: np.ndarray | None = None) -> DropResult:
@@ -198,8 +254,10 @@ class Physics:
         may still be rolling in the pose snapshot, which is what is rendered. `clutter` falls
         first, lowest, anywhere on the support (a table: also its 15 cm margin), so the
         objects land on and among it; the poses of the items that stayed on the support are
-        `DropResult.clutter` (which: `kept`). `table` (x0, y0, x1, y1): the table top's
-        rectangle (a drawn room's table) instead of the drop area and a 15 cm margin."""
+        `DropResult.clutter` (which: `kept`). A piece something sank into is taken out and
+        the rest settles again (so nothing rests on a piece that is not there). `table`
+        (x0, y0, x1, y1): the table top's rectangle (a drawn room's table) instead of the
+        drop area and a 15 cm margin."""
         settle = len(models) if settle is None else settle
         p = self.bc
         self._reset(table)
@@ -214,7 +272,12 @@ class Physics:
         area = np.array([-sx / 2 - margin, -sy / 2 - margin, sx / 2 + margin, sy / 2 + margin])
         if table is not None and self.support.kind == "table":
             area = np.asarray(table, np.float64) + [0.03, 0.03, -0.03, -0.03]
+        removed: set[int] = set()  # clutter taken out in the last attempt
         for attempt in range(1, self.max_attempts + 1):
+            for k in removed:
+                self.bc.changeDynamics(bodies[k], -1, mass=clutter[k - len(models)].spec
+                                       .physics.mass)
+            removed = set()
             for k, b in enumerate(bodies):
                 if k < len(models):
                     xy = rng.uniform([-0.35 * sx, -0.35 * sy], [0.35 * sx, 0.35 * sy])
@@ -226,37 +289,24 @@ class Physics:
                 quat = quat_xyzw_from_R(random_rotation(rng))  # of the centre-of-mass frame
                 p.resetBasePositionAndOrientation(b, pos, quat.tolist())
                 p.resetBaseVelocity(b, [0, 0, 0], [0, 0, 0])
-            history: list[list[tuple]] = []
-            steps, rest = 0, False
-            while steps < self.max_steps and not rest:
-                for _ in range(CHECK_EVERY):
-                    p.stepSimulation()
-                steps += CHECK_EVERY
-                history.append([p.getBasePositionAndOrientation(b)
-                                for b in bodies[:settle]])
-                history = history[-REST_STEPS // CHECK_EVERY - 1:]
-                if len(history) > REST_STEPS // CHECK_EVERY:
-                    move, turn = _motion(history[0], history[-1])
-                    rest = move < REST_MOTION and turn < REST_TURN_DEG
-            # pybullet reports the centre-of-mass frame; the object frame is offset by -com
-            now = [p.getBasePositionAndOrientation(b) for b in bodies]
-            poses = [make_T(R_from_quat_xyzw(np.asarray(quat)), pos) @
-                     make_T(np.eye(3), -self._com[m.name])
-                     for (pos, quat), m in zip(now, [*models, *clutter], strict=True)]
-            if table is None or self.support.kind != "table":
-                off = [abs(T[0, 3]) > sx / 2 + 0.05 or abs(T[1, 3]) > sy / 2 + 0.05 or
-                       T[2, 3] < -0.05 for T in poses[:len(models)]]
-            else:  # anywhere on the table top
-                off = [T[2, 3] < -0.05 or np.any(T[:2, 3] < area[:2]) or
-                       np.any(T[:2, 3] > area[2:]) for T in poses[:len(models)]]
-            off += [T[2, 3] < -0.05 or np.any(T[:2, 3] < area[:2] - 0.03) or
-                    np.any(T[:2, 3] > area[2:] + 0.03) for T in poses[len(models):]]
-            fell = any(off[:len(models)])  # clutter that fell off is left out
-            deep = any(c[8] < -PENETRATION_TOL for b in bodies
-                       for c in p.getContactPoints(bodyA=b))
+            steps = 0
+            for _round in range(3):  # settle; again after taking out clutter an object sank in
+                rest, history, steps = self._settle(bodies[:settle], steps)
+                poses = self._poses(bodies, [*models, *clutter])
+                off = self._off_table(poses, len(models), table, area)
+                deep, sunk = self._penetrations(bodies, len(models))
+                if not sunk - removed or deep:
+                    break
+                for k in sunk - removed:  # parked far below, static
+                    p.resetBasePositionAndOrientation(bodies[k], [50.0 + k, 0, -10], [0, 0, 0, 1])
+                    p.changeDynamics(bodies[k], -1, mass=0)
+                removed |= sunk
+            deep = deep or bool(sunk - removed)
+            fell = any(off[:len(models)])
             if not fell and not deep and rest:
                 motion, turn = _motion(history[0], history[-1])
-                kept = [k for k in range(len(models), len(bodies)) if not off[k]]
+                kept = [k for k in range(len(models), len(bodies))
+                        if not off[k] and k not in removed]
                 return DropResult(poses[:len(models)], steps, attempt, motion, turn,
                                   [poses[k] for k in kept], [k - len(models) for k in kept])
             log.debug("drop attempt %d rejected (fell %s, penetrating %s, at rest %s)",
