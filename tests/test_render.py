@@ -202,6 +202,7 @@ def test_bad_arguments_are_one_line_and_exit_2(tmp_path, args, message):
     ("clutter_per_scene: [5, 2]\n", "clutter_per_scene: need 0 <= min <= max <= 32"),
     ("object_share: [0.2, 1.5]\n", "object_share: need 0 < min <= max < 1"),
     ("furniture: maybe\n", "furniture"),
+    ("clutter_kinds: [sofa]\n", "clutter_kinds: unknown 'sofa'"),
 ])
 def test_bad_config_is_one_line_and_exit_2(tmp_path, yaml_text, message):
     cfg = tmp_path / "scene.yaml"

@@ -116,6 +116,9 @@ def test_clutter_is_recorded_and_never_annotated(cluttered):
     scenes = man["scenes"]["scenes"]
     assert all(s["clutter"] for s in scenes)
     assert all(n.startswith("clutter_") for s in scenes for n in s["clutter"])
+    default = {f"clutter_{n}" for n in RenderConfig().clutter_kinds}
+    assert {n for s in scenes for n in s["clutter"]} <= default
+    assert "clutter_carton" not in default  # a YCB-Video box look-alike: only on request
     assert man["scenes"]["clutter_per_scene"]["n"] == len(scenes)
     coco = json.loads((cluttered / "coco" / "objects.json").read_text())
     names = {c["name"] for c in coco["categories"]}

@@ -49,7 +49,7 @@ from datagen.run.runner import Backend, Job, LocalBackend, run_job
 from datagen.run.seeds import Streams
 from datagen.scene import depth_noise, textures
 from datagen.scene.cameras import sample_camera
-from datagen.scene.config import RenderConfig
+from datagen.scene.config import CLUTTER, RenderConfig
 from datagen.scene.environments import Room, draw_room, environment_boxes
 from datagen.scene.lights import dr_lighting, pr_lighting
 from datagen.scene.looks import (
@@ -70,9 +70,6 @@ log = logging.getLogger(__name__)
 DEPTH_SCALE = 0.1
 DISTRACTORS = ("box", "cylinder", "sphere", "cone", "capsule", "torus")
 DISTRACTOR_ID = 900  # distractors are not annotated; ids only name their bodies
-CLUTTER = ("book", "book_thick", "notebook", "magazine", "keyboard", "phone", "remote",
-           "cable", "cable_long", "cup", "tumbler", "bottle", "carton", "tall_box", "stone",
-           "stone_flat")
 CLUTTER_ID = 950  # nor is clutter
 
 
@@ -257,7 +254,9 @@ def work(ctx: Context, index: int, streams: Streams) -> SceneRecord:
     flying: list[ObjectModel] = []
     crng = streams.rng("clutter")
     nc = int(crng.integers(cfg.clutter_per_scene[0], cfg.clutter_per_scene[1] + 1))
-    clutter = [ctx.clutter[int(k)] for k in crng.integers(0, len(ctx.clutter), nc)] \
+    kinds = {m.name: m for m in ctx.clutter}
+    pool = [kinds[f"clutter_{n}"] for n in cfg.clutter_kinds]
+    clutter = [pool[int(k)] for k in crng.integers(0, len(pool), nc)] \
         if cfg.support == "table" else []  # a bin holds only its objects
     if style != "pr":
         nd = int(rng.integers(cfg.distractors_per_scene[0], cfg.distractors_per_scene[1] + 1))

@@ -19,6 +19,12 @@ from datagen.limits import (
 from datagen.paths import read_yaml
 
 Style = Literal["pr", "dr", "pair"]
+#: the unlabelled clutter meshes (meshes/clutter/, made by meshes/make_meshes.py)
+CLUTTER = ("book", "book_thick", "notebook", "magazine", "keyboard", "phone", "remote",
+           "cable", "cable_long", "cup", "tumbler", "bottle", "carton", "tall_box", "stone",
+           "stone_flat")
+CLUTTER_DEFAULT = tuple(n for n in CLUTTER
+                        if n not in ("cup", "tumbler", "bottle", "carton", "tall_box"))
 Range = tuple[float, float]
 
 
@@ -84,6 +90,10 @@ class RenderConfig(BaseModel):
     #: unlabelled things dropped with the objects (books, a keyboard, cables, cups, boxes,
     #: stones: meshes/clutter), PR and DR; on a table only (a bin holds only its objects)
     clutter_per_scene: tuple[int, int] = (2, 8)
+    #: which pieces (meshes/clutter/<name>.obj). The default leaves out the cup, tumbler,
+    #: bottle, carton and tall box: shaped like the YCB-Video cans and boxes, unlabelled they
+    #: teach a depth model to miss the labelled ones (bench/sim2real.py)
+    clutter_kinds: list[str] = Field(default_factory=lambda: list(CLUTTER_DEFAULT))
     #: table legs, a wall near the table, cabinets, shelves, side tables, floor boxes
     furniture: bool = True
     #: share of the image labelled objects cover, drawn per view; the camera distance is
@@ -132,6 +142,12 @@ class RenderConfig(BaseModel):
             d0, d1 = getattr(self, name)
             if d0 < 0 or d0 > d1 or d1 > 32:
                 raise ValueError(f"{name}: need 0 <= min <= max <= 32, got {d0}, {d1}")
+        unknown = sorted(set(self.clutter_kinds) - set(CLUTTER))
+        if unknown:
+            raise ValueError(f"clutter_kinds: unknown {unknown[0]!r}; one of "
+                             f"{', '.join(CLUTTER)}")
+        if not self.clutter_kinds and self.clutter_per_scene[1] > 0:
+            raise ValueError("clutter_kinds is empty: set clutter_per_scene: [0, 0] for none")
         if self.object_share is not None:
             a, b = self.object_share
             if not 0 < a <= b < 1:
