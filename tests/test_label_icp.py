@@ -341,3 +341,41 @@ def test_point_pairs_picked_on_the_fused_scene_initialise_a_fit(capture, tmp_pat
     assert man["objects"][name]["init"] == "pairs"
     assert _errors(out, {**capture, "names": [name]})[name] < 5.0
     assert (out / "scene.ply").is_file()
+
+
+def test_a_refused_object_is_left_out_and_the_others_written(capture, tmp_path):
+    """Partial results: the object that is not in the scene is named on stderr with its
+    reason and listed in dataset.json's `refused`; the mallet is written, exit 0. With
+    --strict the same run is refused whole and writes nothing."""
+    cap = _small(capture, tmp_path / "cap")
+    out = tmp_path / "out"
+    args = [str(cap), "--objects", "mallet,garden_shovel", "--global", "--out", str(out)]
+    res = runner.invoke(app, ["label-icp", *args])
+    assert res.exit_code == 0, res.output
+    assert "refused 'garden_shovel': no pose good enough to write (coverage" in res.output
+    man = json.loads((out / "dataset.json").read_text())
+    assert list(man["objects"]) == ["mallet"]
+    assert [r["name"] for r in man["refused"]] == ["garden_shovel"]
+    assert "needed coverage" in man["refused"][0]["reason"]
+    gt = json.loads((out / "train/000000/scene_gt.json").read_text())
+    mallet = load_named(specs_dir(), ["mallet"])["mallet"].id
+    assert all([e["obj_id"] for e in v] == [mallet] for v in gt.values())
+    strict = tmp_path / "strict"
+    res = runner.invoke(app, ["label-icp", *args[:-1], str(strict), "--strict"])
+    assert res.exit_code == 2 and "--strict: nothing written" in res.output, res.output
+    assert not strict.exists()
+
+
+def test_a_non_empty_out_is_refused_before_fusion_and_overwrite_replaces_it(capture,
+                                                                           tmp_path):
+    cap = _small(capture, tmp_path / "cap")
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "old.txt").write_text("x")
+    args = [str(cap), "--objects", "mallet", "--global", "--out", str(out)]
+    res = runner.invoke(app, ["label-icp", *args])
+    assert res.exit_code == 2 and "pass --overwrite" in res.output, res.output
+    assert (out / "old.txt").exists() and not (out / "dataset.json").exists()
+    _run([*args, "--overwrite"])
+    assert not (out / "old.txt").exists() and (out / "dataset.json").is_file()
+    assert not (out / ".done").exists()

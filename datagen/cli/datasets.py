@@ -24,6 +24,7 @@ from datagen.cli.core import (
     _resolution,
     _say_refer,
     command,
+    err,
     recorded_command,
     say,
 )
@@ -357,6 +358,10 @@ def label_icp(
     fuse_only: Annotated[bool, typer.Option("--fuse-only", help="Only fuse: write scene.ply "
                                             "and the trajectory (to pick init pairs on).")]
         = False,
+    strict: Annotated[bool, typer.Option("--strict", help="All or nothing: one refused "
+                                         "object refuses the run (exit 2, nothing written).")]
+        = False,
+    overwrite: Overwrite = False,
 ) -> None:
     """Object poses for a real RGB-D capture: fuse it, register each mesh by ICP, write a
     BOP dataset that parts-from-poses labels."""
@@ -369,17 +374,22 @@ def label_icp(
                     init=str(init.resolve()) if init else "", global_init=global_init,
                     voxel=voxel, per_frame=per_frame, min_coverage=min_coverage,
                     min_fitness=min_fitness, visib_delta_mm=visib_delta, bop_split=bop_split,
-                    fuse_only=fuse_only)
+                    fuse_only=fuse_only, strict=strict, overwrite=overwrite)
     man = run_label_icp(cfg, target, command=recorded_command(ctx))
     if fuse_only:
         say.print(f"wrote {target}: scene.ply fused from {man['capture']['frames']} frames "
                   f"(trajectory {man['trajectory']['source']})")
         return
     worst = min(man["objects"].values(), key=lambda o: o["coverage"])
+    for r in man["refused"]:
+        err.print(f"refused {r['name']!r}: {r['reason']}; left out of scene_gt.json",
+                  markup=False, highlight=False)
+    refused = f"; refused: {', '.join(r['name'] for r in man['refused'])}" \
+        if man["refused"] else ""
     say.print(f"wrote {target}: {len(man['objects'])} objects in {man['capture']['frames']} "
               f"frames (trajectory {man['trajectory']['source']}; lowest coverage "
               f"{worst['coverage']:.2f}, largest RMSE "
-              f"{max(o['rmse_mm'] for o in man['objects'].values()):.1f} mm)")
+              f"{max(o['rmse_mm'] for o in man['objects'].values()):.1f} mm{refused})")
 
 
 @command(name="sample-dataset")

@@ -78,6 +78,9 @@ class IcpConfig(BaseModel):
     visib_delta_mm: float = Field(15.0, gt=0, le=1000)  # BOP's depth rule for mask_visib
     bop_split: str = Field("train", pattern=r"^[a-z][a-z0-9_]{0,31}$")
     sheet_frames: int = Field(12, ge=1, le=100)  # frames on the contact sheet
+    #: all or nothing: one refused object refuses the run (exit 2, nothing written)
+    strict: bool = False
+    overwrite: bool = False  # replace what --out holds (once the run has succeeded)
 
 
 class _Init(BaseModel):
@@ -145,8 +148,11 @@ def _check_depth(cap: Capture) -> dict[int, np.ndarray]:
 
 def _register(cfg: IcpConfig, cap: Capture, poses: list[np.ndarray], scene,  # noqa: ANN001
               models: list[ObjectModel], clouds: list[ModelCloud], inits: dict,
-              depth: dict) -> list[Fit]:
-    fits = []
+              depth: dict) -> tuple[list[Fit | None], list[dict]]:
+    """Per object its fit, or None when refused (with --strict the first refusal raises);
+    and the refusals, each {name, obj_id, reason, coverage, fitness}."""
+    fits: list[Fit | None] = []
+    refused: list[dict] = []
     search = scene
     for m, mc in zip(models, clouds, strict=True):
         t_obj = time.perf_counter()
@@ -177,10 +183,16 @@ def _register(cfg: IcpConfig, cap: Capture, poses: list[np.ndarray], scene,  # n
                 best.fitness < cfg.min_fitness:
             got = "no hypothesis" if best is None else \
                 f"coverage {best.coverage:.2f}, fitness {best.fitness:.2f}"
-            raise InputError(
-                f"object {m.name!r}: no pose good enough to write ({got}; needed coverage >= "
-                f"{cfg.min_coverage}, fitness >= {cfg.min_fitness}): is it in the scene, and "
-                "is its initial pose near it?", cap.root)
+            reason = (f"no pose good enough to write ({got}; needed coverage >= "
+                      f"{cfg.min_coverage}, fitness >= {cfg.min_fitness})")
+            if cfg.strict:
+                raise InputError(f"object {m.name!r}: {reason}: is it in the scene, and is its "
+                                 "initial pose near it? (--strict: nothing written)", cap.root)
+            refused.append({"name": m.name, "obj_id": m.id, "reason": reason,
+                            "coverage": None if best is None else round(best.coverage, 4),
+                            "fitness": None if best is None else round(best.fitness, 4)})
+            fits.append(None)
+            continue
         sym = m.spec.symmetry
         if sym.type == "continuous":
             best.notes.append(f"continuous symmetry about {list(sym.axis or ())}: the spin "
@@ -191,7 +203,10 @@ def _register(cfg: IcpConfig, cap: Capture, poses: list[np.ndarray], scene,  # n
         fits.append(best)
         if cfg.global_init:
             search = explained(search, mc, best.T_world_obj)
-    return fits
+    if models and len(refused) == len(models):
+        raise InputError("no object could be registered, nothing written: " +
+                         "; ".join(f"{r['name']}: {r['reason']}" for r in refused), cap.root)
+    return fits, refused
 
 
 def _turned(T: np.ndarray, centre: np.ndarray, axis: int, degrees: float) -> np.ndarray:
@@ -291,6 +306,9 @@ def run_label_icp(cfg: IcpConfig, out: Path, command: str = "datagen label-icp")
     out = Path(out)
     check_output_folder(out, inputs=tuple(Path(p) for p in (cfg.init, *cfg.models) if p),
                         datasets=(cap.root,))
+    if out.is_dir() and any(out.iterdir()) and not cfg.overwrite:  # before any fusion work
+        raise InputError("output folder is not empty; pass --overwrite to replace it, or "
+                         "choose another --out", out)
     if not cfg.objects and not cfg.fuse_only:
         raise InputError("name the objects in the scene with --objects (or pass --fuse-only "
                          "to write the fused scene, to pick init pairs on)")
@@ -315,8 +333,11 @@ def run_label_icp(cfg: IcpConfig, out: Path, command: str = "datagen label-icp")
     scene = remove_support(fuse(cap, poses, cfg.voxel, depth), poses)
     lap("fusion")
     clouds = [ModelCloud(m) for m in models]  # the points every ICP fits, sampled once
-    fits = [] if cfg.fuse_only else _register(cfg, cap, poses, scene.objects, models, clouds,
-                                              inits, depth)
+    found, refused = ([], []) if cfg.fuse_only else _register(
+        cfg, cap, poses, scene.objects, models, clouds, inits, depth)
+    keep = [k for k, f in enumerate(found) if f is not None]
+    fits = [f for f in found if f is not None]
+    models, clouds = [models[k] for k in keep], [clouds[k] for k in keep]
     lap("registration")
     per_frame = _per_frame(cfg, cap, poses, fits, models, clouds, depth)
     lap("propagation")
@@ -331,8 +352,16 @@ def run_label_icp(cfg: IcpConfig, out: Path, command: str = "datagen label-icp")
         "objects": {f.name: {"obj_id": m.id, **f.as_dict(),
                              "T_world_obj": pose_list(f.T_world_obj)}
                     for f, m in zip(fits, models, strict=True)},
+        "refused": refused,
         "files": {"bop_split": cfg.bop_split},
     }
+    if cfg.overwrite and out.is_dir() and any(out.iterdir()):
+        import shutil
+
+        from datagen.run.runner import clear_output_folder
+
+        clear_output_folder(out)  # refuses the root, home and working folders
+        shutil.rmtree(out)  # and its lock file
     with staged_folder(out) as tmp:
         o3d.io.write_point_cloud(tmp / "scene.ply", scene.cloud)  # type: ignore[arg-type]
         if edges:  # every edge of the estimated trajectory's pose graph, scored
