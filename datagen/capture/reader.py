@@ -7,7 +7,10 @@
     CAPTURE/models/<name>/...        optional: a YCB-Video-style models folder
 
 or a BOP scene folder (scene_camera.json, rgb/, depth/; depth_scale there is mm per unit and
-cam_R_w2c / cam_t_w2c, when present, give the trajectory).
+cam_R_w2c / cam_t_w2c, when present, give the trajectory), or a YCB-Video video folder
+(`data/NNNN/`: NNNNNN-color.png, NNNNNN-depth.png, NNNNNN-meta.mat with intrinsic_matrix,
+factor_depth and rotation_translation_matrix, world to camera, which gives the trajectory;
+the dataset's models/ two levels up).
 """
 
 from __future__ import annotations
@@ -38,10 +41,14 @@ class Capture:
     depth_scale: float  # metres per depth unit
     trajectory: list[np.ndarray] | None  # T_world_cam per frame, metres
     models_dir: Path | None  # CAPTURE/models when present
-    layout: str  # "capture" or "bop"
+    layout: str  # "capture", "bop" or "ycbv"
 
     def __len__(self) -> int:
         return len(self.rgb)
+
+    def frame_id(self, i: int) -> int:
+        """Frame i's number in its file name (rgb/000017.png, 000017-color.png: 17)."""
+        return int(self.rgb[i].stem.split("-")[0])
 
     def read_depth(self, i: int) -> np.ndarray:
         """Frame i's depth in metres (float32, 0 = no measurement)."""
@@ -155,9 +162,12 @@ def read_capture(root: Path) -> Capture:
         raise InputError("capture folder not found", root)
     if (root / "scene_camera.json").is_file():
         return _read_bop_scene(root)
+    if any(root.glob("*-meta.mat")):
+        return _read_ycbv_video(root)
     cam_path = root / "camera.json"
     if not cam_path.is_file():
-        raise InputError("not a capture: no camera.json (nor a BOP scene_camera.json)", root)
+        raise InputError("not a capture: no camera.json (nor a BOP scene_camera.json, nor "
+                         "YCB-Video NNNNNN-meta.mat files)", root)
     cam = read_json(cam_path)
     if not isinstance(cam, dict):
         raise InputError("expected a JSON object", cam_path)
@@ -214,3 +224,48 @@ def _read_bop_scene(root: Path) -> Capture:
             traj.append(inv_T(T_cw))
     # (a BOP dataset's models/ holds obj_*.ply, not spec meshes: --models names those)
     return Capture(root, rgb, depth, K, w, h, scale, traj, None, "bop")
+
+
+def _read_ycbv_video(root: Path) -> Capture:
+    from scipy.io import loadmat
+
+    metas = {p.name[:-len("-meta.mat")]: p for p in root.glob("*-meta.mat")
+             if p.name[:-len("-meta.mat")].isdigit()}
+    keys = sorted(metas, key=int)
+    rgb = [root / f"{k}-color.png" for k in keys]
+    depth = [root / f"{k}-depth.png" for k in keys]
+    for p in (*rgb, *depth):
+        if not p.is_file():
+            raise InputError(f"{p.name} is missing: a YCB-Video frame needs -color.png, "
+                             "-depth.png and -meta.mat", root)
+    K0, scale0, traj = None, None, []
+    for k in keys:
+        try:
+            meta = loadmat(str(metas[k]))
+            K = np.asarray(meta["intrinsic_matrix"], float).reshape(3, 3)
+            factor = float(np.asarray(meta["factor_depth"]).reshape(-1)[0])
+            Rt = np.asarray(meta["rotation_translation_matrix"], float).reshape(3, 4)
+        except (KeyError, ValueError, TypeError, OSError) as e:
+            raise InputError(f"not a YCB-Video meta file ({type(e).__name__}: needs "
+                             "intrinsic_matrix, factor_depth, rotation_translation_matrix)",
+                             metas[k]) from None
+        if not (np.all(np.isfinite(K)) and np.all(np.isfinite(Rt)) and factor > 1):
+            raise InputError("intrinsic_matrix, rotation_translation_matrix must be finite "
+                             "and factor_depth > 1 (depth units per metre)", metas[k])
+        if K0 is None:
+            K0, scale0 = K, 1.0 / factor
+        elif not np.allclose(K, K0) or abs(1.0 / factor - (scale0 or 0.0)) > 1e-12:
+            raise InputError(f"frame {k}: intrinsics or factor_depth differ from frame "
+                             f"{keys[0]}'s (one camera per capture)", metas[k])
+        T_cw = np.eye(4)
+        T_cw[:3] = Rt
+        traj.append(inv_T(T_cw))
+    assert K0 is not None and scale0 is not None
+    size = image_size(rgb[0])
+    if size is None:
+        raise InputError("colour image cannot be read", rgb[0])
+    w, h = size
+    _check_camera(K0, w, h, rgb[0], metas[keys[0]])
+    models = root.parent.parent / "models"
+    return Capture(root, rgb, depth, K0, w, h, scale0, traj,
+                   models if models.is_dir() else None, "ycbv")

@@ -332,7 +332,8 @@ def parts_from_poses(
 def label_icp(
     ctx: typer.Context,
     capture: Annotated[Path, typer.Argument(help="An RGB-D capture folder (rgb/, depth/, "
-                                            "camera.json) or a BOP scene folder.")],
+                                            "camera.json), a BOP scene folder or a "
+                                            "YCB-Video video folder (data/NNNN).")],
     objects: Annotated[str, typer.Option(help="Comma-separated spec names of the objects "
                                          "in the scene.")] = "",
     models: Models = None,
@@ -361,6 +362,9 @@ def label_icp(
     strict: Annotated[bool, typer.Option("--strict", help="All or nothing: one refused "
                                          "object refuses the run (exit 2, nothing written).")]
         = False,
+    ignore_trajectory: Annotated[bool, typer.Option(
+        "--ignore-trajectory", help="Estimate the camera trajectory even where the capture "
+        "gives one (trajectory.txt, BOP cam_R_w2c, YCB-Video meta).")] = False,
     overwrite: Overwrite = False,
 ) -> None:
     """Object poses for a real RGB-D capture: fuse it, register each mesh by ICP, write a
@@ -374,7 +378,8 @@ def label_icp(
                     init=str(init.resolve()) if init else "", global_init=global_init,
                     voxel=voxel, per_frame=per_frame, min_coverage=min_coverage,
                     min_fitness=min_fitness, visib_delta_mm=visib_delta, bop_split=bop_split,
-                    fuse_only=fuse_only, strict=strict, overwrite=overwrite)
+                    fuse_only=fuse_only, strict=strict, overwrite=overwrite,
+                    ignore_trajectory=ignore_trajectory)
     man = run_label_icp(cfg, target, command=recorded_command(ctx))
     if fuse_only:
         say.print(f"wrote {target}: scene.ply fused from {man['capture']['frames']} frames "

@@ -81,6 +81,7 @@ class IcpConfig(BaseModel):
     #: all or nothing: one refused object refuses the run (exit 2, nothing written)
     strict: bool = False
     overwrite: bool = False  # replace what --out holds (once the run has succeeded)
+    ignore_trajectory: bool = False  # estimate it even where the capture gives one
 
 
 class _Init(BaseModel):
@@ -324,11 +325,14 @@ def run_label_icp(cfg: IcpConfig, out: Path, command: str = "datagen label-icp")
     depth = _check_depth(cap)
     lap("read")
     edges: list = []
-    if cap.trajectory is not None:
+    if cap.trajectory is not None and not cfg.ignore_trajectory:
         poses, source = cap.trajectory, "given"
     else:
         poses, edges = estimate_trajectory(cap, depth)
         source = "estimated" if len(cap) > 1 else "single frame"
+        if cap.trajectory is not None:  # --ignore-trajectory: in the given world frame,
+            anchor = cap.trajectory[0] @ inv_T(poses[0])  # so init.yaml poses still apply
+            poses = [anchor @ T for T in poses]
     lap("odometry")
     scene = remove_support(fuse(cap, poses, cfg.voxel, depth), poses)
     lap("fusion")
@@ -394,7 +398,7 @@ def _write(out: Path, cfg: IcpConfig, cap: Capture, poses: list[np.ndarray],
                 .astype(int).tolist())
     tiles = []
     for i in range(len(cap)):
-        im_id = int(cap.rgb[i].stem)
+        im_id = cap.frame_id(i)
         rgb_rel = f"{split}/000000/rgb/{im_id:06d}{cap.rgb[i].suffix.lower()}"
         link_file(out / rgb_rel, cap.rgb[i])
         link_file(sd / "depth" / f"{im_id:06d}.png", cap.depth[i])

@@ -1,0 +1,117 @@
+"""label-icp on real YCB-Video clips (../shared/data/ycbv_real: Asus Xtion depth, the real
+meshes, the dataset's GT), read as YCB-Video video folders: per clip and mode the ADD-S of
+every written pose against the GT, none more than 10 mm off. Skipped without the data."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from scipy.io import loadmat
+from scipy.spatial import cKDTree
+from scipy.spatial.transform import Rotation
+from typer.testing import CliRunner
+
+from datagen.capture.reader import read_capture, read_tum
+from datagen.cli import app
+from datagen.geometry.se3 import inv_T
+
+REAL = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "ycbv_real"
+pytestmark = pytest.mark.skipif(not (REAL / "data" / "0000").is_dir(),
+                                reason=f"needs the real YCB-Video clips in {REAL}")
+runner = CliRunner()
+
+
+def _truth(clip: Path) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """T_world_cam of the first frame and the GT T_cam_obj there, by class name."""
+    classes = (REAL / "classes.txt").read_text().split()
+    meta = loadmat(str(sorted(clip.glob("*-meta.mat"))[0]))
+    T_cw = np.eye(4)
+    T_cw[:3] = meta["rotation_translation_matrix"]
+    poses = {}
+    for k, c in enumerate(meta["cls_indexes"].ravel()):
+        T = np.eye(4)
+        T[:3] = meta["poses"][:, :, k]
+        poses[classes[int(c) - 1]] = T
+    return inv_T(T_cw), poses
+
+
+def _gt_agrees_with_depth(clip: Path, name: str, T_cam_obj: np.ndarray) -> float:
+    """Median |model depth - real depth| (mm) of the model points the first frame sees."""
+    cap = read_capture(clip)
+    depth = cap.read_depth(0)
+    pts = np.loadtxt(REAL / "models" / name / "points.xyz")
+    p = pts @ T_cam_obj[:3, :3].T + T_cam_obj[:3, 3]
+    uv = (p @ cap.K.T)[:, :2] / p[:, 2:]
+    u, v = np.round(uv).astype(int).T
+    ok = (u >= 0) & (u < cap.width) & (v >= 0) & (v < cap.height)
+    d = depth[v[ok], u[ok]]
+    res = (d - p[ok, 2])[(d > 0) & (np.abs(d - p[ok, 2]) < 0.02)]
+    return float(np.median(np.abs(res)) * 1000)
+
+
+def test_the_gt_of_the_shared_clips_agrees_with_their_depth():
+    """The dataset GT has errors of its own: before trusting it as truth, each object's
+    GT surface must sit on the real depth (median |residual| of the model points within
+    2 cm of the measured depth, Xtion noise included). Measured: 0.8-3.5 mm for all seven
+    objects of the two clips, so none is excluded."""
+    for clip in ("0000", "0001"):
+        _, poses = _truth(REAL / "data" / clip)
+        for name, T in poses.items():
+            assert _gt_agrees_with_depth(REAL / "data" / clip, name, T) < 5.0, (clip, name)
+
+
+def _init(path: Path, T_wc0: np.ndarray, poses: dict, seed: int) -> Path:
+    """The GT moved 2 cm and turned 10 degrees about a random axis, per object."""
+    rng = np.random.default_rng(seed)
+    init = {}
+    for name, T in poses.items():
+        T = T_wc0 @ T
+        d = rng.normal(size=3)
+        axis = rng.normal(size=3)
+        R = Rotation.from_rotvec(axis / np.linalg.norm(axis) * np.radians(10)).as_matrix()
+        Tp = np.array(T)
+        Tp[:3, :3] = R @ T[:3, :3]
+        Tp[:3, 3] += 0.02 * d / np.linalg.norm(d)
+        init[name] = {"T_world_obj": Tp.tolist()}
+    path.write_text(yaml.safe_dump(init))
+    return path
+
+
+@pytest.mark.parametrize("clip, mode, at_least", [
+    ("0001", "given", 4),       # master chef can, cracker box, sugar box, mustard
+    ("0000", "estimated", 3),   # gelatin box, mug, foam brick; trajectory by odometry
+    ("0000", "global", 2),      # no guess: the mug is refused (coverage 0.42), not written
+])
+def test_real_clip_no_written_pose_is_more_than_10_mm_off(clip, mode, at_least, tmp_path):
+    folder = REAL / "data" / clip
+    T_wc0, poses = _truth(folder)
+    out = tmp_path / "out"
+    args = ["label-icp", str(folder), "--objects", ",".join(poses), "--out", str(out)]
+    if mode == "global":
+        args.append("--global")
+    else:
+        args += ["--init", str(_init(tmp_path / "init.yaml", T_wc0, poses, seed=0))]
+    if mode == "estimated":
+        args.append("--ignore-trajectory")
+    res = runner.invoke(app, args)
+    assert res.exit_code == 0, res.output
+    man = json.loads((out / "dataset.json").read_text())
+    assert man["capture"]["layout"] == "ycbv"
+    assert man["trajectory"]["source"] == ("estimated" if mode == "estimated" else "given")
+    T_w0 = read_tum(out / "trajectory.txt", 1)[0]
+    errors = {}
+    for name, o in man["objects"].items():
+        pts = np.loadtxt(REAL / "models" / name / "points.xyz")
+        Te = inv_T(T_w0) @ np.asarray(o["T_world_obj"])
+        Tg = poses[name]
+        pe, pg = pts @ Te[:3, :3].T + Te[:3, 3], pts @ Tg[:3, :3].T + Tg[:3, 3]
+        errors[name] = 1000 * float(cKDTree(pe).query(pg)[0].mean())
+    assert len(errors) >= at_least, (errors, man["refused"])
+    assert max(errors.values()) < 10.0, errors
+    assert len(errors) + len(man["refused"]) == len(poses)
+    scene_gt = json.loads((out / "train/000000/scene_gt.json").read_text())
+    assert min(int(k) for k in scene_gt) == 1  # im_id: the YCB-Video frame number
