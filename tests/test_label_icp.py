@@ -379,3 +379,108 @@ def test_a_non_empty_out_is_refused_before_fusion_and_overwrite_replaces_it(capt
     _run([*args, "--overwrite"])
     assert not (out / "old.txt").exists() and (out / "dataset.json").is_file()
     assert not (out / ".done").exists()
+
+
+# -- verification terms on constructed scenes ------------------------------------------------
+def _cup():
+    import trimesh
+
+    wall = trimesh.creation.annulus(r_min=0.036, r_max=0.04, height=0.09, sections=48)
+    wall.apply_translation([0, 0, 0.045 + 0.004])
+    bottom = trimesh.creation.cylinder(radius=0.04, height=0.004, sections=48)
+    bottom.apply_translation([0, 0, 0.002])
+    return trimesh.util.concatenate([wall, bottom])
+
+
+def _box():
+    import trimesh
+
+    m = trimesh.creation.box(extents=(0.12, 0.08, 0.05))
+    m.apply_translation([0, 0, 0.025])
+    return m
+
+
+def _one_frame(mesh, T_world_obj):  # noqa: ANN001, ANN202
+    """A 640x480 depth frame of `mesh` at T_world_obj on a table (z = 0), seen from 0.6 m
+    at 50 degrees elevation; the capture, its trajectory, depth and the table plane."""
+    import open3d as o3d
+    import trimesh
+
+    from datagen.capture.reader import Capture
+    from datagen.geometry.se3 import look_at
+
+    scene = o3d.t.geometry.RaycastingScene()
+    table = trimesh.creation.box(extents=(2, 2, 0.02))
+    table.apply_translation([0, 0, -0.01])
+    for m, T in ((table, np.eye(4)), (mesh, T_world_obj)):
+        v = np.asarray(m.vertices) @ T[:3, :3].T + T[:3, 3]
+        scene.add_triangles(o3d.core.Tensor(v.astype(np.float32)),
+                            o3d.core.Tensor(np.asarray(m.faces, np.uint32)))
+    K = np.array([[600.0, 0, 319.5], [0, 600.0, 239.5], [0, 0, 1]])
+    e = np.radians(50)
+    T_wc = look_at(np.array([0.6 * np.cos(e), 0.0, 0.6 * np.sin(e)]), np.zeros(3))
+    rays = o3d.t.geometry.RaycastingScene.create_rays_pinhole(
+        o3d.core.Tensor(K), o3d.core.Tensor(np.linalg.inv(T_wc)), 640, 480)
+    t = scene.cast_rays(rays)["t_hit"].numpy()
+    dirs = rays.numpy()[..., 3:]
+    z_axis = T_wc[:3, 2]
+    depth = np.where(np.isfinite(t), t * (dirs @ z_axis), 0).astype(np.float32)
+    cap = Capture(Path("."), [Path("0.png")], [Path("0.png")], K, 640, 480, 1e-3, [T_wc],
+                  None, "capture")
+    return cap, [T_wc], {0: depth}, np.array([0.0, 0.0, 1.0, 0.0])
+
+
+def _verify(mesh, T_true, T_tested):  # noqa: ANN001
+    from types import SimpleNamespace
+
+    from datagen.capture.register import ModelCloud, coverage
+
+    cap, poses, depth, plane = _one_frame(mesh, T_true)
+    return coverage(ModelCloud(SimpleNamespace(mesh=mesh)), T_tested, cap, poses, depth,
+                    plane)
+
+
+def test_a_flipped_cup_floats_where_the_sensor_saw_into_it():
+    """Upside down, the cup's bottom hangs in front of the inside the sensor measured:
+    free-space violations; upright the same depth confirms it without any. (Seen from
+    50 degrees its walls agree either way: 12 % of the seen surface is violated, under the
+    default gate of 20 %; the confidence still ranks the upright pose first.)"""
+    cup = _cup()
+    up = np.eye(4)
+    flipped = np.diag([1.0, -1.0, -1.0, 1.0])
+    flipped[2, 3] = 0.094
+    cov, free = _verify(cup, up, up)
+    assert cov > 0.9 and free < 0.02
+    cov_f, free_f = _verify(cup, up, flipped)
+    assert free_f > 0.1 and cov_f * (1 - free_f) < 0.8 * cov * (1 - free)
+
+
+def test_a_slid_box_is_seen_through():
+    box = _box()
+    truth = np.eye(4)
+    slid = np.eye(4)
+    slid[1, 3] = 0.05  # 5 cm along the table
+    cov, free = _verify(box, truth, truth)
+    assert cov > 0.95 and free < 0.02
+    cov_s, free_s = _verify(box, truth, slid)
+    assert free_s > 0.3 and cov_s < 0.7
+
+
+def test_the_table_is_no_evidence_for_an_object_sunk_into_it():
+    """A box lying in the table plane (a banana 'confirmed' by the table's own depth):
+    its points within 1 cm of the plane count neither way, the rest floats in front of
+    the measured table."""
+    box = _box()
+    sunk = np.eye(4)
+    sunk[2, 3] = -0.04  # only the top centimetre above the table
+    empty = np.eye(4)
+    empty[0, 3] = 5.0  # the scene without the box in view
+    cov, free = _verify(box, empty, sunk)
+    assert cov < 0.2
+    from types import SimpleNamespace
+
+    from datagen.capture.register import ModelCloud, coverage
+
+    cap, poses, depth, _ = _one_frame(box, empty)
+    no_plane = coverage(ModelCloud(SimpleNamespace(mesh=box)), sunk, cap, poses, depth)
+    assert no_plane[0] > cov  # without the plane rule the table confirms it

@@ -6,9 +6,15 @@
 - Refinement: point-to-plane ICP coarse to fine (4, 2, 1 cm, 4 mm) with a Tukey robust
   kernel, fitted scene -> model on the scene points around the current pose (fitting the
   model to the partial scene drifts on small objects: most of a model is unseen).
-- Quality: the ICP fitness and inlier RMSE at the finest scale, and the coverage: of the
+- Quality: the ICP fitness and inlier RMSE at the finest scale; the coverage: of the
   model's surface that faces a camera and is not hidden behind something nearer in that
-  frame's depth, the share the measured depth confirms within 1 cm (over up to 12 frames).
+  frame's depth, the share the measured depth confirms within 1 cm (over up to 12 frames),
+  where points within 1 cm of the support plane count neither way (the table's own depth
+  confirms any pose that lies in it); and the free-space violations: the share of those
+  points in front of which the sensor saw nothing but *behind* which it measured a surface
+  more than 1.5 cm away (the model floats where the sensor saw through: a bowl flipped or
+  slid, a banana sunk into the table, an object pushed into its neighbour's place).
+  confidence = coverage x (1 - free_space).
 """
 
 from __future__ import annotations
@@ -23,6 +29,8 @@ from datagen.specs.load import ObjectModel
 
 SCALES = (0.04, 0.02, 0.01, 0.004)  # metres
 CONFIRM_M = 0.01  # coverage: measured depth within this of the model surface
+FREE_M = 0.015  # free space: measured depth this far behind the model surface
+PLANE_M = 0.01  # model points this close to the support plane are no evidence either way
 COVERAGE_FRAMES = 12
 
 
@@ -37,17 +45,24 @@ class Fit:
     hypotheses: int = 1
     notes: list[str] = field(default_factory=list)
     seconds: float = 0.0  # time spent finding it
+    free_space: float = 0.0  # share of the seen model surface the sensor saw through
+
+    @property
+    def confidence(self) -> float:
+        return self.coverage * (1.0 - self.free_space)
 
     @property
     def score(self) -> float:
-        """What ranks the hypotheses: a pose must both explain the scene points around it
-        (fitness) and be confirmed where the model should be seen (coverage)."""
-        return self.coverage * self.fitness
+        """What ranks the hypotheses: a pose must explain the scene points around it
+        (fitness), be confirmed where the model should be seen (coverage) and not float
+        where the sensor saw through (free space)."""
+        return self.confidence * self.fitness
 
     def as_dict(self) -> dict:
         return {"init": self.init, "hypotheses": self.hypotheses,
                 "fitness": round(self.fitness, 4), "rmse_mm": round(self.rmse * 1000, 3),
-                "coverage": round(self.coverage, 4), "seconds": round(self.seconds, 3),
+                "coverage": round(self.coverage, 4), "free_space": round(self.free_space, 4),
+                "confidence": round(self.confidence, 4), "seconds": round(self.seconds, 3),
                 "notes": self.notes}
 
 
@@ -121,14 +136,24 @@ def fitness_at(scene, mc: ModelCloud, T_world_obj: np.ndarray,  # noqa: ANN001
 
 
 def coverage(mc: ModelCloud, T_world_obj: np.ndarray, cap: Capture, poses: list[np.ndarray],
-             depth: dict[int, np.ndarray]) -> float:
-    """Share of the model's surface, facing some camera and not hidden behind nearer
-    measured depth there, that the measured depth confirms within CONFIRM_M."""
+             depth: dict[int, np.ndarray], plane: np.ndarray | None = None
+             ) -> tuple[float, float]:
+    """(coverage, free space): of the model's surface facing some camera and not hidden
+    behind nearer measured depth there, the share the measured depth confirms within
+    CONFIRM_M, and the share where it measured a surface more than FREE_M *behind* the
+    model (seen through). Model points within PLANE_M of the support `plane` (a, b, c, d,
+    world) are left out of both."""
     n = len(cap)
     frames = sorted(set(np.linspace(0, n - 1, min(n, COVERAGE_FRAMES)).round().astype(int)))
     expected = np.zeros(len(mc.points), bool)
     confirmed = np.zeros(len(mc.points), bool)
+    through = np.zeros(len(mc.points), bool)
+    evidence = np.ones(len(mc.points), bool)
+    if plane is not None:
+        world = mc.points @ T_world_obj[:3, :3].T + T_world_obj[:3, 3]
+        evidence = np.abs(world @ plane[:3] + plane[3]) > PLANE_M
     K = cap.K
+    far: dict[int, np.ndarray] = {}
     for f in frames:
         if f not in depth:
             depth[f] = cap.read_depth(f)
@@ -143,12 +168,26 @@ def coverage(mc: ModelCloud, T_world_obj: np.ndarray, cap: Capture, poses: list[
         inside = front & (u >= 0) & (v >= 0) & (u < cap.width) & (v < cap.height)
         d = np.zeros(len(z))
         d[inside] = d_img[v[inside], u[inside]]
-        seen = inside & (d > 0) & (d > z - CONFIRM_M)  # measured, not hidden by nearer stuff
+        seen = inside & evidence & (d > 0) & (d > z - CONFIRM_M)  # not hidden by nearer stuff
         expected |= seen
         confirmed |= seen & (np.abs(d - z) < CONFIRM_M)
+        # seen through: the whole 7 x 7 neighbourhood measured behind the model (at its
+        # silhouette the pixel next door may be the background: no evidence)
+        if f not in far:
+            far[f] = _min_filter(d_img, 3)
+        through |= seen & (far[f][v.clip(0, cap.height - 1), u.clip(0, cap.width - 1)] >
+                           z + FREE_M)
     if expected.sum() < 50:  # the model is (almost) out of every view
-        return 0.0
-    return float(confirmed.sum() / expected.sum())
+        return 0.0, 0.0
+    return float(confirmed.sum() / expected.sum()), float(through.sum() / expected.sum())
+
+
+def _min_filter(depth: np.ndarray, r: int) -> np.ndarray:
+    """The nearest measurement within r pixels (missing depth counts as far)."""
+    import cv2
+
+    d = np.where(depth > 0, depth, np.float32(1e6)).astype(np.float32)
+    return cv2.erode(d, np.ones((2 * r + 1, 2 * r + 1), np.uint8))
 
 
 def from_pairs(pairs: list[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:

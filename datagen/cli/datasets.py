@@ -353,6 +353,9 @@ def label_icp(
                                                 "coverage is lower.", min=0, max=1)] = 0.7,
     min_fitness: Annotated[float, typer.Option(help="Refuse fits whose ICP fitness is "
                                                "lower.", min=0, max=1)] = 0.3,
+    max_free_space: Annotated[float, typer.Option(help="Refuse fits where the sensor saw "
+                                                  "through more than this share of the "
+                                                  "seen surface.", min=0, max=1)] = 0.2,
     visib_delta: Annotated[float, typer.Option(metavar="MM", help="mask_visib by BOP's depth "
                                                "rule with this delta.", min=0.1)] = 15.0,
     bop_split: Annotated[str, typer.Option(help="BOP split folder.")] = "train",
@@ -377,8 +380,9 @@ def label_icp(
                     models=[str(m.resolve()) for m in models or []],
                     init=str(init.resolve()) if init else "", global_init=global_init,
                     voxel=voxel, per_frame=per_frame, min_coverage=min_coverage,
-                    min_fitness=min_fitness, visib_delta_mm=visib_delta, bop_split=bop_split,
-                    fuse_only=fuse_only, strict=strict, overwrite=overwrite,
+                    min_fitness=min_fitness, max_free_space=max_free_space,
+                    visib_delta_mm=visib_delta, bop_split=bop_split, fuse_only=fuse_only,
+                    strict=strict, overwrite=overwrite,
                     ignore_trajectory=ignore_trajectory)
     man = run_label_icp(cfg, target, command=recorded_command(ctx))
     if fuse_only:

@@ -75,6 +75,8 @@ class IcpConfig(BaseModel):
     per_frame_max_deg: float = Field(5.0, gt=0, le=45)
     min_coverage: float = Field(0.7, ge=0, le=1)
     min_fitness: float = Field(0.3, ge=0, le=1)
+    #: refuse a pose where the sensor saw through more than this share of its seen surface
+    max_free_space: float = Field(0.2, ge=0, le=1)
     visib_delta_mm: float = Field(15.0, gt=0, le=1000)  # BOP's depth rule for mask_visib
     bop_split: str = Field("train", pattern=r"^[a-z][a-z0-9_]{0,31}$")
     sheet_frames: int = Field(12, ge=1, le=100)  # frames on the contact sheet
@@ -149,7 +151,8 @@ def _check_depth(cap: Capture) -> dict[int, np.ndarray]:
 
 def _register(cfg: IcpConfig, cap: Capture, poses: list[np.ndarray], scene,  # noqa: ANN001
               models: list[ObjectModel], clouds: list[ModelCloud], inits: dict,
-              depth: dict) -> tuple[list[Fit | None], list[dict]]:
+              depth: dict, plane: np.ndarray | None = None
+              ) -> tuple[list[Fit | None], list[dict]]:
     """Per object its fit, or None when refused (with --strict the first refusal raises);
     and the refusals, each {name, obj_id, reason, coverage, fitness}."""
     fits: list[Fit | None] = []
@@ -174,18 +177,20 @@ def _register(cfg: IcpConfig, cap: Capture, poses: list[np.ndarray], scene,  # n
             chains = (SCALES[1:],) if kind == "global" else (SCALES, SCALES[1:])
             for scales in chains:
                 T, fit, rmse = refine(scene, mc, T0, scales)
-                f = Fit(m.name, T, fit, rmse, coverage(mc, T, cap, poses, depth), kind,
-                        len(hyps))
+                cov, free = coverage(mc, T, cap, poses, depth, plane)
+                f = Fit(m.name, T, fit, rmse, cov, kind, len(hyps), free_space=free)
                 if best is None or f.score > best.score:
                     best = f
         if best is not None:
             best.seconds = time.perf_counter() - t_obj
         if best is None or best.coverage < cfg.min_coverage or \
-                best.fitness < cfg.min_fitness:
+                best.fitness < cfg.min_fitness or best.free_space > cfg.max_free_space:
             got = "no hypothesis" if best is None else \
-                f"coverage {best.coverage:.2f}, fitness {best.fitness:.2f}"
+                f"coverage {best.coverage:.2f}, fitness {best.fitness:.2f}, free-space " \
+                f"violations {best.free_space:.2f}"
             reason = (f"no pose good enough to write ({got}; needed coverage >= "
-                      f"{cfg.min_coverage}, fitness >= {cfg.min_fitness})")
+                      f"{cfg.min_coverage}, fitness >= {cfg.min_fitness}, free space <= "
+                      f"{cfg.max_free_space})")
             if cfg.strict:
                 raise InputError(f"object {m.name!r}: {reason}: is it in the scene, and is its "
                                  "initial pose near it? (--strict: nothing written)", cap.root)
@@ -338,7 +343,7 @@ def run_label_icp(cfg: IcpConfig, out: Path, command: str = "datagen label-icp")
     lap("fusion")
     clouds = [ModelCloud(m) for m in models]  # the points every ICP fits, sampled once
     found, refused = ([], []) if cfg.fuse_only else _register(
-        cfg, cap, poses, scene.objects, models, clouds, inits, depth)
+        cfg, cap, poses, scene.objects, models, clouds, inits, depth, scene.plane)
     keep = [k for k, f in enumerate(found) if f is not None]
     fits = [f for f in found if f is not None]
     models, clouds = [models[k] for k in keep], [clouds[k] for k in keep]
