@@ -484,3 +484,16 @@ def test_the_table_is_no_evidence_for_an_object_sunk_into_it():
     cap, poses, depth, _ = _one_frame(box, empty)
     no_plane = coverage(ModelCloud(SimpleNamespace(mesh=box)), sunk, cap, poses, depth)
     assert no_plane[0] > cov  # without the plane rule the table confirms it
+
+
+def test_two_objects_cannot_fill_the_same_space():
+    from types import SimpleNamespace
+
+    from datagen.capture.register import ModelCloud, overlap
+
+    mc = ModelCloud(SimpleNamespace(mesh=_box()))
+    here, beside, into = np.eye(4), np.eye(4), np.eye(4)
+    beside[0, 3] = 0.121  # touching, side by side
+    into[0, 3] = 0.06  # half inside
+    assert overlap(mc, beside, mc, here) == 0.0
+    assert overlap(mc, into, mc, here) > 0.05  # its face inside the other

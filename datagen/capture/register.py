@@ -190,6 +190,17 @@ def _min_filter(depth: np.ndarray, r: int) -> np.ndarray:
     return cv2.erode(d, np.ones((2 * r + 1, 2 * r + 1), np.uint8))
 
 
+def overlap(mc: ModelCloud, T_world_obj: np.ndarray, other: ModelCloud,
+            T_other: np.ndarray, shrink: float = 0.005) -> float:
+    """The share of `mc`'s surface points (posed at T_world_obj) inside the other posed
+    model's box shrunk by `shrink`: two objects cannot fill the same space."""
+    world = mc.points @ T_world_obj[:3, :3].T + T_world_obj[:3, 3]
+    T = inv_T(T_other)
+    local = world @ T[:3, :3].T + T[:3, 3]
+    inside = np.all((local > other.lo + shrink) & (local < other.hi - shrink), axis=1)
+    return float(inside.mean())
+
+
 def from_pairs(pairs: list[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
     """T_world_obj from (mesh point, scene point) pairs: the least-squares rigid fit."""
     import open3d as o3d

@@ -32,6 +32,7 @@ from datagen.capture.register import (
     from_pairs,
     global_hypotheses,
     observable_step,
+    overlap,
     refine,
 )
 from datagen.errors import InputError
@@ -54,6 +55,8 @@ from datagen.specs.load import ObjectModel, load_named
 
 log = logging.getLogger(__name__)
 
+#: a hypothesis with more of its surface inside an object already placed is dropped
+MAX_OVERLAP = 0.05
 #: meshes larger than this are taken for millimetre meshes
 MAX_MESH_EXTENT_M = 2.0
 
@@ -157,6 +160,7 @@ def _register(cfg: IcpConfig, cap: Capture, poses: list[np.ndarray], scene,  # n
     and the refusals, each {name, obj_id, reason, coverage, fitness}."""
     fits: list[Fit | None] = []
     refused: list[dict] = []
+    placed: list[tuple[ModelCloud, Fit]] = []  # objects may not overlap in space
     search = scene
     for m, mc in zip(models, clouds, strict=True):
         t_obj = time.perf_counter()
@@ -177,6 +181,9 @@ def _register(cfg: IcpConfig, cap: Capture, poses: list[np.ndarray], scene,  # n
             chains = (SCALES[1:],) if kind == "global" else (SCALES, SCALES[1:])
             for scales in chains:
                 T, fit, rmse = refine(scene, mc, T0, scales)
+                if any(overlap(mc, T, mc2, f2.T_world_obj) > MAX_OVERLAP or
+                       overlap(mc2, f2.T_world_obj, mc, T) > MAX_OVERLAP for mc2, f2 in placed):
+                    continue  # inside an object already placed
                 cov, free = coverage(mc, T, cap, poses, depth, plane)
                 f = Fit(m.name, T, fit, rmse, cov, kind, len(hyps), free_space=free)
                 if best is None or f.score > best.score:
@@ -207,6 +214,7 @@ def _register(cfg: IcpConfig, cap: Capture, poses: list[np.ndarray], scene,  # n
             best.notes.append(f"discrete symmetry: the pose is one of "
                               f"{len(sym.transforms) + 1} equivalent ones")
         fits.append(best)
+        placed.append((mc, best))
         if cfg.global_init:
             search = explained(search, mc, best.T_world_obj)
     if models and len(refused) == len(models):
