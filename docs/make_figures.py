@@ -18,6 +18,10 @@ mask overlay is drawn by `datagen show` (datagen.jobs.show.render_image).
     .venv/bin/datagen render --preset dr --scenes 4 --views 2 --out outputs/render-refer --refer
     .venv/bin/python docs/make_figures.py --refer outputs/render-refer
     .venv/bin/python docs/make_figures.py --content   # furniture and clutter (YCB-Video meshes)
+    # sim2real: real predictions before (older checkout on PYTHONPATH) and after
+    PYTHONPATH=../before .venv/bin/python bench/sim2real.py --figure /tmp/before.png
+    .venv/bin/python bench/sim2real.py --set depth_noise=xtion --figure /tmp/after.png
+    .venv/bin/python docs/make_figures.py --sim2real /tmp/before.png /tmp/after.png
 """
 
 from __future__ import annotations
@@ -198,6 +202,19 @@ def content_figure() -> None:
     shutil.rmtree(tmp, ignore_errors=True)
 
 
+def sim2real_figure(before: Path, after: Path) -> None:
+    """bench/sim2real.py's real-prediction strips, captioned, one above the other."""
+    rows = []
+    for path, title in ((before, "before: PR room, exact depth"),
+                        (after, "after: furniture and clutter, xtion depth")):
+        img = cv2.imread(str(path))
+        bar = np.full((28, img.shape[1], 3), 255, np.uint8)
+        cv2.putText(bar, title + "  (green: found, red: false positive, blue: missed)",
+                    (8, 20), cv2.FONT_HERSHEY_SIMPLEX, 0.55, (0, 0, 0), 1)
+        rows += [bar, img]
+    cv2.imwrite(str(DOCS / "images" / "sim2real_predictions.png"), np.concatenate(rows, 0))
+
+
 def transmixup_figure(source: Path, root: Path) -> None:
     """The 3 ClearGrasp originals, then generated images, and two with their masks."""
     src = json.loads((source / "annotations.json").read_text())
@@ -272,6 +289,8 @@ if __name__ == "__main__":
         render_figures()
     elif sys.argv[1:2] == ["--content"]:
         content_figure()
+    elif sys.argv[1:2] == ["--sim2real"]:
+        sim2real_figure(Path(sys.argv[2]), Path(sys.argv[3]))
     elif sys.argv[1:2] == ["--refer"]:
         refer_figure(Path(sys.argv[2]))
     elif sys.argv[1:2] == ["--label-icp"]:
