@@ -115,3 +115,23 @@ def test_real_clip_no_written_pose_is_more_than_10_mm_off(clip, mode, at_least, 
     assert len(errors) + len(man["refused"]) == len(poses)
     scene_gt = json.loads((out / "train/000000/scene_gt.json").read_text())
     assert min(int(k) for k in scene_gt) == 1  # im_id: the YCB-Video frame number
+
+
+def test_eval_poses_scores_a_label_icp_run_against_the_dataset_gt(tmp_path):
+    """`datagen eval poses YCBV_ROOT LABEL_ICP_OUT`: the run's BOP scene as predictions,
+    matched to the video's frames (the other video is not counted as missed)."""
+    folder = REAL / "data" / "0000"
+    T_wc0, poses = _truth(folder)
+    out = tmp_path / "icp"
+    res = runner.invoke(app, ["label-icp", str(folder), "--objects", ",".join(poses),
+                              "--init", str(_init(tmp_path / "init.yaml", T_wc0, poses, 1)),
+                              "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    res = runner.invoke(app, ["eval", "poses", str(REAL), str(out), "--out",
+                              str(tmp_path / "report.json")])
+    assert res.exit_code == 0, res.output
+    rep = json.loads((tmp_path / "report.json").read_text())["poses"]
+    assert set(rep["per_object"]) == set(poses)  # only video 0000's objects
+    assert rep["predictions_not_in_ground_truth"] == 0
+    for name, row in rep["per_object"].items():
+        assert row["missed"] == 0 and row["adds_mean_mm"] < 10, (name, row["missed"], row["adds_mean_mm"], res.output)

@@ -58,6 +58,13 @@ def fuse(cap: Capture, poses: list[np.ndarray], voxel: float = 0.004,
     if len(pcd.points) < 100:
         raise InputError(f"the fused scene has {len(pcd.points)} points: the depth images "
                          "are empty or beyond 3 m", cap.root)
+    # the voxel hash map hands its points out in a different order on every run: sorted,
+    # the registration downstream gives the same poses every time
+    pts, cols = np.asarray(pcd.points), np.asarray(pcd.colors)
+    order = np.lexsort(np.round(pts / (voxel / 4)).T[::-1])
+    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts[order]))
+    if len(cols) == len(pts):
+        pcd.colors = o3d.utility.Vector3dVector(cols[order])
     pcd.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=4 * voxel, max_nn=30))
     centre = np.mean([T[:3, 3] for T in poses], axis=0)
     pcd.orient_normals_towards_camera_location(centre)
@@ -71,6 +78,9 @@ def remove_support(cloud, poses: list[np.ndarray], margin: float = 0.004,  # noq
     pts = np.asarray(cloud.points)
     if len(pts) < 1000:
         return Scene(cloud, cloud, None)
+    import open3d as o3d
+
+    o3d.utility.random.seed(0)  # the same plane, and so the same poses, on every run
     model, inliers = cloud.segment_plane(distance_threshold=threshold, ransac_n=3,
                                          num_iterations=2000)
     plane = np.asarray(model, float)

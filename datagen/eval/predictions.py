@@ -4,6 +4,9 @@
   numbers in mm, space-separated; the header line optional);
 - a JSON list of `{"image_id": int | "scene_id" + "im_id", "object": name or obj_id,
   "part_id": optional, "T_cam": 4x4 metres, "score": optional}`;
+- a `datagen label-icp` output folder: its BOP scene's poses, matched to the ground
+  truth's frames by (scene 0, im_id), or for a capture that was a YCB-Video video folder
+  by that video's frame keys ("0048/000001");
 - a folder of YCB-Video / DenseFusion results `.mat` files, one per frame: `poses` (N x 7:
   quaternion w x y z, then t in metres) with each row's class in `rois[:, 1]` (PoseCNN) or
   `cls_indexes`; a file is matched to a frame by its path (`NNNN/NNNNNN.mat`, also with a
@@ -59,6 +62,8 @@ def _pose(T: object, where: str, path: Path) -> np.ndarray:
 
 def read_predictions(path: Path) -> list[Prediction]:
     path = Path(path)
+    if label_icp_manifest(path) is not None:
+        return _read_label_icp(path)
     if path.is_dir():
         return _read_mats(path)
     if not path.is_file():
@@ -125,6 +130,52 @@ def _read_json_list(path: Path) -> list[Prediction]:
         out.append(Prediction(_pose(p["T_cam"], where, path), obj, float(score),
                               image_id=ints["image_id"], scene_id=ints["scene_id"],
                               im_id=ints["im_id"], part_id=ints["part_id"]))
+    return out
+
+
+def label_icp_manifest(path: Path) -> dict | None:
+    """The manifest of a `datagen label-icp` output folder, else None."""
+    man_path = Path(path) / "dataset.json"
+    if not man_path.is_file():
+        return None
+    man = read_json(man_path, "dataset.json")
+    if isinstance(man, dict) and str(man.get("command", "")).startswith("datagen label-icp"):
+        return man
+    return None
+
+
+def label_icp_video(path: Path) -> str | None:
+    """For a label-icp output of a YCB-Video video folder, that video's name ("0048")."""
+    man = label_icp_manifest(path)
+    if man is None or (man.get("capture") or {}).get("layout") != "ycbv":
+        return None
+    return Path(str((man.get("config") or {}).get("capture", ""))).name
+
+
+def _read_label_icp(root: Path) -> list[Prediction]:
+    man = label_icp_manifest(root) or {}
+    names = {int(o["obj_id"]): name for name, o in (man.get("objects") or {}).items()}
+    video = label_icp_video(root)
+    split = str((man.get("files") or {}).get("bop_split", "train"))
+    gt_path = root / split / "000000" / "scene_gt.json"
+    scene = read_json(gt_path, "scene_gt.json")
+    if not isinstance(scene, dict):
+        raise InputError("expected an object keyed by image ids", gt_path)
+    out = []
+    for im, entries in scene.items():
+        for k, e in enumerate(entries):
+            where = f"image {im}, entry {k}"
+            try:
+                T = np.eye(4)
+                T[:3, :3] = np.asarray(e["cam_R_m2c"], float).reshape(3, 3)
+                T[:3, 3] = np.asarray(e["cam_t_m2c"], float).reshape(3) / 1000.0
+                oid = int(e["obj_id"])
+            except (KeyError, TypeError, ValueError):
+                raise InputError(f"{where}: needs cam_R_m2c, cam_t_m2c, obj_id", gt_path) \
+                    from None
+            out.append(Prediction(_pose(T, where, gt_path), names.get(oid, oid),
+                                  scene_id=0, im_id=int(im),
+                                  frame_key=None if video is None else f"{video}/{int(im):06d}"))
     return out
 
 

@@ -19,7 +19,7 @@ import numpy as np
 
 from datagen.errors import InputError
 from datagen.eval import metrics
-from datagen.eval.predictions import Prediction, read_predictions
+from datagen.eval.predictions import Prediction, label_icp_video, read_predictions
 from datagen.io.readers import FrameRef, Reader, open_reader
 from datagen.paths import read_json, specs_dir
 from datagen.poses.specmap import SpecIndex, load_dataset_model
@@ -143,6 +143,9 @@ def evaluate_poses(gt: Path, pred: Path, parts: bool = False, symmetric: str = "
     reader, coco_root = gt_reader(gt, split)
     preds = read_predictions(pred)
     frames = reader.frames()
+    video = label_icp_video(Path(pred))
+    if video is not None:  # a label-icp run of one video is scored on that video
+        frames = [r for r in frames if r.key.split("/")[0] == video]
     if not frames:
         raise InputError("the ground truth has no frames", gt)
     index = SpecIndex(Path(specs) if specs else specs_dir(), reader.layout, reader.root.name)
