@@ -212,7 +212,9 @@ def sim2real_figure(before: Path, after: Path) -> None:
         cv2.putText(bar, title + "  (green: found, red: false positive, blue: missed)",
                     (8, 20), cv2.FONT_HERSHEY_SIMPLEX, 0.55, (0, 0, 0), 1)
         rows += [bar, img]
-    cv2.imwrite(str(DOCS / "images" / "sim2real_predictions.png"), np.concatenate(rows, 0))
+    img = np.concatenate(rows, 0)
+    img = cv2.resize(img, None, fx=0.75, fy=0.75, interpolation=cv2.INTER_AREA)
+    cv2.imwrite(str(DOCS / "images" / "sim2real_predictions.png"), img)
 
 
 def transmixup_figure(source: Path, root: Path) -> None:
