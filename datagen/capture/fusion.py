@@ -6,6 +6,7 @@ is the objects (their bottoms kept above the margin).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -24,8 +25,9 @@ class Scene:
 
 
 def fuse(cap: Capture, poses: list[np.ndarray], voxel: float = 0.004,
-         depth: dict[int, np.ndarray] | None = None) -> object:
-    """The fused cloud (world frame, coloured, with normals)."""
+         depth: dict[int, np.ndarray] | None = None,
+         tick: Callable[[], None] | None = None) -> object:
+    """The fused cloud (world frame, coloured, with normals); `tick` after each frame."""
     import open3d as o3d
 
     depth = depth if depth is not None else {i: cap.read_depth(i) for i in range(len(cap))}
@@ -51,6 +53,8 @@ def fuse(cap: Capture, poses: list[np.ndarray], voxel: float = 0.004,
             ext = o3c.Tensor(inv_T(T), o3c.float64)
             blocks = grid.compute_unique_block_coordinates(d, Kt, ext, 1.0, dmax)
             grid.integrate(blocks, d, color, Kt, Kt, ext, 1.0, dmax)
+            if tick is not None:
+                tick()
         # a surface needs support from a few frames (open3d's default is 3), fewer in a
         # short capture
         pcd = grid.extract_point_cloud(weight_threshold=float(min(3, max(1, len(poses) // 3)))

@@ -17,6 +17,7 @@ points with a target point within 1.5 cm) and the inlier RMSE of the two frames'
 from __future__ import annotations
 
 import logging
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -128,8 +129,9 @@ def _overlap(T_a: np.ndarray, T_b: np.ndarray) -> bool:
 
 
 def estimate_trajectory(cap: Capture, depth: dict[int, np.ndarray] | None = None,
-                        keyframe_every: int = 10) -> tuple[list[np.ndarray], list[Edge]]:
-    """(T_world_cam per frame, the scored pose-graph edges)."""
+                        keyframe_every: int = 10, tick: Callable[[], None] | None = None
+                        ) -> tuple[list[np.ndarray], list[Edge]]:
+    """(T_world_cam per frame, the scored pose-graph edges); `tick` after each frame."""
     import open3d as o3d
     import open3d.core as o3c
 
@@ -150,6 +152,8 @@ def estimate_trajectory(cap: Capture, depth: dict[int, np.ndarray] | None = None
     poses = [np.eye(4)]
     edges: list[Edge] = []
     for i in range(1, n):
+        if tick is not None:
+            tick()
         ok, T_odo, _ = o3d.pipelines.odometry.compute_rgbd_odometry(
             half[i - 1], half[i], K_half, np.eye(4), jac, option)
         if not ok:  # keep moving as the last two frames did

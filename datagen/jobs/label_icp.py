@@ -14,6 +14,7 @@ from __future__ import annotations
 import json
 import logging
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -51,6 +52,7 @@ from datagen.paths import (
     specs_dir,
     staged_folder,
 )
+from datagen.run.runner import progress
 from datagen.specs.load import ObjectModel, load_named
 
 log = logging.getLogger(__name__)
@@ -154,7 +156,8 @@ def _check_depth(cap: Capture) -> dict[int, np.ndarray]:
 
 def _register(cfg: IcpConfig, cap: Capture, poses: list[np.ndarray], scene,  # noqa: ANN001
               models: list[ObjectModel], clouds: list[ModelCloud], inits: dict,
-              depth: dict, plane: np.ndarray | None = None
+              depth: dict, plane: np.ndarray | None = None,
+              tick: Callable[[], None] | None = None
               ) -> tuple[list[Fit | None], list[dict]]:
     """Per object its fit, or None when refused (with --strict the first refusal raises);
     and the refusals, each {name, obj_id, reason, coverage, fitness}."""
@@ -162,7 +165,9 @@ def _register(cfg: IcpConfig, cap: Capture, poses: list[np.ndarray], scene,  # n
     refused: list[dict] = []
     placed: list[tuple[ModelCloud, Fit]] = []  # objects may not overlap in space
     search = scene
-    for m, mc in zip(models, clouds, strict=True):
+    for k, (m, mc) in enumerate(zip(models, clouds, strict=True)):
+        if tick is not None and k:  # the one before is done
+            tick()
         t_obj = time.perf_counter()
         hyps: list[tuple[str, np.ndarray]] = []
         if m.name in inits:  # the guess, and the guess turned 15 degrees about each axis
@@ -217,6 +222,8 @@ def _register(cfg: IcpConfig, cap: Capture, poses: list[np.ndarray], scene,  # n
         placed.append((mc, best))
         if cfg.global_init:
             search = explained(search, mc, best.T_world_obj)
+    if tick is not None and models:
+        tick()
     if models and len(refused) == len(models):
         raise InputError("no object could be registered, nothing written: " +
                          "; ".join(f"{r['name']}: {r['reason']}" for r in refused), cap.root)
@@ -341,17 +348,24 @@ def run_label_icp(cfg: IcpConfig, out: Path, command: str = "datagen label-icp")
     if cap.trajectory is not None and not cfg.ignore_trajectory:
         poses, source = cap.trajectory, "given"
     else:
-        poses, edges = estimate_trajectory(cap, depth)
+        tick, close = progress(len(cap) - 1, 0, "label-icp odometry", "frames")
+        poses, edges = estimate_trajectory(cap, depth, tick=tick)
+        close()
         source = "estimated" if len(cap) > 1 else "single frame"
         if cap.trajectory is not None:  # --ignore-trajectory: in the given world frame,
             anchor = cap.trajectory[0] @ inv_T(poses[0])  # so init.yaml poses still apply
             poses = [anchor @ T for T in poses]
     lap("odometry")
-    scene = remove_support(fuse(cap, poses, cfg.voxel, depth), poses)
+    tick, close = progress(len(cap), 0, "label-icp fusion", "frames")
+    scene = remove_support(fuse(cap, poses, cfg.voxel, depth, tick), poses)
+    close()
     lap("fusion")
     clouds = [ModelCloud(m) for m in models]  # the points every ICP fits, sampled once
+    tick, close = progress(len(models), 0, "label-icp registration", "objects") \
+        if models and not cfg.fuse_only else (None, lambda: None)
     found, refused = ([], []) if cfg.fuse_only else _register(
-        cfg, cap, poses, scene.objects, models, clouds, inits, depth, scene.plane)
+        cfg, cap, poses, scene.objects, models, clouds, inits, depth, scene.plane, tick)
+    close()
     keep = [k for k, f in enumerate(found) if f is not None]
     fits = [f for f in found if f is not None]
     models, clouds = [models[k] for k in keep], [clouds[k] for k in keep]

@@ -267,7 +267,7 @@ def open_run(job: Job, resume: bool, overwrite: bool = False
     return [i for i in range(job.n_items) if i not in done], lock, not started
 
 
-def _progress(total: int, done0: int, name: str, unit: str = "items"):
+def progress(total: int, done0: int, name: str, unit: str = "items"):
     """(tick, close): a rich bar on a terminal, a log line per ~10 % otherwise."""
     if sys.stderr.isatty() and os.environ.get("CI") is None:
         from rich.progress import (
@@ -325,7 +325,7 @@ def run_job(job: Job, backend: Backend, resume: bool = False, overwrite: bool = 
     created = fresh and not any(p.name != DONE_DIR for p in Path(job.out).iterdir())
     try:
         t0 = time.time()
-        show, close = _progress(job.n_items, job.n_items - len(todo), job.name, job.unit)
+        show, close = progress(job.n_items, job.n_items - len(todo), job.name, job.unit)
         done_at: dict[Hashable, list[float]] = {}  # worker -> completion times
 
         def tick(worker: Hashable) -> None:
