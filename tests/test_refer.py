@@ -169,9 +169,10 @@ def test_xyz_maps_agree_with_depth_and_k(rendered, tmp_path):
     back = np.stack([lo + (q[..., c] - 1) / 65534 * (hi - lo) for c, (lo, hi) in
                      enumerate(((-2, 2), (-2, 2), (0, 4)))], -1)
     assert np.abs(back[valid] - xyz[valid]).max() < 4e-5
-    # an object's T_cam_obj lies among the xyz points of its mask (within its size)
+    # an object's T_cam_obj lies among the xyz points of its mask (within half the longest
+    # shipped tool, 40 cm: the visible part of a tool cut by the image border is off centre)
     pts = xyz[m]
-    assert np.linalg.norm(pts.mean(0) - np.asarray(a["T_cam_obj"])[:3, 3]) < 0.12
+    assert np.linalg.norm(pts.mean(0) - np.asarray(a["T_cam_obj"])[:3, 3]) < 0.2
     man = json.loads((rendered / "refer/manifest.json").read_text())
     assert set(k for k, v in man["by_kind"].items() if v["written"]) == {"class"}
 
