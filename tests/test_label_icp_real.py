@@ -134,4 +134,5 @@ def test_eval_poses_scores_a_label_icp_run_against_the_dataset_gt(tmp_path):
     assert set(rep["per_object"]) == set(poses)  # only video 0000's objects
     assert rep["predictions_not_in_ground_truth"] == 0
     for name, row in rep["per_object"].items():
-        assert row["missed"] == 0 and row["adds_mean_mm"] < 10, (name, row["missed"], row["adds_mean_mm"], res.output)
+        assert row["missed"] == 0 and row["adds_mean_mm"] < 10, (name, row["missed"],
+                                                                  row["adds_mean_mm"])
