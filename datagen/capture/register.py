@@ -136,13 +136,14 @@ def fitness_at(scene, mc: ModelCloud, T_world_obj: np.ndarray,  # noqa: ANN001
 
 
 def coverage(mc: ModelCloud, T_world_obj: np.ndarray, cap: Capture, poses: list[np.ndarray],
-             depth: dict[int, np.ndarray], plane: np.ndarray | None = None
-             ) -> tuple[float, float]:
+             depth: dict[int, np.ndarray], plane: np.ndarray | None = None,
+             far: dict[int, np.ndarray] | None = None) -> tuple[float, float]:
     """(coverage, free space): of the model's surface facing some camera and not hidden
     behind nearer measured depth there, the share the measured depth confirms within
     CONFIRM_M, and the share where it measured a surface more than FREE_M *behind* the
     model (seen through). Model points within PLANE_M of the support `plane` (a, b, c, d,
-    world) are left out of both."""
+    world) are left out of both. `far` caches each frame's neighbourhood minimum depth
+    between calls (one dict per capture)."""
     n = len(cap)
     frames = sorted(set(np.linspace(0, n - 1, min(n, COVERAGE_FRAMES)).round().astype(int)))
     expected = np.zeros(len(mc.points), bool)
@@ -153,7 +154,7 @@ def coverage(mc: ModelCloud, T_world_obj: np.ndarray, cap: Capture, poses: list[
         world = mc.points @ T_world_obj[:3, :3].T + T_world_obj[:3, 3]
         evidence = np.abs(world @ plane[:3] + plane[3]) > PLANE_M
     K = cap.K
-    far: dict[int, np.ndarray] = {}
+    far = {} if far is None else far
     for f in frames:
         if f not in depth:
             depth[f] = cap.read_depth(f)

@@ -164,6 +164,7 @@ def _register(cfg: IcpConfig, cap: Capture, poses: list[np.ndarray], scene,  # n
     fits: list[Fit | None] = []
     refused: list[dict] = []
     placed: list[tuple[ModelCloud, Fit]] = []  # objects may not overlap in space
+    far: dict[int, np.ndarray] = {}  # per frame, the nearest depth around each pixel
     search = scene
     for k, (m, mc) in enumerate(zip(models, clouds, strict=True)):
         if tick is not None and k:  # the one before is done
@@ -189,7 +190,7 @@ def _register(cfg: IcpConfig, cap: Capture, poses: list[np.ndarray], scene,  # n
                 if any(overlap(mc, T, mc2, f2.T_world_obj) > MAX_OVERLAP or
                        overlap(mc2, f2.T_world_obj, mc, T) > MAX_OVERLAP for mc2, f2 in placed):
                     continue  # inside an object already placed
-                cov, free = coverage(mc, T, cap, poses, depth, plane)
+                cov, free = coverage(mc, T, cap, poses, depth, plane, far)
                 f = Fit(m.name, T, fit, rmse, cov, kind, len(hyps), free_space=free)
                 if best is None or f.score > best.score:
                     best = f
