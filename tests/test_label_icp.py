@@ -497,3 +497,33 @@ def test_two_objects_cannot_fill_the_same_space():
     into[0, 3] = 0.06  # half inside
     assert overlap(mc, beside, mc, here) == 0.0
     assert overlap(mc, into, mc, here) > 0.05  # its face inside the other
+
+
+def test_a_ycbv_video_folder_reads_as_a_capture_and_a_broken_meta_file_is_one_line(
+        capture, tmp_path):
+    """NNNNNN-color/-depth/-meta.mat: K, factor_depth and the world-to-camera trajectory
+    from the meta files; a truncated meta file is refused in one line, exit 2."""
+    from scipy.io import savemat
+
+    from datagen.geometry.se3 import inv_T
+
+    src = read_capture(capture["root"])
+    video = tmp_path / "data" / "0007"
+    video.mkdir(parents=True)
+    for i in range(2):
+        shutil.copy(src.rgb[i], video / f"{i + 1:06d}-color.png")
+        d = np.round(src.read_depth(i) * 10000).astype(np.uint16)  # factor_depth 10000
+        cv2.imwrite(str(video / f"{i + 1:06d}-depth.png"), d)
+        savemat(str(video / f"{i + 1:06d}-meta.mat"), {
+            "intrinsic_matrix": src.K, "factor_depth": np.array([[10000.0]]),
+            "rotation_translation_matrix": inv_T(src.trajectory[i])[:3]})
+    cap = read_capture(video)
+    assert cap.layout == "ycbv" and len(cap) == 2 and cap.frame_id(1) == 2
+    assert np.allclose(cap.trajectory[1], src.trajectory[1])
+    assert abs(cap.depth_scale - 1e-4) < 1e-12
+    (video / "000002-meta.mat").write_bytes((video / "000002-meta.mat").read_bytes()[:100])
+    out = tmp_path / "out"
+    res = runner.invoke(app, ["label-icp", str(video), "--objects", "mallet", "--global",
+                              "--out", str(out)])
+    assert res.exit_code == 2 and "cannot be read as a MATLAB file" in res.output, res.output
+    assert not out.exists()

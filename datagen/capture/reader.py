@@ -242,6 +242,10 @@ def _read_ycbv_video(root: Path) -> Capture:
     for k in keys:
         try:
             meta = loadmat(str(metas[k]))
+        except Exception as e:  # noqa: BLE001 - scipy raises many kinds on a broken file
+            raise InputError(f"cannot be read as a MATLAB file ({type(e).__name__})",
+                             metas[k]) from None
+        try:
             K = np.asarray(meta["intrinsic_matrix"], float).reshape(3, 3)
             factor = float(np.asarray(meta["factor_depth"]).reshape(-1)[0])
             Rt = np.asarray(meta["rotation_translation_matrix"], float).reshape(3, 4)
