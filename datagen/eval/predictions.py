@@ -163,12 +163,17 @@ def _read_label_icp(root: Path) -> list[Prediction]:
         raise InputError("expected an object keyed by image ids", gt_path)
     out = []
     for im, entries in scene.items():
+        if not str(im).isdigit() or not isinstance(entries, list):
+            raise InputError(f"image {im!r}: keys must be image ids and values lists of "
+                             "poses", gt_path)
         for k, e in enumerate(entries):
             where = f"image {im}, entry {k}"
             try:
                 T = np.eye(4)
                 T[:3, :3] = np.asarray(e["cam_R_m2c"], float).reshape(3, 3)
                 T[:3, 3] = np.asarray(e["cam_t_m2c"], float).reshape(3) / 1000.0
+                if isinstance(e["obj_id"], bool) or not isinstance(e["obj_id"], int):
+                    raise TypeError
                 oid = int(e["obj_id"])
             except (KeyError, TypeError, ValueError):
                 raise InputError(f"{where}: needs cam_R_m2c, cam_t_m2c, obj_id", gt_path) \
