@@ -96,7 +96,19 @@ def test_recovers_poses_from_perturbed_guesses_with_the_given_trajectory(capture
     assert man["trajectory"]["source"] == "given"
     for o in man["objects"].values():
         assert o["coverage"] > 0.8 and o["fitness"] > 0.5 and o["rmse_mm"] < 4
+        assert o["silhouette"] >= 0.4 and o["confidence"] > 0.5
     assert validate(out).summary() == []
+    # the run scored by `eval poses` against the capture's truth.json: every frame, every
+    # object, the same ADD(-S) as computed above from T_world_obj
+    res = runner.invoke(app, ["eval", "poses", str(capture["root"]), str(out), "--out",
+                              str(tmp_path / "eval.json")])
+    assert res.exit_code == 0, res.output
+    rows = json.loads((tmp_path / "eval.json").read_text())["poses"]["per_object"]
+    assert set(rows) == set(errs)
+    for name, r in rows.items():
+        assert r["n"] == 30 and r["missed"] == 0
+        got = r["adds_mean_mm"] if r["symmetric"] else r["add_mean_mm"]
+        assert got == pytest.approx(errs[name], abs=0.5), (name, r, errs)
 
 
 def test_recovers_poses_with_an_estimated_trajectory(capture, tmp_path):
@@ -433,11 +445,11 @@ def _one_frame(mesh, T_world_obj):  # noqa: ANN001, ANN202
 def _verify(mesh, T_true, T_tested):  # noqa: ANN001
     from types import SimpleNamespace
 
-    from datagen.capture.register import ModelCloud, coverage
+    from datagen.capture.register import FrameCache, ModelCloud, verify
 
     cap, poses, depth, plane = _one_frame(mesh, T_true)
-    return coverage(ModelCloud(SimpleNamespace(mesh=mesh)), T_tested, cap, poses, depth,
-                    plane)
+    return verify(ModelCloud(SimpleNamespace(mesh=mesh)), T_tested, cap, poses,
+                  FrameCache(cap, depth, colour=False), plane)
 
 
 def test_a_flipped_cup_floats_where_the_sensor_saw_into_it():
@@ -449,10 +461,11 @@ def test_a_flipped_cup_floats_where_the_sensor_saw_into_it():
     up = np.eye(4)
     flipped = np.diag([1.0, -1.0, -1.0, 1.0])
     flipped[2, 3] = 0.094
-    cov, free = _verify(cup, up, up)
-    assert cov > 0.9 and free < 0.02
-    cov_f, free_f = _verify(cup, up, flipped)
-    assert free_f > 0.1 and cov_f * (1 - free_f) < 0.8 * cov * (1 - free)
+    e = _verify(cup, up, up)
+    assert e.coverage > 0.9 and e.free_space < 0.02
+    f = _verify(cup, up, flipped)
+    assert f.free_space > 0.1 and f.coverage * (1 - f.free_space) < \
+        0.8 * e.coverage * (1 - e.free_space)
 
 
 def test_a_slid_box_is_seen_through():
@@ -460,10 +473,41 @@ def test_a_slid_box_is_seen_through():
     truth = np.eye(4)
     slid = np.eye(4)
     slid[1, 3] = 0.05  # 5 cm along the table
-    cov, free = _verify(box, truth, truth)
-    assert cov > 0.95 and free < 0.02
-    cov_s, free_s = _verify(box, truth, slid)
-    assert free_s > 0.3 and cov_s < 0.7
+    e = _verify(box, truth, truth)
+    assert e.coverage > 0.95 and e.free_space < 0.02
+    s = _verify(box, truth, slid)
+    assert s.free_space > 0.3 and s.coverage < 0.7
+
+
+def test_a_box_slid_1_cm_passes_coverage_and_free_space_but_not_its_silhouette():
+    """Slid 1 cm, 87 % of the box is still confirmed and little is seen through, yet the
+    model's silhouette now runs across the real box's top, where the depth has no edge:
+    the silhouette term falls under the default gate, the true pose's stays near 1."""
+    from datagen.jobs.label_icp import IcpConfig
+
+    gates = IcpConfig(capture="/", objects=["x"])
+    box = _box()
+    truth, slid = np.eye(4), np.eye(4)
+    slid[1, 3] = 0.01
+    e = _verify(box, truth, truth)
+    s = _verify(box, truth, slid)
+    assert e.silhouette > 0.9
+    assert s.coverage > gates.min_coverage and s.free_space < gates.max_free_space
+    assert s.silhouette < gates.min_silhouette
+    assert s.silhouette * s.coverage * (1 - s.free_space) < 0.5 * e.coverage * e.silhouette
+
+
+def test_colour_agreement_counts_points_whose_colour_holds_across_frames():
+    from datagen.capture.register import _colour_agreement
+
+    rng = np.random.default_rng(0)
+    idx = np.arange(200)
+    base = rng.uniform(0, 255, (200, 3)).astype(np.float32)
+    same = [(idx, base + rng.normal(0, 3, base.shape).astype(np.float32)) for _ in range(4)]
+    assert _colour_agreement(same, 200) == 1.0
+    moved = [(idx, rng.uniform(0, 255, (200, 3)).astype(np.float32)) for _ in range(4)]
+    assert _colour_agreement(moved, 200) < 0.1
+    assert _colour_agreement(same[:1], 200) is None  # one frame: no evidence
 
 
 def test_the_table_is_no_evidence_for_an_object_sunk_into_it():
@@ -475,15 +519,16 @@ def test_the_table_is_no_evidence_for_an_object_sunk_into_it():
     sunk[2, 3] = -0.04  # only the top centimetre above the table
     empty = np.eye(4)
     empty[0, 3] = 5.0  # the scene without the box in view
-    cov, free = _verify(box, empty, sunk)
-    assert cov < 0.2
+    e = _verify(box, empty, sunk)
+    assert e.coverage < 0.2
     from types import SimpleNamespace
 
-    from datagen.capture.register import ModelCloud, coverage
+    from datagen.capture.register import FrameCache, ModelCloud, verify
 
     cap, poses, depth, _ = _one_frame(box, empty)
-    no_plane = coverage(ModelCloud(SimpleNamespace(mesh=box)), sunk, cap, poses, depth)
-    assert no_plane[0] > cov  # without the plane rule the table confirms it
+    no_plane = verify(ModelCloud(SimpleNamespace(mesh=box)), sunk, cap, poses,
+                      FrameCache(cap, depth, colour=False))
+    assert no_plane.coverage > e.coverage  # without the plane rule the table confirms it
 
 
 def test_two_objects_cannot_fill_the_same_space():

@@ -13,12 +13,16 @@
   confirms any pose that lies in it); and the free-space violations: the share of those
   points in front of which the sensor saw nothing but *behind* which it measured a surface
   more than 1.5 cm away (the model floats where the sensor saw through: a bowl flipped or
-  slid, a banana sunk into the table, an object pushed into its neighbour's place).
-  confidence = coverage x (1 - free_space).
+  slid, a banana sunk into the table, an object pushed into its neighbour's place); the
+  silhouette: of the model's outline where the depth agrees with the model, the share on a
+  depth edge (where the real surface runs on past the outline, the pose is slid or turned
+  off the object). confidence = coverage x (1 - free_space) x silhouette. Colour agreement
+  across frames is measured and reported, not used (see docs/usage.md).
 """
 
 from __future__ import annotations
 
+import logging
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -32,6 +36,9 @@ CONFIRM_M = 0.01  # coverage: measured depth within this of the model surface
 FREE_M = 0.015  # free space: measured depth this far behind the model surface
 PLANE_M = 0.01  # model points this close to the support plane are no evidence either way
 COVERAGE_FRAMES = 12
+EDGE_M = 0.01  # a depth edge: the depth across 3 x 3 pixels spans this plus 2 % of it
+EDGE_PX = 3  # a silhouette pixel agrees when a depth edge lies this close
+COLOUR_TOL = 40.0  # colour agreement: every frame within this (0-255) of the median
 
 
 @dataclass
@@ -46,22 +53,27 @@ class Fit:
     notes: list[str] = field(default_factory=list)
     seconds: float = 0.0  # time spent finding it
     free_space: float = 0.0  # share of the seen model surface the sensor saw through
+    silhouette: float = 1.0  # share of the tested silhouette on a depth edge
+    colour: float | None = None  # share of points whose colour agrees across frames
 
     @property
     def confidence(self) -> float:
-        return self.coverage * (1.0 - self.free_space)
+        return self.coverage * (1.0 - self.free_space) * self.silhouette
 
     @property
     def score(self) -> float:
         """What ranks the hypotheses: a pose must explain the scene points around it
-        (fitness), be confirmed where the model should be seen (coverage) and not float
-        where the sensor saw through (free space)."""
+        (fitness), be confirmed where the model should be seen (coverage), not float
+        where the sensor saw through (free space) and end where the depth has an edge
+        (silhouette)."""
         return self.confidence * self.fitness
 
     def as_dict(self) -> dict:
         return {"init": self.init, "hypotheses": self.hypotheses,
                 "fitness": round(self.fitness, 4), "rmse_mm": round(self.rmse * 1000, 3),
                 "coverage": round(self.coverage, 4), "free_space": round(self.free_space, 4),
+                "silhouette": round(self.silhouette, 4),
+                "colour": None if self.colour is None else round(self.colour, 4),
                 "confidence": round(self.confidence, 4), "seconds": round(self.seconds, 3),
                 "notes": self.notes}
 
@@ -75,12 +87,19 @@ class ModelCloud:
         import trimesh
 
         mesh = model.mesh
-        pts, faces = trimesh.sample.sample_surface_even(mesh, n, seed=0)
+        quiet = logging.getLogger("trimesh")  # "only got 5707/6000 samples" is no news
+        level = quiet.level
+        quiet.setLevel(logging.ERROR)
+        try:
+            pts, faces = trimesh.sample.sample_surface_even(mesh, n, seed=0)
+        finally:
+            quiet.setLevel(level)
         self.points = np.asarray(pts, np.float64)
         self.normals = np.asarray(mesh.face_normals[faces], np.float64)
         self.centre = self.points.mean(0)
         self.lo, self.hi = np.asarray(mesh.bounds[0]), np.asarray(mesh.bounds[1])
         self.diameter = float(np.linalg.norm(self.hi - self.lo))
+        self.spacing = float(np.sqrt(mesh.area / len(self.points)))  # metres between samples
         self.pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(self.points))
         self.pcd.normals = o3d.utility.Vector3dVector(self.normals)
         self._down: dict[float, object] = {}
@@ -135,30 +154,41 @@ def fitness_at(scene, mc: ModelCloud, T_world_obj: np.ndarray,  # noqa: ANN001
     return float(ev.fitness)
 
 
-def coverage(mc: ModelCloud, T_world_obj: np.ndarray, cap: Capture, poses: list[np.ndarray],
-             depth: dict[int, np.ndarray], plane: np.ndarray | None = None,
-             far: dict[int, np.ndarray] | None = None) -> tuple[float, float]:
-    """(coverage, free space): of the model's surface facing some camera and not hidden
-    behind nearer measured depth there, the share the measured depth confirms within
-    CONFIRM_M, and the share where it measured a surface more than FREE_M *behind* the
-    model (seen through). Model points within PLANE_M of the support `plane` (a, b, c, d,
-    world) are left out of both. `far` caches each frame's neighbourhood minimum depth
-    between calls (one dict per capture)."""
+@dataclass
+class Evidence:
+    """What the measured frames say about a posed model (each a share of 0-1; see the
+    module docstring). `colour` is None without two frames that see the same points."""
+    coverage: float = 0.0
+    free_space: float = 0.0
+    silhouette: float = 1.0
+    colour: float | None = None
+
+
+def verify(mc: ModelCloud, T_world_obj: np.ndarray, cap: Capture, poses: list[np.ndarray],
+           frames_cache: FrameCache, plane: np.ndarray | None = None) -> Evidence:
+    """The evidence for a pose in up to COVERAGE_FRAMES frames spread over the capture:
+    of the model's surface facing some camera and not hidden behind nearer measured depth
+    there, the share the measured depth confirms within CONFIRM_M (coverage) and the share
+    where it measured a surface more than FREE_M *behind* the model (free space); of the
+    model's silhouette where the measured depth agrees with the model, the share that lies
+    on a depth edge (silhouette); of the confirmed points seen in two frames or more, the
+    share whose colour agrees across those frames (colour). Model points within PLANE_M of
+    the support `plane` (a, b, c, d, world) are left out of all of them."""
     n = len(cap)
     frames = sorted(set(np.linspace(0, n - 1, min(n, COVERAGE_FRAMES)).round().astype(int)))
-    expected = np.zeros(len(mc.points), bool)
-    confirmed = np.zeros(len(mc.points), bool)
-    through = np.zeros(len(mc.points), bool)
-    evidence = np.ones(len(mc.points), bool)
+    npts = len(mc.points)
+    expected = np.zeros(npts, bool)
+    confirmed = np.zeros(npts, bool)
+    through = np.zeros(npts, bool)
+    evidence = np.ones(npts, bool)
     if plane is not None:
         world = mc.points @ T_world_obj[:3, :3].T + T_world_obj[:3, 3]
         evidence = np.abs(world @ plane[:3] + plane[3]) > PLANE_M
     K = cap.K
-    far = {} if far is None else far
+    edge_hits = edge_total = 0
+    colours: list[tuple[np.ndarray, np.ndarray]] = []  # per frame: point index, colour
     for f in frames:
-        if f not in depth:
-            depth[f] = cap.read_depth(f)
-        d_img = depth[f]
+        fr = frames_cache.get(f)
         T = inv_T(poses[f]) @ T_world_obj
         p = mc.points @ T[:3, :3].T + T[:3, 3]
         nrm = mc.normals @ T[:3, :3].T
@@ -168,19 +198,132 @@ def coverage(mc: ModelCloud, T_world_obj: np.ndarray, cap: Capture, poses: list[
         v = np.round(K[1, 1] * p[:, 1] / np.maximum(z, 1e-6) + K[1, 2]).astype(np.int64)
         inside = front & (u >= 0) & (v >= 0) & (u < cap.width) & (v < cap.height)
         d = np.zeros(len(z))
-        d[inside] = d_img[v[inside], u[inside]]
+        d[inside] = fr.depth[v[inside], u[inside]]
         seen = inside & evidence & (d > 0) & (d > z - CONFIRM_M)  # not hidden by nearer stuff
         expected |= seen
-        confirmed |= seen & (np.abs(d - z) < CONFIRM_M)
+        ok = seen & (np.abs(d - z) < CONFIRM_M)
+        confirmed |= ok
         # seen through: the whole 7 x 7 neighbourhood measured behind the model (at its
         # silhouette the pixel next door may be the background: no evidence)
-        if f not in far:
-            far[f] = _min_filter(d_img, 3)
-        through |= seen & (far[f][v.clip(0, cap.height - 1), u.clip(0, cap.width - 1)] >
-                           z + FREE_M)
+        uc, vc = u.clip(0, cap.width - 1), v.clip(0, cap.height - 1)
+        through |= seen & (fr.near[vc, uc] > z + FREE_M)
+        hits, total = _silhouette(mc, p, front & inside, u, v, fr, plane, poses[f], K)
+        edge_hits, edge_total = edge_hits + hits, edge_total + total
+        if fr.rgb is not None and ok.any():
+            idx = np.flatnonzero(ok)
+            colours.append((idx, fr.rgb[v[idx], u[idx]].astype(np.float32)))
     if expected.sum() < 50:  # the model is (almost) out of every view
-        return 0.0, 0.0
-    return float(confirmed.sum() / expected.sum()), float(through.sum() / expected.sum())
+        return Evidence(0.0, 0.0, 0.0, None)
+    return Evidence(float(confirmed.sum() / expected.sum()),
+                    float(through.sum() / expected.sum()),
+                    1.0 if edge_total < 20 else edge_hits / edge_total,
+                    _colour_agreement(colours, npts))
+
+
+def _colour_agreement(colours: list[tuple[np.ndarray, np.ndarray]], n: int) -> float | None:
+    """Of the points seen (and confirmed) in two frames or more, the share whose colour in
+    every frame lies within COLOUR_TOL of their median colour over the frames (per channel,
+    after each frame's colours are scaled to the same mean: auto exposure)."""
+    if len(colours) < 2:
+        return None
+    stack = np.full((len(colours), n, 3), np.nan, np.float32)
+    ref = np.concatenate([c for _, c in colours]).mean(0) + 1e-3
+    for k, (idx, c) in enumerate(colours):
+        stack[k, idx] = c * (ref / (c.mean(0) + 1e-3))
+    count = np.isfinite(stack[..., 0]).sum(0)
+    multi = count >= 2
+    if multi.sum() < 50:
+        return None
+    s = stack[:, multi]
+    med = np.nanmedian(s, axis=0)
+    dev = np.nanmax(np.abs(s - med).max(-1), axis=0)
+    return float((dev < COLOUR_TOL).mean())
+
+
+def _silhouette(mc: ModelCloud, p: np.ndarray, vis: np.ndarray, u: np.ndarray,
+                v: np.ndarray, fr: Frame, plane: np.ndarray | None, T_world_cam: np.ndarray,
+                K: np.ndarray) -> tuple[int, int]:
+    """(on an edge, tested): the model's silhouette in one frame, drawn from its posed
+    surface points (splatted at their spacing and closed), against the frame's depth
+    edges. Tested are the silhouette pixels where the measured depth agrees with the
+    model's (so neither an occluder in front nor a surface seen through) and that are not on
+    the support plane; a tested pixel is on an edge when a depth discontinuity (or missing
+    depth) lies within EDGE_PX. Where the real object reaches beyond the model's
+    silhouette, its surface runs on without an edge: a pose slid or turned off it."""
+    import cv2
+
+    if vis.sum() < 20:
+        return 0, 0
+    h, w = fr.depth.shape
+    uu, vv, zz = u[vis], v[vis], p[vis, 2]
+    pad = 2 * EDGE_PX + 2
+    x0, y0 = max(int(uu.min()) - pad, 0), max(int(vv.min()) - pad, 0)
+    x1, y1 = min(int(uu.max()) + pad + 1, w), min(int(vv.max()) + pad + 1, h)
+    zbuf = np.full((y1 - y0, x1 - x0), np.inf, np.float32)
+    np.minimum.at(zbuf, (vv - y0, uu - x0), zz.astype(np.float32))
+    # splat radius: the sample spacing in pixels at the nearest depth
+    r = int(np.clip(np.ceil(K[0, 0] * mc.spacing / max(float(zz.min()), 1e-3)), 1, 15))
+    ker = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
+    zimg = np.where(np.isfinite(zbuf), zbuf, np.float32(1e6))
+    zimg = cv2.erode(zimg, ker)  # nearest model depth around each pixel
+    mask = np.asarray(cv2.erode((zimg < 1e5).astype(np.uint8), ker))  # closing: back to
+    # the outline of the splats
+    contour = mask.astype(bool) & ~cv2.erode(mask, np.ones((3, 3), np.uint8)).astype(bool)
+    cy, cx = np.nonzero(contour)
+    if len(cy) == 0:
+        return 0, 0
+    zm = zimg[cy, cx]
+    d = fr.depth[cy + y0, cx + x0]
+    test = (d > 0) & (np.abs(d - zm) < CONFIRM_M)
+    if plane is not None and test.any():
+        ray = np.stack([(cx + x0 - K[0, 2]) / K[0, 0], (cy + y0 - K[1, 2]) / K[1, 1],
+                        np.ones(len(cx))], 1) * d[:, None]
+        world = ray @ T_world_cam[:3, :3].T + T_world_cam[:3, 3]
+        test &= np.abs(world @ plane[:3] + plane[3]) > 1.5 * PLANE_M
+    on_edge = fr.edges[cy[test] + y0, cx[test] + x0]
+    return int(on_edge.sum()), int(test.sum())
+
+
+@dataclass
+class Frame:
+    depth: np.ndarray  # metres
+    near: np.ndarray  # the nearest depth within 3 px (missing counts as far)
+    edges: np.ndarray  # bool: a depth edge or missing depth within EDGE_PX
+    rgb: np.ndarray | None
+
+
+class FrameCache:
+    """Per frame of a capture, what verify() reads: depth, its neighbourhood minimum, its
+    edges and the colour image, computed once per run."""
+
+    def __init__(self, cap: Capture, depth: dict[int, np.ndarray], colour: bool = True):
+        self.cap, self.depth, self.colour = cap, depth, colour
+        self._frames: dict[int, Frame] = {}
+
+    def get(self, f: int) -> Frame:
+        if f not in self._frames:
+            if f not in self.depth:
+                self.depth[f] = self.cap.read_depth(f)
+            d = self.depth[f]
+            self._frames[f] = Frame(d, _min_filter(d, 3), depth_edges(d),
+                                    self.cap.read_rgb(f) if self.colour else None)
+        return self._frames[f]
+
+
+def depth_edges(depth: np.ndarray) -> np.ndarray:
+    """Pixels within EDGE_PX of a depth discontinuity (the depth across a 3 x 3 window
+    spans more than EDGE_M plus 2 % of the depth) or of missing depth."""
+    import cv2
+
+    d = depth.astype(np.float32)
+    valid = d > 0
+    hi = cv2.dilate(np.where(valid, d, 0).astype(np.float32), np.ones((3, 3), np.uint8))
+    lo = cv2.erode(np.where(valid, d, np.float32(1e6)), np.ones((3, 3), np.uint8))
+    jump = valid & ((hi - lo) > EDGE_M + 0.02 * d)
+    hole = cv2.dilate((~valid).astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
+    e = (jump | hole).astype(np.uint8)
+    k = 2 * EDGE_PX + 1
+    return cv2.dilate(e, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k))).astype(bool)
 
 
 def _min_filter(depth: np.ndarray, r: int) -> np.ndarray:

@@ -356,6 +356,9 @@ def label_icp(
     max_free_space: Annotated[float, typer.Option(help="Refuse fits where the sensor saw "
                                                   "through more than this share of the "
                                                   "seen surface.", min=0, max=1)] = 0.2,
+    min_silhouette: Annotated[float, typer.Option(help="Refuse fits whose silhouette lies "
+                                                  "on depth edges for a lower share.",
+                                                  min=0, max=1)] = 0.4,
     visib_delta: Annotated[float, typer.Option(metavar="MM", help="mask_visib by BOP's depth "
                                                "rule with this delta.", min=0.1)] = 15.0,
     bop_split: Annotated[str, typer.Option(help="BOP split folder.")] = "train",
@@ -381,24 +384,44 @@ def label_icp(
                     init=str(init.resolve()) if init else "", global_init=global_init,
                     voxel=voxel, per_frame=per_frame, min_coverage=min_coverage,
                     min_fitness=min_fitness, max_free_space=max_free_space,
-                    visib_delta_mm=visib_delta, bop_split=bop_split, fuse_only=fuse_only,
-                    strict=strict, overwrite=overwrite,
+                    min_silhouette=min_silhouette, visib_delta_mm=visib_delta,
+                    bop_split=bop_split, fuse_only=fuse_only, strict=strict, overwrite=overwrite,
                     ignore_trajectory=ignore_trajectory)
     man = run_label_icp(cfg, target, command=recorded_command(ctx))
     if fuse_only:
         say.print(f"wrote {target}: scene.ply fused from {man['capture']['frames']} frames "
                   f"(trajectory {man['trajectory']['source']})")
         return
-    worst = min(man["objects"].values(), key=lambda o: o["coverage"])
     for r in man["refused"]:
         err.print(f"refused {r['name']!r}: {r['reason']}; left out of scene_gt.json",
                   markup=False, highlight=False)
+    say.print(_quality_table(man))
     refused = f"; refused: {', '.join(r['name'] for r in man['refused'])}" \
         if man["refused"] else ""
     say.print(f"wrote {target}: {len(man['objects'])} objects in {man['capture']['frames']} "
-              f"frames (trajectory {man['trajectory']['source']}; lowest coverage "
-              f"{worst['coverage']:.2f}, largest RMSE "
-              f"{max(o['rmse_mm'] for o in man['objects'].values()):.1f} mm{refused})")
+              f"frames (trajectory {man['trajectory']['source']}{refused})")
+
+
+def _quality_table(man: dict):  # noqa: ANN202 - rich Table
+    """One row per object, written or refused: what verified its pose."""
+    from rich.table import Table
+
+    t = Table(title="label-icp: pose quality (confidence = coverage x (1 - free) x edges)",
+              box=None, pad_edge=False)
+    t.add_column("object", no_wrap=True)
+    for h in ("written", "conf", "cover", "free", "edges", "colour", "fit", "rmse mm"):
+        t.add_column(h, justify="right", no_wrap=True)
+
+    def f(v: object) -> str:
+        return "-" if v is None else f"{v:.2f}"
+
+    for name, o in man["objects"].items():
+        t.add_row(name, "yes", f(o["confidence"]), f(o["coverage"]), f(o["free_space"]),
+                  f(o["silhouette"]), f(o["colour"]), f(o["fitness"]), f(o["rmse_mm"]))
+    for r in man["refused"]:
+        t.add_row(r["name"], "refused", "-", f(r["coverage"]), f(r.get("free_space")),
+                  f(r.get("silhouette")), "-", f(r["fitness"]), "-")
+    return t
 
 
 @command(name="sample-dataset")

@@ -98,7 +98,11 @@ def symmetric_names(mode: str, models: dict[str, ObjectModel]) -> set[str]:
 
 def gt_reader(gt: Path, split: str) -> tuple[Reader, Path]:
     """The reader of the ground truth, and where COCO image ids are looked up."""
+    from datagen.capture.truth import CaptureTruthReader, is_capture_truth
+
     gt = Path(gt)
+    if is_capture_truth(gt):  # sample-dataset --layout capture: truth.json
+        return CaptureTruthReader(gt), gt
     man = gt / "dataset.json"
     try:
         return open_reader(gt, "auto", split), gt

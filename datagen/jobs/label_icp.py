@@ -27,14 +27,15 @@ from datagen.capture.reader import Capture, read_capture, tum_lines
 from datagen.capture.register import (
     SCALES,
     Fit,
+    FrameCache,
     ModelCloud,
-    coverage,
     explained,
     from_pairs,
     global_hypotheses,
     observable_step,
     overlap,
     refine,
+    verify,
 )
 from datagen.errors import InputError
 from datagen.geometry.se3 import check_pose, inv_T
@@ -82,6 +83,8 @@ class IcpConfig(BaseModel):
     min_fitness: float = Field(0.3, ge=0, le=1)
     #: refuse a pose where the sensor saw through more than this share of its seen surface
     max_free_space: float = Field(0.2, ge=0, le=1)
+    #: refuse a pose whose silhouette lies on depth edges for less than this share
+    min_silhouette: float = Field(0.4, ge=0, le=1)
     visib_delta_mm: float = Field(15.0, gt=0, le=1000)  # BOP's depth rule for mask_visib
     bop_split: str = Field("train", pattern=r"^[a-z][a-z0-9_]{0,31}$")
     sheet_frames: int = Field(12, ge=1, le=100)  # frames on the contact sheet
@@ -164,7 +167,7 @@ def _register(cfg: IcpConfig, cap: Capture, poses: list[np.ndarray], scene,  # n
     fits: list[Fit | None] = []
     refused: list[dict] = []
     placed: list[tuple[ModelCloud, Fit]] = []  # objects may not overlap in space
-    far: dict[int, np.ndarray] = {}  # per frame, the nearest depth around each pixel
+    frames = FrameCache(cap, depth)  # per frame, what verification reads, once per run
     search = scene
     for k, (m, mc) in enumerate(zip(models, clouds, strict=True)):
         if tick is not None and k:  # the one before is done
@@ -181,38 +184,49 @@ def _register(cfg: IcpConfig, cap: Capture, poses: list[np.ndarray], scene,  # n
             raise InputError(f"no initial pose for {m.name!r}: give it in --init init.yaml "
                              "or pass --global")
         best: Fit | None = None
+        sym = m.spec.symmetry
         for kind, T0 in hyps:
             # a guess may be 3 cm and 20 degrees off: refine it from 4 cm and from 2 cm (at
             # 4 cm a neighbour can pull a thin object away); RANSAC's hypotheses are closer
             chains = (SCALES[1:],) if kind == "global" else (SCALES, SCALES[1:])
             for scales in chains:
                 T, fit, rmse = refine(scene, mc, T0, scales)
+                if sym.type == "continuous" and sym.axis is not None:
+                    # the spin about the axis is unobservable: ICP's float noise turns it
+                    # from run to run; keep the hypothesis' spin
+                    T = keep_spin(T0, T, np.asarray(sym.axis, float),
+                                  np.asarray(sym.offset, float) / 1000)
                 if any(overlap(mc, T, mc2, f2.T_world_obj) > MAX_OVERLAP or
                        overlap(mc2, f2.T_world_obj, mc, T) > MAX_OVERLAP for mc2, f2 in placed):
                     continue  # inside an object already placed
-                cov, free = coverage(mc, T, cap, poses, depth, plane, far)
-                f = Fit(m.name, T, fit, rmse, cov, kind, len(hyps), free_space=free)
-                if best is None or f.score > best.score:
+                ev = verify(mc, T, cap, poses, frames, plane)
+                f = Fit(m.name, T, fit, rmse, ev.coverage, kind, len(hyps),
+                        free_space=ev.free_space, silhouette=ev.silhouette, colour=ev.colour)
+                # ties (a bowl's spin: ICP's float noise moves it) go to the first, so
+                # that a rerun picks the same pose
+                if best is None or round(f.score, 3) > round(best.score, 3):
                     best = f
         if best is not None:
             best.seconds = time.perf_counter() - t_obj
         if best is None or best.coverage < cfg.min_coverage or \
-                best.fitness < cfg.min_fitness or best.free_space > cfg.max_free_space:
+                best.fitness < cfg.min_fitness or best.free_space > cfg.max_free_space or \
+                best.silhouette < cfg.min_silhouette:
             got = "no hypothesis" if best is None else \
                 f"coverage {best.coverage:.2f}, fitness {best.fitness:.2f}, free-space " \
-                f"violations {best.free_space:.2f}"
+                f"violations {best.free_space:.2f}, silhouette {best.silhouette:.2f}"
             reason = (f"no pose good enough to write ({got}; needed coverage >= "
                       f"{cfg.min_coverage}, fitness >= {cfg.min_fitness}, free space <= "
-                      f"{cfg.max_free_space})")
+                      f"{cfg.max_free_space}, silhouette >= {cfg.min_silhouette})")
             if cfg.strict:
                 raise InputError(f"object {m.name!r}: {reason}: is it in the scene, and is its "
                                  "initial pose near it? (--strict: nothing written)", cap.root)
             refused.append({"name": m.name, "obj_id": m.id, "reason": reason,
                             "coverage": None if best is None else round(best.coverage, 4),
-                            "fitness": None if best is None else round(best.fitness, 4)})
+                            "fitness": None if best is None else round(best.fitness, 4),
+                            "free_space": None if best is None else round(best.free_space, 4),
+                            "silhouette": None if best is None else round(best.silhouette, 4)})
             fits.append(None)
             continue
-        sym = m.spec.symmetry
         if sym.type == "continuous":
             best.notes.append(f"continuous symmetry about {list(sym.axis or ())}: the spin "
                               "about that axis is unobservable (any spin fits as well)")

@@ -71,7 +71,7 @@ class Material:
         mx[:n], my[:n] = x, y
         tex = cv2.remap(self.image, mx.reshape(rows, _ROW), my.reshape(rows, _ROW),
                         cv2.INTER_LINEAR, borderMode=wrap)
-        return _TO_LINEAR[tex.reshape(-1, 3)[:n]] * base
+        return _TO_LINEAR[np.asarray(tex, np.uint8).reshape(-1, 3)[:n]] * base
 
 
 def solid(rgb: tuple[float, float, float] | np.ndarray, roughness: float = 0.6,

@@ -246,4 +246,4 @@ def drop_fragments(mask: CropMask, min_fragment: int) -> CropMask:
     keep[1:] = stats[1:, cv2.CC_STAT_AREA] >= min_fragment
     if keep[1:].all():
         return mask
-    return CropMask(keep[lab], mask.box, mask.shape).tight()
+    return CropMask(keep[np.asarray(lab, np.intp)], mask.box, mask.shape).tight()
