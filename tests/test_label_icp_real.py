@@ -136,3 +136,26 @@ def test_eval_poses_scores_a_label_icp_run_against_the_dataset_gt(tmp_path):
     for name, row in rep["per_object"].items():
         assert row["missed"] == 0 and row["adds_mean_mm"] < 10, (name, row["missed"],
                                                                   row["adds_mean_mm"])
+
+
+def test_concave_and_thin_walled_real_meshes_do_not_slide_or_flip(tmp_path):
+    """The real YCB-Video bowl, mug and pitcher (open, thin-walled, concave) in a synthetic
+    capture with Kinect-style depth, from guesses 3 cm / 20 degrees off: each within 5 mm
+    ADD-S in every frame, scored by `eval poses` against the capture's truth.json."""
+    names = "024_bowl,025_mug,019_pitcher_base"
+    cap, out = tmp_path / "cap", tmp_path / "out"
+    res = runner.invoke(app, ["sample-dataset", str(cap), "--layout", "capture", "--objects",
+                              names, "--models", str(REAL / "models"), "--frames", "12"])
+    assert res.exit_code == 0, res.output
+    res = runner.invoke(app, ["label-icp", str(cap), "--objects", names, "--models",
+                              str(REAL / "models"), "--init", str(cap / "init_guess.yaml"),
+                              "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    res = runner.invoke(app, ["eval", "poses", str(cap), str(out), "--symmetric", "none",
+                              "--out", str(tmp_path / "eval.json")])
+    assert res.exit_code == 0, res.output
+    rows = json.loads((tmp_path / "eval.json").read_text())["poses"]["per_object"]
+    assert set(rows) == set(names.split(","))
+    for name, r in rows.items():
+        assert r["n"] == 12 and r["missed"] == 0, (name, r)
+        assert r["adds_mean_mm"] < 5.0, (name, r)

@@ -36,8 +36,8 @@ CONFIRM_M = 0.01  # coverage: measured depth within this of the model surface
 FREE_M = 0.015  # free space: measured depth this far behind the model surface
 PLANE_M = 0.01  # model points this close to the support plane are no evidence either way
 COVERAGE_FRAMES = 12
-EDGE_M = 0.01  # a depth edge: the depth across 3 x 3 pixels spans this plus 2 % of it
-EDGE_PX = 3  # a silhouette pixel agrees when a depth edge lies this close
+EDGE_M = 0.01  # silhouette: just outside it the depth lies this far behind the model
+EDGE_PX = 3  # silhouette: the ring tested outside it, pixels
 COLOUR_TOL = 40.0  # colour agreement: every frame within this (0-255) of the median
 
 
@@ -103,6 +103,15 @@ class ModelCloud:
         self.pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(self.points))
         self.pcd.normals = o3d.utility.Vector3dVector(self.normals)
         self._down: dict[float, object] = {}
+        self._tree = None
+
+    @property
+    def tree(self):  # noqa: ANN201 - scipy cKDTree over the points, built once
+        if self._tree is None:
+            from scipy.spatial import cKDTree
+
+            self._tree = cKDTree(self.points)
+        return self._tree
 
     def down(self, voxel: float):  # noqa: ANN201 - open3d PointCloud
         if voxel not in self._down:
@@ -243,58 +252,80 @@ def _colour_agreement(colours: list[tuple[np.ndarray, np.ndarray]], n: int) -> f
 def _silhouette(mc: ModelCloud, p: np.ndarray, vis: np.ndarray, u: np.ndarray,
                 v: np.ndarray, fr: Frame, plane: np.ndarray | None, T_world_cam: np.ndarray,
                 K: np.ndarray) -> tuple[int, int]:
-    """(on an edge, tested): the model's silhouette in one frame, drawn from its posed
-    surface points (splatted at their spacing and closed), against the frame's depth
-    edges. Tested are the silhouette pixels where the measured depth agrees with the
-    model's (so neither an occluder in front nor a surface seen through) and that are not on
-    the support plane; a tested pixel is on an edge when a depth discontinuity (or missing
-    depth) lies within EDGE_PX. Where the real object reaches beyond the model's
-    silhouette, its surface runs on without an edge: a pose slid or turned off it."""
+    """(on an edge, tested) along the model's silhouette in one frame, drawn from its posed
+    surface points (splatted at their spacing, closed, holes filled). Tested are the
+    silhouette pixels where the measured depth agrees with the model's. Just outside (2 to
+    EDGE_PX + 1 px), the depth is the object's edge where it is missing or lies more than
+    EDGE_M behind the model; an occluder where nearer; the contact line where it is on the
+    support plane (an object resting on the table has no depth edge there); else the
+    measured surface runs on at the model's depth. A tested pixel is on an edge with an edge
+    within EDGE_PX + 1 px, and counts against the pose where only surface running on lies
+    there (no occluder, no contact): the real object reaches beyond the model's outline,
+    a pose slid or turned off it."""
     import cv2
 
     if vis.sum() < 20:
         return 0, 0
     h, w = fr.depth.shape
     uu, vv, zz = u[vis], v[vis], p[vis, 2]
-    pad = 2 * EDGE_PX + 2
+    pad = 2 * EDGE_PX + 16
     x0, y0 = max(int(uu.min()) - pad, 0), max(int(vv.min()) - pad, 0)
     x1, y1 = min(int(uu.max()) + pad + 1, w), min(int(vv.max()) + pad + 1, h)
-    zbuf = np.full((y1 - y0, x1 - x0), np.inf, np.float32)
+    zbuf = np.full((y1 - y0, x1 - x0), np.float32(1e6), np.float32)
     np.minimum.at(zbuf, (vv - y0, uu - x0), zz.astype(np.float32))
     # splat radius: the sample spacing in pixels at the nearest depth
     r = int(np.clip(np.ceil(K[0, 0] * mc.spacing / max(float(zz.min()), 1e-3)), 1, 15))
     ker = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
-    zimg = np.where(np.isfinite(zbuf), zbuf, np.float32(1e6))
-    zimg = cv2.erode(zimg, ker)  # nearest model depth around each pixel
-    mask = np.asarray(cv2.erode((zimg < 1e5).astype(np.uint8), ker))  # closing: back to
-    # the outline of the splats
-    contour = mask.astype(bool) & ~cv2.erode(mask, np.ones((3, 3), np.uint8)).astype(bool)
-    cy, cx = np.nonzero(contour)
-    if len(cy) == 0:
-        return 0, 0
-    zm = zimg[cy, cx]
-    d = fr.depth[cy + y0, cx + x0]
-    test = (d > 0) & (np.abs(d - zm) < CONFIRM_M)
-    if plane is not None and test.any():
-        ray = np.stack([(cx + x0 - K[0, 2]) / K[0, 0], (cy + y0 - K[1, 2]) / K[1, 1],
-                        np.ones(len(cx))], 1) * d[:, None]
+    splat = np.asarray(cv2.erode(np.asarray(cv2.dilate((zbuf < 1e5).astype(np.uint8), ker)),
+                                 ker))
+    outlines, _ = cv2.findContours(splat, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    mask = np.zeros_like(splat)
+    cv2.drawContours(mask, outlines, -1, 1, thickness=-1)
+    # the model's depth carried outwards: the nearest model depth within the ring's reach
+    reach = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * (r + EDGE_PX) + 3,) * 2)
+    zm_img = np.asarray(cv2.erode(zbuf, reach))
+    sq = np.ones((3, 3), np.uint8)
+    ring = np.asarray(cv2.dilate(mask, sq, iterations=EDGE_PX + 1)).astype(bool) & \
+        ~np.asarray(cv2.dilate(mask, sq, iterations=1)).astype(bool)
+    ry, rx = np.nonzero(ring & (zm_img < 1e5))
+    zm, d = zm_img[ry, rx], fr.depth[ry + y0, rx + x0]
+    edge = (d <= 0) | (d > zm + EDGE_M)  # the object's edge: a hole or the background
+    moot = (d > 0) & (d < zm - EDGE_M)  # an occluder in front: no evidence
+    runs_on = ~edge & ~moot
+    if plane is not None and runs_on.any():  # the contact line with the table
+        ray = np.stack([(rx + x0 - K[0, 2]) / K[0, 0], (ry + y0 - K[1, 2]) / K[1, 1],
+                        np.ones(len(rx))], 1) * d[:, None]
         world = ray @ T_world_cam[:3, :3].T + T_world_cam[:3, 3]
-        test &= np.abs(world @ plane[:3] + plane[3]) > 1.5 * PLANE_M
-    on_edge = fr.edges[cy[test] + y0, cx[test] + x0]
-    return int(on_edge.sum()), int(test.sum())
+        contact = runs_on & (np.abs(world @ plane[:3] + plane[3]) <= 1.5 * PLANE_M)
+        moot |= contact
+        runs_on &= ~contact
+
+    def near(sel: np.ndarray) -> np.ndarray:
+        m = np.zeros_like(mask)
+        m[ry[sel], rx[sel]] = 1
+        return np.asarray(cv2.dilate(m, sq, iterations=EDGE_PX + 1)).astype(bool)
+
+    # the silhouette pixels where the measured depth agrees with the model's
+    contour = mask.astype(bool) & ~np.asarray(cv2.erode(mask, sq)).astype(bool)
+    cy, cx = np.nonzero(contour)
+    dc = fr.depth[cy + y0, cx + x0]
+    seen = (dc > 0) & (np.abs(dc - zm_img[cy, cx]) < CONFIRM_M)
+    cy, cx = cy[seen], cx[seen]
+    hit = near(edge)[cy, cx]
+    miss = ~hit & near(runs_on)[cy, cx] & ~near(moot)[cy, cx]
+    return int(hit.sum()), int(hit.sum() + miss.sum())
 
 
 @dataclass
 class Frame:
     depth: np.ndarray  # metres
     near: np.ndarray  # the nearest depth within 3 px (missing counts as far)
-    edges: np.ndarray  # bool: a depth edge or missing depth within EDGE_PX
     rgb: np.ndarray | None
 
 
 class FrameCache:
     """Per frame of a capture, what verify() reads: depth, its neighbourhood minimum, its
-    edges and the colour image, computed once per run."""
+    and the colour image, computed once per run."""
 
     def __init__(self, cap: Capture, depth: dict[int, np.ndarray], colour: bool = True):
         self.cap, self.depth, self.colour = cap, depth, colour
@@ -305,25 +336,9 @@ class FrameCache:
             if f not in self.depth:
                 self.depth[f] = self.cap.read_depth(f)
             d = self.depth[f]
-            self._frames[f] = Frame(d, _min_filter(d, 3), depth_edges(d),
+            self._frames[f] = Frame(d, _min_filter(d, 3),
                                     self.cap.read_rgb(f) if self.colour else None)
         return self._frames[f]
-
-
-def depth_edges(depth: np.ndarray) -> np.ndarray:
-    """Pixels within EDGE_PX of a depth discontinuity (the depth across a 3 x 3 window
-    spans more than EDGE_M plus 2 % of the depth) or of missing depth."""
-    import cv2
-
-    d = depth.astype(np.float32)
-    valid = d > 0
-    hi = cv2.dilate(np.where(valid, d, 0).astype(np.float32), np.ones((3, 3), np.uint8))
-    lo = cv2.erode(np.where(valid, d, np.float32(1e6)), np.ones((3, 3), np.uint8))
-    jump = valid & ((hi - lo) > EDGE_M + 0.02 * d)
-    hole = cv2.dilate((~valid).astype(np.uint8), np.ones((3, 3), np.uint8)).astype(bool)
-    e = (jump | hole).astype(np.uint8)
-    k = 2 * EDGE_PX + 1
-    return cv2.dilate(e, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k))).astype(bool)
 
 
 def _min_filter(depth: np.ndarray, r: int) -> np.ndarray:
@@ -336,13 +351,20 @@ def _min_filter(depth: np.ndarray, r: int) -> np.ndarray:
 
 def overlap(mc: ModelCloud, T_world_obj: np.ndarray, other: ModelCloud,
             T_other: np.ndarray, shrink: float = 0.005) -> float:
-    """The share of `mc`'s surface points (posed at T_world_obj) inside the other posed
-    model's box shrunk by `shrink`: two objects cannot fill the same space."""
+    """The share of `mc`'s surface points (posed at T_world_obj) more than `shrink` inside
+    the other posed model: behind its nearest surface point, against that point's outward
+    normal. Two objects cannot fill the same space; a mug may still stand in a bowl or
+    by a pitcher's handle (inside their boxes, outside their material)."""
     world = mc.points @ T_world_obj[:3, :3].T + T_world_obj[:3, 3]
     T = inv_T(T_other)
     local = world @ T[:3, :3].T + T[:3, 3]
-    inside = np.all((local > other.lo + shrink) & (local < other.hi - shrink), axis=1)
-    return float(inside.mean())
+    near = np.flatnonzero(np.all((local > other.lo - shrink) & (local < other.hi + shrink),
+                                 axis=1))
+    if len(near) == 0:
+        return 0.0
+    _, j = other.tree.query(local[near])
+    depth = ((local[near] - other.points[j]) * other.normals[j]).sum(1)
+    return float((depth < -shrink).sum() / len(local))
 
 
 def from_pairs(pairs: list[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:

@@ -358,7 +358,7 @@ def label_icp(
                                                   "seen surface.", min=0, max=1)] = 0.2,
     min_silhouette: Annotated[float, typer.Option(help="Refuse fits whose silhouette lies "
                                                   "on depth edges for a lower share.",
-                                                  min=0, max=1)] = 0.4,
+                                                  min=0, max=1)] = 0.5,
     visib_delta: Annotated[float, typer.Option(metavar="MM", help="mask_visib by BOP's depth "
                                                "rule with this delta.", min=0.1)] = 15.0,
     bop_split: Annotated[str, typer.Option(help="BOP split folder.")] = "train",

@@ -58,7 +58,8 @@ from datagen.specs.load import ObjectModel, load_named
 
 log = logging.getLogger(__name__)
 
-#: a hypothesis with more of its surface inside an object already placed is dropped
+#: a hypothesis with more of its surface inside an object already placed (or the other
+#: way round) is dropped
 MAX_OVERLAP = 0.05
 #: meshes larger than this are taken for millimetre meshes
 MAX_MESH_EXTENT_M = 2.0
@@ -84,7 +85,7 @@ class IcpConfig(BaseModel):
     #: refuse a pose where the sensor saw through more than this share of its seen surface
     max_free_space: float = Field(0.2, ge=0, le=1)
     #: refuse a pose whose silhouette lies on depth edges for less than this share
-    min_silhouette: float = Field(0.4, ge=0, le=1)
+    min_silhouette: float = Field(0.5, ge=0, le=1)
     visib_delta_mm: float = Field(15.0, gt=0, le=1000)  # BOP's depth rule for mask_visib
     bop_split: str = Field("train", pattern=r"^[a-z][a-z0-9_]{0,31}$")
     sheet_frames: int = Field(12, ge=1, le=100)  # frames on the contact sheet
