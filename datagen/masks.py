@@ -297,6 +297,8 @@ def segmentation_problem(seg: object, height: int, width: int) -> str | None:
     if isinstance(counts, list):
         if not all(isinstance(c, int) and not isinstance(c, bool) and c >= 0 for c in counts):
             return "RLE counts must be non-negative integers"
+        if any(c > height * width for c in counts):  # (and no int64 overflow below)
+            return f"an RLE run is longer than the image's {height * width} pixels"
         runs = np.asarray(counts, np.int64)
     elif isinstance(counts, str):
         try:
@@ -305,10 +307,13 @@ def segmentation_problem(seg: object, height: int, width: int) -> str | None:
             return str(e)
         if (runs < 0).any():
             return "RLE counts decode to negative run lengths"
+        if (runs > height * width).any():
+            return f"an RLE run is longer than the image's {height * width} pixels"
     else:
         return "RLE counts must be a string or a list of integers"
-    if int(runs.sum()) != height * width:
-        return f"RLE runs add up to {int(runs.sum())} pixels, not H x W = {height * width}"
+    total = int(runs.sum())  # each run <= H x W: the sum cannot wrap in int64
+    if total != height * width:
+        return f"RLE runs add up to {total} pixels, not H x W = {height * width}"
     return None
 
 

@@ -186,6 +186,33 @@ def check_output_folder(out: Path, inputs: tuple[Path, ...] = (),
                              out)
 
 
+def check_output_file(out: Path, inputs: tuple[Path | None, ...] = (),
+                      datasets: tuple[Path | None, ...] = (), what: str = "--out") -> None:
+    """Refuse a file to write that cannot be one: an existing folder, a path under a file,
+    an input itself (`inputs`: files read), or a file inside a dataset that is read
+    (`datasets`: folders, or files whose folder is the dataset). Checked before any work."""
+    from datagen.errors import InputError
+
+    out = Path(out)
+    if out.is_dir():
+        raise InputError(f"{what} is a folder; give the name of a file to write", out)
+    for parent in out.parents:
+        if parent.exists() or parent.is_symlink():
+            if not parent.is_dir():
+                raise InputError(f"{what}: {parent} is a file, not a folder", out)
+            break
+    o = out.resolve()
+    for inp in inputs:
+        if inp is not None and o == Path(inp).resolve():
+            raise InputError(f"{what} would overwrite the input {inp}", out)
+    for ds in datasets:
+        if ds is None:
+            continue
+        d = Path(ds).resolve()
+        if o == d or o.is_relative_to(d):
+            raise InputError(f"{what} is inside the dataset {ds}: write it outside", out)
+
+
 # -- config and data files ----------------------------------------------------------------------
 def read_text(path: Path, what: str = "file") -> str:
     """A text file as UTF-8; InputError (one line) when missing, unreadable or not UTF-8."""
@@ -230,6 +257,8 @@ def read_yaml(path: Path, what: str = "YAML file") -> object:
         mark = getattr(e, "problem_mark", None)
         at = f" at line {mark.line + 1}" if mark is not None else ""
         raise InputError(f"broken YAML{at}: {getattr(e, 'problem', None) or e}", path) from None
+    except RecursionError:
+        raise InputError("broken YAML: nested too deeply", path) from None
 
 
 def read_json(path: Path, what: str = "JSON file") -> object:
@@ -249,28 +278,85 @@ def read_json(path: Path, what: str = "JSON file") -> object:
 class staged_folder:  # noqa: N801 - used as a context manager, like tempfile's
     """Write a whole output folder next to `out` and move it into place at the end, so a
     failure leaves nothing at `out`: `with staged_folder(out) as tmp: write under tmp`.
-    `out` must not exist or be an empty folder."""
+    `out` must not exist or be an empty folder, unless `replace`: then whatever is at `out`
+    (a folder, a file, a link) is swapped for the new folder only once it is complete.
+    Staging folders that a killed run left beside `out` are removed on the next run."""
 
-    def __init__(self, out: Path) -> None:
+    def __init__(self, out: Path, replace: bool = False) -> None:
         from datagen.errors import InputError
 
-        self.out = Path(out)
-        if self.out.exists() and (not self.out.is_dir() or any(self.out.iterdir())):
-            raise InputError("output folder is not empty", self.out)
+        self.out, self.replace = Path(out), replace
+        if not replace:
+            if self.out.is_symlink() and not self.out.exists():
+                raise InputError("output folder is a link to nothing", self.out)
+            if self.out.exists() and (not self.out.is_dir() or any(self.out.iterdir())):
+                raise InputError("output folder is not empty", self.out)
 
     def __enter__(self) -> Path:
         self.out.parent.mkdir(parents=True, exist_ok=True)
-        self.tmp = Path(tempfile.mkdtemp(prefix=f"{TMP_PREFIX}{self.out.name}-",
+        _remove_stale_staging(self.out)
+        self.tmp = Path(tempfile.mkdtemp(prefix=f"{TMP_PREFIX}{self.out.name}-pid{os.getpid()}-",
                                          dir=self.out.parent))
         os.chmod(self.tmp, 0o777 & ~_umask())
         return self.tmp
 
     def __exit__(self, kind: type | None, *rest: object) -> None:
+        import errno
         import shutil
+
+        from datagen.errors import InputError
 
         if kind is not None:
             shutil.rmtree(self.tmp, ignore_errors=True)
             return
-        if self.out.is_dir():
-            self.out.rmdir()  # empty, checked above
-        os.replace(self.tmp, self.out)
+        old = None
+        if self.replace and (self.out.is_symlink() or self.out.exists()):
+            if self.out.is_symlink() or not self.out.is_dir():
+                self.out.unlink()  # the link itself, never what it points to
+            else:
+                old = Path(tempfile.mkdtemp(prefix=f"{TMP_PREFIX}{self.out.name}-pid"
+                                                   f"{os.getpid()}-old", dir=self.out.parent))
+                os.replace(self.out, old / "x")
+        elif self.out.is_dir():
+            try:
+                self.out.rmdir()  # empty, checked above
+            except OSError:
+                pass
+        try:
+            os.replace(self.tmp, self.out)
+        except OSError as e:
+            shutil.rmtree(self.tmp, ignore_errors=True)
+            if old is not None:
+                os.replace(old / "x", self.out)
+                old.rmdir()
+            if e.errno in (errno.ENOTEMPTY, errno.EEXIST, errno.ENOTDIR, errno.EISDIR):
+                raise InputError("another run wrote this output folder meanwhile: nothing "
+                                 "of this run was kept", self.out) from None
+            raise
+        if old is not None:
+            shutil.rmtree(old, ignore_errors=True)
+
+
+def _remove_stale_staging(out: Path) -> None:
+    """Remove `.tmp-NAME-pidPID-*` folders beside `out` whose process is gone (a run killed
+    with SIGKILL cannot clean up after itself)."""
+    import re
+    import shutil
+
+    pattern = re.compile(re.escape(f"{TMP_PREFIX}{out.name}-pid") + r"(\d+)-(old)?[a-z0-9_]+")
+    for p in out.parent.glob(f"{glob_escape(TMP_PREFIX + out.name)}-pid*"):
+        m = pattern.fullmatch(p.name)
+        if m is None or not p.is_dir() or p.is_symlink():
+            continue
+        try:
+            os.kill(int(m.group(1)), 0)
+        except ProcessLookupError:
+            shutil.rmtree(p, ignore_errors=True)
+        except (PermissionError, OverflowError):
+            pass  # another user's live process, or not a pid
+
+
+def glob_escape(text: str) -> str:
+    import glob
+
+    return glob.escape(text)

@@ -423,3 +423,33 @@ def test_ray_labels_match_the_rendered_labels(ycbv, ycbv_out, tmp_path, renderer
     for a, b in zip(load(ycbv_out, "objects")["annotations"],
                     load(tmp_path / "render", "objects")["annotations"], strict=True):
         assert abs(a["visib_fract"] - b["visib_fract"]) < 0.01
+
+
+def test_resume_redoes_a_finished_frame_whose_poses_changed(ycbv, tmp_path):
+    """--resume trusts no file time: a finished frame whose meta.mat now holds other poses
+    (same size, same modification time) is labelled again; the other frames are kept."""
+    import os
+
+    from scipy.io import loadmat, savemat
+
+    ds = tmp_path / "ds"
+    shutil.copytree(ycbv[0], ds)
+    out = tmp_path / "out"
+    assert runner.invoke(app, ["parts-from-poses", str(ds), "--out", str(out)]).exit_code == 0
+    before = {p.name: p.stat().st_mtime_ns for p in (out / ".done").glob("0*.json")}
+    parts = out / "data/0001/000002-parts.json"
+    old = json.loads(parts.read_text())
+    meta = ds / "data/0001/000002-meta.mat"
+    st = meta.stat()
+    m = loadmat(str(meta))
+    m["poses"][:, 3, :] += 0.01  # every object 1 cm further along x
+    savemat(str(meta), {k: v for k, v in m.items() if not k.startswith("__")})
+    os.utime(meta, ns=(st.st_atime_ns, st.st_mtime_ns))
+    res = runner.invoke(app, ["parts-from-poses", str(ds), "--out", str(out), "--resume"])
+    assert res.exit_code == 0, res.output
+    new = json.loads(parts.read_text())
+    assert new != old
+    after = {p.name: p.stat().st_mtime_ns for p in (out / ".done").glob("0*.json")}
+    redone = [n for n in before if after[n] != before[n]]
+    assert len(redone) == 1, redone
+    assert validate(out).summary() == []

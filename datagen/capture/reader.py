@@ -24,7 +24,7 @@ from scipy.spatial.transform import Rotation
 from datagen.errors import InputError
 from datagen.geometry.se3 import inv_T, make_T
 from datagen.io.images import image_size
-from datagen.limits import check_image_size, check_intrinsics
+from datagen.limits import check_image_size
 from datagen.paths import atomic_write_text, read_json, read_text
 
 IMAGE_EXT = (".png", ".jpg", ".jpeg")
@@ -78,8 +78,15 @@ class Capture:
 def _frames(folder: Path, exts: tuple[str, ...], what: str) -> dict[str, Path]:
     if not folder.is_dir():
         raise InputError(f"no {what} folder", folder)
-    out = {p.stem: p for p in sorted(folder.iterdir())
-           if p.suffix.lower() in exts and p.stem.isdigit()}
+    out: dict[str, Path] = {}
+    seen: dict[int, Path] = {}
+    for p in sorted(folder.iterdir()):
+        if p.suffix.lower() in exts and p.stem.isascii() and p.stem.isdigit():
+            if int(p.stem) in seen:  # 000001.png and 1.png, or 000001.png and .jpg
+                raise InputError(f"two {what} files for frame {int(p.stem)}: "
+                                 f"{seen[int(p.stem)].name} and {p.name}", folder)
+            seen[int(p.stem)] = p
+            out[p.stem] = p
     if not out:
         raise InputError(f"no {what} frames (NNNNNN{'|'.join(exts)})", folder)
     return out
@@ -142,9 +149,11 @@ def write_camera_json(root: Path, K: np.ndarray, width: int, height: int,
 
 
 def _check_camera(K: np.ndarray, w: int, h: int, image: Path, where: Path) -> None:
+    from datagen.io.readers import checked_K
+
     try:
         check_image_size(w, h, what="camera.json width x height")
-        check_intrinsics(K[0, 0], K[1, 1], K[0, 2], K[1, 2], w, h)
+        checked_K(K, w, h, where)  # a pinhole matrix: no skew, last row [0, 0, 1]
     except InputError as e:
         raise InputError(e.problem, where) from None
     size = image_size(image)
@@ -173,7 +182,9 @@ def read_capture(root: Path) -> Capture:
         raise InputError("expected a JSON object", cam_path)
     try:
         K = np.asarray(cam["K"], float).reshape(3, 3)
-        w, h, scale = int(cam["width"]), int(cam["height"]), float(cam["depth_scale"])
+        w, h = check_image_size(cam["width"], cam["height"], str(cam_path),
+                                "camera.json width x height")
+        scale = float(cam["depth_scale"])
     except (KeyError, ValueError, TypeError):
         raise InputError('needs "K" (3x3), "width", "height" and "depth_scale" (metres per '
                          "depth unit)", cam_path) from None
@@ -209,8 +220,12 @@ def _read_bop_scene(root: Path) -> Capture:
         raise InputError("colour image cannot be read", rgb[0])
     w, h = size
     _check_camera(K, w, h, rgb[0], path)
+    from datagen.io.readers import checked_pose, numbers
+
     for i in ids:
-        Ki = np.asarray(cams[str(i)].get("cam_K"), float).reshape(3, 3)
+        if not isinstance(cams[str(i)], dict):
+            raise InputError(f"image {i}: expected an object with cam_K", path)
+        Ki = numbers(cams[str(i)].get("cam_K"), (3, 3), f"image {i}: cam_K", path)
         if not np.allclose(Ki, K):
             raise InputError(f"image {i}: cam_K differs from image {ids[0]}'s (one camera "
                              "per capture)", path)
@@ -219,8 +234,12 @@ def _read_bop_scene(root: Path) -> Capture:
         traj = []
         for i in ids:
             c = cams[str(i)]
-            T_cw = make_T(np.asarray(c["cam_R_w2c"], float).reshape(3, 3),
-                          np.asarray(c["cam_t_w2c"], float).reshape(3) / 1000.0)
+            t = numbers(c["cam_t_w2c"], (3,), f"image {i}: cam_t_w2c", path)
+            try:  # a rotation: orthonormal, det +1
+                T_cw = checked_pose(c["cam_R_w2c"], t / 1000.0,
+                                    f"image {i}: cam_R_w2c, cam_t_w2c")
+            except InputError as e:
+                raise InputError(e.problem, path) from None
             traj.append(inv_T(T_cw))
     # (a BOP dataset's models/ holds obj_*.ply, not spec meshes: --models names those)
     return Capture(root, rgb, depth, K, w, h, scale, traj, None, "bop")

@@ -4,6 +4,7 @@ consoles, the recorded command line, and the options and parsers several command
 
 from __future__ import annotations
 
+import errno
 import functools
 import inspect
 import logging
@@ -38,6 +39,11 @@ Renderer = Literal["auto", "egl", "tiny"]
 EXECUTION_PARAMS = ("workers", "resume", "backend", "ray_address", "verbose", "overwrite")
 
 
+#: OSError numbers that are the disk's state (full, read-only, no permission, quota), told
+#: in one line rather than a traceback
+DISK_ERRORS = frozenset({errno.ENOSPC, errno.EROFS, errno.EACCES, errno.EPERM, errno.EDQUOT})
+
+
 def command(group: typer.Typer = app, name: str | None = None, **settings: Any) -> Callable:
     """Register `f` as a command of `group`, with the one error handler of the CLI and a
     `--verbose/-v` option of its own (so `-v` works after the command's name too)."""
@@ -54,6 +60,12 @@ def command(group: typer.Typer = app, name: str | None = None, **settings: Any) 
                 raise _fail(InputError(validation_line(e))) from None
             except InputError as e:
                 raise _fail(e) from None
+            except OSError as e:
+                if e.errno not in DISK_ERRORS:
+                    raise
+                # a full, read-only or forbidden disk is the machine's state, not a bug
+                where = e.filename if e.filename is not None else None
+                raise _fail(InputError(f"cannot write: {e.strerror}", where)) from None
 
         # the annotations resolved (this module defers them), so typer sees every
         # typer.Option inside Annotated, its help included

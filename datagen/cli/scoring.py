@@ -71,10 +71,20 @@ def eval_poses(
     """ADD, ADD-S, their AUC up to 10 cm and the share below 2 cm, per object (and part)."""
     from datagen.jobs.eval_poses import evaluate_poses, print_table, write_report
 
+    if out is not None:
+        _check_report(out, gt, pred)
     report = evaluate_poses(gt, pred, parts=parts, symmetric=symmetric, split=split,
                             specs=specs, bop=bop)
     write_report(report, out)
     print_table(report["poses"], say)
+
+
+def _check_report(out: Path, gt: Path, pred: Path) -> None:
+    """--out of eval: a file to write, not an input, nor inside a dataset scored."""
+    from datagen.paths import check_output_file
+
+    check_output_file(out, inputs=(gt, pred),
+                      datasets=tuple(p for p in (gt, pred) if p.is_dir()))
 
 
 @command(eval_app, "masks")
@@ -96,6 +106,8 @@ def eval_masks(
 
     if view not in ("objects", "parts", "affordances"):
         raise InputError(f"--view must be objects, parts or affordances, not {view!r}")
+    if out is not None:
+        _check_report(out, gt, pred)
     report = evaluate_masks(gt, pred, view, score_threshold)
     write_report(report, out)
     print_masks(report["masks"], say)
@@ -118,9 +130,12 @@ def filter_cmd(
     """TrInSeg's template filter: keep a predicted instance whose mask matches a template of
     its class after turning, scaling and mirroring, and whose score passes."""
     from datagen.jobs.filter_templates import filter_predictions
+    from datagen.paths import check_output_file
 
-    if out.resolve() == pred.resolve():
-        raise InputError("--out must not be the predictions file", out)
+    report = out.with_name(out.stem + "_report.json")
+    for path, what in ((out, "--out"), (report, f"the report beside --out ({report.name})")):
+        check_output_file(path, inputs=(pred,), what=what, datasets=(
+            templates,) if (templates / "templates.json").is_file() else ())
     r = filter_predictions(pred, templates, out, threshold, score_threshold, mode, mirror)
     say.print(f"wrote {out}: kept {r['kept']} of {r['predictions']} predictions")
     say.print("| eta_c | " + " | ".join(r["kept_fraction_by_threshold"]["iou"]) + " |")

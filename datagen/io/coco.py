@@ -179,3 +179,86 @@ VIEWS = ("objects", "parts", "affordances")
 
 def _dumps(obj: object) -> str:
     return json.dumps(obj, separators=(",", ":"))
+
+
+def _is_int(v: object) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
+def read_coco(path: Path, what: str = "COCO file", need_images: bool = True) -> dict:
+    """A COCO instance file, checked before anyone indexes it (pycocotools, our views):
+    `images`, `annotations` and `categories` lists of objects; integer (not boolean) ids,
+    unique; image widths and heights positive integers; every annotation's image_id and
+    category_id those of this file; a `bbox`, where given, 4 finite numbers with w, h >= 0;
+    a category `name` a string. Segmentations are checked where they are decoded.
+    `need_images`: a file without images is refused (nothing to score or draw)."""
+    from datagen.errors import InputError
+    from datagen.limits import check_image_size
+    from datagen.paths import read_json
+
+    data = read_json(path, what)
+    if not isinstance(data, dict) or not all(isinstance(data.get(k), list) for k in
+                                             ("images", "annotations", "categories")):
+        raise InputError("not a COCO instance file (needs images, annotations and "
+                         "categories lists)", path)
+    images: set[int] = set()
+    for k, im in enumerate(data["images"]):
+        if not isinstance(im, dict) or not _is_int(im.get("id")):
+            raise InputError(f"images[{k}]: needs an integer id", path)
+        if im["id"] in images:
+            raise InputError(f"images[{k}]: image id {im['id']} is used twice", path)
+        check_image_size(im.get("width"), im.get("height"), str(path), f"image {im['id']}")
+        if "file_name" in im and not isinstance(im["file_name"], str):
+            raise InputError(f"image {im['id']}: file_name must be a string", path)
+        images.add(im["id"])
+    if need_images and not images:
+        raise InputError("the COCO file has no images", path)
+    cats: set[int] = set()
+    for k, c in enumerate(data["categories"]):
+        if not isinstance(c, dict) or not _is_int(c.get("id")) or \
+                not isinstance(c.get("name"), str):
+            raise InputError(f"categories[{k}]: needs an integer id and a name", path)
+        if c["id"] in cats:
+            raise InputError(f"categories[{k}]: category id {c['id']} is used twice", path)
+        cats.add(c["id"])
+    ids: set[int] = set()
+    for k, a in enumerate(data["annotations"]):
+        if not isinstance(a, dict) or not _is_int(a.get("id")):
+            raise InputError(f"annotations[{k}]: needs an integer id", path)
+        if a["id"] in ids:
+            raise InputError(f"annotations[{k}]: annotation id {a['id']} is used twice", path)
+        ids.add(a["id"])
+        if not _is_int(a.get("image_id")) or a["image_id"] not in images:
+            raise InputError(f"annotation {a['id']}: image_id {a.get('image_id')!r} is not an "
+                             "image of this file", path)
+        if not _is_int(a.get("category_id")) or a["category_id"] not in cats:
+            raise InputError(f"annotation {a['id']}: category_id {a.get('category_id')!r} is "
+                             "not a category of this file", path)
+        if "bbox" in a and not finite_box(a["bbox"]):
+            raise InputError(f"annotation {a['id']}: bbox must be 4 finite numbers [x, y, w, "
+                             "h] with w, h >= 0", path)
+        if "iscrowd" in a and a["iscrowd"] not in (0, 1):
+            raise InputError(f"annotation {a['id']}: iscrowd must be 0 or 1", path)
+    return data
+
+
+def finite_box(b: object) -> bool:
+    import math
+
+    return isinstance(b, list) and len(b) == 4 and all(
+        isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+        for v in b) and b[2] >= 0 and b[3] >= 0
+
+
+def coco_api(data: dict):  # noqa: ANN201 - pycocotools COCO
+    """A pycocotools COCO over a file read_coco checked (it prints while indexing)."""
+    import contextlib
+    import io
+
+    from pycocotools.coco import COCO
+
+    with contextlib.redirect_stdout(io.StringIO()):
+        c = COCO()
+        c.dataset = data
+        c.createIndex()
+    return c

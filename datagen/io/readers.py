@@ -55,6 +55,22 @@ class FrameData:
     visible: list[np.ndarray]  # the dataset's visible mask of each instance, bool (H, W)
     meta: dict = field(default_factory=dict)  # layout-specific extras (e.g. the raw .mat)
 
+    def digest(self, depth: bool = False) -> str:
+        """Of what labels are made from: size, colour path, camera, objects, poses, visible
+        masks (and the depth, with `depth`). --resume redoes a frame whose digest changed."""
+        import hashlib
+
+        h = hashlib.sha256(f"{self.width}x{self.height}:{self.rgb}:"
+                           f"{','.join(self.objects)}".encode())
+        h.update(np.ascontiguousarray(self.K, np.float64).tobytes())
+        for T in self.poses:
+            h.update(np.ascontiguousarray(T, np.float64).tobytes())
+        for v in self.visible:
+            h.update(np.packbits(np.asarray(v, bool)).tobytes())
+        if depth and self.depth_m is not None:
+            h.update(np.ascontiguousarray(self.depth_m, np.float32).tobytes())
+        return h.hexdigest()[:16]
+
 
 class Reader(Protocol):
     layout: str

@@ -24,6 +24,10 @@ from datagen.masks import decode_segmentation, segmentation_problem
 from datagen.paths import read_json, relative_path
 
 
+def _is_int(v: object) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
 def _coco_path(gt: Path, view: str) -> Path:
     gt = Path(gt)
     if gt.is_dir():
@@ -47,12 +51,12 @@ def decode(seg: object, h: int, w: int, where: str) -> np.ndarray:
 
 def evaluate_masks(gt: Path, pred: Path, view: str = "objects",
                    score_threshold: float = 0.5) -> dict:
-    from pycocotools.coco import COCO
     from pycocotools.cocoeval import COCOeval
 
+    from datagen.io.coco import coco_api, read_coco
+
     gt_path = _coco_path(gt, view)
-    with contextlib.redirect_stdout(io.StringIO()):
-        coco = COCO(str(gt_path))
+    coco = coco_api(read_coco(gt_path, "ground truth"))
     cats = sorted(coco.getCatIds())
     if not cats:
         raise InputError("the ground truth has no categories", gt_path)
@@ -73,10 +77,10 @@ def evaluate_masks(gt: Path, pred: Path, view: str = "objects",
     for k, r in enumerate(results or []):
         if not isinstance(r, dict) or not {"image_id", "category_id", "segmentation"} <= set(r):
             raise InputError(f"result {k}: needs image_id, category_id and segmentation", pred)
-        if r["image_id"] not in coco.imgs:
-            raise InputError(f"result {k}: image_id {r['image_id']} is not in the ground truth",
-                             pred)
-        if r["category_id"] not in slot:
+        if not _is_int(r["image_id"]) or r["image_id"] not in coco.imgs:
+            raise InputError(f"result {k}: image_id {r['image_id']!r} is not an image of the "
+                             "ground truth", pred)
+        if not _is_int(r["category_id"]) or r["category_id"] not in slot:
             raise InputError(f"result {k}: category_id {r['category_id']} is not a category of "
                              f"{gt_path.name}", pred)
         im = coco.imgs[r["image_id"]]
@@ -143,7 +147,10 @@ def evaluate_masks(gt: Path, pred: Path, view: str = "objects",
         ap = [0.0] * 12
         if results:
             with contextlib.redirect_stdout(io.StringIO()):
-                dt = coco.loadRes([dict(r) for r in results])
+                # scored on the segmentation: a bbox on some results only (or a broken
+                # one) would send loadRes down its box path
+                dt = coco.loadRes([{k: v for k, v in r.items() if k != "bbox"}
+                                   for r in results])
                 ev = COCOeval(coco, dt, "segm")
                 ev.evaluate()
                 ev.accumulate()

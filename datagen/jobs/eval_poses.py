@@ -121,10 +121,17 @@ def _coco_ids(root: Path) -> dict[int, tuple[int, int]]:
     p = root / "coco" / "objects.json"
     if not p.is_file():
         return {}
-    data = read_json(p, "COCO file")
-    images = data.get("images", []) if isinstance(data, dict) else []
-    return {int(im["id"]): (int(im["scene_id"]), int(im["im_id"]))
-            for im in images if "scene_id" in im and "im_id" in im}
+    from datagen.io.coco import read_coco
+
+    data = read_coco(p, need_images=False)
+    out = {}
+    for im in data["images"]:
+        if "scene_id" in im and "im_id" in im:
+            ids = im["scene_id"], im["im_id"]
+            if not all(isinstance(v, int) and not isinstance(v, bool) for v in ids):
+                raise InputError(f"image {im['id']}: scene_id and im_id must be integers", p)
+            out[im["id"]] = ids
+    return out
 
 
 def _points(model: ObjectModel, mesh_path: Path, symmetric: bool, bop: bool) -> Points:
@@ -218,6 +225,11 @@ def evaluate_poses(gt: Path, pred: Path, parts: bool = False, symmetric: str = "
             P = pts[name]
             gts = [T for o, T in zip(fr.objects, fr.poses, strict=True) if o == key]
             cand = grouped.get((ref.key, key), [])
+            for p in cand:
+                if p.part_id is not None and p.part_id not in P.parts:
+                    raise InputError(f"a prediction for {name} in frame {ref.key} has part_id "
+                                     f"{p.part_id!r}: {name}'s parts are "
+                                     f"{sorted(P.parts) or 'none'}", pred)
             obj_preds = sorted((p for p in cand if p.part_id is None), key=lambda p: -p.score)
             matched = _match(P, gts, [p.T for p in obj_preds])
             for T_gt, T_est in zip(gts, matched, strict=True):
@@ -232,6 +244,20 @@ def evaluate_poses(gt: Path, pred: Path, parts: bool = False, symmetric: str = "
                         (None if T_est is None else T_est @ T_op)
                     e = per_part[f"{name}/{pname}"]
                     _score(e, ppts, T_gt @ T_op, T_pe, P, fr.K, fr.width, False)
+    if not per_obj:
+        raise InputError("the ground truth has no object instances to score", gt)
+    listed = symmetric_names(sym_mode, models) if sym_mode not in ("auto", "densefusion",
+                                                                    "bop", "none") else set()
+    known = set(models)
+    for okey in keys:  # also the dataset's objects that no scored frame holds
+        try:
+            known.add(index.spec_for(okey)[1].name)
+        except InputError:
+            known.add(okey)
+    unknown = sorted(listed - known)
+    if unknown:
+        raise InputError(f"--symmetric names {', '.join(map(repr, unknown))}, not an object of "
+                         f"the ground truth ({', '.join(sorted(known))})")
     report = {"poses": {"per_object": {n: e.summary(bop) for n, e in sorted(per_obj.items())},
                         "mean": _mean([e.summary(bop) for e in per_obj.values()]),
                         "frames": len(frames), "predictions": len(preds),

@@ -10,6 +10,7 @@ import numpy as np
 
 from datagen.errors import InputError
 from datagen.eval.template_filter import match
+from datagen.io.coco import finite_box
 from datagen.limits import check_image_size
 from datagen.paths import atomic_write_text, read_json
 
@@ -54,8 +55,7 @@ def filter_predictions(pred: Path, templates: Path, out: Path, threshold: float 
     tpl = read_templates(templates)
     data = read_json(pred, "predictions")
     if isinstance(data, dict) and isinstance(data.get("annotations"), list):
-        anns, sizes = data["annotations"], {im["id"]: (im["height"], im["width"])
-                                             for im in data.get("images", [])}
+        anns, sizes = data["annotations"], _image_sizes(data.get("images", []), pred)
     elif isinstance(data, list):
         anns, sizes = data, {}
     else:
@@ -68,8 +68,12 @@ def filter_predictions(pred: Path, templates: Path, out: Path, threshold: float 
         if isinstance(cat, bool) or not isinstance(cat, int) or cat not in tpl:
             raise InputError(f"prediction {k}: no template of category {cat} (the templates "
                              f"have {sorted(tpl)})", pred)
+        if "bbox" in a and not finite_box(a["bbox"]):
+            raise InputError(f"prediction {k}: bbox must be 4 finite numbers [x, y, w, h] "
+                             "with w, h >= 0", pred)
         seg = a["segmentation"]
-        if isinstance(seg, dict) and "size" in seg:
+        if isinstance(seg, dict) and isinstance(seg.get("size"), list) and \
+                len(seg["size"]) == 2:
             h, w = seg["size"]
         elif a.get("image_id") in sizes:
             h, w = sizes[a["image_id"]]
@@ -103,3 +107,18 @@ def filter_predictions(pred: Path, templates: Path, out: Path, threshold: float 
     atomic_write_text(Path(out).with_name(Path(out).stem + "_report.json"),
                       json.dumps(report, indent=2))
     return report
+
+
+def _image_sizes(images: object, path: Path) -> dict[int, tuple[int, int]]:
+    """{image id: (height, width)} of a COCO file's images, checked."""
+    if not isinstance(images, list):
+        raise InputError("'images' must be a list", path)
+    out = {}
+    for k, im in enumerate(images):
+        if not isinstance(im, dict) or isinstance(im.get("id"), bool) or \
+                not isinstance(im.get("id"), int):
+            raise InputError(f"images[{k}]: needs an integer id", path)
+        w, h = check_image_size(im.get("width"), im.get("height"), str(path),
+                                f"image {im['id']}")
+        out[im["id"]] = (h, w)
+    return out

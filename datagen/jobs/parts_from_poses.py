@@ -36,6 +36,7 @@ from datagen.paths import atomic_write_text, files_digest, link_file
 from datagen.poses.specmap import ModelCache, SpecIndex
 from datagen.poses.visibility import depth_test
 from datagen.render.pybullet_backend import Renderer
+from datagen.run.job import INPUT_DIGEST
 from datagen.run.runner import Backend, Job, LocalBackend, run_job
 from datagen.run.seeds import Streams
 
@@ -226,6 +227,8 @@ def work(ctx: Context, index: int, streams: Streams) -> FrameRecord | SkippedRec
                 "models": {k: {"mesh": str(m.mesh_path.relative_to(Path(cfg.dataset))),
                                "digest": m.digest}
                            for k, m in zip(fr.objects, models, strict=True)}})
+    rec_any: dict = rec  # type: ignore[assignment] # the run layer's key, not a frame field
+    rec_any[INPUT_DIGEST] = fr.digest(cfg.depth_test_mm is not None)
     return rec
 
 
@@ -310,7 +313,7 @@ def run_parts_from_poses(cfg: PfpConfig, out: Path, workers: int = 1, resume: bo
     job = Job(name="parts-from-poses", out=Path(out), seed=0, n_items=len(frames),
               config=config, setup=setup, work=work, unit="frames",
               inputs=(Path(cfg.specs), *((Path(cfg.id_map),) if cfg.id_map else ())),
-              datasets=(Path(cfg.dataset),))
+              datasets=(Path(cfg.dataset),), item_digest=item_digest)
     with run_job(job, backend or LocalBackend(workers), resume, overwrite) as (records, stats):
         summary = Summary()
         specs = {e.name: {"id": e.obj_id, "spec": index.by_name[e.name][0].name,
@@ -328,6 +331,25 @@ def run_parts_from_poses(cfg: PfpConfig, out: Path, workers: int = 1, resume: bo
                           source=Path(cfg.dataset), contiguous_ids=cfg.contiguous_ids)
     manifest["run"] = stats  # timings vary: returned, not written (reruns stay byte-identical)
     return manifest
+
+
+_PREPARED: dict[str, tuple[Reader, list[FrameRef]]] = {}
+
+
+def item_digest(config: dict, index: int) -> str:
+    """The input digest of frame `index` as work() stores it ("" for a frame that cannot
+    be read: it is done again)."""
+    cfg = PfpConfig.model_validate(config["pfp"])
+    key = json.dumps(config["pfp"], sort_keys=True)
+    if key not in _PREPARED:
+        reader = open_reader(Path(cfg.dataset), cfg.layout, cfg.split)
+        _PREPARED.clear()
+        _PREPARED[key] = reader, select_frames(reader.frames(), cfg.frames)
+    reader, frames = _PREPARED[key]
+    try:
+        return reader.read(frames[index]).digest(cfg.depth_test_mm is not None)
+    except (InputError, IndexError):
+        return ""
 
 
 def _has_spec(index: SpecIndex, key: str) -> bool:

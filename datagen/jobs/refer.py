@@ -9,6 +9,7 @@ YCB-Video frame's `-depth.png` with its `-meta.mat` factor_depth (through the co
 
 from __future__ import annotations
 
+import contextlib
 import json
 import pickle
 import string
@@ -240,7 +241,7 @@ def run_refer(cfg: ReferConfig) -> dict:
     parts_coco = _coco(root / "coco" / "parts.json") \
         if (root / "coco" / "parts.json").is_file() else None
     for sub in ("refer", "xyz") if cfg.xyz else ("refer",):
-        if (root / sub).exists() and not cfg.overwrite:
+        if ((root / sub).exists() or (root / sub).is_symlink()) and not cfg.overwrite:
             raise InputError(f"{sub}/ exists already (pass --overwrite to replace it)", root)
     names = _names(root, coco["categories"])
     source = _source(root)
@@ -264,12 +265,10 @@ def run_refer(cfg: ReferConfig) -> dict:
     examples: dict[str, list[str]] = {k: [] for k in KINDS}
     sent_id = 0
     xyz_written, xyz_missing = 0, 0
-    if cfg.overwrite and (root / "refer").exists():
-        import shutil
-
-        shutil.rmtree(root / "refer")
-    with staged_folder(root / "refer") as tmp:
-        xyz_tmp = tmp / "_xyz"
+    # the old refer/ (and xyz/) are replaced only once the new ones are complete
+    xyz_stage = staged_folder(root / "xyz", replace=cfg.overwrite) if cfg.xyz else None
+    with staged_folder(root / "refer", replace=cfg.overwrite) as tmp, \
+            xyz_stage or contextlib.nullcontext(tmp / "_xyz") as xyz_tmp:
         for im in coco["images"]:
             anns = by_image.get(im["id"], [])
             if not anns:
@@ -361,49 +360,23 @@ def run_refer(cfg: ReferConfig) -> dict:
                     "examples": examples, "config": cfg.model_dump(mode="json"),
                     "xyz": {"written": xyz_written, "no_depth": xyz_missing} if cfg.xyz else None}
         atomic_write_text(tmp / "manifest.json", json.dumps(manifest, indent=2))
-        if cfg.xyz:
-            import shutil
-
-            if (root / "xyz").exists():
-                shutil.rmtree(root / "xyz")
-            if xyz_tmp.exists():
-                xyz_tmp.rename(root / "xyz")
     return manifest
 
 
 def _coco(path: Path) -> dict:
-    """A COCO file of a datagen output, checked where refer uses it: ids, image sizes,
+    """A COCO file of a datagen output, checked where refer uses it: read_coco's checks,
     file_names inside the output, finite poses and visibilities (segmentations are checked
     when decoded)."""
     from datagen.geometry.se3 import check_pose
-    from datagen.limits import check_image_size
+    from datagen.io.coco import read_coco
+    from datagen.io.readers import checked_K
 
-    data = read_json(path, "COCO file")
-    if not isinstance(data, dict) or not all(isinstance(data.get(k), list) for k in
-                                             ("images", "annotations", "categories")):
-        raise InputError("not a COCO file (needs images, annotations and categories lists)",
-                         path)
-
-    def is_int(v: object) -> bool:
-        return isinstance(v, int) and not isinstance(v, bool)
-
-    images = set()
-    for k, im in enumerate(data["images"]):
-        if not isinstance(im, dict) or not is_int(im.get("id")):
-            raise InputError(f"images[{k}]: needs an integer id", path)
-        check_image_size(im.get("width"), im.get("height"), str(path), f"image {im['id']}")
+    data = read_coco(path)
+    for im in data["images"]:
         relative_path(im.get("file_name"), f"image {im['id']}: file_name", path)
-        K = np.asarray(im.get("cam_K", np.eye(3).ravel()), dtype=object)
-        if K.size != 9 or not all(isinstance(v, (int, float)) and np.isfinite(v)
-                                  for v in K.ravel()):
-            raise InputError(f"image {im['id']}: cam_K must be 9 finite numbers", path)
-        images.add(im["id"])
-    cats = {c.get("id") for c in data["categories"] if isinstance(c, dict)}
-    for k, a in enumerate(data["annotations"]):
-        if not isinstance(a, dict) or not is_int(a.get("id")) or \
-                a.get("image_id") not in images or a.get("category_id") not in cats:
-            raise InputError(f"annotations[{k}]: needs an integer id, and an image_id and "
-                             "category_id of this file", path)
+        if "cam_K" in im:  # a pinhole matrix within limits: --xyz divides by fx, fy
+            checked_K(im["cam_K"], im["width"], im["height"], f"{path}: image {im['id']}")
+    for a in data["annotations"]:
         if "T_cam_obj" in a:
             try:
                 T = np.asarray(a["T_cam_obj"], float)

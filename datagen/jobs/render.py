@@ -386,7 +386,8 @@ def run_render(cfg: RenderConfig, out: Path, seed: int, workers: int = 1, resume
         if folder:
             photos += textures.checked_photos(Path(folder), what)
     ms = list(models.values()) + distractor_models() + clutter_models()
-    inputs = {"models": {m.name: m.digest for m in ms}, "photos": files_digest(photos)}
+    inputs = {"models": {m.name: m.digest for m in ms},
+              "photos": files_digest(photos, content=True)}  # bytes: a time can lie
     job = Job(name="render", out=Path(out), seed=seed, n_items=cfg.scenes,
               config={"render": cfg.model_dump(mode="json"), "seed": seed,
                       "mask_format": mask_format, "inputs": inputs},

@@ -25,6 +25,7 @@ import cv2
 import numpy as np
 
 from datagen.errors import InputError
+from datagen.io.coco import read_coco
 from datagen.io.images import write_png
 from datagen.jobs.show import render_image
 from datagen.paths import check_output_folder, read_json, staged_folder
@@ -39,6 +40,8 @@ def _plt():  # noqa: ANN202 - matplotlib.pyplot
     import matplotlib
 
     matplotlib.use("Agg")
+    # category names are data, not mathtext: "$x^$" is drawn as typed, never parsed
+    matplotlib.rcParams["text.parse_math"] = False
     import matplotlib.pyplot as plt
 
     return plt
@@ -124,15 +127,10 @@ def build_report(root: Path, target: Path) -> Path:
     for v in VIEWS:
         path = root / "coco" / f"{v}.json"
         if path.is_file():
-            data = read_json(path)
-            if not isinstance(data, dict) or not all(
-                    isinstance(data.get(k), list) for k in ("images", "annotations",
-                                                            "categories")):
-                raise InputError("not a COCO instance file", path)
-            coco[v] = data
+            coco[v] = read_coco(path)
     if "objects" not in coco:
         raise InputError("no coco/objects.json in this output", root)
-    check_output_folder(Path(target), inputs=(root,))
+    check_output_folder(Path(target), inputs=(root,), datasets=(root,))
     with staged_folder(Path(target)) as tmp:
         _write(root, manifest, coco, tmp)
     return Path(target) / "index.html"

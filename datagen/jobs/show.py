@@ -12,9 +12,10 @@ import cv2
 import numpy as np
 
 from datagen.errors import InputError
+from datagen.io.coco import read_coco
 from datagen.io.images import write_png
 from datagen.masks import decode_segmentation, segmentation_problem
-from datagen.paths import read_json, relative_path
+from datagen.paths import relative_path
 from datagen.viz import color_for, draw_axes, overlay
 from datagen.viz import legend as legend_panel
 
@@ -27,11 +28,7 @@ def _coco(out: Path, view: View) -> dict:
         have = sorted(p.stem for p in (out / "coco").glob("*.json"))
         raise InputError(f"no coco/{view}.json (this output has: {', '.join(have) or 'none'})",
                          out)
-    data = read_json(path)
-    if not isinstance(data, dict) or not all(
-            isinstance(data.get(k), list) for k in ("images", "annotations", "categories")):
-        raise InputError("not a COCO instance file", path)
-    return data
+    return read_coco(path)
 
 
 def render_image(out: Path, image_id: int | None = None, view: View = "objects",
@@ -110,7 +107,10 @@ def _draw_poses(pic: np.ndarray, im: dict, anns: list[dict], masks: list[np.ndar
 
 def write_show(out: Path, target: Path, image_id: int | None, view: View, poses: bool
                ) -> Path:
+    from datagen.paths import check_output_file
+
     if Path(target).suffix.lower() != ".png":
         raise InputError("--out must name a .png file", target)
+    check_output_file(Path(target), datasets=(Path(out),))  # not over its images
     write_png(Path(target), render_image(out, image_id, view, poses)[..., ::-1])
     return Path(target)

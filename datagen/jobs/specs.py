@@ -136,6 +136,17 @@ def export_specs(specs: Sequence[Path], models: Sequence[Path], out: Path) -> li
 
     check_output_folder(Path(out), inputs=tuple(Path(p) for p in (*specs, *models)))
     loaded = [load_object(Path(p), models) for p in specs]  # every spec loads first
+    folders: dict[str, str] = {}
+    for m, p in zip(loaded, specs, strict=True):  # and no two share a folder, before any
+        f = slug(m.name)                           # is written
+        if f in folders:
+            raise InputError(f"objects {folders[f]!r} and {m.name!r} would both be written "
+                             f"to {f}/ (the same name once made a file name)", Path(p))
+        folders[f] = m.name
+        target = Path(out) / f
+        if target.is_symlink() or (target.exists() and (not target.is_dir() or
+                                                        any(target.iterdir()))):
+            raise InputError(f"{f}/ is not empty: export into another --out", Path(out))
     written = []
     for m in loaded:
         with staged(Path(out) / slug(m.name)) as tmp:

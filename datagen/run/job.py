@@ -15,6 +15,8 @@ from datagen.paths import atomic_write_text
 from datagen.run.seeds import Streams
 
 DONE_DIR = ".done"
+#: the record key holding an item's input digest (left out of the records read back)
+INPUT_DIGEST = "_input_digest"
 
 
 @dataclass
@@ -42,6 +44,10 @@ class Job:
     #: inside them (datagen.paths.check_output_folder)
     inputs: tuple[Path, ...] = ()
     datasets: tuple[Path, ...] = ()
+    #: `item_digest(config, index)`: the digest of what item `index` is made from (its
+    #: frame's poses, masks, camera), also stored by `work` in the record's INPUT_DIGEST;
+    #: --resume redoes a finished item whose inputs no longer match it
+    item_digest: Callable[[dict, int], str] | None = None
 
     def __post_init__(self) -> None:
         # absolute: Ray workers (and any process) may run in another working folder
@@ -88,4 +94,22 @@ class Records:
 
     def __iter__(self) -> Iterator[dict]:
         for i in range(self.n_items):
-            yield json.loads(done_path(self.out, i).read_text())
+            rec = json.loads(done_path(self.out, i).read_text())
+            rec.pop(INPUT_DIGEST, None)
+            yield rec
+
+
+def changed_items(job: Job, done: set[int]) -> list[int]:
+    """The finished items whose inputs changed since their record was written (by the
+    job's item_digest); reads every finished item's inputs again."""
+    if job.item_digest is None:
+        return []
+    changed = []
+    for i in sorted(done):
+        try:
+            stored = json.loads(done_path(job.out, i).read_text()).get(INPUT_DIGEST)
+        except (OSError, ValueError, AttributeError):
+            stored = None
+        if stored is not None and stored != job.item_digest(job.config, i):
+            changed.append(i)
+    return changed

@@ -25,7 +25,16 @@ from typing import Any, Protocol
 
 from datagen.errors import InputError
 from datagen.paths import atomic_write_text, remove_stale_temps
-from datagen.run.job import DONE_DIR, Job, Records, config_digest, done_indices, run_one
+from datagen.run.job import (
+    DONE_DIR,
+    Job,
+    Records,
+    changed_items,
+    config_digest,
+    done_indices,
+    done_path,
+    run_one,
+)
 
 log = logging.getLogger(__name__)
 
@@ -48,14 +57,18 @@ def share_cores(workers: int) -> None:
     os.environ.setdefault("LP_NUM_THREADS", str(max(1, (os.cpu_count() or 1) // workers)))
 
 
-def die_with_parent() -> None:
-    """Make this worker process exit when its parent does (a SIGKILLed main process would
-    otherwise leave its pool workers alive, each holding its renderer and models): Linux's
-    PR_SET_PDEATHSIG where available, else a thread that watches the parent id."""
+def die_with_parent(parent: int | None = None) -> None:
+    """Make this worker process exit when its parent (pid `parent`, the one that started
+    it) does (a SIGKILLed main process would otherwise leave its pool workers alive, each
+    holding its renderer and models): Linux's PR_SET_PDEATHSIG where available, else a
+    thread that watches the parent id. A parent that died before this call (while the
+    worker was still importing) ends the worker at once."""
     import signal
     import threading
 
-    parent = os.getppid()
+    parent = os.getppid() if parent is None else parent
+    if os.getppid() != parent:
+        os._exit(1)
     try:
         import ctypes
 
@@ -72,9 +85,15 @@ def die_with_parent() -> None:
     threading.Thread(target=watch, daemon=True, name="datagen-parent-watch").start()
 
 
-def _init_worker(job: Job, workers: int) -> None:
+def _init_worker(parent: int, workers: int, job_pickle: bytes) -> None:
+    """A pool worker's set-up. The job comes pickled: unpickling it imports the job's
+    modules (renderer, open3d: seconds), which happens only once the worker is bound to
+    its parent's life."""
     global _CTX, _JOB
-    die_with_parent()
+    import pickle
+
+    die_with_parent(parent)
+    job: Job = pickle.loads(job_pickle)  # noqa: S301 - our own parent's job
     logging.basicConfig(level=logging.WARNING)
     share_cores(workers)
     _JOB = job
@@ -115,9 +134,11 @@ class LocalBackend:
                     ctx.close()
             return
         import multiprocessing as mp
+        import pickle
 
         pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=mp.get_context("spawn"),
-                                   initializer=_init_worker, initargs=(job, self.workers))
+                                   initializer=_init_worker,
+                                   initargs=(os.getpid(), self.workers, pickle.dumps(job)))
         todo = iter(indices)
         try:
             # a bounded window of submitted items: memory does not grow with the run
@@ -261,6 +282,15 @@ def open_run(job: Job, resume: bool, overwrite: bool = False
                 log.info("removed %d temporary files of the killed run", stale)
         atomic_write_text(marker, json.dumps({"digest": digest, "job": job.name}))
         done = done_indices(out)
+        if started:  # a finished item whose inputs changed is done again, not kept stale
+            changed = changed_items(job, done)
+            for i in changed:
+                done_path(out, i).unlink()
+                done.discard(i)
+            if changed:
+                log.warning("--resume: the inputs of %d finished %s changed since they were "
+                            "written (e.g. item %d): they are done again", len(changed),
+                            job.unit, changed[0])
     except BaseException:
         lock.release()
         raise

@@ -188,7 +188,8 @@ Name = Annotated[str, Field(min_length=1, max_length=MAX_NAME, pattern=r"^[^\x00
 
 class PartSpec(_Strict):
     name: Name
-    id: int = Field(ge=1, description="part id, unique within the object")
+    id: int = Field(ge=1, le=999, description="part id, unique within the object (part_label "
+                    "images hold 1000 x instance + part id)")
     affordance: str
     select: Selector
     rotation_deg: Vec3 | None = None  # R_obj_part as extrinsic xyz Euler angles
