@@ -435,6 +435,69 @@ ROWS: dict[str, Row] = {
                                                              "counts": [10**12]}}])) and
                        d / "r.json"), "--templates", _templates(d, "001/a.png"), "--out",
         str(d / "out" / "kept.json")], 2, "over the limit"),
+    # -- second pass: the scoring and viewing commands, the run layer
+    "eval masks: GT annotations a dict": Row(lambda d, c: [
+        "eval", "masks", str(coco_edit(c("render") / "coco/objects.json",
+                                       _set(["annotations"], {}))),
+        _results(d, c, {"size": [120, 160], "counts": [19200]})], 2,
+        "not a COCO instance file"),
+    "eval masks: GT image id a string": Row(lambda d, c: [
+        "eval", "masks", str(coco_edit(c("render") / "coco/objects.json",
+                                       _set(["images", 0, "id"], "one"))),
+        _results(d, c, {"size": [120, 160], "counts": [19200]})], 2, "needs an integer id"),
+    "eval masks: GT without images": Row(lambda d, c: [
+        "eval", "masks", str(coco_edit(c("render") / "coco/objects.json", lambda g: g.update(
+            images=[], annotations=[]))), _results(d, c, {"size": [120, 160],
+                                                          "counts": [19200]})], 2,
+        "has no images"),
+    "eval masks: RLE runs that wrap int64": Row(lambda d, c: [
+        "eval", "masks", str(c("render")), _results(d, c, {"size": [120, 160],
+                                                           "counts": [2**63, 2**63]})], 2,
+        "longer than the image"),
+    "eval masks: image_id true": Row(lambda d, c: [
+        "eval", "masks", str(c("render")), str(json_edit(Path(_results(
+            d, c, {"size": [120, 160], "counts": [19200]})), _set([0, "image_id"], True))
+            or d / "results.json")], 2, "is not an image of the ground truth"),
+    "show: NaN in a bbox": Row(lambda d, c: [
+        "show", str(c("render")), "--out", str(d / "out.png"), *(coco_edit(
+            c("render") / "coco/objects.json", _set(["annotations", 0, "bbox"],
+                                                    [float("nan"), 0, 1, 1])) and [])], 2,
+        "bbox must be 4 finite numbers"),
+    "report: a category name matplotlib would parse as mathtext": Row(lambda d, c: [
+        "report", str(c("render")), "--out", str(d / "out"), *(coco_edit(
+            c("render") / "coco/objects.json", _set(["categories", 0, "name"],
+                                                    "$\\frac{a")) and [])], 0, ""),
+    "refer: YAML nested 20,000 deep": Row(lambda d, c: [
+        "refer", str(c("render")), "--templates", yaml_cfg(d, "[" * 20000 + "]" * 20000)],
+        2, "nested too deeply"),
+    "refer: fx = fy = 0": Row(lambda d, c: [
+        "refer", str(c("render")), "--xyz", *(coco_edit(
+            c("render") / "coco/objects.json", lambda g: [im.update(
+                cam_K=[0, 0, 80, 0, 0, 60, 0, 0, 1]) for im in g["images"]]) and [])], 2,
+        "fx 0 and fy 0 must lie in"),
+    "eval poses: --out onto the GT manifest": Row(lambda d, c: [
+        "eval", "poses", str(c("render")), _preds(d, np.eye(4).tolist()), "--out",
+        str(c("render") / "dataset.json")], 2, "is inside the dataset"),
+    "eval poses: --out onto the predictions": Row(lambda d, c: [
+        "eval", "poses", str(c("render")), _preds(d, np.eye(4).tolist()), "--out",
+        str(d / "pred.json")], 2, "would overwrite the input"),
+    "eval poses: --out an existing folder": Row(lambda d, c: [
+        "eval", "poses", str(c("render")), _preds(d, np.eye(4).tolist()), "--out",
+        str((d / "out").mkdir() or d / "out")], 2, "is a folder"),
+    "eval poses: --symmetric with a typo": Row(lambda d, c: [
+        "eval", "poses", str(c("render")), _preds(d, np.eye(4).tolist()), "--symmetric",
+        "malet"], 2, "not an object of the ground truth"),
+    "eval poses: a part_id the object does not have": Row(lambda d, c: [
+        "eval", "poses", str(c("render")), str(json_edit(Path(_preds(d, np.eye(4).tolist())),
+                                                         _set([0, "part_id"], 99))
+                                               or d / "pred.json")], 2, "parts are"),
+    "filter: its _report.json onto the predictions": Row(lambda d, c: [
+        "filter", str(Path(_results(d, c, {"size": [4, 4], "counts": [16]})).rename(
+            d / "kept_report.json")), "--templates", _templates(d, "001/a.png"), "--out",
+        str(d / "kept.json")], 2, "would overwrite the input"),
+    "show: --out onto a dataset image": Row(lambda d, c: [
+        "show", str(c("render")), "--out", str(c("render") / "train/000000/rgb/000000.png")],
+        2, "is inside the dataset"),
 }
 
 
@@ -590,9 +653,19 @@ def test_ycbv_compat_meta_files_are_identical_across_reruns(fixtures, tmp_path):
                      .read_bytes() for p in a)
 
 
-def test_pool_workers_exit_when_the_main_process_is_killed(tmp_path):
+def _children(pid: int) -> list[int]:
+    try:
+        return [int(c) for t in Path(f"/proc/{pid}/task").glob("*")
+                for c in (t / "children").read_text().split()]
+    except OSError:
+        return []
+
+
+@pytest.mark.parametrize("when", ["after the first item", "while the workers start"])
+def test_pool_workers_exit_when_the_main_process_is_killed(when, tmp_path):
     """kill -9 of `datagen ... -j 2` must not leave its workers (renderer and models each)
-    running forever."""
+    or the resource tracker running: neither once items are done, nor while the workers
+    are still importing (before any of them could bind itself to its parent's life)."""
     import signal
     import subprocess
     import sys
@@ -604,10 +677,14 @@ def test_pool_workers_exit_when_the_main_process_is_killed(tmp_path):
                              "-j", "2"],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.time() + 60
-    while time.time() < deadline and not list((out / ".done").glob("0*.json")):
-        time.sleep(0.05)
-    children = [int(c) for t in Path(f"/proc/{proc.pid}/task").glob("*")
-                for c in (t / "children").read_text().split()]
+    if when == "after the first item":
+        while time.time() < deadline and not list((out / ".done").glob("0*.json")):
+            time.sleep(0.05)
+    else:  # the tracker and both workers exist, none has done anything yet
+        while time.time() < deadline and len(_children(proc.pid)) < 3:
+            time.sleep(0.01)
+        assert not list((out / ".done").glob("0*.json"))
+    children = _children(proc.pid)
     assert children
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
@@ -623,3 +700,96 @@ def test_pool_workers_exit_when_the_main_process_is_killed(tmp_path):
         time.sleep(0.2)
     alive = [c for c in children if running(c)]
     assert not alive, alive
+
+
+@pytest.mark.parametrize("kind", ["dangling link", "file", "link to a folder"])
+def test_refer_overwrite_replaces_whatever_refer_is_only_once_done(kind, fixtures, tmp_path):
+    """refer/ a dangling link, a file or a link to a folder elsewhere: refused without
+    --overwrite; with it replaced by a real folder (the link's target untouched); and a
+    run that fails keeps the old refer/."""
+    out = tmp_path / "render"
+    shutil.copytree(fixtures["render"], out, symlinks=True)
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    (elsewhere / "keep.txt").write_text("x")
+    if kind == "dangling link":
+        (out / "refer").symlink_to(tmp_path / "nowhere")
+    elif kind == "file":
+        (out / "refer").write_text("not a folder")
+    else:
+        (out / "refer").symlink_to(elsewhere)
+    res = runner.invoke(app, ["refer", str(out)])
+    assert res.exit_code == 2 and "--overwrite" in res.output, res.output
+    res = runner.invoke(app, ["refer", str(out), "--overwrite"])
+    assert res.exit_code == 0, res.output
+    assert (out / "refer").is_dir() and not (out / "refer").is_symlink()
+    assert (elsewhere / "keep.txt").is_file() and len(list(elsewhere.iterdir())) == 1
+    assert not list(out.glob(".tmp-*"))
+    before = sorted(p.name for p in (out / "refer").iterdir())
+    (out / "train/000000/rgb/000000.png").write_bytes(b"broken")
+    res = runner.invoke(app, ["refer", str(out), "--overwrite"])
+    assert res.exit_code == 2, res.output
+    assert sorted(p.name for p in (out / "refer").iterdir()) == before  # the old one kept
+    assert not list(out.glob(".tmp-*"))
+
+
+def test_staging_left_by_a_killed_run_is_removed_by_the_next_and_a_live_ones_is_not(
+        tmp_path):
+    from datagen.paths import staged_folder
+
+    out = tmp_path / "out"
+    dead = tmp_path / ".tmp-out-pid999999999-abc123"  # no such process
+    live = tmp_path / f".tmp-out-pid{os.getpid()}-xyz"  # a run still writing
+    other = tmp_path / ".tmp-out-2-pid999999999-abc"  # the staging of another output, out-2
+    for p in (dead, live, other):
+        p.mkdir()
+    with staged_folder(out) as tmp:
+        (tmp / "a").write_text("a")
+    assert (out / "a").is_file()
+    assert not dead.exists() and live.is_dir() and other.is_dir()
+
+
+def test_a_capture_camera_must_be_a_pinhole_matrix_and_frame_numbers_unique(tmp_path):
+    from datagen.capture.reader import read_capture
+    from datagen.errors import InputError
+
+    cap = tmp_path / "cap"
+    for sub in ("rgb", "depth"):
+        (cap / sub).mkdir(parents=True)
+        for i in range(2):
+            img = np.zeros((48, 64, 3) if sub == "rgb" else (48, 64), np.uint8 if sub == "rgb"
+                           else np.uint16)
+            cv2.imwrite(str(cap / sub / f"{i:06d}.png"), img)
+    K = [[50.0, 0, 32], [0, 50.0, 24], [0, 0, 1]]
+
+    def camera(**kw: object) -> None:
+        (cap / "camera.json").write_text(json.dumps(
+            {"K": K, "width": 64, "height": 48, "depth_scale": 0.001, **kw}))
+
+    camera()
+    assert len(read_capture(cap)) == 2
+    for kw, msg in (({"K": [[50.0, 5, 32], [0, 50.0, 24], [0, 0, 1]]}, "pinhole"),
+                    ({"K": [[50.0, 0, 32], [0, 50.0, 24], [0.001, 0, 1]]}, "pinhole"),
+                    ({"width": 64.7}, "must be an integer"),
+                    ({"height": "48"}, "must be an integer")):
+        camera(**kw)
+        with pytest.raises(InputError, match=msg):
+            read_capture(cap)
+    camera()
+    shutil.copy(cap / "rgb/000001.png", cap / "rgb/1.png")
+    with pytest.raises(InputError, match="two rgb files for frame 1"):
+        read_capture(cap)
+
+
+def test_two_runs_finishing_into_one_output_folder_the_second_is_told(tmp_path):
+    from datagen.errors import InputError
+    from datagen.paths import staged_folder
+
+    out = tmp_path / "out"
+    with pytest.raises(InputError, match="another run wrote this output folder"):
+        with staged_folder(out) as tmp:
+            (tmp / "mine").write_text("a")
+            out.mkdir()  # the other run finished first
+            (out / "theirs").write_text("b")
+    assert sorted(p.name for p in out.iterdir()) == ["theirs"]
+    assert [p.name for p in tmp_path.iterdir()] == ["out"]  # no staging left
