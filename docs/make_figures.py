@@ -268,7 +268,7 @@ def refer_figure(root: Path) -> None:
         img = cv2.imread(str(root / ims[r["image_id"]]["file_name"]))[..., ::-1].copy()
         for ann_id, colour in [(r["ann_id"], (255, 40, 40))] + \
                 [(a, (40, 90, 255)) for a in r["anchor_ann_ids"]]:
-            m = mu.decode(anns[ann_id]["segmentation"]).astype(bool)
+            m = mu.decode(anns[ann_id]["segmentation"]).any(axis=2)  # refer.py: [rle]
             img[m] = (0.3 * img[m] + 0.7 * np.array(colour)).astype(np.uint8)
             edge, _ = cv2.findContours(m.astype(np.uint8), cv2.RETR_EXTERNAL,
                                        cv2.CHAIN_APPROX_NONE)

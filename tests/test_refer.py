@@ -84,6 +84,12 @@ def test_colour_names_in_lab():
     assert colour_name(np.array([[210, 30, 30]] * 4)) == "red"
     assert colour_name(np.array([[30, 60, 190]] * 4)) == "blue"
     assert colour_name(np.array([[250, 250, 250], [235, 235, 235]])) == "white"
+    # a red handle (55 % of the pixels) and a grey shaft: the mean is brown,
+    # the dominant material is red
+    screwdriver = np.array([[200, 25, 25]] * 55 + [[110, 110, 110]] * 45)
+    assert colour_name(screwdriver) == "red"
+    mean = screwdriver.mean(0, keepdims=True)
+    assert colour_name(mean) != "red"  # what the old mean-of-the-mask rule said
 
 
 # -- end to end ---------------------------------------------------------------------------------
@@ -97,7 +103,15 @@ def _read_refer(data_root: Path, dataset: str) -> dict:
     imgs = {i["id"]: i for i in inst["images"]}
     cats = {c["id"]: c for c in inst["categories"]}
     sents = {}
-    for r in refs:
+    from pycocotools import mask as mu
+
+    for r in refs:  # refer.py's getMask, as it is written
+        ann, im = anns[r["ann_id"]], imgs[r["image_id"]]
+        seg = ann["segmentation"]
+        rle = mu.frPyObjects(seg, im["height"], im["width"]) if type(seg[0]) is list else seg
+        m = np.sum(mu.decode(rle), axis=2)
+        assert m.shape == (im["height"], im["width"]) and int(m.sum()) == ann["area"], r
+
         assert r["ann_id"] in anns and r["image_id"] in imgs and r["category_id"] in cats
         assert anns[r["ann_id"]]["image_id"] == r["image_id"]
         assert anns[r["ann_id"]]["category_id"] == r["category_id"]
@@ -131,7 +145,7 @@ def test_render_refer_validates_and_every_ref_loads(rendered):
             assert got["anns"][a]["image_id"] == r["image_id"]
             assert got["anns"][a]["visib_fract"] >= 0.3
         assert got["anns"][r["ann_id"]]["visib_fract"] >= 0.3
-    parts = _read_refer(rendered / "refer", "refcoco/parts")
+    parts = _read_refer(rendered / "refer" / "refcoco_parts", "refcoco")
     assert parts["refs"] and all(" of " in r["sentences"][0]["raw"] for r in parts["refs"])
     ocid = json.loads((rendered / "refer/ocid_style.json").read_text())
     assert len(ocid) == len(got["refs"])

@@ -68,12 +68,21 @@ def below(errors_m: npt.ArrayLike, threshold: float = LT_M) -> float:
     return float((D < threshold).mean()) if D.size else 0.0
 
 
+#: bop_toolkit's max_sym_disc_step: a continuous symmetry is sampled so that the point
+#: farthest from the axis moves at most this share of the diameter between samples
+MAX_SYM_DISC_STEP = 0.01
+
+
 def symmetries(sym_type: str, transforms: Sequence[Sequence[float]], axis: Sequence[float] | None,
-               offset_mm: Sequence[float], steps: int = 36) -> list[np.ndarray]:
+               offset_mm: Sequence[float], steps: int | None = None) -> list[np.ndarray]:
     """The object's symmetry transforms in metres, identity first: the discrete ones as
-    given, a continuous axis sampled every 360/steps degrees (BOP samples at most 1 % of
-    the diameter apart; callers pass steps for that)."""
+    given, a continuous axis sampled at `steps` rotations 2 pi / steps apart, by default
+    as bop_toolkit's misc.get_symmetry_transformations does (ceil(pi / MAX_SYM_DISC_STEP) =
+    315 rotations, 1.14 degrees apart), so MSSD and MSPD match its values."""
     from scipy.spatial.transform import Rotation
+
+    if steps is None:
+        steps = int(np.ceil(np.pi / MAX_SYM_DISC_STEP))
 
     out = [np.eye(4)]
     for t in transforms if sym_type == "discrete" else ():

@@ -164,23 +164,32 @@ def models_info_entry(model: ObjectModel) -> dict:
 def write_models(root: Path, models: Sequence[ObjectModel]) -> list[Path]:
     """models/obj_NNNNNN.ply (binary, mm, with vertex normals: the object frame of the
     poses in scene_gt.json) and models/models_info.json, as bop_toolkit's
-    dataset_params.get_model_params finds them."""
+    dataset_params.get_model_params finds them; the same in models_eval/ (BOP's evaluation
+    models, which eval_calc_errors.py and vis_*.py read: here the labelling meshes
+    themselves, so scores use the exact surfaces the labels come from)."""
     import trimesh
 
-    out = Path(root) / "models"
     written = []
     info = {}
     for m in sorted({m.id: m for m in models}.values(), key=lambda m: m.id):
         mesh = trimesh.Trimesh(np.asarray(m.mesh.vertices) * 1000.0, np.asarray(m.mesh.faces),
                                process=False)
         data = trimesh.exchange.ply.export_ply(mesh, encoding="binary", vertex_normal=True)
-        p = out / f"obj_{m.id:06d}.ply"
-        atomic_write_bytes(p, data)
-        written.append(p)
+        for folder in MODEL_FOLDERS:
+            p = Path(root) / folder / f"obj_{m.id:06d}.ply"
+            atomic_write_bytes(p, data)
+            written.append(p)
         info[str(m.id)] = models_info_entry(m)
-    p = out / "models_info.json"
-    atomic_write_text(p, json.dumps(info, indent=1, sort_keys=True))
-    return [*written, p]
+    text = json.dumps(info, indent=1, sort_keys=True)
+    for folder in MODEL_FOLDERS:
+        p = Path(root) / folder / "models_info.json"
+        atomic_write_text(p, text)
+        written.append(p)
+    return written
+
+
+#: BOP's model folders: models/ (labels, vis) and models_eval/ (bop_toolkit's evaluation)
+MODEL_FOLDERS = ("models", "models_eval")
 
 
 def write_camera(root: Path, K: np.ndarray, width: int, height: int,

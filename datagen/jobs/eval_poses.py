@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 from collections import defaultdict
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -259,7 +260,8 @@ def evaluate_poses(gt: Path, pred: Path, parts: bool = False, symmetric: str = "
         raise InputError(f"--symmetric names {', '.join(map(repr, unknown))}, not an object of "
                          f"the ground truth ({', '.join(sorted(known))})")
     report = {"poses": {"per_object": {n: e.summary(bop) for n, e in sorted(per_obj.items())},
-                        "mean": _mean([e.summary(bop) for e in per_obj.values()]),
+                        "mean": _mean([e.summary(bop) for e in per_obj.values()],
+                                      _pooled(per_obj.values()) if bop else None),
                         "frames": len(frames), "predictions": len(preds),
                         "predictions_not_in_ground_truth": unmatched,
                         "symmetric": sorted(symmetric_names(sym_mode, models))}}
@@ -269,13 +271,33 @@ def evaluate_poses(gt: Path, pred: Path, parts: bool = False, symmetric: str = "
     return report
 
 
-def _mean(rows: list[dict]) -> dict:
+def _mean(rows: list[dict], pooled: dict | None = None) -> dict:
+    """The mean row: ADD(-S) figures averaged over the objects (as the YCB-Video toolbox
+    reports them); with `pooled`, the BOP recalls pooled over all targets of all objects,
+    as bop_toolkit's eval_bop19_pose.py computes AR (not a mean over objects)."""
     out: dict = {}
     for k in (*FIELDS, "mssd_recall", "mspd_recall", "vsd_recall", "bop_ar"):
         vals = [r[k] for r in rows if r.get(k) is not None]
         if vals:
             out[k] = round(float(np.mean(vals)), 4)
+    if pooled:
+        out.update({k: v for k, v in pooled.items() if k in BOP_FIELDS})
     return out
+
+
+BOP_FIELDS = ("mssd_recall", "mspd_recall", "vsd_recall", "vsd_n", "bop_ar")
+
+
+def _pooled(errors: Iterable[Errors]) -> dict:
+    """The BOP recalls over every target of every object together."""
+    allx = Errors()
+    for e in errors:
+        allx.mssd += e.mssd
+        allx.mspd += e.mspd
+        allx.vsd += e.vsd
+        allx.add += e.add
+        allx.adds += e.adds
+    return allx.summary(True)
 
 
 def _match(P: Points, gts: list[np.ndarray], ests: list[np.ndarray]) -> list[np.ndarray | None]:

@@ -391,6 +391,29 @@ def _coco(path: Path) -> dict:
     return data
 
 
+#: the part refs' refer.py data_root, inside refer/
+PARTS_ROOT = "refcoco_parts"
+
+
+def refer_instances(c: dict) -> dict:
+    """The COCO file as refer.py and its forks (LAVT, CRIS) read it: `segmentation` a list,
+    polygons or `[rle]` (getMask indexes `segmentation[0]`)."""
+    anns = [{**a, "segmentation": [a["segmentation"]]}
+            if isinstance(a.get("segmentation"), dict) else a for a in c["annotations"]]
+    return {**{k: c[k] for k in ("info", "licenses", "images", "categories") if k in c},
+            "annotations": anns}
+
+
+def _refer_root(root: Path, refs: list, coco: dict, images: Path) -> None:
+    """A refer.py data_root at `root`: refs(unc).p, instances.json, `refcoco -> .` and
+    images/mscoco/images/train2014 -> `images` (the output, where file_names resolve)."""
+    root.mkdir(exist_ok=True)
+    (root / "refs(unc).p").write_bytes(pickle.dumps(refs, protocol=2))
+    atomic_write_text(root / "instances.json", json.dumps(refer_instances(coco)))
+    link_file(root / "refcoco", root)
+    link_file(root / "images" / "mscoco" / "images" / "train2014", images)
+
+
 def _varied(queries: list[Query], n: int) -> list[Query]:
     """Up to n queries, one of each kind first (in the shuffled order), then the rest."""
     first: list[Query] = []
@@ -421,21 +444,13 @@ def _ocid(im: dict, o: Obj, name: str, bbox: list, text: str, q: Query) -> dict:
 
 def _write(tmp: Path, cfg: ReferConfig, coco: dict, parts_coco: dict | None, refs: list,
            part_refs: list, ocid: dict) -> None:
-    def instances(c: dict) -> str:
-        return json.dumps({k: c[k] for k in ("info", "licenses", "images", "annotations",
-                                             "categories") if k in c})
-
     if "refcoco" in cfg.formats:
-        (tmp / "refs(unc).p").write_bytes(pickle.dumps(refs, protocol=2))
-        atomic_write_text(tmp / "instances.json", instances(coco))
+        # refer.py: REFER(data_root, "refcoco", "unc") reads data_root/refcoco/{refs(unc).p,
+        # instances.json} and images from data_root/images/mscoco/images/train2014/
+        # <file_name>: links make data_root = OUT/refer (objects) and
+        # OUT/refer/refcoco_parts (parts) both such roots
+        _refer_root(tmp, refs, coco, tmp.parent)
         if parts_coco is not None and part_refs:
-            (tmp / "parts").mkdir()
-            (tmp / "parts" / "refs(unc).p").write_bytes(pickle.dumps(part_refs, protocol=2))
-            atomic_write_text(tmp / "parts" / "instances.json", instances(parts_coco))
-        # refer.py: DATA_DIR = data_root/<dataset>, images under
-        # data_root/images/mscoco/images/train2014/<file_name>: with data_root = OUT/refer
-        # and dataset "refcoco" both resolve here
-        link_file(tmp / "refcoco", tmp)
-        link_file(tmp / "images" / "mscoco" / "images" / "train2014", tmp.parent)
+            _refer_root(tmp / PARTS_ROOT, part_refs, parts_coco, tmp.parent)
     if "ocid" in cfg.formats:
         atomic_write_text(tmp / "ocid_style.json", json.dumps(ocid))

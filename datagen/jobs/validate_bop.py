@@ -203,8 +203,10 @@ def _dataset_files(root: Path, scenes: dict[str, Scenes], rep: Report) -> None:
         rep.check(isinstance(e, dict) and isinstance(e.get("diameter"), (int, float)) and
                   e["diameter"] > 0, "bop",
                   f"models/models_info.json: no entry with a diameter for obj_id {obj_id}")
-        rep.check((root / "models" / f"obj_{obj_id:06d}.ply").exists(), "bop",
-                  f"models/obj_{obj_id:06d}.ply missing (scene_gt.json uses obj_id {obj_id})")
+        for folder in ("models", "models_eval"):
+            rep.check((root / folder / f"obj_{obj_id:06d}.ply").exists(), "bop",
+                      f"{folder}/obj_{obj_id:06d}.ply missing (scene_gt.json uses obj_id "
+                      f"{obj_id})")
     targets = root / "test_targets_bop19.json"
     if targets.exists():
         t = _json(targets, rep)

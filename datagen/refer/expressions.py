@@ -64,10 +64,22 @@ def lab(rgb: np.ndarray) -> np.ndarray:
 _VOCAB = {k: lab(np.array(v)) for k, v in COLOURS.items()}
 
 
+_WORDS = list(_VOCAB)
+_VOCAB_LAB = np.stack([_VOCAB[k] for k in _WORDS])
+COLOUR_SAMPLE = 4096  # pixels a colour word is taken from (evenly spaced)
+
+
 def colour_name(pixels_rgb: np.ndarray) -> str:
-    """The vocabulary colour nearest (ΔE, CIE76) to the mean Lab of the pixels."""
-    m = lab(np.asarray(pixels_rgb, float).reshape(-1, 3)).mean(0)
-    return min(_VOCAB, key=lambda k: float(np.linalg.norm(_VOCAB[k] - m)))
+    """The colour word of the dominant visible material: each pixel's nearest vocabulary
+    colour (ΔE, CIE76), then the most frequent word. A mean over the mask would mix a red
+    handle with a grey shaft into "brown"; the mode keeps "red". Ties go to the word first
+    in the vocabulary."""
+    px = np.asarray(pixels_rgb, float).reshape(-1, 3)
+    if len(px) > COLOUR_SAMPLE:
+        px = px[np.linspace(0, len(px) - 1, COLOUR_SAMPLE).round().astype(int)]
+    d = np.linalg.norm(lab(px)[:, None, :] - _VOCAB_LAB[None], axis=2)
+    votes = np.bincount(d.argmin(1), minlength=len(_WORDS))
+    return _WORDS[int(votes.argmax())]
 
 
 @dataclass
