@@ -34,8 +34,6 @@ def load_refer() -> types.ModuleType:
 
 
 def main() -> None:
-    import numpy as np
-
     refer = load_refer()
     n = equal = empty = 0
     for root in sys.argv[1:]:
@@ -52,8 +50,7 @@ def main() -> None:
             assert isinstance(r.getRefBox(ref["ref_id"]), list)
         for split in ("train", "val", "testA", "testB"):
             r.getRefIds(split=split)
-    print(json.dumps({"refs": n, "masks_equal_area": equal, "empty": empty}))
-    np.random.seed(0)
+    sys.stdout.write(json.dumps({"refs": n, "masks_equal_area": equal, "empty": empty}) + "\n")
 
 
 if __name__ == "__main__":
