@@ -1,4 +1,4 @@
-"""The commands that look at an output: show, report, validate."""
+"""The commands that look at an output: show, report, validate, bop-register."""
 
 from __future__ import annotations
 
@@ -62,3 +62,21 @@ def validate(
     say.print(f"{dataset}: all {rep.checked} checks passed", markup=False)
 
 
+
+
+@command(name="bop-register")
+def bop_register(
+    dataset: Annotated[Path, typer.Argument(help="A BOP tree of datagen (render, demo, "
+                                            "label-icp output).")],
+    toolkit: Annotated[Path, typer.Option(help="bop_toolkit: the checkout, or the "
+                                          "bop_toolkit_lib folder of an install.")],
+) -> None:
+    """Register a BOP tree in bop_toolkit (its dataset_params.py) by the tree's folder name,
+    so that bop_toolkit's own scripts (calc_gt_info, enumerate_test_targets, vis_poses,
+    eval_bop19_pose) accept it: objects, symmetries, scenes and image size from the tree."""
+    from datagen.io.bop_register import register, registration
+
+    path = register(dataset, toolkit)
+    reg = registration(dataset)
+    say.print(f"registered {reg['name']!r} in {path}: objects {reg['obj_ids']}, split folders "
+              f"{', '.join(f'{k} ({len(v)} scenes)' for k, v in reg['scenes'].items())}")

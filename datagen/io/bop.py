@@ -139,15 +139,10 @@ class SceneFilesWriter:
 def models_info_entry(model: ObjectModel) -> dict:
     """models_info.json's entry of one object, in mm as BOP: the diameter (largest distance
     between two vertices), the axis-aligned bounds (min_*, size_*) and the spec's symmetries."""
+    from datagen.geometry.mesh import diameter as mesh_diameter
+
     v = np.asarray(model.mesh.vertices, np.float64) * 1000.0
-    try:
-        hull = np.asarray(model.mesh.convex_hull.vertices, np.float64) * 1000.0
-    except Exception:  # a flat mesh: every vertex
-        hull = v
-    diameter = 0.0
-    for i in range(0, len(hull), 512):  # the farthest pair lies on the hull
-        d = np.linalg.norm(hull[i:i + 512, None, :] - hull[None, :, :], axis=-1)
-        diameter = max(diameter, float(d.max()))
+    diameter = mesh_diameter(model.mesh) * 1000.0
     lo, hi = v.min(0), v.max(0)
     info: dict = {"diameter": diameter,
                   **{f"min_{a}": float(lo[k]) for k, a in enumerate("xyz")},

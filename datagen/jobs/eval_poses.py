@@ -21,7 +21,8 @@ import numpy as np
 from datagen.errors import InputError
 from datagen.eval import metrics
 from datagen.eval.predictions import Prediction, label_icp_video, read_predictions
-from datagen.io.readers import FrameRef, Reader, open_reader
+from datagen.geometry.mesh import diameter as mesh_diameter
+from datagen.io.readers import FrameData, FrameRef, Reader, open_reader, strict_int
 from datagen.paths import read_json, specs_dir
 from datagen.poses.specmap import SpecIndex, load_dataset_model
 from datagen.specs.load import ObjectModel
@@ -53,10 +54,21 @@ class Points:
 class Errors:
     add: list[float] = field(default_factory=list)  # metres, inf = missed
     adds: list[float] = field(default_factory=list)
-    mssd: list[float] = field(default_factory=list)  # share of the diameter
-    mspd: list[float] = field(default_factory=list)  # pixels at 640 px width
-    vsd: list[np.ndarray] = field(default_factory=list)  # per tau; frames with depth only
     symmetric: bool = False
+    #: BOP: correct matches per threshold (MSSD, MSPD; VSD per tau x theta) and targets
+    tp_mssd: np.ndarray = field(default_factory=lambda: np.zeros(len(metrics.BOP_MSSD_TAU)))
+    tp_mspd: np.ndarray = field(default_factory=lambda: np.zeros(len(metrics.BOP_MSPD_TAU)))
+    tp_vsd: np.ndarray = field(default_factory=lambda: np.zeros(
+        (len(metrics.BOP_VSD_TAU), len(metrics.BOP_VSD_THETA))))
+    targets: int = 0
+    vsd_targets: int = 0  # the targets in frames with depth
+
+    def add_bop(self, other: Errors) -> None:
+        self.tp_mssd += other.tp_mssd
+        self.tp_mspd += other.tp_mspd
+        self.tp_vsd += other.tp_vsd
+        self.targets += other.targets
+        self.vsd_targets += other.vsd_targets
 
     def summary(self, bop: bool) -> dict:
         add, adds = np.asarray(self.add), np.asarray(self.adds)
@@ -68,15 +80,33 @@ class Errors:
                "add_or_adds_auc": 100 * metrics.vocap(best),
                "add_or_adds_lt2cm": 100 * metrics.below(best)}
         if bop:
-            out["mssd_recall"] = 100 * metrics.bop_recall(self.mssd, metrics.BOP_MSSD_TAU)
-            out["mspd_recall"] = 100 * metrics.bop_recall(self.mspd, metrics.BOP_MSPD_TAU)
-            if self.vsd:
-                ar = [100 * metrics.vsd_recall(self.vsd),
-                      100 * metrics.bop_recall(self.mssd, metrics.BOP_MSSD_TAU),
-                      100 * metrics.bop_recall(self.mspd, metrics.BOP_MSPD_TAU)]
-                out["vsd_recall"], out["vsd_n"] = ar[0], len(self.vsd)
-                out["bop_ar"] = float(np.mean(ar))
+            n = max(self.targets, 1)
+            mssd = 100 * float(np.mean(self.tp_mssd / n))
+            mspd = 100 * float(np.mean(self.tp_mspd / n))
+            out.update(bop_targets=self.targets, mssd_recall=mssd, mspd_recall=mspd)
+            if self.vsd_targets:
+                vsd = 100 * float(np.mean(self.tp_vsd / self.vsd_targets))
+                out.update(vsd_recall=vsd, vsd_n=self.vsd_targets,
+                           bop_ar=(vsd + mssd + mspd) / 3)
         return {k: (round(v, 4) if isinstance(v, float) else v) for k, v in out.items()}
+
+
+def greedy_matches(E: np.ndarray, thresholds: np.ndarray) -> np.ndarray:
+    """Per threshold, how many estimates (rows, in score order) bop_toolkit's
+    pose_matching.match_poses matches: each estimate in turn takes the not yet matched
+    true instance (column) with the least error below the threshold (strictly)."""
+    out = np.zeros(len(thresholds))
+    for k, th in enumerate(thresholds):
+        taken: set[int] = set()
+        for row in E:
+            best, best_err = -1, th
+            for c, err in enumerate(row):
+                if c not in taken and err < best_err:
+                    best, best_err = c, err
+            if best >= 0:
+                taken.add(best)
+                out[k] += 1
+    return out
 
 
 def _mean_mm(e: np.ndarray) -> float | None:
@@ -144,7 +174,7 @@ def _points(model: ObjectModel, mesh_path: Path, symmetric: bool, bop: bool) -> 
         Tpo = np.linalg.inv(p.T_obj_part)
         parts[p.id] = (p.name, v @ Tpo[:3, :3].T + Tpo[:3, 3], p.T_obj_part)
     s = model.spec.symmetry
-    diameter = float(np.linalg.norm(np.ptp(np.asarray(model.mesh.vertices), axis=0)))
+    diameter = mesh_diameter(model.mesh)  # as models_info.json and bop_toolkit
     return Points(model.name, obj, parts, symmetric,
                   metrics.symmetries(s.type, s.transforms, s.axis, s.offset), diameter,
                   metrics.DepthRenderer(model.mesh.vertices, model.mesh.faces) if bop else None)
@@ -211,6 +241,7 @@ def evaluate_poses(gt: Path, pred: Path, parts: bool = False, symmetric: str = "
     per_obj: dict[str, Errors] = defaultdict(Errors)
     per_part: dict[str, Errors] = defaultdict(Errors)
     sym_mode = symmetric
+    targets = BopTargets(reader)
     for ref in frames:
         fr = reader.read(ref)
         for key in dict.fromkeys(fr.objects):
@@ -233,10 +264,13 @@ def evaluate_poses(gt: Path, pred: Path, parts: bool = False, symmetric: str = "
                                      f"{sorted(P.parts) or 'none'}", pred)
             obj_preds = sorted((p for p in cand if p.part_id is None), key=lambda p: -p.score)
             matched = _match(P, gts, [p.T for p in obj_preds])
+            if bop:
+                is_target = targets.valid(ref, fr.objects, key)
+                _score_bop(per_obj[name], P, [T for T, t in zip(gts, is_target, strict=True)
+                                              if t], [p.T for p in obj_preds], fr)
             for T_gt, T_est in zip(gts, matched, strict=True):
-                _score(per_obj[name], P.obj, T_gt, T_est, P, fr.K, fr.width, bop)
-                if bop and fr.depth_m is not None:
-                    per_obj[name].vsd.append(_vsd(P, T_gt, T_est, fr.K, fr.depth_m))
+                per_obj[name].symmetric = P.symmetric
+                _score(per_obj[name], P.obj, T_gt, T_est)
                 if not parts:
                     continue
                 for pid, (pname, ppts, T_op) in P.parts.items():
@@ -244,7 +278,7 @@ def evaluate_poses(gt: Path, pred: Path, parts: bool = False, symmetric: str = "
                     T_pe = _closest(own, T_gt @ T_op) if own else \
                         (None if T_est is None else T_est @ T_op)
                     e = per_part[f"{name}/{pname}"]
-                    _score(e, ppts, T_gt @ T_op, T_pe, P, fr.K, fr.width, False)
+                    _score(e, ppts, T_gt @ T_op, T_pe)
     if not per_obj:
         raise InputError("the ground truth has no object instances to score", gt)
     listed = symmetric_names(sym_mode, models) if sym_mode not in ("auto", "densefusion",
@@ -264,11 +298,65 @@ def evaluate_poses(gt: Path, pred: Path, parts: bool = False, symmetric: str = "
                                       _pooled(per_obj.values()) if bop else None),
                         "frames": len(frames), "predictions": len(preds),
                         "predictions_not_in_ground_truth": unmatched,
-                        "symmetric": sorted(symmetric_names(sym_mode, models))}}
+                        "symmetric": sorted(symmetric_names(sym_mode, models)),
+                        **({"bop_targets": targets.source} if bop else {})}}
     if parts:
         report["poses"]["per_part"] = {n: e.summary(False) for n, e in sorted(per_part.items())}
         report["poses"]["mean_parts"] = _mean([e.summary(False) for e in per_part.values()])
     return report
+
+
+class BopTargets:
+    """Which true instances the BOP recalls count, as bop_toolkit's eval_calc_scores.py does
+    for BOP'19 (visib_gt_min -1): with a test_targets_bop19.json in a BOP GT, per image and
+    object the inst_count most visible instances (visib_fract of scene_gt_info.json); else
+    every instance."""
+
+    def __init__(self, reader: Reader) -> None:
+        self.reader = reader
+        self.counts: dict[tuple[int, int, int], int] | None = None
+        self.source = "every instance"
+        path = reader.root / "test_targets_bop19.json"
+        if reader.layout == "bop" and path.is_file():
+            data = read_json(path, "test_targets_bop19.json")
+            if not isinstance(data, list):
+                raise InputError("expected a list of {scene_id, im_id, obj_id, inst_count}",
+                                 path)
+            self.counts = {}
+            for k, t in enumerate(data):
+                try:
+                    sid, im, oid = (strict_int(t[f], f, path) for f in ("scene_id", "im_id",
+                                                                        "obj_id"))
+                    self.counts[(sid, im, oid)] = strict_int(t["inst_count"], "inst_count",
+                                                             path)
+                except (KeyError, TypeError):
+                    raise InputError(f"entry {k}: needs scene_id, im_id, obj_id and "
+                                     "inst_count", path) from None
+            self.source = ("test_targets_bop19.json: per image and object the inst_count most "
+                           "visible instances")
+        self._visib: dict[int, dict] = {}
+
+    def valid(self, ref: FrameRef, objects: list[str], key: str) -> list[bool]:
+        """For the instances of `key` in the frame (in scene_gt order): counted or not."""
+        mine = [g for g, o in enumerate(objects) if o == key]
+        if self.counts is None:
+            return [True] * len(mine)
+        k = self.counts.get((ref.scene_id, ref.im_id, int(key)), 0)
+        info = self._info(ref.scene_id).get(str(ref.im_id), [])
+        visib = [float(info[g].get("visib_fract", 0.0)) if g < len(info) and
+                 isinstance(info[g], dict) else 0.0 for g in mine]
+        order = sorted(range(len(mine)), key=lambda i: -visib[i])  # stable, as BOP's
+        keep = set(order[:k])
+        return [i in keep for i in range(len(mine))]
+
+    def _info(self, scene_id: int) -> dict:
+        if scene_id not in self._visib:
+            p = self.reader.root / self.reader.split / f"{scene_id:06d}" / "scene_gt_info.json"
+            data = read_json(p, "scene_gt_info.json") if p.is_file() else {}
+            if not isinstance(data, dict):
+                raise InputError("expected an object keyed by image ids", p)
+            self._visib[scene_id] = data
+        return self._visib[scene_id]
 
 
 def _mean(rows: list[dict], pooled: dict | None = None) -> dict:
@@ -285,18 +373,14 @@ def _mean(rows: list[dict], pooled: dict | None = None) -> dict:
     return out
 
 
-BOP_FIELDS = ("mssd_recall", "mspd_recall", "vsd_recall", "vsd_n", "bop_ar")
+BOP_FIELDS = ("bop_targets", "mssd_recall", "mspd_recall", "vsd_recall", "vsd_n", "bop_ar")
 
 
 def _pooled(errors: Iterable[Errors]) -> dict:
     """The BOP recalls over every target of every object together."""
     allx = Errors()
     for e in errors:
-        allx.mssd += e.mssd
-        allx.mspd += e.mspd
-        allx.vsd += e.vsd
-        allx.add += e.add
-        allx.adds += e.adds
+        allx.add_bop(e)
     return allx.summary(True)
 
 
@@ -335,21 +419,39 @@ def _closest(ests: list[np.ndarray], T_gt: np.ndarray) -> np.ndarray:
     return min(ests, key=lambda T: float(np.linalg.norm(T[:3, 3] - T_gt[:3, 3])))
 
 
-def _score(e: Errors, pts: np.ndarray, T_gt: np.ndarray, T_est: np.ndarray | None, P: Points,
-           K: np.ndarray, width: int, bop: bool) -> None:
-    e.symmetric = P.symmetric
+def _score(e: Errors, pts: np.ndarray, T_gt: np.ndarray, T_est: np.ndarray | None) -> None:
     if T_est is None:
         e.add.append(np.inf)
         e.adds.append(np.inf)
-        if bop:
-            e.mssd.append(np.inf)
-            e.mspd.append(np.inf)
         return
     e.add.append(metrics.add(pts, T_gt, T_est))
     e.adds.append(metrics.adds(pts, T_gt, T_est))
-    if bop:
-        e.mssd.append(metrics.mssd(pts, T_gt, T_est, P.syms) / P.diameter)
-        e.mspd.append(metrics.mspd(pts, T_gt, T_est, P.syms, K) * 640.0 / width)
+
+
+def _score_bop(e: Errors, P: Points, gts: list[np.ndarray], ests: list[np.ndarray],
+               fr: FrameData) -> None:
+    """BOP'19 for one object in one frame, as bop_toolkit scores it: the targets `gts`
+    (k of them), the k best-scored estimates, MSSD, MSPD (and with depth VSD) of each
+    estimate against each target, matched greedily per threshold."""
+    k = len(gts)
+    if k == 0:
+        return
+    ests = ests[:k]
+    e.targets += k
+    if fr.depth_m is not None:
+        e.vsd_targets += k
+    if not ests:
+        return
+    mssd = np.array([[metrics.mssd(P.obj, T_gt, T, P.syms) / P.diameter for T_gt in gts]
+                     for T in ests])
+    mspd = np.array([[metrics.mspd(P.obj, T_gt, T, P.syms, fr.K) * 640.0 / fr.width
+                      for T_gt in gts] for T in ests])
+    e.tp_mssd += greedy_matches(mssd, metrics.BOP_MSSD_TAU)
+    e.tp_mspd += greedy_matches(mspd, metrics.BOP_MSPD_TAU)
+    if fr.depth_m is not None and P.renderer is not None:
+        vsd = np.array([[_vsd(P, T_gt, T, fr.K, fr.depth_m) for T_gt in gts] for T in ests])
+        for t in range(len(metrics.BOP_VSD_TAU)):
+            e.tp_vsd[t] += greedy_matches(vsd[:, :, t], metrics.BOP_VSD_THETA)
 
 
 def write_report(report: dict, out: Path | None) -> None:
