@@ -159,3 +159,14 @@ def test_overwrite_replaces_a_non_empty_out_and_refuses_the_working_folder(tmp_p
     r = runner.invoke(app, [*args[:-1], ".", "--overwrite"])
     assert r.exit_code == 2 and "refuses to delete" in r.output
     assert (out / "dataset.json").exists()
+
+
+def test_the_render_defaults_the_cli_shows_are_render_configs():
+    """datagen/data/render_defaults.json (read by the CLI instead of importing RenderConfig)
+    holds RenderConfig's defaults; after a change, `python -m datagen.scene.config`."""
+    from importlib.resources import files
+
+    from datagen.scene.config import RenderConfig
+
+    shipped = json.loads(files("datagen.data").joinpath("render_defaults.json").read_text())
+    assert shipped == RenderConfig().model_dump(mode="json")

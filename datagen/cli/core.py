@@ -54,6 +54,11 @@ def command(group: typer.Typer = app, name: str | None = None, **settings: Any) 
 
             if kwargs.pop("verbose", False):
                 logging.getLogger().setLevel(logging.DEBUG)
+            for name in inputs:  # a mistyped path: refused before the job's imports load
+                vals = kwargs.get(name)
+                for v in vals if isinstance(vals, list) else [vals]:
+                    if isinstance(v, Path) and not (v.exists() or v.is_symlink()):
+                        raise _fail(InputError("not found", v))
             try:
                 return f(*args, **kwargs)
             except ValidationError as e:
@@ -71,6 +76,8 @@ def command(group: typer.Typer = app, name: str | None = None, **settings: Any) 
         # typer.Option inside Annotated, its help included
         hints = typing.get_type_hints(f, include_extras=True)
         sig = inspect.signature(f)
+        #: positional Path arguments are inputs (`out`, a folder to create, is not)
+        inputs = [n for n, h in hints.items() if n != "out" and _is_path_argument(h)]
         sig = sig.replace(parameters=[q.replace(annotation=hints.get(q.name, q.annotation))
                                       for q in sig.parameters.values()])
         verbose = inspect.Parameter("verbose", inspect.Parameter.KEYWORD_ONLY, default=False,
@@ -81,6 +88,16 @@ def command(group: typer.Typer = app, name: str | None = None, **settings: Any) 
         return group.command(name, **settings)(run)
 
     return register
+
+
+def _is_path_argument(hint: Any) -> bool:
+    if typing.get_origin(hint) is not Annotated:
+        return False
+    base, *meta = typing.get_args(hint)
+    if not any(isinstance(m, typer.models.ArgumentInfo) for m in meta):
+        return False
+    types = typing.get_args(base) or (base,)
+    return any(t is Path or typing.get_args(t) == (Path,) for t in types)
 
 
 def _fail(e: InputError) -> typer.Exit:

@@ -66,10 +66,14 @@ def demo(
 
 
 def _render_defaults() -> dict[str, Any]:
-    from datagen.scene.config import RenderConfig
+    """RenderConfig's defaults as datagen/data/render_defaults.json holds them: importing
+    RenderConfig (pydantic, numpy) here would cost every command, `--help` included, 0.1 s.
+    tests/test_cli.py checks the file against RenderConfig; rewrite it with
+    `python -m datagen.scene.config`."""
+    import json
+    from importlib.resources import files
 
-    return {k: f.get_default(call_default_factory=True)
-            for k, f in RenderConfig.model_fields.items()}
+    return json.loads(files("datagen.data").joinpath("render_defaults.json").read_text())
 
 
 #: render's options are None unless given, so a --config file can set the same keys; the
@@ -85,8 +89,8 @@ RENDER_OPTION_KEYS = {"preset", "objects", "scenes", "views", "width", "height",
 def _shown(v: Any) -> str:
     if isinstance(v, (list, tuple)):
         return ",".join(_shown(x) for x in v) if v else "none"
-    if hasattr(v, "model_dump"):
-        return ", ".join(f"{k}={_shown(x)}" for k, x in v.model_dump().items())
+    if isinstance(v, dict):
+        return ", ".join(f"{k}={_shown(x)}" for k, x in v.items())
     return "none" if v in ("", None) else str(v)
 
 
@@ -160,7 +164,6 @@ def render(
                                         "(datagen refer OUT with its defaults).")] = False,
 ) -> None:
     """Synthetic scenes: objects dropped with physics, PR or DR style, many camera views."""
-    from datagen.jobs.render import run_render
     from datagen.scene.config import load_config
 
     over: dict = {"preset": preset, "scenes": scenes, "views": views, "camera_model": camera,
@@ -184,7 +187,9 @@ def render(
         over["intrinsics"] = _numbers(intrinsics, "--intrinsics", 4, "fx,fy,cx,cy")
     if formats is not None:
         over["formats"] = _list(formats)
-    cfg = load_config(config, over)
+    cfg = load_config(config, over)  # a bad option is refused before the renderer loads
+    from datagen.jobs.render import run_render
+
     manifest = run_render(cfg, out, seed, resume=resume, overwrite=overwrite,
                           mask_format=mask_format,
                           command=recorded_command(ctx),

@@ -204,3 +204,11 @@ def load_config(path: Path | None, overrides: dict) -> RenderConfig:
                 if getattr(cfg, k)}
     return cfg.model_copy(update={**absolute,
                                   "models": [str(Path(m).absolute()) for m in cfg.models]})
+
+
+if __name__ == "__main__":  # rewrite the defaults the CLI shows (datagen/data/*.json)
+    import json
+    from pathlib import Path
+
+    Path(__file__).parents[1].joinpath("data", "render_defaults.json").write_text(
+        json.dumps(RenderConfig().model_dump(mode="json"), indent=1, sort_keys=True) + "\n")
