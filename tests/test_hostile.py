@@ -793,3 +793,19 @@ def test_two_runs_finishing_into_one_output_folder_the_second_is_told(tmp_path):
             (out / "theirs").write_text("b")
     assert sorted(p.name for p in out.iterdir()) == ["theirs"]
     assert [p.name for p in tmp_path.iterdir()] == ["out"]  # no staging left
+
+
+def test_refer_refuses_a_support_plane_without_a_normal(fixtures, tmp_path):
+    """A label-icp manifest whose support_plane is all zeros would make "up" NaN and drop
+    every relation silently: refused in one line."""
+    from datagen.errors import InputError
+    from datagen.jobs.refer import world_up
+
+    (tmp_path / "dataset.json").write_text(json.dumps({"support_plane": [0, 0, 0, 0.3]}))
+    with pytest.raises(InputError, match="zero normal"):
+        world_up(tmp_path)
+    (tmp_path / "dataset.json").write_text(json.dumps({"support_plane": [0, 0, "x", 1]}))
+    with pytest.raises(InputError, match="4 finite numbers"):
+        world_up(tmp_path)
+    (tmp_path / "dataset.json").write_text(json.dumps({"support_plane": [0, 0, 2.0, 1]}))
+    assert np.allclose(world_up(tmp_path), [0, 0, 1])

@@ -20,6 +20,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from datagen.errors import InputError
+from datagen.io.readers import numbers
 from datagen.paths import (
     atomic_write_text,
     link_file,
@@ -115,8 +116,16 @@ def world_up(base: Path) -> np.ndarray | None:
     if not isinstance(data, dict):
         return None
     plane = data.get("support_plane")
-    if isinstance(plane, list) and len(plane) == 4:
-        return np.asarray(plane[:3], float) / np.linalg.norm(plane[:3])
+    if plane is not None:
+        try:
+            n = numbers(plane, (4,), "support_plane", man)[:3]
+        except InputError:
+            raise InputError("support_plane must be 4 finite numbers [a, b, c, d]", man) \
+                from None
+        if not np.linalg.norm(n) > 1e-9:  # "up" would be NaN: every relation lost
+            raise InputError("support_plane has a zero normal [a, b, c]: no up direction",
+                             man)
+        return n / np.linalg.norm(n)
     cmd = str(data.get("command", ""))
     if cmd.startswith(("datagen render", "datagen demo")):
         return np.array([0.0, 0.0, 1.0])
