@@ -445,7 +445,8 @@ def _one_frame(mesh, T_world_obj):  # noqa: ANN001, ANN202
 def _verify(mesh, T_true, T_tested):  # noqa: ANN001
     from types import SimpleNamespace
 
-    from datagen.capture.register import FrameCache, ModelCloud, verify
+    from datagen.capture.register import ModelCloud
+    from datagen.capture.verify import FrameCache, verify
 
     cap, poses, depth, plane = _one_frame(mesh, T_true)
     return verify(ModelCloud(SimpleNamespace(mesh=mesh)), T_tested, cap, poses,
@@ -498,7 +499,7 @@ def test_a_box_slid_1_cm_passes_coverage_and_free_space_but_not_its_silhouette()
 
 
 def test_colour_agreement_counts_points_whose_colour_holds_across_frames():
-    from datagen.capture.register import _colour_agreement
+    from datagen.capture.verify import _colour_agreement
 
     rng = np.random.default_rng(0)
     idx = np.arange(200)
@@ -523,7 +524,8 @@ def test_the_table_is_no_evidence_for_an_object_sunk_into_it():
     assert e.coverage < 0.2
     from types import SimpleNamespace
 
-    from datagen.capture.register import FrameCache, ModelCloud, verify
+    from datagen.capture.register import ModelCloud
+    from datagen.capture.verify import FrameCache, verify
 
     cap, poses, depth, _ = _one_frame(box, empty)
     no_plane = verify(ModelCloud(SimpleNamespace(mesh=box)), sunk, cap, poses,

@@ -27,7 +27,6 @@ from datagen.capture.reader import Capture, read_capture, tum_lines
 from datagen.capture.register import (
     SCALES,
     Fit,
-    FrameCache,
     ModelCloud,
     explained,
     from_pairs,
@@ -35,8 +34,8 @@ from datagen.capture.register import (
     observable_step,
     overlap,
     refine,
-    verify,
 )
+from datagen.capture.verify import FrameCache, verify
 from datagen.errors import InputError
 from datagen.geometry.se3 import check_pose, inv_T
 from datagen.io import bop
