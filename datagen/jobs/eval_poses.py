@@ -20,9 +20,10 @@ import numpy as np
 
 from datagen.errors import InputError
 from datagen.eval import metrics
+from datagen.eval.bop_matching import BopTargets, greedy_matches
 from datagen.eval.predictions import Prediction, label_icp_video, read_predictions
 from datagen.geometry.mesh import diameter as mesh_diameter
-from datagen.io.readers import FrameData, FrameRef, Reader, open_reader, strict_int
+from datagen.io.readers import FrameData, FrameRef, Reader, open_reader
 from datagen.paths import read_json, specs_dir
 from datagen.poses.specmap import SpecIndex, load_dataset_model
 from datagen.specs.load import ObjectModel
@@ -89,24 +90,6 @@ class Errors:
                 out.update(vsd_recall=vsd, vsd_n=self.vsd_targets,
                            bop_ar=(vsd + mssd + mspd) / 3)
         return {k: (round(v, 4) if isinstance(v, float) else v) for k, v in out.items()}
-
-
-def greedy_matches(E: np.ndarray, thresholds: np.ndarray) -> np.ndarray:
-    """Per threshold, how many estimates (rows, in score order) bop_toolkit's
-    pose_matching.match_poses matches: each estimate in turn takes the not yet matched
-    true instance (column) with the least error below the threshold (strictly)."""
-    out = np.zeros(len(thresholds))
-    for k, th in enumerate(thresholds):
-        taken: set[int] = set()
-        for row in E:
-            best, best_err = -1, th
-            for c, err in enumerate(row):
-                if c not in taken and err < best_err:
-                    best, best_err = c, err
-            if best >= 0:
-                taken.add(best)
-                out[k] += 1
-    return out
 
 
 def _mean_mm(e: np.ndarray) -> float | None:
@@ -304,59 +287,6 @@ def evaluate_poses(gt: Path, pred: Path, parts: bool = False, symmetric: str = "
         report["poses"]["per_part"] = {n: e.summary(False) for n, e in sorted(per_part.items())}
         report["poses"]["mean_parts"] = _mean([e.summary(False) for e in per_part.values()])
     return report
-
-
-class BopTargets:
-    """Which true instances the BOP recalls count, as bop_toolkit's eval_calc_scores.py does
-    for BOP'19 (visib_gt_min -1): with a test_targets_bop19.json in a BOP GT, per image and
-    object the inst_count most visible instances (visib_fract of scene_gt_info.json); else
-    every instance."""
-
-    def __init__(self, reader: Reader) -> None:
-        self.reader = reader
-        self.counts: dict[tuple[int, int, int], int] | None = None
-        self.source = "every instance"
-        path = reader.root / "test_targets_bop19.json"
-        if reader.layout == "bop" and path.is_file():
-            data = read_json(path, "test_targets_bop19.json")
-            if not isinstance(data, list):
-                raise InputError("expected a list of {scene_id, im_id, obj_id, inst_count}",
-                                 path)
-            self.counts = {}
-            for k, t in enumerate(data):
-                try:
-                    sid, im, oid = (strict_int(t[f], f, path) for f in ("scene_id", "im_id",
-                                                                        "obj_id"))
-                    self.counts[(sid, im, oid)] = strict_int(t["inst_count"], "inst_count",
-                                                             path)
-                except (KeyError, TypeError):
-                    raise InputError(f"entry {k}: needs scene_id, im_id, obj_id and "
-                                     "inst_count", path) from None
-            self.source = ("test_targets_bop19.json: per image and object the inst_count most "
-                           "visible instances")
-        self._visib: dict[int, dict] = {}
-
-    def valid(self, ref: FrameRef, objects: list[str], key: str) -> list[bool]:
-        """For the instances of `key` in the frame (in scene_gt order): counted or not."""
-        mine = [g for g, o in enumerate(objects) if o == key]
-        if self.counts is None:
-            return [True] * len(mine)
-        k = self.counts.get((ref.scene_id, ref.im_id, int(key)), 0)
-        info = self._info(ref.scene_id).get(str(ref.im_id), [])
-        visib = [float(info[g].get("visib_fract", 0.0)) if g < len(info) and
-                 isinstance(info[g], dict) else 0.0 for g in mine]
-        order = sorted(range(len(mine)), key=lambda i: -visib[i])  # stable, as BOP's
-        keep = set(order[:k])
-        return [i in keep for i in range(len(mine))]
-
-    def _info(self, scene_id: int) -> dict:
-        if scene_id not in self._visib:
-            p = self.reader.root / self.reader.split / f"{scene_id:06d}" / "scene_gt_info.json"
-            data = read_json(p, "scene_gt_info.json") if p.is_file() else {}
-            if not isinstance(data, dict):
-                raise InputError("expected an object keyed by image ids", p)
-            self._visib[scene_id] = data
-        return self._visib[scene_id]
 
 
 def _mean(rows: list[dict], pooled: dict | None = None) -> dict:
