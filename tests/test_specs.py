@@ -244,3 +244,41 @@ def test_declared_symmetries_hold_on_the_meshes(repo, request):
         assert _symmetry_misfit(m) < 0.02, spec.name
         checked.append(spec.name)
     assert {"mallet", "spatula", "wooden_spoon", "screwdriver"} <= set(checked)
+
+
+def test_a_label_only_model_is_split_once_and_read_back_from_the_cache(tmp_path,
+                                                                        monkeypatch):
+    """load_object(textures=False) keeps each split model in the cache by the bytes of its
+    spec and mesh: the second load returns the same arrays; a changed mesh is split anew."""
+    import shutil
+
+    from datagen.specs import load as L
+
+    monkeypatch.setenv("DATAGEN_CACHE", str(tmp_path / "cache"))
+    repo = Path(__file__).resolve().parents[1]
+    spec = tmp_path / "mallet.yaml"
+    text = (repo / "part_specs/mallet.yaml").read_text()
+    mesh_rel = next(ln.split(":", 1)[1].strip() for ln in text.splitlines()
+                    if ln.startswith("mesh:"))
+    src = L.resolve_mesh(L.read_spec(repo / "part_specs/mallet.yaml"),
+                         repo / "part_specs/mallet.yaml")
+    shutil.copy(src, tmp_path / "m.obj")
+    spec.write_text(text.replace(f"mesh: {mesh_rel}", "mesh: m.obj"))
+    first = L.load_object(spec, textures=False)
+    assert len(list((tmp_path / "cache" / "models").glob("*.pkl"))) == 1
+    calls = []
+    monkeypatch.setattr(L, "load_mesh", lambda *a, **k: calls.append(a) or None)
+    again = L.load_object(spec, textures=False)
+    assert not calls  # read back, not split
+    assert np.array_equal(again.mesh.vertices, first.mesh.vertices)
+    assert np.array_equal(again.mesh.faces, first.mesh.faces)
+    assert again.digest == first.digest and again.spec_path == spec
+    for a, b in zip(again.parts, first.parts, strict=True):
+        assert np.array_equal(a.face_ids, b.face_ids) and np.allclose(a.T_obj_part,
+                                                                      b.T_obj_part)
+    monkeypatch.undo()
+    monkeypatch.setenv("DATAGEN_CACHE", str(tmp_path / "cache"))
+    with open(tmp_path / "m.obj", "a") as f:
+        f.write("\n# changed\n")
+    L.load_object(spec, textures=False)
+    assert len(list((tmp_path / "cache" / "models").glob("*.pkl"))) == 2

@@ -14,7 +14,7 @@ import json
 import logging
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
@@ -35,7 +35,6 @@ from datagen.labels.records import FrameRecord, MaskFormat, SkippedRecord
 from datagen.paths import atomic_write_text, files_digest, link_file
 from datagen.poses.specmap import ModelCache, SpecIndex
 from datagen.poses.visibility import depth_test
-from datagen.render.pybullet_backend import Renderer
 from datagen.run.job import INPUT_DIGEST
 from datagen.run.runner import Backend, Job, LocalBackend, run_job
 from datagen.run.seeds import Streams
@@ -115,7 +114,7 @@ class Context:
     reader: Reader
     frames: list[FrameRef]
     models: ModelCache
-    renderer: Renderer | None  # only for labeler "render"
+    renderer: Any  # a pybullet Renderer, only for labeler "render" (imported only then)
     mask_format: MaskFormat
     formats: list[Format]
     labeler: RayLabeler = field(default_factory=RayLabeler)
@@ -161,8 +160,11 @@ def setup(config: dict, out: Path) -> Context:
     reader, frames, index = prepare(cfg)
     # labels only: flat colours render faster than textures; no per-frame format files
     # (the dataset has its own masks and scene files)
-    renderer = Renderer(backend=cfg.renderer, textures=False) if cfg.labeler == "render" \
-        else None
+    renderer = None
+    if cfg.labeler == "render":
+        from datagen.render.pybullet_backend import Renderer
+
+        renderer = Renderer(backend=cfg.renderer, textures=False)
     ctx = Context(cfg, Path(out), reader, frames, ModelCache(index, reader), renderer,
                   config["mask_format"], [], skip_bad=bool(config.get("_skip_bad")))
     ctx.obj_part_ids = {(c["object_id"], c["part_id"]): c["id"]

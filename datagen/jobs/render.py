@@ -43,7 +43,7 @@ from datagen.labels.instances import InstanceLabel, instance_labels
 from datagen.labels.raycast import ray_threads
 from datagen.labels.records import FrameRecord, MaskFormat, SceneRecord, pose_list
 from datagen.paths import files_digest, meshes_dir, specs_dir
-from datagen.render.pybullet_backend import RenderOutput
+from datagen.render.output import RenderOutput
 from datagen.render.shading import ShadeScene
 from datagen.run.runner import Backend, Job, LocalBackend, run_job
 from datagen.run.seeds import Streams

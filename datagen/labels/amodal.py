@@ -22,7 +22,7 @@ import numpy as np
 from datagen.geometry.camera import project
 from datagen.labels.instances import Amodal
 from datagen.masks import Box, CropMask, tight_box
-from datagen.render.pybullet_backend import RenderOutput
+from datagen.render.output import RenderOutput
 from datagen.specs.load import ObjectModel
 
 

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from datagen.masks import Box, CropMask, tight_box
-from datagen.render.pybullet_backend import RenderOutput
+from datagen.render.output import RenderOutput
 from datagen.specs.load import ObjectModel
 
 

@@ -18,7 +18,7 @@ import numpy as np
 from datagen.labels.amodal import AmodalCompleter
 from datagen.labels.instances import Amodal
 from datagen.masks import CropMask
-from datagen.render.pybullet_backend import RenderOutput
+from datagen.render.output import RenderOutput
 from datagen.specs.load import ObjectModel
 
 

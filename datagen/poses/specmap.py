@@ -145,7 +145,7 @@ def load_dataset_model(index: SpecIndex, reader: Reader, key: str) -> ObjectMode
         except InputError:
             own = None
         if own is not None and own.resolve() != ref.mesh.resolve():
-            centre_own = load_mesh(own, spec.scale).bounds.mean(axis=0)
+            centre_own = _bounds_centre(own, spec.scale)
             offset = model.mesh.bounds.mean(axis=0) - centre_own
             if np.linalg.norm(offset) > FRAME_OFFSET_TOL:
                 raise InputError(
@@ -153,3 +153,25 @@ def load_dataset_model(index: SpecIndex, reader: Reader, key: str) -> ObjectMode
                     f"model {ref.mesh.name} is offset by {np.round(offset * 1000, 1).tolist()} "
                     "mm: the part split would be wrong; use normalized selectors", spec_path)
     return model
+
+
+def _bounds_centre(mesh_path: Path, scale: float) -> np.ndarray:
+    """The centre of a mesh's bounds (metres), cached by the file's bytes: only the frame
+    check above needs the spec's own mesh, and parsing it costs more than the check."""
+    import hashlib
+    import json
+
+    from datagen.paths import atomic_write_text, cache_dir
+
+    key = hashlib.sha256(Path(mesh_path).read_bytes()).hexdigest() + f"-{float(scale)!r}"
+    path = cache_dir() / "bounds" / f"{key}.json"
+    try:
+        return np.asarray(json.loads(path.read_text()), float)
+    except (OSError, ValueError):
+        pass
+    centre = load_mesh(mesh_path, scale).bounds.mean(axis=0)
+    try:
+        atomic_write_text(path, json.dumps([float(v) for v in centre]))
+    except OSError:
+        pass
+    return np.asarray(centre, float)

@@ -24,6 +24,7 @@ from datagen.geometry.se3 import quat_xyzw_from_R
 from datagen.render.assets import part_mesh_files, textured_box_file
 from datagen.render.bullet import BulletClient, quiet_fds
 from datagen.render.lighting import TO_LINEAR, Light, from_linear
+from datagen.render.output import RenderOutput
 from datagen.specs.load import ObjectModel
 
 log = logging.getLogger(__name__)
@@ -68,16 +69,6 @@ def _decode_segmentation(seg: np.ndarray, uids: Sequence[int], drawn: np.ndarray
     part = seg >> _LINK_SHIFT
     part[instance == 0] = 0
     return instance, part
-
-
-@dataclass
-class RenderOutput:
-    """One render. Pixel (v, u) = row v, column u; OpenCV camera frame."""
-
-    rgb: np.ndarray  # (H, W, 3) uint8
-    depth: np.ndarray  # (H, W) float32 z-depth in metres, 0 where nothing was drawn
-    instance: np.ndarray  # (H, W) uint8 (int32 past 254): instance index + 1, 0 = background
-    part: np.ndarray  # (H, W) uint8 (or int32): part index + 1 within that instance, 0 = none
 
 
 @dataclass

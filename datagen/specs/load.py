@@ -13,7 +13,7 @@ import trimesh
 
 from datagen.errors import InputError
 from datagen.geometry.se3 import R_from_euler_deg, make_T
-from datagen.paths import atomic_write_text, cache_dir, meshes_dir
+from datagen.paths import atomic_write_bytes, atomic_write_text, cache_dir, meshes_dir
 from datagen.specs.schema import ObjectSpec, PartSpec, Selector, read_spec
 from datagen.viz import color_for
 
@@ -336,6 +336,12 @@ def load_object(
     else:
         mesh_path, T_obj_mesh = resolve_mesh_ref(spec, spec_path, models_dirs)
     scale = spec.scale if scale_override is None else scale_override
+    key = None if textures else _cache_key(spec_path, mesh_path, scale, T_obj_mesh)
+    if key is not None:
+        cached = _cached(key)
+        if cached is not None:  # the same spec and mesh bytes, split before
+            cached.spec_path, cached.mesh_path = spec_path, mesh_path
+            return cached
     mesh = load_mesh(mesh_path, scale, textures)
     if T_obj_mesh is not None:  # e.g. a pybullet YCB mesh moved into the YCB-Video frame
         mesh.apply_transform(T_obj_mesh)
@@ -352,8 +358,50 @@ def load_object(
     # model) is dropped; it is recomputed where needed
     for m in (mesh, *(p.mesh for p in parts)):
         m._cache.clear()
-    return ObjectModel(spec, spec_path, mesh_path, mesh, parts,
-                       _digest(spec_path, mesh_path, scale, T_obj_mesh), face_part)
+    model = ObjectModel(spec, spec_path, mesh_path, mesh, parts,
+                        _digest(spec_path, mesh_path, scale, T_obj_mesh), face_part)
+    if key is not None:
+        _store(key, model)
+    return model
+
+
+#: bump when what load_object computes changes: older cache files are then not read
+MODEL_CACHE_VERSION = 1
+
+
+def _cache_key(spec_path: Path, mesh_path: Path, scale: float,
+               T_obj_mesh: np.ndarray | None) -> str:
+    """Of everything a label-only model is made from: the spec's and the mesh's bytes, the
+    scale and placement, this loader's version and trimesh's."""
+    h = hashlib.sha256(f"{MODEL_CACHE_VERSION}:{trimesh.__version__}:".encode())
+    h.update(_digest(spec_path, mesh_path, scale, T_obj_mesh).encode())
+    h.update(hashlib.sha256(spec_path.read_bytes()).digest())
+    h.update(hashlib.sha256(mesh_path.read_bytes()).digest())
+    return h.hexdigest()
+
+
+def _cached(key: str) -> ObjectModel | None:
+    """A label-only model loaded and split before (cache_dir()/models), or None. Loading
+    and splitting a 16k-face mesh takes ~0.15 s; reading it back, a few ms."""
+    import pickle
+
+    path = cache_dir() / "models" / f"{key}.pkl"
+    try:
+        model = pickle.loads(path.read_bytes())  # noqa: S301 - our own cache files
+    except (OSError, pickle.UnpicklingError, EOFError, AttributeError, ImportError,
+            TypeError, ValueError):
+        return None
+    return model if isinstance(model, ObjectModel) else None
+
+
+def _store(key: str, model: ObjectModel) -> None:
+    import pickle
+
+    try:
+        atomic_write_bytes(cache_dir() / "models" / f"{key}.pkl",
+                           pickle.dumps(model, protocol=pickle.HIGHEST_PROTOCOL))
+    except OSError:  # a read-only cache is no reason to fail
+        pass
 
 
 def simple_model(name: str, obj_id: int, mesh: Path, affordance: str = "support",
