@@ -644,10 +644,13 @@ def test_ycbv_compat_meta_files_are_identical_across_reruns(fixtures, tmp_path):
 
     ds = fixtures["ycbv"]
     for k in (1, 2):
+        if k == 2:  # savemat's header carries the time to the second: the next second
+            t0 = int(time.time())
+            while int(time.time()) == t0:
+                time.sleep(0.01)
         res = runner.invoke(app, ["parts-from-poses", str(ds), "--out", str(tmp_path / f"o{k}"),
                                   "--ycbv-compat", "--renderer", "tiny"])
         assert res.exit_code == 0, res.output
-        time.sleep(1.1)  # savemat's header carries the time to the second
     a = sorted((tmp_path / "o1").rglob("*-meta.mat"))
     assert a and all(p.read_bytes() == (tmp_path / "o2" / p.relative_to(tmp_path / "o1"))
                      .read_bytes() for p in a)
