@@ -8,6 +8,13 @@ GT, the objects refused, and the seconds per run.
 
 Prints one row per clip and mode, then the ADD-S, confidence and the verification terms of
 every object; the last line counts the objects under 5 mm and over 10 mm.
+
+    .venv/bin/python bench/label_icp_real.py --terms
+
+prints instead the verification terms (coverage, free space, silhouette, colour) of each
+object's GT pose and of the same pose slid 1 and 2 cm along the table, turned 10 degrees
+about the vertical, flipped, sunk 3 cm into the table and lifted 2 cm: what separates a
+right pose from a wrong one on real depth.
 """
 
 from __future__ import annotations
@@ -35,9 +42,14 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--clips", default="0000,0001")
     ap.add_argument("--modes", default="given,estimated,global")
+    ap.add_argument("--terms", action="store_true", help="the verification terms of GT poses "
+                    "and of the same poses moved")
     args = ap.parse_args()
     if not (REAL / "data").is_dir():
         raise SystemExit(f"needs the real YCB-Video clips in {REAL}")
+    if args.terms:
+        terms(args.clips.split(","), _truth)
+        return
     under5 = over10 = total = 0
     for clip in args.clips.split(","):
         folder = REAL / "data" / clip
@@ -78,6 +90,51 @@ def main() -> None:
                       f"(coverage {o['coverage']:.2f}, free space {o['free_space']:.2f}, "
                       f"silhouette {o['silhouette']:.2f}, colour {o['colour']})")
     print(f"{under5}/{total} objects < 5 mm ADD-S, {over10} written > 10 mm off")
+
+
+def terms(clips: list[str], truth) -> None:  # noqa: ANN001 - the tests' GT reader
+    from scipy.spatial.transform import Rotation
+
+    from datagen.capture.fusion import fuse, remove_support
+    from datagen.capture.reader import read_capture
+    from datagen.capture.register import ModelCloud
+    from datagen.capture.verify import FrameCache, verify
+    from datagen.paths import specs_dir
+    from datagen.specs.load import load_named
+
+    def moved(T: np.ndarray, c: np.ndarray, rotvec: tuple = (0, 0, 0),
+              t: np.ndarray | tuple = (0, 0, 0)) -> np.ndarray:
+        R = Rotation.from_rotvec(rotvec).as_matrix()
+        turn = np.eye(4)
+        turn[:3, :3], turn[:3, 3] = R, c - R @ c
+        out = T @ turn
+        out[:3, 3] += t
+        return out
+
+    for clip in clips:
+        folder = REAL / "data" / clip
+        cap = read_capture(folder)
+        T_wc0, gt = truth(folder)
+        depth = {i: cap.read_depth(i) for i in range(len(cap))}
+        scene = remove_support(fuse(cap, cap.trajectory, 0.004, depth), cap.trajectory)
+        models = load_named(specs_dir(), list(gt), [cap.models_dir])
+        frames = FrameCache(cap, depth)
+        n = scene.plane[:3]
+        side = np.cross(n, [1.0, 0, 0])
+        side /= np.linalg.norm(side)
+        for name, T in gt.items():
+            mc = ModelCloud(models[name])
+            Tw, c = T_wc0 @ T, mc.centre
+            for what, Tt in (("GT", Tw), ("slid 1 cm", moved(Tw, c, t=0.01 * side)),
+                             ("slid 2 cm", moved(Tw, c, t=0.02 * side)),
+                             ("turned 10 deg", moved(Tw, c, (0, 0, np.radians(10)))),
+                             ("flipped", moved(Tw, c, (np.pi, 0, 0))),
+                             ("sunk 3 cm", moved(Tw, c, t=-0.03 * n)),
+                             ("lifted 2 cm", moved(Tw, c, t=0.02 * n))):
+                e = verify(mc, Tt, cap, cap.trajectory, frames, scene.plane)
+                col = "-" if e.colour is None else f"{e.colour:.2f}"
+                print(f"{clip} {name:22s} {what:14s} coverage {e.coverage:.2f}  free space "
+                      f"{e.free_space:.2f}  silhouette {e.silhouette:.2f}  colour {col}")
 
 
 if __name__ == "__main__":
