@@ -136,3 +136,30 @@ def consumer_python(env_var: str, module: str) -> str | None:
     ok = subprocess.run([py, "-c", f"import {module}"], capture_output=True,
                         env={**os.environ, "EGL_PLATFORM": "surfaceless"})
     return py if ok.returncode == 0 else None
+
+
+def renderer_or_skip(backend: str, **kw: object):  # noqa: ANN201 - a pybullet Renderer
+    """A Renderer of `backend`; the test is skipped only when that backend is "egl" and no
+    EGL context can be made here (a failure of "tiny" is a failure)."""
+    import pytest
+
+    from datagen.render.pybullet_backend import Renderer
+
+    try:
+        return Renderer(backend=backend, **kw)  # type: ignore[arg-type]
+    except RuntimeError as e:
+        if backend != "egl":
+            raise
+        pytest.skip(f"EGL not available: {e}")
+
+
+def egl_available() -> bool:
+    from datagen.render.pybullet_backend import Renderer
+
+    try:
+        r = Renderer(backend="egl")
+    except RuntimeError:
+        return False
+    if hasattr(r, "close"):
+        r.close()
+    return True

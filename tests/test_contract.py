@@ -131,9 +131,12 @@ def test_ray_resumes_a_local_run_with_identical_output(name, sources, reference,
 
 
 @pytest.mark.parametrize("name", sorted(CASES))
-def test_coco_loads_in_fiftyone_and_every_file_name_opens_from_the_output(name, reference):
-    """FiftyOne's COCO parser takes every annotation (no reserved key); every `file_name`
-    opens from OUT, as torchvision's CocoDetection(root=OUT) joins it."""
+def test_coco_keys_fit_fiftyone_and_every_file_name_opens_from_the_output(name, reference):
+    """Where fiftyone is installed, its COCO parser takes every annotation; where it is not
+    (the dev extra does not install it: its database needs a download), only the annotation
+    keys are checked against the names FiftyOne reserves (a list copied from fiftyone
+    1.22.1; tests/fiftyone_check.py under FIFTYONE_PYTHON runs the real parser). Every
+    `file_name` opens from OUT, as torchvision's CocoDetection(root=OUT) joins it."""
     import cv2
 
     out = reference(name)

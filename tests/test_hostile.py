@@ -620,8 +620,7 @@ def test_validate_reports_a_tampered_output(name, fixtures, tmp_path):
     assert res.exit_code == 0, res.output
     edit(out)
     res = runner.invoke(app, ["validate", str(out)])
-    assert res.exit_code == 1 and res.exception is None or \
-        isinstance(res.exception, SystemExit), res.output
+    assert res.exception is None or isinstance(res.exception, SystemExit), res.exception
     assert res.exit_code == 1, res.output
     assert expected in res.output, res.output
 

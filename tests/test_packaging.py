@@ -40,7 +40,9 @@ def test_a_wheel_installed_outside_the_checkout_renders_and_validates(tmp_path):
     site = subprocess.run([str(py), "-c", "import sysconfig; print(sysconfig.get_paths()"
                            "['purelib'])"], capture_output=True, text=True, check=True)
     (Path(site.stdout.strip()) / "deps.pth").write_text(sysconfig.get_paths()["purelib"] + "\n")
-    env = {k: v for k, v in os.environ.items() if not k.startswith("DATAGEN_")}
+    # nothing may point the "wheel" run back at the checkout
+    env = {k: v for k, v in os.environ.items()
+           if not k.startswith("DATAGEN_") and k != "PYTHONPATH"}
     env["DATAGEN_CACHE"] = str(tmp_path / "cache")
     run = tmp_path / "elsewhere"
     run.mkdir()

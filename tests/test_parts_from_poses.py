@@ -10,7 +10,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
-from helpers import gt_as_detections_ap
+from helpers import egl_available, gt_as_detections_ap
 from scipy.io import loadmat, savemat
 from typer.testing import CliRunner
 
@@ -406,10 +406,9 @@ def test_ray_labels_match_the_rendered_labels(ycbv, ycbv_out, tmp_path, renderer
     part masks agree to IoU >= 0.999 (summed over every part of every frame) and the
     amodal pixel counts to 0.5 %."""
     root, _ = ycbv
-    try:
-        pfp(root, tmp_path / "render", labeler="render", renderer=renderer)
-    except RuntimeError:
+    if renderer == "egl" and not egl_available():
         pytest.skip("EGL not available")
+    pfp(root, tmp_path / "render", labeler="render", renderer=renderer)
     rays, rend = masks_by_image(load(ycbv_out, "parts")), \
         masks_by_image(load(tmp_path / "render", "parts"))
     inter = union = 0

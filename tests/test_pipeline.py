@@ -38,18 +38,22 @@ def test_masks_agree_across_views(demo_out):
     rec = json.loads((demo_out / ".done/000000.json").read_text())
     import cv2
     lab = cv2.imread(str(demo_out / rec["files"]["part_label"]), cv2.IMREAD_UNCHANGED)
+    checked = 0
     for gt, inst in enumerate(rec["instances"]):
         for p in inst["parts"]:
             if p["mask"] is None:
                 continue
             m = decode_segmentation(p["mask"]["segmentation"], 120, 160)
             assert (lab[m] == 1000 * (gt + 1) + p["part_id"]).all()
+            checked += 1
+    assert checked >= 3  # the frame's visible parts were compared, not skipped
 
 
 def test_depth_agrees_with_pose(demo_out):
     import cv2
     rec = json.loads((demo_out / ".done/000001.json").read_text())
     depth = cv2.imread(str(demo_out / rec["files"]["depth"]), cv2.IMREAD_UNCHANGED) * 0.1 / 1000
+    checked = 0
     for inst in rec["instances"]:
         if inst["mask"] is None:
             continue
@@ -57,6 +61,8 @@ def test_depth_agrees_with_pose(demo_out):
         if m.sum() > 20:
             z = np.asarray(inst["T_cam_obj"])[2, 3]
             assert abs(np.median(depth[m]) - z) < 0.2  # object surface near its centre depth
+            checked += 1
+    assert checked >= 2  # objects large enough to compare were there
 
 
 def test_polygon_format_loads(tmp_path):

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import open3d as o3d
 import pytest
+from helpers import renderer_or_skip
 from scipy import ndimage
 
 from datagen.geometry.camera import Camera, pixel_rays
@@ -55,10 +56,7 @@ CAMERAS = [
 @pytest.mark.parametrize("cam_index", range(len(CAMERAS)))
 def test_render_matches_raycaster(tools, backend, cam_index):
     cam = CAMERAS[cam_index]
-    try:
-        r = Renderer(backend=backend)
-    except RuntimeError:
-        pytest.skip("EGL not available")
+    r = renderer_or_skip(backend)
     poses = [make_T(R_from_euler_deg([30, 20, 10]), [0.02, -0.03, 0.55]),
              make_T(R_from_euler_deg([-10, 60, 40]), [-0.03, 0.04, 0.50]),  # in front
              make_T(R_from_euler_deg([80, -20, 0]), [0.05, 0.05, 0.70])]
@@ -88,10 +86,7 @@ def test_amodal_completion_matches_rendering_each_object_alone(tools, backend):
     from datagen.labels.instances import Amodal
 
     cam = CAMERAS[1]
-    try:
-        r = Renderer(backend=backend)
-    except RuntimeError:
-        pytest.skip("EGL not available")
+    r = renderer_or_skip(backend)
     poses = [make_T(R_from_euler_deg([30, 20, 10]), [0.02, -0.03, 0.55]),
              make_T(R_from_euler_deg([-10, 60, 40]), [-0.03, 0.04, 0.50]),
              make_T(R_from_euler_deg([0, 0, 30]), [-0.01, 0.0, 0.60])]
@@ -113,11 +108,8 @@ def test_closing_one_egl_renderer_leaves_the_others_drawing():
     """Disconnecting an EGL client tears down the plugin's shared context (the other clients
     then return their last image forever); Renderer.close keeps it until the last one."""
     cam = Camera.from_fxfy(100.0, 100.0, 31.5, 31.5, 64, 64)
-    try:
-        a = Renderer(backend="egl")
-        b = Renderer(backend="egl")
-    except RuntimeError:
-        pytest.skip("EGL not available")
+    a = renderer_or_skip("egl")
+    b = renderer_or_skip("egl")
     box = a.add_box([0.1, 0.1, 0.001], make_T(np.eye(3), [0.0, 0.0, 1.0]))
     b.add_box([0.1, 0.1, 0.001], make_T(np.eye(3), [0.1, 0.0, 1.0]))
 
@@ -142,10 +134,7 @@ def test_light_colour_and_intensity_reach_the_image(backend):
     from datagen.render.lighting import Light
 
     cam = Camera.from_fxfy(120.0, 120.0, 39.5, 29.5, 80, 60)
-    try:
-        r = Renderer(backend=backend)
-    except RuntimeError:
-        pytest.skip("EGL not available")
+    r = renderer_or_skip(backend)
     box = r.add_box([0.3, 0.3, 0.001], make_T(np.eye(3), [0.0, 0.0, 1.0]), (0.7, 0.7, 0.7, 1))
     white = Light(direction=(0.0, 0.0, -1.0))
 
