@@ -31,6 +31,7 @@ from datagen.paths import (
     staged_folder,
 )
 from datagen.refer.expressions import KINDS, Obj, Query, colour_name, phrase, tokens, verified
+from datagen.run.seeds import Streams
 
 DEFAULT_TEMPLATES = Path(__file__).resolve().parent.parent / "data" / "refer_templates.yaml"
 #: the fields a template may use, plain (no attribute, index, conversion or format spec)
@@ -212,10 +213,9 @@ def xyz_map(depth: np.ndarray, K: np.ndarray) -> np.ndarray:
     return out.astype(np.float32)
 
 
-def _split_of(scenes: list[int], seed: int) -> dict[int, str]:
-    """Scenes shuffled by the seed and cut 70/10/10/10 (train, val, testA, testB); every
-    split gets a scene once there are four."""
-    rng = np.random.default_rng(seed)
+def _split_of(scenes: list[int], rng: np.random.Generator) -> dict[int, str]:
+    """Scenes shuffled (the seed's "refer-split" stream) and cut 70/10/10/10 (train, val,
+    testA, testB); every split gets a scene once there are four."""
     order = [scenes[k] for k in rng.permutation(len(scenes))]
     n = len(order)
     counts = [max(1, round(f * n)) if n >= 4 else 0 for _, f in SPLITS[1:]]
@@ -264,9 +264,10 @@ def run_refer(cfg: ReferConfig) -> dict:
                      for c in parts_coco["categories"]}
         for a in parts_coco["annotations"]:
             part_anns[a["object_ann_id"]].append(a)
-    rng = np.random.default_rng(cfg.seed)
+    streams = Streams(cfg.seed, 0)  # one stream per purpose: the split and the sentences
+    rng = streams.rng("refer-sentences")  # do not draw the same numbers
     scenes = sorted({int(im.get("scene_id", 0)) for im in coco["images"]})
-    split_of = _split_of(scenes, cfg.seed)
+    split_of = _split_of(scenes, streams.rng("refer-split"))
     refs: list[dict] = []
     part_refs: list[dict] = []
     ocid: dict[str, dict] = {}
