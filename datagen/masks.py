@@ -354,3 +354,15 @@ def mask_to_polygons(mask: np.ndarray) -> list[list[float]]:
             (x0, y0), (x1, y1) = pts.min(0) - 0.5, pts.max(0) + 0.5
             polys.append([float(v) for v in (x0, y0, x1, y0, x1, y1, x0, y1)])
     return polys
+
+
+def decode_or_refuse(seg: object, h: int, w: int, where: str) -> np.ndarray:
+    """A COCO segmentation (RLE or polygons) of data a user gave, as a bool mask, checked
+    before pycocotools sees it (decode_segmentation: broken RLE would crash it); an
+    InputError naming `where` else."""
+    from datagen.errors import InputError
+
+    try:
+        return decode_segmentation(seg, h, w)  # type: ignore[arg-type]
+    except ValueError as e:
+        raise InputError(f"{where}: {e}") from None

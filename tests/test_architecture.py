@@ -20,6 +20,7 @@ LAYERS: dict[str, int] = {
     "io": 4,
     "run": 4,
     "scene": 5, "poses": 5, "transmixup": 5, "capture": 5, "eval": 5, "refer": 5,
+    "validate": 5,
     "jobs": 6,
     "cli": 7, "__main__": 8,
 }
@@ -78,15 +79,15 @@ def test_imports_point_down():
 
 
 def test_the_rule_catches_an_upward_import(tmp_path, monkeypatch):
-    """The checker itself: a labels module importing the jobs layer is reported."""
+    """The checker itself: a labels module importing a higher layer (io) is reported."""
     fake = tmp_path / "datagen"
     (fake / "labels").mkdir(parents=True)
-    (fake / "labels" / "x.py").write_text("from datagen.jobs.frame import write_frame\n")
+    (fake / "labels" / "x.py").write_text("from datagen.io.frame import write_frame\n")
     (fake / "labels" / "y.py").write_text("from datagen.masks import CropMask\n")
     monkeypatch.setattr(f"{__name__}.PACKAGE", fake)
     bad = upward_imports({"datagen.labels.x": fake / "labels" / "x.py",
                           "datagen.labels.y": fake / "labels" / "y.py"})
-    assert len(bad) == 1 and "labels (layer 3) imports datagen.jobs.frame" in bad[0]
+    assert len(bad) == 1 and "labels (layer 3) imports datagen.io.frame" in bad[0]
 
 
 def test_no_private_names_from_another_unit():

@@ -20,8 +20,8 @@ from datagen.geometry.se3 import make_T, random_rotation
 from datagen.io import bop
 from datagen.io.dataset import BopDataset, catalog_of, finish, specs_info
 from datagen.io.formats import Format, get_formats
+from datagen.io.frame import Frame, write_frame
 from datagen.io.images import BackgroundWriter
-from datagen.jobs.frame import Frame, write_frame
 from datagen.labels.amodal import AmodalCompleter
 from datagen.labels.instances import Amodal, instance_labels
 from datagen.labels.records import FrameRecord, MaskFormat

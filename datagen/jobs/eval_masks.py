@@ -20,7 +20,7 @@ import numpy as np
 from datagen.errors import InputError
 from datagen.eval.masks import confusion, instance_ious, weighted_fmeasure
 from datagen.limits import check_image_size
-from datagen.masks import decode_segmentation, segmentation_problem
+from datagen.masks import decode_or_refuse, segmentation_problem
 from datagen.paths import read_json, relative_path
 
 
@@ -38,15 +38,6 @@ def _coco_path(gt: Path, view: str) -> Path:
     if not gt.is_file():
         raise InputError("ground truth not found", gt)
     return gt
-
-
-def decode(seg: object, h: int, w: int, where: str) -> np.ndarray:
-    """A COCO segmentation (RLE or polygons) as a bool mask, checked before pycocotools sees
-    it (datagen.masks.decode_segmentation: broken RLE would crash it); InputError else."""
-    try:
-        return decode_segmentation(seg, h, w)  # type: ignore[arg-type]
-    except ValueError as e:
-        raise InputError(f"{where}: {e}") from None
 
 
 def evaluate_masks(gt: Path, pred: Path, view: str = "objects",
@@ -103,7 +94,7 @@ def evaluate_masks(gt: Path, pred: Path, view: str = "objects",
         gt_map = np.zeros((h, w), np.int32)
         gt_inst: dict[int, list[np.ndarray]] = defaultdict(list)
         for a in coco.loadAnns(coco.getAnnIds(imgIds=[img_id], iscrowd=None)):
-            m = decode(a["segmentation"], h, w, f"{gt_path}: annotation {a['id']}")
+            m = decode_or_refuse(a["segmentation"], h, w, f"{gt_path}: annotation {a['id']}")
             gt_map[m] = slot[a["category_id"]]
             gt_inst[a["category_id"]].append(m)
         pr_map = np.zeros((h, w), np.int32)
@@ -115,7 +106,8 @@ def evaluate_masks(gt: Path, pred: Path, view: str = "objects",
             kept = [r for r in by_image.get(img_id, [])
                     if float(r.get("score", 1.0)) >= score_threshold]
             for k, r in enumerate(sorted(kept, key=lambda r: float(r.get("score", 1.0)))):
-                m = decode(r["segmentation"], h, w, f"{pred}: image {img_id} result {k}")
+                m = decode_or_refuse(r["segmentation"], h, w,
+                                     f"{pred}: image {img_id} result {k}")
                 pr_map[m] = slot[r["category_id"]]  # higher scores painted last, on top
                 pr_inst[r["category_id"]].append(m)
         conf += confusion(gt_map, pr_map, n)

@@ -48,7 +48,7 @@ def _passes(iou: float, eta: float, mode: str) -> bool:
 def filter_predictions(pred: Path, templates: Path, out: Path, threshold: float = 0.7,
                        score_threshold: float = 0.5, mode: str = "iou",
                        mirror: bool = True) -> dict:
-    from datagen.jobs.eval_masks import decode
+    from datagen.masks import decode_or_refuse as decode
 
     if mode not in MODES:
         raise InputError(f"--mode must be iou or distance, not {mode!r}")

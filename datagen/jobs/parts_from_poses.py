@@ -24,11 +24,11 @@ from datagen.geometry.camera import Camera, pixel_rays
 from datagen.io.coco import CatalogEntry, part_categories
 from datagen.io.dataset import finish
 from datagen.io.formats import Format
+from datagen.io.frame import Frame, write_frame
 from datagen.io.images import BackgroundWriter
 from datagen.io.label_images import label_images
 from datagen.io.readers import FrameRef, Reader, open_reader, ycbv_stem
 from datagen.io.ycbv import part_poses, write_compat
-from datagen.jobs.frame import Frame, write_frame
 from datagen.labels.instances import instance_labels
 from datagen.labels.raycast import RayLabeler
 from datagen.labels.records import FrameRecord, MaskFormat, SkippedRecord

@@ -232,7 +232,7 @@ def _split_of(scenes: list[int], rng: np.random.Generator) -> dict[int, str]:
 def run_refer(cfg: ReferConfig) -> dict:
     import cv2
 
-    from datagen.jobs.eval_masks import decode
+    from datagen.masks import decode_or_refuse as decode
 
     root = Path(cfg.out)
     bad = [k for k in cfg.kinds if k not in KINDS]

@@ -36,8 +36,8 @@ from datagen.geometry.se3 import inv_T, make_T, random_rotation
 from datagen.io import bop
 from datagen.io.dataset import BopDataset, catalog_of, finish, specs_info
 from datagen.io.formats import Format, get_formats
+from datagen.io.frame import Frame, write_frame
 from datagen.io.images import BackgroundWriter, depth_png
-from datagen.jobs.frame import Frame, write_frame
 from datagen.labels.amodal import AmodalCompleter
 from datagen.labels.instances import InstanceLabel, instance_labels
 from datagen.labels.raycast import ray_threads

@@ -7,7 +7,7 @@ What is checked (each a counted check; failures listed per kind, five at most):
   mask's tight box, poses rigid;
 - between the three views: parts disjoint, their union the object mask, affordances the
   union of their parts, label images equal to the masks, categories consistent;
-- BOP scenes (datagen.jobs.validate_bop): files, mask_visib inside mask, pixel counts, and
+- BOP scenes (datagen.validate.bop): files, mask_visib inside mask, pixel counts, and
   that the COCO views and the BOP files tell the same story (cam_K, obj_id, poses, depth).
 """
 
@@ -22,10 +22,10 @@ import numpy as np
 from datagen.errors import InputError
 from datagen.io.images import read_image
 from datagen.io.label_images import PART_LABEL_STRIDE
-from datagen.jobs.checks import Report, is_int, is_number, pose_ok
-from datagen.jobs.validate_bop import check_bop, check_coco_against_bop
 from datagen.masks import decode_segmentation, segmentation_problem, tight_box
 from datagen.paths import read_json
+from datagen.validate.bop import check_bop, check_coco_against_bop
+from datagen.validate.checks import Report, is_int, is_number, pose_ok
 
 VIEWS = ("objects", "parts", "affordances")
 

@@ -10,10 +10,10 @@ import cv2
 import numpy as np
 
 from datagen.errors import InputError
-from datagen.jobs.checks import Report, is_int, pose_ok
 from datagen.labels.records import bop_box
 from datagen.masks import tight_box
 from datagen.paths import read_json
+from datagen.validate.checks import Report, is_int, pose_ok
 
 #: scene id -> {"dir", "camera", "gt", "info", "parts"} (the scene files as read)
 Scenes = dict[int, dict]
