@@ -203,31 +203,20 @@ def read_coco(path: Path, what: str = "COCO file", need_images: bool = True) -> 
                          "categories lists)", path)
     images: set[int] = set()
     for k, im in enumerate(data["images"]):
-        if not isinstance(im, dict) or not _is_int(im.get("id")):
-            raise InputError(f"images[{k}]: needs an integer id", path)
-        if im["id"] in images:
-            raise InputError(f"images[{k}]: image id {im['id']} is used twice", path)
+        _take_id(images, im, f"images[{k}]", "image", path)
         check_image_size(im.get("width"), im.get("height"), str(path), f"image {im['id']}")
         if "file_name" in im and not isinstance(im["file_name"], str):
             raise InputError(f"image {im['id']}: file_name must be a string", path)
-        images.add(im["id"])
     if need_images and not images:
         raise InputError("the COCO file has no images", path)
     cats: set[int] = set()
     for k, c in enumerate(data["categories"]):
-        if not isinstance(c, dict) or not _is_int(c.get("id")) or \
-                not isinstance(c.get("name"), str):
-            raise InputError(f"categories[{k}]: needs an integer id and a name", path)
-        if c["id"] in cats:
-            raise InputError(f"categories[{k}]: category id {c['id']} is used twice", path)
-        cats.add(c["id"])
+        _take_id(cats, c, f"categories[{k}]", "category", path)
+        if not isinstance(c.get("name"), str):
+            raise InputError(f"categories[{k}]: needs a name", path)
     ids: set[int] = set()
     for k, a in enumerate(data["annotations"]):
-        if not isinstance(a, dict) or not _is_int(a.get("id")):
-            raise InputError(f"annotations[{k}]: needs an integer id", path)
-        if a["id"] in ids:
-            raise InputError(f"annotations[{k}]: annotation id {a['id']} is used twice", path)
-        ids.add(a["id"])
+        _take_id(ids, a, f"annotations[{k}]", "annotation", path)
         if not _is_int(a.get("image_id")) or a["image_id"] not in images:
             raise InputError(f"annotation {a['id']}: image_id {a.get('image_id')!r} is not an "
                              "image of this file", path)
@@ -240,6 +229,17 @@ def read_coco(path: Path, what: str = "COCO file", need_images: bool = True) -> 
         if "iscrowd" in a and a["iscrowd"] not in (0, 1):
             raise InputError(f"annotation {a['id']}: iscrowd must be 0 or 1", path)
     return data
+
+
+def _take_id(seen: set[int], item: object, where: str, what: str, path: Path) -> None:
+    """Add `item`'s id to `seen`: an integer (not a boolean), not seen before."""
+    from datagen.errors import InputError
+
+    if not isinstance(item, dict) or not _is_int(item.get("id")):
+        raise InputError(f"{where}: needs an integer id", path)
+    if item["id"] in seen:
+        raise InputError(f"{where}: {what} id {item['id']} is used twice", path)
+    seen.add(item["id"])
 
 
 def finite_box(b: object) -> bool:
