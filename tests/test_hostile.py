@@ -811,3 +811,65 @@ def test_refer_refuses_a_support_plane_without_a_normal(fixtures, tmp_path):
         world_up(tmp_path)
     (tmp_path / "dataset.json").write_text(json.dumps({"support_plane": [0, 0, 2.0, 1]}))
     assert np.allclose(world_up(tmp_path), [0, 0, 1])
+
+
+def _toolkit(d: Path, text: str = "def get_model_params(*a): pass\n"
+             "def get_split_params(*a): pass\n") -> Path:
+    (d / "tk" / "bop_toolkit_lib").mkdir(parents=True)
+    (d / "tk" / "bop_toolkit_lib" / "dataset_params.py").write_text(text)
+    return d / "tk"
+
+
+@pytest.mark.parametrize("case, message", [
+    ("object ids not digits", "keyed by object ids"),
+    ("camera width a string", "width must be an integer"),
+    ("truncated models_info", "invalid JSON"),
+    ("a folder name bop_toolkit cannot parse", "lower-case letters and digits"),
+    ("a dataset_params.py that does not parse", "does not parse"),
+    ("a toolkit folder without dataset_params.py", "no bop_toolkit_lib/dataset_params.py"),
+])
+def test_bop_register_refuses_bad_trees_and_toolkits_in_one_line(case, message, fixtures,
+                                                                  tmp_path):
+    tree = tmp_path / ("Render_X" if "folder name" in case else "render")
+    shutil.copytree(fixtures["render"], tree, symlinks=True)
+    tk = _toolkit(tmp_path, "x = (\n" if "does not parse" in case else
+                  "def get_model_params(*a): pass\n")
+    before = (tk / "bop_toolkit_lib" / "dataset_params.py").read_text()
+    if "object ids" in case:
+        (tree / "models/models_info.json").write_text('{"a": {"diameter": 1}}')
+    elif "camera width" in case:
+        cam = json.loads((tree / "camera.json").read_text())
+        (tree / "camera.json").write_text(json.dumps({**cam, "width": str(cam["width"])}))
+    elif "truncated" in case:
+        (tree / "models/models_info.json").write_text('{"101": {"diam')
+    elif "without" in case:
+        tk = tmp_path / "elsewhere"
+        tk.mkdir()
+    res = runner.invoke(app, ["bop-register", str(tree), "--toolkit", str(tk)])
+    assert res.exit_code == 2 and message in res.output.replace("\n", ""), res.output
+    if "without" not in case:
+        assert (tk / "bop_toolkit_lib" / "dataset_params.py").read_text() == before
+    res = runner.invoke(app, ["bop-register", str(fixtures["render"]), "--toolkit",
+                              str(_toolkit(tmp_path / "ok"))])
+    assert res.exit_code == 0, res.output
+    text = (tmp_path / "ok/tk/bop_toolkit_lib/dataset_params.py").read_text()
+    assert text.count(">>> datagen bop-register: render") == 1
+    res = runner.invoke(app, ["bop-register", str(fixtures["render"]), "--toolkit",
+                              str(tmp_path / "ok/tk")])  # again: replaced, not doubled
+    assert res.exit_code == 0 and (tmp_path / "ok/tk/bop_toolkit_lib/dataset_params.py") \
+        .read_text().count(">>> datagen bop-register: render") == 1
+
+
+@pytest.mark.parametrize("targets, message", [
+    ('[{"scene_id": 0, "im_id": 0, "obj_id": 101, "inst_count": true}]', "inst_count"),
+    ('[{"scene_id": 0', "invalid JSON"),
+    ('{"a": 1}', "expected a list"),
+    ('["x"]', "needs scene_id"),
+])
+def test_eval_poses_bop_refuses_broken_test_targets(targets, message, fixtures, tmp_path):
+    tree = tmp_path / "render"
+    shutil.copytree(fixtures["render"], tree, symlinks=True)
+    (tree / "test_targets_bop19.json").write_text(targets)
+    res = runner.invoke(app, ["eval", "poses", str(tree), _preds(tmp_path, np.eye(4).tolist()),
+                              "--bop"])
+    assert res.exit_code == 2 and message in res.output, res.output

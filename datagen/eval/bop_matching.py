@@ -65,8 +65,17 @@ class BopTargets:
             return [True] * len(mine)
         k = self.counts.get((ref.scene_id, ref.im_id, int(key)), 0)
         info = self._info(ref.scene_id).get(str(ref.im_id), [])
-        visib = [float(info[g].get("visib_fract", 0.0)) if g < len(info) and
-                 isinstance(info[g], dict) else 0.0 for g in mine]
+        if not isinstance(info, list):
+            info = []
+        visib = []
+        for g in mine:
+            v = info[g].get("visib_fract", 0.0) if g < len(info) and \
+                isinstance(info[g], dict) else 0.0
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v):
+                raise InputError(f"image {ref.im_id} gt {g}: visib_fract must be a finite "
+                                 "number", self.reader.root / self.reader.split /
+                                 f"{ref.scene_id:06d}" / "scene_gt_info.json")
+            visib.append(float(v))
         order = sorted(range(len(mine)), key=lambda i: -visib[i])  # stable, as BOP's
         keep = set(order[:k])
         return [i in keep for i in range(len(mine))]

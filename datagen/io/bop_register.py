@@ -16,6 +16,7 @@ import re
 from pathlib import Path
 
 from datagen.errors import InputError
+from datagen.limits import check_image_size
 from datagen.paths import atomic_write_text, read_json
 
 BEGIN = "# >>> datagen bop-register: {name}"
@@ -79,9 +80,14 @@ def registration(tree: Path) -> dict:
     cam = read_json(tree / "camera.json", "camera.json")
     if not isinstance(info, dict) or not isinstance(cam, dict):
         raise InputError("not a BOP tree (models/models_info.json and camera.json)", tree)
+    if not all(isinstance(k, str) and k.isascii() and k.isdigit() for k in info):
+        raise InputError("models_info.json must be keyed by object ids (digits)",
+                         tree / "models" / "models_info.json")
     obj_ids = sorted(int(k) for k in info)
     sym = sorted(int(k) for k, v in info.items() if isinstance(v, dict) and (
         v.get("symmetries_discrete") or v.get("symmetries_continuous")))
+    width, height = check_image_size(cam.get("width"), cam.get("height"),
+                                     str(tree / "camera.json"), "camera.json")
     scenes: dict[str, list[int]] = {}
     for gt in sorted(tree.glob("*/*/scene_gt.json")):
         scenes.setdefault(gt.parent.parent.name, []).append(int(gt.parent.name))
@@ -89,7 +95,7 @@ def registration(tree: Path) -> dict:
         raise InputError("no <split>/<scene>/scene_gt.json in this tree", tree)
     return {"name": name, "obj_ids": obj_ids, "sym_ids": sym,
             "scenes": {k: sorted(v) for k, v in scenes.items()},
-            "im_size": (int(cam["width"]), int(cam["height"]))}
+            "im_size": (width, height)}
 
 
 def register(tree: Path, toolkit: Path) -> Path:
@@ -114,8 +120,13 @@ def register(tree: Path, toolkit: Path) -> Path:
     block = _BLOCK.format(begin=begin, end=end, ident=reg["name"], name=reg["name"],
                           obj_ids=reg["obj_ids"], sym_ids=reg["sym_ids"],
                           scenes=reg["scenes"], im_size=reg["im_size"])
-    compile(block, str(path), "exec")  # what is appended is valid Python
-    atomic_write_text(path, text.rstrip("\n") + "\n" + block)
+    new = text.rstrip("\n") + "\n" + block
+    try:  # the file, with the block, is valid Python (a broken checkout is not edited)
+        compile(new, str(path), "exec")
+    except SyntaxError as e:
+        raise InputError(f"this dataset_params.py does not parse (line {e.lineno}): is it "
+                         "bop_toolkit's?", path) from None
+    atomic_write_text(path, new)
     return path
 
 
