@@ -21,6 +21,14 @@ class InputError(Exception):
         return f"{self.where}: {self.problem}" if self.where else self.problem
 
 
+class RunComplete(Exception):  # noqa: N818 - not an error: the CLI exits 0
+    """The same command has already finished in this output folder: nothing to do."""
+
+    def __init__(self, out: str | Path) -> None:
+        self.out = str(out)
+        super().__init__(f"{self.out} is complete; nothing to do")
+
+
 def validation_line(e: Exception, key_word: str = "") -> str:
     """One line for a pydantic ValidationError: the first error's key and message (our
     validators' ValueErrors without pydantic's "Value error, " prefix), plus how many more.

@@ -61,6 +61,26 @@ def test_demo_refuses_non_empty_out_without_resume(tmp_path):
     assert (out / "x").read_text() == "keep"
 
 
+def test_the_same_command_again_over_its_finished_run_is_a_no_op(tmp_path):
+    """The README's commands can be run twice: an identical, finished command does nothing
+    (exit 0, files untouched); a different command, or the same over an unfinished run,
+    is still refused."""
+    out = tmp_path / "o"
+    args = ["demo", "--out", str(out), "--images", "1", "--resolution", "64x48"]
+    assert runner.invoke(app, args).exit_code == 0
+    files = {p: p.stat().st_mtime_ns for p in out.rglob("*") if p.is_file()}
+    r = runner.invoke(app, args)
+    assert r.exit_code == 0 and "is complete; nothing to do" in r.output, r.output
+    assert {p: p.stat().st_mtime_ns for p in out.rglob("*") if p.is_file()} == files
+    r = runner.invoke(app, [*args[:-2], "--resolution", "64x64"])
+    assert r.exit_code == 2 and "not empty" in r.output, r.output
+    (out / ".done/complete").unlink()  # as a killed run leaves it: only --resume continues
+    r = runner.invoke(app, args)
+    assert r.exit_code == 2 and "unfinished run" in r.output and "--resume" in r.output
+    assert runner.invoke(app, [*args, "--resume"]).exit_code == 0
+    assert "nothing to do" in runner.invoke(app, args).output
+
+
 def test_validate_reports_broken_dataset(tmp_path):
     out = tmp_path / "d"
     r = runner.invoke(app, ["demo", "--out", str(out), "--images", "2", "--resolution",

@@ -19,7 +19,7 @@ from rich.console import Console
 from rich.logging import RichHandler
 
 from datagen import __version__
-from datagen.errors import InputError, validation_line
+from datagen.errors import InputError, RunComplete, validation_line
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
                   help="Training data for robot perception: object and affordance masks, "
@@ -65,6 +65,9 @@ def command(group: typer.Typer = app, name: str | None = None, **settings: Any) 
                 raise _fail(InputError(validation_line(e))) from None
             except InputError as e:
                 raise _fail(e) from None
+            except RunComplete as e:  # the same command over its finished run
+                say.print(str(e))
+                return None
             except OSError as e:
                 if e.errno not in DISK_ERRORS:
                     raise

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
 
-from datagen.errors import InputError
+from datagen.errors import InputError, RunComplete
 from datagen.paths import atomic_write_text, remove_stale_temps
 from datagen.run.job import (
     DONE_DIR,
@@ -172,6 +172,7 @@ def make_backend(name: str = "local", workers: int = 1,
 
 
 MARKER = "config.json"  # in .done/: the run's job name and config digest
+COMPLETE = "complete"  # in .done/: the digest of a run whose merge step finished
 LOCK = "lock"  # in .done/: held (flock) by the process that runs the job
 
 
@@ -238,12 +239,21 @@ def clear_output_folder(out: Path) -> None:
         lock.release()
 
 
+def _completed(out: Path) -> str | None:
+    """The config digest of the run that finished in `out`, or None."""
+    try:
+        return (out / DONE_DIR / COMPLETE).read_text().strip() or None
+    except OSError:
+        return None
+
+
 def open_run(job: Job, resume: bool, overwrite: bool = False
              ) -> tuple[list[int], RunLock, bool]:
     """Claim the output folder for `job`: (indices still to do, the held lock, whether the
     folder started empty). A non-empty folder is only continued with --resume, only when it
     is a run of the same command with the same configuration and inputs; with `overwrite`
-    it is emptied first."""
+    it is emptied first. The same command again over its finished run raises RunComplete
+    (nothing to do); over an unfinished one it asks for --resume."""
     check_job(job)
     out = Path(job.out)
     marker = out / DONE_DIR / MARKER
@@ -256,7 +266,7 @@ def open_run(job: Job, resume: bool, overwrite: bool = False
         clear_output_folder(out)
     started = not cleared and out.exists() and any(out.iterdir())
     if started:
-        if not resume:
+        if not resume and not marker.is_file():
             raise InputError("output folder is not empty; pass --resume to continue that run, "
                              "--overwrite to replace it, or choose another --out", out)
         if not marker.is_file():
@@ -270,12 +280,22 @@ def open_run(job: Job, resume: bool, overwrite: bool = False
             raise InputError("the run marker .done/config.json is unreadable", out) from None
         if name != job.name:
             raise InputError(f"output folder holds a `{name}` run, not `{job.name}`", out)
+        if not resume and old == digest and _completed(out) == digest:
+            raise RunComplete(out)  # the same command, finished: re-running it is a no-op
+        if not resume and old == digest:
+            raise InputError("output folder holds an unfinished run of this command; pass "
+                             "--resume to continue it, --overwrite to replace it, or choose "
+                             "another --out", out)
         if old != digest:
+            if not resume:
+                raise InputError("output folder is not empty; pass --resume to continue that "
+                                 "run, --overwrite to replace it, or choose another --out", out)
             raise InputError("--resume with a different configuration or changed inputs "
                              "(specs, meshes, COCO file, images) than the run in this folder: "
                              "the items would not fit together; choose another --out", out)
     lock = RunLock(out)
     try:
+        (out / DONE_DIR / COMPLETE).unlink(missing_ok=True)  # written again when it finishes
         if started:
             stale = remove_stale_temps(out)
             if stale:
@@ -374,6 +394,7 @@ def run_job(job: Job, backend: Backend, resume: bool = False, overwrite: bool = 
         if steady is not None:
             stats["steady_items_per_s"] = round(steady, 3)
         yield Records(Path(job.out), job.n_items), stats
+        atomic_write_text(Path(job.out) / DONE_DIR / COMPLETE, config_digest(job.config))
     except BaseException:
         if created and not done_indices(job.out):
             lock.release()
