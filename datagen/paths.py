@@ -275,6 +275,18 @@ def read_json(path: Path, what: str = "JSON file") -> object:
         raise InputError("invalid JSON: nested too deeply", path) from None
 
 
+def check_replaceable(out: Path) -> None:
+    """--overwrite: refuse the folders no one means to replace (the filesystem root, the
+    home folder, the working folder or one above it)."""
+    from datagen.errors import InputError
+
+    o = Path(out).resolve()
+    cwd, home = Path.cwd().resolve(), Path.home().resolve()
+    if o == Path(o.anchor) or o == home or cwd.is_relative_to(o):
+        raise InputError("--overwrite refuses to delete the root, home or working folder "
+                         "(or one above it): name the dataset folder itself", out)
+
+
 class staged_folder:  # noqa: N801 - used as a context manager, like tempfile's
     """Write a whole output folder next to `out` and move it into place at the end, so a
     failure leaves nothing at `out`: `with staged_folder(out) as tmp: write under tmp`.
@@ -286,11 +298,14 @@ class staged_folder:  # noqa: N801 - used as a context manager, like tempfile's
         from datagen.errors import InputError
 
         self.out, self.replace = Path(out), replace
-        if not replace:
+        if replace:
+            check_replaceable(self.out)
+        else:
             if self.out.is_symlink() and not self.out.exists():
                 raise InputError("output folder is a link to nothing", self.out)
             if self.out.exists() and (not self.out.is_dir() or any(self.out.iterdir())):
-                raise InputError("output folder is not empty", self.out)
+                raise InputError("output folder is not empty; pass --overwrite to replace it, "
+                                 "or choose another --out", self.out)
 
     def __enter__(self) -> Path:
         self.out.parent.mkdir(parents=True, exist_ok=True)

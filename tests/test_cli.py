@@ -190,3 +190,25 @@ def test_the_render_defaults_the_cli_shows_are_render_configs():
 
     shipped = json.loads(files("datagen.data").joinpath("render_defaults.json").read_text())
     assert shipped == RenderConfig().model_dump(mode="json")
+
+
+def test_sample_dataset_and_report_replace_a_non_empty_out_only_with_overwrite(tmp_path):
+    data, card = tmp_path / "d", tmp_path / "card"
+    args = ["sample-dataset", str(data), "--scenes", "1", "--frames", "1"]
+    assert runner.invoke(app, args).exit_code == 0
+    r = runner.invoke(app, [*args[:-1], "2"])
+    assert r.exit_code == 2 and "--overwrite" in r.output, r.output
+    assert len(list((data / "data/0000").glob("*-color.png"))) == 1
+    r = runner.invoke(app, [*args[:-1], "2", "--overwrite"])
+    assert r.exit_code == 0, r.output
+    assert len(list((data / "data/0000").glob("*-color.png"))) == 2
+    demo = tmp_path / "demo"
+    assert runner.invoke(app, ["demo", "--out", str(demo), "--images", "1", "--resolution",
+                               "64x48"]).exit_code == 0
+    card.mkdir()
+    (card / "old.txt").write_text("x")
+    r = runner.invoke(app, ["report", str(demo), "--out", str(card)])
+    assert r.exit_code == 2 and "--overwrite" in r.output and (card / "old.txt").exists()
+    r = runner.invoke(app, ["report", str(demo), "--out", str(card), "--overwrite"])
+    assert r.exit_code == 0, r.output
+    assert (card / "index.html").is_file() and not (card / "old.txt").exists()

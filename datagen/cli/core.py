@@ -162,8 +162,8 @@ def main(
 Workers = Annotated[int, typer.Option("--workers", "-j", help="Worker processes (local) or "
                                       "CPUs of a local Ray.", min=1)]
 Resume = Annotated[bool, typer.Option(help="Continue a killed run in --out (any backend).")]
-Overwrite = Annotated[bool, typer.Option(help="Delete what --out holds first (a datagen output "
-                                         "or any folder without the inputs), on purpose.")]
+Overwrite = Annotated[bool, typer.Option(help="Replace what --out holds (a datagen output or "
+                                         "any folder without the inputs), on purpose.")]
 BackendOpt = Annotated[Literal["local", "ray"], typer.Option(
     "--backend", help="Where items run: local processes, or Ray (docs/scaling.md).")]
 RayAddress = Annotated[str, typer.Option("--ray-address", help="Ray cluster to join (e.g. "

@@ -443,6 +443,7 @@ def sample_dataset(
     specs: Annotated[Path | None, typer.Option(help="Folder of part specs.")] = None,
     models: Models = None,
     seed: Annotated[int, typer.Option(help="Random seed (0 or more).", min=0)] = 0,
+    overwrite: Overwrite = False,
 ) -> None:
     """Write a small YCB-Video- or BOP-layout dataset with known poses and an unmodelled
     occluder (to try parts-from-poses), or an RGB-D capture with its true poses (to try
@@ -455,11 +456,12 @@ def sample_dataset(
         from datagen.jobs.sample_capture import make_capture
 
         n = frames if frames_given else 60
-        make_capture(out, _list(objects), n, seed, models_dirs=models or [], specs=specs)
+        make_capture(out, _list(objects), n, seed, models_dirs=models or [], specs=specs,
+                     overwrite=overwrite)
         say.print(f"wrote {out} (capture layout, {n} frames; truth.json holds the poses)")
         return
     make_sample(out, layout, _list(objects), scenes, frames, seed, specs=specs,
-                models_dirs=models or [])
+                models_dirs=models or [], overwrite=overwrite)
     say.print(f"wrote {out} ({layout} layout, {scenes * frames} frames)")
 
 

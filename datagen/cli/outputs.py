@@ -8,6 +8,7 @@ from typing import Annotated, Literal
 import typer
 
 from datagen.cli.core import (
+    Overwrite,
     command,
     say,
 )
@@ -36,12 +37,13 @@ def report(
     dataset: Annotated[Path, typer.Argument(help="A datagen output folder.")],
     out: Annotated[Path, typer.Option("--out", help="Folder to write index.html and its "
                                       "figures in (new or empty).")],
+    overwrite: Overwrite = False,
 ) -> None:
     """A static HTML dataset card: counts, visibility and size histograms, camera coverage,
     a contact sheet and the manifest."""
     from datagen.jobs.report import build_report
 
-    say.print(f"wrote {build_report(dataset, out)}")
+    say.print(f"wrote {build_report(dataset, out, overwrite)}")
 
 
 @command()

@@ -47,6 +47,7 @@ from datagen.labels.records import frame_record, pose_list, visib_record
 from datagen.paths import (
     atomic_write_text,
     check_output_folder,
+    check_replaceable,
     link_file,
     read_yaml,
     specs_dir,
@@ -342,6 +343,8 @@ def run_label_icp(cfg: IcpConfig, out: Path, command: str = "datagen label-icp")
     out = Path(out)
     check_output_folder(out, inputs=tuple(Path(p) for p in (cfg.init, *cfg.models) if p),
                         datasets=(cap.root,))
+    if cfg.overwrite:
+        check_replaceable(out)
     if out.is_dir() and any(out.iterdir()) and not cfg.overwrite:  # before any fusion work
         raise InputError("output folder is not empty; pass --overwrite to replace it, or "
                          "choose another --out", out)
@@ -401,14 +404,8 @@ def run_label_icp(cfg: IcpConfig, out: Path, command: str = "datagen label-icp")
         "refused": refused,
         "files": {"bop_split": cfg.bop_split},
     }
-    if cfg.overwrite and out.is_dir() and any(out.iterdir()):
-        import shutil
-
-        from datagen.run.runner import clear_output_folder
-
-        clear_output_folder(out)  # refuses the root, home and working folders
-        shutil.rmtree(out)  # and its lock file
-    with staged_folder(out) as tmp:
+    # --overwrite: what --out holds is swapped for the new folder only once it is complete
+    with staged_folder(out, replace=cfg.overwrite) as tmp:
         o3d.io.write_point_cloud(tmp / "scene.ply", scene.cloud)  # type: ignore[arg-type]
         if edges:  # every edge of the estimated trajectory's pose graph, scored
             atomic_write_text(tmp / "trajectory_edges.json",

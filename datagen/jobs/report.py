@@ -117,9 +117,12 @@ def _sheet(root: Path, images: list[dict], path: Path) -> str:
     return path.name
 
 
-def build_report(root: Path, target: Path) -> Path:
-    """Write the card of output `root` into the folder `target`; return index.html."""
+def build_report(root: Path, target: Path, overwrite: bool = False) -> Path:
+    """Write the card of output `root` into the folder `target` (new or empty; with
+    `overwrite`, what it holds is replaced once the card is written); return index.html."""
     root = Path(root)
+    check_output_folder(Path(target), inputs=(root,), datasets=(root,))
+    stage = staged_folder(Path(target), replace=overwrite)  # before any reading
     manifest = read_json(root / "dataset.json") if (root / "dataset.json").is_file() else None
     if not isinstance(manifest, dict):
         raise InputError("not a datagen output (no dataset.json)", root)
@@ -130,8 +133,7 @@ def build_report(root: Path, target: Path) -> Path:
             coco[v] = read_coco(path)
     if "objects" not in coco:
         raise InputError("no coco/objects.json in this output", root)
-    check_output_folder(Path(target), inputs=(root,), datasets=(root,))
-    with staged_folder(Path(target)) as tmp:
+    with stage as tmp:
         _write(root, manifest, coco, tmp)
     return Path(target) / "index.html"
 

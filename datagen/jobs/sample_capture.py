@@ -30,15 +30,18 @@ DEPTH_SCALE_M = 0.0001  # metres per depth unit (0.1 mm), as datagen's BOP depth
 def make_capture(out: Path, objects: list[str], frames: int = 60, seed: int = 0,
                  width: int = 640, height: int = 480, models_dirs: list[Path] | None = None,
                  specs: Path | None = None, noise: str = "kinect", trajectory: bool = True,
-                 sweep_deg: float = 300.0, copy_models: bool = True) -> dict:
-    """Write the capture into `out` (new or empty); return the truth (also truth.json)."""
+                 sweep_deg: float = 300.0, copy_models: bool = True,
+                 overwrite: bool = False) -> dict:
+    """Write the capture into `out` (new or empty; with `overwrite`, what it holds is
+    replaced once the new one is complete); return the truth (also truth.json)."""
     out = Path(out)
     check_output_folder(out)
+    stage = staged_folder(out, replace=overwrite)  # a non-empty --out is refused here
     if not 1 <= frames <= 10_000 or seed < 0:
         raise InputError("a sample capture has 1 to 10,000 frames and a seed >= 0")
     if noise not in depth_noise.MODELS:
         raise InputError(f"depth noise {noise!r}: one of {', '.join(depth_noise.MODELS)}")
-    with staged_folder(out) as tmp:
+    with stage as tmp:
         return _make(tmp, objects, frames, seed, width, height, models_dirs or [], specs,
                      noise, trajectory, sweep_deg, copy_models)
 

@@ -82,10 +82,13 @@ def _occluder_pose(rng: np.random.Generator, target: np.ndarray) -> np.ndarray:
 def make_sample(out: Path, layout: Layout, objects: list[str] | None = None, scenes: int = 2,
                 frames_per_scene: int = 3, seed: int = 0, width: int = 640, height: int = 480,
                 specs: Path | None = None, models_dirs: list[Path] | None = None,
-                renderer: str = "auto", distance: tuple[float, float] = (0.5, 0.75)
-                ) -> SampleTruth:
+                renderer: str = "auto", distance: tuple[float, float] = (0.5, 0.75),
+                overwrite: bool = False) -> SampleTruth:
+    """Write the dataset into `out` (new or empty; with `overwrite`, what it holds is
+    replaced once the new one is complete); return the truth."""
     out = Path(out)
     check_output_folder(out)
+    stage = staged_folder(out, replace=overwrite)  # a non-empty --out is refused here
     if not 1 <= scenes * frames_per_scene <= 100_000 or seed < 0:
         raise InputError("sample-dataset makes 1 to 100,000 frames from a seed >= 0")
     check_image_size(width, height)
@@ -93,7 +96,7 @@ def make_sample(out: Path, layout: Layout, objects: list[str] | None = None, sce
     folder = Path(specs) if specs else specs_dir()
     by_name = load_named(folder, names, models_dirs or [])
     models = [by_name[n] for n in names]
-    with staged_folder(out) as tmp:
+    with stage as tmp:
         return _make(tmp, layout, names, models, scenes, frames_per_scene, seed, width,
                      height, renderer, distance)
 

@@ -221,11 +221,10 @@ def clear_output_folder(out: Path) -> None:
     """--overwrite: delete what `out` holds, after refusing the folders no one means to
     replace (the filesystem root, the home folder, the working folder or one above it).
     check_output_folder has already refused an --out that holds an input."""
+    from datagen.paths import check_replaceable
+
+    check_replaceable(out)
     o = Path(out).resolve()
-    cwd, home = Path.cwd().resolve(), Path.home().resolve()
-    if o == Path(o.anchor) or o == home or cwd.is_relative_to(o):
-        raise InputError("--overwrite refuses to delete the root, home or working folder "
-                         "(or one above it): name the dataset folder itself", out)
     lock = RunLock(o)  # not while another run writes there; its lock file stays
     try:
         for child in [*o.iterdir(), *(o / DONE_DIR).iterdir()]:
