@@ -357,21 +357,23 @@ def test_point_pairs_picked_on_the_fused_scene_initialise_a_fit(capture, tmp_pat
 
 def test_a_refused_object_is_left_out_and_the_others_written(capture, tmp_path):
     """Partial results: the object that is not in the scene is named on stderr with its
-    reason and listed in dataset.json's `refused`; the mallet is written, exit 0. With
-    --strict the same run is refused whole and writes nothing."""
+    reason and listed in dataset.json's `refused`; the mallet and the spatula are written,
+    exit 0. With --strict the same run is refused whole and writes nothing. (The spatula is
+    named: left unnamed, its blade and handle are where a garden shovel fits.)"""
     cap = _small(capture, tmp_path / "cap")
     out = tmp_path / "out"
-    args = [str(cap), "--objects", "mallet,garden_shovel", "--global", "--out", str(out)]
+    args = [str(cap), "--objects", "mallet,spatula,garden_shovel", "--global", "--out",
+            str(out)]
     res = runner.invoke(app, ["label-icp", *args])
     assert res.exit_code == 0, res.output
     assert "refused 'garden_shovel': no pose good enough to write (coverage" in res.output
     man = json.loads((out / "dataset.json").read_text())
-    assert list(man["objects"]) == ["mallet"]
+    assert list(man["objects"]) == ["mallet", "spatula"]
     assert [r["name"] for r in man["refused"]] == ["garden_shovel"]
     assert "needed coverage" in man["refused"][0]["reason"]
     gt = json.loads((out / "train/000000/scene_gt.json").read_text())
-    mallet = load_named(specs_dir(), ["mallet"])["mallet"].id
-    assert all([e["obj_id"] for e in v] == [mallet] for v in gt.values())
+    ids = [m.id for m in load_named(specs_dir(), ["mallet", "spatula"]).values()]
+    assert all(sorted(e["obj_id"] for e in v) == sorted(ids) for v in gt.values())
     strict = tmp_path / "strict"
     res = runner.invoke(app, ["label-icp", *args[:-1], str(strict), "--strict"])
     assert res.exit_code == 2 and "--strict: nothing written" in res.output, res.output

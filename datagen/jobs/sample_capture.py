@@ -21,6 +21,7 @@ from datagen.errors import InputError
 from datagen.geometry.se3 import inv_T, look_at
 from datagen.io.images import depth_png, write_png
 from datagen.paths import atomic_write_text, check_output_folder, link_file, staged_folder
+from datagen.run.seeds import Streams
 from datagen.scene import depth_noise
 from datagen.scene.lights import pr_lighting
 
@@ -58,18 +59,14 @@ def _make(out: Path, objects: list[str], frames: int, seed: int, width: int, hei
                        specs=str(specs or ""), models=[str(m) for m in models_dirs])
     ctx = setup({"render": cfg.model_dump(mode="json"), "mask_format": "rle"}, out)
     try:
-        rng = np.random.default_rng(seed)
+        streams = Streams(seed, 0)  # the capture is one item: one stream per purpose
         models = [ctx.models[n] for n in objects]
-        drop = ctx.physics.drop(models, rng, settle=len(models))
-        # the look and the lights from their own streams: the camera path stays as it was
-        # drawn when the images were pybullet's (label-icp's tests and bench start from it)
-        shade, _ = shade_scene(ctx, np.random.default_rng([seed, 1]), True, models, [],
-                               drop.poses)
+        drop = ctx.physics.drop(models, streams.rng("physics"), settle=len(models))
+        shade, _ = shade_scene(ctx, streams.rng("look"), True, models, [], drop.poses)
         cam = cfg.camera_intrinsics()
         target = np.mean([T[:3, 3] for T in drop.poses], axis=0)
-        lighting = pr_lighting(np.random.default_rng([seed, 2]), target)
-        rng.random(9)  # the 9 numbers the former pybullet light took from this stream
-        yaw0 = rng.uniform(0, 2 * np.pi)
+        lighting = pr_lighting(streams.rng("light"), target)
+        yaw0 = streams.rng("camera").uniform(0, 2 * np.pi)
         T_world_cams = []
         for i in range(frames):
             a = i / max(frames - 1, 1)
@@ -80,11 +77,11 @@ def _make(out: Path, objects: list[str], frames: int, seed: int, width: int, hei
                                             np.cos(pitch) * np.sin(yaw), np.sin(pitch)])
             T_wc = look_at(eye, target)
             T_world_cams.append(T_wc)
-            shaded = shade.render(cam, inv_T(T_wc), lighting,
-                                  np.random.default_rng([seed, i, 1]), cfg.supersample)
-            d = depth_noise.apply(shaded.depth, cam.K, noise, np.random.default_rng([seed, i]),
+            shaded = shade.render(cam, inv_T(T_wc), lighting, streams.rng("shade", i),
+                                  cfg.supersample)
+            d = depth_noise.apply(shaded.depth, cam.K, noise, streams.rng("noise", i),
                                   depth_noise.Surface(shaded.albedo, shaded.specular),
-                                  np.random.default_rng([seed, 3]))  # shared by the frames
+                                  streams.rng("noise-pattern"))  # shared by the frames
             write_png(out / "rgb" / f"{i:06d}.png", shaded.rgb[..., ::-1])
             write_png(out / "depth" / f"{i:06d}.png", depth_png(d, DEPTH_SCALE_M * 1000))
     finally:
@@ -120,7 +117,7 @@ def perturbed_init(objects: dict, seed: int = 1, shift: float = 0.03,
     guesses label-icp's tests and benchmark start from)."""
     from scipy.spatial.transform import Rotation
 
-    rng = np.random.default_rng(seed)
+    rng = Streams(seed, 0).rng("init-guess")
     out = {}
     for name, T in objects.items():
         axis, d = rng.normal(size=3), rng.normal(size=3)

@@ -39,6 +39,7 @@ from datagen.paths import (
 )
 from datagen.render.lighting import Light
 from datagen.render.pybullet_backend import Renderer
+from datagen.run.seeds import Streams
 from datagen.specs.load import ObjectModel, load_named, simple_model
 
 Layout = Literal["ycbv", "bop"]
@@ -104,7 +105,6 @@ def make_sample(out: Path, layout: Layout, objects: list[str] | None = None, sce
 def _make(out: Path, layout: Layout, names: list[str], models: list[ObjectModel],
           scenes: int, frames_per_scene: int, seed: int, width: int, height: int,
           renderer: str, distance: tuple[float, float]) -> SampleTruth:
-    rng = np.random.default_rng(seed)
     cam = preset_camera("ycbv", width, height)
     r = Renderer(backend=renderer)  # type: ignore[arg-type]
     truth = SampleTruth()
@@ -118,8 +118,9 @@ def _make(out: Path, layout: Layout, names: list[str], models: list[ObjectModel]
         scene_gt: dict[str, list] = {}
         scene_info: dict[str, list] = {}
         for f in range(frames_per_scene):
-            poses = _poses(rng, cam, len(models), distance)
-            T_occ = _occluder_pose(rng, poses[0])
+            streams = Streams(seed, s * frames_per_scene + f)  # each frame is an item
+            poses = _poses(streams.rng("poses"), cam, len(models), distance)
+            T_occ = _occluder_pose(streams.rng("occluder"), poses[0])
             o, _ = r.render_instances(cam, [*models, occ], [*poses, T_occ],
                                       Light(direction=(0.2, -0.4, 1.0)))
             occ_mask = o.instance == len(models) + 1

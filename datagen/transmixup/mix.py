@@ -25,6 +25,7 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 from datagen.errors import InputError
 from datagen.limits import MAX_ITEMS, MAX_PASTES
 from datagen.masks import Box, CropMask, clip_box
+from datagen.run.seeds import Streams
 from datagen.transmixup.source import CocoSource, Instance, isolated, load_coco
 
 log = logging.getLogger(__name__)
@@ -117,7 +118,7 @@ def choose_shots(src: CocoSource, shots: int, seed: int) -> list[int]:
     if not ids:
         raise InputError("no annotated image of the COCO file is present on disk (looked "
                          f"under {src.images_root})", src.path)
-    rng = np.random.default_rng(np.random.SeedSequence([seed, 2**31 - 1]))
+    rng = Streams(seed, 0).rng("shots")  # a draw of the run, beside item 0's own purposes
     k = min(shots, len(ids))
     return sorted(int(i) for i in rng.choice(ids, size=k, replace=False))
 
