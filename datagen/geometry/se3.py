@@ -8,7 +8,6 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 #: Largest accepted deviation of R^T R from I (max abs entry) and of det(R) from 1.
 ORTHONORMAL_TOL = 1e-4
@@ -56,16 +55,22 @@ def check_pose(T: np.ndarray, tol: float = ORTHONORMAL_TOL) -> str | None:
 
 def quat_xyzw_from_R(R: np.ndarray) -> np.ndarray:
     """Unit quaternion (x, y, z, w) — the pybullet order — from a rotation matrix."""
+    from scipy.spatial.transform import Rotation  # (~0.2 s: only where used)
+
     return Rotation.from_matrix(R).as_quat()
 
 
 def R_from_quat_xyzw(q: np.ndarray) -> np.ndarray:
     """Rotation matrix from a quaternion in (x, y, z, w) order."""
+    from scipy.spatial.transform import Rotation  # (~0.2 s: only where used)
+
     return Rotation.from_quat(np.asarray(q, dtype=float)).as_matrix()
 
 
 def R_from_euler_deg(xyz_deg: Sequence[float] | np.ndarray) -> np.ndarray:
     """Rotation from extrinsic x-y-z Euler angles in degrees (roll, pitch, yaw)."""
+    from scipy.spatial.transform import Rotation  # (~0.2 s: only where used)
+
     return Rotation.from_euler("xyz", np.asarray(xyz_deg, dtype=float), degrees=True).as_matrix()
 
 
@@ -84,5 +89,7 @@ def look_at(eye: np.ndarray, target: np.ndarray, up: np.ndarray | None = None) -
 
 def random_rotation(rng: np.random.Generator) -> np.ndarray:
     """Uniformly distributed rotation matrix (Haar measure)."""
+    from scipy.spatial.transform import Rotation  # (~0.2 s: only where used)
+
     q = rng.normal(size=4)
     return Rotation.from_quat(q / np.linalg.norm(q)).as_matrix()

@@ -217,6 +217,9 @@ class YcbvReader:
     split: str = ""
     layout: str = "ycbv"
     classes: list[str] = field(init=False)
+    #: the -meta.mat fields read (None: every field). Labels need four; leaving out
+    #: `vertmap` (480x640x3 floats, compressed) makes a frame's read ~4x faster.
+    mat_fields: tuple[str, ...] | None = None
 
     def __post_init__(self) -> None:
         self.root = Path(self.root)
@@ -284,7 +287,7 @@ class YcbvReader:
         if not meta_path.is_file():
             raise InputError("meta file missing", meta_path)
         try:
-            meta = loadmat(str(meta_path))
+            meta = loadmat(str(meta_path), variable_names=self.mat_fields)
         except Exception as e:  # scipy raises several types for broken files
             raise InputError(f"cannot read .mat file: {e}", meta_path) from None
         for key in ("poses", "cls_indexes", "intrinsic_matrix", "factor_depth"):

@@ -27,7 +27,7 @@ from datagen.io.formats import Format
 from datagen.io.frame import Frame, write_frame
 from datagen.io.images import BackgroundWriter
 from datagen.io.label_images import label_images
-from datagen.io.readers import FrameRef, Reader, open_reader, ycbv_stem
+from datagen.io.readers import FrameRef, Reader, YcbvReader, open_reader, ycbv_stem
 from datagen.io.ycbv import part_poses, write_compat
 from datagen.labels.instances import instance_labels
 from datagen.labels.raycast import RayLabeler
@@ -136,8 +136,19 @@ class Context:
             self.renderer.close()
 
 
-def prepare(cfg: PfpConfig) -> tuple[Reader, list[FrameRef], SpecIndex]:
+#: the -meta.mat fields labels are made of (--ycbv-compat copies the whole file)
+LABEL_MAT_FIELDS = ("poses", "cls_indexes", "intrinsic_matrix", "factor_depth")
+
+
+def _open(cfg: PfpConfig) -> Reader:
     reader = open_reader(Path(cfg.dataset), cfg.layout, cfg.split)
+    if isinstance(reader, YcbvReader) and not cfg.ycbv_compat:
+        reader.mat_fields = LABEL_MAT_FIELDS
+    return reader
+
+
+def prepare(cfg: PfpConfig) -> tuple[Reader, list[FrameRef], SpecIndex]:
+    reader = _open(cfg)
     frames = select_frames(reader.frames(), cfg.frames)
     index = SpecIndex(Path(cfg.specs), reader.layout, Path(cfg.dataset).resolve().name,
                       Path(cfg.id_map) if cfg.id_map else None)
@@ -344,7 +355,7 @@ def item_digest(config: dict, index: int) -> str:
     cfg = PfpConfig.model_validate(config["pfp"])
     key = json.dumps(config["pfp"], sort_keys=True)
     if key not in _PREPARED:
-        reader = open_reader(Path(cfg.dataset), cfg.layout, cfg.split)
+        reader = _open(cfg)
         _PREPARED.clear()
         _PREPARED[key] = reader, select_frames(reader.frames(), cfg.frames)
     reader, frames = _PREPARED[key]

@@ -5,17 +5,20 @@ from __future__ import annotations
 import hashlib
 import logging
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
-import trimesh
 
 from datagen.errors import InputError
 from datagen.geometry.se3 import R_from_euler_deg, make_T
 from datagen.paths import atomic_write_bytes, atomic_write_text, cache_dir, meshes_dir
 from datagen.specs.schema import ObjectSpec, PartSpec, Selector, read_spec
 from datagen.viz import color_for
+
+if TYPE_CHECKING:
+    import trimesh
 
 log = logging.getLogger(__name__)
 
@@ -116,6 +119,8 @@ def resolve_mesh(spec: ObjectSpec, spec_path: Path, models_dirs: Sequence[Path] 
 def load_mesh(path: Path, scale: float, textures: bool = True) -> trimesh.Trimesh:
     """Load a mesh file as one Trimesh in metres, keeping face order (and UVs and texture
     images, if any, unless `textures` is False: a 4096x4096 YCB texture costs ~300 MB)."""
+    import trimesh
+
     try:
         loaded = trimesh.load(str(path), force="mesh", process=False,
                               skip_materials=not textures)
@@ -192,6 +197,8 @@ def _distance_to_surface(mesh: trimesh.Trimesh, pts: np.ndarray) -> np.ndarray:
 
 def _select(spec: ObjectSpec, spec_path: Path, mesh: trimesh.Trimesh) -> np.ndarray:
     """(F,) part index per face; InputError on overlaps, empty parts or unassigned faces."""
+    import trimesh
+
     pts = mesh.triangles_center
     n_faces = len(pts)
     chosen = np.zeros((len(spec.parts), n_faces), dtype=bool)
@@ -252,6 +259,8 @@ def _select(spec: ObjectSpec, spec_path: Path, mesh: trimesh.Trimesh) -> np.ndar
 def cap_holes(mesh: trimesh.Trimesh) -> trimesh.Trimesh | None:
     """Close every boundary loop with a fan around its centroid (None if a boundary is not a
     set of simple loops). Planar cuts of closed meshes leave exactly such loops."""
+    import trimesh
+
     m = trimesh.Trimesh(mesh.vertices, mesh.faces, process=True)  # merge duplicate vertices
     edges = m.edges  # directed, per face, in winding order
     sorted_e = np.sort(edges, axis=1)
@@ -342,6 +351,8 @@ def load_object(
         if cached is not None:  # the same spec and mesh bytes, split before
             cached.spec_path, cached.mesh_path = spec_path, mesh_path
             return cached
+    import trimesh
+
     mesh = load_mesh(mesh_path, scale, textures)
     if T_obj_mesh is not None:  # e.g. a pybullet YCB mesh moved into the YCB-Video frame
         mesh.apply_transform(T_obj_mesh)
@@ -361,19 +372,79 @@ def load_object(
     model = ObjectModel(spec, spec_path, mesh_path, mesh, parts,
                         _digest(spec_path, mesh_path, scale, T_obj_mesh), face_part)
     if key is not None:
+        # the model as the cache gives it back, also on this first load: every run of the
+        # same inputs then reads the same arrays
+        model = replace(model, mesh=cast(Any, CachedMesh(model.mesh, arrays=True)),
+                        parts=[replace(p, mesh=cast(Any, CachedMesh(p.mesh))) for p in parts])
         _store(key, model)
     return model
 
 
+class CachedMesh:
+    """A label-only mesh as the model cache holds it: what the ray-cast labeler reads
+    (`vertices`, `faces`, `bounds`, `convex_hull.vertices`) as plain arrays, and the Trimesh
+    itself pickled, rebuilt on first use of anything else. A labelling run reading models
+    from the cache so never imports trimesh (~0.5 s of its start-up)."""
+
+    def __init__(self, mesh: trimesh.Trimesh, arrays: bool = False) -> None:
+        import pickle
+
+        self._mesh: trimesh.Trimesh | None = None
+        self._blob = pickle.dumps(mesh, protocol=pickle.HIGHEST_PROTOCOL)
+        self._arrays: dict[str, np.ndarray] = {}
+        self._hull: np.ndarray | None = None
+        if arrays:  # (part meshes: not read by the labeler)
+            self._arrays = {"vertices": np.array(mesh.vertices), "faces": np.array(mesh.faces),
+                            "bounds": np.array(mesh.bounds)}
+            try:
+                self._hull = np.array(mesh.convex_hull.vertices)
+            except Exception:  # degenerate (flat): convex_hull raises again where asked
+                pass
+            mesh._cache.clear()  # as load_object leaves it
+
+    def trimesh(self) -> trimesh.Trimesh:
+        if self._mesh is None:
+            import pickle
+
+            self._mesh = pickle.loads(self._blob)  # noqa: S301 - our own bytes
+        return self._mesh
+
+    def __getattr__(self, name: str) -> Any:
+        if name.startswith("__") or name in ("_mesh", "_blob", "_arrays", "_hull"):
+            raise AttributeError(name)  # (while unpickling)
+        a = self._arrays.get(name)
+        return a if a is not None else getattr(self.trimesh(), name)
+
+    @property
+    def convex_hull(self) -> Any:
+        if self._hull is None:
+            return self.trimesh().convex_hull
+        return _Hull(self, self._hull)
+
+
+class _Hull:
+    """A CachedMesh's convex hull: its vertices stored, the rest from Trimesh's."""
+
+    def __init__(self, owner: CachedMesh, vertices: np.ndarray) -> None:
+        self._owner, self.vertices = owner, vertices
+
+    def __getattr__(self, name: str) -> Any:
+        if name.startswith("__") or name == "_owner":
+            raise AttributeError(name)
+        return getattr(self._owner.trimesh().convex_hull, name)
+
+
 #: bump when what load_object computes changes: older cache files are then not read
-MODEL_CACHE_VERSION = 1
+MODEL_CACHE_VERSION = 2  # 2: meshes as CachedMesh
 
 
 def _cache_key(spec_path: Path, mesh_path: Path, scale: float,
                T_obj_mesh: np.ndarray | None) -> str:
     """Of everything a label-only model is made from: the spec's and the mesh's bytes, the
     scale and placement, this loader's version and trimesh's."""
-    h = hashlib.sha256(f"{MODEL_CACHE_VERSION}:{trimesh.__version__}:".encode())
+    from importlib.metadata import version  # (trimesh.__version__, without importing it)
+
+    h = hashlib.sha256(f"{MODEL_CACHE_VERSION}:{version('trimesh')}:".encode())
     h.update(_digest(spec_path, mesh_path, scale, T_obj_mesh).encode())
     h.update(hashlib.sha256(spec_path.read_bytes()).digest())
     h.update(hashlib.sha256(mesh_path.read_bytes()).digest())
@@ -421,13 +492,36 @@ def load_named(folder: Path, names: Sequence[str],
     """The specs `<folder>/<name>.yaml` for `names` (each loaded once), by name."""
     folder = Path(folder)
     models = {}
+    paths: dict[Path, str] = {}
     for name in dict.fromkeys(names):
-        if not name or "/" in name or "\\" in name or name.startswith("."):
-            raise InputError(f"object name {name!r} is not a spec name", folder)
-        path = folder / f"{name}.yaml"
-        if not path.exists():
-            have = sorted(p.stem for p in folder.glob("*.yaml"))
-            raise InputError(f"unknown object {name!r} (no {name}.yaml; have: "
-                             f"{', '.join(have)})", folder)
+        path = spec_path_of(folder, name)
+        if path in paths:
+            raise InputError(f"objects {paths[path]!r} and {name!r} are the same spec "
+                             f"({path.name}): name it once", folder)
+        paths[path] = name
         models[name] = load_object(path, models_dirs)
     return models
+
+
+def spec_path_of(folder: Path, name: str) -> Path:
+    """`<folder>/<name>.yaml`, or else the one spec that lists `name` among its `names:`
+    (or spoken name: "hammer" is the mallet, "power drill" 035_power_drill)."""
+    if not name or "/" in name or "\\" in name or name.startswith("."):
+        raise InputError(f"object name {name!r} is not a spec name", folder)
+    path = folder / f"{name}.yaml"
+    if path.exists():
+        return path
+    from datagen.specs.schema import read_spec
+
+    def plain(n: str) -> str:
+        return " ".join(n.lower().replace("_", " ").split())
+
+    specs = find_specs(folder)
+    named = [p for p in specs if plain(name) in map(plain, read_spec(p).spoken_names())]
+    if len(named) == 1:
+        return named[0]
+    if len(named) > 1:
+        raise InputError(f"object {name!r} is a name of several specs ("
+                         f"{', '.join(p.stem for p in named)}): use the spec name", folder)
+    raise InputError(f"unknown object {name!r} (no {name}.yaml, and no spec has it among its "
+                     f"names; have: {', '.join(p.stem for p in specs)})", folder)
