@@ -1,5 +1,6 @@
-"""Documented limits (docs/usage.md#limits): values beyond them are refused with one line
-before anything is written, instead of allocating gigabytes or hanging a renderer."""
+"""Documented limits (docs/usage.md#input-rules-and-limits): values beyond them are refused
+with one line before anything is written, instead of allocating gigabytes or hanging a
+renderer."""
 
 from __future__ import annotations
 

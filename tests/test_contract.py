@@ -180,6 +180,11 @@ def test_show_draws_every_view_of_every_output(name, reference, tmp_path):
     res = runner.invoke(app, ["show", str(out), "--image", "999999", "--out",
                               str(tmp_path / "x.png")])
     assert res.exit_code == 2 and "no such image id" in res.output
+    if (out / "coco/affordances.json").is_file():  # affordances have no poses, not no cam_K
+        res = runner.invoke(app, ["show", str(out), "--view", "affordances", "--poses",
+                                  "--out", str(tmp_path / "x.png")])
+        assert res.exit_code == 2 and "affordances view has no poses" in res.output
+        assert "cam_K" not in res.output and not (tmp_path / "x.png").exists()
 
 
 #: consumer check scripts in tests/: (script, environment variable naming a Python that has

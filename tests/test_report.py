@@ -76,3 +76,26 @@ def test_the_card_renders_in_headless_chromium(card, tmp_path):
 def test_report_refuses_a_folder_that_is_not_an_output(tmp_path):
     res = runner.invoke(app, ["report", str(tmp_path), "--out", str(tmp_path / "card")])
     assert res.exit_code == 2 and "no dataset.json" in res.output
+
+
+def test_pair_twins_are_counted_once_and_no_seed_shows_as_none(tmp_path):
+    """--preset pair writes each view twice with identical labels: the card counts each
+    instance once; a parts-from-poses-like manifest without a seed shows no `seed None`."""
+    import json
+
+    ds = tmp_path / "ds"
+    res = runner.invoke(app, ["render", "--preset", "pair", "--out", str(ds), "--scenes", "1",
+                              "--views", "2", "--resolution", "64x48"])
+    assert res.exit_code == 0, res.output
+    coco = json.loads((ds / "coco/objects.json").read_text())
+    man = json.loads((ds / "dataset.json").read_text())
+    man["seed"] = None
+    (ds / "dataset.json").write_text(json.dumps(man))
+    res = runner.invoke(app, ["report", str(ds), "--out", str(tmp_path / "card")])
+    assert res.exit_code == 0, res.output
+    page = (tmp_path / "card/index.html").read_text()
+    half = len(coco["annotations"]) // 2
+    assert len(coco["images"]) == 4 and half > 0
+    assert f"<th>object instances</th><td>{half}</td>" in page
+    assert "2 PR/DR pairs with identical labels" in page
+    assert "<th>seed</th>" not in page

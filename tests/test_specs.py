@@ -8,7 +8,7 @@ import trimesh
 
 from datagen.errors import InputError
 from datagen.specs.affordances import affordance_names, map_to_set
-from datagen.specs.load import find_specs, load_object, part_center_of_mass
+from datagen.specs.load import find_specs, load_named, load_object, part_center_of_mass
 from datagen.specs.schema import read_spec
 
 TOOLS = ["mallet", "spatula", "wooden_spoon", "screwdriver", "garden_shovel"]
@@ -282,3 +282,20 @@ def test_a_label_only_model_is_split_once_and_read_back_from_the_cache(tmp_path,
         f.write("\n# changed\n")
     L.load_object(spec, textures=False)
     assert len(list((tmp_path / "cache" / "models").glob("*.pkl"))) == 2
+
+
+def test_an_object_is_found_by_one_of_its_names():
+    """--objects hammer is the mallet (its `names:`), "power drill" 035_power_drill (its
+    spoken name); a name and its spec together, or a name no spec has, are refused."""
+    from datagen.errors import InputError
+    from datagen.paths import specs_dir
+    from datagen.specs.load import spec_path_of
+
+    folder = specs_dir()
+    assert spec_path_of(folder, "hammer").name == "mallet.yaml"
+    assert spec_path_of(folder, "Power Drill").name == "035_power_drill.yaml"
+    assert spec_path_of(folder, "mallet").name == "mallet.yaml"
+    with pytest.raises(InputError, match="same spec"):
+        load_named(folder, ["hammer", "mallet"])
+    with pytest.raises(InputError, match="no spec has it among its names"):
+        spec_path_of(folder, "unicorn")

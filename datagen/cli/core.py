@@ -88,9 +88,34 @@ def command(group: typer.Typer = app, name: str | None = None, **settings: Any) 
                                         "--verbose", "-v", help="More log output.")])
         run.__signature__ = sig.replace(  # type: ignore[attr-defined]
             parameters=[*sig.parameters.values(), verbose])
+        if f.__doc__ and "help" not in settings:  # lines joined: typer's rich help keeps
+            settings["help"] = _one_line_paragraphs(f.__doc__)  # a docstring's breaks
         return group.command(name, **settings)(run)
 
     return register
+
+
+def _one_line_paragraphs(doc: str) -> str:
+    return "\n\n".join(" ".join(p.split()) for p in inspect.cleandoc(doc).split("\n\n"))
+
+
+def _display_type(self: Any, ctx: Any) -> str | None:
+    """The type column of the help: nothing for a flag (typer 0.29 writes `<bool>`), a
+    repeatable option as `<path>...` rather than `<list[Path]>`."""
+    if self.metavar is not None:
+        return self.metavar
+    if getattr(self, "is_flag", False):
+        return None
+    label = _typer_display_type(self, ctx) if _typer_display_type is not None else None
+    if label is not None and label.startswith("<list[") and label.endswith("]>"):
+        return f"<{label[6:-2].lower()}>..."
+    return label
+
+
+#: typer 0.29's type column (earlier typers have none to replace)
+_typer_display_type = getattr(typer.core.TyperOption, "display_type_rich", None)
+if _typer_display_type is not None:
+    typer.core.TyperOption.display_type_rich = _display_type  # type: ignore[method-assign]
 
 
 def _is_path_argument(hint: Any) -> bool:
@@ -161,9 +186,11 @@ def main(
 # -- options shared by the dataset commands ----------------------------------------------------
 Workers = Annotated[int, typer.Option("--workers", "-j", help="Worker processes (local) or "
                                       "CPUs of a local Ray.", min=1)]
-Resume = Annotated[bool, typer.Option(help="Continue a killed run in --out (any backend).")]
-Overwrite = Annotated[bool, typer.Option(help="Replace what --out holds (a datagen output or "
-                                         "any folder without the inputs), on purpose.")]
+Resume = Annotated[bool, typer.Option("--resume", help="Continue a killed run in --out (any "
+                                      "backend).")]
+Overwrite = Annotated[bool, typer.Option("--overwrite", help="Replace what --out holds (a "
+                                         "datagen output or any folder without the inputs), "
+                                         "on purpose.")]
 BackendOpt = Annotated[Literal["local", "ray"], typer.Option(
     "--backend", help="Where items run: local processes, or Ray (docs/scaling.md).")]
 RayAddress = Annotated[str, typer.Option("--ray-address", help="Ray cluster to join (e.g. "

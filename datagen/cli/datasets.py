@@ -96,20 +96,20 @@ def _shown(v: Any) -> str:
 
 RENDER_EPILOG = "Keys only a --config YAML sets, with their defaults: " + "; ".join(
     f"{k} = {_shown(v) if k != 'specs' else 'the shipped part_specs/'}"
-    for k, v in RD.items() if k not in RENDER_OPTION_KEYS) + ". See docs/usage.md#render."
+    for k, v in RD.items() if k not in RENDER_OPTION_KEYS) + ". See docs/usage.md#datagen-render."
 
 
 @command(epilog=RENDER_EPILOG)
 def render(
     ctx: typer.Context,
     config: Annotated[Path | None, typer.Option("--config", help="Scene config YAML (every "
-                                                "key of docs/usage.md#render).")] = None,
+                                                "key of docs/usage.md#datagen-render).")] = None,
     preset: Annotated[Literal["pr", "dr", "mix", "pair"] | None, typer.Option(
         help="pr: a room made per scene; dr: domain-randomized; mix: alternate; pair: every scene "
              "and camera as PR and DR with identical labels.",
         show_default=RD["preset"])] = None,
     objects: Annotated[str | None, typer.Option(help="Comma-separated spec names, or all.",
-                                                show_default=_shown(RD["objects"]))] = None,
+                                                show_default=", ".join(RD["objects"]))] = None,
     scenes: Annotated[int | None, typer.Option(help="Scenes (physics drops).", min=1,
                                                show_default=str(RD["scenes"]))] = None,
     views: Annotated[int | None, typer.Option(help="Camera views per scene.", min=1,
@@ -129,9 +129,9 @@ def render(
     supersample: Annotated[int | None, typer.Option(
         min=1, max=4, help="Colour samples per pixel along each axis on edges (1 = none).",
         show_default=str(RD["supersample"]))] = None,
-    shadows: Annotated[bool | None, typer.Option(
-        "--shadows/--no-shadows", help="Soft shadows and ambient occlusion.",
-        show_default=str(RD["shadows"]).lower())] = None,
+    no_shadows: Annotated[bool, typer.Option(
+        "--no-shadows", help="Without the soft shadows and ambient occlusion (a config's "
+        "shadows: false).")] = False,
     sensor_effects: Annotated[bool | None, typer.Option(
         "--sensor-effects", help="DR: random exposure, blur, noise and JPEG quality per view.",
         show_default=False)] = None,
@@ -170,7 +170,7 @@ def render(
                   "depth_noise": depth_noise,
                   "backgrounds": str(backgrounds) if backgrounds else None,
                   "textures": str(textures) if textures else None, "supersample": supersample,
-                  "shadows": shadows, "sensor_effects": sensor_effects,
+                  "shadows": False if no_shadows else None, "sensor_effects": sensor_effects,
                   "bop_split": bop_split, "bop_targets": bop_targets,
                   "bop_visib_delta": bop_visib_delta, "contiguous_ids": contiguous_ids}
     if objects is not None:
@@ -294,16 +294,16 @@ def parts_from_poses(
                                         "NNNN/NNNNNN keys, comma-separated.")] = "",
     id_map: Annotated[Path | None, typer.Option(help="BOP obj_id -> spec name YAML (default: "
                                                 "shipped table, else spec ids).")] = None,
-    ycbv_compat: Annotated[bool, typer.Option(help="Also write the YCB-Video extension files "
-                                              "(-obj_part_label.png, -aff_label.png, "
-                                              "-meta.mat).")] = False,
+    ycbv_compat: Annotated[bool, typer.Option(
+        "--ycbv-compat", help="Also write the YCB-Video extension files (-obj_part_label.png, "
+        "-aff_label.png, -meta.mat).")] = False,
     workers: Workers = 1,
     resume: Resume = False,
     overwrite: Overwrite = False,
     backend: BackendOpt = "local",
     ray_address: RayAddress = "",
     mask_format: Annotated[MaskFormat, typer.Option(help="COCO segmentation format.")] = "rle",
-    skip_bad: Annotated[bool, typer.Option(help="Skip unusable frames (listed in "
+    skip_bad: Annotated[bool, typer.Option("--skip-bad", help="Skip unusable frames (listed in "
                                            "dataset.json) instead of stopping.")] = False,
     labeler: Annotated[Literal["rays", "render"], typer.Option(
         help="rays: labels by ray casting (no renderer); render: pybullet.")] = "rays",
@@ -439,7 +439,9 @@ def sample_dataset(
         "mallet,spatula,screwdriver",
     scenes: Annotated[int, typer.Option(help="Videos (YCB-Video) or scenes (BOP).",
                                         min=1)] = 2,
-    frames: Annotated[int, typer.Option(help="Frames per scene.", min=1)] = 3,
+    frames: Annotated[int, typer.Option(help="Frames per scene (per capture with --layout "
+                                        "capture).", min=1,
+                                        show_default="3; 60 with --layout capture")] = 3,
     specs: Annotated[Path | None, typer.Option(help="Folder of part specs.")] = None,
     models: Models = None,
     seed: Annotated[int, typer.Option(help="Random seed (0 or more).", min=0)] = 0,

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Literal
 
 import typer
 
@@ -93,8 +93,8 @@ def eval_masks(
                                        "output (with --view).")],
     pred: Annotated[Path, typer.Argument(help="A COCO results .json list, or a folder of "
                                          "label PNGs.")],
-    view: Annotated[str, typer.Option(help="objects, parts or affordances (the coco/ file of "
-                                      "a datagen output).")] = "objects",
+    view: Annotated[Literal["objects", "parts", "affordances"], typer.Option(
+        help="The coco/ file of a datagen output to score against.")] = "objects",
     score_threshold: Annotated[float, typer.Option(help="Results below this score are left "
                                                    "out of the semantic maps and mIoU.",
                                                    min=0, max=1)] = 0.5,
@@ -125,7 +125,8 @@ def filter_cmd(
     score_threshold: Annotated[float, typer.Option(help="eta_M: the detector score to pass.",
                                                    min=0, max=1)] = 0.5,
     mode: Annotated[str, typer.Option(help="How to read eta_c: iou or distance.")] = "iou",
-    mirror: Annotated[bool, typer.Option(help="Also try each template mirrored.")] = True,
+    no_mirror: Annotated[bool, typer.Option("--no-mirror", help="Do not also try each "
+                                            "template mirrored.")] = False,
 ) -> None:
     """TrInSeg's template filter: keep a predicted instance whose mask matches a template of
     its class after turning, scaling and mirroring, and whose score passes."""
@@ -136,7 +137,8 @@ def filter_cmd(
     for path, what in ((out, "--out"), (report, f"the report beside --out ({report.name})")):
         check_output_file(path, inputs=(pred,), what=what, datasets=(
             templates,) if (templates / "templates.json").is_file() else ())
-    r = filter_predictions(pred, templates, out, threshold, score_threshold, mode, mirror)
+    r = filter_predictions(pred, templates, out, threshold, score_threshold, mode,
+                           not no_mirror)
     say.print(f"wrote {out}: kept {r['kept']} of {r['predictions']} predictions")
     say.print("| eta_c | " + " | ".join(r["kept_fraction_by_threshold"]["iou"]) + " |")
     say.print("|---" * (1 + len(r["kept_fraction_by_threshold"]["iou"])) + "|")

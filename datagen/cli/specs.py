@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 from typing import Annotated
 
@@ -25,7 +26,9 @@ def specs_check(
     """Validate every part spec; split the meshes that can be found into parts."""
     from datagen.jobs.specs import check_specs
 
-    raise typer.Exit(0 if check_specs(directory, models or [], Console()) else 2)
+    # piped or redirected: wide enough that no name is cut (rich assumes 80 columns there)
+    console = Console() if sys.stdout.isatty() else Console(width=240)
+    raise typer.Exit(0 if check_specs(directory, models or [], console) else 2)
 
 
 @command(specs_app, "preview")

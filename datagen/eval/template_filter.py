@@ -72,8 +72,9 @@ class _Fit:
     def iou(self, angle: float, scale: float) -> float:
         import cv2
 
-        M = cv2.getRotationMatrix2D((float(self.tp.centre[0]), float(self.tp.centre[1])),
-                                    angle, self.s0 * scale)
+        M = np.asarray(cv2.getRotationMatrix2D(
+            (float(self.tp.centre[0]), float(self.tp.centre[1])), angle, self.s0 * scale),
+            np.float64)
         M[:, 2] += self.centre - self.tp.centre
         warped = cv2.warpAffine(self.tp.mask.astype(np.uint8), M, (self.side, self.side),
                                 flags=cv2.INTER_NEAREST).astype(bool)

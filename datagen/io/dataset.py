@@ -68,6 +68,13 @@ def tool_info(command: str, seed: int | None) -> dict:
             "command": command, "seed": seed, "url": "", "year": 2026, "contributor": "datagen"}
 
 
+def manifest_head(command: str, seed: int | None) -> dict:
+    """The keys every manifest of ours starts with (dataset.json, templates.json): what
+    wrote it and in which format version."""
+    return {"tool": "datagen", "version": __version__, "format_version": FORMAT_VERSION,
+            "command": command, "seed": seed}
+
+
 @dataclass(frozen=True)
 class BopDataset:
     """What a BOP tree holds beside its scenes, for a command that makes the whole tree
@@ -136,8 +143,7 @@ def finish(out: Path, records: Iterable[dict], catalog: Sequence[coco.CatalogEnt
         bop.write_camera(out, bop_dataset.K, bop_dataset.width, bop_dataset.height,
                          bop_dataset.depth_scale)
     manifest = {
-        "tool": "datagen", "version": __version__, "format_version": FORMAT_VERSION,
-        "command": command, "seed": seed,
+        **manifest_head(command, seed),
         "python": sys.version.split()[0], "platform": platform.system(),
         "config": config,
         "specs": specs,

@@ -20,7 +20,6 @@ from pathlib import Path
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from datagen import __version__
 from datagen.capture.fusion import fuse, remove_support
 from datagen.capture.odometry import drift_report, estimate_trajectory
 from datagen.capture.reader import Capture, read_capture, tum_lines
@@ -39,7 +38,7 @@ from datagen.capture.verify import FrameCache, verify
 from datagen.errors import InputError
 from datagen.geometry.se3 import check_pose, inv_T
 from datagen.io import bop
-from datagen.io.dataset import FORMAT_VERSION
+from datagen.io.dataset import manifest_head
 from datagen.io.images import write_png
 from datagen.labels.instances import instance_labels
 from datagen.labels.raycast import RayLabeler
@@ -391,8 +390,7 @@ def run_label_icp(cfg: IcpConfig, out: Path, command: str = "datagen label-icp")
     per_frame = _per_frame(cfg, cap, poses, fits, models, clouds, depth)
     lap("propagation")
     manifest = {
-        "tool": "datagen", "version": __version__, "format_version": FORMAT_VERSION,
-        "command": command, "config": cfg.model_dump(mode="json"),
+        **manifest_head(command, None), "config": cfg.model_dump(mode="json"),
         "capture": {"frames": len(cap), "layout": cap.layout, "width": cap.width,
                     "height": cap.height},
         "trajectory": {"source": source, **({} if not edges else drift_report(edges)),

@@ -141,6 +141,14 @@ def build_report(root: Path, target: Path, overwrite: bool = False) -> Path:
 def _write(root: Path, manifest: dict, coco: dict[str, dict], out: Path) -> None:
     sections = []
     objs = coco["objects"]
+    # render --preset pair: each view twice (PR and DR) with identical labels; the second
+    # of each pair is left out of the counts and histograms, so nothing counts double
+    twins = {im["id"] for im in objs["images"] if isinstance(im.get("pair_im_id"), int)
+             and isinstance(im.get("im_id"), int) and im["pair_im_id"] < im["im_id"]}
+    coco = {v: {**d, "annotations": [a for a in d["annotations"]
+                                     if a.get("image_id") not in twins]}
+            for v, d in coco.items()}
+    objs = coco["objects"]
     n_images, n_anns = len(objs["images"]), len(objs["annotations"])
     for view, data in coco.items():
         names = {c["id"]: c["name"] for c in data["categories"]}
@@ -181,11 +189,14 @@ def _write(root: Path, manifest: dict, coco: dict[str, dict], out: Path) -> None
             [("azimuth", vp["azimuth"], "degrees"), ("elevation", vp["elevation"], "degrees"),
              ("distance", vp["distance"], "metres")], out / "viewpoints.png")))
     sections.append(("Contact sheet", _sheet(root, objs["images"], out / "contact_sheet.png")))
-    head = {k: manifest.get(k) for k in ("command", "version", "format_version", "seed")}
+    head = {k: manifest[k] for k in ("command", "version", "format_version", "seed")
+            if manifest.get(k) is not None}  # parts-from-poses and label-icp draw nothing
     rows = "".join(f"<tr><th>{html.escape(k)}</th><td><code>{html.escape(str(v))}</code></td>"
                    "</tr>" for k, v in head.items())
-    rows += (f"<tr><th>images</th><td>{n_images}</td></tr><tr><th>object instances</th>"
-             f"<td>{n_anns}</td></tr>")
+    pairs = (f" ({len(twins)} PR/DR pairs with identical labels: each pair counted once "
+             "below)") if twins else ""
+    rows += (f"<tr><th>images</th><td>{n_images}{pairs}</td></tr><tr><th>object instances"
+             f"</th><td>{n_anns}</td></tr>")
     figs = "".join(f'<section><h2>{html.escape(t)}</h2><img src="{src}" alt="{html.escape(t)}">'
                    "</section>" for t, src in sections)
     name = html.escape(root.name)

@@ -21,6 +21,7 @@ from datagen.errors import InputError
 from datagen.geometry.se3 import inv_T, look_at
 from datagen.io.images import depth_png, write_png
 from datagen.paths import atomic_write_text, check_output_folder, link_file, staged_folder
+from datagen.run.runner import progress
 from datagen.run.seeds import Streams
 from datagen.scene import depth_noise
 from datagen.scene.lights import pr_lighting
@@ -68,6 +69,7 @@ def _make(out: Path, objects: list[str], frames: int, seed: int, width: int, hei
         lighting = pr_lighting(streams.rng("light"), target)
         yaw0 = streams.rng("camera").uniform(0, 2 * np.pi)
         T_world_cams = []
+        tick, close = progress(frames, 0, "sample capture", "frames")
         for i in range(frames):
             a = i / max(frames - 1, 1)
             yaw = yaw0 + np.radians(sweep_deg) * a
@@ -84,6 +86,8 @@ def _make(out: Path, objects: list[str], frames: int, seed: int, width: int, hei
                                   streams.rng("noise-pattern"))  # shared by the frames
             write_png(out / "rgb" / f"{i:06d}.png", shaded.rgb[..., ::-1])
             write_png(out / "depth" / f"{i:06d}.png", depth_png(d, DEPTH_SCALE_M * 1000))
+            tick()
+        close()
     finally:
         ctx.close()
     write_camera_json(out, cam.K, width, height, DEPTH_SCALE_M)

@@ -39,6 +39,7 @@ from datagen.paths import (
 )
 from datagen.render.lighting import Light
 from datagen.render.pybullet_backend import Renderer
+from datagen.run.runner import progress
 from datagen.run.seeds import Streams
 from datagen.specs.load import ObjectModel, load_named, simple_model
 
@@ -113,6 +114,7 @@ def _make(out: Path, layout: Layout, names: list[str], models: list[ObjectModel]
     occ = _occluder_model()
     _write_models(out, layout, models, offsets)
     keys = []
+    tick, close = progress(scenes * frames_per_scene, 0, "sample-dataset", "frames")
     for s in range(scenes):
         scene_cam: dict[str, dict] = {}
         scene_gt: dict[str, list] = {}
@@ -137,6 +139,7 @@ def _make(out: Path, layout: Layout, names: list[str], models: list[ObjectModel]
                 scene_gt[str(f)], scene_info[str(f)] = _write_bop_frame(
                     out, s, f, o, am, models, poses, offsets)
             keys.append(key)
+            tick()
             truth.occluder[key] = occ_mask
             truth.T_cam_obj[key] = poses
             truth.objects[key] = names
@@ -152,6 +155,7 @@ def _make(out: Path, layout: Layout, names: list[str], models: list[ObjectModel]
                           "".join(f"{k}\n" for k in keys[:half]))
         atomic_write_text(out / "image_sets" / "val.txt",
                           "".join(f"{k}\n" for k in keys[half:]))
+    close()
     r.close()
     return truth
 

@@ -88,10 +88,14 @@ def _draw_poses(pic: np.ndarray, im: dict, anns: list[dict], masks: list[np.ndar
     """Object frames (objects view) or part frames (parts view) as axes, each about a
     quarter of its mask's size."""
     key = {"objects": "T_cam_obj", "parts": "T_cam_part"}.get(view)
+    if key is None:
+        raise InputError(f"--poses draws object or part frames: the {view} view has no poses "
+                         "(an affordance is a union of parts); use --view objects or parts",
+                         out)
     K = im.get("cam_K")
-    if key is None or not isinstance(K, list) or len(K) != 9:
-        raise InputError(f"--poses needs the objects or parts view of an output with camera "
-                         f"matrices (cam_K); coco/{view}.json has none", out)
+    if not isinstance(K, list) or len(K) != 9:
+        raise InputError(f"--poses needs camera matrices (cam_K): coco/{view}.json has none "
+                         f"for image {im.get('id')}", out)
     Km = np.asarray(K, np.float64).reshape(3, 3)
     for a, m in zip(anns, masks, strict=True):
         T = a.get(key)

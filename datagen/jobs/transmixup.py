@@ -11,9 +11,8 @@ from typing import TypedDict
 
 import numpy as np
 
-from datagen import __version__
 from datagen.io.coco import CocoFile, annotation
-from datagen.io.dataset import tool_info
+from datagen.io.dataset import manifest_head, tool_info
 from datagen.io.images import write_jpg, write_png
 from datagen.labels.records import MaskRecord, mask_record
 from datagen.paths import atomic_write_text, files_digest
@@ -173,8 +172,8 @@ def run_transmixup(cfg: MixConfig, out: Path, seed: int, workers: int = 1,
         shot_files = [{"image_id": i,
                        "file_name": str(src.images[i].path.relative_to(src.images_root))}
                       for i in shots]
-        manifest = {"tool": "datagen", "version": __version__, "command": command,
-                    "seed": seed, "config": cfg.model_dump(mode="json"), "shots": shot_files,
+        manifest = {**manifest_head(command, seed), "config": cfg.model_dump(mode="json"),
+                    "shots": shot_files,
                     "sources": len(sources), "categories": src.categories,
                     "input": {"images_missing": src.missing,
                               "images_unannotated": src.unannotated},
