@@ -3,8 +3,8 @@
 # vertical axis through (-13.3, -13.4) mm, the handle toward azimuth +45 deg (+x+y, out to
 # 105 mm from the axis), the spout toward -135 deg at the top. `centered` coordinates (from the
 # bounds centre, (-5.3, -5.9, -25.6) mm): the axis is at (-8.0, -7.5) mm, the rim at z = 121.6
-# mm. Checked on ../shared/data/ycbv_models (a surface rebuilt from the points, one sheet
-# without an inner wall) and by tests/test_ycbv_parts.py.
+# mm. Checked on the real YCB-Video mesh (../shared/data/ycbv_real/models; closed at the
+# top, no inner wall) by tests/test_ycbv_parts.py.
 name: 019_pitcher_base
 id: 11
 mesh:

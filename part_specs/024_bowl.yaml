@@ -1,9 +1,9 @@
 # YCB-Video 024_bowl (class 13; BOP ycbv obj_id 13), in the YCB-Video model frame (m): upright,
 # opening +z, rim at z = 30 mm, axis through (0.1, -1.0) mm. `centered` coordinates (from the
 # bounds centre, (0.2, -0.8, 3.0) mm): the axis at (-0.1, -0.2) mm, the rim at z = 27 mm. The
-# inside faces the centre of the opening; the outside faces away from it. Checked on
-# ../shared/data/ycbv_models (one sheet without an inner wall: there `inside` is only the rim)
-# and by tests/test_ycbv_parts.py.
+# inside faces the centre of the opening; the outside faces away from it. Checked on the real
+# YCB-Video mesh (bottom 1 mm thick: inner floor contain, outer bottom wrap-grasp) by
+# tests/test_ycbv_parts.py.
 name: 024_bowl
 id: 13
 mesh:

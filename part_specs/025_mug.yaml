@@ -2,9 +2,8 @@
 # (opening +z, rim at z = 42 mm), the body a cylinder of radius ~40 mm about the vertical axis
 # through (-3.7, 0.7) mm with a flared rim up to ~47 mm, the handle at +x (out to 70 mm from
 # the axis). `centered` coordinates (from the bounds centre, (8.5, 0.7, 1.6) mm): the axis is
-# at (-12.2, 0) mm, the rim at z = 40.4 mm. Checked on ../shared/data/ycbv_models (a surface
-# rebuilt from the points, one sheet without an inner wall: there `interior` is only the rim)
-# and by tests/test_ycbv_parts.py.
+# at (-12.2, 0) mm, the rim at z = 40.4 mm. Checked on the real YCB-Video mesh (wall 1.2 mm
+# thick: inner surface contain, outer wrap-grasp) by tests/test_ycbv_parts.py.
 name: 025_mug
 id: 14
 mesh:

@@ -3,7 +3,7 @@
 # the grip below the housing (y -80..12 mm, x 6..53 mm), the battery at the bottom (y < -85).
 # Selectors in `centered` coordinates (metres from the centre of the model's bounds,
 # (-9.1, -20.9, 2.1) mm in the YCB-Video frame): the same numbers fit BOP ycbv, whose model
-# is the YCB-Video one in mm moved to that centre. Checked on ../shared/data/ycbv_models
+# is the YCB-Video one in mm moved to that centre. Checked on the real YCB-Video mesh
 # (docs/previews/035_power_drill.png) and by tests/test_ycbv_parts.py on its points.xyz.
 name: 035_power_drill
 id: 15

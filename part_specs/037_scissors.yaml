@@ -1,7 +1,7 @@
 # YCB-Video 037_scissors (class 17; BOP ycbv obj_id 17), in the YCB-Video model frame (m):
 # flat in xy, the blades pointing to +y (y > 15 mm), the finger loops at -y (y < -10 mm),
 # the pivot in between. `centered` coordinates (from the bounds centre, (-7.1, 28.1, 0) mm in
-# the YCB-Video frame) fit BOP ycbv as well. Checked on ../shared/data/ycbv_models
+# the YCB-Video frame) fit BOP ycbv as well. Checked on the real YCB-Video mesh
 # (docs/previews/037_scissors.png) and by tests/test_ycbv_parts.py.
 name: 037_scissors
 id: 17

@@ -1,8 +1,8 @@
 # YCB-Video 051_large_clamp (class 19; BOP ycbv obj_id 19), in the YCB-Video model frame (m):
 # flat in xy, lying along y: the closed jaw loop at -y, the pivot near y = -10 mm, the two
 # spread handles at +y. `centered` coordinates (from the bounds centre, (-10.5, 2.0, 0.5) mm)
-# fit BOP ycbv as well. Checked on ../shared/data/ycbv_models (a surface rebuilt from the
-# model's points, docs/previews/051_large_clamp.png) and by tests/test_ycbv_parts.py.
+# fit BOP ycbv as well. Checked on the real YCB-Video mesh
+# (docs/previews/051_large_clamp.png) and by tests/test_ycbv_parts.py.
 name: 051_large_clamp
 id: 19
 mesh:

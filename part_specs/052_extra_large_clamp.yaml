@@ -1,8 +1,8 @@
 # YCB-Video 052_extra_large_clamp (class 20; BOP ycbv obj_id 20), in the YCB-Video model frame
 # (m): flat in xy, lying along x: the closed jaw loop at -x, the pivot near x = -10 mm, the
 # spread handles at +x. `centered` coordinates (from the bounds centre, (0.4, 10.4, -0.2) mm)
-# fit BOP ycbv as well. Checked on ../shared/data/ycbv_models (a surface rebuilt from the
-# model's points, docs/previews/052_extra_large_clamp.png) and by tests/test_ycbv_parts.py.
+# fit BOP ycbv as well. Checked on the real YCB-Video mesh
+# (docs/previews/052_extra_large_clamp.png) and by tests/test_ycbv_parts.py.
 name: 052_extra_large_clamp
 id: 20
 mesh:

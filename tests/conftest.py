@@ -20,6 +20,19 @@ def shared_data() -> Path:
     return SHARED
 
 
+#: the real YCB-Video meshes of all 21 classes (YCB-Video model frame, with points.xyz)
+YCBV_MODELS = SHARED / "ycbv_real" / "models"
+
+
+@pytest.fixture(scope="session")
+def ycbv_models() -> Path:
+    """The real YCB-Video models folder (the scanned meshes: inner walls, handles; not the
+    coarse surfaces rebuilt from points in ../shared/data/ycbv_models)."""
+    if not (YCBV_MODELS / "025_mug" / "textured_simple.obj").is_file():
+        pytest.skip(f"the real YCB-Video models are not present at {YCBV_MODELS}")
+    return YCBV_MODELS
+
+
 @pytest.fixture(autouse=True, scope="session")
 def _cache(tmp_path_factory: pytest.TempPathFactory) -> None:
     import os

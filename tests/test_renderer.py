@@ -176,3 +176,34 @@ def test_segmentation_decoding_fast_path_matches_the_general_one():
         np.testing.assert_array_equal(f, g)
     assert set(np.unique(fast[0])) == {0, 1, 2, 3, 4, 5}
     assert fast[1][fast[0] == 0].max() == 0 and fast[1][fast[0] > 0].min() >= 1
+
+
+@pytest.mark.parametrize("backend", ["tiny", "egl"])
+def test_an_open_mesh_is_drawn_lit_from_both_sides(backend, tmp_path):
+    """An open surface (a scan, a bowl's single sheet) is drawn two-sided; its back faces
+    have their own vertices with flipped normals. Shared vertices averaged every normal with
+    its opposite to zero, and the YCB-Video scans were drawn black."""
+    import trimesh
+
+    from datagen.render.assets import _two_sided
+    from datagen.render.lighting import Light
+    from datagen.specs.load import simple_model
+
+    bowl = trimesh.creation.icosphere(subdivisions=3, radius=0.05)
+    bowl.update_faces(bowl.triangles_center[:, 2] < 0)  # the lower half: open at the top
+    bowl.remove_unreferenced_vertices()
+    both = _two_sided(bowl)
+    assert len(both.faces) == 2 * len(bowl.faces)
+    normals = np.asarray(both.vertex_normals)
+    np.testing.assert_allclose(np.linalg.norm(normals, axis=1), 1.0, atol=1e-6)
+    np.testing.assert_allclose(normals[len(bowl.vertices):], -normals[:len(bowl.vertices)])
+    bowl.export(tmp_path / "bowl.obj")
+    model = simple_model("open_bowl_test", 990, tmp_path / "bowl.obj")
+    r = renderer_or_skip(backend)
+    cam = Camera.from_fxfy(120.0, 120.0, 39.5, 29.5, 80, 60)
+    # seen from above, into the bowl: the inside is the back of the sheet
+    out, _ = r.render_instances(cam, [model], [make_T(np.eye(3), [0.0, 0.0, 0.4])],
+                                Light(direction=(0.0, 0.0, -1.0)))
+    inside = out.rgb[out.instance > 0]
+    assert len(inside) > 200 and inside.mean() > 60, inside.mean()
+    r.close()

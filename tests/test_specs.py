@@ -229,7 +229,7 @@ def _symmetry_misfit(m) -> float:  # noqa: ANN001 - ObjectModel
 def test_declared_symmetries_hold_on_the_meshes(repo, request):
     """Every symmetry a spec declares maps the mesh onto itself within 2 % of its diameter
     (the shipped tools here; the YCB-Video objects with their real models when present)."""
-    ycbv = repo.parent / "shared" / "data" / "ycbv_models"
+    ycbv = repo.parent / "shared" / "data" / "ycbv_real" / "models"  # the real meshes
     checked = []
     for p in find_specs(repo / "part_specs"):
         spec = read_spec(p)

@@ -1,7 +1,8 @@
-"""The YCB-Video part specs on the YCB-Video models (../shared/data/ycbv_models): each named
-region of the model's own points (points.xyz, YCB-Video model frame) lands on the right
-affordance, and a spec gives the same parts on the pybullet YCB mesh (moved into the YCB-Video
-frame by the spec's T_obj_mesh) as on the YCB-Video model."""
+"""The YCB-Video part specs on the real YCB-Video models (../shared/data/ycbv_real/models,
+the scanned meshes with their inner walls and handles): each named region of the model's own
+points (points.xyz, YCB-Video model frame) lands on the right affordance, and a spec gives
+the same parts on the pybullet YCB mesh (moved into the YCB-Video frame by the spec's
+T_obj_mesh) as on the YCB-Video model."""
 
 from __future__ import annotations
 
@@ -34,10 +35,14 @@ def _polar(p: np.ndarray, axis_xy: tuple[float, float]) -> tuple[np.ndarray, np.
 
 
 def _mug(p: np.ndarray) -> list:
+    # the scanned wall is 1.2 mm thick (inner surface at r = 39.7 mm, outer at 40.9 mm for
+    # 0 < z < 30 mm); points.xyz samples both
     r, az = _polar(p, (-3.7, 0.7))
     return [("handle", (r > 55) & (np.abs(az) < 45), "grasp"),
-            ("outer wall away from the handle", (r > 37) & (r < 44) & (np.abs(az) > 90) &
-             (np.abs(p[:, 2]) < 30), "wrap-grasp")]
+            ("outer wall away from the handle", (r > 40.4) & (r < 44) & (np.abs(az) > 90) &
+             (p[:, 2] > 0) & (p[:, 2] < 30), "wrap-grasp"),
+            ("inner wall away from the handle", (r > 36) & (r < 40.1) & (np.abs(az) > 90) &
+             (p[:, 2] > 0) & (p[:, 2] < 30), "contain")]
 
 
 def _pitcher(p: np.ndarray) -> list:
@@ -50,7 +55,12 @@ def _pitcher(p: np.ndarray) -> list:
 
 
 def _bowl(p: np.ndarray) -> list:
-    return [("outer bottom", p[:, 2] < -21, "wrap-grasp")]
+    # the scanned bottom is 1 mm thick: the outside at z = -24.4..-23.6 mm, the inner floor
+    # at -23.5..-22.5 mm
+    r, _ = _polar(p, (0.1, -1.0))
+    return [("outer bottom", p[:, 2] < -23.8, "wrap-grasp"),
+            ("inner floor (above the foot ring)", (p[:, 2] > -22.8) & (p[:, 2] < -20) & (r < 30),
+             "contain")]
 
 
 #: spec -> regions of points.xyz (YCB-Video frame, mm): (what, points, expected affordance)
@@ -76,8 +86,8 @@ REGIONS = {
 
 
 @pytest.mark.parametrize("name", sorted(REGIONS))
-def test_named_regions_land_on_the_right_affordance(name, shared_data):
-    models = shared_data / "ycbv_models"
+def test_named_regions_land_on_the_right_affordance(name, ycbv_models):
+    models = ycbv_models
     model = load_object(REPO / "part_specs" / f"{name}.yaml", [models])
     assert model.mesh_path.is_relative_to(models)
     pts = np.loadtxt(models / name / "points.xyz")
@@ -90,9 +100,10 @@ def test_named_regions_land_on_the_right_affordance(name, shared_data):
 
 
 @pytest.mark.parametrize("name", ["035_power_drill", "037_scissors", "006_mustard_bottle"])
-def test_the_pybullet_mesh_gives_the_same_parts_in_the_ycbv_frame(name, shared_data):
-    pts = np.loadtxt(shared_data / "ycbv_models" / name / "points.xyz")
-    on_ycbv = load_object(REPO / "part_specs" / f"{name}.yaml", [shared_data / "ycbv_models"])
+def test_the_pybullet_mesh_gives_the_same_parts_in_the_ycbv_frame(name, shared_data,
+                                                                   ycbv_models):
+    pts = np.loadtxt(ycbv_models / name / "points.xyz")
+    on_ycbv = load_object(REPO / "part_specs" / f"{name}.yaml", [ycbv_models])
     on_pybullet = load_object(REPO / "part_specs" / f"{name}.yaml",
                               [shared_data / "ycb_meshes"])
     assert "reoriented" in on_pybullet.mesh_path.name
@@ -117,7 +128,8 @@ def _write(mesh, root: Path, name: str) -> Path:  # noqa: ANN001
 def test_container_specs_split_inner_walls_from_outer_walls(tmp_path):
     """On a mug and a bowl with inner walls (as scanned YCB-Video models have), placed like
     the YCB-Video models: the inside faces the opening (contain), the outside does not, the
-    handle is beyond the body. (The rebuilt surfaces in ../shared have no inner wall.)"""
+    handle is beyond the body. (A synthetic check beside the real models' regions above:
+    it runs without ../shared.)"""
     import trimesh
 
     cx, cy, z0, z1 = -0.0037, 0.0007, -0.039, 0.042

@@ -10,7 +10,7 @@ import numpy as np
 from datagen.paths import cache_dir
 from datagen.specs.load import ObjectModel
 
-EXPORT_VERSION = "v2"  # part of the cache key: bump when the exported files change
+EXPORT_VERSION = "v3"  # part of the cache key: bump when the exported files change
 
 
 def _closed(mesh) -> bool:  # noqa: ANN001 - a trimesh.Trimesh
@@ -23,12 +23,21 @@ def _closed(mesh) -> bool:  # noqa: ANN001 - a trimesh.Trimesh
 def _two_sided(mesh):  # noqa: ANN001, ANN202 - trimesh.Trimesh in and out
     """The mesh with every face also wound the other way (pybullet culls back faces: an
     open scan, a part cut out of a mesh or a bowl's single sheet would be see-through),
-    texture coordinates and normals kept."""
+    texture coordinates kept. The back faces get their own copy of the vertices: shared
+    vertices would average each normal with its opposite to zero, and a zero normal is
+    drawn black."""
     import trimesh
 
-    faces = np.asarray(mesh.faces)
-    visual = mesh.visual.copy() if hasattr(mesh.visual, "uv") else None
-    out = trimesh.Trimesh(mesh.vertices, np.vstack([faces, faces[:, ::-1]]), process=False,
+    v, faces = np.asarray(mesh.vertices), np.asarray(mesh.faces)
+    n = len(v)
+    visual = None
+    uv = getattr(mesh.visual, "uv", None)
+    if uv is not None:
+        visual = trimesh.visual.TextureVisuals(uv=np.vstack([uv, uv]),
+                                               material=mesh.visual.material)
+    normals = np.asarray(mesh.vertex_normals)
+    out = trimesh.Trimesh(np.vstack([v, v]), np.vstack([faces, faces[:, ::-1] + n]),
+                          vertex_normals=np.vstack([normals, -normals]), process=False,
                           visual=visual)
     return out
 
