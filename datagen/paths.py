@@ -251,6 +251,15 @@ def read_yaml(path: Path, what: str = "YAML file") -> object:
 
     _Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, mapping)
     text = read_text(path, what)
+    if getattr(yaml, "CSafeLoader", None) is not None:  # libyaml: ~10x faster (specs)
+        class _CLoader(yaml.CSafeLoader):
+            pass
+
+        _CLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, mapping)
+        try:
+            return yaml.load(text, Loader=_CLoader)  # noqa: S506 - a SafeLoader subclass
+        except (yaml.YAMLError, RecursionError):
+            pass  # told as the pure-Python parser tells it (its lines and wording)
     try:
         return yaml.load(text, Loader=_Loader)  # noqa: S506 - a SafeLoader subclass
     except yaml.YAMLError as e:

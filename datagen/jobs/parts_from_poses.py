@@ -12,6 +12,7 @@ from __future__ import annotations
 import hashlib
 import json
 import logging
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -27,17 +28,18 @@ from datagen.io.formats import Format
 from datagen.io.frame import Frame, write_frame
 from datagen.io.images import BackgroundWriter
 from datagen.io.label_images import label_images
-from datagen.io.readers import FrameRef, Reader, YcbvReader, open_reader, ycbv_stem
+from datagen.io.readers import FrameData, FrameRef, Reader, YcbvReader, open_reader, ycbv_stem
 from datagen.io.ycbv import part_poses, write_compat
 from datagen.labels.instances import instance_labels
 from datagen.labels.raycast import RayLabeler
 from datagen.labels.records import FrameRecord, MaskFormat, SkippedRecord
 from datagen.paths import atomic_write_text, files_digest, link_file
-from datagen.poses.specmap import ModelCache, SpecIndex
+from datagen.poses.specmap import SpecIndex, load_dataset_model
 from datagen.poses.visibility import depth_test
 from datagen.run.job import INPUT_DIGEST
 from datagen.run.runner import Backend, Job, LocalBackend, run_job
 from datagen.run.seeds import Streams
+from datagen.specs.load import ObjectModel, find_specs
 
 log = logging.getLogger(__name__)
 
@@ -113,7 +115,7 @@ class Context:
     out: Path
     reader: Reader
     frames: list[FrameRef]
-    models: ModelCache
+    models: Models
     renderer: Any  # a pybullet Renderer, only for labeler "render" (imported only then)
     mask_format: MaskFormat
     formats: list[Format]
@@ -121,7 +123,26 @@ class Context:
     writer: BackgroundWriter = field(default_factory=BackgroundWriter)
     obj_part_ids: dict[tuple[int, int], int] = field(default_factory=dict)
     skip_bad: bool = False
+    #: read frame i + 1 on a helper thread while frame i is labelled (1 worker: the items
+    #: come in order). Its PNG decoding and hashing release the GIL.
+    prefetch: bool = False
     _rays: dict = field(default_factory=dict)
+    _next: tuple[int, Future] | None = None
+    _reads: ThreadPoolExecutor | None = None
+
+    def read(self, index: int) -> tuple[FrameData, str]:
+        """Frame `index` and its input digest (InputError as the reader raises it)."""
+        if not self.prefetch:
+            return _read(self.cfg, self.reader, self.frames[index])
+        if self._reads is None:
+            self._reads = ThreadPoolExecutor(1, thread_name_prefix="datagen-reader")
+        ahead, self._next = self._next, None
+        fut = ahead[1] if ahead is not None and ahead[0] == index else \
+            self._reads.submit(_read, self.cfg, self.reader, self.frames[index])
+        if index + 1 < len(self.frames):
+            self._next = (index + 1, self._reads.submit(_read, self.cfg, self.reader,
+                                                        self.frames[index + 1]))
+        return fut.result()
 
     def ray_norm(self, K: np.ndarray, w: int, h: int) -> np.ndarray:
         """|ray| per pixel for z = 1: turns z differences into distances along the ray."""
@@ -132,6 +153,8 @@ class Context:
 
     def close(self) -> None:
         self.writer.close()
+        if self._reads is not None:
+            self._reads.shutdown(cancel_futures=True)
         if self.renderer is not None:
             self.renderer.close()
 
@@ -147,11 +170,54 @@ def _open(cfg: PfpConfig) -> Reader:
     return reader
 
 
+#: spec indices and split models this process has loaded, by the stat of the files they are
+#: made of: the checks before a run, its setup and each later run in the same process (tests,
+#: benches) read and split each once
+_INDICES: dict[tuple, SpecIndex] = {}
+_MODELS: dict[tuple, ObjectModel] = {}
+
+
+def _stat(p: Path) -> tuple:
+    st = p.stat()
+    return str(p), st.st_mtime_ns, st.st_size, st.st_ino
+
+
+def spec_index(folder: Path, layout: str, dataset_name: str, id_map: Path | None
+               ) -> SpecIndex:
+    """SpecIndex(...), once per process for the same spec (and id map) files."""
+    key = (layout, dataset_name, *(_stat(p) for p in find_specs(folder)),
+           _stat(id_map) if id_map else None)
+    if key not in _INDICES:
+        if len(_INDICES) > 8:
+            _INDICES.clear()
+        _INDICES[key] = SpecIndex(folder, layout, dataset_name, id_map)
+    return _INDICES[key]
+
+
+@dataclass
+class Models:
+    """Dataset models split by their specs, loaded on first use, once per process for the
+    same spec and mesh files."""
+
+    index: SpecIndex
+    reader: Reader
+
+    def get(self, key: str) -> ObjectModel:
+        spec_path, _ = self.index.spec_for(key)
+        ref = self.reader.model(key)
+        k = (_stat(spec_path), _stat(ref.mesh), ref.scale)
+        if k not in _MODELS:
+            if len(_MODELS) > 64:
+                _MODELS.clear()
+            _MODELS[k] = load_dataset_model(self.index, self.reader, key)
+        return _MODELS[k]
+
+
 def prepare(cfg: PfpConfig) -> tuple[Reader, list[FrameRef], SpecIndex]:
     reader = _open(cfg)
     frames = select_frames(reader.frames(), cfg.frames)
-    index = SpecIndex(Path(cfg.specs), reader.layout, Path(cfg.dataset).resolve().name,
-                      Path(cfg.id_map) if cfg.id_map else None)
+    index = spec_index(Path(cfg.specs), reader.layout, Path(cfg.dataset).resolve().name,
+                       Path(cfg.id_map) if cfg.id_map else None)
     return reader, frames, index
 
 
@@ -176,8 +242,9 @@ def setup(config: dict, out: Path) -> Context:
         from datagen.render.pybullet_backend import Renderer
 
         renderer = Renderer(backend=cfg.renderer, textures=False)
-    ctx = Context(cfg, Path(out), reader, frames, ModelCache(index, reader), renderer,
-                  config["mask_format"], [], skip_bad=bool(config.get("_skip_bad")))
+    ctx = Context(cfg, Path(out), reader, frames, Models(index, reader), renderer,
+                  config["mask_format"], [], skip_bad=bool(config.get("_skip_bad")),
+                  prefetch=bool(config.get("_prefetch")))
     ctx.obj_part_ids = {(c["object_id"], c["part_id"]): c["id"]
                         for c in part_categories(dataset_catalog(reader, index))}
     return ctx
@@ -188,10 +255,15 @@ def _iou(a: np.ndarray, b: np.ndarray) -> float:
     return float((a & b).sum() / u) if u else 1.0
 
 
+def _read(cfg: PfpConfig, reader: Reader, ref: FrameRef) -> tuple[FrameData, str]:
+    fr = reader.read(ref)
+    return fr, fr.digest(cfg.depth_test_mm is not None)
+
+
 def work(ctx: Context, index: int, streams: Streams) -> FrameRecord | SkippedRecord:
     cfg, ref = ctx.cfg, ctx.frames[index]
     try:
-        fr = ctx.reader.read(ref)
+        fr, digest = ctx.read(index)
         models = [ctx.models.get(k) for k in fr.objects]
     except InputError as e:
         if ctx.skip_bad:
@@ -221,19 +293,20 @@ def work(ctx: Context, index: int, streams: Streams) -> FrameRecord | SkippedRec
                  "affordance_label": files["affordance_label"]}
     if ctx.reader.layout == "ycbv":
         rec_files["parts"] = files["parts"]
+    depth_scale = float(fr.meta.get("depth_scale", 1.0))
+    frame = Frame(index, ref.scene_id, ref.im_id, cam, labels, rec_files, ctx.reader.split,
+                  depth_scale=depth_scale)
+    # the label images are encoded on the writer's thread while the rest is done here
+    rec = write_frame(ctx.out, frame, ctx.formats, ctx.mask_format, ctx.writer)
+    if ctx.reader.layout == "ycbv":
         atomic_write_text(ctx.out / files["parts"], json.dumps(
             part_poses(fr, labels, models, ctx.obj_part_ids, depth_report), indent=1))
         if cfg.ycbv_compat:
             _, aff_img = label_images(labels, (fr.height, fr.width))
             write_compat(ctx.out, files, fr, labels, ctx.obj_part_ids, aff_img)
-    depth_scale = float(fr.meta.get("depth_scale", 1.0))
     # the colour image, linked at the same relative path in --out: every file_name of the
     # COCO views resolves from --out (a loader needs one root)
     link_file(ctx.out / fr.rgb, Path(cfg.dataset) / fr.rgb)
-    frame = Frame(index, ref.scene_id, ref.im_id, cam, labels, rec_files, ctx.reader.split,
-                  depth_scale=depth_scale)
-    rec = write_frame(ctx.out, frame, ctx.formats, ctx.mask_format, ctx.writer)
-    ctx.writer.wait()
     rec.update({"frame": ref.key, "depth_test": depth_report,
                 "dataset_mask_iou": [_iou(out.instance == i + 1, v)
                                      for i, v in enumerate(fr.visible)],
@@ -241,7 +314,8 @@ def work(ctx: Context, index: int, streams: Streams) -> FrameRecord | SkippedRec
                                "digest": m.digest}
                            for k, m in zip(fr.objects, models, strict=True)}})
     rec_any: dict = rec  # type: ignore[assignment] # the run layer's key, not a frame field
-    rec_any[INPUT_DIGEST] = fr.digest(cfg.depth_test_mm is not None)
+    rec_any[INPUT_DIGEST] = digest
+    ctx.writer.wait()  # every file of the frame is on disk before its done record
     return rec
 
 
@@ -290,7 +364,7 @@ def preflight(reader: Reader, frames: list[FrameRef], index: SpecIndex) -> None:
             raise InputError(f"{e.problem} ({e.where})", where) from None
         index.spec_for(str(oid))
     first = reader.read(frames[0])
-    models = ModelCache(index, reader)
+    models = Models(index, reader)
     for k in dict.fromkeys(first.objects):
         models.get(k)
 
@@ -322,7 +396,10 @@ def run_parts_from_poses(cfg: PfpConfig, out: Path, workers: int = 1, resume: bo
               "frames": hashlib.sha256("\n".join(f.key for f in frames).encode()
                                        ).hexdigest()[:16]}
     config = {"pfp": pfp, "inputs": inputs, "mask_format": mask_format,
-              "_skip_bad": skip_bad}
+              "_skip_bad": skip_bad,
+              # in order only in this process (a pool or Ray hands items out as they come)
+              "_prefetch": backend.workers <= 1 if isinstance(backend, LocalBackend)
+              else backend is None and workers <= 1}
     job = Job(name="parts-from-poses", out=Path(out), seed=0, n_items=len(frames),
               config=config, setup=setup, work=work, unit="frames",
               inputs=(Path(cfg.specs), *((Path(cfg.id_map),) if cfg.id_map else ())),
