@@ -251,8 +251,9 @@ def setup(config: dict, out: Path) -> Context:
 
 
 def _iou(a: np.ndarray, b: np.ndarray) -> float:
-    u = int((a | b).sum())
-    return float((a & b).sum() / u) if u else 1.0
+    inter = int(np.count_nonzero(a & b))  # (count_nonzero: ~10x a bool sum)
+    u = int(np.count_nonzero(a)) + int(np.count_nonzero(b)) - inter
+    return inter / u if u else 1.0
 
 
 def _read(cfg: PfpConfig, reader: Reader, ref: FrameRef) -> tuple[FrameData, str]:

@@ -41,9 +41,9 @@ class RayLabeler(AmodalCompleter):
         """(the joint labels as a render without RGB: instance, part, z-depth; each object's
         amodal extent)."""
         shape = (height, width)
-        depth = np.full(height * width, np.inf, np.float32)  # flat: index v * width + u
-        instance = np.zeros(height * width, np.uint8 if len(models) < 255 else np.int32)
-        part = np.zeros(height * width, instance.dtype)
+        depth = np.full(shape, np.inf, np.float32)
+        instance = np.zeros(shape, np.uint8 if len(models) < 255 else np.int32)
+        part = np.zeros(shape, instance.dtype)
         amodal = []
         for i, (m, T) in enumerate(zip(models, T_cam_objs, strict=True)):
             n = len(m.parts)
@@ -56,21 +56,22 @@ class RayLabeler(AmodalCompleter):
             if region is None:
                 region = np.ones((y1 - y0, x1 - x0), bool)
             vs, us = np.nonzero(region)
-            us += x0
-            vs += y0
-            ok, z, parts = self.cast(m, T, K, us, vs)
-            us, vs = us[ok], vs[ok]
-            crop = np.zeros((y1 - y0, x1 - x0), bool)
-            crop[vs - y0, us - x0] = True
+            ok, z, parts = self.cast(m, T, K, us + x0, vs + y0)
+            # the rays went row by row over the region: the hits in that order fill the
+            # crop's True pixels in (row-major) boolean indexing
+            crop = np.zeros(region.shape, bool)
+            crop[region] = ok
             amodal.append(Amodal(CropMask(crop, box, shape).tight(),
                                  np.bincount(parts, minlength=n).astype(np.int64)))
-            flat = vs * width + us
-            nearer = z < depth[flat]
-            flat = flat[nearer]
-            depth[flat] = z[nearer]
-            instance[flat] = i + 1
-            part[flat] = parts[nearer] + 1
+            zc = np.full(region.shape, np.inf, np.float32)
+            zc[crop] = z
+            win = (slice(y0, y1), slice(x0, x1))  # views: written in place
+            nearer = zc < depth[win]
+            depth[win][nearer] = zc[nearer]
+            instance[win][nearer] = i + 1
+            pc = np.zeros(region.shape, part.dtype)
+            pc[crop] = parts + 1
+            part[win][nearer] = pc[nearer]
         depth[~np.isfinite(depth)] = 0.0
         rgb = np.zeros((0, 0, 3), np.uint8)  # no image: labels only
-        return RenderOutput(rgb, depth.reshape(shape), instance.reshape(shape),
-                            part.reshape(shape)), amodal
+        return RenderOutput(rgb, depth, instance, part), amodal
