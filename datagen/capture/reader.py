@@ -200,47 +200,31 @@ def read_capture(root: Path) -> Capture:
 
 
 def _read_bop_scene(root: Path) -> Capture:
+    from datagen.io.bop import load_scene_camera
+
     path = root / "scene_camera.json"
-    cams = read_json(path)
-    if not isinstance(cams, dict) or not cams:
+    cams = load_scene_camera(path)
+    if not cams:
         raise InputError("expected an object keyed by image ids", path)
     rgb, depth = _paired(root)
     ids = [int(p.stem) for p in rgb]
-    missing = [i for i in ids if str(i) not in cams]
+    missing = [i for i in ids if i not in cams]
     if missing:
         raise InputError(f"image {missing[0]} has no entry", path)
-    first = cams[str(ids[0])]
-    try:
-        K = np.asarray(first["cam_K"], float).reshape(3, 3)
-        scale = float(first.get("depth_scale", 1.0)) / 1000.0
-    except (KeyError, ValueError, TypeError, AttributeError):
-        raise InputError(f"image {ids[0]}: needs cam_K (9 numbers)", path) from None
+    first = cams[ids[0]]
+    K, scale = first.K, first.depth_scale / 1000.0
     size = image_size(rgb[0])
     if size is None:
         raise InputError("colour image cannot be read", rgb[0])
     w, h = size
     _check_camera(K, w, h, rgb[0], path)
-    from datagen.io.readers import checked_pose, numbers
-
     for i in ids:
-        if not isinstance(cams[str(i)], dict):
-            raise InputError(f"image {i}: expected an object with cam_K", path)
-        Ki = numbers(cams[str(i)].get("cam_K"), (3, 3), f"image {i}: cam_K", path)
-        if not np.allclose(Ki, K):
+        if not np.allclose(cams[i].K, K):
             raise InputError(f"image {i}: cam_K differs from image {ids[0]}'s (one camera "
                              "per capture)", path)
     traj = None
-    if all("cam_R_w2c" in cams[str(i)] and "cam_t_w2c" in cams[str(i)] for i in ids):
-        traj = []
-        for i in ids:
-            c = cams[str(i)]
-            t = numbers(c["cam_t_w2c"], (3,), f"image {i}: cam_t_w2c", path)
-            try:  # a rotation: orthonormal, det +1
-                T_cw = checked_pose(c["cam_R_w2c"], t / 1000.0,
-                                    f"image {i}: cam_R_w2c, cam_t_w2c")
-            except InputError as e:
-                raise InputError(e.problem, path) from None
-            traj.append(inv_T(T_cw))
+    if all(cams[i].T_cam_world is not None for i in ids):
+        traj = [inv_T(cams[i].T_cam_world) for i in ids]  # type: ignore[arg-type]
     # (a BOP dataset's models/ holds obj_*.ply, not spec meshes: --models names those)
     return Capture(root, rgb, depth, K, w, h, scale, traj, None, "bop")
 

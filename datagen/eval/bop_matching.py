@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from datagen.errors import InputError
+from datagen.io.bop import load_scene_gt_info
 from datagen.io.readers import FrameRef, Reader, strict_int
 from datagen.paths import read_json
 
@@ -56,7 +57,7 @@ class BopTargets:
                                      "inst_count", path) from None
             self.source = ("test_targets_bop19.json: per image and object the inst_count most "
                            "visible instances")
-        self._visib: dict[int, dict] = {}
+        self._visib: dict[int, dict[int, list[dict]]] = {}
 
     def valid(self, ref: FrameRef, objects: list[str], key: str) -> list[bool]:
         """For the instances of `key` in the frame (in scene_gt order): counted or not."""
@@ -64,27 +65,15 @@ class BopTargets:
         if self.counts is None:
             return [True] * len(mine)
         k = self.counts.get((ref.scene_id, ref.im_id, int(key)), 0)
-        info = self._info(ref.scene_id).get(str(ref.im_id), [])
-        if not isinstance(info, list):
-            info = []
-        visib = []
-        for g in mine:
-            v = info[g].get("visib_fract", 0.0) if g < len(info) and \
-                isinstance(info[g], dict) else 0.0
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v):
-                raise InputError(f"image {ref.im_id} gt {g}: visib_fract must be a finite "
-                                 "number", self.reader.root / self.reader.split /
-                                 f"{ref.scene_id:06d}" / "scene_gt_info.json")
-            visib.append(float(v))
+        info = self._info(ref.scene_id).get(ref.im_id, [])
+        visib = [float(info[g].get("visib_fract", 0.0)) if g < len(info) else 0.0
+                 for g in mine]  # (load_scene_gt_info checked them: finite numbers)
         order = sorted(range(len(mine)), key=lambda i: -visib[i])  # stable, as BOP's
         keep = set(order[:k])
         return [i in keep for i in range(len(mine))]
 
-    def _info(self, scene_id: int) -> dict:
+    def _info(self, scene_id: int) -> dict[int, list[dict]]:
         if scene_id not in self._visib:
             p = self.reader.root / self.reader.split / f"{scene_id:06d}" / "scene_gt_info.json"
-            data = read_json(p, "scene_gt_info.json") if p.is_file() else {}
-            if not isinstance(data, dict):
-                raise InputError("expected an object keyed by image ids", p)
-            self._visib[scene_id] = data
+            self._visib[scene_id] = load_scene_gt_info(p) if p.is_file() else {}
         return self._visib[scene_id]

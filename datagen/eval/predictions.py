@@ -25,6 +25,7 @@ import numpy as np
 
 from datagen.errors import InputError
 from datagen.geometry.se3 import check_pose
+from datagen.io.bop import load_scene_gt
 from datagen.paths import read_json, read_text
 
 #: a predicted pose farther than this from the camera is refused (metres)
@@ -158,29 +159,12 @@ def _read_label_icp(root: Path) -> list[Prediction]:
     video = label_icp_video(root)
     split = str((man.get("files") or {}).get("bop_split", "train"))
     gt_path = root / split / "000000" / "scene_gt.json"
-    scene = read_json(gt_path, "scene_gt.json")
-    if not isinstance(scene, dict):
-        raise InputError("expected an object keyed by image ids", gt_path)
     out = []
-    for im, entries in scene.items():
-        if not str(im).isdigit() or not isinstance(entries, list):
-            raise InputError(f"image {im!r}: keys must be image ids and values lists of "
-                             "poses", gt_path)
-        for k, e in enumerate(entries):
-            where = f"image {im}, entry {k}"
-            try:
-                T = np.eye(4)
-                T[:3, :3] = np.asarray(e["cam_R_m2c"], float).reshape(3, 3)
-                T[:3, 3] = np.asarray(e["cam_t_m2c"], float).reshape(3) / 1000.0
-                if isinstance(e["obj_id"], bool) or not isinstance(e["obj_id"], int):
-                    raise TypeError
-                oid = int(e["obj_id"])
-            except (KeyError, TypeError, ValueError):
-                raise InputError(f"{where}: needs cam_R_m2c, cam_t_m2c, obj_id", gt_path) \
-                    from None
-            out.append(Prediction(_pose(T, where, gt_path), names.get(oid, oid),
-                                  scene_id=0, im_id=int(im),
-                                  frame_key=None if video is None else f"{video}/{int(im):06d}"))
+    for im, poses in load_scene_gt(gt_path).items():
+        for k, g in enumerate(poses):
+            out.append(Prediction(_pose(g.T_cam_obj, f"image {im}, entry {k}", gt_path),
+                                  names.get(g.obj_id, g.obj_id), scene_id=0, im_id=im,
+                                  frame_key=None if video is None else f"{video}/{im:06d}"))
     return out
 
 

@@ -1,24 +1,41 @@
-"""BOP writer (bop19 layout) with the datagen part extension.
+"""BOP files (bop19 layout) with the datagen part extension: every writer and reader of
+them, in pairs as bop_toolkit's inout.py keeps them (SceneFilesWriter / load_scene_camera,
+load_scene_gt, load_scene_gt_info; write_models / load_models_info).
 
 Per scene `<root>/<split>/<scene:06d>/`: rgb/, depth/ (uint16, mm = value x depth_scale),
 mask/ (amodal, object rendered alone), mask_visib/, scene_camera.json, scene_gt.json,
 scene_gt_info.json; extension: scene_gt_parts.json (part poses). See docs/formats.md.
+The readers check what they return and raise `InputError` naming the file, the image and
+the entry.
 """
 
 from __future__ import annotations
 
 import json
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
+from datagen.errors import InputError
 from datagen.io.images import write_png
-from datagen.labels.instances import InstanceLabel
-from datagen.labels.records import FrameRecord
-from datagen.masks import CropMask
+from datagen.io.values import (
+    check_instances,
+    checked_pose,
+    image_keys,
+    json_object,
+    numbers,
+    strict_int,
+)
 from datagen.paths import atomic_write_bytes, atomic_write_text
-from datagen.specs.load import ObjectModel
+
+if TYPE_CHECKING:  # annotations only: the readers load without the label and spec modules
+    from datagen.labels.instances import InstanceLabel
+    from datagen.labels.records import FrameRecord
+    from datagen.masks import CropMask
+    from datagen.specs.load import ObjectModel
 
 
 def scene_dir(root: Path, split: str, scene_id: int) -> Path:
@@ -60,6 +77,28 @@ def _R_t_mm(T: list[list[float]]) -> tuple[list[float], list[float]]:
 
 
 SCENE_FILES = ("scene_camera", "scene_gt", "scene_gt_info", "scene_gt_parts")
+
+
+def save_scene_file(sd: Path, name: str, by_image: dict) -> Path:
+    """`<sd>/<name>.json` (scene_camera, scene_gt, scene_gt_info, scene_gt_parts): the
+    entries keyed by image id, in image order; the pair of load_scene_camera and the other
+    loaders below."""
+    data = {str(k): v for k, v in sorted(by_image.items(), key=lambda kv: int(kv[0]))}
+    p = Path(sd) / f"{name}.json"
+    atomic_write_text(p, json.dumps(data, indent=1, sort_keys=True))
+    return p
+
+
+def save_models_info(root: Path, info: dict, folders: Sequence[str] = ("models",)
+                     ) -> list[Path]:
+    """models_info.json (entries keyed by object id) in each of `folders`; the pair of
+    load_models_info."""
+    text = json.dumps({str(k): v for k, v in sorted(info.items(), key=lambda kv: int(kv[0]))},
+                      indent=1, sort_keys=True)
+    paths = [Path(root) / f / "models_info.json" for f in folders]
+    for p in paths:
+        atomic_write_text(p, text)
+    return paths
 
 
 class SceneFilesWriter:
@@ -119,10 +158,7 @@ class SceneFilesWriter:
             return
         sd = scene_dir(self.root, self.split, self.scene)
         for name in self.names:
-            data = dict(sorted(self.data[name].items(), key=lambda kv: int(kv[0])))
-            p = sd / f"{name}.json"
-            atomic_write_text(p, json.dumps(data, indent=1, sort_keys=True))
-            self.written.append(p)
+            self.written.append(save_scene_file(sd, name, self.data[name]))
         self.done.add(self.scene)
         self.scene = None
 
@@ -174,13 +210,8 @@ def write_models(root: Path, models: Sequence[ObjectModel]) -> list[Path]:
             p = Path(root) / folder / f"obj_{m.id:06d}.ply"
             atomic_write_bytes(p, data)
             written.append(p)
-        info[str(m.id)] = models_info_entry(m)
-    text = json.dumps(info, indent=1, sort_keys=True)
-    for folder in MODEL_FOLDERS:
-        p = Path(root) / folder / "models_info.json"
-        atomic_write_text(p, text)
-        written.append(p)
-    return written
+        info[m.id] = models_info_entry(m)
+    return written + save_models_info(root, info, MODEL_FOLDERS)
 
 
 #: BOP's model folders: models/ (labels, vis) and models_eval/ (bop_toolkit's evaluation)
@@ -216,3 +247,106 @@ def targets(records: Sequence[FrameRecord]) -> list[dict]:
         out += [{"im_id": r["im_id"], "inst_count": n, "obj_id": o, "scene_id": r["scene_id"]}
                 for o, n in sorted(count.items())]
     return out
+
+
+# -- reading ---------------------------------------------------------------------------------
+
+def bop_splits(root: Path) -> list[str]:
+    """The split folders of a BOP tree: those holding <scene>/scene_gt.json."""
+    return sorted({p.parent.parent.name for p in Path(root).glob("*/*/scene_gt.json")})
+
+
+def is_bop(root: Path) -> bool:
+    return bool(bop_splits(root))
+
+
+@dataclass(frozen=True)
+class SceneCamera:
+    """One image's entry of scene_camera.json."""
+
+    K: np.ndarray  # 3x3, positive focal lengths
+    depth_scale: float  # millimetres per depth unit (BOP's convention)
+    T_cam_world: np.ndarray | None  # cam_R_w2c, cam_t_w2c (metres) when both are given
+
+
+@dataclass(frozen=True)
+class GtPose:
+    """One entry of scene_gt.json: an object instance and its pose (metres)."""
+
+    obj_id: int
+    T_cam_obj: np.ndarray
+
+
+def load_scene_camera(path: Path) -> dict[int, SceneCamera]:
+    """scene_camera.json, by image id. cam_K: 9 finite numbers with positive focal lengths
+    (the image size is the caller's to check); depth_scale > 0 (1 when absent)."""
+    cams = json_object(path)
+    image_keys(cams, path)
+    out = {}
+    for im, cam in cams.items():
+        if not isinstance(cam, dict):
+            raise InputError(f"image {im}: expected an object with cam_K", path)
+        K = numbers(cam.get("cam_K"), (3, 3), f"image {im}: cam_K", path)
+        if not (K[0, 0] > 0 and K[1, 1] > 0):
+            raise InputError(f"image {im}: cam_K has no positive focal lengths", path)
+        scale = float(numbers(cam.get("depth_scale", 1.0), (), f"image {im}: depth_scale",
+                              path))
+        if not scale > 0:
+            raise InputError(f"image {im}: depth_scale must be > 0, got {scale:g}", path)
+        T = None
+        if "cam_R_w2c" in cam and "cam_t_w2c" in cam:
+            t = numbers(cam["cam_t_w2c"], (3,), f"image {im}: cam_t_w2c", path) / 1000.0
+            T = checked_pose(cam["cam_R_w2c"], t, f"{path}: image {im}: cam_R_w2c, cam_t_w2c")
+        out[int(im)] = SceneCamera(K, scale, T)
+    return out
+
+
+def load_scene_gt(path: Path) -> dict[int, list[GtPose]]:
+    """scene_gt.json, by image id, in file order per image: obj_id an integer, cam_R_m2c a
+    rotation, cam_t_m2c in mm (returned in metres)."""
+    gt = json_object(path)
+    image_keys(gt, path)
+    out = {}
+    for im, insts in gt.items():
+        if not isinstance(insts, list) or not all(isinstance(g, dict) for g in insts):
+            raise InputError(f"image {im}: expected a list of ground-truth objects", path)
+        check_instances(len(insts), path)
+        poses = []
+        for k, g in enumerate(insts):
+            oid = strict_int(g.get("obj_id"), f"image {im} gt {k}: obj_id", path)
+            where = f"{path}: image {im} gt {k}"
+            if "cam_R_m2c" not in g or "cam_t_m2c" not in g:
+                raise InputError("needs obj_id, cam_R_m2c and cam_t_m2c", where)
+            t = numbers(g["cam_t_m2c"], (3,), "cam_t_m2c", where) / 1000.0
+            poses.append(GtPose(oid, checked_pose(g["cam_R_m2c"], t, where)))
+        out[int(im)] = poses
+    return out
+
+
+def load_scene_gt_info(path: Path) -> dict[int, list[dict]]:
+    """scene_gt_info.json, by image id: per instance its entry, visib_fract (when given) a
+    finite number."""
+    info = json_object(path)
+    image_keys(info, path)
+    out = {}
+    for im, entries in info.items():
+        if not isinstance(entries, list) or not all(isinstance(e, dict) for e in entries):
+            raise InputError(f"image {im}: expected a list of instance entries", path)
+        for k, e in enumerate(entries):
+            v = e.get("visib_fract", 0.0)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v):
+                raise InputError(f"image {im} gt {k}: visib_fract must be a finite number",
+                                 path)
+        out[int(im)] = entries
+    return out
+
+
+def load_models_info(path: Path) -> dict[int, dict]:
+    """models/models_info.json, by object id (keys: decimal ids; values: objects)."""
+    info = json_object(path)
+    if not all(isinstance(k, str) and k.isascii() and k.isdigit() and len(k) <= 9
+               for k in info):
+        raise InputError("models_info.json must be keyed by object ids (digits)", path)
+    if not all(isinstance(v, dict) for v in info.values()):
+        raise InputError("models_info.json: each object's entry must be an object", path)
+    return {int(k): v for k, v in info.items()}

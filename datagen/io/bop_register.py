@@ -16,6 +16,7 @@ import re
 from pathlib import Path
 
 from datagen.errors import InputError
+from datagen.io.bop import load_models_info
 from datagen.limits import check_image_size
 from datagen.paths import atomic_write_text, read_json
 
@@ -76,16 +77,16 @@ def registration(tree: Path) -> dict:
         raise InputError(f"bop_toolkit parses result file names METHOD_DATASET-SPLIT: the "
                          f"dataset folder name {name!r} must be lower-case letters and digits "
                          "only (rename the folder)", tree)
-    info = read_json(tree / "models" / "models_info.json", "models/models_info.json")
-    cam = read_json(tree / "camera.json", "camera.json")
-    if not isinstance(info, dict) or not isinstance(cam, dict):
+    if not (tree / "models" / "models_info.json").is_file() or \
+            not (tree / "camera.json").is_file():
         raise InputError("not a BOP tree (models/models_info.json and camera.json)", tree)
-    if not all(isinstance(k, str) and k.isascii() and k.isdigit() for k in info):
-        raise InputError("models_info.json must be keyed by object ids (digits)",
-                         tree / "models" / "models_info.json")
-    obj_ids = sorted(int(k) for k in info)
-    sym = sorted(int(k) for k, v in info.items() if isinstance(v, dict) and (
-        v.get("symmetries_discrete") or v.get("symmetries_continuous")))
+    info = load_models_info(tree / "models" / "models_info.json")
+    cam = read_json(tree / "camera.json", "camera.json")
+    if not isinstance(cam, dict):
+        raise InputError("expected a JSON object", tree / "camera.json")
+    obj_ids = sorted(info)
+    sym = sorted(k for k, v in info.items() if v.get("symmetries_discrete") or
+                 v.get("symmetries_continuous"))
     width, height = check_image_size(cam.get("width"), cam.get("height"),
                                      str(tree / "camera.json"), "camera.json")
     scenes: dict[str, list[int]] = {}

@@ -12,17 +12,30 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Protocol
 
-import cv2
 import numpy as np
 
 from datagen.errors import InputError
-from datagen.geometry.se3 import check_pose
-from datagen.io.images import image_size
-from datagen.limits import MAX_INSTANCES, check_image_size, check_intrinsics, check_name
-from datagen.paths import inside, read_json, read_text
-
-#: rotation orthonormality tolerance for input poses (max |R^T R - I|), see docs/formats.md
-POSE_TOL = 1e-4
+from datagen.io.bop import (
+    GtPose,
+    SceneCamera,
+    bop_splits,
+    is_bop,
+    load_models_info,
+    load_scene_camera,
+    load_scene_gt,
+)
+from datagen.io.values import (  # noqa: F401 - re-exported: the readers' value checks
+    POSE_TOL,
+    check_instances,
+    checked_K,
+    checked_pose,
+    image_wh,
+    numbers,
+    read_png,
+    strict_int,
+)
+from datagen.limits import check_name
+from datagen.paths import inside, read_text
 
 
 @dataclass(frozen=True)
@@ -81,88 +94,6 @@ class Reader(Protocol):
     def read(self, ref: FrameRef) -> FrameData: ...
     def model(self, key: str) -> ModelRef: ...
     def object_keys(self) -> list[str]: ...
-
-
-def read_png(path: Path, what: str, shape: tuple[int, int] | None = None,
-             dtype: type | None = None) -> np.ndarray:
-    """A PNG as stored (8 or 16 bit); InputError for missing, corrupt or wrong-size files,
-    and for a `dtype` other than the one asked for (a depth image must be uint16)."""
-    if not path.is_file():
-        raise InputError(f"{what} image missing", path)
-    img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
-    if img is None:
-        raise InputError(f"{what} image cannot be decoded (corrupt or not an image)", path)
-    if img.ndim == 3:
-        if dtype is np.uint16:
-            raise InputError(f"{what} image has {img.shape[2]} channels; expected one "
-                             "16-bit channel", path)
-        img = img[..., 0]  # some label PNGs are stored as RGB with equal channels
-    if dtype is not None and img.dtype != dtype:
-        raise InputError(f"{what} image is {img.dtype}, expected {np.dtype(dtype).name}", path)
-    if shape is not None and img.shape != shape:
-        raise InputError(f"{what} image is {img.shape[1]}x{img.shape[0]}, the colour image is "
-                         f"{shape[1]}x{shape[0]}", path)
-    return img
-
-
-def numbers(value: object, shape: tuple[int, ...], what: str, where: str | Path,
-            finite: bool = True) -> np.ndarray:
-    """`value` as a float array of `shape`, finite unless `finite` is False (numbers only:
-    no strings, no booleans); InputError naming `what` otherwise."""
-    try:
-        a = np.asarray(value)
-        if a.dtype.kind not in "iuf" or a.dtype == bool:
-            raise ValueError
-        a = a.astype(float).reshape(shape)
-    except (ValueError, TypeError):
-        n = int(np.prod(shape))
-        raise InputError(f"{what} must be {'a number' if n == 1 else f'{n} numbers'}",
-                         where) from None
-    if finite and not np.isfinite(a).all():
-        raise InputError(f"{what} holds NaN or infinity", where)
-    return a
-
-
-def strict_int(value: object, what: str, where: str | Path) -> int:
-    """An integer that is written as one: not a float (101.5, or 101.0 from JSON), not a
-    boolean, not a string."""
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-        raise InputError(f"{what} must be an integer, got {value!r}", where)
-    return int(value)
-
-
-def checked_K(value: object, width: int, height: int, where: str | Path) -> np.ndarray:
-    """A 3x3 pinhole camera matrix within the documented limits (no skew)."""
-    K = numbers(value, (3, 3), "camera matrix", where)
-    if not np.allclose(K[2], [0, 0, 1]) or abs(K[1, 0]) > 1e-9 or abs(K[0, 1]) > 1e-6:
-        raise InputError(f"camera matrix {K.reshape(-1).tolist()} is not a pinhole matrix "
-                         "[[fx, 0, cx], [0, fy, cy], [0, 0, 1]]", where)
-    check_intrinsics(K[0, 0], K[1, 1], K[0, 2], K[1, 2], width, height, str(where))
-    return K
-
-
-def checked_pose(R: np.ndarray, t_m: np.ndarray, where: str) -> np.ndarray:
-    T = np.eye(4)
-    T[:3, :3] = numbers(R, (3, 3), "rotation", where)
-    T[:3, 3] = numbers(t_m, (3,), "translation", where)
-    problem = check_pose(T, POSE_TOL)
-    if problem is not None:
-        raise InputError(problem, where)
-    return T
-
-
-def _image_wh(path: Path, what: str) -> tuple[int, int]:
-    if not path.is_file():
-        raise InputError(f"{what} image missing", path)
-    size = image_size(path)
-    if size is None:
-        raise InputError(f"{what} image cannot be decoded (corrupt or not an image)", path)
-    return check_image_size(size[0], size[1], str(path), f"{what} image")
-
-
-def _instances(n: int, where: str | Path) -> None:
-    if n > MAX_INSTANCES:
-        raise InputError(f"{n} object instances in one frame (at most {MAX_INSTANCES})", where)
 
 
 # -- YCB-Video -------------------------------------------------------------------------------
@@ -294,7 +225,7 @@ class YcbvReader:
             if key not in meta:
                 raise InputError(f"missing meta field {key!r}", meta_path)
         n = np.asarray(meta["cls_indexes"]).size
-        _instances(n, meta_path)
+        check_instances(n, meta_path)
         cls_f = numbers(meta["cls_indexes"], (n,), "meta field 'cls_indexes'", meta_path)
         cls = cls_f.astype(int)
         poses_raw = np.asarray(meta["poses"])
@@ -315,7 +246,7 @@ class YcbvReader:
         rgb_path = Path(f"{base}-color.png")
         if not rgb_path.is_file() and Path(f"{base}-color.jpg").is_file():
             rgb_path = Path(f"{base}-color.jpg")
-        w, h = _image_wh(rgb_path, "colour")
+        w, h = image_wh(rgb_path, "colour")
         K = checked_K(meta["intrinsic_matrix"], w, h, f"{meta_path}: intrinsic_matrix")
         label = read_png(Path(f"{base}-label.png"), "label", (h, w))
         depth_path = Path(f"{base}-depth.png")
@@ -340,34 +271,10 @@ class YcbvReader:
 
 # -- BOP -------------------------------------------------------------------------------------
 
-def bop_splits(root: Path) -> list[str]:
-    return sorted({p.parent.parent.name for p in root.glob("*/*/scene_gt.json")})
-
-
-def is_bop(root: Path) -> bool:
-    return bool(bop_splits(root))
-
-
-def _read_json(path: Path) -> dict:
-    if not path.is_file():
-        raise InputError("file missing", path)
-    data = read_json(path)
-    if not isinstance(data, dict):
-        raise InputError("expected a JSON object", path)
-    return data
-
-
-def _image_keys(data: dict, path: Path) -> None:
-    """BOP image keys are decimal image ids."""
-    for k in data:
-        if not (isinstance(k, str) and k.isdigit() and len(k) <= 9):
-            raise InputError(f"key {k[:40]!r} is not an image id (a decimal number)", path)
-
-
 @dataclass
 class BopReader:
     """BOP: <split>/<scene>/{scene_camera,scene_gt}.json, rgb|gray/, depth/, mask_visib/;
-    models/obj_NNNNNN.ply in mm and models/models_info.json."""
+    models/obj_NNNNNN.ply in mm and models/models_info.json (read with io/bop's loaders)."""
 
     root: Path
     split: str = ""
@@ -387,31 +294,20 @@ class BopReader:
         elif self.split not in splits:
             raise InputError(f"no BOP split {self.split!r} (have: {', '.join(splits)})",
                              self.root)
-        info_path = self.root / "models" / "models_info.json"
-        info = _read_json(info_path)
-        if not all(isinstance(k, str) and k.isdigit() and len(k) <= 9 for k in info):
-            raise InputError("models_info.json keys must be object ids", info_path)
-        self._known_ids = {int(k) for k in info}
+        self._known_ids = set(load_models_info(self.root / "models" / "models_info.json"))
 
-    def _scene(self, scene_id: int) -> tuple[dict, dict]:
+    def _scene(self, scene_id: int) -> tuple[dict[int, SceneCamera], dict[int, list[GtPose]]]:
         if scene_id not in self._scene_cache:
             sd = self.root / self.split / f"{scene_id:06d}"
-            cams = _read_json(sd / "scene_camera.json")
-            _image_keys(cams, sd / "scene_camera.json")
-            self._scene_cache = {scene_id: (cams, self._gt(sd / "scene_gt.json"))}
+            self._scene_cache = {scene_id: (load_scene_camera(sd / "scene_camera.json"),
+                                            self._gt(sd / "scene_gt.json"))}
         return self._scene_cache[scene_id]
 
-    def _gt(self, path: Path) -> dict:
-        """scene_gt.json, its structure checked: {image id: [{obj_id: int, ...}, ...]}."""
-        gt = _read_json(path)
-        _image_keys(gt, path)
-        for im, insts in gt.items():
-            if not isinstance(insts, list) or not all(isinstance(g, dict) for g in insts):
-                raise InputError(f"image {im}: expected a list of ground-truth objects", path)
-            _instances(len(insts), path)
-            for k, g in enumerate(insts):
-                oid = strict_int(g.get("obj_id"), f"image {im} gt {k}: obj_id", path)
-                self.ids_in_gt.setdefault(oid, path)
+    def _gt(self, path: Path) -> dict[int, list[GtPose]]:
+        gt = load_scene_gt(path)
+        for poses in gt.values():
+            for g in poses:
+                self.ids_in_gt.setdefault(g.obj_id, path)
         return gt
 
     def frames(self) -> list[FrameRef]:
@@ -421,17 +317,9 @@ class BopReader:
                 continue
             sid = int(sd.parent.name)
             gt = self._gt(sd)
-            cam_path = sd.parent / "scene_camera.json"
-            cams = _read_json(cam_path)
-            _image_keys(cams, cam_path)
-            for im, cam in cams.items():  # refused here, before anything is written
-                K = numbers(cam.get("cam_K") if isinstance(cam, dict) else None, (3, 3),
-                            f"image {im}: cam_K", cam_path)
-                if not (K[0, 0] > 0 and K[1, 1] > 0):
-                    raise InputError(f"image {im}: cam_K has no positive focal lengths",
-                                     cam_path)
-            for im in sorted(gt, key=int):
-                refs.append(FrameRef(f"{sid:06d}/{int(im):06d}", sid, int(im)))
+            load_scene_camera(sd.parent / "scene_camera.json")  # refused before any output
+            for im in sorted(gt):
+                refs.append(FrameRef(f"{sid:06d}/{im:06d}", sid, im))
         if not refs:
             raise InputError("no frames in any scene_gt.json", self.root / self.split)
         return refs
@@ -452,18 +340,11 @@ class BopReader:
     def read(self, ref: FrameRef) -> FrameData:
         sd = self.root / self.split / f"{ref.scene_id:06d}"
         cams, gts = self._scene(ref.scene_id)
-        k = str(ref.im_id)
-        if k not in cams:
+        if ref.im_id not in cams:
             raise InputError(f"image {ref.im_id} missing from scene_camera.json",
                              sd / "scene_camera.json")
-        cam = cams[k]
+        cam = cams[ref.im_id]
         where = f"{sd / 'scene_camera.json'}: image {ref.im_id}"
-        if not isinstance(cam, dict) or "cam_K" not in cam:
-            raise InputError("needs cam_K", where)
-        scale = numbers(cam.get("depth_scale", 1.0), (), "depth_scale", where)
-        depth_scale = float(scale)
-        if not depth_scale > 0:
-            raise InputError(f"depth_scale must be > 0, got {depth_scale:g}", where)
         rgb = None
         for sub in ("rgb", "gray"):
             for ext in ("png", "jpg", "tif"):
@@ -476,32 +357,27 @@ class BopReader:
         if rgb is None:
             raise InputError(f"colour image missing (rgb/ or gray/ {ref.im_id:06d}.png|jpg|tif)",
                              sd)
-        w, h = _image_wh(rgb, "colour")
-        K = checked_K(cam["cam_K"], w, h, f"{where}: cam_K")
+        w, h = image_wh(rgb, "colour")
+        K = checked_K(cam.K, w, h, f"{where}: cam_K")
         depth = None
         dp = sd / "depth" / f"{ref.im_id:06d}.png"
         if dp.is_file():
             depth = read_png(dp, "depth", (h, w), np.uint16).astype(np.float32) * \
-                (depth_scale / 1000.0)
+                (cam.depth_scale / 1000.0)
         objects, Ts, visible = [], [], []
-        for gi, g in enumerate(gts.get(k, [])):
-            where = f"{sd / 'scene_gt.json'}: image {ref.im_id} gt {gi}"
-            if "cam_R_m2c" not in g or "cam_t_m2c" not in g:
-                raise InputError("needs obj_id, cam_R_m2c and cam_t_m2c", where)
-            oid = strict_int(g["obj_id"], "obj_id", where)
-            R = g["cam_R_m2c"]
-            t = numbers(g["cam_t_m2c"], (3,), "cam_t_m2c", where) / 1000.0
-            if oid not in self._known_ids:
-                raise InputError(f"unknown BOP obj_id {oid}: not in models_info.json", where)
-            objects.append(str(oid))
-            Ts.append(checked_pose(R, t, where))
+        for gi, g in enumerate(gts.get(ref.im_id, [])):
+            if g.obj_id not in self._known_ids:
+                raise InputError(f"unknown BOP obj_id {g.obj_id}: not in models_info.json",
+                                 f"{sd / 'scene_gt.json'}: image {ref.im_id} gt {gi}")
+            objects.append(str(g.obj_id))
+            Ts.append(g.T_cam_obj)
             mp = sd / "mask_visib" / f"{ref.im_id:06d}_{gi:06d}.png"
             if not mp.is_file():
                 raise InputError("mask_visib image missing (parts are cut by the dataset's "
                                  "visible masks; bop_toolkit's calc_gt_masks.py makes them)", mp)
             visible.append(read_png(mp, "mask_visib", (h, w)) > 0)
         return FrameData(ref, K, w, h, str(rgb.relative_to(self.root)), depth, objects, Ts,
-                         visible, {"depth_scale": depth_scale})
+                         visible, {"depth_scale": cam.depth_scale})
 
 
 def open_reader(root: Path, layout: str = "auto", split: str = "") -> Reader:

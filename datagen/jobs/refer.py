@@ -10,6 +10,7 @@ YCB-Video frame's `-depth.png` with its `-meta.mat` factor_depth (through the co
 from __future__ import annotations
 
 import contextlib
+import functools
 import json
 import pickle
 import string
@@ -20,6 +21,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from datagen.errors import InputError
+from datagen.io.bop import load_scene_camera
 from datagen.io.readers import numbers
 from datagen.paths import (
     atomic_write_text,
@@ -143,12 +145,17 @@ def _up(root: Path, image: dict, source: Path | None = None) -> np.ndarray:
         cam = base / Path(*parts[:-2]) / "scene_camera.json"
         up_w = world_up(base)
         if cam.is_file() and up_w is not None:
-            data = read_json(cam, "scene_camera.json")
-            rec = data.get(str(int(image.get("im_id", -1)))) if isinstance(data, dict) else None
-            if isinstance(rec, dict) and "cam_R_w2c" in rec:
-                up = np.reshape(np.asarray(rec["cam_R_w2c"], float), (3, 3)) @ up_w
+            rec = _scene_camera(cam).get(int(image.get("im_id", -1)))
+            if rec is not None and rec.T_cam_world is not None:
+                up = rec.T_cam_world[:3, :3] @ up_w
                 return up / np.linalg.norm(up)
     return np.array([0.0, -1.0, 0.0])
+
+
+@functools.lru_cache(maxsize=8)
+def _scene_camera(path: Path) -> dict:
+    """A scene's scene_camera.json, read once for all its views."""
+    return load_scene_camera(path)
 
 
 def _source(root: Path) -> Path | None:
@@ -172,9 +179,8 @@ def depth_of(root: Path, image: dict, source: Path | None = None) -> np.ndarray 
         p = base / Path(*rel.parts[:-2]) / "depth" / f"{rel.stem}.png"
         cam = base / Path(*rel.parts[:-2]) / "scene_camera.json"
         if p.is_file() and cam.is_file():
-            cams = read_json(cam, "scene_camera.json")
-            rec = cams.get(str(int(image["im_id"])), {}) if isinstance(cams, dict) else {}
-            scale = float(rec.get("depth_scale", 1.0)) / 1000.0
+            rec = _scene_camera(cam).get(int(image["im_id"]))
+            scale = (rec.depth_scale if rec is not None else 1.0) / 1000.0
             return read_png(p, "depth", (h, w), np.uint16).astype(np.float32) * scale
     colour = (root / rel).resolve()
     if colour.name.endswith("-color.png") or colour.name.endswith("-color.jpg"):

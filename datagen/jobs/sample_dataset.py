@@ -14,7 +14,6 @@ differ from the YCB-Video ones by a translation — and the poses are changed to
 from __future__ import annotations
 
 import io
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
@@ -24,6 +23,7 @@ import numpy as np
 from datagen.errors import InputError
 from datagen.geometry.camera import Camera, preset_camera
 from datagen.geometry.se3 import make_T, random_rotation
+from datagen.io import bop
 from datagen.io.images import depth_png, write_png
 from datagen.labels.amodal import AmodalCompleter
 from datagen.labels.records import bop_box
@@ -147,7 +147,7 @@ def _make(out: Path, layout: Layout, names: list[str], models: list[ObjectModel]
             sd = out / "test" / f"{s:06d}"
             for fname, data in (("scene_camera", scene_cam), ("scene_gt", scene_gt),
                                 ("scene_gt_info", scene_info)):
-                atomic_write_text(sd / f"{fname}.json", json.dumps(data, indent=1))
+                bop.save_scene_file(sd, fname, data)
     if layout == "ycbv":
         atomic_write_text(out / "classes.txt", "".join(f"{n}\n" for n in names))
         half = max(1, len(keys) // 2)
@@ -182,9 +182,8 @@ def _write_models(out: Path, layout: Layout, models: list[ObjectModel],
                                "size_x": hi[0] - lo[0], "size_y": hi[1] - lo[1],
                                "size_z": hi[2] - lo[2]}
     if layout == "bop":
-        atomic_write_text(out / "models" / "models_info.json",
-                          json.dumps({k: {kk: float(vv) for kk, vv in v.items()}
-                                      for k, v in info.items()}, indent=1))
+        bop.save_models_info(out, {k: {kk: float(vv) for kk, vv in v.items()}
+                                   for k, v in info.items()})
 
 
 def _write_ycbv_frame(out: Path, key: str, o, models: list[ObjectModel],  # noqa: ANN001
