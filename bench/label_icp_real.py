@@ -15,6 +15,11 @@ prints instead the verification terms (coverage, free space, silhouette, colour)
 object's GT pose and of the same pose slid 1 and 2 cm along the table, turned 10 degrees
 about the vertical, flipped, sunk 3 cm into the table and lifted 2 cm: what separates a
 right pose from a wrong one on real depth.
+
+    .venv/bin/python bench/label_icp_real.py --write-init 0001 outputs/0001-init.yaml
+
+writes the initial guesses of a clip (the GT moved 2 cm and turned 10 degrees, seed 0: the
+ones the rows above start from) as a `label-icp --init` file, and does nothing else.
 """
 
 from __future__ import annotations
@@ -44,9 +49,17 @@ def main() -> None:
     ap.add_argument("--modes", default="given,estimated,global")
     ap.add_argument("--terms", action="store_true", help="the verification terms of GT poses "
                     "and of the same poses moved")
+    ap.add_argument("--write-init", nargs=2, metavar=("CLIP", "FILE"),
+                    help="write the clip's initial guesses as a label-icp --init file")
     args = ap.parse_args()
     if not (REAL / "data").is_dir():
         raise SystemExit(f"needs the real YCB-Video clips in {REAL}")
+    if args.write_init:
+        clip, path = args.write_init
+        T_wc0, gt = _truth(REAL / "data" / clip)
+        Path(path).parent.mkdir(parents=True, exist_ok=True)
+        _init(Path(path), T_wc0, gt, seed=0)
+        return
     if args.terms:
         terms(args.clips.split(","), _truth)
         return
