@@ -184,6 +184,8 @@ def main(
 
 
 # -- options shared by the dataset commands ----------------------------------------------------
+Seed = Annotated[int, typer.Option(help="Dataset seed (0 or more): the same seed, the same "
+                                   "files.", min=0)]
 Workers = Annotated[int, typer.Option("--workers", "-j", help="Worker processes (local) or "
                                       "CPUs of a local Ray.", min=1)]
 Resume = Annotated[bool, typer.Option("--resume", help="Continue a killed run in --out (any "

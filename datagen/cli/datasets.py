@@ -17,6 +17,7 @@ from datagen.cli.core import (
     RayAddress,
     Renderer,
     Resume,
+    Seed,
     Workers,
     _backend,
     _list,
@@ -40,7 +41,7 @@ def demo(
         "mallet,spatula,wooden_spoon,screwdriver,garden_shovel",
     resolution: Annotated[str, typer.Option(help="WxH in pixels.")] = "640x480",
     formats: Annotated[str, typer.Option(help="coco,bop (writers by name).")] = "coco,bop",
-    seed: Annotated[int, typer.Option(help="Dataset seed (0 or more).", min=0)] = 0,
+    seed: Seed = 0,
     workers: Workers = 1,
     resume: Resume = False,
     overwrite: Overwrite = False,
@@ -141,7 +142,7 @@ def render(
         show_default=RD["depth_noise"])] = None,
     formats: Annotated[str | None, typer.Option(help="Writers by name: coco,bop[,usd].",
                                                 show_default=_shown(RD["formats"]))] = None,
-    seed: Annotated[int, typer.Option(help="Dataset seed (0 or more).", min=0)] = 0,
+    seed: Seed = 0,
     out: Annotated[Path, typer.Option("--out", help="Output folder.")] = Path("outputs/render"),
     workers: Workers = 1,
     resume: Resume = False,
@@ -225,7 +226,7 @@ def transmixup(
         help="subtract: pastes occlude earlier masks; keep: masks stay whole.")] = "subtract",
     min_visible: Annotated[float, typer.Option(help="Drop instances with less of their area "
                                                "visible.", min=0, max=1)] = 0.2,
-    seed: Annotated[int, typer.Option(help="Random seed (0 or more).", min=0)] = 0,
+    seed: Seed = 0,
     out: Annotated[Path, typer.Option("--out", help="Output folder.")] = Path(
         "outputs/transmixup"),
     workers: Workers = 1,
@@ -444,7 +445,7 @@ def sample_dataset(
                                         show_default="3; 60 with --layout capture")] = 3,
     specs: Annotated[Path | None, typer.Option(help="Folder of part specs.")] = None,
     models: Models = None,
-    seed: Annotated[int, typer.Option(help="Random seed (0 or more).", min=0)] = 0,
+    seed: Seed = 0,
     overwrite: Overwrite = False,
 ) -> None:
     """Write a small YCB-Video- or BOP-layout dataset with known poses and an unmodelled

@@ -23,8 +23,8 @@ from datagen.io.formats import Format, get_formats
 from datagen.io.frame import Frame, write_frame
 from datagen.io.images import BackgroundWriter
 from datagen.labels.amodal import AmodalCompleter
-from datagen.labels.instances import Amodal, instance_labels
 from datagen.labels.records import FrameRecord, MaskFormat
+from datagen.labels.view import ViewObjects, label_view
 from datagen.limits import MAX_INSTANCES, MAX_ITEMS, check_image_size, check_intrinsics
 from datagen.paths import specs_dir
 from datagen.render.lighting import Light
@@ -128,12 +128,8 @@ def work(ctx: Context, index: int, streams: Streams) -> FrameRecord:
     light = Light(direction=tuple(d / np.linalg.norm(d) + [0, 0, 1.0]),
                   ambient=float(lrng.uniform(0.4, 0.7)), diffuse=float(lrng.uniform(0.3, 0.6)))
     out, alone = ctx.renderer.render_instances(cam, models, poses, light, amodal=True)
-    ctx.completer.settle_part_edges(out, models, poses, cam.K)
-    for a, m, T in zip(alone, models, poses, strict=True):
-        ctx.completer.settle_part_edges(a, [m], [T], cam.K)
-    amodal = [Amodal.from_render(a, len(m.parts)) for a, m in zip(alone, models, strict=True)]
-    amodal = ctx.completer.widen(amodal, models, poses, cam.K, cam.width, cam.height)
-    labels = instance_labels(out, models, poses, amodal)
+    labels = label_view(ctx.completer, ViewObjects(models, poses, cam.K, cam.width, cam.height),
+                        out, rasterized=True, alone=alone).instances()
     scene_id, im_id = divmod(index, cfg.images_per_scene)
     frame = Frame(index, scene_id, im_id, cam, labels, bop.frame_paths(SPLIT, scene_id, im_id),
                   SPLIT, out.rgb, out.depth, DEPTH_SCALE)

@@ -40,9 +40,9 @@ from datagen.geometry.se3 import check_pose, inv_T
 from datagen.io import bop
 from datagen.io.dataset import manifest_head
 from datagen.io.images import write_png
-from datagen.labels.instances import instance_labels
 from datagen.labels.raycast import RayLabeler
 from datagen.labels.records import frame_record, pose_list, visib_record
+from datagen.labels.view import ViewObjects, label_view
 from datagen.paths import (
     atomic_write_text,
     check_output_folder,
@@ -441,9 +441,8 @@ def _write(out: Path, cfg: IcpConfig, cap: Capture, poses: list[np.ndarray],
         link_file(sd / "depth" / f"{im_id:06d}.png", cap.depth[i])
         T_cw = inv_T(poses[i])
         Ts = [T_cw @ T for T in per_frame[i]]
-        joint, amodal = labeler.label(models, Ts, cap.K, cap.width, cap.height)
-        amodal = labeler.widen(amodal, models, Ts, cap.K, cap.width, cap.height)
-        labels = instance_labels(joint, models, Ts, amodal)
+        view = label_view(labeler, ViewObjects(models, Ts, cap.K, cap.width, cap.height))
+        joint, labels = view.out, view.instances()
         stored_mm = np.round(depth[i] / cap.depth_scale) * bop_scale
         visib = [labeler.depth_rule_visible(lab.amodal, m, lab.T_cam_obj, cap.K, stored_mm,
                                             cfg.visib_delta_mm) if lab.amodal else lab.mask

@@ -30,9 +30,9 @@ from datagen.io.images import BackgroundWriter
 from datagen.io.label_images import label_images
 from datagen.io.readers import FrameData, FrameRef, Reader, YcbvReader, open_reader, ycbv_stem
 from datagen.io.ycbv import part_poses, write_compat
-from datagen.labels.instances import instance_labels
 from datagen.labels.raycast import RayLabeler
 from datagen.labels.records import FrameRecord, MaskFormat, SkippedRecord
+from datagen.labels.view import ViewObjects, label_view
 from datagen.paths import atomic_write_text, files_digest, link_file
 from datagen.poses.specmap import SpecIndex, load_dataset_model
 from datagen.poses.visibility import depth_test
@@ -272,13 +272,12 @@ def work(ctx: Context, index: int, streams: Streams) -> FrameRecord | SkippedRec
         raise InputError(f"{e.problem} (frame {ref.key}; --skip-bad skips such frames)",
                          e.where) from None
     cam = Camera(fr.K, fr.width, fr.height)
-    if ctx.renderer is None:  # rays: exact at part edges, amodal masks included
-        out, amodal = ctx.labeler.label(models, fr.poses, fr.K, fr.width, fr.height)
-    else:
-        out, _ = ctx.renderer.render_instances(cam, models, fr.poses)
-        ctx.labeler.settle_part_edges(out, models, fr.poses, fr.K)
-        amodal = ctx.labeler.complete(out, models, fr.poses, fr.K)
-    amodal = ctx.labeler.widen(amodal, models, fr.poses, fr.K, fr.width, fr.height)
+    objects = ViewObjects(models, fr.poses, fr.K, fr.width, fr.height)
+    # rays: exact at part edges, amodal masks included; or pybullet's render
+    view = label_view(ctx.labeler, objects) if ctx.renderer is None else label_view(
+        ctx.labeler, objects, ctx.renderer.render_instances(cam, models, fr.poses)[0],
+        rasterized=True)
+    out = view.out
     drawn = out.instance > 0
     depth_report = None
     keep = list(fr.visible)
@@ -288,7 +287,7 @@ def work(ctx: Context, index: int, streams: Streams) -> FrameRecord | SkippedRec
                                       if fr.visible else drawn, cfg.depth_test_mm,
                                       ctx.ray_norm(fr.K, fr.width, fr.height))
         keep = [v & ok for v in keep]
-    labels = instance_labels(out, models, fr.poses, amodal, keep)
+    labels = view.instances(keep)
     files = output_files(ctx.reader.layout, ctx.reader.split, ref)
     rec_files = {"rgb": fr.rgb, "part_label": files["part_label"],
                  "affordance_label": files["affordance_label"]}

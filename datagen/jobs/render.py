@@ -39,9 +39,10 @@ from datagen.io.formats import Format, get_formats
 from datagen.io.frame import Frame, write_frame
 from datagen.io.images import BackgroundWriter, depth_png
 from datagen.labels.amodal import AmodalCompleter
-from datagen.labels.instances import InstanceLabel, instance_labels
+from datagen.labels.instances import InstanceLabel
 from datagen.labels.raycast import ray_threads
 from datagen.labels.records import FrameRecord, MaskFormat, SceneRecord, pose_list
+from datagen.labels.view import ViewObjects, label_view
 from datagen.paths import files_digest, meshes_dir, specs_dir
 from datagen.render.output import RenderOutput
 from datagen.render.shading import ShadeScene
@@ -177,11 +178,9 @@ def _variant(ctx: Context, index: int, streams: Streams, style: str, models: lis
                               cfg.supersample, bg)
         if view.labels is None:  # labels from the rays through the pixel centres
             out = RenderOutput(shaded.rgb, shaded.depth, shaded.tag, shaded.part)
-            T_cam_objs = [T_cam_world @ T for T in poses[:n]]
-            amodal = ctx.completer.complete(out, models, T_cam_objs, cam.K)
-            amodal = ctx.completer.widen(amodal, models, T_cam_objs, cam.K, cam.width,
-                                         cam.height)
-            view.labels = instance_labels(out, models, T_cam_objs, amodal)
+            objects = ViewObjects(models, [T_cam_world @ T for T in poses[:n]], cam.K,
+                                  cam.width, cam.height)
+            view.labels = label_view(ctx.completer, objects, out).instances()
             view.info["object_share"] = float((shaded.tag > 0).mean())
         rgb = shaded.rgb
         sensor = None

@@ -27,6 +27,7 @@ from datagen.io import bop
 from datagen.io.images import depth_png, write_png
 from datagen.labels.amodal import AmodalCompleter
 from datagen.labels.records import bop_box
+from datagen.labels.view import ViewObjects, label_view
 from datagen.limits import check_image_size
 from datagen.masks import tight_box
 from datagen.paths import (
@@ -131,9 +132,9 @@ def _make(out: Path, layout: Layout, names: list[str], models: list[ObjectModel]
                 _write_ycbv_frame(out, key, o, models, poses, cam)
             else:
                 key = f"{s:06d}/{f:06d}"
-                completer = AmodalCompleter()
-                am = completer.widen(completer.complete(o, models, poses, cam.K), models, poses,
-                                     cam.K, cam.width, cam.height)
+                am = label_view(AmodalCompleter(), ViewObjects(models, poses, cam.K, cam.width,
+                                                               cam.height),
+                                o, rasterized=True).amodal
                 scene_cam[str(f)] = {"cam_K": cam.K.reshape(-1).tolist(),
                                      "depth_scale": BOP_DEPTH_SCALE}
                 scene_gt[str(f)], scene_info[str(f)] = _write_bop_frame(
