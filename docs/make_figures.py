@@ -1,5 +1,5 @@
 """Regenerate the pictures in docs/ from a demo dataset and a parts-from-poses run. Every
-mask overlay is drawn by `datagen show` (datagen.jobs.show.render_image).
+mask overlay is drawn by `datagen show` (datagen.io.overlay.render_image).
 
     .venv/bin/datagen demo --out outputs/demo && .venv/bin/python docs/make_figures.py outputs/demo
     .venv/bin/datagen sample-dataset outputs/sample-ycbv
@@ -33,7 +33,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from datagen.jobs.show import render_image
+from datagen.io.overlay import render_image
 from datagen.viz import grid
 
 DOCS = Path(__file__).resolve().parent

@@ -27,7 +27,7 @@ import numpy as np
 from datagen.errors import InputError
 from datagen.io.coco import read_coco
 from datagen.io.images import write_png
-from datagen.jobs.show import render_image
+from datagen.io.overlay import render_image
 from datagen.paths import check_output_folder, read_json, staged_folder
 from datagen.viz import grid
 
@@ -121,11 +121,11 @@ def build_report(root: Path, target: Path, overwrite: bool = False) -> Path:
     """Write the card of output `root` into the folder `target` (new or empty; with
     `overwrite`, what it holds is replaced once the card is written); return index.html."""
     root = Path(root)
-    check_output_folder(Path(target), inputs=(root,), datasets=(root,))
-    stage = staged_folder(Path(target), replace=overwrite)  # before any reading
     manifest = read_json(root / "dataset.json") if (root / "dataset.json").is_file() else None
     if not isinstance(manifest, dict):
         raise InputError("not a datagen output (no dataset.json)", root)
+    check_output_folder(Path(target), inputs=(root,), datasets=(root,))
+    stage = staged_folder(Path(target), replace=overwrite)  # before the COCO files are read
     coco: dict[str, dict] = {}
     for v in VIEWS:
         path = root / "coco" / f"{v}.json"
