@@ -18,6 +18,12 @@ missing=()
 for pkg in libusb-1.0-0 libegl1 libgl1 libgomp1; do
   dpkg -s "$pkg" >/dev/null 2>&1 || missing+=("$pkg")
 done
+# bpy (the cycles extra, in dev) links the X11 client libraries even without a display
+if [ "$extra" = dev ]; then
+  for pkg in libx11-6 libxext6 libxrender1 libxfixes3 libxi6 libxkbcommon0 libsm6 libice6; do
+    dpkg -s "$pkg" >/dev/null 2>&1 || missing+=("$pkg")
+  done
+fi
 if ! "$PY" -c "import ensurepip, venv" >/dev/null 2>&1; then
   missing+=("python3-venv")
 fi

@@ -84,7 +84,7 @@ RD = _render_defaults()
 RENDER_OPTION_KEYS = {"preset", "objects", "scenes", "views", "width", "height", "intrinsics",
                       "camera_model", "backgrounds", "depth_noise", "formats",
                       "bop_split", "bop_targets", "bop_visib_delta", "contiguous_ids",
-                      "textures", "supersample", "shadows", "sensor_effects"}
+                      "textures", "supersample", "shadows", "sensor_effects", "renderer"}
 
 
 def _shown(v: Any) -> str:
@@ -161,6 +161,15 @@ def render(
     contiguous_ids: Annotated[bool | None, typer.Option(
         "--contiguous-ids", help="objects.json category ids 1..C (object_id keeps the spec "
         "id).", show_default=False)] = None,
+    renderer: Annotated[Literal["raycast", "cycles"] | None, typer.Option(
+        help="Colour image: raycast (datagen's shading, fast) or cycles (Blender's path "
+             "tracer, needs datagen[cycles]; same labels).",
+        show_default=RD["renderer"])] = None,
+    samples: Annotated[int | None, typer.Option(
+        min=1, help="Cycles: paths per pixel.", show_default=str(RD["cycles"]["samples"]))] = None,
+    hdri: Annotated[Path | None, typer.Option(
+        metavar="FILE", help="Cycles: an HDR environment image lighting the scene.",
+        show_default="the ambient colour")] = None,
     refer: Annotated[bool, typer.Option("--refer", help="Then write referring expressions "
                                         "(datagen refer OUT with its defaults).")] = False,
 ) -> None:
@@ -173,7 +182,12 @@ def render(
                   "textures": str(textures) if textures else None, "supersample": supersample,
                   "shadows": False if no_shadows else None, "sensor_effects": sensor_effects,
                   "bop_split": bop_split, "bop_targets": bop_targets,
-                  "bop_visib_delta": bop_visib_delta, "contiguous_ids": contiguous_ids}
+                  "bop_visib_delta": bop_visib_delta, "contiguous_ids": contiguous_ids,
+                  "renderer": renderer}
+    cyc = {k: v for k, v in (("samples", samples), ("hdri", str(hdri) if hdri else None))
+           if v is not None}
+    if cyc:
+        over["cycles"] = cyc
     if objects is not None:
         if objects == "all":
             from datagen.paths import specs_dir

@@ -28,6 +28,7 @@ import logging
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 
@@ -44,6 +45,7 @@ from datagen.labels.raycast import ray_threads
 from datagen.labels.records import FrameRecord, MaskFormat, SceneRecord, pose_list
 from datagen.labels.view import ViewObjects, label_view
 from datagen.paths import files_digest, meshes_dir, specs_dir
+from datagen.render import cycles
 from datagen.render.output import RenderOutput
 from datagen.render.shading import ShadeScene
 from datagen.run.runner import Backend, Job, LocalBackend, run_job
@@ -104,10 +106,19 @@ class Context:
     mask_format: MaskFormat
     completer: AmodalCompleter = field(default_factory=AmodalCompleter)
     writer: BackgroundWriter = field(default_factory=BackgroundWriter)
+    cycles: cycles.CyclesRenderer | None = None  # the worker's Blender session
 
     def close(self) -> None:
         self.writer.close()
         self.physics.close()
+        if self.cycles is not None:
+            self.cycles.close()
+
+
+def cycles_settings(cfg: RenderConfig) -> cycles.CyclesSettings:
+    c = cfg.cycles
+    return cycles.CyclesSettings(c.samples, c.denoiser, c.bounces, c.hdri, c.hdri_strength,
+                                 ray_threads())
 
 
 def setup(config: dict, out: Path) -> Context:
@@ -116,7 +127,9 @@ def setup(config: dict, out: Path) -> Context:
     return Context(cfg, Path(out), Physics(Support(cfg.support, cfg.support_size), cfg.max_steps),
                    load_models(cfg), distractor_models(), clutter_models(), photos,
                    read_textures(Path(cfg.textures) if cfg.textures else None),
-                   get_formats(cfg.formats), config["mask_format"])
+                   get_formats(cfg.formats), config["mask_format"],
+                   cycles=cycles.CyclesRenderer(cycles_settings(cfg))
+                   if cfg.renderer == "cycles" else None)
 
 
 @dataclass
@@ -137,7 +150,8 @@ def shade_scene(ctx: Context, rng: np.random.Generator, pr: bool, models: list[O
     and the environment with materials drawn from `rng` (a scene's stream ("look", pr));
     also what the surfaces are."""
     boxes = environment_boxes(ctx.physics.support, pr, room)
-    shade = ShadeScene(ray_threads())
+    # Cycles: the same scene, also keeping its surfaces for Blender
+    shade = (cycles.CyclesScene if ctx.cycles is not None else ShadeScene)(ray_threads())
     for i, (m, T) in enumerate(zip(models, poses, strict=False)):
         add_object(shade, m, T, pr_materials(m) if pr else dr_materials(m, rng), i + 1)
     for m, T in zip(dist, poses[len(models):], strict=True):
@@ -174,8 +188,10 @@ def _variant(ctx: Context, index: int, streams: Streams, style: str, models: lis
         if not pr:
             bg, bg_kind = textures.background(streams.rng("background", v), cam.width,
                                               cam.height, ctx.photos)
+        # with Cycles the ray caster's colour is not used: no edge supersampling (the
+        # labels come from the pixel centres and draw nothing more from the stream)
         shaded = shade.render(cam, T_cam_world, lighting, streams.rng("shade", v),
-                              cfg.supersample, bg)
+                              1 if ctx.cycles is not None else cfg.supersample, bg)
         if view.labels is None:  # labels from the rays through the pixel centres
             out = RenderOutput(shaded.rgb, shaded.depth, shaded.tag, shaded.part)
             objects = ViewObjects(models, [T_cam_world @ T for T in poses[:n]], cam.K,
@@ -183,13 +199,20 @@ def _variant(ctx: Context, index: int, streams: Streams, style: str, models: lis
             view.labels = label_view(ctx.completer, objects, out).instances()
             view.info["object_share"] = float((shaded.tag > 0).mean())
         rgb = shaded.rgb
+        im_id = im0 + v
+        agreement = None
+        if ctx.cycles is not None:  # only the colour image changes
+            assert isinstance(shade, cycles.CyclesScene)
+            seed = int(streams.seed_sequence("cycles", im_id).generate_state(1)[0])
+            traced = ctx.cycles.render(shade, cam, T_cam_world, lighting, seed, bg)
+            rgb = traced.rgb
+            agreement = cycles.index_agreement(traced.object_index, shaded.tag)
         sensor = None
         if cfg.sensor_effects and not pr:
             rgb, sensor = sensor_effects(rgb, streams.rng("sensor", v))
         depth = depth_noise.apply(shaded.depth, cam.K, cfg.depth_noise, streams.rng("noise", v),
                                   depth_noise.Surface(shaded.albedo, shaded.specular),
                                   streams.rng("noise-pattern"))
-        im_id = im0 + v
         bop_visib = None
         if cfg.bop_visib_delta is not None:  # BOP's depth rule, on the depth as stored
             stored = depth_png(depth, DEPTH_SCALE).astype(np.float64) * DEPTH_SCALE
@@ -206,6 +229,9 @@ def _variant(ctx: Context, index: int, streams: Streams, style: str, models: lis
                     "lights": len(lighting.lights)})
         if sensor is not None:
             rec["sensor"] = sensor
+        if agreement is not None:  # Cycles' object-index pass against the masks
+            # (a key FrameRecord does not declare yet: labels/records.py is not ours to edit)
+            cast(dict, rec)["cycles_index_agreement"] = agreement
         records.append(rec)
     return records
 
@@ -333,6 +359,7 @@ class SceneStats:
                                              "roll_deg": []}
         self.visib: list[float] = []
         self.pairs: list[list[int]] = []
+        self.index_agreement: list[float] = []
 
     def frames(self, scene_records):  # noqa: ANN001, ANN201 - iterable of frame records
         for sr in scene_records:
@@ -341,6 +368,8 @@ class SceneStats:
                                 "distractors": sr["distractors"],
                                 "clutter": sr.get("clutter", []), "physics": sr["physics"]})
             for rec in sr["views"]:
+                if "cycles_index_agreement" in rec:
+                    self.index_agreement.append(rec["cycles_index_agreement"])
                 if "pair_im_id" in rec and rec["pair_im_id"] > rec["im_id"]:
                     self.pairs.append([rec["scene_id"], rec["im_id"], rec["pair_im_id"]])
                 if rec.get("pair_im_id", rec["im_id"]) >= rec["im_id"]:  # a pair counts once
@@ -367,10 +396,23 @@ class SceneStats:
                                            bins=max(1, self.cfg.clutter_per_scene[1] -
                                                     self.cfg.clutter_per_scene[0])),
                 "pairs": self.pairs,
+                **({"cycles_index_agreement": _hist(self.index_agreement, 0.9, 1.0)}
+                   if self.index_agreement else {}),
                 "physics": {"max_rest_motion_m": max((s["physics"]["rest_motion_m"]
                                                       for s in self.scenes), default=None),
                             "max_attempts": max((s["physics"]["attempts"]
                                                  for s in self.scenes), default=None)}}
+
+
+def renderer_info(cfg: RenderConfig) -> dict:
+    """What made the colour images (dataset.json "renderer")."""
+    if cfg.renderer != "cycles":
+        return {"name": "raycast", "supersample": cfg.supersample, "shadows": cfg.shadows}
+    c = cfg.cycles
+    return {"name": "cycles", "bpy_version": cycles.bpy_version(), "samples": c.samples,
+            "denoiser": c.denoiser, "bounces": c.bounces, "hdri": c.hdri or None,
+            "hdri_strength": c.hdri_strength, "device": "CPU",
+            "seed": "per image: SeedSequence([seed, scene]) child ('cycles', im_id)"}
 
 
 def run_render(cfg: RenderConfig, out: Path, seed: int, workers: int = 1, resume: bool = False,
@@ -384,6 +426,11 @@ def run_render(cfg: RenderConfig, out: Path, seed: int, workers: int = 1, resume
     for folder, what in ((cfg.textures, "texture"), (cfg.backgrounds, "background")):
         if folder:
             photos += textures.checked_photos(Path(folder), what)
+    if cfg.renderer == "cycles":
+        cycles.require_bpy()
+        if cfg.cycles.hdri:
+            cycles.check_hdri(Path(cfg.cycles.hdri))
+            photos.append(Path(cfg.cycles.hdri))
     ms = list(models.values()) + distractor_models() + clutter_models()
     inputs = {"models": {m.name: m.digest for m in ms},
               "photos": files_digest(photos, content=True)}  # bytes: a time can lie
@@ -392,14 +439,15 @@ def run_render(cfg: RenderConfig, out: Path, seed: int, workers: int = 1, resume
                       "mask_format": mask_format, "inputs": inputs},
               setup=setup, work=work, unit="scenes",
               inputs=tuple(Path(p) for p in (cfg.specs, cfg.backgrounds, cfg.textures,
-                                             *cfg.models) if p))
+                                             cfg.cycles.hdri, *cfg.models) if p))
     with run_job(job, backend or LocalBackend(workers), resume, overwrite) as (records, stats):
         ms = list(models.values())
         scene_stats = SceneStats(cfg, seed)
         cam = cfg.camera_intrinsics()
         manifest = finish(Path(out), scene_stats.frames(records), catalog_of(ms),
                           specs_info(ms), command, seed, cfg.model_dump(mode="json"), cfg.split,
-                          cfg.formats, extra=lambda: {"scenes": scene_stats.as_dict()},
+                          cfg.formats, extra=lambda: {"scenes": scene_stats.as_dict(),
+                                                      "renderer": renderer_info(cfg)},
                           bop_dataset=BopDataset(ms, cam.K, cam.width, cam.height, DEPTH_SCALE,
                                                  cfg.bop_targets),
                           contiguous_ids=cfg.contiguous_ids)

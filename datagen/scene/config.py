@@ -58,6 +58,18 @@ class CameraLimits(BaseModel):
         return self
 
 
+class CyclesConfig(BaseModel):
+    """`renderer: cycles`: the colour image path-traced by Blender's Cycles on the CPU
+    (datagen.render.cycles); labels, depth and poses stay the ray caster's."""
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, strict=False)
+    samples: int = Field(32, ge=1, le=4096)  # paths per pixel
+    denoiser: Literal["openimagedenoise", "none"] = "openimagedenoise"
+    bounces: int = Field(4, ge=0, le=64)  # max light bounces (diffuse, glossy, transmission)
+    hdri: str = ""  # an HDR environment image lighting the scene instead of the ambient colour
+    hdri_strength: float = Field(1.0, ge=0, le=1000)
+
+
 class RenderConfig(BaseModel):
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False, strict=False)
 
@@ -114,6 +126,10 @@ class RenderConfig(BaseModel):
     #: calc_gt_info; 15, or 5 as BOP's PBR sets) instead of the exact labels; None = exact
     bop_visib_delta: float | None = Field(None, gt=0, le=1000)
     contiguous_ids: bool = False  # objects.json category ids 1..C (object_id: the spec id)
+    #: the colour image: datagen's ray-cast shading, or Cycles path tracing (datagen[cycles]);
+    #: labels, depth, poses and the random draws are the same with both
+    renderer: Literal["raycast", "cycles"] = "raycast"
+    cycles: CyclesConfig = Field(default_factory=CyclesConfig)
 
     @model_validator(mode="after")
     def _check(self) -> RenderConfig:
@@ -161,6 +177,9 @@ class RenderConfig(BaseModel):
                 raise ValueError(e.problem) from None
         if not all(0 < v <= 10 for v in self.support_size):
             raise ValueError("support_size must lie in (0, 10] metres")
+        if self.cycles.hdri and self.renderer != "cycles":
+            raise ValueError("cycles.hdri (--hdri) lights Cycles renders only: add --renderer "
+                             "cycles")
         return self
 
     def camera_intrinsics(self) -> Camera:
@@ -192,8 +211,9 @@ def load_config(path: Path | None, overrides: dict) -> RenderConfig:
             raise InputError("config must be a YAML mapping", path)
         raw = loaded
     merged = {**raw, **{k: v for k, v in overrides.items() if v is not None}}
-    if "camera" in raw and "camera" in overrides and overrides["camera"] is not None:
-        merged["camera"] = {**raw["camera"], **overrides["camera"]}
+    for key in ("camera", "cycles"):  # nested keys: the options replace single entries
+        if isinstance(raw.get(key), dict) and overrides.get(key) is not None:
+            merged[key] = {**raw[key], **overrides[key]}
     try:
         cfg = RenderConfig.model_validate(merged)
     except ValidationError as e:
@@ -202,7 +222,11 @@ def load_config(path: Path | None, overrides: dict) -> RenderConfig:
     absolute = {k: str(Path(getattr(cfg, k)).absolute()) for k in ("specs", "backgrounds",
                                                                     "textures")
                 if getattr(cfg, k)}
-    return cfg.model_copy(update={**absolute,
+    update: dict = dict(absolute)
+    if cfg.cycles.hdri:
+        update["cycles"] = cfg.cycles.model_copy(
+            update={"hdri": str(Path(cfg.cycles.hdri).absolute())})
+    return cfg.model_copy(update={**update,
                                   "models": [str(Path(m).absolute()) for m in cfg.models]})
 
 

@@ -1,0 +1,569 @@
+"""The colour image path-traced by Blender's Cycles (`bpy`, the optional extra
+`datagen[cycles]`), from the very scene the ray caster labels.
+
+`CyclesScene` is a `ShadeScene` that also keeps what was added to it (meshes in their local
+frames, poses, materials, tags), so the labels, depth and camera placement come from the
+ray caster exactly as with the default renderer and only the colour image changes.
+`CyclesRenderer` holds the one Blender session of a worker process: it builds the Blender
+scene once per `CyclesScene` and, per view, moves the camera, sets lights, world and seed,
+renders to an uncompressed multilayer EXR and reads it back (Combined RGBA in linear
+light, and the object-index pass: each surface's tag, for cross-checking the masks).
+
+Translation:
+- meshes keep their UVs (OBJ v up = Blender's) and texture images; box-mapped materials
+  (`mapping="box"`: metric coordinates across the dominant axis of the face normal, mirrored
+  beyond the image) get the same coordinates as per-corner UVs and a mirroring texture;
+- `Material` -> Principled BSDF: base colour (x texture), roughness; specular level s
+  (F0 of a dielectric, 0.04 plastic) -> "Specular IOR Level" s / 0.08 (0.5 = F0 0.04);
+  s >= 0.3 (the spec schema's metals) -> metallic, ramped over 0.2..0.3;
+- `AreaLight` (a sphere of `radius`, irradiance `intensity` at `reference_m`) -> a point
+  light of that radius (soft shadows) whose power gives that irradiance (E = P / (4 pi^2 d^2)
+  with Blender's watts, checked by a test); its colour as is;
+- `Lighting.ambient` -> the world colour (a white diffuse surface open to it shades as the
+  ray caster's ambient term), or an HDR image (`hdri`) at `hdri_strength`; `exposure`
+  scales the surfaces, as in the ray caster; a background image (DR) is laid under the
+  film's alpha in linear light;
+- the camera from K exactly: horizontal sensor fit, focal length fx * sensor / W, the
+  principal point as lens shift (pixel centres at integer coordinates, OpenCV); fx != fy
+  as the whole scene scaled by fy / fx along the camera's y axis (exact for geometry;
+  tested against the frame Blender reports and against the masks).
+
+Cycles' random numbers come from `seed` (the caller derives it from its item's streams).
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import logging
+import shutil
+import struct
+import tempfile
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+
+from datagen.errors import InputError
+from datagen.geometry.camera import Camera
+from datagen.render.bullet import quiet_fds
+from datagen.render.lighting import from_linear
+from datagen.render.materials import Material, to_linear
+from datagen.render.shading import Lighting, ShadeScene
+
+log = logging.getLogger(__name__)
+
+INSTALL = "pip install 'datagen[cycles]' (Blender's bpy module, CPython 3.11)"
+SENSOR_MM = 36.0
+HDRI_EXTS = (".hdr", ".exr", ".png", ".jpg", ".jpeg", ".tif", ".tiff")
+
+
+def bpy_version() -> str | None:
+    """The installed bpy's version, without importing it (None: not installed)."""
+    if importlib.util.find_spec("bpy") is None:
+        return None
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("bpy")
+    except PackageNotFoundError:
+        return "unknown"
+
+
+def require_bpy() -> str:
+    """bpy's version, or an InputError saying how to install it."""
+    v = bpy_version()
+    if v is None:
+        raise InputError(f"--renderer cycles needs Blender's Python module: {INSTALL}")
+    return v
+
+
+def check_hdri(path: Path) -> None:
+    """An environment image Blender can read: one line when missing or undecodable."""
+    p = Path(path)
+    if not p.is_file():
+        raise InputError("HDR environment image not found", p)
+    if p.suffix.lower() not in HDRI_EXTS:
+        raise InputError(f"HDR environment image: unknown type {p.suffix!r}; one of "
+                         f"{', '.join(HDRI_EXTS)}", p)
+    try:
+        if p.suffix.lower() == ".exr":
+            header = exr_header(p.read_bytes())
+            ok = header["width"] > 0 and header["height"] > 0
+        else:
+            import cv2
+
+            img = cv2.imread(str(p), cv2.IMREAD_UNCHANGED | cv2.IMREAD_ANYDEPTH)
+            ok = img is not None and img.size > 0
+    except (OSError, ValueError, struct.error) as e:
+        raise InputError(f"HDR environment image cannot be read ({e})", p) from None
+    if not ok:
+        raise InputError("HDR environment image does not decode", p)
+
+
+# -- OpenEXR (scanline, uncompressed or zlib; single- or multi-part, as Blender writes) ------
+_EXR_MAGIC = 20000630
+_EXR_TYPES = {0: np.dtype("<u4"), 1: np.dtype("<f2"), 2: np.dtype("<f4")}
+_EXR_LINES = {0: 1, 2: 1, 3: 16}  # scanlines per chunk: none, ZIPS, ZIP
+
+
+def _exr_attrs(data: bytes, pos: int) -> tuple[dict, int]:
+    """One header's attributes from `pos` to its terminating zero byte, and the position
+    after that byte."""
+    attrs: dict[str, Any] = {}
+    while data[pos] != 0:
+        end = data.index(b"\0", pos)
+        end2 = data.index(b"\0", end + 1)
+        (size,) = struct.unpack_from("<i", data, end2 + 1)
+        attrs[data[pos:end].decode()] = (data[end + 1:end2].decode(),
+                                         data[end2 + 5:end2 + 5 + size])
+        pos = end2 + 5 + size
+    return attrs, pos + 1
+
+
+def _exr_part(attrs: dict) -> dict:
+    channels = []
+    val = attrs["channels"][1]
+    q = 0
+    while val[q] != 0:
+        e = val.index(b"\0", q)
+        (ptype,) = struct.unpack_from("<i", val, e + 1)
+        channels.append((val[q:e].decode(), _EXR_TYPES[ptype]))
+        q = e + 1 + 16
+    box = struct.unpack("<4i", attrs["dataWindow"][1])
+    return {"channels": channels, "compression": attrs["compression"][1][0],
+            "width": box[2] - box[0] + 1, "height": box[3] - box[1] + 1, "y0": box[1]}
+
+
+def exr_header(data: bytes) -> dict:
+    """The headers of a scanline OpenEXR file: {"parts": [{channels [(name, dtype)] in file
+    order, compression code, width, height, y0}], "multipart", "table" (where the offset
+    tables start)}."""
+    magic, ver = struct.unpack_from("<ii", data, 0)
+    if magic != _EXR_MAGIC:
+        raise ValueError("not an OpenEXR file")
+    if ver & 0x200 or ver & 0x800 and not ver & 0x1000:
+        raise ValueError("tiled or deep OpenEXR")
+    multi = bool(ver & 0x1000)
+    parts, pos = [], 8
+    while True:
+        attrs, pos = _exr_attrs(data, pos)
+        parts.append(_exr_part(attrs))
+        if not multi or data[pos] == 0:
+            break
+    return {"parts": parts, "multipart": multi, "table": pos + 1 if multi else pos,
+            "width": parts[0]["width"], "height": parts[0]["height"]}
+
+
+def _unzip(raw: bytes) -> np.ndarray:
+    """OpenEXR's zlib chunks: inflate, undo the byte predictor and the two-half interleave."""
+    import zlib
+
+    t = np.frombuffer(zlib.decompress(raw), np.uint8)
+    t = np.cumsum(t.astype(np.int64) - 128 * (np.arange(len(t)) > 0)) % 256
+    t = t.astype(np.uint8)
+    out = np.empty_like(t)
+    half = (len(t) + 1) // 2
+    out[0::2], out[1::2] = t[:half], t[half:]
+    return out
+
+
+def read_exr(path: Path) -> dict[str, np.ndarray]:
+    """Every channel of a scanline OpenEXR file (uncompressed, ZIPS or ZIP), (H, W) each,
+    row 0 at the top."""
+    data = Path(path).read_bytes()
+    h = exr_header(data)
+    out: dict[str, np.ndarray] = {}
+    pos = h["table"]
+    tables = []
+    for part in h["parts"]:
+        if part["compression"] not in _EXR_LINES:
+            raise ValueError(f"{path}: OpenEXR compression {part['compression']} not read here")
+        n = -(-part["height"] // _EXR_LINES[part["compression"]])
+        tables.append(np.frombuffer(data, "<u8", n, pos))
+        pos += 8 * n
+    for k, (part, offsets) in enumerate(zip(h["parts"], tables, strict=True)):
+        w, ht = part["width"], part["height"]
+        chans = part["channels"]
+        for name, dt in chans:
+            out[name] = np.empty((ht, w), dt)
+        row_bytes = sum(w * dt.itemsize for _, dt in chans)
+        for off in offsets:
+            p = int(off) + (4 if h["multipart"] else 0)
+            if h["multipart"] and struct.unpack_from("<i", data, int(off))[0] != k:
+                raise ValueError(f"{path}: OpenEXR chunk of another part")
+            y, size = struct.unpack_from("<ii", data, p)
+            raw = data[p + 8:p + 8 + size]
+            lines = min(_EXR_LINES[part["compression"]], ht - (y - part["y0"]))
+            buf = np.frombuffer(raw, np.uint8) if part["compression"] == 0 or \
+                size == lines * row_bytes else _unzip(raw)
+            q = 0
+            for r in range(lines):
+                for name, dt in chans:
+                    out[name][y - part["y0"] + r] = np.frombuffer(buf[q:q + w * dt.itemsize],
+                                                                  dt)
+                    q += w * dt.itemsize
+    return out
+
+
+# -- the scene ----------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Surface:
+    """One `ShadeScene.add` call, kept for the Blender scene (local frame, metres)."""
+
+    vertices: np.ndarray
+    faces: np.ndarray
+    T_world_local: np.ndarray
+    material: Material
+    uv: np.ndarray | None
+    vertex_normals: np.ndarray | None
+    tag: int
+    part: int
+
+
+@dataclass
+class CyclesScene(ShadeScene):
+    """A ShadeScene that also keeps its surfaces for Cycles."""
+
+    surfaces: list[Surface] = field(default_factory=list)
+
+    def add(self, vertices: np.ndarray, faces: np.ndarray, T_world_local: np.ndarray,
+            material: Material, uv: np.ndarray | None = None,
+            vertex_normals: np.ndarray | None = None, tag: int = 0, part: int = 0) -> int:
+        gid = super().add(vertices, faces, T_world_local, material, uv, vertex_normals, tag,
+                          part)
+        self.surfaces.append(Surface(np.asarray(vertices), np.asarray(faces),
+                                     np.asarray(T_world_local, np.float64), material,
+                                     None if uv is None else np.asarray(uv), vertex_normals,
+                                     tag, part))
+        return gid
+
+
+@dataclass(frozen=True)
+class CyclesSettings:
+    samples: int = 32
+    denoiser: Literal["openimagedenoise", "none"] = "openimagedenoise"
+    bounces: int = 4  # max light bounces (diffuse and glossy alike)
+    hdri: str = ""  # an environment image instead of the world colour
+    hdri_strength: float = 1.0
+    threads: int = 0  # 0: every core
+
+
+@dataclass
+class CyclesImage:
+    rgb: np.ndarray  # (H, W, 3) uint8
+    linear: np.ndarray  # (H, W, 3) float32, linear light after exposure and background
+    object_index: np.ndarray  # (H, W) int32: tag of the object seen (Cycles' IndexOB pass)
+
+
+def box_uv(vertices: np.ndarray, faces: np.ndarray, material: Material) -> np.ndarray:
+    """Per-corner UVs (3F, 2) of `materials.Material.albedo`'s box mapping: the two local
+    axes across the dominant axis of each face's normal, `px_per_m`, centred image."""
+    assert material.image is not None
+    h, w = material.image.shape[:2]
+    tri = vertices[faces]  # (F, 3, 3)
+    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    dom = np.repeat(np.argmax(np.abs(n), axis=1), 3)
+    p = tri.reshape(-1, 3)
+    a = np.where(dom == 0, p[:, 1], p[:, 0])
+    b = np.where(dom == 2, p[:, 1], p[:, 2])
+    x = a * material.px_per_m + w / 2  # image pixel coordinates (centres at integers)
+    y = b * material.px_per_m + h / 2
+    return np.stack([(x + 0.5) / w, 1.0 - (y + 0.5) / h], 1)
+
+
+def principled(material: Material) -> dict[str, Any]:
+    """Principled BSDF inputs of a `Material` (see the module docstring)."""
+    s = float(material.specular)
+    metallic = float(np.clip((s - 0.2) / 0.1, 0.0, 1.0))
+    return {"Base Color": (*material.color, 1.0), "Roughness": float(material.roughness),
+            "Metallic": metallic, "Specular IOR Level": float(np.clip(s / 0.08, 0.0, 1.0))}
+
+
+def light_power(intensity: float, reference_m: float) -> float:
+    """Blender watts of a point light whose irradiance at `reference_m` is `intensity`
+    (a white diffuse surface there, facing it, shades to `intensity` in linear light)."""
+    return float(intensity * 4 * np.pi ** 2 * reference_m ** 2)
+
+
+def camera_params(cam: Camera) -> dict[str, float]:
+    """Blender camera settings reproducing K (OpenCV pixel centres: the image spans
+    -0.5 .. W - 0.5) with square pixels; `y_scale` = fy / fx is applied to the scene along
+    the camera's y axis (Blender 5.0 cannot write a multilayer EXR with non-square pixels,
+    and scaling the world is exact for geometry)."""
+    K, W, H = cam.K, cam.width, cam.height
+    fx, fy, cx, cy = float(K[0, 0]), float(K[1, 1]), float(K[0, 2]), float(K[1, 2])
+    big = max(W, H)  # Blender's lens shift is in units of the larger side
+    return {"lens": fx * SENSOR_MM / W, "sensor_width": SENSOR_MM,
+            "shift_x": ((W - 1) / 2 - cx) / big, "shift_y": (cy - (H - 1) / 2) / big,
+            "y_scale": fy / fx}
+
+
+class CyclesRenderer:
+    """The worker's Blender session. Not thread-safe; one per process."""
+
+    def __init__(self, settings: CyclesSettings) -> None:
+        with quiet_fds():  # Blender prints a banner and probes GPU libraries
+            import bpy
+
+        self.bpy = bpy
+        self.settings = settings
+        self._tmp = Path(tempfile.mkdtemp(prefix="datagen-cycles-"))
+        self._built: object = None  # the CyclesScene now in Blender
+        self._images: dict[int, tuple[np.ndarray, Any]] = {}  # id(array) -> (array, image)
+        self._hdri: Any = None
+        self._lighting: Lighting | None = None
+        with quiet_fds():
+            bpy.ops.wm.read_factory_settings(use_empty=True)
+            self._configure()
+
+    def _configure(self) -> None:
+        bpy, s = self.bpy, self.settings
+        sc = bpy.context.scene
+        sc.render.engine = "CYCLES"
+        c = sc.cycles
+        c.device = "CPU"
+        c.samples = int(s.samples)
+        c.use_denoising = s.denoiser != "none"
+        if c.use_denoising:
+            c.denoiser = "OPENIMAGEDENOISE"
+            c.denoising_input_passes = "RGB_ALBEDO_NORMAL"
+        c.max_bounces = c.diffuse_bounces = c.glossy_bounces = int(s.bounces)
+        c.transmission_bounces = int(s.bounces)
+        c.use_animated_seed = False
+        sc.render.threads_mode = "FIXED" if s.threads else "AUTO"
+        if s.threads:
+            sc.render.threads = int(s.threads)
+        sc.render.resolution_percentage = 100
+        sc.render.use_compositing = False
+        sc.render.use_sequencer = False
+        im = sc.render.image_settings
+        im.media_type = "MULTI_LAYER_IMAGE"  # bpy 5: OpenEXR with every pass
+        im.file_format = "OPEN_EXR_MULTILAYER"
+        im.color_depth = "32"
+        im.exr_codec = "ZIP"
+        sc.view_layers[0].use_pass_object_index = True
+        sc.view_settings.view_transform = "Standard"  # EXR holds linear light regardless
+        cam_data = bpy.data.cameras.new("camera")
+        cam_data.sensor_fit = "HORIZONTAL"
+        cam_data.clip_start, cam_data.clip_end = 0.005, 100.0
+        self._cam = bpy.data.objects.new("camera", cam_data)
+        sc.collection.objects.link(self._cam)
+        sc.camera = self._cam
+        sc.render.use_persistent_data = True  # the synced scene and BVH stay between views
+        self._root = bpy.data.objects.new("root", None)  # parent of everything but the camera
+        sc.collection.objects.link(self._root)
+        world = bpy.data.worlds.new("world")
+        sc.world = world
+        self._world = world
+
+    def close(self) -> None:
+        shutil.rmtree(self._tmp, ignore_errors=True)
+
+    # -- building ----------------------------------------------------------------------
+    def _clear(self) -> None:
+        bpy = self.bpy
+        objs = [o for o in bpy.data.objects if o is not self._cam and o is not self._root]
+        bpy.data.batch_remove(objs)
+        bpy.data.batch_remove(list(bpy.data.meshes))
+        bpy.data.batch_remove(list(bpy.data.materials))
+        bpy.data.batch_remove(list(bpy.data.lights))
+        self._lighting = None
+        keep = {id(v[1]) for v in self._images.values()}
+        if len(self._images) > 64:
+            bpy.data.batch_remove([v[1] for v in self._images.values()])
+            self._images.clear()
+            keep = set()
+        bpy.data.batch_remove([im for im in bpy.data.images
+                               if id(im) not in keep and im is not self._hdri])
+
+    def _image(self, arr: np.ndarray) -> Any:
+        """A Blender image of an RGB uint8 array (display values), cached by the array."""
+        got = self._images.get(id(arr))
+        if got is not None and got[0] is arr:
+            return got[1]
+        h, w = arr.shape[:2]
+        img = self.bpy.data.images.new(f"tex{len(self._images)}", w, h, alpha=False)
+        img.colorspace_settings.name = "sRGB"  # before the pixels: setting it clears them
+        rgba = np.ones((h, w, 4), np.float32)
+        rgba[..., :3] = arr[::-1, :, :3] / np.float32(255)  # Blender rows run bottom up
+        img.pixels.foreach_set(rgba.ravel())
+        self._images[id(arr)] = (arr, img)
+        return img
+
+    def _material(self, m: Material, cache: dict[int, Any]) -> Any:
+        if id(m) in cache:
+            return cache[id(m)]
+        bpy = self.bpy
+        mat = bpy.data.materials.new(m.name)
+        nt = mat.node_tree
+        bsdf = next(n for n in nt.nodes if n.type == "BSDF_PRINCIPLED")
+        for k, v in principled(m).items():
+            bsdf.inputs[k].default_value = v
+        if m.image is not None:
+            tex = nt.nodes.new("ShaderNodeTexImage")
+            tex.image = self._image(m.image)
+            tex.interpolation = "Linear"
+            tex.extension = "REPEAT" if m.mapping == "uv" else "MIRROR"
+            if tuple(m.color) == (1.0, 1.0, 1.0):
+                nt.links.new(tex.outputs["Color"], bsdf.inputs["Base Color"])
+            else:
+                mix = nt.nodes.new("ShaderNodeMix")
+                mix.data_type, mix.blend_type = "RGBA", "MULTIPLY"
+                mix.inputs["Factor"].default_value = 1.0
+                mix.inputs[7].default_value = (*m.color, 1.0)  # B (RGBA)
+                nt.links.new(tex.outputs["Color"], mix.inputs[6])  # A (RGBA)
+                nt.links.new(mix.outputs[2], bsdf.inputs["Base Color"])
+        cache[id(m)] = (mat, m)  # keep m alive: its id names it
+        return cache[id(m)]
+
+    def _mesh(self, k: int, s: Surface) -> Any:
+        bpy = self.bpy
+        v = np.asarray(s.vertices, np.float32)
+        f = np.asarray(s.faces, np.int32)
+        me = bpy.data.meshes.new(f"mesh{k}")
+        me.vertices.add(len(v))
+        me.vertices.foreach_set("co", v.ravel())
+        me.loops.add(f.size)
+        me.loops.foreach_set("vertex_index", f.ravel())
+        me.polygons.add(len(f))
+        me.polygons.foreach_set("loop_start", np.arange(0, f.size, 3, dtype=np.int32))
+        uv = None
+        if s.material.image is not None:
+            uv = s.uv[f.ravel()] if s.material.mapping == "uv" and s.uv is not None else \
+                box_uv(np.asarray(s.vertices, np.float64), f, s.material)
+        if uv is not None:
+            layer = me.uv_layers.new(name="UV")
+            layer.data.foreach_set("uv", np.asarray(uv, np.float32).ravel())
+        me.update(calc_edges=True)
+        # set both ways: a new mesh without the sharp_face attribute is smooth (bpy >= 4.1)
+        me.polygons.foreach_set("use_smooth", np.full(len(f), s.vertex_normals is not None))
+        return me
+
+    def _build(self, scene: CyclesScene) -> None:
+        from mathutils import Matrix
+
+        bpy = self.bpy
+        self._clear()
+        col = bpy.context.scene.collection
+        mats: dict[int, Any] = {}
+        for k, s in enumerate(scene.surfaces):
+            me = self._mesh(k, s)
+            me.materials.append(self._material(s.material, mats)[0])
+            ob = bpy.data.objects.new(f"surface{k}", me)
+            ob.parent = self._root
+            ob.matrix_basis = Matrix(s.T_world_local.tolist())
+            ob.pass_index = int(s.tag)
+            col.objects.link(ob)
+        self._built = scene
+
+    def _set_world(self, lighting: Lighting) -> None:
+        nt = self._world.node_tree
+        bg = next(n for n in nt.nodes if n.type == "BACKGROUND")
+        s = self.settings
+        if s.hdri:
+            if self._hdri is None:
+                self._hdri = self.bpy.data.images.load(str(Path(s.hdri).absolute()))
+                env = nt.nodes.new("ShaderNodeTexEnvironment")
+                env.image = self._hdri
+                nt.links.new(env.outputs["Color"], bg.inputs["Color"])
+            bg.inputs["Strength"].default_value = float(s.hdri_strength)
+        else:
+            bg.inputs["Color"].default_value = (*lighting.ambient, 1.0)
+            bg.inputs["Strength"].default_value = 1.0
+
+    def _set_lights(self, lighting: Lighting) -> None:
+        if lighting == self._lighting:
+            return
+        bpy = self.bpy
+        bpy.data.batch_remove([o for o in bpy.data.objects if o.type == "LIGHT"])
+        bpy.data.batch_remove(list(bpy.data.lights))
+        for k, li in enumerate(lighting.lights):
+            data = bpy.data.lights.new(f"light{k}", "POINT")
+            data.energy = light_power(li.intensity, li.reference_m)
+            data.color = li.color
+            data.shadow_soft_size = float(li.radius)
+            data.use_shadow = lighting.shadows
+            ob = bpy.data.objects.new(f"light{k}", data)
+            ob.parent = self._root
+            ob.location = li.position
+            bpy.context.scene.collection.objects.link(ob)
+        self._set_world(lighting)
+        self._lighting = lighting
+
+    def set_camera(self, cam: Camera, T_cam_world: np.ndarray) -> None:
+        from mathutils import Matrix
+
+        sc = self.bpy.context.scene
+        p = camera_params(cam)
+        d = self._cam.data
+        d.lens, d.sensor_width = p["lens"], p["sensor_width"]
+        d.shift_x, d.shift_y = p["shift_x"], p["shift_y"]
+        sc.render.resolution_x, sc.render.resolution_y = cam.width, cam.height
+        T_world_cam = np.linalg.inv(T_cam_world)
+        S = np.diag([1.0, p["y_scale"], 1.0, 1.0])
+        self._root.matrix_world = Matrix((T_world_cam @ S @ T_cam_world).tolist())
+        T_world_cam[:3, :3] = T_world_cam[:3, :3] @ np.diag([1.0, -1.0, -1.0])  # OpenCV->GL
+        self._cam.matrix_world = Matrix(T_world_cam.tolist())
+
+    # -- rendering ---------------------------------------------------------------------
+    def render(self, scene: CyclesScene, cam: Camera, T_cam_world: np.ndarray,
+               lighting: Lighting, seed: int, background: np.ndarray | None = None
+               ) -> CyclesImage:
+        """The colour image of `scene` seen from T_cam_world (OpenCV camera frame), Cycles'
+        random numbers from `seed`; `background` (H, W, 3) uint8 where no surface is."""
+        import time
+
+        bpy = self.bpy
+        t0 = time.perf_counter()
+        if self._built is not scene:
+            self._build(scene)
+            log.debug("cycles: %d surfaces to Blender in %.2f s", len(scene.surfaces),
+                      time.perf_counter() - t0)
+        self._set_lights(lighting)
+        self.set_camera(cam, T_cam_world)
+        sc = bpy.context.scene
+        sc.cycles.seed = int(seed) & 0x7FFFFFFF
+        sc.render.film_transparent = background is not None
+        path = self._tmp / "view.exr"
+        sc.render.filepath = str(path)
+        t1 = time.perf_counter()
+        with quiet_fds():
+            bpy.ops.render.render(write_still=True)
+        t2 = time.perf_counter()
+        ch = read_exr(path)
+        layer = next(k.rsplit(".", 2)[0] for k in ch if k.endswith(".Combined.R"))
+        rgba = np.stack([ch[f"{layer}.Combined.{c}"] for c in "RGBA"], -1).astype(np.float32)
+        lin = rgba[..., :3] * np.float32(lighting.exposure)
+        if background is not None:  # premultiplied: the background shows through 1 - alpha
+            lin = lin + to_linear(background) * (1.0 - rgba[..., 3:4])
+        key = next(k for k in (f"{layer}.Object Index.X", f"{layer}.IndexOB.X") if k in ch)
+        index = np.rint(ch[key]).astype(np.int32)
+        log.debug("cycles: rendered %dx%d in %.2f s, read back in %.2f s", cam.width,
+                  cam.height, t2 - t1, time.perf_counter() - t2)
+        return CyclesImage(from_linear(lin), lin, index)
+
+
+def edge_band(labels: np.ndarray, px: int = 1) -> np.ndarray:
+    """(H, W) bool: pixels within `px` pixels (8-neighbourhood) of a change of label."""
+    h, w = labels.shape
+    pad = np.pad(labels, px, mode="edge")
+    near = np.zeros((h, w), bool)
+    for dy in range(-px, px + 1):
+        for dx in range(-px, px + 1):
+            near |= pad[px + dy:px + dy + h, px + dx:px + dx + w] != labels
+    return near
+
+
+def index_agreement(object_index: np.ndarray, tags: np.ndarray,
+                    ignore: Sequence[int] = ()) -> float:
+    """Share of pixels, away from 1 px of any edge of `tags`, where Cycles' object index
+    equals the ray cast's tag (instance index + 1, 0 = unlabelled)."""
+    away = ~edge_band(np.asarray(tags, np.int64))
+    t = np.asarray(tags, np.int64)
+    for i in ignore:
+        away &= t != i
+    if not away.any():
+        return 1.0
+    return float((object_index[away] == t[away]).mean())
