@@ -118,7 +118,7 @@ def all_models_rss(tmp: Path) -> None:
             pass
         time.sleep(0.05)
     print(f"all {len(names)} YCB-Video models in one run (6 frames, exit {proc.returncode}): "
-          f"peak RSS {peak / 1024:.0f} MB")
+          f"peak RSS {peak / 1024:.0f} MB (target < 500 MB)")
 
 
 def main() -> None:
@@ -128,9 +128,14 @@ def main() -> None:
                     "(0: skip)")
     ap.add_argument("--distinct", type=int, default=40)
     ap.add_argument("--renderer", default="auto", choices=["auto", "egl", "tiny"])
+    ap.add_argument("--only-rss", action="store_true", help="only the peak RSS with all 21 "
+                    "YCB-Video models (target < 500 MB)")
     args = ap.parse_args()
     tmp = Path(tempfile.mkdtemp(prefix="bench-pfp-"))
     try:
+        if args.only_rss:
+            all_models_rss(tmp)
+            return
         ds = tmp / "ycbv"
         build_dataset(ds, args.distinct, max(args.frames, args.rss_frames))
         base = dict(dataset=str(ds), specs=str(REPO / "part_specs"), split="bench",
