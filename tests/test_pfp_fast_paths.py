@@ -85,3 +85,57 @@ def test_a_labelling_run_imports_neither_trimesh_nor_scipy_spatial(datasets, tmp
                            capture_output=True, text=True, check=True)
     assert json.loads(again.stdout.splitlines()[-1]) == []
     assert tree(tmp_path / "a") == tree(tmp_path / "b")
+
+
+def _same_as_loadmat(path: Path, names: list[str]) -> None:
+    import numpy as np
+    from scipy.io import loadmat
+
+    from datagen.io.mat5 import read_fields
+
+    ours, ref = read_fields(path, names), loadmat(str(path), variable_names=names)
+    assert ours is not None
+    assert set(ours) == {k for k in ref if not k.startswith("__")}
+    for k, a in ours.items():
+        assert a.dtype == ref[k].dtype and a.shape == ref[k].shape
+        assert np.array_equal(a, ref[k])
+
+
+def test_mat5_reads_what_loadmat_reads_or_hands_over(tmp_path):
+    """io/mat5.read_fields gives loadmat's arrays (dtype as stored, shape, values, first of a
+    name), compressed or not, on savemat's files and on the real YCB-Video meta files;
+    None (ask scipy) for text, complex and logical fields, big-endian, damaged files."""
+    import numpy as np
+    from scipy.io import savemat
+
+    from datagen.io.mat5 import read_fields
+
+    rng = np.random.default_rng(0)
+    fields = {"poses": rng.random((3, 4, 2)), "cls_indexes": np.array([[3], [7]], np.uint8),
+              "intrinsic_matrix": rng.random((3, 3)).astype(np.float32),
+              "factor_depth": np.array([[10000]], np.uint16), "n": np.arange(5, dtype=np.int64),
+              "s": "text", "c": rng.random(3) + 1j, "b": np.array([True, False])}
+    for compressed in (False, True):
+        p = tmp_path / f"m{compressed}.mat"
+        savemat(p, fields, do_compression=compressed)
+        _same_as_loadmat(p, ["poses", "cls_indexes", "intrinsic_matrix", "factor_depth", "n",
+                             "absent"])
+        for other in ("s", "c", "b"):
+            assert read_fields(p, [other]) is None
+        raw = p.read_bytes()
+        (tmp_path / "cut.mat").write_bytes(raw[:200])
+        assert read_fields(tmp_path / "cut.mat", ["poses", "factor_depth", "n"]) is None
+    big = tmp_path / "big.mat"
+    savemat(big, {"x": np.ones(3)})
+    raw = bytearray(big.read_bytes())
+    raw[126:128] = b"MI"
+    big.write_bytes(bytes(raw))
+    assert read_fields(big, ["x"]) is None
+    (tmp_path / "junk.mat").write_bytes(b"junk" * 64)
+    assert read_fields(tmp_path / "junk.mat", ["x"]) is None
+    real = Path(__file__).resolve().parents[2] / "shared" / "data" / "ycbv_real" / "data"
+    metas = sorted(real.glob("*/*-meta.mat"))
+    for m in metas:
+        _same_as_loadmat(m, list(J.LABEL_MAT_FIELDS))
+    if metas:
+        _same_as_loadmat(metas[0], ["vertmap", "center", "rotation_translation_matrix"])
