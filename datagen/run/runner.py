@@ -18,7 +18,6 @@ import shutil
 import sys
 import time
 from collections.abc import Callable, Hashable, Iterator
-from concurrent.futures import FIRST_EXCEPTION, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
@@ -135,6 +134,7 @@ class LocalBackend:
             return
         import multiprocessing as mp
         import pickle
+        from concurrent.futures import FIRST_EXCEPTION, ProcessPoolExecutor, wait
 
         pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=mp.get_context("spawn"),
                                    initializer=_init_worker,
