@@ -576,3 +576,29 @@ def test_a_ycbv_video_folder_reads_as_a_capture_and_a_broken_meta_file_is_one_li
                               "--out", str(out)])
     assert res.exit_code == 2 and "cannot be read as a MATLAB file" in res.output, res.output
     assert not out.exists()
+
+
+def test_the_same_capture_gives_the_same_files_on_every_run(capture, tmp_path):
+    """open3d sums in parallel in an order that changes from run to run, and ICP made
+    different poses of it (0.6 mm); registration runs on one thread, so two runs write the
+    same bytes (timings and the recorded --out aside)."""
+    cap = _small(capture, tmp_path / "cap")
+    init = _init(tmp_path, capture, 2)
+    outs = [tmp_path / f"out{k}" for k in (1, 2)]
+    for out in outs:
+        _run([str(cap), "--objects", ",".join(capture["names"]), "--init", str(init),
+              "--out", str(out), *_models_args(capture)])
+    files = sorted(p.relative_to(outs[0]) for p in outs[0].rglob("*") if p.is_file())
+    assert files == sorted(p.relative_to(outs[1]) for p in outs[1].rglob("*") if p.is_file())
+    for rel in files:
+        a, b = (out / rel for out in outs)
+        if rel.name == "dataset.json":
+            strip = [json.loads(p.read_text()) for p in (a, b)]
+            for m in strip:
+                m.pop("command")
+                m.pop("run", None)
+                for o in m["objects"].values():
+                    o.pop("seconds")
+            assert strip[0] == strip[1]
+        else:
+            assert a.read_bytes() == b.read_bytes(), rel

@@ -65,7 +65,8 @@ def fuse(cap: Capture, poses: list[np.ndarray], voxel: float = 0.004,
     # the voxel hash map hands its points out in a different order on every run: sorted,
     # the registration downstream gives the same poses every time
     pts, cols = np.asarray(pcd.points), np.asarray(pcd.colors)
-    order = np.lexsort(np.round(pts / (voxel / 4)).T[::-1])
+    cell = np.round(pts / (voxel / 4))  # by cell, then exactly (two points can share one)
+    order = np.lexsort((*pts.T[::-1], *cell.T[::-1]))
     pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts[order]))
     if len(cols) == len(pts):
         pcd.colors = o3d.utility.Vector3dVector(cols[order])

@@ -12,7 +12,9 @@
 
 from __future__ import annotations
 
+import contextlib
 import logging
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -21,6 +23,22 @@ from datagen.geometry.se3 import inv_T
 from datagen.specs.load import ObjectModel
 
 SCALES = (0.04, 0.02, 0.01, 0.004)  # metres
+
+
+@contextlib.contextmanager
+def repeatable() -> Iterator[None]:
+    """open3d's parallel reductions (TBB) add their partial sums in an order that changes
+    from run to run; ICP turns those last bits into different poses (0.6 mm and a changed
+    fitness seen on a sample capture). Registration runs on one thread inside this, so the
+    same capture gives the same poses on every run."""
+    import open3d as o3d
+
+    n = o3d.utility.get_max_threads()
+    o3d.utility.set_max_threads(1)
+    try:
+        yield
+    finally:
+        o3d.utility.set_max_threads(n)
 
 
 @dataclass

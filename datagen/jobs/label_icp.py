@@ -33,6 +33,7 @@ from datagen.capture.register import (
     observable_step,
     overlap,
     refine,
+    repeatable,
 )
 from datagen.capture.verify import FrameCache, verify
 from datagen.errors import InputError
@@ -366,7 +367,8 @@ def run_label_icp(cfg: IcpConfig, out: Path, command: str = "datagen label-icp")
         poses, source = cap.trajectory, "given"
     else:
         tick, close = progress(len(cap) - 1, 0, "label-icp odometry", "frames")
-        poses, edges = estimate_trajectory(cap, depth, tick=tick)
+        with repeatable():  # the same trajectory on every run
+            poses, edges = estimate_trajectory(cap, depth, tick=tick)
         close()
         source = "estimated" if len(cap) > 1 else "single frame"
         if cap.trajectory is not None:  # --ignore-trajectory: in the given world frame,
@@ -380,14 +382,16 @@ def run_label_icp(cfg: IcpConfig, out: Path, command: str = "datagen label-icp")
     clouds = [ModelCloud(m) for m in models]  # the points every ICP fits, sampled once
     tick, close = progress(len(models), 0, "label-icp registration", "objects") \
         if models and not cfg.fuse_only else (None, lambda: None)
-    found, refused = ([], []) if cfg.fuse_only else _register(
-        cfg, cap, poses, scene.objects, models, clouds, inits, depth, scene.plane, tick)
+    with repeatable():  # the same poses on every run
+        found, refused = ([], []) if cfg.fuse_only else _register(
+            cfg, cap, poses, scene.objects, models, clouds, inits, depth, scene.plane, tick)
     close()
     keep = [k for k, f in enumerate(found) if f is not None]
     fits = [f for f in found if f is not None]
     models, clouds = [models[k] for k in keep], [clouds[k] for k in keep]
     lap("registration")
-    per_frame = _per_frame(cfg, cap, poses, fits, models, clouds, depth)
+    with repeatable():
+        per_frame = _per_frame(cfg, cap, poses, fits, models, clouds, depth)
     lap("propagation")
     manifest = {
         **manifest_head(command, None), "config": cfg.model_dump(mode="json"),
