@@ -212,3 +212,29 @@ def test_sample_dataset_and_report_replace_a_non_empty_out_only_with_overwrite(t
     r = runner.invoke(app, ["report", str(demo), "--out", str(card), "--overwrite"])
     assert r.exit_code == 0, r.output
     assert (card / "index.html").is_file() and not (card / "old.txt").exists()
+
+
+def test_every_render_option_is_mapped_to_its_config_key_in_one_table():
+    """render's options reach RenderConfig through RENDER_OPTIONS only: each option of the
+    command is in it (or is about running, not about the scenes), and each key it names is
+    a RenderConfig key."""
+    import inspect
+
+    from datagen.cli.datasets import RENDER_OPTIONS, _render_overrides, render
+    from datagen.scene.config import RenderConfig
+
+    running = {"ctx", "config", "seed", "out", "workers", "resume", "overwrite", "backend",
+               "ray_address", "mask_format", "refer", "verbose"}
+    params = set(inspect.signature(render).parameters)
+    assert params - running == set(RENDER_OPTIONS)
+    fields = RenderConfig.model_fields
+    for key, _ in RENDER_OPTIONS.values():
+        for k in key if isinstance(key, tuple) else (key,):
+            top, _, sub = k.partition(".")
+            assert top in fields, k
+            if sub:
+                assert sub in fields[top].annotation.model_fields, k  # type: ignore[union-attr]
+    over = _render_overrides({"resolution": "64x48", "no_shadows": True, "samples": 4,
+                              "objects": "mallet", "scenes": None, "sensor_effects": None})
+    assert over == {"width": 64, "height": 48, "shadows": False, "cycles": {"samples": 4},
+                    "objects": ["mallet"]}

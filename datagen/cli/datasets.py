@@ -80,11 +80,59 @@ def _render_defaults() -> dict[str, Any]:
 #: render's options are None unless given, so a --config file can set the same keys; the
 #: help shows the defaults of RenderConfig instead
 RD = _render_defaults()
+
+
+def _same(v: Any) -> Any:
+    return v
+
+
+def _objects_value(text: str) -> list[str]:
+    if text != "all":
+        return _list(text)
+    from datagen.paths import specs_dir
+    from datagen.specs.load import find_specs
+
+    return [p.stem for p in find_specs(specs_dir())]
+
+
+#: render's options that set RenderConfig keys, the one place they are mapped: parameter ->
+#: (config key(s), "cycles.x" for a nested key; its value from the parsed option). An
+#: option left at None (or a flag not given) leaves the key to --config or the default.
+RENDER_OPTIONS: dict[str, tuple[str | tuple[str, str], Any]] = {
+    "preset": ("preset", _same), "objects": ("objects", _objects_value),
+    "scenes": ("scenes", _same), "views": ("views", _same),
+    "resolution": (("width", "height"), lambda t: _resolution(t)),
+    "intrinsics": ("intrinsics", lambda t: _numbers(t, "--intrinsics", 4, "fx,fy,cx,cy")),
+    "camera": ("camera_model", _same), "backgrounds": ("backgrounds", str),
+    "textures": ("textures", str), "supersample": ("supersample", _same),
+    "no_shadows": ("shadows", lambda v: False), "sensor_effects": ("sensor_effects", _same),
+    "depth_noise": ("depth_noise", _same), "formats": ("formats", _list),
+    "bop_split": ("bop_split", _same), "bop_targets": ("bop_targets", _same),
+    "bop_visib_delta": ("bop_visib_delta", _same),
+    "contiguous_ids": ("contiguous_ids", _same), "renderer": ("renderer", _same),
+    "samples": ("cycles.samples", _same), "hdri": ("cycles.hdri", str),
+}
 #: RenderConfig keys with a command-line option (the rest are set in --config only)
-RENDER_OPTION_KEYS = {"preset", "objects", "scenes", "views", "width", "height", "intrinsics",
-                      "camera_model", "backgrounds", "depth_noise", "formats",
-                      "bop_split", "bop_targets", "bop_visib_delta", "contiguous_ids",
-                      "textures", "supersample", "shadows", "sensor_effects", "renderer"}
+RENDER_OPTION_KEYS = {k.split(".")[0] for key, _ in RENDER_OPTIONS.values()
+                      for k in (key if isinstance(key, tuple) else (key,))}
+
+
+def _render_overrides(params: dict[str, Any]) -> dict[str, Any]:
+    """The config keys render's given options set (RENDER_OPTIONS), nested ones nested."""
+    over: dict[str, Any] = {}
+    for name, (key, value_of) in RENDER_OPTIONS.items():
+        given = params.get(name)
+        if given is None or given is False:  # not given (flags: not set)
+            continue
+        value = value_of(given)
+        if isinstance(key, tuple):
+            over.update(zip(key, value, strict=True))
+        elif "." in key:
+            top, sub = key.split(".")
+            over.setdefault(top, {})[sub] = value
+        else:
+            over[key] = value
+    return over
 
 
 def _shown(v: Any) -> str:
@@ -176,32 +224,7 @@ def render(
     """Synthetic scenes: objects dropped with physics, PR or DR style, many camera views."""
     from datagen.scene.config import load_config
 
-    over: dict = {"preset": preset, "scenes": scenes, "views": views, "camera_model": camera,
-                  "depth_noise": depth_noise,
-                  "backgrounds": str(backgrounds) if backgrounds else None,
-                  "textures": str(textures) if textures else None, "supersample": supersample,
-                  "shadows": False if no_shadows else None, "sensor_effects": sensor_effects,
-                  "bop_split": bop_split, "bop_targets": bop_targets,
-                  "bop_visib_delta": bop_visib_delta, "contiguous_ids": contiguous_ids,
-                  "renderer": renderer}
-    cyc = {k: v for k, v in (("samples", samples), ("hdri", str(hdri) if hdri else None))
-           if v is not None}
-    if cyc:
-        over["cycles"] = cyc
-    if objects is not None:
-        if objects == "all":
-            from datagen.paths import specs_dir
-            from datagen.specs.load import find_specs
-
-            over["objects"] = [p.stem for p in find_specs(specs_dir())]
-        else:
-            over["objects"] = _list(objects)
-    if resolution is not None:
-        over["width"], over["height"] = _resolution(resolution)
-    if intrinsics is not None:
-        over["intrinsics"] = _numbers(intrinsics, "--intrinsics", 4, "fx,fy,cx,cy")
-    if formats is not None:
-        over["formats"] = _list(formats)
+    over = _render_overrides(ctx.params)
     cfg = load_config(config, over)  # a bad option is refused before the renderer loads
     from datagen.jobs.render import run_render
 
