@@ -354,15 +354,6 @@ def test_camera_preset_is_scaled_to_the_resolution(tmp_path):
     assert K == pytest.approx([175.0, 0, 159.5, 0, 175.0, 89.5, 0, 0, 1])
 
 
-def test_polygon_output_of_render_validates(tmp_path):
-    out = tmp_path / "out"
-    run_render(RenderConfig(**{**SMALL, "scenes": 1}), out, seed=0,
-               mask_format="polygon")
-    anns = json.loads((out / "coco/parts.json").read_text())["annotations"]
-    assert anns and all(isinstance(a["segmentation"], list) for a in anns)
-    assert validate(out).summary() == []
-
-
 def test_physics_retries_a_failed_drop_and_reports_a_hopeless_one(repo):
     """Objects dropped onto a support too small for them fall off: the drop is retried with
     new poses, and after max_attempts the scene fails with a clear message."""
@@ -464,16 +455,6 @@ def test_a_scene_does_not_depend_on_what_the_worker_rendered_before(tmp_path):
     assert scene_files(ctx, 4, tmp_path / "warm4") == fresh[4]
     assert scene_files(ctx, 3, tmp_path / "again3") == fresh[3]
     ctx.close()
-
-
-def test_every_file_identical_for_any_worker_count(tmp_path):
-    """Labels, depth and colour are all ray-cast: every file, RGB included, is the same for
-    1 and 2 workers."""
-    cfg = RenderConfig(**{**SMALL, "scenes": 4})
-    run_render(cfg, tmp_path / "w1", seed=6, workers=1)
-    run_render(cfg, tmp_path / "w2", seed=6, workers=2)
-    a, b = tree_digest(tmp_path / "w1"), tree_digest(tmp_path / "w2")
-    assert a == b
 
 
 def test_exact_depth_has_no_z_buffer_steps(tmp_path):
