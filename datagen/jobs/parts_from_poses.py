@@ -123,8 +123,8 @@ class Context:
     writer: BackgroundWriter = field(default_factory=BackgroundWriter)
     obj_part_ids: dict[tuple[int, int], int] = field(default_factory=dict)
     skip_bad: bool = False
-    #: read frame i + 1 on a helper thread while frame i is labelled (1 worker: the items
-    #: come in order). Its PNG decoding and hashing release the GIL.
+    #: read frame i + 1 on a helper thread while frame i's labels are written (1 worker:
+    #: the items come in order). Its PNG decoding and hashing release the GIL.
     prefetch: bool = False
     _rays: dict = field(default_factory=dict)
     _next: tuple[int, Future] | None = None
@@ -139,10 +139,14 @@ class Context:
         ahead, self._next = self._next, None
         fut = ahead[1] if ahead is not None and ahead[0] == index else \
             self._reads.submit(_read, self.cfg, self.reader, self.frames[index])
-        if index + 1 < len(self.frames):
+        return fut.result()
+
+    def read_ahead(self, index: int) -> None:
+        """Start reading frame `index` + 1 (after the ray casts of `index`, which keep both
+        cores busy: the rest of a frame is mostly one thread's)."""
+        if self._reads is not None and index + 1 < len(self.frames):
             self._next = (index + 1, self._reads.submit(_read, self.cfg, self.reader,
                                                         self.frames[index + 1]))
-        return fut.result()
 
     def ray_norm(self, K: np.ndarray, w: int, h: int) -> np.ndarray:
         """|ray| per pixel for z = 1: turns z differences into distances along the ray."""
@@ -277,6 +281,7 @@ def work(ctx: Context, index: int, streams: Streams) -> FrameRecord | SkippedRec
     view = label_view(ctx.labeler, objects) if ctx.renderer is None else label_view(
         ctx.labeler, objects, ctx.renderer.render_instances(cam, models, fr.poses)[0],
         rasterized=True)
+    ctx.read_ahead(index)
     out = view.out
     drawn = out.instance > 0
     depth_report = None
