@@ -4,6 +4,18 @@ of the same scenes; and resident memory over a long run.
 
     .venv/bin/python bench/render.py [--scenes 6] [--views 5] [--rss-images 1000]
         [--lights 2]
+    .venv/bin/python bench/render.py --renderers [--samples 16,32,64] [--figure PNG]
+
+`--renderers`: seconds per 640x480 image of one view of a 5-object PR scene (its room,
+furniture and clutter) for each colour renderer: the ray-cast shading (`raycast`, the
+default), pybullet EGL and TinyRenderer (the 5 objects alone: pybullet draws no room; EGL
+prints "unavailable" where its plugin does not load) and Cycles (`--renderer cycles`:
+OpenImageDenoise, 4 bounces, adaptive threshold 0.05, the defaults) at each `--samples`,
+and at 32 samples with every pixel taking every sample; wall time and the process's
+CPU time / 2 (what a render that keeps both cores busy takes on 2 idle cores when other
+work shares the machine), with the load average. Cycles' first view of a scene (scene
+upload, BVH, textures) is timed apart. `--figure`: a wider view of the same scene from
+raycast and Cycles side by side (docs/usage.md).
 
 End-to-end includes physics, labels, amodal masks, PNG encoding and writing. The bare rate
 renders the same scene's views (same bodies, environment, lights) with nothing else; it is
@@ -87,8 +99,93 @@ def bare_pair(cfg: RenderConfig, frames: int) -> float:
     return sum(rates)
 
 
+def _timed(fn: Any, repeats: int = 1) -> tuple[float, float, Any]:
+    """(wall s, CPU s / 2, last result) per call, the mean of `repeats` calls."""
+    wall = cpu = 0.0
+    out = None
+    for _ in range(repeats):
+        t, c = time.perf_counter(), time.process_time()
+        out = fn()
+        wall += time.perf_counter() - t
+        cpu += time.process_time() - c
+    return wall / repeats, cpu / 2 / repeats, out
+
+
+def renderers(samples: list[int], figure: Path | None) -> None:
+    """Seconds per 640x480 image of one PR view for each colour renderer (module doc)."""
+    from datagen.render import cycles
+    from datagen.render.lighting import Light
+    from datagen.render.pybullet_backend import Renderer
+
+    cfg = RenderConfig(preset="pr", objects_per_scene=(5, 5), renderer="cycles")
+    ctx = setup({"render": cfg.model_dump(mode="json"), "mask_format": "rle"},
+                Path(tempfile.mkdtemp()))
+    rng = np.random.default_rng(0)
+    models = [ctx.models[cfg.objects[k % len(cfg.objects)]] for k in range(5)]
+    room = draw_room(ctx.physics.support, rng, cfg.furniture)
+    drop = ctx.physics.drop(models, rng, table=room.table)
+    shade, _ = shade_scene(ctx, rng, True, models, [], drop.poses, room)
+    cam = cfg.camera_intrinsics()
+    target = np.mean([T[:3, 3] for T in drop.poses[:5]], axis=0)
+    T_cw = inv_T(sample_camera(cfg.camera, target, rng, shade, cam, cfg.object_share)[0])
+    lighting = pr_lighting(rng, target)
+    ctx.physics.close()
+    load = os.getloadavg()
+    print(f"one 640x480 PR view, 5 shipped tools, {len(shade.surfaces)} surfaces (room, "
+          f"furniture, clutter), {os.cpu_count()} CPUs, load average {load[0]:.2f} "
+          f"{load[1]:.2f} {load[2]:.2f}; s per image: wall | CPU / 2")
+    w, c, _ = _timed(lambda: shade.render(cam, T_cw, lighting, rng, cfg.supersample), 3)
+    print(f"raycast (supersample {cfg.supersample}, shadows): {w:6.2f} | {c:6.2f}")
+    T_cam_objs = [T_cw @ T for T in drop.poses[:5]]
+    for backend in ("egl", "tiny"):
+        try:
+            r = Renderer(backend=backend)  # type: ignore[arg-type]
+        except RuntimeError:
+            print(f"pybullet {backend}: unavailable (its plugin does not load here)")
+            continue
+        r.render_instances(cam, models, T_cam_objs, Light())  # bodies made, first draw
+        w, c, _ = _timed(lambda r=r: r.render_instances(cam, models, T_cam_objs, Light()), 3)
+        print(f"pybullet {backend} (the objects alone): {w:6.2f} | {c:6.2f}")
+        r.close()
+    # and the target's setting with every pixel taking every sample
+    runs = [(n, 0.05) for n in samples] + [(32 if 32 in samples else max(samples), 0.0)]
+    for n, threshold in runs:
+        rend = cycles.CyclesRenderer(cycles.CyclesSettings(samples=n,
+                                                           adaptive_threshold=threshold))
+        w0, c0, _ = _timed(lambda rend=rend: rend.render(shade, cam, T_cw, lighting, 1))
+        w, c, _ = _timed(lambda rend=rend: rend.render(shade, cam, T_cw, lighting, 2))
+        how = f"adaptive {threshold}" if threshold else "every pixel every sample"
+        print(f"cycles {n:3d} samples ({how}) + OpenImageDenoise: {w:6.2f} | {c:6.2f} "
+              f"(first view of the scene {w0:.2f} | {c0:.2f}; load {os.getloadavg()[0]:.2f})")
+        rend.close()
+    if figure is not None:  # a wider view of the same scene: the room shows
+        import cv2
+
+        T_fig = inv_T(sample_camera(cfg.camera, target, np.random.default_rng(3), shade, cam,
+                                    (0.04, 0.06))[0])
+        rend = cycles.CyclesRenderer(cycles.CyclesSettings())
+        traced = rend.render(shade, cam, T_fig, lighting, 1)
+        rend.close()
+        tiles = []
+        for img, name in ((shade.render(cam, T_fig, lighting, rng, cfg.supersample).rgb,
+                           "raycast (default)"),
+                          (traced.rgb, "cycles, 32 samples + denoiser")):
+            t = cv2.resize(img[..., ::-1], (400, 300), interpolation=cv2.INTER_AREA)
+            (tw, th), _ = cv2.getTextSize(name, cv2.FONT_HERSHEY_SIMPLEX, 0.5, 1)
+            cv2.rectangle(t, (0, 0), (tw + 12, th + 12), (30, 30, 30), -1)
+            cv2.putText(t, name, (6, th + 6), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1,
+                        cv2.LINE_AA)
+            tiles.append(t)
+        cv2.imwrite(str(figure), np.concatenate(tiles, 1), [cv2.IMWRITE_PNG_COMPRESSION, 9])
+        print(f"wrote {figure}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
+    ap.add_argument("--renderers", action="store_true",
+                    help="only seconds per image of each colour renderer (module doc)")
+    ap.add_argument("--samples", default="16,32,64", help="--renderers: Cycles samples")
+    ap.add_argument("--figure", type=Path, help="--renderers: write raycast | Cycles here")
     ap.add_argument("--scenes", type=int, default=8)
     ap.add_argument("--views", type=int, default=5)
     ap.add_argument("--rounds", type=int, default=3,
@@ -97,6 +194,9 @@ def main() -> None:
     ap.add_argument("--rss-images", type=int, default=1000)
     ap.add_argument("--lights", type=int, default=2, help="DR lights per view")
     args = ap.parse_args()
+    if args.renderers:
+        renderers([int(x) for x in args.samples.split(",")], args.figure)
+        return
     tmp = Path(tempfile.mkdtemp(prefix="bench-render-"))
     base = dict(objects_per_scene=(5, 5), distractors_per_scene=(2, 2), views=args.views,
                 dr_lights=args.lights)

@@ -5,6 +5,7 @@ need bpy skip without it (the dev extra installs it)."""
 from __future__ import annotations
 
 import json
+import shutil
 
 import cv2
 import numpy as np
@@ -206,6 +207,28 @@ def test_manifest_records_the_renderer_and_the_index_check(both):
     assert img is not None and img.shape == (48, 64, 3) and img.std() > 5
 
 
+def test_a_killed_run_resumes_to_the_same_files_colour_included(tmp_path):
+    """Kill + --resume: a scene redone in a fresh Blender session writes the same bytes,
+    colour images included (Cycles on the CPU is deterministic for a seed: tested here
+    across sessions; docs/usage.md)."""
+    pytest.importorskip("bpy")
+    # nothing that needs V-HACD (a torus, some clutter): its cache is fresh per test session
+    cfg = RenderConfig(**{**TINY, "scenes": 2, "preset": "mix", "width": 32, "height": 24,
+                          "clutter_per_scene": (0, 0)}, distractors_per_scene=(0, 0),
+                       flying_distractors=(0, 0), renderer="cycles",
+                       cycles={"samples": 2})  # type: ignore[arg-type]
+    run_render(cfg, tmp_path / "ref", seed=9)
+    out = tmp_path / "ds"
+    shutil.copytree(tmp_path / "ref", out)
+    (out / "dataset.json").unlink()  # as if killed before the merge, scene 1 unfinished
+    (out / ".done" / "000001.json").unlink()
+    for p in (out / "train_pbr" / "000001").rglob("*"):
+        if p.is_file():
+            p.unlink()
+    run_render(cfg, out, seed=9, resume=True)
+    assert tree_digest(out) == tree_digest(tmp_path / "ref")
+
+
 def test_without_bpy_cycles_is_one_line_and_exit_2(tmp_path, monkeypatch):
     monkeypatch.setattr(cycles, "bpy_version", lambda: None)
     out = tmp_path / "out"
@@ -264,3 +287,20 @@ def test_exr_reader_reads_what_blender_writes(blender):
     assert r.shape == (h, w)
     assert np.allclose(r, px[::-1, :, 0], atol=1e-3)
     assert np.allclose(g, px[::-1, :, 1], atol=1e-3)
+
+
+def test_demo_with_cycles_keeps_pybullets_labels(tmp_path):
+    """demo --renderer cycles: pybullet ("auto") still draws the labels and depth; only
+    rgb/ differs from a plain demo run."""
+    pytest.importorskip("bpy")
+    from datagen.jobs.demo import DemoConfig, run_demo
+
+    base = dict(images=2, width=64, height=48, formats=["coco", "bop"])
+    plain = run_demo(DemoConfig(**base), tmp_path / "auto", seed=2)  # type: ignore[arg-type]
+    traced = run_demo(DemoConfig(**base, renderer="cycles", samples=2),  # type: ignore[arg-type]
+                      tmp_path / "cycles", seed=2)
+    a, b = tree_digest(tmp_path / "auto"), tree_digest(tmp_path / "cycles")
+    assert a.keys() == b.keys()
+    differ = sorted(k for k in a if a[k] != b[k])
+    assert differ == sorted([k for k in a if "/rgb/" in k] + ["dataset.json"])
+    assert plain["renderer"]["name"] == "auto" and traced["renderer"]["name"] == "cycles"

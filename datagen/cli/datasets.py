@@ -48,7 +48,10 @@ def demo(
     backend: BackendOpt = "local",
     ray_address: RayAddress = "",
     mask_format: Annotated[MaskFormat, typer.Option(help="COCO segmentation format.")] = "rle",
-    renderer: Annotated[Renderer, typer.Option(help="pybullet renderer.")] = "auto",
+    renderer: Annotated[Literal["auto", "egl", "tiny", "cycles"], typer.Option(
+        help="pybullet renderer, or cycles: the colour image by Blender's path tracer "
+             "(needs datagen[cycles]; the labels stay pybullet's).")] = "auto",
+    samples: Annotated[int, typer.Option(min=1, help="--renderer cycles: paths per pixel.")] = 32,
     contiguous_ids: ContiguousIds = False,
 ) -> None:
     """Render a small labelled dataset of the shipped objects at random poses (no physics)."""
@@ -57,7 +60,7 @@ def demo(
     w, h = _resolution(resolution)
     cfg = DemoConfig(images=images, objects=_list(objects), width=w, height=h,
                      renderer=renderer, formats=_list(formats),  # type: ignore[arg-type]
-                     contiguous_ids=contiguous_ids)
+                     contiguous_ids=contiguous_ids, samples=samples)
     manifest = run_demo(cfg, out, seed, resume=resume, overwrite=overwrite, mask_format=mask_format,
                         command=recorded_command(ctx),
                         backend=_backend(backend, workers, ray_address))

@@ -2,14 +2,17 @@
 
 No physics: objects float in front of the camera at random orientations, so they overlap and
 occlude each other. It exercises the whole chain (specs -> renderer -> labels -> COCO/BOP
-writers -> validate) on shipped data alone.
+writers -> validate) on shipped data alone. `renderer: cycles` path-traces the colour image
+with Blender's Cycles (datagen.render.cycles: the objects in their PR materials, a key light
+from the stream "light" on the camera's side, the ambient level as the world colour); the
+labels and depth stay pybullet's (EGL or TinyRenderer, as "auto").
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Literal
+from typing import Literal, cast
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, StrictInt, model_validator
@@ -23,12 +26,16 @@ from datagen.io.formats import Format, get_formats
 from datagen.io.frame import Frame, write_frame
 from datagen.io.images import BackgroundWriter
 from datagen.labels.amodal import AmodalCompleter
+from datagen.labels.raycast import ray_threads
 from datagen.labels.records import FrameRecord, MaskFormat
 from datagen.labels.view import ViewObjects, label_view
 from datagen.limits import MAX_INSTANCES, MAX_ITEMS, check_image_size, check_intrinsics
 from datagen.paths import specs_dir
+from datagen.render import cycles
 from datagen.render.lighting import Light
+from datagen.render.pybullet_backend import Backend as RasterBackend
 from datagen.render.pybullet_backend import Renderer
+from datagen.render.shading import AreaLight, Lighting
 from datagen.run.runner import Backend, Job, LocalBackend, run_job
 from datagen.run.seeds import Streams
 from datagen.specs.load import ObjectModel, load_named
@@ -53,7 +60,9 @@ class DemoConfig(BaseModel):
     distance: tuple[float, float] = (0.45, 0.9)  # metres
     images_per_scene: int = Field(1000, ge=1)
     specs: str = ""  # folder of part specs; empty = shipped part_specs/
-    renderer: Literal["auto", "egl", "tiny"] = "auto"
+    #: pybullet's rasterizer (auto, egl, tiny) for everything, or cycles for the colour image
+    renderer: Literal["auto", "egl", "tiny", "cycles"] = "auto"
+    samples: int = Field(32, ge=1, le=4096)  # cycles: paths per pixel (OpenImageDenoise on)
     formats: list[Literal["coco", "bop"]] = Field(
         default_factory=lambda: ["coco", "bop"])  # type: ignore[arg-type]
     contiguous_ids: bool = False  # objects.json category ids 1..C (object_id: the spec id)
@@ -88,10 +97,13 @@ class Context:
     mask_format: MaskFormat
     writer: BackgroundWriter = field(default_factory=BackgroundWriter)
     completer: AmodalCompleter = field(default_factory=AmodalCompleter)
+    cycles: cycles.CyclesRenderer | None = None
 
     def close(self) -> None:
         self.writer.close()
         self.renderer.close()
+        if self.cycles is not None:
+            self.cycles.close()
 
 
 def load_models(cfg: DemoConfig) -> dict[str, ObjectModel]:
@@ -100,8 +112,37 @@ def load_models(cfg: DemoConfig) -> dict[str, ObjectModel]:
 
 def setup(config: dict, out: Path) -> Context:
     cfg = DemoConfig.model_validate(config["demo"])
-    return Context(cfg, Path(out), Renderer(backend=cfg.renderer), load_models(cfg),
-                   get_formats(cfg.formats), config["mask_format"])
+    traced = cfg.renderer == "cycles"
+    backend = cast(RasterBackend, "auto" if traced else cfg.renderer)  # cycles: labels by auto
+    return Context(cfg, Path(out), Renderer(backend=backend),
+                   load_models(cfg), get_formats(cfg.formats), config["mask_format"],
+                   cycles=cycles.CyclesRenderer(cycles.CyclesSettings(
+                       samples=cfg.samples, threads=ray_threads())) if traced else None)
+
+
+def traced_rgb(ctx: Context, models: list[ObjectModel], T_cam_objs: list[np.ndarray],
+               light: Light, streams: Streams, tags: np.ndarray) -> tuple[np.ndarray, float]:
+    """Cycles' colour image of the demo frame (camera = world) and how well its
+    object-index pass agrees with the labels away from edges."""
+    from datagen.scene.looks import add_object, pr_materials
+
+    assert ctx.cycles is not None
+    cam = ctx.cfg.camera()
+    scene = cycles.CyclesScene(ray_threads())
+    for i, (m, T) in enumerate(zip(models, T_cam_objs, strict=True)):
+        add_object(scene, m, T, pr_materials(m), i + 1)
+    centre = np.mean([T[:3, 3] for T in T_cam_objs], axis=0)
+    d = np.asarray(light.direction, float)
+    # the light 1.2 m from the objects on the camera's side (camera frame: z forward, y down)
+    side = np.array([d[0], -abs(d[1]) - 0.3, -abs(d[2]) - 0.5])
+    p = centre + 1.2 * side / np.linalg.norm(side)
+    amb = float(light.ambient) * 0.35
+    lighting = Lighting((AreaLight((float(p[0]), float(p[1]), float(p[2])), 0.15,
+                                   intensity=float(light.diffuse) + 0.6, reference_m=1.2),),
+                        (amb, amb, amb))
+    seed = int(streams.seed_sequence("cycles", 0).generate_state(1)[0])
+    img = ctx.cycles.render(scene, cam, np.eye(4), lighting, seed)
+    return img.rgb, cycles.index_agreement(img.object_index, tags)
 
 
 def sample_poses(cfg: DemoConfig, cam: Camera, n: int, rng: np.random.Generator) -> list:
@@ -130,10 +171,15 @@ def work(ctx: Context, index: int, streams: Streams) -> FrameRecord:
     out, alone = ctx.renderer.render_instances(cam, models, poses, light, amodal=True)
     labels = label_view(ctx.completer, ViewObjects(models, poses, cam.K, cam.width, cam.height),
                         out, rasterized=True, alone=alone).instances()
+    rgb, agreement = out.rgb, None
+    if ctx.cycles is not None:  # only the colour image changes
+        rgb, agreement = traced_rgb(ctx, models, poses, light, streams, out.instance)
     scene_id, im_id = divmod(index, cfg.images_per_scene)
     frame = Frame(index, scene_id, im_id, cam, labels, bop.frame_paths(SPLIT, scene_id, im_id),
-                  SPLIT, out.rgb, out.depth, DEPTH_SCALE)
+                  SPLIT, rgb, out.depth, DEPTH_SCALE)
     rec = write_frame(ctx.out, frame, ctx.formats, ctx.mask_format, ctx.writer)
+    if agreement is not None:  # Cycles' object-index pass against the masks
+        cast(dict, rec)["cycles_index_agreement"] = agreement
     ctx.writer.wait()
     return rec
 
@@ -144,6 +190,8 @@ def run_demo(cfg: DemoConfig, out: Path, seed: int, workers: int = 1, resume: bo
              backend: Backend | None = None) -> dict:
     models = load_models(cfg)  # validate objects before anything is written
     get_formats(cfg.formats)
+    if cfg.renderer == "cycles":
+        cycles.require_bpy()
     ms = list(models.values())
     job = Job(name="demo", out=Path(out), seed=seed, n_items=cfg.images,
               config={"demo": cfg.model_dump(mode="json"), "seed": seed,
@@ -156,6 +204,10 @@ def run_demo(cfg: DemoConfig, out: Path, seed: int, workers: int = 1, resume: bo
         manifest = finish(Path(out), records, catalog_of(ms), specs_info(ms), command, seed,
                           cfg.model_dump(mode="json"), SPLIT, cfg.formats,
                           bop_dataset=BopDataset(ms, cam.K, cam.width, cam.height, DEPTH_SCALE),
-                          contiguous_ids=cfg.contiguous_ids)
+                          contiguous_ids=cfg.contiguous_ids,
+                          extra={"renderer": {"name": "cycles", "samples": cfg.samples,
+                                              "denoiser": "openimagedenoise",
+                                              "bpy_version": cycles.bpy_version()}
+                                 if cfg.renderer == "cycles" else {"name": cfg.renderer}})
     manifest["run"] = stats
     return manifest

@@ -117,8 +117,8 @@ class Context:
 
 def cycles_settings(cfg: RenderConfig) -> cycles.CyclesSettings:
     c = cfg.cycles
-    return cycles.CyclesSettings(c.samples, c.denoiser, c.bounces, c.hdri, c.hdri_strength,
-                                 ray_threads())
+    return cycles.CyclesSettings(c.samples, c.denoiser, c.bounces, c.adaptive_threshold,
+                                 c.hdri, c.hdri_strength, ray_threads())
 
 
 def setup(config: dict, out: Path) -> Context:
@@ -410,7 +410,8 @@ def renderer_info(cfg: RenderConfig) -> dict:
         return {"name": "raycast", "supersample": cfg.supersample, "shadows": cfg.shadows}
     c = cfg.cycles
     return {"name": "cycles", "bpy_version": cycles.bpy_version(), "samples": c.samples,
-            "denoiser": c.denoiser, "bounces": c.bounces, "hdri": c.hdri or None,
+            "denoiser": c.denoiser, "bounces": c.bounces,
+            "adaptive_threshold": c.adaptive_threshold, "hdri": c.hdri or None,
             "hdri_strength": c.hdri_strength, "device": "CPU",
             "seed": "per image: SeedSequence([seed, scene]) child ('cycles', im_id)"}
 

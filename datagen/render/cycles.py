@@ -245,6 +245,7 @@ class CyclesSettings:
     samples: int = 32
     denoiser: Literal["openimagedenoise", "none"] = "openimagedenoise"
     bounces: int = 4  # max light bounces (diffuse and glossy alike)
+    adaptive_threshold: float = 0.05  # 0: no adaptive sampling
     hdri: str = ""  # an environment image instead of the world colour
     hdri_strength: float = 1.0
     threads: int = 0  # 0: every core
@@ -332,6 +333,10 @@ class CyclesRenderer:
         c.max_bounces = c.diffuse_bounces = c.glossy_bounces = int(s.bounces)
         c.transmission_bounces = int(s.bounces)
         c.use_animated_seed = False
+        c.use_adaptive_sampling = s.adaptive_threshold > 0
+        if c.use_adaptive_sampling:
+            c.adaptive_threshold = float(s.adaptive_threshold)
+            c.adaptive_min_samples = min(8, int(s.samples))
         sc.render.threads_mode = "FIXED" if s.threads else "AUTO"
         if s.threads:
             sc.render.threads = int(s.threads)

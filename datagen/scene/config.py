@@ -66,6 +66,10 @@ class CyclesConfig(BaseModel):
     samples: int = Field(32, ge=1, le=4096)  # paths per pixel
     denoiser: Literal["openimagedenoise", "none"] = "openimagedenoise"
     bounces: int = Field(4, ge=0, le=64)  # max light bounces (diffuse, glossy, transmission)
+    #: adaptive sampling: a pixel stops once its noise estimate is below this (after 8
+    #: samples); 0 = every pixel takes every sample. 0.05 halves the time of a PR view
+    #: (bench/render.py) with no visible change after denoising
+    adaptive_threshold: float = Field(0.05, ge=0, le=1)
     hdri: str = ""  # an HDR environment image lighting the scene instead of the ambient colour
     hdri_strength: float = Field(1.0, ge=0, le=1000)
 
