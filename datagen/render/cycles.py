@@ -312,7 +312,8 @@ class CyclesRenderer:
         self.settings = settings
         self._tmp = Path(tempfile.mkdtemp(prefix="datagen-cycles-"))
         self._built: object = None  # the CyclesScene now in Blender
-        self._images: dict[int, tuple[np.ndarray, Any]] = {}  # id(array) -> (array, image)
+        self._images: dict[int, tuple[np.ndarray, str]] = {}  # id(array) -> (array, image)
+        self._serial = 0
         self._hdri: Any = None
         self._lighting: Lighting | None = None
         with quiet_fds():
@@ -375,26 +376,29 @@ class CyclesRenderer:
         bpy.data.batch_remove(list(bpy.data.materials))
         bpy.data.batch_remove(list(bpy.data.lights))
         self._lighting = None
-        keep = {id(v[1]) for v in self._images.values()}
-        if len(self._images) > 64:
-            bpy.data.batch_remove([v[1] for v in self._images.values()])
-            self._images.clear()
-            keep = set()
-        bpy.data.batch_remove([im for im in bpy.data.images
-                               if id(im) not in keep and im is not self._hdri])
+
+    def _drop_unused_images(self, used: set[str]) -> None:
+        """Remove the cached texture images the scene just built does not use (room
+        textures are made per scene; a mesh's own texture stays while its model does)."""
+        bpy = self.bpy
+        gone = [k for k, (_, name) in self._images.items() if name not in used]
+        bpy.data.batch_remove([bpy.data.images[self._images[k][1]] for k in gone])
+        for k in gone:
+            del self._images[k]
 
     def _image(self, arr: np.ndarray) -> Any:
         """A Blender image of an RGB uint8 array (display values), cached by the array."""
         got = self._images.get(id(arr))
         if got is not None and got[0] is arr:
-            return got[1]
+            return self.bpy.data.images[got[1]]
         h, w = arr.shape[:2]
-        img = self.bpy.data.images.new(f"tex{len(self._images)}", w, h, alpha=False)
+        self._serial += 1
+        img = self.bpy.data.images.new(f"tex{self._serial}", w, h, alpha=False)
         img.colorspace_settings.name = "sRGB"  # before the pixels: setting it clears them
         rgba = np.ones((h, w, 4), np.float32)
         rgba[..., :3] = arr[::-1, :, :3] / np.float32(255)  # Blender rows run bottom up
         img.pixels.foreach_set(rgba.ravel())
-        self._images[id(arr)] = (arr, img)
+        self._images[id(arr)] = (arr, img.name)  # wrappers are not stable: keep the name
         return img
 
     def _material(self, m: Material, cache: dict[int, Any]) -> Any:
@@ -461,6 +465,8 @@ class CyclesRenderer:
             ob.matrix_basis = Matrix(s.T_world_local.tolist())
             ob.pass_index = int(s.tag)
             col.objects.link(ob)
+        self._drop_unused_images({self._images[id(s.material.image)][1]
+                                  for s in scene.surfaces if s.material.image is not None})
         self._built = scene
 
     def _set_world(self, lighting: Lighting) -> None:
