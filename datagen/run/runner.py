@@ -134,7 +134,7 @@ class LocalBackend:
             return
         import multiprocessing as mp
         import pickle
-        from concurrent.futures import FIRST_EXCEPTION, ProcessPoolExecutor, wait
+        from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
         pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=mp.get_context("spawn"),
                                    initializer=_init_worker,
@@ -145,7 +145,10 @@ class LocalBackend:
             first = itertools.islice(todo, 4 * self.workers)
             pending = {pool.submit(_do_item, i) for i in first}
             while pending:
-                done, pending = wait(pending, return_when=FIRST_EXCEPTION, timeout=0.5)
+                # each finished item is replaced at once (FIRST_EXCEPTION would wait for
+                # the timeout while the window runs dry: 2 workers at ~1.1x of 1) and timed
+                # when it finishes (its worker's steady rate)
+                done, pending = wait(pending, return_when=FIRST_COMPLETED, timeout=0.5)
                 for f in done:
                     tick(f.result())  # re-raises a worker's error here
                 pending |= {pool.submit(_do_item, i)
