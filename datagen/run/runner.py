@@ -145,9 +145,9 @@ class LocalBackend:
             first = itertools.islice(todo, 4 * self.workers)
             pending = {pool.submit(_do_item, i) for i in first}
             while pending:
-                # each finished item is replaced at once (FIRST_EXCEPTION would wait for
-                # the timeout while the window runs dry: 2 workers at ~1.1x of 1) and timed
-                # when it finishes (its worker's steady rate)
+                # each finished item is replaced at once and timed when it finishes
+                # (FIRST_EXCEPTION waited for the whole window or 0.5 s: workers idled at
+                # each window's end, and completions were timed in batches)
                 done, pending = wait(pending, return_when=FIRST_COMPLETED, timeout=0.5)
                 for f in done:
                     tick(f.result())  # re-raises a worker's error here
