@@ -30,12 +30,31 @@ TINY = dict(scenes=1, views=1, width=64, height=48, objects_per_scene=(3, 3),
 CAM = Camera.from_fxfy(58.0, 61.5, 30.7, 22.2, 64, 48)
 
 
-@pytest.fixture(scope="module")
+_RENDERER: list = []
+
+
+@pytest.fixture
 def blender():
+    """One Blender session for these tests, made again when another renderer (a run, the
+    HDRI test) has reset Blender since."""
     pytest.importorskip("bpy")
-    r = cycles.CyclesRenderer(cycles.CyclesSettings(samples=4, denoiser="none", bounces=2))
-    yield r
-    r.close()
+    if not _RENDERER or not _RENDERER[0].live:
+        if _RENDERER:
+            _RENDERER.pop().close()
+        _RENDERER.append(cycles.CyclesRenderer(cycles.CyclesSettings(samples=4,
+                                                                     denoiser="none",
+                                                                     bounces=2)))
+    return _RENDERER[0]
+
+
+def test_a_retired_renderer_refuses_to_render(blender):
+    other = cycles.CyclesRenderer(cycles.CyclesSettings(samples=1))
+    try:
+        assert other.live and not blender.live
+        with pytest.raises(RuntimeError, match="retired"):
+            blender.render(_plane_scene(), CAM, _view(), Lighting(()), seed=1)
+    finally:
+        other.close()
 
 
 def _plane_scene(tag_cube: int = 1) -> cycles.CyclesScene:
@@ -229,10 +248,11 @@ def test_a_killed_run_resumes_to_the_same_files_colour_included(tmp_path):
     assert tree_digest(out) == tree_digest(tmp_path / "ref")
 
 
-def test_without_bpy_cycles_is_one_line_and_exit_2(tmp_path, monkeypatch):
+@pytest.mark.parametrize("command", ["render", "demo"])
+def test_without_bpy_cycles_is_one_line_and_exit_2(tmp_path, monkeypatch, command):
     monkeypatch.setattr(cycles, "bpy_version", lambda: None)
     out = tmp_path / "out"
-    res = runner.invoke(app, ["render", "--out", str(out), "--renderer", "cycles"])
+    res = runner.invoke(app, [command, "--out", str(out), "--renderer", "cycles"])
     assert res.exit_code == 2, res.output
     line = res.output.strip()
     assert "\n" not in line and "datagen[cycles]" in line
@@ -304,3 +324,30 @@ def test_demo_with_cycles_keeps_pybullets_labels(tmp_path):
     differ = sorted(k for k in a if a[k] != b[k])
     assert differ == sorted([k for k in a if "/rgb/" in k] + ["dataset.json"])
     assert plain["renderer"]["name"] == "auto" and traced["renderer"]["name"] == "cycles"
+
+
+def test_a_mesh_texture_survives_the_next_scenes_build(blender):
+    """A model's own texture (UV-mapped, the same image array in every scene, as
+    `part_meshes` caches it) is still drawn after the next scene is built; and the UVs
+    keep OBJ's convention (v up): the texture's top half shows at the quad's top."""
+    from datagen.render.materials import textured
+
+    tex = np.zeros((8, 8, 3), np.uint8)
+    tex[:4] = (255, 40, 40)  # top rows (v > 0.5): red
+    tex[4:] = (40, 40, 255)  # bottom: blue
+    v = np.array([[-0.2, -0.2, 0], [0.2, -0.2, 0], [0.2, 0.2, 0], [-0.2, 0.2, 0]])
+    f = np.array([[0, 1, 2], [0, 2, 3]])
+    uv = np.array([[0, 0], [1, 0], [1, 1], [0, 1]], float)  # world +y = v up
+    T = inv_T(look_at(np.array([0.0, -0.001, 0.6]), np.zeros(3)))
+    light = Lighting((AreaLight((0, 0, 1.0), 0.05, (1, 1, 1), 1.0),), ambient=(0.2, 0.2, 0.2))
+    means = []
+    for _ in range(2):  # two scenes, each with its own Material of the same image
+        sc = cycles.CyclesScene(1)
+        sc.add(v, f, np.eye(4), textured(tex, 0.9, 0.0, "uv"), uv=uv, tag=1, part=1)
+        img = blender.render(sc, CAM, T, light, seed=1)
+        ray = sc.render(CAM, T, light, np.random.default_rng(0), 1)
+        world_y_up = ray.rgb[10, 32].astype(int)  # which half the ray caster shows on top
+        means.append((img.rgb[10, 32].astype(int), world_y_up))
+    for traced, ray_top in means:
+        assert (traced[0] > traced[2]) == (ray_top[0] > ray_top[2])
+        assert abs(int(traced[0]) - int(traced[2])) > 60

@@ -301,8 +301,12 @@ def camera_params(cam: Camera) -> dict[str, float]:
             "y_scale": fy / fx}
 
 
+_LIVE: list[object] = [None]  # the CyclesRenderer that owns this process's Blender
+
+
 class CyclesRenderer:
-    """The worker's Blender session. Not thread-safe; one per process."""
+    """The worker's Blender session. Not thread-safe; one per process: bpy is one global
+    Blender, so making another renderer resets it and retires this one."""
 
     def __init__(self, settings: CyclesSettings) -> None:
         with quiet_fds():  # Blender prints a banner and probes GPU libraries
@@ -319,6 +323,12 @@ class CyclesRenderer:
         with quiet_fds():
             bpy.ops.wm.read_factory_settings(use_empty=True)
             self._configure()
+        _LIVE[0] = self
+
+    @property
+    def live(self) -> bool:
+        """False once another CyclesRenderer has reset Blender."""
+        return _LIVE[0] is self
 
     def _configure(self) -> None:
         bpy, s = self.bpy, self.settings
@@ -526,6 +536,9 @@ class CyclesRenderer:
         random numbers from `seed`; `background` (H, W, 3) uint8 where no surface is."""
         import time
 
+        if not self.live:
+            raise RuntimeError("this CyclesRenderer was retired: another one was made in the "
+                               "same process (bpy is one Blender per process)")
         bpy = self.bpy
         t0 = time.perf_counter()
         if self._built is not scene:
