@@ -129,7 +129,7 @@ def renderers(samples: list[int], figure: Path | None) -> None:
     target = np.mean([T[:3, 3] for T in drop.poses[:5]], axis=0)
     T_cw = inv_T(sample_camera(cfg.camera, target, rng, shade, cam, cfg.object_share)[0])
     lighting = pr_lighting(rng, target)
-    ctx.physics.close()
+    ctx.close()  # its Blender session too: each row below makes its own
     load = os.getloadavg()
     print(f"one 640x480 PR view, 5 shipped tools, {len(shade.surfaces)} surfaces (room, "
           f"furniture, clutter), {os.cpu_count()} CPUs, load average {load[0]:.2f} "

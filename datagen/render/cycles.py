@@ -315,6 +315,9 @@ class CyclesRenderer:
         self.bpy = bpy
         self.settings = settings
         self._tmp = Path(tempfile.mkdtemp(prefix="datagen-cycles-"))
+        import atexit
+
+        atexit.register(self.close)  # the EXR folder goes even if no one calls close()
         self._built: object = None  # the CyclesScene now in Blender
         self._images: dict[int, tuple[np.ndarray, str]] = {}  # id(array) -> (array, image)
         self._serial = 0
@@ -376,6 +379,9 @@ class CyclesRenderer:
 
     def close(self) -> None:
         shutil.rmtree(self._tmp, ignore_errors=True)
+        import atexit
+
+        atexit.unregister(self.close)
 
     # -- building ----------------------------------------------------------------------
     def _clear(self) -> None:
