@@ -178,7 +178,7 @@ def test_usd_stage_reprojects_an_object(rendered):
 
 
 @pytest.mark.parametrize("args, message", [
-    (["--objects", "hammer"], "unknown object 'hammer'"),
+    (["--objects", "anvil"], "unknown object 'anvil'"),
     (["--resolution", "0x480"], "width and height must be positive"),
     (["--backgrounds", "/nonexistent/photos", "--preset", "dr"], "background folder not found"),
     (["--intrinsics", "1,2,3"], "expected fx,fy,cx,cy"),

@@ -146,9 +146,23 @@ def _shown(v: Any) -> str:
     return "none" if v in ("", None) else str(v)
 
 
+#: nested keys with an option ("cycles.samples"): the rest of their block is config-only
+_NESTED_OPTIONS = {key for key, _ in RENDER_OPTIONS.values()
+                   if isinstance(key, str) and "." in key}
+
+
+def _config_only(k: str, v: Any) -> str | None:
+    if k == "specs":
+        return f"{k} = the shipped part_specs/"
+    if isinstance(v, dict) and any(n.startswith(f"{k}.") for n in _NESTED_OPTIONS):
+        rest = {s: x for s, x in v.items() if f"{k}.{s}" not in _NESTED_OPTIONS}
+        return f"{k}: {_shown(rest)}" if rest else None
+    return None if k in RENDER_OPTION_KEYS else f"{k} = {_shown(v)}"
+
+
 RENDER_EPILOG = "Keys only a --config YAML sets, with their defaults: " + "; ".join(
-    f"{k} = {_shown(v) if k != 'specs' else 'the shipped part_specs/'}"
-    for k, v in RD.items() if k not in RENDER_OPTION_KEYS) + ". See docs/usage.md#datagen-render."
+    line for k, v in RD.items() if (line := _config_only(k, v)) is not None
+) + ". See docs/usage.md#datagen-render."
 
 
 @command(epilog=RENDER_EPILOG)

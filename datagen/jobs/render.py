@@ -28,7 +28,6 @@ import logging
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import cast
 
 import numpy as np
 
@@ -230,8 +229,7 @@ def _variant(ctx: Context, index: int, streams: Streams, style: str, models: lis
         if sensor is not None:
             rec["sensor"] = sensor
         if agreement is not None:  # Cycles' object-index pass against the masks
-            # (a key FrameRecord does not declare yet: labels/records.py is not ours to edit)
-            cast(dict, rec)["cycles_index_agreement"] = agreement
+            rec["cycles_index_agreement"] = agreement
         records.append(rec)
     return records
 

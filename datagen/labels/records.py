@@ -95,6 +95,9 @@ class FrameRecord(TypedDict):
     depth_test: NotRequired[dict | None]
     dataset_mask_iou: NotRequired[list[float]]
     models: NotRequired[dict[str, dict]]
+    #: render --renderer cycles: share of pixels (off object edges) where Cycles' object-
+    #: index pass agrees with the ray-cast masks
+    cycles_index_agreement: NotRequired[float]
 
 
 class SkippedRecord(TypedDict):
