@@ -43,12 +43,13 @@ import numpy as np
 from _rss import RssSampler
 
 from datagen.geometry.se3 import inv_T
-from datagen.jobs.render import run_render, setup, shade_scene
+from datagen.jobs.render import run_render
 from datagen.run.runner import share_cores
 from datagen.scene.cameras import sample_camera
 from datagen.scene.config import RenderConfig
 from datagen.scene.environments import draw_room
 from datagen.scene.lights import dr_lighting, pr_lighting
+from datagen.scene.world import setup, shade_scene
 
 
 def bare_rate(cfg: RenderConfig, frames: int, ready: Any = None) -> float:

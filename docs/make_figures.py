@@ -94,11 +94,12 @@ def render_figures() -> None:
     import tempfile
 
     from datagen.geometry.se3 import inv_T
-    from datagen.jobs.render import run_render, setup, shade_scene
+    from datagen.jobs.render import run_render
     from datagen.scene import depth_noise
     from datagen.scene.cameras import sample_camera
     from datagen.scene.config import RenderConfig
     from datagen.scene.lights import dr_lighting
+    from datagen.scene.world import setup, shade_scene
 
     tmp = Path(tempfile.mkdtemp())
     out = tmp / "render"

@@ -112,3 +112,13 @@ def test_no_import_cycles_between_modules():
                     g.add_edge(mod, c)
     cycles = list(nx.simple_cycles(g))
     assert not cycles, cycles
+
+
+def test_job_modules_are_leaves():
+    """jobs/ is one module per command, none importing another: what two commands share
+    lives below (io/frame, io/overlay, labels/view, scene/world, validate/)."""
+    bad = [f"{path.relative_to(PACKAGE.parent)}:{line} imports {target}"
+           for mod, path in _modules().items() if mod.startswith("datagen.jobs.")
+           for target, _, line in _imports(path)
+           if target.startswith("datagen.jobs") and target != "datagen.jobs"]
+    assert not bad, "\n".join(bad)

@@ -58,8 +58,8 @@ def test_objects_are_at_rest_on_the_support(rendered):
 def test_objects_rest_on_the_table_without_a_gap(repo):
     """pybullet's 1 mm collision margin used to keep every object 1 mm above the table (2 mm
     between stacked ones); the margin is 0.05 mm now: lowest points within 0.2 mm."""
-    from datagen.jobs.render import load_models
     from datagen.scene.physics import Physics, Support
+    from datagen.scene.world import load_models
 
     cfg = RenderConfig()
     models = load_models(cfg)
@@ -434,7 +434,8 @@ def test_non_convex_meshes_go_through_vhacd_and_come_to_rest(repo):
 def test_a_scene_does_not_depend_on_what_the_worker_rendered_before(tmp_path):
     """A worker keeps per-model shading meshes and the collision shapes between scenes; a
     scene's files must be byte-identical whether it is a worker's first or follows others."""
-    from datagen.jobs.render import setup, work
+    from datagen.jobs.render import work
+    from datagen.scene.world import setup
 
     cfg = RenderConfig(**{**SMALL, "views": 1}, preset="mix")
     config = {"render": cfg.model_dump(mode="json"), "mask_format": "rle"}

@@ -12,11 +12,12 @@ import pytest
 import trimesh
 from helpers import tree_digest
 
-from datagen.jobs.render import clutter_models, run_render
+from datagen.jobs.render import run_render
 from datagen.paths import meshes_dir, specs_dir
 from datagen.scene.config import RenderConfig
 from datagen.scene.environments import draw_room, environment_boxes
 from datagen.scene.physics import Physics, Support
+from datagen.scene.world import clutter_models
 from datagen.specs.load import load_named
 
 SMALL = dict(scenes=2, views=2, width=240, height=180, objects_per_scene=(3, 4),

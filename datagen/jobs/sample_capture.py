@@ -51,8 +51,8 @@ def make_capture(out: Path, objects: list[str], frames: int = 60, seed: int = 0,
 def _make(out: Path, objects: list[str], frames: int, seed: int, width: int, height: int,
           models_dirs: list[Path], specs: Path | None, noise: str, trajectory: bool,
           sweep_deg: float, copy_models: bool) -> dict:
-    from datagen.jobs.render import setup, shade_scene
     from datagen.scene.config import RenderConfig
+    from datagen.scene.world import setup, shade_scene
 
     cfg = RenderConfig(preset="pr", objects=objects, objects_per_scene=(len(objects),
                                                                          len(objects)),
