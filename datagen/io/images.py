@@ -9,13 +9,18 @@ import numpy as np
 
 from datagen.paths import atomic_write_bytes
 
+#: the PNG row filter off (OpenCV >= 4.12 has the flag; older ones, e.g. 4.11, which pip
+#: picks beside bpy's numpy < 2, always filter: the same pixels, other bytes)
+_FLAGS: list[int | None] = [getattr(cv2, "IMWRITE_PNG_FILTER", None),
+                            getattr(cv2, "IMWRITE_PNG_FILTER_NONE", None)]
+_NO_FILTER: list[int] = [int(f) for f in _FLAGS if f is not None] if None not in _FLAGS else []
+
 
 def write_png(path: Path, img: np.ndarray) -> None:
     """PNG at zlib level 1 (OpenCV's default). Single-channel 8-bit images (masks, label
     images: long runs of a few values) skip PNG's row filter: at 1280x720 a BOP mask then
     encodes in 1.4 instead of 1.65 ms and takes 2.0 instead of 3.7 KB."""
-    params = [cv2.IMWRITE_PNG_FILTER, cv2.IMWRITE_PNG_FILTER_NONE] \
-        if img.dtype == np.uint8 and img.ndim == 2 else []
+    params = _NO_FILTER if img.dtype == np.uint8 and img.ndim == 2 else []
     ok, buf = cv2.imencode(".png", np.ascontiguousarray(img), params)
     if not ok:
         raise RuntimeError(f"PNG encoding failed for {path}")
