@@ -37,7 +37,9 @@ def demo(
     out: Annotated[Path, typer.Option("--out", help="Output dataset folder.")] = Path(
         "outputs/demo"),
     images: Annotated[int, typer.Option(help="Number of images.", min=1)] = 12,
-    objects: Annotated[str, typer.Option(help="Comma-separated spec names.")] =
+    objects: Annotated[str, typer.Option(
+        help="Comma-separated spec names.",
+        show_default="mallet, spatula, wooden_spoon, screwdriver, garden_shovel")] =
         "mallet,spatula,wooden_spoon,screwdriver,garden_shovel",
     resolution: Annotated[str, typer.Option(help="WxH in pixels.")] = "640x480",
     formats: Annotated[str, typer.Option(help="coco,bop (writers by name).")] = "coco,bop",
@@ -168,8 +170,8 @@ RENDER_EPILOG = "Keys only a --config YAML sets, with their defaults: " + "; ".j
 @command(epilog=RENDER_EPILOG)
 def render(
     ctx: typer.Context,
-    config: Annotated[Path | None, typer.Option("--config", help="Scene config YAML (every "
-                                                "key of docs/usage.md#datagen-render).")] = None,
+    config: Annotated[Path | None, typer.Option("--config", help="Scene config YAML (its keys: "
+                                                "docs/usage.md, section render).")] = None,
     preset: Annotated[Literal["pr", "dr", "mix", "pair"] | None, typer.Option(
         help="pr: a room made per scene; dr: domain-randomized; mix: alternate; pair: every scene "
              "and camera as PR and DR with identical labels.",
@@ -403,8 +405,9 @@ def label_icp(
                                               "an initial pose (FPFH + RANSAC).")] = False,
     specs: Annotated[Path | None, typer.Option(help="Folder of part specs.",
                                                show_default="shipped part_specs/")] = None,
-    out: Annotated[Path | None, typer.Option("--out", help="Output folder.",
-                                             show_default="outputs/<capture>-icp")] = None,
+    out: Annotated[Path | None, typer.Option(
+        "--out", help="Output folder.",
+        show_default="the capture's name + -icp, in outputs/")] = None,
     voxel: Annotated[float, typer.Option(help="TSDF voxel size in metres.", min=0.001,
                                          max=0.05)] = 0.004,
     per_frame: Annotated[bool, typer.Option("--per-frame", help="Polish each frame's pose "

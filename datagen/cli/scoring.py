@@ -24,7 +24,9 @@ def refer(
                                         "parts-from-poses, label-icp + parts-from-poses).")],
     templates: Annotated[Path | None, typer.Option(help="Sentence templates YAML.",
                                                    show_default="shipped")] = None,
-    kinds: Annotated[str, typer.Option(help="Comma-separated expression kinds.")] =
+    kinds: Annotated[str, typer.Option(
+        help="Comma-separated expression kinds.",
+        show_default="class, attribute, location, relation, part")] =
         "class,attribute,location,relation,part",
     per_object: Annotated[int, typer.Option(help="Expressions per target object.", min=1)] = 3,
     min_visible: Annotated[float, typer.Option(help="Objects less visible are never targets "

@@ -516,12 +516,19 @@ def spec_path_of(folder: Path, name: str) -> Path:
     def plain(n: str) -> str:
         return " ".join(n.lower().replace("_", " ").split())
 
+    import difflib
+
     specs = find_specs(folder)
-    named = [p for p in specs if plain(name) in map(plain, read_spec(p).spoken_names())]
+    spoken = {p: read_spec(p).spoken_names() for p in specs}
+    named = [p for p in specs if plain(name) in map(plain, spoken[p])]
     if len(named) == 1:
         return named[0]
     if len(named) > 1:
         raise InputError(f"object {name!r} is a name of several specs ("
                          f"{', '.join(p.stem for p in named)}): use the spec name", folder)
-    raise InputError(f"unknown object {name!r} (no {name}.yaml, and no spec has it among its "
-                     f"names; have: {', '.join(p.stem for p in specs)})", folder)
+    every = [p.stem for p in specs] + [n for p in specs for n in spoken[p]]
+    close = difflib.get_close_matches(name, every, n=1, cutoff=0.6)
+    hint = f"did you mean {close[0]!r}? " if close else ""
+    raise InputError(f"unknown object {name!r}: no {name}.yaml, and no spec has it among its "
+                     f"names ({hint}`datagen specs check` lists the {len(specs)} specs)",
+                     folder)
