@@ -42,7 +42,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
 
 def main() -> None:
-    from test_label_icp_real import _init, _truth  # the tests' GT reader and guesses
+    global REAL
+    from real_clips import clip_truth as _truth  # the tests' GT reader and guesses
+    from real_clips import write_guesses as _init
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--clips", default="0000,0001")
@@ -51,7 +53,10 @@ def main() -> None:
                     "and of the same poses moved")
     ap.add_argument("--write-init", nargs=2, metavar=("CLIP", "FILE"),
                     help="write the clip's initial guesses as a label-icp --init file")
+    ap.add_argument("--data", type=Path, default=REAL, help="the YCB-Video folder with the "
+                    "clips (data/0000, data/0001, models/, classes.txt); default: %(default)s")
     args = ap.parse_args()
+    REAL = args.data
     if not (REAL / "data").is_dir():
         raise SystemExit(f"needs the real YCB-Video clips in {REAL}")
     if args.write_init:

@@ -9,10 +9,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
-from scipy.io import loadmat
+from real_clips import clip_truth as _truth
+from real_clips import write_guesses as _init
 from scipy.spatial import cKDTree
-from scipy.spatial.transform import Rotation
 from typer.testing import CliRunner
 
 from datagen.capture.reader import read_capture, read_tum
@@ -23,20 +22,6 @@ REAL = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "ycbv_re
 pytestmark = pytest.mark.skipif(not (REAL / "data" / "0000").is_dir(),
                                 reason=f"needs the real YCB-Video clips in {REAL}")
 runner = CliRunner()
-
-
-def _truth(clip: Path) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-    """T_world_cam of the first frame and the GT T_cam_obj there, by class name."""
-    classes = (REAL / "classes.txt").read_text().split()
-    meta = loadmat(str(sorted(clip.glob("*-meta.mat"))[0]))
-    T_cw = np.eye(4)
-    T_cw[:3] = meta["rotation_translation_matrix"]
-    poses = {}
-    for k, c in enumerate(meta["cls_indexes"].ravel()):
-        T = np.eye(4)
-        T[:3] = meta["poses"][:, :, k]
-        poses[classes[int(c) - 1]] = T
-    return inv_T(T_cw), poses
 
 
 def _gt_agrees_with_depth(clip: Path, name: str, T_cam_obj: np.ndarray) -> float:
@@ -62,23 +47,6 @@ def test_the_gt_of_the_shared_clips_agrees_with_their_depth():
         _, poses = _truth(REAL / "data" / clip)
         for name, T in poses.items():
             assert _gt_agrees_with_depth(REAL / "data" / clip, name, T) < 5.0, (clip, name)
-
-
-def _init(path: Path, T_wc0: np.ndarray, poses: dict, seed: int) -> Path:
-    """The GT moved 2 cm and turned 10 degrees about a random axis, per object."""
-    rng = np.random.default_rng(seed)
-    init = {}
-    for name, T in poses.items():
-        T = T_wc0 @ T
-        d = rng.normal(size=3)
-        axis = rng.normal(size=3)
-        R = Rotation.from_rotvec(axis / np.linalg.norm(axis) * np.radians(10)).as_matrix()
-        Tp = np.array(T)
-        Tp[:3, :3] = R @ T[:3, :3]
-        Tp[:3, 3] += 0.02 * d / np.linalg.norm(d)
-        init[name] = {"T_world_obj": Tp.tolist()}
-    path.write_text(yaml.safe_dump(init))
-    return path
 
 
 @pytest.mark.parametrize("clip, mode, at_least", [
