@@ -327,8 +327,9 @@ def templates(
     from datagen.jobs.templates import write_templates
 
     man = write_templates(coco_json, out, shots, seed, images_root)
-    say.print(f"wrote {out}: {len(man['templates'])} templates of "
-              f"{len(man['categories'])} categories")
+    n, k = len(man["templates"]), len(man["categories"])
+    say.print(f"wrote {out}: {n} template{'s' if n != 1 else ''} of {k} "
+              f"categor{'ies' if k != 1 else 'y'}")
 
 
 @command(name="parts-from-poses")
