@@ -168,7 +168,9 @@ def test_show_draws_every_view_of_every_output(name, reference, tmp_path):
         assert res.exit_code == 0, res.output
         pic = cv2.imread(str(png))
         h, w = im["height"], im["width"]
-        assert pic.shape[0] >= h and pic.shape[1] == w + 220
+        # the legend panel: 220 px, wider (to 420) where a name needs it (text widths
+        # differ between OpenCV versions)
+        assert pic.shape[0] >= h and 220 <= pic.shape[1] - w <= 420
         rgb = cv2.imread(str(out / im["file_name"]))
         changed = (pic[:h, :w].astype(int) - rgb).any(axis=2)
         masks = np.zeros((h, w), bool)

@@ -24,7 +24,6 @@ from datagen.io.bop import (
     load_scene_camera,
     load_scene_gt,
 )
-from datagen.io.mat5 import read_fields
 from datagen.io.values import (  # noqa: F401 - re-exported: the readers' value checks
     POSE_TOL,
     check_instances,
@@ -216,15 +215,12 @@ class YcbvReader:
         meta_path = Path(f"{base}-meta.mat")
         if not meta_path.is_file():
             raise InputError("meta file missing", meta_path)
-        # a few fields: read without scipy where they are plain arrays (io/mat5.py)
-        meta = read_fields(meta_path, self.mat_fields) if self.mat_fields else None
-        if meta is None:
-            from scipy.io import loadmat
+        from scipy.io import loadmat
 
-            try:
-                meta = loadmat(str(meta_path), variable_names=self.mat_fields)
-            except Exception as e:  # scipy raises several types for broken files
-                raise InputError(f"cannot read .mat file: {e}", meta_path) from None
+        try:  # only the fields asked for (not the 480x640x3 vertmap unless --ycbv-compat)
+            meta = loadmat(str(meta_path), variable_names=self.mat_fields)
+        except Exception as e:  # scipy raises several types for broken files
+            raise InputError(f"cannot read .mat file: {e}", meta_path) from None
         for key in ("poses", "cls_indexes", "intrinsic_matrix", "factor_depth"):
             if key not in meta:
                 raise InputError(f"missing meta field {key!r}", meta_path)
