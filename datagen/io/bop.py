@@ -301,15 +301,22 @@ def load_scene_camera(path: Path) -> dict[int, SceneCamera]:
     return out
 
 
+def _per_image_lists(path: Path, what: str) -> dict[str, list[dict]]:
+    """A scene file keyed by image id whose values are lists of objects (scene_gt,
+    scene_gt_info)."""
+    data = json_object(path)
+    image_keys(data, path)
+    for im, entries in data.items():
+        if not isinstance(entries, list) or not all(isinstance(e, dict) for e in entries):
+            raise InputError(f"image {im}: expected a list of {what}", path)
+    return data
+
+
 def load_scene_gt(path: Path) -> dict[int, list[GtPose]]:
     """scene_gt.json, by image id, in file order per image: obj_id an integer, cam_R_m2c a
     rotation, cam_t_m2c in mm (returned in metres)."""
-    gt = json_object(path)
-    image_keys(gt, path)
     out = {}
-    for im, insts in gt.items():
-        if not isinstance(insts, list) or not all(isinstance(g, dict) for g in insts):
-            raise InputError(f"image {im}: expected a list of ground-truth objects", path)
+    for im, insts in _per_image_lists(path, "ground-truth objects").items():
         check_instances(len(insts), path)
         poses = []
         for k, g in enumerate(insts):
@@ -326,12 +333,8 @@ def load_scene_gt(path: Path) -> dict[int, list[GtPose]]:
 def load_scene_gt_info(path: Path) -> dict[int, list[dict]]:
     """scene_gt_info.json, by image id: per instance its entry, visib_fract (when given) a
     finite number."""
-    info = json_object(path)
-    image_keys(info, path)
     out = {}
-    for im, entries in info.items():
-        if not isinstance(entries, list) or not all(isinstance(e, dict) for e in entries):
-            raise InputError(f"image {im}: expected a list of instance entries", path)
+    for im, entries in _per_image_lists(path, "instance entries").items():
         for k, e in enumerate(entries):
             v = e.get("visib_fract", 0.0)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v):
