@@ -220,7 +220,7 @@ def test_every_render_option_is_mapped_to_its_config_key_in_one_table():
     a RenderConfig key."""
     import inspect
 
-    from datagen.cli.datasets import RENDER_OPTIONS, _render_overrides, render
+    from datagen.cli.synthetic import RENDER_OPTIONS, _render_overrides, render
     from datagen.scene.config import RenderConfig
 
     running = {"ctx", "config", "seed", "out", "workers", "resume", "overwrite", "backend",

@@ -1,8 +1,8 @@
 """Command-line interface. Each command: parse -> config -> one call into datagen.jobs.
 
 `core` holds the app and the one error handler every command is registered through; the
-commands live by what they do: `specs`, `datasets` (the commands that write datasets),
-`scoring` (refer, eval, filter) and `outputs` (show, report, validate). Importing them
+commands live by what they do: `specs`, `synthetic` (demo, render), `datasets` (the other
+commands that write datasets), `scoring` (refer, eval, filter) and `outputs` (show, report, validate). Importing them
 registers them, in this order (the order of `datagen --help`).
 """
 
@@ -13,6 +13,7 @@ import sys
 # isort: off
 # importing a module registers its commands: this order is the order of `datagen --help`
 from datagen.cli import specs  # noqa: F401
+from datagen.cli import synthetic  # noqa: F401
 from datagen.cli import datasets  # noqa: F401
 from datagen.cli import scoring  # noqa: F401
 from datagen.cli import outputs  # noqa: F401
