@@ -36,7 +36,6 @@ from __future__ import annotations
 import importlib.util
 import logging
 import shutil
-import struct
 import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -54,7 +53,7 @@ from datagen.render.shading import Lighting, ShadeScene
 
 log = logging.getLogger(__name__)
 
-INSTALL = "pip install 'datagen[cycles]' (Blender's bpy module, CPython 3.11)"
+INSTALL = "pip install 'datagen[cycles]' (Blender's bpy module and OpenEXR, CPython 3.11)"
 SENSOR_MM = 36.0
 HDRI_EXTS = (".hdr", ".exr", ".png", ".jpg", ".jpeg", ".tif", ".tiff")
 
@@ -76,6 +75,8 @@ def require_bpy() -> str:
     v = bpy_version()
     if v is None:
         raise InputError(f"--renderer cycles needs Blender's Python module: {INSTALL}")
+    if importlib.util.find_spec("OpenEXR") is None:  # reads Cycles' multilayer EXR back
+        raise InputError(f"--renderer cycles needs the OpenEXR module: {INSTALL}")
     return v
 
 
@@ -89,121 +90,29 @@ def check_hdri(path: Path) -> None:
                          f"{', '.join(HDRI_EXTS)}", p)
     try:
         if p.suffix.lower() == ".exr":
-            header = exr_header(p.read_bytes())
-            ok = header["width"] > 0 and header["height"] > 0
+            ok = any(v.size > 0 for v in read_exr(p).values())
         else:
             import cv2
 
             img = cv2.imread(str(p), cv2.IMREAD_UNCHANGED | cv2.IMREAD_ANYDEPTH)
             ok = img is not None and img.size > 0
-    except (OSError, ValueError, struct.error) as e:
+    except (OSError, ValueError, RuntimeError) as e:  # OpenEXR raises RuntimeError
         raise InputError(f"HDR environment image cannot be read ({e})", p) from None
     if not ok:
         raise InputError("HDR environment image does not decode", p)
 
 
-# -- OpenEXR (scanline, uncompressed or zlib; single- or multi-part, as Blender writes) ------
-_EXR_MAGIC = 20000630
-_EXR_TYPES = {0: np.dtype("<u4"), 1: np.dtype("<f2"), 2: np.dtype("<f4")}
-_EXR_LINES = {0: 1, 2: 1, 3: 16}  # scanlines per chunk: none, ZIPS, ZIP
-
-
-def _exr_attrs(data: bytes, pos: int) -> tuple[dict, int]:
-    """One header's attributes from `pos` to its terminating zero byte, and the position
-    after that byte."""
-    attrs: dict[str, Any] = {}
-    while data[pos] != 0:
-        end = data.index(b"\0", pos)
-        end2 = data.index(b"\0", end + 1)
-        (size,) = struct.unpack_from("<i", data, end2 + 1)
-        attrs[data[pos:end].decode()] = (data[end + 1:end2].decode(),
-                                         data[end2 + 5:end2 + 5 + size])
-        pos = end2 + 5 + size
-    return attrs, pos + 1
-
-
-def _exr_part(attrs: dict) -> dict:
-    channels = []
-    val = attrs["channels"][1]
-    q = 0
-    while val[q] != 0:
-        e = val.index(b"\0", q)
-        (ptype,) = struct.unpack_from("<i", val, e + 1)
-        channels.append((val[q:e].decode(), _EXR_TYPES[ptype]))
-        q = e + 1 + 16
-    box = struct.unpack("<4i", attrs["dataWindow"][1])
-    return {"channels": channels, "compression": attrs["compression"][1][0],
-            "width": box[2] - box[0] + 1, "height": box[3] - box[1] + 1, "y0": box[1]}
-
-
-def exr_header(data: bytes) -> dict:
-    """The headers of a scanline OpenEXR file: {"parts": [{channels [(name, dtype)] in file
-    order, compression code, width, height, y0}], "multipart", "table" (where the offset
-    tables start)}."""
-    magic, ver = struct.unpack_from("<ii", data, 0)
-    if magic != _EXR_MAGIC:
-        raise ValueError("not an OpenEXR file")
-    if ver & 0x200 or ver & 0x800 and not ver & 0x1000:
-        raise ValueError("tiled or deep OpenEXR")
-    multi = bool(ver & 0x1000)
-    parts, pos = [], 8
-    while True:
-        attrs, pos = _exr_attrs(data, pos)
-        parts.append(_exr_part(attrs))
-        if not multi or data[pos] == 0:
-            break
-    return {"parts": parts, "multipart": multi, "table": pos + 1 if multi else pos,
-            "width": parts[0]["width"], "height": parts[0]["height"]}
-
-
-def _unzip(raw: bytes) -> np.ndarray:
-    """OpenEXR's zlib chunks: inflate, undo the byte predictor and the two-half interleave."""
-    import zlib
-
-    t = np.frombuffer(zlib.decompress(raw), np.uint8)
-    t = np.cumsum(t.astype(np.int64) - 128 * (np.arange(len(t)) > 0)) % 256
-    t = t.astype(np.uint8)
-    out = np.empty_like(t)
-    half = (len(t) + 1) // 2
-    out[0::2], out[1::2] = t[:half], t[half:]
-    return out
-
-
+# -- OpenEXR: read with the OpenEXR package (ASWF's bindings, part of the cycles extra) ----
 def read_exr(path: Path) -> dict[str, np.ndarray]:
-    """Every channel of a scanline OpenEXR file (uncompressed, ZIPS or ZIP), (H, W) each,
-    row 0 at the top."""
-    data = Path(path).read_bytes()
-    h = exr_header(data)
+    """Every channel of an OpenEXR file (each part of a multi-part one), (H, W) each, row 0
+    at the top, by its full name ("ViewLayer.Combined.R")."""
+    import OpenEXR
+
     out: dict[str, np.ndarray] = {}
-    pos = h["table"]
-    tables = []
-    for part in h["parts"]:
-        if part["compression"] not in _EXR_LINES:
-            raise ValueError(f"{path}: OpenEXR compression {part['compression']} not read here")
-        n = -(-part["height"] // _EXR_LINES[part["compression"]])
-        tables.append(np.frombuffer(data, "<u8", n, pos))
-        pos += 8 * n
-    for k, (part, offsets) in enumerate(zip(h["parts"], tables, strict=True)):
-        w, ht = part["width"], part["height"]
-        chans = part["channels"]
-        for name, dt in chans:
-            out[name] = np.empty((ht, w), dt)
-        row_bytes = sum(w * dt.itemsize for _, dt in chans)
-        for off in offsets:
-            p = int(off) + (4 if h["multipart"] else 0)
-            if h["multipart"] and struct.unpack_from("<i", data, int(off))[0] != k:
-                raise ValueError(f"{path}: OpenEXR chunk of another part")
-            y, size = struct.unpack_from("<ii", data, p)
-            raw = data[p + 8:p + 8 + size]
-            lines = min(_EXR_LINES[part["compression"]], ht - (y - part["y0"]))
-            buf = np.frombuffer(raw, np.uint8) if part["compression"] == 0 or \
-                size == lines * row_bytes else _unzip(raw)
-            q = 0
-            for r in range(lines):
-                for name, dt in chans:
-                    out[name][y - part["y0"] + r] = np.frombuffer(buf[q:q + w * dt.itemsize],
-                                                                  dt)
-                    q += w * dt.itemsize
+    with OpenEXR.File(str(path), separate_channels=True) as f:
+        for part in f.parts:
+            for name, ch in part.channels.items():
+                out[name] = np.asarray(ch.pixels)
     return out
 
 
