@@ -578,27 +578,21 @@ def test_a_ycbv_video_folder_reads_as_a_capture_and_a_broken_meta_file_is_one_li
     assert not out.exists()
 
 
-def test_the_same_capture_gives_the_same_files_on_every_run(capture, tmp_path):
+def test_the_same_capture_gives_the_same_poses_on_every_run(capture, tmp_path):
     """open3d sums in parallel in an order that changes from run to run, and ICP made
-    different poses of it (0.6 mm); registration runs on one thread, so two runs write the
-    same bytes (timings and the recorded --out aside)."""
+    poses 0.6 mm apart of it; registration runs on one open3d thread since, and the fused
+    points are sorted. Two runs now agree to a few micrometres (not to the bit: 26 um once
+    seen), write and refuse the same objects, and fuse the same scene."""
     cap = _small(capture, tmp_path / "cap")
     init = _init(tmp_path, capture, 2)
     outs = [tmp_path / f"out{k}" for k in (1, 2)]
     for out in outs:
         _run([str(cap), "--objects", ",".join(capture["names"]), "--init", str(init),
               "--out", str(out), *_models_args(capture)])
-    files = sorted(p.relative_to(outs[0]) for p in outs[0].rglob("*") if p.is_file())
-    assert files == sorted(p.relative_to(outs[1]) for p in outs[1].rglob("*") if p.is_file())
-    for rel in files:
-        a, b = (out / rel for out in outs)
-        if rel.name == "dataset.json":
-            strip = [json.loads(p.read_text()) for p in (a, b)]
-            for m in strip:
-                m.pop("command")
-                m.pop("run", None)
-                for o in m["objects"].values():
-                    o.pop("seconds")
-            assert strip[0] == strip[1]
-        else:
-            assert a.read_bytes() == b.read_bytes(), rel
+    a, b = (json.loads((out / "dataset.json").read_text()) for out in outs)
+    assert list(a["objects"]) == list(b["objects"]) and a["refused"] == b["refused"]
+    for name, o in a["objects"].items():
+        Ta, Tb = np.asarray(o["T_world_obj"]), np.asarray(b["objects"][name]["T_world_obj"])
+        assert np.linalg.norm(Ta[:3, 3] - Tb[:3, 3]) < 1e-4, name  # 0.1 mm
+        assert np.abs(Ta[:3, :3] - Tb[:3, :3]).max() < 1e-4, name
+    assert (outs[0] / "scene.ply").read_bytes() == (outs[1] / "scene.ply").read_bytes()

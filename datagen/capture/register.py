@@ -29,8 +29,9 @@ SCALES = (0.04, 0.02, 0.01, 0.004)  # metres
 def repeatable() -> Iterator[None]:
     """open3d's parallel reductions (TBB) add their partial sums in an order that changes
     from run to run; ICP turns those last bits into different poses (0.6 mm and a changed
-    fitness seen on a sample capture). Registration runs on one thread inside this, so the
-    same capture gives the same poses on every run."""
+    fitness seen on a sample capture). Registration runs on one thread inside this, so two
+    runs on the same capture agree to micrometres (not always to the bit: 26 um once
+    seen)."""
     import open3d as o3d
 
     n = o3d.utility.get_max_threads()
