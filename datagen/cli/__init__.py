@@ -2,8 +2,8 @@
 
 `core` holds the app and the one error handler every command is registered through; the
 commands live by what they do: `specs`, `synthetic` (demo, render), `datasets` (the other
-commands that write datasets), `scoring` (refer, eval, filter) and `outputs` (show, report, validate). Importing them
-registers them, in this order (the order of `datagen --help`).
+commands that write datasets), `scoring` (refer, eval, filter) and `outputs` (show, report,
+validate). Importing them registers them, in this order (the order of `datagen --help`).
 """
 
 from __future__ import annotations
