@@ -184,6 +184,8 @@ def main(
 
 
 # -- options shared by the dataset commands ----------------------------------------------------
+MaskFormatOpt = Annotated[MaskFormat, typer.Option("--mask-format",
+                                                  help="COCO segmentation format.")]
 Seed = Annotated[int, typer.Option(help="Dataset seed (0 or more): the same seed, the same "
                                    "files.", min=0)]
 Workers = Annotated[int, typer.Option("--workers", "-j", help="Worker processes (local) or "

@@ -12,7 +12,7 @@ import typer
 from datagen.cli.core import (
     BackendOpt,
     ContiguousIds,
-    MaskFormat,
+    MaskFormatOpt,
     Models,
     Overwrite,
     RayAddress,
@@ -128,7 +128,7 @@ def parts_from_poses(
     overwrite: Overwrite = False,
     backend: BackendOpt = "local",
     ray_address: RayAddress = "",
-    mask_format: Annotated[MaskFormat, typer.Option(help="COCO segmentation format.")] = "rle",
+    mask_format: MaskFormatOpt = "rle",
     skip_bad: Annotated[bool, typer.Option("--skip-bad", help="Skip unusable frames (listed in "
                                            "dataset.json) instead of stopping.")] = False,
     labeler: Annotated[Literal["rays", "render"], typer.Option(

@@ -12,7 +12,7 @@ import typer
 from datagen.cli.core import (
     BackendOpt,
     ContiguousIds,
-    MaskFormat,
+    MaskFormatOpt,
     Overwrite,
     RayAddress,
     Resume,
@@ -47,7 +47,7 @@ def demo(
     overwrite: Overwrite = False,
     backend: BackendOpt = "local",
     ray_address: RayAddress = "",
-    mask_format: Annotated[MaskFormat, typer.Option(help="COCO segmentation format.")] = "rle",
+    mask_format: MaskFormatOpt = "rle",
     renderer: Annotated[Literal["auto", "egl", "tiny", "cycles"], typer.Option(
         help="pybullet renderer, or cycles: the colour image by Blender's path tracer "
              "(needs datagen[cycles]; the labels stay pybullet's).")] = "auto",
@@ -214,7 +214,7 @@ def render(
     overwrite: Overwrite = False,
     backend: BackendOpt = "local",
     ray_address: RayAddress = "",
-    mask_format: Annotated[MaskFormat, typer.Option(help="COCO segmentation format.")] = "rle",
+    mask_format: MaskFormatOpt = "rle",
     bop_split: Annotated[str | None, typer.Option(
         help="BOP split folder.", show_default="train_pbr for JPEG images, train for PNG")] = None,
     bop_targets: Annotated[bool | None, typer.Option(
