@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import os
 import tempfile
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 PACKAGE_DIR = Path(__file__).resolve().parent
@@ -85,15 +86,57 @@ def files_digest(paths: list[Path], content: bool = False) -> str:
     whose inputs changed."""
     import hashlib
 
+    def of_bytes() -> str:
+        h = hashlib.sha256()
+        for p in paths:
+            h.update(str(p).encode())
+            h.update(Path(p).read_bytes())
+        return h.hexdigest()[:16]
+
+    if content:
+        return digest_by_stat("files", paths, "", of_bytes)
     h = hashlib.sha256()
     for p in paths:
         h.update(str(p).encode())
-        if content:
-            h.update(Path(p).read_bytes())
-        else:
-            st = Path(p).stat()
-            h.update(f"{st.st_size}:{st.st_mtime_ns}".encode())
+        st = Path(p).stat()
+        h.update(f"{st.st_size}:{st.st_mtime_ns}".encode())
     return h.hexdigest()[:16]
+
+
+_STAT_DIGESTS: dict[str, str] = {}
+
+
+def digest_by_stat(kind: str, paths: Sequence[Path], extra: str, compute: Callable[[], str]
+                   ) -> str:
+    """`compute()`, a digest of the bytes of `paths` (and of `extra`), computed once for
+    files in the same state: kept in memory and in cache_dir()/digests, under what stat
+    says of each file (path, size, modification and change times in ns, inode, device).
+    Rewriting a file changes its change time (which no program can set back), so a
+    changed file is hashed anew; an unchanged one is not read again. A labelling run
+    hashes its dataset's meshes this way (~35 MB for YCB-Video's 21: ~45 ms a run)."""
+    import hashlib
+
+    h = hashlib.sha256(f"{kind}\0{extra}".encode())
+    for p in paths:
+        st = os.stat(p)
+        h.update(f"\0{os.path.abspath(p)}\0{st.st_size}:{st.st_mtime_ns}:{st.st_ctime_ns}:"
+                 f"{st.st_ino}:{st.st_dev}".encode())
+    key = h.hexdigest()
+    if key in _STAT_DIGESTS:
+        return _STAT_DIGESTS[key]
+    path = cache_dir() / "digests" / key
+    try:
+        value = path.read_text().strip()
+    except OSError:
+        value = ""
+    if not value:
+        value = compute()
+        try:
+            atomic_write_text(path, value)
+        except OSError:  # a read-only cache: hashed again next time
+            pass
+    _STAT_DIGESTS[key] = value
+    return value
 
 
 def link_file(link: Path, target: Path) -> None:
@@ -384,3 +427,21 @@ def glob_escape(text: str) -> str:
     import glob
 
     return glob.escape(text)
+
+
+def installed_version(dist: str) -> str:
+    """The installed version of distribution `dist` (a package of the same name), from its
+    `<dist>-<version>.dist-info` folder beside the package, without importing either:
+    importlib.metadata alone costs ~25 ms of a run's start-up. Falls back to
+    importlib.metadata where there is no such folder (an egg, a source tree)."""
+    import importlib.util
+
+    spec = importlib.util.find_spec(dist)
+    if spec is not None and spec.origin:
+        site = Path(spec.origin).resolve().parent.parent
+        found = sorted(site.glob(f"{dist}-*.dist-info"))
+        if len(found) == 1:
+            return found[0].name[len(dist) + 1:-len(".dist-info")]
+    from importlib.metadata import version
+
+    return version(dist)

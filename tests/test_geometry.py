@@ -10,6 +10,7 @@ from datagen.geometry.camera import (
     gl_view,
     pixel_rays,
     project,
+    ray_lengths,
     zbuffer_to_depth,
 )
 from datagen.geometry.se3 import (
@@ -91,3 +92,17 @@ def test_ray_distance_is_longer_off_axis():
     assert d[10, 10] == pytest.approx(np.linalg.norm(pixel_rays(K, 20, 20)[10, 10]))
     assert d[0, 0] > d[10, 10] >= 1.0
 
+
+
+def test_ray_lengths_are_the_norms_of_pixel_rays_bit_for_bit():
+    """ray_lengths is the fast form of |pixel_rays|: the same bits, so the depth test's
+    decisions do not change with it (odd sizes, principal points outside the image)."""
+    rng = np.random.default_rng(7)
+    for _ in range(50):
+        w, h = (int(x) for x in rng.integers(1, 400, 2))
+        K = np.array([[rng.uniform(100, 2000), 0, rng.uniform(-50, w + 50)],
+                      [0, rng.uniform(100, 2000), rng.uniform(-50, h + 50)], [0, 0, 1]])
+        expect = np.linalg.norm(pixel_rays(K, w, h), axis=-1)
+        got = ray_lengths(K, w, h)
+        assert got.shape == (h, w) and got.dtype == np.float64
+        assert np.array_equal(got, expect)

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -72,11 +73,13 @@ def test_fast_paths_write_the_same_bytes(datasets, layout, tmp_path, monkeypatch
 
 
 def test_a_labelling_run_imports_neither_trimesh_nor_scipy_spatial(datasets, tmp_path):
+    """(nor open3d's web viewer: dash and plotly)"""
     code = ("import sys, json; from datagen.jobs.parts_from_poses import PfpConfig, "
             "run_parts_from_poses; "
             f"run_parts_from_poses(PfpConfig(dataset={str(datasets / 'ycbv')!r}, "
             f"specs={str(SPECS)!r}), sys.argv[1]); "
-            "print(json.dumps([m for m in ('trimesh', 'scipy.spatial') if m in sys.modules]))")
+            "print(json.dumps([m for m in ('trimesh', 'scipy.spatial', 'dash', 'plotly') "
+            "if m in sys.modules]))")
     env = {"DATAGEN_CACHE": str(tmp_path / "cache"), "PATH": "/usr/bin:/bin"}
     first = subprocess.run([sys.executable, "-c", code, str(tmp_path / "a")], env=env,
                            capture_output=True, text=True, check=True)
@@ -85,3 +88,50 @@ def test_a_labelling_run_imports_neither_trimesh_nor_scipy_spatial(datasets, tmp
                            capture_output=True, text=True, check=True)
     assert json.loads(again.stdout.splitlines()[-1]) == []
     assert tree(tmp_path / "a") == tree(tmp_path / "b")
+
+
+def test_digests_by_stat_are_of_the_bytes_and_follow_a_rewrite(tmp_path, monkeypatch):
+    """A content digest read back by stat is the digest of the bytes; a file rewritten to
+    the same size and given back its old modification time is hashed anew (its change
+    time moved), in this process and in the next (the memory memo cleared)."""
+    from datagen import paths
+
+    monkeypatch.setenv("DATAGEN_CACHE", str(tmp_path / "cache"))
+    files = [tmp_path / "a.obj", tmp_path / "b.obj"]
+    files[0].write_bytes(b"v 0 0 0\n" * 100)
+    files[1].write_bytes(b"v 1 1 1\n" * 100)
+
+    def direct() -> str:
+        h = hashlib.sha256()
+        for p in files:
+            h.update(str(p).encode())
+            h.update(p.read_bytes())
+        return h.hexdigest()[:16]
+
+    before = paths.files_digest(files, content=True)
+    assert before == direct() and len(list((tmp_path / "cache" / "digests").iterdir())) == 1
+    paths._STAT_DIGESTS.clear()
+    assert paths.files_digest(files, content=True) == before  # read back from the cache
+    st = files[1].stat()
+    files[1].write_bytes(b"v 2 2 2\n" * 100)  # the same size
+    os.utime(files[1], ns=(st.st_atime_ns, st.st_mtime_ns))  # and the same mtime
+    after = paths.files_digest(files, content=True)
+    assert after == direct() != before
+    paths._STAT_DIGESTS.clear()
+    assert paths.files_digest(files, content=True) == after
+
+
+def test_open3d_loads_without_its_web_viewer_until_that_is_called():
+    """datagen.o3d.load: open3d whole, dash and plotly only once draw_plotly's module is
+    used (its functions then the real ones)."""
+    code = ("import sys, numpy as np; from datagen.o3d import load; o3d = load(); "
+            "a = [m in sys.modules for m in ('dash', 'plotly')]; "
+            "s = o3d.t.geometry.RaycastingScene(); "
+            "pc = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.zeros((3, 3)))); "
+            "fig = o3d.visualization.get_plotly_fig([pc]); "
+            "real = sys.modules['open3d.visualization.draw_plotly']; "
+            "print(a, [m in sys.modules for m in ('dash', 'plotly')], type(fig).__name__, "
+            "o3d.visualization.draw_plotly is real.draw_plotly)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout.split()
+    assert out == ["[False,", "False]", "[True,", "True]", "Figure", "True"]

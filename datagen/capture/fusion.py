@@ -15,6 +15,7 @@ from datagen.capture.odometry import depth_limit, intrinsic, rgbd
 from datagen.capture.reader import Capture
 from datagen.errors import InputError
 from datagen.geometry.se3 import inv_T
+from datagen.o3d import load as load_open3d
 
 
 @dataclass
@@ -28,7 +29,7 @@ def fuse(cap: Capture, poses: list[np.ndarray], voxel: float = 0.004,
          depth: dict[int, np.ndarray] | None = None,
          tick: Callable[[], None] | None = None) -> object:
     """The fused cloud (world frame, coloured, with normals); `tick` after each frame."""
-    import open3d as o3d
+    o3d = load_open3d()
 
     depth = depth if depth is not None else {i: cap.read_depth(i) for i in range(len(cap))}
     dmax = depth_limit(depth[0])
@@ -38,7 +39,7 @@ def fuse(cap: Capture, poses: list[np.ndarray], voxel: float = 0.004,
                                                              inv_T(poses[0]))
         pcd = pcd.voxel_down_sample(voxel)
     else:  # the tensor TSDF (open3d's legacy ScalableTSDFVolume extracts nothing in 0.20)
-        import open3d.core as o3c
+        o3c = load_open3d().core
 
         grid = o3d.t.geometry.VoxelBlockGrid(
             attr_names=("tsdf", "weight", "color"),
@@ -83,7 +84,7 @@ def remove_support(cloud, poses: list[np.ndarray], margin: float = 0.004,  # noq
     pts = np.asarray(cloud.points)
     if len(pts) < 1000:
         return Scene(cloud, cloud, None)
-    import open3d as o3d
+    o3d = load_open3d()
 
     o3d.utility.random.seed(0)  # the same plane, and so the same poses, on every run
     model, inliers = cloud.segment_plane(distance_threshold=threshold, ransac_n=3,

@@ -25,6 +25,7 @@ import numpy as np
 from datagen.capture.reader import Capture
 from datagen.errors import InputError
 from datagen.geometry.se3 import inv_T
+from datagen.o3d import load as load_open3d
 
 log = logging.getLogger(__name__)
 
@@ -56,7 +57,7 @@ class Edge:
 def intrinsic(cap: Capture, scale: float = 1.0):  # noqa: ANN201 - PinholeCameraIntrinsic
     """open3d intrinsics of the capture, or of its images resized by `scale` (pixel centres
     at integer coordinates: c' = (c + 0.5) s - 0.5)."""
-    import open3d as o3d
+    o3d = load_open3d()
 
     K = cap.K
     return o3d.camera.PinholeCameraIntrinsic(
@@ -68,7 +69,7 @@ def rgbd(cap: Capture, i: int, depth_m: np.ndarray | None = None,
          depth_max: float = MAX_DEPTH, half: bool = False):  # noqa: ANN201 - RGBDImage
     """Frame i as an open3d RGBDImage (intensity + metric depth), optionally at half size."""
     import cv2
-    import open3d as o3d
+    o3d = load_open3d()
 
     d = cap.read_depth(i) if depth_m is None else depth_m
     rgb = cap.read_rgb(i)
@@ -92,8 +93,8 @@ def frame_cloud(cap: Capture, depth: np.ndarray, depth_max: float,  # noqa: ANN2
                 stride: int = STRIDE):
     """Frame points (camera frame) at every `stride`-th pixel, with normals: a tensor
     cloud."""
-    import open3d as o3d
-    import open3d.core as o3c
+    o3d = load_open3d()
+    o3c = load_open3d().core
 
     return o3d.t.geometry.PointCloud.create_from_depth_image(
         o3d.t.geometry.Image(o3c.Tensor(np.ascontiguousarray(depth))),
@@ -102,8 +103,8 @@ def frame_cloud(cap: Capture, depth: np.ndarray, depth_max: float,  # noqa: ANN2
 
 
 def _icp(source, target, init: np.ndarray):  # noqa: ANN001, ANN202 - tensor clouds
-    import open3d as o3d
-    import open3d.core as o3c
+    o3d = load_open3d()
+    o3c = load_open3d().core
 
     treg = o3d.t.pipelines.registration
     res = treg.multi_scale_icp(
@@ -115,7 +116,7 @@ def _icp(source, target, init: np.ndarray):  # noqa: ANN001, ANN202 - tensor clo
 
 
 def _information(source, target, T: np.ndarray) -> np.ndarray:  # noqa: ANN001
-    import open3d as o3d
+    o3d = load_open3d()
 
     return np.asarray(o3d.pipelines.registration.get_information_matrix_from_point_clouds(
         source.to_legacy(), target.to_legacy(), 2 * ICP_VOXELS[-1], T))
@@ -132,8 +133,8 @@ def estimate_trajectory(cap: Capture, depth: dict[int, np.ndarray] | None = None
                         keyframe_every: int = 10, tick: Callable[[], None] | None = None
                         ) -> tuple[list[np.ndarray], list[Edge]]:
     """(T_world_cam per frame, the scored pose-graph edges); `tick` after each frame."""
-    import open3d as o3d
-    import open3d.core as o3c
+    o3d = load_open3d()
+    o3c = load_open3d().core
 
     reg = o3d.pipelines.registration
     n = len(cap)

@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from datagen.geometry.se3 import inv_T
+from datagen.o3d import load as load_open3d
 from datagen.specs.load import ObjectModel
 
 SCALES = (0.04, 0.02, 0.01, 0.004)  # metres
@@ -32,7 +33,7 @@ def repeatable() -> Iterator[None]:
     fitness seen on a sample capture). Registration runs on one thread inside this, so two
     runs on the same capture agree to micrometres (not always to the bit: 26 um once
     seen)."""
-    import open3d as o3d
+    o3d = load_open3d()
 
     n = o3d.utility.get_max_threads()
     o3d.utility.set_max_threads(1)
@@ -84,7 +85,7 @@ class ModelCloud:
     model's size."""
 
     def __init__(self, model: ObjectModel, n: int = 6000) -> None:
-        import open3d as o3d
+        o3d = load_open3d()
         import trimesh
 
         mesh = model.mesh
@@ -134,7 +135,7 @@ def refine(scene, mc: ModelCloud, T_world_obj: np.ndarray,  # noqa: ANN001 - ope
     """(T_world_obj, fitness, inlier RMSE) after scene -> model ICP at each scale, on the
     scene points in the model's box (grown by twice the scale). The fitness is the share of
     those points within the finest scale of the model."""
-    import open3d as o3d
+    o3d = load_open3d()
 
     reg = o3d.pipelines.registration
     T_ow = inv_T(T_world_obj)
@@ -154,7 +155,7 @@ def fitness_at(scene, mc: ModelCloud, T_world_obj: np.ndarray,  # noqa: ANN001
                s: float) -> float:
     """The share of the scene points in the model's box (grown by `s`) within `s` of the
     model posed at T_world_obj."""
-    import open3d as o3d
+    o3d = load_open3d()
 
     crop = _crop(scene, mc, T_world_obj, s)
     if len(crop.points) < 10:
@@ -184,7 +185,7 @@ def overlap(mc: ModelCloud, T_world_obj: np.ndarray, other: ModelCloud,
 
 def from_pairs(pairs: list[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
     """T_world_obj from (mesh point, scene point) pairs: the least-squares rigid fit."""
-    import open3d as o3d
+    o3d = load_open3d()
 
     src = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.array([p for p, _ in pairs])))
     dst = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.array([q for _, q in pairs])))
@@ -194,7 +195,7 @@ def from_pairs(pairs: list[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
 
 
 def _fpfh(pcd, voxel: float):  # noqa: ANN001, ANN202
-    import open3d as o3d
+    o3d = load_open3d()
 
     down = pcd.voxel_down_sample(voxel)
     down.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=2 * voxel, max_nn=30))
@@ -207,7 +208,7 @@ def global_hypotheses(scene, mc: ModelCloud, voxel: float = 0.005,  # noqa: ANN0
                       n: int = 6) -> list[np.ndarray]:
     """Candidate T_world_obj by FPFH feature matching and RANSAC (model -> scene), `n`
     runs with different seeds; the caller refines and scores them."""
-    import open3d as o3d
+    o3d = load_open3d()
 
     reg = o3d.pipelines.registration
     s_down, s_feat = _fpfh(scene, voxel)
@@ -232,7 +233,7 @@ def explained(scene, mc: ModelCloud, T_world_obj: np.ndarray,  # noqa: ANN001
               dist: float = 0.006):  # noqa: ANN201 - open3d PointCloud
     """The scene without the points within `dist` of the posed model (so that the next
     object's global search does not find this one again)."""
-    import open3d as o3d
+    o3d = load_open3d()
 
     pts = mc.points @ T_world_obj[:3, :3].T + T_world_obj[:3, 3]
     model = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts))

@@ -18,7 +18,7 @@ import typer
 from rich.console import Console
 from rich.logging import RichHandler
 
-from datagen import __version__
+import datagen
 from datagen.errors import InputError, RunComplete, validation_line
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
@@ -169,7 +169,7 @@ def recorded_command(ctx: typer.Context) -> str:
 
 def _version(value: bool) -> None:
     if value:
-        typer.echo(f"datagen {__version__}")
+        typer.echo(f"datagen {datagen.__version__}")
         raise typer.Exit()
 
 

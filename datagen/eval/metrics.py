@@ -18,6 +18,8 @@ from collections.abc import Sequence
 import numpy as np
 import numpy.typing as npt
 
+from datagen.o3d import load as load_open3d
+
 AUC_MAX_M = 0.1
 LT_M = 0.02
 
@@ -146,7 +148,7 @@ class DepthRenderer:
     """Z-depth of one mesh at a pose by ray casting (open3d), pixels in a window only."""
 
     def __init__(self, vertices: np.ndarray, faces: np.ndarray) -> None:
-        import open3d as o3d
+        o3d = load_open3d()
 
         self.vertices = np.asarray(vertices, float)
         self.scene = o3d.t.geometry.RaycastingScene()
@@ -166,7 +168,7 @@ class DepthRenderer:
 
     def depth(self, T: np.ndarray, K: np.ndarray, box: tuple[int, int, int, int]) -> np.ndarray:
         """Z-depth (metres, 0 = no surface) in the window `box` = (x0, y0, x1, y1)."""
-        import open3d as o3d
+        o3d = load_open3d()
 
         x0, y0, x1, y1 = box
         if x1 <= x0 or y1 <= y0:

@@ -117,8 +117,16 @@ def pixel_rays(K: np.ndarray, width: int, height: int) -> np.ndarray:
     return np.stack([x, y, np.ones_like(x)], axis=-1)
 
 
+def ray_lengths(K: np.ndarray, width: int, height: int) -> np.ndarray:
+    """|ray| (H, W) of `pixel_rays` (z = 1): sqrt(x^2 + y^2 + 1), the same floating-point
+    operations as `np.linalg.norm(pixel_rays(...), axis=-1)` (so the same bits), from one
+    row and one column of the grid instead of all three channels."""
+    x = (np.arange(width, dtype=float) - K[0, 2]) / K[0, 0]
+    y = (np.arange(height, dtype=float) - K[1, 2]) / K[1, 1]
+    return np.sqrt((x * x)[None, :] + (y * y)[:, None] + 1.0)
+
+
 def depth_to_ray_distance(depth: np.ndarray, K: np.ndarray) -> np.ndarray:
     """Distance along the viewing ray (as the BOP visibility rule uses) from z-depth (H, W)."""
     h, w = depth.shape
-    rays = pixel_rays(K, w, h)
-    return depth * np.linalg.norm(rays, axis=-1)
+    return depth * ray_lengths(K, w, h)

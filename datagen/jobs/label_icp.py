@@ -44,6 +44,7 @@ from datagen.io.images import write_png
 from datagen.labels.raycast import RayLabeler
 from datagen.labels.records import frame_record, pose_list, visib_record
 from datagen.labels.view import ViewObjects, label_view
+from datagen.o3d import load as load_open3d
 from datagen.paths import (
     atomic_write_text,
     check_output_folder,
@@ -264,7 +265,7 @@ def _per_frame(cfg: IcpConfig, cap: Capture, poses: list[np.ndarray], fits: list
     refined on that frame's depth when it stays within the bounds. For an object with a
     continuous symmetry only its axis is refined (the spin about it stays the fused one:
     the depth cannot tell it, and part frames would spin from frame to frame)."""
-    import open3d.core as o3c
+    o3c = load_open3d().core
 
     from datagen.capture.odometry import depth_limit, frame_cloud
 
@@ -326,7 +327,7 @@ def rotation_angle(R: np.ndarray) -> float:
 
 
 def run_label_icp(cfg: IcpConfig, out: Path, command: str = "datagen label-icp") -> dict:
-    import open3d as o3d
+    o3d = load_open3d()
 
     # open3d's warnings (e.g. RANSAC's "too few correspondences") are not the user's
     o3d.utility.set_verbosity_level(o3d.utility.VerbosityLevel.Error)

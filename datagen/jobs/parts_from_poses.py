@@ -21,7 +21,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from datagen.errors import InputError
-from datagen.geometry.camera import Camera, pixel_rays
+from datagen.geometry.camera import Camera, ray_lengths
 from datagen.io.coco import CatalogEntry, part_categories
 from datagen.io.dataset import finish
 from datagen.io.formats import Format
@@ -152,7 +152,7 @@ class Context:
         """|ray| per pixel for z = 1: turns z differences into distances along the ray."""
         k = (tuple(K.reshape(-1)), w, h)
         if k not in self._rays:
-            self._rays = {k: np.linalg.norm(pixel_rays(K, w, h), axis=-1).astype(np.float32)}
+            self._rays = {k: ray_lengths(K, w, h).astype(np.float32)}
         return self._rays[k]
 
     def close(self) -> None:

@@ -22,6 +22,7 @@ import numpy as np
 from datagen.geometry.camera import project
 from datagen.labels.instances import Amodal
 from datagen.masks import Box, CropMask, tight_box
+from datagen.o3d import load as load_open3d
 from datagen.render.output import RenderOutput
 from datagen.specs.load import ObjectModel
 
@@ -37,7 +38,7 @@ class AmodalCompleter:
     def _scene(self, model: ObjectModel):  # noqa: ANN202 - open3d type
         key = (model.name, model.digest)
         if key not in self._scenes:
-            import open3d as o3d
+            o3d = load_open3d()
 
             s = o3d.t.geometry.RaycastingScene()
             s.add_triangles(o3d.core.Tensor(np.asarray(model.mesh.vertices, np.float32)),
@@ -82,7 +83,7 @@ class AmodalCompleter:
              vs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Rays through pixel centres (us, vs) against the model at pose T (camera frame):
         (hit mask, z-depth of each hit, part index of each hit)."""
-        import open3d as o3d
+        o3d = load_open3d()
 
         R, t = T[:3, :3], T[:3, 3]
         # the ray (x, y, 1) of the camera frame, x = (u - cx) / fx, y = (v - cy) / fy, in the

@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from datagen.geometry.camera import Camera
+from datagen.o3d import load as load_open3d
 from datagen.render.lighting import from_linear
 from datagen.render.materials import Material
 from datagen.render.sampling import (
@@ -107,7 +108,7 @@ class ShadeScene:
     _scene: object = None
 
     def __post_init__(self) -> None:
-        import open3d as o3d
+        o3d = load_open3d()
 
         self._o3d = o3d
         self._scene = o3d.t.geometry.RaycastingScene(nthreads=self.threads)

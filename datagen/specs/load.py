@@ -13,7 +13,15 @@ import numpy as np
 
 from datagen.errors import InputError
 from datagen.geometry.se3 import R_from_euler_deg, make_T
-from datagen.paths import atomic_write_bytes, atomic_write_text, cache_dir, meshes_dir
+from datagen.o3d import load as load_open3d
+from datagen.paths import (
+    atomic_write_bytes,
+    atomic_write_text,
+    cache_dir,
+    digest_by_stat,
+    installed_version,
+    meshes_dir,
+)
 from datagen.specs.schema import ObjectSpec, PartSpec, Selector, read_spec
 from datagen.viz import color_for
 
@@ -185,7 +193,7 @@ def _region_mask(sel: Selector, pts: np.ndarray, bounds: np.ndarray,
 
 def _distance_to_surface(mesh: trimesh.Trimesh, pts: np.ndarray) -> np.ndarray:
     """Unsigned distance (metres) from points to a mesh surface (open3d raycasting scene)."""
-    import open3d as o3d
+    o3d = load_open3d()
 
     scene = o3d.t.geometry.RaycastingScene()
     scene.add_triangles(
@@ -442,13 +450,17 @@ def _cache_key(spec_path: Path, mesh_path: Path, scale: float,
                T_obj_mesh: np.ndarray | None) -> str:
     """Of everything a label-only model is made from: the spec's and the mesh's bytes, the
     scale and placement, this loader's version and trimesh's."""
-    from importlib.metadata import version  # (trimesh.__version__, without importing it)
+    def of_bytes() -> str:
+        h = hashlib.sha256(f"{MODEL_CACHE_VERSION}:{installed_version('trimesh')}:".encode())
+        h.update(_digest(spec_path, mesh_path, scale, T_obj_mesh).encode())
+        h.update(hashlib.sha256(spec_path.read_bytes()).digest())
+        h.update(hashlib.sha256(mesh_path.read_bytes()).digest())
+        return h.hexdigest()
 
-    h = hashlib.sha256(f"{MODEL_CACHE_VERSION}:{version('trimesh')}:".encode())
-    h.update(_digest(spec_path, mesh_path, scale, T_obj_mesh).encode())
-    h.update(hashlib.sha256(spec_path.read_bytes()).digest())
-    h.update(hashlib.sha256(mesh_path.read_bytes()).digest())
-    return h.hexdigest()
+    placed = "" if T_obj_mesh is None else np.asarray(T_obj_mesh, float).tobytes().hex()
+    return digest_by_stat("model", [spec_path, mesh_path],
+                          f"{MODEL_CACHE_VERSION}:{installed_version('trimesh')}:"
+                          f"{float(scale)!r}:{placed}", of_bytes)
 
 
 def _cached(key: str) -> ObjectModel | None:
