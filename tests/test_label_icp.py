@@ -580,9 +580,10 @@ def test_a_ycbv_video_folder_reads_as_a_capture_and_a_broken_meta_file_is_one_li
 
 def test_the_same_capture_gives_the_same_poses_on_every_run(capture, tmp_path):
     """open3d sums in parallel in an order that changes from run to run, and ICP made
-    poses 0.6 mm apart of it; registration runs on one open3d thread since, and the fused
-    points are sorted. Two runs now agree to a few micrometres (not to the bit: 26 um once
-    seen), write and refuse the same objects, and fuse the same scene."""
+    poses 0.6 mm apart of it; registration runs on one open3d thread since. The TSDF's
+    points leave its hash map in a run's own order, and the down-sampling averaged them in
+    that order (26 um apart once seen); they are sorted before it since. Two runs now write
+    the same poses to the bit, refuse the same objects and fuse the same scene."""
     cap = _small(capture, tmp_path / "cap")
     init = _init(tmp_path, capture, 2)
     outs = [tmp_path / f"out{k}" for k in (1, 2)]
@@ -592,7 +593,5 @@ def test_the_same_capture_gives_the_same_poses_on_every_run(capture, tmp_path):
     a, b = (json.loads((out / "dataset.json").read_text()) for out in outs)
     assert list(a["objects"]) == list(b["objects"]) and a["refused"] == b["refused"]
     for name, o in a["objects"].items():
-        Ta, Tb = np.asarray(o["T_world_obj"]), np.asarray(b["objects"][name]["T_world_obj"])
-        assert np.linalg.norm(Ta[:3, 3] - Tb[:3, 3]) < 1e-4, name  # 0.1 mm
-        assert np.abs(Ta[:3, :3] - Tb[:3, :3]).max() < 1e-4, name
+        assert o["T_world_obj"] == b["objects"][name]["T_world_obj"], name
     assert (outs[0] / "scene.ply").read_bytes() == (outs[1] / "scene.ply").read_bytes()

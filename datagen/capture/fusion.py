@@ -45,8 +45,11 @@ def fuse(cap: Capture, poses: list[np.ndarray], voxel: float = 0.004,
             attr_names=("tsdf", "weight", "color"),
             attr_dtypes=(o3c.float32, o3c.float32, o3c.float32),
             attr_channels=((1), (1), (3)),  # type: ignore[arg-type]
+            # the CPU hash map grows as blocks are added: a small start (a 30-frame
+            # tabletop capture fills ~500 blocks, a real YCB-Video clip ~150); allocating
+            # 40,000 up front took 1.3 s
             voxel_size=voxel, block_resolution=16,
-            block_count=40_000, device=o3c.Device("CPU:0"))
+            block_count=1000, device=o3c.Device("CPU:0"))
         Kt = o3c.Tensor(cap.K, o3c.float64)
         for i, T in enumerate(poses):
             d = o3d.t.geometry.Image(o3c.Tensor(depth[i]))
@@ -58,23 +61,36 @@ def fuse(cap: Capture, poses: list[np.ndarray], voxel: float = 0.004,
                 tick()
         # a surface needs support from a few frames (open3d's default is 3), fewer in a
         # short capture
-        pcd = grid.extract_point_cloud(weight_threshold=float(min(3, max(1, len(poses) // 3)))
-                                       ).to_legacy().voxel_down_sample(voxel)
+        # the points come out of the hash map's threads in a different order on every
+        # run; sorted before the down-sampling (which averages them by voxel in the order
+        # given), the fused cloud is the same to the bit
+        pcd = _sorted(grid.extract_point_cloud(
+            weight_threshold=float(min(3, max(1, len(poses) // 3)))).to_legacy(), voxel
+        ).voxel_down_sample(voxel)
     if len(pcd.points) < 100:
         raise InputError(f"the fused scene has {len(pcd.points)} points: the depth images "
                          "are empty or beyond 3 m", cap.root)
-    # the voxel hash map hands its points out in a different order on every run: sorted,
-    # the registration downstream gives the same poses every time
-    pts, cols = np.asarray(pcd.points), np.asarray(pcd.colors)
-    cell = np.round(pts / (voxel / 4))  # by cell, then exactly (two points can share one)
-    order = np.lexsort((*pts.T[::-1], *cell.T[::-1]))
-    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts[order]))
-    if len(cols) == len(pts):
-        pcd.colors = o3d.utility.Vector3dVector(cols[order])
+    # the down-sampled voxels come out of a hash map too: sorted, the registration
+    # downstream gives the same poses every time
+    pcd = _sorted(pcd, voxel)
     pcd.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=4 * voxel, max_nn=30))
     centre = np.mean([T[:3, 3] for T in poses], axis=0)
     pcd.orient_normals_towards_camera_location(centre)
     return pcd
+
+
+def _sorted(pcd, voxel: float):  # noqa: ANN001, ANN202 - open3d PointClouds
+    """The cloud's points (and colours) in one order: by cell of a quarter voxel, then
+    exactly (two points can share a cell)."""
+    o3d = load_open3d()
+
+    pts, cols = np.asarray(pcd.points), np.asarray(pcd.colors)
+    cell = np.round(pts / (voxel / 4))
+    order = np.lexsort((*pts.T[::-1], *cell.T[::-1]))
+    out = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts[order]))
+    if len(cols) == len(pts):
+        out.colors = o3d.utility.Vector3dVector(cols[order])
+    return out
 
 
 def remove_support(cloud, poses: list[np.ndarray], margin: float = 0.004,  # noqa: ANN001
