@@ -13,9 +13,11 @@ Every use of open3d in datagen goes through `load()`.
 
 from __future__ import annotations
 
+import contextlib
 import importlib
 import sys
 import types
+from collections.abc import Iterator
 from typing import Any
 
 _VIEWER = "open3d.visualization.draw_plotly"
@@ -58,3 +60,19 @@ def _on_first_call(vis: types.ModuleType, name: str) -> Any:  # noqa: ANN401
     viewer_function.__name__ = viewer_function.__qualname__ = name
     viewer_function.__doc__ = f"open3d.visualization.{name}, imported on its first call."
     return viewer_function
+
+
+@contextlib.contextmanager
+def repeatable() -> Iterator[None]:
+    """open3d on one thread inside. Its parallel reductions add their partial sums in an
+    order that changes from run to run (ICP turned those last bits into poses 0.6 mm apart
+    on a sample capture), and its parallel RANSAC plane fit returns a different plane of
+    the same seed when the machine is busy. label-icp's odometry, support plane,
+    registration and per-frame polish run inside this: two runs write the same poses."""
+    o3d = load()
+    n = o3d.utility.get_max_threads()
+    o3d.utility.set_max_threads(1)
+    try:
+        yield
+    finally:
+        o3d.utility.set_max_threads(n)

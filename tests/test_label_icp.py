@@ -579,11 +579,12 @@ def test_a_ycbv_video_folder_reads_as_a_capture_and_a_broken_meta_file_is_one_li
 
 
 def test_the_same_capture_gives_the_same_poses_on_every_run(capture, tmp_path):
-    """open3d sums in parallel in an order that changes from run to run, and ICP made
-    poses 0.6 mm apart of it; registration runs on one open3d thread since. The TSDF's
-    points leave its hash map in a run's own order, and the down-sampling averaged them in
-    that order (26 um apart once seen); they are sorted before it since. Two runs now write
-    the same poses to the bit, refuse the same objects and fuse the same scene."""
+    """open3d sums in parallel in an order that changes from run to run (ICP made poses
+    0.6 mm apart of it), and its parallel RANSAC gave another support plane of the same
+    seed when the other core was busy (poses 26 um apart); registration and the plane fit
+    run on one open3d thread since. Two runs now write the same poses to the bit, refuse
+    the same objects and fuse the same scene (this failed 2 runs in 4 beside a busy core
+    before the plane fit ran on one thread)."""
     cap = _small(capture, tmp_path / "cap")
     init = _init(tmp_path, capture, 2)
     outs = [tmp_path / f"out{k}" for k in (1, 2)]

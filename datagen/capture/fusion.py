@@ -16,6 +16,7 @@ from datagen.capture.reader import Capture
 from datagen.errors import InputError
 from datagen.geometry.se3 import inv_T
 from datagen.o3d import load as load_open3d
+from datagen.o3d import repeatable
 
 
 @dataclass
@@ -102,9 +103,12 @@ def remove_support(cloud, poses: list[np.ndarray], margin: float = 0.004,  # noq
         return Scene(cloud, cloud, None)
     o3d = load_open3d()
 
-    o3d.utility.random.seed(0)  # the same plane, and so the same poses, on every run
-    model, inliers = cloud.segment_plane(distance_threshold=threshold, ransac_n=3,
-                                         num_iterations=2000)
+    # the same plane, and so the same poses, on every run: seeded, on one thread (the
+    # parallel RANSAC of one seed gave three planes in 12 runs on a busy machine)
+    o3d.utility.random.seed(0)
+    with repeatable():
+        model, inliers = cloud.segment_plane(distance_threshold=threshold, ransac_n=3,
+                                             num_iterations=2000)
     plane = np.asarray(model, float)
     plane /= np.linalg.norm(plane[:3])
     centre = np.mean([T[:3, 3] for T in poses], axis=0)

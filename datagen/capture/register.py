@@ -12,35 +12,17 @@
 
 from __future__ import annotations
 
-import contextlib
 import logging
-from collections.abc import Iterator
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from datagen.geometry.se3 import inv_T
 from datagen.o3d import load as load_open3d
+from datagen.o3d import repeatable as repeatable  # (re-exported: label-icp's steps)
 from datagen.specs.load import ObjectModel
 
 SCALES = (0.04, 0.02, 0.01, 0.004)  # metres
-
-
-@contextlib.contextmanager
-def repeatable() -> Iterator[None]:
-    """open3d's parallel reductions (TBB) add their partial sums in an order that changes
-    from run to run; ICP turns those last bits into different poses (0.6 mm and a changed
-    fitness seen on a sample capture). Registration runs on one thread inside this, so two
-    runs on the same capture agree to micrometres (not always to the bit: 26 um once
-    seen)."""
-    o3d = load_open3d()
-
-    n = o3d.utility.get_max_threads()
-    o3d.utility.set_max_threads(1)
-    try:
-        yield
-    finally:
-        o3d.utility.set_max_threads(n)
 
 
 @dataclass

@@ -383,7 +383,7 @@ def run_label_icp(cfg: IcpConfig, out: Path, command: str = "datagen label-icp")
     clouds = [ModelCloud(m) for m in models]  # the points every ICP fits, sampled once
     tick, close = progress(len(models), 0, "label-icp registration", "objects") \
         if models and not cfg.fuse_only else (None, lambda: None)
-    with repeatable():  # the same poses on every run (to micrometres)
+    with repeatable():  # the same poses on every run
         found, refused = ([], []) if cfg.fuse_only else _register(
             cfg, cap, poses, scene.objects, models, clouds, inits, depth, scene.plane, tick)
     close()
