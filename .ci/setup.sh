@@ -48,8 +48,10 @@ fi
 
 [ -x .venv/bin/python ] || "$PY" -m venv .venv
 .venv/bin/python -m pip install -q --upgrade pip
+# --no-compile: pip would byte-compile every installed module (ray, bpy, open3d, scipy:
+# ~20 s of a fresh install here); Python compiles the few a run imports, once, on use
 if [ "$extra" = dev ]; then
-  .venv/bin/python -m pip install -q -e ".[dev]"
+  .venv/bin/python -m pip install -q --no-compile -e ".[dev]"
 else
-  .venv/bin/python -m pip install -q -e .
+  .venv/bin/python -m pip install -q --no-compile -e .
 fi
