@@ -119,8 +119,9 @@ def digest_by_stat(kind: str, paths: Sequence[Path], extra: str, compute: Callab
     h = hashlib.sha256(f"{kind}\0{extra}".encode())
     for p in paths:
         st = os.stat(p)
-        h.update(f"\0{os.path.abspath(p)}\0{st.st_size}:{st.st_mtime_ns}:{st.st_ctime_ns}:"
-                 f"{st.st_ino}:{st.st_dev}".encode())
+        # the path as given too: `compute` may hash the name as it was spelled
+        h.update(f"\0{p}\0{os.path.abspath(p)}\0{st.st_size}:{st.st_mtime_ns}:"
+                 f"{st.st_ctime_ns}:{st.st_ino}:{st.st_dev}".encode())
     key = h.hexdigest()
     if key in _STAT_DIGESTS:
         return _STAT_DIGESTS[key]

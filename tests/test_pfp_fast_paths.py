@@ -119,6 +119,14 @@ def test_digests_by_stat_are_of_the_bytes_and_follow_a_rewrite(tmp_path, monkeyp
     assert after == direct() != before
     paths._STAT_DIGESTS.clear()
     assert paths.files_digest(files, content=True) == after
+    # the same files by another name: their digest hashes the name, so it is its own
+    monkeypatch.chdir(tmp_path)
+    other = [Path(p.name) for p in files]
+    h = hashlib.sha256()
+    for p in other:
+        h.update(str(p).encode())
+        h.update(p.read_bytes())
+    assert paths.files_digest(other, content=True) == h.hexdigest()[:16] != after
 
 
 def test_open3d_loads_without_its_web_viewer_until_that_is_called():
