@@ -128,9 +128,10 @@ def digest_by_stat(kind: str, paths: Sequence[Path], extra: str, compute: Callab
     path = cache_dir() / "digests" / key
     try:
         value = path.read_text().strip()
-    except OSError:
+    except (OSError, UnicodeDecodeError):
         value = ""
-    if not value:
+    if not (16 <= len(value) <= 64 and all(c in "0123456789abcdef" for c in value)):
+        # absent, or not a digest (a truncated or foreign file): hashed anew, rewritten
         value = compute()
         try:
             atomic_write_text(path, value)

@@ -112,6 +112,12 @@ def test_digests_by_stat_are_of_the_bytes_and_follow_a_rewrite(tmp_path, monkeyp
     assert before == direct() and len(list((tmp_path / "cache" / "digests").iterdir())) == 1
     paths._STAT_DIGESTS.clear()
     assert paths.files_digest(files, content=True) == before  # read back from the cache
+    kept = next((tmp_path / "cache" / "digests").iterdir())
+    for junk in (b"", b"\xff\xfe", before[:5].encode(), b"not a digest at all!"):
+        kept.write_bytes(junk)  # truncated or foreign: hashed anew, and rewritten
+        paths._STAT_DIGESTS.clear()
+        assert paths.files_digest(files, content=True) == before
+        assert kept.read_text() == before
     st = files[1].stat()
     files[1].write_bytes(b"v 2 2 2\n" * 100)  # the same size
     os.utime(files[1], ns=(st.st_atime_ns, st.st_mtime_ns))  # and the same mtime
