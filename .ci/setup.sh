@@ -1,9 +1,19 @@
 #!/usr/bin/env bash
 # Idempotent set-up on Debian/Ubuntu: system libraries the wheels need, a virtual environment
-# in .venv, and the package (with the dev extra when called as `setup.sh dev`).
+# and the package in it:
+#   setup.sh          .venv         datagen as a user installs it
+#   setup.sh dev      .venv         datagen with the test tools (the same numpy/OpenCV stack)
+#   setup.sh cycles   .venv-cycles  datagen with the test tools and bpy (Blender pins numpy < 2,
+#                                   so the Cycles tests run on a stack of their own)
+# A second run with an unchanged pyproject.toml installs nothing.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 extra="${1:-}"
+case "$extra" in
+  ""|dev) venv=.venv ;;
+  cycles) venv=.venv-cycles ;;
+  *) echo "usage: setup.sh [dev|cycles]" >&2; exit 2 ;;
+esac
 
 as_root() { if [ "$(id -u)" = 0 ]; then "$@"; elif command -v sudo >/dev/null; then sudo "$@"; else
   echo "need root (or sudo) to install: $*" >&2; exit 1; fi; }
@@ -18,8 +28,8 @@ missing=()
 for pkg in libusb-1.0-0 libegl1 libgl1 libgomp1; do
   dpkg -s "$pkg" >/dev/null 2>&1 || missing+=("$pkg")
 done
-# bpy (the cycles extra, in dev) links the X11 client libraries even without a display
-if [ "$extra" = dev ]; then
+# bpy (the cycles extra) links the X11 client libraries even without a display
+if [ "$extra" = cycles ]; then
   for pkg in libx11-6 libxext6 libxrender1 libxfixes3 libxi6 libxkbcommon0 libsm6 libice6; do
     dpkg -s "$pkg" >/dev/null 2>&1 || missing+=("$pkg")
   done
@@ -46,12 +56,29 @@ if [ "$want_chromium" = yes ]; then
     echo "chromium could not be installed: the report page test will skip" >&2
 fi
 
-[ -x .venv/bin/python ] || "$PY" -m venv .venv
-.venv/bin/python -m pip install -q --upgrade pip
+# what is installed, and from which pyproject.toml: unchanged -> nothing to do
+stamp="$venv/.datagen-setup"
+want="$(cat pyproject.toml | sha256sum | cut -c1-16) extra=${extra:-none} $("$PY" -V 2>&1)"
+if [ -x "$venv/bin/python" ] && [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$want" ] &&
+   "$venv/bin/python" -c "import datagen" >/dev/null 2>&1; then
+  exit 0
+fi
+[ -x "$venv/bin/python" ] || "$PY" -m venv "$venv"
+case "$extra" in
+  "") spec="." ;;
+  dev) spec=".[dev]" ;;
+  cycles) spec=".[dev,cycles]" ;;
+esac
+# pip's own chatter (setuptools' editable-install banner, index warnings) goes to a log that
+# is shown only when the install fails.
 # --no-compile: pip would byte-compile every installed module (ray, bpy, open3d, scipy:
 # ~20 s of a fresh install here); Python compiles the few a run imports, once, on use
-if [ "$extra" = dev ]; then
-  .venv/bin/python -m pip install -q --no-compile -e ".[dev]"
-else
-  .venv/bin/python -m pip install -q --no-compile -e .
+log=$(mktemp)
+if ! { "$venv/bin/python" -m pip install -q --upgrade pip &&
+       "$venv/bin/python" -m pip install -q --no-compile -e "$spec"; } >"$log" 2>&1; then
+  cat "$log" >&2; rm -f "$log"
+  echo "setup.sh: installing datagen$([ -n "$extra" ] && echo "[$extra]") into $venv failed (pip's output above)" >&2
+  exit 1
 fi
+rm -f "$log"
+echo "$want" > "$stamp"
