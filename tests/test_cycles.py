@@ -1,6 +1,7 @@
 """`datagen render --renderer cycles`: the colour image path-traced by Blender's Cycles, the
 labels the ray caster's. Renders are tiny (at most 64 x 48, a few samples); tests that
-need bpy skip without it (the dev extra installs it)."""
+need bpy skip without it: they run in .venv-cycles (`bash .ci/setup.sh cycles`, which
+.ci/run calls), on the numpy < 2 stack that bpy pins."""
 
 from __future__ import annotations
 
