@@ -114,6 +114,7 @@ RENDER_OPTIONS: dict[str, tuple[str | tuple[str, str], Any]] = {
     "bop_visib_delta": ("bop_visib_delta", _same),
     "contiguous_ids": ("contiguous_ids", _same), "renderer": ("renderer", _same),
     "samples": ("cycles.samples", _same), "hdri": ("cycles.hdri", str),
+    "pybullet_backend": ("pybullet.backend", _same),
 }
 #: RenderConfig keys with a command-line option (the rest are set in --config only)
 RENDER_OPTION_KEYS = {k.split(".")[0] for key, _ in RENDER_OPTIONS.values()
@@ -226,10 +227,14 @@ def render(
     contiguous_ids: Annotated[bool | None, typer.Option(
         "--contiguous-ids", help="objects.json category ids 1..C (object_id keeps the spec "
         "id).", show_default=False)] = None,
-    renderer: Annotated[Literal["raycast", "cycles"] | None, typer.Option(
-        help="Colour image: raycast (datagen's shading, fast) or cycles (Blender's path "
-             "tracer, needs datagen[cycles]; same labels).",
+    renderer: Annotated[Literal["raycast", "cycles", "pybullet"] | None, typer.Option(
+        help="Colour image: raycast (datagen's shading), cycles (Blender's path tracer, "
+             "needs datagen[cycles]) or pybullet (EGL / TinyRenderer, the fastest); same "
+             "labels.",
         show_default=RD["renderer"])] = None,
+    pybullet_backend: Annotated[Literal["auto", "egl", "tiny"] | None, typer.Option(
+        help="pybullet: auto = EGL where its plugin loads, else TinyRenderer.",
+        show_default=RD["pybullet"]["backend"])] = None,
     samples: Annotated[int | None, typer.Option(
         min=1, help="Cycles: paths per pixel.", show_default=str(RD["cycles"]["samples"]))] = None,
     hdri: Annotated[Path | None, typer.Option(

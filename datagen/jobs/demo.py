@@ -31,7 +31,7 @@ from datagen.labels.records import FrameRecord, MaskFormat
 from datagen.labels.view import ViewObjects, label_view
 from datagen.limits import MAX_INSTANCES, MAX_ITEMS, check_image_size, check_intrinsics
 from datagen.paths import specs_dir
-from datagen.render import cycles
+from datagen.render import cycles, recorded
 from datagen.render.lighting import Light
 from datagen.render.pybullet_backend import Backend as RasterBackend
 from datagen.render.pybullet_backend import Renderer
@@ -128,7 +128,7 @@ def traced_rgb(ctx: Context, models: list[ObjectModel], T_cam_objs: list[np.ndar
 
     assert ctx.cycles is not None
     cam = ctx.cfg.camera()
-    scene = cycles.CyclesScene(ray_threads())
+    scene = recorded.RecordedScene(ray_threads())
     for i, (m, T) in enumerate(zip(models, T_cam_objs, strict=True)):
         add_object(scene, m, T, pr_materials(m), i + 1)
     centre = np.mean([T[:3, 3] for T in T_cam_objs], axis=0)
@@ -142,7 +142,7 @@ def traced_rgb(ctx: Context, models: list[ObjectModel], T_cam_objs: list[np.ndar
                         (amb, amb, amb))
     seed = int(streams.seed_sequence("cycles", 0).generate_state(1)[0])
     img = ctx.cycles.render(scene, cam, np.eye(4), lighting, seed)
-    return img.rgb, cycles.index_agreement(img.object_index, tags)
+    return img.rgb, recorded.index_agreement(img.object_index, tags)
 
 
 def sample_poses(cfg: DemoConfig, cam: Camera, n: int, rng: np.random.Generator) -> list:

@@ -8,10 +8,12 @@ objects), "physics" (the drop), "environment" (DR support and distractor colours
 So the dataset is the same for any number of workers, after kill + --resume, and an
 optional stage (depth noise, more DR lights, photo backgrounds) changes no other draw.
 
-The colour image is shaded by ray casting (datagen.render.shading; pybullet draws the labels
-and depth): soft shadows of area lights, ambient occlusion, materials (a mesh's texture
-image, the spec's colours — never label colours), `supersample` x `supersample` samples
-per pixel. PR ("photorealistic-style", Falling Things): a room made per scene from seamless
+Labels, depth and the colour image come from rays through the pixel centres
+(datagen.render.shading; pybullet only simulates the drop): the colour image is shaded
+there (soft shadows of area lights, ambient occlusion, materials — a mesh's texture image,
+the spec's colours, never label colours — `supersample` x `supersample` samples per pixel
+on edges), unless `renderer` names another drawer of the same recorded scene (Cycles,
+pybullet: datagen.render.recorded), which then draws the colour image alone. PR ("photorealistic-style", Falling Things): a room made per scene from seamless
 metric materials (or `textures` photos), 1-3 area lights per scene. DR (domain-randomized,
 Tobin et al. 2017, Tremblay et al. 2018): random materials on objects, distractors and
 support made for each scene, a background of a solid colour, a multi-colour grid or a
@@ -27,10 +29,12 @@ import dataclasses
 import logging
 from dataclasses import dataclass
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 
 from datagen.errors import InputError
+from datagen.geometry.camera import Camera
 from datagen.geometry.se3 import inv_T, make_T, random_rotation
 from datagen.io import bop
 from datagen.io.dataset import BopDataset, catalog_of, finish, specs_info
@@ -41,9 +45,10 @@ from datagen.labels.instances import InstanceLabel
 from datagen.labels.records import FrameRecord, MaskFormat, SceneRecord, pose_list
 from datagen.labels.view import ViewObjects, label_view
 from datagen.paths import files_digest
-from datagen.render import cycles
+from datagen.render import cycles, pybullet_drawer
 from datagen.render.output import RenderOutput
-from datagen.render.shading import ShadeScene
+from datagen.render.recorded import Drawer, RecordedScene, index_agreement
+from datagen.render.shading import Lighting, ShadeScene
 from datagen.run.runner import Backend, Job, LocalBackend, run_job
 from datagen.run.seeds import Streams
 from datagen.scene import depth_noise, textures
@@ -100,10 +105,12 @@ def _variant(ctx: Context, index: int, streams: Streams, style: str, models: lis
         if not pr:
             bg, bg_kind = textures.background(streams.rng("background", v), cam.width,
                                               cam.height, ctx.photos)
-        # with Cycles the ray caster's colour is not used: no edge supersampling (the
-        # labels come from the pixel centres and draw nothing more from the stream)
-        shaded = shade.render(cam, T_cam_world, lighting, streams.rng("shade", v),
-                              1 if ctx.cycles is not None else cfg.supersample, bg)
+        if ctx.drawer is None:
+            shaded = shade.render(cam, T_cam_world, lighting, streams.rng("shade", v),
+                                  cfg.supersample, bg)
+        else:  # another drawer draws the colour: the labels need the pixel centres' rays only
+            assert isinstance(shade, RecordedScene)
+            shaded = shade.labels(cam, T_cam_world, cfg.depth_noise != "none")
         if view.labels is None:  # labels from the rays through the pixel centres
             out = RenderOutput(shaded.rgb, shaded.depth, shaded.tag, shaded.part)
             objects = ViewObjects(models, [T_cam_world @ T for T in poses[:n]], cam.K,
@@ -112,13 +119,10 @@ def _variant(ctx: Context, index: int, streams: Streams, style: str, models: lis
             view.info["object_share"] = float((shaded.tag > 0).mean())
         rgb = shaded.rgb
         im_id = im0 + v
-        agreement = None
-        if ctx.cycles is not None:  # only the colour image changes
-            assert isinstance(shade, cycles.CyclesScene)
-            seed = int(streams.seed_sequence("cycles", im_id).generate_state(1)[0])
-            traced = ctx.cycles.render(shade, cam, T_cam_world, lighting, seed, bg)
-            rgb = traced.rgb
-            agreement = cycles.index_agreement(traced.object_index, shaded.tag)
+        drawn: dict = {}
+        if ctx.drawer is not None:  # only the colour image changes
+            rgb, drawn = _drawn(ctx.drawer, shade, cam, T_cam_world, lighting, bg, shaded.tag,
+                                streams, im_id)
         sensor = None
         if cfg.sensor_effects and not pr:
             rgb, sensor = sensor_effects(rgb, streams.rng("sensor", v))
@@ -141,10 +145,23 @@ def _variant(ctx: Context, index: int, streams: Streams, style: str, models: lis
                     "lights": len(lighting.lights)})
         if sensor is not None:
             rec["sensor"] = sensor
-        if agreement is not None:  # Cycles' object-index pass against the masks
-            rec["cycles_index_agreement"] = agreement
+        cast(dict, rec).update(drawn)  # the drawer's index check
         records.append(rec)
     return records
+
+
+def _drawn(drawer: Drawer, shade: ShadeScene, cam: Camera, T_cam_world: np.ndarray,
+           lighting: Lighting, bg: np.ndarray | None, tags: np.ndarray, streams: Streams,
+           im_id: int) -> tuple[np.ndarray, dict]:
+    """The colour image of `drawer` (Cycles, pybullet) and what its record keeps: how well
+    its own object index agrees with the ray-cast tags away from edges."""
+    assert isinstance(shade, RecordedScene)
+    seed = int(streams.seed_sequence(drawer.name, im_id).generate_state(1)[0])
+    img = drawer.draw(shade, cam, T_cam_world, lighting, seed, bg)
+    extra: dict = {f"{drawer.name}_index_agreement": index_agreement(img.object_index, tags)}
+    if isinstance(drawer, pybullet_drawer.PybulletDrawer):
+        extra["pybullet_backend"] = drawer.used
+    return img.rgb, extra
 
 
 FLOOR_CLUTTER = ("cable", "cable_long", "magazine", "carton", "book_thick")
@@ -270,7 +287,8 @@ class SceneStats:
                                              "roll_deg": []}
         self.visib: list[float] = []
         self.pairs: list[list[int]] = []
-        self.index_agreement: list[float] = []
+        self.index_agreement: list[float] = []  # the drawer's object index vs the masks
+        self.backends: set[str] = set()  # pybullet: the backends the workers used
 
     def frames(self, scene_records):  # noqa: ANN001, ANN201 - iterable of frame records
         for sr in scene_records:
@@ -279,8 +297,11 @@ class SceneStats:
                                 "distractors": sr["distractors"],
                                 "clutter": sr.get("clutter", []), "physics": sr["physics"]})
             for rec in sr["views"]:
-                if "cycles_index_agreement" in rec:
-                    self.index_agreement.append(rec["cycles_index_agreement"])
+                key = f"{self.cfg.renderer}_index_agreement"
+                if key in rec:
+                    self.index_agreement.append(cast(dict, rec)[key])
+                if "pybullet_backend" in rec:
+                    self.backends.add(rec["pybullet_backend"])
                 if "pair_im_id" in rec and rec["pair_im_id"] > rec["im_id"]:
                     self.pairs.append([rec["scene_id"], rec["im_id"], rec["pair_im_id"]])
                 if rec.get("pair_im_id", rec["im_id"]) >= rec["im_id"]:  # a pair counts once
@@ -307,16 +328,22 @@ class SceneStats:
                                            bins=max(1, self.cfg.clutter_per_scene[1] -
                                                     self.cfg.clutter_per_scene[0])),
                 "pairs": self.pairs,
-                **({"cycles_index_agreement": _hist(self.index_agreement, 0.9, 1.0)}
-                   if self.index_agreement else {}),
+                **({f"{self.cfg.renderer}_index_agreement":
+                    _hist(self.index_agreement, 0.9, 1.0)} if self.index_agreement else {}),
                 "physics": {"max_rest_motion_m": max((s["physics"]["rest_motion_m"]
                                                       for s in self.scenes), default=None),
                             "max_attempts": max((s["physics"]["attempts"]
                                                  for s in self.scenes), default=None)}}
 
 
-def renderer_info(cfg: RenderConfig) -> dict:
-    """What made the colour images (dataset.json "renderer")."""
+def renderer_info(cfg: RenderConfig, backends: set[str] | None = None) -> dict:
+    """What made the colour images (dataset.json "renderer"); `backends`: the pybullet
+    backends the workers used."""
+    if cfg.renderer == "pybullet":
+        p = cfg.pybullet
+        return {"name": "pybullet", "backend": p.backend, "used": sorted(backends or ()),
+                "supersample": p.supersample, "shadows": cfg.shadows,
+                "pybullet_version": pybullet_drawer.pybullet_version()}
     if cfg.renderer != "cycles":
         return {"name": "raycast", "supersample": cfg.supersample, "shadows": cfg.shadows}
     c = cfg.cycles
@@ -338,6 +365,8 @@ def run_render(cfg: RenderConfig, out: Path, seed: int, workers: int = 1, resume
     for folder, what in ((cfg.textures, "texture"), (cfg.backgrounds, "background")):
         if folder:
             photos += textures.checked_photos(Path(folder), what)
+    if cfg.renderer == "pybullet":
+        pybullet_drawer.check_backend(cfg.pybullet.backend)
     if cfg.renderer == "cycles":
         cycles.require_bpy()
         if cfg.cycles.hdri:
@@ -359,7 +388,8 @@ def run_render(cfg: RenderConfig, out: Path, seed: int, workers: int = 1, resume
         manifest = finish(Path(out), scene_stats.frames(records), catalog_of(ms),
                           specs_info(ms), command, seed, cfg.model_dump(mode="json"), cfg.split,
                           cfg.formats, extra=lambda: {"scenes": scene_stats.as_dict(),
-                                                      "renderer": renderer_info(cfg)},
+                                                      "renderer": renderer_info(
+                                                          cfg, scene_stats.backends)},
                           bop_dataset=BopDataset(ms, cam.K, cam.width, cam.height, DEPTH_SCALE,
                                                  cfg.bop_targets),
                           contiguous_ids=cfg.contiguous_ids)

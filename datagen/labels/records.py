@@ -98,6 +98,10 @@ class FrameRecord(TypedDict):
     #: render --renderer cycles: share of pixels (off object edges) where Cycles' object-
     #: index pass agrees with the ray-cast masks
     cycles_index_agreement: NotRequired[float]
+    #: render --renderer pybullet: the same for pybullet's segmentation buffer, and the
+    #: backend that drew ("egl" or "tiny")
+    pybullet_index_agreement: NotRequired[float]
+    pybullet_backend: NotRequired[str]
 
 
 class SkippedRecord(TypedDict):

@@ -1,11 +1,12 @@
 """The colour image path-traced by Blender's Cycles (`bpy`, the optional extra
 `datagen[cycles]`), from the very scene the ray caster labels.
 
-`CyclesScene` is a `ShadeScene` that also keeps what was added to it (meshes in their local
+The scene is the ray caster's own, recorded (`recorded.RecordedScene`: meshes in their local
 frames, poses, materials, tags), so the labels, depth and camera placement come from the
 ray caster exactly as with the default renderer and only the colour image changes.
-`CyclesRenderer` holds the one Blender session of a worker process: it builds the Blender
-scene once per `CyclesScene` and, per view, moves the camera, sets lights, world and seed,
+`CyclesRenderer` (a `recorded.Drawer`) holds the one Blender session of a worker process: it
+builds the Blender scene once per `RecordedScene` and, per view, moves the camera, sets
+lights, world and seed,
 renders to an uncompressed multilayer EXR and reads it back (Combined RGBA in linear
 light, and the object-index pass: each surface's tag, for cross-checking the masks).
 
@@ -37,7 +38,6 @@ import importlib.util
 import logging
 import shutil
 import tempfile
-from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -49,7 +49,8 @@ from datagen.geometry.camera import Camera
 from datagen.render.bullet import quiet_fds
 from datagen.render.lighting import from_linear
 from datagen.render.materials import Material, to_linear
-from datagen.render.shading import Lighting, ShadeScene
+from datagen.render.recorded import Drawn, RecordedScene, Surface, box_uv
+from datagen.render.shading import Lighting
 
 log = logging.getLogger(__name__)
 
@@ -116,39 +117,6 @@ def read_exr(path: Path) -> dict[str, np.ndarray]:
     return out
 
 
-# -- the scene ----------------------------------------------------------------------------
-@dataclass(frozen=True)
-class Surface:
-    """One `ShadeScene.add` call, kept for the Blender scene (local frame, metres)."""
-
-    vertices: np.ndarray
-    faces: np.ndarray
-    T_world_local: np.ndarray
-    material: Material
-    uv: np.ndarray | None
-    vertex_normals: np.ndarray | None
-    tag: int
-    part: int
-
-
-@dataclass
-class CyclesScene(ShadeScene):
-    """A ShadeScene that also keeps its surfaces for Cycles."""
-
-    surfaces: list[Surface] = field(default_factory=list)
-
-    def add(self, vertices: np.ndarray, faces: np.ndarray, T_world_local: np.ndarray,
-            material: Material, uv: np.ndarray | None = None,
-            vertex_normals: np.ndarray | None = None, tag: int = 0, part: int = 0) -> int:
-        gid = super().add(vertices, faces, T_world_local, material, uv, vertex_normals, tag,
-                          part)
-        self.surfaces.append(Surface(np.asarray(vertices), np.asarray(faces),
-                                     np.asarray(T_world_local, np.float64), material,
-                                     None if uv is None else np.asarray(uv), vertex_normals,
-                                     tag, part))
-        return gid
-
-
 @dataclass(frozen=True)
 class CyclesSettings:
     samples: int = 32
@@ -161,26 +129,10 @@ class CyclesSettings:
 
 
 @dataclass
-class CyclesImage:
-    rgb: np.ndarray  # (H, W, 3) uint8
-    linear: np.ndarray  # (H, W, 3) float32, linear light after exposure and background
-    object_index: np.ndarray  # (H, W) int32: tag of the object seen (Cycles' IndexOB pass)
+class CyclesImage(Drawn):
+    """`Drawn` (object_index: Cycles' IndexOB pass) and the linear light behind `rgb`."""
 
-
-def box_uv(vertices: np.ndarray, faces: np.ndarray, material: Material) -> np.ndarray:
-    """Per-corner UVs (3F, 2) of `materials.Material.albedo`'s box mapping: the two local
-    axes across the dominant axis of each face's normal, `px_per_m`, centred image."""
-    assert material.image is not None
-    h, w = material.image.shape[:2]
-    tri = vertices[faces]  # (F, 3, 3)
-    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    dom = np.repeat(np.argmax(np.abs(n), axis=1), 3)
-    p = tri.reshape(-1, 3)
-    a = np.where(dom == 0, p[:, 1], p[:, 0])
-    b = np.where(dom == 2, p[:, 1], p[:, 2])
-    x = a * material.px_per_m + w / 2  # image pixel coordinates (centres at integers)
-    y = b * material.px_per_m + h / 2
-    return np.stack([(x + 0.5) / w, 1.0 - (y + 0.5) / h], 1)
+    linear: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 3), np.float32))
 
 
 def principled(material: Material) -> dict[str, Any]:
@@ -217,6 +169,8 @@ class CyclesRenderer:
     """The worker's Blender session. Not thread-safe; one per process: bpy is one global
     Blender, so making another renderer resets it and retires this one."""
 
+    name = "cycles"
+
     def __init__(self, settings: CyclesSettings) -> None:
         with quiet_fds():  # Blender prints a banner and probes GPU libraries
             import bpy
@@ -227,7 +181,7 @@ class CyclesRenderer:
         import atexit
 
         atexit.register(self.close)  # the EXR folder goes even if no one calls close()
-        self._built: object = None  # the CyclesScene now in Blender
+        self._built: object = None  # the RecordedScene now in Blender
         self._images: dict[int, tuple[np.ndarray, str]] = {}  # id(array) -> (array, image)
         self._serial = 0
         self._hdri: Any = None
@@ -375,7 +329,7 @@ class CyclesRenderer:
         me.polygons.foreach_set("use_smooth", np.full(len(f), s.vertex_normals is not None))
         return me
 
-    def _build(self, scene: CyclesScene) -> None:
+    def _build(self, scene: RecordedScene) -> None:
         from mathutils import Matrix
 
         bpy = self.bpy
@@ -444,7 +398,13 @@ class CyclesRenderer:
         self._cam.matrix_world = Matrix(T_world_cam.tolist())
 
     # -- rendering ---------------------------------------------------------------------
-    def render(self, scene: CyclesScene, cam: Camera, T_cam_world: np.ndarray,
+    def draw(self, scene: RecordedScene, cam: Camera, T_cam_world: np.ndarray,
+             lighting: Lighting, seed: int, background: np.ndarray | None = None
+             ) -> CyclesImage:
+        """`recorded.Drawer.draw`: `render`."""
+        return self.render(scene, cam, T_cam_world, lighting, seed, background)
+
+    def render(self, scene: RecordedScene, cam: Camera, T_cam_world: np.ndarray,
                lighting: Lighting, seed: int, background: np.ndarray | None = None
                ) -> CyclesImage:
         """The colour image of `scene` seen from T_cam_world (OpenCV camera frame), Cycles'
@@ -481,28 +441,5 @@ class CyclesRenderer:
         index = np.rint(ch[key]).astype(np.int32)
         log.debug("cycles: rendered %dx%d in %.2f s, read back in %.2f s", cam.width,
                   cam.height, t2 - t1, time.perf_counter() - t2)
-        return CyclesImage(from_linear(lin), lin, index)
+        return CyclesImage(from_linear(lin), index, lin)
 
-
-def edge_band(labels: np.ndarray, px: int = 1) -> np.ndarray:
-    """(H, W) bool: pixels within `px` pixels (8-neighbourhood) of a change of label."""
-    h, w = labels.shape
-    pad = np.pad(labels, px, mode="edge")
-    near = np.zeros((h, w), bool)
-    for dy in range(-px, px + 1):
-        for dx in range(-px, px + 1):
-            near |= pad[px + dy:px + dy + h, px + dx:px + dx + w] != labels
-    return near
-
-
-def index_agreement(object_index: np.ndarray, tags: np.ndarray,
-                    ignore: Sequence[int] = ()) -> float:
-    """Share of pixels, away from 1 px of any edge of `tags`, where Cycles' object index
-    equals the ray cast's tag (instance index + 1, 0 = unlabelled)."""
-    away = ~edge_band(np.asarray(tags, np.int64))
-    t = np.asarray(tags, np.int64)
-    for i in ignore:
-        away &= t != i
-    if not away.any():
-        return 1.0
-    return float((object_index[away] == t[away]).mean())

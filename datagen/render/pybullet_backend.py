@@ -225,6 +225,13 @@ class Renderer:
         self.bc.resetBasePositionAndOrientation(uid, list(pos), list(quat))
 
     # -- rendering ------------------------------------------------------------------------
+    def draw_raw(self, cam: Camera, T_cam_world: np.ndarray, light: Light
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """One `getCameraImage` of every body: RGBA (H, W, 4) uint8, the z-buffer (H, W)
+        float32 in [0, 1] and the segmentation (H, W) int32 (body + ((link + 1) << 24),
+        -1 where nothing is drawn), pixel centres at integer coordinates (OpenCV)."""
+        return self._raw_render(cam, T_cam_world, light)
+
     def _raw_render(self, cam: Camera, T_cam_world: np.ndarray, light: Light,
                     capture: list[str] | None = None):
         shift = TINY_SHIFT if self.used == "tiny" else (0.0, 0.0)

@@ -74,6 +74,17 @@ class CyclesConfig(BaseModel):
     hdri_strength: float = Field(1.0, ge=0, le=1000)
 
 
+class PybulletConfig(BaseModel):
+    """`renderer: pybullet`: the colour image drawn by pybullet (datagen.render.pybullet_drawer)
+    from the same scene; labels, depth and poses stay the ray caster's."""
+
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, strict=True)
+    #: auto: EGL where its plugin loads and draws, else TinyRenderer
+    backend: Literal["auto", "egl", "tiny"] = "auto"
+    #: colour samples per pixel along each axis over the whole image (1 = none)
+    supersample: int = Field(1, ge=1, le=4)
+
+
 class RenderConfig(BaseModel):
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False, strict=False)
 
@@ -130,10 +141,12 @@ class RenderConfig(BaseModel):
     #: calc_gt_info; 15, or 5 as BOP's PBR sets) instead of the exact labels; None = exact
     bop_visib_delta: float | None = Field(None, gt=0, le=1000)
     contiguous_ids: bool = False  # objects.json category ids 1..C (object_id: the spec id)
-    #: the colour image: datagen's ray-cast shading, or Cycles path tracing (datagen[cycles]);
-    #: labels, depth, poses and the random draws are the same with both
-    renderer: Literal["raycast", "cycles"] = "raycast"
+    #: the colour image: datagen's ray-cast shading, Cycles path tracing (datagen[cycles]) or
+    #: pybullet (EGL / TinyRenderer); labels, depth, poses and the random draws are the same
+    #: with all three
+    renderer: Literal["raycast", "cycles", "pybullet"] = "raycast"
     cycles: CyclesConfig = Field(default_factory=CyclesConfig)
+    pybullet: PybulletConfig = Field(default_factory=PybulletConfig)
 
     @model_validator(mode="after")
     def _check(self) -> RenderConfig:
@@ -215,7 +228,7 @@ def load_config(path: Path | None, overrides: dict) -> RenderConfig:
             raise InputError("config must be a YAML mapping", path)
         raw = loaded
     merged = {**raw, **{k: v for k, v in overrides.items() if v is not None}}
-    for key in ("camera", "cycles"):  # nested keys: the options replace single entries
+    for key in ("camera", "cycles", "pybullet"):  # nested: the options replace single entries
         if isinstance(raw.get(key), dict) and overrides.get(key) is not None:
             merged[key] = {**raw[key], **overrides[key]}
     try:

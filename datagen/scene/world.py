@@ -1,6 +1,6 @@
 """render's world for one worker (`Context`, made by `setup`): the models, the physics, the
-photos and textures, the output formats and, with `--renderer cycles`, the worker's Blender
-session; and `shade_scene`, the shading scene of one style of a drop. `datagen render` and
+photos and textures, the output formats and, with `--renderer cycles` or `pybullet`, the
+worker's colour drawer (a Blender session, a pybullet process); and `shade_scene`, the shading scene of one style of a drop. `datagen render` and
 `sample-dataset --layout capture` build their scenes from it."""
 
 from __future__ import annotations
@@ -18,6 +18,8 @@ from datagen.labels.raycast import ray_threads
 from datagen.labels.records import MaskFormat
 from datagen.paths import meshes_dir, specs_dir
 from datagen.render import cycles
+from datagen.render.pybullet_drawer import PybulletDrawer, PybulletSettings
+from datagen.render.recorded import Drawer, RecordedScene
 from datagen.render.shading import ShadeScene
 from datagen.scene import textures
 from datagen.scene.config import CLUTTER, RenderConfig
@@ -70,13 +72,13 @@ class Context:
     mask_format: MaskFormat
     completer: AmodalCompleter = field(default_factory=AmodalCompleter)
     writer: BackgroundWriter = field(default_factory=BackgroundWriter)
-    cycles: cycles.CyclesRenderer | None = None  # the worker's Blender session
+    drawer: Drawer | None = None  # the colour drawer of a renderer other than raycast
 
     def close(self) -> None:
         self.writer.close()
         self.physics.close()
-        if self.cycles is not None:
-            self.cycles.close()
+        if self.drawer is not None:
+            self.drawer.close()
 
 
 def cycles_settings(cfg: RenderConfig) -> cycles.CyclesSettings:
@@ -85,15 +87,22 @@ def cycles_settings(cfg: RenderConfig) -> cycles.CyclesSettings:
                                  c.hdri, c.hdri_strength, ray_threads())
 
 
+def make_drawer(cfg: RenderConfig) -> Drawer | None:
+    """The worker's colour drawer of `cfg.renderer` (None: the ray caster's own colour)."""
+    if cfg.renderer == "cycles":
+        return cycles.CyclesRenderer(cycles_settings(cfg))
+    if cfg.renderer == "pybullet":
+        return PybulletDrawer(PybulletSettings(cfg.pybullet.backend, cfg.pybullet.supersample))
+    return None
+
+
 def setup(config: dict, out: Path) -> Context:
     cfg = RenderConfig.model_validate(config["render"])
     photos = textures.photos_in(Path(cfg.backgrounds)) if cfg.backgrounds else []
     return Context(cfg, Path(out), Physics(Support(cfg.support, cfg.support_size), cfg.max_steps),
                    load_models(cfg), distractor_models(), clutter_models(), photos,
                    read_textures(Path(cfg.textures) if cfg.textures else None),
-                   get_formats(cfg.formats), config["mask_format"],
-                   cycles=cycles.CyclesRenderer(cycles_settings(cfg))
-                   if cfg.renderer == "cycles" else None)
+                   get_formats(cfg.formats), config["mask_format"], drawer=make_drawer(cfg))
 
 
 def shade_scene(ctx: Context, rng: np.random.Generator, pr: bool, models: list[ObjectModel],
@@ -105,8 +114,8 @@ def shade_scene(ctx: Context, rng: np.random.Generator, pr: bool, models: list[O
     and the environment with materials drawn from `rng` (a scene's stream ("look", pr));
     also what the surfaces are."""
     boxes = environment_boxes(ctx.physics.support, pr, room)
-    # Cycles: the same scene, also keeping its surfaces for Blender
-    shade = (cycles.CyclesScene if ctx.cycles is not None else ShadeScene)(ray_threads())
+    # another drawer: the same scene, also keeping its surfaces for that drawer
+    shade = (RecordedScene if ctx.drawer is not None else ShadeScene)(ray_threads())
     for i, (m, T) in enumerate(zip(models, poses, strict=False)):
         add_object(shade, m, T, pr_materials(m) if pr else dr_materials(m, rng), i + 1)
     for m, T in zip(dist, poses[len(models):], strict=True):
