@@ -20,6 +20,7 @@ from datagen.geometry.se3 import inv_T, look_at, make_T
 from datagen.jobs.render import run_render
 from datagen.render import cycles
 from datagen.render.materials import Material, surface
+from datagen.render.recorded import RecordedScene, edge_band, index_agreement
 from datagen.render.shading import AreaLight, Lighting, box_mesh
 from datagen.scene.config import RenderConfig
 from datagen.specs.load import load_object
@@ -58,8 +59,8 @@ def test_a_retired_renderer_refuses_to_render(blender):
         other.close()
 
 
-def _plane_scene(tag_cube: int = 1) -> cycles.CyclesScene:
-    sc = cycles.CyclesScene(1)
+def _plane_scene(tag_cube: int = 1) -> RecordedScene:
+    sc = RecordedScene(1)
     v, f = box_mesh((1.0, 1.0, 0.01))
     sc.add(v, f, make_T(np.eye(3), np.array([0, 0, -0.01])), Material((0.8, 0.8, 0.8), 1.0, 0.0))
     v, f = box_mesh((0.04, 0.05, 0.03))
@@ -108,10 +109,10 @@ def test_object_index_pass_agrees_with_the_ray_cast_mask_off_edges(blender):
     shaded = sc.render(CAM, _view(0.4), light, np.random.default_rng(0), 1)
     img = blender.render(sc, CAM, _view(0.4), light, seed=1)
     assert set(np.unique(shaded.tag)) == {0, 1, 2}
-    off = ~cycles.edge_band(shaded.tag.astype(np.int64))
+    off = ~edge_band(shaded.tag.astype(np.int64))
     assert off.sum() > 0.8 * shaded.tag.size
     assert np.array_equal(img.object_index[off], shaded.tag[off].astype(np.int32))
-    assert cycles.index_agreement(img.object_index, shaded.tag) == 1.0
+    assert index_agreement(img.object_index, shaded.tag) == 1.0
     # and the check can fail: a principal point 2 px off breaks it along the objects' sides
     K = CAM.K.copy()
     K[0, 2] += 2
@@ -130,7 +131,7 @@ def test_light_power_and_flat_faces_match_the_ray_casters_direct_light(blender):
     img = blender.render(sc, CAM, _view(), light, seed=3)
     ray = (shaded.rgb / 255.0) ** 2.2
     # the floor away from the box and out of its shadow
-    floor = (shaded.tag == 0) & ~cycles.edge_band(shaded.tag.astype(np.int64), 2) & \
+    floor = (shaded.tag == 0) & ~edge_band(shaded.tag.astype(np.int64), 2) & \
         (ray[..., 0] > 0.5 * ray[..., 0].max())
     assert floor.sum() > 0.5 * floor.size
     ratio = img.linear[floor, 0] / ray[floor, 0]
@@ -142,7 +143,7 @@ def test_textures_keep_their_mapping(blender):
     """A box-mapped tile texture: Cycles shows the grout lines and tile tones where the ray
     caster does (the high-passed images correlate; mirrored ones do not), so the
     per-corner UVs follow the material's metric mapping."""
-    sc = cycles.CyclesScene(1)
+    sc = RecordedScene(1)
     v, f = box_mesh((0.3, 0.3, 0.01))
     mat = surface("tiles", np.random.default_rng(2), (0.6, 0.6), 600.0)
     sc.add(v, f, make_T(np.eye(3), np.array([0, 0, -0.01])), mat)
@@ -343,7 +344,7 @@ def test_a_mesh_texture_survives_the_next_scenes_build(blender):
     light = Lighting((AreaLight((0, 0, 1.0), 0.05, (1, 1, 1), 1.0),), ambient=(0.2, 0.2, 0.2))
     means = []
     for _ in range(2):  # two scenes, each with its own Material of the same image
-        sc = cycles.CyclesScene(1)
+        sc = RecordedScene(1)
         sc.add(v, f, np.eye(4), textured(tex, 0.9, 0.0, "uv"), uv=uv, tag=1, part=1)
         img = blender.render(sc, CAM, T, light, seed=1)
         ray = sc.render(CAM, T, light, np.random.default_rng(0), 1)

@@ -13,7 +13,8 @@ Labels, depth and the colour image come from rays through the pixel centres
 there (soft shadows of area lights, ambient occlusion, materials — a mesh's texture image,
 the spec's colours, never label colours — `supersample` x `supersample` samples per pixel
 on edges), unless `renderer` names another drawer of the same recorded scene (Cycles,
-pybullet: datagen.render.recorded), which then draws the colour image alone. PR ("photorealistic-style", Falling Things): a room made per scene from seamless
+pybullet: datagen.render.recorded), which then draws the colour image alone.
+PR ("photorealistic-style", Falling Things): a room made per scene from seamless
 metric materials (or `textures` photos), 1-3 area lights per scene. DR (domain-randomized,
 Tobin et al. 2017, Tremblay et al. 2018): random materials on objects, distractors and
 support made for each scene, a background of a solid colour, a multi-colour grid or a

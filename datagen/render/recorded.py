@@ -47,6 +47,8 @@ class RecordedScene(ShadeScene):
     """A ShadeScene that also keeps its surfaces for another drawer."""
 
     surfaces: list[Surface] = field(default_factory=list)
+    _dirs: np.ndarray = field(default_factory=lambda: np.zeros((0, 3), np.float32), repr=False)
+    _dirs_key: tuple = field(default=(), repr=False)  # the camera `_dirs` are of
 
     def add(self, vertices: np.ndarray, faces: np.ndarray, T_world_local: np.ndarray,
             material: Material, uv: np.ndarray | None = None,
@@ -64,11 +66,14 @@ class RecordedScene(ShadeScene):
         z-depth, tags and parts at the pixel centres and, with `surface`, the albedo and
         specular level there (for a depth sensor model; zeros without), from the rays
         through the pixel centres alone, no light: all the labels need when another drawer
-        draws the colour, at a third of the cost. Equal to `render`'s fields (tested)."""
+        draws the colour. Equal to `render`'s fields (tested)."""
         w, h = cam.width, cam.height
-        vv, uu = np.divmod(np.arange(w * h), w)
-        origin, d, ans = self._cast(cam, T_cam_world, uu.astype(np.float32),
-                                    vv.astype(np.float32))
+        if surface:
+            vv, uu = np.divmod(np.arange(w * h), w)
+            origin, d, ans = self._cast(cam, T_cam_world, uu.astype(np.float32),
+                                        vv.astype(np.float32))
+        else:
+            ans = self._centre_rays(cam, T_cam_world)
         gid = ans["geometry_ids"]
         hit = np.flatnonzero(gid != INVALID)
         lum = np.zeros(w * h, np.float32)
@@ -89,6 +94,26 @@ class RecordedScene(ShadeScene):
         return Shaded(np.zeros((h, w, 3), np.uint8), cover.reshape(h, w), depth.reshape(h, w),
                       tags.reshape(h, w), parts.reshape(h, w), lum.reshape(h, w),
                       specular.reshape(h, w))
+
+    def _centre_rays(self, cam: Camera, T_cam_world: np.ndarray) -> dict[str, np.ndarray]:
+        """t_hit and geometry_ids of the rays through every pixel centre, the very rays of
+        `ShadeScene._cast` (the same float32 arithmetic, so the same hits), with their
+        camera-frame directions kept per camera: a third of the cost of a `_cast`."""
+        key = (cam.K.tobytes(), cam.width, cam.height)
+        if self._dirs_key != key:
+            w, h = cam.width, cam.height
+            vv, uu = np.divmod(np.arange(w * h), w)
+            d = np.empty((w * h, 3), np.float32)
+            d[:, 0] = (uu.astype(np.float32) - cam.K[0, 2]) / cam.K[0, 0]
+            d[:, 1] = (vv.astype(np.float32) - cam.K[1, 2]) / cam.K[1, 1]
+            d[:, 2] = 1.0
+            self._dirs, self._dirs_key = d, key
+        R_wc = T_cam_world[:3, :3].T
+        rays = np.empty((len(self._dirs), 6), np.float32)
+        rays[:, :3] = (-R_wc @ T_cam_world[:3, 3]).astype(np.float32)
+        rays[:, 3:] = self._dirs @ R_wc.T.astype(np.float32)
+        ans = self._scene.cast_rays(self._o3d.core.Tensor(rays))  # type: ignore[attr-defined]
+        return {k: ans[k].numpy() for k in ("t_hit", "geometry_ids")}
 
 
 @dataclass

@@ -1,7 +1,8 @@
 """render's world for one worker (`Context`, made by `setup`): the models, the physics, the
 photos and textures, the output formats and, with `--renderer cycles` or `pybullet`, the
-worker's colour drawer (a Blender session, a pybullet process); and `shade_scene`, the shading scene of one style of a drop. `datagen render` and
-`sample-dataset --layout capture` build their scenes from it."""
+worker's colour drawer (a Blender session, a pybullet process); and `shade_scene`, the
+shading scene of one style of a drop. `datagen render` and `sample-dataset --layout
+capture` build their scenes from it."""
 
 from __future__ import annotations
 
