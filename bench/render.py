@@ -4,18 +4,22 @@ of the same scenes; and resident memory over a long run.
 
     .venv/bin/python bench/render.py [--scenes 6] [--views 5] [--rss-images 1000]
         [--lights 2]
-    .venv/bin/python bench/render.py --renderers [--samples 16,32,64] [--figure PNG]
+    .venv/bin/python bench/render.py --renderers [--sizes 640x480,1280x720]
+        [--samples 4,16] [--e2e-scenes 4] [--rounds 3] [--no-e2e] [--figure PNG]
 
-`--renderers`: seconds per 640x480 image of one view of a 5-object PR scene (its room,
-furniture and clutter) for each colour renderer: the ray-cast shading (`raycast`, the
-default), pybullet EGL and TinyRenderer (the 5 objects alone: pybullet draws no room; EGL
-prints "unavailable" where its plugin does not load) and Cycles (`--renderer cycles`:
-OpenImageDenoise, 4 bounces, adaptive threshold 0.05, the defaults) at each `--samples`,
-and at 32 samples with every pixel taking every sample; wall time and the process's
-CPU time / 2 (what a render that keeps both cores busy takes on 2 idle cores when other
-work shares the machine), with the load average. Cycles' first view of a scene (scene
-upload, BVH, textures) is timed apart. `--figure`: a wider view of the same scene from
-raycast and Cycles side by side (docs/usage.md).
+`--renderers`: first the drawing alone, seconds per image of one view of a 5-object scene
+(PR: its room, furniture and clutter; DR: 2 distractors, clutter and a background), at each
+`--sizes`, for each colour drawer: the ray-cast shading (`raycast`, the default; its labels'
+rays timed apart), pybullet EGL and TinyRenderer (every surface of the recorded scene; the
+scene's first view, which builds its bodies, timed apart) at supersample 1 and 2, and
+Cycles at each `--samples` where bpy imports (run it in .venv-cycles). Then end to end
+(`run_render`, 1 worker, `--e2e-scenes` scenes, the first one start-up), raycast and
+pybullet (auto backend) at supersample 1 and 2 interleaved `--rounds` times, medians, with
+pybullet's speed-up against the issue's targets (DR 5x, PR 3x). Wall time and CPU time / 2
+(the process's and its pybullet drawing process's: what a render that keeps both cores busy
+takes on 2 idle cores when other work shares the machine), with the load average.
+`--figure`: PR and DR views from raycast, pybullet EGL, TinyRenderer (and Cycles where bpy
+imports) side by side (docs/images/render_three.png).
 
 End-to-end includes physics, labels, amodal masks, PNG encoding and writing. The bare rate
 renders the same scene's views (same bodies, environment, lights) with nothing else; it is
@@ -45,6 +49,7 @@ from _rss import RssSampler
 from datagen.geometry.se3 import inv_T
 from datagen.jobs.render import run_render
 from datagen.run.runner import share_cores
+from datagen.scene import textures
 from datagen.scene.cameras import sample_camera
 from datagen.scene.config import RenderConfig
 from datagen.scene.environments import draw_room
@@ -112,81 +117,217 @@ def _timed(fn: Any, repeats: int = 1) -> tuple[float, float, Any]:
     return wall / repeats, cpu / 2 / repeats, out
 
 
-def renderers(samples: list[int], figure: Path | None) -> None:
-    """Seconds per 640x480 image of one PR view for each colour renderer (module doc)."""
-    from datagen.render import cycles
-    from datagen.render.lighting import Light
-    from datagen.render.pybullet_backend import Renderer
+def _load() -> str:
+    return " ".join(f"{x:.1f}" for x in os.getloadavg())
 
-    cfg = RenderConfig(preset="pr", objects_per_scene=(5, 5), renderer="cycles")
+
+def _scene(style: str, width: int, height: int, seed: int = 0) -> Any:
+    """One 5-tool scene of `style` with 4 pieces of clutter (PR: its room and furniture;
+    DR: 2 distractors and a background per view) as the job builds it, 5 camera views and
+    their lights."""
+    cfg = RenderConfig(preset=style, objects_per_scene=(5, 5), width=width,  # type: ignore
+                       height=height, renderer="pybullet")
     ctx = setup({"render": cfg.model_dump(mode="json"), "mask_format": "rle"},
                 Path(tempfile.mkdtemp()))
-    rng = np.random.default_rng(0)
+    assert ctx.drawer is not None
+    ctx.drawer.close()  # only the recorded scene is wanted; each row makes its drawer
+    rng = np.random.default_rng(seed)
+    pr = style == "pr"
     models = [ctx.models[cfg.objects[k % len(cfg.objects)]] for k in range(5)]
+    dist = [] if pr else ctx.distractors[:2]
     room = draw_room(ctx.physics.support, rng, cfg.furniture)
-    drop = ctx.physics.drop(models, rng, table=room.table)
-    shade, _ = shade_scene(ctx, rng, True, models, [], drop.poses, room)
+    kinds = {m.name: m for m in ctx.clutter}
+    pieces = [kinds[f"clutter_{cfg.clutter_kinds[k]}"] for k in (0, 2, 5, 7)]
+    drop = ctx.physics.drop(models + dist, rng, settle=5, clutter=pieces,
+                            table=room.table if cfg.furniture else None)
+    placed = list(zip([pieces[k] for k in drop.kept], drop.clutter, strict=True))
+    shade, _ = shade_scene(ctx, rng, pr, models, dist, drop.poses, room, placed)
     cam = cfg.camera_intrinsics()
     target = np.mean([T[:3, 3] for T in drop.poses[:5]], axis=0)
-    T_cw = inv_T(sample_camera(cfg.camera, target, rng, shade, cam, cfg.object_share)[0])
-    lighting = pr_lighting(rng, target)
-    ctx.close()  # its Blender session too: each row below makes its own
-    load = os.getloadavg()
-    print(f"one 640x480 PR view, 5 shipped tools, {len(shade.surfaces)} surfaces (room, "
-          f"furniture, clutter), {os.cpu_count()} CPUs, load average {load[0]:.2f} "
-          f"{load[1]:.2f} {load[2]:.2f}; s per image: wall | CPU / 2")
-    w, c, _ = _timed(lambda: shade.render(cam, T_cw, lighting, rng, cfg.supersample), 3)
-    print(f"raycast (supersample {cfg.supersample}, shadows): {w:6.2f} | {c:6.2f}")
-    T_cam_objs = [T_cw @ T for T in drop.poses[:5]]
-    for backend in ("egl", "tiny"):
-        try:
-            r = Renderer(backend=backend)  # type: ignore[arg-type]
-        except RuntimeError:
-            print(f"pybullet {backend}: unavailable (its plugin does not load here)")
-            continue
-        r.render_instances(cam, models, T_cam_objs, Light())  # bodies made, first draw
-        w, c, _ = _timed(lambda r=r: r.render_instances(cam, models, T_cam_objs, Light()), 3)
-        print(f"pybullet {backend} (the objects alone): {w:6.2f} | {c:6.2f}")
-        r.close()
-    # and the target's setting with every pixel taking every sample
-    runs = [(n, 0.05) for n in samples] + [(32 if 32 in samples else max(samples), 0.0)]
-    for n, threshold in runs:
-        rend = cycles.CyclesRenderer(cycles.CyclesSettings(samples=n,
-                                                           adaptive_threshold=threshold))
-        w0, c0, _ = _timed(lambda rend=rend: rend.render(shade, cam, T_cw, lighting, 1))
-        w, c, _ = _timed(lambda rend=rend: rend.render(shade, cam, T_cw, lighting, 2))
-        how = f"adaptive {threshold}" if threshold else "every pixel every sample"
-        print(f"cycles {n:3d} samples ({how}) + OpenImageDenoise: {w:6.2f} | {c:6.2f} "
-              f"(first view of the scene {w0:.2f} | {c0:.2f}; load {os.getloadavg()[0]:.2f})")
-        rend.close()
-    if figure is not None:  # a wider view of the same scene: the room shows
-        import cv2
+    views = [inv_T(sample_camera(cfg.camera, target, rng, shade, cam, cfg.object_share)[0])
+             for _ in range(5)]
+    lights = [pr_lighting(rng, target) if pr else dr_lighting(rng, target, cfg.dr_lights)
+              for _ in views]
+    bgs = [None if pr else textures.background(rng, width, height, [])[0] for _ in views]
+    ctx.close()
+    return shade, cam, views, lights, bgs, cfg
 
-        T_fig = inv_T(sample_camera(cfg.camera, target, np.random.default_rng(3), shade, cam,
-                                    (0.04, 0.06))[0])
-        rend = cycles.CyclesRenderer(cycles.CyclesSettings())
-        traced = rend.render(shade, cam, T_fig, lighting, 1)
+
+def _draw_rows(style: str, width: int, height: int, samples: list[int]) -> None:
+    """Seconds per image of each drawer for one view of a scene: the scene's first view
+    (pybullet: its bodies built, Cycles: the scene uploaded) apart, then 4 more views."""
+    from datagen.render.pybullet_drawer import PybulletDrawer, PybulletSettings
+
+    shade, cam, views, lights, bgs, cfg = _scene(style, width, height)
+    head = f"{style} {width}x{height}"
+    rng = np.random.default_rng(1)
+    w, c, _ = _timed(lambda: [shade.render(cam, T, li, rng, cfg.supersample, bg)
+                              for T, li, bg in zip(views[1:], lights[1:], bgs[1:],
+                                                   strict=True)])
+    print(f"{head} raycast (supersample {cfg.supersample}, shadows): "
+          f"{w / 4:6.3f} | {c / 4:6.3f}   (labels' rays alone: "
+          f"{_timed(lambda: shade.labels(cam, views[0], False), 3)[1]:.3f} CPU/2)")
+    for backend in ("egl", "tiny"):
+        for ss in (1, 2):
+            try:
+                d = PybulletDrawer(PybulletSettings(backend, ss))  # type: ignore[arg-type]
+            except RuntimeError as e:
+                print(f"{head} pybullet {backend}: unavailable ({e})")
+                break
+            k0 = d.child_cpu_s
+            w0, c0, _ = _timed(lambda d=d: d.draw(shade, cam, views[0], lights[0], 0, bgs[0]))
+            k1 = d.child_cpu_s
+            w, c, _ = _timed(lambda d=d: [d.draw(shade, cam, T, li, 0, bg) for T, li, bg in
+                                          zip(views[1:], lights[1:], bgs[1:], strict=True)])
+            k2 = d.child_cpu_s
+            print(f"{head} pybullet {backend} supersample {ss}: {w / 4:6.3f} | "
+                  f"{c / 4 + (k2 - k1) / 8:6.3f}   (first view, bodies made: {w0:.2f} | "
+                  f"{c0 + (k1 - k0) / 2:.2f})")
+            d.close()
+    try:
+        from datagen.render import cycles
+        cycles.require_bpy()
+    except Exception:  # noqa: BLE001 - bpy missing: run this in .venv-cycles
+        print(f"{head} cycles: unavailable (bpy not installed here; .venv-cycles has it)")
+        return
+    for n in samples:
+        rend = cycles.CyclesRenderer(cycles.CyclesSettings(samples=n))
+        w0, c0, _ = _timed(lambda rend=rend: rend.render(shade, cam, views[0], lights[0], 1,
+                                                         bgs[0]))
+        w, c, _ = _timed(lambda rend=rend: rend.render(shade, cam, views[1], lights[1], 2,
+                                                       bgs[1]))
+        print(f"{head} cycles {n} samples (adaptive 0.05) + OpenImageDenoise: {w:6.2f} | "
+              f"{c:6.2f}   (first view of the scene {w0:.2f} | {c0:.2f})")
         rend.close()
-        tiles = []
-        for img, name in ((shade.render(cam, T_fig, lighting, rng, cfg.supersample).rgb,
-                           "raycast (default)"),
-                          (traced.rgb, "cycles, 32 samples + denoiser")):
+
+
+def _children_cpu() -> float:
+    import resource
+
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
+def end_to_end(cfg: RenderConfig, out: Path) -> tuple[float, float]:
+    """(images/s after start-up, wall; CPU s per image after the first scene, over 2) of
+    `run_render` with 1 worker (in this process): the CPU of each scene's `work` (labels,
+    physics, drawing, writing), its pybullet process's included."""
+    import datagen.jobs.render as job
+
+    per_scene: list[float] = []
+    work = job.work
+
+    def timed_work(ctx: Any, index: int, streams: Any) -> Any:
+        k0 = ctx.drawer.child_cpu_s if hasattr(ctx.drawer, "child_cpu_s") else 0.0
+        c = time.process_time()
+        rec = work(ctx, index, streams)
+        k1 = ctx.drawer.child_cpu_s if hasattr(ctx.drawer, "child_cpu_s") else 0.0
+        per_scene.append(time.process_time() - c + k1 - k0)
+        return rec
+
+    job.work = timed_work
+    try:
+        man = run_render(cfg, out, seed=0, workers=1)
+    finally:
+        job.work = work
+    shutil.rmtree(out, ignore_errors=True)
+    steady = man["run"].get("steady_items_per_s")
+    cpu = float(np.mean(per_scene[1:])) / cfg.views / 2
+    return (steady * cfg.views if steady else float("nan")), cpu
+
+
+def e2e_rows(sizes: list[tuple[int, int]], scenes: int, rounds: int, supersamples: list[int]
+             ) -> None:
+    """End-to-end images/s of raycast and pybullet (its default backend, each supersample),
+    PR and DR, interleaved (raycast, pybullet, raycast, ...) `rounds` times."""
+    tmp = Path(tempfile.mkdtemp(prefix="bench-render-e2e-"))
+    targets = {"dr": 5.0, "pr": 3.0}
+    for w, h in sizes:
+        for style in ("dr", "pr"):
+            base = dict(preset=style, objects_per_scene=(5, 5), distractors_per_scene=(2, 2),
+                        views=5, scenes=scenes, width=w, height=h)
+            runs = {"raycast": RenderConfig(**base)}  # type: ignore[arg-type]
+            for ss in supersamples:
+                runs[f"pybullet s{ss}"] = RenderConfig(**base, renderer="pybullet",
+                                                       pybullet={"supersample": ss})
+            got: dict[str, list[tuple[float, float]]] = {k: [] for k in runs}
+            for _ in range(rounds):
+                for name, cfg in runs.items():
+                    got[name].append(end_to_end(cfg, tmp / name.replace(" ", "")))
+            ray_rate, ray_cpu = np.median(np.array(got["raycast"]), axis=0)
+            for name, vals in got.items():
+                rate, cpu = np.median(np.array(vals), axis=0)
+                extra = "" if name == "raycast" else (
+                    f"  -> {ray_cpu / cpu:.2f}x raycast by CPU, {rate / ray_rate:.2f}x by "
+                    f"wall (target {targets[style]:.0f}x)")
+                print(f"{w}x{h} {style} end to end, {name}: {1 / rate:6.3f} s wall | "
+                      f"{cpu:6.3f} CPU/2 per image{extra}  [load {_load()}]")
+    shutil.rmtree(tmp, ignore_errors=True)
+
+
+def renderers(samples: list[int], figure: Path | None, sizes: list[tuple[int, int]],
+              scenes: int, rounds: int, e2e: bool) -> None:
+    """Seconds per image of each colour drawer, PR and DR (module doc), then end to end."""
+    print(f"{os.cpu_count()} CPUs, load average {_load()}; s per image: wall | CPU / 2 "
+          "(process CPU time over 2, pybullet's drawing process included)")
+    for w, h in sizes:
+        for style in ("pr", "dr"):
+            _draw_rows(style, w, h, samples)
+    if e2e:
+        e2e_rows(sizes, scenes, rounds, [1, 2])
+    if figure is not None:
+        three_renderers_figure(figure)
+
+
+def three_renderers_figure(path: Path) -> None:
+    """PR and DR views of one scene each from raycast, pybullet (EGL, TinyRenderer) and,
+    where bpy is installed, Cycles (16 samples): docs/images/render_three.png."""
+    import cv2
+
+    from datagen.render.pybullet_drawer import PybulletDrawer, PybulletSettings
+
+    rows = []
+    for style, seed in (("pr", 3), ("dr", 5)):
+        shade, cam, views, lights, bgs, cfg = _scene(style, 640, 480, seed)
+        T, li, bg = views[0], lights[0], bgs[0]
+        tiles = [(shade.render(cam, T, li, np.random.default_rng(0), cfg.supersample,
+                               bg).rgb, f"{style.upper()} raycast (default)")]
+        for backend in ("egl", "tiny"):
+            d = PybulletDrawer(PybulletSettings(backend))  # type: ignore[arg-type]
+            tiles.append((d.draw(shade, cam, T, li, 0, bg).rgb, f"pybullet {d.used}"))
+            d.close()
+        try:
+            from datagen.render import cycles
+            cycles.require_bpy()
+            rend = cycles.CyclesRenderer(cycles.CyclesSettings(samples=16))
+            tiles.append((rend.render(shade, cam, T, li, 1, bg).rgb, "cycles, 16 samples"))
+            rend.close()
+        except Exception:  # noqa: BLE001 - no bpy here
+            print("figure: no Cycles column (bpy not installed here)")
+        row = []
+        for img, name in tiles:
             t = cv2.resize(img[..., ::-1], (400, 300), interpolation=cv2.INTER_AREA)
             (tw, th), _ = cv2.getTextSize(name, cv2.FONT_HERSHEY_SIMPLEX, 0.5, 1)
             cv2.rectangle(t, (0, 0), (tw + 12, th + 12), (30, 30, 30), -1)
             cv2.putText(t, name, (6, th + 6), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1,
                         cv2.LINE_AA)
-            tiles.append(t)
-        cv2.imwrite(str(figure), np.concatenate(tiles, 1), [cv2.IMWRITE_PNG_COMPRESSION, 9])
-        print(f"wrote {figure}")
+            row.append(t)
+        rows.append(np.concatenate(row, 1))
+    cv2.imwrite(str(path), np.concatenate(rows, 0), [cv2.IMWRITE_PNG_COMPRESSION, 9])
+    print(f"wrote {path}")
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--renderers", action="store_true",
                     help="only seconds per image of each colour renderer (module doc)")
-    ap.add_argument("--samples", default="16,32,64", help="--renderers: Cycles samples")
-    ap.add_argument("--figure", type=Path, help="--renderers: write raycast | Cycles here")
+    ap.add_argument("--samples", default="4,16", help="--renderers: Cycles samples")
+    ap.add_argument("--figure", type=Path,
+                    help="--renderers: write PR and DR from every renderer here")
+    ap.add_argument("--sizes", default="640x480,1280x720", help="--renderers: WxH,...")
+    ap.add_argument("--e2e-scenes", type=int, default=4,
+                    help="--renderers: scenes per end-to-end run (the first is start-up)")
+    ap.add_argument("--no-e2e", action="store_true", help="--renderers: drawing rows only")
     ap.add_argument("--scenes", type=int, default=8)
     ap.add_argument("--views", type=int, default=5)
     ap.add_argument("--rounds", type=int, default=3,
@@ -196,7 +337,9 @@ def main() -> None:
     ap.add_argument("--lights", type=int, default=2, help="DR lights per view")
     args = ap.parse_args()
     if args.renderers:
-        renderers([int(x) for x in args.samples.split(",")], args.figure)
+        sizes = [tuple(int(v) for v in x.split("x")) for x in args.sizes.split(",")]
+        renderers([int(x) for x in args.samples.split(",") if x], args.figure,
+                  sizes, args.e2e_scenes, args.rounds, not args.no_e2e)  # type: ignore[arg-type]
         return
     tmp = Path(tempfile.mkdtemp(prefix="bench-render-"))
     base = dict(objects_per_scene=(5, 5), distractors_per_scene=(2, 2), views=args.views,

@@ -15,7 +15,7 @@ Messages (pickled tuples over the socket whose descriptor is argv[1]):
           CPU s)
 (CPU s: the process's CPU time so far, for benchmarks: a parent's clock does not see it.)
   ("quit",)
-On start it sends ("ready", backend used, GL_RENDERER) or ("error", one line).
+On start it sends ("ready", backend used, GL_RENDERER, CPU s) or ("error", one line).
 """
 
 from __future__ import annotations
@@ -38,7 +38,7 @@ def _serve(conn: Any, backend: str) -> None:  # noqa: ANN401 - a multiprocessing
     except RuntimeError as e:
         conn.send(("error", str(e)))
         return
-    conn.send(("ready", r.used, r.gl_renderer))
+    conn.send(("ready", r.used, r.gl_renderer, time.process_time()))
     bc = r.bc
     shapes: dict[tuple, int] = {}  # (obj, rgba) -> visual shape: made once per process
     bodies: list[int] = []

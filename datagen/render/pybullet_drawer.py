@@ -78,6 +78,7 @@ class _Child:
             self.close()
             raise RuntimeError(reply[1])
         self.used, self.gl_renderer = str(reply[1]), str(reply[2])
+        self.cpu_s = self.start_cpu_s = float(reply[3])  # start-up: imports, EGL
 
     def call(self, *msg: Any) -> tuple:  # noqa: ANN401 - pickled values
         try:
