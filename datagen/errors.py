@@ -26,7 +26,27 @@ class RunComplete(Exception):  # noqa: N818 - not an error: the CLI exits 0
 
     def __init__(self, out: str | Path) -> None:
         self.out = str(out)
-        super().__init__(f"{self.out} is complete; nothing to do")
+        super().__init__(self._message())
+
+    def _message(self) -> str:
+        """Says so when the run was made with other versions of the libraries that shape
+        its bytes (dataset.json "libraries"): the folder is complete, but not what this
+        stack would make."""
+        import json
+
+        from datagen.versions import version_change
+
+        try:
+            recorded = json.loads((Path(self.out) / "dataset.json").read_text()).get(
+                "libraries")
+        except (OSError, ValueError, AttributeError):
+            recorded = None
+        change = version_change(recorded)
+        if change is None:
+            return f"{self.out} is complete; nothing to do"
+        return (f"{self.out} is complete; nothing to do. It was made with other library "
+                f"versions ({change}): a new run here would not give the same bytes; pass "
+                "--overwrite to make it again with these")
 
 
 def validation_line(e: Exception, key_word: str = "") -> str:

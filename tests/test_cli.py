@@ -40,6 +40,12 @@ def test_specs_preview_writes_png(tmp_path, repo):
                             str(out), "--size", "96"])
     assert r.exit_code == 0, r.output
     assert out.read_bytes()[:4] == b"\x89PNG"
+    # the legend is never cut at the right edge: a white margin beside its longest line
+    import cv2
+
+    img = cv2.imread(str(out))
+    legend = img[96 * 2:]
+    assert (legend[:, -6:] == 255).all() and (legend < 128).any()
 
 
 def test_demo_bad_input_writes_nothing(tmp_path):
@@ -79,6 +85,30 @@ def test_the_same_command_again_over_its_finished_run_is_a_no_op(tmp_path):
     assert r.exit_code == 2 and "unfinished run" in r.output and "--resume" in r.output
     assert runner.invoke(app, [*args, "--resume"]).exit_code == 0
     assert "nothing to do" in runner.invoke(app, args).output
+
+
+def test_a_finished_run_made_with_other_library_versions_says_so(tmp_path):
+    """dataset.json records the versions of the libraries that shape the bytes; the same
+    command again under other versions is still a no-op, but names what differs."""
+    from datagen.versions import library_versions
+
+    out = tmp_path / "o"
+    args = ["demo", "--out", str(out), "--images", "1", "--resolution", "64x48"]
+    assert runner.invoke(app, args).exit_code == 0
+    man = json.loads((out / "dataset.json").read_text())
+    assert man["libraries"] == library_versions()
+    assert set(man["libraries"]) >= {"numpy", "open3d", "pybullet", "opencv-python-headless",
+                                     "trimesh"} and man["libraries"]["numpy"]
+    r = runner.invoke(app, args)
+    assert r.exit_code == 0 and "other library versions" not in r.output, r.output
+    man["libraries"]["numpy"] = "1.0.0"
+    man["libraries"]["trimesh"] = None
+    (out / "dataset.json").write_text(json.dumps(man))
+    r = runner.invoke(app, args)
+    assert r.exit_code == 0 and "is complete; nothing to do" in r.output, r.output
+    line = " ".join(r.output.split())
+    assert f"numpy 1.0.0 -> {library_versions()['numpy']}" in line
+    assert "trimesh absent -> " in line and "--overwrite" in line
 
 
 def test_validate_reports_broken_dataset(tmp_path):

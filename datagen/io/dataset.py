@@ -20,6 +20,7 @@ from datagen.labels.records import FrameRecord
 from datagen.paths import atomic_write_text
 from datagen.specs.affordances import affordance_names
 from datagen.specs.load import ObjectModel
+from datagen.versions import library_versions
 
 
 def catalog_of(models: Sequence[ObjectModel]) -> list[coco.CatalogEntry]:
@@ -106,7 +107,8 @@ def finish(out: Path, records: Iterable[dict], catalog: Sequence[coco.CatalogEnt
            extra: dict | Callable[[], dict] | None = None,
            scene_files: Sequence[str] = bop.SCENE_FILES, source: Path | None = None,
            observers: Sequence[Callable[[dict], None]] = (),
-           bop_dataset: BopDataset | None = None, contiguous_ids: bool = False) -> dict:
+           bop_dataset: BopDataset | None = None, contiguous_ids: bool = False,
+           libraries: tuple[str, ...] = ()) -> dict:
     """Write what each of `formats` writes at the merge (coco/*.json, the BOP scene files) and
     dataset.json in one pass over `records` (item order; memory does not grow with their
     number); return the manifest.
@@ -116,6 +118,7 @@ def finish(out: Path, records: Iterable[dict], catalog: Sequence[coco.CatalogEnt
     every record (e.g. to build command-specific summaries); `extra` (manifest keys) may be a
     function, called after the pass. `bop_dataset`: what the BOP tree needs beside its scenes
     (models/, camera.json, test targets) when this command makes the whole tree.
+    `libraries`: distributions this run used beyond the ones every run records (e.g. bpy).
     """
     out = Path(out)
     fmts = get_formats(formats)
@@ -146,6 +149,7 @@ def finish(out: Path, records: Iterable[dict], catalog: Sequence[coco.CatalogEnt
     manifest = {
         **manifest_head(command, seed),
         "python": sys.version.split()[0], "platform": platform.system(),
+        "libraries": library_versions(libraries),
         "config": config,
         "specs": specs,
         "counts": tally.as_dict(),

@@ -362,6 +362,7 @@ def run_render(cfg: RenderConfig, out: Path, seed: int, workers: int = 1, resume
                                                       "renderer": renderer_info(cfg)},
                           bop_dataset=BopDataset(ms, cam.K, cam.width, cam.height, DEPTH_SCALE,
                                                  cfg.bop_targets),
-                          contiguous_ids=cfg.contiguous_ids)
+                          contiguous_ids=cfg.contiguous_ids,
+                          libraries=("bpy",) if cfg.renderer == "cycles" else ())
     manifest["run"] = stats
     return manifest
