@@ -176,7 +176,7 @@ EXAMPLES = (
         Step("datagen render", comment="outputs/render, then:", col=51),
         Step("datagen validate outputs/render", comment=checks, col=51),
         Step("datagen render --preset dr --scenes 100 --views 10 --resolution 1280x720 "
-             "--camera zed \\\n    --depth-noise stereo --formats coco,bop,usd --workers 2 "
+             "--camera-model zed \\\n    --depth-noise stereo --formats coco,bop,usd --workers 2 "
              "--out outputs/dr720", run=False),
     )),
     Example("parts-from-poses", "docs/usage.md", cheap=True, steps=(

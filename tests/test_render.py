@@ -346,7 +346,7 @@ def test_bin_support_keeps_objects_inside_its_walls(tmp_path):
 
 def test_camera_preset_is_scaled_to_the_resolution(tmp_path):
     out = tmp_path / "out"
-    res = runner.invoke(app, ["render", "--out", str(out), "--camera", "zed", "--resolution",
+    res = runner.invoke(app, ["render", "--out", str(out), "--camera-model", "zed", "--resolution",
                               "320x180", "--scenes", "1", "--views", "1"])
     assert res.exit_code == 0, res.output
     K = json.loads((out / "train_pbr/000000/scene_camera.json").read_text())["0"]["cam_K"]

@@ -17,6 +17,7 @@ from typing import Annotated, Any, Literal
 import typer
 from rich.console import Console
 from rich.logging import RichHandler
+from rich.markup import escape
 
 import datagen
 from datagen.errors import InputError, RunComplete, validation_line
@@ -24,8 +25,8 @@ from datagen.errors import InputError, RunComplete, validation_line
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
                   help="Training data for robot perception: object and affordance masks, "
                        "object and part 6-DoF poses, in COCO and BOP form.")
-specs_app = typer.Typer(no_args_is_help=True, help="Check and preview part specs.")
-app.add_typer(specs_app, name="specs", help="Check and preview part specs.")
+specs_app = typer.Typer(no_args_is_help=True, help="Check, preview and export part specs.")
+app.add_typer(specs_app, name="specs", help="Check, preview and export part specs.")
 eval_app = typer.Typer(no_args_is_help=True, help="Score predictions against our labels.")
 app.add_typer(eval_app, name="eval", help="Score pose or mask predictions against ground "
               "truth (ADD, ADD-S, AUC; F-measure, IoU, AP).")
@@ -78,6 +79,9 @@ def command(group: typer.Typer = app, name: str | None = None, **settings: Any) 
         # the annotations resolved (this module defers them), so typer sees every
         # typer.Option inside Annotated, its help included
         hints = typing.get_type_hints(f, include_extras=True)
+        for h in hints.values():
+            for m in typing.get_args(h)[1:] if typing.get_origin(h) is Annotated else ():
+                _escape_help(m)
         sig = inspect.signature(f)
         #: positional Path arguments are inputs (`out`, a folder to create, is not)
         inputs = [n for n, h in hints.items() if n != "out" and _is_path_argument(h)]
@@ -88,11 +92,34 @@ def command(group: typer.Typer = app, name: str | None = None, **settings: Any) 
                                         "--verbose", "-v", help="More log output.")])
         run.__signature__ = sig.replace(  # type: ignore[attr-defined]
             parameters=[*sig.parameters.values(), verbose])
+        # typer reads the hints again: the resolved ones (with the escaped texts), not the
+        # deferred strings functools.wraps copied, which it would evaluate anew
+        run.__annotations__ = {**hints, "verbose": verbose.annotation}
         if f.__doc__ and "help" not in settings:  # lines joined: typer's rich help keeps
             settings["help"] = _one_line_paragraphs(f.__doc__)  # a docstring's breaks
+        for key in ("help", "epilog"):
+            if isinstance(settings.get(key), str):
+                settings[key] = escape(settings[key])
         return group.command(name, **settings)(run)
 
     return register
+
+
+#: the option infos whose texts are escaped already (module-level aliases such as `Workers`
+#: are shared by many commands)
+_ESCAPED: set[int] = set()
+
+
+def _escape_help(info: object) -> None:
+    """Typer's help is rich markup: a `[cycles]` in a text would be read as a style tag and
+    vanish. None of our texts means markup, so each is shown as written."""
+    if not isinstance(info, typer.models.ParameterInfo) or id(info) in _ESCAPED:
+        return
+    _ESCAPED.add(id(info))
+    if isinstance(info.help, str):
+        info.help = escape(info.help)
+    if isinstance(info.show_default, str):
+        info.show_default = escape(info.show_default)
 
 
 def _one_line_paragraphs(doc: str) -> str:

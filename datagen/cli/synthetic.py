@@ -27,6 +27,7 @@ from datagen.cli.core import (
     recorded_command,
     say,
 )
+from datagen.errors import InputError
 
 
 @command()
@@ -106,7 +107,8 @@ RENDER_OPTIONS: dict[str, tuple[str | tuple[str, str], Any]] = {
     "scenes": ("scenes", _same), "views": ("views", _same),
     "resolution": (("width", "height"), lambda t: _resolution(t)),
     "intrinsics": ("intrinsics", lambda t: _numbers(t, "--intrinsics", 4, "fx,fy,cx,cy")),
-    "camera": ("camera_model", _same), "backgrounds": ("backgrounds", str),
+    "camera_model": ("camera_model", _same), "camera_old": ("camera_model", _same),
+    "backgrounds": ("backgrounds", str),
     "textures": ("textures", str), "supersample": ("supersample", _same),
     "no_shadows": ("shadows", lambda v: False), "sensor_effects": ("sensor_effects", _same),
     "depth_noise": ("depth_noise", _same), "formats": ("formats", _list),
@@ -183,10 +185,12 @@ def render(
     resolution: Annotated[str | None, typer.Option(
         help="WxH in pixels.", show_default=f"{RD['width']}x{RD['height']}")] = None,
     intrinsics: Annotated[str | None, typer.Option(
-        help="fx,fy,cx,cy in pixels.", show_default="the --camera preset")] = None,
-    camera: Annotated[Literal["zed", "xtion", "realsense", "ycbv"] | None, typer.Option(
-        help="Camera preset (intrinsics scaled to --resolution).",
+        help="fx,fy,cx,cy in pixels.", show_default="the --camera-model preset")] = None,
+    camera_model: Annotated[Literal["zed", "xtion", "realsense", "ycbv"] | None, typer.Option(
+        "--camera-model", help="Camera preset (intrinsics scaled to --resolution).",
         show_default=RD["camera_model"])] = None,
+    camera_old: Annotated[Literal["zed", "xtion", "realsense", "ycbv"] | None, typer.Option(
+        "--camera", hidden=True, help="The earlier name of --camera-model.")] = None,
     backgrounds: Annotated[Path | None, typer.Option(
         help="Folder of photos for DR backgrounds.", show_default="random textures")] = None,
     textures: Annotated[Path | None, typer.Option(
@@ -241,6 +245,9 @@ def render(
     """Synthetic scenes: objects dropped with physics, PR or DR style, many camera views."""
     from datagen.scene.config import load_config
 
+    if camera_old is not None and camera_model not in (None, camera_old):
+        raise InputError(f"--camera {camera_old} and --camera-model {camera_model}: --camera is "
+                         "the earlier name of --camera-model; give one")
     over = _render_overrides(ctx.params)
     cfg = load_config(config, over)  # a bad option is refused before the renderer loads
     from datagen.jobs.render import run_render
