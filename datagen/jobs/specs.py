@@ -106,17 +106,22 @@ def render_preview(model: ObjectModel, size: int = 400, renderer: Renderer | Non
     r.set_colors(uid, [p.color for p in model.parts])
     r.set_pose(uid, None)
     canvas = grid(views, 2)
-    line_h = 22
-    legend = np.full((line_h * (len(model.parts) + 2), canvas.shape[1], 3), 255, np.uint8)
-    cv2.putText(legend, f"{model.name} (id {model.id})  {Path(model.mesh_path).name}  "
-                f"{len(model.mesh.faces)} faces  frames: x red, y green, z blue",
-                (8, 16), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (0, 0, 0), 1, cv2.LINE_AA)
-    for i, p in enumerate(model.parts):
+    font, scale, line_h = cv2.FONT_HERSHEY_SIMPLEX, 0.5, 22
+    head = (f"{model.name} (id {model.id})  {Path(model.mesh_path).name}  "
+            f"{len(model.mesh.faces)} faces  frames: x red, y green, z blue")
+    lines = [f"part {p.id} {p.name}: {p.spec.affordance}  {len(p.face_ids)} faces"
+             f"  centre of mass ({p.com_method})" for p in model.parts]
+    # the legend is never cut: the picture widens to its longest line
+    need = max([8 + cv2.getTextSize(head, font, scale, 1)[0][0]] +
+               [32 + cv2.getTextSize(t, font, scale, 1)[0][0] for t in lines]) + 8
+    width = max(canvas.shape[1], need)
+    canvas = np.pad(canvas, ((0, 0), (0, width - canvas.shape[1]), (0, 0)), constant_values=255)
+    legend = np.full((line_h * (len(model.parts) + 2), width, 3), 255, np.uint8)
+    cv2.putText(legend, head, (8, 16), font, scale, (0, 0, 0), 1, cv2.LINE_AA)
+    for i, text in enumerate(lines):
         y = line_h * (i + 2) - 6
         cv2.rectangle(legend, (8, y - 12), (24, y + 2), tuple(int(c) for c in color_for(i)), -1)
-        cv2.putText(legend, f"part {p.id} {p.name}: {p.spec.affordance}  {len(p.face_ids)} faces"
-                    f"  centre of mass ({p.com_method})", (32, y), cv2.FONT_HERSHEY_SIMPLEX,
-                    0.5, (0, 0, 0), 1, cv2.LINE_AA)
+        cv2.putText(legend, text, (32, y), font, scale, (0, 0, 0), 1, cv2.LINE_AA)
     return np.concatenate([canvas, legend], axis=0)
 
 
