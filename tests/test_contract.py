@@ -105,8 +105,10 @@ def ray_session():
     ray = pytest.importorskip("ray", reason="Ray is not installed (pip install 'datagen[ray]')")
     import os
 
+    from datagen.run.ray_backend import init_ray
+
     env = {"LP_NUM_THREADS": "1", "DATAGEN_CACHE": os.environ["DATAGEN_CACHE"]}
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False,
+    init_ray(ray, num_cpus=2, include_dashboard=False, log_to_driver=False,
              configure_logging=False, runtime_env={"env_vars": env})
     yield ray
     ray.shutdown()

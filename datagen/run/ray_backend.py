@@ -51,6 +51,25 @@ def _run_items(job: Any, key: str, indices: list[int]) -> list[str]:
     return [f"{ray.get_runtime_context().get_node_id()[:8]}:{os.getpid()}"] * len(indices)
 
 
+#: tries of a local Ray's start-up: Ray waits a fixed 30 s for its raylet to register, which a
+#: busy machine (2 cores kept busy by other work) can miss; the processes a failed start left
+#: are shut down before the next try
+START_TRIES = 3
+
+
+def init_ray(ray: Any, **kw: Any) -> None:
+    """`ray.init(**kw)`, tried again when a local node timed out during its start-up."""
+    for attempt in range(START_TRIES):
+        try:
+            ray.init(**kw)
+            return
+        except Exception as e:  # Ray raises a bare Exception for this one
+            if "timed out during startup" not in str(e) or kw.get("address") is not None \
+                    or attempt == START_TRIES - 1:
+                raise
+            ray.shutdown()
+
+
 @dataclass
 class RayBackend:
     """Run items as Ray tasks. `address`: an existing cluster ("auto", "ray://host:10001",
@@ -83,7 +102,7 @@ class RayBackend:
             if self.address is None:
                 kw["num_cpus"] = self.workers or os.cpu_count() or 1
             try:
-                ray.init(address=self.address, **kw)
+                init_ray(ray, address=self.address, **kw)
             except (ConnectionError, RuntimeError, ValueError) as e:
                 raise InputError(f"cannot connect to Ray at {self.address}: {e}") from None
             started = True

@@ -84,7 +84,7 @@ def collision_file(model: ObjectModel) -> Path:
         Path(tmp).with_suffix(".log").unlink(missing_ok=True)
         method = "V-HACD"
     os.replace(tmp, path)
-    log.info("collision shape of %s: %s (cached in %s)", model.name, method, path.parent)
+    log.debug("collision shape of %s: %s (cached in %s)", model.name, method, path.parent)
     return path
 
 
