@@ -8,8 +8,9 @@ import trimesh
 
 from datagen.errors import InputError
 from datagen.specs.affordances import affordance_names, map_to_set
-from datagen.specs.load import find_specs, load_named, load_object, part_center_of_mass
+from datagen.specs.load import find_specs, load_named, load_object
 from datagen.specs.schema import read_spec
+from datagen.specs.split import part_center_of_mass
 
 TOOLS = ["mallet", "spatula", "wooden_spoon", "screwdriver", "garden_shovel"]
 
