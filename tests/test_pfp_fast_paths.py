@@ -16,6 +16,7 @@ from pathlib import Path
 import pytest
 
 from datagen.jobs import parts_from_poses as J
+from datagen.poses import dataset as D
 from datagen.jobs.sample_dataset import make_sample
 from datagen.run.runner import LocalBackend
 
@@ -57,11 +58,11 @@ def datasets(tmp_path_factory):
 @pytest.mark.parametrize("layout", ["ycbv", "bop"])
 def test_fast_paths_write_the_same_bytes(datasets, layout, tmp_path, monkeypatch):
     monkeypatch.setenv("DATAGEN_CACHE", str(tmp_path / "cache"))
-    J._MODELS.clear()  # split now, into the empty cache
+    D._MODELS.clear()  # split now, into the empty cache
     ds = datasets / layout
     cold = run(ds, tmp_path / "cold")
     assert len(list((tmp_path / "cache" / "models").glob("*.pkl"))) > 0
-    J._MODELS.clear()  # read back from the cache
+    D._MODELS.clear()  # read back from the cache
     warm = run(ds, tmp_path / "warm")
     plain = run(ds, tmp_path / "plain", backend=OneByOne())
     assert len(cold) > 20 and cold == warm == plain
