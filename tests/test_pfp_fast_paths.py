@@ -16,8 +16,8 @@ from pathlib import Path
 import pytest
 
 from datagen.jobs import parts_from_poses as J
-from datagen.poses import dataset as D
 from datagen.jobs.sample_dataset import make_sample
+from datagen.poses import dataset as D
 from datagen.run.runner import LocalBackend
 
 SPECS = Path(__file__).resolve().parent.parent / "part_specs"
