@@ -3,9 +3,10 @@ atomic write helpers."""
 
 from __future__ import annotations
 
+import contextlib
 import os
 import tempfile
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 
 PACKAGE_DIR = Path(__file__).resolve().parent
@@ -177,6 +178,8 @@ def inside(root: Path, rel: str, what: str, where: str | Path | None = None) -> 
     if p.is_absolute() or ".." in p.parts:
         raise InputError(f"{what} {rel!r} must be a path inside {root} (no absolute path, "
                          "no '..')", where)
+    if not p.parts:
+        raise InputError(f"{what} {rel!r} names no file", where)
     base = Path(root).resolve()
     full = (base / p).resolve()
     if not full.is_relative_to(base):
@@ -196,6 +199,8 @@ def relative_path(rel: object, what: str, where: str | Path | None = None) -> Pa
     if p.is_absolute() or ".." in p.parts:
         raise InputError(f"{what} {rel!r} is not a path inside the output (no absolute path, "
                          "no '..')", where)
+    if not p.parts:  # ".", "./": the folder itself, not a file in it
+        raise InputError(f"{what} {rel!r} names no file", where)
     return p
 
 
@@ -207,11 +212,66 @@ def slug(name: str, max_len: int = 64) -> str:
     return out or "_"
 
 
-def check_output_folder(out: Path, inputs: tuple[Path, ...] = (),
-                        datasets: tuple[Path, ...] = ()) -> None:
+def path_forms(path: Path) -> tuple[Path, Path]:
+    """A path as spelled (absolute, `.` and `..` folded) and with its links resolved: two
+    paths are compared in both forms, so a folder reached through a link compares the same
+    as reached directly, and a link compares as itself too (replacing a link replaces it,
+    not what it points to)."""
+    return Path(os.path.abspath(path)), Path(path).resolve()
+
+
+def relative_to(path: Path, root: Path) -> Path:
+    """`path` relative to `root`, both with their links resolved (so a folder reached through
+    a link gives the same answer as reached directly); the resolved `path` itself where it
+    lies outside `root` (a dataset's models/ may be a link to a folder elsewhere)."""
+    p, r = Path(path).resolve(), Path(root).resolve()
+    return p.relative_to(r) if p.is_relative_to(r) else p
+
+
+def is_datagen_output(folder: Path) -> bool:
+    """A folder datagen wrote: a run's `.done/config.json`, or a `dataset.json` manifest."""
+    folder = Path(folder)
+    return (folder / ".done" / "config.json").is_file() or (folder / "dataset.json").is_file()
+
+
+def check_spares_inputs(out: Path, inputs: Iterable[Path | None], replace: bool = False,
+                        what: str = "--out") -> None:
+    """The rule of every command that writes a folder, and of --overwrite: `out` is never
+    one of the paths the run reads (`inputs`: files and folders: a source dataset, --models,
+    --specs, --init, --textures, --backgrounds, configs, templates, predictions, the files
+    read from them) nor a folder that holds one; with `replace` (it is emptied or swapped),
+    a non-empty `out` inside an input folder is refused too unless it is a datagen output.
+    Both sides are compared as spelled and with links resolved (path_forms)."""
+    from datagen.errors import InputError
+
+    outs = path_forms(out)
+    folders = []
+    for inp in inputs:
+        if inp is None:
+            continue
+        forms = path_forms(inp)
+        if any(i == o or i.is_relative_to(o) for i in forms for o in outs):
+            raise InputError(f"{what} would hold the input {inp}: choose a folder outside it",
+                             out)
+        if Path(inp).is_dir():
+            folders.append((inp, forms))
+    target = Path(out)
+    if not replace or not target.is_dir() or target.is_symlink() or \
+            not any(target.iterdir()) or is_datagen_output(target):
+        return
+    for inp, forms in folders:
+        if any(o.is_relative_to(i) for i in forms for o in outs):
+            raise InputError(f"{what} is inside the input folder {inp} and is not a datagen "
+                             "output: --overwrite would delete what it holds; choose a folder "
+                             "outside it", out)
+
+
+def check_output_folder(out: Path, inputs: Iterable[Path | None] = (),
+                        datasets: Iterable[Path | None] = (), replace: bool = False) -> None:
     """Refuse an --out that cannot be a dataset folder: an existing file, a dangling link, an
-    input itself or a folder holding one (`inputs`: files or folders read), or a folder inside
-    a dataset that is read (`datasets`)."""
+    input itself or a folder holding one (`inputs`: files or folders read; the rule of
+    check_spares_inputs, `replace` for --overwrite), or a folder inside a dataset that is
+    read (`datasets`)."""
     from datagen.errors import InputError
 
     out = Path(out)
@@ -219,14 +279,11 @@ def check_output_folder(out: Path, inputs: tuple[Path, ...] = (),
         raise InputError("--out is a link to nothing", out)
     if out.exists() and not out.is_dir():
         raise InputError("--out is a file, not a folder", out)
-    o = out.resolve()
-    for inp in (*inputs, *datasets):
-        i = Path(inp).resolve()
-        if o == i or i.is_relative_to(o):
-            raise InputError(f"--out would hold the input {inp}: choose a folder outside it",
-                             out)
+    datasets = [d for d in datasets if d is not None]
+    check_spares_inputs(out, (*inputs, *datasets), replace)
+    outs = path_forms(out)
     for ds in datasets:
-        if o.is_relative_to(Path(ds).resolve()):
+        if any(o.is_relative_to(d) for d in path_forms(ds) for o in outs):
             raise InputError(f"--out is inside the dataset {ds}: choose a folder outside it",
                              out)
 
@@ -246,15 +303,12 @@ def check_output_file(out: Path, inputs: tuple[Path | None, ...] = (),
             if not parent.is_dir():
                 raise InputError(f"{what}: {parent} is a file, not a folder", out)
             break
-    o = out.resolve()
+    outs = path_forms(out)
     for inp in inputs:
-        if inp is not None and o == Path(inp).resolve():
+        if inp is not None and any(o == i for o in outs for i in path_forms(inp)):
             raise InputError(f"{what} would overwrite the input {inp}", out)
     for ds in datasets:
-        if ds is None:
-            continue
-        d = Path(ds).resolve()
-        if o == d or o.is_relative_to(d):
+        if ds is not None and any(o.is_relative_to(d) for o in outs for d in path_forms(ds)):
             raise InputError(f"{what} is inside the dataset {ds}: write it outside", out)
 
 
@@ -341,6 +395,33 @@ def check_replaceable(out: Path) -> None:
                          "(or one above it): name the dataset folder itself", out)
 
 
+def check_writable(out: Path, what: str = "--out") -> None:
+    """Refuse, before any work, an output that cannot be written: a small file is written
+    (and synced) in the nearest existing folder of `out` (itself, or the folder it will be
+    made in) and removed again; a read-only, forbidden or full disk is told in one line."""
+    from datagen.errors import InputError
+
+    folder = Path(os.path.abspath(out))
+    if not folder.is_dir():
+        folder = folder.parent
+    while not folder.exists() and folder != folder.parent:
+        folder = folder.parent
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f"{TMP_PREFIX}probe-", dir=folder)
+    except OSError as e:
+        raise InputError(f"{what} cannot be written ({folder}: {e.strerror})", out) from None
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(b"\0" * 65536)
+            f.flush()
+            os.fsync(f.fileno())
+    except OSError as e:
+        raise InputError(f"{what} cannot be written ({folder}: {e.strerror})", out) from None
+    finally:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+
+
 class staged_folder:  # noqa: N801 - used as a context manager, like tempfile's
     """Write a whole output folder next to `out` and move it into place at the end, so a
     failure leaves nothing at `out`: `with staged_folder(out) as tmp: write under tmp`.
@@ -360,6 +441,7 @@ class staged_folder:  # noqa: N801 - used as a context manager, like tempfile's
             if self.out.exists() and (not self.out.is_dir() or any(self.out.iterdir())):
                 raise InputError("output folder is not empty; pass --overwrite to replace it, "
                                  "or choose another --out", self.out)
+        check_writable(self.out.parent, "the output folder")
 
     def __enter__(self) -> Path:
         self.out.parent.mkdir(parents=True, exist_ok=True)

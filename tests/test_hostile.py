@@ -501,6 +501,97 @@ ROWS: dict[str, Row] = {
 }
 
 
+
+# -- third pass: --overwrite never deletes or replaces what a command reads -------------------
+def _keep(folder: Path) -> Path:
+    """A folder of someone's files (what a link may point to)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "keep.txt").write_text("not datagen's")
+    return folder
+
+
+def _link(d: Path, target: Path, name: str = "out") -> Path:
+    os.symlink(target, d / name)
+    return d / name
+
+
+def _linked_models(d: Path, c: Callable) -> list[str]:
+    """A YCB-Video dataset whose models/ is a link to a folder elsewhere, as people keep
+    large meshes; --out is that folder."""
+    ds = c("ycbv")
+    shutil.move(ds / "models", d / "meshes")
+    _link(ds, d / "meshes", "models")
+    return ["parts-from-poses", str(ds), "--out", str(d / "meshes"), "--overwrite"]
+
+
+def _linked_image(d: Path, c: Callable) -> list[str]:
+    """An output whose first image is a link to a file elsewhere; --out is that folder."""
+    ds = c("render")
+    img = ds / "train/000000/rgb/000000.png"
+    shutil.move(img, _keep(d / "elsewhere") / "000000.png")
+    os.symlink(d / "elsewhere/000000.png", img)
+    return ["report", str(ds), "--out", str(d / "elsewhere"), "--overwrite"]
+
+
+def _templates_in(sub: str, *extra: str) -> Callable[[Path, Callable], list[str]]:
+    """refer with its --templates file inside the refer/ (or xyz/) it replaces."""
+    def setup(d: Path, c: Callable) -> list[str]:
+        from datagen.jobs.refer import DEFAULT_TEMPLATES
+
+        ds = c("render")
+        (ds / sub).mkdir()
+        shutil.copy(DEFAULT_TEMPLATES, ds / sub / "mine.yaml")
+        return ["refer", str(ds), "--templates", str(ds / sub / "mine.yaml"), "--overwrite",
+                *extra]
+    return setup
+
+
+def _capture_models_out(d: Path, c: Callable) -> list[str]:
+    ds = c("ycbv")
+    return ["label-icp", str(ds / "data/0000"), "--objects", "mallet", "--out",
+            str(ds / "models"), "--overwrite"]
+
+
+OVERWRITE_ROWS: dict[str, Row] = {
+    "demo: --out a link to a folder, --overwrite": Row(lambda d, c: [
+        "demo", "--out", str(_link(d, _keep(d / "theirs"))), "--overwrite", "--images", "1",
+        "--resolution", "64x48", "--objects", "mallet"], 0, ""),
+    "render: --out a link to a folder, --overwrite": Row(lambda d, c: _render(
+        d, "--out", str(_link(d, _keep(d / "theirs"))), "--overwrite"), 0, ""),
+    "render: --config inside --out, --overwrite": Row(lambda d, c: _render(
+        d, "--config", yaml_cfg(_keep(d / "out"), "scenes: 1\n"), "--overwrite"), 2,
+        "would hold the input"),
+    "transmixup: --out the images it reads, --overwrite": Row(lambda d, c: [
+        "transmixup", str(c("coco") / "annotations.json"), "--num-images", "2", "--out",
+        str(c("coco") / "images"), "--overwrite"], 2, "would hold the input"),
+    "transmixup: --out a link to a folder, --overwrite": Row(lambda d, c: _coco(
+        d, c, lambda data: None, "--overwrite", "--out",
+        str(_link(d, _keep(d / "theirs")))), 0, ""),
+    "pfp: --out the folder the dataset's models/ links to, --overwrite": Row(
+        _linked_models, 2, "would hold the input"),
+    "pfp: --out a link to a folder, --overwrite": Row(lambda d, c: _pfp(
+        d, c, "ycbv", lambda ds: None, "--overwrite", "--out",
+        str(_link(d, _keep(d / "theirs")))), 0, ""),
+    "label-icp: --out the models it reads, --overwrite": Row(_capture_models_out, 2,
+                                                             "would hold the input"),
+    "sample-dataset: --models OUT, --overwrite": Row(lambda d, c: [
+        "sample-dataset", str(_keep(d / "out")), "--models", str(d / "out"), "--overwrite",
+        "--scenes", "1", "--frames", "1"], 2, "would hold the input"),
+    "sample-dataset: --models a link to OUT, --overwrite": Row(lambda d, c: [
+        "sample-dataset", str(_keep(d / "out")), "--models", str(_link(d, d / "out", "m")),
+        "--overwrite", "--scenes", "1", "--frames", "1"], 2, "would hold the input"),
+    "sample-dataset --layout capture: --models OUT, --overwrite": Row(lambda d, c: [
+        "sample-dataset", str(_keep(d / "out")), "--layout", "capture", "--models",
+        str(d / "out"), "--overwrite", "--frames", "2"], 2, "would hold the input"),
+    "report: --out the folder an image links to, --overwrite": Row(_linked_image, 2,
+                                                                   "would hold the input"),
+    "refer: --templates inside the refer/ it replaces": Row(_templates_in("refer"), 2,
+                                                            "would hold the input"),
+    "refer --xyz: --templates inside the xyz/ it replaces": Row(_templates_in(
+        "xyz", "--xyz"), 2, "would hold the input"),
+}
+ROWS.update(OVERWRITE_ROWS)
+
 def snapshot(root: Path, skip: Path) -> dict[str, tuple[int, int]]:
     out = {}
     for p in sorted(root.rglob("*")):
@@ -543,8 +634,9 @@ def test_hostile_input(name, fixtures, tmp_path):
         elif out.is_dir():
             assert snapshot(out, out / ".done") == out_before
     else:
-        files = [p for p in out.rglob("*") if p.is_file()]
-        assert files and all(p.resolve().is_relative_to(out.resolve()) for p in files)
+        files = [p for p in out.rglob("*") if p.is_file()]  # (links: parts-from-poses's images)
+        assert files and all(p.is_symlink() or p.resolve().is_relative_to(out.resolve())
+                             for p in files)
     if "/etc/passwd" in name:  # the message tells nothing about files outside the root
         assert "decod" not in res.output and "exist" not in res.output
 

@@ -24,6 +24,7 @@ from scipy.spatial.transform import Rotation
 from datagen.errors import InputError
 from datagen.geometry.se3 import inv_T, make_T
 from datagen.io.images import image_size
+from datagen.io.values import MAX_DISTANCE_M, checked_pose, factor_depth, numbers, read_mat
 from datagen.limits import check_image_size
 from datagen.paths import atomic_write_text, read_json, read_text
 
@@ -118,6 +119,9 @@ def read_tum(path: Path, n: int) -> list[np.ndarray]:
         if len(v) != 8 or not np.all(np.isfinite(v)):
             raise InputError(f"line {k + 1}: expected 8 finite numbers (t tx ty tz qx qy qz "
                              "qw)", path)
+        if np.linalg.norm(v[1:4]) > MAX_DISTANCE_M:
+            raise InputError(f"line {k + 1}: the camera is {np.linalg.norm(v[1:4]):.3g} m from "
+                             f"the origin (more than {MAX_DISTANCE_M:g} m: wrong units?)", path)
         q = np.asarray(v[4:8])
         if abs(np.linalg.norm(q) - 1.0) > 1e-3:
             raise InputError(f"line {k + 1}: the quaternion (qx qy qz qw) is not of unit "
@@ -230,10 +234,16 @@ def _read_bop_scene(root: Path) -> Capture:
 
 
 def _read_ycbv_video(root: Path) -> Capture:
-    from scipy.io import loadmat
-
-    metas = {p.name[:-len("-meta.mat")]: p for p in root.glob("*-meta.mat")
-             if p.name[:-len("-meta.mat")].isdigit()}
+    metas: dict[str, Path] = {}
+    for p in sorted(root.glob("*-meta.mat")):
+        stem = p.name[:-len("-meta.mat")]
+        if not (stem.isascii() and stem.isdigit()):
+            continue
+        twin = next((k for k in metas if int(k) == int(stem)), None)
+        if twin is not None:  # 000001-meta.mat and 1-meta.mat: one frame, two files
+            raise InputError(f"two meta files for frame {int(stem)}: {twin}-meta.mat and "
+                             f"{p.name}", root)
+        metas[stem] = p
     keys = sorted(metas, key=int)
     rgb = [root / f"{k}-color.png" for k in keys]
     depth = [root / f"{k}-depth.png" for k in keys]
@@ -243,29 +253,20 @@ def _read_ycbv_video(root: Path) -> Capture:
                              "-depth.png and -meta.mat", root)
     K0, scale0, traj = None, None, []
     for k in keys:
-        try:
-            meta = loadmat(str(metas[k]))
-        except Exception as e:  # noqa: BLE001 - scipy raises many kinds on a broken file
-            raise InputError(f"cannot be read as a MATLAB file ({type(e).__name__})",
-                             metas[k]) from None
-        try:
-            K = np.asarray(meta["intrinsic_matrix"], float).reshape(3, 3)
-            factor = float(np.asarray(meta["factor_depth"]).reshape(-1)[0])
-            Rt = np.asarray(meta["rotation_translation_matrix"], float).reshape(3, 4)
-        except (KeyError, ValueError, TypeError, OSError) as e:
-            raise InputError(f"not a YCB-Video meta file ({type(e).__name__}: needs "
-                             "intrinsic_matrix, factor_depth, rotation_translation_matrix)",
-                             metas[k]) from None
-        if not (np.all(np.isfinite(K)) and np.all(np.isfinite(Rt)) and factor > 1):
-            raise InputError("intrinsic_matrix, rotation_translation_matrix must be finite "
-                             "and factor_depth > 1 (depth units per metre)", metas[k])
+        meta = read_mat(metas[k])
+        K = numbers(meta.get("intrinsic_matrix"), (3, 3), "intrinsic_matrix", metas[k])
+        factor = factor_depth(meta.get("factor_depth"), metas[k])
+        Rt = numbers(meta.get("rotation_translation_matrix"), (3, 4),
+                     "rotation_translation_matrix", metas[k])
+        if not factor > 1:
+            raise InputError("factor_depth must be > 1 (depth units per metre)", metas[k])
         if K0 is None:
             K0, scale0 = K, 1.0 / factor
         elif not np.allclose(K, K0) or abs(1.0 / factor - (scale0 or 0.0)) > 1e-12:
             raise InputError(f"frame {k}: intrinsics or factor_depth differ from frame "
                              f"{keys[0]}'s (one camera per capture)", metas[k])
-        T_cw = np.eye(4)
-        T_cw[:3] = Rt
+        # a rigid world-to-camera transform, as the BOP scene reader checks cam_R_w2c
+        T_cw = checked_pose(Rt[:, :3], Rt[:, 3], f"{metas[k]}: rotation_translation_matrix")
         traj.append(inv_T(T_cw))
     assert K0 is not None and scale0 is not None
     size = image_size(rgb[0])

@@ -12,29 +12,19 @@ import cv2
 import numpy as np
 
 from datagen.errors import InputError
-from datagen.io.coco import read_coco
+from datagen.io.outputs import read_view, read_view_image
 from datagen.masks import decode_segmentation, segmentation_problem
-from datagen.paths import relative_path
 from datagen.viz import color_for, draw_axes, overlay
 from datagen.viz import legend as legend_panel
 
 View = Literal["objects", "parts", "affordances"]
 
 
-def _coco(out: Path, view: View) -> dict:
-    path = out / "coco" / f"{view}.json"
-    if not path.is_file():
-        have = sorted(p.stem for p in (out / "coco").glob("*.json"))
-        raise InputError(f"no coco/{view}.json (this output has: {', '.join(have) or 'none'})",
-                         out)
-    return read_coco(path)
-
-
 def render_image(out: Path, image_id: int | None = None, view: View = "objects",
                  poses: bool = False, boxes: bool = True, legend: bool = True) -> np.ndarray:
     """The picture of one image (RGB uint8): the overlay and, at its right, the legend."""
     out = Path(out)
-    data = _coco(out, view)
+    data = read_view(out, view)
     images = {im["id"]: im for im in data["images"] if isinstance(im, dict)}
     if not images:
         raise InputError(f"coco/{view}.json has no images", out)
@@ -44,12 +34,7 @@ def render_image(out: Path, image_id: int | None = None, view: View = "objects",
         raise InputError(f"--image {image_id}: no such image id in coco/{view}.json (ids "
                          f"{min(images)}..{max(images)})", out)
     im = images[image_id]
-    rel = relative_path(im.get("file_name"), f"image {image_id}: file_name", out)
-    path = out / rel  # parts-from-poses links its images here: the link is followed
-    bgr = cv2.imread(str(path), cv2.IMREAD_COLOR)
-    if bgr is None:
-        raise InputError(f"image {image_id}: cannot read {im.get('file_name')}", out)
-    rgb = np.ascontiguousarray(bgr[..., ::-1])
+    rgb = read_view_image(out, im, out)
     h, w = rgb.shape[:2]
     cats = {c["id"]: c for c in data["categories"] if isinstance(c, dict)}
     anns = [a for a in data["annotations"] if isinstance(a, dict) and

@@ -29,8 +29,10 @@ from datagen.io.values import (  # noqa: F401 - re-exported: the readers' value 
     check_instances,
     checked_K,
     checked_pose,
+    factor_depth,
     image_wh,
     numbers,
+    read_mat,
     read_png,
     strict_int,
 )
@@ -215,12 +217,8 @@ class YcbvReader:
         meta_path = Path(f"{base}-meta.mat")
         if not meta_path.is_file():
             raise InputError("meta file missing", meta_path)
-        from scipy.io import loadmat
-
-        try:  # only the fields asked for (not the 480x640x3 vertmap unless --ycbv-compat)
-            meta = loadmat(str(meta_path), variable_names=self.mat_fields)
-        except Exception as e:  # scipy raises several types for broken files
-            raise InputError(f"cannot read .mat file: {e}", meta_path) from None
+        # only the fields asked for (not the 480x640x3 vertmap unless --ycbv-compat)
+        meta = read_mat(meta_path, self.mat_fields)
         for key in ("poses", "cls_indexes", "intrinsic_matrix", "factor_depth"):
             if key not in meta:
                 raise InputError(f"missing meta field {key!r}", meta_path)
@@ -236,13 +234,7 @@ class YcbvReader:
                              f"(3, 4, {n}) for {n} cls_indexes", meta_path)
         poses = numbers(poses_raw, poses_raw.shape, "meta field 'poses'", meta_path,
                         finite=False)  # each pose is checked below, by its index
-        factor_raw = np.asarray(meta["factor_depth"]).reshape(-1)
-        if factor_raw.size != 1:
-            raise InputError(f"meta field 'factor_depth' must be one number, it holds "
-                             f"{factor_raw.size}", meta_path)
-        factor = float(numbers(factor_raw, (1,), "meta field 'factor_depth'", meta_path)[0])
-        if not factor > 0:
-            raise InputError(f"meta field 'factor_depth' must be > 0, got {factor}", meta_path)
+        factor = factor_depth(meta["factor_depth"], meta_path)
         rgb_path = Path(f"{base}-color.png")
         if not rgb_path.is_file() and Path(f"{base}-color.jpg").is_file():
             rgb_path = Path(f"{base}-color.jpg")

@@ -17,6 +17,9 @@ from datagen.paths import read_json
 
 #: rotation orthonormality tolerance for input poses (max |R^T R - I|), see docs/formats.md
 POSE_TOL = 1e-4
+#: a pose (of an object, of a camera in its world) farther than this from its origin is
+#: refused (metres): a unit error or a broken file, not a scene a camera saw
+MAX_DISTANCE_M = 1000.0
 
 
 def read_png(path: Path, what: str, shape: tuple[int, int] | None = None,
@@ -84,6 +87,9 @@ def checked_pose(R: np.ndarray, t_m: np.ndarray, where: str) -> np.ndarray:
     problem = check_pose(T, POSE_TOL)
     if problem is not None:
         raise InputError(problem, where)
+    if np.linalg.norm(T[:3, 3]) > MAX_DISTANCE_M:
+        raise InputError(f"translation {np.linalg.norm(T[:3, 3]):.3g} m from the origin (more "
+                         f"than {MAX_DISTANCE_M:g} m: wrong units?)", where)
     return T
 
 
@@ -116,3 +122,28 @@ def image_keys(data: dict, path: Path) -> None:
     for k in data:
         if not (isinstance(k, str) and k.isascii() and k.isdigit() and len(k) <= 9):
             raise InputError(f"key {k[:40]!r} is not an image id (a decimal number)", path)
+
+
+def read_mat(path: Path, fields: tuple[str, ...] | None = None) -> dict:
+    """A MATLAB .mat file (only `fields`, where given); InputError when it cannot be read."""
+    from scipy.io import loadmat
+
+    try:
+        return loadmat(str(path), variable_names=fields)
+    except Exception as e:  # noqa: BLE001 - scipy raises many kinds on a broken file
+        raise InputError(f"cannot read .mat file: {type(e).__name__}: {e}"[:200], path) \
+            from None
+
+
+def factor_depth(value: object, where: str | Path) -> float:
+    """A YCB-Video meta's factor_depth (depth units per metre): one positive number."""
+    if value is None:
+        raise InputError("missing meta field 'factor_depth'", where)
+    raw = np.asarray(value).reshape(-1) if not isinstance(value, str) else np.asarray([value])
+    if raw.size != 1:
+        raise InputError(f"meta field 'factor_depth' must be one number, it holds {raw.size}",
+                         where)
+    factor = float(numbers(raw, (1,), "meta field 'factor_depth'", where)[0])
+    if not factor > 0:
+        raise InputError(f"meta field 'factor_depth' must be > 0, got {factor}", where)
+    return factor

@@ -48,7 +48,6 @@ from datagen.o3d import load as load_open3d
 from datagen.paths import (
     atomic_write_text,
     check_output_folder,
-    check_replaceable,
     link_file,
     read_yaml,
     specs_dir,
@@ -342,13 +341,11 @@ def run_label_icp(cfg: IcpConfig, out: Path, command: str = "datagen label-icp")
 
     cap = read_capture(Path(cfg.capture))
     out = Path(out)
-    check_output_folder(out, inputs=tuple(Path(p) for p in (cfg.init, *cfg.models) if p),
-                        datasets=(cap.root,))
-    if cfg.overwrite:
-        check_replaceable(out)
-    if out.is_dir() and any(out.iterdir()) and not cfg.overwrite:  # before any fusion work
-        raise InputError("output folder is not empty; pass --overwrite to replace it, or "
-                         "choose another --out", out)
+    reads = (cfg.init, cfg.specs or specs_dir(), *cfg.models, cap.models_dir)
+    check_output_folder(out, inputs=tuple(Path(p) for p in reads if p), datasets=(cap.root,),
+                        replace=cfg.overwrite)
+    # before any fusion work: a non-empty --out without --overwrite, an unwritable one
+    stage = staged_folder(out, replace=cfg.overwrite)
     if not cfg.objects and not cfg.fuse_only:
         raise InputError("name the objects in the scene with --objects (or pass --fuse-only "
                          "to write the fused scene, to pick init pairs on)")
@@ -358,6 +355,8 @@ def run_label_icp(cfg: IcpConfig, out: Path, command: str = "datagen label-icp")
         by_name = load_named(Path(cfg.specs) if cfg.specs else specs_dir(), cfg.objects, dirs)
         models = [by_name[n] for n in dict.fromkeys(cfg.objects)]
         _check_models(models)
+        check_output_folder(out, inputs=[f for m in models for f in m.files],
+                            replace=cfg.overwrite)
         if len({m.id for m in models}) != len(models):
             raise InputError("two --objects share an object id: BOP needs one id per object")
     inits = read_init(Path(cfg.init), [m.name for m in models]) if cfg.init else {}
@@ -408,7 +407,7 @@ def run_label_icp(cfg: IcpConfig, out: Path, command: str = "datagen label-icp")
         "files": {"bop_split": cfg.bop_split},
     }
     # --overwrite: what --out holds is swapped for the new folder only once it is complete
-    with staged_folder(out, replace=cfg.overwrite) as tmp:
+    with stage as tmp:
         o3d.io.write_point_cloud(tmp / "scene.ply", scene.cloud)  # type: ignore[arg-type]
         if edges:  # every edge of the estimated trajectory's pose graph, scored
             atomic_write_text(tmp / "trajectory_edges.json",

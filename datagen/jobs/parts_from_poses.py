@@ -33,7 +33,7 @@ from datagen.io.ycbv import part_poses, write_compat
 from datagen.labels.raycast import RayLabeler
 from datagen.labels.records import FrameRecord, MaskFormat, SkippedRecord
 from datagen.labels.view import ViewObjects, label_view
-from datagen.paths import atomic_write_text, files_digest, link_file
+from datagen.paths import atomic_write_text, files_digest, link_file, relative_to
 from datagen.poses.specmap import SpecIndex, load_dataset_model
 from datagen.poses.visibility import depth_test
 from datagen.run.job import INPUT_DIGEST
@@ -315,7 +315,7 @@ def work(ctx: Context, index: int, streams: Streams) -> FrameRecord | SkippedRec
     rec.update({"frame": ref.key, "depth_test": depth_report,
                 "dataset_mask_iou": [_iou(out.instance == i + 1, v)
                                      for i, v in enumerate(fr.visible)],
-                "models": {k: {"mesh": str(m.mesh_path.relative_to(Path(cfg.dataset))),
+                "models": {k: {"mesh": str(relative_to(m.mesh_path, Path(cfg.dataset))),
                                "digest": m.digest}
                            for k, m in zip(fr.objects, models, strict=True)}})
     rec_any: dict = rec  # type: ignore[assignment] # the run layer's key, not a frame field
@@ -407,7 +407,8 @@ def run_parts_from_poses(cfg: PfpConfig, out: Path, workers: int = 1, resume: bo
               else backend is None and workers <= 1}
     job = Job(name="parts-from-poses", out=Path(out), seed=0, n_items=len(frames),
               config=config, setup=setup, work=work, unit="frames",
-              inputs=(Path(cfg.specs), *((Path(cfg.id_map),) if cfg.id_map else ())),
+              inputs=(Path(cfg.specs), *((Path(cfg.id_map),) if cfg.id_map else ()),
+                      *models),
               datasets=(Path(cfg.dataset),), item_digest=item_digest)
     with run_job(job, backend or LocalBackend(workers), resume, overwrite) as (records, stats):
         summary = Summary()

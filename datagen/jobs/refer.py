@@ -22,13 +22,14 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from datagen.errors import InputError
 from datagen.io.bop import load_scene_camera
+from datagen.io.outputs import read_manifest, read_roots, read_view, read_view_image
 from datagen.io.readers import numbers
+from datagen.io.values import factor_depth, read_mat
 from datagen.paths import (
     atomic_write_text,
+    check_spares_inputs,
     link_file,
-    read_json,
     read_yaml,
-    relative_path,
     specs_dir,
     staged_folder,
 )
@@ -93,12 +94,10 @@ def _names(root: Path, categories: list[dict]) -> dict[int, list[str]]:
     from datagen.specs.schema import ObjectSpec, read_spec
 
     folder = specs_dir()
-    man = root / "dataset.json"
-    if man.is_file():
-        cfg = read_json(man, "dataset.json")
-        s = cfg.get("config", {}).get("specs") if isinstance(cfg, dict) else None
-        if isinstance(s, str) and s and Path(s).is_dir():
-            folder = Path(s)
+    cfg = (read_manifest(root) or {}).get("config")
+    s = cfg.get("specs") if isinstance(cfg, dict) else None
+    if isinstance(s, str) and s and Path(s).is_dir():
+        folder = Path(s)
     specs: dict[str, ObjectSpec] = {}
     for p in find_specs(folder):
         spec = read_spec(p)
@@ -115,8 +114,8 @@ def world_up(base: Path) -> np.ndarray | None:
     """Up in the world frame of a datagen output's BOP cameras: +z for render and demo
     (pybullet's world), the support plane's normal for label-icp; None when not known."""
     man = base / "dataset.json"
-    data = read_json(man, "dataset.json") if man.is_file() else None
-    if not isinstance(data, dict):
+    data = read_manifest(base)
+    if data is None:
         return None
     plane = data.get("support_plane")
     if plane is not None:
@@ -160,10 +159,8 @@ def _scene_camera(path: Path) -> dict:
 
 def _source(root: Path) -> Path | None:
     """A parts-from-poses output's source dataset (its depth lives there)."""
-    man = root / "dataset.json"
-    data = read_json(man, "dataset.json") if man.is_file() else None
-    src = data.get("source_dataset_abs") if isinstance(data, dict) else None
-    return Path(src) if isinstance(src, str) and Path(src).is_dir() else None
+    roots = read_roots(root, read_manifest(root))
+    return roots[1] if len(roots) > 1 else None
 
 
 def depth_of(root: Path, image: dict, source: Path | None = None) -> np.ndarray | None:
@@ -179,7 +176,7 @@ def depth_of(root: Path, image: dict, source: Path | None = None) -> np.ndarray 
         p = base / Path(*rel.parts[:-2]) / "depth" / f"{rel.stem}.png"
         cam = base / Path(*rel.parts[:-2]) / "scene_camera.json"
         if p.is_file() and cam.is_file():
-            rec = _scene_camera(cam).get(int(image["im_id"]))
+            rec = _scene_camera(cam).get(image.get("im_id", -1))
             scale = (rec.depth_scale if rec is not None else 1.0) / 1000.0
             return read_png(p, "depth", (h, w), np.uint16).astype(np.float32) * scale
     colour = (root / rel).resolve()
@@ -187,9 +184,7 @@ def depth_of(root: Path, image: dict, source: Path | None = None) -> np.ndarray 
         stem = str(colour)[: -len("-color.png")]
         p, meta = Path(stem + "-depth.png"), Path(stem + "-meta.mat")
         if p.is_file() and meta.is_file():
-            from scipy.io import loadmat
-
-            factor = float(np.asarray(loadmat(str(meta))["factor_depth"]).reshape(-1)[0])
+            factor = factor_depth(read_mat(meta).get("factor_depth"), meta)
             return read_png(p, "depth", (h, w), np.uint16).astype(np.float32) / factor
     return None
 
@@ -236,8 +231,6 @@ def _split_of(scenes: list[int], rng: np.random.Generator) -> dict[int, str]:
 
 
 def run_refer(cfg: ReferConfig) -> dict:
-    import cv2
-
     from datagen.masks import decode_or_refuse as decode
 
     root = Path(cfg.out)
@@ -252,14 +245,18 @@ def run_refer(cfg: ReferConfig) -> dict:
     if not objects_path.is_file():
         raise InputError("not a datagen output with COCO labels (no coco/objects.json)", root)
     templates = read_templates(Path(cfg.templates) if cfg.templates else DEFAULT_TEMPLATES)
-    coco = _coco(objects_path)
-    parts_coco = _coco(root / "coco" / "parts.json") \
-        if (root / "coco" / "parts.json").is_file() else None
+    coco = read_view(root, "objects")
+    parts_coco = read_view(root, "parts") if (root / "coco" / "parts.json").is_file() else None
+    names = _names(root, coco["categories"])
+    source = _source(root)
+    # what refer reads, which the refer/ (and xyz/) it replaces may not hold
+    reads = [objects_path, root / "coco" / "parts.json", source, *(
+        root / im["file_name"] for im in coco["images"]),
+        *((Path(cfg.templates),) if cfg.templates else ())]
     for sub in ("refer", "xyz") if cfg.xyz else ("refer",):
         if ((root / sub).exists() or (root / sub).is_symlink()) and not cfg.overwrite:
             raise InputError(f"{sub}/ exists already (pass --overwrite to replace it)", root)
-    names = _names(root, coco["categories"])
-    source = _source(root)
+        check_spares_inputs(root / sub, reads, replace=True, what=f"{sub}/")
     by_image: dict[int, list[dict]] = defaultdict(list)
     for a in coco["annotations"]:
         by_image[a["image_id"]].append(a)
@@ -290,10 +287,7 @@ def run_refer(cfg: ReferConfig) -> dict:
             if not anns:
                 continue
             h, w = int(im["height"]), int(im["width"])
-            rgb = cv2.imread(str(root / im["file_name"]), cv2.IMREAD_COLOR)
-            if rgb is None:
-                raise InputError(f"image {im['id']}: cannot read {im['file_name']}", root)
-            rgb = rgb[..., ::-1]
+            rgb = read_view_image(root, im, root)
             objs = []
             for a in anns:
                 m = decode(a["segmentation"], h, w, f"{objects_path}: annotation {a['id']}")
@@ -377,34 +371,6 @@ def run_refer(cfg: ReferConfig) -> dict:
                     "xyz": {"written": xyz_written, "no_depth": xyz_missing} if cfg.xyz else None}
         atomic_write_text(tmp / "manifest.json", json.dumps(manifest, indent=2))
     return manifest
-
-
-def _coco(path: Path) -> dict:
-    """A COCO file of a datagen output, checked where refer uses it: read_coco's checks,
-    file_names inside the output, finite poses and visibilities (segmentations are checked
-    when decoded)."""
-    from datagen.geometry.se3 import check_pose
-    from datagen.io.coco import read_coco
-    from datagen.io.readers import checked_K
-
-    data = read_coco(path)
-    for im in data["images"]:
-        relative_path(im.get("file_name"), f"image {im['id']}: file_name", path)
-        if "cam_K" in im:  # a pinhole matrix within limits: --xyz divides by fx, fy
-            checked_K(im["cam_K"], im["width"], im["height"], f"{path}: image {im['id']}")
-    for a in data["annotations"]:
-        if "T_cam_obj" in a:
-            try:
-                T = np.asarray(a["T_cam_obj"], float)
-            except (TypeError, ValueError):
-                T = np.zeros(0)
-            bad = "not a 4x4 of numbers" if T.shape != (4, 4) else check_pose(T, tol=1e-3)
-            if bad:
-                raise InputError(f"annotation {a['id']}: T_cam_obj: {bad}", path)
-        v = a.get("visib_fract", 1.0)
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v):
-            raise InputError(f"annotation {a['id']}: visib_fract must be a finite number", path)
-    return data
 
 
 #: the part refs' refer.py data_root, inside refer/

@@ -40,7 +40,7 @@ from datagen.io.images import depth_png
 from datagen.labels.instances import InstanceLabel
 from datagen.labels.records import FrameRecord, MaskFormat, SceneRecord, pose_list
 from datagen.labels.view import ViewObjects, label_view
-from datagen.paths import files_digest
+from datagen.paths import files_digest, specs_dir
 from datagen.render import cycles
 from datagen.render.output import RenderOutput
 from datagen.render.shading import ShadeScene
@@ -350,8 +350,9 @@ def run_render(cfg: RenderConfig, out: Path, seed: int, workers: int = 1, resume
               config={"render": cfg.model_dump(mode="json"), "seed": seed,
                       "mask_format": mask_format, "inputs": inputs},
               setup=setup, work=work, unit="scenes",
-              inputs=tuple(Path(p) for p in (cfg.specs, cfg.backgrounds, cfg.textures,
-                                             cfg.cycles.hdri, *cfg.models) if p))
+              inputs=(*(Path(p) for p in (cfg.specs or specs_dir(), cfg.backgrounds,
+                                          cfg.textures, cfg.cycles.hdri, *cfg.models) if p),
+                      *(f for m in ms for f in m.files), *photos))
     with run_job(job, backend or LocalBackend(workers), resume, overwrite) as (records, stats):
         ms = list(models.values())
         scene_stats = SceneStats(cfg, seed)

@@ -25,13 +25,12 @@ import cv2
 import numpy as np
 
 from datagen.errors import InputError
-from datagen.io.coco import read_coco
 from datagen.io.images import write_png
+from datagen.io.outputs import VIEWS, read_manifest, read_roots, read_view
 from datagen.io.overlay import render_image
-from datagen.paths import check_output_folder, read_json, staged_folder
+from datagen.paths import check_output_folder, staged_folder
 from datagen.viz import grid
 
-VIEWS = ("objects", "parts", "affordances")
 SHEET_IMAGES = 12
 SHEET_TILE = (320, 240)
 
@@ -100,12 +99,16 @@ def _viewpoints(anns: list[dict]) -> dict[str, np.ndarray]:
     return {"azimuth": np.asarray(az), "elevation": np.asarray(el), "distance": np.asarray(dist)}
 
 
+def _sheet_images(images: list[dict]) -> list[dict]:
+    """The images of the contact sheet: all, or SHEET_IMAGES spread evenly."""
+    if len(images) <= SHEET_IMAGES:
+        return images
+    return [images[int(k)] for k in np.linspace(0, len(images) - 1, SHEET_IMAGES).round()]
+
+
 def _sheet(root: Path, images: list[dict], path: Path) -> str:
-    ids = [im["id"] for im in images]
-    pick = ids if len(ids) <= SHEET_IMAGES else \
-        [ids[int(k)] for k in np.linspace(0, len(ids) - 1, SHEET_IMAGES).round()]
     tiles = []
-    for iid in pick:
+    for iid in (im["id"] for im in _sheet_images(images)):
         pic = render_image(root, iid, "objects", legend=False)
         tile = cv2.resize(pic, SHEET_TILE, interpolation=cv2.INTER_AREA)
         cv2.putText(tile, f"image {iid}", (6, 16), cv2.FONT_HERSHEY_SIMPLEX, 0.45,
@@ -121,18 +124,18 @@ def build_report(root: Path, target: Path, overwrite: bool = False) -> Path:
     """Write the card of output `root` into the folder `target` (new or empty; with
     `overwrite`, what it holds is replaced once the card is written); return index.html."""
     root = Path(root)
-    manifest = read_json(root / "dataset.json") if (root / "dataset.json").is_file() else None
-    if not isinstance(manifest, dict):
+    manifest = read_manifest(root)
+    if manifest is None:
         raise InputError("not a datagen output (no dataset.json)", root)
-    check_output_folder(Path(target), inputs=(root,), datasets=(root,))
+    roots = read_roots(root, manifest)  # the output, and the dataset its images link to
+    check_output_folder(Path(target), inputs=roots, datasets=roots, replace=overwrite)
     stage = staged_folder(Path(target), replace=overwrite)  # before the COCO files are read
-    coco: dict[str, dict] = {}
-    for v in VIEWS:
-        path = root / "coco" / f"{v}.json"
-        if path.is_file():
-            coco[v] = read_coco(path)
+    coco = {v: read_view(root, v) for v in VIEWS if (root / "coco" / f"{v}.json").is_file()}
     if "objects" not in coco:
         raise InputError("no coco/objects.json in this output", root)
+    # the images drawn, wherever their links lead, are inputs too
+    sheet = [root / im["file_name"] for im in _sheet_images(coco["objects"]["images"])]
+    check_output_folder(Path(target), inputs=sheet, replace=overwrite)
     with stage as tmp:
         _write(root, manifest, coco, tmp)
     return Path(target) / "index.html"

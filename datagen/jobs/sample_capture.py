@@ -20,7 +20,14 @@ from datagen.capture.reader import tum_lines, write_camera_json
 from datagen.errors import InputError
 from datagen.geometry.se3 import inv_T, look_at
 from datagen.io.images import depth_png, write_png
-from datagen.paths import atomic_write_text, check_output_folder, link_file, staged_folder
+from datagen.paths import (
+    atomic_write_text,
+    check_output_folder,
+    link_file,
+    meshes_dir,
+    specs_dir,
+    staged_folder,
+)
 from datagen.run.runner import progress
 from datagen.run.seeds import Streams
 from datagen.scene import depth_noise
@@ -37,7 +44,9 @@ def make_capture(out: Path, objects: list[str], frames: int = 60, seed: int = 0,
     """Write the capture into `out` (new or empty; with `overwrite`, what it holds is
     replaced once the new one is complete); return the truth (also truth.json)."""
     out = Path(out)
-    check_output_folder(out)
+    # what the models are read from (specs, the folders their meshes are found in)
+    check_output_folder(out, (specs or specs_dir(), meshes_dir(), *(models_dirs or [])),
+                        replace=overwrite)
     stage = staged_folder(out, replace=overwrite)  # a non-empty --out is refused here
     if not 1 <= frames <= 10_000 or seed < 0:
         raise InputError("a sample capture has 1 to 10,000 frames and a seed >= 0")

@@ -90,15 +90,16 @@ def make_sample(out: Path, layout: Layout, objects: list[str] | None = None, sce
     """Write the dataset into `out` (new or empty; with `overwrite`, what it holds is
     replaced once the new one is complete); return the truth."""
     out = Path(out)
-    check_output_folder(out)
+    folder = Path(specs) if specs else specs_dir()
+    check_output_folder(out, (folder, *(models_dirs or [])), replace=overwrite)
     stage = staged_folder(out, replace=overwrite)  # a non-empty --out is refused here
     if not 1 <= scenes * frames_per_scene <= 100_000 or seed < 0:
         raise InputError("sample-dataset makes 1 to 100,000 frames from a seed >= 0")
     check_image_size(width, height)
     names = objects or list(DEFAULT_OBJECTS)
-    folder = Path(specs) if specs else specs_dir()
     by_name = load_named(folder, names, models_dirs or [])
     models = [by_name[n] for n in names]
+    check_output_folder(out, [f for m in models for f in m.files], replace=overwrite)
     with stage as tmp:
         return _make(tmp, layout, names, models, scenes, frames_per_scene, seed, width,
                      height, renderer, distance)

@@ -11,10 +11,12 @@ from datagen.io.overlay import View, render_image
 
 def write_show(out: Path, target: Path, image_id: int | None, view: View, poses: bool
                ) -> Path:
+    from datagen.io.outputs import read_manifest, read_roots
     from datagen.paths import check_output_file
 
     if Path(target).suffix.lower() != ".png":
         raise InputError("--out must name a .png file", target)
-    check_output_file(Path(target), datasets=(Path(out),))  # not over its images
+    # not over its images, nor those of the dataset they link to
+    check_output_file(Path(target), datasets=read_roots(Path(out), read_manifest(Path(out))))
     write_png(Path(target), render_image(out, image_id, view, poses)[..., ::-1])
     return Path(target)

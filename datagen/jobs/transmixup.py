@@ -15,8 +15,8 @@ from datagen.io.coco import CocoFile, annotation
 from datagen.io.dataset import manifest_head, tool_info
 from datagen.io.images import write_jpg, write_png
 from datagen.labels.records import MaskRecord, mask_record
-from datagen.paths import atomic_write_text, files_digest
-from datagen.run.runner import Backend, Job, LocalBackend, Records, run_job
+from datagen.paths import atomic_write_text, files_digest, relative_to
+from datagen.run.runner import Backend, Job, LocalBackend, Records, check_run, run_job
 from datagen.run.seeds import Streams
 from datagen.transmixup.mix import (
     Layer,
@@ -156,7 +156,6 @@ def run_transmixup(cfg: MixConfig, out: Path, seed: int, workers: int = 1,
         overwrite: bool = False, command: str = "datagen transmixup",
                    backend: Backend | None = None) -> dict:
     src, shots, sources = sources_of(cfg, seed)  # input errors surface before any output
-    warn_few_shots(cfg.shots, len(shots), cfg.coco)
     for iid in shots:
         read_image(src.images[iid])
     # the COCO file and the shot images by content: --resume refuses changed inputs
@@ -165,12 +164,15 @@ def run_transmixup(cfg: MixConfig, out: Path, seed: int, workers: int = 1,
     job = Job(name="transmixup", out=Path(out), seed=seed, n_items=cfg.num_images,
               config={"mix": cfg.model_dump(mode="json"), "seed": seed, "inputs": inputs},
               setup=setup, work=work, unit="images", batch=16,
-              inputs=(Path(cfg.coco), src.images_root))
+              inputs=(Path(cfg.coco), src.images_root,
+                      *(src.images[i].path for i in shots)))
+    check_run(job, resume, overwrite)  # refusals first, then the warning
+    warn_few_shots(cfg.shots, len(shots), cfg.coco)
     with run_job(job, backend or LocalBackend(workers), resume, overwrite) as (records, stats):
         info = {**tool_info(command, seed), "arguments": cfg.model_dump(mode="json")}
         counts = write_coco(Path(out), records, src.categories, info)
         shot_files = [{"image_id": i,
-                       "file_name": str(src.images[i].path.relative_to(src.images_root))}
+                       "file_name": str(relative_to(src.images[i].path, src.images_root))}
                       for i in shots]
         manifest = {**manifest_head(command, seed), "config": cfg.model_dump(mode="json"),
                     "shots": shot_files,

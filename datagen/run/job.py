@@ -54,11 +54,58 @@ class Job:
         self.out = Path(self.out).absolute()
 
 
+def kept_config(config: dict) -> dict:
+    """The configuration as a run is identified by: top-level keys starting with "_" are
+    execution options (e.g. whether bad frames are skipped) that may change between a kill
+    and --resume."""
+    return {k: v for k, v in config.items() if not k.startswith("_")}
+
+
 def config_digest(config: dict) -> str:
-    """Digest of the configuration; top-level keys starting with "_" are execution options
-    (e.g. whether bad frames are skipped) that may change between a kill and --resume."""
-    kept = {k: v for k, v in config.items() if not k.startswith("_")}
-    return hashlib.sha256(json.dumps(kept, sort_keys=True).encode()).hexdigest()[:16]
+    """Digest of the configuration (kept_config)."""
+    return hashlib.sha256(json.dumps(kept_config(config), sort_keys=True).encode()
+                          ).hexdigest()[:16]
+
+
+def config_changes(old: object, new: dict, most: int = 6) -> list[str]:
+    """What differs between the configuration a run was started with (`old`, as its marker
+    keeps it; None for a run of an older datagen, which kept only the digest) and `new`:
+    one entry per differing key, dotted ("render.views 3 -> 2"); the digests of inputs
+    ("inputs.models.mallet") are named as changed. At most `most` entries, then a count."""
+    if not isinstance(old, dict):
+        return []
+    a, b = _flat(old), _flat(json.loads(json.dumps(kept_config(new))))
+    out = []
+    for k in sorted(a.keys() | b.keys()):
+        if a.get(k, _MISSING) == b.get(k, _MISSING):
+            continue
+        if k.startswith("inputs.") or k.split(".")[-1] == "digest":
+            out.append(f"{k} changed" if k in a and k in b else
+                       f"{k} {'added' if k in b else 'removed'}")
+        else:
+            out.append(f"{k} {_short(a.get(k, _MISSING))} -> {_short(b.get(k, _MISSING))}")
+    return out if len(out) <= most else [*out[:most], f"and {len(out) - most} more"]
+
+
+_MISSING = object()
+
+
+def _flat(d: dict, prefix: str = "") -> dict[str, object]:
+    out: dict[str, object] = {}
+    for k, v in d.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, dict) and v:
+            out.update(_flat(v, key + "."))
+        else:
+            out[key] = v
+    return out
+
+
+def _short(v: object) -> str:
+    if v is _MISSING:
+        return "(not set)"
+    text = json.dumps(v)
+    return text if len(text) <= 40 else text[:37] + "..."
 
 
 def done_path(out: Path, index: int) -> Path:

@@ -29,16 +29,18 @@ from datagen.run.job import (
     Job,
     Records,
     changed_items,
+    config_changes,
     config_digest,
     done_indices,
     done_path,
+    kept_config,
     run_one,
 )
 
 log = logging.getLogger(__name__)
 
-__all__ = ["DONE_DIR", "Backend", "Job", "LocalBackend", "Records", "make_backend", "run_job",
-           "steady_rate", "share_cores"]
+__all__ = ["DONE_DIR", "Backend", "Job", "LocalBackend", "Records", "check_run", "make_backend",
+           "run_job", "steady_rate", "share_cores"]
 
 
 # -- per-process state for pool workers ---------------------------------------------------
@@ -207,7 +209,7 @@ class RunLock:
             self._f.close()  # closing the file releases the lock
 
 
-def check_job(job: Job) -> None:
+def check_job(job: Job, overwrite: bool = False) -> None:
     """What can be refused before the output folder is touched."""
     from datagen.limits import MAX_ITEMS
     from datagen.paths import check_output_folder
@@ -217,16 +219,20 @@ def check_job(job: Job) -> None:
                          f"{MAX_ITEMS}: split the run (different --seed or --out)")
     if job.seed < 0:
         raise InputError(f"--seed {job.seed}: the seed must be 0 or more")
-    check_output_folder(job.out, job.inputs, job.datasets)
+    check_output_folder(job.out, job.inputs, job.datasets, replace=overwrite)
 
 
 def clear_output_folder(out: Path) -> None:
     """--overwrite: delete what `out` holds, after refusing the folders no one means to
     replace (the filesystem root, the home folder, the working folder or one above it).
-    check_output_folder has already refused an --out that holds an input."""
+    check_output_folder has already refused an --out that holds an input. An --out that is
+    a link is replaced by a new folder: the link goes, what it points to is kept."""
     from datagen.paths import check_replaceable
 
     check_replaceable(out)
+    if Path(out).is_symlink():
+        Path(out).unlink()
+        return
     o = Path(out).resolve()
     lock = RunLock(o)  # not while another run writes there; its lock file stays
     try:
@@ -249,52 +255,67 @@ def _completed(out: Path) -> str | None:
         return None
 
 
-def open_run(job: Job, resume: bool, overwrite: bool = False
-             ) -> tuple[list[int], RunLock, bool]:
-    """Claim the output folder for `job`: (indices still to do, the held lock, whether the
-    folder started empty). A non-empty folder is only continued with --resume, only when it
-    is a run of the same command with the same configuration and inputs; with `overwrite`
-    it is emptied first. The same command again over its finished run raises RunComplete
-    (nothing to do); over an unfinished one it asks for --resume."""
-    check_job(job)
-    out = Path(job.out)
-    marker = out / DONE_DIR / MARKER
-    digest = config_digest(job.config)
+def check_run(job: Job, resume: bool, overwrite: bool = False) -> None:
+    """Every refusal of open_run, before the output folder is touched (a command calls it
+    before its own warnings, so a run that is refused warns of nothing): a non-empty folder
+    is only continued with --resume, only when it is a run of the same command with the
+    same configuration and inputs. The same command again over its finished run raises
+    RunComplete (nothing to do); over an unfinished one it asks for --resume."""
+    check_job(job, overwrite)
     if resume and overwrite:
         raise InputError("--resume continues the run in --out, --overwrite deletes it: pass "
                          "one of them")
+    out = Path(job.out)
+    if overwrite or not (out.is_dir() and any(out.iterdir())):
+        return
+    marker = out / DONE_DIR / MARKER
+    if not marker.is_file():
+        raise InputError("output folder is not empty and not a datagen run (no .done/config"
+                         ".json): pass --overwrite to replace what it holds, or choose another "
+                         "--out", out)
+    try:
+        m = json.loads(marker.read_text())
+        name, old = m["job"], m["digest"]
+    except (OSError, ValueError, KeyError, TypeError):
+        raise InputError("the run marker .done/config.json is unreadable: pass --overwrite "
+                         "to replace the folder, or choose another --out", out) from None
+    if name != job.name:
+        raise InputError(f"output folder holds a `{name}` run, not `{job.name}`: pass "
+                         "--overwrite to replace it, or choose another --out", out)
+    digest = config_digest(job.config)
+    if not resume and old == digest and _completed(out) == digest:
+        raise RunComplete(out)  # the same command, finished: re-running it is a no-op
+    if old == digest:
+        if not resume:
+            raise InputError("output folder holds an unfinished run of this command; pass "
+                             "--resume to continue it, --overwrite to replace it, or choose "
+                             "another --out", out)
+        return
+    changes = config_changes(m.get("config"), job.config)
+    what = f" ({'; '.join(changes)})" if changes else \
+        " (specs, meshes, COCO file, images or options)"
+    if not resume:
+        raise InputError(f"output folder holds a `{name}` run with another configuration or "
+                         f"inputs{what}: --resume would not fit them together; pass "
+                         "--overwrite to replace it, or choose another --out", out)
+    raise InputError(f"--resume with a different configuration or changed inputs{what} than "
+                     "the run in this folder: the items would not fit together; run it as "
+                     "before, pass --overwrite to replace it, or choose another --out", out)
+
+
+def open_run(job: Job, resume: bool, overwrite: bool = False
+             ) -> tuple[list[int], RunLock, bool]:
+    """Claim the output folder for `job` once check_run has refused nothing: (indices still
+    to do, the held lock, whether the folder started empty); with `overwrite` it is emptied
+    first."""
+    check_run(job, resume, overwrite)
+    out = Path(job.out)
+    marker = out / DONE_DIR / MARKER
+    digest = config_digest(job.config)
     cleared = overwrite and out.is_dir() and any(out.iterdir())
     if cleared:
         clear_output_folder(out)
     started = not cleared and out.exists() and any(out.iterdir())
-    if started:
-        if not resume and not marker.is_file():
-            raise InputError("output folder is not empty; pass --resume to continue that run, "
-                             "--overwrite to replace it, or choose another --out", out)
-        if not marker.is_file():
-            raise InputError("output folder is not a datagen run (no .done/config.json): "
-                             "--resume only continues a run of datagen; choose another --out",
-                             out)
-        try:
-            m = json.loads(marker.read_text())
-            name, old = m["job"], m["digest"]
-        except (OSError, ValueError, KeyError, TypeError):
-            raise InputError("the run marker .done/config.json is unreadable", out) from None
-        if name != job.name:
-            raise InputError(f"output folder holds a `{name}` run, not `{job.name}`", out)
-        if not resume and old == digest and _completed(out) == digest:
-            raise RunComplete(out)  # the same command, finished: re-running it is a no-op
-        if not resume and old == digest:
-            raise InputError("output folder holds an unfinished run of this command; pass "
-                             "--resume to continue it, --overwrite to replace it, or choose "
-                             "another --out", out)
-        if old != digest:
-            if not resume:
-                raise InputError("output folder is not empty; pass --resume to continue that "
-                                 "run, --overwrite to replace it, or choose another --out", out)
-            raise InputError("--resume with a different configuration or changed inputs "
-                             "(specs, meshes, COCO file, images) than the run in this folder: "
-                             "the items would not fit together; choose another --out", out)
     lock = RunLock(out)
     try:
         (out / DONE_DIR / COMPLETE).unlink(missing_ok=True)  # written again when it finishes
@@ -302,7 +323,10 @@ def open_run(job: Job, resume: bool, overwrite: bool = False
             stale = remove_stale_temps(out)
             if stale:
                 log.info("removed %d temporary files of the killed run", stale)
-        atomic_write_text(marker, json.dumps({"digest": digest, "job": job.name}))
+        # the configuration itself too: a refused --resume names the keys that differ
+        atomic_write_text(marker, json.dumps({"digest": digest, "job": job.name,
+                                              "config": kept_config(job.config)},
+                                             sort_keys=True))
         done = done_indices(out)
         if started:  # a finished item whose inputs changed is done again, not kept stale
             changed = changed_items(job, done)

@@ -84,6 +84,11 @@ class ObjectModel:
     def id(self) -> int:
         return self.spec.id
 
+    @property
+    def files(self) -> tuple[Path, Path]:
+        """What the model is read from (a run never writes over them): spec and mesh."""
+        return self.spec_path, self.mesh_path
+
     def part_material_color(self, index: int) -> np.ndarray:
         """Display RGB (0..1) part `index` is drawn in where the mesh has no texture: the
         part's own `color` (a real material of a procedural tool), else the object's
@@ -503,9 +508,12 @@ def load_named(folder: Path, names: Sequence[str],
                models_dirs: Sequence[Path] = ()) -> dict[str, ObjectModel]:
     """The specs `<folder>/<name>.yaml` for `names` (each loaded once), by name."""
     folder = Path(folder)
+    twice = sorted({n for n in names if list(names).count(n) > 1})
+    if twice:  # one model per name: a repeated name would be drawn twice, written once
+        raise InputError(f"the objects name {twice[0]!r} twice: name each object once", folder)
     models = {}
     paths: dict[Path, str] = {}
-    for name in dict.fromkeys(names):
+    for name in names:
         path = spec_path_of(folder, name)
         if path in paths:
             raise InputError(f"objects {paths[path]!r} and {name!r} are the same spec "
