@@ -905,11 +905,47 @@ def test_refer_refuses_a_support_plane_without_a_normal(fixtures, tmp_path):
     assert np.allclose(world_up(tmp_path), [0, 0, 1])
 
 
-def _toolkit(d: Path, text: str = "def get_model_params(*a): pass\n"
-             "def get_split_params(*a): pass\n") -> Path:
+#: a dataset_params.py shaped like bop_toolkit's: its own import, the two functions, LM's
+#: split paths (which the registration moves to the tree)
+TOOLKIT = """from os.path import join
+
+from bop_toolkit_lib import inout
+
+
+def get_model_params(datasets_path, dataset_name, model_type=None):
+    return {"obj_ids": {"lm": list(range(1, 16))}[dataset_name]}
+
+
+def get_split_params(datasets_path, dataset_name, split, split_type=None):
+    if dataset_name != "lm":
+        raise ValueError("Unknown BOP dataset.")
+    return {"name": dataset_name, "split": split, "scene_ids": list(range(1, 16)),
+            "base_path": join(datasets_path, dataset_name),
+            "scene_gt_tpath": join(datasets_path, dataset_name, split, "{scene_id:06d}")}
+"""
+
+
+def _toolkit(d: Path, text: str = TOOLKIT) -> Path:
     (d / "tk" / "bop_toolkit_lib").mkdir(parents=True)
+    (d / "tk" / "bop_toolkit_lib" / "__init__.py").write_text("")
+    (d / "tk" / "bop_toolkit_lib" / "inout.py").write_text("import png  # (pypng)\n")
     (d / "tk" / "bop_toolkit_lib" / "dataset_params.py").write_text(text)
     return d / "tk"
+
+
+def _answers(tk: Path, datasets: Path, names: list[str]) -> dict[str, list]:
+    """What the edited dataset_params.py says of each dataset: its obj_ids (imported as
+    the toolkit's scripts do, in a fresh Python)."""
+    import subprocess
+    import sys
+
+    code = ("import sys, json, types; sys.modules['png'] = types.ModuleType('png'); "
+            "from bop_toolkit_lib import dataset_params as d; print(json.dumps({n: "
+            "d.get_model_params(sys.argv[1], n)['obj_ids'] for n in sys.argv[2:]}))")
+    r = subprocess.run([sys.executable, "-c", code, str(datasets), *names], cwd=tk,
+                       capture_output=True, text=True, env={**os.environ, "PYTHONPATH": str(tk)})
+    assert r.returncode == 0, r.stderr
+    return json.loads(r.stdout)
 
 
 @pytest.mark.parametrize("case, message", [
@@ -919,14 +955,27 @@ def _toolkit(d: Path, text: str = "def get_model_params(*a): pass\n"
     ("a folder name bop_toolkit cannot parse", "lower-case letters and digits"),
     ("a dataset_params.py that does not parse", "does not parse"),
     ("a toolkit folder without dataset_params.py", "no bop_toolkit_lib/dataset_params.py"),
+    ("a dataset_params.py that is not UTF-8", "not UTF-8"),
+    ("a begin marker alone", "has no end marker"),
+    ("a dataset_params.py of x = 1", "does not answer for 'render'"),
+    ("a scene folder 1_0", "scene folder '1_0' is not a BOP scene id"),
+    ("a scene folder abc", "scene folder 'abc' is not a BOP scene id"),
 ])
 def test_bop_register_refuses_bad_trees_and_toolkits_in_one_line(case, message, fixtures,
                                                                   tmp_path):
     tree = tmp_path / ("Render_X" if "folder name" in case else "render")
     shutil.copytree(fixtures["render"], tree, symlinks=True)
-    tk = _toolkit(tmp_path, "x = (\n" if "does not parse" in case else
-                  "def get_model_params(*a): pass\n")
-    before = (tk / "bop_toolkit_lib" / "dataset_params.py").read_text()
+    tk = _toolkit(tmp_path, {"does not parse": "x = (\n", "x = 1": "x = 1\n",
+                             "marker alone": TOOLKIT + "# >>> datagen bop-register: render\n",
+                             }.get(next((k for k in ("does not parse", "x = 1",
+                                                     "marker alone") if k in case), ""),
+                                   TOOLKIT))
+    lib = tk / "bop_toolkit_lib" / "dataset_params.py"
+    if "UTF-8" in case:
+        lib.write_bytes(TOOLKIT.encode() + b"# caf\xe9\n")
+    before = lib.read_bytes()
+    if "scene folder" in case:
+        (tree / "train/000000").rename(tree / "train" / case.split()[-1])
     if "object ids" in case:
         (tree / "models/models_info.json").write_text('{"a": {"diameter": 1}}')
     elif "camera width" in case:
@@ -939,8 +988,10 @@ def test_bop_register_refuses_bad_trees_and_toolkits_in_one_line(case, message, 
         tk.mkdir()
     res = runner.invoke(app, ["bop-register", str(tree), "--toolkit", str(tk)])
     assert res.exit_code == 2 and message in res.output.replace("\n", ""), res.output
+    assert res.exception is None or isinstance(res.exception, SystemExit), res.exception
     if "without" not in case:
-        assert (tk / "bop_toolkit_lib" / "dataset_params.py").read_text() == before
+        assert lib.read_bytes() == before
+        assert [p.name for p in lib.parent.iterdir() if p.name.startswith(".")] == []
     res = runner.invoke(app, ["bop-register", str(fixtures["render"]), "--toolkit",
                               str(_toolkit(tmp_path / "ok"))])
     assert res.exit_code == 0, res.output
@@ -950,6 +1001,76 @@ def test_bop_register_refuses_bad_trees_and_toolkits_in_one_line(case, message, 
                               str(tmp_path / "ok/tk")])  # again: replaced, not doubled
     assert res.exit_code == 0 and (tmp_path / "ok/tk/bop_toolkit_lib/dataset_params.py") \
         .read_text().count(">>> datagen bop-register: render") == 1
+
+
+@pytest.mark.parametrize("case", ["render and render2", "two blocks of one dataset",
+                                  "a linked dataset_params.py"])
+def test_bop_register_edits_exactly_its_own_block(case, fixtures, tmp_path):
+    """Markers matched whole (registering render2 keeps render's block), every block of the
+    dataset replaced by one, the real file edited through a link (the link stays a link),
+    and the result imports and answers for every registered dataset."""
+    datasets = tmp_path / "bop"
+    for name in ("render", "render2"):
+        shutil.copytree(fixtures["render"], datasets / name, symlinks=True)
+    tk = _toolkit(tmp_path)
+    lib = tk / "bop_toolkit_lib" / "dataset_params.py"
+    target = tk
+    if case == "a linked dataset_params.py":
+        real = tmp_path / "real_params.py"
+        lib.rename(real)
+        lib.symlink_to(real)
+    order = ["render2", "render"] if case == "render and render2" else ["render"]
+    for name in order:  # (render after render2: its marker is a prefix of render2's)
+        res = runner.invoke(app, ["bop-register", str(datasets / name), "--toolkit",
+                                  str(target)])
+        assert res.exit_code == 0, res.output
+    if case == "two blocks of one dataset":
+        lib.write_text(lib.read_text() + lib.read_text().split(TOOLKIT)[1])  # a copy
+        assert lib.read_text().count(">>> datagen bop-register: render\n") == 0
+        assert lib.read_text().count(">>> datagen bop-register: render ") == 2
+        res = runner.invoke(app, ["bop-register", str(datasets / "render"), "--toolkit",
+                                  str(target)])
+        assert res.exit_code == 0, res.output
+    text = lib.read_text()
+    names = ["render", "render2"] if case == "render and render2" else ["render"]
+    for name in names:
+        assert text.count(f">>> datagen bop-register: {name} ") == 1, text
+    ids = json.loads((datasets / "render/models/models_info.json").read_text())
+    assert _answers(tk, datasets, names) == {n: sorted(map(int, ids)) for n in names}
+    if case == "a linked dataset_params.py":
+        assert lib.is_symlink() and lib.resolve() == tmp_path / "real_params.py"
+
+
+def _register_at_once(tree: str, tk: str, barrier) -> None:  # noqa: ANN001 - a Barrier
+    from datagen.io.bop_register import register
+
+    barrier.wait()
+    register(Path(tree), Path(tk))
+
+
+def test_two_bop_registrations_at_once_both_land(fixtures, tmp_path):
+    """Two runs registering two datasets into one toolkit at the same moment, four times:
+    both blocks are there every time (a lock around the read-modify-write)."""
+    import multiprocessing as mp
+
+    datasets = tmp_path / "bop"
+    for name in ("render", "render2"):
+        shutil.copytree(fixtures["render"], datasets / name, symlinks=True)
+    ctx = mp.get_context("fork")
+    for k in range(4):
+        tk = _toolkit(tmp_path / str(k))
+        barrier = ctx.Barrier(2)
+        procs = [ctx.Process(target=_register_at_once,
+                             args=(str(datasets / n), str(tk), barrier))
+                 for n in ("render", "render2")]
+        for p in procs:
+            p.start()
+        for p in procs:
+            p.join(60)
+        assert [p.exitcode for p in procs] == [0, 0]
+        text = (tk / "bop_toolkit_lib/dataset_params.py").read_text()
+        assert [text.count(f">>> datagen bop-register: {n} ") for n in ("render", "render2")
+                ] == [1, 1], f"round {k}"
 
 
 @pytest.mark.parametrize("targets, message", [
