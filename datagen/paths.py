@@ -35,8 +35,16 @@ def specs_dir() -> Path:
 def cache_dir() -> Path:
     """Where derived files are cached: part meshes for pybullet, collision shapes, textures,
     specs of unannotated shapes (override with DATAGEN_CACHE)."""
-    default = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "datagen"
-    return Path(os.environ.get("DATAGEN_CACHE", default))
+    from datagen.errors import InputError
+
+    xdg = os.environ.get("XDG_CACHE_HOME", "")
+    # an empty variable is unset (not the working folder); XDG wants an absolute path
+    base = Path(xdg) if os.path.isabs(xdg) else Path.home() / ".cache"
+    path = Path(os.environ.get("DATAGEN_CACHE") or base / "datagen")
+    if path.exists() and not path.is_dir():
+        raise InputError("the cache folder (DATAGEN_CACHE, else XDG_CACHE_HOME/datagen) is a "
+                         "file: point it at a folder", path)
+    return path
 
 
 #: every temporary file datagen writes in an output folder starts with this; a run killed
@@ -204,6 +212,16 @@ def relative_path(rel: object, what: str, where: str | Path | None = None) -> Pa
     return p
 
 
+def decimal(text: object, max_len: int = 9) -> int | None:
+    """The number a name from data spells in ASCII digits (a BOP scene folder "000048", a
+    frame file "000017", a JSON key), or None: str.isdigit() also takes "²", which int()
+    refuses, and "٣", which int() reads as 3."""
+    if isinstance(text, str) and 0 < len(text) <= max_len and text.isascii() and \
+            text.isdigit():
+        return int(text)
+    return None
+
+
 def slug(name: str, max_len: int = 64) -> str:
     """A file-name-safe version of a name from data: letters, digits, '-', '_' and '.'
     kept, anything else '_', no leading dot, at most `max_len` characters, never empty."""
@@ -369,16 +387,36 @@ def read_yaml(path: Path, what: str = "YAML file") -> object:
         raise InputError("broken YAML: nested too deeply", path) from None
 
 
+class _DuplicateKey(ValueError):
+    pass
+
+
+def _unique_keys(pairs: list[tuple[str, object]]) -> dict:
+    d = dict(pairs)
+    if len(d) != len(pairs):
+        seen: set[str] = set()
+        for k, _ in pairs:
+            if k in seen:
+                raise _DuplicateKey(k)
+            seen.add(k)
+    return d
+
+
 def read_json(path: Path, what: str = "JSON file") -> object:
+    """A JSON file, refusing an object with a key twice (json, like COCO's own readers
+    would not, keeps the last: one of the two would be lost without a word)."""
     import json
 
     from datagen.errors import InputError
 
     text = read_text(path, what)
     try:
-        return json.loads(text)
+        return json.loads(text, object_pairs_hook=_unique_keys)
     except json.JSONDecodeError as e:
         raise InputError(f"invalid JSON: {e}", path) from None
+    except _DuplicateKey as e:
+        raise InputError(f"invalid JSON: the key {str(e)[:80]!r} appears twice in one object",
+                         path) from None
     except RecursionError:
         raise InputError("invalid JSON: nested too deeply", path) from None
 

@@ -592,6 +592,214 @@ OVERWRITE_ROWS: dict[str, Row] = {
 }
 ROWS.update(OVERWRITE_ROWS)
 
+
+# -- third pass: strict values, duplicates, tampered outputs, malformed files, resume --------
+def _video(d: Path, c: Callable, edit: Callable[[Path], object], *extra: str) -> list[str]:
+    """label-icp of the YCB-Video fixture's video, its folder edited first."""
+    ds = c("ycbv")
+    edit(ds / "data/0000")
+    return ["label-icp", str(ds / "data/0000"), "--objects", "mallet", "--out", str(d / "out"),
+            *extra]
+
+
+def _frame_twice(video: Path) -> None:
+    for kind in ("meta.mat", "color.png", "depth.png", "label.png"):
+        shutil.copy(video / f"000001-{kind}", video / f"1-{kind}")
+
+
+def _scaled_rotation(video: Path) -> None:
+    Rt = loadmat(str(video / "000002-meta.mat"))["rotation_translation_matrix"]
+    meta_edit(video / "000002-meta.mat",
+              rotation_translation_matrix=np.hstack([Rt[:, :3] * 1.05, Rt[:, 3:]]))
+
+
+def _far_camera(video: Path) -> None:
+    Rt = loadmat(str(video / "000002-meta.mat"))["rotation_translation_matrix"]
+    meta_edit(video / "000002-meta.mat",
+              rotation_translation_matrix=np.hstack([Rt[:, :3], [[1e300], [0], [0]]]))
+
+
+def _ycbv_preds(d: Path, c: Callable, mat: dict | None = None,
+                points: str | None = None) -> list[str]:
+    """eval poses on the YCB-Video fixture: a results .mat for frame 0000/000001 (PoseCNN's
+    fields), or a JSON prediction; the mallet's points.xyz written as given."""
+    from scipy.io import savemat
+
+    ds = c("ycbv")
+    if points is not None:
+        (ds / "models/mallet/points.xyz").write_text(points)
+    if mat is None:
+        return ["eval", "poses", str(ds), str(json_edit(Path(_preds(d, [
+            [1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0.5], [0, 0, 0, 1]])), lambda p: p[0].update(
+            image_id=None, scene_id=0, im_id=1, object="mallet")) or d / "pred.json")]
+    (d / "results/0000").mkdir(parents=True)
+    fields = {"poses": np.array([[1.0, 0, 0, 0, 0, 0, 0.5]]), "rois": np.array([[0, 1.0]]),
+              **mat}  # (a field set to None is left out)
+    savemat(str(d / "results/0000/000001.mat"),
+            {k: v for k, v in fields.items() if v is not None})
+    return ["eval", "poses", str(ds), str(d / "results")]
+
+
+def _view_edit(view: str, fn: Callable[[dict], object], image: bool = False
+               ) -> Callable[[Path], None]:
+    """An editor of coco/<view>.json's first annotation (or first image, in every view)."""
+    def edit(ds: Path) -> None:
+        for v in (("objects", "parts", "affordances") if image else (view,)):
+            coco_edit(ds / "coco" / f"{v}.json",
+                      lambda g: fn(g["images"][0] if image else g["annotations"][0]))
+    return edit
+
+
+def _tampered(cmd: str, edit: Callable[[Path], object], *extra: str
+              ) -> Callable[[Path, Callable], list[str]]:
+    """show, report or refer on a copy of the render fixture broken by `edit`."""
+    def setup(d: Path, c: Callable) -> list[str]:
+        ds = c("render")
+        edit(ds)
+        return {"show": ["show", str(ds), "--out", str(d / "out.png"), *extra],
+                "report": ["report", str(ds), "--out", str(d / "out"), *extra],
+                "refer": ["refer", str(ds), *extra]}[cmd]
+    return setup
+
+
+def _small_rgb(ds: Path) -> None:
+    cv2.imwrite(str(ds / "train/000000/rgb/000000.png"), np.zeros((30, 40, 3), np.uint8))
+
+
+def _manifest_edit(fn: Callable[[dict], object]) -> Callable[[Path], None]:
+    return lambda ds: json_edit(ds / "dataset.json", fn)
+
+
+def _tiny_photo(kind: str, w: int, h: int) -> Callable[[Path, Callable], list[str]]:
+    def setup(d: Path, c: Callable) -> list[str]:
+        (d / "photos").mkdir()
+        cv2.imwrite(str(d / "photos/a.png"), np.full((h, w, 3), 128, np.uint8))
+        return _render(d, f"--{kind}", str(d / "photos"), "--preset", "dr")
+    return setup
+
+
+def _rerun(d: Path, first: list[str], then: list[str]) -> list[str]:
+    res = runner.invoke(app, first)
+    assert res.exit_code == 0, res.output
+    return then
+
+
+def _bop_scene_named(name: str) -> Callable[[Path, Callable], list[str]]:
+    return lambda d, c: _pfp(d, c, "bop", lambda ds: (ds / "test/000000").rename(
+        ds / "test" / name))
+
+
+THIRD_ROWS: dict[str, Row] = {
+    # -- silent wrong results: refused now
+    "render: clutter_per_scene: [true, 2]": Row(lambda d, c: _render(d, "--config", yaml_cfg(
+        d, "clutter_per_scene: [true, 2]\n")), 2, "valid integer"),
+    "render: views: true": Row(lambda d, c: [
+        "render", "--out", str(d / "out"), "--scenes", "1", "--resolution", "80x60",
+        "--config", yaml_cfg(d, "views: true\n")], 2, "valid integer"),
+    "render: supersample: true": Row(lambda d, c: _render(d, "--config", yaml_cfg(
+        d, "supersample: true\n")), 2, "valid integer"),
+    "render: shadows: 1": Row(lambda d, c: _render(d, "--config", yaml_cfg(
+        d, "shadows: 1\n")), 2, "valid boolean"),
+    "render: camera distance [true, 1]": Row(lambda d, c: _render(d, "--config", yaml_cfg(
+        d, "camera: {distance: [true, 1]}\n")), 2, "valid number"),
+    "render: --objects mallet,mallet": Row(lambda d, c: _render(
+        d, "--objects", "mallet,mallet"), 2, "'mallet' twice"),
+    "sample-dataset: --objects mallet,mallet": Row(lambda d, c: [
+        "sample-dataset", str(d / "out"), "--objects", "mallet,mallet", "--scenes", "1",
+        "--frames", "1"], 2, "'mallet' twice"),
+    "sample-dataset --layout capture: --objects mallet,mallet": Row(lambda d, c: [
+        "sample-dataset", str(d / "out"), "--layout", "capture", "--objects",
+        "mallet,mallet", "--frames", "2"], 2, "'mallet' twice"),
+    "label-icp: a YCB-Video video with two files for one frame": Row(lambda d, c: _video(
+        d, c, _frame_twice), 2, "two meta files for frame 1"),
+    "label-icp: a trajectory matrix that is not a rotation": Row(lambda d, c: _video(
+        d, c, _scaled_rotation), 2, "not orthonormal"),
+    "eval poses: a key twice in a prediction": Row(lambda d, c: [
+        "eval", "poses", str(c("render")), str((d / "pred.json").write_text(
+            '[{"image_id": 1, "object": 101, "object": 102, "T_cam": [[1, 0, 0, 0], '
+            '[0, 1, 0, 0], [0, 0, 1, 0.5], [0, 0, 0, 1]]}]') and d / "pred.json")], 2,
+        "'object' appears twice"),
+    "eval poses: no prediction is of a frame of the ground truth": Row(lambda d, c: [
+        "eval", "poses", str(c("render")), str(json_edit(Path(_preds(d, np.eye(4).tolist())),
+                                                         _set([0, "image_id"], None)) or
+                                               json_edit(d / "pred.json", lambda p: p[0].update(
+                                                   scene_id=7, im_id=99)) or d / "pred.json")],
+        2, "none of the 1 predictions"),
+    "filter: category_id 1.7 in templates.json": Row(lambda d, c: [
+        "filter", _results(d, c, {"size": [4, 4], "counts": [16]}), "--templates",
+        str(json_edit(Path(_templates(d, "001/a.png")) / "templates.json", _set(
+            ["templates", 0, "category_id"], 1.7)) or d / "t"), "--out",
+        str(d / "out" / "kept.json")], 2, "category_id must be an integer"),
+    "report: NaN area": Row(_tampered("report", _view_edit(
+        "objects", lambda a: a.update(area=float("nan")))), 2, "area must be"),
+    "show --view parts --poses: part_id 'x'": Row(_tampered("show", _view_edit(
+        "parts", lambda a: a.update(part_id="x")), "--view", "parts", "--poses"), 2,
+        "part_id must be an integer"),
+    # -- tracebacks before: one line now
+    "label-icp: empty factor_depth": Row(lambda d, c: _video(d, c, lambda v: meta_edit(
+        v / "000001-meta.mat", factor_depth=np.zeros((0, 0))), "--fuse-only"), 2,
+        "'factor_depth' must be one number"),
+    "label-icp: a camera 1e300 m away": Row(lambda d, c: _video(d, c, _far_camera), 2,
+                                            "from the origin"),
+    "eval poses: results .mat poses as strings": Row(lambda d, c: _ycbv_preds(
+        d, c, {"poses": "abc"}), 2, "'poses' must be"),
+    "eval poses: results .mat cls_indexes as strings": Row(lambda d, c: _ycbv_preds(
+        d, c, {"rois": None, "cls_indexes": "a"}), 2, "'cls_indexes' must be"),
+    "eval poses: results .mat rois with one column": Row(lambda d, c: _ycbv_preds(
+        d, c, {"rois": np.array([[1.0]])}), 2, "'rois' must be N x 6"),
+    "eval poses: points.xyz empty": Row(lambda d, c: _ycbv_preds(d, c, points=""), 2,
+                                        "points.xyz must hold at least one point"),
+    "eval poses: points.xyz with 2 columns": Row(lambda d, c: _ycbv_preds(
+        d, c, points="0.1 0.2\n0.3 0.4\n"), 2, "points.xyz must hold at least one point"),
+    "show: bbox missing": Row(_tampered("show", _view_edit(
+        "objects", lambda a: a.pop("bbox"))), 2, "bbox must be"),
+    "show: bbox 1e300": Row(_tampered("show", _view_edit(
+        "objects", lambda a: a.update(bbox=[0, 0, 1e300, 1e300]))), 2, "lies outside"),
+    "show --poses: NaN T_cam_obj": Row(_tampered("show", _view_edit(
+        "objects", lambda a: a.update(T_cam_obj=[[float("nan")] * 4] * 4)), "--poses"), 2,
+        "NaN"),
+    "show --poses: cam_K all zeros": Row(_tampered("show", _view_edit(
+        "objects", lambda im: im.update(cam_K=[0] * 9), image=True), "--poses"), 2,
+        "not a pinhole matrix"),
+    "show --view parts --poses: a 3x3 T_cam_part": Row(_tampered("show", _view_edit(
+        "parts", lambda a: a.update(T_cam_part=np.eye(3).tolist())), "--view", "parts",
+        "--poses"), 2, "must be a 4x4"),
+    "report: bbox missing": Row(_tampered("report", _view_edit(
+        "objects", lambda a: a.pop("bbox"))), 2, "bbox must be"),
+    "report: area missing": Row(_tampered("report", _view_edit(
+        "objects", lambda a: a.pop("area"))), 2, "area must be"),
+    "report: a 3x3 T_cam_obj": Row(_tampered("report", _view_edit(
+        "objects", lambda a: a.update(T_cam_obj=np.eye(3).tolist()))), 2, "must be a 4x4"),
+    "report: yaw_deg an int": Row(_tampered("report", _manifest_edit(
+        lambda m: m["scenes"]["camera"].update(yaw_deg=5))), 2, "must be a histogram"),
+    "refer: bbox missing": Row(_tampered("refer", _view_edit(
+        "objects", lambda a: a.pop("bbox"))), 2, "bbox must be"),
+    "refer: object_ann_id missing": Row(_tampered("refer", _view_edit(
+        "parts", lambda a: a.pop("object_ann_id"))), 2, "object_ann_id is missing"),
+    "refer: im_id 'x'": Row(_tampered("refer", _view_edit(
+        "objects", lambda im: im.update(im_id="x"), image=True)), 2,
+        "im_id must be an integer"),
+    "refer: scene_id null": Row(_tampered("refer", _view_edit(
+        "objects", lambda im: im.update(scene_id=None), image=True)), 2,
+        "scene_id must be an integer"),
+    "refer: an rgb image of the wrong size": Row(_tampered("refer", _small_rgb), 2,
+                                                 "the COCO file says 160x120"),
+    "render: -j 10000000000": Row(lambda d, c: _render(d, "-j", "10000000000"), 2,
+                                  "Invalid value for '--workers'"),
+    "render: a 4x3 texture": Row(_tiny_photo("textures", 4, 3), 2, "at least 16"),
+    "render: a 1x1 background": Row(_tiny_photo("backgrounds", 1, 1), 2, "at least 16"),
+    "pfp: a BOP scene folder named '²'": Row(_bop_scene_named("²"), 2, "no frames"),
+    # -- a refused --resume says why; the non-empty refusal offers only what would work
+    "render: --resume with another --views": Row(lambda d, c: _rerun(
+        d, (_render(d, "--objects", "mallet")),
+        [*_render(d, "--objects", "mallet"), "--views", "2", "--resume"]), 2,
+        "render.views 1 -> 2"),
+    "render: over a finished run with other options": Row(lambda d, c: _rerun(
+        d, _render(d, "--objects", "mallet"), [*_render(d, "--objects", "mallet"), "--views",
+                                               "2"]), 2, "--resume would not fit"),
+}
+ROWS.update(THIRD_ROWS)
+
 def snapshot(root: Path, skip: Path) -> dict[str, tuple[int, int]]:
     out = {}
     for p in sorted(root.rglob("*")):

@@ -89,7 +89,7 @@ REGIONS = {
 def test_named_regions_land_on_the_right_affordance(name, ycbv_models):
     models = ycbv_models
     model = load_object(REPO / "part_specs" / f"{name}.yaml", [models])
-    assert model.mesh_path.is_relative_to(models)
+    assert model.mesh_path.resolve().is_relative_to(models.resolve())  # (a link or not)
     pts = np.loadtxt(models / name / "points.xyz")
     got = labels_of_points(model, pts)
     for what, sel, affordance in REGIONS[name](pts * 1000.0):

@@ -74,6 +74,9 @@ def command(group: typer.Typer = app, name: str | None = None, **settings: Any) 
                 # a full, read-only or forbidden disk is the machine's state, not a bug
                 where = e.filename if e.filename is not None else None
                 raise _fail(InputError(f"cannot write: {e.strerror}", where)) from None
+            except KeyboardInterrupt:  # Ctrl-C: one line saying what is left and what next
+                err.print(_aborted(resumable), markup=False, highlight=False, soft_wrap=True)
+                raise typer.Exit(130) from None
 
         # the annotations resolved (this module defers them), so typer sees every
         # typer.Option inside Annotated, its help included
@@ -81,6 +84,7 @@ def command(group: typer.Typer = app, name: str | None = None, **settings: Any) 
         sig = inspect.signature(f)
         #: positional Path arguments are inputs (`out`, a folder to create, is not)
         inputs = [n for n, h in hints.items() if n != "out" and _is_path_argument(h)]
+        resumable = "resume" in hints  # a run of items, kept as they finish
         sig = sig.replace(parameters=[q.replace(annotation=hints.get(q.name, q.annotation))
                                       for q in sig.parameters.values()])
         verbose = inspect.Parameter("verbose", inspect.Parameter.KEYWORD_ONLY, default=False,
@@ -93,6 +97,13 @@ def command(group: typer.Typer = app, name: str | None = None, **settings: Any) 
         return group.command(name, **settings)(run)
 
     return register
+
+
+def _aborted(resumable: bool) -> str:
+    if resumable:
+        return ("aborted: the finished items are kept in --out; run the same command again "
+                "with --resume to continue where it stopped")
+    return "aborted: nothing was written (a partial output is never left behind)"
 
 
 def _one_line_paragraphs(doc: str) -> str:
@@ -188,8 +199,11 @@ MaskFormatOpt = Annotated[MaskFormat, typer.Option("--mask-format",
                                                   help="COCO segmentation format.")]
 Seed = Annotated[int, typer.Option(help="Dataset seed (0 or more): the same seed, the same "
                                    "files.", min=0)]
+#: worker processes of one run at most (each holds a renderer and models: a machine runs
+#: out of memory long before)
+MAX_WORKERS = 1024
 Workers = Annotated[int, typer.Option("--workers", "-j", help="Worker processes (local) or "
-                                      "CPUs of a local Ray.", min=1)]
+                                      "CPUs of a local Ray.", min=1, max=MAX_WORKERS)]
 Resume = Annotated[bool, typer.Option("--resume", help="Continue a killed run in --out (any "
                                       "backend).")]
 Overwrite = Annotated[bool, typer.Option("--overwrite", help="Replace what --out holds (a "

@@ -28,7 +28,7 @@ def specs_check(
 
     # piped or redirected: wide enough that no name is cut (rich assumes 80 columns there)
     console = Console() if sys.stdout.isatty() else Console(width=240)
-    raise typer.Exit(0 if check_specs(directory, models or [], console) else 2)
+    check_specs(directory, models or [], console)  # the table on stdout, a failure on stderr
 
 
 @command(specs_app, "preview")

@@ -26,7 +26,7 @@ import numpy as np
 from datagen.errors import InputError
 from datagen.geometry.se3 import check_pose
 from datagen.io.bop import load_scene_gt
-from datagen.paths import read_json, read_text
+from datagen.paths import decimal, read_json, read_text
 
 #: a predicted pose farther than this from the camera is refused (metres)
 MAX_DISTANCE_M = 100.0
@@ -169,8 +169,9 @@ def _read_label_icp(root: Path) -> list[Prediction]:
 
 
 def _read_mats(folder: Path) -> list[Prediction]:
-    from scipy.io import loadmat
     from scipy.spatial.transform import Rotation
+
+    from datagen.io.values import numbers, read_mat
 
     files = sorted(folder.rglob("*.mat"))
     if not files:
@@ -178,27 +179,30 @@ def _read_mats(folder: Path) -> list[Prediction]:
     out = []
     for f in files:
         rel = f.relative_to(folder).as_posix()
-        try:
-            mat = loadmat(str(f))
-        except Exception as e:  # noqa: BLE001 - scipy raises many kinds on a broken file
-            raise InputError(f"cannot read the .mat file ({type(e).__name__})", f) from None
+        mat = read_mat(f)
         if "poses" not in mat:
             raise InputError("no 'poses' (N x 7: qw qx qy qz tx ty tz) in the results file", f)
-        poses = np.atleast_2d(np.asarray(mat["poses"], float))
-        if poses.size == 0:
+        raw = np.atleast_2d(np.asarray(mat["poses"]))
+        if raw.size == 0:
             continue
+        poses = numbers(raw, raw.shape, "'poses'", f, finite=False)  # rows checked below
         if "rois" in mat:
-            cls = np.atleast_2d(np.asarray(mat["rois"]))[:, 1]
+            rois = np.atleast_2d(np.asarray(mat["rois"]))
+            if rois.ndim != 2 or rois.shape[1] < 2:
+                raise InputError(f"'rois' must be N x 6 (PoseCNN: batch, class, box, score), "
+                                 f"got shape {list(rois.shape)}", f)
+            cls = numbers(rois[:, 1], (len(rois),), "'rois' class column", f)
         elif "cls_indexes" in mat:
-            cls = np.asarray(mat["cls_indexes"]).ravel()
+            raw_cls = np.asarray(mat["cls_indexes"]).ravel()
+            cls = numbers(raw_cls, raw_cls.shape, "'cls_indexes'", f)
         else:
             raise InputError("no 'rois' or 'cls_indexes' to say each pose's class", f)
-        if poses.shape[1] != 7 or len(cls) != len(poses):
+        if poses.ndim != 2 or poses.shape[1] != 7 or len(cls) != len(poses):
             raise InputError(f"'poses' must be N x 7 with one class per row (got "
                              f"{list(poses.shape)} poses, {len(cls)} classes)", f)
-        m = re.fullmatch(r"(\d{4})/(\d{6})\D*\.mat", rel)
+        m = re.fullmatch(r"(\d{4})/(\d{6})\D*\.mat", rel, re.ASCII)
         key = f"{m.group(1)}/{m.group(2)}" if m else None
-        index = int(f.stem) if key is None and f.stem.isdigit() else None
+        index = decimal(f.stem) if key is None else None
         if key is None and index is None:
             raise InputError("cannot tell the frame: name it NNNN/NNNNNN.mat (video/frame) or "
                              "NNNNNN.mat (index into the ground truth's frames)", f)

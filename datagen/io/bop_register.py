@@ -173,7 +173,11 @@ def register(tree: Path, toolkit: Path) -> Path:
             raise InputError(f"this dataset_params.py does not parse (line {e.lineno}): is it "
                              "bop_toolkit's?", path) from None
         _replace(path, new.encode("utf-8"))
-        problem = resolves(path, reg)
+        try:
+            problem = resolves(path, reg)
+        except BaseException:  # (Ctrl-C while checking): never left half-done
+            _replace(path, original)
+            raise
         if problem is not None:
             _replace(path, original)
             raise InputError(f"the registered file does not answer for {reg['name']!r} "

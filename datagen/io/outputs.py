@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import TypeGuard
 
 import numpy as np
 
@@ -31,7 +32,7 @@ def _is_int(v: object) -> bool:
     return isinstance(v, (int, np.integer)) and not isinstance(v, bool)
 
 
-def _is_number(v: object) -> bool:
+def _is_number(v: object) -> TypeGuard[float]:
     return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
 
 
@@ -100,9 +101,9 @@ def check_annotation(a: dict, view: str, size: tuple[int, int], where: str) -> N
     v = a.get("visib_fract", 0.0)
     if not _is_number(v) or not 0 <= v <= 1 + 1e-6:
         raise InputError(f"visib_fract must be a number in [0, 1], got {v!r}", where)
-    key = POSE_KEY.get(view)
-    if key is not None and a.get(key) is not None:
-        checked_transform(a[key], key, where)
+    pose = POSE_KEY.get(view)
+    if pose is not None and a.get(pose) is not None:
+        checked_transform(a[pose], pose, where)
 
 
 def checked_transform(value: object, what: str, where: str | Path,

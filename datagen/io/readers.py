@@ -37,7 +37,7 @@ from datagen.io.values import (  # noqa: F401 - re-exported: the readers' value 
     strict_int,
 )
 from datagen.limits import check_name
-from datagen.paths import inside, read_text
+from datagen.paths import decimal, inside, read_text
 
 
 @dataclass(frozen=True)
@@ -103,8 +103,8 @@ class Reader(Protocol):
 YCBV_MODEL_FILES = ("textured_simple.obj", "textured.obj")
 #: a frame key: NNNN/NNNNNN (a video frame of data/, as image_sets lines write it; also
 #: written data/NNNN/NNNNNN) or data_syn/NNNNNN (a synthetic frame, as DenseFusion's lists)
-YCBV_KEY = re.compile(r"(?:data/)?(\d{4})/(\d{6})")
-YCBV_SYN_KEY = re.compile(r"data_syn/(\d{6})")
+YCBV_KEY = re.compile(r"(?:data/)?(\d{4})/(\d{6})", re.ASCII)
+YCBV_SYN_KEY = re.compile(r"data_syn/(\d{6})", re.ASCII)
 #: --split value for every frame of data_syn/ (80,000 synthetic frames in YCB-Video)
 SYN_SPLIT = "syn"
 SYN_SCENE = -1  # scene_id of a data_syn frame (it belongs to no video)
@@ -305,7 +305,7 @@ class BopReader:
     def frames(self) -> list[FrameRef]:
         refs = []
         for sd in sorted((self.root / self.split).glob("*/scene_gt.json")):
-            if not (sd.parent.name.isdigit() and len(sd.parent.name) <= 9):
+            if decimal(sd.parent.name) is None:
                 continue
             sid = int(sd.parent.name)
             gt = self._gt(sd)

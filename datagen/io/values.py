@@ -147,3 +147,22 @@ def factor_depth(value: object, where: str | Path) -> float:
     if not factor > 0:
         raise InputError(f"meta field 'factor_depth' must be > 0, got {factor}", where)
     return factor
+
+
+def read_points(path: Path) -> np.ndarray:
+    """A YCB-Video points.xyz: one point a line, x y z in metres (more columns ignored)."""
+    import warnings
+
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # (numpy warns of an empty file)
+            pts = np.loadtxt(path, ndmin=2)
+    except ValueError:
+        raise InputError("points.xyz must hold one point a line: x y z (numbers)", path) \
+            from None
+    if pts.ndim != 2 or pts.shape[0] == 0 or pts.shape[1] < 3:
+        raise InputError(f"points.xyz must hold at least one point of 3 coordinates (x y z), "
+                         f"got shape {list(pts.shape)}", path)
+    if not np.isfinite(pts[:, :3]).all():
+        raise InputError("points.xyz holds NaN or infinity", path)
+    return pts[:, :3]

@@ -24,7 +24,8 @@ from datagen.eval.bop_matching import BopTargets, greedy_matches
 from datagen.eval.predictions import Prediction, label_icp_video, read_predictions
 from datagen.geometry.mesh import diameter as mesh_diameter
 from datagen.io.readers import FrameData, FrameRef, Reader, open_reader
-from datagen.paths import read_json, specs_dir
+from datagen.io.values import read_points
+from datagen.paths import decimal, read_json, specs_dir
 from datagen.poses.specmap import SpecIndex, load_dataset_model
 from datagen.specs.load import ObjectModel
 
@@ -120,14 +121,17 @@ def gt_reader(gt: Path, split: str) -> tuple[Reader, Path]:
     man = gt / "dataset.json"
     try:
         return open_reader(gt, "auto", split), gt
-    except InputError:
+    except InputError as e:
         if not man.is_file():
             raise
+        problem = e
     src = read_json(man, "dataset.json")
     source = src.get("source_dataset_abs") if isinstance(src, dict) else None
-    if not source or not Path(source).is_dir():
-        raise InputError("not a YCB-Video or BOP dataset, nor a parts-from-poses output whose "
-                         "source dataset is still where it was", gt)
+    if not isinstance(source, str) or not source:
+        raise problem  # a dataset of its own (with a dataset.json): what is wrong with it
+    if not Path(source).is_dir():
+        raise InputError(f"a parts-from-poses output whose source dataset {source} is no "
+                         "longer there (its poses are read from it)", gt)
     return open_reader(Path(source), "auto", split), gt
 
 
@@ -150,7 +154,7 @@ def _coco_ids(root: Path) -> dict[int, tuple[int, int]]:
 
 def _points(model: ObjectModel, mesh_path: Path, symmetric: bool, bop: bool) -> Points:
     xyz = mesh_path.parent / "points.xyz"
-    obj = np.loadtxt(xyz, ndmin=2)[:, :3] if xyz.is_file() else np.asarray(model.mesh.vertices)
+    obj = read_points(xyz) if xyz.is_file() else np.asarray(model.mesh.vertices)
     parts = {}
     for p in model.parts:
         v = np.asarray(model.mesh.vertices)[np.unique(model.mesh.faces[p.face_ids])]
@@ -170,9 +174,13 @@ def evaluate_poses(gt: Path, pred: Path, parts: bool = False, symmetric: str = "
     frames = reader.frames()
     video = label_icp_video(Path(pred))
     if video is not None:  # a label-icp run of one video is scored on that video
+        videos = sorted({r.key.split("/")[0] for r in frames})
         frames = [r for r in frames if r.key.split("/")[0] == video]
-    if not frames:
-        raise InputError("the ground truth has no frames", gt)
+        if not frames:
+            raise InputError(f"the predictions are a label-icp run of video {video}, which the "
+                             f"ground truth {reader.root} does not hold (its videos: "
+                             f"{', '.join(videos[:8])}{', ...' if len(videos) > 8 else ''})",
+                             pred)
     index = SpecIndex(Path(specs) if specs else specs_dir(), reader.layout, reader.root.name)
     by_pos = {(r.scene_id, r.im_id): r for r in frames}
     by_key = {r.key: r for r in frames}
@@ -194,9 +202,9 @@ def evaluate_poses(gt: Path, pred: Path, parts: bool = False, symmetric: str = "
     def key_of(p: Prediction, k: int) -> str:
         o = p.obj
         if reader.layout == "bop":
-            if isinstance(o, int) or str(o).isdigit():
-                if str(int(o)) in keys:
-                    return str(int(o))
+            oid = o if isinstance(o, int) else decimal(o)
+            if oid is not None and str(oid) in keys:
+                return str(oid)
             for kk in keys:
                 if index.spec_for(kk)[1].name == o:
                     return kk
@@ -217,6 +225,10 @@ def evaluate_poses(gt: Path, pred: Path, parts: bool = False, symmetric: str = "
             unmatched += 1
             continue
         grouped[(ref.key, key_of(p, k))].append(p)
+    if preds and unmatched == len(preds):  # every pose would be scored missed: not a score
+        raise InputError(f"none of the {len(preds)} predictions is of a frame of the ground "
+                         f"truth {reader.root} ({len(frames)} frames, e.g. {frames[0].key}): "
+                         "are they of another dataset or split?", pred)
 
     models: dict[str, ObjectModel] = {}
     pts: dict[str, Points] = {}
@@ -263,7 +275,7 @@ def evaluate_poses(gt: Path, pred: Path, parts: bool = False, symmetric: str = "
                     e = per_part[f"{name}/{pname}"]
                     _score(e, ppts, T_gt @ T_op, T_pe)
     if not per_obj:
-        raise InputError("the ground truth has no object instances to score", gt)
+        raise InputError("the ground truth has no object instances to score", reader.root)
     listed = symmetric_names(sym_mode, models) if sym_mode not in ("auto", "densefusion",
                                                                     "bop", "none") else set()
     known = set(models)

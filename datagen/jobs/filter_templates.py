@@ -20,7 +20,7 @@ SWEEP = (0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9)
 
 
 def read_templates(folder: Path) -> dict[int, list[tuple[str, np.ndarray]]]:
-    from datagen.io.readers import read_png
+    from datagen.io.readers import read_png, strict_int
 
     man = Path(folder) / "templates.json"
     data = read_json(man, "templates.json (a `datagen templates` output)")
@@ -28,10 +28,11 @@ def read_templates(folder: Path) -> dict[int, list[tuple[str, np.ndarray]]]:
         raise InputError("not a `datagen templates` output (no 'templates' list)", man)
     out: dict[int, list[tuple[str, np.ndarray]]] = {}
     for k, t in enumerate(data["templates"]):
-        try:
-            cat, rel = int(t["category_id"]), str(t["mask"])
-        except (KeyError, TypeError, ValueError):
-            raise InputError(f"template {k}: needs category_id and mask", man) from None
+        if not isinstance(t, dict) or "category_id" not in t or not isinstance(t.get("mask"),
+                                                                              str):
+            raise InputError(f"template {k}: needs category_id and mask", man)
+        cat = strict_int(t["category_id"], f"template {k}: category_id", man)
+        rel = t["mask"]
         p = (Path(folder) / rel).resolve()
         if Path(folder).resolve() not in p.parents:
             raise InputError(f"template {k}: its mask path leaves the templates folder", man)

@@ -18,7 +18,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, StrictFloat
 
 from datagen.capture.fusion import fuse, remove_support
 from datagen.capture.odometry import drift_report, estimate_trajectory
@@ -95,10 +95,13 @@ class IcpConfig(BaseModel):
     ignore_trajectory: bool = False  # estimate it even where the capture gives one
 
 
+Point = tuple[StrictFloat, StrictFloat, StrictFloat]
+
+
 class _Init(BaseModel):
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
-    T_world_obj: list[list[float]] | None = None
-    pairs: list[tuple[tuple[float, float, float], tuple[float, float, float]]] | None = None
+    T_world_obj: list[list[StrictFloat]] | None = None  # (a boolean is not a number here)
+    pairs: list[tuple[Point, Point]] | None = None
 
 
 def read_init(path: Path, names: list[str]) -> dict[str, tuple[str, np.ndarray]]:

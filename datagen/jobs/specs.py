@@ -23,8 +23,9 @@ from datagen.specs.schema import read_spec
 from datagen.viz import color_for, grid
 
 
-def check_specs(directory: Path | None, models: Sequence[Path], console: Console) -> bool:
-    """True when every spec is valid and every mesh that was found splits cleanly.
+def check_specs(directory: Path | None, models: Sequence[Path], console: Console) -> None:
+    """Print the table of every spec (valid, and its mesh found and split cleanly, or what
+    is wrong) on `console`, then raise InputError naming the specs that failed, if any.
 
     A spec whose mesh is not present (YCB-Video models are not shipped) is checked for its
     schema only and reported as such; pass `--models` to check the split too.
@@ -36,7 +37,7 @@ def check_specs(directory: Path | None, models: Sequence[Path], console: Console
     table = Table(title=f"part specs in {directory}")
     for col in ("spec", "object (id)", "mesh", "parts", "status"):
         table.add_column(col)
-    ok = True
+    failed: list[str] = []
     seen_keys: dict[tuple[str, object], str] = {}
     for p in paths:
         try:
@@ -57,10 +58,13 @@ def check_specs(directory: Path | None, models: Sequence[Path], console: Console
             table.add_row(p.name, f"{spec.name} ({spec.id})", m.mesh_path.name, desc,
                           "[green]ok[/green]")
         except InputError as e:
-            ok = False
+            failed.append(p.name)
             table.add_row(p.name, "", "", "", f"[red]{e.problem}[/red]")
     console.print(table)
-    return ok
+    if failed:
+        raise InputError(f"{len(failed)} of {len(paths)} specs failed ({', '.join(failed[:5])}"
+                         f"{', ...' if len(failed) > 5 else ''}): see the table above",
+                         directory)
 
 
 VIEW_DIRS = [(1.0, -1.0, 0.7), (-1.0, 1.0, 0.7), (0.0, -0.02, 1.0), (0.0, -1.0, 0.0)]

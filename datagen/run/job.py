@@ -11,7 +11,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from datagen.paths import atomic_write_text
+from datagen.paths import atomic_write_text, decimal
 from datagen.run.seeds import Streams
 
 DONE_DIR = ".done"
@@ -119,7 +119,7 @@ def done_indices(out: Path) -> set[int]:
         return set()
     with os.scandir(folder) as it:
         return {int(e.name[:-5]) for e in it
-                if e.name.endswith(".json") and e.name[:-5].isdigit()}
+                if e.name.endswith(".json") and decimal(e.name[:-5]) is not None}
 
 
 def run_one(job: Job, ctx: Any, index: int) -> None:

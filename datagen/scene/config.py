@@ -5,7 +5,16 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field, StrictInt, ValidationError, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    StrictBool,
+    StrictFloat,
+    StrictInt,
+    ValidationError,
+    model_validator,
+)
 
 from datagen.errors import InputError, validation_line
 from datagen.geometry.camera import Camera, preset_camera
@@ -25,7 +34,10 @@ CLUTTER = ("book", "book_thick", "notebook", "magazine", "keyboard", "phone", "r
            "stone_flat")
 CLUTTER_DEFAULT = tuple(n for n in CLUTTER
                         if n not in ("cup", "tumbler", "bottle", "carton", "tall_box"))
-Range = tuple[float, float]
+#: strict numbers: a boolean or a string in a config is refused, not read as 1 or 0
+Range = tuple[StrictFloat, StrictFloat]
+IntRange = tuple[StrictInt, StrictInt]
+Intrinsics = tuple[StrictFloat, StrictFloat, StrictFloat, StrictFloat]
 
 
 def _ordered(name: str, r: Range) -> None:
@@ -41,9 +53,9 @@ class CameraLimits(BaseModel):
     yaw_deg: Range = (0.0, 360.0)
     pitch_deg: Range = (30.0, 75.0)
     distance: Range = (0.55, 0.9)
-    roll_jitter_deg: float = Field(5.0, ge=0, le=180)
-    target_jitter: float = Field(0.04, ge=0, le=1, description="m, look-at point around the "
-                                 "objects")
+    roll_jitter_deg: StrictFloat = Field(5.0, ge=0, le=180)
+    target_jitter: StrictFloat = Field(0.04, ge=0, le=1, description="m, look-at point around "
+                                       "the objects")
 
     @model_validator(mode="after")
     def _limits(self) -> CameraLimits:
@@ -63,15 +75,15 @@ class CyclesConfig(BaseModel):
     (datagen.render.cycles); labels, depth and poses stay the ray caster's."""
 
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False, strict=False)
-    samples: int = Field(32, ge=1, le=4096)  # paths per pixel
+    samples: StrictInt = Field(32, ge=1, le=4096)  # paths per pixel
     denoiser: Literal["openimagedenoise", "none"] = "openimagedenoise"
-    bounces: int = Field(4, ge=0, le=64)  # max light bounces (diffuse, glossy, transmission)
+    bounces: StrictInt = Field(4, ge=0, le=64)  # max light bounces (diffuse, glossy, transmission)
     #: adaptive sampling: a pixel stops once its noise estimate is below this (after 8
     #: samples); 0 = every pixel takes every sample. 0.05 halves the time of a PR view
     #: (bench/render.py) with no visible change after denoising
-    adaptive_threshold: float = Field(0.05, ge=0, le=1)
+    adaptive_threshold: StrictFloat = Field(0.05, ge=0, le=1)
     hdri: str = ""  # an HDR environment image lighting the scene instead of the ambient colour
-    hdri_strength: float = Field(1.0, ge=0, le=1000)
+    hdri_strength: StrictFloat = Field(1.0, ge=0, le=1000)
 
 
 class RenderConfig(BaseModel):
@@ -82,39 +94,39 @@ class RenderConfig(BaseModel):
     preset: Literal["pr", "dr", "mix", "pair"] = "mix"
     objects: list[str] = Field(default_factory=lambda: ["mallet", "spatula", "wooden_spoon",
                                                         "screwdriver", "garden_shovel"])
-    objects_per_scene: tuple[int, int] = (3, 6)
-    distractors_per_scene: tuple[int, int] = (1, 3)  # DR only
-    scenes: int = Field(4, ge=1, le=MAX_ITEMS)
-    views: int = Field(5, ge=1, le=MAX_VIEWS)
+    objects_per_scene: IntRange = (3, 6)
+    distractors_per_scene: IntRange = (1, 3)  # DR only
+    scenes: StrictInt = Field(4, ge=1, le=MAX_ITEMS)
+    views: StrictInt = Field(5, ge=1, le=MAX_VIEWS)
     width: StrictInt = 640
     height: StrictInt = 480
-    intrinsics: tuple[float, float, float, float] | None = None  # fx, fy, cx, cy (pixels)
+    intrinsics: Intrinsics | None = None  # fx, fy, cx, cy (pixels)
     camera_model: Literal["realsense", "xtion", "zed", "ycbv"] = "realsense"
     camera: CameraLimits = Field(default_factory=CameraLimits)
     support: Literal["table", "bin"] = "table"
-    support_size: tuple[float, float] = (0.6, 0.45)
+    support_size: Range = (0.6, 0.45)
     backgrounds: str = ""  # folder of photos for DR backgrounds
-    dr_lights: int = Field(2, ge=1, le=4)  # DR: area lights per view
-    pr_lights: tuple[int, int] = (1, 3)  # PR: area lights per scene (a key light, fills)
+    dr_lights: StrictInt = Field(2, ge=1, le=4)  # DR: area lights per view
+    pr_lights: IntRange = (1, 3)  # PR: area lights per scene (a key light, fills)
     #: colour samples per pixel along each axis (1 = none): the colour image is shaded at
     #: this many times the resolution and area-averaged; labels and depth stay native
-    supersample: int = Field(2, ge=1, le=4)
-    shadows: bool = True  # soft shadows and ambient occlusion (ray-cast)
+    supersample: StrictInt = Field(2, ge=1, le=4)
+    shadows: StrictBool = True  # soft shadows and ambient occlusion (ray-cast)
     textures: str = ""  # folder of photo textures for the room and DR surfaces
-    sensor_effects: bool = False  # DR: random exposure, blur, noise, JPEG quality per view
-    flying_distractors: tuple[int, int] = (0, 2)  # DR and pair: distractors in mid-air
+    sensor_effects: StrictBool = False  # DR: random exposure, blur, noise, JPEG quality per view
+    flying_distractors: IntRange = (0, 2)  # DR and pair: distractors in mid-air
     #: unlabelled things dropped with the objects (books, a keyboard, cables, cups, boxes,
     #: stones: meshes/clutter), PR and DR; on a table only (a bin holds only its objects)
-    clutter_per_scene: tuple[int, int] = (2, 8)
+    clutter_per_scene: IntRange = (2, 8)
     #: which pieces (meshes/clutter/<name>.obj). The default leaves out the cup, tumbler,
     #: bottle, carton and tall box: shaped like the YCB-Video cans and boxes, unlabelled they
     #: teach a depth model to miss the labelled ones (bench/sim2real.py)
     clutter_kinds: list[str] = Field(default_factory=lambda: list(CLUTTER_DEFAULT))
     #: table legs, a wall near the table, cabinets, shelves, side tables, floor boxes
-    furniture: bool = True
+    furniture: StrictBool = True
     #: share of the image labelled objects cover, drawn per view; the camera distance is
     #: set to reach it (within camera.distance). None: the distance as drawn
-    object_share: tuple[float, float] | None = (0.1, 0.3)
+    object_share: Range | None = (0.1, 0.3)
     depth_noise: Literal["none", "xtion", "kinect", "stereo"] = "none"
     # writers by name (datagen.io.formats): coco views, the BOP tree, a USD stage per scene
     formats: list[Literal["coco", "bop", "usd"]] = Field(
@@ -122,14 +134,14 @@ class RenderConfig(BaseModel):
     image_format: Literal["png", "jpg"] = "jpg"  # JPEG q95 as BOP's PBR sets (PNG: 3x slower)
     specs: str = ""  # folder of part specs; "" = shipped part_specs/
     models: list[str] = Field(default_factory=list)  # extra mesh folders (e.g. YCB models)
-    max_steps: int = Field(2400, ge=10, le=100_000)
+    max_steps: StrictInt = Field(2400, ge=10, le=100_000)
     #: the BOP split folder; "" = train_pbr for JPEG images (as BOP's PBR sets), else train
     bop_split: str = Field("", pattern=r"^([a-z][a-z0-9_]{0,31})?$")
-    bop_targets: bool = False  # also write test_targets_bop19.json (BOP'19 test targets)
+    bop_targets: StrictBool = False  # also write test_targets_bop19.json (BOP'19 test targets)
     #: mm: scene_gt_info and mask_visib/ by BOP's depth rule with this delta (bop_toolkit
     #: calc_gt_info; 15, or 5 as BOP's PBR sets) instead of the exact labels; None = exact
-    bop_visib_delta: float | None = Field(None, gt=0, le=1000)
-    contiguous_ids: bool = False  # objects.json category ids 1..C (object_id: the spec id)
+    bop_visib_delta: StrictFloat | None = Field(None, gt=0, le=1000)
+    contiguous_ids: StrictBool = False  # objects.json category ids 1..C (object_id: the spec id)
     #: the colour image: datagen's ray-cast shading, or Cycles path tracing (datagen[cycles]);
     #: labels, depth, poses and the random draws are the same with both
     renderer: Literal["raycast", "cycles"] = "raycast"

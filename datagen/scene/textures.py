@@ -39,11 +39,26 @@ def background(rng: np.random.Generator, width: int, height: int,
 PHOTO_EXTS = (".jpg", ".jpeg", ".png", ".bmp")
 
 
+#: pixels on each side a photo needs at least (a 1x1 or 4x3 image is no surface to tile)
+MIN_PHOTO_SIDE = 16
+
+
 def check_photos(photos: list[Path], what: str = "background") -> None:
-    """Every photo decodes (at 1/8 size: fast), before a run starts."""
+    """Every photo decodes (at 1/8 size: fast) and is at least MIN_PHOTO_SIDE pixels on
+    each side, before a run starts."""
+    from datagen.errors import InputError
+
     for p in photos:
-        img = read_image(p, f"{what} image", cv2.IMREAD_REDUCED_COLOR_8)
+        try:
+            img = read_image(p, f"{what} image", cv2.IMREAD_REDUCED_COLOR_8)
+        except cv2.error:  # OpenCV's reduced decoder asserts on a few pixels
+            img = np.zeros((1, 1, 3), np.uint8)
         check_image_size(img.shape[1] * 8, img.shape[0] * 8, str(p), f"{what} image")
+        if min(img.shape[:2]) * 8 < 2 * MIN_PHOTO_SIDE:  # small: its exact size
+            h, w = read_image(p, f"{what} image").shape[:2]
+            if min(w, h) < MIN_PHOTO_SIDE:
+                raise InputError(f"{what} image is {w}x{h} pixels: a photo needs at least "
+                                 f"{MIN_PHOTO_SIDE} on each side", p)
 
 
 def checked_photos(folder: Path, what: str) -> list[Path]:

@@ -12,7 +12,7 @@ import numpy as np
 from datagen.errors import InputError
 from datagen.labels.records import bop_box
 from datagen.masks import tight_box
-from datagen.paths import read_json
+from datagen.paths import decimal, read_json
 from datagen.validate.checks import Report, is_int, pose_ok
 
 #: scene id -> {"dir", "camera", "gt", "info", "parts"} (the scene files as read)
@@ -28,7 +28,7 @@ def _read(path: Path, rep: Report, rel: Path) -> dict | None:
         rep.check(False, "bop", f"{rel}: {e.problem}")
         return None
     if not rep.check(isinstance(data, dict) and all(
-            isinstance(k, str) and k.isdigit() for k in data), "bop",
+            decimal(k) is not None for k in data), "bop",
             f"{rel}: not an object keyed by image ids"):
         return None
     return data  # type: ignore[return-value]
@@ -171,13 +171,13 @@ def check_bop(root: Path, rep: Report) -> Scenes:
     scenes: dict[str, Scenes] = defaultdict(dict)
     for p in sorted(root.glob("*/*/scene_gt_parts.json")):
         gtp = _parts_file(p, root, rep)
-        if gtp is not None and p.parent.name.isdigit():
+        if gtp is not None and decimal(p.parent.name) is not None:
             scenes[p.parent.parent.name].setdefault(int(p.parent.name),
                                                     {"dir": p.parent})["parts"] = gtp
     for p in sorted(root.glob("*/*/scene_gt.json")):
         sd = p.parent
         s = _scene(sd, root, rep)
-        if s is not None and sd.name.isdigit():
+        if s is not None and decimal(sd.name) is not None:
             scenes[sd.parent.name].setdefault(int(sd.name), {}).update(s)
     if (root / "models").is_dir() or (root / "camera.json").exists():
         _dataset_files(root, scenes, rep)
