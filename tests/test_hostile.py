@@ -1294,3 +1294,103 @@ def test_eval_poses_bop_refuses_broken_test_targets(targets, message, fixtures, 
     res = runner.invoke(app, ["eval", "poses", str(tree), _preds(tmp_path, np.eye(4).tolist()),
                               "--bop"])
     assert res.exit_code == 2 and message in res.output, res.output
+
+
+# -- third pass: the environment, links, failing early, Ctrl-C ------------------------------
+def test_the_cache_folder_from_the_environment(tmp_path, monkeypatch):
+    """DATAGEN_CACHE= (empty) is unset, not the working folder; a DATAGEN_CACHE that is a
+    file is refused in one line (exit 2), before anything is written."""
+    from datagen.paths import cache_dir
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("DATAGEN_CACHE", "")
+    monkeypatch.setenv("XDG_CACHE_HOME", "")
+    assert cache_dir() == Path.home() / ".cache" / "datagen"
+    (tmp_path / "file").write_text("x")
+    res = runner.invoke(app, _render(tmp_path), env={"DATAGEN_CACHE": str(tmp_path / "file")})
+    assert res.exit_code == 2 and "is a file" in res.output, res.output
+    assert not (tmp_path / "out").exists()
+
+
+def test_transmixup_reads_a_coco_folder_reached_through_a_link(fixtures, tmp_path):
+    """The COCO file and its images reached through a linked folder: the shots' file names
+    come out relative to the image root as they would without the link."""
+    from datagen.jobs.transmixup import run_transmixup
+    from datagen.transmixup.mix import MixConfig
+
+    (tmp_path / "data").symlink_to(fixtures["coco"])
+    man = run_transmixup(MixConfig(coco=str(tmp_path / "data/annotations.json"), shots=2,
+                                   num_images=2), tmp_path / "out", 0)
+    direct = run_transmixup(MixConfig(coco=str(fixtures["coco"] / "annotations.json"), shots=2,
+                                      num_images=2), tmp_path / "out2", 0)
+    assert man["shots"] == direct["shots"] and man["shots"][0]["file_name"].startswith("images")
+
+
+def test_label_icp_refuses_an_unwritable_out_before_any_work(fixtures, tmp_path, monkeypatch):
+    """An --out that cannot be written is refused before the capture is fused (which takes
+    seconds to minutes), in one line."""
+    import datagen.jobs.label_icp as job
+
+    def no_fusion(*a: object, **k: object) -> None:
+        raise AssertionError("fused before refusing --out")
+
+    monkeypatch.setattr(job, "fuse", no_fusion)
+    monkeypatch.setattr(job, "estimate_trajectory", no_fusion)
+    ds = tmp_path / "ycbv"
+    shutil.copytree(fixtures["ycbv"], ds)
+    # /sys refuses new files even to root (a read-only disk, as a full one, is the same)
+    res = runner.invoke(app, ["label-icp", str(ds / "data/0000"), "--objects", "mallet",
+                              "--out", "/sys/datagen-cannot-write-here"])
+    assert res.exception is None or isinstance(res.exception, SystemExit), res.exception
+    assert res.exit_code == 2 and "cannot be written" in res.output, res.output
+
+
+@pytest.mark.parametrize("out", ["a file", "a non-empty folder"])
+def test_transmixup_refuses_before_it_warns(out, fixtures, tmp_path, caplog):
+    """A refused --out is the only thing said: no --shots warning before it."""
+    import logging
+
+    if out == "a file":
+        (tmp_path / "out").write_text("a file")
+    else:
+        _keep(tmp_path / "out")
+    with caplog.at_level(logging.WARNING):
+        res = runner.invoke(app, ["transmixup", str(fixtures["coco"] / "annotations.json"),
+                                  "--shots", "99", "--out", str(tmp_path / "out")])
+    assert res.exit_code == 2, res.output
+    assert "--out is a file" in res.output or "not empty" in res.output, res.output
+    assert not [r for r in caplog.records if "--shots" in r.getMessage()]
+
+
+def test_ctrl_c_exits_130_with_one_line_saying_how_to_resume(tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "ds"
+    args = [sys.executable, "-m", "datagen", "render", "--out", str(out), "--scenes", "40",
+            "--views", "1", "--resolution", "80x60"]
+    proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 120
+    while time.time() < deadline and not list((out / ".done").glob("0*.json")):
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130
+    last = err.strip().splitlines()[-1]
+    assert last.startswith("aborted:") and "--resume" in last, err[-2000:]
+    res = subprocess.run([*args, "--resume"], capture_output=True, text=True, timeout=600)
+    assert res.returncode == 0, res.stderr[-2000:]
+
+
+def test_specs_check_keeps_the_table_on_stdout_and_says_what_failed_on_stderr(tmp_path):
+    specs = tmp_path / "specs"
+    shutil.copytree(Path(__file__).resolve().parent.parent / "part_specs", specs)
+    (specs / "mallet.yaml").write_text("name: mallet\n")
+    res = CliRunner().invoke(app, ["specs", "check", str(specs)])
+    assert res.exit_code == 2
+    assert "mallet.yaml" in res.stdout and "part specs in" in res.stdout
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: ") and "mallet.yaml" in lines[0] \
+        and "1 of" in lines[0], res.stderr
