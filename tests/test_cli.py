@@ -63,7 +63,8 @@ def test_demo_refuses_non_empty_out_without_resume(tmp_path):
     out.mkdir()
     (out / "x").write_text("keep")
     r = runner.invoke(app, ["demo", "--out", str(out), "--images", "1"])
-    assert r.exit_code == 2 and "--resume" in r.output
+    # not a datagen run: --resume would be refused too, so only --overwrite is suggested
+    assert r.exit_code == 2 and "--overwrite" in r.output and "--resume" not in r.output
     assert (out / "x").read_text() == "keep"
 
 
@@ -79,7 +80,8 @@ def test_the_same_command_again_over_its_finished_run_is_a_no_op(tmp_path):
     assert r.exit_code == 0 and "is complete; nothing to do" in r.output, r.output
     assert {p: p.stat().st_mtime_ns for p in out.rglob("*") if p.is_file()} == files
     r = runner.invoke(app, [*args[:-2], "--resolution", "64x64"])
-    assert r.exit_code == 2 and "not empty" in r.output, r.output
+    line = " ".join(r.output.split())  # the refusal names what differs
+    assert r.exit_code == 2 and "demo.height 48 -> 64" in line, r.output
     (out / ".done/complete").unlink()  # as a killed run leaves it: only --resume continues
     r = runner.invoke(app, args)
     assert r.exit_code == 2 and "unfinished run" in r.output and "--resume" in r.output
