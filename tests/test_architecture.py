@@ -20,7 +20,7 @@ LAYERS: dict[str, int] = {
     "labels": 3,
     "io": 4,
     "run": 4,
-    "scene": 5, "poses": 5, "transmixup": 5, "capture": 5, "eval": 5, "refer": 5,
+    "scene": 5, "poses": 5, "transmixup": 5, "capture": 5, "eval": 5, "refer": 5, "bake": 5,
     "validate": 5,
     "jobs": 6,
     "cli": 7, "__main__": 8,

@@ -2,8 +2,9 @@
 
 `core` holds the app and the one error handler every command is registered through; the
 commands live by what they do: `specs`, `synthetic` (demo, render), `datasets` (the other
-commands that write datasets), `scoring` (refer, eval, filter) and `outputs` (show, report,
-validate). Importing them registers them, in this order (the order of `datagen --help`).
+commands that write datasets), `bake` (bake-textures), `scoring` (refer, eval, filter) and
+`outputs` (show, report, validate). Importing them registers them, in this order (the order
+of `datagen --help`).
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from collections.abc import Iterator
 from datagen.cli import specs  # noqa: F401
 from datagen.cli import synthetic  # noqa: F401
 from datagen.cli import datasets  # noqa: F401
+from datagen.cli import bake  # noqa: F401
 from datagen.cli import scoring  # noqa: F401
 from datagen.cli import outputs  # noqa: F401
 # isort: on

@@ -90,7 +90,8 @@ class BopDataset:
 
 
 def specs_info(models: Sequence[ObjectModel]) -> dict:
-    return {m.name: {"id": m.id, "spec": str(m.spec_path.name), "digest": m.digest}
+    return {m.name: {"id": m.id, "spec": str(m.spec_path.name), "digest": m.digest,
+                     **({} if m.texture is None else {"textured": m.texture == "image"})}
             for m in models}
 
 

@@ -38,7 +38,7 @@ from datagen.render.pybullet_backend import Renderer
 from datagen.render.shading import AreaLight, Lighting
 from datagen.run.runner import Backend, Job, LocalBackend, run_job
 from datagen.run.seeds import Streams
-from datagen.specs.load import ObjectModel, load_named
+from datagen.specs.load import ObjectModel, load_named, warn_untextured
 
 DEFAULT_OBJECTS = ["mallet", "spatula", "wooden_spoon", "screwdriver", "garden_shovel"]
 SPLIT = "train"
@@ -189,6 +189,7 @@ def run_demo(cfg: DemoConfig, out: Path, seed: int, workers: int = 1, resume: bo
              mask_format: MaskFormat = "rle", command: str = "datagen demo",
              backend: Backend | None = None) -> dict:
     models = load_models(cfg)  # validate objects before anything is written
+    warn_untextured(list(models.values()))
     get_formats(cfg.formats)
     if cfg.renderer == "cycles":
         cycles.require_bpy()

@@ -60,6 +60,7 @@ from datagen.scene.world import (
     load_models,
     setup,
     shade_scene,
+    warn_untextured,
 )
 from datagen.specs.load import ObjectModel
 
@@ -333,6 +334,7 @@ def run_render(cfg: RenderConfig, out: Path, seed: int, workers: int = 1, resume
                backend: Backend | None = None) -> dict:
     # everything that can be refused is refused here, before anything is written
     models = load_models(cfg)
+    warn_untextured(models)
     get_formats(cfg.formats)
     photos: list[Path] = []
     for folder, what in ((cfg.textures, "texture"), (cfg.backgrounds, "background")):

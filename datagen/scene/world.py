@@ -45,6 +45,14 @@ def load_models(cfg: RenderConfig) -> dict[str, ObjectModel]:
                       [Path(m) for m in cfg.models])
 
 
+def warn_untextured(models: dict[str, ObjectModel]) -> None:
+    """The one-line warning of each object drawn in a flat colour for want of a texture
+    (once per run, in the main process)."""
+    from datagen.specs.load import warn_untextured as warn
+
+    warn(list(models.values()))
+
+
 def distractor_models() -> list[ObjectModel]:
     return [simple_model(f"distractor_{n}", DISTRACTOR_ID + k,
                          meshes_dir() / "distractors" / f"{n}.obj")

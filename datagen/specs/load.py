@@ -75,6 +75,9 @@ class ObjectModel:
     parts: list[Part]
     digest: str  # sha256 of spec text + mesh bytes: identifies the exact part split
     face_part: np.ndarray = field(repr=False)  # (F,) part index of each face
+    #: "image" (drawn with its texture), "missing" (its material names an image that is not
+    #: there), "none" (no texture); None: not known (loaded without textures, for labels)
+    texture: str | None = None
 
     @property
     def name(self) -> str:
@@ -378,7 +381,8 @@ def load_object(
     for m in (mesh, *(p.mesh for p in parts)):
         m._cache.clear()
     model = ObjectModel(spec, spec_path, mesh_path, mesh, parts,
-                        _digest(spec_path, mesh_path, scale, T_obj_mesh), face_part)
+                        _digest(spec_path, mesh_path, scale, T_obj_mesh), face_part,
+                        texture_state(mesh_path, mesh) if textures else None)
     if key is not None:
         # the model as the cache gives it back, also on this first load: every run of the
         # same inputs then reads the same arrays
@@ -386,6 +390,40 @@ def load_object(
                         parts=[replace(p, mesh=cast(Any, CachedMesh(p.mesh))) for p in parts])
         _store(key, model)
     return model
+
+
+def texture_state(mesh_path: Path, mesh: trimesh.Trimesh) -> str:
+    """"image", "missing" (an .mtl `map_Kd` names a file that is not there) or "none". An
+    OBJ's texture is what its .mtl names (trimesh gives a mesh with UVs and no material a
+    2 x 2 placeholder image)."""
+    image = getattr(getattr(getattr(mesh, "visual", None), "material", None), "image", None)
+    if mesh_path.suffix.lower() != ".obj":
+        return "none" if image is None else "image"
+    import re
+
+    try:
+        head = mesh_path.read_bytes()[:65536].decode("utf-8", "replace")
+    except OSError:
+        return "none"
+    for lib in re.findall(r"^mtllib\s+(.+?)\s*$", head, re.M):
+        mtl = mesh_path.parent / lib
+        text = mtl.read_text("utf-8", "replace") if mtl.is_file() else ""
+        for name in re.findall(r"^\s*map_Kd\s+(?:-\S+\s+\S+\s+)*(.+?)\s*$", text, re.M):
+            return "image" if image is not None and (mtl.parent / name).is_file() \
+                else "missing"
+    return "none"
+
+
+def warn_untextured(models: Sequence[ObjectModel]) -> None:
+    """One line per model drawn in one flat colour for want of a texture: its texture image
+    is missing, or it has none and its spec gives its parts no colours of their own."""
+    for m in models:
+        if m.texture == "missing":
+            log.warning("%s: its texture image is missing; drawn in one flat colour (datagen "
+                        "bake-textures makes one from posed real frames)", m.mesh_path)
+        elif m.texture == "none" and all(p.spec.color is None for p in m.parts):
+            log.warning("%s: no texture; drawn in one flat colour (datagen bake-textures "
+                        "makes one from posed real frames)", m.mesh_path)
 
 
 class CachedMesh:
