@@ -253,6 +253,7 @@ def shifted_clip(clip: Path, tmp: Path, bake: list[int], mm: float, seed: int = 
 
 
 def table(title: str, rows: dict) -> None:
+    sys.stdout.flush()
     print(f"\n{title}")
     print(f"{'object':24s} {'dE flat':>8s} {'dE baked':>8s} {'ratio':>6s} {'corr flat':>9s} "
           f"{'corr':>6s} {'cover':>6s} {'pixels':>7s}  pass")
@@ -269,6 +270,8 @@ def main() -> None:
     ap.add_argument("--score", default="11-20")
     ap.add_argument("--resolution", type=int, default=2048)
     ap.add_argument("--controls", action="store_true")
+    ap.add_argument("--keep", type=Path, default=None,
+                    help="Keep each clip's baked models in KEEP/<clip> (to look at, render)")
     a = ap.parse_args()
     clips = a.clips or sorted((REAL / "data").glob("[0-9]*"))
     if not clips:
@@ -280,6 +283,10 @@ def main() -> None:
             out = Path(tmp) / "baked"
             cpu, wall = run_bake(clip, out, a.bake, a.resolution)
             rows = score(clip, out, bake, held)
+            if a.keep is not None:
+                import shutil
+
+                shutil.copytree(out, a.keep / clip.name, dirs_exist_ok=True)
             table(f"{clip.name}: baked from {a.bake} at {a.resolution}², scored on {a.score} "
                   f"(bake: {cpu:.1f} s CPU, {wall:.1f} s wall)", rows)
             ok &= all(passes(k, r) for k, r in rows.items())
@@ -291,7 +298,7 @@ def main() -> None:
                 run_bake(moved, out2, a.bake, a.resolution)
                 table(f"{clip.name} control: baked with poses moved 2 mm (must fail)",
                       score(clip, out2, bake, held))
-    print(f"\nall targets met: {'yes' if ok else 'NO'}")
+    print(f"\nall targets met: {'yes' if ok else 'NO'}", flush=True)
 
 
 if __name__ == "__main__":

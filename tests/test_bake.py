@@ -299,3 +299,43 @@ def test_out_onto_inputs_or_missing_frames_is_refused(small, where):
               "frames": out}[where]
     extra = ["--frames", "7-9"] if where == "frames" else []
     _refused([str(sd), "--models", str(models), "--out", str(target), *extra], out, sd, models)
+
+
+def test_real_clip_print_lines_up_on_a_held_out_frame(shared_data, tmp_path):
+    """The cracker box of the real clip 0001, baked from frames 1-4 at 512², drawn at frame
+    15's GT pose: its printed detail (band-pass) correlates with the real frame's."""
+    from datagen.bake.models import load_model
+    from datagen.bake.sheet import draw
+    from datagen.bake.sources import open_source, pick
+
+    clip = shared_data / "ycbv_real" / "data" / "0001"
+    out = tmp_path / "baked"
+    r = CliRunner().invoke(app, ["bake-textures", str(clip), "--models",
+                                 str(clip.parents[1] / "models"), "--out", str(out),
+                                 "--frames", "1-4", "--objects", "003_cracker_box",
+                                 "--resolution", "512"])
+    assert r.exit_code == 0, r.output
+    assert "003_cracker_box" in r.output and (out / "contact_sheet.png").is_file()
+    man = json.loads((out / "dataset.json").read_text())
+    assert man["objects"]["003_cracker_box"]["observed_share"] > 0.25
+    assert not (out / "002_master_chef_can").exists()
+    src = open_source(clip)
+    fr = src.read(pick(src, [15])[0][1])
+    k = fr.objects.index("003_cracker_box")
+    from datagen.bake.baker import Baked
+    from datagen.bake.uvmap import uv_mesh
+
+    m = load_model(out, "003_cracker_box", None)
+    um = uv_mesh(m.vertices, m.faces, m.uv, 512)
+    tex = cv2.imread(str(out / "003_cracker_box" / "textured_simple.png"))[..., ::-1]
+    pic = draw(fr, {}, {"003_cracker_box": Baked(m, um, tex, np.ones((512, 512), bool), {})})
+    mask = cv2.erode((fr.visible[k] & pic.any(2)).astype(np.uint8), np.ones((9, 9))) > 0
+
+    def band(img: np.ndarray) -> np.ndarray:
+        g = cv2.cvtColor(img, cv2.COLOR_RGB2GRAY).astype(np.float32)
+        return cv2.GaussianBlur(g, (0, 0), 1.5) - cv2.GaussianBlur(g, (0, 0), 6)
+
+    real = fr.read_rgb()
+    both = np.where(fr.visible[k][..., None], pic, real)
+    c = np.corrcoef(band(real)[mask], band(both)[mask])[0, 1]
+    assert mask.sum() > 5000 and c > 0.6, (mask.sum(), c)
