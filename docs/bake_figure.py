@@ -71,7 +71,7 @@ def main() -> None:
         cv2.putText(t, title, (6, 18), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (255, 255, 255), 1)
         tiles.append(t)
     cv2.imwrite(str(a.out), np.hstack(tiles)[..., ::-1])
-    print(f"wrote {a.out}")
+    print(f"wrote {a.out}")  # noqa: T201 - a script
 
 
 if __name__ == "__main__":

@@ -109,7 +109,7 @@ def test_render_help_shows_defaults_and_the_config_only_keys():
     for shown in ("Scenes (physics drops).", "[default: (4)]", "[default: (640x480)]",
                   "[default: (realsense)]", "[default: (coco,bop)]"):
         assert shown in text, shown
-    for key in ("specs", "models", "image_format", "dr_lights", "support"):
+    for key in ("specs", "image_format", "dr_lights", "support"):  # (models: --models)
         assert f"{key} = " in text, key
     assert "image_format = jpg" in text and "dr_lights = 2" in text
 

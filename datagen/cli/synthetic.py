@@ -13,6 +13,7 @@ from datagen.cli.core import (
     BackendOpt,
     ContiguousIds,
     MaskFormatOpt,
+    Models,
     Overwrite,
     RayAddress,
     Resume,
@@ -53,6 +54,7 @@ def demo(
              "(needs datagen[cycles]; the labels stay pybullet's).")] = "auto",
     samples: Annotated[int, typer.Option(min=1, help="--renderer cycles: paths per pixel.")] = 32,
     contiguous_ids: ContiguousIds = False,
+    models: Models = None,
 ) -> None:
     """Render a small labelled dataset of the shipped objects at random poses (no physics)."""
     from datagen.jobs.demo import DemoConfig, run_demo
@@ -60,7 +62,8 @@ def demo(
     w, h = _resolution(resolution)
     cfg = DemoConfig(images=images, objects=_list(objects), width=w, height=h,
                      renderer=renderer, formats=_list(formats),  # type: ignore[arg-type]
-                     contiguous_ids=contiguous_ids, samples=samples)
+                     contiguous_ids=contiguous_ids, samples=samples,
+                     models=[str(m.resolve()) for m in models or []])
     manifest = run_demo(cfg, out, seed, resume=resume, overwrite=overwrite, mask_format=mask_format,
                         command=recorded_command(ctx),
                         backend=_backend(backend, workers, ray_address))
@@ -114,6 +117,7 @@ RENDER_OPTIONS: dict[str, tuple[str | tuple[str, str], Any]] = {
     "bop_visib_delta": ("bop_visib_delta", _same),
     "contiguous_ids": ("contiguous_ids", _same), "renderer": ("renderer", _same),
     "samples": ("cycles.samples", _same), "hdri": ("cycles.hdri", str),
+    "models": ("models", lambda v: [str(p) for p in v]),
 }
 #: RenderConfig keys with a command-line option (the rest are set in --config only)
 RENDER_OPTION_KEYS = {k.split(".")[0] for key, _ in RENDER_OPTIONS.values()
@@ -237,6 +241,7 @@ def render(
         show_default="the ambient colour")] = None,
     refer: Annotated[bool, typer.Option("--refer", help="Then write referring expressions "
                                         "(datagen refer OUT with its defaults).")] = False,
+    models: Models = None,
 ) -> None:
     """Synthetic scenes: objects dropped with physics, PR or DR style, many camera views."""
     from datagen.scene.config import load_config

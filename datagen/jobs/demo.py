@@ -60,6 +60,7 @@ class DemoConfig(BaseModel):
     distance: tuple[float, float] = (0.45, 0.9)  # metres
     images_per_scene: int = Field(1000, ge=1)
     specs: str = ""  # folder of part specs; empty = shipped part_specs/
+    models: list[str] = Field(default_factory=list)  # extra mesh folders (e.g. baked models)
     #: pybullet's rasterizer (auto, egl, tiny) for everything, or cycles for the colour image
     renderer: Literal["auto", "egl", "tiny", "cycles"] = "auto"
     samples: int = Field(32, ge=1, le=4096)  # cycles: paths per pixel (OpenImageDenoise on)
@@ -107,7 +108,8 @@ class Context:
 
 
 def load_models(cfg: DemoConfig) -> dict[str, ObjectModel]:
-    return load_named(Path(cfg.specs) if cfg.specs else specs_dir(), cfg.objects)
+    return load_named(Path(cfg.specs) if cfg.specs else specs_dir(), cfg.objects,
+                      [Path(m) for m in cfg.models])
 
 
 def setup(config: dict, out: Path) -> Context:
