@@ -54,10 +54,9 @@ def combine(samples: Sequence[Samples], n_texels: int) -> Combined:
         gains = _gains(rgb, m[tid], w, fid, nf, gains)
         m = _median(tid, rgb * gains[fid].astype(np.float32), w, n_texels)
     cor = np.clip(rgb * gains[fid].astype(np.float32), 0, 255)
-    r = np.linalg.norm(cor - m[tid], axis=1)
-    per_frame = np.array([np.median(r[fid == f]) if (fid == f).any() else 0.0
-                          for f in range(nf)])
-    have = np.array([(fid == f).any() for f in range(nf)])
+    r = _dist(cor, m[tid])
+    per_frame = _per_frame_median(r, fid, nf)
+    have = np.bincount(fid, minlength=nf) > 0
     typical = float(np.median(per_frame[have]))
     dropped = [f for f in range(nf) if have[f] and have.sum() > 2
                and per_frame[f] > max(DROP_FACTOR * typical, DROP_MIN)]
@@ -65,7 +64,7 @@ def combine(samples: Sequence[Samples], n_texels: int) -> Combined:
         keep = ~np.isin(fid, dropped)
         tid, cor, w, fid = tid[keep], cor[keep], w[keep], fid[keep]
         m = _median(tid, cor, w, n_texels)
-        r = np.linalg.norm(cor - m[tid], axis=1)
+        r = _dist(cor, m[tid])
     # inliers: within 2.5 robust sigmas of the median (at least 10 levels: sensor noise)
     sigma = 1.4826 * float(np.median(r)) if len(r) else 0.0
     inl = r <= max(2.5 * sigma, 10.0)
@@ -75,7 +74,7 @@ def combine(samples: Sequence[Samples], n_texels: int) -> Combined:
     obs = tot > 0
     out = np.full((n_texels, 3), np.nan, np.float32)
     out[obs] = (col[obs] / tot[obs, None]).astype(np.float32)
-    res = np.linalg.norm(cor[inl] - out[tid[inl]], axis=1)
+    res = _dist(cor[inl], out[tid[inl]])
     return Combined(out, obs, gains, dropped, int(len(np.unique(fid[inl]))),
                     float(np.median(res)) if len(res) else float("nan"))
 
@@ -106,18 +105,37 @@ def _gains(rgb: np.ndarray, ref: np.ndarray, w: np.ndarray, fid: np.ndarray, nf:
            prev: np.ndarray) -> np.ndarray:
     """Per frame and channel g minimising Σ w (g·s − ref)² over the samples near the
     reference (after the previous gains), normalised to a weighted geometric mean of 1."""
-    cur = rgb * prev[fid].astype(np.float32)
-    near = np.linalg.norm(cur - ref, axis=1) < 40.0
+    near = _dist(rgb * prev[fid].astype(np.float32), ref) < 40.0
+    wn = w * near
     g = np.ones((nf, 3))
-    wt = np.zeros(nf)
-    for f in range(nf):
-        s = near & (fid == f)
-        if s.sum() < 50:
-            continue
-        a, b = rgb[s].astype(np.float64), ref[s].astype(np.float64)
-        ws = w[s][:, None]
-        g[f] = (ws * a * b).sum(0) / np.maximum((ws * a * a).sum(0), 1e-9)
-        wt[f] = ws.sum()
+    count = np.bincount(fid, near.astype(np.float64), nf)
+    for c in range(3):
+        a, b = rgb[:, c].astype(np.float64), ref[:, c].astype(np.float64)
+        num = np.bincount(fid, wn * a * b, nf)
+        den = np.bincount(fid, wn * a * a, nf)
+        g[:, c] = np.where((count >= 50) & (den > 0), num / np.maximum(den, 1e-9), 1.0)
+    wt = np.where(count >= 50, np.bincount(fid, wn, nf), 0.0)
     if wt.sum() > 0:
         g /= np.exp((wt[:, None] * np.log(g)).sum(0) / wt.sum())
     return np.clip(g, 0.25, 4.0)
+
+
+def _dist(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """RGB distance of (n, 3) rows (NaN where b is NaN)."""
+    d = a - b
+    return np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1] + d[:, 2] * d[:, 2])
+
+
+#: samples the per-frame medians are taken over at most (an even subsample: a median of a
+#: million is as good as of ten)
+MEDIAN_SAMPLES = 1_000_000
+
+
+def _per_frame_median(r: np.ndarray, fid: np.ndarray, nf: int) -> np.ndarray:
+    step = max(1, len(r) // MEDIAN_SAMPLES)
+    rs, fs = r[::step], fid[::step]
+    order = np.argsort(fs, kind="stable")
+    rs, fs = rs[order], fs[order]
+    bounds = np.searchsorted(fs, np.arange(nf + 1))
+    return np.array([float(np.median(rs[a:b])) if b > a else 0.0
+                     for a, b in zip(bounds[:-1], bounds[1:], strict=True)])
