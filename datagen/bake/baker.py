@@ -9,6 +9,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
+import cv2
 import numpy as np
 
 from datagen.bake.combine import combine
@@ -115,6 +116,9 @@ def finish(t: Target, cfg: BakeConfig) -> Baked:
     img = push_pull(tex.reshape(res, res, 3), known.reshape(res, res))
     observed = np.zeros(res * res, bool)
     observed[lay.index[c.observed]] = True
+    # the filled texels smoothed over about the fill grid's step (no grid pattern shows)
+    soft = cv2.GaussianBlur(img, (0, 0), FILL_STEP / 2)
+    img = np.where(observed.reshape(res, res, 1), img, soft)
     area = _texel_area(t, res)
     ins = lay.inside
     share = float((area * c.observed)[ins].sum() / max(area[ins].sum(), 1e-30))
