@@ -11,6 +11,7 @@ mesh:
                  0.007325, -0.001407, -0.007354, 0.999972, -0.00001, 0, 0, 0, 1]
 physics: {mass: 0.603, friction: 0.8}
 material: {color: [0.92, 0.78, 0.1], roughness: 0.35, specular: 0.1}  # untextured meshes
+upright: {up: "+z"}  # how people set it down: stands on its bottom, cap up (z is its 191 mm height)
 names: ["mustard bottle", "bottle"]
 parts:
   - name: body

@@ -8,6 +8,7 @@ mesh:
 symmetry: {type: continuous, axis: [0, 0, 1]}
 physics: {mass: 0.171, friction: 0.8}
 material: {color: [0.75, 0.7, 0.45], roughness: 0.35, specular: 0.3}  # untextured meshes
+upright: {up: "+z"}  # how people set it down: stands on its end (the can axis is z, 34 mm)
 parts:
   - name: body
     id: 1

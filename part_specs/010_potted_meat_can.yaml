@@ -11,6 +11,7 @@ mesh:
                  -0.010854, 0.011256, 0.003391, 0.999931, -0.000054, 0, 0, 0, 1]
 physics: {mass: 0.37, friction: 0.8}
 material: {color: [0.25, 0.35, 0.65], roughness: 0.35, specular: 0.3}  # untextured meshes
+upright: {up: "+z"}  # how people set it down: stands on its bottom (z is its 84 mm height)
 parts:
   - name: body
     id: 1

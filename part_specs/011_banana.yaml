@@ -11,6 +11,7 @@ mesh:
                  0.015591, -0.008637, 0.188477, -0.982039, 0.015609, 0, 0, 0, 1]
 physics: {mass: 0.066, friction: 0.8}
 material: {color: [0.9, 0.8, 0.25], roughness: 0.6, specular: 0.04}  # untextured meshes
+upright: {up: "+z"}  # how people set it down: lies on its belly as scanned (z its 37 mm thickness)
 parts:
   - name: body
     id: 1

@@ -12,6 +12,7 @@ mesh:
   - 019_pitcher_base/textured.obj
 physics: {mass: 0.178, friction: 0.8}
 material: {color: [0.2, 0.4, 0.75], roughness: 0.4, specular: 0.1}  # untextured meshes
+upright: {up: "+z"}  # how people set it down: stands on its bottom, opening up (+z)
 names: ["pitcher", "jug"]
 parts:
   - name: handle

@@ -16,6 +16,7 @@ mesh:
                  -0.110889, -0.528715, 0.848799, -0.000408, -0.012088, 0, 0, 0, 1]
 physics: {mass: 0.895, friction: 0.8}
 material: {color: [0.1, 0.45, 0.45], roughness: 0.45, specular: 0.1}  # untextured meshes
+upright: {up: "+y"}  # how people set it down: stands on its battery: the grip points to -y below the housing
 names: ["power drill", "drill"]
 parts:
   - name: bit

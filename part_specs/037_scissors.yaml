@@ -13,6 +13,7 @@ mesh:
                  0.02531, -0.034991, -0.000557, 0.999388, -0.097991, 0, 0, 0, 1]
 physics: {mass: 0.082, friction: 0.8}
 material: {color: [0.2, 0.25, 0.6], roughness: 0.4, specular: 0.1}  # untextured meshes
+upright: {up: "+z"}  # how people set it down: lies flat as scanned (z its 16 mm thickness)
 names: ["scissors"]
 parts:
   - name: handles

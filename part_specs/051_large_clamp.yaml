@@ -11,6 +11,7 @@ mesh:
 symmetry: {type: none}
 physics: {mass: 0.125, friction: 0.8}
 material: {color: [0.9, 0.45, 0.1], roughness: 0.45, specular: 0.08}  # untextured meshes
+upright: {up: "+z"}  # how people set it down: lies flat as scanned (z its 39 mm thickness)
 parts:
   - name: handle
     id: 1

@@ -4,6 +4,7 @@ id: 105
 mesh: tools/garden_shovel.obj
 description: procedural hand trowel, handle along +x, dished blade at the high-x end
 physics: {mass: 0.25, friction: 0.7}
+upright: {up: "+z"}  # how people set it down: lies flat (meshes/make_meshes.py: long axis x, z up)
 names: ["garden shovel", "trowel", "shovel"]
 parts:
   - name: handle

@@ -5,6 +5,7 @@ mesh: tools/mallet.obj
 description: procedural mallet, handle along +x, head across y at the high-x end
 symmetry: {type: discrete, transforms: [[1, 0, 0, 0, 0, -1, 0, 0, 0, 0, -1, 0, 0, 0, 0, 1]]}  # 180 deg about x
 physics: {mass: 0.35, friction: 0.8}
+upright: {up: "+z"}  # how people set it down: lies flat (meshes/make_meshes.py: long axis x, z up)
 names: ["mallet", "hammer"]
 parts:
   - name: handle

@@ -5,6 +5,7 @@ mesh: tools/screwdriver.obj
 description: procedural screwdriver, handle at low x, shaft and tip along +x
 symmetry: {type: continuous, axis: [1, 0, 0]}
 physics: {mass: 0.1, friction: 0.8}
+upright: {up: "+z"}  # how people set it down: lies flat (meshes/make_meshes.py: long axis x, z up)
 names: ["screwdriver"]
 parts:
   - name: handle

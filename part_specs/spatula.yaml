@@ -5,6 +5,7 @@ mesh: tools/spatula.obj
 description: procedural spatula, handle along +x, blade in the xy plane at the high-x end
 symmetry: {type: discrete, transforms: [[1, 0, 0, 0, 0, -1, 0, 0, 0, 0, -1, 0, 0, 0, 0, 1]]}  # 180 deg about x
 physics: {mass: 0.08, friction: 0.6}
+upright: {up: "+z"}  # how people set it down: lies flat (meshes/make_meshes.py: long axis x, z up)
 names: ["spatula", "turner"]
 parts:
   - name: handle

@@ -5,6 +5,7 @@ mesh: tools/wooden_spoon.obj
 description: procedural wooden spoon, handle along +x, bowl at the high-x end
 symmetry: {type: discrete, transforms: [[1, 0, 0, 0, 0, -1, 0, 0, 0, 0, -1, 0, 0, 0, 0, 1]]}  # 180 deg about x
 physics: {mass: 0.05, friction: 0.7}
+upright: {up: "+z"}  # how people set it down: lies flat (meshes/make_meshes.py: long axis x, z up)
 names: ["wooden spoon", "spoon"]
 parts:
   - name: handle

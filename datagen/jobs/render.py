@@ -52,6 +52,7 @@ from datagen.scene.config import RenderConfig
 from datagen.scene.environments import Room, draw_room
 from datagen.scene.lights import dr_lighting, pr_lighting
 from datagen.scene.physics import Support
+from datagen.scene.placement import place
 from datagen.scene.sensor import sensor_effects
 from datagen.scene.world import (
     Context,
@@ -201,8 +202,10 @@ def work(ctx: Context, index: int, streams: Streams) -> SceneRecord:
         flying = [ctx.distractors[int(k)] for k in rng.integers(0, len(ctx.distractors), nf)]
     try:
         room = draw_room(ctx.physics.support, streams.rng("room"), cfg.furniture)
-        drop = ctx.physics.drop(models + dist, streams.rng("physics"), settle=n, clutter=clutter,
-                                table=room.table if cfg.furniture else None)
+        mode = cfg.placement_for(style)  # a drop keeps its stream of earlier versions
+        drop = place(ctx.physics, models + dist,
+                     streams.rng("physics" if mode == "drop" else "placement"), mode,
+                     settle=n, clutter=clutter, table=room.table if cfg.furniture else None)
     except RuntimeError as e:
         raise InputError(f"scene {index}: {e}") from None
     if flying:
@@ -248,7 +251,7 @@ def work(ctx: Context, index: int, streams: Streams) -> SceneRecord:
                         "rest_motion_m": drop.rest_motion_m,
                         "rest_rotation_deg": drop.rest_rotation_deg},
             "T_world_objs": [pose_list(T) for T in drop.poses[:n]],
-            "views": records}
+            "placement": mode, "rest": drop.rest, "views": records}
 
 
 def _hist(values: list[float], lo: float, hi: float, bins: int = 10) -> dict:
@@ -258,6 +261,16 @@ def _hist(values: list[float], lo: float, hi: float, bins: int = 10) -> dict:
     return {"n": len(values), "min": float(np.min(values)), "mean": float(np.mean(values)),
             "max": float(np.max(values)), "bins": [float(e) for e in edges],
             "counts": [int(c) for c in counts]}
+
+
+def _resting(scenes: list[dict]) -> dict:
+    """Shares of objects standing, lying and leaning, per placement of their scenes."""
+    out: dict[str, dict] = {}
+    for mode in sorted({s["placement"] for s in scenes}):
+        states = [r["state"] for s in scenes if s["placement"] == mode for r in s["rest"]]
+        out[mode] = {"n": len(states), **{k: round(states.count(k) / max(len(states), 1), 4)
+                                          for k in ("standing", "lying", "leaning")}}
+    return out
 
 
 class SceneStats:
@@ -277,7 +290,9 @@ class SceneStats:
             self.scenes.append({"scene_id": sr["scene_id"], "seed": [self.seed, sr["index"]],
                                 "style": sr["style"], "objects": sr["objects"],
                                 "distractors": sr["distractors"],
-                                "clutter": sr.get("clutter", []), "physics": sr["physics"]})
+                                "clutter": sr.get("clutter", []), "physics": sr["physics"],
+                                "placement": sr.get("placement", "drop"),
+                                "rest": sr.get("rest", [])})
             for rec in sr["views"]:
                 if "cycles_index_agreement" in rec:
                     self.index_agreement.append(rec["cycles_index_agreement"])
@@ -306,6 +321,7 @@ class SceneStats:
                                            *self.cfg.clutter_per_scene,
                                            bins=max(1, self.cfg.clutter_per_scene[1] -
                                                     self.cfg.clutter_per_scene[0])),
+                "resting": _resting(self.scenes),
                 "pairs": self.pairs,
                 **({"cycles_index_agreement": _hist(self.index_agreement, 0.9, 1.0)}
                    if self.index_agreement else {}),

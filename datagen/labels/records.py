@@ -120,6 +120,8 @@ class SceneRecord(TypedDict):
     floor_clutter: list[str]  # and on the floor
     physics: dict[str, float]
     T_world_objs: list[Matrix]
+    placement: str  # drop, upright or mixed (render's `placement` for this scene)
+    rest: list[dict]  # per object: resting state (datagen.scene.placement.resting_state)
     views: list[FrameRecord]
 
 

@@ -1,4 +1,6 @@
-"""Camera views around the dropped objects."""
+"""Camera views around the objects on the table: uniform within the camera limits, or as a
+person holds the YCB-Video camera (`camera.hold: ycbv`: distance and elevation from the
+distribution fitted to real clips, datagen.scene.config.YCBV_*)."""
 
 from __future__ import annotations
 
@@ -8,7 +10,13 @@ import numpy as np
 
 from datagen.geometry.camera import Camera
 from datagen.geometry.se3 import inv_T, look_at, make_T
-from datagen.scene.config import CameraLimits
+from datagen.scene.config import (
+    YCBV_DISTANCE_LOG_SIGMA,
+    YCBV_DISTANCE_M,
+    YCBV_ELEVATION_DEG,
+    YCBV_ELEVATION_SIGMA_DEG,
+    CameraLimits,
+)
 
 if TYPE_CHECKING:
     from datagen.render.shading import ShadeScene
@@ -23,6 +31,28 @@ def _pose(look: np.ndarray, yaw: float, pitch: float, dist: float, roll: float) 
     r = np.radians(roll)
     Rz = np.array([[np.cos(r), -np.sin(r), 0], [np.sin(r), np.cos(r), 0], [0, 0, 1]])
     return look_at(eye, look) @ make_T(Rz, np.zeros(3))
+
+
+def _truncated_normal(u: float, mean: float, sigma: float, lo: float, hi: float) -> float:
+    """The quantile u of a normal distribution truncated to [lo, hi] (inverse CDF: one
+    uniform number per draw, as many as a uniform draw takes)."""
+    from scipy.special import ndtr, ndtri
+
+    a, b = ndtr((lo - mean) / sigma), ndtr((hi - mean) / sigma)
+    return float(np.clip(mean + sigma * ndtri(a + u * (b - a)), lo, hi))
+
+
+def draw_elevation_distance(c: CameraLimits, rng: np.random.Generator) -> tuple[float, float]:
+    """(pitch deg, distance m): uniform within the limits, or (`hold: ycbv`) the real
+    clips' distribution truncated to them; one number from `rng` each either way."""
+    if c.hold != "ycbv":
+        return float(rng.uniform(*c.pitch_deg)), float(rng.uniform(*c.distance))
+    pitch = _truncated_normal(rng.random(), YCBV_ELEVATION_DEG, YCBV_ELEVATION_SIGMA_DEG,
+                              *c.pitch_deg)
+    lo, hi = np.log(c.distance)
+    dist = _truncated_normal(rng.random(), float(np.log(YCBV_DISTANCE_M)),
+                             YCBV_DISTANCE_LOG_SIGMA, float(lo), float(hi))
+    return pitch, float(np.exp(dist))
 
 
 def _clear(scene: ShadeScene, T: np.ndarray, look: np.ndarray) -> bool:
@@ -45,8 +75,7 @@ def sample_camera(c: CameraLimits, target: np.ndarray, rng: np.random.Generator,
     ray grid, scaled by distance squared, twice."""
     for _ in range(TRIES):
         yaw = rng.uniform(*c.yaw_deg)
-        pitch = rng.uniform(*c.pitch_deg)
-        dist = rng.uniform(*c.distance)
+        pitch, dist = draw_elevation_distance(c, rng)
         roll = rng.uniform(-c.roll_jitter_deg, c.roll_jitter_deg)
         look = target + rng.uniform(-c.target_jitter, c.target_jitter, 3)
         T = _pose(look, yaw, pitch, dist, roll)

@@ -33,11 +33,30 @@ def _ordered(name: str, r: Range) -> None:
         raise ValueError(f"{name}: min {r[0]} > max {r[1]}")
 
 
+#: How a person holds the YCB-Video camera (`camera.hold: ycbv`): distance from the objects'
+#: centre and elevation above the table, fitted to real YCB-Video clips. Medians: five real
+#: clips, 0.92 m and 38 deg (issue 38, from their GT poses; bench/placement.py measures the
+#: clips in ../shared/data/ycbv_real). Spreads: the distance is log-normal, sigma 0.25 in
+#: log (the two shared clips lie at 0.58 and 1.03 m: a factor 1.8, about +-1.1 sigma); the
+#: elevation normal, sigma 10 deg (a hand-held camera swept around a table: 20-55 deg).
+#: Both truncated to `camera.distance` / `camera.pitch_deg`, by default the ranges below.
+YCBV_DISTANCE_M = 0.92
+YCBV_DISTANCE_LOG_SIGMA = 0.25
+YCBV_ELEVATION_DEG = 38.0
+YCBV_ELEVATION_SIGMA_DEG = 10.0
+YCBV_DISTANCE_RANGE = (0.45, 1.8)
+YCBV_ELEVATION_RANGE = (15.0, 70.0)
+
+
 class CameraLimits(BaseModel):
-    """Views look at a point near the objects from a uniformly sampled yaw, pitch (elevation
-    above the support plane) and distance, with a small roll."""
+    """Views look at a point near the objects from a sampled yaw, pitch (elevation above the
+    support plane) and distance, with a small roll: uniform within the limits (`hold:
+    uniform`), or as a person holds the YCB-Video camera (`hold: ycbv`, the default with
+    `camera_model: ycbv`), within them."""
 
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False, strict=False)
+    #: None: ycbv with camera_model ycbv, else uniform
+    hold: Literal["uniform", "ycbv"] | None = None
     yaw_deg: Range = (0.0, 360.0)
     pitch_deg: Range = (30.0, 75.0)
     distance: Range = (0.55, 0.9)
@@ -92,6 +111,11 @@ class RenderConfig(BaseModel):
     camera_model: Literal["realsense", "xtion", "zed", "ycbv"] = "realsense"
     camera: CameraLimits = Field(default_factory=CameraLimits)
     support: Literal["table", "bin"] = "table"
+    #: how objects come to rest (datagen.scene.placement): drop (physics from random
+    #: orientations), upright (each on its natural base), mixed (80 % standing, the rest
+    #: lying or leaning: real YCB-Video clips show 82 % standing); auto: mixed for PR and
+    #: pair scenes, drop for DR scenes (DR varies what the real world holds fixed)
+    placement: Literal["auto", "drop", "upright", "mixed"] = "auto"
     support_size: tuple[float, float] = (0.6, 0.45)
     backgrounds: str = ""  # folder of photos for DR backgrounds
     dr_lights: int = Field(2, ge=1, le=4)  # DR: area lights per view
@@ -181,10 +205,30 @@ class RenderConfig(BaseModel):
                 raise ValueError(e.problem) from None
         if not all(0 < v <= 10 for v in self.support_size):
             raise ValueError("support_size must lie in (0, 10] metres")
+        self._resolve_hold()
         if self.cycles.hdri and self.renderer != "cycles":
             raise ValueError("cycles.hdri (--hdri) lights Cycles renders only: add --renderer "
                              "cycles")
         return self
+
+    def _resolve_hold(self) -> None:
+        """`camera.hold` unset: the YCB-Video camera is held as in the real clips, with
+        their distance and elevation ranges unless `camera` names its own, and without
+        `object_share` moving the distance unless it is set; other cameras: uniform."""
+        if self.camera.hold is not None:
+            return
+        if self.camera_model != "ycbv":
+            self.camera = self.camera.model_copy(update={"hold": "uniform"})
+            return
+        given = self.camera.model_fields_set
+        update: dict = {"hold": "ycbv"}
+        if "distance" not in given:
+            update["distance"] = YCBV_DISTANCE_RANGE
+        if "pitch_deg" not in given:
+            update["pitch_deg"] = YCBV_ELEVATION_RANGE
+        self.camera = self.camera.model_copy(update=update)
+        if "object_share" not in self.model_fields_set:
+            self.object_share = None
 
     def camera_intrinsics(self) -> Camera:
         if self.intrinsics is not None:
@@ -199,6 +243,12 @@ class RenderConfig(BaseModel):
     @property
     def images_per_scene(self) -> int:
         return self.views * (2 if self.preset == "pair" else 1)
+
+    def placement_for(self, style: Style) -> Literal["drop", "upright", "mixed"]:
+        """The placement of a scene of this style (`placement: auto` resolved)."""
+        if self.placement != "auto":
+            return self.placement
+        return "drop" if style == "dr" else "mixed"
 
     def style(self, scene: int) -> Style:
         if self.preset == "mix":

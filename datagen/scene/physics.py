@@ -88,6 +88,13 @@ def collision_file(model: ObjectModel) -> Path:
     return path
 
 
+def centre_of_mass(model: ObjectModel) -> np.ndarray:
+    """Where physics puts the object's centre of mass: the solid's for a closed mesh, else
+    the centre of its bounds (a scan with holes has no volume to integrate)."""
+    return np.asarray(model.mesh.center_mass if model.mesh.is_watertight
+                      else model.mesh.bounds.mean(axis=0), np.float64)
+
+
 def _motion(before: list[tuple], after: list[tuple]) -> tuple[float, float]:
     """Largest (translation m, rotation deg) of any body between two snapshots of
     (position, quaternion)."""
@@ -129,6 +136,8 @@ class DropResult:
     rest_rotation_deg: float
     clutter: list[np.ndarray] = field(default_factory=list)  # T_world_obj of the clutter
     kept: list[int] = field(default_factory=list)  # which clutter items: the rest fell off
+    #: per object (datagen.scene.placement.resting_state): standing / lying / leaning
+    rest: list[dict] = field(default_factory=list)
 
 
 @dataclass
@@ -176,8 +185,7 @@ class Physics:
                 self._shapes[model.name] = p.createCollisionShape(
                     p.GEOM_MESH, fileName=str(collision_file(model)))
             phys = model.spec.physics
-            com = np.asarray(model.mesh.center_mass if model.mesh.is_watertight
-                             else model.mesh.bounds.mean(axis=0))
+            com = centre_of_mass(model)
             self._com[model.name] = com
             b = p.createMultiBody(phys.mass, self._shapes[model.name], basePosition=[0, 0, -10],
                                   baseInertialFramePosition=com.tolist())
@@ -245,6 +253,83 @@ class Physics:
                     sunk.add(hi)
         return deep, sunk
 
+    def start(self, models: Sequence[ObjectModel], clutter: Sequence[ObjectModel] = (),
+              table: np.ndarray | None = None) -> tuple[list[int], np.ndarray]:
+        """A fresh world with a body per model and clutter piece (objects first), all parked
+        below the support: the bodies and the area clutter may lie in (x0, y0, x1, y1)."""
+        self._reset(table)
+        counts: dict[str, int] = {}
+        bodies = []
+        for m in [*models, *clutter]:
+            bodies.append(self._body(m, counts.get(m.name, 0)))
+            counts[m.name] = counts.get(m.name, 0) + 1
+        sx, sy = self.support.size
+        margin = 0.12 if self.support.kind == "table" else -0.02
+        area = np.array([-sx / 2 - margin, -sy / 2 - margin, sx / 2 + margin, sy / 2 + margin])
+        if table is not None and self.support.kind == "table":
+            area = np.asarray(table, np.float64) + [0.03, 0.03, -0.03, -0.03]
+        return bodies, area
+
+    def set_pose(self, body: int, model: ObjectModel, T_world_obj: np.ndarray) -> None:
+        """Put `body` (of `model`) at rest at the object pose T_world_obj."""
+        com = T_world_obj[:3, :3] @ self._com[model.name] + T_world_obj[:3, 3]
+        self.bc.resetBasePositionAndOrientation(
+            body, com.tolist(), quat_xyzw_from_R(T_world_obj[:3, :3]).tolist())
+        self.bc.resetBaseVelocity(body, [0, 0, 0], [0, 0, 0])
+
+    def park(self, body: int, k: int) -> None:
+        """Take body k out of the scene: far below the support, static."""
+        self.bc.resetBasePositionAndOrientation(body, [50.0 + k, 0, -10], [0, 0, 0, 1])
+        self.bc.changeDynamics(body, -1, mass=0)
+
+    def distance(self, body: int, others: Sequence[int], within: float) -> float:
+        """The smallest distance between the collision shapes of `body` and `others`,
+        or `within` if none is closer (negative: they interpenetrate)."""
+        d = within
+        for o in others:
+            for c in self.bc.getClosestPoints(body, o, within):
+                d = min(d, float(c[8]))
+        return d
+
+    def settle_checked(self, bodies: list[int], models: Sequence[ObjectModel],
+                       clutter: Sequence[ObjectModel], settle: int, table: np.ndarray | None,
+                       area: np.ndarray, parked: frozenset[int] = frozenset()
+                       ) -> tuple[DropResult | None, set[int]]:
+        """Simulate from the poses the bodies have until the first `settle` are at rest;
+        clutter something sank into is parked and the rest settles again (3 rounds). The
+        result (attempts 1), or None where an object fell off, two interpenetrate or they
+        did not come to rest; and the clutter bodies parked. `parked`: bodies (indices) out
+        of the scene from the start."""
+        removed: set[int] = set(parked)
+        steps = 0
+        n = len(models)
+        for _round in range(3):  # settle; again after taking out clutter an object sank in
+            rest, history, steps = self._settle(bodies[:settle], steps)
+            poses = self._poses(bodies, [*models, *clutter])
+            off = self._off_table(poses, n, table, area)
+            deep, sunk = self._penetrations(bodies, n)
+            if not sunk - removed or deep:
+                break
+            for k in sunk - removed:
+                self.park(bodies[k], k)
+            removed |= sunk
+        deep = deep or bool(sunk - removed)
+        fell = any(off[:n])
+        if fell or deep or not rest:
+            log.debug("settling rejected (fell %s, penetrating %s, at rest %s)", fell, deep,
+                      rest)
+            return None, removed
+        motion, turn = _motion(history[0], history[-1])
+        kept = [k for k in range(n, len(bodies)) if not off[k] and k not in removed]
+        return DropResult(poses[:n], steps, 1, motion, turn, [poses[k] for k in kept],
+                          [k - n for k in kept]), removed
+
+    def unpark(self, bodies: list[int], clutter: Sequence[ObjectModel], n: int,
+               parked: set[int]) -> None:
+        """Give parked clutter bodies their mass back (a new attempt)."""
+        for k in parked:
+            self.bc.changeDynamics(bodies[k], -1, mass=clutter[k - n].spec.physics.mass)
+
     def drop(self, models: list[ObjectModel], rng: np.random.Generator,
              settle: int | None = None, clutter: Sequence[ObjectModel] = (),
              table: np.ndarray | None = None) -> DropResult:
@@ -260,24 +345,12 @@ class Physics:
         drop area and a 15 cm margin."""
         settle = len(models) if settle is None else settle
         p = self.bc
-        self._reset(table)
-        counts: dict[str, int] = {}
-        bodies = []
-        for m in [*models, *clutter]:
-            bodies.append(self._body(m, counts.get(m.name, 0)))
-            counts[m.name] = counts.get(m.name, 0) + 1
+        bodies, area = self.start(models, clutter, table)
         sx, sy = self.support.size
         nc = len(clutter)
-        margin = 0.12 if self.support.kind == "table" else -0.02
-        area = np.array([-sx / 2 - margin, -sy / 2 - margin, sx / 2 + margin, sy / 2 + margin])
-        if table is not None and self.support.kind == "table":
-            area = np.asarray(table, np.float64) + [0.03, 0.03, -0.03, -0.03]
         removed: set[int] = set()  # clutter taken out in the last attempt
         for attempt in range(1, self.max_attempts + 1):
-            for k in removed:
-                self.bc.changeDynamics(bodies[k], -1, mass=clutter[k - len(models)].spec
-                                       .physics.mass)
-            removed = set()
+            self.unpark(bodies, clutter, len(models), removed)
             for k, b in enumerate(bodies):
                 if k < len(models):
                     xy = rng.uniform([-0.35 * sx, -0.35 * sy], [0.35 * sx, 0.35 * sy])
@@ -289,27 +362,9 @@ class Physics:
                 quat = quat_xyzw_from_R(random_rotation(rng))  # of the centre-of-mass frame
                 p.resetBasePositionAndOrientation(b, pos, quat.tolist())
                 p.resetBaseVelocity(b, [0, 0, 0], [0, 0, 0])
-            steps = 0
-            for _round in range(3):  # settle; again after taking out clutter an object sank in
-                rest, history, steps = self._settle(bodies[:settle], steps)
-                poses = self._poses(bodies, [*models, *clutter])
-                off = self._off_table(poses, len(models), table, area)
-                deep, sunk = self._penetrations(bodies, len(models))
-                if not sunk - removed or deep:
-                    break
-                for k in sunk - removed:  # parked far below, static
-                    p.resetBasePositionAndOrientation(bodies[k], [50.0 + k, 0, -10], [0, 0, 0, 1])
-                    p.changeDynamics(bodies[k], -1, mass=0)
-                removed |= sunk
-            deep = deep or bool(sunk - removed)
-            fell = any(off[:len(models)])
-            if not fell and not deep and rest:
-                motion, turn = _motion(history[0], history[-1])
-                kept = [k for k in range(len(models), len(bodies))
-                        if not off[k] and k not in removed]
-                return DropResult(poses[:len(models)], steps, attempt, motion, turn,
-                                  [poses[k] for k in kept], [k - len(models) for k in kept])
-            log.debug("drop attempt %d rejected (fell %s, penetrating %s, at rest %s)",
-                      attempt, fell, deep, rest)
+            result, removed = self.settle_checked(bodies, models, clutter, settle, table, area)
+            if result is not None:
+                result.attempts = attempt
+                return result
         raise RuntimeError(f"no stable drop of {len(models)} objects in {self.max_attempts} "
                            "attempts: use a larger support or fewer objects")

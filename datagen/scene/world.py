@@ -110,7 +110,9 @@ def shade_scene(ctx: Context, rng: np.random.Generator, pr: bool, models: list[O
     for i, (m, T) in enumerate(zip(models, poses, strict=False)):
         add_object(shade, m, T, pr_materials(m) if pr else dr_materials(m, rng), i + 1)
     for m, T in zip(dist, poses[len(models):], strict=True):
-        add_object(shade, m, T, [random_material(rng, "distractor")] * len(m.parts))
+        # a pair's PR twin: household materials, as the clutter's (the DR twin: random)
+        mat = clutter_material(rng) if pr else random_material(rng, "distractor")
+        add_object(shade, m, T, [mat] * len(m.parts))
     for m, T in clutter:
         mat = clutter_material(rng) if pr else random_material(rng, "clutter")
         add_object(shade, m, T, [mat] * len(m.parts))

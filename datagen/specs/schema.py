@@ -183,6 +183,35 @@ class Physics(_Strict):
     restitution: float = Field(0.1, ge=0, le=1)
 
 
+AXES = {"+x": (1.0, 0.0, 0.0), "-x": (-1.0, 0.0, 0.0), "+y": (0.0, 1.0, 0.0),
+        "-y": (0.0, -1.0, 0.0), "+z": (0.0, 0.0, 1.0), "-z": (0.0, 0.0, -1.0)}
+
+
+class Upright(_Strict):
+    """How people set the object down (render's `placement`): standing on its base with
+    `up` (an axis of the object frame, "+x" .. "-z", or a vector) pointing up. The base is
+    the end opposite `up`, as the object rests on a table: of the stable poses of its
+    convex hull, the one whose up is nearest `up` (a scan's uneven bottom rests as it
+    would). Without it, render stands the object in the tallest of its likely stable
+    poses (datagen.scene.placement)."""
+
+    up: Literal["+x", "-x", "+y", "-y", "+z", "-z"] | Vec3
+
+    @field_validator("up")
+    @classmethod
+    def _nonzero(cls, v: str | Vec3) -> str | Vec3:
+        if not isinstance(v, str) and not any(v):
+            raise ValueError("upright.up must not be zero")
+        return v
+
+    @property
+    def vector(self) -> tuple[float, float, float]:
+        """`up` as a unit vector in the object frame."""
+        v = AXES[self.up] if isinstance(self.up, str) else self.up
+        norm = sum(c * c for c in v) ** 0.5
+        return (v[0] / norm, v[1] / norm, v[2] / norm)
+
+
 Name = Annotated[str, Field(min_length=1, max_length=MAX_NAME, pattern=r"^[^\x00-\x1f\x7f]+$")]
 
 
@@ -246,6 +275,7 @@ class ObjectSpec(_Strict):
     symmetry: Symmetry = Symmetry()
     physics: Physics = Physics()
     material: MaterialSpec = MaterialSpec()
+    upright: Upright | None = None  # how it stands on a table; None: render decides
     description: str = ""
     #: what people call it, for referring expressions (`datagen refer`); the first is the
     #: one used most; default: the name without its number prefix, underscores as spaces
