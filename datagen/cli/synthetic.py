@@ -114,6 +114,7 @@ RENDER_OPTIONS: dict[str, tuple[str | tuple[str, str], Any]] = {
     "bop_visib_delta": ("bop_visib_delta", _same),
     "contiguous_ids": ("contiguous_ids", _same), "renderer": ("renderer", _same),
     "samples": ("cycles.samples", _same), "hdri": ("cycles.hdri", str),
+    "placement": ("placement", _same),
 }
 #: RenderConfig keys with a command-line option (the rest are set in --config only)
 RENDER_OPTION_KEYS = {k.split(".")[0] for key, _ in RENDER_OPTIONS.values()
@@ -187,6 +188,11 @@ def render(
     camera: Annotated[Literal["zed", "xtion", "realsense", "ycbv"] | None, typer.Option(
         help="Camera preset (intrinsics scaled to --resolution).",
         show_default=RD["camera_model"])] = None,
+    placement: Annotated[Literal["auto", "drop", "upright", "mixed"] | None, typer.Option(
+        help="How objects come to rest: drop (physics from random orientations), upright "
+             "(each on its natural base), mixed (most standing, some lying or leaning); "
+             "auto: mixed for PR and pair scenes, drop for DR.",
+        show_default=RD["placement"])] = None,
     backgrounds: Annotated[Path | None, typer.Option(
         help="Folder of photos for DR backgrounds.", show_default="random textures")] = None,
     textures: Annotated[Path | None, typer.Option(

@@ -1,9 +1,11 @@
 """`datagen render`: synthetic scenes of objects dropped with physics, PR and DR styles.
 
-One run-layer item is one scene: objects (and, for DR, distractor shapes) are dropped onto a
-table or into a bin until at rest; then `views` cameras look at them from sampled yaw, pitch
-and distance. Scene i draws from its own streams (`Streams(seed, i)`): "layout" (which
-objects), "physics" (the drop), "environment" (DR support and distractor colours), "light"
+One run-layer item is one scene: objects (and, for DR, distractor shapes) are set on a table
+or in a bin as `placement` says (datagen.scene.placement: dropped, or standing on their
+base, some lying or leaning) and settled by physics; then `views` cameras look at them from
+sampled yaw, pitch and distance. Scene i draws from its own streams (`Streams(seed, i)`):
+"layout" (which objects), "physics" (a drop) or "placement", "environment" (DR support and
+distractor colours), "light"
 (the PR light), and per view v ("camera", v), ("light", v), ("background", v), ("noise", v).
 So the dataset is the same for any number of workers, after kill + --resume, and an
 optional stage (depth noise, more DR lights, photo backgrounds) changes no other draw.

@@ -277,44 +277,56 @@ def _states(rps: list[RestPoses], mode: Mode, rng: np.random.Generator) -> list[
     return out
 
 
-def _attempt(ph: Physics, bodies: list[int], models: Sequence[ObjectModel], n: int,
-             clutter: Sequence[ObjectModel], area: np.ndarray, table: np.ndarray | None,
-             mode: Mode, rng: np.random.Generator) -> tuple[list[str], set[int]] | None:
-    """Place every body once: what each object was set as and the clutter bodies left
-    out; None where an object or distractor found no room."""
+def _regions(ph: Physics, area: np.ndarray, table: np.ndarray | None) -> list[np.ndarray]:
+    """Where objects' centres go, tried in turn: near the middle, the drop area, the whole
+    table (as far as physics counts an object as still on it); a bin: inside its walls."""
     sx, sy = ph.support.size
-    rps = [rest_poses(m) for m in models[:n]]
-    states = _states(rps, mode, rng)
-    # near the middle first, then the drop area, then the whole table (where physics
-    # counts an object as still on it)
-    regions = [np.array([-f * sx, -f * sy, f * sx, f * sy]) for f in (0.35, 0.5)]
     if ph.support.kind == "bin":
-        regions = [np.array([-sx / 2, -sy / 2, sx / 2, sy / 2]) - [-0.005, -0.005, 0.005,
-                                                                  0.005]]
-    elif table is None:
-        regions.append(np.array([-sx / 2 - 0.05, -sy / 2 - 0.05, sx / 2 + 0.05,
-                                 sy / 2 + 0.05]))
-    else:
-        regions.append(area)
-    pl = Placer(ph, bodies, rng)
-    items = []
-    for k, (m, (how, pose)) in enumerate(zip(models[:n], states, strict=True)):
-        R = _yaw(rng.uniform(0, 2 * np.pi)) @ rps[k].R[pose]
-        items.append(_Item(k, m, np.asarray(m.mesh.convex_hull.vertices), R, how))
+        return [np.array([-sx / 2 + 0.005, -sy / 2 + 0.005, sx / 2 - 0.005, sy / 2 - 0.005])]
+    regions = [np.array([-f * sx, -f * sy, f * sx, f * sy]) for f in (0.35, 0.5)]
+    if table is None:
+        return [*regions, np.array([-sx / 2 - 0.05, -sy / 2 - 0.05, sx / 2 + 0.05,
+                                    sy / 2 + 0.05])]
+    return [*regions, area]
+
+
+def _place_objects(pl: Placer, models: Sequence[ObjectModel], rps: list[RestPoses],
+                   mode: Mode, regions: list[np.ndarray]) -> list[str] | None:
+    """The labelled objects, each as drawn (_states): what each was set as, or None where
+    one found no room. Props before leaners, the largest first (small ones fit into the
+    gaps left); a leaner with nothing to lean on lies."""
+    rng = pl.rng
+    items = [_Item(k, m, np.asarray(m.mesh.convex_hull.vertices),
+                   _yaw(rng.uniform(0, 2 * np.pi)) @ rps[k].R[pose], how)
+             for k, (m, (how, pose)) in enumerate(zip(models, _states(rps, mode, rng),
+                                                      strict=True))]
     placed = [it.placed for it in items]
-    # props before leaners, the largest first (small ones fit into the gaps left)
-    order = sorted(items, key=lambda it: (it.placed == "leaning", -it.footprint()[1]))
-    for it in order:
+    for it in sorted(items, key=lambda it: (it.placed == "leaning", -it.footprint()[1])):
         if it.placed == "leaning":
-            props = [(j, float(rps[j].height[rps[j].upright])) for j in pl.placed if j < n]
+            props = [(j, float(rps[j].height[rps[j].upright])) for j in pl.placed
+                     if j < len(models)]
             if pl.lean(it, props, float(rps[it.k].height[rps[it.k].upright]), regions[-1]):
                 continue
-            lie = _lying_pose(rps[it.k], rng)  # nothing to lean on: it lies
+            lie = _lying_pose(rps[it.k], rng)
             it.R = _yaw(rng.uniform(0, 2 * np.pi)) @ rps[it.k].R[
                 rps[it.k].upright if lie is None else lie]
             placed[it.k] = "lying" if lie is not None else "standing"
         if not pl.free(it, regions):
             return None
+    return placed
+
+
+def _attempt(ph: Physics, bodies: list[int], models: Sequence[ObjectModel], n: int,
+             clutter: Sequence[ObjectModel], area: np.ndarray, table: np.ndarray | None,
+             mode: Mode, rng: np.random.Generator) -> tuple[list[str], set[int]] | None:
+    """Place every body once: what each object was set as and the clutter bodies left
+    out; None where an object or distractor found no room."""
+    regions = _regions(ph, area, table)
+    pl = Placer(ph, bodies, rng)
+    placed = _place_objects(pl, models[:n], [rest_poses(m) for m in models[:n]], mode,
+                            regions)
+    if placed is None:
+        return None
     for k in range(n, len(models)):  # resting distractors: any stable pose
         R, p = stable_poses(models[k])
         pose = int(rng.choice(len(p), p=p / p.sum()))
