@@ -19,7 +19,7 @@ YCB-Video intrinsics, the defaults otherwise), "after" with this checkout's defa
 (`placement: drop`, `camera.hold: uniform`, `object_share` [0.1, 0.3]). Targets: standing
 within 0.15 and distance and elevation within 25 % of real.
 
-    .venv/bin/python bench/placement.py [--scenes 16] [--views 3]
+    .venv/bin/python bench/placement.py [--scenes 12] [--views 3] [--figure PNG]
     .venv/bin/python bench/placement.py --time 2 --baseline /tmp/dg-main   # CPU s per PR image
 
 `--time N`: `datagen render --preset pr` at the default settings (the shipped tools, 4
@@ -243,12 +243,30 @@ def timing(baseline: Path, repeat: int) -> None:
     print(f"this / baseline CPU time: {t / b:.2f}x")
 
 
+def figure(path: Path, before: Path, after: Path, rows: int = 2) -> None:
+    """A real frame of each clip | a view of a "before" scene | the same scene after."""
+    from datagen.viz import grid
+
+    clips = sorted(p for p in (REAL / "data").iterdir() if p.is_dir())
+    tiles = []
+    for k in range(rows):
+        real = cv2.imread(str(sorted(clips[k % len(clips)].glob("*-color.png"))[0]))
+        ours = [cv2.imread(str(sorted(out.glob(f"*/{k:06d}/rgb/000000.*"))[0]))
+                for out in (before, after)]
+        tiles += [cv2.resize(t, (320, 240), interpolation=cv2.INTER_AREA)
+                  for t in (real, *ours)]
+    for k, title in enumerate(["real YCB-Video", "before: drop", "after: mixed, ycbv hold"]):
+        cv2.putText(tiles[k], title, (8, 22), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (255, 255, 255), 2)
+    cv2.imwrite(str(path), grid(tiles, 3))
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--scenes", type=int, default=16)
+    ap.add_argument("--scenes", type=int, default=12)
     ap.add_argument("--views", type=int, default=3)
     ap.add_argument("--time", type=int, default=0, metavar="N")
     ap.add_argument("--baseline", type=Path)
+    ap.add_argument("--figure", type=Path, help="real frames | before | after (PNG)")
     args = ap.parse_args(argv)
     if args.time:
         if args.baseline is None:
@@ -264,6 +282,8 @@ def main(argv: list[str] | None = None) -> int:
     after = render_set("after", {}, args.scenes, args.views)
     report([*real_clips(models), rendered(before, "ours before (drop, uniform)"),
             rendered(after, "ours after (mixed, ycbv hold)")])
+    if args.figure:
+        figure(args.figure, before, after)
     return 0
 
 

@@ -5,7 +5,8 @@ mask overlay is drawn by `datagen show` (datagen.io.overlay.render_image).
     .venv/bin/datagen sample-dataset outputs/sample-ycbv
     .venv/bin/datagen parts-from-poses outputs/sample-ycbv --out outputs/sample-ycbv-parts
     .venv/bin/python docs/make_figures.py --pfp outputs/sample-ycbv outputs/sample-ycbv-parts
-    .venv/bin/python docs/make_figures.py --render     # PR/DR examples, DR lights, depth noise
+    .venv/bin/python docs/make_figures.py --render     # PR/DR examples, pairs, lights, noise
+    .venv/bin/python docs/make_figures.py --pairs      # only the pair figure
     .venv/bin/datagen transmixup ../shared/data/cleargrasp_coco/annotations.json --shots 3 \
         --num-images 200 --out outputs/transmixup
     .venv/bin/python docs/make_figures.py --transmixup ../shared/data/cleargrasp_coco \
@@ -114,20 +115,7 @@ def render_figures() -> None:
         cv2.putText(tiles[k], title, (8, 22), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (0, 0, 0), 2)
     cv2.imwrite(str(DOCS / "images" / "render_examples.png"), grid(tiles, 4)[..., ::-1])
 
-    # --preset pair: PR image | its parts | DR twin | its parts (the same labels)
-    pair = tmp / "pair"
-    run_render(RenderConfig(scenes=1, views=2, preset="pair"), pair, seed=0)
-    parts = json.loads((pair / "coco/parts.json").read_text())
-    by_im = {im["im_id"]: im for im in parts["images"]}
-    tiles = []
-    for im_id in (0, 1):
-        for im in (by_im[im_id], by_im[by_im[im_id]["pair_im_id"]]):
-            rgb = cv2.imread(str(pair / im["file_name"]))[..., ::-1]
-            tiles += [rgb, render_image(pair, im["id"], "parts", boxes=False, legend=False)]
-    tiles = [cv2.resize(t, (320, 240), interpolation=cv2.INTER_AREA) for t in tiles]
-    for k, title in enumerate(["PR image", "its parts", "DR twin", "its parts"]):
-        cv2.putText(tiles[k], title, (8, 22), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (0, 0, 0), 2)
-    cv2.imwrite(str(DOCS / "images" / "render_pairs.png"), grid(tiles, 4)[..., ::-1])
+    pair_figure(tmp / "pair")
 
     # one DR view: its depth feeds the sensor-model figure below
     cfg = RenderConfig(preset="dr", objects_per_scene=(5, 5), distractors_per_scene=(2, 2))
@@ -157,6 +145,25 @@ def render_figures() -> None:
         tiles.append(img)
     cv2.imwrite(str(DOCS / "images" / "depth_noise.png"), grid(tiles, 3)[..., ::-1])
     shutil.rmtree(tmp, ignore_errors=True)
+
+
+def pair_figure(pair: Path) -> None:
+    """--preset pair: PR image | its parts | DR twin | its parts (the same labels)."""
+    from datagen.jobs.render import run_render
+    from datagen.scene.config import RenderConfig
+
+    run_render(RenderConfig(scenes=1, views=2, preset="pair"), pair, seed=0)
+    parts = json.loads((pair / "coco/parts.json").read_text())
+    by_im = {im["im_id"]: im for im in parts["images"]}
+    tiles = []
+    for im_id in (0, 1):
+        for im in (by_im[im_id], by_im[by_im[im_id]["pair_im_id"]]):
+            rgb = cv2.imread(str(pair / im["file_name"]))[..., ::-1]
+            tiles += [rgb, render_image(pair, im["id"], "parts", boxes=False, legend=False)]
+    tiles = [cv2.resize(t, (320, 240), interpolation=cv2.INTER_AREA) for t in tiles]
+    for k, title in enumerate(["PR image", "its parts", "DR twin", "its parts"]):
+        cv2.putText(tiles[k], title, (8, 22), cv2.FONT_HERSHEY_SIMPLEX, 0.6, (0, 0, 0), 2)
+    cv2.imwrite(str(DOCS / "images" / "render_pairs.png"), grid(tiles, 4)[..., ::-1])
 
 
 def content_figure() -> None:
@@ -290,6 +297,10 @@ if __name__ == "__main__":
         transmixup_figure(Path(sys.argv[2]), Path(sys.argv[3]))
     elif sys.argv[1:2] == ["--render"]:
         render_figures()
+    elif sys.argv[1:2] == ["--pairs"]:
+        import tempfile
+
+        pair_figure(Path(tempfile.mkdtemp()) / "pair")
     elif sys.argv[1:2] == ["--content"]:
         content_figure()
     elif sys.argv[1:2] == ["--sim2real"]:
