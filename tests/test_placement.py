@@ -16,7 +16,7 @@ from datagen.jobs.render import run_render
 from datagen.jobs.validate import validate
 from datagen.scene.config import RenderConfig
 from datagen.scene.physics import Physics, Support
-from datagen.scene.placement import place, resting_state, rest_poses
+from datagen.scene.placement import place, rest_poses, resting_state
 from datagen.specs.load import load_object
 
 SHARED = Path(__file__).resolve().parents[2] / "shared" / "data"
