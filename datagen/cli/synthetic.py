@@ -120,6 +120,7 @@ RENDER_OPTIONS: dict[str, tuple[str | tuple[str, str], Any]] = {
     "contiguous_ids": ("contiguous_ids", _same), "renderer": ("renderer", _same),
     "samples": ("cycles.samples", _same), "hdri": ("cycles.hdri", str),
     "models": ("models", lambda v: [str(p) for p in v]),
+    "placement": ("placement", _same),
 }
 #: RenderConfig keys with a command-line option (the rest are set in --config only)
 RENDER_OPTION_KEYS = {k.split(".")[0] for key, _ in RENDER_OPTIONS.values()
@@ -195,6 +196,11 @@ def render(
         show_default=RD["camera_model"])] = None,
     camera_old: Annotated[Literal["zed", "xtion", "realsense", "ycbv"] | None, typer.Option(
         "--camera", hidden=True, help="The earlier name of --camera-model.")] = None,
+    placement: Annotated[Literal["auto", "drop", "upright", "mixed"] | None, typer.Option(
+        help="How objects come to rest: drop (physics from random orientations), upright "
+             "(each on its natural base), mixed (most standing, some lying or leaning); "
+             "auto: mixed for PR and pair scenes, drop for DR.",
+        show_default=RD["placement"])] = None,
     backgrounds: Annotated[Path | None, typer.Option(
         help="Folder of photos for DR backgrounds.", show_default="random textures")] = None,
     textures: Annotated[Path | None, typer.Option(
