@@ -1,337 +1,330 @@
-"""Sim-to-real: does a network trained only on `datagen render` output find objects in real
-depth?
+"""Sim-to-real: does a network trained only on `datagen render` output find the objects (or
+their affordances) in real RGB-D frames?
 
-1. Renders a training set of the 21 YCB-Video classes (real meshes from
-   ../shared/data/ycbv_real/models, YCB-Video intrinsics, 0.5-1.2 m, 4-8 objects, PR) with
-   `--set key=value` overrides of the render config (cached under outputs/sim2real/).
-2. Trains a small U-Net (4 levels, 16-64 channels) for `--steps` steps per seed on 160x120
-   inputs: depth, valid-depth mask and height above the RANSAC table plane (option
-   `--rgb`: the colour image too), object vs background.
-3. Scores it on the real clips in ../shared/data/ycbv_real/data (Asus Xtion depth, the
-   dataset's label images): IoU per clip, next to the no-learning height rule ("valid
-   depth and more than 2 cm above the table plane") and the IoU on held-out synthetic
-   frames. Prints mean +- std over seeds.
+1. Renders a training set of the 21 YCB-Video classes (the real clips' meshes from
+   REAL/models or `--models DIR`, YCB-Video intrinsics, 0.5-1.2 m, 4-8 objects, Xtion
+   depth noise, `--preset pr|dr|mix`; mix: even scenes PR, odd DR, as Tremblay et al.
+   2018) with `--set key=value` overrides (cached under outputs/sim2real/).
+2. Trains a small U-Net (4 levels, 16-64 channels) per seed on 160x120 inputs
+   (`--input depth`: depth, valid mask, height above the RANSAC table plane; `rgb`: the
+   colour image alone; `rgbd`: both), for `--task objects` (object vs background) or
+   `--task affordances` (per-pixel affordance ids of render's affordance_label images).
+3. Scores it on the real YCB-Video clips in REAL/data (Asus Xtion): IoU per clip against
+   the dataset's label images, or mIoU against the affordance labels `datagen
+   parts-from-poses` makes on the clips (cached); next to the no-learning height rule
+   ("valid depth and more than 2 cm above the table plane") and held-out synthetic frames.
+   `--test-frames 11-20` scores those frames only; `--bake-frames 1-10` first bakes the
+   models' textures from those frames (`datagen bake-textures`) and renders with them.
 
     pip install -e .[sim2real]            # torch, for this bench only
-    .venv/bin/python bench/sim2real.py --seeds 2
-    .venv/bin/python bench/sim2real.py --set clutter_per_scene=[0,0] --set furniture=false
-    .venv/bin/python bench/sim2real.py --set depth_noise=xtion --figure docs/images/x.png
+    .venv/bin/python bench/sim2real.py --input rgb --preset mix --quick
+    .venv/bin/python bench/sim2real.py --matrix --test-frames 11-20 --json before.json \
+        --figure docs/images/sim2real_colour.png
+    .venv/bin/python bench/sim2real.py --compare before.json after.json
 
-About 3 minutes of rendering (once per config) and 3 minutes of training per seed on two
-cores.
+A configuration: about 3 minutes of rendering (once, cached) and 3 minutes of training per
+seed on two cores; `--quick` (85 frames, 130 steps, 2 seeds) about a third of that.
 """
 
 from __future__ import annotations
 
 import argparse
-import hashlib
 import json
 import sys
 import time
+from dataclasses import dataclass, replace
 from pathlib import Path
 
-import cv2
 import numpy as np
 import yaml
 
-ROOT = Path(__file__).resolve().parents[1]
-REAL = ROOT.parent / "shared" / "data" / "ycbv_real"
-STEP = 4  # 640x480 -> 160x120: every 4th pixel (the same sampling for real and synthetic)
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from s2r import data, score  # noqa: E402
+from s2r.net import predict, train  # noqa: E402
+
 HEIGHT_RULE = 0.02  # m above the table plane
-BASE = {"preset": "pr", "camera_model": "ycbv", "objects_per_scene": [4, 8],
-        "camera": {"distance": [0.5, 1.2], "pitch_deg": [25, 70]},
-        "formats": ["coco", "bop"], "image_format": "jpg"}
+FULL = {"frames": 170, "steps": 260, "seeds": 3}
+QUICK = {"frames": 85, "steps": 130, "seeds": 2}
+#: the issue's matrix: (input, preset, task, wants baked textures)
+MATRIX = [("depth", "pr", "objects", False), ("rgb", "pr", "objects", False),
+          ("rgb", "pr", "objects", True), ("rgb", "dr", "objects", True),
+          ("rgb", "mix", "objects", True), ("rgbd", "mix", "objects", True),
+          ("rgbd", "mix", "affordances", True)]
 
 
-# --- data --------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Run:
+    """One configuration of the bench."""
 
-def _pixel_grid(shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
-    v, u = np.indices(shape, dtype=np.float64)
-    return u * STEP + STEP // 2, v * STEP + STEP // 2
+    input: str
+    preset: str
+    task: str
+    models: Path
+    textures: str
+    real: Path
+    frames: int
+    views: int
+    steps: int
+    seeds: int
+    overrides: dict
+    test_frames: str | None
+    bake_frames: str | None
+    render_only: bool = False
 
+    @property
+    def row(self) -> str:
+        return f"{self.input}/{self.preset} {self.task}"
 
-def table_plane(depth: np.ndarray, K: np.ndarray, rng: np.random.Generator,
-                trials: int = 400, tol: float = 0.01) -> np.ndarray | None:
-    """The dominant plane (n, d), n . p + d = 0, n towards the camera, by RANSAC over the
-    valid pixels of a 160x120 depth image (pixel (i, j) is full-resolution pixel
-    (4j + 2, 4i + 2)), refined by least squares on its inliers."""
-    u, v = _pixel_grid(depth.shape)
-    ok = depth > 0
-    if ok.sum() < 50:
-        return None
-    z = depth[ok]
-    pts = np.stack([(u[ok] - K[0, 2]) / K[0, 0] * z, (v[ok] - K[1, 2]) / K[1, 1] * z, z], 1)
-    idx = rng.integers(0, len(pts), (trials, 3))
-    a, b, c = pts[idx[:, 0]], pts[idx[:, 1]], pts[idx[:, 2]]
-    n = np.cross(b - a, c - a)
-    norm = np.linalg.norm(n, axis=1)
-    good = norm > 1e-9
-    n, a = n[good] / norm[good, None], a[good]
-    d = -(n * a).sum(1)
-    counts = [(np.abs(pts @ n[k] + d[k]) < tol).sum() for k in range(len(n))]
-    k = int(np.argmax(counts))
-    inl = pts[np.abs(pts @ n[k] + d[k]) < tol]
-    centre = inl.mean(0)
-    normal = np.linalg.svd(inl - centre, full_matrices=False)[2][2]
-    if normal @ centre > 0:  # the camera (origin) on the positive side
-        normal = -normal
-    return np.append(normal, -normal @ centre)
+    @property
+    def label(self) -> str:
+        return f"{self.row} [{self.textures}]"
 
 
-def features(depth: np.ndarray, K: np.ndarray, rgb: np.ndarray | None,
-             rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-    """Network input (C, H, W) float32 at 160x120 and the height map (m, nan where no
-    depth) from a full-resolution depth image (m)."""
-    d = depth[STEP // 2::STEP, STEP // 2::STEP]
-    ok = d > 0
-    height = np.full(d.shape, np.nan)
-    plane = table_plane(d, K, rng)
-    if plane is not None:
-        u, v = _pixel_grid(d.shape)
-        p = np.stack([(u - K[0, 2]) / K[0, 0] * d, (v - K[1, 2]) / K[1, 1] * d, d], -1)
-        height = np.where(ok, p @ plane[:3] + plane[3], np.nan)
-    chans = [np.where(ok, d / 2.0, 0), ok.astype(np.float64),
-             np.where(ok, np.clip(np.nan_to_num(height), -0.2, 0.5) * 5, 0)]
-    if rgb is not None:
-        small = cv2.resize(rgb, (d.shape[1], d.shape[0]), interpolation=cv2.INTER_AREA)
-        chans += list(np.moveaxis(small.astype(np.float64) / 255.0 - 0.5, -1, 0))
-    return np.stack(chans).astype(np.float32), height
+def _split(frames: list[data.Frame]) -> tuple[list[data.Frame], list[data.Frame]]:
+    """Training frames and held-out frames (the last seventh of the scenes)."""
+    scenes = sorted({f.key for f in frames})
+    held = set(scenes[-max(1, len(scenes) // 7):])
+    return [f for f in frames if f.key not in held], [f for f in frames if f.key in held]
 
 
-def synthetic_frames(out: Path, rgb: bool):  # noqa: ANN201 - yields (scene, x, mask, height)
-    from pycocotools import mask as mask_util
-
-    coco = json.loads((out / "coco" / "objects.json").read_text())
-    anns: dict[int, list] = {}
-    for a in coco["annotations"]:
-        anns.setdefault(a["image_id"], []).append(a)
-    cams: dict[Path, dict] = {}
-    rng = np.random.default_rng(0)
-    for im in coco["images"]:
-        path = out / im["file_name"]
-        scene = path.parent.parent
-        if scene not in cams:
-            cams[scene] = json.loads((scene / "scene_camera.json").read_text())
-        cam = cams[scene][str(im["im_id"])]
-        K = np.asarray(cam["cam_K"]).reshape(3, 3)
-        depth = cv2.imread(str(scene / "depth" / f"{path.stem}.png"), -1) * (
-            cam["depth_scale"] / 1000.0)
-        colour = cv2.imread(str(path))[..., ::-1] if rgb else None
-        mask = np.zeros((im["height"], im["width"]), bool)
-        for a in anns.get(im["id"], []):
-            mask |= mask_util.decode(a["segmentation"]).astype(bool)
-        x, h = features(depth, K, colour, rng)
-        yield scene.name, x, mask[STEP // 2::STEP, STEP // 2::STEP], h
+def _truth(f: data.Frame, task: str) -> np.ndarray:
+    return f.mask if task == "objects" else f.aff
 
 
-def real_frames(clip: Path, rgb: bool):  # noqa: ANN201 - yields (x, mask, height, colour)
-    from scipy.io import loadmat
-
-    rng = np.random.default_rng(0)
-    for f in sorted(clip.glob("*-depth.png")):
-        stem = f.name[:-len("-depth.png")]
-        meta = loadmat(str(clip / f"{stem}-meta.mat"))
-        K = np.asarray(meta["intrinsic_matrix"], np.float64)
-        depth = cv2.imread(str(f), -1) / float(np.asarray(meta["factor_depth"]).ravel()[0])
-        colour = cv2.imread(str(clip / f"{stem}-color.png"))[..., ::-1]
-        label = cv2.imread(str(clip / f"{stem}-label.png"), -1)
-        x, h = features(depth, K, colour if rgb else None, rng)
-        yield x, (label > 0)[STEP // 2::STEP, STEP // 2::STEP], h, colour
-
-
-# --- the network ---------------------------------------------------------------------------
-
-def unet(in_ch: int):  # noqa: ANN201 - torch.nn.Module
-    import torch
-    from torch import nn
-
-    def block(a: int, b: int) -> nn.Sequential:
-        return nn.Sequential(nn.Conv2d(a, b, 3, padding=1), nn.BatchNorm2d(b), nn.ReLU(True),
-                             nn.Conv2d(b, b, 3, padding=1), nn.BatchNorm2d(b), nn.ReLU(True))
-
-    class UNet(nn.Module):
-        def __init__(self) -> None:
-            super().__init__()
-            ch = (16, 32, 48, 64)
-            self.down = nn.ModuleList([block(in_ch, ch[0]), block(ch[0], ch[1]),
-                                       block(ch[1], ch[2]), block(ch[2], ch[3])])
-            self.up = nn.ModuleList([block(ch[3] + ch[2], ch[2]), block(ch[2] + ch[1], ch[1]),
-                                     block(ch[1] + ch[0], ch[0])])
-            self.head = nn.Conv2d(ch[0], 1, 1)
-
-        def forward(self, x):  # noqa: ANN001, ANN202
-            skips = []
-            for k, b in enumerate(self.down):
-                x = b(x if k == 0 else nn.functional.max_pool2d(x, 2))
-                skips.append(x)
-            for b, s in zip(self.up, reversed(skips[:-1]), strict=True):
-                x = nn.functional.interpolate(x, size=s.shape[-2:], mode="bilinear",
-                                              align_corners=False)
-                x = b(torch.cat([x, s], 1))
-            return self.head(x)[:, 0]
-
-    return UNet()
-
-
-def train(x: np.ndarray, y: np.ndarray, seed: int, steps: int, batch: int = 8):  # noqa: ANN201
-    import torch
-
-    torch.manual_seed(seed)
-    rng = np.random.default_rng(seed)
-    net = unet(x.shape[1])
-    opt = torch.optim.Adam(net.parameters(), lr=2e-3)
-    sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=3e-3, total_steps=steps)
-    xt, yt = torch.from_numpy(x), torch.from_numpy(y.astype(np.float32))
-    net.train()
-    for _ in range(steps):
-        idx = torch.from_numpy(rng.integers(0, len(x), batch))
-        xb, yb = xt[idx], yt[idx]
-        if rng.random() < 0.5:
-            xb, yb = xb.flip(-1), yb.flip(-1)
-        loss = torch.nn.functional.binary_cross_entropy_with_logits(net(xb), yb)
-        opt.zero_grad()
-        loss.backward()
-        opt.step()
-        sched.step()
-    net.eval()
-    return net
-
-
-def predict(net, x: np.ndarray) -> np.ndarray:  # noqa: ANN001
-    import torch
-
-    with torch.no_grad():
-        return np.concatenate([net(torch.from_numpy(x[k:k + 16])).numpy() > 0
-                               for k in range(0, len(x), 16)])
-
-
-def iou(pred: np.ndarray, truth: np.ndarray) -> float:
-    return float((pred & truth).sum() / max((pred | truth).sum(), 1))
-
-
-# --- the run --------------------------------------------------------------------------------
-
-def render_set(overrides: dict, frames: int, views: int) -> Path:
-    from datagen.jobs.render import run_render
-    from datagen.scene.config import RenderConfig
-
-    models = REAL / "models"
-    classes = (REAL / "classes.txt").read_text().split()
-    raw = {**BASE, "objects": classes, "models": [str(models)],
-           "scenes": -(-frames // views), "views": views, **overrides}
-    if "camera" in overrides:
-        raw["camera"] = {**BASE["camera"], **overrides["camera"]}
-    cfg = RenderConfig.model_validate(raw)
-    key = hashlib.sha256(json.dumps(cfg.model_dump(mode="json"), sort_keys=True).encode()
-                         ).hexdigest()[:12]
-    out = ROOT / "outputs" / "sim2real" / key
-    if not (out / "dataset.json").exists():
+def run_config(run: Run) -> tuple[dict, dict[str, list]]:
+    """Render (cached), train `run.seeds` networks, score them; the result (JSON-ready) and
+    the first seed's real predictions per clip [(colour, prediction, truth)]."""
+    t0, c0 = time.perf_counter(), time.process_time()
+    classes = (run.real / "classes.txt").read_text().split()
+    raw = {**data.BASE, "preset": run.preset, "objects": classes,
+           "models": [str(run.models)], "scenes": -(-run.frames // run.views),
+           "views": run.views, **run.overrides}
+    if "camera" in run.overrides:
+        raw["camera"] = {**data.BASE["camera"], **run.overrides["camera"]}
+    out, scenes = data.render_set(raw)
+    if run.render_only:
+        return {"label": run.label, "out": str(out), "wall_s": time.perf_counter() - t0}, {}
+    train_fr, held_fr = _split(data.synthetic_frames(out, run.input, scenes))
+    xs = np.stack([f.x for f in train_fr])
+    ys = np.stack([_truth(f, run.task) for f in train_fr])
+    numbers = (data.frame_numbers(run.test_frames, "--test-frames")
+               if run.test_frames else None)
+    labels = data.affordance_labels(run.real) if run.task == "affordances" else None
+    clips = {c.name: data.real_frames(c, run.input, numbers, labels)
+             for c in data.clips_of(run.real)}
+    if not all(clips.values()):
+        raise data.BenchError(f"--test-frames {run.test_frames}: no such frame in clip(s) "
+                              + ", ".join(c for c, fr in clips.items() if not fr))
+    n_classes = 1 if run.task == "objects" else score.AFFORDANCES + 1
+    res = {"label": run.label, "row": run.row, "input": run.input, "preset": run.preset,
+           "task": run.task, "textures": run.textures, "models": str(run.models),
+           "real": str(run.real), "bake_frames": run.bake_frames,
+           "test_frames": run.test_frames, "render": {"preset": run.preset, **run.overrides},
+           "out": str(out), "steps": run.steps, "train_frames": len(xs),
+           "held_frames": len(held_fr), "seeds": []}
+    res.update(_rule(clips, train_fr, run.task))
+    print(_content_line(train_fr + held_fr, clips), flush=True)
+    shown: dict[str, list] = {}
+    for seed in range(run.seeds):
         t = time.perf_counter()
-        run_render(cfg, out, seed=7, workers=2, resume=out.exists())
-        print(f"rendered {cfg.scenes * cfg.views} frames in {time.perf_counter() - t:.0f} s "
-              f"-> {out}", flush=True)
-    return out
+        net = train(xs, ys, seed, run.steps, n_classes)
+        per = _score_seed(net, n_classes, run.task, held_fr, clips)
+        per["train_s"] = time.perf_counter() - t
+        res["seeds"].append(per)
+        if seed == 0:
+            shown = {c: [(f.colour, p, _truth(f, run.task)) for f, p in zip(
+                fr, predict(net, np.stack([f.x for f in fr]), n_classes), strict=True)]
+                for c, fr in clips.items()}
+        print(f"seed {seed}: real {per['real']:.3f} ("
+              + ", ".join(f"{c} {v:.3f}" for c, v in per["clips"].items())
+              + f"), held-out synthetic {per['held_out']:.3f}, {per['train_s']:.0f} s",
+              flush=True)
+    res["wall_s"], res["cpu_s"] = time.perf_counter() - t0, time.process_time() - c0
+    return res, shown
 
 
-def figure(path: Path, shown: list[tuple[np.ndarray, np.ndarray, np.ndarray]]) -> None:
-    """Real frames: colour image, predicted objects green, false positives red, misses
-    blue."""
-    tiles = []
-    for colour, pred, truth in shown:
-        img = cv2.resize(colour, (pred.shape[1] * 2, pred.shape[0] * 2),
-                         interpolation=cv2.INTER_AREA).astype(np.float64)
-        big = [cv2.resize(m.astype(np.uint8), (img.shape[1], img.shape[0]),
-                          interpolation=cv2.INTER_NEAREST) > 0 for m in (pred, truth)]
-        p, t = big
-        for m, c in ((p & t, (0, 200, 0)), (p & ~t, (230, 0, 0)), (~p & t, (0, 60, 255))):
-            img[m] = 0.45 * img[m] + 0.55 * np.array(c)
-        tiles.append(img.astype(np.uint8))
-    rows = [np.concatenate(tiles[k:k + 4], 1) for k in range(0, len(tiles), 4)]
-    cv2.imwrite(str(path), np.concatenate(rows, 0)[..., ::-1])
+def _rule(clips: dict[str, list[data.Frame]], train_fr: list[data.Frame], task: str) -> dict:
+    """The height rule per clip; for affordances every pixel it marks gets the affordance
+    most common in the synthetic training labels (chosen without looking at real frames)."""
+    names = score.affordance_names()
+    cls = 1
+    if task == "affordances":
+        counts = np.bincount(np.concatenate([f.aff.ravel() for f in train_fr]),
+                             minlength=score.AFFORDANCES + 1)
+        cls = int(np.argmax(counts[1:]) + 1)
+    rule = {}
+    for name, fr in clips.items():
+        counts_ = []
+        for f in fr:
+            marked = np.nan_to_num(f.height, nan=-1) > HEIGHT_RULE
+            pred = marked if task == "objects" else (marked * cls).astype(np.uint8)
+            counts_.append(score.frame_counts(pred, _truth(f, task), task))
+        rule[name] = score.score(counts_, task)[0]
+    return {"rule": rule, "rule_class": names[cls] if task == "affordances" else None}
 
 
-def _stats(values: list[float]) -> str:
-    return f"{np.mean(values):.3f} +- {np.std(values):.3f}"
+def _score_seed(net, n_classes: int, task: str, held: list[data.Frame],  # noqa: ANN001
+                clips: dict[str, list[data.Frame]]) -> dict:
+    def counts(frames: list[data.Frame]) -> list[dict]:
+        pred = predict(net, np.stack([f.x for f in frames]), n_classes)
+        return [score.frame_counts(p, _truth(f, task), task)
+                for p, f in zip(pred, frames, strict=True)]
+
+    per: dict = {"held_out": score.score(counts(held), task)[0], "clips": {}, "counts": {}}
+    pooled = []
+    for name, fr in clips.items():
+        c = counts(fr)
+        per["clips"][name] = score.score(c, task)[0]
+        per["counts"][name] = {f.key: x for f, x in zip(fr, c, strict=True)}
+        pooled += c
+    per["real"] = float(np.mean(list(per["clips"].values())))
+    if task == "affordances":
+        per["per_affordance"] = score.score(pooled, task)[1]
+        per["object_iou"] = sum(c["oi"] for c in pooled) / max(sum(c["ou"] for c in pooled), 1)
+    return per
 
 
-def main(argv: list[str] | None = None) -> int:
+def _content_line(syn: list[data.Frame], clips: dict[str, list[data.Frame]]) -> str:
+    real = [f for fr in clips.values() for f in fr]
+    share = [float(np.mean([f.mask.mean() for f in s])) for s in (syn, real)]
+    holes = [float(np.mean([np.isnan(f.height).mean() for f in s])) for s in (syn, real)]
+    return (f"{len(syn)} synthetic frames, {len(real)} real test frames; object pixels "
+            f"{share[0]:.1%} synthetic, {share[1]:.1%} real; missing depth {holes[0]:.1%} "
+            f"synthetic, {holes[1]:.1%} real")
+
+
+# --- command line ---------------------------------------------------------------------------
+
+def _args(argv: list[str] | None) -> argparse.Namespace:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--frames", type=int, default=170)
+    ap.add_argument("--input", choices=data.INPUTS, default="depth")
+    ap.add_argument("--rgb", action="store_true", help="the same as --input rgbd (older name)")
+    ap.add_argument("--preset", choices=("pr", "dr", "mix"), default="pr")
+    ap.add_argument("--task", choices=("objects", "affordances"), default="objects")
+    ap.add_argument("--real", type=Path, default=data.ROOT.parent / "shared" / "data" /
+                    "ycbv_real", help="a YCB-Video root (data/, models/, classes.txt)")
+    ap.add_argument("--models", type=Path, help="models to render (default REAL/models); "
+                    "with --matrix, the models of the rows that want baked textures")
+    ap.add_argument("--bake-frames", help="bake textures from these frames of each clip "
+                    "(datagen bake-textures) and render with them, e.g. 1-10")
+    ap.add_argument("--test-frames", help="score on these frames only, e.g. 11-20 (default: "
+                    "all, or those not baked from)")
+    ap.add_argument("--quick", action="store_true",
+                    help=f"{QUICK['frames']} frames, {QUICK['steps']} steps, "
+                         f"{QUICK['seeds']} seeds (ranks configurations as the full run)")
+    ap.add_argument("--frames", type=int, help=f"training frames (default {FULL['frames']})")
     ap.add_argument("--views", type=int, default=5)
-    ap.add_argument("--seeds", type=int, default=2)
-    ap.add_argument("--steps", type=int, default=260,
-                    help="training steps (batch 8) per seed: about 3 minutes on 2 cores")
-    ap.add_argument("--rgb", action="store_true", help="colour as input too")
+    ap.add_argument("--seeds", type=int, help=f"default {FULL['seeds']}")
+    ap.add_argument("--steps", type=int, help=f"training steps of batch 8 per seed (default "
+                    f"{FULL['steps']}: about 3 minutes on 2 cores)")
+    ap.add_argument("--threads", type=int, default=2, help="torch threads (on a machine "
+                    "busy with other work, 1 trains faster than 2)")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                     help="render config override (YAML value), repeatable")
-    ap.add_argument("--figure", type=Path, help="PNG of real predictions (first seed)")
+    ap.add_argument("--matrix", action="store_true", help="run the issue's matrix of "
+                    "configurations (--input/--preset/--task ignored)")
+    ap.add_argument("--render-only", action="store_true",
+                    help="render (and cache) the training sets, train nothing")
+    ap.add_argument("--figure", type=Path, help="PNG of real predictions, best and worst clip")
     ap.add_argument("--json", type=Path, help="write the numbers here")
-    args = ap.parse_args(argv)
-    if not (REAL / "data").is_dir():
-        print(f"needs the real clips in {REAL}", file=sys.stderr)
-        return 2
-    import torch
+    ap.add_argument("--compare", type=Path, nargs=2, metavar=("A.json", "B.json"),
+                    help="print two runs side by side and stop")
+    return ap.parse_args(argv)
 
-    torch.set_num_threads(2)
+
+def _runs(args: argparse.Namespace) -> list[Run]:
+    size = {k: getattr(args, k) if getattr(args, k) is not None
+            else (QUICK if args.quick else FULL)[k] for k in FULL}
     overrides = {}
     for s in args.set:
         k, _, v = s.partition("=")
         overrides[k] = yaml.safe_load(v)
-    out = render_set(overrides, args.frames, args.views)
-    syn = list(synthetic_frames(out, args.rgb))
-    scenes = sorted({s for s, *_ in syn})
-    held = set(scenes[-max(1, len(scenes) // 7):])
-    xs = np.stack([x for s, x, _, _ in syn if s not in held])
-    ys = np.stack([m for s, _, m, _ in syn if s not in held])
-    xh = np.stack([x for s, x, _, _ in syn if s in held])
-    yh = np.stack([m for s, _, m, _ in syn if s in held])
-    share = float(np.mean([m.mean() for _, _, m, _ in syn]))
-    holes = float(np.mean([(x[1] == 0).mean() for _, x, _, _ in syn]))
-    clips = {c.name: list(real_frames(c, args.rgb)) for c in sorted((REAL / "data").iterdir())
-             if c.is_dir()}
-    rule = {}
-    for name, fr in clips.items():
-        pred = np.stack([np.nan_to_num(h, nan=-1) > HEIGHT_RULE for _, _, h, _ in fr])
-        rule[name] = iou(pred, np.stack([m for _, m, _, _ in fr]))
-    real_share = float(np.mean([m.mean() for fr in clips.values() for _, m, _, _ in fr]))
-    real_holes = float(np.mean([(x[1] == 0).mean() for fr in clips.values()
-                                for x, _, _, _ in fr]))
-    print(f"train {len(xs)} frames, held out {len(xh)}; object pixels {share:.1%} synthetic, "
-          f"{real_share:.1%} real; missing depth {holes:.1%} synthetic, {real_holes:.1%} real",
-          flush=True)
-    results: dict = {"render": overrides, "out": str(out), "rule": rule, "seeds": []}
-    for seed in range(args.seeds):
-        t = time.perf_counter()
-        net = train(xs, ys, seed, args.steps)
-        per = {"held_out": iou(predict(net, xh), yh), "train_s": time.perf_counter() - t}
-        for name, fr in clips.items():
-            x = np.stack([f[0] for f in fr])
-            truth = np.stack([f[1] for f in fr])
-            pred = predict(net, x)
-            per[name] = iou(pred, truth)
-            if args.figure is not None and seed == 0:
-                shown = getattr(main, "shown", [])
-                shown += [(fr[k][3], pred[k], truth[k]) for k in (0, len(fr) // 2)]
-                main.shown = shown  # type: ignore[attr-defined]
-        per["real"] = float(np.mean([per[c] for c in clips]))
-        results["seeds"].append(per)
-        print(f"seed {seed}: real IoU {per['real']:.3f} ("
-              + ", ".join(f"{c} {per[c]:.3f}" for c in clips)
-              + f"), held-out synthetic {per['held_out']:.3f}, {per['train_s']:.0f} s",
-              flush=True)
+    classes = (args.real / "classes.txt").read_text().split()
+    flat_models = args.real / "models"
+    test = args.test_frames
+    if test is not None:
+        data.frame_numbers(test, "--test-frames")  # refused before anything renders
+    if args.bake_frames:
+        baked = data.frame_numbers(args.bake_frames, "--bake-frames")
+        if test is None:
+            every = {int(f.name[:6]) for c in data.clips_of(args.real)
+                     for f in c.glob("*-depth.png")}
+            test = ",".join(str(n) for n in sorted(every - baked))
+        overlap = baked & data.frame_numbers(test, "--test-frames")
+        if overlap:
+            raise data.BenchError(f"--test-frames {test}: frame {min(overlap)} is also in "
+                                  f"--bake-frames {args.bake_frames}; no test frame may shape "
+                                  "the training data")
+        models = data.baked_models(args.real, args.models or flat_models, args.bake_frames)
+    else:
+        models = args.models or flat_models
+
+    def textures(m: Path) -> str:
+        n = len(data.textured_models(m, classes))
+        if args.bake_frames and m == models:
+            return f"baked {args.bake_frames} ({n}/{len(classes)} textured)"
+        return "flat" if n == 0 else f"textured {n}/{len(classes)}"
+
+    base = Run(args.input, args.preset, args.task, models, textures(models), args.real,
+               size["frames"], args.views, size["steps"], size["seeds"], overrides, test,
+               args.bake_frames, args.render_only)
+    if not args.matrix:
+        return [replace(base, input="rgbd") if args.rgb else base]
+    runs = []
+    for inp, preset, task, wants_baked in MATRIX:
+        m = models if wants_baked else flat_models
+        label = textures(m)
+        if wants_baked and label == "flat":  # before bake-textures: said so in the table
+            label = "flat; a baked row, run flat"
+        run = replace(base, input=inp, preset=preset, task=task, models=m, textures=label,
+                      bake_frames=args.bake_frames if m == models else None)
+        if all((r.row, r.models) != (run.row, run.models) for r in runs):  # rgb/pr once
+            # when both its rows have the same models
+            runs.append(run)
+    return runs
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _args(argv)
+    if args.compare:
+        print("\n".join(score.compare(*args.compare)))
+        return 0
+    if not (args.real / "data").is_dir():
+        print(f"needs the real clips in {args.real}", file=sys.stderr)
+        return 2
+    import torch
+
+    torch.set_num_threads(args.threads)
+    t0 = time.perf_counter()
+    try:
+        runs = _runs(args)
+        results, rows = [], []
+        for run in runs:
+            print(f"\n== {run.label}", flush=True)
+            res, shown = run_config(run)
+            if run.render_only:
+                print(f"{res['out']}: {res['wall_s']:.0f} s", flush=True)
+                continue
+            results.append(res)
+            print("\n".join(score.report(res)), flush=True)
+            if args.figure is not None:
+                rows.append(score.figure_row(res, shown))
+    except data.BenchError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    wall = time.perf_counter() - t0
+    print(f"\n{len(results)} configuration(s) in {wall / 60:.1f} min (wall)\n")
+    if not results:
+        return 0
+    print("\n".join(score.markdown(results)))
     if args.figure is not None:
-        figure(args.figure, main.shown)  # type: ignore[attr-defined]
-    seeds = results["seeds"]
-    print(f"\nconfig {overrides or 'default'}; {args.seeds} seeds x {args.steps} steps")
-    print(f"  height rule (> {HEIGHT_RULE * 100:.0f} cm):  "
-          + ", ".join(f"{c} {v:.3f}" for c, v in rule.items())
-          + f"; mean {np.mean(list(rule.values())):.3f}")
-    for c in clips:
-        print(f"  U-Net clip {c}:  {_stats([s[c] for s in seeds])}")
-    print(f"  U-Net real mean:  {_stats([s['real'] for s in seeds])}")
-    print(f"  held-out synthetic: {_stats([s['held_out'] for s in seeds])}")
+        score.write_figure(args.figure, rows)
     if args.json is not None:
-        args.json.write_text(json.dumps(results, indent=1))
+        doc = {"matrix": results, "wall_s": wall, "argv": sys.argv[1:]} if args.matrix \
+            else results[0]
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(doc, indent=1))
     return 0
 
 
