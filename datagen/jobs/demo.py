@@ -38,7 +38,7 @@ from datagen.render.pybullet_backend import Renderer
 from datagen.render.shading import AreaLight, Lighting
 from datagen.run.runner import Backend, Job, LocalBackend, run_job
 from datagen.run.seeds import Streams
-from datagen.specs.load import ObjectModel, load_named
+from datagen.specs.load import ObjectModel, load_named, warn_untextured
 
 DEFAULT_OBJECTS = ["mallet", "spatula", "wooden_spoon", "screwdriver", "garden_shovel"]
 SPLIT = "train"
@@ -60,6 +60,7 @@ class DemoConfig(BaseModel):
     distance: tuple[float, float] = (0.45, 0.9)  # metres
     images_per_scene: int = Field(1000, ge=1)
     specs: str = ""  # folder of part specs; empty = shipped part_specs/
+    models: list[str] = Field(default_factory=list)  # extra mesh folders (e.g. baked models)
     #: pybullet's rasterizer (auto, egl, tiny) for everything, or cycles for the colour image
     renderer: Literal["auto", "egl", "tiny", "cycles"] = "auto"
     samples: int = Field(32, ge=1, le=4096)  # cycles: paths per pixel (OpenImageDenoise on)
@@ -107,7 +108,8 @@ class Context:
 
 
 def load_models(cfg: DemoConfig) -> dict[str, ObjectModel]:
-    return load_named(Path(cfg.specs) if cfg.specs else specs_dir(), cfg.objects)
+    return load_named(Path(cfg.specs) if cfg.specs else specs_dir(), cfg.objects,
+                      [Path(m) for m in cfg.models])
 
 
 def setup(config: dict, out: Path) -> Context:
@@ -189,6 +191,7 @@ def run_demo(cfg: DemoConfig, out: Path, seed: int, workers: int = 1, resume: bo
              mask_format: MaskFormat = "rle", command: str = "datagen demo",
              backend: Backend | None = None) -> dict:
     models = load_models(cfg)  # validate objects before anything is written
+    warn_untextured(list(models.values()))
     get_formats(cfg.formats)
     if cfg.renderer == "cycles":
         cycles.require_bpy()
@@ -198,7 +201,8 @@ def run_demo(cfg: DemoConfig, out: Path, seed: int, workers: int = 1, resume: bo
                       "mask_format": mask_format,
                       "inputs": {"models": {m.name: m.digest for m in ms}}},
               setup=setup, work=work, unit="images",
-              inputs=(Path(cfg.specs),) if cfg.specs else ())
+              inputs=(Path(cfg.specs) if cfg.specs else specs_dir(),
+                      *(f for m in ms for f in m.files)))
     with run_job(job, backend or LocalBackend(workers), resume, overwrite) as (records, stats):
         cam = cfg.camera()
         manifest = finish(Path(out), records, catalog_of(ms), specs_info(ms), command, seed,

@@ -48,6 +48,14 @@ def load_models(cfg: RenderConfig) -> dict[str, ObjectModel]:
                       [Path(m) for m in cfg.models])
 
 
+def warn_untextured(models: dict[str, ObjectModel]) -> None:
+    """The one-line warning of each object drawn in a flat colour for want of a texture
+    (once per run, in the main process)."""
+    from datagen.specs.load import warn_untextured as warn
+
+    warn(list(models.values()))
+
+
 def distractor_models() -> list[ObjectModel]:
     return [simple_model(f"distractor_{n}", DISTRACTOR_ID + k,
                          meshes_dir() / "distractors" / f"{n}.obj")
@@ -120,7 +128,9 @@ def shade_scene(ctx: Context, rng: np.random.Generator, pr: bool, models: list[O
     for i, (m, T) in enumerate(zip(models, poses, strict=False)):
         add_object(shade, m, T, pr_materials(m) if pr else dr_materials(m, rng), i + 1)
     for m, T in zip(dist, poses[len(models):], strict=True):
-        add_object(shade, m, T, [random_material(rng, "distractor")] * len(m.parts))
+        # a pair's PR twin: household materials, as the clutter's (the DR twin: random)
+        mat = clutter_material(rng) if pr else random_material(rng, "distractor")
+        add_object(shade, m, T, [mat] * len(m.parts))
     for m, T in clutter:
         mat = clutter_material(rng) if pr else random_material(rng, "clutter")
         add_object(shade, m, T, [mat] * len(m.parts))
