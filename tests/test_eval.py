@@ -389,7 +389,7 @@ def test_bop_errors_against_bop_toolkit(demo, tmp_path):
     py = consumer_python("BOP_TOOLKIT_PYTHON", "bop_toolkit_lib.rendering.renderer_vispy")
     if py is None:
         pytest.skip("bop_toolkit is not installed (set BOP_TOOLKIT_PYTHON)")
-    from datagen.jobs.refer import depth_of
+    from datagen.refer.views import depth_of
 
     coco = json.loads((demo / "coco/objects.json").read_text())
     info = json.loads((demo / "models/models_info.json").read_text())

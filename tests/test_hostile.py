@@ -1101,7 +1101,7 @@ def test_refer_refuses_a_support_plane_without_a_normal(fixtures, tmp_path):
     """A label-icp manifest whose support_plane is all zeros would make "up" NaN and drop
     every relation silently: refused in one line."""
     from datagen.errors import InputError
-    from datagen.jobs.refer import world_up
+    from datagen.refer.views import world_up
 
     (tmp_path / "dataset.json").write_text(json.dumps({"support_plane": [0, 0, 0, 0.3]}))
     with pytest.raises(InputError, match="zero normal"):
