@@ -271,6 +271,54 @@ def test_a_baked_procedural_texture_shows_up_where_the_ray_caster_draws_it(drawe
         assert abs(np.corrcoef(ga.ravel(), wrong.ravel())[0, 1]) < 0.2
 
 
+@pytest.fixture(scope="module")
+def baked_box(tmp_path_factory):
+    """A spec whose mesh is bake-textures' output: the bake tests' textured box seen from 8
+    posed frames, its untextured mesh baked (obj_000001.obj + .mtl + .png), and the same
+    spec over the untextured mesh."""
+    from bake_scene import Body, box_with_uv, draw, ring, texture, write_obj, write_scene
+
+    root = tmp_path_factory.mktemp("baked")
+    V, F, uv = box_with_uv()
+    box = Body(V, F, uv, texture(), T=ring(8))
+    sd = write_scene(root / "data", [box], [draw([box], f) for f in range(8)])
+    write_obj(root / "models" / "obj_000001.obj", V, F, uv)
+    res = runner.invoke(app, ["bake-textures", str(sd), "--models", str(root / "models"),
+                              "--out", str(root / "baked"), "--resolution", "256"])
+    assert res.exit_code == 0, res.output
+    (root / "specs").mkdir()
+    (root / "specs" / "box.yaml").write_text(
+        "name: box\nid: 1\nmesh: obj_000001.obj\nmaterial: {color: [0.5, 0.5, 0.5]}\n"
+        "parts:\n  - {name: body, id: 1, affordance: grasp, select: rest}\n")
+    return (load_object(root / "specs" / "box.yaml", [root / "baked"]),
+            load_object(root / "specs" / "box.yaml", [root / "models"]))
+
+
+def test_a_baked_texture_shows_up_in_the_pybullet_image(drawer, baked_box):
+    """bake-textures' output found through a models folder (`--models DIR`) is drawn with
+    its texture: the pybullet image's detail on the box (high-passed) correlates with the
+    ray caster's; the same box without the baked texture does not."""
+    baked, plain = baked_box
+    assert baked.texture == "image" and plain.texture == "none"
+    T = inv_T(look_at(np.array([0.12, -0.1, 0.14]), np.zeros(3)))
+    light = Lighting((AreaLight((0.3, -0.3, 1.0), 0.0),), (0.4, 0.4, 0.4), ao_strength=0.0)
+    grey = {}
+    for name, model in (("baked", baked), ("plain", plain)):
+        sc = RecordedScene(1)
+        add_object(sc, model, np.eye(4), pr_materials(model), 1)
+        on = ~edge_band(sc.labels(CAM, T, False).tag.astype(np.int64), 2) & \
+            (sc.labels(CAM, T, False).tag == 1)
+        for who, rgb in (("ray", sc.render(CAM, T, light, np.random.default_rng(0), 1).rgb),
+                         ("pyb", drawer.draw(sc, CAM, T, light).rgb)):
+            g = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY).astype(np.float32)
+            grey[name, who] = (g - cv2.GaussianBlur(g, (0, 0), 2))[on]
+    assert on.sum() > 3000
+    ray = grey["baked", "ray"]
+    with_tex = np.corrcoef(ray, grey["baked", "pyb"])[0, 1]
+    without = np.corrcoef(ray, grey["plain", "pyb"])[0, 1]
+    assert with_tex > 0.7 and without < 0.4, (with_tex, without)  # without: face edges
+
+
 def test_segmentation_agrees_with_the_rays_off_edges_and_the_check_can_fail(drawer):
     sc = _floor_and_box(tag_box=2)
     img = drawer.draw(sc, CAM, T_CW, LIGHT)
