@@ -136,18 +136,23 @@ def test_auto_is_egl_where_the_plugin_draws_and_tiny_otherwise(tmp_path):
         d.close()
 
 
-def _cfg(tmp_path, **kw) -> RenderConfig:
+def _cfg(tmp_path, backend: str = "tiny", **kw) -> RenderConfig:
     # nothing that needs V-HACD (a torus, some clutter): its cache is fresh per test session
     return RenderConfig(**{**TINY, "scenes": 3, "preset": "mix", "width": 48, "height": 36,
                            "clutter_per_scene": (0, 0)}, distractors_per_scene=(0, 0),
                         flying_distractors=(0, 0), renderer="pybullet",
-                        pybullet={"backend": "tiny"}, **kw)  # type: ignore[arg-type]
+                        pybullet={"backend": backend}, **kw)  # type: ignore[arg-type]
 
 
-def test_same_files_for_1_and_2_workers_and_after_a_new_drawing_process(tmp_path, monkeypatch):
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_same_files_for_1_and_2_workers_and_after_a_new_drawing_process(tmp_path, monkeypatch,
+                                                                         backend):
     """Colour images included: 2 workers, and a drawer that replaces its pybullet process
-    before every scene, write what 1 worker writes."""
-    cfg = _cfg(tmp_path)
+    before every scene, write what 1 worker writes (EGL too: each scene's bodies are drawn
+    by a process whose history does not reach the pixels)."""
+    if backend == "egl":
+        _egl_or_skip()
+    cfg = _cfg(tmp_path, backend)
     run_render(cfg, tmp_path / "one", seed=3)
     run_render(cfg, tmp_path / "two", seed=3, workers=2)
     ref = tree_digest(tmp_path / "one")
