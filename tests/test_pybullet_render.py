@@ -162,9 +162,13 @@ def test_same_files_for_1_and_2_workers_and_after_a_new_drawing_process(tmp_path
     assert tree_digest(tmp_path / "fresh") == ref
 
 
-def test_a_killed_run_resumes_to_the_same_files_colour_included(tmp_path, monkeypatch):
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_a_killed_run_resumes_to_the_same_files_colour_included(tmp_path, monkeypatch,
+                                                                backend):
+    if backend == "egl":
+        _egl_or_skip()
     args = ["render", "--out", "ds", "--scenes", "4", "--views", "1", "--resolution",
-            "48x36", "--seed", "6", "--renderer", "pybullet", "--pybullet-backend", "tiny",
+            "48x36", "--seed", "6", "--renderer", "pybullet", "--pybullet-backend", backend,
             "--formats", "coco,bop"]
     monkeypatch.chdir(tmp_path)
     res = runner.invoke(app, [*args[:2], "ref", *args[3:]])
