@@ -300,12 +300,28 @@ def bake_available() -> bool:
 
 
 def baked_models(real: Path, models: Path, frames: str) -> Path:
-    """`datagen bake-textures REAL --models MODELS --out DIR --frames FRAMES` (cached)."""
+    """`datagen bake-textures REAL/data/NNNN --models MODELS --frames FRAMES` for each video
+    (bake-textures bakes one video: the GT poses of two disagree by ~1 cm), the objects'
+    folders gathered into one models folder (cached); an object two videos show keeps the
+    first video's texture (the shared clips share no class)."""
     if not bake_available():
         raise BenchError("bake-textures is missing: this checkout has no `datagen "
                          "bake-textures` command (issue 37), so --bake-frames cannot bake")
     key = hashlib.sha256(f"{folder_digest(real / 'data')}{folder_digest(models)}{frames}"
                          .encode()).hexdigest()[:12]
-    return _cached(f"baked-{key}", lambda tmp: _datagen(
-        ["bake-textures", str(real), "--models", str(models), "--out", str(tmp),
-         "--frames", frames], f"from frames {frames} of {real}"))
+
+    def bake(tmp: Path) -> None:
+        tmp.mkdir(parents=True)
+        for video in sorted(d for d in (real / "data").iterdir() if d.is_dir()):
+            one = tmp.parent / f"{tmp.name}-{video.name}"
+            shutil.rmtree(one, ignore_errors=True)
+            _datagen(["bake-textures", str(video), "--models", str(models), "--out", str(one),
+                      "--frames", frames], f"from frames {frames} of {video}")
+            for obj in sorted(d for d in one.iterdir() if d.is_dir()):
+                if (tmp / obj.name).exists():
+                    print(f"  {obj.name}: baked in an earlier video too; that texture kept")
+                else:
+                    obj.rename(tmp / obj.name)
+            shutil.rmtree(one)
+
+    return _cached(f"baked-{key}", bake)
