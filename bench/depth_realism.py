@@ -7,8 +7,11 @@ it). The statistics are taken on those pixels only (objects and table), for the 
 and for `--depth-noise xtion|kinect|stereo` applied to the exact depth of the same frame
 (surfaces: the colour image's luminance as albedo, the spec material's specular level):
 
-- holes within 3 px of a depth edge, and away from edges; share of the latter in blobs of
-  10 px or more;
+- holes near depth edges by two definitions: (a) the share of missing depth among all pixels
+  within 3 px of a jump of more than 3 % between neighbours in the exact depth, (b) the
+  share among object and table pixels within 3 px (7 x 7) of a step of more than 2 % (a
+  step to "no exact depth" included); holes away from edges (b's complement) and the
+  share of those in blobs of 10 px or more;
 - residual (measured - exact, less its 31 x 31 local mean: the dataset's pose errors of a
   few mm are smooth ramps, as the refinement of the real comparison took out) MAD at
   0.5-0.7 m and 0.9-1.2 m;
@@ -116,9 +119,28 @@ def frames(limit: int):  # noqa: ANN201 - yields per-frame dicts
 
 
 def _edges(exact: np.ndarray) -> np.ndarray:
-    """Pixels within 3 px of a depth step of more than 2 %."""
+    """Pixels within 3 px of a depth step of more than 2 % (a step to "no depth" counts)."""
     e = depth_noise.depth_edges(exact, 0.02)
     return cv2.dilate(e.astype(np.uint8), np.ones((7, 7), np.uint8)) > 0
+
+
+def jump_band(exact: np.ndarray, rel: float = 0.03, r: int = 3) -> np.ndarray:
+    """Pixels within `r` px (Euclidean) of a jump of more than `rel` between 4-neighbours
+    that both have an exact depth, themselves with an exact depth (definition (a) of the
+    edge holes: issue 38)."""
+    jump = np.zeros(exact.shape, bool)
+    for axis in (0, 1):
+        a = np.take(exact, range(exact.shape[axis] - 1), axis=axis)
+        b = np.take(exact, range(1, exact.shape[axis]), axis=axis)
+        j = (a > 0) & (b > 0) & (np.abs(a - b) > rel * np.minimum(a, b))
+        if axis == 0:
+            jump[:-1] |= j
+            jump[1:] |= j
+        else:
+            jump[:, :-1] |= j
+            jump[:, 1:] |= j
+    disc = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
+    return (cv2.dilate(jump.astype(np.uint8), disc) > 0) & (exact > 0)
 
 
 def _high_pass(res: np.ndarray, size: int = 31) -> np.ndarray:
@@ -131,7 +153,7 @@ def _high_pass(res: np.ndarray, size: int = 31) -> np.ndarray:
 
 
 def stats(fr: list[dict], key: str) -> dict:
-    near = away = near_n = away_n = 0
+    near = away = near_n = away_n = jump_h = jump_n = 0
     blob = blob_n = 0
     res_a: list[np.ndarray] = []
     res_b: list[np.ndarray] = []
@@ -142,6 +164,9 @@ def stats(fr: list[dict], key: str) -> dict:
         z, ex, known = f[key], f["exact"], f["known"]
         edge = _edges(ex)
         hole = (z == 0) & known
+        band = jump_band(ex)
+        jump_h += int(((z == 0) & band).sum())
+        jump_n += int(band.sum())
         near += int((hole & edge).sum())
         near_n += int((known & edge).sum())
         away_h = hole & ~edge
@@ -179,7 +204,9 @@ def stats(fr: list[dict], key: str) -> dict:
         return float(np.nanmedian(np.abs(r - np.nanmedian(r)))) if r.size else np.nan
 
     ra, rb = np.concatenate(res_a), np.concatenate(res_b)
-    return {"holes near edges": near / max(near_n, 1), "holes away": away / max(away_n, 1),
+    return {"holes near 3 % jumps, all (a)": jump_h / max(jump_n, 1),
+            "holes near edges, known (b)": near / max(near_n, 1),
+            "holes away": away / max(away_n, 1),
             "away holes in blobs >= 10 px": blob / max(blob_n, 1),
             "MAD 0.5-0.7 m (mm)": 1000 * mad(ra), "MAD 0.9-1.2 m (mm)": 1000 * mad(rb),
             "corr 1 px": float(np.mean(corr[1])), "corr 4 px": float(np.mean(corr[4])),

@@ -222,10 +222,11 @@ def test_dr_photo_backgrounds(tmp_path):
     img[:, :, 1] = 200  # a green "photo" (BGR)
     cv2.imwrite(str(photos / "green.png"), img)
     out = tmp_path / "out"
-    # from 1-1.4 m the table does not fill the view (the photo shows where no ray hits)
+    # from 1-1.4 m the table does not fill the view (the photo shows where no ray hits);
+    # the image as drawn (no camera model: its exposure and noise change every pixel)
     run_render(RenderConfig(**{**SMALL, "scenes": 1, "views": 4}, preset="dr",
                             backgrounds=str(photos), image_format="png", object_share=None,
-                            camera={"distance": (1.0, 1.4)}),
+                            camera={"distance": (1.0, 1.4)}, rgb_sensor="none"),
                out, seed=1)
     views = json.loads((out / ".done/000000.json").read_text())["views"]
     photo = [v for v in views if v["background"] == "photo"]

@@ -110,6 +110,7 @@ RENDER_OPTIONS: dict[str, tuple[str | tuple[str, str], Any]] = {
     "textures": ("textures", str), "supersample": ("supersample", _same),
     "no_shadows": ("shadows", lambda v: False), "sensor_effects": ("sensor_effects", _same),
     "depth_noise": ("depth_noise", _same), "formats": ("formats", _list),
+    "rgb_sensor": ("rgb_sensor", _same),
     "bop_split": ("bop_split", _same), "bop_targets": ("bop_targets", _same),
     "bop_visib_delta": ("bop_visib_delta", _same),
     "contiguous_ids": ("contiguous_ids", _same), "renderer": ("renderer", _same),
@@ -201,6 +202,9 @@ def render(
     sensor_effects: Annotated[bool | None, typer.Option(
         "--sensor-effects", help="DR: random exposure, blur, noise and JPEG quality per view.",
         show_default=False)] = None,
+    rgb_sensor: Annotated[Literal["none", "xtion"] | None, typer.Option(
+        help="Colour camera model applied to the drawn image (xtion: fitted to YCB-Video's "
+             "Asus Xtion; none: as drawn).", show_default=RD["rgb_sensor"])] = None,
     depth_noise: Annotated[Literal["none", "xtion", "kinect", "stereo"] | None, typer.Option(
         help="Depth sensor model for the depth images (xtion = kinect: PrimeSense "
              "structured light fitted to real Xtion depth; stereo: RealSense-like).",

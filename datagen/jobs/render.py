@@ -46,7 +46,7 @@ from datagen.render.output import RenderOutput
 from datagen.render.shading import ShadeScene
 from datagen.run.runner import Backend, Job, LocalBackend, run_job
 from datagen.run.seeds import Streams
-from datagen.scene import depth_noise, textures
+from datagen.scene import depth_noise, rgb_sensor, textures
 from datagen.scene.cameras import sample_camera
 from datagen.scene.config import RenderConfig
 from datagen.scene.environments import Room, draw_room
@@ -89,6 +89,8 @@ def _variant(ctx: Context, index: int, streams: Streams, style: str, models: lis
     cam = cfg.camera_intrinsics()
     target = np.mean([T[:3, 3] for T in poses[:n]], axis=0)
     pr_light = pr_lighting(streams.rng("light"), target, cfg.pr_lights) if pr else None
+    # the camera's state for the scene (both twins of a pair): its own stream
+    camera_state = rgb_sensor.draw_state(streams.rng("rgb-sensor"))
     records = []
     for v, view in enumerate(views):
         T_cam_world = inv_T(view.T_world_cam)
@@ -119,8 +121,12 @@ def _variant(ctx: Context, index: int, streams: Streams, style: str, models: lis
             traced = ctx.cycles.render(shade, cam, T_cam_world, lighting, seed, bg)
             rgb = traced.rgb
             agreement = cycles.index_agreement(traced.object_index, shaded.tag)
+        # the camera's look, on whichever drawer's image (its own streams)
+        rgb, camera_look = rgb_sensor.apply(rgb, cfg.rgb_sensor, streams.rng("rgb-sensor", v),
+                                            cam.K, rgb_sensor.illuminant_of(lighting),
+                                            camera_state)
         sensor = None
-        if cfg.sensor_effects and not pr:
+        if cfg.sensor_effects and not pr:  # DR augmentation, on top of the camera's look
             rgb, sensor = sensor_effects(rgb, streams.rng("sensor", v))
         depth = depth_noise.apply(shaded.depth, cam.K, cfg.depth_noise, streams.rng("noise", v),
                                   depth_noise.Surface(shaded.albedo, shaded.specular),
@@ -139,6 +145,8 @@ def _variant(ctx: Context, index: int, streams: Streams, style: str, models: lis
         rec.update({"T_cam_world": pose_list(T_cam_world), "camera": view.info,
                     "style": style, "background": bg_kind, "surfaces": surfaces,
                     "lights": len(lighting.lights)})
+        if camera_look is not None:
+            rec["rgb_sensor"] = camera_look
         if sensor is not None:
             rec["sensor"] = sensor
         if agreement is not None:  # Cycles' object-index pass against the masks

@@ -90,6 +90,7 @@ class FrameRecord(TypedDict):
     lights: NotRequired[int]
     surfaces: NotRequired[dict]  # render: what the support, floor and walls are made of
     sensor: NotRequired[dict]  # render --sensor-effects: the augmentations drawn
+    rgb_sensor: NotRequired[dict]  # render --rgb-sensor: what the camera model set
     pair_im_id: NotRequired[int]  # render --preset pair: the twin view's im_id
     frame: NotRequired[str]  # parts-from-poses: the dataset's frame key
     depth_test: NotRequired[dict | None]

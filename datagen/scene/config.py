@@ -102,6 +102,10 @@ class RenderConfig(BaseModel):
     shadows: bool = True  # soft shadows and ambient occlusion (ray-cast)
     textures: str = ""  # folder of photo textures for the room and DR surfaces
     sensor_effects: bool = False  # DR: random exposure, blur, noise, JPEG quality per view
+    #: the colour camera's look on the drawn image (datagen.scene.rgb_sensor), PR and DR:
+    #: xtion (fitted to YCB-Video's Asus Xtion: exposure, white balance, noise, optics,
+    #: YUV 4:2:2) or none (the image as drawn)
+    rgb_sensor: Literal["none", "xtion"] = "xtion"
     flying_distractors: tuple[int, int] = (0, 2)  # DR and pair: distractors in mid-air
     #: unlabelled things dropped with the objects (books, a keyboard, cables, cups, boxes,
     #: stones: meshes/clutter), PR and DR; on a table only (a bin holds only its objects)

@@ -80,6 +80,10 @@ class StructuredLight:
     hole_slant_max: float = 0.55
     hole_slant_mid_deg: float = 87.0
     hole_slant_width_deg: float = 4.0
+    #: block matching loses the near surface's rim at a depth step (more than 2 %): hole
+    #: probability rim_max * exp(-d / rim_px) at d px from the step, on the near side
+    rim_max: float = 0.0
+    rim_px: float = 2.0
     #: working range of the sensor (m)
     near_m: float = 0.4
     far_m: float = 4.5
@@ -155,6 +159,38 @@ def depth_edges(depth: np.ndarray, rel: float) -> np.ndarray:
     return big & valid
 
 
+def near_rim(depth: np.ndarray, rel: float = 0.02, reach: float = 8.0
+             ) -> tuple[np.ndarray, np.ndarray]:
+    """(distance in px to the nearest pixel on the near side of a depth step of more than
+    `rel`, whether each pixel belongs to that near surface: within `rel` of its depth).
+    Distances beyond `reach` are inf."""
+    h, w = depth.shape
+    valid = depth > 0
+    seed = np.zeros((h, w), bool)
+    for axis in (0, 1):
+        a = np.take(depth, range(depth.shape[axis] - 1), axis=axis)
+        b = np.take(depth, range(1, depth.shape[axis]), axis=axis)
+        both = (a > 0) & (b > 0)
+        a_near = both & (b > a * (1 + rel))
+        b_near = both & (a > b * (1 + rel))
+        if axis == 0:
+            seed[:-1] |= a_near
+            seed[1:] |= b_near
+        else:
+            seed[:, :-1] |= a_near
+            seed[:, 1:] |= b_near
+    if not seed.any():
+        return np.full((h, w), np.inf, np.float32), np.zeros((h, w), bool)
+    dist, lab = cv2.distanceTransformWithLabels((~seed).astype(np.uint8), cv2.DIST_L2, 5,
+                                                labelType=cv2.DIST_LABEL_PIXEL)
+    ys, xs = np.nonzero(seed)  # labels number the seed pixels in row-major order
+    z_seed = np.zeros(len(ys) + 1, np.float64)
+    z_seed[1:] = depth[ys, xs]
+    zn = z_seed[lab]
+    mine = valid & (depth <= zn * (1 + rel)) & (dist <= reach)
+    return np.where(dist <= reach, dist, np.inf).astype(np.float32), mine
+
+
 def structured_light(depth: np.ndarray, K: np.ndarray, rng: np.random.Generator,
                      surface: Surface | None = None, pattern: np.random.Generator | None = None,
                      p: StructuredLight = STRUCTURED_LIGHT) -> np.ndarray:
@@ -201,7 +237,11 @@ def structured_light(depth: np.ndarray, K: np.ndarray, rng: np.random.Generator,
         p.hole_dark * np.clip((0.06 - surface.albedo) / 0.06, 0, 1)
     p_slant = p.hole_slant_max / (1 + np.exp(-(slant - p.hole_slant_mid_deg) /
                                              p.hole_slant_width_deg))
-    prob = np.clip(1 - (1 - p_mat) * (1 - p_slant), 1e-6, 1 - 1e-6)
+    p_rim = np.zeros((h, w))
+    if p.rim_max > 0:
+        d_rim, on_rim = near_rim(z * valid, 0.02, 6 * p.rim_px * scale)
+        p_rim = np.where(on_rim, p.rim_max * np.exp(-d_rim / (p.rim_px * scale)), 0.0)
+    prob = np.clip(1 - (1 - p_mat) * (1 - p_slant) * (1 - p_rim), 1e-6, 1 - 1e-6)
     blobs = _gauss_field(rng, (h, w), p.blob_px * scale)
     from scipy.special import ndtri
 

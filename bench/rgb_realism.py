@@ -1,0 +1,353 @@
+"""Real Xtion colour frames next to datagen's renders of the same objects at the same poses.
+
+For frames of ../shared/data/ycbv_real (2 clips, 640x480, YCB-Video's Asus Xtion colour) the
+scene is rebuilt from the dataset: the real meshes at the GT poses, the table a RANSAC plane of
+the real depth (as bench/depth_realism.py), its top the real table's median colour; around it
+one of `render`'s PR rooms (furniture, walls, floor) and PR lights, drawn per frame from a
+fixed seed. No clutter (it needs the physics drop). Each frame is drawn by the ray caster and
+then passed through `--rgb-sensor none` (today's image) and `xtion`. The same statistics are
+taken of the real frame and of ours (`datagen.scene.sensor.image_stats`):
+
+- noise: the luminance residual (image minus its 5x5 mean) in 16 x 16 blocks without clipped
+  pixels or label edges; per block-mean bin the 20th percentile of the blocks' std (the
+  flattest blocks: real surfaces have print and grain, the flattest are noise); the
+  residual's correlation at 1/2/4 px (along rows and columns) and its chroma share (the
+  variance of Cb and Cr over that of Y, Cb, Cr: BT.601) in those blocks;
+- edge width: the 10-90 % rise of luminance across object silhouettes against the
+  background, along the silhouette's normal (found within 6 px of the label's edge: the
+  dataset's poses are off by a few pixels), median over profiles with 40+ levels of
+  contrast;
+- object lightness and saturation: Lab L and chroma sqrt(a^2 + b^2) (OpenCV 8-bit scale)
+  of each object's pixels (mask eroded by 3 px), median per object, mean over objects;
+- clipped: share of pixels with a channel at 254 or more;
+- background Laplacian variance: variance of the grey image's Laplacian off the objects.
+
+    .venv/bin/python bench/rgb_realism.py [--frames 10] [--figure docs/images/rgb_real_vs_xtion.png]
+
+The target is each statistic within 25 % of real. The objects carry flat colours until their
+textures are baked (issue 37): lightness, saturation and the noise measure inside objects
+depend on that; the background Laplacian on the room's surface detail.
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from datagen.geometry.camera import Camera
+from datagen.geometry.se3 import inv_T, make_T
+from datagen.render.materials import solid
+from datagen.scene import rgb_sensor
+from datagen.scene.config import RenderConfig
+from datagen.scene.environments import draw_room, environment_boxes
+from datagen.scene.lights import pr_lighting
+from datagen.scene.looks import add_environment, add_object, env_materials, pr_materials
+from datagen.scene.world import setup
+
+ROOT = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "ycbv_real"
+
+
+def _plane(points: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, float]:
+    """RANSAC plane (n, d), n . p = d, inlier band 5 mm."""
+    best, best_n = (np.array([0.0, 0.0, 1.0]), 1.0), -1
+    for _ in range(200):
+        a, b, c = points[rng.choice(len(points), 3, replace=False)]
+        n = np.cross(b - a, c - a)
+        if np.linalg.norm(n) < 1e-9:
+            continue
+        n /= np.linalg.norm(n)
+        k = int((np.abs(points @ n - n @ a) < 0.005).sum())
+        if k > best_n:
+            best, best_n = (n, float(n @ a)), k
+    return best
+
+
+def real_frames(per_clip: int):  # noqa: ANN201 - yields per-frame dicts
+    """Every `20 // per_clip`-th frame of each clip: rgb, label (class map), K, poses
+    (T_cam_obj per object), class names, T_cam_world (z up from the table plane, origin
+    under the objects) and the table's median colour."""
+    from scipy.io import loadmat
+
+    classes = (ROOT / "classes.txt").read_text().split()
+    rng = np.random.default_rng(0)
+    for video in sorted((ROOT / "data").iterdir()):
+        metas = sorted(video.glob("*-meta.mat"))
+        for meta_path in metas[::max(1, len(metas) // per_clip)][:per_clip]:
+            stem = str(meta_path)[:-len("-meta.mat")]
+            meta = loadmat(meta_path)
+            K = meta["intrinsic_matrix"].astype(float)
+            depth = cv2.imread(stem + "-depth.png", -1).astype(np.float64) / float(
+                meta["factor_depth"].ravel()[0])
+            label = cv2.imread(stem + "-label.png", -1)
+            rgb = cv2.imread(stem + "-color.png")[..., ::-1].copy()
+            idx = meta["cls_indexes"].ravel().astype(int)
+            poses = [make_T(meta["poses"][:, :3, k], meta["poses"][:, 3, k])
+                     for k in range(len(idx))]
+            v, u = np.indices(depth.shape)
+            rays = np.stack([(u - K[0, 2]) / K[0, 0], (v - K[1, 2]) / K[1, 1],
+                             np.ones_like(depth)], -1)
+            bg = (depth > 0) & (label == 0)
+            n, d = _plane((rays * depth[..., None])[bg][::7], rng)
+            if d > 0:  # the camera (origin) on the plane's positive side: z up toward it
+                n, d = -n, -d
+            centre = np.mean([T[:3, 3] for T in poses], axis=0)
+            origin = centre - (n @ centre - d) * n
+            x = np.array([1.0, 0.0, 0.0]) - n[0] * n
+            x /= np.linalg.norm(x)
+            R = np.stack([x, np.cross(n, x), n], 1)  # world axes in the camera frame
+            with np.errstate(divide="ignore", invalid="ignore"):
+                zp = d / (rays @ n)
+            table = bg & (np.abs(depth - zp) < 0.02)
+            yield {"name": f"{video.name}/{Path(stem).name}", "rgb": rgb, "label": label,
+                   "K": K, "poses": poses, "names": [classes[i - 1] for i in idx],
+                   "T_cam_world": make_T(R, origin),
+                   "table_rgb": np.median(rgb[table].reshape(-1, 3), 0) / 255.0}
+
+
+def render_frame(ctx, models: dict, fr: dict, seed: int):  # noqa: ANN001, ANN201
+    """Our drawing of a real frame: (rgb uint8, class map, linear scene for the sensor)."""
+    rng = np.random.default_rng(seed)
+    T_world_cam = inv_T(fr["T_cam_world"])
+    objs = [models[n] for n in fr["names"]]
+    poses = [T_world_cam @ T for T in fr["poses"]]
+    from datagen.render.shading import ShadeScene
+
+    shade = ShadeScene()
+    for i, (m, T) in enumerate(zip(objs, poses, strict=True)):
+        add_object(shade, m, T, pr_materials(m), i + 1)
+    room = draw_room(ctx.physics.support, rng, True)
+    boxes = environment_boxes(ctx.physics.support, True, room)
+    mats, _ = env_materials(boxes, True, "table", rng)
+    top = solid(fr["table_rgb"], 0.7, 0.04, "table")  # the real table's colour
+    mats = [top if b.role == "support" else m for b, m in zip(boxes, mats, strict=True)]
+    add_environment(shade, boxes, mats)
+    target = np.zeros(3)
+    lighting = pr_lighting(rng, target)
+    h, w = fr["label"].shape
+    cam = Camera(fr["K"], w, h)
+    shaded = shade.render(cam, fr["T_cam_world"], lighting, rng, 2)
+    fr["illuminant"] = rgb_sensor.illuminant_of(lighting)
+    classes = (ROOT / "classes.txt").read_text().split()
+    lut = np.array([0] + [classes.index(n) + 1 for n in fr["names"]], np.uint8)
+    return shaded.rgb, lut[shaded.tag.astype(np.int64)]
+
+
+LUMA = np.array([0.299, 0.587, 0.114])  # BT.601, as the camera's YUV
+BLOCK = 16
+BINS = ((32, 96), (96, 160), (160, 224))
+
+
+def _residual(rgb: np.ndarray) -> np.ndarray:
+    """Per channel: the image minus its 5 x 5 mean (float)."""
+    x = rgb.astype(np.float32)
+    return x - cv2.blur(x, (5, 5), borderType=cv2.BORDER_REFLECT)
+
+
+def flat_blocks(rgb: np.ndarray, label: np.ndarray) -> list[tuple[float, np.ndarray]]:
+    """(mean luminance, the block's residual in Y, Cb, Cr) of the 16 x 16 blocks with no
+    clipped pixel and a single label (the residual's 2 px border dropped)."""
+    res = _residual(rgb)
+    ycc = res @ np.array([LUMA, [-0.168736, -0.331264, 0.5], [0.5, -0.418688, -0.081312]],
+                         np.float32).T
+    lum = rgb.astype(np.float32) @ LUMA.astype(np.float32)
+    clipped = rgb.max(-1) >= 254  # white; noise clipped at black is still noise
+    out = []
+    h, w = label.shape
+    for y in range(0, h - BLOCK + 1, BLOCK):
+        for x in range(0, w - BLOCK + 1, BLOCK):
+            lab = label[y:y + BLOCK, x:x + BLOCK]
+            if clipped[y:y + BLOCK, x:x + BLOCK].any() or (lab != lab[0, 0]).any():
+                continue
+            out.append((float(lum[y:y + BLOCK, x:x + BLOCK].mean()),
+                        ycc[y + 2:y + BLOCK - 2, x + 2:x + BLOCK - 2]))
+    return out
+
+
+def frame_noise(blocks: list[tuple[float, np.ndarray]], share: float = 0.2
+                ) -> tuple[dict[tuple[int, int], float], list[np.ndarray]]:
+    """One frame's noise. Its level: the `share` quantile of all its blocks' Y std (the
+    flattest blocks: real surfaces have print, grain, carpet); the blocks within twice that
+    level count as flat; per luminance bin with 10+ flat blocks, their median std. Also the
+    flat blocks."""
+    if not blocks:
+        return {}, []
+    sd = np.array([b[..., 0].std() for _, b in blocks])
+    level = float(np.quantile(sd, share))
+    flat = [(m, b, s) for (m, b), s in zip(blocks, sd, strict=True) if s <= 2 * level]
+    sigma: dict[tuple[int, int], float] = {}
+    for lo, hi in BINS:
+        vals = [s for m, _, s in flat if lo <= m < hi]
+        if len(vals) >= 10:
+            sigma[(lo, hi)] = float(np.median(vals))
+    return sigma, [b for _, b, _ in flat]
+
+
+def noise_stats(frames: list[tuple[dict, list[np.ndarray]]]) -> dict:
+    """Noise sigma per bin (mean over the frames that have the bin: each frame has its own
+    exposure and gain), and over the chosen blocks of all frames the residual's correlation
+    at 1/2/4 px (rows and columns) and its chroma share."""
+    out: dict = {}
+    for lo, hi in BINS:
+        vals = [f[(lo, hi)] for f, _ in frames if (lo, hi) in f]
+        out[f"noise sigma, L {lo}-{hi}"] = float(np.mean(vals)) if vals else np.nan
+    chosen = [b for _, bs in frames for b in bs]
+    for d in (1, 2, 4):
+        a = np.concatenate([np.r_[b[:, :-d, 0].ravel(), b[:-d, :, 0].ravel()] for b in chosen])
+        c = np.concatenate([np.r_[b[:, d:, 0].ravel(), b[d:, :, 0].ravel()] for b in chosen])
+        out[f"noise corr {d} px"] = float(np.corrcoef(a, c)[0, 1])
+    var = np.array([[b[..., k].var() for k in range(3)] for b in chosen]).mean(0)
+    out["noise chroma share"] = float(var[1:].sum() / var.sum())
+    return out
+
+
+def edge_widths(rgb: np.ndarray, label: np.ndarray, step: int = 3
+                ) -> list[tuple[float, float]]:
+    """(10-90 % width (px), overshoot) of luminance profiles across object silhouettes
+    against the background (label 0), along the normal of the label's edge; the overshoot
+    is the profile's largest excess beyond its far level within 4 px past the edge, as a
+    share of the step (sharpening's halo)."""
+    lum = (rgb.astype(np.float32) @ LUMA.astype(np.float32))
+    obj = (label > 0).astype(np.float32)
+    sm = cv2.GaussianBlur(obj, (0, 0), 2.0)
+    gy, gx = np.gradient(sm)
+    inner = (label > 0) & (cv2.erode(obj, np.ones((3, 3), np.uint8)) == 0)
+    # only silhouettes against the background: no other object within 8 px outside
+    other = np.zeros(label.shape, bool)
+    for c in np.unique(label[label > 0]):
+        near = cv2.dilate((label == c).astype(np.uint8), np.ones((17, 17), np.uint8)) > 0
+        other |= near & (label > 0) & (label != c)
+    ys, xs = np.nonzero(inner & ~other)
+    ys, xs = ys[::step], xs[::step]
+    g = np.hypot(gx[ys, xs], gy[ys, xs])
+    ok = g > 1e-3
+    ys, xs, g = ys[ok], xs[ok], g[ok]
+    if not len(ys):
+        return []
+    nx, ny = -gx[ys, xs] / g, -gy[ys, xs] / g  # outward
+    t = np.arange(-8, 8.01, 0.25, dtype=np.float32)
+    px = (xs[:, None] + nx[:, None] * t[None]).astype(np.float32)
+    py = (ys[:, None] + ny[:, None] * t[None]).astype(np.float32)
+    prof = cv2.remap(lum, px, py, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    widths = []
+    for p in prof:
+        a, b = p[:8].mean(), p[-8:].mean()  # 8 px inside, 8 px outside (t within 2 px)
+        c = b - a
+        if abs(c) < 40 or p[:8].std() > 0.1 * abs(c) or p[-8:].std() > 0.1 * abs(c):
+            continue
+        s = (p - a) / c
+        mid = int(np.argmax(np.abs(np.diff(s))[8:-8])) + 8  # the steepest step, |t| < 6
+        lo = mid
+        while lo > 0 and s[lo] > 0.1:
+            lo -= 1
+        hi = mid + 1
+        while hi < len(s) - 1 and s[hi] < 0.9:
+            hi += 1
+        if s[lo] > 0.1 or s[hi] < 0.9:
+            continue
+        t10 = t[lo] + (0.1 - s[lo]) / max(s[lo + 1] - s[lo], 1e-6) * 0.25
+        t90 = t[hi - 1] + (0.9 - s[hi - 1]) / max(s[hi] - s[hi - 1], 1e-6) * 0.25
+        beyond = s[mid + 1:mid + 17]
+        widths.append((float(t90 - t10), float(beyond.max() - 1.0)))
+    return widths
+
+
+def object_colour(rgb: np.ndarray, label: np.ndarray) -> list[tuple[int, float, float]]:
+    """(class, median Lab L, median Lab chroma) per object (mask eroded by 3 px)."""
+    lab = cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2LAB).astype(np.float32)
+    out = []
+    for c in np.unique(label[label > 0]):
+        m = cv2.erode((label == c).astype(np.uint8), np.ones((7, 7), np.uint8)) > 0
+        if m.sum() < 200:
+            continue
+        p = lab[m]
+        out.append((int(c), float(np.median(p[:, 0])),
+                    float(np.median(np.hypot(p[:, 1] - 128, p[:, 2] - 128)))))
+    return out
+
+
+def image_stats(frames: list[tuple[np.ndarray, np.ndarray]]) -> dict:
+    """The table's statistics over (rgb uint8, class map) frames."""
+    noise, widths, colours, clipped, lap = [], [], [], [], []
+    for rgb, label in frames:
+        noise.append(frame_noise(flat_blocks(rgb, label)))
+        widths += edge_widths(rgb, label)
+        colours += object_colour(rgb, label)
+        clipped.append(float((rgb.max(-1) >= 254).mean()))
+        grey = cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2GRAY)
+        lap.append(float(cv2.Laplacian(grey, cv2.CV_64F)[label == 0].var()))
+    out = noise_stats(noise)
+    out["edge width 10-90 % (px)"] = float(np.median([w for w, _ in widths]))
+    out["edge overshoot"] = float(np.median([o for _, o in widths]))
+    by_class: dict[int, list] = {}
+    for c, L, ch in colours:
+        by_class.setdefault(c, []).append((L, ch))
+    out["object lightness (Lab L)"] = float(np.mean([np.mean([v[0] for v in vs])
+                                                     for vs in by_class.values()]))
+    out["object saturation (Lab chroma)"] = float(np.mean([np.mean([v[1] for v in vs])
+                                                          for vs in by_class.values()]))
+    out["clipped share"] = float(np.mean(clipped))
+    out["background Laplacian variance"] = float(np.mean(lap))
+    out["_per_class"] = {c: np.mean(vs, 0).tolist() for c, vs in by_class.items()}
+    return out
+
+
+COLUMNS = ("real", "none", "xtion")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--frames", type=int, default=10, help="per clip (of 20)")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--verbose", action="store_true", help="what the sensor set per frame")
+    ap.add_argument("--figure", type=Path, help="also write real | none | xtion of frames")
+    args = ap.parse_args()
+    if not ROOT.is_dir():
+        raise SystemExit(f"real data not found at {ROOT}")
+    classes = (ROOT / "classes.txt").read_text().split()
+    cfg = RenderConfig(preset="pr", objects=classes, models=[str(ROOT / "models")],
+                       camera_model="ycbv")
+    with tempfile.TemporaryDirectory() as tmp:
+        ctx = setup({"render": cfg.model_dump(mode="json"), "mask_format": "rle"}, Path(tmp))
+        images: dict[str, list] = {c: [] for c in COLUMNS}
+        for k, fr in enumerate(real_frames(args.frames)):
+            rgb, cls = render_frame(ctx, ctx.models, fr, args.seed * 1000 + k)
+            images["real"].append((fr["rgb"], fr["label"]))
+            images["none"].append((rgb, cls))
+            out, info = rgb_sensor.apply(rgb, "xtion", np.random.default_rng(k), fr["K"],
+                                         fr["illuminant"])
+            images["xtion"].append((out, cls))
+            if args.verbose:
+                print(fr["name"], info)
+        ctx.close()
+    cols = {c: image_stats(images[c]) for c in COLUMNS}
+    print(f"{len(images['real'])} real frames; the objects at their GT poses")
+    print(f"{'':34s}" + "".join(f"{c:>10s}" for c in COLUMNS) + "   (ours / real)")
+    for key in [k for k in cols["real"] if not k.startswith("_")]:
+        real = cols["real"][key]
+        ratio = " ".join(f"{cols[n][key] / real:5.2f}" if real else "  n/a" for n in COLUMNS[1:])
+        print(f"{key:34s}" + "".join(f"{cols[c][key]:10.3f}" for c in COLUMNS) + f"   {ratio}")
+    if args.figure:
+        figure(args.figure, images)
+
+
+def figure(path: Path, images: dict) -> None:
+    rows = []
+    n = len(images["real"])
+    for k in (0, n - 1):
+        tiles = []
+        for c in COLUMNS:
+            img = np.ascontiguousarray(images[c][k][0][..., ::-1])
+            cv2.putText(img, {"real": "real Xtion"}.get(c, f"--rgb-sensor {c}"), (10, 30),
+                        cv2.FONT_HERSHEY_SIMPLEX, 0.9, (255, 255, 255), 2)
+            tiles.append(img)
+        rows.append(np.hstack(tiles))
+    cv2.imwrite(str(path), cv2.resize(np.vstack(rows), None, fx=0.5, fy=0.5,
+                                      interpolation=cv2.INTER_AREA))
+
+
+if __name__ == "__main__":
+    main()

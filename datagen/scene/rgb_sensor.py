@@ -1,0 +1,191 @@
+"""Colour-camera models applied to a drawn colour image (any drawer: ray caster, Cycles,
+pybullet), so a render looks like a capture of that camera. Labels and depth are untouched.
+
+- `xtion`: the Asus Xtion's colour camera as YCB-Video recorded it, fitted with
+  `bench/rgb_realism.py` to the real frames of ../shared/data/ycbv_real against renders of
+  the same objects at the dataset's poses. Where each number comes from is in `ColourSensor`.
+
+The camera's steps, in the order light meets them: the lens blurs and vignettes; the
+auto exposure meters the scene and sets exposure time and gain; white balance (from the
+scene's light, with the measured error) and the camera's colour cast; shot noise grown by
+the gain, correlated across channels and pixels as demosaicing leaves it; clipping at
+white; the 2.2 tone curve; sharpening; the YUV 4:2:2 stream (chroma shared by each pair of
+columns) decoded to 8-bit RGB.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from datagen.render.lighting import GAMMA, TO_LINEAR
+from datagen.render.shading import Lighting
+
+MODELS = ("none", "xtion")
+LUMA_LIN = np.array([0.2126, 0.7152, 0.0722], np.float32)  # Rec. 709 luminance, linear
+#: BT.601 full-range RGB -> YCbCr (what the camera's YUV stream carries)
+YCC = np.array([[0.299, 0.587, 0.114], [-0.168736, -0.331264, 0.5],
+                [0.5, -0.418688, -0.081312]], np.float32)
+
+
+@dataclass(frozen=True)
+class ColourSensor:
+    """A colour camera's processing. Pixel sizes at 640 px image width (scaled to the
+    camera's width). "real": the statistics of the 40 real frames of ../shared/data/ycbv_real
+    (clips 0000 and 0001) as bench/rgb_realism.py takes them."""
+
+    #: lens blur: Gaussian sigma (px) in linear light
+    blur_px: float = 0.8
+    #: sharpening of the processed image: D + amount * (D - Gaussian(radius) * D)
+    sharpen_amount: float = 1.5
+    sharpen_px: float = 1.3
+    #: auto exposure: the mean luma (8-bit) it brings an image to
+    ae_target: float = 142.0
+    #: the largest analog gain
+    ae_max_gain: float = 8.0
+    #: the exposure a room's light calls for, relative to the longest at base gain:
+    #: log-uniform from 1 to this
+    room_exposure_max: float = 23.6
+    #: white balance: the camera's white (linear RGB relative to green)
+    cast: tuple[float, float, float] = (1.20, 1.0, 0.98)
+    #: log-normal error of the white balance's estimate of the light (per channel, R and B
+    #: relative to G)
+    awb_error: tuple[float, float] = (0.02, 0.14)
+    #: shot noise: std of linear value v is noise_k * sqrt(gain * v * channel_gain + floor)
+    noise_k: float = 0.0176
+    noise_floor: float = 0.0001
+    channel_gain: tuple[float, float, float] = (1.0, 1.0, 4.5)
+    #: correlation of the noise between channels (R-G, R-B, G-B) and its blur (px)
+    channel_corr: tuple[float, float, float] = (0.83, 0.40, 0.40)
+    noise_px: float = 0.7
+    #: natural vignetting: cos^power of the angle off the optical axis
+    vignetting_power: float = 4.0
+
+
+XTION = ColourSensor()
+
+
+def illuminant_of(lighting: Lighting) -> np.ndarray:
+    """The light's colour (linear RGB, green 1) a white balance would estimate: the lights'
+    colours weighted by intensity, plus the ambient term."""
+    c = np.asarray(lighting.ambient, np.float64).copy()
+    for light in lighting.lights:
+        c += np.asarray(light.color, np.float64) * light.intensity
+    return c / max(c[1], 1e-9)
+
+
+def _correlated_noise(rng: np.random.Generator, h: int, w: int, p: ColourSensor,
+                      scale: float) -> np.ndarray:
+    """(H, W, 3) unit-variance noise, correlated across channels and blurred by `noise_px`."""
+    rg, rb, gb = p.channel_corr
+    C = np.array([[1, rg, rb], [rg, 1, gb], [rb, gb, 1]], np.float64)
+    L = np.linalg.cholesky(C).astype(np.float32)
+    n = rng.standard_normal((h, w, 3), np.float32) @ L.T
+    if p.noise_px > 0:
+        n = cv2.GaussianBlur(n, (0, 0), p.noise_px * scale, borderType=cv2.BORDER_REFLECT)
+        n /= max(float(n.std()), 1e-9)
+    return n
+
+
+def _auto_exposure(x: np.ndarray, target: float) -> float:
+    """The exposure gain that brings the image's mean luma (8-bit BT.601 of the encoded
+    image, white clipped) to `target`: a camera's average-based exposure control, settled."""
+    small = cv2.resize(x, None, fx=0.125, fy=0.125, interpolation=cv2.INTER_AREA)
+
+    def luma(g: float) -> float:
+        return float((np.clip(small * g, 0, 1) ** (1 / GAMMA) @ YCC[0]).mean() * 255)
+
+    lo, hi = 1e-3, 1e3
+    if luma(hi) <= target:  # a black image: no gain reaches the target
+        return 1.0
+    for _ in range(30):  # the mean luma rises with the gain: bisect in log gain
+        mid = float(np.sqrt(lo * hi))
+        lo, hi = (mid, hi) if luma(mid) < target else (lo, mid)
+    return float(np.sqrt(lo * hi))
+
+
+def _to_yuv422(d: np.ndarray) -> np.ndarray:
+    """8-bit RGB through an 8-bit YUV 4:2:2 stream (each pair of columns shares chroma)."""
+    ycc = d @ YCC.T
+    ycc[..., 1:] += 128.0
+    w = ycc.shape[1] // 2 * 2
+    pair = (ycc[:, 0:w:2, 1:] + ycc[:, 1:w:2, 1:]) / 2
+    ycc[:, 0:w:2, 1:] = pair
+    ycc[:, 1:w:2, 1:] = pair
+    ycc = np.clip(np.round(ycc), 0, 255)
+    ycc[..., 1:] -= 128.0
+    rgb = ycc @ np.linalg.inv(YCC).T.astype(np.float32)
+    return np.clip(np.round(rgb), 0, 255).astype(np.uint8)
+
+
+@dataclass(frozen=True)
+class SensorState:
+    """What a camera keeps for a whole scene (one room, one light): the exposure the
+    room's light calls for, relative to the longest exposure at base gain (the drawer's
+    light levels are relative: the exposure control normalises them, so the room's
+    absolute brightness is drawn here), and the white balance's error."""
+
+    room_exposure: float = 1.0
+    awb_error: tuple[float, float] = (1.0, 1.0)  # R and B over G of the light's estimate
+
+
+def draw_state(rng: np.random.Generator, p: ColourSensor = XTION) -> SensorState:
+    """The scene's camera state: the exposure log-uniform over the real clips' range, the
+    white balance error log-normal."""
+    exposure = float(np.exp(rng.uniform(0.0, np.log(p.room_exposure_max))))
+    err = np.exp(rng.standard_normal(2) * np.asarray(p.awb_error))
+    return SensorState(exposure, (float(err[0]), float(err[1])))
+
+
+def _optics(x: np.ndarray, K: np.ndarray, p: ColourSensor, scale: float) -> np.ndarray:
+    """The lens: blur and natural vignetting (cos^power of the angle off the axis)."""
+    h, w = x.shape[:2]
+    if p.blur_px > 0:
+        x = cv2.GaussianBlur(x, (0, 0), p.blur_px * scale, borderType=cv2.BORDER_REFLECT)
+    v, u = np.mgrid[0:h, 0:w].astype(np.float32)
+    tan2 = ((u - K[0, 2]) / K[0, 0]) ** 2 + ((v - K[1, 2]) / K[1, 1]) ** 2
+    return x * ((1.0 / (1.0 + tan2)) ** (p.vignetting_power / 2))[..., None]
+
+
+def xtion(rgb: np.ndarray, rng: np.random.Generator, K: np.ndarray,
+          illuminant: np.ndarray | None = None, state: SensorState | None = None,
+          p: ColourSensor = XTION) -> tuple[np.ndarray, dict]:
+    """The image the camera would give of the drawn scene `rgb` (8-bit, display values of
+    linear light ^ (1 / 2.2)), and what it set. `illuminant`: the light's linear RGB (white
+    balance removes it); `state`: the scene's camera state (`draw_state`)."""
+    h, w = rgb.shape[:2]
+    scale = w / 640.0
+    state = state or SensorState()
+    x = _optics(TO_LINEAR[rgb], K, p, scale)
+    light = np.ones(3) if illuminant is None else np.asarray(illuminant, np.float64)
+    estimate = light * np.array([state.awb_error[0], 1.0, state.awb_error[1]])
+    wb = (np.asarray(p.cast) / (estimate / estimate[1])).astype(np.float32)
+    x = x * wb
+    # a room too dim for the longest exposure at the highest gain: the image stays darker
+    g = _auto_exposure(x, p.ae_target) * min(1.0, p.ae_max_gain / state.room_exposure)
+    analog = float(np.clip(state.room_exposure, 1.0, p.ae_max_gain))
+    x = x * np.float32(g)
+    var = analog * np.clip(x, 0, 1) * np.asarray(p.channel_gain, np.float32) + p.noise_floor
+    x = x + _correlated_noise(rng, h, w, p, scale) * (p.noise_k * np.sqrt(var))
+    d = np.clip(x, 0.0, 1.0) ** np.float32(1 / GAMMA) * 255.0
+    if p.sharpen_amount > 0:
+        soft = cv2.GaussianBlur(d, (0, 0), p.sharpen_px * scale, borderType=cv2.BORDER_REFLECT)
+        d = d + p.sharpen_amount * (d - soft)
+    out = _to_yuv422(np.clip(d, 0, 255))
+    info = {"model": "xtion", "exposure_gain": round(g, 4), "analog_gain": round(analog, 3),
+            "white_balance": [round(float(c), 4) for c in wb]}
+    return out, info
+
+
+def apply(rgb: np.ndarray, model: str, rng: np.random.Generator, K: np.ndarray,
+          illuminant: np.ndarray | None = None, state: SensorState | None = None
+          ) -> tuple[np.ndarray, dict | None]:
+    """`rgb` (8-bit) as camera `model` would capture it, and what it set (None: as drawn,
+    the same array)."""
+    if model == "none":
+        return rgb, None
+    if model == "xtion":
+        return xtion(rgb, rng, K, illuminant, state)
+    raise ValueError(f"unknown colour sensor model {model!r} (choose from {MODELS})")
