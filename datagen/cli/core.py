@@ -17,6 +17,7 @@ from typing import Annotated, Any, Literal
 import typer
 from rich.console import Console
 from rich.logging import RichHandler
+from rich.markup import escape
 
 import datagen
 from datagen.errors import InputError, RunComplete, validation_line
@@ -24,8 +25,8 @@ from datagen.errors import InputError, RunComplete, validation_line
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
                   help="Training data for robot perception: object and affordance masks, "
                        "object and part 6-DoF poses, in COCO and BOP form.")
-specs_app = typer.Typer(no_args_is_help=True, help="Check and preview part specs.")
-app.add_typer(specs_app, name="specs", help="Check and preview part specs.")
+specs_app = typer.Typer(no_args_is_help=True, help="Check, preview and export part specs.")
+app.add_typer(specs_app, name="specs", help="Check, preview and export part specs.")
 eval_app = typer.Typer(no_args_is_help=True, help="Score predictions against our labels.")
 app.add_typer(eval_app, name="eval", help="Score pose or mask predictions against ground "
               "truth (ADD, ADD-S, AUC; F-measure, IoU, AP).")
@@ -74,13 +75,20 @@ def command(group: typer.Typer = app, name: str | None = None, **settings: Any) 
                 # a full, read-only or forbidden disk is the machine's state, not a bug
                 where = e.filename if e.filename is not None else None
                 raise _fail(InputError(f"cannot write: {e.strerror}", where)) from None
+            except KeyboardInterrupt:  # Ctrl-C: one line saying what is left and what next
+                err.print(_aborted(resumable), markup=False, highlight=False, soft_wrap=True)
+                raise typer.Exit(130) from None
 
         # the annotations resolved (this module defers them), so typer sees every
         # typer.Option inside Annotated, its help included
         hints = typing.get_type_hints(f, include_extras=True)
+        for h in hints.values():
+            for m in typing.get_args(h)[1:] if typing.get_origin(h) is Annotated else ():
+                _escape_help(m)
         sig = inspect.signature(f)
         #: positional Path arguments are inputs (`out`, a folder to create, is not)
         inputs = [n for n, h in hints.items() if n != "out" and _is_path_argument(h)]
+        resumable = "resume" in hints  # a run of items, kept as they finish
         sig = sig.replace(parameters=[q.replace(annotation=hints.get(q.name, q.annotation))
                                       for q in sig.parameters.values()])
         verbose = inspect.Parameter("verbose", inspect.Parameter.KEYWORD_ONLY, default=False,
@@ -88,11 +96,41 @@ def command(group: typer.Typer = app, name: str | None = None, **settings: Any) 
                                         "--verbose", "-v", help="More log output.")])
         run.__signature__ = sig.replace(  # type: ignore[attr-defined]
             parameters=[*sig.parameters.values(), verbose])
+        # typer reads the hints again: the resolved ones (with the escaped texts), not the
+        # deferred strings functools.wraps copied, which it would evaluate anew
+        run.__annotations__ = {**hints, "verbose": verbose.annotation}
         if f.__doc__ and "help" not in settings:  # lines joined: typer's rich help keeps
             settings["help"] = _one_line_paragraphs(f.__doc__)  # a docstring's breaks
+        for key in ("help", "epilog"):
+            if isinstance(settings.get(key), str):
+                settings[key] = escape(settings[key])
         return group.command(name, **settings)(run)
 
     return register
+
+
+#: the option infos whose texts are escaped already (module-level aliases such as `Workers`
+#: are shared by many commands)
+_ESCAPED: set[int] = set()
+
+
+def _escape_help(info: object) -> None:
+    """Typer's help is rich markup: a `[cycles]` in a text would be read as a style tag and
+    vanish. None of our texts means markup, so each is shown as written."""
+    if not isinstance(info, typer.models.ParameterInfo) or id(info) in _ESCAPED:
+        return
+    _ESCAPED.add(id(info))
+    if isinstance(info.help, str):
+        info.help = escape(info.help)
+    if isinstance(info.show_default, str):
+        info.show_default = escape(info.show_default)
+
+
+def _aborted(resumable: bool) -> str:
+    if resumable:
+        return ("aborted: the finished items are kept in --out; run the same command again "
+                "with --resume to continue where it stopped")
+    return "aborted: nothing was written (a partial output is never left behind)"
 
 
 def _one_line_paragraphs(doc: str) -> str:
@@ -188,8 +226,11 @@ MaskFormatOpt = Annotated[MaskFormat, typer.Option("--mask-format",
                                                   help="COCO segmentation format.")]
 Seed = Annotated[int, typer.Option(help="Dataset seed (0 or more): the same seed, the same "
                                    "files.", min=0)]
+#: worker processes of one run at most (each holds a renderer and models: a machine runs
+#: out of memory long before)
+MAX_WORKERS = 1024
 Workers = Annotated[int, typer.Option("--workers", "-j", help="Worker processes (local) or "
-                                      "CPUs of a local Ray.", min=1)]
+                                      "CPUs of a local Ray.", min=1, max=MAX_WORKERS)]
 Resume = Annotated[bool, typer.Option("--resume", help="Continue a killed run in --out (any "
                                       "backend).")]
 Overwrite = Annotated[bool, typer.Option("--overwrite", help="Replace what --out holds (a "

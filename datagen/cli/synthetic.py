@@ -13,6 +13,7 @@ from datagen.cli.core import (
     BackendOpt,
     ContiguousIds,
     MaskFormatOpt,
+    Models,
     Overwrite,
     RayAddress,
     Resume,
@@ -27,6 +28,7 @@ from datagen.cli.core import (
     recorded_command,
     say,
 )
+from datagen.errors import InputError
 
 
 @command()
@@ -53,6 +55,7 @@ def demo(
              "(needs datagen[cycles]; the labels stay pybullet's).")] = "auto",
     samples: Annotated[int, typer.Option(min=1, help="--renderer cycles: paths per pixel.")] = 32,
     contiguous_ids: ContiguousIds = False,
+    models: Models = None,
 ) -> None:
     """Render a small labelled dataset of the shipped objects at random poses (no physics)."""
     from datagen.jobs.demo import DemoConfig, run_demo
@@ -60,7 +63,8 @@ def demo(
     w, h = _resolution(resolution)
     cfg = DemoConfig(images=images, objects=_list(objects), width=w, height=h,
                      renderer=renderer, formats=_list(formats),  # type: ignore[arg-type]
-                     contiguous_ids=contiguous_ids, samples=samples)
+                     contiguous_ids=contiguous_ids, samples=samples,
+                     models=[str(m.resolve()) for m in models or []])
     manifest = run_demo(cfg, out, seed, resume=resume, overwrite=overwrite, mask_format=mask_format,
                         command=recorded_command(ctx),
                         backend=_backend(backend, workers, ray_address))
@@ -106,7 +110,8 @@ RENDER_OPTIONS: dict[str, tuple[str | tuple[str, str], Any]] = {
     "scenes": ("scenes", _same), "views": ("views", _same),
     "resolution": (("width", "height"), lambda t: _resolution(t)),
     "intrinsics": ("intrinsics", lambda t: _numbers(t, "--intrinsics", 4, "fx,fy,cx,cy")),
-    "camera": ("camera_model", _same), "backgrounds": ("backgrounds", str),
+    "camera_model": ("camera_model", _same), "camera_old": ("camera_model", _same),
+    "backgrounds": ("backgrounds", str),
     "textures": ("textures", str), "supersample": ("supersample", _same),
     "no_shadows": ("shadows", lambda v: False), "sensor_effects": ("sensor_effects", _same),
     "depth_noise": ("depth_noise", _same), "formats": ("formats", _list),
@@ -115,6 +120,8 @@ RENDER_OPTIONS: dict[str, tuple[str | tuple[str, str], Any]] = {
     "bop_visib_delta": ("bop_visib_delta", _same),
     "contiguous_ids": ("contiguous_ids", _same), "renderer": ("renderer", _same),
     "samples": ("cycles.samples", _same), "hdri": ("cycles.hdri", str),
+    "models": ("models", lambda v: [str(p) for p in v]),
+    "placement": ("placement", _same),
 }
 #: RenderConfig keys with a command-line option (the rest are set in --config only)
 RENDER_OPTION_KEYS = {k.split(".")[0] for key, _ in RENDER_OPTIONS.values()
@@ -184,10 +191,17 @@ def render(
     resolution: Annotated[str | None, typer.Option(
         help="WxH in pixels.", show_default=f"{RD['width']}x{RD['height']}")] = None,
     intrinsics: Annotated[str | None, typer.Option(
-        help="fx,fy,cx,cy in pixels.", show_default="the --camera preset")] = None,
-    camera: Annotated[Literal["zed", "xtion", "realsense", "ycbv"] | None, typer.Option(
-        help="Camera preset (intrinsics scaled to --resolution).",
+        help="fx,fy,cx,cy in pixels.", show_default="the --camera-model preset")] = None,
+    camera_model: Annotated[Literal["zed", "xtion", "realsense", "ycbv"] | None, typer.Option(
+        "--camera-model", help="Camera preset (intrinsics scaled to --resolution).",
         show_default=RD["camera_model"])] = None,
+    camera_old: Annotated[Literal["zed", "xtion", "realsense", "ycbv"] | None, typer.Option(
+        "--camera", hidden=True, help="The earlier name of --camera-model.")] = None,
+    placement: Annotated[Literal["auto", "drop", "upright", "mixed"] | None, typer.Option(
+        help="How objects come to rest: drop (physics from random orientations), upright "
+             "(each on its natural base), mixed (most standing, some lying or leaning); "
+             "auto: mixed for PR and pair scenes, drop for DR.",
+        show_default=RD["placement"])] = None,
     backgrounds: Annotated[Path | None, typer.Option(
         help="Folder of photos for DR backgrounds.", show_default="random textures")] = None,
     textures: Annotated[Path | None, typer.Option(
@@ -241,12 +255,20 @@ def render(
         show_default="the ambient colour")] = None,
     refer: Annotated[bool, typer.Option("--refer", help="Then write referring expressions "
                                         "(datagen refer OUT with its defaults).")] = False,
+    models: Models = None,
 ) -> None:
     """Synthetic scenes: objects dropped with physics, PR or DR style, many camera views."""
     from datagen.scene.config import load_config
 
+    if camera_old is not None and camera_model not in (None, camera_old):
+        raise InputError(f"--camera {camera_old} and --camera-model {camera_model}: --camera is "
+                         "the earlier name of --camera-model; give one")
     over = _render_overrides(ctx.params)
     cfg = load_config(config, over)  # a bad option is refused before the renderer loads
+    if config is not None:  # the config file is an input too: never inside --out
+        from datagen.paths import check_spares_inputs
+
+        check_spares_inputs(out, (config,), replace=overwrite)
     from datagen.jobs.render import run_render
 
     manifest = run_render(cfg, out, seed, resume=resume, overwrite=overwrite,
