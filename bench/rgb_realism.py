@@ -19,7 +19,8 @@ taken of the real frame and of ours (`datagen.scene.sensor.image_stats`):
   contrast;
 - object lightness and saturation: Lab L and chroma sqrt(a^2 + b^2) (OpenCV 8-bit scale)
   of each object's pixels (mask eroded by 3 px), median per object, mean over objects;
-- clipped: share of pixels with a channel at 254 or more;
+- clipped: share of pixels with a channel at 254 or more, of all and of object pixels;
+- colour cast: the grey-world balance, mean linear R/G and B/G over the frame;
 - background Laplacian variance: variance of the grey image's Laplacian off the objects.
 
     .venv/bin/python bench/rgb_realism.py [--frames 10] [--figure docs/images/rgb_real_vs_xtion.png]
@@ -40,6 +41,7 @@ import numpy as np
 
 from datagen.geometry.camera import Camera
 from datagen.geometry.se3 import inv_T, make_T
+from datagen.render.lighting import TO_LINEAR
 from datagen.render.materials import solid
 from datagen.scene import rgb_sensor
 from datagen.scene.config import RenderConfig
@@ -271,8 +273,12 @@ def object_colour(rgb: np.ndarray, label: np.ndarray) -> list[tuple[int, float, 
 
 def image_stats(frames: list[tuple[np.ndarray, np.ndarray]]) -> dict:
     """The table's statistics over (rgb uint8, class map) frames."""
-    noise, widths, colours, clipped, lap = [], [], [], [], []
+    noise, widths, colours, clipped, lap, cast, obj_clip = [], [], [], [], [], [], []
     for rgb, label in frames:
+        lin = TO_LINEAR[rgb].reshape(-1, 3).mean(0)
+        cast.append(lin / lin[1])
+        inside = cv2.erode((label > 0).astype(np.uint8), np.ones((7, 7), np.uint8)) > 0
+        obj_clip.append(((rgb.max(-1) >= 254)[inside].sum(), inside.sum()))
         noise.append(frame_noise(flat_blocks(rgb, label)))
         widths += edge_widths(rgb, label)
         colours += object_colour(rgb, label)
@@ -290,6 +296,10 @@ def image_stats(frames: list[tuple[np.ndarray, np.ndarray]]) -> dict:
     out["object saturation (Lab chroma)"] = float(np.mean([np.mean([v[1] for v in vs])
                                                           for vs in by_class.values()]))
     out["clipped share"] = float(np.mean(clipped))
+    out["clipped share, objects"] = float(sum(c for c, _ in obj_clip) /
+                                          max(sum(n for _, n in obj_clip), 1))
+    out["grey world R/G (linear)"] = float(np.mean([c[0] for c in cast]))
+    out["grey world B/G (linear)"] = float(np.mean([c[2] for c in cast]))
     out["background Laplacian variance"] = float(np.mean(lap))
     out["_per_class"] = {c: np.mean(vs, 0).tolist() for c, vs in by_class.items()}
     return out
@@ -317,8 +327,11 @@ def main() -> None:
             rgb, cls = render_frame(ctx, ctx.models, fr, args.seed * 1000 + k)
             images["real"].append((fr["rgb"], fr["label"]))
             images["none"].append((rgb, cls))
-            out, info = rgb_sensor.apply(rgb, "xtion", np.random.default_rng(k), fr["K"],
-                                         fr["illuminant"])
+            # as `render` does: the scene's camera state (room exposure, white balance
+            # error) from its own stream, the noise from another
+            state = rgb_sensor.draw_state(np.random.default_rng([args.seed, k, 0]))
+            out, info = rgb_sensor.apply(rgb, "xtion", np.random.default_rng([args.seed, k, 1]),
+                                         fr["K"], fr["illuminant"], state)
             images["xtion"].append((out, cls))
             if args.verbose:
                 print(fr["name"], info)

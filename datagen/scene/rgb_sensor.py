@@ -7,10 +7,10 @@ pybullet), so a render looks like a capture of that camera. Labels and depth are
 
 The camera's steps, in the order light meets them: the lens blurs and vignettes; the
 auto exposure meters the scene and sets exposure time and gain; white balance (from the
-scene's light, with the measured error) and the camera's colour cast; shot noise grown by
-the gain, correlated across channels and pixels as demosaicing leaves it; clipping at
-white; the 2.2 tone curve; sharpening; the YUV 4:2:2 stream (chroma shared by each pair of
-columns) decoded to 8-bit RGB.
+scene's light, with the measured error) and the camera's colour cast; colour correction
+(saturation); shot noise and read noise grown by the gain, correlated across channels and
+pixels as demosaicing leaves it; clipping at white; the 2.2 tone curve; sharpening; the YUV
+4:2:2 stream (chroma shared by each pair of columns) decoded to 8-bit RGB.
 """
 
 from __future__ import annotations
@@ -33,34 +33,57 @@ YCC = np.array([[0.299, 0.587, 0.114], [-0.168736, -0.331264, 0.5],
 @dataclass(frozen=True)
 class ColourSensor:
     """A colour camera's processing. Pixel sizes at 640 px image width (scaled to the
-    camera's width). "real": the statistics of the 40 real frames of ../shared/data/ycbv_real
-    (clips 0000 and 0001) as bench/rgb_realism.py takes them."""
+    camera's width). "Fitted": chosen so bench/rgb_realism.py's statistic of our renders of
+    the 20 real frames it takes (10 per clip of ../shared/data/ycbv_real 0000 and 0001, the
+    objects at their GT poses) comes within 25 % of the real frames'; the statistic and
+    the real value are named with each parameter."""
 
-    #: lens blur: Gaussian sigma (px) in linear light
+    #: lens blur: Gaussian sigma (px) in linear light. Fitted with `sharpen_*`: the edge
+    #: width 10-90 % at object silhouettes (real 1.43 px) and its overshoot (real 0.11)
     blur_px: float = 0.8
-    #: sharpening of the processed image: D + amount * (D - Gaussian(radius) * D)
+    #: the camera's sharpening of the processed image: D + amount * (D - G(sharpen_px) * D).
+    #: Fitted: edge overshoot (real 0.11) and the noise's negative correlation at 2 px
+    #: (real -0.13), which only a sharpening halo gives
     sharpen_amount: float = 1.5
     sharpen_px: float = 1.3
-    #: auto exposure: the mean luma (8-bit) it brings an image to
-    ae_target: float = 142.0
-    #: the largest analog gain
+    #: auto exposure, per view: the mean luma (8-bit BT.601) it brings an image to. Fitted:
+    #: object lightness (real Lab L 102) and the share of clipped pixels, of all and of
+    #: object pixels (real 0.044 and 0.096: a higher target blows out objects, a lower one
+    #: leaves the white table unclipped)
+    ae_target: float = 155.0
+    #: the largest analog gain: assumed (a usual CMOS colour sensor's 8x; two clips cannot
+    #: tell it apart from a longer exposure)
     ae_max_gain: float = 8.0
     #: the exposure a room's light calls for, relative to the longest at base gain:
-    #: log-uniform from 1 to this
+    #: log-uniform from 1 to this. From the real clips' mean luma, 87.7 (0000) against 143.4
+    #: (0001, about the target): 0000 is (143.4 / 87.7)^2.2 = 2.95x darker in linear light
+    #: at the largest gain, 8 x 2.95 = 23.6
     room_exposure_max: float = 23.6
-    #: white balance: the camera's white (linear RGB relative to green)
+    #: white balance: the camera's white (linear RGB relative to green), and the log-normal
+    #: error of its estimate of the light (R and B relative to G). Fitted: the grey-world
+    #: colour of whole frames (linear mean R/G, B/G: real 1.24-1.51 and 0.93-1.11)
     cast: tuple[float, float, float] = (1.20, 1.0, 0.98)
-    #: log-normal error of the white balance's estimate of the light (per channel, R and B
-    #: relative to G)
     awb_error: tuple[float, float] = (0.02, 0.14)
-    #: shot noise: std of linear value v is noise_k * sqrt(gain * v * channel_gain + floor)
-    noise_k: float = 0.0176
-    noise_floor: float = 0.0001
+    #: noise: the std of linear value v (0-1) in channel c is
+    #: noise_k * sqrt(analog gain * channel_gain[c] * (v + noise_floor)): shot noise and a
+    #: read-noise floor, both amplified by the gain (and the blue channel's white-balance
+    #: gain). Fitted: noise sigma in flat blocks at luma 32-96 / 96-160 / 160-224 (real 10.2
+    #: / 7.9 / 4.1: falling with brightness, so a floor) and the noise's chroma share (real
+    #: 0.44)
+    noise_k: float = 0.0068
+    noise_floor: float = 0.6
     channel_gain: tuple[float, float, float] = (1.0, 1.0, 4.5)
-    #: correlation of the noise between channels (R-G, R-B, G-B) and its blur (px)
+    #: correlation of the noise between channels (R-G, R-B, G-B; demosaicing shares
+    #: neighbours) and its blur (px). Fitted: the chroma share and the noise's correlation at
+    #: 1 / 2 / 4 px (real 0.37 / -0.13 / 0.07)
     channel_corr: tuple[float, float, float] = (0.83, 0.40, 0.40)
-    noise_px: float = 0.7
-    #: natural vignetting: cos^power of the angle off the optical axis
+    noise_px: float = 0.75
+    #: colour correction: chroma scaled about each pixel's luminance (linear RGB). Fitted:
+    #: object saturation (real Lab chroma 34.5; the drawn image's is 45: this also absorbs
+    #: the drawer's too vivid materials)
+    saturation: float = 0.7
+    #: natural vignetting: cos^power of the angle off the optical axis (the cos^4 law of a
+    #: thin lens; not fitted)
     vignetting_power: float = 4.0
 
 
@@ -167,7 +190,10 @@ def xtion(rgb: np.ndarray, rng: np.random.Generator, K: np.ndarray,
     g = _auto_exposure(x, p.ae_target) * min(1.0, p.ae_max_gain / state.room_exposure)
     analog = float(np.clip(state.room_exposure, 1.0, p.ae_max_gain))
     x = x * np.float32(g)
-    var = analog * np.clip(x, 0, 1) * np.asarray(p.channel_gain, np.float32) + p.noise_floor
+    if p.saturation != 1.0:  # the colour correction, about each pixel's luminance
+        y = x @ LUMA_LIN
+        x = y[..., None] + np.float32(p.saturation) * (x - y[..., None])
+    var = analog * np.asarray(p.channel_gain, np.float32) * (np.clip(x, 0, 1) + p.noise_floor)
     x = x + _correlated_noise(rng, h, w, p, scale) * (p.noise_k * np.sqrt(var))
     d = np.clip(x, 0.0, 1.0) ** np.float32(1 / GAMMA) * 255.0
     if p.sharpen_amount > 0:
