@@ -1,0 +1,121 @@
+"""The colour camera model (`--rgb-sensor`): its noise against the real Xtion's, and its
+place in `render` (PR and DR, recorded per view, deterministic)."""
+
+from __future__ import annotations
+
+import json
+
+import cv2
+import numpy as np
+import pytest
+from helpers import tree_digest
+
+from datagen.jobs.render import run_render
+from datagen.scene import rgb_sensor
+from datagen.scene.config import RenderConfig
+
+K = np.array([[533.0, 0, 319.5], [0, 533.0, 239.5], [0, 0, 1]])
+LUMA = np.array([0.299, 0.587, 0.114], np.float32)  # BT.601, as bench/rgb_realism.py
+#: the real Xtion frames' noise as bench/rgb_realism.py measures it (20 frames of
+#: ../shared/data/ycbv_real): sigma of luma minus its 5 x 5 mean in flat blocks, per block
+#: luma bin, and that residual's correlation at 1 / 2 / 4 px
+REAL_SIGMA = {(96, 160): 7.91, (160, 224): 4.12}
+REAL_CORR = {1: 0.374, 2: -0.131, 4: 0.071}
+
+
+def _grey_steps() -> np.ndarray:
+    """640 x 480: ten flat grey stripes, 64 px wide, from 40 to 250."""
+    img = np.zeros((480, 640, 3), np.uint8)
+    for i, level in enumerate(np.linspace(40, 250, 10).astype(np.uint8)):
+        img[:, i * 64:(i + 1) * 64] = level
+    return img
+
+
+def _corr(r: np.ndarray, d: int) -> float:
+    a = np.r_[r[:, :-d].ravel(), r[:-d].ravel()]
+    b = np.r_[r[:, d:].ravel(), r[d:].ravel()]
+    return float(np.corrcoef(a, b)[0, 1])
+
+
+def test_flat_grey_noise_has_the_fitted_sigma_and_correlation():
+    """Flat grey patches through `xtion` in the camera states `render` draws: the noise per
+    brightness and its spatial correlation are the real Xtion's (within 25 %)."""
+    img = _grey_steps()
+    sigma: dict[tuple[int, int], list[float]] = {b: [] for b in (*REAL_SIGMA, (32, 96))}
+    corr: dict[int, list[float]] = {d: [] for d in REAL_CORR}
+    for k in range(12):
+        state = rgb_sensor.draw_state(np.random.default_rng([5, k, 0]))
+        out, info = rgb_sensor.apply(img, "xtion", np.random.default_rng([5, k, 1]), K,
+                                     None, state)
+        assert out.shape == img.shape and out.dtype == np.uint8 and info["model"] == "xtion"
+        y = out.astype(np.float32) @ LUMA
+        for i in range(10):
+            patch = y[200:280, i * 64 + 12:i * 64 + 52]
+            if (out[200:280, i * 64 + 12:i * 64 + 52] >= 254).any():
+                continue  # clipped: no noise left to measure
+            res = (patch - cv2.blur(patch, (5, 5)))[2:-2, 2:-2]
+            for (lo, hi), vals in sigma.items():
+                if lo <= patch.mean() < hi:
+                    vals.append(float(res.std()))
+            for d, vals in corr.items():
+                vals.append(_corr(res, d))
+    for b, real in REAL_SIGMA.items():
+        assert len(sigma[b]) >= 10
+        assert abs(np.mean(sigma[b]) / real - 1) < 0.25, (b, np.mean(sigma[b]), real)
+    # the read-noise floor: darker patches are noisier (real: 10.2 at luma 32-96)
+    assert np.mean(sigma[(32, 96)]) > np.mean(sigma[(96, 160)]) > np.mean(sigma[(160, 224)])
+    for d in (1, 2):  # the demosaicing blur and the sharpening's negative lobe
+        assert abs(np.mean(corr[d]) / REAL_CORR[d] - 1) < 0.25, (d, np.mean(corr[d]))
+    assert abs(np.mean(corr[4]) - REAL_CORR[4]) < 0.05, np.mean(corr[4])
+
+
+def test_the_model_is_deterministic_and_none_is_the_image_as_drawn():
+    img = _grey_steps()
+    state = rgb_sensor.draw_state(np.random.default_rng(1))
+    a, ia = rgb_sensor.apply(img, "xtion", np.random.default_rng(2), K, None, state)
+    b, ib = rgb_sensor.apply(img, "xtion", np.random.default_rng(2), K, None, state)
+    assert a.tobytes() == b.tobytes() and ia == ib
+    c, _ = rgb_sensor.apply(img, "xtion", np.random.default_rng(3), K, None, state)
+    assert c.tobytes() != a.tobytes()
+    same, info = rgb_sensor.apply(img, "none", np.random.default_rng(2), K)
+    assert same is img and info is None
+    with pytest.raises(ValueError, match="unknown colour sensor"):
+        rgb_sensor.apply(img, "kinect", np.random.default_rng(2), K)
+
+
+def test_auto_exposure_meters_the_scene():
+    """The same scene drawn 4x brighter or darker gives nearly the same picture."""
+    img = _grey_steps()
+    state = rgb_sensor.SensorState(2.0, (1.0, 1.0))
+    lin = (img / 255.0) ** 2.2
+    dim = np.round(255 * (lin / 4) ** (1 / 2.2)).astype(np.uint8)
+    a, ia = rgb_sensor.apply(img, "xtion", np.random.default_rng(0), K, None, state)
+    b, ib = rgb_sensor.apply(dim, "xtion", np.random.default_rng(0), K, None, state)
+    assert ib["exposure_gain"] > 3 * ia["exposure_gain"]
+    assert abs(float(a.mean()) - float(b.mean())) < 3
+
+
+def _views(out) -> list[dict]:
+    return [v for p in sorted((out / ".done").glob("0*.json"))
+            for v in json.loads(p.read_text())["views"]]
+
+
+def test_render_applies_the_model_in_pr_and_dr_and_records_it_per_view(tmp_path):
+    small = dict(scenes=1, views=2, width=160, height=120, objects_per_scene=(2, 2),
+                 preset="pair", image_format="png")
+    run_render(RenderConfig(**small), tmp_path / "a", seed=2)
+    run_render(RenderConfig(**small), tmp_path / "b", seed=2)
+    run_render(RenderConfig(**small, rgb_sensor="none"), tmp_path / "none", seed=2)
+    views = _views(tmp_path / "a")
+    assert {v["style"] for v in views} == {"pr", "dr"}
+    for v in views:
+        look = v["rgb_sensor"]
+        assert look["model"] == "xtion" and look["exposure_gain"] > 0
+        assert look["analog_gain"] >= 1 and len(look["white_balance"]) == 3
+    assert all("rgb_sensor" not in v for v in _views(tmp_path / "none"))
+    # same seed, same bytes; the camera changes the colour images and nothing else
+    a, b, n = (tree_digest(tmp_path / x) for x in ("a", "b", "none"))
+    assert a == b
+    changed = {k for k in a if a[k] != n[k]}
+    assert any("/rgb/" in k for k in changed)
+    assert all("/rgb/" in k or k.startswith("dataset") for k in changed), changed
