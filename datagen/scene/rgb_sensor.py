@@ -28,6 +28,7 @@ LUMA_LIN = np.array([0.2126, 0.7152, 0.0722], np.float32)  # Rec. 709 luminance,
 #: BT.601 full-range RGB -> YCbCr (what the camera's YUV stream carries)
 YCC = np.array([[0.299, 0.587, 0.114], [-0.168736, -0.331264, 0.5],
                 [0.5, -0.418688, -0.081312]], np.float32)
+YCC_INV = np.linalg.inv(YCC).astype(np.float32)
 
 
 @dataclass(frozen=True)
@@ -105,7 +106,7 @@ def _correlated_noise(rng: np.random.Generator, h: int, w: int, p: ColourSensor,
     rg, rb, gb = p.channel_corr
     C = np.array([[1, rg, rb], [rg, 1, gb], [rb, gb, 1]], np.float64)
     L = np.linalg.cholesky(C).astype(np.float32)
-    n = rng.standard_normal((h, w, 3), np.float32) @ L.T
+    n = cv2.transform(rng.standard_normal((h, w, 3), np.float32), L)
     if p.noise_px > 0:
         n = cv2.GaussianBlur(n, (0, 0), p.noise_px * scale, borderType=cv2.BORDER_REFLECT)
         n /= max(float(n.std()), 1e-9)
@@ -131,16 +132,16 @@ def _auto_exposure(x: np.ndarray, target: float) -> float:
 
 def _to_yuv422(d: np.ndarray) -> np.ndarray:
     """8-bit RGB through an 8-bit YUV 4:2:2 stream (each pair of columns shares chroma)."""
-    ycc = d @ YCC.T
+    ycc = cv2.transform(d, YCC)
     ycc[..., 1:] += 128.0
     w = ycc.shape[1] // 2 * 2
     pair = (ycc[:, 0:w:2, 1:] + ycc[:, 1:w:2, 1:]) / 2
     ycc[:, 0:w:2, 1:] = pair
     ycc[:, 1:w:2, 1:] = pair
-    ycc = np.clip(np.round(ycc), 0, 255)
+    ycc = np.clip(np.round(ycc), 0, 255, out=ycc)
     ycc[..., 1:] -= 128.0
-    rgb = ycc @ np.linalg.inv(YCC).T.astype(np.float32)
-    return np.clip(np.round(rgb), 0, 255).astype(np.uint8)
+    rgb = cv2.transform(ycc, YCC_INV)
+    return np.clip(np.round(rgb), 0, 255, out=rgb).astype(np.uint8)
 
 
 @dataclass(frozen=True)
@@ -191,11 +192,12 @@ def xtion(rgb: np.ndarray, rng: np.random.Generator, K: np.ndarray,
     analog = float(np.clip(state.room_exposure, 1.0, p.ae_max_gain))
     x = x * np.float32(g)
     if p.saturation != 1.0:  # the colour correction, about each pixel's luminance
-        y = x @ LUMA_LIN
-        x = y[..., None] + np.float32(p.saturation) * (x - y[..., None])
-    var = analog * np.asarray(p.channel_gain, np.float32) * (np.clip(x, 0, 1) + p.noise_floor)
-    x = x + _correlated_noise(rng, h, w, p, scale) * (p.noise_k * np.sqrt(var))
-    d = np.clip(x, 0.0, 1.0) ** np.float32(1 / GAMMA) * 255.0
+        y = cv2.transform(x, LUMA_LIN[None])[..., None]
+        x = y + np.float32(p.saturation) * (x - y)
+    var = np.clip(x, 0, 1) + np.float32(p.noise_floor)
+    var *= np.float32(analog) * np.asarray(p.channel_gain, np.float32)
+    x += _correlated_noise(rng, h, w, p, scale) * (np.float32(p.noise_k) * np.sqrt(var))
+    d = np.clip(x, 0.0, 1.0, out=x) ** np.float32(1 / GAMMA) * np.float32(255.0)
     if p.sharpen_amount > 0:
         soft = cv2.GaussianBlur(d, (0, 0), p.sharpen_px * scale, borderType=cv2.BORDER_REFLECT)
         d = d + p.sharpen_amount * (d - soft)
