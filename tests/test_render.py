@@ -203,6 +203,10 @@ def test_bad_arguments_are_one_line_and_exit_2(tmp_path, args, message):
     ("object_share: [0.2, 1.5]\n", "object_share: need 0 < min <= max < 1"),
     ("furniture: maybe\n", "furniture"),
     ("clutter_kinds: [sofa]\n", "clutter_kinds: unknown 'sofa'"),
+    ("rgb_sensor: kinect\n", "rgb_sensor: Input should be 'none' or 'xtion'"),
+    ("rgb_sensor: 5\n", "rgb_sensor: Input should be 'none' or 'xtion'"),
+    ("rgb_sensor: null\n", "rgb_sensor: Input should be 'none' or 'xtion'"),
+    ("rgb_sensor: [xtion]\n", "rgb_sensor: Input should be 'none' or 'xtion'"),
 ])
 def test_bad_config_is_one_line_and_exit_2(tmp_path, yaml_text, message):
     cfg = tmp_path / "scene.yaml"

@@ -119,3 +119,17 @@ def test_render_applies_the_model_in_pr_and_dr_and_records_it_per_view(tmp_path)
     changed = {k for k in a if a[k] != n[k]}
     assert any("/rgb/" in k for k in changed)
     assert all("/rgb/" in k or k.startswith("dataset") for k in changed), changed
+
+
+@pytest.mark.parametrize("value", ["kinect", "XTION", ""])
+def test_a_bad_rgb_sensor_is_one_line_and_exit_2(value, tmp_path):
+    import subprocess
+    import sys
+
+    res = subprocess.run([sys.executable, "-m", "datagen", "render", "--rgb-sensor", value,
+                          "--out", str(tmp_path / "o")], capture_output=True, text=True)
+    assert res.returncode == 2
+    assert res.stderr.strip().splitlines() == [
+        f"error: datagen render: Invalid value for '--rgb-sensor': Value error, {value!r} is "
+        "not one of 'none', 'xtion'."]
+    assert not (tmp_path / "o").exists()

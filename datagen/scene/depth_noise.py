@@ -81,9 +81,12 @@ class StructuredLight:
     hole_slant_mid_deg: float = 87.0
     hole_slant_width_deg: float = 4.0
     #: block matching loses the near surface's rim at a depth step (more than 2 %): hole
-    #: probability rim_max * exp(-d / rim_px) at d px from the step, on the near side
-    rim_max: float = 0.0
-    rim_px: float = 2.0
+    #: probability rim_max * exp(-d / rim_px) at d px from the step, on the near side.
+    #: Fitted with bench/depth_realism.py (40 frames): the holes near depth edges by both of
+    #: its definitions, (a) 0.450 real, 0.408 without the rim, 0.45 with it; (b) 0.255 real,
+    #: 0.208 without, 0.246 with
+    rim_max: float = 0.2
+    rim_px: float = 1.5
     #: working range of the sensor (m)
     near_m: float = 0.4
     far_m: float = 4.5
