@@ -37,7 +37,8 @@ class StructuredLight:
     #: projector and IR camera on opposite sides of the colour camera (Xtion: projector on
     #: one side, IR camera ~2.5 cm on the other, 7.5 cm apart): the offsets of the shadows
     #: each casts into the colour image (bands fx * b * step(1/z) wide on either side of a
-    #: depth edge), fitted to the real share of holes within 3 px of an edge (0.26; ours 0.21)
+    #: depth edge), fitted to the real share of holes within 3 px of an edge (0.26; these
+    #: shadows alone give 0.21, with the near-surface rim holes below 0.25)
     projector_m: float = 0.04
     ir_camera_m: float = -0.04
     #: block matching's erosion of both sides of a depth edge (px); 0 fits the real data
@@ -83,7 +84,7 @@ class StructuredLight:
     #: block matching loses the near surface's rim at a depth step (more than 2 %): hole
     #: probability rim_max * exp(-d / rim_px) at d px from the step, on the near side.
     #: Fitted with bench/depth_realism.py (40 frames): the holes near depth edges by both of
-    #: its definitions, (a) 0.450 real, 0.408 without the rim, 0.45 with it; (b) 0.255 real,
+    #: its definitions, (a) 0.450 real, 0.408 without the rim, 0.450 with it; (b) 0.255 real,
     #: 0.208 without, 0.246 with
     rim_max: float = 0.2
     rim_px: float = 1.5
