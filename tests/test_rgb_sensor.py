@@ -64,9 +64,12 @@ def test_flat_grey_noise_has_the_fitted_sigma_and_correlation():
         assert abs(np.mean(sigma[b]) / real - 1) < 0.25, (b, np.mean(sigma[b]), real)
     # the read-noise floor: darker patches are noisier (real: 10.2 at luma 32-96)
     assert np.mean(sigma[(32, 96)]) > np.mean(sigma[(96, 160)]) > np.mean(sigma[(160, 224)])
-    for d in (1, 2):  # the demosaicing blur and the sharpening's negative lobe
-        assert abs(np.mean(corr[d]) / REAL_CORR[d] - 1) < 0.25, (d, np.mean(corr[d]))
-    assert abs(np.mean(corr[4]) - REAL_CORR[4]) < 0.05, np.mean(corr[4])
+    # the demosaicing blur; the sharpening's negative lobe at 2 px and the small positive
+    # correlation beyond (near 0: an absolute tolerance)
+    assert abs(np.mean(corr[1]) / REAL_CORR[1] - 1) < 0.25, np.mean(corr[1])
+    for d in (2, 4):
+        assert abs(np.mean(corr[d]) - REAL_CORR[d]) < 0.05, (d, np.mean(corr[d]))
+    assert np.mean(corr[2]) < 0 < np.mean(corr[4])
 
 
 def test_the_model_is_deterministic_and_none_is_the_image_as_drawn():

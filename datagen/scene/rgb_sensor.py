@@ -45,8 +45,8 @@ class ColourSensor:
     #: the camera's sharpening of the processed image: D + amount * (D - G(sharpen_px) * D).
     #: Fitted: edge overshoot (real 0.11) and the noise's negative correlation at 2 px
     #: (real -0.13), which only a sharpening halo gives
-    sharpen_amount: float = 1.5
-    sharpen_px: float = 1.3
+    sharpen_amount: float = 2.0
+    sharpen_px: float = 1.0
     #: auto exposure, per view: the mean luma (8-bit BT.601) it brings an image to. Fitted:
     #: object lightness (real Lab L 102) and the share of clipped pixels, of all and of
     #: object pixels (real 0.044 and 0.096: a higher target blows out objects, a lower one
@@ -71,7 +71,7 @@ class ColourSensor:
     #: gain). Fitted: noise sigma in flat blocks at luma 32-96 / 96-160 / 160-224 (real 10.2
     #: / 7.9 / 4.1: falling with brightness, so a floor) and the noise's chroma share (real
     #: 0.44)
-    noise_k: float = 0.0068
+    noise_k: float = 0.0065
     noise_floor: float = 0.6
     channel_gain: tuple[float, float, float] = (1.0, 1.0, 4.5)
     #: correlation of the noise between channels (R-G, R-B, G-B; demosaicing shares
