@@ -203,6 +203,10 @@ def test_bad_arguments_are_one_line_and_exit_2(tmp_path, args, message):
     ("object_share: [0.2, 1.5]\n", "object_share: need 0 < min <= max < 1"),
     ("furniture: maybe\n", "furniture"),
     ("clutter_kinds: [sofa]\n", "clutter_kinds: unknown 'sofa'"),
+    ("rgb_sensor: kinect\n", "rgb_sensor: Input should be 'none' or 'xtion'"),
+    ("rgb_sensor: 5\n", "rgb_sensor: Input should be 'none' or 'xtion'"),
+    ("rgb_sensor: null\n", "rgb_sensor: Input should be 'none' or 'xtion'"),
+    ("rgb_sensor: [xtion]\n", "rgb_sensor: Input should be 'none' or 'xtion'"),
 ])
 def test_bad_config_is_one_line_and_exit_2(tmp_path, yaml_text, message):
     cfg = tmp_path / "scene.yaml"
@@ -222,10 +226,11 @@ def test_dr_photo_backgrounds(tmp_path):
     img[:, :, 1] = 200  # a green "photo" (BGR)
     cv2.imwrite(str(photos / "green.png"), img)
     out = tmp_path / "out"
-    # from 1-1.4 m the table does not fill the view (the photo shows where no ray hits)
+    # from 1-1.4 m the table does not fill the view (the photo shows where no ray hits);
+    # the image as drawn (no camera model: its exposure and noise change every pixel)
     run_render(RenderConfig(**{**SMALL, "scenes": 1, "views": 4}, preset="dr",
                             backgrounds=str(photos), image_format="png", object_share=None,
-                            camera={"distance": (1.0, 1.4)}),
+                            camera={"distance": (1.0, 1.4)}, rgb_sensor="none"),
                out, seed=1)
     views = json.loads((out / ".done/000000.json").read_text())["views"]
     photo = [v for v in views if v["background"] == "photo"]

@@ -1,0 +1,220 @@
+"""Colour-camera models applied to a drawn colour image (any drawer: ray caster, Cycles,
+pybullet), so a render looks like a capture of that camera. Labels and depth are untouched.
+
+- `xtion`: the Asus Xtion's colour camera as YCB-Video recorded it, fitted with
+  `bench/rgb_realism.py` to the real frames of ../shared/data/ycbv_real against renders of
+  the same objects at the dataset's poses. Where each number comes from is in `ColourSensor`.
+
+The camera's steps, in the order light meets them: the lens blurs and vignettes; the
+auto exposure meters the scene and sets exposure time and gain; white balance (from the
+scene's light, with the measured error) and the camera's colour cast; colour correction
+(saturation); shot noise and read noise grown by the gain, correlated across channels and
+pixels as demosaicing leaves it; clipping at white; the 2.2 tone curve; sharpening; the YUV
+4:2:2 stream (chroma shared by each pair of columns) decoded to 8-bit RGB.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from datagen.render.lighting import GAMMA, TO_LINEAR
+from datagen.render.shading import Lighting
+
+MODELS = ("none", "xtion")
+LUMA_LIN = np.array([0.2126, 0.7152, 0.0722], np.float32)  # Rec. 709 luminance, linear
+#: BT.601 full-range RGB -> YCbCr (what the camera's YUV stream carries)
+YCC = np.array([[0.299, 0.587, 0.114], [-0.168736, -0.331264, 0.5],
+                [0.5, -0.418688, -0.081312]], np.float32)
+YCC_INV = np.linalg.inv(YCC).astype(np.float32)
+
+
+@dataclass(frozen=True)
+class ColourSensor:
+    """A colour camera's processing. Pixel sizes at 640 px image width (scaled to the
+    camera's width). "Fitted": chosen so bench/rgb_realism.py's statistic of our renders of
+    the 20 real frames it takes (10 per clip of ../shared/data/ycbv_real 0000 and 0001, the
+    objects at their GT poses) comes within 25 % of the real frames'; the statistic and
+    the real value are named with each parameter."""
+
+    #: lens blur: Gaussian sigma (px) in linear light. Fitted with `sharpen_*`: the edge
+    #: width 10-90 % at object silhouettes (real 1.43 px) and its overshoot (real 0.11)
+    blur_px: float = 0.8
+    #: the camera's sharpening of the processed image: D + amount * (D - G(sharpen_px) * D).
+    #: Fitted: edge overshoot (real 0.11) and the noise's negative correlation at 2 px
+    #: (real -0.13), which only a sharpening halo gives
+    sharpen_amount: float = 2.0
+    sharpen_px: float = 1.0
+    #: auto exposure, per view: the mean luma (8-bit BT.601) it brings an image to. Fitted:
+    #: object lightness (real Lab L 102) and the share of clipped pixels, of all and of
+    #: object pixels (real 0.044 and 0.096: a higher target blows out objects, a lower one
+    #: leaves the white table unclipped)
+    ae_target: float = 155.0
+    #: the largest analog gain: assumed (a usual CMOS colour sensor's 8x; two clips cannot
+    #: tell it apart from a longer exposure)
+    ae_max_gain: float = 8.0
+    #: the exposure a room's light calls for, relative to the longest at base gain:
+    #: log-uniform from 1 to this. From the real clips' mean luma, 87.7 (0000) against 143.4
+    #: (0001, about the target): 0000 is (143.4 / 87.7)^2.2 = 2.95x darker in linear light
+    #: at the largest gain, 8 x 2.95 = 23.6
+    room_exposure_max: float = 23.6
+    #: white balance: the camera's white (linear RGB relative to green), and the log-normal
+    #: error of its estimate of the light (R and B relative to G). Fitted: the grey-world
+    #: colour of whole frames (linear mean R/G, B/G: real 1.24-1.51 and 0.93-1.11)
+    cast: tuple[float, float, float] = (1.20, 1.0, 0.98)
+    awb_error: tuple[float, float] = (0.02, 0.14)
+    #: noise: the std of linear value v (0-1) in channel c is
+    #: noise_k * sqrt(analog gain * channel_gain[c] * (v + noise_floor)): shot noise and a
+    #: read-noise floor, both amplified by the gain (and the blue channel's white-balance
+    #: gain). Fitted: noise sigma in flat blocks at luma 32-96 / 96-160 / 160-224 (real 10.2
+    #: / 7.9 / 4.1: falling with brightness, so a floor) and the noise's chroma share (real
+    #: 0.44)
+    noise_k: float = 0.0065
+    noise_floor: float = 0.6
+    channel_gain: tuple[float, float, float] = (1.0, 1.0, 4.5)
+    #: correlation of the noise between channels (R-G, R-B, G-B; demosaicing shares
+    #: neighbours) and its blur (px). Fitted: the chroma share and the noise's correlation at
+    #: 1 / 2 / 4 px (real 0.37 / -0.13 / 0.07)
+    channel_corr: tuple[float, float, float] = (0.83, 0.40, 0.40)
+    noise_px: float = 0.75
+    #: colour correction: chroma scaled about each pixel's luminance (linear RGB). Fitted:
+    #: object saturation (real Lab chroma 34.5; the drawn image's is 45: this also absorbs
+    #: the drawer's too vivid materials)
+    saturation: float = 0.7
+    #: natural vignetting: cos^power of the angle off the optical axis (the cos^4 law of a
+    #: thin lens; not fitted)
+    vignetting_power: float = 4.0
+
+
+XTION = ColourSensor()
+
+
+def illuminant_of(lighting: Lighting) -> np.ndarray:
+    """The light's colour (linear RGB, green 1) a white balance would estimate: the lights'
+    colours weighted by intensity, plus the ambient term."""
+    c = np.asarray(lighting.ambient, np.float64).copy()
+    for light in lighting.lights:
+        c += np.asarray(light.color, np.float64) * light.intensity
+    return c / max(c[1], 1e-9)
+
+
+def _correlated_noise(rng: np.random.Generator, h: int, w: int, p: ColourSensor,
+                      scale: float) -> np.ndarray:
+    """(H, W, 3) unit-variance noise, correlated across channels and blurred by `noise_px`."""
+    rg, rb, gb = p.channel_corr
+    C = np.array([[1, rg, rb], [rg, 1, gb], [rb, gb, 1]], np.float64)
+    L = np.linalg.cholesky(C).astype(np.float32)
+    n = np.asarray(cv2.transform(rng.standard_normal((h, w, 3), np.float32), L), np.float32)
+    if p.noise_px > 0:
+        n = np.asarray(cv2.GaussianBlur(n, (0, 0), p.noise_px * scale,
+                                        borderType=cv2.BORDER_REFLECT), np.float32)
+        n /= max(float(n.std()), 1e-9)
+    return n
+
+
+def _auto_exposure(x: np.ndarray, target: float) -> float:
+    """The exposure gain that brings the image's mean luma (8-bit BT.601 of the encoded
+    image, white clipped) to `target`: a camera's average-based exposure control, settled."""
+    small = cv2.resize(x, None, fx=0.125, fy=0.125, interpolation=cv2.INTER_AREA)
+
+    def luma(g: float) -> float:
+        return float((np.clip(small * g, 0, 1) ** (1 / GAMMA) @ YCC[0]).mean() * 255)
+
+    lo, hi = 1e-3, 1e3
+    if luma(hi) <= target:  # a black image: no gain reaches the target
+        return 1.0
+    for _ in range(30):  # the mean luma rises with the gain: bisect in log gain
+        mid = float(np.sqrt(lo * hi))
+        lo, hi = (mid, hi) if luma(mid) < target else (lo, mid)
+    return float(np.sqrt(lo * hi))
+
+
+def _to_yuv422(d: np.ndarray) -> np.ndarray:
+    """8-bit RGB through an 8-bit YUV 4:2:2 stream (each pair of columns shares chroma)."""
+    ycc = np.asarray(cv2.transform(d, YCC), np.float32)
+    ycc[..., 1:] += 128.0
+    w = ycc.shape[1] // 2 * 2
+    pair = (ycc[:, 0:w:2, 1:] + ycc[:, 1:w:2, 1:]) / 2
+    ycc[:, 0:w:2, 1:] = pair
+    ycc[:, 1:w:2, 1:] = pair
+    ycc = np.clip(np.round(ycc), 0, 255, out=ycc)
+    ycc[..., 1:] -= 128.0
+    rgb = np.asarray(cv2.transform(ycc, YCC_INV), np.float32)
+    return np.clip(np.round(rgb), 0, 255, out=rgb).astype(np.uint8)
+
+
+@dataclass(frozen=True)
+class SensorState:
+    """What a camera keeps for a whole scene (one room, one light): the exposure the
+    room's light calls for, relative to the longest exposure at base gain (the drawer's
+    light levels are relative: the exposure control normalises them, so the room's
+    absolute brightness is drawn here), and the white balance's error."""
+
+    room_exposure: float = 1.0
+    awb_error: tuple[float, float] = (1.0, 1.0)  # R and B over G of the light's estimate
+
+
+def draw_state(rng: np.random.Generator, p: ColourSensor = XTION) -> SensorState:
+    """The scene's camera state: the exposure log-uniform over the real clips' range, the
+    white balance error log-normal."""
+    exposure = float(np.exp(rng.uniform(0.0, np.log(p.room_exposure_max))))
+    err = np.exp(rng.standard_normal(2) * np.asarray(p.awb_error))
+    return SensorState(exposure, (float(err[0]), float(err[1])))
+
+
+def _optics(x: np.ndarray, K: np.ndarray, p: ColourSensor, scale: float) -> np.ndarray:
+    """The lens: blur and natural vignetting (cos^power of the angle off the axis)."""
+    h, w = x.shape[:2]
+    if p.blur_px > 0:
+        x = cv2.GaussianBlur(x, (0, 0), p.blur_px * scale, borderType=cv2.BORDER_REFLECT)
+    v, u = np.mgrid[0:h, 0:w].astype(np.float32)
+    tan2 = ((u - K[0, 2]) / K[0, 0]) ** 2 + ((v - K[1, 2]) / K[1, 1]) ** 2
+    return x * ((1.0 / (1.0 + tan2)) ** (p.vignetting_power / 2))[..., None]
+
+
+def xtion(rgb: np.ndarray, rng: np.random.Generator, K: np.ndarray,
+          illuminant: np.ndarray | None = None, state: SensorState | None = None,
+          p: ColourSensor = XTION) -> tuple[np.ndarray, dict]:
+    """The image the camera would give of the drawn scene `rgb` (8-bit, display values of
+    linear light ^ (1 / 2.2)), and what it set. `illuminant`: the light's linear RGB (white
+    balance removes it); `state`: the scene's camera state (`draw_state`)."""
+    h, w = rgb.shape[:2]
+    scale = w / 640.0
+    state = state or SensorState()
+    x = _optics(TO_LINEAR[rgb], K, p, scale)
+    light = np.ones(3) if illuminant is None else np.asarray(illuminant, np.float64)
+    estimate = light * np.array([state.awb_error[0], 1.0, state.awb_error[1]])
+    wb = (np.asarray(p.cast) / (estimate / estimate[1])).astype(np.float32)
+    x = x * wb
+    # a room too dim for the longest exposure at the highest gain: the image stays darker
+    g = _auto_exposure(x, p.ae_target) * min(1.0, p.ae_max_gain / state.room_exposure)
+    analog = float(np.clip(state.room_exposure, 1.0, p.ae_max_gain))
+    x = x * np.float32(g)
+    if p.saturation != 1.0:  # the colour correction, about each pixel's luminance
+        y = cv2.transform(x, LUMA_LIN[None])[..., None]
+        x = y + np.float32(p.saturation) * (x - y)
+    var = np.clip(x, 0, 1) + np.float32(p.noise_floor)
+    var *= np.float32(analog) * np.asarray(p.channel_gain, np.float32)
+    x += _correlated_noise(rng, h, w, p, scale) * (np.float32(p.noise_k) * np.sqrt(var))
+    d = np.clip(x, 0.0, 1.0, out=x) ** np.float32(1 / GAMMA) * np.float32(255.0)
+    if p.sharpen_amount > 0:
+        soft = cv2.GaussianBlur(d, (0, 0), p.sharpen_px * scale, borderType=cv2.BORDER_REFLECT)
+        d = d + p.sharpen_amount * (d - soft)
+    out = _to_yuv422(np.clip(d, 0, 255))
+    info = {"model": "xtion", "exposure_gain": round(g, 4), "analog_gain": round(analog, 3),
+            "white_balance": [round(float(c), 4) for c in wb]}
+    return out, info
+
+
+def apply(rgb: np.ndarray, model: str, rng: np.random.Generator, K: np.ndarray,
+          illuminant: np.ndarray | None = None, state: SensorState | None = None
+          ) -> tuple[np.ndarray, dict | None]:
+    """`rgb` (8-bit) as camera `model` would capture it, and what it set (None: as drawn,
+    the same array)."""
+    if model == "none":
+        return rgb, None
+    if model == "xtion":
+        return xtion(rgb, rng, K, illuminant, state)
+    raise ValueError(f"unknown colour sensor model {model!r} (choose from {MODELS})")
