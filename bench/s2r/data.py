@@ -303,7 +303,8 @@ def baked_models(real: Path, models: Path, frames: str) -> Path:
     """`datagen bake-textures REAL/data/NNNN --models MODELS --frames FRAMES` for each video
     (bake-textures bakes one video: the GT poses of two disagree by ~1 cm), the objects'
     folders gathered into one models folder (cached); an object two videos show keeps the
-    first video's texture (the shared clips share no class)."""
+    first video's texture (the shared clips share no class); the objects no video shows are
+    linked to their MODELS folders."""
     if not bake_available():
         raise BenchError("bake-textures is missing: this checkout has no `datagen "
                          "bake-textures` command (issue 37), so --bake-frames cannot bake")
@@ -323,5 +324,8 @@ def baked_models(real: Path, models: Path, frames: str) -> Path:
                 else:
                     obj.rename(tmp / obj.name)
             shutil.rmtree(one)
+        for obj in sorted(d for d in models.iterdir() if d.is_dir()):
+            if not (tmp / obj.name).exists():  # not baked (no video shows it): as it was
+                (tmp / obj.name).symlink_to(obj.resolve(), target_is_directory=True)
 
     return _cached(f"baked-{key}", bake)
