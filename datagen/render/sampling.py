@@ -53,13 +53,6 @@ def smooth_same_surface(img: np.ndarray, gid: np.ndarray, t: np.ndarray,
 STRATA, TURNS = 16, 32
 
 
-def sample_index(strat: np.ndarray, turn: np.ndarray) -> np.ndarray:
-    """Row of a sample table for stratified numbers `strat` and turns `turn` in [0, 1)."""
-    k = np.minimum((strat * STRATA).astype(np.int32), STRATA - 1)
-    j = np.minimum((turn * TURNS).astype(np.int32), TURNS - 1)
-    return k * TURNS + j
-
-
 def disc_points() -> np.ndarray:
     """(STRATA * TURNS, 2) points of the unit disc: stratum k at radius sqrt((k + .5) / K)
     (equal areas), angle by the golden ratio of k plus the turn."""

@@ -4,16 +4,18 @@ supersampling, the same with every pybullet backend.
 pybullet's EGL plugin honours only a light's direction and bakes a fixed half-ambient,
 smooth-box-normal shading into its pixels (no shadows, no albedo pass); TinyRenderer
 honours more but is 3-4x slower on rooms. So pybullet draws the labels and depth, and the
-colour image is shaded here from the same geometry: primary rays through `s x s` samples
-per pixel (pixel centres at integer image coordinates, OpenCV, as the labels), materials
-looked up per hit, per light one shadow ray per sample towards a random point of the light
-(a sphere of `radius`: soft shadows; the `s x s` samples of a pixel see different points),
-one ambient-occlusion ray per sample, all summed in linear light and area-averaged to the
-native resolution before the 8-bit encoding. Back faces are drawn (their normal turned to
-the viewer), so open scans are not see-through.
+colour image is shaded here from the same geometry: a primary ray through every pixel
+centre (integer image coordinates, OpenCV, as the labels), materials looked up per hit,
+direct light analytic and unshadowed times a denoised visibility per light, and ambient
+light times a denoised ambient occlusion (datagen.render.shadows: one shadow ray per pixel;
+16 per light and 8 for the occlusion where a pixel is in a penumbra), summed in linear
+light; pixels on silhouettes and depth edges are supersampled (`s x s` primary rays,
+area-averaged in linear light) before the 8-bit encoding. Back faces are drawn (their
+normal turned to the viewer), so open scans are not see-through.
 
-Costs on 2 cores at 640x480 with s = 2 (1.2 M samples): primary rays ~85 ms, ~50 ms per
-light and for the occlusion rays, plus shading arithmetic.
+Costs on 2 cores at 640x480 (0.3 M pixels): primary rays ~85 ms, ~50 ms per light and for
+the occlusion rays, 16 rays per penumbra pixel (5-30 % of the pixels for a light, 30-50 %
+for the occlusion), plus shading arithmetic: 1.1-1.4 s of CPU per PR view (bench/shadows.py).
 """
 
 from __future__ import annotations
@@ -27,16 +29,8 @@ from datagen.geometry.camera import Camera
 from datagen.o3d import load as load_open3d
 from datagen.render.lighting import from_linear
 from datagen.render.materials import Material
-from datagen.render.sampling import (
-    BAYER4,
-    SPHERE,
-    STRATA,
-    TURNS,
-    disc_table,
-    sample_index,
-    smooth_same_surface,
-    surface_edges,
-)
+from datagen.render.sampling import surface_edges
+from datagen.render.shadows import HitGrid, ShadowRays, direct_light
 
 INVALID = 0xFFFFFFFF  # open3d's geometry id of a ray that hit nothing
 _LIN = ((np.arange(256) / 255.0) ** 2.2).astype(np.float32)
@@ -133,7 +127,7 @@ class ShadeScene:
             None if uv is None else np.asarray(uv, np.float32)))
         return gid
 
-    def _occluded(self, origins: np.ndarray, dirs: np.ndarray, tfar: float) -> np.ndarray:
+    def occluded(self, origins: np.ndarray, dirs: np.ndarray, tfar: float) -> np.ndarray:
         """Whether the segment origin + t * dir, 0 < t < tfar, meets a surface."""
         o3d = self._o3d
         rays = np.empty((len(origins), 6), np.float32)
@@ -181,9 +175,11 @@ class ShadeScene:
 
     def render(self, cam: Camera, T_cam_world: np.ndarray, lighting: Lighting,
                rng: np.random.Generator, supersample: int = 2,
-               background: np.ndarray | None = None) -> Shaded:
+               background: np.ndarray | None = None,
+               shadow_rays: ShadowRays = ShadowRays()) -> Shaded:
         """The colour image and what the pixel centres hit (`Shaded`). `background`
-        (H, W, 3) uint8 shows where no surface is hit.
+        (H, W, 3) uint8 shows where no surface is hit; `shadow_rays` how shadows and
+        occlusion are sampled (datagen.render.shadows).
 
         Every pixel is shaded at its centre; pixels on a silhouette or depth edge are
         supersampled (`supersample` x `supersample` samples, colour area-averaged in linear
@@ -205,15 +201,11 @@ class ShadeScene:
             alb, surf = self._surface(hit, ans, d, origin)
             lum[hit] = alb @ np.array([0.2126, 0.7152, 0.0722], np.float32)
             specular[hit] = surf["spec"]
-            # 16 strata spread over each 4 x 4 block of pixels (light points, hemisphere
-            # directions), turned at random per pixel; the smoothing below averages them
-            strat = (BAYER4[vv[hit] % 4, uu[hit] % 4] + rng.random(hit.size, np.float32)) / 16
-            turn = rng.random(hit.size, dtype=np.float32)
-            D[hit], S[hit] = self._light(surf, lighting, rng, strat, turn)
             t = np.zeros(w * h, np.float32)
             t[hit] = ans["t_hit"][hit]
-            D = smooth_same_surface(D.reshape(h, w, 3), gid.reshape(h, w),
-                                    t.reshape(h, w)).reshape(-1, 3)
+            grid = HitGrid((h, w), hit, gid.reshape(h, w), t.reshape(h, w))
+            D[hit], S[hit] = direct_light(self.occluded, surf, lighting, grid, rng,
+                                          shadow_rays)
             D *= lighting.exposure  # the surfaces' exposure (a background photo is exposed)
             S *= lighting.exposure
             lin[hit] = alb * D[hit] + S[hit]
@@ -313,63 +305,6 @@ class ShadeScene:
             rough[sel] = geo.material.roughness
             spec[sel] = geo.material.specular
         return albedo, {"p": p, "n": n, "view": view, "t": t, "rough": rough, "spec": spec}
-
-    def _light(self, surf: dict, lighting: Lighting, rng: np.random.Generator,
-               strat: np.ndarray, turn: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(diffuse irradiance D, specular S), both (N, 3) linear: colour = albedo * D + S.
-        `strat` in [0, 1): stratified numbers (radius on a light, elevation in the
-        hemisphere); `turn` in [0, 1): a random rotation."""
-        p, n, view, t = surf["p"], surf["n"], surf["view"], surf["t"]
-        D = np.asarray(lighting.ambient, np.float32) * \
-            self._ambient_occlusion(p, n, lighting, rng, strat)[:, None]
-        S = np.zeros_like(D)
-        shininess = 2.0 / np.maximum(surf["rough"], 0.05) ** 4 - 2.0
-        eps = (2e-4 + 2e-4 * t)[:, None]
-        spec = surf["spec"]
-        glossy = bool((spec >= 0.03).any())  # paint, paper and cloth: no highlight worth it
-        k_strat = np.minimum((strat * STRATA).astype(np.int32), STRATA - 1) * TURNS
-        j_turn = np.minimum((turn * TURNS).astype(np.int32), TURNS - 1)
-        middle = p[::97].mean(0)  # where the scene is, seen from a light
-        for k, li in enumerate(lighting.lights):
-            centre = np.asarray(li.position, np.float32)
-            # irradiance from the light's centre (exact for a sphere above the horizon);
-            # visibility from a point of its disc facing the scene: noise only in penumbrae.
-            # Whole-array arithmetic (masks, not index lists: gathers cost more here)
-            L = centre - p
-            inv = 1.0 / np.maximum(np.sqrt(np.einsum("ij,ij->i", L, L)), 1e-9)
-            ndl = np.maximum(np.einsum("ij,ij->i", n, L) * inv, 0.0)
-            if lighting.shadows:  # the segment to the light's sample (nothing is inside a light)
-                lit = np.flatnonzero(ndl > 0)
-                disc = disc_table(centre - middle) * np.float32(li.radius)
-                # light k turns every pixel's sample by k times the golden angle's share
-                idx = k_strat + (j_turn + int(round(0.381966 * k * TURNS))) % TURNS
-                q = centre + disc[idx[lit]]
-                pl = p[lit]
-                occ = self._occluded(pl + n[lit] * eps[lit], q - pl, 0.9999)
-                ndl[lit[occ]] = 0.0
-            w = ndl * np.minimum((np.float32(li.reference_m) * inv) ** 2, 4.0)
-            E = np.asarray(li.color, np.float32) * np.float32(li.intensity) * w[:, None]
-            D += E
-            if glossy:
-                hv = L * inv[:, None] + view
-                nh = np.einsum("ij,ij->i", n, hv) / np.maximum(
-                    np.sqrt(np.einsum("ij,ij->i", hv, hv)), 1e-9)
-                sp = spec * (shininess + 8) / 16 * np.clip(nh, 0, 1) ** shininess
-                S += E * sp[:, None]
-        return D, S
-
-    def _ambient_occlusion(self, p: np.ndarray, n: np.ndarray, lighting: Lighting,
-                           rng: np.random.Generator, strat: np.ndarray) -> np.ndarray:
-        """1 - strength where a cosine-distributed ray from the hit meets a surface within
-        ao_distance (one ray per sample; the s x s samples of a pixel average it)."""
-        if not lighting.shadows or lighting.ao_strength <= 0 or lighting.ao_distance <= 0:
-            return np.ones(len(p), np.float32)
-        # n + a uniform point of the unit sphere, normalised: cosine-distributed about n
-        u = SPHERE[sample_index(strat, rng.random(len(p), dtype=np.float32))]
-        dirs = n + u
-        dirs /= np.maximum(np.sqrt(np.einsum("ij,ij->i", dirs, dirs)), 1e-6)[:, None]
-        occ = self._occluded(p + n * 3e-4, dirs, lighting.ao_distance)
-        return (1.0 - lighting.ao_strength * occ).astype(np.float32)
 
 
 def box_mesh(half: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:

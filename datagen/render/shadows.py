@@ -1,0 +1,233 @@
+"""Direct and ambient light of the ray-cast shading, with clean soft shadows.
+
+Per light, the irradiance from the light's centre is analytic (exact for a sphere above the
+horizon) and multiplied by a visibility in [0, 1]; the ambient term by an occlusion factor.
+Both come from rays, adaptively:
+
+1. one shadow ray per pixel (its light point from 16 strata of the light's disc, the
+   stratum dithered over each 4 x 4 block of pixels, turned at random per pixel), and one
+   cosine-distributed occlusion ray;
+2. a pixel whose (2r + 1)^2 neighbourhood saw both outcomes is in a penumbra (or where
+   occlusion varies): it casts `ShadowRays.penumbra` rays per light, spread over all 16
+   strata of the disc (a Vogel spiral turned per pixel), and `ShadowRays.occlusion`
+   occlusion rays over as many bands of the hemisphere;
+3. the visibility of penumbra pixels is averaged over a same-surface neighbourhood
+   (geometry id, depth within 2 %), so what is left of the sampling noise is far below one
+   grey level while shadow edges stay where the surfaces are.
+
+Pixels away from a penumbra keep their one exact ray (fully lit or fully shadowed), so the
+cost is one ray per pixel and light plus 16 in the 5-30 % of pixels in a penumbra.
+
+Highlights: the specular lobe of a pixel is widened by how much the surface normal turns
+within its 3 x 3 same-surface neighbourhood (Toksvig's factor), so a glossy curved surface
+sampled once per pixel shows a highlight, not single white pixels; and it is multiplied by
+the same denoised visibility as the diffuse term.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from datagen.render.sampling import (
+    BAYER4,
+    SPHERE,
+    STRATA,
+    TURNS,
+    disc_table,
+    smooth_same_surface,
+)
+
+#: occluded(origins (N, 3), dirs (N, 3), tfar) -> (N,) bool: the segment o + t d, 0 < t < tfar
+Occluded = Callable[[np.ndarray, np.ndarray, float], np.ndarray]
+
+
+@dataclass(frozen=True)
+class ShadowRays:
+    """How shadows and ambient occlusion are sampled (see the module docstring)."""
+
+    penumbra: int = 16  # shadow rays per light in a penumbra pixel (1..STRATA * TURNS)
+    occlusion: int = 8  # ambient-occlusion rays where occlusion varies
+    radius: int = 2  # px: a pixel is in a penumbra when this neighbourhood's rays disagree
+    smooth: int = 2  # px: same-surface averaging radius of penumbra visibility
+
+
+@dataclass
+class HitGrid:
+    """The image of primary hits: `shape` (H, W), `hit` (N,) flat indices of the pixels that
+    hit a surface, `gid` (H, W) their geometry ids and `t` (H, W) their distances (0 where
+    nothing is hit)."""
+
+    shape: tuple[int, int]
+    hit: np.ndarray
+    gid: np.ndarray
+    t: np.ndarray
+
+    def image(self, values: np.ndarray, fill: float = 0.0) -> np.ndarray:
+        """(H, W, ...) float32 image of per-hit `values` (N, ...), `fill` elsewhere."""
+        h, w = self.shape
+        img = np.full((h * w,) + values.shape[1:], fill, np.float32)
+        img[self.hit] = values
+        return img.reshape((h, w) + values.shape[1:])
+
+    def mixed(self, values: np.ndarray, r: int) -> np.ndarray:
+        """(N,) bool: hits whose (2r + 1)^2 neighbourhood of hits holds values that differ
+        (any surface: a shadow edge running onto another surface counts)."""
+        k = np.ones((2 * r + 1, 2 * r + 1), np.uint8)
+        hi = cv2.dilate(self.image(values, 0.0), k).reshape(-1)[self.hit]
+        lo = cv2.erode(self.image(values, 1.0), k).reshape(-1)[self.hit]
+        return hi > lo
+
+    def near(self, sel: np.ndarray, r: int) -> np.ndarray:
+        """(N,) bool: hits within r pixels (a (2r + 1)^2 square) of a hit in `sel` (N,)."""
+        k = np.ones((2 * r + 1, 2 * r + 1), np.uint8)
+        return cv2.dilate(self.image(sel.astype(np.float32)), k).reshape(-1)[self.hit] > 0
+
+    def smooth(self, values: np.ndarray, r: int) -> np.ndarray:
+        """(N, ...) mean of `values` over the (2r + 1)^2 same-surface neighbourhood."""
+        img = self.image(values)
+        if img.ndim == 2:
+            img = img[..., None]
+        out = smooth_same_surface(img, self.gid, self.t, r).reshape(-1, img.shape[-1])
+        return out[self.hit].reshape(values.shape)
+
+
+def _strata(grid: HitGrid, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """(stratum (N,) int in [0, STRATA), turn (N,) int in [0, TURNS)) of each hit's first ray:
+    the 16 strata dithered over every 4 x 4 block of pixels, the turn at random."""
+    vv, uu = np.divmod(grid.hit, grid.shape[1])
+    strat = (BAYER4[vv % 4, uu % 4] + rng.random(len(grid.hit), dtype=np.float32)) / 16
+    k = np.minimum((strat * STRATA).astype(np.int32), STRATA - 1)
+    j = np.minimum((rng.random(len(grid.hit), dtype=np.float32) * TURNS).astype(np.int32),
+                   TURNS - 1)
+    return k, j
+
+
+def _rows(k: np.ndarray, j: np.ndarray, m: int) -> np.ndarray:
+    """(N, m) sample-table rows: m strata spread over all STRATA (the pixel's own first), each
+    pixel's turn `j`."""
+    spread = (np.arange(m) * STRATA) // m
+    kk = (k[:, None] + spread[None, :]) % STRATA
+    return kk * TURNS + j[:, None]
+
+
+def _visibility(occluded: Occluded, p: np.ndarray, n: np.ndarray, eps: np.ndarray,
+                lit: np.ndarray, centre: np.ndarray, disc: np.ndarray, rows: np.ndarray,
+                ) -> np.ndarray:
+    """(len(lit),) share of the rays from hits `lit` to disc points `rows` (len(lit), m) that
+    reach the light (nothing is inside a light: segments end just before its points)."""
+    m = rows.shape[1]
+    pl = np.repeat(p[lit], m, 0)
+    q = centre + disc[rows.reshape(-1)]
+    occ = occluded(pl + np.repeat(n[lit] * eps[lit], m, 0), q - pl, 0.9999)
+    return 1.0 - occ.reshape(-1, m).mean(1, dtype=np.float32)
+
+
+def _light_visibility(occluded: Occluded, surf: dict, centre: np.ndarray, radius: float,
+                      lit: np.ndarray, grid: HitGrid, k: np.ndarray, j: np.ndarray,
+                      rays: ShadowRays) -> np.ndarray:
+    """(N,) denoised visibility of a spherical light from every hit (0 where unlit)."""
+    p, n, t = surf["p"], surf["n"], surf["t"]
+    eps = (2e-4 + 2e-4 * t)[:, None]
+    middle = p[::97].mean(0)  # where the scene is, seen from the light: its disc faces it
+    disc = disc_table(centre - middle) * np.float32(radius)
+    vis = np.zeros(len(p), np.float32)
+    vis[lit] = _visibility(occluded, p, n, eps, lit, centre, disc,
+                           (k[lit] * TURNS + j[lit])[:, None])
+    if radius <= 0 or rays.penumbra <= 1:
+        return vis
+    lit_mask = np.zeros(len(p), bool)
+    lit_mask[lit] = True
+    mixed = grid.mixed(vis, rays.radius)
+    if not mixed.any():
+        return vis
+    # the pixels near disagreeing rays: a lone pixel whose neighbours all agreed by chance
+    # would keep its one ray among sampled ones (a speck)
+    pen = np.flatnonzero(grid.near(mixed, rays.radius) & lit_mask)
+    vis[pen] = _visibility(occluded, p, n, eps, pen, centre, disc,
+                           _rows(k[pen], j[pen], min(rays.penumbra, STRATA * TURNS)))
+    soft = grid.near(mixed, rays.radius + rays.smooth)
+    vis[soft] = grid.smooth(vis, rays.smooth)[soft]
+    return vis
+
+
+def _occlusion(occluded: Occluded, surf: dict, ambient_strength: float, distance: float,
+               grid: HitGrid, k: np.ndarray, j: np.ndarray, rays: ShadowRays) -> np.ndarray:
+    """(N,) 1 - strength * (share of cosine-distributed rays meeting a surface within
+    `distance`), adaptive and denoised as the shadows."""
+    p, n = surf["p"], surf["n"]
+
+    def share(idx: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        m = rows.shape[1]
+        dirs = np.repeat(n[idx], m, 0) + SPHERE[rows.reshape(-1)]  # cosine-distributed
+        dirs /= np.maximum(np.sqrt(np.einsum("ij,ij->i", dirs, dirs)), 1e-6)[:, None]
+        occ = occluded(np.repeat(p[idx] + n[idx] * 3e-4, m, 0), dirs, distance)
+        return occ.reshape(-1, m).mean(1, dtype=np.float32)
+
+    every = np.arange(len(p))
+    # the hemisphere's strata in reverse of the lights' (its bands and the disc's radii
+    # would otherwise line up in every pixel)
+    kk = STRATA - 1 - k
+    occ = share(every, (kk * TURNS + j)[:, None])
+    if rays.occlusion > 1:
+        mixed = grid.mixed(occ, rays.radius)
+        if mixed.any():
+            var = np.flatnonzero(grid.near(mixed, rays.radius))
+            occ[var] = share(var, _rows(kk[var], j[var], min(rays.occlusion, STRATA * TURNS)))
+            soft = grid.near(mixed, rays.radius + rays.smooth)
+            occ[soft] = grid.smooth(occ, rays.smooth)[soft]
+    return (1.0 - ambient_strength * occ).astype(np.float32)
+
+
+def _toksvig(n: np.ndarray, grid: HitGrid) -> np.ndarray:
+    """(N,) length of the mean unit normal over each hit's 3 x 3 same-surface neighbourhood
+    (1: flat there; less where the surface turns within a pixel's reach)."""
+    m = grid.smooth(n, 1)
+    return np.clip(np.sqrt(np.einsum("ij,ij->i", m, m)), 1e-3, 1.0)
+
+
+def direct_light(occluded: Occluded, surf: dict, lighting, grid: HitGrid,  # noqa: ANN001
+                 rng: np.random.Generator, rays: ShadowRays = ShadowRays()
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """(diffuse irradiance D, specular S) of the hits, both (N, 3) linear, colour = albedo *
+    D + S. `surf`: the hits' points p, normals n (turned to the viewer), unit view vectors,
+    distances t, roughness, specular (ShadeScene._surface); `lighting` a shading.Lighting;
+    `grid` the hits' image; draws from `rng` in a fixed order (deterministic)."""
+    p, n, view = surf["p"], surf["n"], surf["view"]
+    k, j = _strata(grid, rng)
+    shadows = bool(lighting.shadows)
+    D = np.empty((len(p), 3), np.float32)
+    D[:] = np.asarray(lighting.ambient, np.float32)
+    if shadows and lighting.ao_strength > 0 and lighting.ao_distance > 0:
+        D *= _occlusion(occluded, surf, float(lighting.ao_strength),
+                        float(lighting.ao_distance), grid, k, j, rays)[:, None]
+    S = np.zeros_like(D)
+    spec = surf["spec"]
+    glossy = bool((spec >= 0.03).any())  # paint, paper and cloth: no highlight worth it
+    if glossy:
+        shin = 2.0 / np.maximum(surf["rough"], 0.05) ** 4 - 2.0
+        na = _toksvig(n, grid)
+        shin = na * shin / (na + shin * (1.0 - na))  # Toksvig: the lobe the pixel sees
+    for i, li in enumerate(lighting.lights):
+        centre = np.asarray(li.position, np.float32)
+        L = centre - p
+        inv = 1.0 / np.maximum(np.sqrt(np.einsum("ij,ij->i", L, L)), 1e-9)
+        ndl = np.maximum(np.einsum("ij,ij->i", n, L) * inv, 0.0)
+        if shadows:
+            # light i turns every pixel's points by i times the golden angle's share
+            ji = (j + int(round(0.381966 * i * TURNS))) % TURNS
+            ndl = ndl * _light_visibility(occluded, surf, centre, float(li.radius),
+                                          np.flatnonzero(ndl > 0), grid, k, ji, rays)
+        w = ndl * np.minimum((np.float32(li.reference_m) * inv) ** 2, 4.0)
+        E = np.asarray(li.color, np.float32) * np.float32(li.intensity) * w[:, None]
+        D += E
+        if glossy:
+            hv = L * inv[:, None] + view
+            nh = np.einsum("ij,ij->i", n, hv) / np.maximum(
+                np.sqrt(np.einsum("ij,ij->i", hv, hv)), 1e-9)
+            sp = spec * (shin + 8) / 16 * np.clip(nh, 0, 1) ** shin
+            S += E * sp[:, None]
+    return D, S
