@@ -57,6 +57,37 @@ def test_a_cube_casts_its_shadow_away_from_the_light():
     assert no_shadow.mean(-1)[_px(-0.07, 0.0)] > 0.9 * near
 
 
+def _lum(shaded) -> np.ndarray:  # noqa: ANN001 - of a Shaded, Rec. 709 weights
+    return shaded.rgb.astype(np.float64) @ np.array([0.2126, 0.7152, 0.0722])
+
+
+def test_a_wide_penumbra_is_smooth():
+    """Issue 38: residual noise in penumbra pixels (luminance minus its 5 x 5 mean on the
+    same surface) at most 1.5 grey levels; one shadow ray per pixel left ~4."""
+    sc = ShadeScene(2)
+    v, f = box_mesh((0.5, 0.5, 0.01))
+    sc.add(v, f, make_T(np.eye(3), np.array([0, 0, -0.01])), solid((0.8, 0.8, 0.8)))
+    v, f = box_mesh((0.05, 0.05, 0.005))  # a slab 20 cm up: its shadow is all penumbra
+    sc.add(v, f, make_T(np.eye(3), np.array([0, 0, 0.2])), solid((0.8, 0.8, 0.8)), tag=1)
+    light = Lighting((AreaLight((0.5, 0.0, 1.0), 0.25, intensity=0.7),), (0.1, 0.1, 0.1))
+    views = [sc.render(CAM, T_CW, light, np.random.default_rng(k)) for k in range(8)]
+    ref = np.mean([_lum(s) for s in views], 0)
+    lit = _lum(sc.render(CAM, T_CW, Lighting(light.lights, light.ambient, shadows=False),
+                         np.random.default_rng(0)))
+    share = ref / lit
+    far = ~(cv2.dilate((views[0].tag > 0).astype(np.uint8), np.ones((9, 9), np.uint8)) > 0)
+    pen = (share > 0.3) & (share < 0.9) & far  # on the plane, 4+ px from the slab
+    pen[:3] = pen[-3:] = False
+    pen[:, :3] = pen[:, -3:] = False
+    assert pen.sum() > 1000, pen.sum()
+    assert lit[pen].max() < 250  # not clipped there
+    lum = _lum(views[0])
+    residual = (lum - cv2.blur(lum, (5, 5), borderType=cv2.BORDER_REFLECT))[pen]
+    rms = float(np.sqrt(np.mean(residual ** 2)))
+    assert rms <= 1.5, rms
+    assert np.abs(residual).max() < 8.0
+
+
 def test_a_half_covered_edge_pixel_is_a_blend_and_labels_stay_native():
     sc = ShadeScene(2)
     v, f = box_mesh((0.5, 0.5, 0.01))

@@ -52,7 +52,7 @@ class ShadowRays:
     penumbra: int = 16  # shadow rays per light in a penumbra pixel (1..STRATA * TURNS)
     occlusion: int = 8  # ambient-occlusion rays where occlusion varies
     radius: int = 2  # px: a pixel is in a penumbra when this neighbourhood's rays disagree
-    smooth: int = 2  # px: same-surface averaging radius of penumbra visibility
+    smooth: int = 3  # px: same-surface averaging radius of penumbra visibility
 
 
 @dataclass
@@ -120,9 +120,16 @@ def _visibility(occluded: Occluded, p: np.ndarray, n: np.ndarray, eps: np.ndarra
     """(len(lit),) share of the rays from hits `lit` to disc points `rows` (len(lit), m) that
     reach the light (nothing is inside a light: segments end just before its points)."""
     m = rows.shape[1]
-    pl = np.repeat(p[lit], m, 0)
-    q = centre + disc[rows.reshape(-1)]
-    occ = occluded(pl + np.repeat(n[lit] * eps[lit], m, 0), q - pl, 0.9999)
+    pl = p[lit]
+    o = pl + n[lit] * eps[lit]
+    if m > 1:
+        pl, o = np.repeat(pl, m, 0), np.repeat(o, m, 0)
+    dirs = disc[rows.reshape(-1)]
+    dirs += centre
+    dirs -= pl
+    occ = occluded(o, dirs, 0.9999)
+    if m == 1:
+        return (~occ).astype(np.float32)
     return 1.0 - occ.reshape(-1, m).mean(1, dtype=np.float32)
 
 
