@@ -209,9 +209,11 @@ PR_SURFACES = {"wood": (wood_planks, 0.55, 0.06), "laminate": (wood_planks, 0.35
 
 
 def surface(kind: str, rng: np.random.Generator, size_m: tuple[float, float],
-            px_per_m: float, tone: np.ndarray | None = None) -> Material:
-    """A PR surface material (`PR_SURFACES`) covering `size_m` metres without repeating."""
-    make, rough, spec = PR_SURFACES[kind]
+            px_per_m: float, tone: np.ndarray | None = None,
+            kinds: dict | None = None) -> Material:
+    """A PR surface material (`kinds`, default `PR_SURFACES`: kind -> (maker, roughness,
+    specular)) covering `size_m` metres without repeating."""
+    make, rough, spec = (PR_SURFACES if kinds is None else kinds)[kind]
     if kind == "laminate" and tone is None:
         tone = np.array([0.78, 0.66, 0.50]) * rng.uniform(0.85, 1.1)
     h = min(2048, max(16, int(size_m[1] * px_per_m)))

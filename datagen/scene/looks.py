@@ -13,13 +13,16 @@ half of the time.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from datagen.render import details
 from datagen.render.materials import (
+    PR_SURFACES,
     Material,
     random_pattern,
     solid,
@@ -34,8 +37,10 @@ WALL_TONES = ((0.82, 0.80, 0.74), (0.75, 0.78, 0.80), (0.85, 0.82, 0.70), (0.70,
               (0.88, 0.86, 0.84), (0.62, 0.66, 0.70))
 BIN_TONES = ((0.20, 0.38, 0.70), (0.30, 0.30, 0.32), (0.70, 0.15, 0.12), (0.15, 0.50, 0.30),
              (0.85, 0.85, 0.82), (0.90, 0.60, 0.10))
-TABLES = ("wood", "laminate", "metal", "fabric", "painted")
-FLOORS = ("tiles", "wood", "laminate", "painted")
+TABLES = ("wood", "laminate", "metal", "fabric", "painted", "speckled", "speckled")
+FLOORS = ("tiles", "wood", "laminate", "painted", "carpet", "carpet", "carpet")
+#: every surface kind a PR room draws from
+SURFACES = {**PR_SURFACES, **details.DETAIL_SURFACES}
 #: the roles of environment boxes (datagen.scene.environments), one material each per scene
 ROLES = ("support", "floor", "wall", "furniture", "box")
 KINDS = {"support": TABLES, "floor": FLOORS, "furniture": ("wood", "laminate", "painted", "metal")}
@@ -105,9 +110,23 @@ def random_material(rng: np.random.Generator, name: str = "dr") -> Material:
     return textured(img, rough, spec, "box", float(rng.uniform(300, 3000)), f"{name}-pattern")
 
 
-def clutter_material(rng: np.random.Generator) -> Material:
-    """PR: what household things are made of: a plain colour of moderate saturation
-    (plastic, paper, paint), or wood, metal or cloth, a third of the time."""
+def clutter_material(rng: np.random.Generator, model: ObjectModel | None = None,
+                     photos: Sequence[np.ndarray] = ()) -> Material:
+    """PR: what household things are made of. Clutter of `details.FACES` (keyboard, book,
+    magazine, notebook, phone, remote, carton) gets its face printed at 1 mm per pixel
+    (covers and pictures from `photos` at times); other things a plain colour of moderate
+    saturation (plastic, paper, paint), or wood, metal or cloth, a third of the time."""
+    kind = model.name.removeprefix("clutter_") if model is not None else ""
+    if kind in details.FACES:
+        lo, hi = np.min([pm.vertices.min(0) for pm in part_meshes(model)], 0), \
+            np.max([pm.vertices.max(0) for pm in part_meshes(model)], 0)
+        size = (float(hi[0] - lo[0]), float(hi[1] - lo[1]))
+        rough, spec = details.FACES[kind]
+        img = details.face_image(kind, rng, size, 1000.0, photos)
+        return textured(img, rough, spec, "box", 1000.0, f"clutter-{kind}")
+    if kind.startswith("cable"):  # cables are black, grey or white plastic
+        v = float(rng.choice([0.06, 0.1, 0.35, 0.85]))
+        return solid((v, v, v * 1.02), float(rng.uniform(0.3, 0.6)), 0.06, "cable")
     if rng.random() < 1 / 3:
         kind = ("wood", "metal", "fabric")[int(rng.integers(3))]
         return surface(kind, rng, (0.5, 0.5), 400.0)
@@ -182,10 +201,20 @@ def env_materials(boxes: Sequence[EnvBox], pr: bool, support_kind: str,
                 tone = np.array([0.5, 0.5, 0.5]) * rng.uniform(0.7, 1.2)  # concrete
             if role == "box":  # cardboard
                 tone = np.array([0.62, 0.47, 0.32]) * rng.uniform(0.8, 1.15)
-            # pixels per metre: 1.7 mm on the table, 3 mm on furniture, 1 cm on floor and walls
+            # pixels per metre: 1.7 mm on the table, 3 mm on furniture, 1 cm on floor and
+            # walls; 1 mm on a speckled desk and 1.25 mm on a carpet (their grains and tufts)
             px = {"support": 600.0, "furniture": 300.0, "box": 300.0}.get(role, 100.0)
-            m = surface(kind, rng, (extent[role], extent[role]), px, tone)
+            px = {"carpet": 800.0, "speckled": 1000.0}.get(kind, px)
+            m = surface(kind, rng, (extent[role], extent[role]), px, tone, SURFACES)
             chosen[role] = kind
+            if role == "support" and rng.random() < 0.5:  # sheets of paper on the table
+                sheets = int(rng.integers(1, 4))
+                m = dataclasses.replace(m, image=details.lay_sheets(
+                    m.image, rng, m.px_per_m, sheets))
+                chosen[role] = f"{kind}, {sheets} sheets of paper"
+            if role == "box":  # cardboard: tape and a shipping label
+                m = dataclasses.replace(m, image=details.cardboard_marks(m.image, rng,
+                                                                        m.px_per_m))
         by_role[role] = m
     return [by_role[b.role] for b in boxes], chosen
 

@@ -119,10 +119,11 @@ def shade_scene(ctx: Context, rng: np.random.Generator, pr: bool, models: list[O
         add_object(shade, m, T, pr_materials(m) if pr else dr_materials(m, rng), i + 1)
     for m, T in zip(dist, poses[len(models):], strict=True):
         # a pair's PR twin: household materials, as the clutter's (the DR twin: random)
-        mat = clutter_material(rng) if pr else random_material(rng, "distractor")
+        mat = clutter_material(rng, None, ctx.surfaces) if pr else \
+            random_material(rng, "distractor")
         add_object(shade, m, T, [mat] * len(m.parts))
     for m, T in clutter:
-        mat = clutter_material(rng) if pr else random_material(rng, "clutter")
+        mat = clutter_material(rng, m, ctx.surfaces) if pr else random_material(rng, "clutter")
         add_object(shade, m, T, [mat] * len(m.parts))
     env, chosen = env_materials(boxes, pr, ctx.cfg.support, rng, ctx.surfaces)
     add_environment(shade, boxes, env)
