@@ -254,7 +254,7 @@ def speckled(rng: np.random.Generator, h: int, w: int, px_per_m: float,
     cell = max(1.0, 0.0008 * px_per_m)
     g = rng.normal(0, 1, (max(2, int(h / cell) + 1), max(2, int(w / cell) + 1)))
     g = cv2.resize(g.astype(np.float32), (w, h), interpolation=cv2.INTER_LINEAR)
-    v = 1.0 + 0.16 * g + 0.06 * (noise2(rng, h, w, 0.1 * px_per_m) - 0.5)
+    v = 1.0 + 0.3 * g + 0.06 * (noise2(rng, h, w, 0.1 * px_per_m) - 0.5)
     return (np.clip(tone * v[..., None], 0, 1) * 255 + 0.5).astype(np.uint8)
 
 

@@ -12,7 +12,7 @@ tiles have real tile sizes.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Literal
 
 import cv2
@@ -44,23 +44,30 @@ class Material:
     mapping: Literal["uv", "box"] = "box"
     px_per_m: float = 1000.0
     name: str = "solid"
+    #: micro-texture: the albedo times 1 + grain * u, u uniform in [-1, 1] per square cell
+    #: of `grain_m` metres of the box-mapped surface (0: none; not drawn by Cycles)
+    grain: float = 0.0
+    grain_m: float = 0.0005
 
     def albedo(self, local: np.ndarray, normal_local: np.ndarray,
                uv: np.ndarray | None) -> np.ndarray:
         """(N, 3) linear albedo at points `local` (N, 3; metres in the surface's frame) with
         normals `normal_local` (N, 3), or texture coordinates `uv` (N, 2) for "uv"."""
         base = np.asarray(self.color, np.float32)
+        box = self.mapping == "box" or uv is None
+        if box and (self.image is not None or self.grain > 0):
+            dom = np.argmax(np.abs(normal_local), axis=1)
+            a = np.where(dom == 0, local[:, 1], local[:, 0])
+            b = np.where(dom == 2, local[:, 1], local[:, 2])
         if self.image is None:
-            return np.broadcast_to(base, (len(local), 3))
+            out = np.broadcast_to(base, (len(local), 3))
+            return out * self._grain(a, b)[:, None] if self.grain > 0 else out
         h, w = self.image.shape[:2]
-        if self.mapping == "uv" and uv is not None:
+        if not box:
             x = uv[:, 0] * w - 0.5
             y = (1.0 - uv[:, 1]) * h - 0.5  # OBJ v runs up the image
             wrap = cv2.BORDER_WRAP  # UV atlases are made to repeat
         else:
-            dom = np.argmax(np.abs(normal_local), axis=1)
-            a = np.where(dom == 0, local[:, 1], local[:, 0])
-            b = np.where(dom == 2, local[:, 1], local[:, 2])
             x = a * self.px_per_m + w / 2
             y = b * self.px_per_m + h / 2
             wrap = cv2.BORDER_REFLECT_101
@@ -71,7 +78,19 @@ class Material:
         mx[:n], my[:n] = x, y
         tex = cv2.remap(self.image, mx.reshape(rows, _ROW), my.reshape(rows, _ROW),
                         cv2.INTER_LINEAR, borderMode=wrap)
-        return _TO_LINEAR[np.asarray(tex, np.uint8).reshape(-1, 3)[:n]] * base
+        out = _TO_LINEAR[np.asarray(tex, np.uint8).reshape(-1, 3)[:n]] * base
+        return out * self._grain(a, b)[:, None] if box and self.grain > 0 else out
+
+    def _grain(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """(N,) 1 + grain * u, u in [-1, 1] hashed from the cell of (a, b) (metres)."""
+        ia = np.floor(a / self.grain_m).astype(np.int64).astype(np.uint64)
+        ib = np.floor(b / self.grain_m).astype(np.int64).astype(np.uint64)
+        hsh = ia * np.uint64(0x9E3779B1) + ib * np.uint64(0x85EBCA77)
+        hsh ^= hsh >> np.uint64(15)
+        hsh *= np.uint64(0x2C1B3C6D)
+        hsh ^= hsh >> np.uint64(12)
+        u = (hsh & np.uint64(0xFFFF)).astype(np.float32) * np.float32(2 / 65535) - 1
+        return 1 + np.float32(self.grain) * u
 
 
 def solid(rgb: tuple[float, float, float] | np.ndarray, roughness: float = 0.6,
@@ -208,6 +227,12 @@ PR_SURFACES = {"wood": (wood_planks, 0.55, 0.06), "laminate": (wood_planks, 0.35
                "metal": (brushed_metal, 0.25, 0.5), "painted": (painted, 0.85, 0.02)}
 
 
+#: the micro-texture of surface kinds (Material.grain): real wood, paint and cloth vary
+#: at the sub-millimetre scale a close camera resolves, finer than their images' pixels
+GRAIN = {"wood": 0.12, "laminate": 0.12, "tiles": 0.08, "fabric": 0.15, "metal": 0.06,
+         "painted": 0.12}
+
+
 def surface(kind: str, rng: np.random.Generator, size_m: tuple[float, float],
             px_per_m: float, tone: np.ndarray | None = None,
             kinds: dict | None = None) -> Material:
@@ -220,4 +245,5 @@ def surface(kind: str, rng: np.random.Generator, size_m: tuple[float, float],
     w = min(2048, max(16, int(size_m[0] * px_per_m)))
     scale = min(h / (size_m[1] * px_per_m), w / (size_m[0] * px_per_m))
     img = make(rng, h, w, px_per_m * scale, tone)
-    return textured(img, rough, spec, "box", px_per_m * scale, kind)
+    m = textured(img, rough, spec, "box", px_per_m * scale, kind)
+    return replace(m, grain=GRAIN.get(kind, 0.0))
