@@ -230,19 +230,20 @@ def remote(rng: np.random.Generator, size_m: tuple[float, float], px_per_m: floa
 def carpet(rng: np.random.Generator, h: int, w: int, px_per_m: float,
            tone: np.ndarray | None = None) -> np.ndarray:
     """Loop-pile carpet: tufts about 2 mm across with their own tones over a 5 cm mottle,
-    and a share of flecks of a second and third colour (office carpet tiles)."""
+    and a share of flecks of a second and third colour (office carpet tiles). Drawn per
+    tuft, then resized to the image (one resize: a floor's image is 2048 x 2048)."""
     tone = np.array([0.42, 0.36, 0.27]) * rng.uniform(0.6, 1.2) if tone is None else tone
     cell = max(1.0, 0.002 * px_per_m)
     th, tw = max(2, int(h / cell) + 1), max(2, int(w / cell) + 1)
-    tuft = rng.random((th, tw)).astype(np.float32)
-    tuft = cv2.resize(tuft, (w, h), interpolation=cv2.INTER_LINEAR)
-    v = 0.55 + 0.7 * tuft * (0.7 + 0.3 * noise2(rng, h, w, 0.05 * px_per_m))
-    img = tone * v[..., None]
+    tuft = rng.random((th, tw), dtype=np.float32)
+    mottle = noise2(rng, th, tw, 0.05 * px_per_m / cell)
+    v = 0.55 + 0.7 * tuft * (0.7 + 0.3 * mottle)
+    img = tone.astype(np.float32) * v[..., None]
     for share in (0.12, 0.05):
-        fleck = cv2.resize((rng.random((th, tw)) < share).astype(np.float32), (w, h),
-                           interpolation=cv2.INTER_LINEAR)[..., None]
-        img = img * (1 - fleck) + rng.uniform(0.05, 0.8, 3) * fleck
-    return (np.clip(img, 0, 1) * 255 + 0.5).astype(np.uint8)
+        fleck = rng.random((th, tw), dtype=np.float32) < share
+        img[fleck] = rng.uniform(0.05, 0.8, 3).astype(np.float32)
+    img = (np.clip(img, 0, 1) * 255 + 0.5).astype(np.uint8)
+    return cv2.resize(img, (w, h), interpolation=cv2.INTER_LINEAR)
 
 
 def speckled(rng: np.random.Generator, h: int, w: int, px_per_m: float,
@@ -252,10 +253,13 @@ def speckled(rng: np.random.Generator, h: int, w: int, px_per_m: float,
     tone = np.full(3, rng.uniform(0.22, 0.6)) * rng.uniform(0.95, 1.05, 3) \
         if tone is None else tone
     cell = max(1.0, 0.0008 * px_per_m)
-    g = rng.normal(0, 1, (max(2, int(h / cell) + 1), max(2, int(w / cell) + 1)))
-    g = cv2.resize(g.astype(np.float32), (w, h), interpolation=cv2.INTER_LINEAR)
-    v = 1.0 + 0.3 * g + 0.06 * (noise2(rng, h, w, 0.1 * px_per_m) - 0.5)
-    return (np.clip(tone * v[..., None], 0, 1) * 255 + 0.5).astype(np.uint8)
+    g = rng.standard_normal((max(2, int(h / cell) + 1), max(2, int(w / cell) + 1)),
+                            dtype=np.float32)
+    if g.shape != (h, w):
+        g = cv2.resize(g, (w, h), interpolation=cv2.INTER_LINEAR)
+    v = 255 * (1.0 + 0.3 * g + 0.06 * (noise2(rng, h, w, 0.1 * px_per_m) - 0.5))
+    img = v[..., None] * tone.astype(np.float32)
+    return np.clip(img + 0.5, 0, 255).astype(np.uint8)
 
 
 def lay_sheets(img: np.ndarray, rng: np.random.Generator, px_per_m: float, count: int
@@ -268,12 +272,19 @@ def lay_sheets(img: np.ndarray, rng: np.random.Generator, px_per_m: float, count
         sh, sw = sheet.shape[:2]
         ang = float(rng.uniform(-40, 40))
         cx, cy = float(rng.uniform(0.15, 0.85) * w), float(rng.uniform(0.15, 0.85) * h)
+        r = int(np.hypot(sh, sw) / 2) + 2  # the sheet's reach: blend only there
+        x0, y0 = max(0, int(cx) - r), max(0, int(cy) - r)
+        x1, y1 = min(w, int(cx) + r), min(h, int(cy) + r)
+        if x1 <= x0 or y1 <= y0:
+            continue
         M = cv2.getRotationMatrix2D((sw / 2, sh / 2), ang, 1.0)
-        M[:, 2] += (cx - sw / 2, cy - sh / 2)
-        warped = cv2.warpAffine(sheet, M, (w, h), flags=cv2.INTER_LINEAR)
-        alpha = cv2.warpAffine(np.ones((sh, sw), np.float32), M, (w, h), flags=cv2.INTER_LINEAR)
-        a = alpha[..., None]
-        out = (out * (1 - a) + warped * a + 0.5).astype(np.uint8)
+        M[:, 2] += (cx - sw / 2 - x0, cy - sh / 2 - y0)
+        size = (x1 - x0, y1 - y0)
+        warped = cv2.warpAffine(sheet, M, size, flags=cv2.INTER_LINEAR).astype(np.float32)
+        a = cv2.warpAffine(np.ones((sh, sw), np.float32), M, size,
+                           flags=cv2.INTER_LINEAR)[..., None]
+        region = out[y0:y1, x0:x1].astype(np.float32)
+        out[y0:y1, x0:x1] = (region * (1 - a) + warped * a + 0.5).astype(np.uint8)
     return out
 
 

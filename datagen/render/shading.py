@@ -127,13 +127,11 @@ class ShadeScene:
             None if uv is None else np.asarray(uv, np.float32)))
         return gid
 
-    def occluded(self, origins: np.ndarray, dirs: np.ndarray, tfar: float) -> np.ndarray:
-        """Whether the segment origin + t * dir, 0 < t < tfar, meets a surface."""
-        o3d = self._o3d
-        rays = np.empty((len(origins), 6), np.float32)
-        rays[:, :3], rays[:, 3:] = origins, dirs
+    def occluded(self, rays: np.ndarray, tfar: float) -> np.ndarray:
+        """(N,) whether the segment origin + t * dir, 0 < t < tfar, of each ray (N, 6)
+        float32 (origin, direction) meets a surface."""
         return self._scene.test_occlusions(  # type: ignore[attr-defined]
-            o3d.core.Tensor(rays), tnear=0.0, tfar=float(tfar)).numpy().astype(bool)
+            self._o3d.core.Tensor(rays), tnear=0.0, tfar=float(tfar)).numpy().view(bool)
 
     def _cast(self, cam: Camera, T_cam_world: np.ndarray, u: np.ndarray, v: np.ndarray
               ) -> tuple[np.ndarray, np.ndarray, dict]:

@@ -41,8 +41,9 @@ from datagen.render.sampling import (
     smooth_same_surface,
 )
 
-#: occluded(origins (N, 3), dirs (N, 3), tfar) -> (N,) bool: the segment o + t d, 0 < t < tfar
-Occluded = Callable[[np.ndarray, np.ndarray, float], np.ndarray]
+#: occluded(rays (N, 6) float32: origin, direction; tfar) -> (N,) bool: whether the segment
+#: origin + t * direction, 0 < t < tfar, meets a surface
+Occluded = Callable[[np.ndarray, float], np.ndarray]
 
 
 @dataclass(frozen=True)
@@ -50,7 +51,7 @@ class ShadowRays:
     """How shadows and ambient occlusion are sampled (see the module docstring)."""
 
     penumbra: int = 16  # shadow rays per light in a penumbra pixel (1..STRATA * TURNS)
-    occlusion: int = 8  # ambient-occlusion rays where occlusion varies
+    occlusion: int = 4  # ambient-occlusion rays where occlusion varies
     radius: int = 2  # px: a pixel is in a penumbra when this neighbourhood's rays disagree
     smooth: int = 3  # px: same-surface averaging radius of penumbra visibility
 
@@ -120,17 +121,15 @@ def _visibility(occluded: Occluded, p: np.ndarray, n: np.ndarray, eps: np.ndarra
     """(len(lit),) share of the rays from hits `lit` to disc points `rows` (len(lit), m) that
     reach the light (nothing is inside a light: segments end just before its points)."""
     m = rows.shape[1]
+    rays = np.empty((len(lit), m, 6), np.float32)
     pl = p[lit]
-    o = pl + n[lit] * eps[lit]
-    if m > 1:
-        pl, o = np.repeat(pl, m, 0), np.repeat(o, m, 0)
-    dirs = disc[rows.reshape(-1)]
-    dirs += centre
-    dirs -= pl
-    occ = occluded(o, dirs, 0.9999)
+    rays[:, :, :3] = (pl + n[lit] * eps[lit])[:, None]
+    rays[:, :, 3:] = disc[rows]
+    rays[:, :, 3:] += centre - pl[:, None]
+    occ = occluded(rays.reshape(-1, 6), 0.9999).reshape(-1, m)
     if m == 1:
-        return (~occ).astype(np.float32)
-    return 1.0 - occ.reshape(-1, m).mean(1, dtype=np.float32)
+        return 1.0 - occ[:, 0].astype(np.float32)
+    return 1.0 - occ.mean(1, dtype=np.float32)
 
 
 def _light_visibility(occluded: Occluded, surf: dict, centre: np.ndarray, radius: float,
@@ -169,10 +168,15 @@ def _occlusion(occluded: Occluded, surf: dict, ambient_strength: float, distance
 
     def share(idx: np.ndarray, rows: np.ndarray) -> np.ndarray:
         m = rows.shape[1]
-        dirs = np.repeat(n[idx], m, 0) + SPHERE[rows.reshape(-1)]  # cosine-distributed
-        dirs /= np.maximum(np.sqrt(np.einsum("ij,ij->i", dirs, dirs)), 1e-6)[:, None]
-        occ = occluded(np.repeat(p[idx] + n[idx] * 3e-4, m, 0), dirs, distance)
-        return occ.reshape(-1, m).mean(1, dtype=np.float32)
+        rays = np.empty((len(idx), m, 6), np.float32)
+        ni = n[idx]
+        rays[:, :, :3] = (p[idx] + ni * 3e-4)[:, None]
+        d = rays[:, :, 3:]
+        d[:] = SPHERE[rows]
+        d += ni[:, None]  # n + a uniform point of the sphere: cosine-distributed about n
+        d /= np.maximum(np.sqrt(np.einsum("ijk,ijk->ij", d, d)), 1e-6)[..., None]
+        occ = occluded(rays.reshape(-1, 6), distance).reshape(-1, m)
+        return occ[:, 0].astype(np.float32) if m == 1 else occ.mean(1, dtype=np.float32)
 
     every = np.arange(len(p))
     # the hemisphere's strata in reverse of the lights' (its bands and the disc's radii
