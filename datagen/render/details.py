@@ -130,9 +130,10 @@ def cover(rng: np.random.Generator, size_m: tuple[float, float], px_per_m: float
 
 
 def paper(rng: np.random.Generator, size_m: tuple[float, float], px_per_m: float,
-          notebook: bool = False) -> np.ndarray:
-    """A printed page (justified lines of small words, a heading), or a notebook page (blue
-    ruled lines 7 mm apart, a red margin, handwriting-like strokes on some lines)."""
+          notebook: bool = False, print_mm: float = 2.2) -> np.ndarray:
+    """A printed page (justified lines of words of cap height `print_mm`, a heading), or a
+    notebook page (blue ruled lines 7 mm apart, a red margin, handwriting-like strokes on
+    some lines)."""
     tone = np.array([0.95, 0.94, 0.90]) * rng.uniform(0.92, 1.0)
     img = _canvas(size_m, px_per_m, tone)
     h, w = img.shape[:2]
@@ -141,7 +142,7 @@ def paper(rng: np.random.Generator, size_m: tuple[float, float], px_per_m: float
         text_block(img, rng, int(20 * mm), int(18 * mm), w - int(20 * mm), int(30 * mm),
                    5 * mm, (0.1, 0.1, 0.1), max(1, int(mm)), ragged=False)
         text_block(img, rng, int(20 * mm), int(34 * mm), w - int(20 * mm), h - int(20 * mm),
-                   2.2 * mm, (0.15, 0.15, 0.15), 1)
+                   print_mm * mm, (0.15, 0.15, 0.15), 1)
         return img
     step = max(3, int(7 * mm))
     for y in range(int(25 * mm), h, step):
@@ -268,7 +269,9 @@ def lay_sheets(img: np.ndarray, rng: np.random.Generator, px_per_m: float, count
     out = img.copy()
     h, w = out.shape[:2]
     for _ in range(count):
-        sheet = paper(rng, (0.21, 0.297), px_per_m, notebook=rng.random() < 0.3)
+        # print no finer than 2 image pixels per line stroke: lines of words, not a haze
+        sheet = paper(rng, (0.21, 0.297), px_per_m, notebook=rng.random() < 0.3,
+                      print_mm=max(2.2, 2200.0 / px_per_m))
         sh, sw = sheet.shape[:2]
         ang = float(rng.uniform(-40, 40))
         cx, cy = float(rng.uniform(0.15, 0.85) * w), float(rng.uniform(0.15, 0.85) * h)

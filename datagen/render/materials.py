@@ -229,8 +229,8 @@ PR_SURFACES = {"wood": (wood_planks, 0.55, 0.06), "laminate": (wood_planks, 0.35
 
 #: the micro-texture of surface kinds (Material.grain): real wood, paint and cloth vary
 #: at the sub-millimetre scale a close camera resolves, finer than their images' pixels
-GRAIN = {"wood": 0.12, "laminate": 0.12, "tiles": 0.08, "fabric": 0.15, "metal": 0.06,
-         "painted": 0.12}
+GRAIN = {"wood": 0.15, "laminate": 0.15, "tiles": 0.1, "fabric": 0.15, "metal": 0.08,
+         "painted": 0.15}
 
 
 def surface(kind: str, rng: np.random.Generator, size_m: tuple[float, float],
