@@ -15,7 +15,8 @@ from above with a room's ambient light (datagen.scene.lights.pr_lighting's range
   grey levels; "floor": the same on the image without shadows (what the texture alone
   leaves) -- no sensor noise is applied here;
 - speckle: glossy-can pixels brighter than their 3 x 3 same-surface median by > 25 levels;
-- time: median seconds of ShadeScene.render (3 runs, supersample 2);
+- time: median wall and CPU seconds of ShadeScene.render (3 runs, supersample 2; CPU time
+  is the number to compare on a shared machine);
 - ring ratio: bench/realism.py's shadow ring ratio over `datagen render --preset pr`
   (`--scenes` x `--views`, seed 0), < 0.9 means visible contact shadows.
 
@@ -250,11 +251,12 @@ def main() -> None:
     ap.add_argument("--save", type=Path, help="write the view's PNG here")
     args = ap.parse_args()
     sc, meshes, lighting, T_cw, can = scene()
-    times, shaded = [], None
+    times, cpu, shaded = [], [], None
     for _ in range(3):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         shaded = sc.render(CAM, T_cw, lighting, np.random.default_rng(0), 2)
         times.append(time.perf_counter() - t0)
+        cpu.append(time.process_time() - c0)
     assert shaded is not None
     depth = shaded.depth.astype(np.float64)
     surf = (shaded.tag.astype(np.int64), depth, normals(meshes, T_cw))
@@ -267,7 +269,7 @@ def main() -> None:
     print(f"penumbra pixels: {int(pen.sum())} of {int((depth > 0).sum())} hits")
     print(f"ours:   residual noise {ours:.2f} grey levels (floor without shadows "
           f"{floor:.2f}), glossy speckle {speck} px (without shadows {speck0}), "
-          f"{np.median(times):.2f} s/render")
+          f"{np.median(times):.2f} s/render ({np.median(cpu):.2f} s CPU)")
     if args.save:
         import cv2
 
