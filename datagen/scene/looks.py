@@ -211,7 +211,7 @@ def env_materials(boxes: Sequence[EnvBox], pr: bool, support_kind: str,
                 sheets = int(rng.integers(1, 4))
                 m = dataclasses.replace(m, image=details.lay_sheets(
                     m.image, rng, m.px_per_m, sheets))
-                chosen[role] = f"{kind}, {sheets} sheets of paper"
+                chosen[role] = f"{kind}, {sheets} sheet{'s' if sheets > 1 else ''} of paper"
             if role == "box":  # cardboard: tape and a shipping label
                 m = dataclasses.replace(m, image=details.cardboard_marks(m.image, rng,
                                                                         m.px_per_m))
