@@ -8,14 +8,15 @@ colour image is shaded here from the same geometry: a primary ray through every 
 centre (integer image coordinates, OpenCV, as the labels), materials looked up per hit,
 direct light analytic and unshadowed times a denoised visibility per light, and ambient
 light times a denoised ambient occlusion (datagen.render.shadows: one shadow ray per pixel;
-16 per light and 8 for the occlusion where a pixel is in a penumbra), summed in linear
+16 per light and 4 for the occlusion where a pixel is in a penumbra), summed in linear
 light; pixels on silhouettes and depth edges are supersampled (`s x s` primary rays,
 area-averaged in linear light) before the 8-bit encoding. Back faces are drawn (their
 normal turned to the viewer), so open scans are not see-through.
 
 Costs on 2 cores at 640x480 (0.3 M pixels): primary rays ~85 ms, ~50 ms per light and for
-the occlusion rays, 16 rays per penumbra pixel (5-30 % of the pixels for a light, 30-50 %
-for the occlusion), plus shading arithmetic: 1.1-1.4 s of CPU per PR view (bench/shadows.py).
+the occlusion rays, 16 rays per penumbra pixel (4-12 % of the pixels for a light, 25-60 %
+get 4 more occlusion rays), plus shading arithmetic: direct_light takes ~0.4 s of CPU per
+PR view of `render`'s defaults (6 views measured).
 """
 
 from __future__ import annotations
