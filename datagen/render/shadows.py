@@ -7,16 +7,18 @@ Both come from rays, adaptively:
 1. one shadow ray per pixel (its light point from 16 strata of the light's disc, the
    stratum dithered over each 4 x 4 block of pixels, turned at random per pixel), and one
    cosine-distributed occlusion ray;
-2. a pixel whose (2r + 1)^2 neighbourhood saw both outcomes is in a penumbra (or where
-   occlusion varies): it casts `ShadowRays.penumbra` rays per light, spread over all 16
-   strata of the disc (a Vogel spiral turned per pixel), and `ShadowRays.occlusion`
-   occlusion rays over as many bands of the hemisphere;
-3. the visibility of penumbra pixels is averaged over a same-surface neighbourhood
-   (geometry id, depth within 2 %), so what is left of the sampling noise is far below one
-   grey level while shadow edges stay where the surfaces are.
+2. a pixel within r px of one whose (2r + 1)^2 neighbourhood saw both outcomes is in a
+   penumbra (or where occlusion varies): it casts `ShadowRays.penumbra` rays per light,
+   spread over all 16 strata of the disc (a Vogel spiral turned per pixel), and
+   `ShadowRays.occlusion` occlusion rays over as many bands of the hemisphere;
+3. the visibility of penumbra pixels (and of those within `smooth` px of them) is averaged
+   over the (2 smooth + 1)^2 same-surface neighbourhood (geometry id, depth within 2 %), so
+   what is left of the sampling noise is well below one grey level (bench/shadows.py: 0.29
+   RMS, from 1.14 with one ray per pixel) while shadow edges stay where the surfaces are.
 
 Pixels away from a penumbra keep their one exact ray (fully lit or fully shadowed), so the
-cost is one ray per pixel and light plus 16 in the 5-30 % of pixels in a penumbra.
+cost is one ray per pixel and light plus 16 in the 4-12 % of pixels in a penumbra of a
+light, and 4 occlusion rays in the 25-60 % where occlusion varies (`render`'s PR views).
 
 Highlights: the specular lobe of a pixel is widened by how much the surface normal turns
 within its 3 x 3 same-surface neighbourhood (Toksvig's factor), so a glossy curved surface
