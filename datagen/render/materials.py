@@ -45,7 +45,7 @@ class Material:
     px_per_m: float = 1000.0
     name: str = "solid"
     #: micro-texture: the albedo times 1 + grain * u, u uniform in [-1, 1] per square cell
-    #: of `grain_m` metres of the box-mapped surface (0: none; not drawn by Cycles)
+    #: of `grain_m` metres of the box-mapped surface (0: none; not drawn by Cycles or pybullet)
     grain: float = 0.0
     grain_m: float = 0.0005
 
