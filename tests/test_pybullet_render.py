@@ -322,7 +322,9 @@ def test_a_baked_texture_shows_up_in_the_pybullet_image(drawer, baked_box):
             g = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY).astype(np.float32)
             grey[name, who] = (g - cv2.GaussianBlur(g, (0, 0), 2))[on]
     assert on.sum() > 3000
-    ray = grey["baked", "ray"]
+    # the texture's own detail: the ray caster's baked box less its plain one (the same
+    # faces, edges and light; the ray caster draws creases sharp, as pybullet does)
+    ray = grey["baked", "ray"] - grey["plain", "ray"]
     with_tex = np.corrcoef(ray, grey["baked", "pyb"])[0, 1]
     without = np.corrcoef(ray, grey["plain", "pyb"])[0, 1]
     assert with_tex > 0.7 and without < 0.4, (with_tex, without)  # without: face edges

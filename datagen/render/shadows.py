@@ -21,7 +21,8 @@ cost is one ray per pixel and light plus 16 in the 4-12 % of pixels in a penumbr
 light, and 4 occlusion rays in the 25-60 % where occlusion varies (`render`'s PR views).
 
 Highlights: the specular lobe of a pixel is widened by how much the surface normal turns
-within its 3 x 3 same-surface neighbourhood (Toksvig's factor), so a glossy curved surface
+within its 3 x 3 neighbourhood on the same smooth surface (Toksvig's factor; creases
+between flat faces do not count), so a glossy curved surface
 sampled once per pixel shows a highlight, not single white pixels; and it is multiplied by
 the same denoised visibility as the diffuse term.
 """
@@ -196,9 +197,27 @@ def _occlusion(occluded: Occluded, surf: dict, ambient_strength: float, distance
 
 
 def _toksvig(n: np.ndarray, grid: HitGrid) -> np.ndarray:
-    """(N,) length of the mean unit normal over each hit's 3 x 3 same-surface neighbourhood
-    (1: flat there; less where the surface turns within a pixel's reach)."""
-    m = grid.smooth(n, 1)
+    """(N,) length of the mean unit normal over each hit's 3 x 3 neighbourhood on the same
+    smooth surface (geometry id, depth within 2 %, normals within 37 degrees: a crease
+    between flat faces is an edge, not a curve): 1 where flat, less where the surface
+    curves within a pixel's reach."""
+    h, w = grid.shape
+    img = grid.image(n)
+    gid, t = grid.gid, grid.t
+    acc = img.copy()
+    cnt = np.ones((h, w), np.float32)
+    for dy in (-1, 0, 1):
+        for dx in (-1, 0, 1):
+            if dy == dx == 0:
+                continue
+            a = (slice(max(0, -dy), h - max(0, dy)), slice(max(0, -dx), w - max(0, dx)))
+            b = (slice(max(0, dy), h - max(0, -dy)), slice(max(0, dx), w - max(0, -dx)))
+            nb = img[b]
+            ok = (gid[a] == gid[b]) & (np.abs(t[a] - t[b]) <= 0.02 * t[a]) & \
+                (np.einsum("ijk,ijk->ij", img[a], nb) > 0.8)
+            acc[a] += nb * ok[..., None]
+            cnt[a] += ok
+    m = (acc / cnt[..., None]).reshape(-1, 3)[grid.hit]
     return np.clip(np.sqrt(np.einsum("ij,ij->i", m, m)), 1e-3, 1.0)
 
 
