@@ -216,13 +216,14 @@ def phone(rng: np.random.Generator, size_m: tuple[float, float], px_per_m: float
 
 def remote(rng: np.random.Generator, size_m: tuple[float, float], px_per_m: float
            ) -> np.ndarray:
-    """A remote control: rows of round and square buttons, a red one, small labels."""
+    """A remote control: two rows of round buttons along it, a red one. The rows keep off
+    the image's middle band, which box mapping lays on the remote's sides."""
     body = np.full(3, rng.uniform(0.05, 0.3))
     img = _canvas(size_m, px_per_m, body)
     h, w = img.shape[:2]
     mm = px_per_m / 1000.0
     for x in range(int(12 * mm), w - int(8 * mm), int(11 * mm)):
-        for y in (h * 0.3, h * 0.5, h * 0.7):
+        for y in (h * 0.2, h * 0.8):
             c = (200, 40, 40) if x < int(20 * mm) and y < h * 0.4 else _u8c(body * 2.2 + 0.1)
             cv2.circle(img, (x, int(y)), max(1, int(3 * mm)), c, -1, cv2.LINE_AA)
     return img
