@@ -21,6 +21,7 @@ from collections.abc import Sequence
 
 import cv2
 import numpy as np
+from numpy.typing import ArrayLike
 
 from datagen.render.materials import noise2
 
@@ -28,7 +29,7 @@ _LETTERS = np.array(list("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ01
 _FONT = cv2.FONT_HERSHEY_SIMPLEX
 
 
-def _canvas(size_m: tuple[float, float], px_per_m: float, rgb: Sequence[float]) -> np.ndarray:
+def _canvas(size_m: tuple[float, float], px_per_m: float, rgb: ArrayLike) -> np.ndarray:
     w = max(16, int(round(size_m[0] * px_per_m)))
     h = max(16, int(round(size_m[1] * px_per_m)))
     img = np.empty((h, w, 3), np.uint8)
@@ -36,7 +37,7 @@ def _canvas(size_m: tuple[float, float], px_per_m: float, rgb: Sequence[float]) 
     return img
 
 
-def _u8c(rgb: Sequence[float]) -> tuple[int, int, int]:
+def _u8c(rgb: ArrayLike) -> tuple[int, int, int]:
     c = np.clip(np.asarray(rgb, float), 0, 1) * 255 + 0.5
     return int(c[0]), int(c[1]), int(c[2])
 
@@ -46,7 +47,7 @@ def _word(rng: np.random.Generator, lo: int = 2, hi: int = 9) -> str:
 
 
 def text_block(img: np.ndarray, rng: np.random.Generator, x0: int, y0: int, x1: int, y1: int,
-               height_px: float, rgb: Sequence[float], thick: int = 1,
+               height_px: float, rgb: ArrayLike, thick: int = 1,
                ragged: bool = True) -> None:
     """Lines of random words of cap height `height_px` filling the box (x0, y0)-(x1, y1)."""
     scale = max(height_px, 1.0) / 22.0  # SIMPLEX: ~22 px cap height at scale 1
@@ -258,7 +259,7 @@ def speckled(rng: np.random.Generator, h: int, w: int, px_per_m: float,
     g = rng.standard_normal((max(2, int(h / cell) + 1), max(2, int(w / cell) + 1)),
                             dtype=np.float32)
     if g.shape != (h, w):
-        g = cv2.resize(g, (w, h), interpolation=cv2.INTER_LINEAR)
+        g = np.asarray(cv2.resize(g, (w, h), interpolation=cv2.INTER_LINEAR), np.float32)
     v = 255 * (1.0 + 0.3 * g + 0.06 * (noise2(rng, h, w, 0.1 * px_per_m) - 0.5))
     img = v[..., None] * tone.astype(np.float32)
     return np.clip(img + 0.5, 0, 255).astype(np.uint8)

@@ -64,6 +64,7 @@ class Material:
             return out * self._grain(a, b)[:, None] if self.grain > 0 else out
         h, w = self.image.shape[:2]
         if not box:
+            assert uv is not None  # box mapping is used where there are no UVs
             x = uv[:, 0] * w - 0.5
             y = (1.0 - uv[:, 1]) * h - 0.5  # OBJ v runs up the image
             wrap = cv2.BORDER_WRAP  # UV atlases are made to repeat

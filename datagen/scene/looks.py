@@ -117,7 +117,7 @@ def clutter_material(rng: np.random.Generator, model: ObjectModel | None = None,
     (covers and pictures from `photos` at times); other things a plain colour of moderate
     saturation (plastic, paper, paint), or wood, metal or cloth, a third of the time."""
     kind = model.name.removeprefix("clutter_") if model is not None else ""
-    if kind in details.FACES:
+    if model is not None and kind in details.FACES:
         lo, hi = np.min([pm.vertices.min(0) for pm in part_meshes(model)], 0), \
             np.max([pm.vertices.max(0) for pm in part_meshes(model)], 0)
         size = (float(hi[0] - lo[0]), float(hi[1] - lo[1]))
@@ -207,12 +207,12 @@ def env_materials(boxes: Sequence[EnvBox], pr: bool, support_kind: str,
             px = {"carpet": 800.0, "speckled": 1000.0}.get(kind, px)
             m = surface(kind, rng, (extent[role], extent[role]), px, tone, SURFACES)
             chosen[role] = kind
-            if role == "support" and rng.random() < 0.5:  # sheets of paper on the table
+            if role == "support" and m.image is not None and rng.random() < 0.5:  # paper
                 sheets = int(rng.integers(1, 4))
                 m = dataclasses.replace(m, image=details.lay_sheets(
                     m.image, rng, m.px_per_m, sheets))
                 chosen[role] = f"{kind}, {sheets} sheet{'s' if sheets > 1 else ''} of paper"
-            if role == "box":  # cardboard: tape and a shipping label
+            if role == "box" and m.image is not None:  # cardboard: tape, a shipping label
                 m = dataclasses.replace(m, image=details.cardboard_marks(m.image, rng,
                                                                         m.px_per_m))
         by_role[role] = m
