@@ -258,8 +258,10 @@ def check_spares_inputs(out: Path, inputs: Iterable[Path | None], replace: bool 
     one of the paths the run reads (`inputs`: files and folders: a source dataset, --models,
     --specs, --init, --textures, --backgrounds, configs, templates, predictions, the files
     read from them) nor a folder that holds one; with `replace` (it is emptied or swapped),
-    a non-empty `out` inside an input folder is refused too unless it is a datagen output.
-    Both sides are compared as spelled and with links resolved (path_forms)."""
+    a non-empty `out` inside an input folder is refused too unless it is a datagen output,
+    and so is an `out` that a link inside an input folder points into (the file read through
+    it would be deleted). Both sides are compared as spelled and with links resolved
+    (path_forms)."""
     from datagen.errors import InputError
 
     outs = path_forms(out)
@@ -274,14 +276,48 @@ def check_spares_inputs(out: Path, inputs: Iterable[Path | None], replace: bool 
         if Path(inp).is_dir():
             folders.append((inp, forms))
     target = Path(out)
-    if not replace or not target.is_dir() or target.is_symlink() or \
-            not any(target.iterdir()) or is_datagen_output(target):
+    if not replace or not target.is_dir() or target.is_symlink() or not any(target.iterdir()):
+        return
+    for inp, _ in folders:  # what is read through a link: the files it points to
+        link = _link_into(Path(inp), outs)
+        if link is not None:
+            raise InputError(f"{what} would hold the input {link.resolve()} (the link {link} "
+                             "points there): choose a folder outside it", out)
+    if is_datagen_output(target):
         return
     for inp, forms in folders:
         if any(o.is_relative_to(i) for i in forms for o in outs):
             raise InputError(f"{what} is inside the input folder {inp} and is not a datagen "
                              "output: --overwrite would delete what it holds; choose a folder "
                              "outside it", out)
+
+
+def _link_into(folder: Path, outs: tuple[Path, ...]) -> Path | None:
+    """The first link under `folder` (links to folders followed, each folder once; `outs`
+    not entered) that points to one of `outs` or into one, else None. Entries are listed
+    without a stat each (scandir), so a large dataset costs about a second."""
+    seen: set[Path] = set()
+    stack = [folder]
+    while stack:
+        d = stack.pop()
+        real = d.resolve()
+        if real in seen or any(real.is_relative_to(o) for o in outs):
+            continue
+        seen.add(real)
+        try:
+            entries = list(os.scandir(d))
+        except OSError:
+            continue
+        for e in entries:
+            if e.is_symlink():
+                t = Path(e.path).resolve()
+                if any(t.is_relative_to(o) for o in outs):
+                    return Path(e.path)
+                if t.is_dir():
+                    stack.append(Path(e.path))
+            elif e.is_dir(follow_symlinks=False):
+                stack.append(Path(e.path))
+    return None
 
 
 def check_output_folder(out: Path, inputs: Iterable[Path | None] = (),

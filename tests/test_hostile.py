@@ -800,6 +800,70 @@ THIRD_ROWS: dict[str, Row] = {
 }
 ROWS.update(THIRD_ROWS)
 
+
+# -- fourth pass: what a run reads through a link into --out, or from a --models folder -----
+def _link_into(out: Path, src: Path, datagen_run: Path | None = None) -> Path:
+    """Move the input file `src` into `out` (someone's folder, or a copy of an earlier datagen
+    output) and leave a link to it where it was: the command reads it through the link."""
+    if datagen_run is not None:
+        shutil.copytree(datagen_run, out, symlinks=True)
+    _keep(out)
+    shutil.move(src, out / src.name)
+    os.symlink(out / src.name, src)
+    return out
+
+
+def _demo(*args: str) -> list[str]:
+    return ["demo", "--images", "1", "--resolution", "64x48", "--objects", "mallet",
+            "--overwrite", *args]
+
+
+def _bake(ds: Path, out: Path) -> list[str]:
+    return ["bake-textures", str(ds / "data/0000"), "--models", str(ds / "models"),
+            "--resolution", "16", "--out", str(out), "--overwrite"]
+
+
+def _moved_depth(d: Path, c: Callable) -> list[str]:
+    """refer --xyz on an output whose first depth image is a link into its xyz/."""
+    ds = c("render")
+    (ds / "xyz").mkdir()
+    _link_into(ds / "xyz", ds / "train/000000/depth/000000.png")
+    return ["refer", str(ds), "--xyz", "--overwrite"]
+
+
+FOURTH_ROWS: dict[str, Row] = {
+    "demo: --out the --models folder, --overwrite": Row(lambda d, c: _demo(
+        "--out", str(c("ycbv") / "models"), "--models", str(c("ycbv") / "models")), 2,
+        "would hold the input"),
+    "demo: --out a folder holding --models, --overwrite": Row(lambda d, c: _demo(
+        "--out", str(c("ycbv")), "--models", str(c("ycbv") / "models")), 2,
+        "would hold the input"),
+    "render: --config's models: inside --out, --overwrite": Row(lambda d, c: _render(
+        d, "--out", str(c("ycbv")), "--overwrite", "--config", yaml_cfg(
+            d, f"models: [{c('ycbv') / 'models'}]\n")), 2, "would hold the input"),
+    "pfp: a frame's image a link into --out, --overwrite": Row(lambda d, c: [
+        "parts-from-poses", str(c("ycbv")), "--overwrite", "--out", str(_link_into(
+            d / "out", c("ycbv") / "data/0000/000001-color.png"))], 2, "would hold the input"),
+    "pfp: a frame's image a link into the earlier run --out holds, --overwrite": Row(
+        lambda d, c: ["parts-from-poses", str(c("ycbv")), "--overwrite", "--out", str(
+            _link_into(d / "out", c("ycbv") / "data/0000/000001-color.png",
+                       c("render")))], 2, "would hold the input"),
+    "label-icp: a frame's depth a link into --out, --overwrite": Row(lambda d, c: [
+        "label-icp", str(c("ycbv") / "data/0000"), "--objects", "mallet", "--overwrite",
+        "--out", str(_link_into(d / "out", c("ycbv") / "data/0000/000002-depth.png"))], 2,
+        "would hold the input"),
+    "bake-textures: a frame's image a link into --out, --overwrite": Row(lambda d, c: _bake(
+        c("ycbv"), _link_into(d / "out", c("ycbv") / "data/0000/000001-color.png")), 2,
+        "would hold the input"),
+    "bake-textures: a mesh of --models a link into --out, --overwrite": Row(
+        lambda d, c: _bake(c("ycbv"), _link_into(
+            d / "out", c("ycbv") / "models/mallet/textured_simple.obj")), 2,
+        "would hold the input"),
+    "refer --xyz: a view's depth a link into the xyz/ it replaces": Row(_moved_depth, 2,
+                                                                         "would hold the input"),
+}
+ROWS.update(FOURTH_ROWS)
+
 def snapshot(root: Path, skip: Path) -> dict[str, tuple[int, int]]:
     out = {}
     for p in sorted(root.rglob("*")):

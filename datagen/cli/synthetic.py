@@ -132,8 +132,8 @@ def _render_overrides(params: dict[str, Any]) -> dict[str, Any]:
     over: dict[str, Any] = {}
     for name, (key, value_of) in RENDER_OPTIONS.items():
         given = params.get(name)
-        if given is None or given is False:  # not given (flags: not set)
-            continue
+        if given is None or given is False or given in ((), []):  # not given (a flag: not
+            continue  # set; a repeatable option such as --models: empty)
         value = value_of(given)
         if isinstance(key, tuple):
             over.update(zip(key, value, strict=True))

@@ -59,7 +59,7 @@ def run_bake_textures(cfg: BakeTexturesConfig, out: Path,
         raise InputError("--models folder not found", models_dir)
     src = open_source(Path(cfg.source))
     check_output_folder(out, inputs=(models_dir, src.root, Path(cfg.source)),
-                        datasets=(models_dir, src.root))
+                        datasets=(models_dir, src.root), replace=cfg.overwrite)
     if cfg.overwrite:
         check_replaceable(out)
     elif out.is_dir() and any(out.iterdir()):

@@ -202,7 +202,7 @@ def run_demo(cfg: DemoConfig, out: Path, seed: int, workers: int = 1, resume: bo
                       "inputs": {"models": {m.name: m.digest for m in ms}}},
               setup=setup, work=work, unit="images",
               inputs=(Path(cfg.specs) if cfg.specs else specs_dir(),
-                      *(f for m in ms for f in m.files)))
+                      *(Path(p) for p in cfg.models), *(f for m in ms for f in m.files)))
     with run_job(job, backend or LocalBackend(workers), resume, overwrite) as (records, stats):
         cam = cfg.camera()
         manifest = finish(Path(out), records, catalog_of(ms), specs_info(ms), command, seed,

@@ -30,7 +30,14 @@ from datagen.paths import (
     staged_folder,
 )
 from datagen.refer.expressions import KINDS, Obj, Query, colour_name, phrase, tokens, verified
-from datagen.refer.views import camera_up, depth_of, source_dataset, xyz_map, xyz_png
+from datagen.refer.views import (
+    camera_up,
+    depth_files,
+    depth_of,
+    source_dataset,
+    xyz_map,
+    xyz_png,
+)
 from datagen.run.seeds import Streams
 
 DEFAULT_TEMPLATES = Path(__file__).resolve().parent.parent / "data" / "refer_templates.yaml"
@@ -145,6 +152,7 @@ def run_refer(cfg: ReferConfig) -> dict:
     # what refer reads, which the refer/ (and xyz/) it replaces may not hold
     reads = [objects_path, root / "coco" / "parts.json", source, *(
         root / im["file_name"] for im in coco["images"]),
+        *(f for im in coco["images"] for f in depth_files(root, im, source)),
         *((Path(cfg.templates),) if cfg.templates else ())]
     for sub in ("refer", "xyz") if cfg.xyz else ("refer",):
         if ((root / sub).exists() or (root / sub).is_symlink()) and not cfg.overwrite:

@@ -97,6 +97,22 @@ def depth_of(root: Path, image: dict, source: Path | None = None) -> np.ndarray 
     return None
 
 
+def depth_files(root: Path, image: dict, source: Path | None = None) -> list[Path]:
+    """Every file depth_of may read for the view `image`, whether or not it exists (what
+    refer reads, which the refer/ and xyz/ it replaces may not hold)."""
+    rel = Path(image["file_name"])
+    files = []
+    if len(rel.parts) >= 4 and rel.parts[-2] == "rgb":
+        for base in (root, source) if source is not None else (root,):
+            scene = base / Path(*rel.parts[:-2])
+            files += [scene / "depth" / f"{rel.stem}.png", scene / "scene_camera.json"]
+    colour = (root / rel).resolve()
+    if colour.name.endswith(("-color.png", "-color.jpg")):
+        stem = str(colour)[: -len("-color.png")]
+        files += [Path(stem + "-depth.png"), Path(stem + "-meta.mat")]
+    return files
+
+
 #: --xyz-png: per channel (x, y, z) the metres mapped linearly onto 1..65535; 0 = no depth
 XYZ_PNG_RANGE = ((-2.0, 2.0), (-2.0, 2.0), (0.0, 4.0))
 
