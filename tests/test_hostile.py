@@ -1313,6 +1313,31 @@ def test_bop_register_edits_exactly_its_own_block(case, fixtures, tmp_path):
         assert lib.is_symlink() and lib.resolve() == tmp_path / "real_params.py"
 
 
+def test_bop_register_names_a_linked_tree_by_the_link_and_writes_nothing_else(fixtures,
+                                                                             tmp_path):
+    """bop_datasets/ of links to trees kept elsewhere (as BOP users keep them): the tree is
+    registered by the name it has there, the name bop_toolkit's scripts are given; the check
+    import leaves no __pycache__ in the toolkit."""
+    shutil.copytree(fixtures["render"], tmp_path / "render", symlinks=True)
+    (tmp_path / "bop").mkdir()
+    (tmp_path / "bop" / "myset").symlink_to(tmp_path / "render")
+    tk = _toolkit(tmp_path)
+    res = runner.invoke(app, ["bop-register", str(tmp_path / "bop" / "myset"), "--toolkit",
+                              str(tk)])
+    assert res.exit_code == 0 and "'myset'" in res.output, res.output
+    ids = json.loads((tmp_path / "render/models/models_info.json").read_text())
+    assert _answers(tk, tmp_path / "bop", ["myset"]) == {"myset": sorted(map(int, ids))}
+    assert ">>> datagen bop-register: render " not in (
+        tk / "bop_toolkit_lib/dataset_params.py").read_text()
+
+
+def test_bop_register_check_writes_no_bytecode_into_the_toolkit(fixtures, tmp_path):
+    tk = _toolkit(tmp_path)
+    res = runner.invoke(app, ["bop-register", str(fixtures["render"]), "--toolkit", str(tk)])
+    assert res.exit_code == 0, res.output
+    assert not list(tk.rglob("__pycache__"))
+
+
 def _register_at_once(tree: str, tk: str, barrier) -> None:  # noqa: ANN001 - a Barrier
     from datagen.io.bop_register import register
 

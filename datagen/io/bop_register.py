@@ -75,7 +75,10 @@ def registration(tree: Path) -> dict:
     """What bop_toolkit needs to know of a BOP tree: name, object ids, symmetric ids,
     scene ids per split folder, image size."""
     tree = Path(tree)
-    name = tree.resolve().name
+    # the name the tree has where it is given (a link in bop_datasets/ to a tree kept
+    # elsewhere is registered by the link's name, the one bop_toolkit's scripts are given)
+    spelled = Path(os.path.abspath(tree))
+    name = spelled.name
     if not re.fullmatch(r"[a-z0-9]+", name):
         raise InputError(f"bop_toolkit parses result file names METHOD_DATASET-SPLIT: the "
                          f"dataset folder name {name!r} must be lower-case letters and digits "
@@ -107,7 +110,7 @@ def registration(tree: Path) -> dict:
         raise InputError("no <split>/<scene>/scene_gt.json in this tree", tree)
     return {"name": name, "obj_ids": obj_ids, "sym_ids": sym,
             "scenes": {k: sorted(v) for k, v in scenes.items()},
-            "im_size": (width, height), "datasets_path": str(tree.resolve().parent)}
+            "im_size": (width, height), "datasets_path": str(spelled.parent)}
 
 
 def toolkit_file(toolkit: Path) -> Path:
@@ -249,7 +252,8 @@ def resolves(path: Path, reg: dict) -> str | None:
 
     root = path.parent.parent if path.parent.name == "bop_toolkit_lib" else path.parent
     try:
-        r = subprocess.run([sys.executable, "-I", "-c", _CHECK, str(path), str(root),
+        # -B: no __pycache__ left in the toolkit
+        r = subprocess.run([sys.executable, "-I", "-B", "-c", _CHECK, str(path), str(root),
                             json.dumps(reg)], capture_output=True, text=True, timeout=120)
     except subprocess.TimeoutExpired:
         return "importing it took over 2 minutes"
