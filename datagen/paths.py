@@ -501,9 +501,11 @@ class staged_folder:  # noqa: N801 - used as a context manager, like tempfile's
     failure leaves nothing at `out`: `with staged_folder(out) as tmp: write under tmp`.
     `out` must not exist or be an empty folder, unless `replace`: then whatever is at `out`
     (a folder, a file, a link) is swapped for the new folder only once it is complete.
-    Staging folders that a killed run left beside `out` are removed on the next run."""
+    Without `replace`, an `out` that is a link to an empty folder is written in that folder
+    (the link stays). Staging folders that a killed run left beside `out` are removed on the
+    next run. `overwrite`: the command has --overwrite (a refusal offers it)."""
 
-    def __init__(self, out: Path, replace: bool = False) -> None:
+    def __init__(self, out: Path, replace: bool = False, overwrite: bool = True) -> None:
         from datagen.errors import InputError
 
         self.out, self.replace = Path(out), replace
@@ -513,8 +515,11 @@ class staged_folder:  # noqa: N801 - used as a context manager, like tempfile's
             if self.out.is_symlink() and not self.out.exists():
                 raise InputError("output folder is a link to nothing", self.out)
             if self.out.exists() and (not self.out.is_dir() or any(self.out.iterdir())):
-                raise InputError("output folder is not empty; pass --overwrite to replace it, "
-                                 "or choose another --out", self.out)
+                offer = "pass --overwrite to replace it, or " if overwrite else ""
+                raise InputError(f"output folder is not empty; {offer}choose another --out",
+                                 self.out)
+            if self.out.is_symlink():  # staged beside the folder it points to, swapped there
+                self.out = self.out.resolve()
         check_writable(self.out.parent, "the output folder")
 
     def __enter__(self) -> Path:

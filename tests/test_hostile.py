@@ -1313,6 +1313,38 @@ def test_bop_register_edits_exactly_its_own_block(case, fixtures, tmp_path):
         assert lib.is_symlink() and lib.resolve() == tmp_path / "real_params.py"
 
 
+@pytest.mark.parametrize("cmd", ["sample-dataset", "report", "bake-textures", "templates"])
+def test_an_out_that_links_to_an_empty_folder_is_written_there(cmd, fixtures, tmp_path):
+    """A new --out that is a link to an empty folder (on a larger disk, say): the output is
+    written in that folder and the link stays (as render and demo do), not refused after all
+    the work as if another run had written there."""
+    for name in ("render", "ycbv", "coco"):
+        shutil.copytree(fixtures[name], tmp_path / name, symlinks=True)
+    (tmp_path / "disk").mkdir()
+    out = tmp_path / "out"
+    out.symlink_to(tmp_path / "disk")
+    args = {"sample-dataset": ["sample-dataset", str(out), "--scenes", "1", "--frames", "1"],
+            "report": ["report", str(tmp_path / "render"), "--out", str(out)],
+            "bake-textures": _bake(tmp_path / "ycbv", out)[:-1],
+            "templates": ["templates", str(tmp_path / "coco/annotations.json"), "--out",
+                          str(out)]}[cmd]
+    res = runner.invoke(app, args)
+    assert res.exit_code == 0, res.output
+    assert out.is_symlink() and out.resolve() == tmp_path / "disk"
+    assert any((tmp_path / "disk").iterdir())
+    assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []
+
+
+def test_templates_refuses_a_full_out_before_it_warns_and_offers_no_overwrite(fixtures,
+                                                                              tmp_path, caplog):
+    (tmp_path / "out").mkdir()
+    (tmp_path / "out/x").write_text("")
+    res = runner.invoke(app, ["templates", str(fixtures["coco"] / "annotations.json"),
+                              "--shots", "50", "--out", str(tmp_path / "out")])
+    assert res.exit_code == 2 and "not empty" in res.output, res.output
+    assert "--overwrite" not in res.output and "--shots" not in caplog.text + res.output
+
+
 def test_bop_register_names_a_linked_tree_by_the_link_and_writes_nothing_else(fixtures,
                                                                              tmp_path):
     """bop_datasets/ of links to trees kept elsewhere (as BOP users keep them): the tree is

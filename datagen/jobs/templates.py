@@ -21,9 +21,10 @@ def write_templates(coco: Path, out: Path, shots: int, seed: int,
     out = Path(out)
     cfg = MixConfig(coco=str(coco), images_root=str(images_root or ""), shots=shots)
     src, shot_ids, sources = sources_of(cfg, seed)
-    warn_few_shots(cfg.shots, len(shot_ids), cfg.coco)
     check_output_folder(out, inputs=(Path(coco), src.images_root))
-    with staged_folder(out) as tmp:
+    stage = staged_folder(out, overwrite=False)  # refusals come before the --shots warning
+    warn_few_shots(cfg.shots, len(shot_ids), cfg.coco)
+    with stage as tmp:
         return _write(tmp, coco, seed, src, shot_ids, sources)
 
 
