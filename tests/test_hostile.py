@@ -831,6 +831,20 @@ def _moved_depth(d: Path, c: Callable) -> list[str]:
     return ["refer", str(ds), "--xyz", "--overwrite"]
 
 
+def _spec_copy(d: Path, name: str = "mallet.yaml") -> Path:
+    shutil.copy(Path(__file__).parents[1] / "part_specs/mallet.yaml", d / name)
+    return d / name
+
+
+def _mesh_beside(d: Path) -> Path:
+    """The mallet's spec with its mesh (tools/mallet.obj, found beside the spec first) and a
+    texture image beside the mesh."""
+    (d / "tools").mkdir()
+    shutil.copy(Path(__file__).parents[1] / "meshes/tools/mallet.obj", d / "tools/mallet.obj")
+    cv2.imwrite(str(d / "tools/texture_map.png"), np.full((16, 16, 3), 200, np.uint8))
+    return _spec_copy(d)
+
+
 FOURTH_ROWS: dict[str, Row] = {
     "demo: --out the --models folder, --overwrite": Row(lambda d, c: _demo(
         "--out", str(c("ycbv") / "models"), "--models", str(c("ycbv") / "models")), 2,
@@ -861,6 +875,21 @@ FOURTH_ROWS: dict[str, Row] = {
         "would hold the input"),
     "refer --xyz: a view's depth a link into the xyz/ it replaces": Row(_moved_depth, 2,
                                                                          "would hold the input"),
+    "specs preview: --out the spec itself": Row(lambda d, c: [
+        "specs", "preview", str(_spec_copy(d)), "--out", str(d / "mallet.yaml")], 2,
+        "must name a .png"),
+    "specs preview: --out the spec, named .png": Row(lambda d, c: [
+        "specs", "preview", str(_spec_copy(d, "mallet.png")), "--out", str(d / "mallet.png")],
+        2, "would overwrite the input"),
+    "specs preview: --out a texture beside the mesh": Row(lambda d, c: [
+        "specs", "preview", str(_mesh_beside(d)), "--out", str(d / "tools/texture_map.png")],
+        2, "is inside the dataset"),
+    "specs preview: --out a folder": Row(lambda d, c: [
+        "specs", "preview", str(_spec_copy(d)), "--out", str(_keep(d / "out.png"))], 2,
+        "is a folder"),
+    "specs preview: --out under a file": Row(lambda d, c: [
+        "specs", "preview", str(_spec_copy(d)), "--out", str(d / "mallet.yaml/x.png")], 2,
+        "is a file, not a folder"),
 }
 ROWS.update(FOURTH_ROWS)
 

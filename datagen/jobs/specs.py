@@ -130,6 +130,13 @@ def render_preview(model: ObjectModel, size: int = 400, renderer: Renderer | Non
 
 
 def write_preview(model: ObjectModel, out: Path, size: int = 400) -> Path:
+    """The preview as a PNG at `out`: never over the spec or mesh it shows, nor in the
+    mesh's folder (its texture images), checked before drawing."""
+    from datagen.paths import check_output_file
+
+    if Path(out).suffix.lower() != ".png":
+        raise InputError("--out must name a .png file", out)
+    check_output_file(Path(out), inputs=model.files, datasets=(model.mesh_path.parent,))
     write_png(Path(out), render_preview(model, size)[..., ::-1])
     return Path(out)
 
