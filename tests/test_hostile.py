@@ -1462,6 +1462,21 @@ def test_the_cache_folder_from_the_environment(tmp_path, monkeypatch):
     assert not (tmp_path / "out").exists()
 
 
+def test_a_cache_that_is_a_file_is_refused_before_any_work(tmp_path, monkeypatch, caplog):
+    """Refused before the command starts (no renderer probed, nothing logged first)."""
+    import datagen.jobs.demo
+
+    def no_work(*a: object, **k: object) -> None:
+        raise AssertionError("the run started")
+
+    monkeypatch.setattr(datagen.jobs.demo, "run_demo", no_work)
+    (tmp_path / "file").write_text("x")
+    res = runner.invoke(app, ["demo", "--out", str(tmp_path / "out")],
+                        env={"DATAGEN_CACHE": str(tmp_path / "file")})
+    assert res.exit_code == 2 and "is a file" in res.output, res.output
+    assert caplog.records == []
+
+
 def test_transmixup_reads_a_coco_folder_reached_through_a_link(fixtures, tmp_path):
     """The COCO file and its images reached through a linked folder: the shots' file names
     come out relative to the image root as they would without the link."""

@@ -61,6 +61,9 @@ def command(group: typer.Typer = app, name: str | None = None, **settings: Any) 
                     if isinstance(v, Path) and not (v.exists() or v.is_symlink()):
                         raise _fail(InputError("not found", v))
             try:
+                from datagen.paths import cache_dir
+
+                cache_dir()  # a DATAGEN_CACHE that is a file: refused before any work
                 return f(*args, **kwargs)
             except ValidationError as e:
                 raise _fail(InputError(validation_line(e))) from None
