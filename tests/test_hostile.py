@@ -875,6 +875,17 @@ FOURTH_ROWS: dict[str, Row] = {
         "would hold the input"),
     "refer --xyz: a view's depth a link into the xyz/ it replaces": Row(_moved_depth, 2,
                                                                          "would hold the input"),
+    # (held before this pass; rows so that every command with --overwrite has its link case)
+    "bake-textures: --out a link to --models, --overwrite": Row(lambda d, c: _bake(
+        c("ycbv"), _link(d, c("ycbv") / "models")), 2, "would hold the input"),
+    "bake-textures: --out a link to a folder, --overwrite": Row(lambda d, c: _bake(
+        c("ycbv"), _link(d, _keep(d / "theirs"))), 0, ""),
+    "report: --out a link to a folder, --overwrite": Row(lambda d, c: [
+        "report", str(c("render")), "--out", str(_link(d, _keep(d / "theirs"))),
+        "--overwrite"], 0, ""),
+    "report: --out a link to the output it reads, --overwrite": Row(lambda d, c: [
+        "report", str(c("render")), "--out", str(_link(d, c("render"))), "--overwrite"], 2,
+        "would hold the input"),
     "specs preview: --out the spec itself": Row(lambda d, c: [
         "specs", "preview", str(_spec_copy(d)), "--out", str(d / "mallet.yaml")], 2,
         "must name a .png"),
