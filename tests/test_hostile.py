@@ -1272,10 +1272,12 @@ def _answers(tk: Path, datasets: Path, names: list[str]) -> dict[str, list]:
     ("a dataset_params.py of x = 1", "does not answer for 'render'"),
     ("a scene folder 1_0", "scene folder '1_0' is not a BOP scene id"),
     ("a scene folder abc", "scene folder 'abc' is not a BOP scene id"),
+    ("a tree named lm, a dataset of the toolkit's own", "has a dataset 'lm' of its own"),
 ])
 def test_bop_register_refuses_bad_trees_and_toolkits_in_one_line(case, message, fixtures,
                                                                   tmp_path):
-    tree = tmp_path / ("Render_X" if "folder name" in case else "render")
+    tree = tmp_path / ("Render_X" if "folder name" in case else
+                       "lm" if "named lm" in case else "render")
     shutil.copytree(fixtures["render"], tree, symlinks=True)
     tk = _toolkit(tmp_path, {"does not parse": "x = (\n", "x = 1": "x = 1\n",
                              "marker alone": TOOLKIT + "# >>> datagen bop-register: render\n",

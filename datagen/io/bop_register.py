@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import os
 import re
+import subprocess
 from pathlib import Path
 
 from datagen.errors import InputError
@@ -169,7 +170,12 @@ def register(tree: Path, toolkit: Path) -> Path:
         fcntl.flock(fd, fcntl.LOCK_EX)  # read, edit, write and check as one step
         original = path.read_bytes()
         text = read_text(path, "dataset_params.py")
-        new = without_blocks(text, reg["name"], path).rstrip("\n") + "\n" + _block(reg)
+        rest = without_blocks(text, reg["name"], path)
+        if knows(path, rest, reg):
+            raise InputError(f"bop_toolkit already has a dataset {reg['name']!r} of its own: "
+                             "registering this tree under that name would change what its "
+                             "scripts read for it; rename the folder", path)
+        new = rest.rstrip("\n") + "\n" + _block(reg)
         try:  # the file, with the block, is valid Python (a broken checkout is not edited)
             compile(new, str(path), "exec")
         except SyntaxError as e:
@@ -212,7 +218,7 @@ def _replace(path: Path, data: bytes) -> None:
 #: run in a fresh Python: the edited file imported as bop_toolkit imports it, and asked for
 #: the dataset by name. Modules this Python lacks (bop_toolkit's own dependencies) become
 #: empty ones: the file's code runs, the registration is what is checked.
-_CHECK = """
+_STUBS = """
 import importlib.abc, importlib.machinery, json, runpy, sys, types
 path, root, reg = sys.argv[1], sys.argv[2], json.loads(sys.argv[3])
 class Empty(types.ModuleType):
@@ -231,6 +237,8 @@ class Stubs(importlib.abc.MetaPathFinder, importlib.abc.Loader):
         pass
 sys.path.insert(0, root)
 sys.meta_path.append(Stubs())
+"""
+_CHECK = _STUBS + """
 g = runpy.run_path(path, run_name="bop_toolkit_lib.dataset_params")
 m = g["get_model_params"](reg["datasets_path"], reg["name"])
 assert list(m["obj_ids"]) == reg["obj_ids"], "obj_ids"
@@ -242,20 +250,48 @@ for folder, ids in reg["scenes"].items():
 """
 
 
-def resolves(path: Path, reg: dict) -> str | None:
-    """None when dataset_params.py at `path`, imported in a fresh Python, answers for the
-    registered dataset (its object ids, each split folder's scene ids, the image size);
-    else what went wrong, in a few words."""
+#: the file's text without datagen's block of the dataset (on stdin), asked for the dataset
+#: by name: exit 3 when it answers (bop_toolkit's own dataset of that name), else 0
+_KNOWN = _STUBS + """
+g = {"__name__": "bop_toolkit_lib.dataset_params", "__file__": path}
+try:
+    exec(compile(sys.stdin.read(), path, "exec"), g)
+    g["get_model_params"](reg["datasets_path"], reg["name"])
+except BaseException:
+    sys.exit(0)
+sys.exit(3)
+"""
+
+
+def _python(script: str, path: Path, reg: dict, stdin: str | None = None
+            ) -> subprocess.CompletedProcess | None:
+    """`script` in a fresh Python (no __pycache__ left in the toolkit) with the file, the
+    toolkit root and the registration as arguments; None when it took over 2 minutes."""
     import json
-    import subprocess
     import sys
 
     root = path.parent.parent if path.parent.name == "bop_toolkit_lib" else path.parent
     try:
-        # -B: no __pycache__ left in the toolkit
-        r = subprocess.run([sys.executable, "-I", "-B", "-c", _CHECK, str(path), str(root),
-                            json.dumps(reg)], capture_output=True, text=True, timeout=120)
+        return subprocess.run([sys.executable, "-I", "-B", "-c", script, str(path), str(root),
+                               json.dumps(reg)], input=stdin, capture_output=True, text=True,
+                              timeout=120)
     except subprocess.TimeoutExpired:
+        return None
+
+
+def knows(path: Path, text: str, reg: dict) -> bool:
+    """Whether dataset_params.py's `text` (without datagen's blocks of the dataset) already
+    answers for the dataset's name: one of bop_toolkit's own (lm, ycbv, ...)."""
+    r = _python(_KNOWN, path, reg, text)
+    return r is not None and r.returncode == 3
+
+
+def resolves(path: Path, reg: dict) -> str | None:
+    """None when dataset_params.py at `path`, imported in a fresh Python, answers for the
+    registered dataset (its object ids, each split folder's scene ids, the image size);
+    else what went wrong, in a few words."""
+    r = _python(_CHECK, path, reg)
+    if r is None:
         return "importing it took over 2 minutes"
     if r.returncode == 0:
         return None
