@@ -845,6 +845,15 @@ def _mesh_beside(d: Path) -> Path:
     return _spec_copy(d)
 
 
+def _jpg_too(png: Path) -> list[str]:
+    """The frame's colour image also as a JPEG beside it (another picture: which one a
+    reader took was not said)."""
+    cv2.imwrite(str(png.with_suffix(".jpg") if png.stem.isdigit() else
+                    png.with_name(png.name.replace("-color.png", "-color.jpg"))),
+                np.zeros((8, 8, 3), np.uint8))
+    return []
+
+
 FOURTH_ROWS: dict[str, Row] = {
     "demo: --out the --models folder, --overwrite": Row(lambda d, c: _demo(
         "--out", str(c("ycbv") / "models"), "--models", str(c("ycbv") / "models")), 2,
@@ -875,6 +884,17 @@ FOURTH_ROWS: dict[str, Row] = {
         "would hold the input"),
     "refer --xyz: a view's depth a link into the xyz/ it replaces": Row(_moved_depth, 2,
                                                                          "would hold the input"),
+    # -- two colour images for one frame: which one was labelled was not said
+    "pfp: a BOP frame as both .png and .jpg": Row(lambda d, c: _pfp(
+        d, c, "bop", lambda ds: _jpg_too(ds / "test/000000/rgb/000000.png")), 2,
+        "two colour images"),
+    "pfp: a YCB-Video frame as both -color.png and -color.jpg": Row(lambda d, c: _pfp(
+        d, c, "ycbv", lambda ds: _jpg_too(ds / "data/0000/000001-color.png")), 2,
+        "two colour images"),
+    "bake-textures: a BOP frame as both .png and .jpg": Row(lambda d, c: [
+        "bake-textures", str(c("bop") / "test/000000"), "--models", str(c("bop") / "models"),
+        "--resolution", "16", "--out", str(d / "out"),
+        *_jpg_too(c("bop") / "test/000000/rgb/000000.png")], 2, "two colour images"),
     # (held before this pass; rows so that every command with --overwrite has its link case)
     "bake-textures: --out a link to --models, --overwrite": Row(lambda d, c: _bake(
         c("ycbv"), _link(d, c("ycbv") / "models")), 2, "would hold the input"),

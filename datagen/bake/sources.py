@@ -18,7 +18,7 @@ import numpy as np
 from datagen.errors import InputError
 from datagen.io.bop import is_bop, load_scene_camera, load_scene_gt
 from datagen.io.readers import YcbvReader, is_ycbv
-from datagen.io.values import checked_K, image_wh, read_png
+from datagen.io.values import checked_K, image_wh, one_colour_image, read_png
 from datagen.paths import read_json
 
 #: a --frames item: N or N-M (frame numbers, inclusive)
@@ -155,8 +155,8 @@ class _BopFrames:
         if im not in self.cams:
             raise InputError(f"image {im} missing from scene_camera.json",
                              sd / "scene_camera.json")
-        rgb = next((q for sub in ("rgb", "gray") for ext in ("png", "jpg", "tif")
-                    if (q := sd / sub / f"{im:06d}.{ext}").is_file()), None)
+        rgb = one_colour_image([sd / sub / f"{im:06d}.{ext}" for sub in ("rgb", "gray")
+                                for ext in ("png", "jpg", "tif")])
         if rgb is None:
             raise InputError(f"colour image of image {im} missing (rgb/{im:06d}.png|jpg)", sd)
         w, h = image_wh(rgb, "colour")

@@ -32,6 +32,7 @@ from datagen.io.values import (  # noqa: F401 - re-exported: the readers' value 
     factor_depth,
     image_wh,
     numbers,
+    one_colour_image,
     read_mat,
     read_png,
     strict_int,
@@ -235,9 +236,8 @@ class YcbvReader:
         poses = numbers(poses_raw, poses_raw.shape, "meta field 'poses'", meta_path,
                         finite=False)  # each pose is checked below, by its index
         factor = factor_depth(meta["factor_depth"], meta_path)
-        rgb_path = Path(f"{base}-color.png")
-        if not rgb_path.is_file() and Path(f"{base}-color.jpg").is_file():
-            rgb_path = Path(f"{base}-color.jpg")
+        rgb_path = one_colour_image([Path(f"{base}-color.{e}") for e in ("png", "jpg")]) \
+            or Path(f"{base}-color.png")
         w, h = image_wh(rgb_path, "colour")
         K = checked_K(meta["intrinsic_matrix"], w, h, f"{meta_path}: intrinsic_matrix")
         label = read_png(Path(f"{base}-label.png"), "label", (h, w))
@@ -337,15 +337,8 @@ class BopReader:
                              sd / "scene_camera.json")
         cam = cams[ref.im_id]
         where = f"{sd / 'scene_camera.json'}: image {ref.im_id}"
-        rgb = None
-        for sub in ("rgb", "gray"):
-            for ext in ("png", "jpg", "tif"):
-                p = sd / sub / f"{ref.im_id:06d}.{ext}"
-                if p.is_file():
-                    rgb = p
-                    break
-            if rgb is not None:
-                break
+        rgb = one_colour_image([sd / sub / f"{ref.im_id:06d}.{ext}" for sub in ("rgb", "gray")
+                                for ext in ("png", "jpg", "tif")])
         if rgb is None:
             raise InputError(f"colour image missing (rgb/ or gray/ {ref.im_id:06d}.png|jpg|tif)",
                              sd)

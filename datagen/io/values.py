@@ -4,6 +4,7 @@ the key) and what is wrong; the readers of every layout share them."""
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 
 import cv2
@@ -100,6 +101,16 @@ def image_wh(path: Path, what: str) -> tuple[int, int]:
     if size is None:
         raise InputError(f"{what} image cannot be decoded (corrupt or not an image)", path)
     return check_image_size(size[0], size[1], str(path), f"{what} image")
+
+
+def one_colour_image(candidates: Sequence[Path]) -> Path | None:
+    """The frame's colour image among the names a layout allows (e.g. NNNNNN.png|jpg|tif),
+    None when there is none; two of them is refused (which one was meant is not known)."""
+    found = [p for p in candidates if p.is_file()]
+    if len(found) > 1:
+        raise InputError(f"two colour images for one frame: {found[0].name} and "
+                         f"{found[1].name}; keep one", found[0].parent)
+    return found[0] if found else None
 
 
 def check_instances(n: int, where: str | Path) -> None:
