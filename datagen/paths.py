@@ -300,17 +300,20 @@ def _link_into(folder: Path, outs: tuple[Path, ...]) -> Path | None:
     stack = [folder]
     while stack:
         d = stack.pop()
-        real = d.resolve()
+        try:
+            real = d.resolve()
+            entries = list(os.scandir(d))
+        except (OSError, RuntimeError):  # unreadable, or a loop of links (reads nothing)
+            continue
         if real in seen or any(real.is_relative_to(o) for o in outs):
             continue
         seen.add(real)
-        try:
-            entries = list(os.scandir(d))
-        except OSError:
-            continue
         for e in entries:
             if e.is_symlink():
-                t = Path(e.path).resolve()
+                try:
+                    t = Path(e.path).resolve()
+                except RuntimeError:  # a loop of links
+                    continue
                 if any(t.is_relative_to(o) for o in outs):
                     return Path(e.path)
                 if t.is_dir():

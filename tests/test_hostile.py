@@ -895,6 +895,16 @@ FOURTH_ROWS: dict[str, Row] = {
         "bake-textures", str(c("bop") / "test/000000"), "--models", str(c("bop") / "models"),
         "--resolution", "16", "--out", str(d / "out"),
         *_jpg_too(c("bop") / "test/000000/rgb/000000.png")], 2, "two colour images"),
+    # -- loops of links: a traceback (RuntimeError) where a path was resolved
+    "pfp: a loop of links inside the dataset, --overwrite": Row(lambda d, c: _pfp(
+        d, c, "ycbv", lambda ds: os.symlink("loop", ds / "loop"), "--overwrite", "--out",
+        str(_keep(d / "out"))), 0, ""),
+    "demo: --models a loop of links": Row(lambda d, c: [
+        "demo", "--out", str(d / "out"), "--models", str(_link(d, d / "m", "m"))], 2,
+        "a loop of links"),
+    "pfp: the dataset a loop of links": Row(lambda d, c: [
+        "parts-from-poses", str(_link(d, d / "ds", "ds")), "--out", str(d / "out")], 2,
+        "a loop of links"),
     # (held before this pass; rows so that every command with --overwrite has its link case)
     "bake-textures: --out a link to --models, --overwrite": Row(lambda d, c: _bake(
         c("ycbv"), _link(d, c("ycbv") / "models")), 2, "would hold the input"),

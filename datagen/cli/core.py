@@ -60,6 +60,14 @@ def command(group: typer.Typer = app, name: str | None = None, **settings: Any) 
                 for v in vals if isinstance(vals, list) else [vals]:
                     if isinstance(v, Path) and not (v.exists() or v.is_symlink()):
                         raise _fail(InputError("not found", v))
+            for vals in kwargs.values():  # every path, argument or option
+                for v in vals if isinstance(vals, (list, tuple)) else [vals]:
+                    if isinstance(v, Path) and v.is_symlink() and not v.exists():
+                        try:
+                            v.resolve()
+                        except RuntimeError:  # (a dangling link is told where it is used)
+                            raise _fail(InputError("a loop of links (it leads back to "
+                                                   "itself)", v)) from None
             try:
                 from datagen.paths import cache_dir
 
