@@ -173,6 +173,23 @@ def remove_stale_temps(root: Path) -> int:
 
 
 # -- paths and names that come from data ---------------------------------------------------------
+def resolved(path: Path | str) -> Path:
+    """`path` with its links resolved; a loop of links (pathlib raises RuntimeError, or
+    OSError ELOOP) is refused in one line naming it."""
+    import errno
+
+    from datagen.errors import InputError
+
+    try:
+        return Path(path).resolve()
+    except RuntimeError:
+        pass
+    except OSError as e:
+        if e.errno != errno.ELOOP:
+            raise
+    raise InputError("a loop of links (it leads back to itself)", path)
+
+
 def inside(root: Path, rel: str, what: str, where: str | Path | None = None) -> Path:
     """`root / rel` resolved, refused unless it stays inside `root`: a path from data (a COCO
     file_name, an image-set line, a key) may not be absolute nor climb out with `..` or a
@@ -188,8 +205,8 @@ def inside(root: Path, rel: str, what: str, where: str | Path | None = None) -> 
                          "no '..')", where)
     if not p.parts:
         raise InputError(f"{what} {rel!r} names no file", where)
-    base = Path(root).resolve()
-    full = (base / p).resolve()
+    base = resolved(root)
+    full = resolved(base / p)
     if not full.is_relative_to(base):
         raise InputError(f"{what} {rel!r} leads outside {root} (through a link)", where)
     return full
@@ -235,14 +252,14 @@ def path_forms(path: Path) -> tuple[Path, Path]:
     paths are compared in both forms, so a folder reached through a link compares the same
     as reached directly, and a link compares as itself too (replacing a link replaces it,
     not what it points to)."""
-    return Path(os.path.abspath(path)), Path(path).resolve()
+    return Path(os.path.abspath(path)), resolved(path)
 
 
 def relative_to(path: Path, root: Path) -> Path:
     """`path` relative to `root`, both with their links resolved (so a folder reached through
     a link gives the same answer as reached directly); the resolved `path` itself where it
     lies outside `root` (a dataset's models/ may be a link to a folder elsewhere)."""
-    p, r = Path(path).resolve(), Path(root).resolve()
+    p, r = resolved(path), resolved(root)
     return p.relative_to(r) if p.is_relative_to(r) else p
 
 

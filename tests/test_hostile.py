@@ -845,6 +845,14 @@ def _mesh_beside(d: Path) -> Path:
     return _spec_copy(d)
 
 
+def _loop(path: Path) -> list[str]:
+    """`path` (a file a command reads) made a link to itself."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.unlink(missing_ok=True)
+    os.symlink(path.name, path)
+    return []
+
+
 def _jpg_too(png: Path) -> list[str]:
     """The frame's colour image also as a JPEG beside it (another picture: which one a
     reader took was not said)."""
@@ -904,6 +912,22 @@ FOURTH_ROWS: dict[str, Row] = {
         "a loop of links"),
     "pfp: the dataset a loop of links": Row(lambda d, c: [
         "parts-from-poses", str(_link(d, d / "ds", "ds")), "--out", str(d / "out")], 2,
+        "a loop of links"),
+    "transmixup: a COCO image a loop of links": Row(lambda d, c: [
+        "transmixup", str(c("coco") / "annotations.json"), "--num-images", "1", "--out",
+        str(d / "out"), *_loop(c("coco") / "images/0.png")], 2, "a loop of links"),
+    "report: an image a loop of links": Row(lambda d, c: [
+        "report", str(c("render")), "--out", str(d / "out"),
+        *_loop(c("render") / "train/000000/rgb/000000.png")], 2, "a loop of links"),
+    "refer: an image a loop of links": Row(lambda d, c: [
+        "refer", str(c("render")), *_loop(c("render") / "train/000000/rgb/000000.png")], 2,
+        "a loop of links"),
+    "specs preview: the mesh a loop of links": Row(lambda d, c: [
+        "specs", "preview", str(_spec_copy(d)), "--out", str(d / "p.png"), *_loop(
+            d / "tools/mallet.obj")], 2, "a loop of links"),
+    "filter: a template mask a loop of links": Row(lambda d, c: [
+        "filter", _results(d, c, {"size": [4, 4], "counts": [16]}), "--templates",
+        _templates(d, "001/a.png"), "--out", str(d / "k.json"), *_loop(d / "t/001/a.png")], 2,
         "a loop of links"),
     # (held before this pass; rows so that every command with --overwrite has its link case)
     "bake-textures: --out a link to --models, --overwrite": Row(lambda d, c: _bake(

@@ -12,7 +12,7 @@ from datagen.errors import InputError
 from datagen.eval.template_filter import match
 from datagen.io.coco import finite_box
 from datagen.limits import check_image_size
-from datagen.paths import atomic_write_text, read_json
+from datagen.paths import atomic_write_text, read_json, resolved
 
 #: the two readings of TrInSeg's threshold: keep when IoU >= eta, or when 1 - IoU <= eta
 MODES = ("iou", "distance")
@@ -33,8 +33,8 @@ def read_templates(folder: Path) -> dict[int, list[tuple[str, np.ndarray]]]:
             raise InputError(f"template {k}: needs category_id and mask", man)
         cat = strict_int(t["category_id"], f"template {k}: category_id", man)
         rel = t["mask"]
-        p = (Path(folder) / rel).resolve()
-        if Path(folder).resolve() not in p.parents:
+        p = resolved(Path(folder) / rel)
+        if resolved(folder) not in p.parents:
             raise InputError(f"template {k}: its mask path leaves the templates folder", man)
         out.setdefault(cat, []).append((rel, read_png(p, "template mask") > 127))
     if not out:

@@ -16,6 +16,7 @@ from datagen.io.bop import load_scene_camera
 from datagen.io.outputs import read_manifest, read_roots
 from datagen.io.readers import numbers
 from datagen.io.values import factor_depth, read_mat
+from datagen.paths import resolved
 
 
 def world_up(base: Path) -> np.ndarray | None:
@@ -87,7 +88,7 @@ def depth_of(root: Path, image: dict, source: Path | None = None) -> np.ndarray 
             rec = scene_camera(cam).get(image.get("im_id", -1))
             scale = (rec.depth_scale if rec is not None else 1.0) / 1000.0
             return read_png(p, "depth", (h, w), np.uint16).astype(np.float32) * scale
-    colour = (root / rel).resolve()
+    colour = resolved(root / rel)
     if colour.name.endswith("-color.png") or colour.name.endswith("-color.jpg"):
         stem = str(colour)[: -len("-color.png")]
         p, meta = Path(stem + "-depth.png"), Path(stem + "-meta.mat")
@@ -106,7 +107,7 @@ def depth_files(root: Path, image: dict, source: Path | None = None) -> list[Pat
         for base in (root, source) if source is not None else (root,):
             scene = base / Path(*rel.parts[:-2])
             files += [scene / "depth" / f"{rel.stem}.png", scene / "scene_camera.json"]
-    colour = (root / rel).resolve()
+    colour = resolved(root / rel)
     if colour.name.endswith(("-color.png", "-color.jpg")):
         stem = str(colour)[: -len("-color.png")]
         files += [Path(stem + "-depth.png"), Path(stem + "-meta.mat")]

@@ -20,6 +20,7 @@ from datagen.paths import (
     digest_by_stat,
     installed_version,
     meshes_dir,
+    resolved,
 )
 from datagen.specs.schema import ObjectSpec, PartSpec, read_spec
 from datagen.specs.split import face_parts, part_center_of_mass
@@ -117,7 +118,7 @@ def resolve_mesh_ref(spec: ObjectSpec, spec_path: Path, models_dirs: Sequence[Pa
     roots = [spec_path.parent, meshes_dir(), *map(Path, models_dirs)]
     for cand in spec.mesh:
         for root in roots:
-            p = (root / cand.path).resolve()
+            p = resolved(root / cand.path)
             if p.is_file():
                 T = None if cand.T_obj_mesh is None else \
                     np.asarray(cand.T_obj_mesh, float).reshape(4, 4)

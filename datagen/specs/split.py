@@ -12,7 +12,7 @@ import numpy as np
 from datagen.errors import InputError
 from datagen.geometry.se3 import R_from_euler_deg
 from datagen.o3d import load as load_open3d
-from datagen.paths import meshes_dir
+from datagen.paths import meshes_dir, resolved
 from datagen.specs.schema import ObjectSpec, Selector
 
 if TYPE_CHECKING:
@@ -96,7 +96,7 @@ def face_parts(spec: ObjectSpec, spec_path: Path, mesh: trimesh.Trimesh,
         if sel.rest:
             continue
         if sel.mesh is not None:
-            part_path = (spec_path.parent / sel.mesh).resolve()
+            part_path = resolved(spec_path.parent / sel.mesh)
             if not part_path.is_file():
                 part_path = meshes_dir() / sel.mesh
             pm = load_mesh(part_path, spec.scale)
