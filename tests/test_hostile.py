@@ -929,6 +929,11 @@ FOURTH_ROWS: dict[str, Row] = {
         "filter", _results(d, c, {"size": [4, 4], "counts": [16]}), "--templates",
         _templates(d, "001/a.png"), "--out", str(d / "k.json"), *_loop(d / "t/001/a.png")], 2,
         "a loop of links"),
+    # -- paths of the command line that cannot be what they name
+    "demo: --models a folder that is not there": Row(lambda d, c: [
+        "demo", "--out", str(d / "out"), "--models", str(d / "baked")], 2, "not found"),
+    "render: --models a file": Row(lambda d, c: _render(
+        d, "--models", str(_spec_copy(d))), 2, "--models names folders"),
     # (held before this pass; rows so that every command with --overwrite has its link case)
     "bake-textures: --out a link to --models, --overwrite": Row(lambda d, c: _bake(
         c("ycbv"), _link(d, c("ycbv") / "models")), 2, "would hold the input"),
@@ -1439,6 +1444,16 @@ def test_templates_refuses_a_full_out_before_it_warns_and_offers_no_overwrite(fi
                               "--shots", "50", "--out", str(tmp_path / "out")])
     assert res.exit_code == 2 and "not empty" in res.output, res.output
     assert "--overwrite" not in res.output and "--shots" not in caplog.text + res.output
+
+
+@pytest.mark.parametrize("cmd", ["demo", "sample-dataset", "show"])
+def test_a_path_too_long_for_the_file_system_is_one_line(cmd, fixtures, tmp_path):
+    long = str(tmp_path / ("a" * 300))
+    args = {"demo": ["demo", "--out", long], "sample-dataset": ["sample-dataset", long],
+            "show": ["show", str(fixtures["render"]), "--out", long + ".png"]}[cmd]
+    res = runner.invoke(app, args)
+    assert res.exit_code == 2 and "cannot be used as a path" in res.output, res.output
+    assert list(tmp_path.iterdir()) == []
 
 
 def test_bop_register_names_a_linked_tree_by_the_link_and_writes_nothing_else(fixtures,

@@ -55,19 +55,10 @@ def command(group: typer.Typer = app, name: str | None = None, **settings: Any) 
 
             if kwargs.pop("verbose", False):
                 logging.getLogger().setLevel(logging.DEBUG)
-            for name in inputs:  # a mistyped path: refused before the job's imports load
-                vals = kwargs.get(name)
-                for v in vals if isinstance(vals, list) else [vals]:
-                    if isinstance(v, Path) and not (v.exists() or v.is_symlink()):
-                        raise _fail(InputError("not found", v))
-            for vals in kwargs.values():  # every path, argument or option
+            for name, vals in kwargs.items():  # every path, argument or option
                 for v in vals if isinstance(vals, (list, tuple)) else [vals]:
-                    if isinstance(v, Path) and v.is_symlink() and not v.exists():
-                        try:
-                            v.resolve()
-                        except RuntimeError:  # (a dangling link is told where it is used)
-                            raise _fail(InputError("a loop of links (it leads back to "
-                                                   "itself)", v)) from None
+                    if isinstance(v, Path):
+                        _check_path(v, name in inputs or name == "models", name == "models")
             try:
                 from datagen.paths import cache_dir
 
@@ -165,6 +156,27 @@ def _display_type(self: Any, ctx: Any) -> str | None:
 _typer_display_type = getattr(typer.core.TyperOption, "display_type_rich", None)
 if _typer_display_type is not None:
     typer.core.TyperOption.display_type_rich = _display_type  # type: ignore[method-assign]
+
+
+def _check_path(v: Path, needed: bool, folder: bool) -> None:
+    """A path of the command line, before any work: one that cannot be looked at (a name
+    too long, a loop of links), and an input (`needed`: a positional path, --models) that
+    is not there (a mistyped path: refused before the job's imports load); --models
+    (`folder`) names folders of meshes: a typo would silently leave the shipped ones."""
+    try:
+        there = v.exists()
+        link = v.is_symlink()
+    except OSError as e:
+        raise _fail(InputError(f"cannot be used as a path: {e.strerror}", v)) from None
+    if link and not there:
+        try:
+            v.resolve()
+        except RuntimeError:  # (a dangling link is told where it is used)
+            raise _fail(InputError("a loop of links (it leads back to itself)", v)) from None
+    if needed and not (there or link):
+        raise _fail(InputError("not found", v))
+    if folder and there and not v.is_dir():
+        raise _fail(InputError("is a file: --models names folders of meshes", v))
 
 
 def _is_path_argument(hint: Any) -> bool:

@@ -142,8 +142,8 @@ def read_mat(path: Path, fields: tuple[str, ...] | None = None) -> dict:
     try:
         return loadmat(str(path), variable_names=fields)
     except Exception as e:  # noqa: BLE001 - scipy raises many kinds on a broken file
-        raise InputError(f"cannot read .mat file: {type(e).__name__}: {e}"[:200], path) \
-            from None
+        raise InputError(f"cannot be read as a MATLAB file ({type(e).__name__}: {e})"[:200],
+                         path) from None
 
 
 def factor_depth(value: object, where: str | Path) -> float:
