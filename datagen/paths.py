@@ -173,6 +173,23 @@ def remove_stale_temps(root: Path) -> int:
 
 
 # -- paths and names that come from data ---------------------------------------------------------
+def resolved(path: Path | str) -> Path:
+    """`path` with its links resolved; a loop of links (pathlib raises RuntimeError, or
+    OSError ELOOP) is refused in one line naming it."""
+    import errno
+
+    from datagen.errors import InputError
+
+    try:
+        return Path(path).resolve()
+    except RuntimeError:
+        pass
+    except OSError as e:
+        if e.errno != errno.ELOOP:
+            raise
+    raise InputError("a loop of links (it leads back to itself)", path)
+
+
 def inside(root: Path, rel: str, what: str, where: str | Path | None = None) -> Path:
     """`root / rel` resolved, refused unless it stays inside `root`: a path from data (a COCO
     file_name, an image-set line, a key) may not be absolute nor climb out with `..` or a
@@ -188,8 +205,8 @@ def inside(root: Path, rel: str, what: str, where: str | Path | None = None) -> 
                          "no '..')", where)
     if not p.parts:
         raise InputError(f"{what} {rel!r} names no file", where)
-    base = Path(root).resolve()
-    full = (base / p).resolve()
+    base = resolved(root)
+    full = resolved(base / p)
     if not full.is_relative_to(base):
         raise InputError(f"{what} {rel!r} leads outside {root} (through a link)", where)
     return full
@@ -235,14 +252,14 @@ def path_forms(path: Path) -> tuple[Path, Path]:
     paths are compared in both forms, so a folder reached through a link compares the same
     as reached directly, and a link compares as itself too (replacing a link replaces it,
     not what it points to)."""
-    return Path(os.path.abspath(path)), Path(path).resolve()
+    return Path(os.path.abspath(path)), resolved(path)
 
 
 def relative_to(path: Path, root: Path) -> Path:
     """`path` relative to `root`, both with their links resolved (so a folder reached through
     a link gives the same answer as reached directly); the resolved `path` itself where it
     lies outside `root` (a dataset's models/ may be a link to a folder elsewhere)."""
-    p, r = Path(path).resolve(), Path(root).resolve()
+    p, r = resolved(path), resolved(root)
     return p.relative_to(r) if p.is_relative_to(r) else p
 
 
@@ -258,8 +275,10 @@ def check_spares_inputs(out: Path, inputs: Iterable[Path | None], replace: bool 
     one of the paths the run reads (`inputs`: files and folders: a source dataset, --models,
     --specs, --init, --textures, --backgrounds, configs, templates, predictions, the files
     read from them) nor a folder that holds one; with `replace` (it is emptied or swapped),
-    a non-empty `out` inside an input folder is refused too unless it is a datagen output.
-    Both sides are compared as spelled and with links resolved (path_forms)."""
+    a non-empty `out` inside an input folder is refused too unless it is a datagen output,
+    and so is an `out` that a link inside an input folder points into (the file read through
+    it would be deleted). Both sides are compared as spelled and with links resolved
+    (path_forms)."""
     from datagen.errors import InputError
 
     outs = path_forms(out)
@@ -274,14 +293,51 @@ def check_spares_inputs(out: Path, inputs: Iterable[Path | None], replace: bool 
         if Path(inp).is_dir():
             folders.append((inp, forms))
     target = Path(out)
-    if not replace or not target.is_dir() or target.is_symlink() or \
-            not any(target.iterdir()) or is_datagen_output(target):
+    if not replace or not target.is_dir() or target.is_symlink() or not any(target.iterdir()):
+        return
+    for inp, _ in folders:  # what is read through a link: the files it points to
+        link = _link_into(Path(inp), outs)
+        if link is not None:
+            raise InputError(f"{what} would hold the input {link.resolve()} (the link {link} "
+                             "points there): choose a folder outside it", out)
+    if is_datagen_output(target):
         return
     for inp, forms in folders:
         if any(o.is_relative_to(i) for i in forms for o in outs):
             raise InputError(f"{what} is inside the input folder {inp} and is not a datagen "
                              "output: --overwrite would delete what it holds; choose a folder "
                              "outside it", out)
+
+
+def _link_into(folder: Path, outs: tuple[Path, ...]) -> Path | None:
+    """The first link under `folder` (links to folders followed, each folder once; `outs`
+    not entered) that points to one of `outs` or into one, else None. Entries are listed
+    without a stat each (scandir), so a large dataset costs about a second."""
+    seen: set[Path] = set()
+    stack = [folder]
+    while stack:
+        d = stack.pop()
+        try:
+            real = d.resolve()
+            entries = list(os.scandir(d))
+        except (OSError, RuntimeError):  # unreadable, or a loop of links (reads nothing)
+            continue
+        if real in seen or any(real.is_relative_to(o) for o in outs):
+            continue
+        seen.add(real)
+        for e in entries:
+            if e.is_symlink():
+                try:
+                    t = Path(e.path).resolve()
+                except RuntimeError:  # a loop of links
+                    continue
+                if any(t.is_relative_to(o) for o in outs):
+                    return Path(e.path)
+                if t.is_dir():
+                    stack.append(Path(e.path))
+            elif e.is_dir(follow_symlinks=False):
+                stack.append(Path(e.path))
+    return None
 
 
 def check_output_folder(out: Path, inputs: Iterable[Path | None] = (),
@@ -465,9 +521,11 @@ class staged_folder:  # noqa: N801 - used as a context manager, like tempfile's
     failure leaves nothing at `out`: `with staged_folder(out) as tmp: write under tmp`.
     `out` must not exist or be an empty folder, unless `replace`: then whatever is at `out`
     (a folder, a file, a link) is swapped for the new folder only once it is complete.
-    Staging folders that a killed run left beside `out` are removed on the next run."""
+    Without `replace`, an `out` that is a link to an empty folder is written in that folder
+    (the link stays). Staging folders that a killed run left beside `out` are removed on the
+    next run. `overwrite`: the command has --overwrite (a refusal offers it)."""
 
-    def __init__(self, out: Path, replace: bool = False) -> None:
+    def __init__(self, out: Path, replace: bool = False, overwrite: bool = True) -> None:
         from datagen.errors import InputError
 
         self.out, self.replace = Path(out), replace
@@ -477,8 +535,11 @@ class staged_folder:  # noqa: N801 - used as a context manager, like tempfile's
             if self.out.is_symlink() and not self.out.exists():
                 raise InputError("output folder is a link to nothing", self.out)
             if self.out.exists() and (not self.out.is_dir() or any(self.out.iterdir())):
-                raise InputError("output folder is not empty; pass --overwrite to replace it, "
-                                 "or choose another --out", self.out)
+                offer = "pass --overwrite to replace it, or " if overwrite else ""
+                raise InputError(f"output folder is not empty; {offer}choose another --out",
+                                 self.out)
+            if self.out.is_symlink():  # staged beside the folder it points to, swapped there
+                self.out = self.out.resolve()
         check_writable(self.out.parent, "the output folder")
 
     def __enter__(self) -> Path:

@@ -800,6 +800,169 @@ THIRD_ROWS: dict[str, Row] = {
 }
 ROWS.update(THIRD_ROWS)
 
+
+# -- fourth pass: what a run reads through a link into --out, or from a --models folder -----
+def _link_into(out: Path, src: Path, datagen_run: Path | None = None) -> Path:
+    """Move the input file `src` into `out` (someone's folder, or a copy of an earlier datagen
+    output) and leave a link to it where it was: the command reads it through the link."""
+    if datagen_run is not None:
+        shutil.copytree(datagen_run, out, symlinks=True)
+    _keep(out)
+    shutil.move(src, out / src.name)
+    os.symlink(out / src.name, src)
+    return out
+
+
+def _demo(*args: str) -> list[str]:
+    return ["demo", "--images", "1", "--resolution", "64x48", "--objects", "mallet",
+            "--overwrite", *args]
+
+
+def _bake(ds: Path, out: Path) -> list[str]:
+    return ["bake-textures", str(ds / "data/0000"), "--models", str(ds / "models"),
+            "--resolution", "16", "--out", str(out), "--overwrite"]
+
+
+def _moved_depth(d: Path, c: Callable) -> list[str]:
+    """refer --xyz on an output whose first depth image is a link into its xyz/."""
+    ds = c("render")
+    (ds / "xyz").mkdir()
+    _link_into(ds / "xyz", ds / "train/000000/depth/000000.png")
+    return ["refer", str(ds), "--xyz", "--overwrite"]
+
+
+def _spec_copy(d: Path, name: str = "mallet.yaml") -> Path:
+    shutil.copy(Path(__file__).parents[1] / "part_specs/mallet.yaml", d / name)
+    return d / name
+
+
+def _mesh_beside(d: Path) -> Path:
+    """The mallet's spec with its mesh (tools/mallet.obj, found beside the spec first) and a
+    texture image beside the mesh."""
+    (d / "tools").mkdir()
+    shutil.copy(Path(__file__).parents[1] / "meshes/tools/mallet.obj", d / "tools/mallet.obj")
+    cv2.imwrite(str(d / "tools/texture_map.png"), np.full((16, 16, 3), 200, np.uint8))
+    return _spec_copy(d)
+
+
+def _loop(path: Path) -> list[str]:
+    """`path` (a file a command reads) made a link to itself."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.unlink(missing_ok=True)
+    os.symlink(path.name, path)
+    return []
+
+
+def _jpg_too(png: Path) -> list[str]:
+    """The frame's colour image also as a JPEG beside it (another picture: which one a
+    reader took was not said)."""
+    cv2.imwrite(str(png.with_suffix(".jpg") if png.stem.isdigit() else
+                    png.with_name(png.name.replace("-color.png", "-color.jpg"))),
+                np.zeros((8, 8, 3), np.uint8))
+    return []
+
+
+FOURTH_ROWS: dict[str, Row] = {
+    "demo: --out the --models folder, --overwrite": Row(lambda d, c: _demo(
+        "--out", str(c("ycbv") / "models"), "--models", str(c("ycbv") / "models")), 2,
+        "would hold the input"),
+    "demo: --out a folder holding --models, --overwrite": Row(lambda d, c: _demo(
+        "--out", str(c("ycbv")), "--models", str(c("ycbv") / "models")), 2,
+        "would hold the input"),
+    "render: --config's models: inside --out, --overwrite": Row(lambda d, c: _render(
+        d, "--out", str(c("ycbv")), "--overwrite", "--config", yaml_cfg(
+            d, f"models: [{c('ycbv') / 'models'}]\n")), 2, "would hold the input"),
+    "pfp: a frame's image a link into --out, --overwrite": Row(lambda d, c: [
+        "parts-from-poses", str(c("ycbv")), "--overwrite", "--out", str(_link_into(
+            d / "out", c("ycbv") / "data/0000/000001-color.png"))], 2, "would hold the input"),
+    "pfp: a frame's image a link into the earlier run --out holds, --overwrite": Row(
+        lambda d, c: ["parts-from-poses", str(c("ycbv")), "--overwrite", "--out", str(
+            _link_into(d / "out", c("ycbv") / "data/0000/000001-color.png",
+                       c("render")))], 2, "would hold the input"),
+    "label-icp: a frame's depth a link into --out, --overwrite": Row(lambda d, c: [
+        "label-icp", str(c("ycbv") / "data/0000"), "--objects", "mallet", "--overwrite",
+        "--out", str(_link_into(d / "out", c("ycbv") / "data/0000/000002-depth.png"))], 2,
+        "would hold the input"),
+    "bake-textures: a frame's image a link into --out, --overwrite": Row(lambda d, c: _bake(
+        c("ycbv"), _link_into(d / "out", c("ycbv") / "data/0000/000001-color.png")), 2,
+        "would hold the input"),
+    "bake-textures: a mesh of --models a link into --out, --overwrite": Row(
+        lambda d, c: _bake(c("ycbv"), _link_into(
+            d / "out", c("ycbv") / "models/mallet/textured_simple.obj")), 2,
+        "would hold the input"),
+    "refer --xyz: a view's depth a link into the xyz/ it replaces": Row(_moved_depth, 2,
+                                                                         "would hold the input"),
+    # -- two colour images for one frame: which one was labelled was not said
+    "pfp: a BOP frame as both .png and .jpg": Row(lambda d, c: _pfp(
+        d, c, "bop", lambda ds: _jpg_too(ds / "test/000000/rgb/000000.png")), 2,
+        "two colour images"),
+    "pfp: a YCB-Video frame as both -color.png and -color.jpg": Row(lambda d, c: _pfp(
+        d, c, "ycbv", lambda ds: _jpg_too(ds / "data/0000/000001-color.png")), 2,
+        "two colour images"),
+    "bake-textures: a BOP frame as both .png and .jpg": Row(lambda d, c: [
+        "bake-textures", str(c("bop") / "test/000000"), "--models", str(c("bop") / "models"),
+        "--resolution", "16", "--out", str(d / "out"),
+        *_jpg_too(c("bop") / "test/000000/rgb/000000.png")], 2, "two colour images"),
+    # -- loops of links: a traceback (RuntimeError) where a path was resolved
+    "pfp: a loop of links inside the dataset, --overwrite": Row(lambda d, c: _pfp(
+        d, c, "ycbv", lambda ds: os.symlink("loop", ds / "loop"), "--overwrite", "--out",
+        str(_keep(d / "out"))), 0, ""),
+    "demo: --models a loop of links": Row(lambda d, c: [
+        "demo", "--out", str(d / "out"), "--models", str(_link(d, d / "m", "m"))], 2,
+        "a loop of links"),
+    "pfp: the dataset a loop of links": Row(lambda d, c: [
+        "parts-from-poses", str(_link(d, d / "ds", "ds")), "--out", str(d / "out")], 2,
+        "a loop of links"),
+    "transmixup: a COCO image a loop of links": Row(lambda d, c: [
+        "transmixup", str(c("coco") / "annotations.json"), "--num-images", "1", "--out",
+        str(d / "out"), *_loop(c("coco") / "images/0.png")], 2, "a loop of links"),
+    "report: an image a loop of links": Row(lambda d, c: [
+        "report", str(c("render")), "--out", str(d / "out"),
+        *_loop(c("render") / "train/000000/rgb/000000.png")], 2, "a loop of links"),
+    "refer: an image a loop of links": Row(lambda d, c: [
+        "refer", str(c("render")), *_loop(c("render") / "train/000000/rgb/000000.png")], 2,
+        "a loop of links"),
+    "specs preview: the mesh a loop of links": Row(lambda d, c: [
+        "specs", "preview", str(_spec_copy(d)), "--out", str(d / "p.png"), *_loop(
+            d / "tools/mallet.obj")], 2, "a loop of links"),
+    "filter: a template mask a loop of links": Row(lambda d, c: [
+        "filter", _results(d, c, {"size": [4, 4], "counts": [16]}), "--templates",
+        _templates(d, "001/a.png"), "--out", str(d / "k.json"), *_loop(d / "t/001/a.png")], 2,
+        "a loop of links"),
+    # -- paths of the command line that cannot be what they name
+    "demo: --models a folder that is not there": Row(lambda d, c: [
+        "demo", "--out", str(d / "out"), "--models", str(d / "baked")], 2, "not found"),
+    "render: --models a file": Row(lambda d, c: _render(
+        d, "--models", str(_spec_copy(d))), 2, "--models names folders"),
+    # (held before this pass; rows so that every command with --overwrite has its link case)
+    "bake-textures: --out a link to --models, --overwrite": Row(lambda d, c: _bake(
+        c("ycbv"), _link(d, c("ycbv") / "models")), 2, "would hold the input"),
+    "bake-textures: --out a link to a folder, --overwrite": Row(lambda d, c: _bake(
+        c("ycbv"), _link(d, _keep(d / "theirs"))), 0, ""),
+    "report: --out a link to a folder, --overwrite": Row(lambda d, c: [
+        "report", str(c("render")), "--out", str(_link(d, _keep(d / "theirs"))),
+        "--overwrite"], 0, ""),
+    "report: --out a link to the output it reads, --overwrite": Row(lambda d, c: [
+        "report", str(c("render")), "--out", str(_link(d, c("render"))), "--overwrite"], 2,
+        "would hold the input"),
+    "specs preview: --out the spec itself": Row(lambda d, c: [
+        "specs", "preview", str(_spec_copy(d)), "--out", str(d / "mallet.yaml")], 2,
+        "must name a .png"),
+    "specs preview: --out the spec, named .png": Row(lambda d, c: [
+        "specs", "preview", str(_spec_copy(d, "mallet.png")), "--out", str(d / "mallet.png")],
+        2, "would overwrite the input"),
+    "specs preview: --out a texture beside the mesh": Row(lambda d, c: [
+        "specs", "preview", str(_mesh_beside(d)), "--out", str(d / "tools/texture_map.png")],
+        2, "is inside the dataset"),
+    "specs preview: --out a folder": Row(lambda d, c: [
+        "specs", "preview", str(_spec_copy(d)), "--out", str(_keep(d / "out.png"))], 2,
+        "is a folder"),
+    "specs preview: --out under a file": Row(lambda d, c: [
+        "specs", "preview", str(_spec_copy(d)), "--out", str(d / "mallet.yaml/x.png")], 2,
+        "is a file, not a folder"),
+}
+ROWS.update(FOURTH_ROWS)
+
 def snapshot(root: Path, skip: Path) -> dict[str, tuple[int, int]]:
     out = {}
     for p in sorted(root.rglob("*")):
@@ -1168,10 +1331,12 @@ def _answers(tk: Path, datasets: Path, names: list[str]) -> dict[str, list]:
     ("a dataset_params.py of x = 1", "does not answer for 'render'"),
     ("a scene folder 1_0", "scene folder '1_0' is not a BOP scene id"),
     ("a scene folder abc", "scene folder 'abc' is not a BOP scene id"),
+    ("a tree named lm, a dataset of the toolkit's own", "has a dataset 'lm' of its own"),
 ])
 def test_bop_register_refuses_bad_trees_and_toolkits_in_one_line(case, message, fixtures,
                                                                   tmp_path):
-    tree = tmp_path / ("Render_X" if "folder name" in case else "render")
+    tree = tmp_path / ("Render_X" if "folder name" in case else
+                       "lm" if "named lm" in case else "render")
     shutil.copytree(fixtures["render"], tree, symlinks=True)
     tk = _toolkit(tmp_path, {"does not parse": "x = (\n", "x = 1": "x = 1\n",
                              "marker alone": TOOLKIT + "# >>> datagen bop-register: render\n",
@@ -1249,6 +1414,73 @@ def test_bop_register_edits_exactly_its_own_block(case, fixtures, tmp_path):
         assert lib.is_symlink() and lib.resolve() == tmp_path / "real_params.py"
 
 
+@pytest.mark.parametrize("cmd", ["sample-dataset", "report", "bake-textures", "templates"])
+def test_an_out_that_links_to_an_empty_folder_is_written_there(cmd, fixtures, tmp_path):
+    """A new --out that is a link to an empty folder (on a larger disk, say): the output is
+    written in that folder and the link stays (as render and demo do), not refused after all
+    the work as if another run had written there."""
+    for name in ("render", "ycbv", "coco"):
+        shutil.copytree(fixtures[name], tmp_path / name, symlinks=True)
+    (tmp_path / "disk").mkdir()
+    out = tmp_path / "out"
+    out.symlink_to(tmp_path / "disk")
+    args = {"sample-dataset": ["sample-dataset", str(out), "--scenes", "1", "--frames", "1"],
+            "report": ["report", str(tmp_path / "render"), "--out", str(out)],
+            "bake-textures": _bake(tmp_path / "ycbv", out)[:-1],
+            "templates": ["templates", str(tmp_path / "coco/annotations.json"), "--out",
+                          str(out)]}[cmd]
+    res = runner.invoke(app, args)
+    assert res.exit_code == 0, res.output
+    assert out.is_symlink() and out.resolve() == tmp_path / "disk"
+    assert any((tmp_path / "disk").iterdir())
+    assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []
+
+
+def test_templates_refuses_a_full_out_before_it_warns_and_offers_no_overwrite(fixtures,
+                                                                              tmp_path, caplog):
+    (tmp_path / "out").mkdir()
+    (tmp_path / "out/x").write_text("")
+    res = runner.invoke(app, ["templates", str(fixtures["coco"] / "annotations.json"),
+                              "--shots", "50", "--out", str(tmp_path / "out")])
+    assert res.exit_code == 2 and "not empty" in res.output, res.output
+    assert "--overwrite" not in res.output and "--shots" not in caplog.text + res.output
+
+
+@pytest.mark.parametrize("cmd", ["demo", "sample-dataset", "show"])
+def test_a_path_too_long_for_the_file_system_is_one_line(cmd, fixtures, tmp_path):
+    long = str(tmp_path / ("a" * 300))
+    args = {"demo": ["demo", "--out", long], "sample-dataset": ["sample-dataset", long],
+            "show": ["show", str(fixtures["render"]), "--out", long + ".png"]}[cmd]
+    res = runner.invoke(app, args)
+    assert res.exit_code == 2 and "cannot be used as a path" in res.output, res.output
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_bop_register_names_a_linked_tree_by_the_link_and_writes_nothing_else(fixtures,
+                                                                             tmp_path):
+    """bop_datasets/ of links to trees kept elsewhere (as BOP users keep them): the tree is
+    registered by the name it has there, the name bop_toolkit's scripts are given; the check
+    import leaves no __pycache__ in the toolkit."""
+    shutil.copytree(fixtures["render"], tmp_path / "render", symlinks=True)
+    (tmp_path / "bop").mkdir()
+    (tmp_path / "bop" / "myset").symlink_to(tmp_path / "render")
+    tk = _toolkit(tmp_path)
+    res = runner.invoke(app, ["bop-register", str(tmp_path / "bop" / "myset"), "--toolkit",
+                              str(tk)])
+    assert res.exit_code == 0 and "'myset'" in res.output, res.output
+    ids = json.loads((tmp_path / "render/models/models_info.json").read_text())
+    assert _answers(tk, tmp_path / "bop", ["myset"]) == {"myset": sorted(map(int, ids))}
+    assert ">>> datagen bop-register: render " not in (
+        tk / "bop_toolkit_lib/dataset_params.py").read_text()
+
+
+def test_bop_register_check_writes_no_bytecode_into_the_toolkit(fixtures, tmp_path):
+    tk = _toolkit(tmp_path)
+    res = runner.invoke(app, ["bop-register", str(fixtures["render"]), "--toolkit", str(tk)])
+    assert res.exit_code == 0, res.output
+    assert not list(tk.rglob("__pycache__"))
+
+
 def _register_at_once(tree: str, tk: str, barrier) -> None:  # noqa: ANN001 - a Barrier
     from datagen.io.bop_register import register
 
@@ -1310,6 +1542,21 @@ def test_the_cache_folder_from_the_environment(tmp_path, monkeypatch):
     res = runner.invoke(app, _render(tmp_path), env={"DATAGEN_CACHE": str(tmp_path / "file")})
     assert res.exit_code == 2 and "is a file" in res.output, res.output
     assert not (tmp_path / "out").exists()
+
+
+def test_a_cache_that_is_a_file_is_refused_before_any_work(tmp_path, monkeypatch, caplog):
+    """Refused before the command starts (no renderer probed, nothing logged first)."""
+    import datagen.jobs.demo
+
+    def no_work(*a: object, **k: object) -> None:
+        raise AssertionError("the run started")
+
+    monkeypatch.setattr(datagen.jobs.demo, "run_demo", no_work)
+    (tmp_path / "file").write_text("x")
+    res = runner.invoke(app, ["demo", "--out", str(tmp_path / "out")],
+                        env={"DATAGEN_CACHE": str(tmp_path / "file")})
+    assert res.exit_code == 2 and "is a file" in res.output, res.output
+    assert caplog.records == []
 
 
 def test_transmixup_reads_a_coco_folder_reached_through_a_link(fixtures, tmp_path):

@@ -4,6 +4,7 @@ the key) and what is wrong; the readers of every layout share them."""
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 
 import cv2
@@ -102,6 +103,16 @@ def image_wh(path: Path, what: str) -> tuple[int, int]:
     return check_image_size(size[0], size[1], str(path), f"{what} image")
 
 
+def one_colour_image(candidates: Sequence[Path]) -> Path | None:
+    """The frame's colour image among the names a layout allows (e.g. NNNNNN.png|jpg|tif),
+    None when there is none; two of them is refused (which one was meant is not known)."""
+    found = [p for p in candidates if p.is_file()]
+    if len(found) > 1:
+        raise InputError(f"two colour images for one frame: {found[0].name} and "
+                         f"{found[1].name}; keep one", found[0].parent)
+    return found[0] if found else None
+
+
 def check_instances(n: int, where: str | Path) -> None:
     if n > MAX_INSTANCES:
         raise InputError(f"{n} object instances in one frame (at most {MAX_INSTANCES})", where)
@@ -131,8 +142,8 @@ def read_mat(path: Path, fields: tuple[str, ...] | None = None) -> dict:
     try:
         return loadmat(str(path), variable_names=fields)
     except Exception as e:  # noqa: BLE001 - scipy raises many kinds on a broken file
-        raise InputError(f"cannot read .mat file: {type(e).__name__}: {e}"[:200], path) \
-            from None
+        raise InputError(f"cannot be read as a MATLAB file ({type(e).__name__}: {e})"[:200],
+                         path) from None
 
 
 def factor_depth(value: object, where: str | Path) -> float:

@@ -16,6 +16,7 @@ from datagen.io.bop import load_scene_camera
 from datagen.io.outputs import read_manifest, read_roots
 from datagen.io.readers import numbers
 from datagen.io.values import factor_depth, read_mat
+from datagen.paths import resolved
 
 
 def world_up(base: Path) -> np.ndarray | None:
@@ -87,7 +88,7 @@ def depth_of(root: Path, image: dict, source: Path | None = None) -> np.ndarray 
             rec = scene_camera(cam).get(image.get("im_id", -1))
             scale = (rec.depth_scale if rec is not None else 1.0) / 1000.0
             return read_png(p, "depth", (h, w), np.uint16).astype(np.float32) * scale
-    colour = (root / rel).resolve()
+    colour = resolved(root / rel)
     if colour.name.endswith("-color.png") or colour.name.endswith("-color.jpg"):
         stem = str(colour)[: -len("-color.png")]
         p, meta = Path(stem + "-depth.png"), Path(stem + "-meta.mat")
@@ -95,6 +96,22 @@ def depth_of(root: Path, image: dict, source: Path | None = None) -> np.ndarray 
             factor = factor_depth(read_mat(meta).get("factor_depth"), meta)
             return read_png(p, "depth", (h, w), np.uint16).astype(np.float32) / factor
     return None
+
+
+def depth_files(root: Path, image: dict, source: Path | None = None) -> list[Path]:
+    """Every file depth_of may read for the view `image`, whether or not it exists (what
+    refer reads, which the refer/ and xyz/ it replaces may not hold)."""
+    rel = Path(image["file_name"])
+    files = []
+    if len(rel.parts) >= 4 and rel.parts[-2] == "rgb":
+        for base in (root, source) if source is not None else (root,):
+            scene = base / Path(*rel.parts[:-2])
+            files += [scene / "depth" / f"{rel.stem}.png", scene / "scene_camera.json"]
+    colour = resolved(root / rel)
+    if colour.name.endswith(("-color.png", "-color.jpg")):
+        stem = str(colour)[: -len("-color.png")]
+        files += [Path(stem + "-depth.png"), Path(stem + "-meta.mat")]
+    return files
 
 
 #: --xyz-png: per channel (x, y, z) the metres mapped linearly onto 1..65535; 0 = no depth
