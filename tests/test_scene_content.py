@@ -152,3 +152,29 @@ def test_pair_twins_and_any_worker_count_give_the_same_files(tmp_path):
     run_render(cfg, tmp_path / "w1", seed=2, workers=1)
     run_render(cfg, tmp_path / "w2", seed=2, workers=2)
     assert tree_digest(tmp_path / "w1") == tree_digest(tmp_path / "w2")
+
+
+def test_a_textured_atlas_mesh_is_split_without_copying_its_texture(monkeypatch):
+    """A baked model (bake-textures: an xatlas atlas, so thousands of UV charts, each a
+    connected component, the mug's 2420, and a 2048² texture) took 12-24 GB in a render
+    worker: trimesh copied the material and its image into every piece of the physics'
+    split. The geometry alone is split."""
+    import PIL.Image
+    import trimesh
+
+    from datagen.scene.physics import convex_pieces
+
+    boxes = [trimesh.creation.box((0.01, 0.01, 0.01)) for _ in range(40)]
+    for k, b in enumerate(boxes):
+        b.apply_translation((0.02 * k, 0, 0))
+    mesh = trimesh.util.concatenate(boxes)
+    uv = np.random.default_rng(0).random((len(mesh.vertices), 2))
+    image = PIL.Image.fromarray(np.zeros((64, 64, 3), np.uint8))
+    mesh.visual = trimesh.visual.TextureVisuals(uv=uv, image=image)
+    copies = []
+    real_copy = trimesh.visual.material.SimpleMaterial.copy
+    monkeypatch.setattr(trimesh.visual.material.SimpleMaterial, "copy",
+                        lambda self: copies.append(1) or real_copy(self))
+    pieces = convex_pieces(mesh)
+    assert pieces is not None and len(pieces) == 40
+    assert not copies, f"the material was copied {len(copies)} times"

@@ -41,8 +41,11 @@ MARGIN = 0.00005  # m: collision margin (pybullet: 1 mm): resting gaps 0.05 mm p
 
 
 def convex_pieces(mesh: trimesh.Trimesh) -> list[trimesh.Trimesh] | None:
-    """Hulls of the connected components if every component is convex, else None."""
-    parts = mesh.split(only_watertight=False)
+    """Hulls of the connected components if every component is convex, else None. The
+    geometry alone is split: trimesh copies a mesh's visual into every piece, and a baked
+    texture (2048² px) times the hundreds of charts of a UV atlas filled the memory."""
+    parts = trimesh.Trimesh(mesh.vertices, mesh.faces, process=False).split(
+        only_watertight=False)
     hulls = []
     for c in parts:
         try:
