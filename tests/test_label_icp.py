@@ -16,10 +16,10 @@ from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 from typer.testing import CliRunner
 
+from datagen.capture.propagate import keep_spin
 from datagen.capture.reader import read_capture, read_tum, tum_lines
 from datagen.cli import app
 from datagen.errors import InputError
-from datagen.jobs.label_icp import keep_spin
 from datagen.jobs.sample_capture import make_capture, perturbed_init
 from datagen.jobs.validate import validate
 from datagen.paths import specs_dir

@@ -14,7 +14,6 @@ from __future__ import annotations
 import json
 import logging
 import time
-from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -22,20 +21,10 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from datagen.capture.fusion import fuse, remove_support
 from datagen.capture.odometry import drift_report, estimate_trajectory
+from datagen.capture.propagate import PolishBounds, per_frame_poses
 from datagen.capture.reader import Capture, read_capture, tum_lines
-from datagen.capture.register import (
-    SCALES,
-    Fit,
-    ModelCloud,
-    explained,
-    from_pairs,
-    global_hypotheses,
-    observable_step,
-    overlap,
-    refine,
-    repeatable,
-)
-from datagen.capture.verify import FrameCache, verify
+from datagen.capture.register import ModelCloud, from_pairs, repeatable
+from datagen.capture.search import Gates, Search, register_objects
 from datagen.errors import InputError
 from datagen.geometry.se3 import check_pose, inv_T
 from datagen.io import bop
@@ -59,9 +48,6 @@ from datagen.specs.load import ObjectModel, load_named
 
 log = logging.getLogger(__name__)
 
-#: a hypothesis with more of its surface inside an object already placed (or the other
-#: way round) is dropped
-MAX_OVERLAP = 0.05
 #: meshes larger than this are taken for millimetre meshes
 MAX_MESH_EXTENT_M = 2.0
 
@@ -159,173 +145,6 @@ def _check_depth(cap: Capture) -> dict[int, np.ndarray]:
     return depth
 
 
-def _register(cfg: IcpConfig, cap: Capture, poses: list[np.ndarray], scene,  # noqa: ANN001
-              models: list[ObjectModel], clouds: list[ModelCloud], inits: dict,
-              depth: dict, plane: np.ndarray | None = None,
-              tick: Callable[[], None] | None = None
-              ) -> tuple[list[Fit | None], list[dict]]:
-    """Per object its fit, or None when refused (with --strict the first refusal raises);
-    and the refusals, each {name, obj_id, reason, coverage, fitness}."""
-    fits: list[Fit | None] = []
-    refused: list[dict] = []
-    placed: list[tuple[ModelCloud, Fit]] = []  # objects may not overlap in space
-    frames = FrameCache(cap, depth)  # per frame, what verification reads, once per run
-    search = scene
-    for k, (m, mc) in enumerate(zip(models, clouds, strict=True)):
-        if tick is not None and k:  # the one before is done
-            tick()
-        t_obj = time.perf_counter()
-        hyps: list[tuple[str, np.ndarray]] = []
-        if m.name in inits:  # the guess, and the guess turned 15 degrees about each axis
-            kind, T0 = inits[m.name]
-            hyps += [(kind, T0)] + [(kind, _turned(T0, mc.centre, axis, sign * 15.0))
-                                    for axis in range(3) for sign in (-1, 1)]
-        elif cfg.global_init:
-            hyps += [("global", T) for T in global_hypotheses(search, mc)]
-        else:
-            raise InputError(f"no initial pose for {m.name!r}: give it in --init init.yaml "
-                             "or pass --global")
-        best: Fit | None = None
-        sym = m.spec.symmetry
-        for kind, T0 in hyps:
-            # a guess may be 3 cm and 20 degrees off: refine it from 4 cm and from 2 cm (at
-            # 4 cm a neighbour can pull a thin object away); RANSAC's hypotheses are closer
-            chains = (SCALES[1:],) if kind == "global" else (SCALES, SCALES[1:])
-            for scales in chains:
-                T, fit, rmse = refine(scene, mc, T0, scales)
-                if sym.type == "continuous" and sym.axis is not None:
-                    # the spin about the axis is unobservable: ICP's float noise turns it
-                    # from run to run; keep the hypothesis' spin
-                    T = keep_spin(T0, T, np.asarray(sym.axis, float),
-                                  np.asarray(sym.offset, float) / 1000)
-                if any(overlap(mc, T, mc2, f2.T_world_obj) > MAX_OVERLAP or
-                       overlap(mc2, f2.T_world_obj, mc, T) > MAX_OVERLAP for mc2, f2 in placed):
-                    continue  # inside an object already placed
-                ev = verify(mc, T, cap, poses, frames, plane)
-                f = Fit(m.name, T, fit, rmse, ev.coverage, kind, len(hyps),
-                        free_space=ev.free_space, silhouette=ev.silhouette, colour=ev.colour)
-                # ties (a bowl's spin: ICP's float noise moves it) go to the first, so
-                # that a rerun picks the same pose
-                if best is None or round(f.score, 3) > round(best.score, 3):
-                    best = f
-        if best is not None:
-            best.seconds = time.perf_counter() - t_obj
-        if best is None or best.coverage < cfg.min_coverage or \
-                best.fitness < cfg.min_fitness or best.free_space > cfg.max_free_space or \
-                best.silhouette < cfg.min_silhouette:
-            got = "no hypothesis" if best is None else \
-                f"coverage {best.coverage:.2f}, fitness {best.fitness:.2f}, free-space " \
-                f"violations {best.free_space:.2f}, silhouette {best.silhouette:.2f}"
-            reason = (f"no pose good enough to write ({got}; needed coverage >= "
-                      f"{cfg.min_coverage}, fitness >= {cfg.min_fitness}, free space <= "
-                      f"{cfg.max_free_space}, silhouette >= {cfg.min_silhouette})")
-            if cfg.strict:
-                raise InputError(f"object {m.name!r}: {reason}: is it in the scene, and is its "
-                                 "initial pose near it? (--strict: nothing written)", cap.root)
-            refused.append({"name": m.name, "obj_id": m.id, "reason": reason,
-                            "coverage": None if best is None else round(best.coverage, 4),
-                            "fitness": None if best is None else round(best.fitness, 4),
-                            "free_space": None if best is None else round(best.free_space, 4),
-                            "silhouette": None if best is None else round(best.silhouette, 4)})
-            fits.append(None)
-            continue
-        if sym.type == "continuous":
-            best.notes.append(f"continuous symmetry about {list(sym.axis or ())}: the spin "
-                              "about that axis is unobservable (any spin fits as well)")
-        elif sym.type == "discrete":
-            best.notes.append(f"discrete symmetry: the pose is one of "
-                              f"{len(sym.transforms) + 1} equivalent ones")
-        fits.append(best)
-        placed.append((mc, best))
-        if cfg.global_init:
-            search = explained(search, mc, best.T_world_obj)
-    if tick is not None and models:
-        tick()
-    if models and len(refused) == len(models):
-        raise InputError("no object could be registered, nothing written: " +
-                         "; ".join(f"{r['name']}: {r['reason']}" for r in refused), cap.root)
-    return fits, refused
-
-
-def _turned(T: np.ndarray, centre: np.ndarray, axis: int, degrees: float) -> np.ndarray:
-    """T_world_obj turned about the object's own `axis` through its centre."""
-    from scipy.spatial.transform import Rotation
-
-    R = Rotation.from_rotvec(np.eye(3)[axis] * np.radians(degrees)).as_matrix()
-    turn = np.eye(4)
-    turn[:3, :3] = R
-    turn[:3, 3] = centre - R @ centre
-    return T @ turn
-
-
-def _per_frame(cfg: IcpConfig, cap: Capture, poses: list[np.ndarray], fits: list[Fit],
-               models: list[ObjectModel], clouds: list[ModelCloud],
-               depth: dict) -> list[list[np.ndarray]]:
-    """T_world_obj per frame and object: the fused pose, or with --per-frame the pose
-    refined on that frame's depth when it stays within the bounds. For an object with a
-    continuous symmetry only its axis is refined (the spin about it stays the fused one:
-    the depth cannot tell it, and part frames would spin from frame to frame)."""
-    o3c = load_open3d().core
-
-    from datagen.capture.odometry import depth_limit, frame_cloud
-
-    out = [[f.T_world_obj for f in fits] for _ in range(len(cap))]
-    if not cfg.per_frame:
-        return out
-    dmax = depth_limit(depth[0])
-    kept = [0] * len(fits)
-    for i in range(len(cap)):
-        pcd = frame_cloud(cap, depth[i], dmax, stride=2).transform(
-            o3c.Tensor(poses[i])).to_legacy()
-        for k, (fit, mc, m) in enumerate(zip(fits, clouds, models, strict=True)):
-            T, fitness, _ = refine(pcd, mc, fit.T_world_obj, scales=(0.01, 0.004))
-            T, _ = observable_step(pcd, mc, fit.T_world_obj, T)
-            sym = m.spec.symmetry
-            if sym.type == "continuous" and sym.axis is not None:
-                T = keep_spin(fit.T_world_obj, T, np.asarray(sym.axis, float),
-                              np.asarray(sym.offset, float) / 1000)
-            dT = inv_T(fit.T_world_obj) @ T
-            moved = float(np.linalg.norm(T[:3, 3] - fit.T_world_obj[:3, 3]))
-            turned = float(np.degrees(rotation_angle(dT[:3, :3])))
-            if fitness > 0 and moved <= cfg.per_frame_max_m and \
-                    turned <= cfg.per_frame_max_deg:
-                out[i][k] = T
-            else:
-                kept[k] += 1
-    for f, n in zip(fits, kept, strict=True):
-        f.notes.append(f"--per-frame: polished on each frame's depth; {n} of {len(cap)} "
-                       f"frames kept the fused pose (the polish moved it more than "
-                       f"{cfg.per_frame_max_m * 1000:g} mm / {cfg.per_frame_max_deg:g} deg, "
-                       "or found nothing); steps along directions that frame's depth does not "
-                       "constrain are dropped")
-    return out
-
-
-def keep_spin(T_ref: np.ndarray, T: np.ndarray, axis: np.ndarray,
-              offset: np.ndarray | None = None) -> np.ndarray:
-    """T with its rotation replaced by the one closest to T_ref's that carries the object's
-    symmetry `axis` (through `offset`, object frame, metres) where T carries it: the
-    smallest turn of T_ref's axis onto T's; the axis stays where T puts it."""
-    from scipy.spatial.transform import Rotation
-
-    a = T_ref[:3, :3] @ axis
-    b = T[:3, :3] @ axis
-    a, b = a / np.linalg.norm(a), b / np.linalg.norm(b)
-    c = np.cross(a, b)
-    s = float(np.linalg.norm(c))
-    turn = np.eye(3) if s < 1e-9 else \
-        Rotation.from_rotvec(c / s * np.arctan2(s, float(a @ b))).as_matrix()
-    out = np.array(T, float)
-    out[:3, :3] = turn @ T_ref[:3, :3]
-    if offset is not None:
-        out[:3, 3] += (T[:3, :3] - out[:3, :3]) @ offset
-    return out
-
-
-def rotation_angle(R: np.ndarray) -> float:
-    return float(np.arccos(np.clip((np.trace(R) - 1) / 2, -1.0, 1.0)))
-
-
 def run_label_icp(cfg: IcpConfig, out: Path, command: str = "datagen label-icp") -> dict:
     o3d = load_open3d()
 
@@ -383,16 +202,21 @@ def run_label_icp(cfg: IcpConfig, out: Path, command: str = "datagen label-icp")
     clouds = [ModelCloud(m) for m in models]  # the points every ICP fits, sampled once
     tick, close = progress(len(models), 0, "label-icp registration", "objects") \
         if models and not cfg.fuse_only else (None, lambda: None)
+    gates = Gates(cfg.min_coverage, cfg.min_fitness, cfg.max_free_space, cfg.min_silhouette)
+    search = Search(cap, poses, scene.objects, depth, scene.plane, gates, cfg.global_init,
+                    cfg.strict)
     with repeatable():  # the same poses on every run
-        found, refused = ([], []) if cfg.fuse_only else _register(
-            cfg, cap, poses, scene.objects, models, clouds, inits, depth, scene.plane, tick)
+        found, refused = ([], []) if cfg.fuse_only else register_objects(
+            search, models, clouds, inits, tick)
     close()
     keep = [k for k, f in enumerate(found) if f is not None]
     fits = [f for f in found if f is not None]
     models, clouds = [models[k] for k in keep], [clouds[k] for k in keep]
     lap("registration")
     with repeatable():
-        per_frame = _per_frame(cfg, cap, poses, fits, models, clouds, depth)
+        bounds = PolishBounds(cfg.per_frame_max_m, cfg.per_frame_max_deg) \
+            if cfg.per_frame else None
+        per_frame = per_frame_poses(bounds, cap, poses, fits, models, clouds, depth)
     lap("propagation")
     manifest = {
         **manifest_head(command, None), "config": cfg.model_dump(mode="json"),
