@@ -116,7 +116,8 @@ def terms(clips: list[str], truth) -> None:  # noqa: ANN001 - the tests' GT read
     from datagen.capture.fusion import fuse, remove_support
     from datagen.capture.reader import read_capture
     from datagen.capture.register import ModelCloud
-    from datagen.capture.verify import FrameCache, verify
+    from datagen.capture.verify import FrameCache, Views, verify
+    from datagen.jobs.label_icp import sensor_edges
     from datagen.paths import specs_dir
     from datagen.specs.load import load_named
 
@@ -136,7 +137,7 @@ def terms(clips: list[str], truth) -> None:  # noqa: ANN001 - the tests' GT read
         depth = {i: cap.read_depth(i) for i in range(len(cap))}
         scene = remove_support(fuse(cap, cap.trajectory, 0.004, depth), cap.trajectory)
         models = load_named(specs_dir(), list(gt), [cap.models_dir])
-        frames = FrameCache(cap, depth)
+        views = Views(cap, cap.trajectory, FrameCache(cap, depth), scene.plane, sensor_edges())
         n = scene.plane[:3]
         side = np.cross(n, [1.0, 0, 0])
         side /= np.linalg.norm(side)
@@ -149,7 +150,7 @@ def terms(clips: list[str], truth) -> None:  # noqa: ANN001 - the tests' GT read
                              ("flipped", moved(Tw, c, (np.pi, 0, 0))),
                              ("sunk 3 cm", moved(Tw, c, t=-0.03 * n)),
                              ("lifted 2 cm", moved(Tw, c, t=0.02 * n))):
-                e = verify(mc, Tt, cap, cap.trajectory, frames, scene.plane)
+                e = verify(mc, Tt, views)
                 col = "-" if e.colour is None else f"{e.colour:.2f}"
                 print(f"{clip} {name:22s} {what:14s} coverage {e.coverage:.2f}  free space "
                       f"{e.free_space:.2f}  silhouette {e.silhouette:.2f}  colour {col}")

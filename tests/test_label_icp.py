@@ -448,11 +448,11 @@ def _verify(mesh, T_true, T_tested):  # noqa: ANN001
     from types import SimpleNamespace
 
     from datagen.capture.register import ModelCloud
-    from datagen.capture.verify import FrameCache, verify
+    from datagen.capture.verify import FrameCache, Views, verify
 
     cap, poses, depth, plane = _one_frame(mesh, T_true)
-    return verify(ModelCloud(SimpleNamespace(mesh=mesh)), T_tested, cap, poses,
-                  FrameCache(cap, depth, colour=False), plane)
+    return verify(ModelCloud(SimpleNamespace(mesh=mesh)), T_tested,
+                  Views(cap, poses, FrameCache(cap, depth, colour=False), plane))
 
 
 def test_a_flipped_cup_floats_where_the_sensor_saw_into_it():
@@ -527,11 +527,11 @@ def test_the_table_is_no_evidence_for_an_object_sunk_into_it():
     from types import SimpleNamespace
 
     from datagen.capture.register import ModelCloud
-    from datagen.capture.verify import FrameCache, verify
+    from datagen.capture.verify import FrameCache, Views, verify
 
     cap, poses, depth, _ = _one_frame(box, empty)
-    no_plane = verify(ModelCloud(SimpleNamespace(mesh=box)), sunk, cap, poses,
-                      FrameCache(cap, depth, colour=False))
+    no_plane = verify(ModelCloud(SimpleNamespace(mesh=box)), sunk,
+                      Views(cap, poses, FrameCache(cap, depth, colour=False)))
     assert no_plane.coverage > e.coverage  # without the plane rule the table confirms it
 
 

@@ -1,12 +1,17 @@
-"""Per object of a capture: the starting poses (a guess and the guess turned, or global
-FPFH + RANSAC hypotheses), each refined by ICP and verified against the frames; the best
-one, written when it clears the gates, else refused with its reason."""
+"""Per object of a capture: the starting poses (the guess and a neighbourhood of it, or
+global FPFH + RANSAC hypotheses), each refined by ICP and verified against the frames; the
+best one, written when it clears the gates, else refused with the gates it failed.
+
+A pose found without a guess (--global) is written only when a second, independent start
+converged on it (two of the top RANSAC hypotheses, refined, within CONVERGED_M of each
+other) or when it clears a higher bar (confidence >= GLOBAL_CONFIDENCE): one lucky start
+that fits a wrong place well is what a confident wrong pose looks like."""
 
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
-from dataclasses import dataclass
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -21,13 +26,23 @@ from datagen.capture.register import (
     overlap,
     refine,
 )
-from datagen.capture.verify import FrameCache, verify
+from datagen.capture.verify import Occluders, Views, verify
 from datagen.errors import InputError
 from datagen.specs.load import ObjectModel
 
-#: a hypothesis with more of its surface inside an object already placed (or the other
-#: way round) is dropped
+#: a pose with more of its surface inside an object already placed (or the other way
+#: round) is refused
 MAX_OVERLAP = 0.05
+#: --global: two refined poses this close (mean distance between the model's surface
+#: points, nearest to nearest: symmetric poses agree) confirm each other
+CONVERGED_M = 0.003
+#: --global: an unconfirmed pose needs at least this confidence
+GLOBAL_CONFIDENCE = 0.85
+#: the neighbourhood of a guess: spins about the up axis (degrees), shifts along the
+#: support plane (metres), turns about the object's own axes (degrees)
+SPIN_DEG = (-20.0, 20.0)
+SHIFT_M = 0.02
+TURN_DEG = 15.0
 
 
 @dataclass(frozen=True)
@@ -44,109 +59,320 @@ class Gates:
 class Search:
     """What registering the objects of one capture reads, once per run."""
 
-    cap: Capture
-    poses: list[np.ndarray]  # T_world_cam per frame
+    views: Views  # the frames, trajectory, support plane and sensor edge band
     scene: object  # open3d PointCloud: the fused scene without its support plane
-    depth: dict[int, np.ndarray]
-    plane: np.ndarray | None  # the support plane (a, b, c, d), world
     gates: Gates
     global_init: bool = False
     strict: bool = False  # the first refusal raises
+
+    @property
+    def cap(self) -> Capture:
+        return self.views.cap
+
+
+@dataclass
+class Candidate:
+    """One refined starting pose and what the frames say of it."""
+
+    fit: Fit
+    start: int  # the independent start it comes from (the guess: 0; --global: RANSAC run)
+    overlap: float = 0.0  # the largest share inside an object placed, or holding one
+    inside: str = ""  # that object
+
+    @property
+    def key(self) -> tuple[bool, float]:
+        """Ranks candidates: not inside another object first, then by score (rounded: ties,
+        a bowl's spin that ICP's float noise moves, go to the first, so that a rerun picks
+        the same pose)."""
+        return self.overlap <= MAX_OVERLAP, round(self.fit.score, 3)
+
+
+@dataclass
+class Placed:
+    """The objects written so far (they may not overlap; they hide what is behind them)."""
+
+    models: list[ModelCloud] = field(default_factory=list)
+    fits: list[Fit] = field(default_factory=list)
+
+    def add(self, mc: ModelCloud, fit: Fit) -> None:
+        self.models.append(mc)
+        self.fits.append(fit)
+
+    def pairs(self, skip: str = "") -> list[tuple[ModelCloud, np.ndarray]]:
+        return [(mc, f.T_world_obj) for mc, f in zip(self.models, self.fits, strict=True)
+                if f.name != skip]
 
 
 def register_objects(s: Search, models: list[ObjectModel], clouds: list[ModelCloud],
                      inits: dict, tick: Callable[[], None] | None = None
                      ) -> tuple[list[Fit | None], list[dict]]:
     """Per object its fit, or None when refused (with `strict` the first refusal raises);
-    and the refusals, each {name, obj_id, reason, coverage, fitness}."""
-    cap, poses, scene, plane, g = s.cap, s.poses, s.scene, s.plane, s.gates
-    fits: list[Fit | None] = []
-    refused: list[dict] = []
-    placed: list[tuple[ModelCloud, Fit]] = []  # objects may not overlap in space
-    frames = FrameCache(cap, s.depth)  # per frame, what verification reads, once per run
-    search = scene
+    and the refusals (refusal()). An object refused is tried once more at the end, with
+    every object placed by then hiding what it hides (a partial view judged on what could
+    be seen)."""
+    for m in models:
+        if m.name not in inits and not s.global_init:
+            raise InputError(f"no initial pose for {m.name!r}: give it in --init init.yaml "
+                             "or pass --global")
+    placed = Placed()
+    found: list[Fit | None] = []
+    reasons: dict[int, tuple[Candidate | None, list[str], int]] = {}
+    search = s.scene
     for k, (m, mc) in enumerate(zip(models, clouds, strict=True)):
         if tick is not None and k:  # the one before is done
             tick()
-        t_obj = time.perf_counter()
-        hyps: list[tuple[str, np.ndarray]] = []
-        if m.name in inits:  # the guess, and the guess turned 15 degrees about each axis
-            kind, T0 = inits[m.name]
-            hyps += [(kind, T0)] + [(kind, _turned(T0, mc.centre, axis, sign * 15.0))
-                                    for axis in range(3) for sign in (-1, 1)]
-        elif s.global_init:
-            hyps += [("global", T) for T in global_hypotheses(search, mc)]
-        else:
-            raise InputError(f"no initial pose for {m.name!r}: give it in --init init.yaml "
-                             "or pass --global")
-        best: Fit | None = None
-        sym = m.spec.symmetry
-        for kind, T0 in hyps:
-            # a guess may be 3 cm and 20 degrees off: refine it from 4 cm and from 2 cm (at
-            # 4 cm a neighbour can pull a thin object away); RANSAC's hypotheses are closer
-            chains = (SCALES[1:],) if kind == "global" else (SCALES, SCALES[1:])
-            for scales in chains:
-                T, fit, rmse = refine(scene, mc, T0, scales)
-                if sym.type == "continuous" and sym.axis is not None:
-                    # the spin about the axis is unobservable: ICP's float noise turns it
-                    # from run to run; keep the hypothesis' spin
-                    T = keep_spin(T0, T, np.asarray(sym.axis, float),
-                                  np.asarray(sym.offset, float) / 1000)
-                if any(overlap(mc, T, mc2, f2.T_world_obj) > MAX_OVERLAP or
-                       overlap(mc2, f2.T_world_obj, mc, T) > MAX_OVERLAP for mc2, f2 in placed):
-                    continue  # inside an object already placed
-                ev = verify(mc, T, cap, poses, frames, plane)
-                f = Fit(m.name, T, fit, rmse, ev.coverage, kind, len(hyps),
-                        free_space=ev.free_space, silhouette=ev.silhouette, colour=ev.colour)
-                # ties (a bowl's spin: ICP's float noise moves it) go to the first, so
-                # that a rerun picks the same pose
-                if best is None or round(f.score, 3) > round(best.score, 3):
-                    best = f
-        if best is not None:
-            best.seconds = time.perf_counter() - t_obj
-        if best is None or best.coverage < g.min_coverage or \
-                best.fitness < g.min_fitness or best.free_space > g.max_free_space or \
-                best.silhouette < g.min_silhouette:
-            got = "no hypothesis" if best is None else \
-                f"coverage {best.coverage:.2f}, fitness {best.fitness:.2f}, free-space " \
-                f"violations {best.free_space:.2f}, silhouette {best.silhouette:.2f}"
-            reason = (f"no pose good enough to write ({got}; needed coverage >= "
-                      f"{g.min_coverage}, fitness >= {g.min_fitness}, free space <= "
-                      f"{g.max_free_space}, silhouette >= {g.min_silhouette})")
-            if s.strict:
-                raise InputError(f"object {m.name!r}: {reason}: is it in the scene, and is its "
-                                 "initial pose near it? (--strict: nothing written)", cap.root)
-            refused.append({"name": m.name, "obj_id": m.id, "reason": reason,
-                            "coverage": None if best is None else round(best.coverage, 4),
-                            "fitness": None if best is None else round(best.fitness, 4),
-                            "free_space": None if best is None else round(best.free_space, 4),
-                            "silhouette": None if best is None else round(best.silhouette, 4)})
-            fits.append(None)
+        best, failed = _one(s, m, mc, inits.get(m.name), search, placed)
+        found.append(None if failed else _accepted(m, best))
+        if failed:
+            reasons[k] = best, failed, len(placed.fits)
             continue
-        if sym.type == "continuous":
-            best.notes.append(f"continuous symmetry about {list(sym.axis or ())}: the spin "
-                              "about that axis is unobservable (any spin fits as well)")
-        elif sym.type == "discrete":
-            best.notes.append(f"discrete symmetry: the pose is one of "
-                              f"{len(sym.transforms) + 1} equivalent ones")
-        fits.append(best)
-        placed.append((mc, best))
+        assert best is not None
+        placed.add(mc, best.fit)
         if s.global_init:
-            search = explained(search, mc, best.T_world_obj)
+            search = explained(search, mc, best.fit.T_world_obj)
+    for k in sorted(reasons):  # again, with the objects placed after it
+        best0, _, n_placed = reasons[k]
+        if len(placed.fits) == n_placed:
+            continue
+        m, mc = models[k], clouds[k]
+        best, failed = _one(s, m, mc, inits.get(m.name), search, placed)
+        if not failed:
+            assert best is not None
+            found[k] = _accepted(m, best)
+            best.fit.notes.append("registered once the other objects were placed (they "
+                                  "hide part of it)")
+            placed.add(mc, best.fit)
+        elif best0 is None or (best is not None and best.key > best0.key):
+            reasons[k] = best, failed, n_placed
+    if s.strict and reasons and any(found[k] is None for k in reasons):
+        k = next(k for k in sorted(reasons) if found[k] is None)
+        r = refusal(models[k], *reasons[k][:2])
+        raise InputError(f"object {r['name']!r}: {r['reason']}: is it in the scene, and is "
+                         "its initial pose near it? (--strict: nothing written)", s.cap.root)
     if tick is not None and models:
         tick()
+    refused = [refusal(models[k], *reasons[k][:2]) for k in sorted(reasons)
+               if found[k] is None]
     if models and len(refused) == len(models):
         raise InputError("no object could be registered, nothing written: " +
-                         "; ".join(f"{r['name']}: {r['reason']}" for r in refused), cap.root)
-    return fits, refused
+                         "; ".join(f"{r['name']}: {r['reason']}" for r in refused),
+                         s.cap.root)
+    return found, refused
 
 
-def _turned(T: np.ndarray, centre: np.ndarray, axis: int, degrees: float) -> np.ndarray:
-    """T_world_obj turned about the object's own `axis` through its centre."""
+def _one(s: Search, m: ObjectModel, mc: ModelCloud, init: tuple[str, np.ndarray] | None,
+         search: object, placed: Placed) -> tuple[Candidate | None, list[str]]:
+    """The best candidate for one object and the gates it fails (none: write it)."""
+    t0 = time.perf_counter()
+    occ = Occluders(s.views, placed.pairs(skip=m.name))
+    if init is not None:
+        kind, T0 = init
+        # a guess may be 3 cm and 20 degrees off: refine it from 4 cm and from 2 cm (at
+        # 4 cm a neighbour can pull a thin object away); its neighbourhood from 2 cm
+        starts = [(0, T0, SCALES), (0, T0, SCALES[1:])] + \
+            [(0, T, SCALES[1:]) for T in neighbourhood(T0, mc, _up(s.views))]
+        cands = _refined(s, m, mc, kind, starts, occ, placed)
+        n = len(starts)
+    else:
+        hyps = global_hypotheses(search, mc)
+        cands = _refined(s, m, mc, "global", [(k, T, SCALES[1:])
+                                              for k, T in enumerate(hyps)], occ, placed)
+        more, n = _polished(s, m, mc, cands, occ, placed)
+        cands, n = cands + more, n + len(hyps)
+    if not cands:
+        return None, ["no hypothesis: the global search found no match in the scene"]
+    best = max(cands, key=lambda c: c.key)  # max keeps the first of equal keys
+    best.fit.hypotheses = n
+    best.fit.seconds = time.perf_counter() - t0
+    failed = _failed(best, s.gates)
+    if init is None and not failed:
+        failed = _confirmed(best, cands, mc)
+    return best, failed
+
+
+def neighbourhood(T0: np.ndarray, mc: ModelCloud, up: np.ndarray) -> list[np.ndarray]:
+    """Starting poses around a guess T_world_obj: spun about the up axis through the
+    object's centre (SPIN_DEG), slid SHIFT_M each way along the support plane, and turned
+    TURN_DEG each way about each of the object's own axes."""
     from scipy.spatial.transform import Rotation
 
-    R = Rotation.from_rotvec(np.eye(3)[axis] * np.radians(degrees)).as_matrix()
-    turn = np.eye(4)
-    turn[:3, :3] = R
-    turn[:3, 3] = centre - R @ centre
-    return T @ turn
+    c = T0[:3, :3] @ mc.centre + T0[:3, 3]
+    out = []
+    for deg in SPIN_DEG:
+        R = Rotation.from_rotvec(up * np.radians(deg)).as_matrix()
+        T = np.array(T0)
+        T[:3, :3] = R @ T0[:3, :3]
+        T[:3, 3] = R @ (T0[:3, 3] - c) + c
+        out.append(T)
+    e1 = np.cross(up, [1.0, 0, 0] if abs(up[0]) < 0.9 else [0, 1.0, 0])
+    e1 /= np.linalg.norm(e1)
+    for e in (e1, np.cross(up, e1)):
+        for sign in (-1, 1):
+            T = np.array(T0)
+            T[:3, 3] += sign * SHIFT_M * e
+            out.append(T)
+    for axis in range(3):
+        for sign in (-1, 1):
+            R = Rotation.from_rotvec(np.eye(3)[axis] * np.radians(sign * TURN_DEG)).as_matrix()
+            turn = np.eye(4)
+            turn[:3, :3] = R
+            turn[:3, 3] = mc.centre - R @ mc.centre
+            out.append(T0 @ turn)
+    return out
+
+
+def _refined(s: Search, m: ObjectModel, mc: ModelCloud, kind: str,
+             starts: Sequence[tuple[int, np.ndarray, tuple[float, ...]]], occ: Occluders,
+             placed: Placed) -> list[Candidate]:
+    """Each start refined (ICP over its scales) and verified; starts that converge on a
+    pose already verified (within 1 mm and 0.5 degrees) are verified once."""
+    sym = m.spec.symmetry
+    out: list[Candidate] = []
+    for start, T0, scales in starts:
+        T, fitness, rmse = refine(s.scene, mc, T0, scales)
+        if sym.type == "continuous" and sym.axis is not None:
+            # the spin about the axis is unobservable: ICP's float noise turns it from
+            # run to run; keep the start's spin
+            T = keep_spin(T0, T, np.asarray(sym.axis, float),
+                          np.asarray(sym.offset, float) / 1000)
+        same = next((c for c in out if _close(c.fit.T_world_obj, T)), None)
+        if same is not None:
+            if same.start != start:  # a second start on the same pose
+                out.append(Candidate(replace(same.fit, notes=[]), start, same.overlap,
+                                     same.inside))
+            continue
+        ev = verify(mc, T, s.views, occ)
+        f = Fit(m.name, T, fitness, rmse, ev.coverage, kind, len(starts),
+                free_space=ev.free_space, silhouette=ev.silhouette, colour=ev.colour)
+        share, name = _overlap(mc, T, placed, m.name)
+        out.append(Candidate(f, start, share, name))
+    return out
+
+
+def _polished(s: Search, m: ObjectModel, mc: ModelCloud, cands: list[Candidate],
+              occ: Occluders, placed: Placed) -> tuple[list[Candidate], int]:
+    """--global: the best candidates of the two best starts refined again, from 4 cm and
+    from the spins and slides of the guess neighbourhood (RANSAC's pose is a start, not an
+    answer: a mug turned about its axis fits its body as well); and the starts tried."""
+    by_start: dict[int, Candidate] = {}
+    for c in cands:
+        if c.start not in by_start or c.key > by_start[c.start].key:
+            by_start[c.start] = c
+    top = sorted(by_start.values(), key=lambda c: c.key, reverse=True)[:2]
+    up = _up(s.views)
+    more: list[Candidate] = []
+    n = 0
+    for c in top:
+        T = c.fit.T_world_obj
+        starts = [(c.start, T, SCALES)] + \
+            [(c.start, Tn, SCALES[1:]) for Tn in neighbourhood(T, mc, up)[:6]]
+        more += _refined(s, m, mc, "global", starts, occ, placed)
+        n += len(starts)
+    return more, n
+
+
+def _failed(c: Candidate, g: Gates) -> list[str]:
+    f = c.fit
+    out = []
+    if f.coverage < g.min_coverage:
+        out.append(f"coverage {f.coverage:.2f} < {g.min_coverage}")
+    if f.fitness < g.min_fitness:
+        out.append(f"fitness {f.fitness:.2f} < {g.min_fitness}")
+    if f.free_space > g.max_free_space:
+        out.append(f"free space {f.free_space:.2f} > {g.max_free_space}")
+    if f.silhouette < g.min_silhouette:
+        out.append(f"silhouette {f.silhouette:.2f} < {g.min_silhouette}")
+    if c.overlap > MAX_OVERLAP:
+        out.append(f"{c.overlap:.0%} of the surfaces inside {c.inside} (at most "
+                   f"{MAX_OVERLAP:.0%})")
+    return out
+
+
+def _confirmed(best: Candidate, cands: list[Candidate], mc: ModelCloud) -> list[str]:
+    """--global: [] when another start converged on the best pose or its confidence
+    clears GLOBAL_CONFIDENCE, else the reason it is not written."""
+    others = [c for c in cands if c.start != best.start and c.overlap <= MAX_OVERLAP]
+    second = max(others, key=lambda c: c.key) if others else None
+    if second is not None and \
+            pose_distance(mc, best.fit.T_world_obj, second.fit.T_world_obj) < CONVERGED_M:
+        best.fit.notes.append("--global: confirmed by a second start (another RANSAC "
+                              "hypothesis converged on the same pose)")
+        return []
+    if best.fit.confidence >= GLOBAL_CONFIDENCE:
+        best.fit.notes.append(f"--global: one start found it (the next best is elsewhere); "
+                              f"its confidence clears {GLOBAL_CONFIDENCE}")
+        return []
+    where = "no other start" if second is None else \
+        f"the next best start lies {1000 * pose_distance(mc, best.fit.T_world_obj, second.fit.T_world_obj):.0f} mm away"  # noqa: E501
+    return [f"--global: not confirmed ({where}) and confidence "
+            f"{best.fit.confidence:.2f} < {GLOBAL_CONFIDENCE}"]
+
+
+def pose_distance(mc: ModelCloud, T_a: np.ndarray, T_b: np.ndarray, n: int = 500) -> float:
+    """Mean distance (metres) from the model's surface points posed at T_a to the nearest
+    of them posed at T_b (ADD-S between two poses: a symmetric object's equivalent poses
+    are at 0)."""
+    from scipy.spatial import cKDTree
+
+    pts = mc.points[:: max(1, len(mc.points) // n)]
+    a = pts @ T_a[:3, :3].T + T_a[:3, 3]
+    b = mc.points @ T_b[:3, :3].T + T_b[:3, 3]
+    return float(cKDTree(b).query(a)[0].mean())
+
+
+def _close(T_a: np.ndarray, T_b: np.ndarray) -> bool:
+    dR = T_a[:3, :3].T @ T_b[:3, :3]
+    angle = np.degrees(np.arccos(np.clip((np.trace(dR) - 1) / 2, -1, 1)))
+    return bool(np.linalg.norm(T_a[:3, 3] - T_b[:3, 3]) < 0.001 and angle < 0.5)
+
+
+def _overlap(mc: ModelCloud, T: np.ndarray, placed: Placed, me: str) -> tuple[float, str]:
+    """The largest share of either surface inside the other, over the objects placed."""
+    worst, name = 0.0, ""
+    for mc2, f2 in zip(placed.models, placed.fits, strict=True):
+        if f2.name == me:
+            continue
+        share = max(overlap(mc, T, mc2, f2.T_world_obj), overlap(mc2, f2.T_world_obj, mc, T))
+        if share > worst:
+            worst, name = share, f2.name
+    return worst, name
+
+
+def _up(views: Views) -> np.ndarray:
+    """The up direction (world): the support plane's normal, else the first camera's up."""
+    if views.plane is not None:
+        n = np.asarray(views.plane[:3], float)
+        return n / np.linalg.norm(n)
+    return -views.poses[0][:3, 1]
+
+
+def _accepted(m: ObjectModel, best: Candidate | None) -> Fit:
+    assert best is not None
+    sym = m.spec.symmetry
+    if sym.type == "continuous":
+        best.fit.notes.append(f"continuous symmetry about {list(sym.axis or ())}: the spin "
+                              "about that axis is unobservable (any spin fits as well)")
+    elif sym.type == "discrete":
+        best.fit.notes.append(f"discrete symmetry: the pose is one of "
+                              f"{len(sym.transforms) + 1} equivalent ones")
+    return best.fit
+
+
+def refusal(m: ObjectModel, best: Candidate | None, failed: list[str]) -> dict:
+    """What dataset.json's `refused` says of an object: the gates its best pose failed and
+    that pose's evidence (null without one)."""
+    f = None if best is None else best.fit
+
+    def r(v: float) -> float | None:
+        return None if f is None else round(v, 4)
+
+    return {"name": m.name, "obj_id": m.id,
+            "reason": "no pose good enough to write (" + "; ".join(failed) + ")",
+            "failed": failed,
+            "coverage": r(f.coverage) if f else None, "fitness": r(f.fitness) if f else None,
+            "free_space": r(f.free_space) if f else None,
+            "silhouette": r(f.silhouette) if f else None,
+            "confidence": r(f.confidence) if f else None,
+            "overlap": None if best is None else round(best.overlap, 4),
+            "T_world_obj": None if f is None else [[float(x) for x in row]
+                                                   for row in f.T_world_obj]}

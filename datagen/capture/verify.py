@@ -1,14 +1,24 @@
 """What the measured frames say about a posed model: the evidence label-icp ranks and
 gates its hypotheses by, over up to 12 frames spread over the capture.
 
-- coverage: of the model's surface that faces a camera and is not hidden behind something
-  nearer in that frame's depth, the share the measured depth confirms within 1 cm; points
-  within 1 cm of the support plane count neither way (the table's own depth confirms any
-  pose that lies in it);
+A model point is tested in a frame where it faces the camera and is not hidden behind
+nearer measured depth or behind an object already placed (a partial view is judged on what
+could be seen). Points within 1 cm of the support plane count neither way (the table's own
+depth confirms any pose that lies in it).
+
+- coverage: of the tested points, the share the measured depth confirms within 1 cm,
+  among those that are confirmed, seen through (below) or measured less than 1.5 cm
+  behind the model where the sensor could have measured it. No evidence either way: a
+  point in the band along the model's depth edges where the sensor loses it
+  (datagen.capture.outline.unseeable: a structured-light sensor's projector and IR
+  camera), and a surface measured behind it with missing depth or the model's own depth
+  next to it;
 - free space: the share of those points in front of which the sensor saw nothing but
-  behind which it measured a surface more than 1.5 cm away (the model floats where the
-  sensor saw through: a bowl flipped or slid, a banana sunk into the table, an object
-  pushed into its neighbour's place);
+  behind which it measured a surface more than 1.5 cm away, over a whole 7 x 7
+  neighbourhood without a hole, outside that band, and not a surface of the model itself
+  (the model floats where the sensor saw through: a bowl flipped or slid, a banana sunk
+  into the table, an object pushed into its neighbour's place; past a bowl's or a mug's
+  thin rim the sensor sees their own inside, which is no violation);
 - silhouette: of the model's outline where the depth agrees with the model, the share
   with the object's edge just outside (where the real surface runs on past the outline,
   the pose is slid or turned off the object);
@@ -20,21 +30,30 @@ confidence = coverage x (1 - free space) x silhouette (datagen.capture.register.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
+from datagen.capture.outline import (
+    CONFIRM_M,
+    EDGE_PX,
+    PLANE_M,
+    EdgeBand,
+    ModelView,
+    model_view,
+    silhouette,
+    unseeable,
+)
 from datagen.capture.reader import Capture
 from datagen.capture.register import ModelCloud
 from datagen.geometry.se3 import inv_T
 
-CONFIRM_M = 0.01  # coverage: measured depth within this of the model surface
 FREE_M = 0.015  # free space: measured depth this far behind the model surface
-PLANE_M = 0.01  # model points this close to the support plane are no evidence either way
 COVERAGE_FRAMES = 12
-EDGE_M = 0.01  # silhouette: just outside it the depth lies this far behind the model
-EDGE_PX = 3  # silhouette: the ring tested outside it, pixels
 COLOUR_TOL = 40.0  # colour agreement: every frame within this (0-255) of the median
+NEAR_PX = 3  # free space: the neighbourhood (2 NEAR_PX + 1 square) measured behind
+#: pixels kept around a model's view: the shadow of a nearer object may reach it from there
+BAND_PAD_PX = 40
 
 
 @dataclass
@@ -47,50 +66,112 @@ class Evidence:
     colour: float | None = None
 
 
-def verify(mc: ModelCloud, T_world_obj: np.ndarray, cap: Capture, poses: list[np.ndarray],
-           frames_cache: FrameCache, plane: np.ndarray | None = None) -> Evidence:
-    """The evidence for a pose in up to COVERAGE_FRAMES frames spread over the capture:
-    of the model's surface facing some camera and not hidden behind nearer measured depth
-    there, the share the measured depth confirms within CONFIRM_M (coverage) and the share
-    where it measured a surface more than FREE_M *behind* the model (free space); of the
-    model's silhouette where the measured depth agrees with the model, the share that lies
-    on a depth edge (silhouette); of the confirmed points seen in two frames or more, the
-    share whose colour agrees across those frames (colour). Model points within PLANE_M of
-    the support `plane` (a, b, c, d, world) are left out of all of them."""
-    n = len(cap)
-    frames = sorted(set(np.linspace(0, n - 1, min(n, COVERAGE_FRAMES)).round().astype(int)))
+@dataclass
+class Frame:
+    depth: np.ndarray  # metres
+    near: np.ndarray  # the nearest depth within NEAR_PX (0 where any of it is missing)
+    rgb: np.ndarray | None
+
+
+class FrameCache:
+    """Per frame of a capture, what verify() reads: depth, its neighbourhood minimum, its
+    and the colour image, computed once per run."""
+
+    def __init__(self, cap: Capture, depth: dict[int, np.ndarray], colour: bool = True):
+        self.cap, self.depth, self.colour = cap, depth, colour
+        self._frames: dict[int, Frame] = {}
+
+    def get(self, f: int) -> Frame:
+        if f not in self._frames:
+            if f not in self.depth:
+                self.depth[f] = self.cap.read_depth(f)
+            d = self.depth[f]
+            self._frames[f] = Frame(d, _min_filter(d, NEAR_PX),
+                                    self.cap.read_rgb(f) if self.colour else None)
+        return self._frames[f]
+
+
+@dataclass
+class Views:
+    """What verification reads of a capture, once per run: the frames, the trajectory
+    (T_world_cam), the support plane (a, b, c, d, world) and the depth sensor's edge band
+    (None: a sensor that loses nothing at edges)."""
+
+    cap: Capture
+    poses: list[np.ndarray]
+    frames: FrameCache
+    plane: np.ndarray | None = None
+    edges: EdgeBand | None = None
+
+    def frame_ids(self) -> list[int]:
+        n = len(self.cap)
+        return sorted(set(np.linspace(0, n - 1, min(n, COVERAGE_FRAMES)).round().astype(int)))
+
+
+@dataclass
+class Occluders:
+    """The objects already placed (model cloud, T_world_obj): per frame the nearest of
+    their surfaces at each pixel (inf where none), drawn once per frame."""
+
+    views: Views
+    placed: list[tuple[ModelCloud, np.ndarray]] = field(default_factory=list)
+    _zbuf: dict[int, np.ndarray | None] = field(default_factory=dict, repr=False)
+
+    def zbuf(self, f: int) -> np.ndarray | None:
+        if f not in self._zbuf:
+            self._zbuf[f] = _draw(self.placed, self.views, f) if self.placed else None
+        return self._zbuf[f]
+
+
+def verify(mc: ModelCloud, T_world_obj: np.ndarray, views: Views,
+           occluders: Occluders | None = None) -> Evidence:
+    """The evidence for a pose in up to COVERAGE_FRAMES frames spread over the capture
+    (the module docstring says what each share is). Model points within PLANE_M of the
+    support plane are left out of all of them."""
     npts = len(mc.points)
     expected = np.zeros(npts, bool)
     confirmed = np.zeros(npts, bool)
     through = np.zeros(npts, bool)
     evidence = np.ones(npts, bool)
-    if plane is not None:
+    if views.plane is not None:
         world = mc.points @ T_world_obj[:3, :3].T + T_world_obj[:3, 3]
-        evidence = np.abs(world @ plane[:3] + plane[3]) > PLANE_M
-    K = cap.K
+        evidence = np.abs(world @ views.plane[:3] + views.plane[3]) > PLANE_M
+    cap, K = views.cap, views.cap.K
     edge_hits = edge_total = 0
     colours: list[tuple[np.ndarray, np.ndarray]] = []  # per frame: point index, colour
-    for f in frames:
-        fr = frames_cache.get(f)
-        T = inv_T(poses[f]) @ T_world_obj
+    for f in views.frame_ids():
+        fr = views.frames.get(f)
+        T = inv_T(views.poses[f]) @ T_world_obj
         p = mc.points @ T[:3, :3].T + T[:3, 3]
-        nrm = mc.normals @ T[:3, :3].T
         z = p[:, 2]
-        front = (z > 1e-3) & ((nrm * p).sum(1) < 0)
+        front = (z > 1e-3) & (((mc.normals @ T[:3, :3].T) * p).sum(1) < 0)
         u = np.round(K[0, 0] * p[:, 0] / np.maximum(z, 1e-6) + K[0, 2]).astype(np.int64)
         v = np.round(K[1, 1] * p[:, 1] / np.maximum(z, 1e-6) + K[1, 2]).astype(np.int64)
         inside = front & (u >= 0) & (v >= 0) & (u < cap.width) & (v < cap.height)
-        d = np.zeros(len(z))
-        d[inside] = fr.depth[v[inside], u[inside]]
-        seen = inside & evidence & (d > 0) & (d > z - CONFIRM_M)  # not hidden by nearer stuff
-        expected |= seen
-        ok = seen & (np.abs(d - z) < CONFIRM_M)
-        confirmed |= ok
-        # seen through: the whole 7 x 7 neighbourhood measured behind the model (at its
-        # silhouette the pixel next door may be the background: no evidence)
         uc, vc = u.clip(0, cap.width - 1), v.clip(0, cap.height - 1)
-        through |= seen & (fr.near[vc, uc] > z + FREE_M)
-        hits, total = _silhouette(mc, p, front & inside, u, v, fr, plane, poses[f], K)
+        d = np.where(inside, fr.depth[vc, uc], 0.0)
+        zocc = occluders.zbuf(f) if occluders is not None else None
+        # not hidden by nearer measured stuff, nor behind an object already placed
+        seen = inside & evidence & (d > 0) & (d > z - CONFIRM_M)
+        if zocc is not None:
+            seen &= ~(zocc[vc, uc] < z - CONFIRM_M)
+        ok = seen & (np.abs(d - z) < CONFIRM_M)
+        view = model_view(mc.spacing, u[inside], v[inside], z[inside], K, fr.depth.shape,
+                          max(2 * EDGE_PX + 16, BAND_PAD_PX if views.edges else 0))
+        lost = _lost(view, u, v, fr.depth, zocc, K, views.edges)
+        # seen through: the whole neighbourhood measured behind the model (at its
+        # silhouette the pixel next door may be the background), where the sensor could
+        # have measured the model, and not on the model's own surface
+        behind = seen & (d > z + FREE_M)
+        seen_through = _not_own(view, behind & ~lost & (fr.near[vc, uc] > z + FREE_M), u,
+                                v, d)
+        through |= seen_through
+        # expected: confirmed, seen through, or measured at most FREE_M behind where the
+        # sensor could have measured the model; a surface behind it with a hole or the
+        # model's own depth next to it, or the model's own other surface, is no evidence
+        expected |= ok | seen_through | (seen & ~behind & ~lost)
+        confirmed |= ok
+        hits, total = silhouette(view, fr.depth, views.plane, views.poses[f], K)
         edge_hits, edge_total = edge_hits + hits, edge_total + total
         if fr.rgb is not None and ok.any():
             idx = np.flatnonzero(ok)
@@ -101,6 +182,78 @@ def verify(mc: ModelCloud, T_world_obj: np.ndarray, cap: Capture, poses: list[np
                     float(through.sum() / expected.sum()),
                     1.0 if edge_total < 20 else edge_hits / edge_total,
                     _colour_agreement(colours, npts))
+
+
+def _lost(view: ModelView | None, u: np.ndarray, v: np.ndarray, depth: np.ndarray,
+          zocc: np.ndarray | None, K: np.ndarray, edges: EdgeBand | None) -> np.ndarray:
+    """Per model point: whether it falls where the sensor could not have measured the
+    model (outline.unseeable over the hypothesised scene: the model, and the objects
+    already placed, in front of what was measured)."""
+    out = np.zeros(len(u), bool)
+    if view is None or edges is None:
+        return out
+    scene = view.crop(depth).astype(np.float64)
+    if zocc is not None:
+        occ = view.crop(zocc)
+        scene = np.where(np.isfinite(occ) & ((scene <= 0) | (occ < scene)), occ, scene)
+    model = view.zfill < 1e5
+    scene = np.where(model & ((scene <= 0) | (scene > view.zfill - CONFIRM_M)), view.zfill,
+                     scene)
+    lost = unseeable(view, scene, float(K[0, 0]), edges)
+    h, w = lost.shape
+    cu, cv = u - view.x0, v - view.y0
+    within = (cu >= 0) & (cv >= 0) & (cu < w) & (cv < h)
+    out[within] = lost[cv[within], cu[within]]
+    return out
+
+
+def _not_own(view: ModelView | None, behind: np.ndarray, u: np.ndarray, v: np.ndarray,
+             d: np.ndarray) -> np.ndarray:
+    """`behind` without the points where the measured depth is the model's own visible
+    surface a few pixels away (within CONFIRM_M of the range of the model's depth within
+    NEAR_PX + the splat radius): past a bowl's or a mug's thin rim the sensor sees their
+    own inside. Only a surface the model itself shows next to the point counts: the far
+    wall of a cup seen through its flipped bottom, or the table under a slid box, is the
+    model's own surface too, but one it hides there."""
+    import cv2
+
+    idx = np.flatnonzero(behind)
+    if len(idx) == 0 or view is None:
+        return behind
+    model = view.zfill < 1e5
+    k = 2 * (NEAR_PX + view.r) + 1
+    ker = np.ones((k, k), np.uint8)
+    far = np.asarray(cv2.dilate(np.where(model, view.zfill, 0).astype(np.float32), ker))
+    h, w = model.shape
+    cu, cv_ = u[idx] - view.x0, v[idx] - view.y0
+    within = (cu >= 0) & (cv_ >= 0) & (cu < w) & (cv_ < h)
+    own = np.zeros(len(idx), bool)
+    own[within] = d[idx[within]] <= far[cv_[within], cu[within]] + CONFIRM_M
+    out = np.zeros_like(behind)
+    out[idx[~own]] = True
+    return out
+
+
+def _draw(placed: list[tuple[ModelCloud, np.ndarray]], views: Views, f: int) -> np.ndarray:
+    """The nearest surface of the placed objects at each pixel of frame f (inf where
+    none): their surface points facing the camera, splatted at their spacing."""
+    cap, K = views.cap, views.cap.K
+    zbuf = np.full((cap.height, cap.width), np.inf, np.float32)
+    for mc, T_world_obj in placed:
+        T = inv_T(views.poses[f]) @ T_world_obj
+        p = mc.points @ T[:3, :3].T + T[:3, 3]
+        z = p[:, 2]
+        front = (z > 1e-3) & (((mc.normals @ T[:3, :3].T) * p).sum(1) < 0)
+        u = np.round(K[0, 0] * p[:, 0] / np.maximum(z, 1e-6) + K[0, 2]).astype(np.int64)
+        v = np.round(K[1, 1] * p[:, 1] / np.maximum(z, 1e-6) + K[1, 2]).astype(np.int64)
+        ok = front & (u >= 0) & (v >= 0) & (u < cap.width) & (v < cap.height)
+        view = model_view(mc.spacing, u[ok], v[ok], z[ok], K, zbuf.shape, 0)
+        if view is None:
+            continue
+        h, w = view.mask.shape
+        region = zbuf[view.y0:view.y0 + h, view.x0:view.x0 + w]
+        np.minimum(region, np.where(view.zfill < 1e5, view.zfill, np.inf), out=region)
+    return zbuf
 
 
 def _colour_agreement(colours: list[tuple[np.ndarray, np.ndarray]], n: int) -> float | None:
@@ -123,101 +276,10 @@ def _colour_agreement(colours: list[tuple[np.ndarray, np.ndarray]], n: int) -> f
     return float((dev < COLOUR_TOL).mean())
 
 
-def _silhouette(mc: ModelCloud, p: np.ndarray, vis: np.ndarray, u: np.ndarray,
-                v: np.ndarray, fr: Frame, plane: np.ndarray | None, T_world_cam: np.ndarray,
-                K: np.ndarray) -> tuple[int, int]:
-    """(on an edge, tested) along the model's silhouette in one frame, drawn from its posed
-    surface points (splatted at their spacing, closed, holes filled). Tested are the
-    silhouette pixels where the measured depth agrees with the model's. Just outside (2 to
-    EDGE_PX + 1 px), the depth is the object's edge where it is missing or lies more than
-    EDGE_M behind the model; an occluder where nearer; the contact line where it is on the
-    support plane (an object resting on the table has no depth edge there); else the
-    measured surface runs on at the model's depth. A tested pixel is on an edge with an edge
-    within EDGE_PX + 1 px, and counts against the pose where only surface running on lies
-    there (no occluder, no contact): the real object reaches beyond the model's outline,
-    a pose slid or turned off it."""
-    import cv2
-
-    if vis.sum() < 20:
-        return 0, 0
-    h, w = fr.depth.shape
-    uu, vv, zz = u[vis], v[vis], p[vis, 2]
-    pad = 2 * EDGE_PX + 16
-    x0, y0 = max(int(uu.min()) - pad, 0), max(int(vv.min()) - pad, 0)
-    x1, y1 = min(int(uu.max()) + pad + 1, w), min(int(vv.max()) + pad + 1, h)
-    zbuf = np.full((y1 - y0, x1 - x0), np.float32(1e6), np.float32)
-    np.minimum.at(zbuf, (vv - y0, uu - x0), zz.astype(np.float32))
-    # splat radius: the sample spacing in pixels at the nearest depth
-    r = int(np.clip(np.ceil(K[0, 0] * mc.spacing / max(float(zz.min()), 1e-3)), 1, 15))
-    ker = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
-    splat = np.asarray(cv2.erode(np.asarray(cv2.dilate((zbuf < 1e5).astype(np.uint8), ker)),
-                                 ker))
-    outlines, _ = cv2.findContours(splat, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
-    mask = np.zeros_like(splat)
-    cv2.drawContours(mask, outlines, -1, 1, thickness=-1)
-    # the model's depth carried outwards: the nearest model depth within the ring's reach
-    reach = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * (r + EDGE_PX) + 3,) * 2)
-    zm_img = np.asarray(cv2.erode(zbuf, reach))
-    sq = np.ones((3, 3), np.uint8)
-    ring = np.asarray(cv2.dilate(mask, sq, iterations=EDGE_PX + 1)).astype(bool) & \
-        ~np.asarray(cv2.dilate(mask, sq, iterations=1)).astype(bool)
-    ry, rx = np.nonzero(ring & (zm_img < 1e5))
-    zm, d = zm_img[ry, rx], fr.depth[ry + y0, rx + x0]
-    edge = (d <= 0) | (d > zm + EDGE_M)  # the object's edge: a hole or the background
-    moot = (d > 0) & (d < zm - EDGE_M)  # an occluder in front: no evidence
-    runs_on = ~edge & ~moot
-    if plane is not None and runs_on.any():  # the contact line with the table
-        ray = np.stack([(rx + x0 - K[0, 2]) / K[0, 0], (ry + y0 - K[1, 2]) / K[1, 1],
-                        np.ones(len(rx))], 1) * d[:, None]
-        world = ray @ T_world_cam[:3, :3].T + T_world_cam[:3, 3]
-        contact = runs_on & (np.abs(world @ plane[:3] + plane[3]) <= 1.5 * PLANE_M)
-        moot |= contact
-        runs_on &= ~contact
-
-    def near(sel: np.ndarray) -> np.ndarray:
-        m = np.zeros_like(mask)
-        m[ry[sel], rx[sel]] = 1
-        return np.asarray(cv2.dilate(m, sq, iterations=EDGE_PX + 1)).astype(bool)
-
-    # the silhouette pixels where the measured depth agrees with the model's
-    contour = mask.astype(bool) & ~np.asarray(cv2.erode(mask, sq)).astype(bool)
-    cy, cx = np.nonzero(contour)
-    dc = fr.depth[cy + y0, cx + x0]
-    seen = (dc > 0) & (np.abs(dc - zm_img[cy, cx]) < CONFIRM_M)
-    cy, cx = cy[seen], cx[seen]
-    hit = near(edge)[cy, cx]
-    miss = ~hit & near(runs_on)[cy, cx] & ~near(moot)[cy, cx]
-    return int(hit.sum()), int(hit.sum() + miss.sum())
-
-
-@dataclass
-class Frame:
-    depth: np.ndarray  # metres
-    near: np.ndarray  # the nearest depth within 3 px (missing counts as far)
-    rgb: np.ndarray | None
-
-
-class FrameCache:
-    """Per frame of a capture, what verify() reads: depth, its neighbourhood minimum, its
-    and the colour image, computed once per run."""
-
-    def __init__(self, cap: Capture, depth: dict[int, np.ndarray], colour: bool = True):
-        self.cap, self.depth, self.colour = cap, depth, colour
-        self._frames: dict[int, Frame] = {}
-
-    def get(self, f: int) -> Frame:
-        if f not in self._frames:
-            if f not in self.depth:
-                self.depth[f] = self.cap.read_depth(f)
-            d = self.depth[f]
-            self._frames[f] = Frame(d, _min_filter(d, 3),
-                                    self.cap.read_rgb(f) if self.colour else None)
-        return self._frames[f]
-
-
 def _min_filter(depth: np.ndarray, r: int) -> np.ndarray:
-    """The nearest measurement within r pixels (missing depth counts as far)."""
+    """The nearest measurement within r pixels, 0 where any of them is missing (a hole
+    near a point: the sensor lost something there, no evidence either way)."""
     import cv2
 
-    d = np.where(depth > 0, depth, np.float32(1e6)).astype(np.float32)
+    d = np.where(depth > 0, depth, np.float32(0)).astype(np.float32)
     return cv2.erode(d, np.ones((2 * r + 1, 2 * r + 1), np.uint8))

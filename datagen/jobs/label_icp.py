@@ -21,10 +21,12 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from datagen.capture.fusion import fuse, remove_support
 from datagen.capture.odometry import drift_report, estimate_trajectory
+from datagen.capture.outline import EdgeBand
 from datagen.capture.propagate import PolishBounds, per_frame_poses
 from datagen.capture.reader import Capture, read_capture, tum_lines
 from datagen.capture.register import ModelCloud, from_pairs, repeatable
 from datagen.capture.search import Gates, Search, register_objects
+from datagen.capture.verify import FrameCache, Views
 from datagen.errors import InputError
 from datagen.geometry.se3 import check_pose, inv_T
 from datagen.io import bop
@@ -122,6 +124,16 @@ def read_init(path: Path, names: list[str]) -> dict[str, tuple[str, np.ndarray]]
     return out
 
 
+def sensor_edges() -> EdgeBand:
+    """The band where the depth sensor loses an object at its edges: the structured-light
+    model that makes `xtion` depth (datagen.scene.depth_noise: its projector's and IR
+    camera's offsets and their occlusions), the sensor of YCB-Video and of Kinect v1 /
+    Xtion captures."""
+    from datagen.scene.depth_noise import STRUCTURED_LIGHT, shadow_band
+
+    return EdgeBand(shadow_band, (STRUCTURED_LIGHT.projector_m, STRUCTURED_LIGHT.ir_camera_m))
+
+
 def _check_models(models: list[ObjectModel]) -> None:
     for m in models:
         ext = float((m.mesh.bounds[1] - m.mesh.bounds[0]).max())
@@ -203,8 +215,8 @@ def run_label_icp(cfg: IcpConfig, out: Path, command: str = "datagen label-icp")
     tick, close = progress(len(models), 0, "label-icp registration", "objects") \
         if models and not cfg.fuse_only else (None, lambda: None)
     gates = Gates(cfg.min_coverage, cfg.min_fitness, cfg.max_free_space, cfg.min_silhouette)
-    search = Search(cap, poses, scene.objects, depth, scene.plane, gates, cfg.global_init,
-                    cfg.strict)
+    views = Views(cap, poses, FrameCache(cap, depth), scene.plane, sensor_edges())
+    search = Search(views, scene.objects, gates, cfg.global_init, cfg.strict)
     with repeatable():  # the same poses on every run
         found, refused = ([], []) if cfg.fuse_only else register_objects(
             search, models, clouds, inits, tick)

@@ -33,9 +33,12 @@ def make_capture(out: Path, objects: list[str], frames: int = 60, seed: int = 0,
                  width: int = 640, height: int = 480, models_dirs: list[Path] | None = None,
                  specs: Path | None = None, noise: str = "kinect", trajectory: bool = True,
                  sweep_deg: float = 300.0, copy_models: bool = True,
-                 overwrite: bool = False) -> dict:
+                 overwrite: bool = False,
+                 placed: dict[str, np.ndarray] | None = None) -> dict:
     """Write the capture into `out` (new or empty; with `overwrite`, what it holds is
-    replaced once the new one is complete); return the truth (also truth.json)."""
+    replaced once the new one is complete); return the truth (also truth.json).
+    `placed`: T_world_obj per object (the table top is z = 0, metres) instead of a drop
+    with physics, to stage a scene (a bowl upright, a marker lying across a box)."""
     out = Path(out)
     check_output_folder(out)
     stage = staged_folder(out, replace=overwrite)  # a non-empty --out is refused here
@@ -45,12 +48,13 @@ def make_capture(out: Path, objects: list[str], frames: int = 60, seed: int = 0,
         raise InputError(f"depth noise {noise!r}: one of {', '.join(depth_noise.MODELS)}")
     with stage as tmp:
         return _make(tmp, objects, frames, seed, width, height, models_dirs or [], specs,
-                     noise, trajectory, sweep_deg, copy_models)
+                     noise, trajectory, sweep_deg, copy_models, placed)
 
 
 def _make(out: Path, objects: list[str], frames: int, seed: int, width: int, height: int,
           models_dirs: list[Path], specs: Path | None, noise: str, trajectory: bool,
-          sweep_deg: float, copy_models: bool) -> dict:
+          sweep_deg: float, copy_models: bool,
+          placed: dict[str, np.ndarray] | None) -> dict:
     from datagen.scene.config import RenderConfig
     from datagen.scene.world import setup, shade_scene
 
@@ -62,10 +66,17 @@ def _make(out: Path, objects: list[str], frames: int, seed: int, width: int, hei
     try:
         streams = Streams(seed, 0)  # the capture is one item: one stream per purpose
         models = [ctx.models[n] for n in objects]
-        drop = ctx.physics.drop(models, streams.rng("physics"), settle=len(models))
-        shade, _ = shade_scene(ctx, streams.rng("look"), True, models, [], drop.poses)
+        if placed is None:
+            drop = ctx.physics.drop(models, streams.rng("physics"), settle=len(models))
+            object_poses = drop.poses
+        else:
+            missing = [n for n in objects if n not in placed]
+            if missing:
+                raise InputError(f"placed: no pose for {', '.join(missing)}")
+            object_poses = [np.asarray(placed[n], float) for n in objects]
+        shade, _ = shade_scene(ctx, streams.rng("look"), True, models, [], object_poses)
         cam = cfg.camera_intrinsics()
-        target = np.mean([T[:3, 3] for T in drop.poses], axis=0)
+        target = np.mean([T[:3, 3] for T in object_poses], axis=0)
         lighting = pr_lighting(streams.rng("light"), target)
         yaw0 = streams.rng("camera").uniform(0, 2 * np.pi)
         T_world_cams = []
@@ -101,7 +112,7 @@ def _make(out: Path, objects: list[str], frames: int, seed: int, width: int, hei
         for m in models:
             if m.mesh_path.parent.name == m.name:
                 link_file(out / "models" / m.name / m.mesh_path.name, m.mesh_path)
-    poses = {m.name: (T0 @ T).tolist() for m, T in zip(models, drop.poses, strict=True)}
+    poses = {m.name: (T0 @ T).tolist() for m, T in zip(models, object_poses, strict=True)}
     truth = {"objects": poses,
              "trajectory": [T.tolist() for T in traj], "seed": seed, "noise": noise,
              "frames": frames}
