@@ -13,14 +13,15 @@ PACKAGE = Path(__file__).resolve().parent.parent / "datagen"
 #: layer of each top-level module or package of datagen, lowest first. A module may import
 #: from its own package and from lower layers only.
 LAYERS: dict[str, int] = {
-    "errors": 0, "paths": 0, "o3d": 0, "masks": 0, "viz": 0, "geometry": 0, "limits": 0,
+    "errors": 0, "paths": 0, "versions": 0, "o3d": 0, "masks": 0, "viz": 0, "geometry": 0,
+    "limits": 0,
     "__init__": 0,
     "specs": 1,
     "render": 2,
     "labels": 3,
     "io": 4,
     "run": 4,
-    "scene": 5, "poses": 5, "transmixup": 5, "capture": 5, "eval": 5, "refer": 5,
+    "scene": 5, "poses": 5, "transmixup": 5, "capture": 5, "eval": 5, "refer": 5, "bake": 5,
     "validate": 5,
     "jobs": 6,
     "cli": 7, "__main__": 8,

@@ -501,6 +501,305 @@ ROWS: dict[str, Row] = {
 }
 
 
+
+# -- third pass: --overwrite never deletes or replaces what a command reads -------------------
+def _keep(folder: Path) -> Path:
+    """A folder of someone's files (what a link may point to)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "keep.txt").write_text("not datagen's")
+    return folder
+
+
+def _link(d: Path, target: Path, name: str = "out") -> Path:
+    os.symlink(target, d / name)
+    return d / name
+
+
+def _linked_models(d: Path, c: Callable) -> list[str]:
+    """A YCB-Video dataset whose models/ is a link to a folder elsewhere, as people keep
+    large meshes; --out is that folder."""
+    ds = c("ycbv")
+    shutil.move(ds / "models", d / "meshes")
+    _link(ds, d / "meshes", "models")
+    return ["parts-from-poses", str(ds), "--out", str(d / "meshes"), "--overwrite"]
+
+
+def _linked_image(d: Path, c: Callable) -> list[str]:
+    """An output whose first image is a link to a file elsewhere; --out is that folder."""
+    ds = c("render")
+    img = ds / "train/000000/rgb/000000.png"
+    shutil.move(img, _keep(d / "elsewhere") / "000000.png")
+    os.symlink(d / "elsewhere/000000.png", img)
+    return ["report", str(ds), "--out", str(d / "elsewhere"), "--overwrite"]
+
+
+def _templates_in(sub: str, *extra: str) -> Callable[[Path, Callable], list[str]]:
+    """refer with its --templates file inside the refer/ (or xyz/) it replaces."""
+    def setup(d: Path, c: Callable) -> list[str]:
+        from datagen.jobs.refer import DEFAULT_TEMPLATES
+
+        ds = c("render")
+        (ds / sub).mkdir()
+        shutil.copy(DEFAULT_TEMPLATES, ds / sub / "mine.yaml")
+        return ["refer", str(ds), "--templates", str(ds / sub / "mine.yaml"), "--overwrite",
+                *extra]
+    return setup
+
+
+def _capture_models_out(d: Path, c: Callable) -> list[str]:
+    ds = c("ycbv")
+    return ["label-icp", str(ds / "data/0000"), "--objects", "mallet", "--out",
+            str(ds / "models"), "--overwrite"]
+
+
+OVERWRITE_ROWS: dict[str, Row] = {
+    "demo: --out a link to a folder, --overwrite": Row(lambda d, c: [
+        "demo", "--out", str(_link(d, _keep(d / "theirs"))), "--overwrite", "--images", "1",
+        "--resolution", "64x48", "--objects", "mallet"], 0, ""),
+    "render: --out a link to a folder, --overwrite": Row(lambda d, c: _render(
+        d, "--out", str(_link(d, _keep(d / "theirs"))), "--overwrite"), 0, ""),
+    "render: --config inside --out, --overwrite": Row(lambda d, c: _render(
+        d, "--config", yaml_cfg(_keep(d / "out"), "scenes: 1\n"), "--overwrite"), 2,
+        "would hold the input"),
+    "transmixup: --out the images it reads, --overwrite": Row(lambda d, c: [
+        "transmixup", str(c("coco") / "annotations.json"), "--num-images", "2", "--out",
+        str(c("coco") / "images"), "--overwrite"], 2, "would hold the input"),
+    "transmixup: --out a link to a folder, --overwrite": Row(lambda d, c: _coco(
+        d, c, lambda data: None, "--overwrite", "--out",
+        str(_link(d, _keep(d / "theirs")))), 0, ""),
+    "pfp: --out the folder the dataset's models/ links to, --overwrite": Row(
+        _linked_models, 2, "would hold the input"),
+    "pfp: --out a link to a folder, --overwrite": Row(lambda d, c: _pfp(
+        d, c, "ycbv", lambda ds: None, "--overwrite", "--out",
+        str(_link(d, _keep(d / "theirs")))), 0, ""),
+    "label-icp: --out the models it reads, --overwrite": Row(_capture_models_out, 2,
+                                                             "would hold the input"),
+    "sample-dataset: --models OUT, --overwrite": Row(lambda d, c: [
+        "sample-dataset", str(_keep(d / "out")), "--models", str(d / "out"), "--overwrite",
+        "--scenes", "1", "--frames", "1"], 2, "would hold the input"),
+    "sample-dataset: --models a link to OUT, --overwrite": Row(lambda d, c: [
+        "sample-dataset", str(_keep(d / "out")), "--models", str(_link(d, d / "out", "m")),
+        "--overwrite", "--scenes", "1", "--frames", "1"], 2, "would hold the input"),
+    "sample-dataset --layout capture: --models OUT, --overwrite": Row(lambda d, c: [
+        "sample-dataset", str(_keep(d / "out")), "--layout", "capture", "--models",
+        str(d / "out"), "--overwrite", "--frames", "2"], 2, "would hold the input"),
+    "report: --out the folder an image links to, --overwrite": Row(_linked_image, 2,
+                                                                   "would hold the input"),
+    "refer: --templates inside the refer/ it replaces": Row(_templates_in("refer"), 2,
+                                                            "would hold the input"),
+    "refer --xyz: --templates inside the xyz/ it replaces": Row(_templates_in(
+        "xyz", "--xyz"), 2, "would hold the input"),
+}
+ROWS.update(OVERWRITE_ROWS)
+
+
+# -- third pass: strict values, duplicates, tampered outputs, malformed files, resume --------
+def _video(d: Path, c: Callable, edit: Callable[[Path], object], *extra: str) -> list[str]:
+    """label-icp of the YCB-Video fixture's video, its folder edited first."""
+    ds = c("ycbv")
+    edit(ds / "data/0000")
+    return ["label-icp", str(ds / "data/0000"), "--objects", "mallet", "--out", str(d / "out"),
+            *extra]
+
+
+def _frame_twice(video: Path) -> None:
+    for kind in ("meta.mat", "color.png", "depth.png", "label.png"):
+        shutil.copy(video / f"000001-{kind}", video / f"1-{kind}")
+
+
+def _scaled_rotation(video: Path) -> None:
+    Rt = loadmat(str(video / "000002-meta.mat"))["rotation_translation_matrix"]
+    meta_edit(video / "000002-meta.mat",
+              rotation_translation_matrix=np.hstack([Rt[:, :3] * 1.05, Rt[:, 3:]]))
+
+
+def _far_camera(video: Path) -> None:
+    Rt = loadmat(str(video / "000002-meta.mat"))["rotation_translation_matrix"]
+    meta_edit(video / "000002-meta.mat",
+              rotation_translation_matrix=np.hstack([Rt[:, :3], [[1e300], [0], [0]]]))
+
+
+def _ycbv_preds(d: Path, c: Callable, mat: dict | None = None,
+                points: str | None = None) -> list[str]:
+    """eval poses on the YCB-Video fixture: a results .mat for frame 0000/000001 (PoseCNN's
+    fields), or a JSON prediction; the mallet's points.xyz written as given."""
+    from scipy.io import savemat
+
+    ds = c("ycbv")
+    if points is not None:
+        (ds / "models/mallet/points.xyz").write_text(points)
+    if mat is None:
+        return ["eval", "poses", str(ds), str(json_edit(Path(_preds(d, [
+            [1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0.5], [0, 0, 0, 1]])), lambda p: p[0].update(
+            image_id=None, scene_id=0, im_id=1, object="mallet")) or d / "pred.json")]
+    (d / "results/0000").mkdir(parents=True)
+    fields = {"poses": np.array([[1.0, 0, 0, 0, 0, 0, 0.5]]), "rois": np.array([[0, 1.0]]),
+              **mat}  # (a field set to None is left out)
+    savemat(str(d / "results/0000/000001.mat"),
+            {k: v for k, v in fields.items() if v is not None})
+    return ["eval", "poses", str(ds), str(d / "results")]
+
+
+def _view_edit(view: str, fn: Callable[[dict], object], image: bool = False
+               ) -> Callable[[Path], None]:
+    """An editor of coco/<view>.json's first annotation (or first image, in every view)."""
+    def edit(ds: Path) -> None:
+        for v in (("objects", "parts", "affordances") if image else (view,)):
+            coco_edit(ds / "coco" / f"{v}.json",
+                      lambda g: fn(g["images"][0] if image else g["annotations"][0]))
+    return edit
+
+
+def _tampered(cmd: str, edit: Callable[[Path], object], *extra: str
+              ) -> Callable[[Path, Callable], list[str]]:
+    """show, report or refer on a copy of the render fixture broken by `edit`."""
+    def setup(d: Path, c: Callable) -> list[str]:
+        ds = c("render")
+        edit(ds)
+        return {"show": ["show", str(ds), "--out", str(d / "out.png"), *extra],
+                "report": ["report", str(ds), "--out", str(d / "out"), *extra],
+                "refer": ["refer", str(ds), *extra]}[cmd]
+    return setup
+
+
+def _small_rgb(ds: Path) -> None:
+    cv2.imwrite(str(ds / "train/000000/rgb/000000.png"), np.zeros((30, 40, 3), np.uint8))
+
+
+def _manifest_edit(fn: Callable[[dict], object]) -> Callable[[Path], None]:
+    return lambda ds: json_edit(ds / "dataset.json", fn)
+
+
+def _tiny_photo(kind: str, w: int, h: int) -> Callable[[Path, Callable], list[str]]:
+    def setup(d: Path, c: Callable) -> list[str]:
+        (d / "photos").mkdir()
+        cv2.imwrite(str(d / "photos/a.png"), np.full((h, w, 3), 128, np.uint8))
+        return _render(d, f"--{kind}", str(d / "photos"), "--preset", "dr")
+    return setup
+
+
+def _rerun(d: Path, first: list[str], then: list[str]) -> list[str]:
+    res = runner.invoke(app, first)
+    assert res.exit_code == 0, res.output
+    return then
+
+
+def _bop_scene_named(name: str) -> Callable[[Path, Callable], list[str]]:
+    return lambda d, c: _pfp(d, c, "bop", lambda ds: (ds / "test/000000").rename(
+        ds / "test" / name))
+
+
+THIRD_ROWS: dict[str, Row] = {
+    # -- silent wrong results: refused now
+    "render: clutter_per_scene: [true, 2]": Row(lambda d, c: _render(d, "--config", yaml_cfg(
+        d, "clutter_per_scene: [true, 2]\n")), 2, "valid integer"),
+    "render: views: true": Row(lambda d, c: [
+        "render", "--out", str(d / "out"), "--scenes", "1", "--resolution", "80x60",
+        "--config", yaml_cfg(d, "views: true\n")], 2, "valid integer"),
+    "render: supersample: true": Row(lambda d, c: _render(d, "--config", yaml_cfg(
+        d, "supersample: true\n")), 2, "valid integer"),
+    "render: shadows: 1": Row(lambda d, c: _render(d, "--config", yaml_cfg(
+        d, "shadows: 1\n")), 2, "valid boolean"),
+    "render: camera distance [true, 1]": Row(lambda d, c: _render(d, "--config", yaml_cfg(
+        d, "camera: {distance: [true, 1]}\n")), 2, "valid number"),
+    "render: --objects mallet,mallet": Row(lambda d, c: _render(
+        d, "--objects", "mallet,mallet"), 2, "'mallet' twice"),
+    "sample-dataset: --objects mallet,mallet": Row(lambda d, c: [
+        "sample-dataset", str(d / "out"), "--objects", "mallet,mallet", "--scenes", "1",
+        "--frames", "1"], 2, "'mallet' twice"),
+    "sample-dataset --layout capture: --objects mallet,mallet": Row(lambda d, c: [
+        "sample-dataset", str(d / "out"), "--layout", "capture", "--objects",
+        "mallet,mallet", "--frames", "2"], 2, "'mallet' twice"),
+    "label-icp: a YCB-Video video with two files for one frame": Row(lambda d, c: _video(
+        d, c, _frame_twice), 2, "two meta files for frame 1"),
+    "label-icp: a trajectory matrix that is not a rotation": Row(lambda d, c: _video(
+        d, c, _scaled_rotation), 2, "not orthonormal"),
+    "eval poses: a key twice in a prediction": Row(lambda d, c: [
+        "eval", "poses", str(c("render")), str((d / "pred.json").write_text(
+            '[{"image_id": 1, "object": 101, "object": 102, "T_cam": [[1, 0, 0, 0], '
+            '[0, 1, 0, 0], [0, 0, 1, 0.5], [0, 0, 0, 1]]}]') and d / "pred.json")], 2,
+        "'object' appears twice"),
+    "eval poses: no prediction is of a frame of the ground truth": Row(lambda d, c: [
+        "eval", "poses", str(c("render")), str(json_edit(Path(_preds(d, np.eye(4).tolist())),
+                                                         _set([0, "image_id"], None)) or
+                                               json_edit(d / "pred.json", lambda p: p[0].update(
+                                                   scene_id=7, im_id=99)) or d / "pred.json")],
+        2, "none of the 1 predictions"),
+    "filter: category_id 1.7 in templates.json": Row(lambda d, c: [
+        "filter", _results(d, c, {"size": [4, 4], "counts": [16]}), "--templates",
+        str(json_edit(Path(_templates(d, "001/a.png")) / "templates.json", _set(
+            ["templates", 0, "category_id"], 1.7)) or d / "t"), "--out",
+        str(d / "out" / "kept.json")], 2, "category_id must be an integer"),
+    "report: NaN area": Row(_tampered("report", _view_edit(
+        "objects", lambda a: a.update(area=float("nan")))), 2, "area must be"),
+    "show --view parts --poses: part_id 'x'": Row(_tampered("show", _view_edit(
+        "parts", lambda a: a.update(part_id="x")), "--view", "parts", "--poses"), 2,
+        "part_id must be an integer"),
+    # -- tracebacks before: one line now
+    "label-icp: empty factor_depth": Row(lambda d, c: _video(d, c, lambda v: meta_edit(
+        v / "000001-meta.mat", factor_depth=np.zeros((0, 0))), "--fuse-only"), 2,
+        "'factor_depth' must be one number"),
+    "label-icp: a camera 1e300 m away": Row(lambda d, c: _video(d, c, _far_camera), 2,
+                                            "from the origin"),
+    "eval poses: results .mat poses as strings": Row(lambda d, c: _ycbv_preds(
+        d, c, {"poses": "abc"}), 2, "'poses' must be"),
+    "eval poses: results .mat cls_indexes as strings": Row(lambda d, c: _ycbv_preds(
+        d, c, {"rois": None, "cls_indexes": "a"}), 2, "'cls_indexes' must be"),
+    "eval poses: results .mat rois with one column": Row(lambda d, c: _ycbv_preds(
+        d, c, {"rois": np.array([[1.0]])}), 2, "'rois' must be N x 6"),
+    "eval poses: points.xyz empty": Row(lambda d, c: _ycbv_preds(d, c, points=""), 2,
+                                        "points.xyz must hold at least one point"),
+    "eval poses: points.xyz with 2 columns": Row(lambda d, c: _ycbv_preds(
+        d, c, points="0.1 0.2\n0.3 0.4\n"), 2, "points.xyz must hold at least one point"),
+    "show: bbox missing": Row(_tampered("show", _view_edit(
+        "objects", lambda a: a.pop("bbox"))), 2, "bbox must be"),
+    "show: bbox 1e300": Row(_tampered("show", _view_edit(
+        "objects", lambda a: a.update(bbox=[0, 0, 1e300, 1e300]))), 2, "lies outside"),
+    "show --poses: NaN T_cam_obj": Row(_tampered("show", _view_edit(
+        "objects", lambda a: a.update(T_cam_obj=[[float("nan")] * 4] * 4)), "--poses"), 2,
+        "NaN"),
+    "show --poses: cam_K all zeros": Row(_tampered("show", _view_edit(
+        "objects", lambda im: im.update(cam_K=[0] * 9), image=True), "--poses"), 2,
+        "not a pinhole matrix"),
+    "show --view parts --poses: a 3x3 T_cam_part": Row(_tampered("show", _view_edit(
+        "parts", lambda a: a.update(T_cam_part=np.eye(3).tolist())), "--view", "parts",
+        "--poses"), 2, "must be a 4x4"),
+    "report: bbox missing": Row(_tampered("report", _view_edit(
+        "objects", lambda a: a.pop("bbox"))), 2, "bbox must be"),
+    "report: area missing": Row(_tampered("report", _view_edit(
+        "objects", lambda a: a.pop("area"))), 2, "area must be"),
+    "report: a 3x3 T_cam_obj": Row(_tampered("report", _view_edit(
+        "objects", lambda a: a.update(T_cam_obj=np.eye(3).tolist()))), 2, "must be a 4x4"),
+    "report: yaw_deg an int": Row(_tampered("report", _manifest_edit(
+        lambda m: m["scenes"]["camera"].update(yaw_deg=5))), 2, "must be a histogram"),
+    "refer: bbox missing": Row(_tampered("refer", _view_edit(
+        "objects", lambda a: a.pop("bbox"))), 2, "bbox must be"),
+    "refer: object_ann_id missing": Row(_tampered("refer", _view_edit(
+        "parts", lambda a: a.pop("object_ann_id"))), 2, "object_ann_id is missing"),
+    "refer: im_id 'x'": Row(_tampered("refer", _view_edit(
+        "objects", lambda im: im.update(im_id="x"), image=True)), 2,
+        "im_id must be an integer"),
+    "refer: scene_id null": Row(_tampered("refer", _view_edit(
+        "objects", lambda im: im.update(scene_id=None), image=True)), 2,
+        "scene_id must be an integer"),
+    "refer: an rgb image of the wrong size": Row(_tampered("refer", _small_rgb), 2,
+                                                 "the COCO file says 160x120"),
+    "render: -j 10000000000": Row(lambda d, c: _render(d, "-j", "10000000000"), 2,
+                                  "Invalid value for '--workers'"),
+    "render: a 4x3 texture": Row(_tiny_photo("textures", 4, 3), 2, "at least 16"),
+    "render: a 1x1 background": Row(_tiny_photo("backgrounds", 1, 1), 2, "at least 16"),
+    "pfp: a BOP scene folder named '²'": Row(_bop_scene_named("²"), 2, "no frames"),
+    # -- a refused --resume says why; the non-empty refusal offers only what would work
+    "render: --resume with another --views": Row(lambda d, c: _rerun(
+        d, (_render(d, "--objects", "mallet")),
+        [*_render(d, "--objects", "mallet"), "--views", "2", "--resume"]), 2,
+        "render.views 1 -> 2"),
+    "render: over a finished run with other options": Row(lambda d, c: _rerun(
+        d, _render(d, "--objects", "mallet"), [*_render(d, "--objects", "mallet"), "--views",
+                                               "2"]), 2, "--resume would not fit"),
+}
+ROWS.update(THIRD_ROWS)
+
 def snapshot(root: Path, skip: Path) -> dict[str, tuple[int, int]]:
     out = {}
     for p in sorted(root.rglob("*")):
@@ -543,8 +842,9 @@ def test_hostile_input(name, fixtures, tmp_path):
         elif out.is_dir():
             assert snapshot(out, out / ".done") == out_before
     else:
-        files = [p for p in out.rglob("*") if p.is_file()]
-        assert files and all(p.resolve().is_relative_to(out.resolve()) for p in files)
+        files = [p for p in out.rglob("*") if p.is_file()]  # (links: parts-from-poses's images)
+        assert files and all(p.is_symlink() or p.resolve().is_relative_to(out.resolve())
+                             for p in files)
     if "/etc/passwd" in name:  # the message tells nothing about files outside the root
         assert "decod" not in res.output and "exist" not in res.output
 
@@ -801,7 +1101,7 @@ def test_refer_refuses_a_support_plane_without_a_normal(fixtures, tmp_path):
     """A label-icp manifest whose support_plane is all zeros would make "up" NaN and drop
     every relation silently: refused in one line."""
     from datagen.errors import InputError
-    from datagen.jobs.refer import world_up
+    from datagen.refer.views import world_up
 
     (tmp_path / "dataset.json").write_text(json.dumps({"support_plane": [0, 0, 0, 0.3]}))
     with pytest.raises(InputError, match="zero normal"):
@@ -813,11 +1113,47 @@ def test_refer_refuses_a_support_plane_without_a_normal(fixtures, tmp_path):
     assert np.allclose(world_up(tmp_path), [0, 0, 1])
 
 
-def _toolkit(d: Path, text: str = "def get_model_params(*a): pass\n"
-             "def get_split_params(*a): pass\n") -> Path:
+#: a dataset_params.py shaped like bop_toolkit's: its own import, the two functions, LM's
+#: split paths (which the registration moves to the tree)
+TOOLKIT = """from os.path import join
+
+from bop_toolkit_lib import inout
+
+
+def get_model_params(datasets_path, dataset_name, model_type=None):
+    return {"obj_ids": {"lm": list(range(1, 16))}[dataset_name]}
+
+
+def get_split_params(datasets_path, dataset_name, split, split_type=None):
+    if dataset_name != "lm":
+        raise ValueError("Unknown BOP dataset.")
+    return {"name": dataset_name, "split": split, "scene_ids": list(range(1, 16)),
+            "base_path": join(datasets_path, dataset_name),
+            "scene_gt_tpath": join(datasets_path, dataset_name, split, "{scene_id:06d}")}
+"""
+
+
+def _toolkit(d: Path, text: str = TOOLKIT) -> Path:
     (d / "tk" / "bop_toolkit_lib").mkdir(parents=True)
+    (d / "tk" / "bop_toolkit_lib" / "__init__.py").write_text("")
+    (d / "tk" / "bop_toolkit_lib" / "inout.py").write_text("import png  # (pypng)\n")
     (d / "tk" / "bop_toolkit_lib" / "dataset_params.py").write_text(text)
     return d / "tk"
+
+
+def _answers(tk: Path, datasets: Path, names: list[str]) -> dict[str, list]:
+    """What the edited dataset_params.py says of each dataset: its obj_ids (imported as
+    the toolkit's scripts do, in a fresh Python)."""
+    import subprocess
+    import sys
+
+    code = ("import sys, json, types; sys.modules['png'] = types.ModuleType('png'); "
+            "from bop_toolkit_lib import dataset_params as d; print(json.dumps({n: "
+            "d.get_model_params(sys.argv[1], n)['obj_ids'] for n in sys.argv[2:]}))")
+    r = subprocess.run([sys.executable, "-c", code, str(datasets), *names], cwd=tk,
+                       capture_output=True, text=True, env={**os.environ, "PYTHONPATH": str(tk)})
+    assert r.returncode == 0, r.stderr
+    return json.loads(r.stdout)
 
 
 @pytest.mark.parametrize("case, message", [
@@ -827,14 +1163,27 @@ def _toolkit(d: Path, text: str = "def get_model_params(*a): pass\n"
     ("a folder name bop_toolkit cannot parse", "lower-case letters and digits"),
     ("a dataset_params.py that does not parse", "does not parse"),
     ("a toolkit folder without dataset_params.py", "no bop_toolkit_lib/dataset_params.py"),
+    ("a dataset_params.py that is not UTF-8", "not UTF-8"),
+    ("a begin marker alone", "has no end marker"),
+    ("a dataset_params.py of x = 1", "does not answer for 'render'"),
+    ("a scene folder 1_0", "scene folder '1_0' is not a BOP scene id"),
+    ("a scene folder abc", "scene folder 'abc' is not a BOP scene id"),
 ])
 def test_bop_register_refuses_bad_trees_and_toolkits_in_one_line(case, message, fixtures,
                                                                   tmp_path):
     tree = tmp_path / ("Render_X" if "folder name" in case else "render")
     shutil.copytree(fixtures["render"], tree, symlinks=True)
-    tk = _toolkit(tmp_path, "x = (\n" if "does not parse" in case else
-                  "def get_model_params(*a): pass\n")
-    before = (tk / "bop_toolkit_lib" / "dataset_params.py").read_text()
+    tk = _toolkit(tmp_path, {"does not parse": "x = (\n", "x = 1": "x = 1\n",
+                             "marker alone": TOOLKIT + "# >>> datagen bop-register: render\n",
+                             }.get(next((k for k in ("does not parse", "x = 1",
+                                                     "marker alone") if k in case), ""),
+                                   TOOLKIT))
+    lib = tk / "bop_toolkit_lib" / "dataset_params.py"
+    if "UTF-8" in case:
+        lib.write_bytes(TOOLKIT.encode() + b"# caf\xe9\n")
+    before = lib.read_bytes()
+    if "scene folder" in case:
+        (tree / "train/000000").rename(tree / "train" / case.split()[-1])
     if "object ids" in case:
         (tree / "models/models_info.json").write_text('{"a": {"diameter": 1}}')
     elif "camera width" in case:
@@ -847,8 +1196,10 @@ def test_bop_register_refuses_bad_trees_and_toolkits_in_one_line(case, message, 
         tk.mkdir()
     res = runner.invoke(app, ["bop-register", str(tree), "--toolkit", str(tk)])
     assert res.exit_code == 2 and message in res.output.replace("\n", ""), res.output
+    assert res.exception is None or isinstance(res.exception, SystemExit), res.exception
     if "without" not in case:
-        assert (tk / "bop_toolkit_lib" / "dataset_params.py").read_text() == before
+        assert lib.read_bytes() == before
+        assert [p.name for p in lib.parent.iterdir() if p.name.startswith(".")] == []
     res = runner.invoke(app, ["bop-register", str(fixtures["render"]), "--toolkit",
                               str(_toolkit(tmp_path / "ok"))])
     assert res.exit_code == 0, res.output
@@ -858,6 +1209,76 @@ def test_bop_register_refuses_bad_trees_and_toolkits_in_one_line(case, message, 
                               str(tmp_path / "ok/tk")])  # again: replaced, not doubled
     assert res.exit_code == 0 and (tmp_path / "ok/tk/bop_toolkit_lib/dataset_params.py") \
         .read_text().count(">>> datagen bop-register: render") == 1
+
+
+@pytest.mark.parametrize("case", ["render and render2", "two blocks of one dataset",
+                                  "a linked dataset_params.py"])
+def test_bop_register_edits_exactly_its_own_block(case, fixtures, tmp_path):
+    """Markers matched whole (registering render2 keeps render's block), every block of the
+    dataset replaced by one, the real file edited through a link (the link stays a link),
+    and the result imports and answers for every registered dataset."""
+    datasets = tmp_path / "bop"
+    for name in ("render", "render2"):
+        shutil.copytree(fixtures["render"], datasets / name, symlinks=True)
+    tk = _toolkit(tmp_path)
+    lib = tk / "bop_toolkit_lib" / "dataset_params.py"
+    target = tk
+    if case == "a linked dataset_params.py":
+        real = tmp_path / "real_params.py"
+        lib.rename(real)
+        lib.symlink_to(real)
+    order = ["render2", "render"] if case == "render and render2" else ["render"]
+    for name in order:  # (render after render2: its marker is a prefix of render2's)
+        res = runner.invoke(app, ["bop-register", str(datasets / name), "--toolkit",
+                                  str(target)])
+        assert res.exit_code == 0, res.output
+    if case == "two blocks of one dataset":
+        lib.write_text(lib.read_text() + lib.read_text().split(TOOLKIT)[1])  # a copy
+        assert lib.read_text().count(">>> datagen bop-register: render\n") == 0
+        assert lib.read_text().count(">>> datagen bop-register: render ") == 2
+        res = runner.invoke(app, ["bop-register", str(datasets / "render"), "--toolkit",
+                                  str(target)])
+        assert res.exit_code == 0, res.output
+    text = lib.read_text()
+    names = ["render", "render2"] if case == "render and render2" else ["render"]
+    for name in names:
+        assert text.count(f">>> datagen bop-register: {name} ") == 1, text
+    ids = json.loads((datasets / "render/models/models_info.json").read_text())
+    assert _answers(tk, datasets, names) == {n: sorted(map(int, ids)) for n in names}
+    if case == "a linked dataset_params.py":
+        assert lib.is_symlink() and lib.resolve() == tmp_path / "real_params.py"
+
+
+def _register_at_once(tree: str, tk: str, barrier) -> None:  # noqa: ANN001 - a Barrier
+    from datagen.io.bop_register import register
+
+    barrier.wait()
+    register(Path(tree), Path(tk))
+
+
+def test_two_bop_registrations_at_once_both_land(fixtures, tmp_path):
+    """Two runs registering two datasets into one toolkit at the same moment, four times:
+    both blocks are there every time (a lock around the read-modify-write)."""
+    import multiprocessing as mp
+
+    datasets = tmp_path / "bop"
+    for name in ("render", "render2"):
+        shutil.copytree(fixtures["render"], datasets / name, symlinks=True)
+    ctx = mp.get_context("fork")
+    for k in range(4):
+        tk = _toolkit(tmp_path / str(k))
+        barrier = ctx.Barrier(2)
+        procs = [ctx.Process(target=_register_at_once,
+                             args=(str(datasets / n), str(tk), barrier))
+                 for n in ("render", "render2")]
+        for p in procs:
+            p.start()
+        for p in procs:
+            p.join(60)
+        assert [p.exitcode for p in procs] == [0, 0]
+        text = (tk / "bop_toolkit_lib/dataset_params.py").read_text()
+        assert [text.count(f">>> datagen bop-register: {n} ") for n in ("render", "render2")
+                ] == [1, 1], f"round {k}"
 
 
 @pytest.mark.parametrize("targets, message", [
@@ -873,3 +1294,103 @@ def test_eval_poses_bop_refuses_broken_test_targets(targets, message, fixtures, 
     res = runner.invoke(app, ["eval", "poses", str(tree), _preds(tmp_path, np.eye(4).tolist()),
                               "--bop"])
     assert res.exit_code == 2 and message in res.output, res.output
+
+
+# -- third pass: the environment, links, failing early, Ctrl-C ------------------------------
+def test_the_cache_folder_from_the_environment(tmp_path, monkeypatch):
+    """DATAGEN_CACHE= (empty) is unset, not the working folder; a DATAGEN_CACHE that is a
+    file is refused in one line (exit 2), before anything is written."""
+    from datagen.paths import cache_dir
+
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("DATAGEN_CACHE", "")
+    monkeypatch.setenv("XDG_CACHE_HOME", "")
+    assert cache_dir() == Path.home() / ".cache" / "datagen"
+    (tmp_path / "file").write_text("x")
+    res = runner.invoke(app, _render(tmp_path), env={"DATAGEN_CACHE": str(tmp_path / "file")})
+    assert res.exit_code == 2 and "is a file" in res.output, res.output
+    assert not (tmp_path / "out").exists()
+
+
+def test_transmixup_reads_a_coco_folder_reached_through_a_link(fixtures, tmp_path):
+    """The COCO file and its images reached through a linked folder: the shots' file names
+    come out relative to the image root as they would without the link."""
+    from datagen.jobs.transmixup import run_transmixup
+    from datagen.transmixup.mix import MixConfig
+
+    (tmp_path / "data").symlink_to(fixtures["coco"])
+    man = run_transmixup(MixConfig(coco=str(tmp_path / "data/annotations.json"), shots=2,
+                                   num_images=2), tmp_path / "out", 0)
+    direct = run_transmixup(MixConfig(coco=str(fixtures["coco"] / "annotations.json"), shots=2,
+                                      num_images=2), tmp_path / "out2", 0)
+    assert man["shots"] == direct["shots"] and man["shots"][0]["file_name"].startswith("images")
+
+
+def test_label_icp_refuses_an_unwritable_out_before_any_work(fixtures, tmp_path, monkeypatch):
+    """An --out that cannot be written is refused before the capture is fused (which takes
+    seconds to minutes), in one line."""
+    import datagen.jobs.label_icp as job
+
+    def no_fusion(*a: object, **k: object) -> None:
+        raise AssertionError("fused before refusing --out")
+
+    monkeypatch.setattr(job, "fuse", no_fusion)
+    monkeypatch.setattr(job, "estimate_trajectory", no_fusion)
+    ds = tmp_path / "ycbv"
+    shutil.copytree(fixtures["ycbv"], ds)
+    # /sys refuses new files even to root (a read-only disk, as a full one, is the same)
+    res = runner.invoke(app, ["label-icp", str(ds / "data/0000"), "--objects", "mallet",
+                              "--out", "/sys/datagen-cannot-write-here"])
+    assert res.exception is None or isinstance(res.exception, SystemExit), res.exception
+    assert res.exit_code == 2 and "cannot be written" in res.output, res.output
+
+
+@pytest.mark.parametrize("out", ["a file", "a non-empty folder"])
+def test_transmixup_refuses_before_it_warns(out, fixtures, tmp_path, caplog):
+    """A refused --out is the only thing said: no --shots warning before it."""
+    import logging
+
+    if out == "a file":
+        (tmp_path / "out").write_text("a file")
+    else:
+        _keep(tmp_path / "out")
+    with caplog.at_level(logging.WARNING):
+        res = runner.invoke(app, ["transmixup", str(fixtures["coco"] / "annotations.json"),
+                                  "--shots", "99", "--out", str(tmp_path / "out")])
+    assert res.exit_code == 2, res.output
+    assert "--out is a file" in res.output or "not empty" in res.output, res.output
+    assert not [r for r in caplog.records if "--shots" in r.getMessage()]
+
+
+def test_ctrl_c_exits_130_with_one_line_saying_how_to_resume(tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "ds"
+    args = [sys.executable, "-m", "datagen", "render", "--out", str(out), "--scenes", "40",
+            "--views", "1", "--resolution", "80x60"]
+    proc = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 120
+    while time.time() < deadline and not list((out / ".done").glob("0*.json")):
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130
+    last = err.strip().splitlines()[-1]
+    assert last.startswith("aborted:") and "--resume" in last, err[-2000:]
+    res = subprocess.run([*args, "--resume"], capture_output=True, text=True, timeout=600)
+    assert res.returncode == 0, res.stderr[-2000:]
+
+
+def test_specs_check_keeps_the_table_on_stdout_and_says_what_failed_on_stderr(tmp_path):
+    specs = tmp_path / "specs"
+    shutil.copytree(Path(__file__).resolve().parent.parent / "part_specs", specs)
+    (specs / "mallet.yaml").write_text("name: mallet\n")
+    res = CliRunner().invoke(app, ["specs", "check", str(specs)])
+    assert res.exit_code == 2
+    assert "mallet.yaml" in res.stdout and "part specs in" in res.stdout
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: ") and "mallet.yaml" in lines[0] \
+        and "1 of" in lines[0], res.stderr
