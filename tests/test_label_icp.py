@@ -366,11 +366,12 @@ def test_a_refused_object_is_left_out_and_the_others_written(capture, tmp_path):
             str(out)]
     res = runner.invoke(app, ["label-icp", *args])
     assert res.exit_code == 0, res.output
-    assert "refused 'garden_shovel': no pose good enough to write (coverage" in res.output
+    assert "refused 'garden_shovel': no pose good enough to write (" in res.output
     man = json.loads((out / "dataset.json").read_text())
     assert list(man["objects"]) == ["mallet", "spatula"]
-    assert [r["name"] for r in man["refused"]] == ["garden_shovel"]
-    assert "needed coverage" in man["refused"][0]["reason"]
+    [r] = man["refused"]
+    assert r["name"] == "garden_shovel" and r["failed"]  # the gates its best pose failed
+    assert all(g in r["reason"] for g in r["failed"]) and r["T_world_obj"] is not None
     gt = json.loads((out / "train/000000/scene_gt.json").read_text())
     ids = [m.id for m in load_named(specs_dir(), ["mallet", "spatula"]).values()]
     assert all(sorted(e["obj_id"] for e in v) == sorted(ids) for v in gt.values())

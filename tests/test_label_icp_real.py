@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 from real_clips import clip_truth as _truth
 from real_clips import write_guesses as _init
 from scipy.spatial import cKDTree
@@ -127,3 +128,76 @@ def test_concave_and_thin_walled_real_meshes_do_not_slide_or_flip(tmp_path):
     for name, r in rows.items():
         assert r["n"] == 12 and r["missed"] == 0, (name, r)
         assert r["adds_mean_mm"] < 5.0, (name, r)
+
+
+def _staged(out: Path, poses: dict[str, np.ndarray], frames: int = 8) -> dict:
+    """A synthetic capture of the real YCB-Video meshes set at `poses` (T_world_obj, the
+    table top z = 0) with Xtion depth (datagen.scene.depth_noise: edge shadows, holes, noise)
+    over a 300-degree orbit; its truth (world = the first camera)."""
+    from datagen.jobs.sample_capture import make_capture
+
+    return make_capture(out, list(poses), frames=frames, models_dirs=[REAL / "models"],
+                        noise="xtion", placed=poses)
+
+
+def _placed(yaw_deg: float, x: float, y: float, z: float) -> np.ndarray:
+    from scipy.spatial.transform import Rotation
+
+    T = np.eye(4)
+    T[:3, :3] = Rotation.from_euler("z", yaw_deg, degrees=True).as_matrix()
+    T[:3, 3] = x, y, z
+    return T
+
+
+def _adds_mm(name: str, T_a: np.ndarray, T_b: np.ndarray) -> float:
+    pts = np.loadtxt(REAL / "models" / name / "points.xyz")
+    pa, pb = pts @ T_a[:3, :3].T + T_a[:3, 3], pts @ T_b[:3, :3].T + T_b[:3, 3]
+    return 1000 * float(cKDTree(pa).query(pb)[0].mean())
+
+
+def _label(cap: Path, out: Path, names: list[str], *extra: str) -> dict:
+    res = runner.invoke(app, ["label-icp", str(cap), "--objects", ",".join(names),
+                              "--models", str(REAL / "models"), "--out", str(out), *extra])
+    assert res.exit_code == 0, res.output
+    return json.loads((out / "dataset.json").read_text())
+
+
+def test_a_thin_marker_lying_against_a_box_is_written(tmp_path):
+    """The large marker (2 cm across) lying 4 mm from a cracker box's side, Xtion depth,
+    guesses 3 cm / 20 degrees off: the box's face no longer pulls the marker's ICP onto
+    itself (the objects placed are taken out of the scene the next one is refined on), and
+    where the marker touches the box the box's surface is no evidence that the marker
+    reaches further (as the table is not at the contact line). Before: refused (silhouette
+    0.13-0.42, free space up to 0.35). Now within 5 mm ADD-S."""
+    cap = tmp_path / "cap"
+    truth = _staged(cap, {"003_cracker_box": _placed(0, 0, 0, 0.112),
+                          "040_large_marker": _placed(0, 0.051, 0.0, 0.0105)})
+    man = _label(cap, tmp_path / "out", list(truth["objects"]), "--init",
+                 str(cap / "init_guess.yaml"))
+    assert man["refused"] == [], man["refused"]
+    for name, o in man["objects"].items():
+        err = _adds_mm(name, np.asarray(o["T_world_obj"]), np.asarray(truth["objects"][name]))
+        assert err < 5.0, (name, err)
+
+
+def test_an_upright_bowl_found_without_a_guess_beside_objects_placed_from_guesses(tmp_path):
+    """The YCB-Video bowl upright (thin-walled, open) with the marker lying in it, a cracker
+    box touching it and a wood block behind; the box and the block from guesses, the bowl
+    with --global (no guess). Before: "no hypothesis" (every pose RANSAC gave was dropped
+    against the objects placed). Now the bowl is refined on the scene the placed objects do
+    not explain, its best starts polished, and written within 5 mm ADD-S."""
+    from datagen.jobs.sample_capture import perturbed_init
+
+    cap = tmp_path / "cap"
+    truth = _staged(cap, {"024_bowl": _placed(0, 0, 0, 0.0245),
+                          "040_large_marker": _placed(30, 0, 0, 0.02),
+                          "003_cracker_box": _placed(0, 0.12, 0, 0.112),
+                          "036_wood_block": _placed(10, -0.03, 0.14, 0.12)})
+    boxes = ["003_cracker_box", "036_wood_block"]
+    init = tmp_path / "init.yaml"
+    init.write_text(yaml.safe_dump(perturbed_init({n: truth["objects"][n] for n in boxes})))
+    man = _label(cap, tmp_path / "out", [*boxes, "024_bowl"], "--init", str(init), "--global")
+    assert "024_bowl" in man["objects"], man["refused"]
+    for name, o in man["objects"].items():
+        err = _adds_mm(name, np.asarray(o["T_world_obj"]), np.asarray(truth["objects"][name]))
+        assert err < 5.0, (name, err)

@@ -74,13 +74,17 @@ def model_view(spacing: float, u: np.ndarray, v: np.ndarray, z: np.ndarray, K: n
 
 
 def silhouette(view: ModelView | None, depth: np.ndarray, plane: np.ndarray | None,
-               T_world_cam: np.ndarray, K: np.ndarray) -> tuple[int, int]:
+               T_world_cam: np.ndarray, K: np.ndarray,
+               others: np.ndarray | None = None) -> tuple[int, int]:
     """(on an edge, tested) along the model's silhouette in one frame. Tested are the
     silhouette pixels where the measured depth agrees with the model's. Just outside (2 to
     EDGE_PX + 1 px), the depth is the object's edge where it is missing or lies more than
     EDGE_M behind the model; an occluder where nearer; the contact line where it is on the
     support plane (an object resting on the table has no depth edge there); else the
-    measured surface runs on at the model's depth. A tested pixel is on an edge with an edge
+    measured surface runs on at the model's depth, unless it is the surface of an object
+    already placed (`others`: their nearest depth per pixel of the image, inf where none;
+    a marker lying against a box touches it as an object on the table touches the table).
+    A tested pixel is on an edge with an edge
     within EDGE_PX + 1 px, and counts against the pose where only surface running on lies
     there (no occluder, no contact): the real object reaches beyond the model's outline,
     a pose slid or turned off it."""
@@ -106,6 +110,10 @@ def silhouette(view: ModelView | None, depth: np.ndarray, plane: np.ndarray | No
         contact = runs_on & (np.abs(world @ plane[:3] + plane[3]) <= 1.5 * PLANE_M)
         moot |= contact
         runs_on &= ~contact
+    if others is not None and runs_on.any():  # touching an object already placed
+        touch = runs_on & (np.abs(view.crop(others)[ry, rx] - d) <= EDGE_M)
+        moot |= touch
+        runs_on &= ~touch
 
     def near(sel: np.ndarray) -> np.ndarray:
         m = np.zeros_like(mask)

@@ -128,8 +128,9 @@ def register_objects(s: Search, models: list[ObjectModel], clouds: list[ModelClo
             continue
         assert best is not None
         placed.add(mc, best.fit)
-        if s.global_init:
-            search = explained(search, mc, best.fit.T_world_obj)
+        # the next objects are refined (and searched for) on what is left: a neighbour's
+        # face cannot pull a thin object onto itself
+        search = explained(search, mc, best.fit.T_world_obj)
     for k in sorted(reasons):  # again, with the objects placed after it
         best0, _, n_placed = reasons[k]
         if len(placed.fits) == n_placed:
@@ -171,13 +172,13 @@ def _one(s: Search, m: ObjectModel, mc: ModelCloud, init: tuple[str, np.ndarray]
         # 4 cm a neighbour can pull a thin object away); its neighbourhood from 2 cm
         starts = [(0, T0, SCALES), (0, T0, SCALES[1:])] + \
             [(0, T, SCALES[1:]) for T in neighbourhood(T0, mc, _up(s.views))]
-        cands = _refined(s, m, mc, kind, starts, occ, placed)
+        cands = _refined(s, m, mc, kind, starts, occ, placed, search)
         n = len(starts)
     else:
         hyps = global_hypotheses(search, mc)
         cands = _refined(s, m, mc, "global", [(k, T, SCALES[1:])
-                                              for k, T in enumerate(hyps)], occ, placed)
-        more, n = _polished(s, m, mc, cands, occ, placed)
+                                              for k, T in enumerate(hyps)], occ, placed, search)
+        more, n = _polished(s, m, mc, cands, occ, placed, search)
         cands, n = cands + more, n + len(hyps)
     if not cands:
         return None, ["no hypothesis: the global search found no match in the scene"]
@@ -223,13 +224,14 @@ def neighbourhood(T0: np.ndarray, mc: ModelCloud, up: np.ndarray) -> list[np.nda
 
 def _refined(s: Search, m: ObjectModel, mc: ModelCloud, kind: str,
              starts: Sequence[tuple[int, np.ndarray, tuple[float, ...]]], occ: Occluders,
-             placed: Placed) -> list[Candidate]:
-    """Each start refined (ICP over its scales) and verified; starts that converge on a
-    pose already verified (within 1 mm and 0.5 degrees) are verified once."""
+             placed: Placed, cloud: object) -> list[Candidate]:
+    """Each start refined (ICP over its scales, on `cloud`: the scene without what the
+    objects placed explain) and verified; starts that converge on a pose already verified
+    (within 1 mm and 0.5 degrees) are verified once."""
     sym = m.spec.symmetry
     out: list[Candidate] = []
     for start, T0, scales in starts:
-        T, fitness, rmse = refine(s.scene, mc, T0, scales)
+        T, fitness, rmse = refine(cloud, mc, T0, scales)
         if sym.type == "continuous" and sym.axis is not None:
             # the spin about the axis is unobservable: ICP's float noise turns it from
             # run to run; keep the start's spin
@@ -250,7 +252,7 @@ def _refined(s: Search, m: ObjectModel, mc: ModelCloud, kind: str,
 
 
 def _polished(s: Search, m: ObjectModel, mc: ModelCloud, cands: list[Candidate],
-              occ: Occluders, placed: Placed) -> tuple[list[Candidate], int]:
+              occ: Occluders, placed: Placed, cloud: object) -> tuple[list[Candidate], int]:
     """--global: the best candidates of the two best starts refined again, from 4 cm and
     from the spins and slides of the guess neighbourhood (RANSAC's pose is a start, not an
     answer: a mug turned about its axis fits its body as well); and the starts tried."""
@@ -266,7 +268,7 @@ def _polished(s: Search, m: ObjectModel, mc: ModelCloud, cands: list[Candidate],
         T = c.fit.T_world_obj
         starts = [(c.start, T, SCALES)] + \
             [(c.start, Tn, SCALES[1:]) for Tn in neighbourhood(T, mc, up)[:6]]
-        more += _refined(s, m, mc, "global", starts, occ, placed)
+        more += _refined(s, m, mc, "global", starts, occ, placed, cloud)
         n += len(starts)
     return more, n
 

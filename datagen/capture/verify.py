@@ -171,7 +171,7 @@ def verify(mc: ModelCloud, T_world_obj: np.ndarray, views: Views,
         # model's own depth next to it, or the model's own other surface, is no evidence
         expected |= ok | seen_through | (seen & ~behind & ~lost)
         confirmed |= ok
-        hits, total = silhouette(view, fr.depth, views.plane, views.poses[f], K)
+        hits, total = silhouette(view, fr.depth, views.plane, views.poses[f], K, zocc)
         edge_hits, edge_total = edge_hits + hits, edge_total + total
         if fr.rgb is not None and ok.any():
             idx = np.flatnonzero(ok)
