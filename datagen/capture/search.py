@@ -41,6 +41,9 @@ GLOBAL_CONFIDENCE = 0.85
 #: the neighbourhood of a guess: spins about the up axis (degrees), shifts along the
 #: support plane (metres), turns about the object's own axes (degrees)
 SPIN_DEG = (-20.0, 20.0)
+#: a guess whose own refinement clears the gates with this confidence is not searched
+#: around (the neighbourhood is for the guesses that land off the object)
+SURE_CONFIDENCE = 0.9
 SHIFT_M = 0.02
 TURN_DEG = 15.0
 
@@ -170,9 +173,13 @@ def _one(s: Search, m: ObjectModel, mc: ModelCloud, init: tuple[str, np.ndarray]
         kind, T0 = init
         # a guess may be 3 cm and 20 degrees off: refine it from 4 cm and from 2 cm (at
         # 4 cm a neighbour can pull a thin object away); its neighbourhood from 2 cm
-        starts = [(0, T0, SCALES), (0, T0, SCALES[1:])] + \
-            [(0, T, SCALES[1:]) for T in neighbourhood(T0, mc, _up(s.views))]
+        starts = [(0, T0, SCALES), (0, T0, SCALES[1:])]
         cands = _refined(s, m, mc, kind, starts, occ, placed, search)
+        first = max(cands, key=lambda c: c.key)
+        if _failed(first, s.gates) or first.fit.confidence < SURE_CONFIDENCE:
+            more = [(0, T, SCALES[1:]) for T in neighbourhood(T0, mc, _up(s.views))]
+            cands += _refined(s, m, mc, kind, more, occ, placed, search)
+            starts += more
         n = len(starts)
     else:
         hyps = global_hypotheses(search, mc)

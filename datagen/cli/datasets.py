@@ -170,8 +170,11 @@ def label_icp(
     models: Models = None,
     init: Annotated[Path | None, typer.Option(help="init.yaml: per object T_world_obj or "
                                               ">= 3 point pairs.")] = None,
-    global_init: Annotated[bool, typer.Option("--global", help="Find each object without "
-                                              "an initial pose (FPFH + RANSAC).")] = False,
+    global_init: Annotated[bool, typer.Option("--global", help="Find each object --init "
+                                              "does not name without a guess (FPFH + "
+                                              "RANSAC); such a pose is written only when a "
+                                              "second start confirms it or its confidence "
+                                              "is >= 0.85.")] = False,
     specs: Annotated[Path | None, typer.Option(help="Folder of part specs.",
                                                show_default="shipped part_specs/")] = None,
     out: Annotated[Path | None, typer.Option(
