@@ -173,7 +173,8 @@ def _one(s: Search, m: ObjectModel, mc: ModelCloud, init: tuple[str, np.ndarray]
         kind, T0 = init
         # a guess may be 3 cm and 20 degrees off: refine it from 4 cm and from 2 cm (at
         # 4 cm a neighbour can pull a thin object away); its neighbourhood from 2 cm
-        starts = [(0, T0, SCALES), (0, T0, SCALES[1:])]
+        starts: list[tuple[int, np.ndarray, tuple[float, ...]]] = \
+            [(0, T0, SCALES), (0, T0, SCALES[1:])]
         cands = _refined(s, m, mc, kind, starts, occ, placed, search)
         first = max(cands, key=lambda c: c.key)
         if _failed(first, s.gates) or first.fit.confidence < SURE_CONFIDENCE:
@@ -185,8 +186,8 @@ def _one(s: Search, m: ObjectModel, mc: ModelCloud, init: tuple[str, np.ndarray]
         hyps = global_hypotheses(search, mc)
         cands = _refined(s, m, mc, "global", [(k, T, SCALES[1:])
                                               for k, T in enumerate(hyps)], occ, placed, search)
-        more, n = _polished(s, m, mc, cands, occ, placed, search)
-        cands, n = cands + more, n + len(hyps)
+        polished, n = _polished(s, m, mc, cands, occ, placed, search)
+        cands, n = cands + polished, n + len(hyps)
     if not cands:
         return None, ["no hypothesis: the global search found no match in the scene"]
     best = max(cands, key=lambda c: c.key)  # max keeps the first of equal keys
