@@ -53,7 +53,7 @@ def test_the_gt_of_the_shared_clips_agrees_with_their_depth():
 @pytest.mark.parametrize("clip, mode, at_least", [
     ("0001", "given", 4),       # master chef can, cracker box, sugar box, mustard
     ("0000", "estimated", 3),   # gelatin box, mug, foam brick; trajectory by odometry
-    ("0000", "global", 2),      # no guess: the mug is refused (coverage 0.42), not written
+    ("0000", "global", 2),      # no guess: the mug is refused (free space 0.22), not written
 ])
 def test_real_clip_no_written_pose_is_more_than_10_mm_off(clip, mode, at_least, tmp_path):
     folder = REAL / "data" / clip

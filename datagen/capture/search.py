@@ -188,6 +188,10 @@ def _one(s: Search, m: ObjectModel, mc: ModelCloud, init: tuple[str, np.ndarray]
                                               for k, T in enumerate(hyps)], occ, placed, search)
         polished, n = _polished(s, m, mc, cands, occ, placed, search)
         cands, n = cands + polished, n + len(hyps)
+        if not cands or _failed(max(cands, key=lambda c: c.key), s.gates):
+            blobs = blob_starts(search, mc, _up(s.views))
+            cands += _refined(s, m, mc, "global", blobs, occ, placed, search)
+            n += len(blobs)
     if not cands:
         return None, ["no hypothesis: the global search found no match in the scene"]
     best = max(cands, key=lambda c: c.key)  # max keeps the first of equal keys
@@ -279,6 +283,40 @@ def _polished(s: Search, m: ObjectModel, mc: ModelCloud, cands: list[Candidate],
         more += _refined(s, m, mc, "global", starts, occ, placed, cloud)
         n += len(starts)
     return more, n
+
+
+def blob_starts(cloud, mc: ModelCloud, up: np.ndarray,  # noqa: ANN001 - open3d cloud
+                blobs: int = 2) -> list[tuple[int, np.ndarray, tuple[float, ...]]]:
+    """--global, where RANSAC's poses all fail: starts at the largest clusters of the scene
+    left (the points no object placed explains) of about the model's size, the model's
+    centre on the cluster's, each of its six axis directions along `up`, spun 0/90/180/270
+    degrees about it; each orientation an independent start (ids from 1000)."""
+    from scipy.spatial.transform import Rotation
+
+    pts = np.asarray(cloud.points)
+    if len(pts) < 50:
+        return []
+    labels = np.asarray(cloud.cluster_dbscan(eps=0.01, min_points=10))
+    sizes = np.bincount(labels[labels >= 0]) if (labels >= 0).any() else np.zeros(0, int)
+    out: list[tuple[int, np.ndarray, tuple[float, ...]]] = []
+    for lab in np.argsort(-sizes)[:4]:
+        blob = pts[labels == lab]
+        extent = float(np.linalg.norm(blob.max(0) - blob.min(0)))
+        if len(blob) < 50 or not 0.3 * mc.diameter < extent < 1.5 * mc.diameter:
+            continue
+        centre = blob.mean(0)
+        for axis in range(6):
+            a = np.eye(3)[axis % 3] * (1 if axis < 3 else -1)
+            R0, _ = Rotation.align_vectors(up[None], a[None])
+            for spin in (0, 90, 180, 270):
+                R = Rotation.from_rotvec(up * np.radians(spin)) * R0
+                T = np.eye(4)
+                T[:3, :3] = R.as_matrix()
+                T[:3, 3] = centre - T[:3, :3] @ mc.centre
+                out.append((1000 + len(out), T, SCALES[1:]))
+        if len(out) >= 24 * blobs:
+            break
+    return out
 
 
 def _failed(c: Candidate, g: Gates) -> list[str]:
