@@ -290,7 +290,10 @@ def blob_starts(cloud, mc: ModelCloud, up: np.ndarray,  # noqa: ANN001 - open3d 
     """--global, where RANSAC's poses all fail: starts at the largest clusters of the scene
     left (the points no object placed explains) of about the model's size, the model's
     centre on the cluster's, each of its six axis directions along `up`, spun 0/90/180/270
-    degrees about it; each orientation an independent start (ids from 1000)."""
+    degrees about it. The starts at one cluster are one start (id 1000 + the cluster's
+    rank): poses they converge on confirm nothing (a cluster of something else draws them
+    all to one wrong place), so such a pose is written only when a RANSAC start agrees or
+    its confidence clears GLOBAL_CONFIDENCE."""
     from scipy.spatial.transform import Rotation
 
     pts = np.asarray(cloud.points)
@@ -299,7 +302,7 @@ def blob_starts(cloud, mc: ModelCloud, up: np.ndarray,  # noqa: ANN001 - open3d 
     labels = np.asarray(cloud.cluster_dbscan(eps=0.01, min_points=10))
     sizes = np.bincount(labels[labels >= 0]) if (labels >= 0).any() else np.zeros(0, int)
     out: list[tuple[int, np.ndarray, tuple[float, ...]]] = []
-    for lab in np.argsort(-sizes)[:4]:
+    for rank, lab in enumerate(np.argsort(-sizes)[:4]):
         blob = pts[labels == lab]
         extent = float(np.linalg.norm(blob.max(0) - blob.min(0)))
         if len(blob) < 50 or not 0.3 * mc.diameter < extent < 1.5 * mc.diameter:
@@ -313,7 +316,7 @@ def blob_starts(cloud, mc: ModelCloud, up: np.ndarray,  # noqa: ANN001 - open3d 
                 T = np.eye(4)
                 T[:3, :3] = R.as_matrix()
                 T[:3, 3] = centre - T[:3, :3] @ mc.centre
-                out.append((1000 + len(out), T, SCALES[1:]))
+                out.append((1000 + rank, T, SCALES[1:]))
         if len(out) >= 24 * blobs:
             break
     return out
