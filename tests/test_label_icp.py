@@ -16,10 +16,10 @@ from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 from typer.testing import CliRunner
 
+from datagen.capture.propagate import keep_spin
 from datagen.capture.reader import read_capture, read_tum, tum_lines
 from datagen.cli import app
 from datagen.errors import InputError
-from datagen.jobs.label_icp import keep_spin
 from datagen.jobs.sample_capture import make_capture, perturbed_init
 from datagen.jobs.validate import validate
 from datagen.paths import specs_dir
@@ -366,11 +366,12 @@ def test_a_refused_object_is_left_out_and_the_others_written(capture, tmp_path):
             str(out)]
     res = runner.invoke(app, ["label-icp", *args])
     assert res.exit_code == 0, res.output
-    assert "refused 'garden_shovel': no pose good enough to write (coverage" in res.output
+    assert "refused 'garden_shovel': no pose good enough to write (" in res.output
     man = json.loads((out / "dataset.json").read_text())
     assert list(man["objects"]) == ["mallet", "spatula"]
-    assert [r["name"] for r in man["refused"]] == ["garden_shovel"]
-    assert "needed coverage" in man["refused"][0]["reason"]
+    [r] = man["refused"]
+    assert r["name"] == "garden_shovel" and r["failed"]  # the gates its best pose failed
+    assert all(g in r["reason"] for g in r["failed"]) and r["T_world_obj"] is not None
     gt = json.loads((out / "train/000000/scene_gt.json").read_text())
     ids = [m.id for m in load_named(specs_dir(), ["mallet", "spatula"]).values()]
     assert all(sorted(e["obj_id"] for e in v) == sorted(ids) for v in gt.values())
@@ -448,11 +449,11 @@ def _verify(mesh, T_true, T_tested):  # noqa: ANN001
     from types import SimpleNamespace
 
     from datagen.capture.register import ModelCloud
-    from datagen.capture.verify import FrameCache, verify
+    from datagen.capture.verify import FrameCache, Views, verify
 
     cap, poses, depth, plane = _one_frame(mesh, T_true)
-    return verify(ModelCloud(SimpleNamespace(mesh=mesh)), T_tested, cap, poses,
-                  FrameCache(cap, depth, colour=False), plane)
+    return verify(ModelCloud(SimpleNamespace(mesh=mesh)), T_tested,
+                  Views(cap, poses, FrameCache(cap, depth, colour=False), plane))
 
 
 def test_a_flipped_cup_floats_where_the_sensor_saw_into_it():
@@ -527,11 +528,11 @@ def test_the_table_is_no_evidence_for_an_object_sunk_into_it():
     from types import SimpleNamespace
 
     from datagen.capture.register import ModelCloud
-    from datagen.capture.verify import FrameCache, verify
+    from datagen.capture.verify import FrameCache, Views, verify
 
     cap, poses, depth, _ = _one_frame(box, empty)
-    no_plane = verify(ModelCloud(SimpleNamespace(mesh=box)), sunk, cap, poses,
-                      FrameCache(cap, depth, colour=False))
+    no_plane = verify(ModelCloud(SimpleNamespace(mesh=box)), sunk,
+                      Views(cap, poses, FrameCache(cap, depth, colour=False)))
     assert no_plane.coverage > e.coverage  # without the plane rule the table confirms it
 
 
@@ -574,7 +575,7 @@ def test_a_ycbv_video_folder_reads_as_a_capture_and_a_broken_meta_file_is_one_li
     out = tmp_path / "out"
     res = runner.invoke(app, ["label-icp", str(video), "--objects", "mallet", "--global",
                               "--out", str(out)])
-    assert res.exit_code == 2 and "cannot be read as a MATLAB file" in res.output, res.output
+    assert res.exit_code == 2 and "000002-meta.mat: cannot read .mat file" in res.output, res.output
     assert not out.exists()
 
 
