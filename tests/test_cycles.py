@@ -270,6 +270,7 @@ def test_without_bpy_cycles_is_one_line_and_exit_2(tmp_path, monkeypatch, comman
     (lambda p: (p / "sky.gif").write_bytes(b"GIF89a") and p / "sky.gif", "unknown type"),
 ])
 def test_bad_hdri_is_one_line_and_exit_2(tmp_path, monkeypatch, make, message):
+    pytest.importorskip("OpenEXR", reason="the cycles extra (.venv-cycles) runs this")
     monkeypatch.setattr(cycles, "bpy_version", lambda: "5.0.1")  # as if installed
     out = tmp_path / "out"
     res = runner.invoke(app, ["render", "--out", str(out), "--renderer", "cycles",
