@@ -33,6 +33,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from datagen.bake.uvmap import sample_texture
+
 ROOT = Path(__file__).resolve().parents[1]
 REAL = ROOT.parent / "shared" / "data" / "ycbv_real"
 TARGETS = {"pooled": (10.0, 0.35, 0.85, 0.80), "object": (16.0, 0.75, 0.60)}
@@ -74,18 +76,6 @@ def load_baked(folder: Path, name: str) -> dict | None:
             "tex": img, "obs": obs}
 
 
-def lookup(tex: np.ndarray, uv: np.ndarray, nearest: bool = False) -> np.ndarray:
-    """The texture at (n, 2) UVs: texel centres at u = (c + 0.5)/W, v = 1 - (r + 0.5)/H."""
-    n, row = len(uv), 4096  # remap's maps stay under 32767 rows and columns
-    rows = -(-n // row)
-    x = np.zeros(rows * row, np.float32)
-    y = np.zeros(rows * row, np.float32)
-    x[:n] = uv[:, 0] * tex.shape[1] - 0.5
-    y[:n] = (1 - uv[:, 1]) * tex.shape[0] - 0.5
-    out = cv2.remap(np.ascontiguousarray(tex), x.reshape(rows, row), y.reshape(rows, row),
-                    cv2.INTER_NEAREST if nearest else cv2.INTER_LINEAR,
-                    borderMode=cv2.BORDER_WRAP)
-    return out.reshape((rows * row,) + tex.shape[2:])[:n]
 
 
 def cast(models: dict, poses: dict, K: np.ndarray, h: int, w: int) -> tuple:
@@ -154,8 +144,8 @@ def score(clip: Path, baked: Path, bake: list[int], held: list[int], blur: float
             ab = buv[m]
             wts = np.stack([1 - ab[:, 0] - ab[:, 1], ab[:, 0], ab[:, 1]], 1)
             uv = np.einsum("nk,nkj->nj", wts, M["uv"][f])
-            pred[m] = lookup(M["tex"], uv).astype(np.float32)
-            covs[nm] = lookup(M["obs"], uv, nearest=True) > 0
+            pred[m] = sample_texture(M["tex"], uv).astype(np.float32)
+            covs[nm] = sample_texture(M["obs"], uv, nearest=True) > 0
             predf[m] = flat[nm]
             masks[nm] = m
         if not masks:

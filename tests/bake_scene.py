@@ -12,6 +12,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from datagen.bake.uvmap import sample_texture
+
 W, H = 320, 240
 K = np.array([[300.0, 0, 160.0], [0, 300.0, 120.0], [0, 0, 1]])
 HALF = np.array([0.05, 0.04, 0.03])  # the box's half extents, metres
@@ -78,18 +80,6 @@ def ring(n: int, dist: float = 0.45, elev_deg: float = 35.0) -> list[np.ndarray]
             for a in np.linspace(0, 2 * np.pi, n, endpoint=False) + 0.3]
 
 
-def lookup(tex: np.ndarray, uv: np.ndarray, nearest: bool = False) -> np.ndarray:
-    """The texture at (n, 2) UVs: texel centres at u = (c + 0.5)/W, v = 1 - (r + 0.5)/H."""
-    n, row = len(uv), 4096  # remap's maps stay under 32767 rows and columns
-    rows = -(-n // row)
-    x = np.zeros(rows * row, np.float32)
-    y = np.zeros(rows * row, np.float32)
-    x[:n] = uv[:, 0] * tex.shape[1] - 0.5
-    y[:n] = (1 - uv[:, 1]) * tex.shape[0] - 0.5
-    out = cv2.remap(np.ascontiguousarray(tex), x.reshape(rows, row), y.reshape(rows, row),
-                    cv2.INTER_NEAREST if nearest else cv2.INTER_LINEAR,
-                    borderMode=cv2.BORDER_WRAP)
-    return out.reshape((rows * row,) + tex.shape[2:])[:n]
 
 
 @dataclass
@@ -133,7 +123,7 @@ def draw(bodies: list[Body], f: int) -> Drawn:
         f3 = b.F[a["primitive_ids"].numpy()[m]]
         ab = a["primitive_uvs"].numpy()[m]
         wts = np.stack([1 - ab[:, 0] - ab[:, 1], ab[:, 0], ab[:, 1]], 1)
-        rgb[m] = lookup(b.tex, np.einsum("nk,nkj->nj", wts, b.uv[f3]))
+        rgb[m] = sample_texture(b.tex, np.einsum("nk,nkj->nj", wts, b.uv[f3]))
     depth = np.where(hit, np.round(t * 1000), 0).astype(np.uint16)
     return Drawn(rgb, depth, gid)
 

@@ -14,7 +14,6 @@ from bake_scene import (
     Body,
     box_with_uv,
     draw,
-    lookup,
     ring,
     texture,
     write_obj,
@@ -23,6 +22,7 @@ from bake_scene import (
 from helpers import tree_digest
 from typer.testing import CliRunner
 
+from datagen.bake.uvmap import sample_texture
 from datagen.cli import app
 
 RES = 256
@@ -74,7 +74,7 @@ def test_baked_box_matches_its_texture_where_seen(tmp_path, box):
     man = _bake(sd, models, tmp_path / "out")
     tex, obs = _baked(tmp_path / "out")
     assert tex.shape == (RES, RES, 3) and obs.shape == (RES, RES)
-    truth = lookup(box.tex, _texel_uv(RES)).reshape(RES, RES, 3).astype(float)
+    truth = sample_texture(box.tex, _texel_uv(RES)).reshape(RES, RES, 3).astype(float)
     seen = (obs == 255) & _inside_cells(RES)
     err = np.abs(tex.astype(float) - truth).max(axis=2)[seen]
     # the five faces the ring sees (the bottom is never seen): 1 texel ~ 1 image pixel here
@@ -98,8 +98,8 @@ def test_one_texel_off_is_caught(tmp_path, box):
     tex, obs = _baked(tmp_path / "out")
     uv = _texel_uv(RES)
     uv[:, 0] += 1.0 / RES  # one texel of the baked texture: two of the source
-    wrong = lookup(box.tex, uv).reshape(RES, RES, 3).astype(float)
-    right = lookup(box.tex, _texel_uv(RES)).reshape(RES, RES, 3).astype(float)
+    wrong = sample_texture(box.tex, uv).reshape(RES, RES, 3).astype(float)
+    right = sample_texture(box.tex, _texel_uv(RES)).reshape(RES, RES, 3).astype(float)
     seen = (obs == 255) & _inside_cells(RES)
     e_right = np.abs(tex - right).max(2)[seen].mean()
     e_wrong = np.abs(tex - wrong).max(2)[seen].mean()
@@ -170,7 +170,7 @@ def test_a_highlight_or_a_misregistered_frame_does_not_win(tmp_path, box):
     sd, models = _scene(tmp_path / "a", [off], frames=drawn)
     _bake(sd, models, tmp_path / "out")
     tex, obs = _baked(tmp_path / "out")
-    truth = lookup(box.tex, _texel_uv(RES)).reshape(RES, RES, 3).astype(float)
+    truth = sample_texture(box.tex, _texel_uv(RES)).reshape(RES, RES, 3).astype(float)
     seen = (obs == 255) & _inside_cells(RES)
     err = np.abs(tex.astype(float) - truth).max(axis=2)
     assert np.median(err[seen]) <= 5.0 and np.percentile(err[seen], 95) <= 14.0

@@ -575,7 +575,8 @@ def test_a_ycbv_video_folder_reads_as_a_capture_and_a_broken_meta_file_is_one_li
     out = tmp_path / "out"
     res = runner.invoke(app, ["label-icp", str(video), "--objects", "mallet", "--global",
                               "--out", str(out)])
-    assert res.exit_code == 2 and "000002-meta.mat: cannot be read as a MATLAB file" in res.output, res.output
+    line = "000002-meta.mat: cannot be read as a MATLAB file"
+    assert res.exit_code == 2 and line in res.output, res.output
     assert not out.exists()
 
 

@@ -195,3 +195,20 @@ def surface_points(mesh: UvMesh, lay: Layout) -> tuple[np.ndarray, np.ndarray]:
     b = lay.bary
     pts = V[corner[:, 0]] * b[:, :1] + V[corner[:, 1]] * b[:, 1:2] + V[corner[:, 2]] * b[:, 2:]
     return pts, fn[lay.face]
+
+
+def sample_texture(tex: np.ndarray, uv: np.ndarray, nearest: bool = False) -> np.ndarray:
+    import cv2
+
+    """The texture at (n, 2) UVs, bilinear (or nearest) and wrapping, as a renderer reads
+    it: texel centres at u = (c + 0.5)/W, v = 1 - (r + 0.5)/H."""
+    n, row = len(uv), 4096  # remap's maps stay under 32767 rows and columns
+    rows = -(-n // row)
+    x = np.zeros(rows * row, np.float32)
+    y = np.zeros(rows * row, np.float32)
+    x[:n] = uv[:, 0] * tex.shape[1] - 0.5
+    y[:n] = (1 - uv[:, 1]) * tex.shape[0] - 0.5
+    out = cv2.remap(np.ascontiguousarray(tex), x.reshape(rows, row), y.reshape(rows, row),
+                    cv2.INTER_NEAREST if nearest else cv2.INTER_LINEAR,
+                    borderMode=cv2.BORDER_WRAP)
+    return out.reshape((rows * row,) + tex.shape[2:])[:n]
