@@ -1200,7 +1200,7 @@ def test_refer_overwrite_replaces_whatever_refer_is_only_once_done(kind, fixture
 
 def test_staging_left_by_a_killed_run_is_removed_by_the_next_and_a_live_ones_is_not(
         tmp_path):
-    from datagen.paths import staged_folder
+    from datagen.outdir import staged_folder
 
     out = tmp_path / "out"
     dead = tmp_path / ".tmp-out-pid999999999-abc123"  # no such process
@@ -1248,7 +1248,7 @@ def test_a_capture_camera_must_be_a_pinhole_matrix_and_frame_numbers_unique(tmp_
 
 def test_two_runs_finishing_into_one_output_folder_the_second_is_told(tmp_path):
     from datagen.errors import InputError
-    from datagen.paths import staged_folder
+    from datagen.outdir import staged_folder
 
     out = tmp_path / "out"
     with pytest.raises(InputError, match="another run wrote this output folder"):

@@ -83,7 +83,7 @@ def eval_poses(
 
 def _check_report(out: Path, gt: Path, pred: Path) -> None:
     """--out of eval: a file to write, not an input, nor inside a dataset scored."""
-    from datagen.paths import check_output_file
+    from datagen.outdir import check_output_file
 
     check_output_file(out, inputs=(gt, pred),
                       datasets=tuple(p for p in (gt, pred) if p.is_dir()))
@@ -133,7 +133,7 @@ def filter_cmd(
     """TrInSeg's template filter: keep a predicted instance whose mask matches a template of
     its class after turning, scaling and mirroring, and whose score passes."""
     from datagen.jobs.filter_templates import filter_predictions
-    from datagen.paths import check_output_file
+    from datagen.outdir import check_output_file
 
     report = out.with_name(out.stem + "_report.json")
     for path, what in ((out, "--out"), (report, f"the report beside --out ({report.name})")):

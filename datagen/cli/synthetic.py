@@ -271,7 +271,7 @@ def render(
     over = _render_overrides(ctx.params)
     cfg = load_config(config, over)  # a bad option is refused before the renderer loads
     if config is not None:  # the config file is an input too: never inside --out
-        from datagen.paths import check_spares_inputs
+        from datagen.outdir import check_spares_inputs
 
         check_spares_inputs(out, (config,), replace=overwrite)
     from datagen.jobs.render import run_render

@@ -28,7 +28,8 @@ from datagen.bake.uvmap import check_resolution
 from datagen.errors import InputError
 from datagen.io.dataset import manifest_head
 from datagen.io.images import write_png
-from datagen.paths import atomic_write_text, check_output_folder, check_replaceable, staged_folder
+from datagen.outdir import check_output_folder, check_replaceable, staged_folder
+from datagen.paths import atomic_write_text
 
 log = logging.getLogger(__name__)
 

@@ -36,14 +36,8 @@ from datagen.labels.raycast import RayLabeler
 from datagen.labels.records import frame_record, pose_list, visib_record
 from datagen.labels.view import ViewObjects, label_view
 from datagen.o3d import load as load_open3d
-from datagen.paths import (
-    atomic_write_text,
-    check_output_folder,
-    link_file,
-    read_yaml,
-    specs_dir,
-    staged_folder,
-)
+from datagen.outdir import check_output_folder, staged_folder
+from datagen.paths import atomic_write_text, link_file, read_yaml, specs_dir
 from datagen.run.runner import progress
 from datagen.specs.load import ObjectModel, load_named
 

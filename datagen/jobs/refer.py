@@ -21,14 +21,8 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from datagen.errors import InputError
 from datagen.io.outputs import read_manifest, read_view, read_view_image
-from datagen.paths import (
-    atomic_write_text,
-    check_spares_inputs,
-    link_file,
-    read_yaml,
-    specs_dir,
-    staged_folder,
-)
+from datagen.outdir import check_spares_inputs, staged_folder
+from datagen.paths import atomic_write_text, link_file, read_yaml, specs_dir
 from datagen.refer.expressions import KINDS, Obj, Query, colour_name, phrase, tokens, verified
 from datagen.refer.views import (
     camera_up,

@@ -28,7 +28,7 @@ from datagen.errors import InputError
 from datagen.io.images import write_png
 from datagen.io.outputs import VIEWS, read_manifest, read_roots, read_view
 from datagen.io.overlay import render_image
-from datagen.paths import check_output_folder, staged_folder
+from datagen.outdir import check_output_folder, staged_folder
 from datagen.viz import grid
 
 SHEET_IMAGES = 12

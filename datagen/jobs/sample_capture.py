@@ -20,14 +20,8 @@ from datagen.capture.reader import tum_lines, write_camera_json
 from datagen.errors import InputError
 from datagen.geometry.se3 import inv_T, look_at
 from datagen.io.images import depth_png, write_png
-from datagen.paths import (
-    atomic_write_text,
-    check_output_folder,
-    link_file,
-    meshes_dir,
-    specs_dir,
-    staged_folder,
-)
+from datagen.outdir import check_output_folder, staged_folder
+from datagen.paths import atomic_write_text, link_file, meshes_dir, specs_dir
 from datagen.run.runner import progress
 from datagen.run.seeds import Streams
 from datagen.scene import depth_noise

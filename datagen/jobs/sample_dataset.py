@@ -30,14 +30,8 @@ from datagen.labels.records import bop_box
 from datagen.labels.view import ViewObjects, label_view
 from datagen.limits import check_image_size
 from datagen.masks import tight_box
-from datagen.paths import (
-    atomic_write_bytes,
-    atomic_write_text,
-    check_output_folder,
-    meshes_dir,
-    specs_dir,
-    staged_folder,
-)
+from datagen.outdir import check_output_folder, staged_folder
+from datagen.paths import atomic_write_bytes, atomic_write_text, meshes_dir, specs_dir
 from datagen.render.lighting import Light
 from datagen.render.pybullet_backend import Renderer
 from datagen.run.runner import progress

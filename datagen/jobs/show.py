@@ -12,7 +12,7 @@ from datagen.io.overlay import View, render_image
 def write_show(out: Path, target: Path, image_id: int | None, view: View, poses: bool
                ) -> Path:
     from datagen.io.outputs import read_manifest, read_roots
-    from datagen.paths import check_output_file
+    from datagen.outdir import check_output_file
 
     if Path(target).suffix.lower() != ".png":
         raise InputError("--out must name a .png file", target)

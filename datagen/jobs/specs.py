@@ -132,7 +132,7 @@ def render_preview(model: ObjectModel, size: int = 400, renderer: Renderer | Non
 def write_preview(model: ObjectModel, out: Path, size: int = 400) -> Path:
     """The preview as a PNG at `out`: never over the spec or mesh it shows, nor in the
     mesh's folder (its texture images), checked before drawing."""
-    from datagen.paths import check_output_file
+    from datagen.outdir import check_output_file
 
     if Path(out).suffix.lower() != ".png":
         raise InputError("--out must name a .png file", out)
@@ -147,8 +147,9 @@ def export_specs(specs: Sequence[Path], models: Sequence[Path], out: Path) -> li
     whole or not at all. Returns the parts.json files."""
     import json
 
-    from datagen.paths import atomic_write_bytes, atomic_write_text, check_output_folder, slug
-    from datagen.paths import staged_folder as staged
+    from datagen.outdir import check_output_folder
+    from datagen.outdir import staged_folder as staged
+    from datagen.paths import atomic_write_bytes, atomic_write_text, slug
 
     check_output_folder(Path(out), inputs=tuple(Path(p) for p in (*specs, *models)))
     loaded = [load_object(Path(p), models) for p in specs]  # every spec loads first

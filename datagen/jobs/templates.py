@@ -9,7 +9,8 @@ from pathlib import Path
 import numpy as np
 
 from datagen.io.images import write_png
-from datagen.paths import atomic_write_text, check_output_folder, slug, staged_folder
+from datagen.outdir import check_output_folder, staged_folder
+from datagen.paths import atomic_write_text, slug
 from datagen.transmixup.mix import MixConfig, sources_of, warn_few_shots
 from datagen.transmixup.source import read_image
 

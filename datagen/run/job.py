@@ -41,7 +41,7 @@ class Job:
     #: so scheduling does not cost more than the work; done records stay per item
     batch: int = 1
     #: what the run reads: refused as --out (or inside it); `datasets` also refuse an --out
-    #: inside them (datagen.paths.check_output_folder)
+    #: inside them (datagen.outdir.check_output_folder)
     inputs: tuple[Path, ...] = ()
     datasets: tuple[Path, ...] = ()
     #: `item_digest(config, index)`: the digest of what item `index` is made from (its

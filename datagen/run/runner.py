@@ -212,7 +212,7 @@ class RunLock:
 def check_job(job: Job, overwrite: bool = False) -> None:
     """What can be refused before the output folder is touched."""
     from datagen.limits import MAX_ITEMS
-    from datagen.paths import check_output_folder
+    from datagen.outdir import check_output_folder
 
     if job.n_items > MAX_ITEMS:
         raise InputError(f"{job.n_items} {job.unit} in one run is over the limit of "
@@ -227,7 +227,7 @@ def clear_output_folder(out: Path) -> None:
     replace (the filesystem root, the home folder, the working folder or one above it).
     check_output_folder has already refused an --out that holds an input. An --out that is
     a link is replaced by a new folder: the link goes, what it points to is kept."""
-    from datagen.paths import check_replaceable
+    from datagen.outdir import check_replaceable
 
     check_replaceable(out)
     if Path(out).is_symlink():
