@@ -13,8 +13,8 @@ PACKAGE = Path(__file__).resolve().parent.parent / "datagen"
 #: layer of each top-level module or package of datagen, lowest first. A module may import
 #: from its own package and from lower layers only.
 LAYERS: dict[str, int] = {
-    "errors": 0, "paths": 0, "outdir": 0, "versions": 0, "o3d": 0, "masks": 0, "viz": 0, "geometry": 0,
-    "limits": 0,
+    "errors": 0, "paths": 0, "outdir": 0, "versions": 0, "o3d": 0, "masks": 0, "viz": 0,
+    "geometry": 0, "limits": 0,
     "__init__": 0,
     "specs": 1,
     "render": 2,
