@@ -141,13 +141,7 @@ def verify(mc: ModelCloud, T_world_obj: np.ndarray, views: Views,
     colours: list[tuple[np.ndarray, np.ndarray]] = []  # per frame: point index, colour
     for f in views.frame_ids():
         fr = views.frames.get(f)
-        T = inv_T(views.poses[f]) @ T_world_obj
-        p = mc.points @ T[:3, :3].T + T[:3, 3]
-        z = p[:, 2]
-        front = (z > 1e-3) & (((mc.normals @ T[:3, :3].T) * p).sum(1) < 0)
-        u = np.round(K[0, 0] * p[:, 0] / np.maximum(z, 1e-6) + K[0, 2]).astype(np.int64)
-        v = np.round(K[1, 1] * p[:, 1] / np.maximum(z, 1e-6) + K[1, 2]).astype(np.int64)
-        inside = front & (u >= 0) & (v >= 0) & (u < cap.width) & (v < cap.height)
+        z, u, v, inside = _project(mc, inv_T(views.poses[f]) @ T_world_obj, views)
         uc, vc = u.clip(0, cap.width - 1), v.clip(0, cap.height - 1)
         d = np.where(inside, fr.depth[vc, uc], 0.0)
         zocc = occluders.zbuf(f) if occluders is not None else None
@@ -234,19 +228,26 @@ def _not_own(view: ModelView | None, behind: np.ndarray, u: np.ndarray, v: np.nd
     return out
 
 
+def _project(mc: ModelCloud, T_cam_obj: np.ndarray, views: Views
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(z, u, v, inside) of the model's surface points in a frame: depth, the pixel each
+    falls in (rounded), and whether it faces the camera and lies inside the image."""
+    cap, K = views.cap, views.cap.K
+    p = mc.points @ T_cam_obj[:3, :3].T + T_cam_obj[:3, 3]
+    z = p[:, 2]
+    front = (z > 1e-3) & (((mc.normals @ T_cam_obj[:3, :3].T) * p).sum(1) < 0)
+    u = np.round(K[0, 0] * p[:, 0] / np.maximum(z, 1e-6) + K[0, 2]).astype(np.int64)
+    v = np.round(K[1, 1] * p[:, 1] / np.maximum(z, 1e-6) + K[1, 2]).astype(np.int64)
+    return z, u, v, front & (u >= 0) & (v >= 0) & (u < cap.width) & (v < cap.height)
+
+
 def _draw(placed: list[tuple[ModelCloud, np.ndarray]], views: Views, f: int) -> np.ndarray:
     """The nearest surface of the placed objects at each pixel of frame f (inf where
     none): their surface points facing the camera, splatted at their spacing."""
     cap, K = views.cap, views.cap.K
     zbuf = np.full((cap.height, cap.width), np.inf, np.float32)
     for mc, T_world_obj in placed:
-        T = inv_T(views.poses[f]) @ T_world_obj
-        p = mc.points @ T[:3, :3].T + T[:3, 3]
-        z = p[:, 2]
-        front = (z > 1e-3) & (((mc.normals @ T[:3, :3].T) * p).sum(1) < 0)
-        u = np.round(K[0, 0] * p[:, 0] / np.maximum(z, 1e-6) + K[0, 2]).astype(np.int64)
-        v = np.round(K[1, 1] * p[:, 1] / np.maximum(z, 1e-6) + K[1, 2]).astype(np.int64)
-        ok = front & (u >= 0) & (v >= 0) & (u < cap.width) & (v < cap.height)
+        z, u, v, ok = _project(mc, inv_T(views.poses[f]) @ T_world_obj, views)
         view = model_view(mc.spacing, u[ok], v[ok], z[ok], K, zbuf.shape, 0)
         if view is None:
             continue
