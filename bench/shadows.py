@@ -281,7 +281,9 @@ def main() -> None:
     except Exception as e:  # noqa: BLE001 - bpy missing is the usual case
         print(f"cycles: not measured ({str(e).splitlines()[0]})")
     else:
-        csc, _, _, _, _ = scene(cycles.CyclesScene)
+        from datagen.render.recorded import RecordedScene
+
+        csc, _, _, _, _ = scene(RecordedScene)
         rend = cycles.CyclesRenderer(cycles.CyclesSettings(samples=args.samples))
         img = rend.render(csc, CAM, T_cw, lighting, 0, None).rgb
         res, sp = measure(img, surf, pen, can)
