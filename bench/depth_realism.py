@@ -56,7 +56,7 @@ def _mesh_scene(models: dict, names: list[str], poses: np.ndarray):  # noqa: ANN
     return scene
 
 
-def _plane(points: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+def ransac_plane(points: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     """RANSAC plane (n, d) with n . p = d, inlier band 5 mm."""
     best, best_n = None, -1
     for _ in range(200):
@@ -104,7 +104,7 @@ def frames(limit: int):  # noqa: ANN201 - yields per-frame dicts
                             np.ones_like(real)], -1)
             bg = (real > 0) & (label == 0) & (obj == 0)
             sample = (pts * real[..., None])[bg][::7]
-            pl = _plane(sample, rng)
+            pl = ransac_plane(sample, rng)
             with np.errstate(divide="ignore", invalid="ignore"):
                 zp = pl[3] / (pts @ pl[:3])
             table = bg & (zp > 0) & (np.abs(real - zp) < 0.02)

@@ -38,6 +38,7 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+from depth_realism import ransac_plane  # the same table plane as the depth bench
 
 from datagen.geometry.camera import Camera
 from datagen.geometry.se3 import inv_T, make_T
@@ -51,21 +52,6 @@ from datagen.scene.looks import add_environment, add_object, env_materials, pr_m
 from datagen.scene.world import setup
 
 ROOT = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "ycbv_real"
-
-
-def _plane(points: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, float]:
-    """RANSAC plane (n, d), n . p = d, inlier band 5 mm."""
-    best, best_n = (np.array([0.0, 0.0, 1.0]), 1.0), -1
-    for _ in range(200):
-        a, b, c = points[rng.choice(len(points), 3, replace=False)]
-        n = np.cross(b - a, c - a)
-        if np.linalg.norm(n) < 1e-9:
-            continue
-        n /= np.linalg.norm(n)
-        k = int((np.abs(points @ n - n @ a) < 0.005).sum())
-        if k > best_n:
-            best, best_n = (n, float(n @ a)), k
-    return best
 
 
 def real_frames(per_clip: int):  # noqa: ANN201 - yields per-frame dicts
@@ -93,7 +79,8 @@ def real_frames(per_clip: int):  # noqa: ANN201 - yields per-frame dicts
             rays = np.stack([(u - K[0, 2]) / K[0, 0], (v - K[1, 2]) / K[1, 1],
                              np.ones_like(depth)], -1)
             bg = (depth > 0) & (label == 0)
-            n, d = _plane((rays * depth[..., None])[bg][::7], rng)
+            pl = ransac_plane((rays * depth[..., None])[bg][::7], rng)
+            n, d = pl[:3], float(pl[3])
             if d > 0:  # the camera (origin) on the plane's positive side: z up toward it
                 n, d = -n, -d
             centre = np.mean([T[:3, 3] for T in poses], axis=0)
