@@ -13,12 +13,16 @@ Both come from rays, adaptively:
    `ShadowRays.occlusion` occlusion rays over as many bands of the hemisphere;
 3. the visibility of penumbra pixels (and of those within `smooth` px of them) is averaged
    over the (2 smooth + 1)^2 same-surface neighbourhood (geometry id, depth within 2 %), so
-   what is left of the sampling noise is well below one grey level (bench/shadows.py: 0.29
+   what is left of the sampling noise is well below one grey level (bench/shadows.py: 0.30
    RMS, from 1.14 with one ray per pixel) while shadow edges stay where the surfaces are.
 
 Pixels away from a penumbra keep their one exact ray (fully lit or fully shadowed), so the
-cost is one ray per pixel and light plus 16 in the 4-12 % of pixels in a penumbra of a
-light, and 4 occlusion rays in the 25-60 % where occlusion varies (`render`'s PR views).
+cost is one ray per pixel and light, 15 more in a penumbra of that light (the first ray is
+reused) and 3 more occlusion rays where occlusion varies. Over `render`'s PR views (3 scenes
+x 4 views, seed 2) a light's penumbra covers 3-98 % of the hits (median 46 %: the key light
+is up to 25 cm wide) and occlusion varies in 27-51 % (median 35 %): 1.8 M occlusion rays a
+640 x 480 view. The penumbra test looks at 3 x 3 neighbourhoods (`radius` 1): 5 x 5 cast 26 %
+more rays for the same residual noise (bench/shadows.py: 0.29 against 0.30 grey levels).
 
 Highlights: the specular lobe of a pixel is widened by how much the surface normal turns
 within its 3 x 3 neighbourhood on the same smooth surface (Toksvig's factor; creases
@@ -55,7 +59,7 @@ class ShadowRays:
 
     penumbra: int = 16  # shadow rays per light in a penumbra pixel (1..STRATA * TURNS)
     occlusion: int = 4  # ambient-occlusion rays where occlusion varies
-    radius: int = 2  # px: a pixel is in a penumbra when this neighbourhood's rays disagree
+    radius: int = 1  # px: a pixel is in a penumbra when this neighbourhood's rays disagree
     smooth: int = 3  # px: same-surface averaging radius of penumbra visibility
 
 
@@ -118,21 +122,17 @@ def _rows(k: np.ndarray, j: np.ndarray, m: int) -> np.ndarray:
     return kk * TURNS + j[:, None]
 
 
-def _visibility(occluded: Occluded, p: np.ndarray, n: np.ndarray, eps: np.ndarray,
-                lit: np.ndarray, centre: np.ndarray, disc: np.ndarray, rows: np.ndarray,
-                ) -> np.ndarray:
-    """(len(lit),) share of the rays from hits `lit` to disc points `rows` (len(lit), m) that
-    reach the light (nothing is inside a light: segments end just before its points)."""
+def _visibility(occluded: Occluded, origin: np.ndarray, p: np.ndarray, lit: np.ndarray,
+                centre: np.ndarray, disc: np.ndarray, rows: np.ndarray) -> np.ndarray:
+    """(len(lit),) share of the rays from hits `lit` (their ray origins `origin`, just off
+    the surface points `p`) to disc points `rows` (len(lit), m) that reach the light
+    (nothing is inside a light: segments end just before its points)."""
     m = rows.shape[1]
     rays = np.empty((len(lit), m, 6), np.float32)
-    pl = p[lit]
-    rays[:, :, :3] = (pl + n[lit] * eps[lit])[:, None]
-    rays[:, :, 3:] = disc[rows]
-    rays[:, :, 3:] += centre - pl[:, None]
+    rays[:, :, :3] = origin[lit][:, None]
+    np.add(disc[rows], (centre - p[lit])[:, None], out=rays[:, :, 3:])
     occ = occluded(rays.reshape(-1, 6), 0.9999).reshape(-1, m)
-    if m == 1:
-        return 1.0 - occ[:, 0].astype(np.float32)
-    return 1.0 - occ.mean(1, dtype=np.float32)
+    return occ.sum(1, dtype=np.float32)  # rays that did NOT reach: callers take 1 - share
 
 
 def _light_visibility(occluded: Occluded, surf: dict, centre: np.ndarray, radius: float,
@@ -140,12 +140,14 @@ def _light_visibility(occluded: Occluded, surf: dict, centre: np.ndarray, radius
                       rays: ShadowRays) -> np.ndarray:
     """(N,) denoised visibility of a spherical light from every hit (0 where unlit)."""
     p, n, t = surf["p"], surf["n"], surf["t"]
-    eps = (2e-4 + 2e-4 * t)[:, None]
+    origin = p + n * (2e-4 + 2e-4 * t)[:, None]
     middle = p[::97].mean(0)  # where the scene is, seen from the light: its disc faces it
     disc = disc_table(centre - middle) * np.float32(radius)
+    first = np.zeros(len(p), np.float32)  # the first ray of each lit hit: 1 blocked, 0 not
+    first[lit] = _visibility(occluded, origin, p, lit, centre, disc,
+                             (k[lit] * TURNS + j[lit])[:, None])
     vis = np.zeros(len(p), np.float32)
-    vis[lit] = _visibility(occluded, p, n, eps, lit, centre, disc,
-                           (k[lit] * TURNS + j[lit])[:, None])
+    vis[lit] = 1.0 - first[lit]
     if radius <= 0 or rays.penumbra <= 1:
         return vis
     lit_mask = np.zeros(len(p), bool)
@@ -156,8 +158,11 @@ def _light_visibility(occluded: Occluded, surf: dict, centre: np.ndarray, radius
     # the pixels near disagreeing rays: a lone pixel whose neighbours all agreed by chance
     # would keep its one ray among sampled ones (a speck)
     pen = np.flatnonzero(grid.near(mixed, rays.radius) & lit_mask)
-    vis[pen] = _visibility(occluded, p, n, eps, pen, centre, disc,
-                           _rows(k[pen], j[pen], min(rays.penumbra, STRATA * TURNS)))
+    m = min(rays.penumbra, STRATA * TURNS)
+    # the first of a penumbra pixel's m rays is the one already cast: the other m - 1 only
+    blocked = first[pen] + _visibility(occluded, origin, p, pen, centre, disc,
+                                       _rows(k[pen], j[pen], m)[:, 1:])
+    vis[pen] = 1.0 - blocked / np.float32(m)
     soft = grid.near(mixed, rays.radius + rays.smooth)
     vis[soft] = grid.smooth(vis, rays.smooth)[soft]
     return vis
@@ -169,28 +174,35 @@ def _occlusion(occluded: Occluded, surf: dict, ambient_strength: float, distance
     `distance`), adaptive and denoised as the shadows."""
     p, n = surf["p"], surf["n"]
 
-    def share(idx: np.ndarray, rows: np.ndarray) -> np.ndarray:
+    origin = p + n * np.float32(3e-4)
+
+    def blocked(idx: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        """(len(idx),) how many of the rays `rows` (len(idx), m) from hits `idx` meet a
+        surface within `distance`."""
         m = rows.shape[1]
         rays = np.empty((len(idx), m, 6), np.float32)
-        ni = n[idx]
-        rays[:, :, :3] = (p[idx] + ni * 3e-4)[:, None]
+        ni = n[idx][:, None]
+        rays[:, :, :3] = origin[idx][:, None]
         d = rays[:, :, 3:]
-        d[:] = SPHERE[rows]
-        d += ni[:, None]  # n + a uniform point of the sphere: cosine-distributed about n
+        np.add(SPHERE[rows], ni, out=d)  # n + a uniform point of the sphere: cosine about n
         d /= np.maximum(np.sqrt(np.einsum("ijk,ijk->ij", d, d)), 1e-6)[..., None]
-        occ = occluded(rays.reshape(-1, 6), distance).reshape(-1, m)
-        return occ[:, 0].astype(np.float32) if m == 1 else occ.mean(1, dtype=np.float32)
+        return occluded(rays.reshape(-1, 6), distance).reshape(-1, m).sum(
+            1, dtype=np.float32)
 
     every = np.arange(len(p))
     # the hemisphere's strata in reverse of the lights' (its bands and the disc's radii
     # would otherwise line up in every pixel)
     kk = STRATA - 1 - k
-    occ = share(every, (kk * TURNS + j)[:, None])
+    first = blocked(every, (kk * TURNS + j)[:, None])
+    occ = first.copy()
     if rays.occlusion > 1:
         mixed = grid.mixed(occ, rays.radius)
         if mixed.any():
             var = np.flatnonzero(grid.near(mixed, rays.radius))
-            occ[var] = share(var, _rows(kk[var], j[var], min(rays.occlusion, STRATA * TURNS)))
+            m = min(rays.occlusion, STRATA * TURNS)
+            # the first of the m rays is the one already cast: the other m - 1 only
+            occ[var] = (first[var] + blocked(var, _rows(kk[var], j[var], m)[:, 1:])
+                        ) / np.float32(m)
             soft = grid.near(mixed, rays.radius + rays.smooth)
             occ[soft] = grid.smooth(occ, rays.smooth)[soft]
     return (1.0 - ambient_strength * occ).astype(np.float32)
