@@ -135,6 +135,18 @@ def clutter() -> dict[str, trimesh.Trimesh]:
         keys = _box((0.40, 0.11, 0.008), (0, -0.005, 0.009 + GAP + 0.004))
         return trimesh.util.concatenate([base, keys])
 
+    def monitor() -> trimesh.Trimesh:
+        # a 22" desk monitor, its screen towards -y: the panel (bezel and back), the
+        # screen's glass a separate 3 mm slab in front of it (its own part: MONITOR_PARTS in
+        # datagen/scene/world.py selects it), a neck behind the panel and a foot
+        panel = _box((0.50, 0.04, 0.30), (0, 0, 0.25))
+        screen = _box((0.472, 0.003, 0.272), (0, -0.02 - GAP - 0.0015, 0.25))
+        neck = _box((0.06, 0.02, 0.235), (0, 0.02 + GAP + 0.01, 0.015 + GAP + 0.1175))
+        foot = _box((0.24, 0.19, 0.015), (0, 0.035, 0.0075))
+        mesh = trimesh.util.concatenate([panel, screen, neck, foot])
+        mesh.apply_translation(-mesh.bounds.mean(axis=0))
+        return mesh
+
     def bottle() -> trimesh.Trimesh:
         body = trimesh.creation.cylinder(radius=0.032, height=0.17, sections=32)
         neck = trimesh.creation.cylinder(radius=0.013, height=0.05, sections=24)
@@ -154,6 +166,7 @@ def clutter() -> dict[str, trimesh.Trimesh]:
         "cup": cup(0.04, 0.095),
         "tumbler": trimesh.creation.cylinder(radius=0.035, height=0.12, sections=32),
         "bottle": bottle(),
+        "monitor": monitor(),
         "carton": trimesh.creation.box(extents=(0.16, 0.11, 0.07)),
         "tall_box": trimesh.creation.box(extents=(0.08, 0.06, 0.22)),
         "stone": _rock(3, (0.09, 0.07, 0.05)),

@@ -8,6 +8,8 @@ for `mapping="box"`: the image centred on the surface's local origin, datagen.re
 - paper: printed pages (justified lines of words) or a notebook (ruled lines, a margin,
   handwriting-like strokes), and sheets of it lying on a table;
 - a phone (screen with an icon grid, or dark glass), a remote (rows of buttons);
+- a monitor's screen: a desktop with icons, a taskbar and windows of text, lists or
+  pictures, or switched off;
 - carpet (loop pile: per-tuft tones over a mottle, flecks of other colours) and a speckled
   desk laminate (the grey of office desks).
 
@@ -291,6 +293,71 @@ def lay_sheets(img: np.ndarray, rng: np.random.Generator, px_per_m: float, count
         region = out[y0:y1, x0:x1].astype(np.float32)
         out[y0:y1, x0:x1] = (region * (1 - a) + warped * a + 0.5).astype(np.uint8)
     return out
+
+
+def screen(rng: np.random.Generator, size_m: tuple[float, float], px_per_m: float
+           ) -> np.ndarray:
+    """A monitor's screen as a camera sees it (`size_m`: width, height; the image upright):
+    a quarter of the time switched off (dark glass with a faint sheen); else a desktop (a
+    picture or a gradient, a column of icons, a taskbar with buttons) with one to three
+    windows on it, each a title bar over a document (lines of words), a list or a picture."""
+    w = max(16, int(round(size_m[0] * px_per_m)))
+    h = max(16, int(round(size_m[1] * px_per_m)))
+    mm = px_per_m / 1000.0
+    if rng.random() < 0.25:
+        v = np.linspace(rng.uniform(0.02, 0.05), rng.uniform(0.06, 0.12), w, dtype=np.float32)
+        sheen = v[None, :] * (1 + 0.2 * noise2(rng, h, w, 60 * mm))
+        return np.repeat((np.clip(sheen, 0, 1) * 255 + 0.5).astype(np.uint8)[..., None], 3, 2)
+    a, b = rng.uniform(0.05, 0.7, 3), rng.uniform(0.05, 0.7, 3)
+    t = np.linspace(0, 1, h, dtype=np.float32)[:, None, None]
+    img = (np.clip(a * (1 - t) + b * t, 0, 1) * np.ones((1, w, 1)) * 255).astype(np.uint8)
+    if rng.random() < 0.5:  # a wallpaper: a picture, toned down by the gradient
+        img = ((img.astype(np.uint16) + _picture(rng, h, w, ())) // 2).astype(np.uint8)
+    img = np.ascontiguousarray(img)
+    bar = max(3, int(9 * mm))  # the taskbar along the bottom
+    cv2.rectangle(img, (0, h - bar), (w - 1, h - 1), _u8c(np.full(3, rng.uniform(0.1, 0.3))),
+                  -1)
+    for x in range(int(4 * mm), int(w * rng.uniform(0.2, 0.5)), int(10 * mm)):
+        cv2.rectangle(img, (x, h - bar + int(2 * mm)), (x + int(6 * mm), h - int(2 * mm)),
+                      _u8c(rng.uniform(0.3, 1.0, 3)), -1)
+    for y in range(int(6 * mm), h - bar - int(14 * mm), int(16 * mm)):  # desktop icons
+        if rng.random() < 0.7:
+            cv2.rectangle(img, (int(5 * mm), y), (int(13 * mm), y + int(8 * mm)),
+                          _u8c(rng.uniform(0.2, 1.0, 3)), -1)
+            text_block(img, rng, int(3 * mm), y + int(9 * mm), int(16 * mm), y + int(12 * mm),
+                       2 * mm, (0.95, 0.95, 0.95), 1, ragged=False)
+    for _ in range(int(rng.integers(1, 4))):
+        ww, wh = int(w * rng.uniform(0.35, 0.8)), int((h - bar) * rng.uniform(0.4, 0.9))
+        x0 = int(rng.integers(int(20 * mm), max(int(20 * mm) + 1, w - ww)))
+        y0 = int(rng.integers(0, max(1, h - bar - wh)))
+        x1, y1 = min(w - 1, x0 + ww), min(h - bar - 1, y0 + wh)
+        page = np.full(3, rng.uniform(0.85, 1.0)) if rng.random() < 0.75 else \
+            np.full(3, rng.uniform(0.12, 0.25))
+        ink = (0.1, 0.1, 0.1) if page[0] > 0.5 else (0.85, 0.85, 0.85)
+        title = max(3, int(7 * mm))
+        cv2.rectangle(img, (x0 - 1, y0 - 1), (x1 + 1, y1 + 1), (40, 40, 40), 1)
+        cv2.rectangle(img, (x0, y0), (x1, y1), _u8c(page), -1)
+        cv2.rectangle(img, (x0, y0), (x1, y0 + title), _u8c(rng.uniform(0.1, 0.8, 3)), -1)
+        text_block(img, rng, x0 + int(2 * mm), y0 + int(1.5 * mm), x0 + (x1 - x0) // 2,
+                   y0 + title - 1, 3.5 * mm, (0.95, 0.95, 0.95), 1, ragged=False)
+        top = y0 + title + int(4 * mm)
+        u = rng.random()
+        if u < 0.2 and x1 - x0 > 40 * mm:  # a picture in the window
+            ph, pw = max(1, y1 - top - int(4 * mm)), x1 - x0 - int(8 * mm)
+            if ph > 4 and pw > 4:
+                img[top:top + ph, x0 + int(4 * mm):x0 + int(4 * mm) + pw] = \
+                    _picture(rng, ph, pw, ())
+        elif u < 0.45:  # a list: rows with a stripe
+            for y in range(top, y1 - int(6 * mm), int(6 * mm)):
+                if (y - top) // int(6 * mm) % 2:
+                    cv2.rectangle(img, (x0, y - int(4 * mm)), (x1, y + int(2 * mm)),
+                                  _u8c(page * 0.9), -1)
+            text_block(img, rng, x0 + int(4 * mm), top, x1 - int(4 * mm), y1 - int(3 * mm),
+                       2.6 * mm, ink, 1)
+        else:  # a document
+            text_block(img, rng, x0 + int(6 * mm), top, x1 - int(6 * mm), y1 - int(3 * mm),
+                       2.6 * mm, ink, 1)
+    return img
 
 
 def cardboard_marks(img: np.ndarray, rng: np.random.Generator, px_per_m: float) -> np.ndarray:

@@ -31,7 +31,7 @@ Style = Literal["pr", "dr", "pair"]
 #: the unlabelled clutter meshes (meshes/clutter/, made by meshes/make_meshes.py)
 CLUTTER = ("book", "book_thick", "notebook", "magazine", "keyboard", "phone", "remote",
            "cable", "cable_long", "cup", "tumbler", "bottle", "carton", "tall_box", "stone",
-           "stone_flat")
+           "stone_flat", "monitor")
 CLUTTER_DEFAULT = tuple(n for n in CLUTTER
                         if n not in ("cup", "tumbler", "bottle", "carton", "tall_box"))
 #: strict numbers: a boolean or a string in a config is refused, not read as 1 or 0

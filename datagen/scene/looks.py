@@ -136,6 +136,33 @@ def clutter_material(rng: np.random.Generator, model: ObjectModel | None = None,
     return solid(rgb, float(rng.uniform(0.25, 0.9)), float(rng.uniform(0.02, 0.2)), "clutter")
 
 
+def clutter_materials(rng: np.random.Generator, model: ObjectModel,
+                      photos: Sequence[np.ndarray] = ()) -> list[Material]:
+    """PR: a material per part of a clutter piece. A monitor (parts screen and body): the
+    screen's image (`details.screen`) at 1 mm per pixel on its glass, box-mapped in the
+    mesh's x-z plane (the screen faces -y), semi-matte; the body black plastic or, a third
+    of the time, silver-grey. Every other piece: `clutter_material` on all its parts."""
+    if model.name != "clutter_monitor":
+        return [clutter_material(rng, model, photos)] * len(model.parts)
+    pms = part_meshes(model)
+    lo = np.min([pm.vertices.min(0) for pm in pms], 0)
+    hi = np.max([pm.vertices.max(0) for pm in pms], 0)
+    px = 1000.0
+    # the image covers the mesh's x-z extent centred on its origin, rows up z (box mapping)
+    canvas = np.zeros((int(round((hi[2] - lo[2]) * px)) + 2,
+                       int(round((hi[0] - lo[0]) * px)) + 2, 3), np.uint8)
+    s_lo, s_hi = pms[0].vertices.min(0), pms[0].vertices.max(0)
+    img = details.screen(rng, (float(s_hi[0] - s_lo[0]), float(s_hi[2] - s_lo[2])), px)
+    x0 = int(round(s_lo[0] * px + canvas.shape[1] / 2))
+    z0 = int(round(s_lo[2] * px + canvas.shape[0] / 2))
+    h, w = img.shape[:2]
+    h, w = min(h, canvas.shape[0] - z0), min(w, canvas.shape[1] - x0)
+    canvas[z0:z0 + h, x0:x0 + w] = img[::-1][:h, :w]  # seen from -y: x right, z up
+    glass = textured(canvas, float(rng.uniform(0.25, 0.5)), 0.12, "box", px, "monitor-screen")
+    v = float(rng.uniform(0.03, 0.08)) if rng.random() < 2 / 3 else float(rng.uniform(0.45, 0.7))
+    return [glass, solid((v, v, v * 1.03), float(rng.uniform(0.35, 0.6)), 0.08, "monitor")]
+
+
 def dr_materials(model: ObjectModel, rng: np.random.Generator) -> list[Material]:
     """DR: textured objects keep their texture half of the time; otherwise the object gets
     one random material (all parts alike: no colour marks a part)."""

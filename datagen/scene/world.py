@@ -29,6 +29,7 @@ from datagen.scene.looks import (
     add_environment,
     add_object,
     clutter_material,
+    clutter_materials,
     dr_materials,
     env_materials,
     pr_materials,
@@ -62,8 +63,19 @@ def distractor_models() -> list[ObjectModel]:
             for k, n in enumerate(DISTRACTORS)]
 
 
+#: the monitor's parts (meshes/make_meshes.py): the screen's glass, a 3 mm slab in front of
+#: the panel (its faces' centroids lie within 1.6 mm of the slab's middle plane, the
+#: panel's front 1.7 mm away), and the rest (bezel, back, neck, foot): a material each
+MONITOR_PARTS = (
+    "  - {name: screen, id: 1, affordance: support, select: {coords: centered, obox: "
+    "{center: [0.0, -0.0567, 0.05], half: [0.237, 0.0016, 0.137]}}}\n"
+    "  - {name: body, id: 2, affordance: support, select: rest}\n")
+CLUTTER_PARTS = {"monitor": MONITOR_PARTS}
+
+
 def clutter_models() -> list[ObjectModel]:
-    return [simple_model(f"clutter_{n}", CLUTTER_ID + k, meshes_dir() / "clutter" / f"{n}.obj")
+    return [simple_model(f"clutter_{n}", CLUTTER_ID + k, meshes_dir() / "clutter" / f"{n}.obj",
+                         parts=CLUTTER_PARTS.get(n))
             for k, n in enumerate(CLUTTER)]
 
 
@@ -133,8 +145,9 @@ def shade_scene(ctx: Context, rng: np.random.Generator, pr: bool, models: list[O
             random_material(rng, "distractor")
         add_object(shade, m, T, [mat] * len(m.parts))
     for m, T in clutter:
-        mat = clutter_material(rng, m, ctx.surfaces) if pr else random_material(rng, "clutter")
-        add_object(shade, m, T, [mat] * len(m.parts))
+        mats = clutter_materials(rng, m, ctx.surfaces) if pr else \
+            [random_material(rng, "clutter")] * len(m.parts)
+        add_object(shade, m, T, mats)
     env, chosen = env_materials(boxes, pr, ctx.cfg.support, rng, ctx.surfaces)
     add_environment(shade, boxes, env)
     return shade, chosen

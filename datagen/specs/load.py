@@ -349,11 +349,13 @@ def _store(key: str, model: ObjectModel) -> None:
 
 
 def simple_model(name: str, obj_id: int, mesh: Path, affordance: str = "support",
-                 scale: float = 1.0) -> ObjectModel:
-    """A one-part model of a mesh that has no spec (distractors, occluders): its spec is
-    written once under the cache folder (DATAGEN_CACHE), so its digest is stable."""
+                 scale: float = 1.0, parts: str | None = None) -> ObjectModel:
+    """A model of a mesh that has no spec (distractors, occluders): one part, or the parts
+    `parts` lists (the YAML lines of a spec's `parts:`); its spec is written once under the
+    cache folder (DATAGEN_CACHE), so its digest is stable."""
+    parts = parts or f"  - {{name: all, id: 1, affordance: {affordance}, select: rest}}\n"
     text = (f"name: {name}\nid: {obj_id}\nmesh: {Path(mesh).resolve()}\nscale: {scale}\n"
-            f"parts:\n  - {{name: all, id: 1, affordance: {affordance}, select: rest}}\n")
+            f"parts:\n{parts}")
     path = cache_dir() / "specs" / f"{name}.yaml"
     if not path.exists() or path.read_text() != text:
         atomic_write_text(path, text)
