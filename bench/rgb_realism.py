@@ -33,6 +33,7 @@ depend on that; the background Laplacian on the room's surface detail.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import tempfile
 from pathlib import Path
 
@@ -42,13 +43,20 @@ from depth_realism import ransac_plane  # the same table plane as the depth benc
 
 from datagen.geometry.camera import Camera
 from datagen.geometry.se3 import inv_T, make_T
+from datagen.jobs.render import floor_clutter
 from datagen.render.lighting import TO_LINEAR
-from datagen.render.materials import solid
-from datagen.scene import rgb_sensor
+from datagen.render.materials import Material, solid
+from datagen.scene import placement, rgb_sensor
 from datagen.scene.config import RenderConfig
 from datagen.scene.environments import draw_room, environment_boxes
 from datagen.scene.lights import pr_lighting
-from datagen.scene.looks import add_environment, add_object, env_materials, pr_materials
+from datagen.scene.looks import (
+    add_environment,
+    add_object,
+    clutter_materials,
+    env_materials,
+    pr_materials,
+)
 from datagen.scene.world import setup
 
 ROOT = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "ycbv_real"
@@ -97,23 +105,82 @@ def real_frames(per_clip: int):  # noqa: ANN201 - yields per-frame dicts
                    "table_rgb": np.median(rgb[table].reshape(-1, 3), 0) / 255.0}
 
 
+def tinted(m: Material, rgb: np.ndarray) -> Material:
+    """`m` with its image scaled per channel (display values) so that its median is `rgb`
+    (0..1): the real table's colour with the surface's own detail kept."""
+    if m.image is None:
+        return solid(rgb, m.roughness, m.specular, m.name)
+    med = np.maximum(np.median(m.image.reshape(-1, 3), 0), 1.0)
+    img = np.clip(m.image * (np.asarray(rgb) * 255.0 / med), 0, 255) + 0.5
+    return dataclasses.replace(m, image=img.astype(np.uint8))
+
+
+def clutter_around(ctx, objs: list, poses: list, room, fr: dict,  # noqa: ANN001
+                   rng: np.random.Generator) -> list[tuple]:
+    """`render`'s clutter of a PR scene (its count and kinds drawn as `work` draws them),
+    placed as `placement.place` places it after the objects but not settled (no drop): the
+    real objects stand in the physics world at their GT poses, lowered or raised onto the
+    table (their footprints), and every piece keeps GAP from them. A piece whose image
+    would cover a real object's pixels (its hull projected into the real camera) is left
+    out: the real frame shows the objects unhidden. Then `render`'s floor clutter."""
+    cfg = ctx.cfg
+    nc = int(rng.integers(cfg.clutter_per_scene[0], cfg.clutter_per_scene[1] + 1))
+    kinds = {m.name: m for m in ctx.clutter}
+    pool = [kinds[f"clutter_{n}"] for n in cfg.clutter_kinds]
+    clutter = [pool[int(k)] for k in rng.integers(0, len(pool), nc)]
+    ph = ctx.physics
+    bodies, area = ph.start(objs, clutter, room.table)
+    pl = placement.Placer(ph, bodies, rng)
+    for k, (m, T) in enumerate(zip(objs, poses, strict=True)):
+        on = T.copy()
+        hull = np.asarray(m.mesh.convex_hull.vertices) @ T[:3, :3].T + T[:3, 3]
+        on[2, 3] += placement.LIFT - hull[:, 2].min()
+        ph.set_pose(bodies[k], m, on)
+        pl.placed.append(k)
+        pl.T[k] = on
+    left = placement.place_clutter(pl, clutter, len(objs), area)
+    h, w = fr["label"].shape
+    seen = cv2.dilate((fr["label"] > 0).astype(np.uint8), np.ones((9, 9), np.uint8))
+    out = []
+    for c, m in enumerate(clutter):
+        k = len(objs) + c
+        if k in left:
+            continue
+        T_cam = fr["T_cam_world"] @ pl.T[k]
+        pts = np.asarray(m.mesh.convex_hull.vertices) @ T_cam[:3, :3].T + T_cam[:3, 3]
+        if pts[:, 2].min() > 0.05:
+            uv = (pts[:, :2] / pts[:, 2:]) * fr["K"][[0, 1], [0, 1]] + fr["K"][:2, 2]
+            poly = np.zeros((h, w), np.uint8)
+            cv2.fillConvexPoly(poly, cv2.convexHull(uv.astype(np.int32)), 1)
+            if (poly & seen).any():
+                continue
+        out.append((m, pl.T[k]))
+    return out + floor_clutter(ctx, room, rng)
+
+
 def render_frame(ctx, models: dict, fr: dict, seed: int):  # noqa: ANN001, ANN201
-    """Our drawing of a real frame: (rgb uint8, class map, linear scene for the sensor)."""
+    """Our drawing of a real frame: (rgb uint8, class map, linear scene for the sensor).
+    The scene as `shade_scene` builds a PR one, in its order: objects, clutter, the room;
+    the table's material then tinted to the real table's colour."""
     rng = np.random.default_rng(seed)
     T_world_cam = inv_T(fr["T_cam_world"])
     objs = [models[n] for n in fr["names"]]
     poses = [T_world_cam @ T for T in fr["poses"]]
     from datagen.render.shading import ShadeScene
 
+    room = draw_room(ctx.physics.support, rng, True)
+    placed = clutter_around(ctx, objs, poses, room, fr, rng)
     shade = ShadeScene()
     for i, (m, T) in enumerate(zip(objs, poses, strict=True)):
         add_object(shade, m, T, pr_materials(m), i + 1)
-    room = draw_room(ctx.physics.support, rng, True)
+    for m, T in placed:
+        add_object(shade, m, T, clutter_materials(rng, m, ctx.surfaces))
     boxes = environment_boxes(ctx.physics.support, True, room)
-    mats, _ = env_materials(boxes, True, "table", rng)
-    top = solid(fr["table_rgb"], 0.7, 0.04, "table")  # the real table's colour
-    mats = [top if b.role == "support" else m for b, m in zip(boxes, mats, strict=True)]
+    mats, chosen = env_materials(boxes, True, "table", rng, ctx.surfaces)
+    mats = [tinted(m, fr["table_rgb"]) if b.role == "support" else m
+            for b, m in zip(boxes, mats, strict=True)]
     add_environment(shade, boxes, mats)
+    fr["surfaces"], fr["clutter"] = chosen, [m.name.removeprefix("clutter_") for m, _ in placed]
     target = np.zeros(3)
     lighting = pr_lighting(rng, target)
     h, w = fr["label"].shape
@@ -321,7 +388,7 @@ def main() -> None:
                                          fr["K"], fr["illuminant"], state)
             images["xtion"].append((out, cls))
             if args.verbose:
-                print(fr["name"], info)
+                print(fr["name"], fr["surfaces"], fr["clutter"], info)
         ctx.close()
     cols = {c: image_stats(images[c]) for c in COLUMNS}
     print(f"{len(images['real'])} real frames; the objects at their GT poses")

@@ -180,7 +180,7 @@ def _drawn(drawer: Drawer, shade: ShadeScene, cam: Camera, T_cam_world: np.ndarr
 FLOOR_CLUTTER = ("cable", "cable_long", "magazine", "carton", "book_thick")
 
 
-def _floor_clutter(ctx: Context, room: Room, rng: np.random.Generator
+def floor_clutter(ctx: Context, room: Room, rng: np.random.Generator
                    ) -> list[tuple[ObjectModel, np.ndarray]]:
     """0-4 things lying flat on the floor around the table (cables, a magazine, boxes):
     turned about the vertical only, resting on their largest face, as a plane holds them."""
@@ -242,7 +242,7 @@ def work(ctx: Context, index: int, streams: Streams) -> SceneRecord:
         dist = dist + flying
     clutter = [clutter[k] for k in drop.kept]
     placed = list(zip(clutter, drop.clutter, strict=True))
-    floor = _floor_clutter(ctx, room, streams.rng("floor")) \
+    floor = floor_clutter(ctx, room, streams.rng("floor")) \
         if cfg.furniture and style != "dr" else []
     placed += floor
     variants = ("pr", "dr") if style == "pair" else (style,)

@@ -276,6 +276,9 @@ def lay_sheets(img: np.ndarray, rng: np.random.Generator, px_per_m: float, count
         # print no finer than 2 image pixels per line stroke: lines of words, not a haze
         sheet = paper(rng, (0.21, 0.297), px_per_m, notebook=rng.random() < 0.3,
                       print_mm=max(2.2, 2200.0 / px_per_m))
+        # box mapping runs a table image's rows along +y: flipped, the print reads the
+        # right way round from above
+        sheet = np.ascontiguousarray(sheet[::-1])
         sh, sw = sheet.shape[:2]
         ang = float(rng.uniform(-40, 40))
         cx, cy = float(rng.uniform(0.15, 0.85) * w), float(rng.uniform(0.15, 0.85) * h)

@@ -122,7 +122,9 @@ def clutter_material(rng: np.random.Generator, model: ObjectModel | None = None,
             np.max([pm.vertices.max(0) for pm in part_meshes(model)], 0)
         size = (float(hi[0] - lo[0]), float(hi[1] - lo[1]))
         rough, spec = details.FACES[kind]
-        img = details.face_image(kind, rng, size, 1000.0, photos)
+        # box mapping runs image rows along +y: seen from above (x right, y up) the image
+        # is flipped, so the print reads the right way round
+        img = np.ascontiguousarray(details.face_image(kind, rng, size, 1000.0, photos)[::-1])
         return textured(img, rough, spec, "box", 1000.0, f"clutter-{kind}")
     if kind.startswith("cable"):  # cables are black, grey or white plastic
         v = float(rng.choice([0.06, 0.1, 0.35, 0.85]))
