@@ -10,7 +10,7 @@ for `mapping="box"`: the image centred on the surface's local origin, datagen.re
 - a phone (screen with an icon grid, or dark glass), a remote (rows of buttons);
 - a monitor's screen: a desktop with icons, a taskbar and windows of text, lists or
   pictures, or switched off;
-- carpet (loop pile: per-tuft tones over a mottle, flecks of other colours) and a speckled
+- carpet (loop pile: rows of loops over a dark backing, flecks of other colours) and a speckled
   desk laminate (the grey of office desks).
 
 Letters are OpenCV's Hershey glyphs of random words: at the camera's scale they read as
@@ -232,23 +232,45 @@ def remote(rng: np.random.Generator, size_m: tuple[float, float], px_per_m: floa
     return img
 
 
+#: loop-pile carpet: the loops' pitch across and along their rows (m), the backing's
+#: brightness between loops (share of the yarn's) and the spread of the loops' tones.
+#: The office carpets of YCB-Video (clips 0000 and 0001) show rows of loops with dark gaps,
+#: their grey-level std over mean 0.55 and 0.64 (40 px windows of 000001, 0.9 m away),
+#: ours 0.23 with the earlier per-tuft speckle and 0.53 with these (a carpet plane 0.9 m
+#: away at 38 degrees, the Xtion's intrinsics, drawn and passed through `--rgb-sensor
+#: xtion`, 4 seeds)
+CARPET_PITCH = (0.004, 0.003)
+CARPET_GAP = 0.12
+CARPET_SPREAD = 0.4
+
+
 def carpet(rng: np.random.Generator, h: int, w: int, px_per_m: float,
            tone: np.ndarray | None = None) -> np.ndarray:
-    """Loop-pile carpet: tufts about 2 mm across with their own tones over a 5 cm mottle,
-    and a share of flecks of a second and third colour (office carpet tiles). Drawn per
-    tuft, then resized to the image (one resize: a floor's image is 2048 x 2048)."""
+    """Loop-pile carpet: rows of yarn loops (CARPET_PITCH), each row offset by half a loop,
+    every loop a bump of its own tone (CARPET_SPREAD) over a dark backing (CARPET_GAP), a
+    share of loops of a second and third yarn colour (flecks, as office carpet tiles) and a
+    5 cm mottle. Drawn per pixel from the loops' grid (a floor's image is 2048 x 2048)."""
     tone = np.array([0.42, 0.36, 0.27]) * rng.uniform(0.6, 1.2) if tone is None else tone
-    cell = max(1.0, 0.002 * px_per_m)
-    th, tw = max(2, int(h / cell) + 1), max(2, int(w / cell) + 1)
-    tuft = rng.random((th, tw), dtype=np.float32)
-    mottle = noise2(rng, th, tw, 0.05 * px_per_m / cell)
-    v = 0.55 + 0.7 * tuft * (0.7 + 0.3 * mottle)
-    img = tone.astype(np.float32) * v[..., None]
-    for share in (0.12, 0.05):
-        fleck = rng.random((th, tw), dtype=np.float32) < share
-        img[fleck] = rng.uniform(0.05, 0.8, 3).astype(np.float32)
-    img = (np.clip(img, 0, 1) * 255 + 0.5).astype(np.uint8)
-    return cv2.resize(img, (w, h), interpolation=cv2.INTER_LINEAR)
+    pr, pc = CARPET_PITCH[0] * px_per_m, CARPET_PITCH[1] * px_per_m  # loop pitch in px
+    rows, cols = int(h / pr) + 2, int(w / pc) + 2
+    shade = (1 + CARPET_SPREAD * rng.standard_normal((rows, cols), dtype=np.float32))
+    yarn = np.broadcast_to(tone.astype(np.float32), (rows, cols, 3)) * \
+        np.clip(shade, 0.2, 2.0)[..., None]
+    yarn = np.ascontiguousarray(yarn)
+    for share, lo, hi in ((0.15, 0.02, 0.2), (0.08, 0.3, 0.8)):  # dark and light flecks:
+        fleck = rng.random((rows, cols), dtype=np.float32) < share  # greys of a tint
+        yarn[fleck] = np.float32(rng.uniform(lo, hi)) * rng.uniform(0.75, 1.25, 3).astype(
+            np.float32) * rng.uniform(0.7, 1.3, (int(fleck.sum()), 1)).astype(np.float32)
+    yy = (np.arange(h, dtype=np.float32) + 0.5) / np.float32(pr)
+    xx = (np.arange(w, dtype=np.float32) + 0.5) / np.float32(pc)
+    r = np.floor(yy).astype(np.int64)
+    u = xx[None, :] + 0.5 * (r[:, None] % 2)  # odd rows half a loop along
+    c = np.floor(u).astype(np.int64)
+    bump = np.sin(np.pi * (yy - r))[:, None] * np.sin(np.pi * (u - c))
+    v = CARPET_GAP + (1 - CARPET_GAP) * np.sqrt(np.maximum(bump, 0))
+    mottle = 0.85 + 0.3 * noise2(rng, h, w, 0.05 * px_per_m)
+    img = yarn[r[:, None], c] * (v * mottle)[..., None]
+    return (np.clip(img, 0, 1) * 255 + 0.5).astype(np.uint8)
 
 
 def speckled(rng: np.random.Generator, h: int, w: int, px_per_m: float,

@@ -231,10 +231,12 @@ def env_materials(boxes: Sequence[EnvBox], pr: bool, support_kind: str,
             if role == "box":  # cardboard
                 tone = np.array([0.62, 0.47, 0.32]) * rng.uniform(0.8, 1.15)
             # pixels per metre: 1.7 mm on the table, 3 mm on furniture, 1 cm on floor and
-            # walls; 1 mm on a speckled desk and 1.25 mm on a carpet (their grains and tufts)
+            # walls; 1 mm on a speckled desk and 0.75 mm on a carpet (their grains and
+            # loops); a carpet's image covers 1.5 m (box mapping mirrors it beyond: no seam)
             px = {"support": 600.0, "furniture": 300.0, "box": 300.0}.get(role, 100.0)
-            px = {"carpet": 800.0, "speckled": 1000.0}.get(kind, px)
-            m = surface(kind, rng, (extent[role], extent[role]), px, tone, SURFACES)
+            px = {"carpet": 1330.0, "speckled": 1000.0}.get(kind, px)
+            size = min(extent[role], 1.5) if kind == "carpet" else extent[role]
+            m = surface(kind, rng, (size, size), px, tone, SURFACES)
             chosen[role] = kind
             if role == "support" and m.image is not None and rng.random() < 0.5:  # paper
                 sheets = int(rng.integers(1, 4))
