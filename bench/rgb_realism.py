@@ -159,7 +159,7 @@ def clutter_around(ctx, objs: list, poses: list, room, fr: dict,  # noqa: ANN001
 
 
 def render_frame(ctx, models: dict, fr: dict, seed: int):  # noqa: ANN001, ANN201
-    """Our drawing of a real frame: (rgb uint8, class map, linear scene for the sensor).
+    """Our drawing of a real frame: (rgb uint8 as drawn for each camera model, class map).
     The scene as `shade_scene` builds a PR one, in its order: objects, clutter, the room;
     the table's material then tinted to the real table's colour."""
     rng = np.random.default_rng(seed)
@@ -185,11 +185,16 @@ def render_frame(ctx, models: dict, fr: dict, seed: int):  # noqa: ANN001, ANN20
     lighting = pr_lighting(rng, target)
     h, w = fr["label"].shape
     cam = Camera(fr["K"], w, h)
-    shaded = shade.render(cam, fr["T_cam_world"], lighting, rng, 2)
+    drawn = {}
+    for model in ("none", "xtion"):  # as `render` draws for each camera model
+        light = rgb_sensor.drawn_lighting(lighting, model)
+        shaded = shade.render(cam, fr["T_cam_world"], light, np.random.default_rng([seed, 1]),
+                              2)
+        drawn[model] = shaded.rgb
     fr["illuminant"] = rgb_sensor.illuminant_of(lighting)
     classes = (ROOT / "classes.txt").read_text().split()
     lut = np.array([0] + [classes.index(n) + 1 for n in fr["names"]], np.uint8)
-    return shaded.rgb, lut[shaded.tag.astype(np.int64)]
+    return drawn, lut[shaded.tag.astype(np.int64)]
 
 
 LUMA = np.array([0.299, 0.587, 0.114])  # BT.601, as the camera's YUV
@@ -378,9 +383,10 @@ def main() -> None:
         ctx = setup({"render": cfg.model_dump(mode="json"), "mask_format": "rle"}, Path(tmp))
         images: dict[str, list] = {c: [] for c in COLUMNS}
         for k, fr in enumerate(real_frames(args.frames)):
-            rgb, cls = render_frame(ctx, ctx.models, fr, args.seed * 1000 + k)
+            drawn, cls = render_frame(ctx, ctx.models, fr, args.seed * 1000 + k)
             images["real"].append((fr["rgb"], fr["label"]))
-            images["none"].append((rgb, cls))
+            images["none"].append((drawn["none"], cls))
+            rgb = drawn["xtion"]
             # as `render` does: the scene's camera state (room exposure, white balance
             # error) from its own stream, the noise from another
             state = rgb_sensor.draw_state(np.random.default_rng([args.seed, k, 0]))

@@ -15,6 +15,7 @@ pixels as demosaicing leaves it; clipping at white; the 2.2 tone curve; sharpeni
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import cv2
@@ -86,9 +87,24 @@ class ColourSensor:
     #: natural vignetting: cos^power of the angle off the optical axis (the cos^4 law of a
     #: thin lens; not fitted)
     vignetting_power: float = 4.0
+    #: the share of the scene's light a PR drawer draws when this camera follows: the
+    #: camera meters and clips the scene's light, but the drawn 8-bit image would clip
+    #: first. Measured: drawn at full light, 10 % of the pixels of bench/rgb_realism.py's
+    #: 20 frames are clipped by the drawer (white tables and paper under the key light)
+    #: before the camera sees them; at HEADROOM below, under 1 %
+    headroom: float = 0.5
 
 
 XTION = ColourSensor()
+
+
+def drawn_lighting(lighting: Lighting, model: str, p: ColourSensor = XTION) -> Lighting:
+    """The lighting a PR drawer draws with for camera `model`: for `xtion` its light times
+    `headroom` (the auto exposure brings the image back; what clips is the camera's),
+    for `none` the lighting itself."""
+    if model == "none":
+        return lighting
+    return dataclasses.replace(lighting, exposure=lighting.exposure * p.headroom)
 
 
 def illuminant_of(lighting: Lighting) -> np.ndarray:
