@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from datagen.render import details
-from datagen.render.materials import Material, solid
+from datagen.render.materials import Material, solid, to_linear
 from datagen.scene.looks import SURFACES, clutter_material
 from datagen.scene.world import clutter_models
 
@@ -83,3 +83,86 @@ def test_grain_varies_the_albedo_by_cell_and_leaves_plain_materials_alone():
     assert 0.85 - 1e-6 <= rel.min() and rel.max() <= 1.15 + 1e-6
     assert len(np.unique(rel)) > 80  # about one value per cell
     assert np.array_equal(b, grained.albedo(pts, up, None)[:, 0])  # no random state
+
+
+def test_a_cover_reads_the_right_way_round_from_above():
+    """Box mapping runs image rows along +y: the cover's top (its title, the image's first
+    rows) must lie at +y, away from a viewer at -y, and its left at -x (not mirrored)."""
+    byname = {m.name: m for m in clutter_models()}
+    m = clutter_material(np.random.default_rng(5), byname["clutter_book"])
+    face = details.face_image("book", np.random.default_rng(5), (0.24, 0.17), 1000.0)
+    rng = np.random.default_rng(0)
+    rows, cols = rng.integers(0, 170, 400), rng.integers(0, 240, 400)
+    # pixel (row, col) seen from above: x = -0.12 m + col mm, y = +0.085 m - row mm
+    # (the image's top is the far edge); pixel centres sit on whole pixels of the mapping
+    p = np.stack([(cols - 120) / 1000, (84 - rows) / 1000, np.full(400, 0.015)], 1)
+    up = np.tile(np.array([[0, 0, 1.0]]), (400, 1))
+    got = m.albedo(p.astype(np.float32), up.astype(np.float32), None)
+    want = to_linear(face[rows, cols])
+    assert (np.abs(got - want).max(1) < 0.01).mean() > 0.95
+
+
+def test_a_monitor_shows_a_screen_on_its_front_and_plastic_elsewhere():
+    from datagen.scene.looks import clutter_materials, part_meshes
+
+    byname = {m.name: m for m in clutter_models()}
+    mon = byname["clutter_monitor"]
+    assert [p.spec.name for p in mon.parts] == ["screen", "body"]
+    screen = part_meshes(mon)[0].vertices
+    assert np.ptp(screen[:, 1]) < 0.004 and np.ptp(screen[:, 0]) > 0.4  # the thin glass
+    assert screen[:, 1].max() < part_meshes(mon)[1].vertices[:, 1].min() + 0.04  # in front
+    lit = 0
+    for seed in range(8):
+        glass, body = clutter_materials(np.random.default_rng(seed), mon)
+        assert glass.image is not None and body.image is None  # the body: plain plastic
+        # the glass's front face, over the screen (box mapping: x across, z up)
+        xs, zs = np.meshgrid(np.linspace(-0.22, 0.22, 60), np.linspace(-0.08, 0.18, 40))
+        pts = np.stack([xs.ravel(), np.full(xs.size, -0.058), zs.ravel()], 1)
+        front = np.tile(np.array([[0, -1.0, 0]]), (len(pts), 1))
+        alb = glass.albedo(pts.astype(np.float32), front.astype(np.float32), None)
+        lum = alb @ np.array([0.2126, 0.7152, 0.0722])
+        if lum.std() > 0.05:  # windows, text, icons: a lit desktop
+            lit += 1
+        else:  # switched off: dark glass
+            assert lum.mean() < 0.05, seed
+    assert 4 <= lit <= 8
+
+
+def test_a_monitor_is_set_at_a_table_edge_facing_its_middle():
+    from datagen.scene.environments import draw_room
+    from datagen.scene.physics import Physics, Support
+    from datagen.scene.placement import place
+
+    byname = {m.name: m for m in clutter_models()}
+    mon = byname["clutter_monitor"]
+    support = Support()
+    for seed in range(3):
+        room = draw_room(support, np.random.default_rng(seed), True)
+        ph = Physics(support)
+        res = place(ph, [byname["clutter_carton"]], np.random.default_rng(seed), "upright",
+                    clutter=[mon], table=room.table)
+        ph.close()
+        assert res.kept == [0], seed
+        T = res.clutter[0]
+        x0, y0, x1, y1 = room.table
+        p = T[:2, 3]
+        gaps = [p[0] - x0, x1 - p[0], p[1] - y0, y1 - p[1]]
+        k = int(np.argmin(gaps))
+        assert gaps[k] < 0.3, (seed, gaps)  # by an edge, not in the middle
+        inward = np.array([[1, 0], [-1, 0], [0, 1], [0, -1.0]])[k]
+        facing = (T[:3, :3] @ np.array([0, -1.0, 0]))[:2]  # the screen's normal
+        assert facing @ inward > np.cos(np.radians(20)), seed  # turned 15 degrees at most
+        assert abs(T[2, 2]) > 0.99  # standing on its foot
+
+
+def test_a_carpet_is_rows_of_loops_with_the_real_carpets_contrast():
+    img = details.carpet(np.random.default_rng(0), 400, 400, 1330.0)
+    g = cv2.cvtColor(img, cv2.COLOR_RGB2GRAY).astype(np.float64)
+    # YCB-Video's carpets: grey-level std / mean 0.55-0.64 in 40 px windows
+    cv = np.mean([g[y:y + 40, x:x + 40].std() / g[y:y + 40, x:x + 40].mean()
+                  for y in range(0, 400, 40) for x in range(0, 400, 40)])
+    assert cv > 0.45, cv
+    col = g[:, 200] - g[:, 200].mean()  # across the rows: the loops' 4 mm pitch, 5.3 px
+    spec = np.abs(np.fft.rfft(col))
+    period = len(col) / max(1, int(np.argmax(spec[20:])) + 20)
+    assert 4.8 <= period <= 5.8, period

@@ -262,14 +262,18 @@ def carpet(rng: np.random.Generator, h: int, w: int, px_per_m: float,
         yarn[fleck] = np.float32(rng.uniform(lo, hi)) * rng.uniform(0.75, 1.25, 3).astype(
             np.float32) * rng.uniform(0.7, 1.3, (int(fleck.sum()), 1)).astype(np.float32)
     yy = (np.arange(h, dtype=np.float32) + 0.5) / np.float32(pr)
-    xx = (np.arange(w, dtype=np.float32) + 0.5) / np.float32(pc)
     r = np.floor(yy).astype(np.int64)
-    u = xx[None, :] + 0.5 * (r[:, None] % 2)  # odd rows half a loop along
-    c = np.floor(u).astype(np.int64)
-    bump = np.sin(np.pi * (yy - r))[:, None] * np.sin(np.pi * (u - c))
-    v = CARPET_GAP + (1 - CARPET_GAP) * np.sqrt(np.maximum(bump, 0))
-    mottle = 0.85 + 0.3 * noise2(rng, h, w, 0.05 * px_per_m)
-    img = yarn[r[:, None], c] * (v * mottle)[..., None]
+    odd = r % 2 == 1  # odd rows half a loop along
+    img = np.empty((h, w, 3), np.float32)
+    bump = np.empty((h, w), np.float32)
+    for rows, shift in ((~odd, 0.0), (odd, 0.5)):
+        u = (np.arange(w, dtype=np.float32) + 0.5) / np.float32(pc) + np.float32(shift)
+        c = np.floor(u).astype(np.int64)
+        img[rows] = yarn[r[rows]][:, c]
+        bump[rows] = np.sin(np.pi * (yy[rows] - r[rows]))[:, None] * np.sin(np.pi * (u - c))
+    v = np.float32(CARPET_GAP) + np.float32(1 - CARPET_GAP) * np.sqrt(np.maximum(bump, 0))
+    v *= 0.85 + 0.3 * noise2(rng, h, w, 0.05 * px_per_m)  # the mottle
+    img *= v[..., None]
     return (np.clip(img, 0, 1) * 255 + 0.5).astype(np.uint8)
 
 

@@ -342,34 +342,43 @@ def _attempt(ph: Physics, bodies: list[int], models: Sequence[ObjectModel], n: i
 AT_EDGE = {"clutter_monitor": 0.2}
 
 
+def _edge_band(area: np.ndarray, side: int, depth: float) -> np.ndarray:
+    """The band `depth` deep along edge `side` (+y, -y, +x, -x) of `area` (x0, y0, x1, y1)."""
+    band = area.copy()
+    if side == 0:
+        band[1] = max(area[1], area[3] - depth)
+    elif side == 1:
+        band[3] = min(area[3], area[1] + depth)
+    elif side == 2:
+        band[0] = max(area[0], area[2] - depth)
+    else:
+        band[2] = min(area[2], area[0] + depth)
+    return band
+
+
 def place_clutter(pl: Placer, clutter: Sequence[ObjectModel], first: int, area: np.ndarray
                   ) -> set[int]:
     """Clutter after what `pl` has placed: each piece (bodies first, first + 1, ..) as it
     lies in its mesh, turned about the vertical, at a random free spot of `area` (x0, y0,
-    x1, y1); a piece of AT_EDGE in the band along one of the area's four edges, its front
-    (mesh -y) towards the middle, turned by up to 15 degrees. Pieces with no room left are
-    parked: their indices are returned."""
+    x1, y1); a piece of AT_EDGE in the band along an edge of the area (the four tried in a
+    random order), its front (mesh -y) towards the middle, turned by up to 15 degrees.
+    Pieces with no room left are parked: their indices are returned."""
     rng = pl.rng
     left_out = set()
     for c, m in enumerate(clutter):
-        regions, R = [area], None
+        it = _Item(first + c, m, np.asarray(m.mesh.convex_hull.vertices), np.eye(3), "clutter")
         if m.name in AT_EDGE:
-            side = int(rng.integers(4))  # +y, -y, +x, -x: yaw turns -y towards the middle
-            yaw = (0.0, np.pi, -np.pi / 2, np.pi / 2)[side] + rng.uniform(-0.26, 0.26)
-            band = area.copy()
-            d = AT_EDGE[m.name]
-            if side == 0:
-                band[1] = max(area[1], area[3] - d)
-            elif side == 1:
-                band[3] = min(area[3], area[1] + d)
-            elif side == 2:
-                band[0] = max(area[0], area[2] - d)
-            else:
-                band[2] = min(area[2], area[0] + d)
-            regions, R = [band], _yaw(yaw)
-        it = _Item(first + c, m, np.asarray(m.mesh.convex_hull.vertices),
-                   _yaw(rng.uniform(0, 2 * np.pi)) if R is None else R, "clutter")
-        if not pl.free(it, regions, tries=12):
+            ok = False
+            for side in rng.permutation(4):  # +y, -y, +x, -x: yaw turns -y to the middle
+                yaw = (0.0, np.pi, -np.pi / 2, np.pi / 2)[int(side)] + rng.uniform(-0.26, 0.26)
+                it.R = _yaw(yaw)
+                ok = pl.free(it, [_edge_band(area, int(side), AT_EDGE[m.name])], tries=6)
+                if ok:
+                    break
+        else:
+            it.R = _yaw(rng.uniform(0, 2 * np.pi))
+            ok = pl.free(it, [area], tries=12)
+        if not ok:
             pl.ph.park(pl.bodies[it.k], it.k)
             left_out.add(it.k)
     return left_out
