@@ -187,7 +187,7 @@ def render_frame(ctx, models: dict, fr: dict, seed: int):  # noqa: ANN001, ANN20
     cam = Camera(fr["K"], w, h)
     drawn = {}
     for model in ("none", "xtion"):  # as `render` draws for each camera model
-        light = rgb_sensor.drawn_lighting(lighting, model)
+        light = rgb_sensor.drawn_lighting(lighting, model, target)
         shaded = shade.render(cam, fr["T_cam_world"], light, np.random.default_rng([seed, 1]),
                               2)
         drawn[model] = shaded.rgb

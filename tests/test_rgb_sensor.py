@@ -136,3 +136,35 @@ def test_a_bad_rgb_sensor_is_one_line_and_exit_2(value, tmp_path):
         f"error: datagen render: Invalid value for '--rgb-sensor': Value error, {value!r} is "
         "not one of 'none', 'xtion'."]
     assert not (tmp_path / "o").exists()
+
+
+def test_the_drawer_leaves_the_clipping_to_the_camera():
+    """A white A4 sheet (albedo 0.95) under the objects, under PR lights: drawn at the scene's full
+    light the drawn 8-bit image clips it; drawn as render draws it for the xtion camera
+    (`drawn_lighting`: the exposure lowered for its lights) it does not, and for `none` the
+    light is the scene's own."""
+    from datagen.geometry.camera import Camera
+    from datagen.geometry.se3 import inv_T, make_T
+    from datagen.render.materials import solid
+    from datagen.render.shading import ShadeScene, box_mesh
+    from datagen.scene.lights import pr_lighting
+
+    cam = Camera(K, 320, 240)
+    eye = np.array([0.0, -0.5, 0.6])
+    f = -eye / np.linalg.norm(eye)
+    r = np.cross(f, [0, 0, 1.0])
+    r /= np.linalg.norm(r)
+    T_cam_world = inv_T(make_T(np.stack([r, np.cross(f, r), f], 1), eye))
+    full, room = [], []
+    for seed in range(6):
+        sc = ShadeScene()
+        v, fc = box_mesh((0.105, 0.15, 0.005))  # an A4 sheet under the objects
+        sc.add(v, fc, make_T(np.eye(3), np.array([0, 0, -0.01])), solid((0.95, 0.95, 0.95)))
+        light = pr_lighting(np.random.default_rng(seed), np.zeros(3))
+        assert rgb_sensor.drawn_lighting(light, "none", np.zeros(3)) is light
+        for lights, out in ((light, full),
+                            (rgb_sensor.drawn_lighting(light, "xtion", np.zeros(3)), room)):
+            img = sc.render(cam, T_cam_world, lights, np.random.default_rng(0), 1).rgb
+            out.append(float((img.max(-1) >= 254).mean()))
+    assert max(full) > 0.05, full
+    assert max(room) < 0.01, room

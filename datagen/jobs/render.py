@@ -108,6 +108,9 @@ def _variant(ctx: Context, index: int, streams: Streams, style: str, models: lis
             dr_lighting(streams.rng("light", v), target, cfg.dr_lights)
         if not cfg.shadows:
             lighting = dataclasses.replace(lighting, shadows=False)
+        if pr:  # headroom for the camera: it, not the drawn image, clips (DR keeps its
+            # background photos' exposure against its lights)
+            lighting = rgb_sensor.drawn_lighting(lighting, cfg.rgb_sensor, target)
         bg, bg_kind = None, "room"
         if not pr:
             bg, bg_kind = textures.background(streams.rng("background", v), cam.width,

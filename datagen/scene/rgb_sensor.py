@@ -48,11 +48,12 @@ class ColourSensor:
     #: (real -0.13), which only a sharpening halo gives
     sharpen_amount: float = 2.0
     sharpen_px: float = 1.0
-    #: auto exposure, per view: the mean luma (8-bit BT.601) it brings an image to. Fitted:
-    #: object lightness (real Lab L 102) and the share of clipped pixels, of all and of
-    #: object pixels (real 0.044 and 0.096: a higher target blows out objects, a lower one
-    #: leaves the white table unclipped)
-    ae_target: float = 155.0
+    #: auto exposure, per view: the mean luma (8-bit BT.601) it brings an image to.
+    #: Measured: the mean luma of clip 0001, whose room is bright enough for the exposure
+    #: to settle, 142.7 over its 20 frames (137-146); clip 0000's 88 is the dim room below
+    #: (`room_exposure_max`). (155 was fitted against a flat table without paper or clutter;
+    #: with render's backgrounds it clipped 0.106 of the pixels against the real 0.044.)
+    ae_target: float = 143.0
     #: the largest analog gain: assumed (a usual CMOS colour sensor's 8x; two clips cannot
     #: tell it apart from a longer exposure)
     ae_max_gain: float = 8.0
@@ -87,24 +88,26 @@ class ColourSensor:
     #: natural vignetting: cos^power of the angle off the optical axis (the cos^4 law of a
     #: thin lens; not fitted)
     vignetting_power: float = 4.0
-    #: the share of the scene's light a PR drawer draws when this camera follows: the
-    #: camera meters and clips the scene's light, but the drawn 8-bit image would clip
-    #: first. Measured: drawn at full light, 10 % of the pixels of bench/rgb_realism.py's
-    #: 20 frames are clipped by the drawer (white tables and paper under the key light)
-    #: before the camera sees them; at HEADROOM below, under 1 %
-    headroom: float = 0.5
 
 
 XTION = ColourSensor()
 
 
-def drawn_lighting(lighting: Lighting, model: str, p: ColourSensor = XTION) -> Lighting:
-    """The lighting a PR drawer draws with for camera `model`: for `xtion` its light times
-    `headroom` (the auto exposure brings the image back; what clips is the camera's),
-    for `none` the lighting itself."""
+def drawn_lighting(lighting: Lighting, model: str, target: np.ndarray) -> Lighting:
+    """The lighting a PR drawer draws with for camera `model`. `none`: the lighting itself
+    (the drawn image is the picture). A camera model (`xtion`): the exposure lowered, when
+    needed, so that a white surface at `target` facing every light stays under 1, the drawn
+    8-bit image's white: the camera's auto exposure brings the image back up, and what
+    clips is then what the camera clips, not what the drawer did. (At the scene's full
+    light the drawer clipped 10 % of the pixels of bench/rgb_realism.py's 20 frames, and
+    white paper under a key light 1 m away: its irradiance is intensity x (1.5 m / d)^2.)"""
     if model == "none":
         return lighting
-    return dataclasses.replace(lighting, exposure=lighting.exposure * p.headroom)
+    peak = float(np.max(lighting.ambient))
+    for li in lighting.lights:
+        d = float(np.linalg.norm(np.asarray(li.position) - np.asarray(target, np.float64)))
+        peak += li.intensity * max(li.color) * min((li.reference_m / max(d, 1e-6)) ** 2, 4.0)
+    return dataclasses.replace(lighting, exposure=lighting.exposure * min(1.0, 1.0 / peak))
 
 
 def illuminant_of(lighting: Lighting) -> np.ndarray:
