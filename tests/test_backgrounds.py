@@ -166,3 +166,38 @@ def test_a_carpet_is_rows_of_loops_with_the_real_carpets_contrast():
     spec = np.abs(np.fft.rfft(col))
     period = len(col) / max(1, int(np.argmax(spec[20:])) + 20)
     assert 4.8 <= period <= 5.8, period
+
+
+def test_the_pybullet_drawer_shows_the_monitors_screen_and_labels_it_background():
+    """The monitor goes through the recorded scene as every piece does: pybullet (tiny)
+    draws its screen's desktop where the ray caster does, and no pixel of it is labelled."""
+    from datagen.geometry.camera import Camera
+    from datagen.geometry.se3 import inv_T, look_at
+    from datagen.render.pybullet_drawer import PybulletDrawer, PybulletSettings
+    from datagen.render.recorded import RecordedScene
+    from datagen.render.shading import AreaLight, Lighting
+    from datagen.scene.looks import add_object, clutter_materials
+
+    mon = {m.name: m for m in clutter_models()}["clutter_monitor"]
+    mats = next(ms for s in range(20)
+                if (ms := clutter_materials(np.random.default_rng(s), mon))[0].image.std() > 40)
+    sc = RecordedScene(1)
+    add_object(sc, mon, np.eye(4), mats)
+    cam = Camera.from_fxfy(200.0, 200.0, 80.0, 60.0, 160, 120)
+    T_cw = inv_T(look_at(np.array([0.0, -0.9, 0.05]), np.array([0.0, 0.0, 0.05])))
+    light = Lighting((AreaLight((0.0, -1.0, 0.8), 0.05, (1.0, 1.0, 1.0), 1.0),),
+                     (0.3, 0.3, 0.3))
+    ray = sc.render(cam, T_cw, light, np.random.default_rng(0), 1)
+    d = PybulletDrawer(PybulletSettings("tiny"))
+    try:
+        img = d.draw(sc, cam, T_cw, light, 0, None).rgb
+    finally:
+        d.close()
+    assert (ray.tag == 0).all()  # background: no labels
+    screen = (slice(45, 75), slice(40, 120))  # the middle of the screen in this view
+    for rgb in (ray.rgb, img):
+        g = cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2GRAY).astype(float)
+        assert g[screen].std() > 15  # windows, text, icons
+    a = cv2.cvtColor(ray.rgb, cv2.COLOR_RGB2GRAY)[screen].astype(float)
+    b = cv2.cvtColor(img, cv2.COLOR_RGB2GRAY)[screen].astype(float)
+    assert np.corrcoef(a.ravel(), b.ravel())[0, 1] > 0.5  # the same desktop, where it is
