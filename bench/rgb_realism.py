@@ -1,12 +1,22 @@
 """Real Xtion colour frames next to datagen's renders of the same objects at the same poses.
 
 For frames of ../shared/data/ycbv_real (2 clips, 640x480, YCB-Video's Asus Xtion colour) the
-scene is rebuilt from the dataset: the real meshes at the GT poses, the table a RANSAC plane of
-the real depth (as bench/depth_realism.py), its top the real table's median colour; around it
-one of `render`'s PR rooms (furniture, walls, floor) and PR lights, drawn per frame from a
-fixed seed. No clutter (it needs the physics drop). Each frame is drawn by the ray caster and
-then passed through `--rgb-sensor none` (today's image) and `xtion`. The same statistics are
-taken of the real frame and of ours (`datagen.scene.sensor.image_stats`):
+scene is rebuilt from the dataset: the real meshes at the GT poses and the table a RANSAC
+plane of the real depth (as bench/depth_realism.py). Around them the background is drawn as
+`render` draws a PR scene, with the same code, from a fixed seed per frame: one of its rooms
+(`draw_room`: table, furniture, walls, floor) and PR lights; the table's material as
+`env_materials` makes it (wood, laminate, metal, cloth, painted or speckled desk, with
+sheets of paper half of the time) and then tinted per channel so that its median is the
+real table's median colour (the surface's detail kept); `render`'s clutter (count and kinds
+from its defaults, a monitor among them), placed by `placement.place_clutter` as `render`
+places it after the objects but without the physics drop: the real objects stand in the
+physics world at their GT poses set onto the table, and clutter keeps its gap from them; a
+piece whose image would cover a real object's pixels is left out (the real frame shows the
+objects unhidden); then `render`'s floor clutter. Each frame is drawn by the ray caster as
+`render` draws it for each camera model (`rgb_sensor.drawn_lighting`: for `xtion` at the
+exposure that keeps white at the objects under the drawn image's white) and passed through
+`--rgb-sensor none` (the image as drawn) and `xtion`. The same statistics are taken of the
+real frame and of ours (`image_stats` below):
 
 - noise: the luminance residual (image minus its 5x5 mean) in 16 x 16 blocks without clipped
   pixels or label edges; per block-mean bin the 20th percentile of the blocks' std (the
@@ -27,7 +37,10 @@ taken of the real frame and of ours (`datagen.scene.sensor.image_stats`):
 
 The target is each statistic within 25 % of real. The objects carry flat colours until their
 textures are baked (issue 37): lightness, saturation and the noise measure inside objects
-depend on that; the background Laplacian on the room's surface detail.
+depend on that. The background Laplacian and the noise rows depend on the room's surfaces:
+the real frames' tables are a plain dark desk (0000) and a plain white board (0001), while
+render's tables all carry grain, planks or speckle, so the flattest blocks of ours are not
+as flat as real ones. `--verbose` prints each frame's surfaces, clutter and camera state.
 """
 
 from __future__ import annotations
