@@ -3,9 +3,11 @@ of the grey image over background pixels (outside every object's mask, dilated b
 per frame, in the real YCB-Video frames (../shared/data/ycbv_real, both clips, all frames)
 and in `datagen render --preset pr` (seed 0, its default objects and settings) with the
 YCB-Video camera model (the real clips' intrinsics and camera hold) and with the default
-camera. Target: our median within 50 % of the real median. No colour sensor model is
-applied to ours (this branch has none): the real frames' noise is part of their number
-(about 120 on their flat white paper).
+camera. Target: our median within 50 % of the real median. Ours go through `render`'s
+default colour camera (`--rgb-sensor xtion`: its blur lowers the number, its noise raises
+it), as the real frames went through the Xtion's. Scenes are few (6 x 2 views by the
+documented command): which table kinds and clutter they draw moves the median by tens of
+percent. bench/rgb_realism.py measures the same statistic behind the real frames' objects.
 
     PYTHONPATH=. .venv/bin/python bench/backgrounds.py [--scenes 3] [--views 3]
 
