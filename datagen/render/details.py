@@ -8,7 +8,9 @@ for `mapping="box"`: the image centred on the surface's local origin, datagen.re
 - paper: printed pages (justified lines of words) or a notebook (ruled lines, a margin,
   handwriting-like strokes), and sheets of it lying on a table;
 - a phone (screen with an icon grid, or dark glass), a remote (rows of buttons);
-- carpet (loop pile: per-tuft tones over a mottle, flecks of other colours) and a speckled
+- a monitor's screen: a desktop with icons, a taskbar and windows of text, lists or
+  pictures, or switched off;
+- carpet (loop pile: rows of loops over a dark backing, flecks of other colours) and a speckled
   desk laminate (the grey of office desks).
 
 Letters are OpenCV's Hershey glyphs of random words: at the camera's scale they read as
@@ -230,23 +232,49 @@ def remote(rng: np.random.Generator, size_m: tuple[float, float], px_per_m: floa
     return img
 
 
+#: loop-pile carpet: the loops' pitch across and along their rows (m), the backing's
+#: brightness between loops (share of the yarn's) and the spread of the loops' tones.
+#: The office carpets of YCB-Video (clips 0000 and 0001) show rows of loops with dark gaps,
+#: their grey-level std over mean 0.55 and 0.64 (40 px windows of 000001, 0.9 m away),
+#: ours 0.23 with the earlier per-tuft speckle and 0.53 with these (a carpet plane 0.9 m
+#: away at 38 degrees, the Xtion's intrinsics, drawn and passed through `--rgb-sensor
+#: xtion`, 4 seeds)
+CARPET_PITCH = (0.004, 0.003)
+CARPET_GAP = 0.12
+CARPET_SPREAD = 0.4
+
+
 def carpet(rng: np.random.Generator, h: int, w: int, px_per_m: float,
            tone: np.ndarray | None = None) -> np.ndarray:
-    """Loop-pile carpet: tufts about 2 mm across with their own tones over a 5 cm mottle,
-    and a share of flecks of a second and third colour (office carpet tiles). Drawn per
-    tuft, then resized to the image (one resize: a floor's image is 2048 x 2048)."""
+    """Loop-pile carpet: rows of yarn loops (CARPET_PITCH), each row offset by half a loop,
+    every loop a bump of its own tone (CARPET_SPREAD) over a dark backing (CARPET_GAP), a
+    share of loops of a second and third yarn colour (flecks, as office carpet tiles) and a
+    5 cm mottle. Drawn per pixel from the loops' grid (a floor's image is 2048 x 2048)."""
     tone = np.array([0.42, 0.36, 0.27]) * rng.uniform(0.6, 1.2) if tone is None else tone
-    cell = max(1.0, 0.002 * px_per_m)
-    th, tw = max(2, int(h / cell) + 1), max(2, int(w / cell) + 1)
-    tuft = rng.random((th, tw), dtype=np.float32)
-    mottle = noise2(rng, th, tw, 0.05 * px_per_m / cell)
-    v = 0.55 + 0.7 * tuft * (0.7 + 0.3 * mottle)
-    img = tone.astype(np.float32) * v[..., None]
-    for share in (0.12, 0.05):
-        fleck = rng.random((th, tw), dtype=np.float32) < share
-        img[fleck] = rng.uniform(0.05, 0.8, 3).astype(np.float32)
-    img = (np.clip(img, 0, 1) * 255 + 0.5).astype(np.uint8)
-    return cv2.resize(img, (w, h), interpolation=cv2.INTER_LINEAR)
+    pr, pc = CARPET_PITCH[0] * px_per_m, CARPET_PITCH[1] * px_per_m  # loop pitch in px
+    rows, cols = int(h / pr) + 2, int(w / pc) + 2
+    shade = (1 + CARPET_SPREAD * rng.standard_normal((rows, cols), dtype=np.float32))
+    yarn = np.broadcast_to(tone.astype(np.float32), (rows, cols, 3)) * \
+        np.clip(shade, 0.2, 2.0)[..., None]
+    yarn = np.ascontiguousarray(yarn)
+    for share, lo, hi in ((0.15, 0.02, 0.2), (0.08, 0.3, 0.8)):  # dark and light flecks:
+        fleck = rng.random((rows, cols), dtype=np.float32) < share  # greys of a tint
+        yarn[fleck] = np.float32(rng.uniform(lo, hi)) * rng.uniform(0.75, 1.25, 3).astype(
+            np.float32) * rng.uniform(0.7, 1.3, (int(fleck.sum()), 1)).astype(np.float32)
+    yy = (np.arange(h, dtype=np.float32) + 0.5) / np.float32(pr)
+    r = np.floor(yy).astype(np.int64)
+    odd = r % 2 == 1  # odd rows half a loop along
+    img = np.empty((h, w, 3), np.float32)
+    bump = np.empty((h, w), np.float32)
+    for rows, shift in ((~odd, 0.0), (odd, 0.5)):
+        u = (np.arange(w, dtype=np.float32) + 0.5) / np.float32(pc) + np.float32(shift)
+        c = np.floor(u).astype(np.int64)
+        img[rows] = yarn[r[rows]][:, c]
+        bump[rows] = np.sin(np.pi * (yy[rows] - r[rows]))[:, None] * np.sin(np.pi * (u - c))
+    v = np.float32(CARPET_GAP) + np.float32(1 - CARPET_GAP) * np.sqrt(np.maximum(bump, 0))
+    v *= 0.85 + 0.3 * noise2(rng, h, w, 0.05 * px_per_m)  # the mottle
+    img *= v[..., None]
+    return (np.clip(img, 0, 1) * 255 + 0.5).astype(np.uint8)
 
 
 def speckled(rng: np.random.Generator, h: int, w: int, px_per_m: float,
@@ -274,6 +302,9 @@ def lay_sheets(img: np.ndarray, rng: np.random.Generator, px_per_m: float, count
         # print no finer than 2 image pixels per line stroke: lines of words, not a haze
         sheet = paper(rng, (0.21, 0.297), px_per_m, notebook=rng.random() < 0.3,
                       print_mm=max(2.2, 2200.0 / px_per_m))
+        # box mapping runs a table image's rows along +y: flipped, the print reads the
+        # right way round from above
+        sheet = np.ascontiguousarray(sheet[::-1])
         sh, sw = sheet.shape[:2]
         ang = float(rng.uniform(-40, 40))
         cx, cy = float(rng.uniform(0.15, 0.85) * w), float(rng.uniform(0.15, 0.85) * h)
@@ -291,6 +322,71 @@ def lay_sheets(img: np.ndarray, rng: np.random.Generator, px_per_m: float, count
         region = out[y0:y1, x0:x1].astype(np.float32)
         out[y0:y1, x0:x1] = (region * (1 - a) + warped * a + 0.5).astype(np.uint8)
     return out
+
+
+def screen(rng: np.random.Generator, size_m: tuple[float, float], px_per_m: float
+           ) -> np.ndarray:
+    """A monitor's screen as a camera sees it (`size_m`: width, height; the image upright):
+    a quarter of the time switched off (dark glass with a faint sheen); else a desktop (a
+    picture or a gradient, a column of icons, a taskbar with buttons) with one to three
+    windows on it, each a title bar over a document (lines of words), a list or a picture."""
+    w = max(16, int(round(size_m[0] * px_per_m)))
+    h = max(16, int(round(size_m[1] * px_per_m)))
+    mm = px_per_m / 1000.0
+    if rng.random() < 0.25:
+        v = np.linspace(rng.uniform(0.02, 0.05), rng.uniform(0.06, 0.12), w, dtype=np.float32)
+        sheen = v[None, :] * (1 + 0.2 * noise2(rng, h, w, 60 * mm))
+        return np.repeat((np.clip(sheen, 0, 1) * 255 + 0.5).astype(np.uint8)[..., None], 3, 2)
+    a, b = rng.uniform(0.05, 0.7, 3), rng.uniform(0.05, 0.7, 3)
+    t = np.linspace(0, 1, h, dtype=np.float32)[:, None, None]
+    img = (np.clip(a * (1 - t) + b * t, 0, 1) * np.ones((1, w, 1)) * 255).astype(np.uint8)
+    if rng.random() < 0.5:  # a wallpaper: a picture, toned down by the gradient
+        img = ((img.astype(np.uint16) + _picture(rng, h, w, ())) // 2).astype(np.uint8)
+    img = np.ascontiguousarray(img)
+    bar = max(3, int(9 * mm))  # the taskbar along the bottom
+    cv2.rectangle(img, (0, h - bar), (w - 1, h - 1), _u8c(np.full(3, rng.uniform(0.1, 0.3))),
+                  -1)
+    for x in range(int(4 * mm), int(w * rng.uniform(0.2, 0.5)), int(10 * mm)):
+        cv2.rectangle(img, (x, h - bar + int(2 * mm)), (x + int(6 * mm), h - int(2 * mm)),
+                      _u8c(rng.uniform(0.3, 1.0, 3)), -1)
+    for y in range(int(6 * mm), h - bar - int(14 * mm), int(16 * mm)):  # desktop icons
+        if rng.random() < 0.7:
+            cv2.rectangle(img, (int(5 * mm), y), (int(13 * mm), y + int(8 * mm)),
+                          _u8c(rng.uniform(0.2, 1.0, 3)), -1)
+            text_block(img, rng, int(3 * mm), y + int(9 * mm), int(16 * mm), y + int(12 * mm),
+                       2 * mm, (0.95, 0.95, 0.95), 1, ragged=False)
+    for _ in range(int(rng.integers(1, 4))):
+        ww, wh = int(w * rng.uniform(0.35, 0.8)), int((h - bar) * rng.uniform(0.4, 0.9))
+        x0 = int(rng.integers(int(20 * mm), max(int(20 * mm) + 1, w - ww)))
+        y0 = int(rng.integers(0, max(1, h - bar - wh)))
+        x1, y1 = min(w - 1, x0 + ww), min(h - bar - 1, y0 + wh)
+        page = np.full(3, rng.uniform(0.85, 1.0)) if rng.random() < 0.75 else \
+            np.full(3, rng.uniform(0.12, 0.25))
+        ink = (0.1, 0.1, 0.1) if page[0] > 0.5 else (0.85, 0.85, 0.85)
+        title = max(3, int(7 * mm))
+        cv2.rectangle(img, (x0 - 1, y0 - 1), (x1 + 1, y1 + 1), (40, 40, 40), 1)
+        cv2.rectangle(img, (x0, y0), (x1, y1), _u8c(page), -1)
+        cv2.rectangle(img, (x0, y0), (x1, y0 + title), _u8c(rng.uniform(0.1, 0.8, 3)), -1)
+        text_block(img, rng, x0 + int(2 * mm), y0 + int(1.5 * mm), x0 + (x1 - x0) // 2,
+                   y0 + title - 1, 3.5 * mm, (0.95, 0.95, 0.95), 1, ragged=False)
+        top = y0 + title + int(4 * mm)
+        u = rng.random()
+        if u < 0.2 and x1 - x0 > 40 * mm:  # a picture in the window
+            ph, pw = max(1, y1 - top - int(4 * mm)), x1 - x0 - int(8 * mm)
+            if ph > 4 and pw > 4:
+                img[top:top + ph, x0 + int(4 * mm):x0 + int(4 * mm) + pw] = \
+                    _picture(rng, ph, pw, ())
+        elif u < 0.45:  # a list: rows with a stripe
+            for y in range(top, y1 - int(6 * mm), int(6 * mm)):
+                if (y - top) // int(6 * mm) % 2:
+                    cv2.rectangle(img, (x0, y - int(4 * mm)), (x1, y + int(2 * mm)),
+                                  _u8c(page * 0.9), -1)
+            text_block(img, rng, x0 + int(4 * mm), top, x1 - int(4 * mm), y1 - int(3 * mm),
+                       2.6 * mm, ink, 1)
+        else:  # a document
+            text_block(img, rng, x0 + int(6 * mm), top, x1 - int(6 * mm), y1 - int(3 * mm),
+                       2.6 * mm, ink, 1)
+    return img
 
 
 def cardboard_marks(img: np.ndarray, rng: np.random.Generator, px_per_m: float) -> np.ndarray:

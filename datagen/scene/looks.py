@@ -122,7 +122,9 @@ def clutter_material(rng: np.random.Generator, model: ObjectModel | None = None,
             np.max([pm.vertices.max(0) for pm in part_meshes(model)], 0)
         size = (float(hi[0] - lo[0]), float(hi[1] - lo[1]))
         rough, spec = details.FACES[kind]
-        img = details.face_image(kind, rng, size, 1000.0, photos)
+        # box mapping runs image rows along +y: seen from above (x right, y up) the image
+        # is flipped, so the print reads the right way round
+        img = np.ascontiguousarray(details.face_image(kind, rng, size, 1000.0, photos)[::-1])
         return textured(img, rough, spec, "box", 1000.0, f"clutter-{kind}")
     if kind.startswith("cable"):  # cables are black, grey or white plastic
         v = float(rng.choice([0.06, 0.1, 0.35, 0.85]))
@@ -134,6 +136,33 @@ def clutter_material(rng: np.random.Generator, model: ObjectModel | None = None,
 
     rgb = colorsys.hsv_to_rgb(rng.random(), rng.uniform(0.05, 0.7), rng.uniform(0.12, 0.9))
     return solid(rgb, float(rng.uniform(0.25, 0.9)), float(rng.uniform(0.02, 0.2)), "clutter")
+
+
+def clutter_materials(rng: np.random.Generator, model: ObjectModel,
+                      photos: Sequence[np.ndarray] = ()) -> list[Material]:
+    """PR: a material per part of a clutter piece. A monitor (parts screen and body): the
+    screen's image (`details.screen`) at 1 mm per pixel on its glass, box-mapped in the
+    mesh's x-z plane (the screen faces -y), semi-matte; the body black plastic or, a third
+    of the time, silver-grey. Every other piece: `clutter_material` on all its parts."""
+    if model.name != "clutter_monitor":
+        return [clutter_material(rng, model, photos)] * len(model.parts)
+    pms = part_meshes(model)
+    lo = np.min([pm.vertices.min(0) for pm in pms], 0)
+    hi = np.max([pm.vertices.max(0) for pm in pms], 0)
+    px = 1000.0
+    # the image covers the mesh's x-z extent centred on its origin, rows up z (box mapping)
+    canvas = np.zeros((int(round((hi[2] - lo[2]) * px)) + 2,
+                       int(round((hi[0] - lo[0]) * px)) + 2, 3), np.uint8)
+    s_lo, s_hi = pms[0].vertices.min(0), pms[0].vertices.max(0)
+    img = details.screen(rng, (float(s_hi[0] - s_lo[0]), float(s_hi[2] - s_lo[2])), px)
+    x0 = int(round(s_lo[0] * px + canvas.shape[1] / 2))
+    z0 = int(round(s_lo[2] * px + canvas.shape[0] / 2))
+    h, w = img.shape[:2]
+    h, w = min(h, canvas.shape[0] - z0), min(w, canvas.shape[1] - x0)
+    canvas[z0:z0 + h, x0:x0 + w] = img[::-1][:h, :w]  # seen from -y: x right, z up
+    glass = textured(canvas, float(rng.uniform(0.25, 0.5)), 0.12, "box", px, "monitor-screen")
+    v = float(rng.uniform(0.03, 0.08)) if rng.random() < 2 / 3 else float(rng.uniform(0.45, 0.7))
+    return [glass, solid((v, v, v * 1.03), float(rng.uniform(0.35, 0.6)), 0.08, "monitor")]
 
 
 def dr_materials(model: ObjectModel, rng: np.random.Generator) -> list[Material]:
@@ -202,10 +231,12 @@ def env_materials(boxes: Sequence[EnvBox], pr: bool, support_kind: str,
             if role == "box":  # cardboard
                 tone = np.array([0.62, 0.47, 0.32]) * rng.uniform(0.8, 1.15)
             # pixels per metre: 1.7 mm on the table, 3 mm on furniture, 1 cm on floor and
-            # walls; 1 mm on a speckled desk and 1.25 mm on a carpet (their grains and tufts)
+            # walls; 1 mm on a speckled desk and 0.75 mm on a carpet (their grains and
+            # loops); a carpet's image covers 1.5 m (box mapping mirrors it beyond: no seam)
             px = {"support": 600.0, "furniture": 300.0, "box": 300.0}.get(role, 100.0)
-            px = {"carpet": 800.0, "speckled": 1000.0}.get(kind, px)
-            m = surface(kind, rng, (extent[role], extent[role]), px, tone, SURFACES)
+            px = {"carpet": 1330.0, "speckled": 1000.0}.get(kind, px)
+            size = min(extent[role], 1.5) if kind == "carpet" else extent[role]
+            m = surface(kind, rng, (size, size), px, tone, SURFACES)
             chosen[role] = kind
             if role == "support" and m.image is not None and rng.random() < 0.5:  # paper
                 sheets = int(rng.integers(1, 4))

@@ -334,14 +334,54 @@ def _attempt(ph: Physics, bodies: list[int], models: Sequence[ObjectModel], n: i
                    _yaw(rng.uniform(0, 2 * np.pi)) @ R[pose], "distractor")
         if not pl.free(it, regions[-1:] + [area]):
             return None
+    return placed, place_clutter(pl, clutter, len(models), area)
+
+
+#: clutter set at the table's edge, facing its middle (a monitor on a desk), and how deep
+#: that edge band is (m)
+AT_EDGE = {"clutter_monitor": 0.2}
+
+
+def _edge_band(area: np.ndarray, side: int, depth: float) -> np.ndarray:
+    """The band `depth` deep along edge `side` (+y, -y, +x, -x) of `area` (x0, y0, x1, y1)."""
+    band = area.copy()
+    if side == 0:
+        band[1] = max(area[1], area[3] - depth)
+    elif side == 1:
+        band[3] = min(area[3], area[1] + depth)
+    elif side == 2:
+        band[0] = max(area[0], area[2] - depth)
+    else:
+        band[2] = min(area[2], area[0] + depth)
+    return band
+
+
+def place_clutter(pl: Placer, clutter: Sequence[ObjectModel], first: int, area: np.ndarray
+                  ) -> set[int]:
+    """Clutter after what `pl` has placed: each piece (bodies first, first + 1, ..) as it
+    lies in its mesh, turned about the vertical, at a random free spot of `area` (x0, y0,
+    x1, y1); a piece of AT_EDGE in the band along an edge of the area (the four tried in a
+    random order), its front (mesh -y) towards the middle, turned by up to 15 degrees.
+    Pieces with no room left are parked: their indices are returned."""
+    rng = pl.rng
     left_out = set()
-    for c, m in enumerate(clutter):  # as the piece lies in its mesh, turned
-        it = _Item(len(models) + c, m, np.asarray(m.mesh.convex_hull.vertices),
-                   _yaw(rng.uniform(0, 2 * np.pi)), "clutter")
-        if not pl.free(it, [area], tries=12):
-            ph.park(bodies[it.k], it.k)
+    for c, m in enumerate(clutter):
+        it = _Item(first + c, m, np.asarray(m.mesh.convex_hull.vertices), np.eye(3), "clutter")
+        if m.name in AT_EDGE:
+            ok = False
+            for side in rng.permutation(4):  # +y, -y, +x, -x: yaw turns -y to the middle
+                yaw = (0.0, np.pi, -np.pi / 2, np.pi / 2)[int(side)] + rng.uniform(-0.26, 0.26)
+                it.R = _yaw(yaw)
+                ok = pl.free(it, [_edge_band(area, int(side), AT_EDGE[m.name])], tries=6)
+                if ok:
+                    break
+        else:
+            it.R = _yaw(rng.uniform(0, 2 * np.pi))
+            ok = pl.free(it, [area], tries=12)
+        if not ok:
+            pl.ph.park(pl.bodies[it.k], it.k)
             left_out.add(it.k)
-    return placed, left_out
+    return left_out
 
 
 def place(ph: Physics, models: list[ObjectModel], rng: np.random.Generator, mode: Mode,

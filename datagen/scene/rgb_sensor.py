@@ -15,6 +15,7 @@ pixels as demosaicing leaves it; clipping at white; the 2.2 tone curve; sharpeni
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import cv2
@@ -47,11 +48,12 @@ class ColourSensor:
     #: (real -0.13), which only a sharpening halo gives
     sharpen_amount: float = 2.0
     sharpen_px: float = 1.0
-    #: auto exposure, per view: the mean luma (8-bit BT.601) it brings an image to. Fitted:
-    #: object lightness (real Lab L 102) and the share of clipped pixels, of all and of
-    #: object pixels (real 0.044 and 0.096: a higher target blows out objects, a lower one
-    #: leaves the white table unclipped)
-    ae_target: float = 155.0
+    #: auto exposure, per view: the mean luma (8-bit BT.601) it brings an image to.
+    #: Measured: the mean luma of clip 0001, whose room is bright enough for the exposure
+    #: to settle, 142.7 over its 20 frames (137-146); clip 0000's 88 is the dim room below
+    #: (`room_exposure_max`). (155 was fitted against a flat table without paper or clutter;
+    #: with render's backgrounds it clipped 0.106 of the pixels against the real 0.044.)
+    ae_target: float = 143.0
     #: the largest analog gain: assumed (a usual CMOS colour sensor's 8x; two clips cannot
     #: tell it apart from a longer exposure)
     ae_max_gain: float = 8.0
@@ -89,6 +91,23 @@ class ColourSensor:
 
 
 XTION = ColourSensor()
+
+
+def drawn_lighting(lighting: Lighting, model: str, target: np.ndarray) -> Lighting:
+    """The lighting a PR drawer draws with for camera `model`. `none`: the lighting itself
+    (the drawn image is the picture). A camera model (`xtion`): the exposure lowered, when
+    needed, so that a white surface at `target` facing every light stays under 1, the drawn
+    8-bit image's white: the camera's auto exposure brings the image back up, and what
+    clips is then what the camera clips, not what the drawer did. (At the scene's full
+    light the drawer clipped 10 % of the pixels of bench/rgb_realism.py's 20 frames, and
+    white paper under a key light 1 m away: its irradiance is intensity x (1.5 m / d)^2.)"""
+    if model == "none":
+        return lighting
+    peak = float(np.max(lighting.ambient))
+    for li in lighting.lights:
+        d = float(np.linalg.norm(np.asarray(li.position) - np.asarray(target, np.float64)))
+        peak += li.intensity * max(li.color) * min((li.reference_m / max(d, 1e-6)) ** 2, 4.0)
+    return dataclasses.replace(lighting, exposure=lighting.exposure * min(1.0, 1.0 / peak))
 
 
 def illuminant_of(lighting: Lighting) -> np.ndarray:
