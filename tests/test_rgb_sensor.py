@@ -98,6 +98,26 @@ def test_auto_exposure_meters_the_scene():
     assert abs(float(a.mean()) - float(b.mean())) < 3
 
 
+def test_auto_exposure_stops_at_the_highlights():
+    """A dark desk with white paper on it (15 % of the frame): lifting its mean luma to the
+    target would blow out all the paper; the exposure stops where 7.7 % of the pixels clip
+    (real clip 0000: mean luma 88, 0.077 clipped), so the desk stays dark. A scene without
+    highlights still reaches the target."""
+    h, w = 120, 160
+    lin = np.full((h, w, 3), 0.004, np.float32)  # a dark desk
+    lin[:, : int(0.15 * w)] = 0.05 * np.linspace(0.9, 1.0, h)[:, None, None]  # paper
+    img = np.round(255 * lin ** (1 / 2.2)).astype(np.uint8)
+    state = rgb_sensor.SensorState(1.0, (1.0, 1.0))
+    out, info = rgb_sensor.apply(img, "xtion", np.random.default_rng(0), K, None, state)
+    clipped = float((out.max(-1) >= 254).mean())
+    luma = float((out.astype(np.float64) @ [0.299, 0.587, 0.114]).mean())
+    assert 0.04 < clipped < 0.11, clipped
+    assert luma < 125, luma  # lifted to the target, 143, without the protection
+    grey = np.full((h, w, 3), 40, np.uint8)  # no highlights: the mean reaches the target
+    out, _ = rgb_sensor.apply(grey, "xtion", np.random.default_rng(0), K, None, state)
+    assert abs(float((out.astype(np.float64) @ [0.299, 0.587, 0.114]).mean()) - 143) < 12
+
+
 def _views(out) -> list[dict]:
     return [v for p in sorted((out / ".done").glob("0*.json"))
             for v in json.loads(p.read_text())["views"]]

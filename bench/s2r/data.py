@@ -219,8 +219,23 @@ def textured_models(models: Path, classes: list[str]) -> list[str]:
     return out
 
 
+def code_digest() -> str:
+    """The content of datagen's sources and shipped meshes: a render made by other code
+    is not reused."""
+    import datagen
+
+    h = hashlib.sha256()
+    root = Path(datagen.__file__).resolve().parent
+    for f in sorted([*root.rglob("*.py"), *(root.parent / "meshes").rglob("*")]):
+        if f.is_file():
+            h.update(f"{f.relative_to(root.parent)}\n".encode())
+            h.update(f.read_bytes())
+    return h.hexdigest()[:12]
+
+
 def render_set(raw: dict, seed: int = 7) -> tuple[Path, int]:
-    """A `render` output for the config `raw` (cached under outputs/sim2real/) and how many
+    """A `render` output for the config `raw` (cached under outputs/sim2real/, keyed by the
+    config, the models' files and datagen's code) and how many
     of its scenes to use. Scene i draws from its own streams, so the first n scenes of a
     larger render of the same config are the render of n scenes: a cached larger one
     (a full run's, for a --quick run) is used rather than rendering again."""
@@ -230,7 +245,8 @@ def render_set(raw: dict, seed: int = 7) -> tuple[Path, int]:
     cfg = RenderConfig.model_validate(raw)
     dump = {k: v for k, v in cfg.model_dump(mode="json").items() if k != "scenes"}
     models = "".join(folder_digest(Path(m)) for m in cfg.models)
-    key = hashlib.sha256((json.dumps(dump, sort_keys=True) + models).encode()).hexdigest()[:12]
+    key = hashlib.sha256((json.dumps(dump, sort_keys=True) + models + code_digest())
+                         .encode()).hexdigest()[:12]
     lock = CACHE / f"{key}.rendering"
     _wait_for(lock)  # another bench process renders this config: wait, then use its render
     done = sorted((int(d.name.rsplit("-", 1)[1]), d) for d in CACHE.glob(f"{key}-*")

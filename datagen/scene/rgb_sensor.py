@@ -54,6 +54,13 @@ class ColourSensor:
     #: (`room_exposure_max`). (155 was fitted against a flat table without paper or clutter;
     #: with render's backgrounds it clipped 0.106 of the pixels against the real 0.044.)
     ae_target: float = 143.0
+    #: highlight protection: the exposure stops rising once this share of the pixels
+    #: clips. Measured: clip 0000 (dark desk, white paper and labels) stays at mean luma 88
+    #: with 0.077 of its pixels clipped in every frame (0.076-0.078 over 20 frames): its
+    #: exposure stopped at the highlights, not at the mean; clip 0001 reaches the mean with
+    #: 0.011 clipped. Without it a dark desk is lifted to mid-grey and paper and white
+    #: labels blow out.
+    ae_clip_share: float = 0.077
     #: the largest analog gain: assumed (a usual CMOS colour sensor's 8x; two clips cannot
     #: tell it apart from a longer exposure)
     ae_max_gain: float = 8.0
@@ -133,9 +140,11 @@ def _correlated_noise(rng: np.random.Generator, h: int, w: int, p: ColourSensor,
     return n
 
 
-def _auto_exposure(x: np.ndarray, target: float) -> float:
+def _auto_exposure(x: np.ndarray, target: float, clip_share: float = 1.0) -> float:
     """The exposure gain that brings the image's mean luma (8-bit BT.601 of the encoded
-    image, white clipped) to `target`: a camera's average-based exposure control, settled."""
+    image, white clipped) to `target`, or less where more than `clip_share` of the pixels
+    would then clip (a channel at white): a camera's average-based exposure control with
+    highlight protection, settled."""
     small = cv2.resize(x, None, fx=0.125, fy=0.125, interpolation=cv2.INTER_AREA)
 
     def luma(g: float) -> float:
@@ -147,7 +156,12 @@ def _auto_exposure(x: np.ndarray, target: float) -> float:
     for _ in range(30):  # the mean luma rises with the gain: bisect in log gain
         mid = float(np.sqrt(lo * hi))
         lo, hi = (mid, hi) if luma(mid) < target else (lo, mid)
-    return float(np.sqrt(lo * hi))
+    g = float(np.sqrt(lo * hi))
+    if clip_share < 1.0:  # the gain at which that share of the pixels reaches white
+        top = float(np.quantile(small.max(-1), 1.0 - clip_share))
+        if top > 0:
+            g = min(g, 1.0 / top)
+    return g
 
 
 def _to_yuv422(d: np.ndarray) -> np.ndarray:
@@ -208,7 +222,7 @@ def xtion(rgb: np.ndarray, rng: np.random.Generator, K: np.ndarray,
     wb = (np.asarray(p.cast) / (estimate / estimate[1])).astype(np.float32)
     x = x * wb
     # a room too dim for the longest exposure at the highest gain: the image stays darker
-    g = _auto_exposure(x, p.ae_target) * min(1.0, p.ae_max_gain / state.room_exposure)
+    g = _auto_exposure(x, p.ae_target, p.ae_clip_share) * min(1.0, p.ae_max_gain / state.room_exposure)
     analog = float(np.clip(state.room_exposure, 1.0, p.ae_max_gain))
     x = x * np.float32(g)
     if p.saturation != 1.0:  # the colour correction, about each pixel's luminance
