@@ -103,6 +103,29 @@ def test_share_cores_splits_llvmpipe_threads_and_keeps_a_user_setting(monkeypatc
     assert os.environ["LP_NUM_THREADS"] == "5"
 
 
+def test_a_render_process_runs_openblas_on_one_thread_with_the_same_products():
+    from datagen.run.blas import blas_threads, one_blas_thread, set_blas_threads
+
+    before = blas_threads()
+    if before is None:
+        pytest.skip("numpy's BLAS here is not OpenBLAS")
+    rng = np.random.default_rng(0)
+    d = rng.normal(size=(20000, 3)).astype(np.float32)
+    R = np.linalg.qr(rng.normal(size=(3, 3)))[0].astype(np.float32)
+    set_blas_threads(2)
+    try:
+        two = d @ R.T
+        with one_blas_thread():
+            assert blas_threads() == 1
+            one = d @ R.T
+        assert blas_threads() == 2  # restored
+        share_cores(2)  # a pool worker's set-up
+        assert blas_threads() == 1
+    finally:
+        set_blas_threads(before)
+    assert one.tobytes() == two.tobytes()
+
+
 def test_streams_are_named_children_of_the_item_seed():
     from datagen.run.seeds import Streams
 

@@ -40,11 +40,13 @@ def _run_items(job: Any, key: str, indices: list[int]) -> list[str]:
     (node:pid) once per item."""
     import ray
 
+    from datagen.run.blas import set_blas_threads
     from datagen.run.job import run_one
 
     if key not in _CONTEXTS:
         if not _CONTEXTS:
             atexit.register(_close_contexts)
+        set_blas_threads(1)  # as a local pool worker (run.blas)
         _CONTEXTS[key] = job.setup(job.config, job.out)
     for i in indices:
         run_one(job, _CONTEXTS[key], i)

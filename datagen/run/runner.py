@@ -54,8 +54,12 @@ def share_cores(workers: int) -> None:
     thread per core in every process, and N workers x N threads on N cores lose throughput
     to switching (2 workers on 2 cores: median 17 % in paired runs). A value the user set
     is kept. Call before the library starts (before the renderer is created); the images
-    do not depend on it."""
+    do not depend on it. numpy's OpenBLAS gets one thread (`blas`: its threads spin on a
+    busy machine, and a render's products are too skinny to gain from more)."""
+    from datagen.run.blas import set_blas_threads
+
     os.environ.setdefault("LP_NUM_THREADS", str(max(1, (os.cpu_count() or 1) // workers)))
+    set_blas_threads(1)
 
 
 def die_with_parent(parent: int | None = None) -> None:
@@ -125,14 +129,17 @@ class LocalBackend:
         if not indices:
             return
         if self.workers <= 1:
-            ctx = job.setup(job.config, job.out)
-            try:
-                for i in indices:
-                    run_one(job, ctx, i)
-                    tick(os.getpid())
-            finally:
-                if hasattr(ctx, "close"):  # free renderer/physics clients in this process
-                    ctx.close()
+            from datagen.run.blas import one_blas_thread
+
+            with one_blas_thread():  # as share_cores gives a pool worker; restored after
+                ctx = job.setup(job.config, job.out)
+                try:
+                    for i in indices:
+                        run_one(job, ctx, i)
+                        tick(os.getpid())
+                finally:
+                    if hasattr(ctx, "close"):  # free renderer/physics clients here
+                        ctx.close()
             return
         import multiprocessing as mp
         import pickle
