@@ -208,38 +208,132 @@ def _children_cpu() -> float:
     return r.ru_utime + r.ru_stime
 
 
-def end_to_end(cfg: RenderConfig, out: Path) -> tuple[float, float]:
-    """(images/s after start-up, wall; CPU s per image after the first scene, over 2) of
-    `run_render` with 1 worker (in this process): the CPU of each scene's `work` (labels,
-    physics, drawing, writing), its pybullet process's included."""
+#: the stages of a render's work that `Stages` times, as printed
+STAGES = ("physics", "scene", "cameras", "label rays", "labels", "raycast", "build", "draw",
+          "camera model", "write")
+
+
+class Stages:
+    """CPU seconds of each stage of `run_render`'s work, this process's (all its threads)
+    plus its pybullet drawing process's, by wrapping the job's functions while a run lasts.
+    A stage's time excludes the wrapped stages inside it. The stages: physics (drop or
+    placement), scene (the recorded scene and its ray-casting scene), cameras, label rays
+    (the pixel centres' rays of a drawer's labels), labels (masks, amodal masks, visibility
+    from those rays), raycast (the ray-cast drawer: colour and its labels' rays in one),
+    build (pybullet: the scene's bodies, files and upload), draw (pybullet or Cycles: one
+    view), camera model (the colour camera, every renderer), write (PNG encoding and files:
+    here on the worker's thread, the background writer's CPU would land in whatever stage
+    ran beside it); the rest is records, backgrounds, depth noise and the like."""
+
+    def __init__(self) -> None:
+        self.total: dict[str, float] = dict.fromkeys(STAGES, 0.0)
+        self.drawer: Any = None
+        self._stack: list[list] = []  # [stage, start, time of the stages inside]
+        self._undo: list[tuple[Any, str, Any]] = []
+
+    def clock(self) -> float:
+        child = getattr(self.drawer, "child_cpu_s", 0.0)
+        return time.process_time() + child
+
+    def wrap(self, owner: Any, name: str, stage: str) -> None:
+        fn = getattr(owner, name)
+
+        def timed(*a: Any, **kw: Any) -> Any:
+            self._stack.append([stage, self.clock(), 0.0])
+            try:
+                return fn(*a, **kw)
+            finally:
+                st, t0, inner = self._stack.pop()
+                took = self.clock() - t0
+                self.total[st] += took - inner
+                if self._stack:
+                    self._stack[-1][2] += took
+
+        self._undo.append((owner, name, owner.__dict__.get(name, fn)))
+        setattr(owner, name, timed)
+
+    def __enter__(self) -> Stages:
+        import datagen.jobs.render as job
+        from datagen.io import images
+        from datagen.render.pybullet_drawer import PybulletDrawer
+        from datagen.render.recorded import RecordedScene
+        from datagen.render.shading import ShadeScene
+        from datagen.scene import rgb_sensor
+
+        for owner, name, stage in ((job, "place", "physics"), (job, "shade_scene", "scene"),
+                                   (job, "sample_camera", "cameras"),
+                                   (RecordedScene, "labels", "label rays"),
+                                   (job, "label_view", "labels"),
+                                   (ShadeScene, "render", "raycast"),
+                                   (PybulletDrawer, "_build", "build"), (job, "_drawn", "draw"),
+                                   (rgb_sensor, "apply", "camera model"),
+                                   (job, "write_frame", "write")):
+            self.wrap(owner, name, stage)
+        writer = images.BackgroundWriter  # encode on the calling thread (class doc)
+        for name, write in (("png", images.write_png), ("jpg", images.write_jpg)):
+            self._undo.append((writer, name, writer.__dict__[name]))
+            setattr(writer, name, lambda _self, path, img, *a, _w=write: _w(path, img, *a))
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        for owner, name, old in reversed(self._undo):
+            setattr(owner, name, old)
+        self._undo.clear()
+
+
+def end_to_end(cfg: RenderConfig, out: Path) -> tuple[float, float, dict[str, float]]:
+    """(images/s after start-up, wall; CPU s per image after the first scene, over 2; the
+    stages' share of that, `Stages`) of `run_render` with 1 worker (in this process): the
+    CPU of each scene's `work`, its pybullet process's included."""
     import datagen.jobs.render as job
 
     per_scene: list[float] = []
+    stages: list[dict[str, float]] = []
     work = job.work
+    timer = Stages()
 
     def timed_work(ctx: Any, index: int, streams: Any) -> Any:
-        k0 = ctx.drawer.child_cpu_s if hasattr(ctx.drawer, "child_cpu_s") else 0.0
-        c = time.process_time()
+        timer.drawer = ctx.drawer
+        before = dict(timer.total)
+        c = timer.clock()
         rec = work(ctx, index, streams)
-        k1 = ctx.drawer.child_cpu_s if hasattr(ctx.drawer, "child_cpu_s") else 0.0
-        per_scene.append(time.process_time() - c + k1 - k0)
+        per_scene.append(timer.clock() - c)
+        stages.append({k: timer.total[k] - before[k] for k in STAGES})
         return rec
 
     job.work = timed_work
     try:
-        man = run_render(cfg, out, seed=0, workers=1)
+        with timer:
+            man = run_render(cfg, out, seed=0, workers=1)
     finally:
         job.work = work
     shutil.rmtree(out, ignore_errors=True)
     steady = man["run"].get("steady_items_per_s")
-    cpu = float(np.mean(per_scene[1:])) / cfg.views / 2
-    return (steady * cfg.views if steady else float("nan")), cpu
+    per_image = cfg.views * 2
+    cpu = float(np.mean(per_scene[1:])) / per_image
+    split = {k: float(np.mean([st[k] for st in stages[1:]])) / per_image for k in STAGES}
+    split["rest"] = cpu - sum(split.values())
+    return (steady * cfg.views if steady else float("nan")), cpu, split
 
 
-def e2e_rows(sizes: list[tuple[int, int]], scenes: int, rounds: int, supersamples: list[int]
-             ) -> None:
-    """End-to-end images/s of raycast and pybullet (its default backend, each supersample),
-    PR and DR, interleaved (raycast, pybullet, raycast, ...) `rounds` times."""
+def _has_bpy() -> bool:
+    try:
+        from datagen.render import cycles
+        cycles.require_bpy()
+    except Exception:  # noqa: BLE001 - bpy missing: run this in .venv-cycles
+        return False
+    return True
+
+
+def e2e_rows(sizes: list[tuple[int, int]], scenes: int, rounds: int, supersamples: list[int],
+             which: list[str] | None = None) -> None:
+    """End-to-end images/s of raycast, pybullet (its default backend, each supersample) and
+    Cycles (its defaults, where bpy imports), PR and DR, interleaved (raycast, pybullet,
+    raycast, ...) `rounds` times; `which` limits the renderers (raycast, pybullet, cycles).
+    Each run is one worker with a 2-worker run's threads (`share_cores(2)`: one llvmpipe,
+    ray-casting and BLAS thread), so that CPU / 2 is what both cores busy take per image."""
+    share_cores(2)
+    which = which or ["raycast", "pybullet"] + (["cycles"] if _has_bpy() else [])
     tmp = Path(tempfile.mkdtemp(prefix="bench-render-e2e-"))
     targets = {"dr": 5.0, "pr": 3.0}
     for w, h in sizes:
@@ -247,34 +341,42 @@ def e2e_rows(sizes: list[tuple[int, int]], scenes: int, rounds: int, supersample
             base = dict(preset=style, objects_per_scene=(5, 5), distractors_per_scene=(2, 2),
                         views=5, scenes=scenes, width=w, height=h)
             runs = {"raycast": RenderConfig(**base)}  # type: ignore[arg-type]
-            for ss in supersamples:
-                runs[f"pybullet s{ss}"] = RenderConfig(**base, renderer="pybullet",
-                                                       pybullet={"supersample": ss})
-            got: dict[str, list[tuple[float, float]]] = {k: [] for k in runs}
+            if "pybullet" in which:
+                for ss in supersamples:
+                    runs[f"pybullet s{ss}"] = RenderConfig(**base, renderer="pybullet",
+                                                           pybullet={"supersample": ss})
+            if "cycles" in which:
+                runs["cycles"] = RenderConfig(**base, renderer="cycles")  # type: ignore
+            got: dict[str, list[tuple[float, float, dict[str, float]]]] = {k: [] for k in runs}
             for _ in range(rounds):
                 for name, cfg in runs.items():
                     got[name].append(end_to_end(cfg, tmp / name.replace(" ", "")))
-            ray_rate, ray_cpu = np.median(np.array(got["raycast"]), axis=0)
+            ray_rate, ray_cpu = np.median(np.array([g[:2] for g in got["raycast"]]), axis=0)
             for name, vals in got.items():
-                rate, cpu = np.median(np.array(vals), axis=0)
+                rate, cpu = np.median(np.array([g[:2] for g in vals]), axis=0)
                 extra = "" if name == "raycast" else (
                     f"  -> {ray_cpu / cpu:.2f}x raycast by CPU, {rate / ray_rate:.2f}x by "
-                    f"wall (target {targets[style]:.0f}x)")
+                    f"wall" + (f" (target {targets[style]:.0f}x)" if name.startswith("pyb")
+                               else ""))
                 print(f"{w}x{h} {style} end to end, {name}: {1 / rate:6.3f} s wall | "
                       f"{cpu:6.3f} CPU/2 per image{extra}  [load {_load()}]")
+                split = {k: float(np.median([g[2][k] for g in vals])) for k in vals[0][2]}
+                print("    CPU/2 per image by stage: " + ", ".join(
+                    f"{k} {v:.3f}" for k, v in split.items() if abs(v) >= 0.0005))
     shutil.rmtree(tmp, ignore_errors=True)
 
 
 def renderers(samples: list[int], figure: Path | None, sizes: list[tuple[int, int]],
-              scenes: int, rounds: int, e2e: bool) -> None:
+              scenes: int, rounds: int, e2e: bool, which: list[str] | None = None,
+              draw_rows: bool = True) -> None:
     """Seconds per image of each colour drawer, PR and DR (module doc), then end to end."""
     print(f"{os.cpu_count()} CPUs, load average {_load()}; s per image: wall | CPU / 2 "
           "(process CPU time over 2, pybullet's drawing process included)")
-    for w, h in sizes:
+    for w, h in sizes if draw_rows else []:
         for style in ("pr", "dr"):
             _draw_rows(style, w, h, samples)
     if e2e:
-        e2e_rows(sizes, scenes, rounds, [1, 2])
+        e2e_rows(sizes, scenes, rounds, [1, 2], which)
     if figure is not None:
         three_renderers_figure(figure)
 
@@ -328,6 +430,10 @@ def main() -> None:
     ap.add_argument("--e2e-scenes", type=int, default=4,
                     help="--renderers: scenes per end-to-end run (the first is start-up)")
     ap.add_argument("--no-e2e", action="store_true", help="--renderers: drawing rows only")
+    ap.add_argument("--e2e-only", action="store_true",
+                    help="--renderers: end-to-end rows only")
+    ap.add_argument("--e2e-renderers", default="",
+                    help="--renderers: raycast,pybullet,cycles (default: all that import)")
     ap.add_argument("--scenes", type=int, default=8)
     ap.add_argument("--views", type=int, default=5)
     ap.add_argument("--rounds", type=int, default=3,
@@ -338,8 +444,10 @@ def main() -> None:
     args = ap.parse_args()
     if args.renderers:
         sizes = [tuple(int(v) for v in x.split("x")) for x in args.sizes.split(",")]
+        which = [x for x in args.e2e_renderers.split(",") if x] or None
         renderers([int(x) for x in args.samples.split(",") if x], args.figure,
-                  sizes, args.e2e_scenes, args.rounds, not args.no_e2e)  # type: ignore[arg-type]
+                  sizes, args.e2e_scenes, args.rounds, not args.no_e2e,  # type: ignore[arg-type]
+                  which, not args.e2e_only)
         return
     tmp = Path(tempfile.mkdtemp(prefix="bench-render-"))
     base = dict(objects_per_scene=(5, 5), distractors_per_scene=(2, 2), views=args.views,

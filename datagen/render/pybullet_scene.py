@@ -139,19 +139,25 @@ def obj_text(vertices: np.ndarray, faces: np.ndarray, normals: np.ndarray | None
         tri = v[f]
         nrm = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
         nrm /= np.maximum(np.linalg.norm(nrm, axis=1, keepdims=True), 1e-12)
-        n_idx = np.repeat(np.arange(len(f))[:, None], 3, 1)
+        nrm, inverse = np.unique(nrm, axis=0, return_inverse=True)  # each value once
+        n_idx = np.repeat(inverse.reshape(-1)[:, None], 3, 1)
     else:
         nrm = np.asarray(normals, np.float64)
         n_idx = f
     t_idx = None
+    uvs = None
     if uv is not None:
-        t_idx = np.arange(3 * len(f)).reshape(-1, 3) if corner_uv else f
+        uvs = np.asarray(uv, np.float64)
+        t_idx = f
+        if corner_uv:  # the corners' UVs, each distinct value once (a third of the lines
+            # of a closed mesh's; pybullet's vertices are per corner: the same image)
+            uvs, inverse = np.unique(uvs, axis=0, return_inverse=True)
+            t_idx = inverse.reshape(-1, 3)
     out = [("v %.6f %.6f %.6f\n" * len(v)) % tuple(v.ravel())]
     k = len(nrm)
     both = np.vstack([nrm, -nrm]) if two_sided else nrm
     out.append(("vn %.5f %.5f %.5f\n" * len(both)) % tuple(both.ravel()))
-    if uv is not None:
-        uvs = np.asarray(uv, np.float64)
+    if uvs is not None:
         out.append(("vt %.6f %.6f\n" * len(uvs)) % tuple(uvs.ravel()))
     fronts = [(f, n_idx, t_idx)]
     if two_sided:
