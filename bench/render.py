@@ -5,7 +5,8 @@ of the same scenes; and resident memory over a long run.
     .venv/bin/python bench/render.py [--scenes 6] [--views 5] [--rss-images 1000]
         [--lights 2]
     .venv/bin/python bench/render.py --renderers [--sizes 640x480,1280x720]
-        [--samples 4,16] [--e2e-scenes 4] [--rounds 3] [--no-e2e] [--figure PNG]
+        [--samples 4,16] [--e2e-scenes 4] [--rounds 3] [--no-e2e | --e2e-only]
+        [--e2e-renderers raycast,pybullet,cycles] [--figure PNG]
 
 `--renderers`: first the drawing alone, seconds per image of one view of a 5-object scene
 (PR: its room, furniture and clutter; DR: 2 distractors, clutter and a background), at each
@@ -15,9 +16,12 @@ scene's first view, which builds its bodies, timed apart) at supersample 1 and 2
 Cycles at each `--samples` where bpy imports (run it in .venv-cycles). Then end to end
 (`run_render`, 1 worker, `--e2e-scenes` scenes, the first one start-up), raycast and
 pybullet (auto backend) at supersample 1 and 2 interleaved `--rounds` times, medians, with
-pybullet's speed-up against the issue's targets (DR 5x, PR 3x). Wall time and CPU time / 2
-(the process's and its pybullet drawing process's: what a render that keeps both cores busy
-takes on 2 idle cores when other work shares the machine), with the load average.
+pybullet's speed-up against the issue's targets (DR 5x, PR 3x), and Cycles (its defaults)
+where bpy imports; under each end-to-end row its CPU per image split by stage (`Stages`:
+physics, label rays, drawing, building pybullet's bodies, the camera model, writing, ...).
+Wall time and CPU time / 2 (the process's and its pybullet drawing process's: what a render
+that keeps both cores busy takes on 2 idle cores when other work shares the machine), with
+the load average; every process runs with a 2-worker run's threads (`share_cores(2)`).
 `--figure`: PR and DR views from raycast, pybullet EGL, TinyRenderer (and Cycles where bpy
 imports) side by side (docs/images/render_three.png).
 
@@ -330,9 +334,8 @@ def e2e_rows(sizes: list[tuple[int, int]], scenes: int, rounds: int, supersample
     """End-to-end images/s of raycast, pybullet (its default backend, each supersample) and
     Cycles (its defaults, where bpy imports), PR and DR, interleaved (raycast, pybullet,
     raycast, ...) `rounds` times; `which` limits the renderers (raycast, pybullet, cycles).
-    Each run is one worker with a 2-worker run's threads (`share_cores(2)`: one llvmpipe,
-    ray-casting and BLAS thread), so that CPU / 2 is what both cores busy take per image."""
-    share_cores(2)
+    Each run is one worker with a 2-worker run's threads (`renderers`), so that CPU / 2 is
+    what both cores busy take per image."""
     which = which or ["raycast", "pybullet"] + (["cycles"] if _has_bpy() else [])
     tmp = Path(tempfile.mkdtemp(prefix="bench-render-e2e-"))
     targets = {"dr": 5.0, "pr": 3.0}
@@ -369,7 +372,11 @@ def e2e_rows(sizes: list[tuple[int, int]], scenes: int, rounds: int, supersample
 def renderers(samples: list[int], figure: Path | None, sizes: list[tuple[int, int]],
               scenes: int, rounds: int, e2e: bool, which: list[str] | None = None,
               draw_rows: bool = True) -> None:
-    """Seconds per image of each colour drawer, PR and DR (module doc), then end to end."""
+    """Seconds per image of each colour drawer, PR and DR (module doc), then end to end.
+    Everything runs with a 2-worker run's threads (`share_cores(2)`: one llvmpipe,
+    ray-casting and BLAS thread per process), what a render that keeps both cores busy
+    gives each process."""
+    share_cores(2)
     print(f"{os.cpu_count()} CPUs, load average {_load()}; s per image: wall | CPU / 2 "
           "(process CPU time over 2, pybullet's drawing process included)")
     for w, h in sizes if draw_rows else []:
