@@ -412,6 +412,34 @@ def test_obj_text_is_two_sided_only_when_asked():
     assert faces(obj_text(v, f, None, None, False, True)) == 24
 
 
+def _corners(text: str, key: str, slot: int) -> np.ndarray:
+    """Each face corner's `key` ("vt", "vn") values as an OBJ's face lines index them."""
+    rows = [ln.split()[1:] for ln in text.splitlines() if ln.startswith(key + " ")]
+    idx = [int(c.split("/")[slot]) - 1 for ln in text.splitlines() if ln.startswith("f ")
+           for c in ln.split()[1:]]
+    return np.array(rows, float)[idx]
+
+
+def test_obj_text_writes_each_corner_uv_and_flat_normal_once_for_the_same_corners():
+    """A box-mapped mesh's corner UVs and a flat mesh's face normals repeat across faces:
+    each distinct value is one line, and every face corner still gets its own value."""
+    from datagen.render.recorded import box_axes
+
+    v, f = box_mesh((0.1, 0.2, 0.3))
+    a, b = box_axes(v, f)
+    uv = np.stack([a, b], 1)  # (3F, 2): one per corner
+    text = obj_text(v, f, None, uv, True, True)
+    lines = text.splitlines()
+    assert sum(ln.startswith("vt ") for ln in lines) == len(np.unique(uv, axis=0)) < len(uv)
+    assert sum(ln.startswith("vn ") for ln in lines) == 2 * 6  # six face directions, both ways
+    front = _corners(text, "vt", 1)[: 3 * len(f)]
+    assert np.array_equal(front, np.round(uv, 6))
+    tri = v[f]
+    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    assert np.allclose(_corners(text, "vn", 2)[: 3 * len(f)], np.repeat(n, 3, 0), atol=1e-5)
+
+
 def test_labels_alone_equal_what_render_gives(tmp_path):
     """RecordedScene.labels (rays through the pixel centres only) returns the very depth,
     tags, parts, albedo and specular level of ShadeScene.render: the labels of a run with

@@ -2,15 +2,16 @@
 surfaces and one light for a `shading.Lighting`.
 
 pybullet draws meshes from OBJ files with both renderers (the EGL plugin does not draw
-in-memory vertices: with pybullet 3.2.7 `createMultiBody` of a `createVisualShape(GEOM_MESH,
-vertices=, indices=)` shape crashes the process once the plugin is loaded, after "issue
-extracting mesh from COLLADA/STL file") and takes a surface's texture from the OBJ's MTL (`map_Kd`; a texture
-set on a body with `changeVisualShape` lands on other bodies with EGL); it keeps every mesh
-and texture it has read under its file name for the life of the process. So the files are
-content-addressed (`SceneFiles`): a name is the digest of what is in it, and the same name
-always holds the same bytes. A mesh's geometry and UVs recur in every scene (the UVs of a
-box-mapped material do not depend on the scene's material), so their OBJ text is kept and
-only its first line, the MTL, changes. Translation:
+in-memory vertices: with pybullet 3.2.7 `createMultiBody` of a
+`createVisualShape(GEOM_MESH, vertices=, indices=)` shape crashes the process once the
+plugin is loaded, after "issue extracting mesh from COLLADA/STL file") and takes a
+surface's texture from the OBJ's MTL (`map_Kd`; a texture set on a body with
+`changeVisualShape` lands on other bodies with EGL); it keeps every mesh and texture it has
+read under its file name for the life of the process. So the files are content-addressed
+(`SceneFiles`): a name is the digest of what is in it, and the same name always holds the
+same bytes. A mesh's geometry and UVs recur in every scene (the UVs of a box-mapped
+material do not depend on the scene's material), so their OBJ text is kept and only its
+first line, the MTL, changes. Translation:
 
 - a material with a UV-mapped image (a mesh's `map_Kd`, a baked texture): the image as the
   texture, by the mesh's own UVs; a colour other than white is multiplied into it (in
