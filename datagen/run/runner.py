@@ -54,8 +54,9 @@ def share_cores(workers: int) -> None:
     thread per core in every process, and N workers x N threads on N cores lose throughput
     to switching (2 workers on 2 cores: median 17 % in paired runs). A value the user set
     is kept. Call before the library starts (before the renderer is created); the images
-    do not depend on it. numpy's OpenBLAS gets one thread (`blas`: its threads spin on a
-    busy machine, and a render's products are too skinny to gain from more)."""
+    do not depend on it. numpy's OpenBLAS gets one thread (`run.blas`: its threads spin on
+    a busy machine, and the jobs' products, image- or cloud-sized by 3, gain nothing from
+    more)."""
     from datagen.run.blas import set_blas_threads
 
     os.environ.setdefault("LP_NUM_THREADS", str(max(1, (os.cpu_count() or 1) // workers)))
