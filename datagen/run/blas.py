@@ -1,14 +1,14 @@
 """The thread count of numpy's OpenBLAS, set at run time (numpy has no call for it; the
 OPENBLAS_NUM_THREADS variable only counts before numpy is imported).
 
-The jobs' matrix products are image- or cloud-sized and skinny, like the (H x W, 3) @ (3,
-3) of a view's ray directions: memory-bound, a millisecond on one thread. OpenBLAS splits
-them over every core and its threads wait for each other by spinning, so on a busy machine
-(the other worker, the pybullet drawing process, anything else) one such product took 48-50
-ms of CPU instead of 0.6 ms (measured on the 2-core bench machine, 20 products of (640 x
-480, 3) @ (3, 3): 1 thread 0.63 ms every time, 2 threads 1.2 or 48 ms depending on the
-load). The products are the same bytes for any thread count (each row is one thread's sum;
-checked by digest).
+The jobs' matrix products are image- or cloud-sized and skinny, like the
+(H x W, 3) @ (3, 3) of a view's ray directions: memory-bound, a millisecond on one thread.
+OpenBLAS splits them over every core and its threads wait for each other by spinning, so
+on a busy machine (the other worker, the pybullet drawing process, anything else) one such
+product took 48-50 ms of CPU instead of 0.6 ms (measured on the 2-core bench machine, 20
+products of (640 x 480, 3) @ (3, 3): 1 thread 0.63 ms every time, 2 threads 1.2 or 48 ms
+depending on the load). The products are the same bytes for any thread count (each row is
+one thread's sum; checked by digest).
 """
 
 from __future__ import annotations
