@@ -276,7 +276,7 @@ class Stages:
         writer = images.BackgroundWriter  # encode on the calling thread (class doc)
         for name, write in (("png", images.write_png), ("jpg", images.write_jpg)):
             self._undo.append((writer, name, writer.__dict__[name]))
-            setattr(writer, name, lambda _self, path, img, *a, _w=write: _w(path, img, *a))
+            setattr(writer, name, lambda _s, path, img, *a, _w=write, **kw: _w(path, img, *a, **kw))
         return self
 
     def __exit__(self, *exc: object) -> None:
