@@ -222,7 +222,8 @@ def xtion(rgb: np.ndarray, rng: np.random.Generator, K: np.ndarray,
     wb = (np.asarray(p.cast) / (estimate / estimate[1])).astype(np.float32)
     x = x * wb
     # a room too dim for the longest exposure at the highest gain: the image stays darker
-    g = _auto_exposure(x, p.ae_target, p.ae_clip_share) * min(1.0, p.ae_max_gain / state.room_exposure)
+    g = _auto_exposure(x, p.ae_target, p.ae_clip_share) * min(
+        1.0, p.ae_max_gain / state.room_exposure)
     analog = float(np.clip(state.room_exposure, 1.0, p.ae_max_gain))
     x = x * np.float32(g)
     if p.saturation != 1.0:  # the colour correction, about each pixel's luminance
