@@ -212,7 +212,7 @@ def render_frame(ctx, models: dict, fr: dict, seed: int):  # noqa: ANN001, ANN20
 
 LUMA = np.array([0.299, 0.587, 0.114])  # BT.601, as the camera's YUV
 BLOCK = 16
-BINS = ((32, 96), (96, 160), (160, 224))
+BINS = ((8, 32), (32, 96), (96, 160), (160, 224))
 
 
 def _residual(rgb: np.ndarray) -> np.ndarray:

@@ -9,8 +9,9 @@ The camera's steps, in the order light meets them: the lens blurs and vignettes;
 auto exposure meters the scene and sets exposure time and gain; white balance (from the
 scene's light, with the measured error) and the camera's colour cast; colour correction
 (saturation); shot noise and read noise grown by the gain, correlated across channels and
-pixels as demosaicing leaves it; clipping at white; the 2.2 tone curve; sharpening; the YUV
-4:2:2 stream (chroma shared by each pair of columns) decoded to 8-bit RGB.
+pixels as demosaicing leaves it; clipping at white; the BT.709 tone curve (a toe at
+black); sharpening; the YUV 4:2:2 stream (chroma shared by each pair of columns) decoded
+to 8-bit RGB.
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from datagen.render.lighting import GAMMA, TO_LINEAR
+from datagen.render.lighting import TO_LINEAR
 from datagen.render.shading import Lighting
 
 MODELS = ("none", "xtion")
@@ -79,8 +80,9 @@ class ColourSensor:
     #: read-noise floor, both amplified by the gain (and the blue channel's white-balance
     #: gain). Fitted: noise sigma in flat blocks at luma 32-96 / 96-160 / 160-224 (real 10.2
     #: / 7.9 / 4.1: falling with brightness, so a floor) and the noise's chroma share (real
-    #: 0.44)
-    noise_k: float = 0.0065
+    #: 0.44); refitted with the BT.709 tone curve (`encode`) on flat grey patches in the
+    #: camera states render draws: 11.0 / 6.2 / 4.8 (0.0065 under a pure 2.2 power)
+    noise_k: float = 0.0055
     noise_floor: float = 0.6
     channel_gain: tuple[float, float, float] = (1.0, 1.0, 4.5)
     #: correlation of the noise between channels (R-G, R-B, G-B; demosaicing shares
@@ -140,6 +142,17 @@ def _correlated_noise(rng: np.random.Generator, h: int, w: int, p: ColourSensor,
     return n
 
 
+def encode(x: np.ndarray) -> np.ndarray:
+    """Linear light (0..1, clipped) to the camera's display values (0..1): the BT.709
+    transfer function of video cameras, a power 0.45 with a straight toe of slope 4.5 below
+    0.018. The toe is what keeps the noise of the darkest pixels small: a pure power has
+    an unbounded slope at black, and turned the read noise of a dark desk into 19 grey
+    levels of noise at luma 8-32 where the real camera has 6.7 (bench/rgb_realism.py)."""
+    x = np.clip(x, 0.0, 1.0)
+    return np.where(x < 0.018, 4.5 * x, 1.099 * np.power(np.maximum(x, 0.018), 0.45) - 0.099
+                    ).astype(np.float32)
+
+
 def _auto_exposure(x: np.ndarray, target: float, clip_share: float = 1.0) -> float:
     """The exposure gain that brings the image's mean luma (8-bit BT.601 of the encoded
     image, white clipped) to `target`, or less where more than `clip_share` of the pixels
@@ -148,7 +161,7 @@ def _auto_exposure(x: np.ndarray, target: float, clip_share: float = 1.0) -> flo
     small = cv2.resize(x, None, fx=0.125, fy=0.125, interpolation=cv2.INTER_AREA)
 
     def luma(g: float) -> float:
-        return float((np.clip(small * g, 0, 1) ** (1 / GAMMA) @ YCC[0]).mean() * 255)
+        return float((encode(small * g) @ YCC[0]).mean() * 255)
 
     lo, hi = 1e-3, 1e3
     if luma(hi) <= target:  # a black image: no gain reaches the target
@@ -232,7 +245,7 @@ def xtion(rgb: np.ndarray, rng: np.random.Generator, K: np.ndarray,
     var = np.clip(x, 0, 1) + np.float32(p.noise_floor)
     var *= np.float32(analog) * np.asarray(p.channel_gain, np.float32)
     x += _correlated_noise(rng, h, w, p, scale) * (np.float32(p.noise_k) * np.sqrt(var))
-    d = np.clip(x, 0.0, 1.0, out=x) ** np.float32(1 / GAMMA) * np.float32(255.0)
+    d = encode(x) * np.float32(255.0)
     if p.sharpen_amount > 0:
         soft = cv2.GaussianBlur(d, (0, 0), p.sharpen_px * scale, borderType=cv2.BORDER_REFLECT)
         d = d + p.sharpen_amount * (d - soft)
