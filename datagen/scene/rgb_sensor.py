@@ -17,6 +17,7 @@ to 8-bit RGB.
 from __future__ import annotations
 
 import dataclasses
+import functools
 from dataclasses import dataclass
 
 import cv2
@@ -210,14 +211,26 @@ def draw_state(rng: np.random.Generator, p: ColourSensor = XTION) -> SensorState
     return SensorState(exposure, (float(err[0]), float(err[1])))
 
 
+@functools.lru_cache(maxsize=8)
+def _vignette(h: int, w: int, fx: float, fy: float, cx: float, cy: float,
+              power: float) -> np.ndarray:
+    """(H, W, 1) cos^power of each pixel's angle off the optical axis (the same for every
+    view of a camera: made once)."""
+    v, u = np.mgrid[0:h, 0:w].astype(np.float32)
+    f64 = np.float64  # the intrinsics in double precision, as the factor has always been
+    tan2 = ((u - f64(cx)) / f64(fx)) ** 2 + ((v - f64(cy)) / f64(fy)) ** 2
+    out = ((1.0 / (1.0 + tan2)) ** (power / 2))[..., None]
+    out.flags.writeable = False
+    return out
+
+
 def _optics(x: np.ndarray, K: np.ndarray, p: ColourSensor, scale: float) -> np.ndarray:
     """The lens: blur and natural vignetting (cos^power of the angle off the axis)."""
     h, w = x.shape[:2]
     if p.blur_px > 0:
         x = cv2.GaussianBlur(x, (0, 0), p.blur_px * scale, borderType=cv2.BORDER_REFLECT)
-    v, u = np.mgrid[0:h, 0:w].astype(np.float32)
-    tan2 = ((u - K[0, 2]) / K[0, 0]) ** 2 + ((v - K[1, 2]) / K[1, 1]) ** 2
-    return x * ((1.0 / (1.0 + tan2)) ** (p.vignetting_power / 2))[..., None]
+    return x * _vignette(h, w, float(K[0, 0]), float(K[1, 1]), float(K[0, 2]),
+                         float(K[1, 2]), float(p.vignetting_power))
 
 
 def xtion(rgb: np.ndarray, rng: np.random.Generator, K: np.ndarray,
