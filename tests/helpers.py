@@ -163,3 +163,35 @@ def egl_available() -> bool:
     if hasattr(r, "close"):
         r.close()
     return True
+
+
+def two_part_spec(tmp_path: Path, material: str = "material: {color: [0.2, 0.5, 0.8]}\n",
+                  open_top: bool = False) -> Path:
+    """A spec (returned: its YAML) of a 10 x 6 x 4 cm box, or with `open_top` the lower half
+    of a sphere (a bowl-like open sheet), in two parts (left: grasp, right: cut), with the
+    YAML `material` line."""
+    import trimesh
+
+    mesh = trimesh.creation.box(extents=(0.1, 0.06, 0.04))
+    if open_top:
+        s = trimesh.creation.icosphere(subdivisions=3, radius=0.06)
+        mesh = s.submesh([np.flatnonzero(s.triangles_center[:, 2] < 0)], append=True)
+    mesh.export(tmp_path / "obj.obj")
+    (tmp_path / "thing.yaml").write_text(
+        "name: thing\nid: 7\nmesh: obj.obj\n" + material +
+        "parts:\n  - {name: left, id: 1, affordance: grasp, select: {halfspace: "
+        "{axis: x, below: 0.5}}}\n  - {name: right, id: 2, affordance: cut, select: rest}\n")
+    return tmp_path / "thing.yaml"
+
+
+def assert_same_labels(raycast: Path, other: Path) -> None:
+    """Two render outputs of the same seed (2 colour images, COCO, masks, depth): every
+    label file the same bytes, every colour image different (another drawer's)."""
+    a, b = tree_digest(raycast), tree_digest(other)
+    assert a.keys() == b.keys()
+    rgb = [k for k in a if "/rgb/" in k]
+    labels = [k for k in a if k not in rgb and k != "dataset.json"]
+    assert len(rgb) == 2 and any(k.startswith("coco/") for k in labels)
+    assert any("/mask_visib/" in k for k in labels) and any("/depth/" in k for k in labels)
+    assert [k for k in labels if a[k] != b[k]] == []
+    assert all(a[k] != b[k] for k in rgb)

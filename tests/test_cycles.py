@@ -11,7 +11,7 @@ import shutil
 import cv2
 import numpy as np
 import pytest
-from helpers import tree_digest
+from helpers import assert_same_labels, tree_digest
 from typer.testing import CliRunner
 
 from datagen.cli import app
@@ -203,14 +203,7 @@ def test_labels_are_byte_identical_to_the_raycast_run(both):
     byte for byte: COCO views, BOP scene files, masks, depth, part and affordance labels
     (a pair scene: a PR and a DR view, the DR one on a background)."""
     root, _, _ = both
-    a, b = tree_digest(root / "raycast"), tree_digest(root / "cycles")
-    assert a.keys() == b.keys()
-    rgb = [k for k in a if "/rgb/" in k]
-    labels = [k for k in a if k not in rgb and k != "dataset.json"]
-    assert len(rgb) == 2 and any(k.startswith("coco/") for k in labels)
-    assert any("/mask_visib/" in k for k in labels) and any("/depth/" in k for k in labels)
-    assert [k for k in labels if a[k] != b[k]] == []
-    assert all(a[k] != b[k] for k in rgb)  # and the colour images are Cycles'
+    assert_same_labels(root / "raycast", root / "cycles")  # the colour images Cycles'
 
 
 def test_manifest_records_the_renderer_and_the_index_check(both):

@@ -10,8 +10,7 @@ import shutil
 import cv2
 import numpy as np
 import pytest
-import trimesh
-from helpers import kill_and_resume, tree_digest
+from helpers import assert_same_labels, kill_and_resume, tree_digest, two_part_spec
 from typer.testing import CliRunner
 
 from datagen.cli import app
@@ -98,14 +97,7 @@ def test_labels_are_byte_identical_to_the_raycast_run(runs, backend):
     root, out = runs
     if backend not in out:
         pytest.skip("EGL cannot draw here")
-    a, b = tree_digest(root / "raycast"), tree_digest(root / backend)
-    assert a.keys() == b.keys()
-    rgb = [k for k in a if "/rgb/" in k]
-    labels = [k for k in a if k not in rgb and k != "dataset.json"]
-    assert len(rgb) == 2 and any(k.startswith("coco/") for k in labels)
-    assert any("/mask_visib/" in k for k in labels) and any("/depth/" in k for k in labels)
-    assert [k for k in labels if a[k] != b[k]] == []
-    assert all(a[k] != b[k] for k in rgb)  # and the colour images are pybullet's
+    assert_same_labels(root / "raycast", root / backend)  # the colour images pybullet's
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
@@ -200,22 +192,9 @@ def test_ray_backend_draws_the_same_files(tmp_path):
 
 
 # -- what pybullet draws -----------------------------------------------------------------
-def _two_part_spec(tmp_path, open_top: bool = False):
-    mesh = trimesh.creation.box(extents=(0.1, 0.06, 0.04))
-    if open_top:  # a bowl-like open sheet: the lower half of a sphere
-        s = trimesh.creation.icosphere(subdivisions=3, radius=0.06)
-        mesh = s.submesh([np.flatnonzero(s.triangles_center[:, 2] < 0)], append=True)
-    mesh.export(tmp_path / "obj.obj")
-    (tmp_path / "thing.yaml").write_text(
-        "name: thing\nid: 7\nmesh: obj.obj\nmaterial: {color: [0.2, 0.5, 0.8]}\n"
-        "parts:\n  - {name: left, id: 1, affordance: grasp, select: {halfspace: "
-        "{axis: x, below: 0.5}}}\n  - {name: right, id: 2, affordance: cut, select: rest}\n")
-    return load_object(tmp_path / "thing.yaml")
-
-
 def test_an_untextured_two_part_object_is_one_material(drawer, tmp_path):
     """Both parts in the spec's blue, alike (label colours differ by part: grasp and cut)."""
-    model = _two_part_spec(tmp_path)
+    model = load_object(two_part_spec(tmp_path))
     sc = RecordedScene(1)
     add_object(sc, model, make_T(np.eye(3), np.array([0, 0, 0.02])), pr_materials(model), 1)
     light = Lighting((AreaLight((0.0, 0.0, 1.0), 0.0),), (0.2, 0.2, 0.2))
@@ -231,7 +210,7 @@ def test_an_untextured_two_part_object_is_one_material(drawer, tmp_path):
 
 def test_an_open_bowl_seen_from_above_shows_its_inside(drawer, tmp_path):
     """pybullet culls back faces: an open mesh gets its faces both ways round."""
-    model = _two_part_spec(tmp_path, open_top=True)
+    model = load_object(two_part_spec(tmp_path, open_top=True))
     sc = RecordedScene(1)
     add_object(sc, model, make_T(np.eye(3), np.array([0, 0, 0.06])), pr_materials(model), 1)
     img = drawer.draw(sc, CAM, T_CW, Lighting((), (1.0, 1.0, 1.0)))
@@ -444,7 +423,7 @@ def test_labels_alone_equal_what_render_gives(tmp_path):
     """RecordedScene.labels (rays through the pixel centres only) returns the very depth,
     tags, parts, albedo and specular level of ShadeScene.render: the labels of a run with
     another drawer cannot differ from the raycast run's."""
-    model = _two_part_spec(tmp_path)
+    model = load_object(two_part_spec(tmp_path))
     sc = _floor_and_box(tag_box=2)
     add_object(sc, model, make_T(np.eye(3), np.array([-0.05, 0, 0.02])), pr_materials(model), 1)
     full = sc.render(CAM, T_CW, LIGHT, np.random.default_rng(0), 2)

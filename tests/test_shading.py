@@ -4,11 +4,10 @@ colours), two-sided open meshes, textures by UV, DR materials per scene, sensor 
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import cv2
 import numpy as np
-import trimesh
+from helpers import two_part_spec
 
 from datagen.geometry.camera import Camera
 from datagen.geometry.se3 import make_T
@@ -105,21 +104,8 @@ def test_a_half_covered_edge_pixel_is_a_blend_and_labels_stay_native():
             assert cover[60, 80] in (0.0, 1.0) and edge in (0, 255)
 
 
-def _two_part_spec(tmp_path: Path, material: str, open_top: bool = False) -> Path:
-    mesh = trimesh.creation.box(extents=(0.1, 0.06, 0.04))
-    if open_top:  # a bowl-like open sheet: the lower half of a sphere
-        s = trimesh.creation.icosphere(subdivisions=3, radius=0.06)
-        mesh = s.submesh([np.flatnonzero(s.triangles_center[:, 2] < 0)], append=True)
-    mesh.export(tmp_path / "obj.obj")
-    (tmp_path / "thing.yaml").write_text(
-        "name: thing\nid: 7\nmesh: obj.obj\n" + material +
-        "parts:\n  - {name: left, id: 1, affordance: grasp, select: {halfspace: "
-        "{axis: x, below: 0.5}}}\n  - {name: right, id: 2, affordance: cut, select: rest}\n")
-    return tmp_path / "thing.yaml"
-
-
 def test_an_untextured_two_part_mesh_is_drawn_in_one_material(tmp_path):
-    model = load_object(_two_part_spec(tmp_path, "material: {color: [0.2, 0.5, 0.8]}\n"))
+    model = load_object(two_part_spec(tmp_path, "material: {color: [0.2, 0.5, 0.8]}\n"))
     mats = pr_materials(model)
     assert mats[0].color == mats[1].color and mats[0].image is None
     sc = ShadeScene(2)
@@ -138,7 +124,7 @@ def test_an_untextured_two_part_mesh_is_drawn_in_one_material(tmp_path):
 
 
 def test_an_open_bowl_seen_from_above_shows_its_inside(tmp_path):
-    model = load_object(_two_part_spec(tmp_path, "", open_top=True))
+    model = load_object(two_part_spec(tmp_path, "", open_top=True))
     T = make_T(np.eye(3), np.array([0, 0, 0.06]))
     r = Renderer(backend="tiny")
     try:
