@@ -73,21 +73,29 @@ def ransac_plane(points: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     return np.array([*best[0], best[1]])
 
 
-def frames(limit: int):  # noqa: ANN201 - yields per-frame dicts
+def read_frame(meta_path: Path) -> tuple[dict, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """One YCB-Video frame from its `-meta.mat`: (meta, K, depth in m, class label map,
+    rgb)."""
     from scipy.io import loadmat
+
+    stem = str(meta_path)[:-len("-meta.mat")]
+    meta = loadmat(meta_path)
+    K = meta["intrinsic_matrix"].astype(float)
+    depth = cv2.imread(stem + "-depth.png", -1).astype(np.float64) / float(
+        meta["factor_depth"].ravel()[0])
+    label = cv2.imread(stem + "-label.png", -1)
+    rgb = cv2.imread(stem + "-color.png")[..., ::-1].copy()
+    return meta, K, depth, label, rgb
+
+
+def frames(limit: int):  # noqa: ANN201 - yields per-frame dicts
 
     classes = (ROOT / "classes.txt").read_text().split()
     models: dict = {}
     rng = np.random.default_rng(0)
     for video in sorted((ROOT / "data").iterdir()):
         for meta_path in sorted(video.glob("*-meta.mat"))[:limit]:
-            stem = str(meta_path)[:-len("-meta.mat")]
-            meta = loadmat(meta_path)
-            K = meta["intrinsic_matrix"].astype(float)
-            real = cv2.imread(stem + "-depth.png", -1).astype(np.float64) / float(
-                meta["factor_depth"].ravel()[0])
-            label = cv2.imread(stem + "-label.png", -1)
-            rgb = cv2.imread(stem + "-color.png")[..., ::-1]
+            meta, K, real, label, rgb = read_frame(meta_path)
             names = [classes[i - 1] for i in meta["cls_indexes"].ravel()]
             h, w = real.shape
             scene = _mesh_scene(models, names, meta["poses"])

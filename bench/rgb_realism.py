@@ -52,7 +52,7 @@ from pathlib import Path
 
 import cv2
 import numpy as np
-from depth_realism import ransac_plane  # the same table plane as the depth bench
+from depth_realism import ransac_plane, read_frame  # the depth bench's plane, frames
 
 from datagen.geometry.camera import Camera
 from datagen.geometry.se3 import inv_T, make_T
@@ -79,20 +79,13 @@ def real_frames(per_clip: int):  # noqa: ANN201 - yields per-frame dicts
     """Every `20 // per_clip`-th frame of each clip: rgb, label (class map), K, poses
     (T_cam_obj per object), class names, T_cam_world (z up from the table plane, origin
     under the objects) and the table's median colour."""
-    from scipy.io import loadmat
 
     classes = (ROOT / "classes.txt").read_text().split()
     rng = np.random.default_rng(0)
     for video in sorted((ROOT / "data").iterdir()):
         metas = sorted(video.glob("*-meta.mat"))
         for meta_path in metas[::max(1, len(metas) // per_clip)][:per_clip]:
-            stem = str(meta_path)[:-len("-meta.mat")]
-            meta = loadmat(meta_path)
-            K = meta["intrinsic_matrix"].astype(float)
-            depth = cv2.imread(stem + "-depth.png", -1).astype(np.float64) / float(
-                meta["factor_depth"].ravel()[0])
-            label = cv2.imread(stem + "-label.png", -1)
-            rgb = cv2.imread(stem + "-color.png")[..., ::-1].copy()
+            meta, K, depth, label, rgb = read_frame(meta_path)
             idx = meta["cls_indexes"].ravel().astype(int)
             poses = [make_T(meta["poses"][:, :3, k], meta["poses"][:, 3, k])
                      for k in range(len(idx))]
@@ -112,7 +105,8 @@ def real_frames(per_clip: int):  # noqa: ANN201 - yields per-frame dicts
             with np.errstate(divide="ignore", invalid="ignore"):
                 zp = d / (rays @ n)
             table = bg & (np.abs(depth - zp) < 0.02)
-            yield {"name": f"{video.name}/{Path(stem).name}", "rgb": rgb, "label": label,
+            frame = meta_path.name.removesuffix("-meta.mat")
+            yield {"name": f"{video.name}/{frame}", "rgb": rgb, "label": label,
                    "K": K, "poses": poses, "names": [classes[i - 1] for i in idx],
                    "T_cam_world": make_T(R, origin),
                    "table_rgb": np.median(rgb[table].reshape(-1, 3), 0) / 255.0}
