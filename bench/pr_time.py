@@ -59,7 +59,11 @@ def main() -> None:
     ap.add_argument("--views", type=int, default=5)
     args = ap.parse_args()
     if not (args.baseline / "datagen" / "__init__.py").is_file():
-        sys.exit(f"error: --baseline {args.baseline} is not a datagen checkout")
+        print(f"error: --baseline {args.baseline} is not a datagen checkout", file=sys.stderr)
+        sys.exit(2)
+    if args.rounds < 1 or args.scenes < 1 or args.views < 1:
+        print("error: --rounds, --scenes and --views must be at least 1", file=sys.stderr)
+        sys.exit(2)
     trees = {"this tree": REPO, "baseline": args.baseline.resolve()}
     runs: dict[str, list[tuple[float, float]]] = {k: [] for k in trees}
     images = args.scenes * args.views
