@@ -85,6 +85,33 @@ def test_grain_varies_the_albedo_by_cell_and_leaves_plain_materials_alone():
     assert np.array_equal(b, grained.albedo(pts, up, None)[:, 0])  # no random state
 
 
+def test_a_far_fine_texture_reads_as_its_mean_and_a_near_one_is_unchanged():
+    """Box-mapped lookups are filtered to the pixel's footprint: a one-texel checker seen
+    from far (a footprint of 8 texels) reads as its linear mean, not as point samples of
+    black and white; up close (footprint under a texel) the lookup is the point sample it
+    always was; and the grain shrinks as a pixel averages more of its cells."""
+    img = np.zeros((256, 256, 3), np.uint8)
+    img[(np.add.outer(np.arange(256), np.arange(256)) % 2) == 0] = 255
+    m = Material((1.0, 1.0, 1.0), image=img, mapping="box", px_per_m=1000.0)
+    rng = np.random.default_rng(0)
+    pts = np.zeros((2000, 3), np.float32)
+    pts[:, :2] = rng.uniform(-0.1, 0.1, (2000, 2))
+    up = np.tile(np.array([[0, 0, 1.0]], np.float32), (2000, 1))
+    point = m.albedo(pts, up, None)[:, 0]
+    far = m.albedo(pts, up, None, np.full(2000, 0.008, np.float32))[:, 0]
+    near = m.albedo(pts, up, None, np.full(2000, 0.0005, np.float32))[:, 0]
+    assert point.std() > 0.1  # aliasing: each sample black, white or between
+    assert abs(far.mean() - 0.5) < 0.02 and far.std() < 0.02
+    assert np.array_equal(near, point)
+    # between mip levels the lookup blends them: a footprint of 3 texels lies between 2 and 4
+    mid = m.albedo(pts, up, None, np.full(2000, 0.003, np.float32))[:, 0]
+    assert mid.std() < point.std()
+    grained = Material((0.5, 0.5, 0.5), grain=0.15)
+    spread = [np.ptp(grained.albedo(pts, up, None, np.full(2000, f, np.float32))[:, 0])
+              for f in (0.0002, 0.001, 0.004)]
+    assert spread[0] > 1.9 * spread[1] > 3.8 * spread[2] * 0.95
+
+
 def test_a_cover_reads_the_right_way_round_from_above():
     """Box mapping runs image rows along +y: the cover's top (its title, the image's first
     rows) must lie at +y, away from a viewer at -y, and its left at -x (not mirrored)."""
@@ -162,10 +189,17 @@ def test_a_carpet_is_rows_of_loops_with_the_real_carpets_contrast():
     cv = np.mean([g[y:y + 40, x:x + 40].std() / g[y:y + 40, x:x + 40].mean()
                   for y in range(0, 400, 40) for x in range(0, 400, 40)])
     assert cv > 0.45, cv
-    col = g[:, 200] - g[:, 200].mean()  # across the rows: the loops' 4 mm pitch, 5.3 px
-    spec = np.abs(np.fft.rfft(col))
-    period = len(col) / max(1, int(np.argmax(spec[20:])) + 20)
-    assert 4.8 <= period <= 5.8, period
+    # across the rows: the loops' pitch, 4 mm times the carpet's scale (1-1.9: the two real
+    # carpets' 4 and 7 mm), 5.3-10.1 px; carpets differ
+    periods = []
+    for seed in range(6):
+        g = cv2.cvtColor(details.carpet(np.random.default_rng(seed), 400, 400, 1330.0),
+                         cv2.COLOR_RGB2GRAY).astype(np.float64)
+        row = g.mean(1)  # each row of loops' profile, the same for every row
+        spec = np.abs(np.fft.rfft(row - row.mean()))
+        periods.append(400 / (int(np.argmax(spec[30:])) + 30))
+    assert all(5.0 <= p <= 10.6 for p in periods), periods
+    assert max(periods) > 1.3 * min(periods), periods
 
 
 def test_the_pybullet_drawer_shows_the_monitors_screen_and_labels_it_background():
@@ -201,3 +235,25 @@ def test_the_pybullet_drawer_shows_the_monitors_screen_and_labels_it_background(
     a = cv2.cvtColor(ray.rgb, cv2.COLOR_RGB2GRAY)[screen].astype(float)
     b = cv2.cvtColor(img, cv2.COLOR_RGB2GRAY)[screen].astype(float)
     assert np.corrcoef(a.ravel(), b.ravel())[0, 1] > 0.5  # the same desktop, where it is
+
+
+def test_a_plain_board_is_flat_and_a_table_kind_can_be_named():
+    """The melamine board (YCB-Video's tables are plain boards and desks) has no grain or
+    print: its image's pixel-scale detail is far under the painted plaster's. A role's
+    kind can be named (bench/rgb_realism.py draws the real clips' board and carpet)."""
+    from datagen.scene.environments import draw_room, environment_boxes
+    from datagen.scene.looks import TABLES, env_materials
+    from datagen.scene.physics import Support
+
+    rng = np.random.default_rng(3)
+    board = SURFACES["melamine"][0](rng, 256, 256, 600.0, None)
+    painted = SURFACES["painted"][0](rng, 256, 256, 600.0, None)
+    assert _lap_var(board) < 0.2 * _lap_var(painted)
+    assert "melamine" in TABLES
+    support = Support()
+    room = draw_room(support, np.random.default_rng(4), True)
+    boxes = environment_boxes(support, True, room)
+    for seed in range(4):
+        _, named = env_materials(boxes, True, "table", np.random.default_rng(seed),
+                                 kinds={"support": "melamine", "floor": "carpet"})
+        assert named["support"].startswith("melamine") and named["floor"] == "carpet"

@@ -232,26 +232,30 @@ def remote(rng: np.random.Generator, size_m: tuple[float, float], px_per_m: floa
     return img
 
 
-#: loop-pile carpet: the loops' pitch across and along their rows (m), the backing's
-#: brightness between loops (share of the yarn's) and the spread of the loops' tones.
-#: The office carpets of YCB-Video (clips 0000 and 0001) show rows of loops with dark gaps,
-#: their grey-level std over mean 0.55 and 0.64 (40 px windows of 000001, 0.9 m away),
-#: ours 0.23 with the earlier per-tuft speckle and 0.53 with these (a carpet plane 0.9 m
-#: away at 38 degrees, the Xtion's intrinsics, drawn and passed through `--rgb-sensor
-#: xtion`, 4 seeds)
+#: loop-pile carpet: the loops' pitch across and along their rows (m; each carpet's
+#: scaled by CARPET_SCALE), the backing's brightness between loops (share of the yarn's)
+#: and the spread of the loops' tones. The office carpets of YCB-Video (clips 0000 and
+#: 0001) show rows of loops with dark gaps, their grey-level std over mean 0.55 and 0.64
+#: (40 px windows of 000001, 0.9 m away), ours 0.23 with the earlier per-tuft speckle and
+#: 0.53 with these (a carpet plane 0.9 m away at 38 degrees, the Xtion's intrinsics, drawn
+#: and passed through `--rgb-sensor xtion`, 4 seeds). The two carpets' pitches differ: about
+#: 3 px at 1.3 m in 0000 and 5 px at 1.5 m in 0001 (4 and 7 mm).
 CARPET_PITCH = (0.004, 0.003)
+CARPET_SCALE = (1.0, 1.9)
 CARPET_GAP = 0.12
 CARPET_SPREAD = 0.4
 
 
 def carpet(rng: np.random.Generator, h: int, w: int, px_per_m: float,
            tone: np.ndarray | None = None) -> np.ndarray:
-    """Loop-pile carpet: rows of yarn loops (CARPET_PITCH), each row offset by half a loop,
-    every loop a bump of its own tone (CARPET_SPREAD) over a dark backing (CARPET_GAP), a
-    share of loops of a second and third yarn colour (flecks, as office carpet tiles) and a
-    5 cm mottle. Drawn per pixel from the loops' grid (a floor's image is 2048 x 2048)."""
+    """Loop-pile carpet: rows of yarn loops (CARPET_PITCH x CARPET_SCALE), each row offset
+    by half a loop, every loop a bump of its own tone (CARPET_SPREAD) over a dark backing
+    (CARPET_GAP), a share of loops of a second and third yarn colour (flecks, as office
+    carpet tiles) and a 5 cm mottle. Drawn per pixel from the loops' grid (a floor's image
+    is 2048 x 2048)."""
     tone = np.array([0.42, 0.36, 0.27]) * rng.uniform(0.6, 1.2) if tone is None else tone
-    pr, pc = CARPET_PITCH[0] * px_per_m, CARPET_PITCH[1] * px_per_m  # loop pitch in px
+    scale = float(rng.uniform(*CARPET_SCALE)) * px_per_m
+    pr, pc = CARPET_PITCH[0] * scale, CARPET_PITCH[1] * scale  # loop pitch in px
     rows, cols = int(h / pr) + 2, int(w / pc) + 2
     shade = (1 + CARPET_SPREAD * rng.standard_normal((rows, cols), dtype=np.float32))
     yarn = np.broadcast_to(tone.astype(np.float32), (rows, cols, 3)) * \

@@ -5,6 +5,11 @@ colour may vary over the surface by an image, looked up either by the mesh's own
 coordinates (`mapping="uv"`: a scanned mesh's `map_Kd`) or by metric coordinates in the
 surface's own frame (`mapping="box"`: the two local axes across the dominant axis of the
 normal, `px_per_m` image pixels per metre, mirrored beyond the image so there is no seam).
+A box-mapped lookup is filtered to the pixel's footprint on the surface (`albedo`'s
+`footprint`): where a pixel covers more than one image pixel it reads a mip level (the
+image halved in linear light, blended between levels), and the `grain` shrinks as the
+cells it averages grow in number, as a camera's pixel integrates them. Without it a carpet
+or a speckled desk 1.5 m away is point-sampled to salt-and-pepper noise and moire.
 Procedural images are drawn at metric scale and large enough to cover a surface without
 repeating (a 1 m table at 1 mm per pixel), so wood has planks and grain, not swirls, and
 tiles have real tile sizes.
@@ -12,7 +17,7 @@ tiles have real tile sizes.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import Literal
 
 import cv2
@@ -48,11 +53,15 @@ class Material:
     #: of `grain_m` metres of the box-mapped surface (0: none; not drawn by Cycles or pybullet)
     grain: float = 0.0
     grain_m: float = 0.0005
+    #: the image's mip levels 1, 2, ... (linear light, float32), made on first need
+    _mips: list = field(default_factory=list, init=False, repr=False, compare=False)
 
     def albedo(self, local: np.ndarray, normal_local: np.ndarray,
-               uv: np.ndarray | None) -> np.ndarray:
+               uv: np.ndarray | None, footprint: np.ndarray | None = None) -> np.ndarray:
         """(N, 3) linear albedo at points `local` (N, 3; metres in the surface's frame) with
-        normals `normal_local` (N, 3), or texture coordinates `uv` (N, 2) for "uv"."""
+        normals `normal_local` (N, 3), or texture coordinates `uv` (N, 2) for "uv".
+        `footprint` (N,): the width (metres) of the surface a pixel covers there; a box
+        mapping is then filtered to it (none: point samples)."""
         base = np.asarray(self.color, np.float32)
         box = self.mapping == "box" or uv is None
         if box and (self.image is not None or self.grain > 0):
@@ -61,7 +70,7 @@ class Material:
             b = np.where(dom == 2, local[:, 1], local[:, 2])
         if self.image is None:
             out = np.broadcast_to(base, (len(local), 3))
-            return out * self._grain(a, b)[:, None] if self.grain > 0 else out
+            return out * self._grain(a, b, footprint)[:, None] if self.grain > 0 else out
         h, w = self.image.shape[:2]
         if not box:
             assert uv is not None  # box mapping is used where there are no UVs
@@ -72,18 +81,52 @@ class Material:
             x = a * self.px_per_m + w / 2
             y = b * self.px_per_m + h / 2
             wrap = cv2.BORDER_REFLECT_101
-        n = len(x)
-        rows = -(-n // _ROW)  # remap takes maps under 32767 rows: lay the points out in rows
-        mx = np.zeros(rows * _ROW, np.float32)
-        my = np.zeros(rows * _ROW, np.float32)
-        mx[:n], my[:n] = x, y
-        tex = cv2.remap(self.image, mx.reshape(rows, _ROW), my.reshape(rows, _ROW),
-                        cv2.INTER_LINEAR, borderMode=wrap)
-        out = _TO_LINEAR[np.asarray(tex, np.uint8).reshape(-1, 3)[:n]] * base
-        return out * self._grain(a, b)[:, None] if box and self.grain > 0 else out
+        lin = _TO_LINEAR[_lookup(self.image, x, y, wrap)]
+        if box and footprint is not None:  # minified: mip levels, blended (trilinear)
+            level = np.log2(np.maximum(np.asarray(footprint, np.float32) * self.px_per_m,
+                                       1.0))
+            far = np.flatnonzero(level > 0)
+            if far.size:
+                lin[far] = self._minified(x[far], y[far], level[far], lin[far], wrap)
+        out = lin * base
+        return out * self._grain(a, b, footprint)[:, None] if box and self.grain > 0 else out
 
-    def _grain(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        """(N,) 1 + grain * u, u in [-1, 1] hashed from the cell of (a, b) (metres)."""
+    def _minified(self, x: np.ndarray, y: np.ndarray, level: np.ndarray,
+                  level0: np.ndarray, wrap: int) -> np.ndarray:
+        """Linear colour at image points (x, y) read at fractional mip `level` (> 0): the
+        two levels around it blended (`level0`: the samples of level 0)."""
+        assert self.image is not None
+        if not self._mips:  # halve in linear light while a side is over 4 pixels
+            img = _TO_LINEAR[self.image]
+            while min(img.shape[:2]) > 4 and len(self._mips) < 12:
+                img = np.asarray(cv2.pyrDown(img, borderType=cv2.BORDER_REFLECT_101),
+                                 np.float32)
+                self._mips.append(img)
+        level = np.minimum(level, len(self._mips))
+        lo = np.floor(level).astype(np.int64)
+        frac = (level - lo).astype(np.float32)[:, None]
+        out = np.empty_like(level0)
+
+        def at(k: int, idx: np.ndarray) -> np.ndarray:
+            if k == 0:
+                return level0[idx]
+            s = np.float32(2.0 ** -k)
+            return _lookup(self._mips[k - 1], (x[idx] + 0.5) * s - 0.5,
+                           (y[idx] + 0.5) * s - 0.5, wrap)
+
+        for k in np.unique(lo):
+            idx = np.flatnonzero(lo == k)
+            a = at(int(k), idx)
+            if k < len(self._mips):
+                a = a + frac[idx] * (at(int(k) + 1, idx) - a)
+            out[idx] = a
+        return out
+
+    def _grain(self, a: np.ndarray, b: np.ndarray,
+               footprint: np.ndarray | None = None) -> np.ndarray:
+        """(N,) 1 + grain * u, u in [-1, 1] hashed from the cell of (a, b) (metres); where
+        a pixel covers several cells (`footprint`, metres) its amplitude falls as their
+        mean's: by the cells' count across, grain_m / footprint."""
         ia = np.floor(a / self.grain_m).astype(np.int64).astype(np.uint64)
         ib = np.floor(b / self.grain_m).astype(np.int64).astype(np.uint64)
         hsh = ia * np.uint64(0x9E3779B1) + ib * np.uint64(0x85EBCA77)
@@ -91,7 +134,22 @@ class Material:
         hsh *= np.uint64(0x2C1B3C6D)
         hsh ^= hsh >> np.uint64(12)
         u = (hsh & np.uint64(0xFFFF)).astype(np.float32) * np.float32(2 / 65535) - 1
+        if footprint is not None:
+            u *= np.minimum(1.0, np.float32(self.grain_m) / np.maximum(
+                np.asarray(footprint, np.float32), np.float32(1e-9)))
         return 1 + np.float32(self.grain) * u
+
+
+def _lookup(img: np.ndarray, x: np.ndarray, y: np.ndarray, wrap: int) -> np.ndarray:
+    """Bilinear samples of `img` (uint8 or float32) at image points (x, y): (N, 3)."""
+    n = len(x)
+    rows = -(-n // _ROW)  # remap takes maps under 32767 rows: lay the points out in rows
+    mx = np.zeros(rows * _ROW, np.float32)
+    my = np.zeros(rows * _ROW, np.float32)
+    mx[:n], my[:n] = x, y
+    tex = cv2.remap(img, mx.reshape(rows, _ROW), my.reshape(rows, _ROW), cv2.INTER_LINEAR,
+                    borderMode=wrap)
+    return np.asarray(tex).reshape(-1, 3)[:n]
 
 
 def solid(rgb: tuple[float, float, float] | np.ndarray, roughness: float = 0.6,
@@ -195,6 +253,24 @@ def painted(rng: np.random.Generator, h: int, w: int, px_per_m: float,
     return _u8(tone * v[..., None])
 
 
+#: display colours of plain boards and desks (melamine, plastic laminate, lacquer): white,
+#: light and mid grey, beige, and the dark brown and black of office desks
+PLAIN_TONES = ((0.86, 0.86, 0.84), (0.78, 0.78, 0.76), (0.55, 0.55, 0.54), (0.80, 0.74, 0.62),
+               (0.22, 0.17, 0.13), (0.10, 0.10, 0.10))
+
+
+def melamine(rng: np.random.Generator, h: int, w: int, px_per_m: float,
+             tone: np.ndarray | None = None) -> np.ndarray:
+    """A plain board or desk top (melamine, plastic laminate, lacquer): one flat colour with
+    a faint, broad mottle and no grain. The tables of YCB-Video's clips are such boards (a
+    white board, a plain dark desk); on them the flattest image blocks show the camera's
+    noise and nothing else."""
+    tone = np.array(PLAIN_TONES[int(rng.integers(len(PLAIN_TONES)))]) * rng.uniform(
+        0.9, 1.05) if tone is None else tone
+    v = 0.975 + 0.025 * noise2(rng, h, w, 0.25 * px_per_m)
+    return _u8(tone * v[..., None])
+
+
 def random_pattern(rng: np.random.Generator, h: int, w: int) -> np.ndarray:
     """A domain-randomization image made for one scene: colour grid, stripes, checkers,
     coloured noise, or a blend of two of them (Tobin et al. 2017)."""
@@ -225,13 +301,14 @@ def random_pattern(rng: np.random.Generator, h: int, w: int) -> np.ndarray:
 
 PR_SURFACES = {"wood": (wood_planks, 0.55, 0.06), "laminate": (wood_planks, 0.35, 0.12),
                "tiles": (tiles, 0.3, 0.15), "fabric": (fabric, 0.9, 0.01),
-               "metal": (brushed_metal, 0.25, 0.5), "painted": (painted, 0.85, 0.02)}
+               "metal": (brushed_metal, 0.25, 0.5), "painted": (painted, 0.85, 0.02),
+               "melamine": (melamine, 0.4, 0.08)}
 
 
 #: the micro-texture of surface kinds (Material.grain): real wood, paint and cloth vary
 #: at the sub-millimetre scale a close camera resolves, finer than their images' pixels
 GRAIN = {"wood": 0.15, "laminate": 0.15, "tiles": 0.1, "fabric": 0.15, "metal": 0.08,
-         "painted": 0.15}
+         "painted": 0.15, "melamine": 0.02}
 
 
 def surface(kind: str, rng: np.random.Generator, size_m: tuple[float, float],

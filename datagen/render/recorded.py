@@ -23,7 +23,7 @@ import numpy as np
 
 from datagen.geometry.camera import Camera
 from datagen.render.materials import Material
-from datagen.render.shading import INVALID, Lighting, Shaded, ShadeScene
+from datagen.render.shading import INVALID, Lighting, Shaded, ShadeScene, pixel_width
 
 _LUMINANCE = np.array([0.2126, 0.7152, 0.0722], np.float32)
 
@@ -79,7 +79,7 @@ class RecordedScene(ShadeScene):
         lum = np.zeros(w * h, np.float32)
         specular = np.zeros(w * h, np.float32)
         if surface and hit.size:
-            alb, surf = self._surface(hit, ans, d, origin)
+            alb, surf = self._surface(hit, ans, d, origin, pixel_width(cam))
             lum[hit] = alb @ _LUMINANCE
             specular[hit] = surf["spec"]
         depth = np.zeros(w * h, np.float32)

@@ -197,7 +197,7 @@ class ShadeScene:
         D = np.zeros((w * h, 3), np.float32)  # diffuse irradiance (times albedo: colour)
         S = np.zeros((w * h, 3), np.float32)  # specular
         if hit.size:
-            alb, surf = self._surface(hit, ans, d, origin)
+            alb, surf = self._surface(hit, ans, d, origin, pixel_width(cam))
             lum[hit] = alb @ np.array([0.2126, 0.7152, 0.0722], np.float32)
             specular[hit] = surf["spec"]
             t = np.zeros(w * h, np.float32)
@@ -244,7 +244,7 @@ class ShadeScene:
         col = bg[pix].copy()
         hit = np.flatnonzero(sg != INVALID)
         if hit.size:
-            alb, _ = self._surface(hit, ans, d, origin)
+            alb, _ = self._surface(hit, ans, d, origin, pixel_width(cam) / s)
             # light a sample as the nearest pixel centre (3 x 3) that saw the same surface
             src = pix[hit].copy()
             found = gid[src] == sg[hit]
@@ -265,10 +265,12 @@ class ShadeScene:
         n = s * s
         return col.reshape(-1, n, 3).mean(1), cov.reshape(-1, n).mean(1)
 
-    def _surface(self, hit: np.ndarray, ans: dict, d: np.ndarray, origin: np.ndarray
-                 ) -> tuple[np.ndarray, dict]:
+    def _surface(self, hit: np.ndarray, ans: dict, d: np.ndarray, origin: np.ndarray,
+                 pixel: float) -> tuple[np.ndarray, dict]:
         """(albedo (N, 3) linear, the hits' geometry: points, normals turned to the viewer,
-        unit view vectors, roughness, specular)."""
+        unit view vectors, roughness, specular). `pixel`: a sample's width on the image
+        plane at depth 1 (1 / focal length in pixels, over the supersampling): the
+        albedo is filtered to the sample's footprint on the surface."""
         sel_all: np.ndarray | slice = slice(None) if len(hit) == len(d) else hit  # no gathers
         t = ans["t_hit"][sel_all]
         gid = ans["geometry_ids"][sel_all]
@@ -279,6 +281,10 @@ class ShadeScene:
         p = origin + dh * t[:, None]
         view = -dh / np.sqrt(np.einsum("ij,ij->i", dh, dh))[:, None]
         n = np.where((np.einsum("ij,ij->i", n, view) < 0)[:, None], -n, n)  # double-sided
+        # the footprint's width: the sample's solid angle t^2 pixel^2 / |d| (t is the depth,
+        # d has z = 1) spread over the surface by 1 / cos, square-rooted
+        cos = np.maximum(np.einsum("ij,ij->i", n, view), np.float32(0.05))
+        foot = t * np.float32(pixel) / np.sqrt(np.sqrt(np.einsum("ij,ij->i", dh, dh)) * cos)
         albedo = np.empty((len(hit), 3), np.float32)
         rough = np.empty(len(hit), np.float32)
         spec = np.empty(len(hit), np.float32)
@@ -300,10 +306,17 @@ class ShadeScene:
             if geo.uv is not None and wts is not None:
                 uv = np.einsum("nk,nkc->nc", wts, geo.uv[f])
             local = p[sel] @ geo.R_local_world.T + geo.t_local_world
-            albedo[sel] = geo.material.albedo(local, n[sel] @ geo.R_local_world.T, uv)
+            albedo[sel] = geo.material.albedo(local, n[sel] @ geo.R_local_world.T, uv,
+                                              foot[sel])
             rough[sel] = geo.material.roughness
             spec[sel] = geo.material.specular
         return albedo, {"p": p, "n": n, "view": view, "t": t, "rough": rough, "spec": spec}
+
+
+def pixel_width(cam: Camera) -> float:
+    """A pixel's width on the image plane at depth 1 (1 / the focal length in pixels,
+    their geometric mean over x and y)."""
+    return 1.0 / float(np.sqrt(cam.K[0, 0] * cam.K[1, 1]))
 
 
 def box_mesh(half: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:

@@ -4,8 +4,9 @@ shading scene built from them (datagen.render.shading).
 PR: objects in their own materials — the mesh's texture image where it has one, else the
 spec's colours (a procedural tool's wooden handle and metal head are materials of the real
 tool) or the object's `material` — never label colours; a room made per scene from
-seamless metric materials (a table of wood, laminate, brushed metal or cloth; a floor of
-tiles, planks or painted concrete; painted walls) or from the user's `--textures` photos.
+seamless metric materials (a table of wood, laminate, brushed metal, cloth, a speckled
+desk or a plain board; a floor of tiles, planks, carpet or painted concrete; painted
+walls) or from the user's `--textures` photos.
 DR (Tobin et al. 2017, Tremblay et al. 2018): every object, distractor and support gets a
 random colour or a pattern image made for that scene; textured objects keep their texture
 half of the time.
@@ -37,7 +38,8 @@ WALL_TONES = ((0.82, 0.80, 0.74), (0.75, 0.78, 0.80), (0.85, 0.82, 0.70), (0.70,
               (0.88, 0.86, 0.84), (0.62, 0.66, 0.70))
 BIN_TONES = ((0.20, 0.38, 0.70), (0.30, 0.30, 0.32), (0.70, 0.15, 0.12), (0.15, 0.50, 0.30),
              (0.85, 0.85, 0.82), (0.90, 0.60, 0.10))
-TABLES = ("wood", "laminate", "metal", "fabric", "painted", "speckled", "speckled")
+TABLES = ("wood", "laminate", "metal", "fabric", "painted", "speckled", "speckled", "melamine",
+          "melamine")
 FLOORS = ("tiles", "wood", "laminate", "painted", "carpet", "carpet", "carpet")
 #: every surface kind a PR room draws from
 SURFACES = {**PR_SURFACES, **details.DETAIL_SURFACES}
@@ -192,9 +194,10 @@ class EnvBox:
 
 
 def env_materials(boxes: Sequence[EnvBox], pr: bool, support_kind: str,
-                  rng: np.random.Generator, photos: Sequence[np.ndarray] = ()
-                  ) -> tuple[list[Material], dict]:
-    """A material per box (boxes of one role share it) and what was chosen."""
+                  rng: np.random.Generator, photos: Sequence[np.ndarray] = (),
+                  kinds: dict[str, str] | None = None) -> tuple[list[Material], dict]:
+    """A material per box (boxes of one role share it) and what was chosen. `kinds`: the
+    PR surface kind of some roles (e.g. {"support": "melamine"}; the others drawn)."""
     chosen: dict[str, str] = {}
     by_role: dict[str, Material] = {}
     extent = {r: max((2 * max(b.half) for b in boxes if b.role == r), default=1.0)
@@ -222,8 +225,9 @@ def env_materials(boxes: Sequence[EnvBox], pr: bool, support_kind: str,
             m = solid(bin_tone, float(rng.uniform(0.35, 0.7)), 0.08, "plastic")
             chosen[role] = "plastic"
         if m is None:
-            kinds = KINDS.get(role, ("painted",))
-            kind = kinds[int(rng.integers(len(kinds)))]
+            pool = KINDS.get(role, ("painted",))
+            kind = pool[int(rng.integers(len(pool)))]
+            kind = (kinds or {}).get(role, kind)
             tone: np.ndarray | None = np.array(WALL_TONES[int(rng.integers(len(WALL_TONES)))]) \
                 if kind == "painted" else None
             if role == "floor" and kind == "painted":
