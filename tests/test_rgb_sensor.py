@@ -16,10 +16,13 @@ from datagen.scene.config import RenderConfig
 
 K = np.array([[533.0, 0, 319.5], [0, 533.0, 239.5], [0, 0, 1]])
 LUMA = np.array([0.299, 0.587, 0.114], np.float32)  # BT.601, as bench/rgb_realism.py
-#: the real Xtion frames' noise as bench/rgb_realism.py measures it (20 frames of
-#: ../shared/data/ycbv_real): sigma of luma minus its 5 x 5 mean in flat blocks, per block
-#: luma bin, and that residual's correlation at 1 / 2 / 4 px
-REAL_SIGMA = {(96, 160): 7.91, (160, 224): 4.12}
+BINS = ((32, 96), (96, 160), (160, 224))
+#: the real Xtion frames' noise as bench/rgb_realism.py measures it (10 frames of each clip
+#: of ../shared/data/ycbv_real): sigma of luma minus its 5 x 5 mean in flat blocks, per
+#: block luma bin, in clip 0001 (a bright room: base gain) and 0000 (a dim one: the
+#: largest gain), and that residual's correlation at 1 / 2 / 4 px
+REAL_SIGMA = {1.0: {(32, 96): 4.11, (96, 160): 4.38, (160, 224): 4.12},
+              rgb_sensor.XTION.room_exposure_max: {(32, 96): 12.62, (96, 160): 11.44}}
 REAL_CORR = {1: 0.374, 2: -0.131, 4: 0.071}
 
 
@@ -38,32 +41,37 @@ def _corr(r: np.ndarray, d: int) -> float:
 
 
 def test_flat_grey_noise_has_the_fitted_sigma_and_correlation():
-    """Flat grey patches through `xtion` in the camera states `render` draws: the noise per
-    brightness and its spatial correlation are the real Xtion's (within 25 %)."""
+    """Flat grey patches through `xtion` in a bright room (base gain) and a dim one (the
+    largest gain): the noise per brightness and its spatial correlation are the real
+    Xtion's (within 25 %), and at one gain it is flat across brightness (shot noise under
+    the tone curve), as in the real frames."""
     img = _grey_steps()
-    sigma: dict[tuple[int, int], list[float]] = {b: [] for b in (*REAL_SIGMA, (32, 96))}
     corr: dict[int, list[float]] = {d: [] for d in REAL_CORR}
-    for k in range(12):
-        state = rgb_sensor.draw_state(np.random.default_rng([5, k, 0]))
-        out, info = rgb_sensor.apply(img, "xtion", np.random.default_rng([5, k, 1]), K,
-                                     None, state)
-        assert out.shape == img.shape and out.dtype == np.uint8 and info["model"] == "xtion"
-        y = out.astype(np.float32) @ LUMA
-        for i in range(10):
-            patch = y[200:280, i * 64 + 12:i * 64 + 52]
-            if (out[200:280, i * 64 + 12:i * 64 + 52] >= 254).any():
-                continue  # clipped: no noise left to measure
-            res = (patch - cv2.blur(patch, (5, 5)))[2:-2, 2:-2]
-            for (lo, hi), vals in sigma.items():
-                if lo <= patch.mean() < hi:
-                    vals.append(float(res.std()))
-            for d, vals in corr.items():
-                vals.append(_corr(res, d))
-    for b, real in REAL_SIGMA.items():
-        assert len(sigma[b]) >= 10
-        assert abs(np.mean(sigma[b]) / real - 1) < 0.25, (b, np.mean(sigma[b]), real)
-    # the read-noise floor: darker patches are noisier (real: 10.2 at luma 32-96)
-    assert np.mean(sigma[(32, 96)]) > np.mean(sigma[(96, 160)]) > np.mean(sigma[(160, 224)])
+    for room, real_sigma in REAL_SIGMA.items():
+        sigma: dict[tuple[int, int], list[float]] = {b: [] for b in BINS}
+        for k in range(6):
+            state = rgb_sensor.SensorState(room, (1.0, 1.0))
+            out, info = rgb_sensor.apply(img, "xtion", np.random.default_rng([5, k, 1]), K,
+                                         None, state)
+            assert out.shape == img.shape and out.dtype == np.uint8
+            assert info["model"] == "xtion"
+            assert info["analog_gain"] == min(room, rgb_sensor.XTION.ae_max_gain)
+            y = out.astype(np.float32) @ LUMA
+            for i in range(10):
+                patch = y[200:280, i * 64 + 12:i * 64 + 52]
+                if (out[200:280, i * 64 + 12:i * 64 + 52] >= 254).any():
+                    continue  # clipped: no noise left to measure
+                res = (patch - cv2.blur(patch, (5, 5)))[2:-2, 2:-2]
+                for (lo, hi), vals in sigma.items():
+                    if lo <= patch.mean() < hi:
+                        vals.append(float(res.std()))
+                for d, vals in corr.items():
+                    vals.append(_corr(res, d))
+        for b, real in real_sigma.items():
+            assert len(sigma[b]) >= 6, (room, b)
+            assert abs(np.mean(sigma[b]) / real - 1) < 0.25, (room, b, np.mean(sigma[b]), real)
+        level = [np.mean(sigma[b]) for b in real_sigma]
+        assert max(level) / min(level) < 1.33, (room, level)  # flat: no read-noise floor
     # the demosaicing blur; the sharpening's negative lobe at 2 px and the small positive
     # correlation beyond (near 0: an absolute tolerance)
     assert abs(np.mean(corr[1]) / REAL_CORR[1] - 1) < 0.25, np.mean(corr[1])

@@ -46,14 +46,15 @@ class ColourSensor:
     #: width 10-90 % at object silhouettes (real 1.43 px) and its overshoot (real 0.11)
     blur_px: float = 0.8
     #: the camera's sharpening of the processed image: D + amount * (D - G(sharpen_px) * D).
-    #: Fitted: edge overshoot (real 0.11) and the noise's negative correlation at 2 px
-    #: (real -0.13), which only a sharpening halo gives
-    sharpen_amount: float = 2.0
-    sharpen_px: float = 1.0
+    #: Fitted: edge overshoot (real 0.11; ours 0.108) and the noise's negative correlation
+    #: at 2 px (real -0.13; ours -0.14), which only a sharpening halo gives. (2.0 at 1.0 px
+    #: gave an overshoot of 0.08 once the noise was refitted per clip.)
+    sharpen_amount: float = 1.8
+    sharpen_px: float = 1.2
     #: auto exposure, per view: the mean luma (8-bit BT.601) it brings an image to.
     #: Measured: the mean luma of clip 0001, whose room is bright enough for the exposure
-    #: to settle, 142.7 over its 20 frames (137-146); clip 0000's 88 is the dim room below
-    #: (`room_exposure_max`). (155 was fitted against a flat table without paper or clutter;
+    #: to settle, 142.7 over its 20 frames (137-146); clip 0000 stops at 88, held by its
+    #: highlights (`ae_clip_share`). (155 was fitted against a flat table without paper or clutter;
     #: with render's backgrounds it clipped 0.106 of the pixels against the real 0.044.)
     ae_target: float = 143.0
     #: highlight protection: the exposure stops rising once this share of the pixels
@@ -67,10 +68,14 @@ class ColourSensor:
     #: tell it apart from a longer exposure)
     ae_max_gain: float = 8.0
     #: the exposure a room's light calls for, relative to the longest at base gain:
-    #: log-uniform from 1 to this. From the real clips' mean luma, 87.7 (0000) against 143.4
-    #: (0001, about the target): 0000 is (143.4 / 87.7)^2.2 = 2.95x darker in linear light
-    #: at the largest gain, 8 x 2.95 = 23.6
-    room_exposure_max: float = 23.6
+    #: log-uniform from 1 to this; beyond `ae_max_gain` the image stays darker. Two
+    #: measurements of the real clips: their noise is shot noise (its sigma in display
+    #: values is flat across brightness, `noise_k`), whose variance grows with the gain, and
+    #: clip 0000's sigma at luma 32-160 over clip 0001's, squared, is (12.03 / 4.25)^2 =
+    #: 8.0: clip 0001 is a bright room at base gain, 0000 a dim one at the largest gain.
+    #: And 0000's mean luma, 88: bench/rgb_realism.py draws 0000's frames at a mean luma of
+    #: 87.4 with this (127 at 8, where only the highlight protection would darken them).
+    room_exposure_max: float = 16.0
     #: white balance: the camera's white (linear RGB relative to green), and the log-normal
     #: error of its estimate of the light (R and B relative to G). Fitted: the grey-world
     #: colour of whole frames (linear mean R/G, B/G: real 1.24-1.51 and 0.93-1.11)
@@ -79,12 +84,18 @@ class ColourSensor:
     #: noise: the std of linear value v (0-1) in channel c is
     #: noise_k * sqrt(analog gain * channel_gain[c] * (v + noise_floor)): shot noise and a
     #: read-noise floor, both amplified by the gain (and the blue channel's white-balance
-    #: gain). Fitted: noise sigma in flat blocks at luma 32-96 / 96-160 / 160-224 (real 10.2
-    #: / 7.9 / 4.1: falling with brightness, so a floor) and the noise's chroma share (real
-    #: 0.44); refitted with the BT.709 tone curve (`encode`) on flat grey patches in the
-    #: camera states render draws: 11.0 / 6.2 / 4.8 (0.0065 under a pure 2.2 power)
-    noise_k: float = 0.0055
-    noise_floor: float = 0.6
+    #: gain). Fitted per clip (bench/rgb_realism.py, each clip in its camera state, on the
+    #: plain tables): noise sigma in flat blocks at luma 32-96 / 96-160 / 160-224 is flat
+    #: across brightness in the real frames, real 4.11 / 4.38 / 4.12 in clip 0001 (base
+    #: gain) and 12.62 / 11.44 at luma 32-96 / 96-160 in clip 0000 (the largest gain).
+    #: Flat in display values is what shot noise under the tone curve gives (the curve's
+    #: slope falls as v^-0.55, the shot noise rises as v^0.5), so there is no read-noise
+    #: floor to see: 0. Below luma 32, on the straight toe of `encode`, the noise falls
+    #: (real 6.68 in 0000). (0.0055 with a floor of 0.6 had been fitted to the two clips
+    #: pooled, whose sigma falls with brightness only because the bright blocks all come
+    #: from the low-gain clip.)
+    noise_k: float = 0.016
+    noise_floor: float = 0.0
     channel_gain: tuple[float, float, float] = (1.0, 1.0, 4.5)
     #: correlation of the noise between channels (R-G, R-B, G-B; demosaicing shares
     #: neighbours) and its blur (px). Fitted: the chroma share and the noise's correlation at
