@@ -2,25 +2,29 @@
 
 For frames of ../shared/data/ycbv_real (2 clips, 640x480, YCB-Video's Asus Xtion colour) the
 scene is rebuilt from the dataset: the real meshes at the GT poses and the table a RANSAC
-plane of the real depth (as bench/depth_realism.py). Around them the background is drawn as
-`render` draws a PR scene, with the same code, from a fixed seed per frame: one of its rooms
-(`draw_room`: table, furniture, walls, floor) and PR lights; the table's material as
-`env_materials` makes it (wood, laminate, metal, cloth, painted or speckled desk, with
-sheets of paper half of the time) and then tinted per channel so that its median is the
-real table's median colour (the surface's detail kept); `render`'s clutter (count and kinds
-from its defaults, a monitor among them), placed by `placement.place_clutter` as `render`
-places it after the objects but without the physics drop: the real objects stand in the
-physics world at their GT poses set onto the table, and clutter keeps its gap from them; a
-piece whose image would cover a real object's pixels is left out (the real frame shows the
-objects unhidden); then `render`'s floor clutter. Each frame is drawn by the ray caster as
+plane of the real depth (as bench/depth_realism.py), the table's extent and the floor's
+height as the real depth and colour show them (`real_room`). Around the objects the
+background is drawn as `render` draws a PR scene, with the same code, from a fixed seed
+per frame: one of its rooms (`draw_room`: furniture, walls, floor), fitted to the real
+table and floor (`real_sized`), and PR lights. The table is `render`'s plain board
+(`melamine`, with sheets of paper half of the time) and the floor its carpet, as the real
+ones are (a plain dark desk and a plain white board; carpet), each tinted per channel so
+that its median is the real surface's median colour without the camera's cast (`uncast`).
+`render`'s clutter (count and kinds from its defaults, a monitor among them) is placed by
+`placement.place_clutter` as `render` places it after the objects, on the part of the
+table in view, but without the physics drop: the real objects stand in the physics world
+at their GT poses set onto the table, and clutter keeps its gap from them; a piece whose
+image would cover a real object's pixels is left out (the real frame shows the objects
+unhidden); then `render`'s floor clutter. Each frame is drawn by the ray caster as
 `render` draws it for each camera model (`rgb_sensor.drawn_lighting`: for `xtion` at the
 exposure that keeps white at the objects under the drawn image's white) and passed through
 `--rgb-sensor none` (the image as drawn) and `xtion`. The same statistics are taken of the
 real frame and of ours (`image_stats` below):
 
 - noise: the luminance residual (image minus its 5x5 mean) in 16 x 16 blocks without clipped
-  pixels or label edges; per block-mean bin the 20th percentile of the blocks' std (the
-  flattest blocks: real surfaces have print and grain, the flattest are noise); the
+  pixels or label edges; per clip and block-mean bin, the flattest blocks' std (real
+  surfaces have print and grain, the flattest are noise; `frame_noise`); each clip is
+  drawn in its own camera state (`ROOM_EXPOSURE`: the noise grows with the gain); the
   residual's correlation at 1/2/4 px (along rows and columns) and its chroma share (the
   variance of Cb and Cr over that of Y, Cb, Cr: BT.601) in those blocks;
 - edge width: the 10-90 % rise of luminance across object silhouettes against the
@@ -37,10 +41,10 @@ real frame and of ours (`image_stats` below):
 
 The target is each statistic within 25 % of real. The objects carry flat colours until their
 textures are baked (issue 37): lightness, saturation and the noise measure inside objects
-depend on that. The background Laplacian and the noise rows depend on the room's surfaces:
-the real frames' tables are a plain dark desk (0000) and a plain white board (0001), while
-render's tables all carry grain, planks or speckle, so the flattest blocks of ours are not
-as flat as real ones. `--verbose` prints each frame's surfaces, clutter and camera state.
+depend on that. The noise rows read the flattest blocks of the frame, most of them on the
+table: with one of render's grained, planked or speckled tables they measured the table
+as much as the camera (the real tables are plain), hence the plain board here. `--verbose`
+prints each frame's surfaces, clutter and camera state.
 """
 
 from __future__ import annotations
@@ -61,7 +65,7 @@ from datagen.render.lighting import TO_LINEAR
 from datagen.render.materials import Material, solid
 from datagen.scene import placement, rgb_sensor
 from datagen.scene.config import RenderConfig
-from datagen.scene.environments import draw_room, environment_boxes
+from datagen.scene.environments import Room, draw_room, environment_boxes, furniture_boxes
 from datagen.scene.lights import pr_lighting
 from datagen.scene.looks import (
     add_environment,
@@ -78,7 +82,8 @@ ROOT = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "ycbv_re
 def real_frames(per_clip: int):  # noqa: ANN201 - yields per-frame dicts
     """Every `20 // per_clip`-th frame of each clip: rgb, label (class map), K, poses
     (T_cam_obj per object), class names, T_cam_world (z up from the table plane, origin
-    under the objects) and the table's median colour."""
+    under the objects, x along the table's edges) and the room as the real depth and colour
+    show it (`real_room`)."""
 
     classes = (ROOT / "classes.txt").read_text().split()
     rng = np.random.default_rng(0)
@@ -102,14 +107,104 @@ def real_frames(per_clip: int):  # noqa: ANN201 - yields per-frame dicts
             x = np.array([1.0, 0.0, 0.0]) - n[0] * n
             x /= np.linalg.norm(x)
             R = np.stack([x, np.cross(n, x), n], 1)  # world axes in the camera frame
-            with np.errstate(divide="ignore", invalid="ignore"):
-                zp = d / (rays @ n)
-            table = bg & (np.abs(depth - zp) < 0.02)
             frame = meta_path.name.removesuffix("-meta.mat")
-            yield {"name": f"{video.name}/{frame}", "rgb": rgb, "label": label,
-                   "K": K, "poses": poses, "names": [classes[i - 1] for i in idx],
-                   "T_cam_world": make_T(R, origin),
-                   "table_rgb": np.median(rgb[table].reshape(-1, 3), 0) / 255.0}
+            fr = {"name": f"{video.name}/{frame}", "rgb": rgb, "label": label,
+                  "K": K, "poses": poses, "names": [classes[i - 1] for i in idx]}
+            fr.update(real_room(rgb, label, rays * depth[..., None], K, R, origin))
+            yield fr
+
+
+_DBG: dict = {}  # DEBUG
+
+
+def real_room(rgb: np.ndarray, label: np.ndarray, P: np.ndarray, K: np.ndarray,
+              R: np.ndarray, origin: np.ndarray) -> dict:
+    """The real frame's table and floor from its depth (P: camera-frame points, 0 where
+    the depth is missing) and colour, in a world frame (R: world axes in the camera frame,
+    z the table's normal; `origin` on the table):
+
+    - the table: the points within 2 cm of the table plane as smooth as the table next to
+      the objects (their 25 px ring; the grey level's std over 9 x 9 under twice the
+      ring's median + 3: YCB-Video's white board lies on a carpet, both on the plane),
+      its connected regions next to the objects (which can split it); its median colour;
+    - the world's x axis turned along the table's edges (the region's minimum-area
+      rectangle on the plane), and the rectangle (x0, y0, x1, y1) of its points (0.5-99.5
+      percentiles); a side where the image shows no floor 3 cm past it (10 of 50 points
+      along it) is not an edge: the table goes on 1 m beyond it (out of view, or under
+      the keyboard and monitor);
+    - the floor: the points more than 5 cm below the table's top (a desk), or where there
+      are not 2000 of them the rough points on its plane (a board lying on the floor: its
+      top 1.5 cm above it); the floor's height (median; None where fewer than 2000
+      points) and median colour.
+
+    Returns T_cam_world, table_rgb (0..1), table (rectangle), table_seen (the rectangle
+    before extending it), floor_z, floor_rgb."""
+    h, w = label.shape
+    f, c = K[[0, 1], [0, 1]], K[:2, 2]
+    W = (P - origin) @ R  # world coordinates (R orthonormal)
+    valid = P[..., 2] > 0
+    bg = valid & (label == 0)
+    z = W[..., 2]
+    plane = bg & (np.abs(z) < 0.02)
+    objs = (label > 0).astype(np.uint8)
+    ring = (cv2.dilate(objs, np.ones((51, 51), np.uint8)) > 0) & ~(objs > 0) & plane
+    if ring.sum() < 50:
+        ring = plane
+    grey = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY).astype(np.float32)
+    tex = np.sqrt(np.maximum(cv2.blur(grey * grey, (9, 9)) - cv2.blur(grey, (9, 9)) ** 2, 0))
+    smooth = tex < 2 * np.median(tex[ring]) + 3  # as smooth as the table next to the objects
+    table = plane & smooth
+    table_u8 = cv2.morphologyEx(table.astype(np.uint8), cv2.MORPH_OPEN, np.ones((5, 5), np.uint8))
+    count, comp = cv2.connectedComponents(table_u8)
+    hits = np.bincount(comp[ring & (table_u8 > 0)], minlength=count)
+    hits[0] = 0
+    if hits.any():  # the regions next to the objects (objects can split the table)
+        table = np.isin(comp, np.nonzero(hits >= 0.1 * hits.max())[0])
+    _DBG["table"], _DBG["plane"] = table, plane  # DEBUG
+    xy = W[..., :2][table]
+    (_, _), (_, _), angle = cv2.minAreaRect(xy[::5].astype(np.float32))
+    a = np.deg2rad(angle)
+    Rz = np.array([[np.cos(a), -np.sin(a), 0], [np.sin(a), np.cos(a), 0], [0, 0, 1]])
+    R2 = R @ Rz
+    W2 = W @ Rz  # the same points with the turned x and y
+    xy = W2[..., :2][table]
+    lo, hi = np.percentile(xy, 0.5, 0), np.percentile(xy, 99.5, 0)
+    rect = np.array([lo[0], lo[1], hi[0], hi[1]])
+    seen_rect = rect.copy()
+    floor = bg & (z < -0.05)  # a floor below a desk
+    desk = floor.sum() >= 2000
+    if not desk:  # or a floor the table lies on (a board on a carpet): on the plane, rougher
+        floor = bg & (np.abs(z) < 0.03) & ~smooth & ~(cv2.dilate(
+            table.astype(np.uint8), np.ones((9, 9), np.uint8)) > 0)
+    near_floor = cv2.dilate(floor.astype(np.uint8), np.ones((7, 7), np.uint8)) > 0
+    for k in range(4):  # a side where the image shows no floor just past it goes on
+        axis, out = k % 2, (1.0 if k >= 2 else -1.0)
+        pts = np.zeros((50, 3))
+        pts[:, axis] = seen_rect[k] + 0.03 * out
+        pts[:, 1 - axis] = np.linspace(seen_rect[1 - axis], seen_rect[3 - axis], 50)
+        cam = pts @ R2.T + origin
+        uv = np.round(cam[:, :2] / np.maximum(cam[:, 2:], 1e-6) * f + c).astype(int)
+        inside = (cam[:, 2] > 0) & (uv[:, 0] >= 0) & (uv[:, 0] < w) & (uv[:, 1] >= 0) & (
+            uv[:, 1] < h)
+        if near_floor[uv[inside, 1], uv[inside, 0]].sum() < 10:
+            rect[k] += out
+    floor_z, floor_rgb = None, None
+    if floor.sum() >= 2000:
+        floor_z = float(np.median(z[floor])) if desk else -0.015
+        floor_rgb = np.median(rgb[floor], 0) / 255.0
+    return {"T_cam_world": make_T(R2, origin), "table_rgb": np.median(rgb[table], 0) / 255.0,
+            "table": rect, "table_seen": seen_rect, "floor_z": floor_z,
+            "floor_rgb": floor_rgb}
+
+
+def uncast(rgb: np.ndarray | None) -> np.ndarray | None:
+    """A real frame's colour (display 0..1) without the camera's colour cast
+    (`ColourSensor.cast`, linear): the surface colour that `xtion` gives back as `rgb`.
+    Tinting with the captured colour itself would put the cast on twice."""
+    if rgb is None:
+        return None
+    lin = np.power(np.clip(np.asarray(rgb, np.float64), 0, 1), 2.2)
+    return np.power(np.clip(lin / np.asarray(rgb_sensor.XTION.cast), 0, 1), 1 / 2.2)
 
 
 def tinted(m: Material, rgb: np.ndarray) -> Material:
@@ -129,7 +224,9 @@ def clutter_around(ctx, objs: list, poses: list, room, fr: dict,  # noqa: ANN001
     real objects stand in the physics world at their GT poses, lowered or raised onto the
     table (their footprints), and every piece keeps GAP from them. A piece whose image
     would cover a real object's pixels (its hull projected into the real camera) is left
-    out: the real frame shows the objects unhidden. Then `render`'s floor clutter."""
+    out: the real frame shows the objects unhidden. The pieces go on the part of the table
+    the real frame shows (`real_room`'s table_seen), as the real clutter is in view. Then
+    `render`'s floor clutter."""
     cfg = ctx.cfg
     nc = int(rng.integers(cfg.clutter_per_scene[0], cfg.clutter_per_scene[1] + 1))
     kinds = {m.name: m for m in ctx.clutter}
@@ -137,6 +234,7 @@ def clutter_around(ctx, objs: list, poses: list, room, fr: dict,  # noqa: ANN001
     clutter = [pool[int(k)] for k in rng.integers(0, len(pool), nc)]
     ph = ctx.physics
     bodies, area = ph.start(objs, clutter, room.table)
+    area = np.asarray(fr["table_seen"]) + [0.03, 0.03, -0.03, -0.03]  # in view, as real
     pl = placement.Placer(ph, bodies, rng)
     for k, (m, T) in enumerate(zip(objs, poses, strict=True)):
         on = T.copy()
@@ -165,6 +263,22 @@ def clutter_around(ctx, objs: list, poses: list, room, fr: dict,  # noqa: ANN001
     return out + floor_clutter(ctx, room, rng)
 
 
+def real_sized(room: Room, fr: dict, rng: np.random.Generator) -> Room:
+    """`render`'s room for the scene with the real frame's table and floor (`real_room`):
+    its table rectangle; its floor height where the floor is seen (a board on the floor:
+    1.5 cm below its top, no legs or furniture; a desk: legs and `render`'s furniture
+    around the real table); the room's walls moved out to keep 0.5 m from the table."""
+    table = np.asarray(fr["table"], np.float64)
+    walls = np.r_[np.minimum(room.room[:2], table[:2] - 0.5),
+                  np.maximum(room.room[2:], table[2:] + 0.5)]
+    floor_z = room.floor_z if fr["floor_z"] is None else float(fr["floor_z"])
+    legs = floor_z < -0.1
+    thick = min(room.thick, -0.8 * floor_z)
+    furniture = furniture_boxes(table, floor_z, walls, rng) if legs else []
+    return dataclasses.replace(room, table=table, floor_z=floor_z, thick=thick, room=walls,
+                               furniture=furniture, legs=legs)
+
+
 def render_frame(ctx, models: dict, fr: dict, seed: int):  # noqa: ANN001, ANN201
     """Our drawing of a real frame: (rgb uint8 as drawn for each camera model, class map).
     The scene as `shade_scene` builds a PR one, in its order: objects, clutter, the room;
@@ -175,7 +289,7 @@ def render_frame(ctx, models: dict, fr: dict, seed: int):  # noqa: ANN001, ANN20
     poses = [T_world_cam @ T for T in fr["poses"]]
     from datagen.render.shading import ShadeScene
 
-    room = draw_room(ctx.physics.support, rng, True)
+    room = real_sized(draw_room(ctx.physics.support, rng, True), fr, rng)
     placed = clutter_around(ctx, objs, poses, room, fr, rng)
     shade = ShadeScene()
     for i, (m, T) in enumerate(zip(objs, poses, strict=True)):
@@ -183,8 +297,10 @@ def render_frame(ctx, models: dict, fr: dict, seed: int):  # noqa: ANN001, ANN20
     for m, T in placed:
         add_object(shade, m, T, clutter_materials(rng, m, ctx.surfaces))
     boxes = environment_boxes(ctx.physics.support, True, room)
-    mats, chosen = env_materials(boxes, True, "table", rng, ctx.surfaces)
-    mats = [tinted(m, fr["table_rgb"]) if b.role == "support" else m
+    mats, chosen = env_materials(boxes, True, "table", rng, ctx.surfaces,
+                                 {"support": "melamine", "floor": "carpet"})
+    tint = {"support": uncast(fr["table_rgb"]), "floor": uncast(fr["floor_rgb"])}
+    mats = [tinted(m, tint[b.role]) if tint.get(b.role) is not None else m
             for b, m in zip(boxes, mats, strict=True)]
     add_environment(shade, boxes, mats)
     fr["surfaces"], fr["clutter"] = chosen, [m.name.removeprefix("clutter_") for m, _ in placed]
@@ -205,6 +321,11 @@ def render_frame(ctx, models: dict, fr: dict, seed: int):  # noqa: ANN001, ANN20
 
 
 LUMA = np.array([0.299, 0.587, 0.114])  # BT.601, as the camera's YUV
+#: the room exposure (rgb_sensor.SensorState) of each real clip, as rgb_sensor derives
+#: `room_exposure_max` from them: 0001 a bright room at base gain, 0000 the dimmest room,
+#: at the largest gain. The camera's noise grows with its gain, so each clip is drawn in
+#: its own state; clips not named here get a state drawn as `render` draws one.
+ROOM_EXPOSURE = {"0001": 1.0, "0000": rgb_sensor.XTION.room_exposure_max}
 BLOCK = 16
 BINS = ((8, 32), (32, 96), (96, 160), (160, 224))
 
@@ -254,15 +375,17 @@ def frame_noise(blocks: list[tuple[float, np.ndarray]], share: float = 0.2
     return sigma, [b for _, b, _ in flat]
 
 
-def noise_stats(frames: list[tuple[dict, list[np.ndarray]]]) -> dict:
-    """Noise sigma per bin (mean over the frames that have the bin: each frame has its own
-    exposure and gain), and over the chosen blocks of all frames the residual's correlation
-    at 1/2/4 px (rows and columns) and its chroma share."""
+def noise_stats(frames: list[tuple[str, dict, list[np.ndarray]]]) -> dict:
+    """Noise sigma per clip and bin (mean over the clip's frames that have the bin): each
+    clip is one room in one camera state, and the noise grows with the camera's gain, so
+    the clips are not pooled. Over the chosen blocks of all frames the residual's
+    correlation at 1/2/4 px (rows and columns) and its chroma share."""
     out: dict = {}
-    for lo, hi in BINS:
-        vals = [f[(lo, hi)] for f, _ in frames if (lo, hi) in f]
-        out[f"noise sigma, L {lo}-{hi}"] = float(np.mean(vals)) if vals else np.nan
-    chosen = [b for _, bs in frames for b in bs]
+    for clip in sorted({c for c, _, _ in frames}):
+        for lo, hi in BINS:
+            vals = [f[(lo, hi)] for c, f, _ in frames if c == clip and (lo, hi) in f]
+            out[f"noise sigma {clip}, L {lo}-{hi}"] = float(np.mean(vals)) if vals else np.nan
+    chosen = [b for _, _, bs in frames for b in bs]
     for d in (1, 2, 4):
         a = np.concatenate([np.r_[b[:, :-d, 0].ravel(), b[:-d, :, 0].ravel()] for b in chosen])
         c = np.concatenate([np.r_[b[:, d:, 0].ravel(), b[d:, :, 0].ravel()] for b in chosen])
@@ -337,15 +460,15 @@ def object_colour(rgb: np.ndarray, label: np.ndarray) -> list[tuple[int, float, 
     return out
 
 
-def image_stats(frames: list[tuple[np.ndarray, np.ndarray]]) -> dict:
-    """The table's statistics over (rgb uint8, class map) frames."""
+def image_stats(frames: list[tuple[np.ndarray, np.ndarray]], clips: list[str]) -> dict:
+    """The table's statistics over (rgb uint8, class map) frames of `clips` (one each)."""
     noise, widths, colours, clipped, lap, cast, obj_clip = [], [], [], [], [], [], []
-    for rgb, label in frames:
+    for (rgb, label), clip in zip(frames, clips, strict=True):
         lin = TO_LINEAR[rgb].reshape(-1, 3).mean(0)
         cast.append(lin / lin[1])
         inside = cv2.erode((label > 0).astype(np.uint8), np.ones((7, 7), np.uint8)) > 0
         obj_clip.append(((rgb.max(-1) >= 254)[inside].sum(), inside.sum()))
-        noise.append(frame_noise(flat_blocks(rgb, label)))
+        noise.append((clip, *frame_noise(flat_blocks(rgb, label))))
         widths += edge_widths(rgb, label)
         colours += object_colour(rgb, label)
         clipped.append(float((rgb.max(-1) >= 254).mean()))
@@ -389,7 +512,9 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         ctx = setup({"render": cfg.model_dump(mode="json"), "mask_format": "rle"}, Path(tmp))
         images: dict[str, list] = {c: [] for c in COLUMNS}
+        names = []
         for k, fr in enumerate(real_frames(args.frames)):
+            names.append(fr["name"])
             drawn, cls = render_frame(ctx, ctx.models, fr, args.seed * 1000 + k)
             images["real"].append((fr["rgb"], fr["label"]))
             images["none"].append((drawn["none"], cls))
@@ -397,16 +522,21 @@ def main() -> None:
             # as `render` does: the scene's camera state (room exposure, white balance
             # error) from its own stream, the noise from another
             state = rgb_sensor.draw_state(np.random.default_rng([args.seed, k, 0]))
+            clip = fr["name"].split("/")[0]
+            if clip in ROOM_EXPOSURE:  # the clip's own camera state (its room's light)
+                state = dataclasses.replace(state, room_exposure=ROOM_EXPOSURE[clip])
             out, info = rgb_sensor.apply(rgb, "xtion", np.random.default_rng([args.seed, k, 1]),
                                          fr["K"], fr["illuminant"], state)
             images["xtion"].append((out, cls))
             if args.verbose:
                 print(fr["name"], fr["surfaces"], fr["clutter"], info)
         ctx.close()
-    cols = {c: image_stats(images[c]) for c in COLUMNS}
+    clips = [n.split("/")[0] for n in names]
+    cols = {c: image_stats(images[c], clips) for c in COLUMNS}
     print(f"{len(images['real'])} real frames; the objects at their GT poses")
     print(f"{'':34s}" + "".join(f"{c:>10s}" for c in COLUMNS) + "   (ours / real)")
-    for key in [k for k in cols["real"] if not k.startswith("_")]:
+    for key in [k for k, v in cols["real"].items() if not k.startswith("_")
+                and np.isfinite(v)]:  # noise bins a real clip has no flat blocks in: left out
         real = cols["real"][key]
         ratio = " ".join(f"{cols[n][key] / real:5.2f}" if real else "  n/a" for n in COLUMNS[1:])
         print(f"{key:34s}" + "".join(f"{cols[c][key]:10.3f}" for c in COLUMNS) + f"   {ratio}")
