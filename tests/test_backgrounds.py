@@ -155,7 +155,9 @@ def test_a_monitor_shows_a_screen_on_its_front_and_plastic_elsewhere():
     assert 4 <= lit <= 8
 
 
-def test_a_monitor_is_set_at_a_table_edge_facing_its_middle():
+@pytest.mark.parametrize("mode", ["upright", "drop"])
+def test_a_monitor_is_set_at_a_table_edge_facing_its_middle(mode):
+    """PR placement sets it there; a DR drop stands it there too (it does not tumble)."""
     from datagen.scene.environments import draw_room
     from datagen.scene.physics import Physics, Support
     from datagen.scene.placement import place
@@ -166,7 +168,7 @@ def test_a_monitor_is_set_at_a_table_edge_facing_its_middle():
     for seed in range(3):
         room = draw_room(support, np.random.default_rng(seed), True)
         ph = Physics(support)
-        res = place(ph, [byname["clutter_carton"]], np.random.default_rng(seed), "upright",
+        res = place(ph, [byname["clutter_carton"]], np.random.default_rng(seed), mode,
                     clutter=[mon], table=room.table)
         ph.close()
         assert res.kept == [0], seed

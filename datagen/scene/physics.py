@@ -108,6 +108,27 @@ def _motion(before: list[tuple], after: list[tuple]) -> tuple[float, float]:
     return move, turn
 
 
+#: clutter set at the table's edge, facing its middle (a monitor on a desk), and how deep
+#: that edge band is (m); placement.place_clutter sets it there, and a drop stands it there
+AT_EDGE = {"clutter_monitor": 0.2}
+#: the yaw that turns a piece's front (mesh -y) to the middle from edge +y, -y, +x, -x
+EDGE_YAW = (0.0, np.pi, -np.pi / 2, np.pi / 2)
+
+
+def edge_band(area: np.ndarray, side: int, depth: float) -> np.ndarray:
+    """The band `depth` deep along edge `side` (+y, -y, +x, -x) of `area` (x0, y0, x1, y1)."""
+    band = area.copy()
+    if side == 0:
+        band[1] = max(area[1], area[3] - depth)
+    elif side == 1:
+        band[3] = min(area[3], area[1] + depth)
+    elif side == 2:
+        band[0] = max(area[0], area[2] - depth)
+    else:
+        band[2] = min(area[2], area[0] + depth)
+    return band
+
+
 @dataclass
 class Support:
     """What objects are dropped on: a table top (z = 0 is its surface) or a bin."""
@@ -333,6 +354,22 @@ class Physics:
         for k in parked:
             self.bc.changeDynamics(bodies[k], -1, mass=clutter[k - n].spec.physics.mass)
 
+    def _stand_at_edge(self, body: int, model: ObjectModel, area: np.ndarray,
+                       rng: np.random.Generator) -> None:
+        """A piece of AT_EDGE (a monitor) standing as it lies in its mesh at a random spot
+        of the band along one edge of `area`, its front to the middle (turned by up to 15
+        degrees), just above the support: it does not fall and tumble like the rest."""
+        side = int(rng.integers(4))
+        yaw = EDGE_YAW[side] + rng.uniform(-0.26, 0.26)
+        c, s_ = np.cos(yaw), np.sin(yaw)
+        R = np.array([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]])
+        hull = np.asarray(model.mesh.convex_hull.vertices) @ R.T
+        band = edge_band(area, side, AT_EDGE[model.name])
+        lo, hi = band[:2] - hull[:, :2].min(0), band[2:] - hull[:, :2].max(0)
+        xy = rng.uniform(np.minimum(lo, hi), np.maximum(lo, hi))
+        self.set_pose(body, model, make_T(R, np.array([xy[0], xy[1],
+                                                      0.0005 - hull[:, 2].min()])))
+
     def drop(self, models: list[ObjectModel], rng: np.random.Generator,
              settle: int | None = None, clutter: Sequence[ObjectModel] = (),
              table: np.ndarray | None = None) -> DropResult:
@@ -341,7 +378,8 @@ class Physics:
         `settle` bodies (default: all) are at rest: unannotated distractors (spheres, tori)
         may still be rolling in the pose snapshot, which is what is rendered. `clutter` falls
         first, lowest, anywhere on the support (a table: also its 15 cm margin), so the
-        objects land on and among it; the poses of the items that stayed on the support are
+        objects land on and among it, but for a piece of AT_EDGE (a monitor), which stands
+        at an edge facing the middle; the poses of the items that stayed on the support are
         `DropResult.clutter` (which: `kept`). A piece something sank into is taken out and
         the rest settles again (so nothing rests on a piece that is not there). `table`
         (x0, y0, x1, y1): the table top's rectangle (a drawn room's table) instead of the
@@ -355,6 +393,9 @@ class Physics:
         for attempt in range(1, self.max_attempts + 1):
             self.unpark(bodies, clutter, len(models), removed)
             for k, b in enumerate(bodies):
+                if k >= len(models) and clutter[k - len(models)].name in AT_EDGE:
+                    self._stand_at_edge(b, clutter[k - len(models)], area, rng)
+                    continue
                 if k < len(models):
                     xy = rng.uniform([-0.35 * sx, -0.35 * sy], [0.35 * sx, 0.35 * sy])
                     z = 0.12 + 0.09 * (k + nc)

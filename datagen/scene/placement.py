@@ -29,7 +29,14 @@ from typing import Literal
 import numpy as np
 
 from datagen.paths import atomic_write_bytes, cache_dir, installed_version
-from datagen.scene.physics import DropResult, Physics, centre_of_mass
+from datagen.scene.physics import (
+    AT_EDGE,
+    EDGE_YAW,
+    DropResult,
+    Physics,
+    centre_of_mass,
+    edge_band,
+)
 from datagen.specs.load import ObjectModel
 
 log = logging.getLogger(__name__)
@@ -337,25 +344,6 @@ def _attempt(ph: Physics, bodies: list[int], models: Sequence[ObjectModel], n: i
     return placed, place_clutter(pl, clutter, len(models), area)
 
 
-#: clutter set at the table's edge, facing its middle (a monitor on a desk), and how deep
-#: that edge band is (m)
-AT_EDGE = {"clutter_monitor": 0.2}
-
-
-def _edge_band(area: np.ndarray, side: int, depth: float) -> np.ndarray:
-    """The band `depth` deep along edge `side` (+y, -y, +x, -x) of `area` (x0, y0, x1, y1)."""
-    band = area.copy()
-    if side == 0:
-        band[1] = max(area[1], area[3] - depth)
-    elif side == 1:
-        band[3] = min(area[3], area[1] + depth)
-    elif side == 2:
-        band[0] = max(area[0], area[2] - depth)
-    else:
-        band[2] = min(area[2], area[0] + depth)
-    return band
-
-
 def place_clutter(pl: Placer, clutter: Sequence[ObjectModel], first: int, area: np.ndarray
                   ) -> set[int]:
     """Clutter after what `pl` has placed: each piece (bodies first, first + 1, ..) as it
@@ -370,9 +358,9 @@ def place_clutter(pl: Placer, clutter: Sequence[ObjectModel], first: int, area: 
         if m.name in AT_EDGE:
             ok = False
             for side in rng.permutation(4):  # +y, -y, +x, -x: yaw turns -y to the middle
-                yaw = (0.0, np.pi, -np.pi / 2, np.pi / 2)[int(side)] + rng.uniform(-0.26, 0.26)
+                yaw = EDGE_YAW[int(side)] + rng.uniform(-0.26, 0.26)
                 it.R = _yaw(yaw)
-                ok = pl.free(it, [_edge_band(area, int(side), AT_EDGE[m.name])], tries=6)
+                ok = pl.free(it, [edge_band(area, int(side), AT_EDGE[m.name])], tries=6)
                 if ok:
                     break
         else:
