@@ -4,7 +4,9 @@ the same GT poses: issue 38's before/after figure.
     .venv/bin/python bench/rgb_before_after.py --baseline ../wt-d4858c0 \
         --out docs/images/rgb_before_after.png
 
-For one frame of each clip of ../shared/data/ycbv_real (`--frames`, names as clip/frame):
+For the frames bench/rgb_realism.py takes of ../shared/data/ycbv_real (`--frames` per clip),
+both drawings, and the table of that bench's statistics for real | before | after (as
+drawn and through the camera); the figure shows `--figure-frames` (clip/frame):
 
 - "after": this checkout's drawing as bench/rgb_realism.py makes it (the real table's
   size, colour and floor, render's room, clutter and PR light around the real objects) and
@@ -86,7 +88,10 @@ def main() -> None:
     ap.add_argument("--baseline", type=Path, required=True,
                     help="a checkout of the older code (e.g. git worktree add ../b d4858c0)")
     ap.add_argument("--out", type=Path, default=HERE.parent / "docs/images/rgb_before_after.png")
-    ap.add_argument("--frames", nargs="+", default=["0000/000001", "0001/000011"])
+    ap.add_argument("--frames", type=int, default=10,
+                    help="per clip (of 20), for the table of bench/rgb_realism.py's statistics")
+    ap.add_argument("--figure-frames", nargs="+", default=["0000/000001", "0001/000011"],
+                    help="the frames of the figure (among those)")
     ap.add_argument("--draw-before", nargs=2, type=Path, help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.draw_before:
@@ -106,17 +111,20 @@ def main() -> None:
     if not rr.ROOT.is_dir():
         raise SystemExit(f"real data not found at {rr.ROOT}")
     classes = (rr.ROOT / "classes.txt").read_text().split()
-    wanted = set(args.frames)
-    frames = [fr for fr in rr.real_frames(20) if fr["name"] in wanted]
-    if len(frames) != len(wanted):
-        raise SystemExit(f"--frames: not all of {sorted(wanted)} are frames of {rr.ROOT}")
+    frames = list(rr.real_frames(args.frames))
+    names = [fr["name"] for fr in frames]
+    if not set(args.figure_frames) <= set(names):
+        raise SystemExit(f"--figure-frames: not all of {args.figure_frames} are among the "
+                         f"frames taken ({names[0]} ... {names[-1]})")
     cfg = RenderConfig(preset="pr", objects=classes, models=[str(rr.ROOT / "models")],
                        camera_model="ycbv")
-    after = []
+    after, drawn_none, labels = [], [], []
     with tempfile.TemporaryDirectory() as tmp:
         ctx = setup({"render": cfg.model_dump(mode="json"), "mask_format": "rle"}, Path(tmp))
         for k, fr in enumerate(frames):
-            drawn, _ = rr.render_frame(ctx, ctx.models, fr, k)
+            drawn, cls = rr.render_frame(ctx, ctx.models, fr, k)
+            drawn_none.append(drawn["none"])
+            labels.append(cls)
             clip = fr["name"].split("/")[0]
             state = rgb_sensor.draw_state(np.random.default_rng([0, k, 0]))
             if clip in rr.ROOM_EXPOSURE:
@@ -139,8 +147,24 @@ def main() -> None:
     ref = subprocess.run(["git", "-C", str(args.baseline), "rev-parse", "--short", "HEAD"],
                          capture_output=True, text=True)
     name = ref.stdout.strip() if ref.returncode == 0 else args.baseline.name
+    clips = [n.split("/")[0] for n in names]
+    cols = {"real": rr.image_stats([(fr["rgb"], fr["label"]) for fr in frames], clips),
+            f"before {name}": rr.image_stats(list(zip(before, labels, strict=True)), clips),
+            "after none": rr.image_stats(list(zip(drawn_none, labels, strict=True)), clips),
+            "after xtion": rr.image_stats(list(zip(after, labels, strict=True)), clips)}
+    print(f"{len(frames)} real frames; the objects at their GT poses; ours / real in ()")
+    print("| statistic | " + " | ".join(cols) + " |")
+    print("|---" * (len(cols) + 1) + "|")
+    for key, real in cols["real"].items():
+        if key.startswith("_") or not np.isfinite(real):
+            continue
+        cells = [f"{real:.3f}"] + [f"{c[key]:.3f} ({c[key] / real:.2f})" if real else
+                                   f"{c[key]:.3f}" for c in list(cols.values())[1:]]
+        print(f"| {key} | " + " | ".join(cells) + " |")
     rows = []
     for fr, b, a in zip(frames, before, after, strict=True):
+        if fr["name"] not in args.figure_frames:
+            continue
         tiles = []
         for img, text in ((fr["rgb"], f"real Xtion {fr['name']}"),
                           (b, f"before ({name})"), (a, "after (xtion)")):

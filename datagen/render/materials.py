@@ -83,8 +83,11 @@ class Material:
             wrap = cv2.BORDER_REFLECT_101
         lin = _TO_LINEAR[_lookup(self.image, x, y, wrap)]
         if box and footprint is not None:  # minified: mip levels, blended (trilinear)
+            # the level whose blur is the footprint's: a pixel's box of W image pixels has
+            # sigma 0.29 W, level L of the pyramid (pyrDown's 5-tap kernel, sigma 1 at each
+            # level) sqrt((4^L - 1) / 3), about 0.29 x 2^(L + 1) from L = 2 on: L = log2 W - 1
             level = np.log2(np.maximum(np.asarray(footprint, np.float32) * self.px_per_m,
-                                       1.0))
+                                       1.0)) - np.float32(1.0)
             far = np.flatnonzero(level > 0)
             if far.size:
                 lin[far] = self._minified(x[far], y[far], level[far], lin[far], wrap)
