@@ -114,9 +114,6 @@ def real_frames(per_clip: int):  # noqa: ANN201 - yields per-frame dicts
             yield fr
 
 
-_DBG: dict = {}  # DEBUG
-
-
 def real_room(rgb: np.ndarray, label: np.ndarray, P: np.ndarray, K: np.ndarray,
               R: np.ndarray, origin: np.ndarray) -> dict:
     """The real frame's table and floor from its depth (P: camera-frame points, 0 where
@@ -160,7 +157,6 @@ def real_room(rgb: np.ndarray, label: np.ndarray, P: np.ndarray, K: np.ndarray,
     hits[0] = 0
     if hits.any():  # the regions next to the objects (objects can split the table)
         table = np.isin(comp, np.nonzero(hits >= 0.1 * hits.max())[0])
-    _DBG["table"], _DBG["plane"] = table, plane  # DEBUG
     xy = W[..., :2][table]
     (_, _), (_, _), angle = cv2.minAreaRect(xy[::5].astype(np.float32))
     a = np.deg2rad(angle)

@@ -71,6 +71,9 @@ class Run:
     test_frames: str | None
     bake_frames: str | None
     render_only: bool = False
+    #: the render's seed: another draws another training set from the same config (the
+    #: seeds' spread is the training's alone; this one shows the data's)
+    render_seed: int = 7
 
     @property
     def row(self) -> str:
@@ -78,7 +81,8 @@ class Run:
 
     @property
     def label(self) -> str:
-        return f"{self.row} [{self.textures}]"
+        seed = "" if self.render_seed == 7 else f", render seed {self.render_seed}"
+        return f"{self.row} [{self.textures}{seed}]"
 
 
 def _split(frames: list[data.Frame]) -> tuple[list[data.Frame], list[data.Frame]]:
@@ -102,7 +106,7 @@ def run_config(run: Run) -> tuple[dict, dict[str, list]]:
            "views": run.views, **run.overrides}
     if "camera" in run.overrides:
         raw["camera"] = {**data.BASE["camera"], **run.overrides["camera"]}
-    out, scenes = data.render_set(raw)
+    out, scenes = data.render_set(raw, run.render_seed)
     if run.render_only:
         return {"label": run.label, "out": str(out), "wall_s": time.perf_counter() - t0}, {}
     train_fr, held_fr = _split(data.synthetic_frames(out, run.input, scenes))
@@ -216,6 +220,9 @@ def _args(argv: list[str] | None) -> argparse.Namespace:
     ap.add_argument("--frames", type=int, help=f"training frames (default {FULL['frames']})")
     ap.add_argument("--views", type=int, default=5)
     ap.add_argument("--seeds", type=int, help=f"default {FULL['seeds']}")
+    ap.add_argument("--render-seed", type=int, default=7,
+                    help="the render's seed (default 7): another draws another training set "
+                         "of the same config, to see the spread over training data")
     ap.add_argument("--steps", type=int, help=f"training steps of batch 8 per seed (default "
                     f"{FULL['steps']}: about 3 minutes on 2 cores)")
     ap.add_argument("--threads", type=int, default=2, help="torch threads (on a machine "
@@ -268,7 +275,7 @@ def _runs(args: argparse.Namespace) -> list[Run]:
 
     base = Run(args.input, args.preset, args.task, models, textures(models), args.real,
                size["frames"], args.views, size["steps"], size["seeds"], overrides, test,
-               args.bake_frames, args.render_only)
+               args.bake_frames, args.render_only, args.render_seed)
     if not args.matrix:
         return [replace(base, input="rgbd") if args.rgb else base]
     runs = []

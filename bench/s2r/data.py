@@ -234,8 +234,8 @@ def code_digest() -> str:
 
 
 def render_set(raw: dict, seed: int = 7) -> tuple[Path, int]:
-    """A `render` output for the config `raw` (cached under outputs/sim2real/, keyed by the
-    config, the models' files and datagen's code) and how many
+    """A `render` output for the config `raw` with `seed` (cached under outputs/sim2real/,
+    keyed by the config, the seed, the models' files and datagen's code) and how many
     of its scenes to use. Scene i draws from its own streams, so the first n scenes of a
     larger render of the same config are the render of n scenes: a cached larger one
     (a full run's, for a --quick run) is used rather than rendering again."""
@@ -245,7 +245,8 @@ def render_set(raw: dict, seed: int = 7) -> tuple[Path, int]:
     cfg = RenderConfig.model_validate(raw)
     dump = {k: v for k, v in cfg.model_dump(mode="json").items() if k != "scenes"}
     models = "".join(folder_digest(Path(m)) for m in cfg.models)
-    key = hashlib.sha256((json.dumps(dump, sort_keys=True) + models + code_digest())
+    salt = "" if seed == 7 else f"seed {seed}"  # seed 7: the keys of earlier caches
+    key = hashlib.sha256((json.dumps(dump, sort_keys=True) + models + code_digest() + salt)
                          .encode()).hexdigest()[:12]
     lock = CACHE / f"{key}.rendering"
     _wait_for(lock)  # another bench process renders this config: wait, then use its render
