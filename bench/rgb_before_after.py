@@ -35,6 +35,12 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 
 
+def fail(msg: str) -> None:
+    """Bad input: one line on stderr, exit code 2."""
+    print(f"error: {msg}", file=sys.stderr)
+    sys.exit(2)
+
+
 def draw_before(frames_pkl: Path, out_pkl: Path) -> None:
     """In the child: each frame drawn by the code on PYTHONPATH (the baseline)."""
     import dataclasses
@@ -98,7 +104,9 @@ def main() -> None:
         draw_before(*args.draw_before)
         return
     if not (args.baseline / "datagen").is_dir():
-        raise SystemExit(f"--baseline: no datagen package in {args.baseline}")
+        fail(f"--baseline {args.baseline} is not a datagen checkout")
+    if args.frames < 1:
+        fail("--frames must be at least 1")
     import dataclasses
 
     import cv2
@@ -109,13 +117,13 @@ def main() -> None:
     from datagen.scene.world import setup
 
     if not rr.ROOT.is_dir():
-        raise SystemExit(f"real data not found at {rr.ROOT}")
+        fail(f"real data not found at {rr.ROOT}")
     classes = (rr.ROOT / "classes.txt").read_text().split()
     frames = list(rr.real_frames(args.frames))
     names = [fr["name"] for fr in frames]
     if not set(args.figure_frames) <= set(names):
-        raise SystemExit(f"--figure-frames: not all of {args.figure_frames} are among the "
-                         f"frames taken ({names[0]} ... {names[-1]})")
+        fail(f"--figure-frames: not all of {args.figure_frames} are among the frames taken "
+             f"({names[0]} ... {names[-1]})")
     cfg = RenderConfig(preset="pr", objects=classes, models=[str(rr.ROOT / "models")],
                        camera_model="ycbv")
     after, drawn_none, labels = [], [], []

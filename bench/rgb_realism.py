@@ -51,6 +51,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import sys
 import tempfile
 from pathlib import Path
 
@@ -500,8 +501,10 @@ def main() -> None:
     ap.add_argument("--verbose", action="store_true", help="what the sensor set per frame")
     ap.add_argument("--figure", type=Path, help="also write real | none | xtion of frames")
     args = ap.parse_args()
-    if not ROOT.is_dir():
-        raise SystemExit(f"real data not found at {ROOT}")
+    if not ROOT.is_dir() or args.frames < 1:
+        print(f"error: real data not found at {ROOT}" if args.frames >= 1 else
+              "error: --frames must be at least 1", file=sys.stderr)
+        sys.exit(2)
     classes = (ROOT / "classes.txt").read_text().split()
     cfg = RenderConfig(preset="pr", objects=classes, models=[str(ROOT / "models")],
                        camera_model="ycbv")
