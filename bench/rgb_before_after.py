@@ -24,6 +24,7 @@ older code needs only the drawing functions the script calls (present at d4858c0
 from __future__ import annotations
 
 import argparse
+import os
 import pickle
 import subprocess
 import sys
@@ -147,7 +148,7 @@ def main() -> None:
                               for fr in frames]}
         fin, fout = Path(tmp) / "frames.pkl", Path(tmp) / "before.pkl"
         fin.write_bytes(pickle.dumps(payload))
-        env = {"PYTHONPATH": str(args.baseline.resolve()), "PATH": "/usr/bin:/bin",
+        env = {**os.environ, "PYTHONPATH": str(args.baseline.resolve()),
                "OPENBLAS_NUM_THREADS": "1"}
         subprocess.run([sys.executable, __file__, "--baseline", str(args.baseline),
                         "--draw-before", str(fin), str(fout)], check=True, env=env)
@@ -180,8 +181,9 @@ def main() -> None:
             cv2.putText(tile, text, (10, 30), cv2.FONT_HERSHEY_SIMPLEX, 0.8, (255, 255, 255), 2)
             tiles.append(tile)
         rows.append(np.hstack(tiles))
-    cv2.imwrite(str(args.out), cv2.resize(np.vstack(rows), None, fx=0.5, fy=0.5,
-                                          interpolation=cv2.INTER_AREA))
+    if not cv2.imwrite(str(args.out), cv2.resize(np.vstack(rows), None, fx=0.5, fy=0.5,
+                                                 interpolation=cv2.INTER_AREA)):
+        fail(f"--out {args.out}: could not write the figure there")
     print(f"wrote {args.out}")
 
 

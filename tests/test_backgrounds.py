@@ -106,6 +106,17 @@ def test_a_far_fine_texture_reads_as_its_mean_and_a_near_one_is_unchanged():
     # between mip levels the lookup blends them: a footprint of 3 texels lies between 2 and 4
     mid = m.albedo(pts, up, None, np.full(2000, 0.003, np.float32))[:, 0]
     assert mid.std() < point.std()
+    # each level reads the same place as level 0 (pyrDown's pixel i sits on pixel 2i): on a
+    # ramp across x, a far lookup is the ramp's value where it looks, not one to the side
+    ramp = np.repeat(np.repeat(np.arange(256, dtype=np.uint8)[None, :, None], 256, 0), 3, 2)
+    r = Material((1.0, 1.0, 1.0), image=ramp, mapping="box", px_per_m=1000.0)
+    xs = np.zeros((200, 3), np.float32)
+    xs[:, 0] = np.linspace(-0.06, 0.06, 200)  # columns 68-188: away from the mirrored ends
+    flat = np.tile(np.array([[0, 0, 1.0]], np.float32), (200, 1))
+    want = r.albedo(xs, flat, None)[:, 0]
+    for f in (0.004, 0.016, 0.032):  # levels 1, 3, 4
+        got = r.albedo(xs, flat, None, np.full(200, f, np.float32))[:, 0]
+        assert np.abs(got - want).max() < 0.006, (f, np.abs(got - want).max())
     grained = Material((0.5, 0.5, 0.5), grain=0.15)
     spread = [np.ptp(grained.albedo(pts, up, None, np.full(2000, f, np.float32))[:, 0])
               for f in (0.0002, 0.001, 0.004)]

@@ -6,7 +6,7 @@ coordinates (`mapping="uv"`: a scanned mesh's `map_Kd`) or by metric coordinates
 surface's own frame (`mapping="box"`: the two local axes across the dominant axis of the
 normal, `px_per_m` image pixels per metre, mirrored beyond the image so there is no seam).
 A box-mapped lookup is filtered to the pixel's footprint on the surface (`albedo`'s
-`footprint`): where a pixel covers more than one image pixel it reads a mip level (the
+`footprint`): where a pixel covers more than two image pixels it reads a mip level (the
 image halved in linear light, blended between levels), and the `grain` shrinks as the
 cells it averages grow in number, as a camera's pixel integrates them. Without it a carpet
 or a speckled desk 1.5 m away is point-sampled to salt-and-pepper noise and moire.
@@ -100,11 +100,12 @@ class Material:
         two levels around it blended (`level0`: the samples of level 0)."""
         assert self.image is not None
         if not self._mips:  # halve in linear light while a side is over 4 pixels
-            img = _TO_LINEAR[self.image]
-            while min(img.shape[:2]) > 4 and len(self._mips) < 12:
+            img, levels = _TO_LINEAR[self.image], list[np.ndarray]()
+            while min(img.shape[:2]) > 4 and len(levels) < 12:
                 img = np.asarray(cv2.pyrDown(img, borderType=cv2.BORDER_REFLECT_101),
                                  np.float32)
-                self._mips.append(img)
+                levels.append(img)
+            self._mips[:] = levels  # whole, at once
         level = np.minimum(level, len(self._mips))
         lo = np.floor(level).astype(np.int64)
         frac = (level - lo).astype(np.float32)[:, None]
@@ -113,9 +114,8 @@ class Material:
         def at(k: int, idx: np.ndarray) -> np.ndarray:
             if k == 0:
                 return level0[idx]
-            s = np.float32(2.0 ** -k)
-            return _lookup(self._mips[k - 1], (x[idx] + 0.5) * s - 0.5,
-                           (y[idx] + 0.5) * s - 0.5, wrap)
+            s = np.float32(2.0 ** -k)  # pyrDown's pixel i sits on pixel 2i of the level above
+            return _lookup(self._mips[k - 1], x[idx] * s, y[idx] * s, wrap)
 
         for k in np.unique(lo):
             idx = np.flatnonzero(lo == k)

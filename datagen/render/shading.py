@@ -281,8 +281,8 @@ class ShadeScene:
         p = origin + dh * t[:, None]
         view = -dh / np.sqrt(np.einsum("ij,ij->i", dh, dh))[:, None]
         n = np.where((np.einsum("ij,ij->i", n, view) < 0)[:, None], -n, n)  # double-sided
-        # the footprint's width: the sample's solid angle t^2 pixel^2 / |d| (t is the depth,
-        # d has z = 1) spread over the surface by 1 / cos, square-rooted
+        # the footprint's width: the sample's solid angle pixel^2 / |d|^3 (d has z = 1)
+        # times the squared distance (t |d|)^2 (t is the depth), over cos, square-rooted
         cos = np.maximum(np.einsum("ij,ij->i", n, view), np.float32(0.05))
         foot = t * np.float32(pixel) / np.sqrt(np.sqrt(np.einsum("ij,ij->i", dh, dh)) * cos)
         albedo = np.empty((len(hit), 3), np.float32)

@@ -366,7 +366,13 @@ class Physics:
         hull = np.asarray(model.mesh.convex_hull.vertices) @ R.T
         band = edge_band(area, side, AT_EDGE[model.name])
         lo, hi = band[:2] - hull[:, :2].min(0), band[2:] - hull[:, :2].max(0)
-        xy = rng.uniform(np.minimum(lo, hi), np.maximum(lo, hi))
+        across = 1 if side < 2 else 0  # the axis across the edge
+        for a in (0, 1):  # a piece deeper than the band keeps to the table's edge
+            if lo[a] > hi[a]:
+                v = ((hi[a] if side in (0, 2) else lo[a]) if a == across
+                     else (lo[a] + hi[a]) / 2)
+                lo[a] = hi[a] = v
+        xy = rng.uniform(lo, hi)
         self.set_pose(body, model, make_T(R, np.array([xy[0], xy[1],
                                                       0.0005 - hull[:, 2].min()])))
 
@@ -389,6 +395,9 @@ class Physics:
         bodies, area = self.start(models, clutter, table)
         sx, sy = self.support.size
         nc = len(clutter)
+        # the rest start above a standing monitor's top, not inside it
+        above = max((float(m.mesh.bounds[1, 2] - m.mesh.bounds[0, 2]) for m in clutter
+                     if m.name in AT_EDGE), default=0.0)
         removed: set[int] = set()  # clutter taken out in the last attempt
         for attempt in range(1, self.max_attempts + 1):
             self.unpark(bodies, clutter, len(models), removed)
@@ -402,7 +411,7 @@ class Physics:
                 else:
                     xy = rng.uniform(area[:2], area[2:])
                     z = 0.12 + 0.09 * (k - len(models))
-                pos = [float(xy[0]), float(xy[1]), z]
+                pos = [float(xy[0]), float(xy[1]), z + above]
                 quat = quat_xyzw_from_R(random_rotation(rng))  # of the centre-of-mass frame
                 p.resetBasePositionAndOrientation(b, pos, quat.tolist())
                 p.resetBaseVelocity(b, [0, 0, 0], [0, 0, 0])
