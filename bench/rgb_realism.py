@@ -129,7 +129,8 @@ def real_room(rgb: np.ndarray, label: np.ndarray, P: np.ndarray, K: np.ndarray,
       rectangle on the plane), and the rectangle (x0, y0, x1, y1) of its points (0.5-99.5
       percentiles); a side where the image shows no floor 3 cm past it (10 of 50 points
       along it) is not an edge: the table goes on 1 m beyond it (out of view, or under
-      the keyboard and monitor);
+      the keyboard and monitor); with under 500 table points in view, a 2 m table in the
+      real table's plane and the background's median colour;
     - the floor: the points more than 5 cm below the table's top (a desk), or where there
       are not 2000 of them the rough points on its plane (a board lying on the floor: its
       top 1.5 cm above it); the floor's height (median; None where fewer than 2000
@@ -147,10 +148,11 @@ def real_room(rgb: np.ndarray, label: np.ndarray, P: np.ndarray, K: np.ndarray,
     objs = (label > 0).astype(np.uint8)
     ring = (cv2.dilate(objs, np.ones((51, 51), np.uint8)) > 0) & ~(objs > 0) & plane
     if ring.sum() < 50:
-        ring = plane
+        ring = plane if plane.any() else bg
     grey = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY).astype(np.float32)
     tex = np.sqrt(np.maximum(cv2.blur(grey * grey, (9, 9)) - cv2.blur(grey, (9, 9)) ** 2, 0))
-    smooth = tex < 2 * np.median(tex[ring]) + 3  # as smooth as the table next to the objects
+    # as smooth as the table next to the objects
+    smooth = tex < 2 * np.median(tex[ring]) + 3 if ring.any() else np.zeros_like(plane)
     table = plane & smooth
     table_u8 = cv2.morphologyEx(table.astype(np.uint8), cv2.MORPH_OPEN, np.ones((5, 5), np.uint8))
     count, comp = cv2.connectedComponents(table_u8)
@@ -158,6 +160,12 @@ def real_room(rgb: np.ndarray, label: np.ndarray, P: np.ndarray, K: np.ndarray,
     hits[0] = 0
     if hits.any():  # the regions next to the objects (objects can split the table)
         table = np.isin(comp, np.nonzero(hits >= 0.1 * hits.max())[0])
+    if table.sum() < 500:  # too little table in view to measure: render's room as drawn
+        grey = np.median(rgb[bg], 0) / 255.0 if bg.any() else np.full(3, 0.5)
+        return {"T_cam_world": make_T(R, origin), "table_rgb": grey,
+                "table": np.array([-1.0, -1.0, 1.0, 1.0]),
+                "table_seen": np.array([-0.3, -0.3, 0.3, 0.3]), "floor_z": None,
+                "floor_rgb": None}
     xy = W[..., :2][table]
     (_, _), (_, _), angle = cv2.minAreaRect(xy[::5].astype(np.float32))
     a = np.deg2rad(angle)
