@@ -60,7 +60,7 @@ import numpy as np
 from depth_realism import ransac_plane, read_frame  # the depth bench's plane, frames
 
 from datagen.geometry.camera import Camera
-from datagen.geometry.se3 import inv_T, make_T
+from datagen.geometry.se3 import inv_T, make_T, rot_z
 from datagen.jobs.render import floor_clutter
 from datagen.render.lighting import TO_LINEAR
 from datagen.render.materials import Material, solid
@@ -161,15 +161,14 @@ def real_room(rgb: np.ndarray, label: np.ndarray, P: np.ndarray, K: np.ndarray,
     if hits.any():  # the regions next to the objects (objects can split the table)
         table = np.isin(comp, np.nonzero(hits >= 0.1 * hits.max())[0])
     if table.sum() < 500:  # too little table in view to measure: render's room as drawn
-        grey = np.median(rgb[bg], 0) / 255.0 if bg.any() else np.full(3, 0.5)
-        return {"T_cam_world": make_T(R, origin), "table_rgb": grey,
+        colour = np.median(rgb[bg], 0) / 255.0 if bg.any() else np.full(3, 0.5)
+        return {"T_cam_world": make_T(R, origin), "table_rgb": colour,
                 "table": np.array([-1.0, -1.0, 1.0, 1.0]),
                 "table_seen": np.array([-0.3, -0.3, 0.3, 0.3]), "floor_z": None,
                 "floor_rgb": None}
     xy = W[..., :2][table]
     (_, _), (_, _), angle = cv2.minAreaRect(xy[::5].astype(np.float32))
-    a = np.deg2rad(angle)
-    Rz = np.array([[np.cos(a), -np.sin(a), 0], [np.sin(a), np.cos(a), 0], [0, 0, 1]])
+    Rz = rot_z(np.deg2rad(angle))
     R2 = R @ Rz
     W2 = W @ Rz  # the same points with the turned x and y
     xy = W2[..., :2][table]

@@ -21,6 +21,12 @@ def make_T(R: np.ndarray, t: np.ndarray) -> np.ndarray:
     return T
 
 
+def rot_z(angle: float) -> np.ndarray:
+    """The rotation by `angle` (radians) about z (counter-clockwise seen from +z)."""
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
 def inv_T(T: np.ndarray) -> np.ndarray:
     """Inverse of a rigid transform (uses R^T, not a general matrix inverse)."""
     R, t = T[:3, :3], T[:3, 3]

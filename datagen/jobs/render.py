@@ -38,7 +38,7 @@ import numpy as np
 
 from datagen.errors import InputError
 from datagen.geometry.camera import Camera
-from datagen.geometry.se3 import inv_T, make_T, random_rotation
+from datagen.geometry.se3 import inv_T, make_T, random_rotation, rot_z
 from datagen.io import bop
 from datagen.io.dataset import BopDataset, catalog_of, finish, specs_info
 from datagen.io.formats import get_formats
@@ -196,10 +196,8 @@ def floor_clutter(ctx: Context, room: Room, rng: np.random.Generator
         for _try in range(10):
             xy = rng.uniform(room.room[:2] + 0.3, room.room[2:] - 0.3)
             if not (t[0] < xy[0] < t[2] and t[1] < xy[1] < t[3]):
-                c, s_ = np.cos(yaw), np.sin(yaw)
-                R = np.array([[c, -s_, 0], [s_, c, 0], [0, 0, 1]])
                 z = room.floor_z - float(m.mesh.bounds[0, 2])
-                out.append((m, make_T(R, np.array([xy[0], xy[1], z]))))
+                out.append((m, make_T(rot_z(yaw), np.array([xy[0], xy[1], z]))))
                 break
     return out
 

@@ -279,12 +279,13 @@ class ShadeScene:
         n = ans["primitive_normals"][sel_all]
         dh = d[sel_all]
         p = origin + dh * t[:, None]
-        view = -dh / np.sqrt(np.einsum("ij,ij->i", dh, dh))[:, None]
+        length = np.sqrt(np.einsum("ij,ij->i", dh, dh))  # |d|
+        view = -dh / length[:, None]
         n = np.where((np.einsum("ij,ij->i", n, view) < 0)[:, None], -n, n)  # double-sided
         # the footprint's width: the sample's solid angle pixel^2 / |d|^3 (d has z = 1)
         # times the squared distance (t |d|)^2 (t is the depth), over cos, square-rooted
         cos = np.maximum(np.einsum("ij,ij->i", n, view), np.float32(0.05))
-        foot = t * np.float32(pixel) / np.sqrt(np.sqrt(np.einsum("ij,ij->i", dh, dh)) * cos)
+        foot = t * np.float32(pixel) / np.sqrt(length * cos)
         albedo = np.empty((len(hit), 3), np.float32)
         rough = np.empty(len(hit), np.float32)
         spec = np.empty(len(hit), np.float32)

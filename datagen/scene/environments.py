@@ -11,16 +11,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from datagen.geometry.se3 import make_T
+from datagen.geometry.se3 import make_T, rot_z
 from datagen.scene.looks import EnvBox
 from datagen.scene.physics import Support
 
 FURNITURE = ("cabinet", "shelf", "side_table", "boxes")
-
-
-def _rot_z(yaw: float) -> np.ndarray:
-    c, s = np.cos(yaw), np.sin(yaw)
-    return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
 
 
 def _piece(kind: str, rng: np.random.Generator, floor_z: float, top_z: float
@@ -89,7 +84,7 @@ def furniture_boxes(table: np.ndarray, floor_z: float, room: np.ndarray,
             pos = rng.uniform(table[1 - ax] - 0.3, table[3 - ax] + 0.3)
             edge = table[2 + ax] + gap if side % 2 == 0 else table[ax] - gap
             centre = (edge, pos) if ax == 0 else (pos, edge)
-            R = _rot_z(yaw)
+            R = rot_z(yaw)
             corners = np.array([[x, y, 0] for x in (-w / 2, w / 2) for y in (0, d)]) @ R.T
             fp = np.array([*(corners[:, :2].min(0) + centre), *(corners[:, :2].max(0) + centre)])
             inside = np.all(fp[:2] > room[:2] + 0.05) and np.all(fp[2:] < room[2:] - 0.05)

@@ -21,7 +21,13 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
-from datagen.geometry.se3 import R_from_quat_xyzw, make_T, quat_xyzw_from_R, random_rotation
+from datagen.geometry.se3 import (
+    R_from_quat_xyzw,
+    make_T,
+    quat_xyzw_from_R,
+    random_rotation,
+    rot_z,
+)
 from datagen.paths import cache_dir
 from datagen.render.bullet import BulletClient, quiet_fds
 from datagen.specs.load import ObjectModel
@@ -361,8 +367,7 @@ class Physics:
         degrees), just above the support: it does not fall and tumble like the rest."""
         side = int(rng.integers(4))
         yaw = EDGE_YAW[side] + rng.uniform(-0.26, 0.26)
-        c, s_ = np.cos(yaw), np.sin(yaw)
-        R = np.array([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]])
+        R = rot_z(yaw)
         hull = np.asarray(model.mesh.convex_hull.vertices) @ R.T
         band = edge_band(area, side, AT_EDGE[model.name])
         lo, hi = band[:2] - hull[:, :2].min(0), band[2:] - hull[:, :2].max(0)

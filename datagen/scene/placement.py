@@ -28,6 +28,7 @@ from typing import Literal
 
 import numpy as np
 
+from datagen.geometry.se3 import rot_z
 from datagen.paths import atomic_write_bytes, cache_dir, installed_version
 from datagen.scene.physics import (
     AT_EDGE,
@@ -158,11 +159,6 @@ def resting_state(rp: RestPoses, R_world_obj: np.ndarray) -> dict:
     return {"state": state, "tilt_deg": round(tilt, 2), "stable_pose": k,
             "stable_pose_deg": round(float(off[k]), 2),
             "pose_probability": round(float(rp.p[k]), 4), "upright_pose": rp.upright}
-
-
-def _yaw(psi: float) -> np.ndarray:
-    c, s = np.cos(psi), np.sin(psi)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
 def _tilt(axis: np.ndarray, angle: float) -> np.ndarray:
@@ -304,7 +300,7 @@ def _place_objects(pl: Placer, models: Sequence[ObjectModel], rps: list[RestPose
     gaps left); a leaner with nothing to lean on lies."""
     rng = pl.rng
     items = [_Item(k, m, np.asarray(m.mesh.convex_hull.vertices),
-                   _yaw(rng.uniform(0, 2 * np.pi)) @ rps[k].R[pose], how)
+                   rot_z(rng.uniform(0, 2 * np.pi)) @ rps[k].R[pose], how)
              for k, (m, (how, pose)) in enumerate(zip(models, _states(rps, mode, rng),
                                                       strict=True))]
     placed = [it.placed for it in items]
@@ -315,7 +311,7 @@ def _place_objects(pl: Placer, models: Sequence[ObjectModel], rps: list[RestPose
             if pl.lean(it, props, float(rps[it.k].height[rps[it.k].upright]), regions[-1]):
                 continue
             lie = _lying_pose(rps[it.k], rng)
-            it.R = _yaw(rng.uniform(0, 2 * np.pi)) @ rps[it.k].R[
+            it.R = rot_z(rng.uniform(0, 2 * np.pi)) @ rps[it.k].R[
                 rps[it.k].upright if lie is None else lie]
             placed[it.k] = "lying" if lie is not None else "standing"
         if not pl.free(it, regions):
@@ -338,7 +334,7 @@ def _attempt(ph: Physics, bodies: list[int], models: Sequence[ObjectModel], n: i
         R, p = stable_poses(models[k])
         pose = int(rng.choice(len(p), p=p / p.sum()))
         it = _Item(k, models[k], np.asarray(models[k].mesh.convex_hull.vertices),
-                   _yaw(rng.uniform(0, 2 * np.pi)) @ R[pose], "distractor")
+                   rot_z(rng.uniform(0, 2 * np.pi)) @ R[pose], "distractor")
         if not pl.free(it, regions[-1:] + [area]):
             return None
     return placed, place_clutter(pl, clutter, len(models), area)
@@ -359,12 +355,12 @@ def place_clutter(pl: Placer, clutter: Sequence[ObjectModel], first: int, area: 
             ok = False
             for side in rng.permutation(4):  # +y, -y, +x, -x: yaw turns -y to the middle
                 yaw = EDGE_YAW[int(side)] + rng.uniform(-0.26, 0.26)
-                it.R = _yaw(yaw)
+                it.R = rot_z(yaw)
                 ok = pl.free(it, [edge_band(area, int(side), AT_EDGE[m.name])], tries=6)
                 if ok:
                     break
         else:
-            it.R = _yaw(rng.uniform(0, 2 * np.pi))
+            it.R = rot_z(rng.uniform(0, 2 * np.pi))
             ok = pl.free(it, [area], tries=12)
         if not ok:
             pl.ph.park(pl.bodies[it.k], it.k)

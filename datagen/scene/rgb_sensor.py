@@ -8,10 +8,10 @@ pybullet), so a render looks like a capture of that camera. Labels and depth are
 The camera's steps, in the order light meets them: the lens blurs and vignettes; the
 auto exposure meters the scene and sets exposure time and gain; white balance (from the
 scene's light, with the measured error) and the camera's colour cast; colour correction
-(saturation); shot noise and read noise grown by the gain, correlated across channels and
-pixels as demosaicing leaves it; clipping at white; the BT.709 tone curve (a toe at
-black); sharpening; the YUV 4:2:2 stream (chroma shared by each pair of columns) decoded
-to 8-bit RGB.
+(saturation); shot noise (and a read-noise floor, none for `xtion`) grown by the gain,
+correlated across channels and pixels as demosaicing leaves it; clipping at white; the
+BT.709 tone curve (a toe at black); sharpening; the YUV 4:2:2 stream (chroma shared by
+each pair of columns) decoded to 8-bit RGB.
 """
 
 from __future__ import annotations
