@@ -108,6 +108,10 @@ def main() -> None:
         fail(f"--baseline {args.baseline} is not a datagen checkout")
     if args.frames < 1:
         fail("--frames must be at least 1")
+    here = args.out.resolve()
+    for root in (args.baseline.resolve(), (HERE.parent.parent / "shared").resolve()):
+        if here.is_relative_to(root):
+            fail(f"--out {args.out}: inside {root}, an input; write the figure elsewhere")
     import dataclasses
 
     import cv2

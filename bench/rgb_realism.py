@@ -508,6 +508,9 @@ def main() -> None:
     ap.add_argument("--verbose", action="store_true", help="what the sensor set per frame")
     ap.add_argument("--figure", type=Path, help="also write real | none | xtion of frames")
     args = ap.parse_args()
+    if args.figure is not None and args.figure.resolve().is_relative_to(ROOT.resolve()):
+        print(f"error: --figure {args.figure}: inside the real data {ROOT}", file=sys.stderr)
+        sys.exit(2)
     if not ROOT.is_dir() or args.frames < 1:
         print(f"error: real data not found at {ROOT}" if args.frames >= 1 else
               "error: --frames must be at least 1", file=sys.stderr)

@@ -247,6 +247,12 @@ def _runs(args: argparse.Namespace) -> list[Run]:
     for s in args.set:
         k, _, v = s.partition("=")
         overrides[k] = yaml.safe_load(v)
+    if args.render_seed < 0:
+        raise data.BenchError(f"--render-seed {args.render_seed}: the seed must be 0 or more")
+    for name, path in (("--json", args.json), ("--figure", args.figure)):
+        if path is not None and path.resolve().is_relative_to(args.real.resolve()):
+            raise data.BenchError(f"{name} {path}: inside the real data {args.real}; "
+                                  "write the result elsewhere")
     classes = (args.real / "classes.txt").read_text().split()
     flat_models = args.real / "models"
     test = args.test_frames
