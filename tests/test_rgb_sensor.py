@@ -72,11 +72,13 @@ def test_flat_grey_noise_has_the_fitted_sigma_and_correlation():
             assert abs(np.mean(sigma[b]) / real - 1) < 0.25, (room, b, np.mean(sigma[b]), real)
         level = [np.mean(sigma[b]) for b in real_sigma]
         assert max(level) / min(level) < 1.33, (room, level)  # flat: no read-noise floor
-    # the demosaicing blur; the sharpening's negative lobe at 2 px and the small positive
-    # correlation beyond (near 0: an absolute tolerance)
-    assert abs(np.mean(corr[1]) / REAL_CORR[1] - 1) < 0.25, np.mean(corr[1])
-    for d in (2, 4):
-        assert abs(np.mean(corr[d]) - REAL_CORR[d]) < 0.05, (d, np.mean(corr[d]))
+    # the demosaicing's correlation of neighbours, the sharpening's negative lobe at 2 px
+    # (-0.18 on flat grey, -0.16 on the bench's frames) and the positive correlation at
+    # 4 px past it (0.066 here, 0.055 on the bench; a Gaussian-blurred noise gave 0.057 and
+    # 0.046)
+    for d in (1, 4):
+        assert abs(np.mean(corr[d]) / REAL_CORR[d] - 1) < 0.25, (d, np.mean(corr[d]))
+    assert abs(np.mean(corr[2]) - REAL_CORR[2]) < 0.06, np.mean(corr[2])
     assert np.mean(corr[2]) < 0 < np.mean(corr[4])
 
 
@@ -196,3 +198,40 @@ def test_the_drawer_leaves_the_clipping_to_the_camera():
             out.append(float((img.max(-1) >= 254).mean()))
     assert max(full) > 0.05, full
     assert max(room) < 0.01, room
+
+
+@pytest.mark.parametrize("shape", [(480, 640), (479, 641), (7, 9), (2, 2)])
+def test_bayer_demosaicing_keeps_a_flat_mosaic_flat_to_the_edges(shape):
+    """The noise's demosaicing: the RGGB masks cover every pixel once, and a mosaic of one
+    value demosaics to that value in all three channels, border pixels included (a border
+    that repeats the edge pixel puts the wrong colour past the edge: 6.75 / 1.5 / 0.75 at a
+    corner of a mosaic of 3)."""
+    h, w = shape
+    masks = rgb_sensor._bayer_masks(h, w)
+    assert masks.shape == (3, h, w) and not masks.flags.writeable
+    assert (masks.sum(0) == 1).all()
+    assert masks[0, 0, 0] == 1 and masks[1, 0, 1] == 1 and masks[1, 1, 0] == 1
+    assert masks[2, 1, 1] == 1
+    flat = np.full((h, w), 3.0, np.float32)
+    out = [cv2.filter2D(flat * masks[c], -1, rgb_sensor._DEMOSAIC_G if c == 1 else
+                        rgb_sensor._DEMOSAIC_RB, borderType=cv2.BORDER_REFLECT_101)
+           for c in range(3)]
+    assert np.allclose(out, 3.0, atol=1e-5)
+
+
+def test_demosaiced_noise_is_unit_and_channel_correlated_at_any_size():
+    """Unit variance per channel at the camera's width, a little off it, and twice it
+    (the mosaic's pitch two pixels, enlarged), and at the camera's pitch the fitted
+    correlation between channels (enlarging the mosaic raises R-G's to 0.86)."""
+    p = rgb_sensor.XTION
+    for h, w, scale in ((480, 640, 1.0), (479, 641, 641 / 640), (960, 1280, 2.0)):
+        n = rgb_sensor._demosaiced_noise(np.random.default_rng(0), h, w, p, scale)
+        assert n.shape == (h, w, 3) and n.dtype == np.float32
+        flat = n.reshape(-1, 3)
+        assert np.allclose(flat.std(0), 1.0, atol=1e-3)
+        c = np.corrcoef(flat.T)
+        if scale < 1.5:
+            assert np.allclose([c[0, 1], c[0, 2], c[1, 2]], p.channel_corr, atol=0.02), c
+        # the variance is even across the image (no band where a resize stretched it)
+        cols = n[..., 1].var(0)
+        assert abs(cols[: w // 4].mean() / cols[w // 3: 2 * w // 3].mean() - 1) < 0.06

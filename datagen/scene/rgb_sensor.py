@@ -9,9 +9,9 @@ The camera's steps, in the order light meets them: the lens blurs and vignettes;
 auto exposure meters the scene and sets exposure time and gain; white balance (from the
 scene's light, with the measured error) and the camera's colour cast; colour correction
 (saturation); shot noise (and a read-noise floor, none for `xtion`) grown by the gain,
-correlated across channels and pixels as demosaicing leaves it; clipping at white; the
-BT.709 tone curve (a toe at black); sharpening; the YUV 4:2:2 stream (chroma shared by
-each pair of columns) decoded to 8-bit RGB.
+drawn per photosite of a Bayer mosaic and demosaiced, correlated across channels; clipping
+at white; the BT.709 tone curve (a toe at black); sharpening; the YUV 4:2:2 stream (chroma
+shared by each pair of columns) decoded to 8-bit RGB.
 """
 
 from __future__ import annotations
@@ -46,9 +46,13 @@ class ColourSensor:
     #: width 10-90 % at object silhouettes (real 1.43 px) and its overshoot (real 0.11)
     blur_px: float = 0.8
     #: the camera's sharpening of the processed image: D + amount * (D - G(sharpen_px) * D).
-    #: Fitted: edge overshoot (real 0.11; ours 0.108) and the noise's negative correlation
-    #: at 2 px (real -0.13; ours -0.14), which only a sharpening halo gives. (2.0 at 1.0 px
-    #: gave an overshoot of 0.08 once the noise was refitted per clip.)
+    #: Fitted with `blur_px`: the edge width 10-90 % at object silhouettes (real 1.43 px;
+    #: ours 1.43), its overshoot (real 0.111; ours 0.112) and, with the demosaicing
+    #: (`_demosaiced_noise`), the noise's correlation at 2 px (real -0.131; ours -0.16),
+    #: which only a sharpening halo gives, and at 4 px (real 0.071; ours 0.055). (2.0 at 1.0 px
+    #: gave an overshoot of 0.08 once the noise was refitted per clip. A 5 x 5 box at 1.2
+    #: fitted the noise's correlation better, but lifted the highest frequencies less:
+    #: background Laplacian variance 0.72 of real, against 0.83 with this.)
     sharpen_amount: float = 1.8
     sharpen_px: float = 1.2
     #: auto exposure, per view: the mean luma (8-bit BT.601) it brings an image to.
@@ -97,11 +101,11 @@ class ColourSensor:
     noise_k: float = 0.016
     noise_floor: float = 0.0
     channel_gain: tuple[float, float, float] = (1.0, 1.0, 4.5)
-    #: correlation of the noise between channels (R-G, R-B, G-B; demosaicing shares
-    #: neighbours) and its blur (px). Fitted: the chroma share and the noise's correlation at
-    #: 1 / 2 / 4 px (real 0.37 / -0.13 / 0.07)
+    #: correlation of the noise between channels (R-G, R-B, G-B; demosaicing that draws on
+    #: the other channels, and colour correction, share noise between them). Fitted: the
+    #: chroma share (real 0.442; ours 0.416). Its spatial correlation is the Bayer mosaic's
+    #: demosaicing (`_demosaiced_noise`) and the sharpening, not a parameter.
     channel_corr: tuple[float, float, float] = (0.83, 0.40, 0.40)
-    noise_px: float = 0.75
     #: colour correction: chroma scaled about each pixel's luminance (linear RGB). Fitted:
     #: object saturation (real Lab chroma 34.5; the drawn image's is 45: this also absorbs
     #: the drawer's too vivid materials)
@@ -140,17 +144,48 @@ def illuminant_of(lighting: Lighting) -> np.ndarray:
     return c / max(c[1], 1e-9)
 
 
-def _correlated_noise(rng: np.random.Generator, h: int, w: int, p: ColourSensor,
+#: bilinear demosaicing of an RGGB mosaic: each channel's samples spread to the pixels
+#: between them (R and B on a 2 x 2 grid, G on a checkerboard)
+_DEMOSAIC_RB = np.array([[1, 2, 1], [2, 4, 2], [1, 2, 1]], np.float32) / 4
+_DEMOSAIC_G = np.array([[0, 1, 0], [1, 4, 1], [0, 1, 0]], np.float32) / 4
+
+
+@functools.lru_cache(maxsize=8)
+def _bayer_masks(h: int, w: int) -> np.ndarray:
+    """(3, H, W) float32: where an RGGB mosaic samples R, G and B."""
+    y, x = np.mgrid[0:h, 0:w]
+    out = np.stack([(y % 2 == 0) & (x % 2 == 0), (y + x) % 2 == 1,
+                    (y % 2 == 1) & (x % 2 == 1)]).astype(np.float32)
+    out.flags.writeable = False
+    return out
+
+
+def _demosaiced_noise(rng: np.random.Generator, h: int, w: int, p: ColourSensor,
                       scale: float) -> np.ndarray:
-    """(H, W, 3) unit-variance noise, correlated across channels and blurred by `noise_px`."""
+    """(H, W, 3) unit-variance noise as a colour sensor leaves it: one independent value
+    per photosite of an RGGB Bayer mosaic, demosaiced bilinearly (a pixel shares its
+    neighbours' samples: with the sharpening, the real noise's correlation of 0.37 at
+    1 px), then correlated across channels (`channel_corr`). The mosaic's pitch is the
+    image's pixel, or k pixels for an image k times the camera's width (k = `scale`
+    rounded; the mosaic drawn at 1 / k and enlarged), as the other sizes scale."""
+    k = max(1, int(round(scale)))
+    ch, cw = -(-h // k), -(-w // k)
+    mosaic = rng.standard_normal((ch, cw), np.float32)
+    masks = _bayer_masks(ch, cw)
+    # BORDER_REFLECT_101 mirrors about the edge pixel, so the pixel past the edge is of
+    # the mosaic's colour there (plain REFLECT repeats the edge pixel: the wrong colour)
+    n = np.stack([np.asarray(cv2.filter2D(mosaic * masks[c], -1,
+                                          _DEMOSAIC_G if c == 1 else _DEMOSAIC_RB,
+                                          borderType=cv2.BORDER_REFLECT_101), np.float32)
+                  for c in range(3)], -1)
+    n /= np.maximum(n.reshape(-1, 3).std(0), np.float32(1e-9))  # unit variance, then mixed
     rg, rb, gb = p.channel_corr
     C = np.array([[1, rg, rb], [rg, 1, gb], [rb, gb, 1]], np.float64)
-    L = np.linalg.cholesky(C).astype(np.float32)
-    n = np.asarray(cv2.transform(rng.standard_normal((h, w, 3), np.float32), L), np.float32)
-    if p.noise_px > 0:
-        n = np.asarray(cv2.GaussianBlur(n, (0, 0), p.noise_px * scale,
-                                        borderType=cv2.BORDER_REFLECT), np.float32)
-        n /= max(float(n.std()), 1e-9)
+    n = np.asarray(cv2.transform(n, np.linalg.cholesky(C).astype(np.float32)), np.float32)
+    if k > 1:
+        n = np.asarray(cv2.resize(n, (cw * k, ch * k), interpolation=cv2.INTER_LINEAR),
+                       np.float32)[:h, :w]
+        n /= np.maximum(n.reshape(-1, 3).std(0), 1e-9)
     return n
 
 
@@ -268,7 +303,7 @@ def xtion(rgb: np.ndarray, rng: np.random.Generator, K: np.ndarray,
         x = y + np.float32(p.saturation) * (x - y)
     var = np.clip(x, 0, 1) + np.float32(p.noise_floor)
     var *= np.float32(analog) * np.asarray(p.channel_gain, np.float32)
-    x += _correlated_noise(rng, h, w, p, scale) * (np.float32(p.noise_k) * np.sqrt(var))
+    x += _demosaiced_noise(rng, h, w, p, scale) * (np.float32(p.noise_k) * np.sqrt(var))
     d = encode(x) * np.float32(255.0)
     if p.sharpen_amount > 0:
         soft = cv2.GaussianBlur(d, (0, 0), p.sharpen_px * scale, borderType=cv2.BORDER_REFLECT)
