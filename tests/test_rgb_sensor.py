@@ -212,10 +212,8 @@ def test_bayer_demosaicing_keeps_a_flat_mosaic_flat_to_the_edges(shape):
     assert (masks.sum(0) == 1).all()
     assert masks[0, 0, 0] == 1 and masks[1, 0, 1] == 1 and masks[1, 1, 0] == 1
     assert masks[2, 1, 1] == 1
-    flat = np.full((h, w), 3.0, np.float32)
-    out = [cv2.filter2D(flat * masks[c], -1, rgb_sensor._DEMOSAIC_G if c == 1 else
-                        rgb_sensor._DEMOSAIC_RB, borderType=cv2.BORDER_REFLECT_101)
-           for c in range(3)]
+    out = rgb_sensor._demosaic(np.full((h, w), 3.0, np.float32))
+    assert out.shape == (h, w, 3)
     assert np.allclose(out, 3.0, atol=1e-5)
 
 

@@ -160,6 +160,17 @@ def _bayer_masks(h: int, w: int) -> np.ndarray:
     return out
 
 
+def _demosaic(mosaic: np.ndarray) -> np.ndarray:
+    """(H, W, 3) float32: an RGGB mosaic (H, W) demosaiced bilinearly. BORDER_REFLECT_101
+    mirrors about the edge pixel, so the pixel past an edge is of the mosaic's colour
+    there (plain REFLECT repeats the edge pixel: the wrong colour)."""
+    masks = _bayer_masks(*mosaic.shape)
+    return np.stack([np.asarray(cv2.filter2D(mosaic * masks[c], -1,
+                                             _DEMOSAIC_G if c == 1 else _DEMOSAIC_RB,
+                                             borderType=cv2.BORDER_REFLECT_101), np.float32)
+                     for c in range(3)], -1)
+
+
 def _demosaiced_noise(rng: np.random.Generator, h: int, w: int, p: ColourSensor,
                       scale: float) -> np.ndarray:
     """(H, W, 3) unit-variance noise as a colour sensor leaves it: one independent value
@@ -170,14 +181,7 @@ def _demosaiced_noise(rng: np.random.Generator, h: int, w: int, p: ColourSensor,
     rounded; the mosaic drawn at 1 / k and enlarged), as the other sizes scale."""
     k = max(1, int(round(scale)))
     ch, cw = -(-h // k), -(-w // k)
-    mosaic = rng.standard_normal((ch, cw), np.float32)
-    masks = _bayer_masks(ch, cw)
-    # BORDER_REFLECT_101 mirrors about the edge pixel, so the pixel past the edge is of
-    # the mosaic's colour there (plain REFLECT repeats the edge pixel: the wrong colour)
-    n = np.stack([np.asarray(cv2.filter2D(mosaic * masks[c], -1,
-                                          _DEMOSAIC_G if c == 1 else _DEMOSAIC_RB,
-                                          borderType=cv2.BORDER_REFLECT_101), np.float32)
-                  for c in range(3)], -1)
+    n = _demosaic(rng.standard_normal((ch, cw), np.float32))
     n /= np.maximum(n.reshape(-1, 3).std(0), np.float32(1e-9))  # unit variance, then mixed
     rg, rb, gb = p.channel_corr
     C = np.array([[1, rg, rb], [rg, 1, gb], [rb, gb, 1]], np.float64)
