@@ -1071,7 +1071,23 @@ TAMPER: dict[str, tuple[Callable[[Path], object], str]] = {
         lambda g: g["0"][0].update(bbox_visib=[v + (1 if k >= 2 else 0) for k, v in
                                                enumerate(g["0"][0]["bbox_visib"])])),
         "is not the box of mask_visib"),
+    "camera.json fx a bool": (lambda out: json_edit(out / "camera.json", _set(["fx"], True)),
+                              "camera.json: needs positive fx"),
+    "camera.json cx NaN": (lambda out: json_edit(out / "camera.json",
+                                                 _set(["cx"], float("nan"))),
+                           "finite cx, cy"),
 }
+
+
+def test_validate_takes_a_principal_point_at_0(fixtures, tmp_path):
+    """cx = 0 is the centre of a 1 px wide image (`render --resolution 1x480` writes it);
+    a principal point outside the image is a crop's: both are cameras."""
+    out = tmp_path / "render"
+    shutil.copytree(fixtures["render"], out)
+    json_edit(out / "camera.json", _set(["cx"], 0.0))
+    json_edit(out / "camera.json", _set(["cy"], -3.5))
+    res = runner.invoke(app, ["validate", str(out)])
+    assert res.exit_code == 0 and "camera.json" not in res.output, res.output
 
 
 @pytest.mark.parametrize("name", list(TAMPER))

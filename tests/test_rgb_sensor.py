@@ -233,3 +233,15 @@ def test_demosaiced_noise_is_unit_and_channel_correlated_at_any_size():
         # the variance is even across the image (no band where a resize stretched it)
         cols = n[..., 1].var(0)
         assert abs(cols[: w // 4].mean() / cols[w // 3: 2 * w // 3].mean() - 1) < 0.06
+
+
+@pytest.mark.parametrize("shape", [(4, 4), (480, 1), (2, 3)])
+def test_a_tiny_image_goes_through_the_camera(shape):
+    """Images under 8 px on a side (the exposure meters an eighth-size copy, which had no
+    pixels: an OpenCV assertion and exit 1 from `render --resolution 4x4`)."""
+    h, w = shape
+    img = np.full((h, w, 3), 120, np.uint8)
+    Ks = np.array([[533.0 * w / 640, 0, w / 2], [0, 533.0 * w / 640, h / 2], [0, 0, 1]])
+    out, info = rgb_sensor.apply(img, "xtion", np.random.default_rng(0), Ks, None,
+                                 rgb_sensor.SensorState(2.0, (1.0, 1.0)))
+    assert out.shape == img.shape and out.dtype == np.uint8 and info["model"] == "xtion"

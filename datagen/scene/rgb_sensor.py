@@ -209,7 +209,11 @@ def _auto_exposure(x: np.ndarray, target: float, clip_share: float = 1.0) -> flo
     image, white clipped) to `target`, or less where more than `clip_share` of the pixels
     would then clip (a channel at white): a camera's average-based exposure control with
     highlight protection, settled."""
-    small = cv2.resize(x, None, fx=0.125, fy=0.125, interpolation=cv2.INTER_AREA)
+    h, w = x.shape[:2]
+    if round(h * 0.125) >= 1 and round(w * 0.125) >= 1:
+        small = cv2.resize(x, None, fx=0.125, fy=0.125, interpolation=cv2.INTER_AREA)
+    else:  # an image under 4 px on a side: metered as it is
+        small = x
 
     def luma(g: float) -> float:
         return float((encode(small * g) @ YCC[0]).mean() * 255)

@@ -3,6 +3,7 @@ against them (both are written from the same records, so any difference is damag
 
 from __future__ import annotations
 
+import math
 from collections import defaultdict
 from pathlib import Path
 
@@ -188,10 +189,14 @@ def _dataset_files(root: Path, scenes: dict[str, Scenes], rep: Report) -> None:
     """What bop_toolkit reads beside the scenes: camera.json, a model and a models_info
     entry for every obj_id of scene_gt.json, well-formed test targets."""
     cam = _json(root / "camera.json", rep)
-    rep.check(isinstance(cam, dict) and all(
-        isinstance(cam.get(k), (int, float)) and cam[k] > 0
-        for k in ("fx", "fy", "cx", "cy", "width", "height", "depth_scale")), "bop",
-        "camera.json: needs positive fx, fy, cx, cy, width, height and depth_scale")
+    def number(v: object) -> bool:
+        return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+    # the principal point may be 0 (a 1 px wide image) or outside the image (a crop)
+    rep.check(isinstance(cam, dict) and all(number(cam.get(k)) for k in ("cx", "cy")) and all(
+        number(cam.get(k)) and cam[k] > 0
+        for k in ("fx", "fy", "width", "height", "depth_scale")), "bop",
+        "camera.json: needs positive fx, fy, width, height and depth_scale, and finite cx, cy")
     info = _json(root / "models" / "models_info.json", rep)
     if not rep.check(isinstance(info, dict), "bop", "models/models_info.json missing"):
         return
