@@ -1625,6 +1625,40 @@ def test_transmixup_refuses_before_it_warns(out, fixtures, tmp_path, caplog):
     assert not [r for r in caplog.records if "--shots" in r.getMessage()]
 
 
+def _no_context(config, out):
+    return None
+
+
+def _swallowing_item(ctx, index, streams):
+    """Item 1 gets a Ctrl-C that a library swallows (as a destructor or a C callback does:
+    "Exception ignored in ...")."""
+    import os
+    import signal
+
+    if index == 1:
+        try:
+            os.kill(os.getpid(), signal.SIGINT)
+            for _ in range(1000):  # the handler runs at the next bytecode
+                pass
+        except KeyboardInterrupt:
+            pass
+    return {"index": index}
+
+
+def test_a_swallowed_ctrl_c_still_ends_the_run_after_that_item(tmp_path):
+    """The runner remembers Ctrl-C: one that code under an item swallowed ends the run
+    when that item is done, and the items after it are not run (a render once finished all
+    its scenes with exit 0 after a Ctrl-C)."""
+    from datagen.run.job import Job
+    from datagen.run.runner import done_indices, make_backend, run_job
+
+    job = Job("swallow", tmp_path / "out", 0, 5, {"k": 1}, _no_context, _swallowing_item)
+    with pytest.raises(KeyboardInterrupt):
+        with run_job(job, make_backend("local", 1)):
+            pass
+    assert done_indices(job.out) == {0, 1}
+
+
 def test_ctrl_c_exits_130_with_one_line_saying_how_to_resume(tmp_path):
     import signal
     import subprocess

@@ -400,6 +400,37 @@ def steady_rate(times: list[list[float]]) -> float | None:
 
 
 @contextlib.contextmanager
+def remembered_interrupt() -> Iterator[Callable[[], None]]:
+    """Ctrl-C (SIGINT) raises KeyboardInterrupt as Python's own handler does, and is also
+    remembered: one raised where it cannot propagate (a destructor, a library's callback,
+    which print "Exception ignored" and go on) is raised again by the check this yields,
+    which the run calls after each finished item. Outside the main thread, or where
+    another handler is installed, the check does nothing."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread() or \
+            signal.getsignal(signal.SIGINT) is not signal.default_int_handler:
+        yield lambda: None
+        return
+    hit = threading.Event()
+
+    def on_sigint(signum: int, frame: Any) -> None:
+        hit.set()
+        signal.default_int_handler(signum, frame)
+
+    def check() -> None:
+        if hit.is_set():
+            raise KeyboardInterrupt
+
+    signal.signal(signal.SIGINT, on_sigint)
+    try:
+        yield check
+    finally:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+
+
+@contextlib.contextmanager
 def run_job(job: Job, backend: Backend, resume: bool = False, overwrite: bool = False
             ) -> Iterator[tuple[Records, dict]]:
     """Run every pending item; inside the `with`, merge from the records (item order) while
@@ -412,14 +443,18 @@ def run_job(job: Job, backend: Backend, resume: bool = False, overwrite: bool = 
         show, close = progress(job.n_items, job.n_items - len(todo), job.name, job.unit)
         done_at: dict[Hashable, list[float]] = {}  # worker -> completion times
 
-        def tick(worker: Hashable) -> None:
-            done_at.setdefault(worker, []).append(time.time())
-            show()
+        with remembered_interrupt() as interrupted:
 
-        try:
-            backend.run(job, todo, tick)
-        finally:
-            close()
+            def tick(worker: Hashable) -> None:
+                done_at.setdefault(worker, []).append(time.time())
+                show()
+                interrupted()  # a Ctrl-C something swallowed ends the run here
+
+            try:
+                backend.run(job, todo, tick)
+                interrupted()
+            finally:
+                close()
         wall = time.time() - t0
         stats = {"items": job.n_items, "items_run": len(todo),
                  "resumed": job.n_items - len(todo), "wall_s": round(wall, 3),
