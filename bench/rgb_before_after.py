@@ -97,8 +97,11 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=HERE.parent / "docs/images/rgb_before_after.png")
     ap.add_argument("--frames", type=int, default=10,
                     help="per clip (of 20), for the table of bench/rgb_realism.py's statistics")
-    ap.add_argument("--figure-frames", nargs="+", default=["0000/000001", "0001/000011"],
-                    help="the frames of the figure (among those)")
+    ap.add_argument("--figure-frames", nargs="+",
+                    help="the frames of the figure (among those; default the first of each "
+                    "clip)")
+    ap.add_argument("--bake-frames", help="draw both with textures baked from these frames "
+                    "(as bench/rgb_realism.py --bake-frames) and take the other frames")
     ap.add_argument("--draw-before", nargs=2, type=Path, help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.draw_before:
@@ -112,24 +115,27 @@ def main() -> None:
     for root in (args.baseline.resolve(), (HERE.parent.parent / "shared").resolve()):
         if here.is_relative_to(root):
             fail(f"--out {args.out}: inside {root}, an input; write the figure elsewhere")
-    import dataclasses
-
     import cv2
     import rgb_realism as rr
 
-    from datagen.scene import rgb_sensor
     from datagen.scene.config import RenderConfig
     from datagen.scene.world import setup
 
     if not rr.ROOT.is_dir():
         fail(f"real data not found at {rr.ROOT}")
     classes = (rr.ROOT / "classes.txt").read_text().split()
-    frames = list(rr.real_frames(args.frames))
+    models, skip = rr.models_and_skipped(args.bake_frames)
+    frames = list(rr.real_frames(args.frames, skip))
     names = [fr["name"] for fr in frames]
+    if not names:
+        fail(f"--bake-frames {args.bake_frames} leaves no frame to measure")
+    if args.figure_frames is None:
+        args.figure_frames = [min(n for n in names if n.startswith(c))
+                              for c in sorted({n.split("/")[0] for n in names})]
     if not set(args.figure_frames) <= set(names):
         fail(f"--figure-frames: not all of {args.figure_frames} are among the frames taken "
              f"({names[0]} ... {names[-1]})")
-    cfg = RenderConfig(preset="pr", objects=classes, models=[str(rr.ROOT / "models")],
+    cfg = RenderConfig(preset="pr", objects=classes, models=[str(models)],
                        camera_model="ycbv")
     after, drawn_none, labels = [], [], []
     with tempfile.TemporaryDirectory() as tmp:
@@ -138,16 +144,10 @@ def main() -> None:
             drawn, cls = rr.render_frame(ctx, ctx.models, fr, k)
             drawn_none.append(drawn["none"])
             labels.append(cls)
-            clip = fr["name"].split("/")[0]
-            state = rgb_sensor.draw_state(np.random.default_rng([0, k, 0]))
-            if clip in rr.ROOM_EXPOSURE:
-                state = dataclasses.replace(state, room_exposure=rr.ROOM_EXPOSURE[clip])
-            img, _ = rgb_sensor.apply(drawn["xtion"], "xtion", np.random.default_rng([0, k, 1]),
-                                      fr["K"], fr["illuminant"], state)
-            after.append(img)
+            after.append(rr.through_xtion(drawn["xtion"], fr, 0, k)[0])
         ctx.close()
         keep = ("K", "poses", "names", "T_cam_world", "table_rgb")
-        payload = {"classes": classes, "models": str(rr.ROOT / "models"),
+        payload = {"classes": classes, "models": str(models),
                    "frames": [{**{k: fr[k] for k in keep}, "shape": fr["label"].shape}
                               for fr in frames]}
         fin, fout = Path(tmp) / "frames.pkl", Path(tmp) / "before.pkl"

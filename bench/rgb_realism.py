@@ -80,8 +80,9 @@ from datagen.scene.world import setup
 ROOT = Path(__file__).resolve().parents[1].parent / "shared" / "data" / "ycbv_real"
 
 
-def real_frames(per_clip: int):  # noqa: ANN201 - yields per-frame dicts
-    """Every `20 // per_clip`-th frame of each clip: rgb, label (class map), K, poses
+def real_frames(per_clip: int, skip: frozenset[int] = frozenset()):  # noqa: ANN201
+    """Every `20 // per_clip`-th frame of each clip (of those not numbered in `skip`: the
+    frames textures were baked from): rgb, label (class map), K, poses
     (T_cam_obj per object), class names, T_cam_world (z up from the table plane, origin
     under the objects, x along the table's edges) and the room as the real depth and colour
     show it (`real_room`)."""
@@ -89,7 +90,8 @@ def real_frames(per_clip: int):  # noqa: ANN201 - yields per-frame dicts
     classes = (ROOT / "classes.txt").read_text().split()
     rng = np.random.default_rng(0)
     for video in sorted((ROOT / "data").iterdir()):
-        metas = sorted(video.glob("*-meta.mat"))
+        metas = [p for p in sorted(video.glob("*-meta.mat"))
+                 if int(p.name.removesuffix("-meta.mat")) not in skip]
         for meta_path in metas[::max(1, len(metas) // per_clip)][:per_clip]:
             meta, K, depth, label, rgb = read_frame(meta_path)
             idx = meta["cls_indexes"].ravel().astype(int)
@@ -211,6 +213,17 @@ def uncast(rgb: np.ndarray | None) -> np.ndarray | None:
     return np.power(np.clip(lin / np.asarray(rgb_sensor.XTION.cast), 0, 1), 1 / 2.2)
 
 
+def uncast_texture(m: Material) -> Material:
+    """A texture baked from the real clips (`--bake-frames`) holds the real camera's pixels,
+    its colour cast included: drawn as it is and passed through `xtion`, the cast would be
+    put on twice, so it is taken off as the tables' colours are (`uncast`). Materials
+    without an image (the specs' flat colours) are not camera pixels and stay."""
+    if m.image is None:
+        return m
+    img = uncast(np.asarray(m.image, np.float64) / 255.0)
+    return dataclasses.replace(m, image=(np.asarray(img) * 255.0 + 0.5).astype(np.uint8))
+
+
 def tinted(m: Material, rgb: np.ndarray) -> Material:
     """`m` with its image scaled per channel (display values) so that its median is `rgb`
     (0..1): the real table's colour with the surface's own detail kept."""
@@ -297,7 +310,7 @@ def render_frame(ctx, models: dict, fr: dict, seed: int):  # noqa: ANN001, ANN20
     placed = clutter_around(ctx, objs, poses, room, fr, rng)
     shade = ShadeScene()
     for i, (m, T) in enumerate(zip(objs, poses, strict=True)):
-        add_object(shade, m, T, pr_materials(m), i + 1)
+        add_object(shade, m, T, [uncast_texture(mat) for mat in pr_materials(m)], i + 1)
     for m, T in placed:
         add_object(shade, m, T, clutter_materials(rng, m, ctx.surfaces))
     boxes = environment_boxes(ctx.physics.support, True, room)
@@ -501,12 +514,43 @@ def image_stats(frames: list[tuple[np.ndarray, np.ndarray]], clips: list[str]) -
 COLUMNS = ("real", "none", "xtion")
 
 
+def models_and_skipped(bake_frames: str | None) -> tuple[Path, frozenset[int]]:
+    """The models to draw (the real ones, or with `bake_frames` textures baked from those
+    frames of each clip: the sim-to-real bench's cached `datagen bake-textures`) and the
+    frame numbers not to measure (those baked from). Bad input: one line, exit code 2."""
+    if not bake_frames:
+        return ROOT / "models", frozenset()
+    from s2r import data
+
+    try:
+        skip = data.frame_numbers(bake_frames, "--bake-frames")
+        return data.baked_models(ROOT, ROOT / "models", bake_frames), skip
+    except data.BenchError as e:
+        print(f"error: {e}", file=sys.stderr)
+        sys.exit(2)
+
+
+def through_xtion(drawn: np.ndarray, fr: dict, seed: int, k: int) -> tuple[np.ndarray, dict]:
+    """Frame k's drawing through `xtion` as `render` applies it: the scene's camera state
+    (room exposure, white balance error) from its own stream, the noise from another; the
+    room exposure the clip's own (`ROOM_EXPOSURE`: its room's light)."""
+    state = rgb_sensor.draw_state(np.random.default_rng([seed, k, 0]))
+    clip = fr["name"].split("/")[0]
+    if clip in ROOM_EXPOSURE:
+        state = dataclasses.replace(state, room_exposure=ROOM_EXPOSURE[clip])
+    return rgb_sensor.apply(drawn, "xtion", np.random.default_rng([seed, k, 1]), fr["K"],
+                            fr["illuminant"], state)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--frames", type=int, default=10, help="per clip (of 20)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--verbose", action="store_true", help="what the sensor set per frame")
     ap.add_argument("--figure", type=Path, help="also write real | none | xtion of frames")
+    ap.add_argument("--bake-frames", help="bake the objects' textures from these frames of "
+                    "each clip (datagen bake-textures, as bench/sim2real.py does), draw with "
+                    "them and measure the other frames only, e.g. 1-10")
     args = ap.parse_args()
     if args.figure is not None and args.figure.resolve().is_relative_to(ROOT.resolve()):
         print(f"error: --figure {args.figure}: inside the real data {ROOT}", file=sys.stderr)
@@ -516,33 +560,31 @@ def main() -> None:
               "error: --frames must be at least 1", file=sys.stderr)
         sys.exit(2)
     classes = (ROOT / "classes.txt").read_text().split()
-    cfg = RenderConfig(preset="pr", objects=classes, models=[str(ROOT / "models")],
+    models, skip = models_and_skipped(args.bake_frames)
+    cfg = RenderConfig(preset="pr", objects=classes, models=[str(models)],
                        camera_model="ycbv")
     with tempfile.TemporaryDirectory() as tmp:
         ctx = setup({"render": cfg.model_dump(mode="json"), "mask_format": "rle"}, Path(tmp))
         images: dict[str, list] = {c: [] for c in COLUMNS}
         names = []
-        for k, fr in enumerate(real_frames(args.frames)):
+        for k, fr in enumerate(real_frames(args.frames, skip)):
             names.append(fr["name"])
             drawn, cls = render_frame(ctx, ctx.models, fr, args.seed * 1000 + k)
             images["real"].append((fr["rgb"], fr["label"]))
             images["none"].append((drawn["none"], cls))
-            rgb = drawn["xtion"]
-            # as `render` does: the scene's camera state (room exposure, white balance
-            # error) from its own stream, the noise from another
-            state = rgb_sensor.draw_state(np.random.default_rng([args.seed, k, 0]))
-            clip = fr["name"].split("/")[0]
-            if clip in ROOM_EXPOSURE:  # the clip's own camera state (its room's light)
-                state = dataclasses.replace(state, room_exposure=ROOM_EXPOSURE[clip])
-            out, info = rgb_sensor.apply(rgb, "xtion", np.random.default_rng([args.seed, k, 1]),
-                                         fr["K"], fr["illuminant"], state)
+            out, info = through_xtion(drawn["xtion"], fr, args.seed, k)
             images["xtion"].append((out, cls))
             if args.verbose:
                 print(fr["name"], fr["surfaces"], fr["clutter"], info)
         ctx.close()
     clips = [n.split("/")[0] for n in names]
     cols = {c: image_stats(images[c], clips) for c in COLUMNS}
-    print(f"{len(images['real'])} real frames; the objects at their GT poses")
+    if not names:
+        print(f"error: --bake-frames {args.bake_frames} leaves no frame to measure",
+              file=sys.stderr)
+        sys.exit(2)
+    print(f"{len(images['real'])} real frames; the objects at their GT poses"
+          + (f", textures baked from frames {args.bake_frames}" if args.bake_frames else ""))
     print(f"{'':34s}" + "".join(f"{c:>10s}" for c in COLUMNS) + "   (ours / real)")
     for key in [k for k, v in cols["real"].items() if not k.startswith("_")
                 and np.isfinite(v)]:  # noise bins a real clip has no flat blocks in: left out
