@@ -220,13 +220,16 @@ def textured_models(models: Path, classes: list[str]) -> list[str]:
 
 
 def code_digest() -> str:
-    """The content of datagen's sources and shipped meshes: a render made by other code
-    is not reused."""
+    """The content of datagen's sources, its data files (render's defaults), the shipped
+    meshes and part specs (their colours are the flat objects'): a render made by other
+    code or specs is not reused."""
     import datagen
 
     h = hashlib.sha256()
     root = Path(datagen.__file__).resolve().parent
-    for f in sorted([*root.rglob("*.py"), *(root.parent / "meshes").rglob("*")]):
+    for f in sorted([*root.rglob("*.py"), *(root / "data").rglob("*"),
+                     *(root.parent / "meshes").rglob("*"),
+                     *(root.parent / "part_specs").rglob("*")]):
         if f.is_file():
             h.update(f"{f.relative_to(root.parent)}\n".encode())
             h.update(f.read_bytes())
