@@ -127,8 +127,6 @@ def main() -> None:
     models, skip = rr.models_and_skipped(args.bake_frames)
     frames = list(rr.real_frames(args.frames, skip))
     names = [fr["name"] for fr in frames]
-    if not names:
-        fail(f"--bake-frames {args.bake_frames} leaves no frame to measure")
     if args.figure_frames is None:
         args.figure_frames = [min(n for n in names if n.startswith(c))
                               for c in sorted({n.split("/")[0] for n in names})]

@@ -37,14 +37,19 @@ real frame and of ours (`image_stats` below):
 - colour cast: the grey-world balance, mean linear R/G and B/G over the frame;
 - background Laplacian variance: variance of the grey image's Laplacian off the objects.
 
-    .venv/bin/python bench/rgb_realism.py [--frames 10] [--figure docs/images/rgb_real_vs_xtion.png]
+    .venv/bin/python bench/rgb_realism.py [--frames 10] [--bake-frames 1-10]
+        [--figure docs/images/rgb_real_vs_xtion.png]
 
-The target is each statistic within 25 % of real. The objects carry flat colours until their
-textures are baked (issue 37): lightness, saturation and the noise measure inside objects
-depend on that. The noise rows read the flattest blocks of the frame, most of them on the
-table: with one of render's grained, planked or speckled tables they measured the table
-as much as the camera (the real tables are plain), hence the plain board here. `--verbose`
-prints each frame's surfaces, clutter and camera state.
+The target is each statistic within 25 % of real. `--bake-frames 1-10` bakes the objects'
+textures from those frames of each clip (`datagen bake-textures`, cached as
+bench/sim2real.py caches it) and measures the other frames: print and colour are then what
+the real camera saw, so the object rows measure the light and the camera (the reference
+the light's ambient share and the camera's saturation were fitted on). Without it the
+objects carry their specs' flat colours, and the object rows measure those too. The noise
+rows read the flattest blocks of the frame, most of them on the table: with one of
+render's grained, planked or speckled tables they measured the table as much as the camera
+(the real tables are plain), hence the plain board here. `--verbose` prints each frame's
+surfaces, clutter and camera state.
 """
 
 from __future__ import annotations
@@ -524,6 +529,10 @@ def models_and_skipped(bake_frames: str | None) -> tuple[Path, frozenset[int]]:
 
     try:
         skip = data.frame_numbers(bake_frames, "--bake-frames")
+        left = [p for p in (ROOT / "data").glob("*/*-meta.mat")
+                if int(p.name.removesuffix("-meta.mat")) not in skip]
+        if not left:
+            raise data.BenchError(f"--bake-frames {bake_frames} leaves no frame to measure")
         return data.baked_models(ROOT, ROOT / "models", bake_frames), skip
     except data.BenchError as e:
         print(f"error: {e}", file=sys.stderr)
@@ -579,10 +588,6 @@ def main() -> None:
         ctx.close()
     clips = [n.split("/")[0] for n in names]
     cols = {c: image_stats(images[c], clips) for c in COLUMNS}
-    if not names:
-        print(f"error: --bake-frames {args.bake_frames} leaves no frame to measure",
-              file=sys.stderr)
-        sys.exit(2)
     print(f"{len(images['real'])} real frames; the objects at their GT poses"
           + (f", textures baked from frames {args.bake_frames}" if args.bake_frames else ""))
     print(f"{'':34s}" + "".join(f"{c:>10s}" for c in COLUMNS) + "   (ours / real)")
