@@ -11,7 +11,7 @@ mesh:
                  -0.01403, -0.000001, -0.00019, 1, 0.000002, 0, 0, 0, 1]
 symmetry: {type: continuous, axis: [0, 0, 1], offset: [-1.3, 0.5, 0]}  # the can axis, fitted to the YCB-Video model
 physics: {mass: 0.414, friction: 0.8}
-material: {color: [0.24, 0.29, 0.43], roughness: 0.35, specular: 0.3}  # untextured meshes
+material: {color: [0.2, 0.35, 0.6], roughness: 0.35, specular: 0.3}  # untextured meshes
 upright: {up: "+z"}  # how people set it down: stands on its bottom (the can axis is z)
 parts:
   - name: body

@@ -10,7 +10,7 @@ mesh:
     T_obj_mesh: [1, -0.000278, 0.000111, -0.030006, 0.000278, 1, -0.000496,
                  0.010072, -0.000111, 0.000495, 1, 0.000019, 0, 0, 0, 1]
 physics: {mass: 0.411, friction: 0.8}
-material: {color: [0.54, 0.23, 0.18], roughness: 0.7, specular: 0.04}  # untextured meshes
+material: {color: [0.75, 0.15, 0.12], roughness: 0.7, specular: 0.04}  # untextured meshes
 upright: {up: "+z"}  # how people set it down: stands on its small end (z is its 213 mm height)
 names: ["cracker box", "box"]
 parts:

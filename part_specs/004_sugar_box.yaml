@@ -6,7 +6,7 @@ mesh:
   - 004_sugar_box/textured_simple.obj
   - 004_sugar_box/textured.obj
 physics: {mass: 0.514, friction: 0.8}
-material: {color: [0.73, 0.70, 0.53], roughness: 0.7, specular: 0.04}  # untextured meshes
+material: {color: [0.9, 0.85, 0.55], roughness: 0.7, specular: 0.04}  # untextured meshes
 upright: {up: "+z"}  # how people set it down: stands on its small end (z is its 176 mm height)
 parts:
   - name: body

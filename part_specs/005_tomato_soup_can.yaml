@@ -11,7 +11,7 @@ mesh:
                  -0.006024, 0.000147, 0.000192, 1, -0.000987, 0, 0, 0, 1]
 symmetry: {type: continuous, axis: [0, 0, 1], offset: [-0.5, 2.1, 0]}  # the can axis, fitted to the YCB-Video model
 physics: {mass: 0.349, friction: 0.8}
-material: {color: [0.54, 0.22, 0.17], roughness: 0.35, specular: 0.3}  # untextured meshes
+material: {color: [0.75, 0.12, 0.1], roughness: 0.35, specular: 0.3}  # untextured meshes
 upright: {up: "+z"}  # how people set it down: stands on its bottom (the can axis is z)
 parts:
   - name: body

@@ -10,7 +10,7 @@ mesh:
     T_obj_mesh: [0.886683, 0.462355, 0.004649, -0.002038, -0.462376, 0.886665, 0.00587,
                  0.007325, -0.001407, -0.007354, 0.999972, -0.00001, 0, 0, 0, 1]
 physics: {mass: 0.603, friction: 0.8}
-material: {color: [0.74, 0.64, 0.33], roughness: 0.35, specular: 0.1}  # untextured meshes
+material: {color: [0.92, 0.78, 0.1], roughness: 0.35, specular: 0.1}  # untextured meshes
 upright: {up: "+z"}  # how people set it down: stands on its bottom, cap up (z is its 191 mm height)
 names: ["mustard bottle", "bottle"]
 parts:

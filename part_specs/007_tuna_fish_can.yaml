@@ -7,7 +7,7 @@ mesh:
   - 007_tuna_fish_can/textured.obj
 symmetry: {type: continuous, axis: [0, 0, 1]}
 physics: {mass: 0.171, friction: 0.8}
-material: {color: [0.61, 0.58, 0.44], roughness: 0.35, specular: 0.3}  # untextured meshes
+material: {color: [0.75, 0.7, 0.45], roughness: 0.35, specular: 0.3}  # untextured meshes
 upright: {up: "+z"}  # how people set it down: stands on its end (the can axis is z, 34 mm)
 parts:
   - name: body

@@ -6,7 +6,7 @@ mesh:
   - 008_pudding_box/textured_simple.obj
   - 008_pudding_box/textured.obj
 physics: {mass: 0.187, friction: 0.8}
-material: {color: [0.42, 0.31, 0.22], roughness: 0.7, specular: 0.04}  # untextured meshes
+material: {color: [0.55, 0.35, 0.2], roughness: 0.7, specular: 0.04}  # untextured meshes
 parts:
   - name: body
     id: 1

@@ -10,7 +10,7 @@ mesh:
     T_obj_mesh: [0.729013, 0.658124, -0.188181, 0.002527, 0.135199, 0.131059, 0.982113,
                  -0.030501, 0.671015, -0.741416, 0.006566, -0.002218, 0, 0, 0, 1]
 physics: {mass: 0.097, friction: 0.8}
-material: {color: [0.58, 0.26, 0.26], roughness: 0.7, specular: 0.04}  # untextured meshes
+material: {color: [0.8, 0.2, 0.25], roughness: 0.7, specular: 0.04}  # untextured meshes
 parts:
   - name: body
     id: 1

@@ -10,7 +10,7 @@ mesh:
     T_obj_mesh: [0.820641, -0.571397, -0.0073, 0.003938, 0.571333, 0.820666, -0.009214,
                  -0.010854, 0.011256, 0.003391, 0.999931, -0.000054, 0, 0, 0, 1]
 physics: {mass: 0.37, friction: 0.8}
-material: {color: [0.27, 0.30, 0.46], roughness: 0.35, specular: 0.3}  # untextured meshes
+material: {color: [0.25, 0.35, 0.65], roughness: 0.35, specular: 0.3}  # untextured meshes
 upright: {up: "+z"}  # how people set it down: stands on its bottom (z is its 84 mm height)
 parts:
   - name: body

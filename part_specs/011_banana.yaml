@@ -10,7 +10,7 @@ mesh:
     T_obj_mesh: [-0.286442, -0.941388, -0.178156, 0.003864, -0.958058, 0.279759, 0.062118,
                  0.015591, -0.008637, 0.188477, -0.982039, 0.015609, 0, 0, 0, 1]
 physics: {mass: 0.066, friction: 0.8}
-material: {color: [0.73, 0.66, 0.38], roughness: 0.6, specular: 0.04}  # untextured meshes
+material: {color: [0.9, 0.8, 0.25], roughness: 0.6, specular: 0.04}  # untextured meshes
 upright: {up: "+z"}  # how people set it down: lies on its belly as scanned (z its 37 mm thickness)
 parts:
   - name: body

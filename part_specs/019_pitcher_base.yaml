@@ -11,7 +11,7 @@ mesh:
   - 019_pitcher_base/textured_simple.obj
   - 019_pitcher_base/textured.obj
 physics: {mass: 0.178, friction: 0.8}
-material: {color: [0.27, 0.33, 0.53], roughness: 0.4, specular: 0.1}  # untextured meshes
+material: {color: [0.2, 0.4, 0.75], roughness: 0.4, specular: 0.1}  # untextured meshes
 upright: {up: "+z"}  # how people set it down: stands on its bottom, opening up (+z)
 names: ["pitcher", "jug"]
 parts:

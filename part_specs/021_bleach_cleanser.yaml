@@ -6,7 +6,7 @@ mesh:
   - 021_bleach_cleanser/textured_simple.obj
   - 021_bleach_cleanser/textured.obj
 physics: {mass: 1.131, friction: 0.8}
-material: {color: [0.74, 0.74, 0.73], roughness: 0.4, specular: 0.1}  # untextured meshes
+material: {color: [0.9, 0.9, 0.88], roughness: 0.4, specular: 0.1}  # untextured meshes
 upright: {up: "+z"}  # how people set it down: stands on its bottom, cap up (z is its 251 mm height)
 parts:
   - name: body

@@ -11,7 +11,7 @@ mesh:
   - 024_bowl/textured.obj
 symmetry: {type: continuous, axis: [0, 0, 1]}
 physics: {mass: 0.147, friction: 0.8}
-material: {color: [0.54, 0.23, 0.18], roughness: 0.4, specular: 0.1}  # untextured meshes
+material: {color: [0.75, 0.15, 0.12], roughness: 0.4, specular: 0.1}  # untextured meshes
 upright: {up: "+z"}  # how people set it down: stands on its foot, opening up (+z)
 names: ["bowl"]
 parts:

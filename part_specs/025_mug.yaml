@@ -10,7 +10,7 @@ mesh:
   - 025_mug/textured_simple.obj
   - 025_mug/textured.obj
 physics: {mass: 0.118, friction: 0.8}
-material: {color: [0.52, 0.22, 0.17], roughness: 0.35, specular: 0.1}  # untextured meshes
+material: {color: [0.72, 0.14, 0.12], roughness: 0.35, specular: 0.1}  # untextured meshes
 upright: {up: "+z"}  # how people set it down: stands on its bottom, opening up (+z)
 names: ["mug", "cup"]
 parts:

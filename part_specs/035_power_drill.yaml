@@ -15,7 +15,7 @@ mesh:
     T_obj_mesh: [-0.848794, -0.528714, -0.003206, 0.015827, -0.002936, -0.00135, 0.999995,
                  -0.110889, -0.528715, 0.848799, -0.000408, -0.012088, 0, 0, 0, 1]
 physics: {mass: 0.895, friction: 0.8}
-material: {color: [0.21, 0.36, 0.36], roughness: 0.45, specular: 0.1}  # untextured meshes
+material: {color: [0.1, 0.45, 0.45], roughness: 0.45, specular: 0.1}  # untextured meshes
 upright: {up: "+y"}  # how people set it down: stands on its battery: the grip points to -y below the housing
 names: ["power drill", "drill"]
 parts:

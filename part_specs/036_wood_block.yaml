@@ -6,7 +6,7 @@ mesh:
   - 036_wood_block/textured_simple.obj
   - 036_wood_block/textured.obj
 physics: {mass: 0.729, friction: 0.8}
-material: {color: [0.63, 0.54, 0.43], roughness: 0.8, specular: 0.02}  # untextured meshes
+material: {color: [0.8, 0.65, 0.45], roughness: 0.8, specular: 0.02}  # untextured meshes
 upright: {up: "+z"}  # how people set it down: stands on its square end (z is its 206 mm length)
 parts:
   - name: body

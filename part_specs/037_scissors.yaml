@@ -12,7 +12,7 @@ mesh:
     T_obj_mesh: [0.173098, -0.984889, 0.005513, 0.0045, 0.984283, 0.173185, 0.034559,
                  0.02531, -0.034991, -0.000557, 0.999388, -0.097991, 0, 0, 0, 1]
 physics: {mass: 0.082, friction: 0.8}
-material: {color: [0.22, 0.22, 0.41], roughness: 0.4, specular: 0.1}  # untextured meshes
+material: {color: [0.2, 0.25, 0.6], roughness: 0.4, specular: 0.1}  # untextured meshes
 upright: {up: "+z"}  # how people set it down: lies flat as scanned (z its 16 mm thickness)
 names: ["scissors"]
 parts:

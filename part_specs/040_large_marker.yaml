@@ -6,7 +6,7 @@ mesh:
   - 040_large_marker/textured_simple.obj
   - 040_large_marker/textured.obj
 physics: {mass: 0.016, friction: 0.8}
-material: {color: [0.70, 0.70, 0.70], roughness: 0.5, specular: 0.06}  # untextured meshes
+material: {color: [0.85, 0.85, 0.85], roughness: 0.5, specular: 0.06}  # untextured meshes
 upright: {up: "+z"}  # how people set it down: lies as scanned (along y)
 parts:
   - name: body

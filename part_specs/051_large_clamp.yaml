@@ -10,7 +10,7 @@ mesh:
   - 051_large_clamp/textured.obj
 symmetry: {type: none}
 physics: {mass: 0.125, friction: 0.8}
-material: {color: [0.68, 0.41, 0.24], roughness: 0.45, specular: 0.08}  # untextured meshes
+material: {color: [0.9, 0.45, 0.1], roughness: 0.45, specular: 0.08}  # untextured meshes
 upright: {up: "+z"}  # how people set it down: lies flat as scanned (z its 39 mm thickness)
 parts:
   - name: handle

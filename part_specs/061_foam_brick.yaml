@@ -10,7 +10,7 @@ mesh:
     T_obj_mesh: [0.947487, -0.316531, -0.045575, 0.008851, 0.317616, 0.948034, 0.018762,
                  0.004998, 0.037268, -0.032252, 0.998784, 0.000305, 0, 0, 0, 1]
 physics: {mass: 0.028, friction: 0.8}
-material: {color: [0.59, 0.31, 0.30], roughness: 0.9, specular: 0.01}  # untextured meshes
+material: {color: [0.8, 0.3, 0.3], roughness: 0.9, specular: 0.01}  # untextured meshes
 parts:
   - name: body
     id: 1
