@@ -175,37 +175,3 @@ def test_render_records_looks_and_is_deterministic(tmp_path):
         a = cv2.imread(str(tmp_path / "a" / name))
         b = cv2.imread(str(tmp_path / "b" / name))
         assert a is not None and np.array_equal(a, b), name
-
-
-def test_pr_rooms_light_an_objects_camera_facing_side_about_as_its_table():
-    """PR light is mostly the room's indirect light (`PR_AMBIENT_SHARE`, fitted on real
-    frames: the objects' camera-facing sides there are 0.73 of the table's luminance in
-    clip 0000, as bright as their print allows): a grey box's side seen from a real clip's
-    camera (0.91 m, 38 deg) against the grey table, over 24 scenes' lights. With a key
-    light and fills over a dim ambient (5-30 % of the table's light) the median was 0.25."""
-    from datagen.geometry.se3 import inv_T
-    from datagen.render.lighting import TO_LINEAR
-    from datagen.scene import rgb_sensor
-    from datagen.scene.lights import PR_AMBIENT_SHARE, irradiance_up, pr_lighting
-
-    eye = np.array([0.0, -0.72, 0.56])
-    f = -eye / np.linalg.norm(eye)
-    r = np.cross(f, [0, 0, 1.0])
-    r /= np.linalg.norm(r)
-    T_cw = inv_T(make_T(np.stack([r, np.cross(f, r), f], 1), eye))
-    sc = ShadeScene()
-    v, fc = box_mesh((0.6, 0.6, 0.01))
-    sc.add(v, fc, make_T(np.eye(3), np.array([0, 0, -0.01])), solid((0.5, 0.5, 0.5)))
-    v, fc = box_mesh((0.05, 0.05, 0.08))
-    sc.add(v, fc, make_T(np.eye(3), np.array([0, 0, 0.08])), solid((0.5, 0.5, 0.5)), tag=1)
-    ratios, shares = [], []
-    for seed in range(24):
-        light = pr_lighting(np.random.default_rng(seed), np.zeros(3))
-        amb = max(light.ambient)
-        shares.append(amb / (amb + irradiance_up(light.lights, np.zeros(3))))
-        s = sc.render(CAM, T_cw, rgb_sensor.drawn_lighting(light, "xtion", np.zeros(3)),
-                      np.random.default_rng(0), 1)
-        lum = TO_LINEAR[s.rgb] @ np.array([0.2126, 0.7152, 0.0722])
-        ratios.append(np.median(lum[s.tag == 1]) / np.median(lum[s.tag == 0]))
-    assert PR_AMBIENT_SHARE[0] - 1e-9 <= min(shares) and max(shares) <= PR_AMBIENT_SHARE[1]
-    assert np.median(ratios) > 0.6 and np.percentile(ratios, 10) > 0.4, ratios

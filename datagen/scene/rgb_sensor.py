@@ -107,15 +107,9 @@ class ColourSensor:
     #: demosaicing (`_demosaiced_noise`) and the sharpening, not a parameter.
     channel_corr: tuple[float, float, float] = (0.83, 0.40, 0.40)
     #: colour correction: chroma scaled about each pixel's luminance (linear RGB). Fitted:
-    #: object saturation with the objects' textures baked from the real clips
-    #: (bench/rgb_realism.py --bake-frames 1-10: the real print, so only the camera and
-    #: light differ): real Lab chroma 34.4, ours 28.5 (0.83; 0.78 at 0.85, 0.91 at 1.0), with
-    #: the noise at luma 8-32 in clip 0000 (real 6.27, ours 5.27: 0.84), which falls as
-    #: saturated red objects clip green and blue at black (3.9 at 1.0). The plain objects'
-    #: spec colours fit about 0.9 too. (0.7 had been fitted to the specs' flat colours,
-    #: printed boxes among them, which are more vivid than their print: it dulled the
-    #: baked print to 0.66 of the real chroma.)
-    saturation: float = 0.9
+    #: object saturation (real Lab chroma 34.5; the drawn image's is 45: this also absorbs
+    #: the drawer's too vivid materials)
+    saturation: float = 0.7
     #: natural vignetting: cos^power of the angle off the optical axis (the cos^4 law of a
     #: thin lens; not fitted)
     vignetting_power: float = 4.0
