@@ -43,8 +43,8 @@ real frame and of ours (`image_stats` below):
 The target is each statistic within 25 % of real. `--bake-frames 1-10` bakes the objects'
 textures from those frames of each clip (`datagen bake-textures`, cached as
 bench/sim2real.py caches it) and measures the other frames: print and colour are then what
-the real camera saw, so the object rows measure the light and the camera (the reference
-the light's ambient share and the camera's saturation were fitted on). Without it the
+the real camera saw, so the object rows measure the light and the camera (docs/usage.md:
+what it showed of PR's light, and why that was not changed). Without it the
 objects carry their specs' flat colours, and the object rows measure those too. The noise
 rows read the flattest blocks of the frame, most of them on the table: with one of
 render's grained, planked or speckled tables they measured the table as much as the camera
