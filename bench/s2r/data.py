@@ -271,15 +271,26 @@ def render_set(raw: dict, seed: int = 7) -> tuple[Path, int]:
     return out, cfg.scenes
 
 
-def _wait_for(lock: Path) -> None:
-    """Until the process whose id `lock` holds has ended (a stale lock is removed)."""
+def _wait_for(lock: Path, poll_s: float = 20.0) -> None:
+    """Until the process whose id `lock` holds has ended (a stale lock is removed; an
+    empty one is being written: looked at again a second later)."""
+    empty = 0
     while lock.exists():
         try:
             os.kill(int(lock.read_text()), 0)
-        except (ProcessLookupError, ValueError, FileNotFoundError):
+        except FileNotFoundError:
+            return
+        except ValueError:
+            empty += 1
+            if empty <= 3:
+                time.sleep(1.0)
+                continue
             lock.unlink(missing_ok=True)
             return
-        time.sleep(20)
+        except ProcessLookupError:
+            lock.unlink(missing_ok=True)
+            return
+        time.sleep(poll_s)
 
 
 def _datagen(args: list[str], what: str) -> None:
@@ -293,15 +304,29 @@ def _datagen(args: list[str], what: str) -> None:
 
 
 def _cached(name: str, make) -> Path:  # noqa: ANN001 - make(tmp folder) writes it
-    """A folder made once: written under a temporary name, renamed when complete."""
+    """A folder made once: written under a temporary name, renamed when complete. One
+    process makes it (a lock file created atomically, holding its id); another bench
+    process that needs it meanwhile waits and uses it (two making the same bake at once
+    had failed, each finding the other's partial output)."""
     out = CACHE / name
-    if out.is_dir():
-        return out
-    tmp = out.with_name(out.name + ".partial")
-    shutil.rmtree(tmp, ignore_errors=True)
+    lock = CACHE / f"{name}.making"
     CACHE.mkdir(parents=True, exist_ok=True)
-    make(tmp)
-    tmp.rename(out)
+    while not out.is_dir():
+        try:
+            fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+        except FileExistsError:
+            _wait_for(lock)
+            continue
+        try:
+            os.write(fd, str(os.getpid()).encode())
+            os.close(fd)
+            if not out.is_dir():  # made by the process whose lock just ended
+                tmp = out.with_name(out.name + ".partial")
+                shutil.rmtree(tmp, ignore_errors=True)
+                make(tmp)
+                tmp.rename(out)
+        finally:
+            lock.unlink(missing_ok=True)
     return out
 
 
