@@ -212,7 +212,7 @@ def _auto_exposure(x: np.ndarray, target: float, clip_share: float = 1.0) -> flo
     h, w = x.shape[:2]
     if round(h * 0.125) >= 1 and round(w * 0.125) >= 1:
         small = cv2.resize(x, None, fx=0.125, fy=0.125, interpolation=cv2.INTER_AREA)
-    else:  # an image under 4 px on a side: metered as it is
+    else:  # an image under 5 px on a side (1/8 of it rounds to 0): metered as it is
         small = x
 
     def luma(g: float) -> float:
