@@ -32,15 +32,19 @@ def check_image_size(width: object, height: object, where: str | None = None,
     return w, h
 
 
+def finite_number(v: object) -> bool:
+    """An int or float (not a bool, which is an int to Python) that is finite."""
+    import math
+
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
 def check_intrinsics(fx: float, fy: float, cx: float, cy: float, width: int, height: int,
                      where: str | None = None) -> None:
     """Finite, positive focal lengths up to MAX_FOCAL_FACTOR x the image side; a principal
     point within one image size of the image."""
-    import math
-
     vals = (fx, fy, cx, cy)
-    if not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-               for v in vals):
+    if not all(finite_number(v) for v in vals):
         raise InputError(f"intrinsics {list(vals)} must be finite numbers", where)
     side = max(width, height)
     if not (0 < fx <= MAX_FOCAL_FACTOR * side and 0 < fy <= MAX_FOCAL_FACTOR * side):

@@ -3,7 +3,6 @@ against them (both are written from the same records, so any difference is damag
 
 from __future__ import annotations
 
-import math
 from collections import defaultdict
 from pathlib import Path
 
@@ -12,6 +11,7 @@ import numpy as np
 
 from datagen.errors import InputError
 from datagen.labels.records import bop_box
+from datagen.limits import finite_number
 from datagen.masks import tight_box
 from datagen.paths import decimal, read_json
 from datagen.validate.checks import Report, is_int, pose_ok
@@ -84,9 +84,7 @@ def _scene(sd: Path, root: Path, rep: Report) -> dict | None:
               "between scene_gt, scene_camera and scene_gt_info")
     for im, c in cam.items():
         K = c.get("cam_K") if isinstance(c, dict) else None
-        ok = isinstance(K, list) and len(K) == 9 and all(
-            isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v)
-            for v in K)
+        ok = isinstance(K, list) and len(K) == 9 and all(finite_number(v) for v in K)
         rep.check(ok and K[0] > 0 and K[4] > 0, "bop",  # type: ignore[index]
                   f"{rel}/scene_camera.json im {im}: cam_K is not a camera matrix")
     for im, insts in gt.items():
@@ -189,12 +187,9 @@ def _dataset_files(root: Path, scenes: dict[str, Scenes], rep: Report) -> None:
     """What bop_toolkit reads beside the scenes: camera.json, a model and a models_info
     entry for every obj_id of scene_gt.json, well-formed test targets."""
     cam = _json(root / "camera.json", rep)
-    def number(v: object) -> bool:
-        return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-
     # the principal point may be 0 (a 1 px wide image) or outside the image (a crop)
-    rep.check(isinstance(cam, dict) and all(number(cam.get(k)) for k in ("cx", "cy")) and all(
-        number(cam.get(k)) and cam[k] > 0
+    rep.check(isinstance(cam, dict) and all(finite_number(cam.get(k)) for k in ("cx", "cy"))
+        and all(finite_number(cam.get(k)) and cam[k] > 0
         for k in ("fx", "fy", "width", "height", "depth_scale")), "bop",
         "camera.json: needs positive fx, fy, width, height and depth_scale, and finite cx, cy")
     info = _json(root / "models" / "models_info.json", rep)
