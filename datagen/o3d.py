@@ -15,7 +15,9 @@ from __future__ import annotations
 
 import contextlib
 import importlib
+import signal
 import sys
+import threading
 import types
 from collections.abc import Iterator
 from typing import Any
@@ -31,14 +33,14 @@ def load() -> Any:  # noqa: ANN401 - the open3d module
     if mod is not None:
         return mod
     if any(n in sys.modules for n in _PLACEHOLDERS):
-        return importlib.import_module("open3d")
+        return _import_open3d()
     for name in _PLACEHOLDERS:
         sys.modules[name] = types.ModuleType(name, "placeholder while open3d is imported")
     sys.modules["plotly"].graph_objects = sys.modules["plotly.graph_objects"]  # type: ignore[attr-defined]
     for attr in ("html", "dcc", "Dash"):
         setattr(sys.modules["dash"], attr, None)
     try:
-        mod = importlib.import_module("open3d")
+        mod = _import_open3d()
     finally:
         for name in _PLACEHOLDERS:
             del sys.modules[name]
@@ -47,6 +49,25 @@ def load() -> Any:  # noqa: ANN401 - the open3d module
     if vis is not None:
         for name in _VIEWER_FUNCTIONS:
             setattr(vis, name, _on_first_call(vis, name))
+    return mod
+
+
+def _import_open3d() -> Any:  # noqa: ANN401
+    """`import open3d`, with a Ctrl-C during it held until it is done and raised then.
+    open3d's import turns an interrupt into `ImportError: initialization failed`, and the
+    half-initialised library then makes the process exit with code 1 and a page of memory
+    statistics instead of the command's one abort line and code 130. (Signal handlers are
+    the main thread's: elsewhere the import is not interrupted.)"""
+    if threading.current_thread() is not threading.main_thread():
+        return importlib.import_module("open3d")
+    caught: list[int] = []
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: caught.append(signum))
+    try:
+        mod = importlib.import_module("open3d")
+    finally:
+        signal.signal(signal.SIGINT, previous if previous is not None else signal.SIG_DFL)
+    if caught:
+        raise KeyboardInterrupt
     return mod
 
 

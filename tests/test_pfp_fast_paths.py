@@ -11,6 +11,7 @@ import json
 import os
 import subprocess
 import sys
+import types
 from pathlib import Path
 
 import pytest
@@ -150,3 +151,31 @@ def test_open3d_loads_without_its_web_viewer_until_that_is_called():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True).stdout.split()
     assert out == ["[False,", "False]", "[True,", "True]", "Figure", "True"]
+
+
+def test_a_ctrl_c_during_the_open3d_import_is_raised_once_it_is_done(monkeypatch):
+    """open3d's import turns a KeyboardInterrupt into `ImportError: initialization failed`
+    and leaves the library half set up (the process then exits with code 1 and a page of
+    memory statistics); `load` holds a Ctrl-C during the import and raises it after, so the
+    command prints its one abort line. Without one the import is as before, and the
+    placeholder modules and the SIGINT handler are as they were either way."""
+    import signal as sig
+
+    from datagen import o3d
+
+    done = []
+
+    def imported(name):
+        os.kill(os.getpid(), sig.SIGINT)  # Ctrl-C half way through the import
+        done.append(name)
+        return types.SimpleNamespace(__name__=name)
+
+    handler = sig.getsignal(sig.SIGINT)
+    monkeypatch.delitem(sys.modules, "open3d", raising=False)
+    monkeypatch.setattr(o3d.importlib, "import_module", imported)
+    with pytest.raises(KeyboardInterrupt):
+        o3d.load()
+    assert done == ["open3d"] and sig.getsignal(sig.SIGINT) is handler
+    assert not any(n in sys.modules for n in o3d._PLACEHOLDERS)
+    monkeypatch.setattr(o3d.importlib, "import_module", lambda name: types.SimpleNamespace())
+    assert isinstance(o3d.load(), types.SimpleNamespace)
