@@ -28,6 +28,11 @@ def test_the_ycbv_camera_is_held_as_in_the_real_clips_by_default():
     assert other.object_share == (0.1, 0.3)
     assert RenderConfig(camera_model="ycbv", camera={"hold": "uniform"}).camera.distance == \
         (0.55, 0.9)
+    # stating the default hold changes nothing; `ycbv` named for another camera holds it so
+    assert RenderConfig(camera_model="ycbv", camera={"hold": "ycbv"}) == cfg
+    named = RenderConfig(camera_model="realsense", camera={"hold": "ycbv"})
+    assert named.camera.distance == C.YCBV_DISTANCE_RANGE and named.object_share is None
+    assert RenderConfig.model_validate(named.model_dump(mode="json")) == named
 
 
 def test_held_draws_follow_the_fitted_distribution():

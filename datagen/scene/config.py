@@ -60,6 +60,11 @@ YCBV_DISTANCE_RANGE = (0.45, 1.8)
 YCBV_ELEVATION_RANGE = (15.0, 70.0)
 
 
+#: m: the nearest a view may be to the point it looks at (the objects' centre): nearer,
+#: the camera is inside a YCB object's extent (most are 5-25 cm across) and sees none
+MIN_CAMERA_DISTANCE = 0.1
+
+
 class CameraLimits(BaseModel):
     """Views look at a point near the objects from a sampled yaw, pitch (elevation above the
     support plane) and distance, with a small roll: uniform within the limits (`hold:
@@ -80,9 +85,10 @@ class CameraLimits(BaseModel):
     def _limits(self) -> CameraLimits:
         for name in ("yaw_deg", "pitch_deg", "distance"):
             _ordered(f"camera.{name}", getattr(self, name))
-        if not 0 < self.distance[0] or self.distance[1] > 9:
-            raise ValueError("camera.distance must lie in (0, 9] metres (the far plane is "
-                             "10 m)")
+        if not MIN_CAMERA_DISTANCE <= self.distance[0] or self.distance[1] > 9:
+            raise ValueError(f"camera.distance must lie in [{MIN_CAMERA_DISTANCE}, 9] metres "
+                             "(nearer, the camera is among the objects it looks at; the far "
+                             "plane is 10 m)")
         if not (0 < self.pitch_deg[0] and self.pitch_deg[1] < 90):
             raise ValueError("camera.pitch_deg must lie inside (0, 90): views from above the "
                              "support")
@@ -241,15 +247,16 @@ class RenderConfig(BaseModel):
         return self
 
     def _resolve_hold(self) -> None:
-        """`camera.hold` unset: the YCB-Video camera is held as in the real clips, with
-        their distance and elevation ranges unless `camera` names its own, and without
-        `object_share` moving the distance unless it is set; other cameras: uniform."""
-        if self.camera.hold is not None:
-            return
-        if self.camera_model != "ycbv":
+        """`camera.hold` unset: `ycbv` for the YCB-Video camera, `uniform` for the others.
+        With `ycbv` (implied or given) the camera is held as in the real clips, with their
+        distance and elevation ranges unless `camera` names its own, and without
+        `object_share` moving the distance unless it is set: stating the default hold
+        changes nothing."""
+        hold = self.camera.hold or ("ycbv" if self.camera_model == "ycbv" else "uniform")
+        if hold == "uniform":
             self.camera = self.camera.model_copy(update={"hold": "uniform"})
             return
-        given = self.camera.model_fields_set
+        given = self.camera.model_fields_set - {"hold"}
         update: dict = {"hold": "ycbv"}
         if "distance" not in given:
             update["distance"] = YCBV_DISTANCE_RANGE
