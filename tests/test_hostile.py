@@ -247,6 +247,11 @@ ROWS: dict[str, Row] = {
         d, "camera: {yaw_deg: [.nan, 10]}\n")), 2, "finite number"),
     "render: inf camera distance": Row(lambda d, c: _render(d, "--config", yaml_cfg(
         d, "camera: {distance: [0.5, .inf]}\n")), 2, "finite number"),
+    "render: an empty --textures (it read the working folder)": Row(
+        lambda d, c: _render(d, "--preset", "pr", "--textures", ""), 2, "an empty path"),
+    "validate: an empty path": Row(lambda d, c: ["validate", ""], 2, "an empty path"),
+    "render: camera 1 mm from the objects": Row(lambda d, c: _render(d, "--config", yaml_cfg(
+        d, "camera: {distance: [0.001, 0.002]}\n")), 2, "camera.distance must lie in"),
     "render: NaN target jitter": Row(lambda d, c: _render(d, "--config", yaml_cfg(
         d, "camera: {target_jitter: .nan}\n")), 2, "finite number"),
     "render: NaN support size": Row(lambda d, c: _render(d, "--config", yaml_cfg(
@@ -899,6 +904,10 @@ FOURTH_ROWS: dict[str, Row] = {
     "pfp: a YCB-Video frame as both -color.png and -color.jpg": Row(lambda d, c: _pfp(
         d, c, "ycbv", lambda ds: _jpg_too(ds / "data/0000/000001-color.png")), 2,
         "two colour images"),
+    "bake-textures: --frames '' (it baked every frame)": Row(lambda d, c: [
+        *_bake(c("ycbv"), d / "out"), "--frames", ""], 2, "names nothing"),
+    "bake-textures: --objects ',' (it baked every object)": Row(lambda d, c: [
+        *_bake(c("ycbv"), d / "out"), "--objects", ","], 2, "names nothing"),
     "bake-textures: a BOP frame as both .png and .jpg": Row(lambda d, c: [
         "bake-textures", str(c("bop") / "test/000000"), "--models", str(c("bop") / "models"),
         "--resolution", "16", "--out", str(d / "out"),
@@ -1691,3 +1700,22 @@ def test_specs_check_keeps_the_table_on_stdout_and_says_what_failed_on_stderr(tm
     lines = res.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("error: ") and "mallet.yaml" in lines[0] \
         and "1 of" in lines[0], res.stderr
+
+
+def test_ctrl_c_before_the_output_folder_exists_says_nothing_was_written(tmp_path,
+                                                                         monkeypatch):
+    """A run stopped before it made --out (loading its inputs) has kept nothing: its line
+    says so rather than pointing at --resume."""
+    import datagen.jobs.render as job
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(job, "run_render", interrupted)
+    res = CliRunner().invoke(app, ["render", "--out", str(tmp_path / "ds")])
+    assert res.exit_code == 130
+    assert res.stderr.strip().splitlines() == [
+        "aborted: nothing was written (a partial output is never left behind)"]
+    (tmp_path / "ds").mkdir()  # a run that got as far as its folder keeps what finished
+    res = CliRunner().invoke(app, ["render", "--out", str(tmp_path / "ds")])
+    assert res.exit_code == 130 and "--resume" in res.stderr

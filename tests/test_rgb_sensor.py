@@ -163,7 +163,7 @@ def test_a_bad_rgb_sensor_is_one_line_and_exit_2(value, tmp_path):
                           "--out", str(tmp_path / "o")], capture_output=True, text=True)
     assert res.returncode == 2
     assert res.stderr.strip().splitlines() == [
-        f"error: datagen render: Invalid value for '--rgb-sensor': Value error, {value!r} is "
+        f"error: datagen render: Invalid value for '--rgb-sensor': {value!r} is "
         "not one of 'none', 'xtion'."]
     assert not (tmp_path / "o").exists()
 

@@ -44,8 +44,9 @@ def run() -> None:
         ctx = getattr(e, "ctx", None)
         where = f"{ctx.command_path}: " if ctx is not None else ""
         if fmt():  # (no arguments at all: the help was shown, nothing to add)
-            err.print(f"error: {where}{fmt()}", markup=False, highlight=False,
-                      soft_wrap=True)
+            # (typer checks a choice with pydantic, whose message starts "Value error, ")
+            text = fmt().replace(": Value error, ", ": ", 1)
+            err.print(f"error: {where}{text}", markup=False, highlight=False, soft_wrap=True)
         sys.exit(2)
     sys.exit(rc if isinstance(rc, int) else 0)
 

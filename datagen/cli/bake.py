@@ -21,10 +21,11 @@ def bake_textures(
                                          "to (YCB-Video, flat or BOP layout).")],
     out: Annotated[Path, typer.Option("--out", help="Output models folder (the layout and "
                                       "frame of --models).")],
-    frames: Annotated[str, typer.Option(help="Frame numbers to bake from, e.g. 1-10 or "
-                                        "1,3,5-9 (default: all).")] = "",
-    objects: Annotated[str, typer.Option(help="Comma-separated objects to bake (default: "
-                                         "every object of the frames).")] = "",
+    frames: Annotated[str | None, typer.Option(help="Frame numbers to bake from, e.g. 1-10 "
+                                               "or 1,3,5-9 (default: all).")] = None,
+    objects: Annotated[str | None, typer.Option(help="Comma-separated objects to bake "
+                                                "(default: every object of the frames).")
+                       ] = None,
     resolution: Annotated[str, typer.Option(help="Texture side in texels (16..8192).")] =
         "2048",
     overwrite: Overwrite = False,
@@ -36,13 +37,16 @@ def bake_textures(
     from datagen.bake.uvmap import check_resolution
     from datagen.jobs.bake_textures import BakeTexturesConfig, run_bake_textures
 
+    for name, given in (("--frames", frames), ("--objects", objects)):
+        if given is not None and not _list(given.strip()):  # an empty list is not "all"
+            raise InputError(f"{name} {given!r}: names nothing (leave {name} out for all)")
     try:
         res = int(resolution.strip())
     except ValueError:
         raise InputError(f"--resolution {resolution!r}: expected a whole number of texels, "
                          "e.g. 2048") from None
     cfg = BakeTexturesConfig(source=str(source.resolve()), models=str(models.resolve()),
-                             frames=frames, objects=_list(objects),
+                             frames=frames or "", objects=_list(objects or ""),
                              resolution=check_resolution(res), overwrite=overwrite)
     man = run_bake_textures(cfg, out, command=recorded_command(ctx))
     say.print(_table(man))

@@ -78,7 +78,9 @@ def command(group: typer.Typer = app, name: str | None = None, **settings: Any) 
                 where = e.filename if e.filename is not None else None
                 raise _fail(InputError(f"cannot write: {e.strerror}", where)) from None
             except KeyboardInterrupt:  # Ctrl-C: one line saying what is left and what next
-                err.print(_aborted(resumable), markup=False, highlight=False, soft_wrap=True)
+                out = kwargs.get("out")  # (a run stopped before making --out kept nothing)
+                kept = resumable and not (isinstance(out, Path) and not out.exists())
+                err.print(_aborted(kept), markup=False, highlight=False, soft_wrap=True)
                 raise typer.Exit(130) from None
 
         # the annotations resolved (this module defers them), so typer sees every
@@ -87,6 +89,7 @@ def command(group: typer.Typer = app, name: str | None = None, **settings: Any) 
         for h in hints.values():
             for m in typing.get_args(h)[1:] if typing.get_origin(h) is Annotated else ():
                 _escape_help(m)
+                _refuse_empty_paths(typing.get_args(h)[0], m)
         sig = inspect.signature(f)
         #: positional Path arguments are inputs (`out`, a folder to create, is not)
         inputs = [n for n, h in hints.items() if n != "out" and _is_path_argument(h)]
@@ -128,6 +131,23 @@ def _escape_help(info: object) -> None:
         info.show_default = escape(info.show_default)
 
 
+def _path(value: str) -> Path:
+    """A path of the command line: "" is refused (as a Path it would be `.`, the working
+    folder: `--textures ""` read every image under it)."""
+    if not value:
+        raise typer.BadParameter("an empty path: name a file or folder")
+    return Path(value)
+
+
+def _refuse_empty_paths(hint: Any, info: object) -> None:
+    """Path, `Path | None` and `list[Path]` parameters are parsed by `_path`."""
+    if not isinstance(info, typer.models.ParameterInfo) or info.parser is not None:
+        return
+    types = [a for a in typing.get_args(hint) if a is not type(None)] or [hint]
+    if all(t is Path or typing.get_args(t) == (Path,) for t in types):
+        info.parser = _path
+
+
 def _aborted(resumable: bool) -> str:
     if resumable:
         return ("aborted: the finished items are kept in --out; run the same command again "
@@ -149,13 +169,21 @@ def _display_type(self: Any, ctx: Any) -> str | None:
     label = _typer_display_type(self, ctx) if _typer_display_type is not None else None
     if label is not None and label.startswith("<list[") and label.endswith("]>"):
         return f"<{label[6:-2].lower()}>..."
-    return label
+    return "<path>" if label == "<Path>" else label  # (a Path parsed by `_path`)
 
 
 #: typer 0.29's type column (earlier typers have none to replace)
 _typer_display_type = getattr(typer.core.TyperOption, "display_type_rich", None)
 if _typer_display_type is not None:
     typer.core.TyperOption.display_type_rich = _display_type  # type: ignore[method-assign]
+_typer_argument_type = getattr(typer.core.TyperArgument, "display_type_rich", None)
+if _typer_argument_type is not None:
+    def _argument_type(self: Any, ctx: Any, _own: Callable = _typer_argument_type) -> Any:  # noqa: ANN401
+        """An argument's type column: a Path parsed by `_path` as `<path>`, as typer's own."""
+        label = _own(self, ctx)
+        return "<path>" if label == "<Path>" else label
+
+    typer.core.TyperArgument.display_type_rich = _argument_type  # type: ignore[method-assign]
 
 
 def _check_path(v: Path, needed: bool, folder: bool) -> None:

@@ -67,7 +67,8 @@ def checked_photos(folder: Path, what: str) -> list[Path]:
     from datagen.errors import InputError
 
     if not folder.is_dir():
-        raise InputError(f"{what} folder not found", folder)
+        raise InputError(f"is a file: name a {what} folder" if folder.exists() else
+                         f"{what} folder not found", folder)
     found = photos_in(folder)
     if not found:
         raise InputError(f"{what} folder has no images (.jpg, .png, .bmp)", folder)
