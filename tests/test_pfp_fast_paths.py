@@ -171,7 +171,8 @@ def test_a_ctrl_c_during_the_open3d_import_is_raised_once_it_is_done(monkeypatch
         return types.SimpleNamespace(__name__=name)
 
     handler = sig.getsignal(sig.SIGINT)
-    monkeypatch.delitem(sys.modules, "open3d", raising=False)
+    for name in ("open3d", *o3d._PLACEHOLDERS):  # (other tests may have imported plotly)
+        monkeypatch.delitem(sys.modules, name, raising=False)
     monkeypatch.setattr(o3d.importlib, "import_module", imported)
     with pytest.raises(KeyboardInterrupt):
         o3d.load()
