@@ -13,11 +13,20 @@ from pathlib import Path
 
 from datagen.paths import TMP_PREFIX, glob_escape, path_forms, umask
 
+#: the file a command that writes no dataset.json (sample-dataset, sample-capture, report)
+#: leaves in its output folder, so that --overwrite knows the folder for datagen's own
+MARKER = ".datagen"
+
 
 def is_datagen_output(folder: Path) -> bool:
     """A folder datagen wrote: a run's `.done/config.json`, or a `dataset.json` manifest."""
     folder = Path(folder)
     return (folder / ".done" / "config.json").is_file() or (folder / "dataset.json").is_file()
+
+
+def mark_output(folder: Path, command: str) -> None:
+    """Leave MARKER in an output folder that has no dataset.json."""
+    (Path(folder) / MARKER).write_text(f"written by datagen {command}\n", encoding="utf-8")
 
 
 def check_spares_inputs(out: Path, inputs: Iterable[Path | None], replace: bool = False,
@@ -139,7 +148,11 @@ def check_output_file(out: Path, inputs: tuple[Path | None, ...] = (),
 
 def check_replaceable(out: Path) -> None:
     """--overwrite: refuse the folders no one means to replace (the filesystem root, the
-    home folder, the working folder or one above it)."""
+    home folder, the working folder or one above it), and a non-empty folder that datagen
+    did not write: only a datagen output (is_datagen_output, or MARKER), a folder inside
+    one (refer's refer/ and xyz/) or an empty folder is replaced. (A real dataset named as
+    --out by mistake was deleted: `sample-dataset DATASET --overwrite`.) An `out` that is a
+    link is replaced as a link; what it points to is kept, so it is not looked into."""
     from datagen.errors import InputError
 
     o = Path(out).resolve()
@@ -147,6 +160,15 @@ def check_replaceable(out: Path) -> None:
     if o == Path(o.anchor) or o == home or cwd.is_relative_to(o):
         raise InputError("--overwrite refuses to delete the root, home or working folder "
                          "(or one above it): name the dataset folder itself", out)
+    given = Path(out)
+    if given.is_symlink() or not given.is_dir() or not any(given.iterdir()):
+        return
+    if is_datagen_output(given) or (given / MARKER).is_file() or is_datagen_output(
+            given.parent):
+        return
+    raise InputError("--overwrite replaces only a folder datagen wrote (.done/config.json, "
+                     f"dataset.json or {MARKER} in it), and this one holds other files: "
+                     "delete it yourself if it is to go, or choose another --out", out)
 
 
 def check_writable(out: Path, what: str = "--out") -> None:

@@ -202,6 +202,12 @@ def test_overwrite_replaces_a_non_empty_out_and_refuses_the_working_folder(tmp_p
             str(out)]
     r = runner.invoke(app, args)
     assert r.exit_code == 2 and "--overwrite" in r.output
+    r = runner.invoke(app, [*args, "--overwrite"])  # a folder of other files is never deleted
+    assert r.exit_code == 2 and "replaces only a folder datagen wrote" in r.output
+    assert (out / "old.txt").read_text() == "something else"
+    (out / "old.txt").unlink()
+    assert runner.invoke(app, args).exit_code == 0
+    (out / "old.txt").write_text("something else")  # datagen's output, a file added
     r = runner.invoke(app, [*args, "--overwrite"])
     assert r.exit_code == 0, r.output
     assert not (out / "old.txt").exists() and (out / "dataset.json").exists()
@@ -242,8 +248,28 @@ def test_sample_dataset_and_report_replace_a_non_empty_out_only_with_overwrite(t
     r = runner.invoke(app, ["report", str(demo), "--out", str(card)])
     assert r.exit_code == 2 and "--overwrite" in r.output and (card / "old.txt").exists()
     r = runner.invoke(app, ["report", str(demo), "--out", str(card), "--overwrite"])
+    assert r.exit_code == 2 and "replaces only a folder datagen wrote" in r.output
+    (card / "old.txt").unlink()
+    assert runner.invoke(app, ["report", str(demo), "--out", str(card)]).exit_code == 0
+    (card / "old.txt").write_text("x")  # an earlier card (it has .datagen), a file added
+    r = runner.invoke(app, ["report", str(demo), "--out", str(card), "--overwrite"])
     assert r.exit_code == 0, r.output
     assert (card / "index.html").is_file() and not (card / "old.txt").exists()
+
+
+def test_overwrite_never_deletes_a_dataset_datagen_did_not_write(tmp_path):
+    """sample-dataset DATASET --overwrite replaced a real YCB-Video dataset named as its
+    --out by mistake: a non-empty folder without datagen's marks is refused, untouched."""
+    real = tmp_path / "ycbv"
+    assert runner.invoke(app, ["sample-dataset", str(real), "--scenes", "1", "--frames",
+                               "1"]).exit_code == 0
+    (real / ".datagen").unlink()  # as a dataset from elsewhere: no mark of datagen's
+    before = sorted(p.relative_to(real) for p in real.rglob("*"))
+    for cmd in (["sample-dataset", str(real), "--frames", "2"],
+                ["demo", "--out", str(real), "--images", "1", "--resolution", "64x48"]):
+        r = runner.invoke(app, [*cmd, "--overwrite"])
+        assert r.exit_code == 2 and "replaces only a folder datagen wrote" in r.output, r.output
+    assert sorted(p.relative_to(real) for p in real.rglob("*")) == before
 
 
 def test_every_render_option_is_mapped_to_its_config_key_in_one_table():

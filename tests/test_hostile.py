@@ -515,6 +515,13 @@ def _keep(folder: Path) -> Path:
     return folder
 
 
+def _ours(folder: Path) -> Path:
+    """A folder datagen wrote, holding a file (what --overwrite may replace)."""
+    _keep(folder)
+    (folder / ".datagen").write_text("written by datagen report\n")
+    return folder
+
+
 def _link(d: Path, target: Path, name: str = "out") -> Path:
     os.symlink(target, d / name)
     return d / name
@@ -915,7 +922,7 @@ FOURTH_ROWS: dict[str, Row] = {
     # -- loops of links: a traceback (RuntimeError) where a path was resolved
     "pfp: a loop of links inside the dataset, --overwrite": Row(lambda d, c: _pfp(
         d, c, "ycbv", lambda ds: os.symlink("loop", ds / "loop"), "--overwrite", "--out",
-        str(_keep(d / "out"))), 0, ""),
+        str(_ours(d / "out"))), 0, ""),
     "demo: --models a loop of links": Row(lambda d, c: [
         "demo", "--out", str(d / "out"), "--models", str(_link(d, d / "m", "m"))], 2,
         "a loop of links"),

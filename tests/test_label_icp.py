@@ -391,6 +391,12 @@ def test_a_non_empty_out_is_refused_before_fusion_and_overwrite_replaces_it(capt
     res = runner.invoke(app, ["label-icp", *args])
     assert res.exit_code == 2 and "pass --overwrite" in res.output, res.output
     assert (out / "old.txt").exists() and not (out / "dataset.json").exists()
+    res = runner.invoke(app, ["label-icp", *args, "--overwrite"])  # not datagen's: kept
+    assert res.exit_code == 2 and "replaces only a folder datagen wrote" in res.output
+    assert (out / "old.txt").exists() and not (out / "dataset.json").exists()
+    (out / "old.txt").unlink()
+    _run(args)
+    (out / "old.txt").write_text("x")  # a label-icp output, with a file added
     _run([*args, "--overwrite"])
     assert not (out / "old.txt").exists() and (out / "dataset.json").is_file()
     assert not (out / ".done").exists()

@@ -284,9 +284,9 @@ Workers = Annotated[int, typer.Option("--workers", "-j", help="Worker processes 
                                       "CPUs of a local Ray.", min=1, max=MAX_WORKERS)]
 Resume = Annotated[bool, typer.Option("--resume", help="Continue a killed run in --out (any "
                                       "backend).")]
-Overwrite = Annotated[bool, typer.Option("--overwrite", help="Replace what --out holds (a "
-                                         "datagen output or any folder without the inputs), "
-                                         "on purpose.")]
+Overwrite = Annotated[bool, typer.Option("--overwrite", help="Replace what --out holds: "
+                                         "an output datagen wrote (never a folder of other "
+                                         "files, nor one holding an input).")]
 BackendOpt = Annotated[Literal["local", "ray"], typer.Option(
     "--backend", help="Where items run: local processes, or Ray (docs/scaling.md).")]
 RayAddress = Annotated[str, typer.Option("--ray-address", help="Ray cluster to join (e.g. "

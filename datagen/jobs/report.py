@@ -28,7 +28,7 @@ from datagen.errors import InputError
 from datagen.io.images import write_png
 from datagen.io.outputs import VIEWS, read_manifest, read_roots, read_view
 from datagen.io.overlay import render_image
-from datagen.outdir import check_output_folder, staged_folder
+from datagen.outdir import check_output_folder, mark_output, staged_folder
 from datagen.viz import grid
 
 SHEET_IMAGES = 12
@@ -137,6 +137,7 @@ def build_report(root: Path, target: Path, overwrite: bool = False) -> Path:
     sheet = [root / im["file_name"] for im in _sheet_images(coco["objects"]["images"])]
     check_output_folder(Path(target), inputs=sheet, replace=overwrite)
     with stage as tmp:
+        mark_output(tmp, "report")
         _write(root, manifest, coco, tmp)
     return Path(target) / "index.html"
 

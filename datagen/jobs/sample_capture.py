@@ -20,7 +20,7 @@ from datagen.capture.reader import tum_lines, write_camera_json
 from datagen.errors import InputError
 from datagen.geometry.se3 import inv_T, look_at
 from datagen.io.images import depth_png, write_png
-from datagen.outdir import check_output_folder, staged_folder
+from datagen.outdir import check_output_folder, mark_output, staged_folder
 from datagen.paths import atomic_write_text, link_file, meshes_dir, specs_dir
 from datagen.run.runner import progress
 from datagen.run.seeds import Streams
@@ -50,6 +50,7 @@ def make_capture(out: Path, objects: list[str], frames: int = 60, seed: int = 0,
     if noise not in depth_noise.MODELS:
         raise InputError(f"depth noise {noise!r}: one of {', '.join(depth_noise.MODELS)}")
     with stage as tmp:
+        mark_output(tmp, "sample-capture")
         return _make(tmp, objects, frames, seed, width, height, models_dirs or [], specs,
                      noise, trajectory, sweep_deg, copy_models, placed)
 

@@ -30,7 +30,7 @@ from datagen.labels.records import bop_box
 from datagen.labels.view import ViewObjects, label_view
 from datagen.limits import check_image_size
 from datagen.masks import tight_box
-from datagen.outdir import check_output_folder, staged_folder
+from datagen.outdir import check_output_folder, mark_output, staged_folder
 from datagen.paths import atomic_write_bytes, atomic_write_text, meshes_dir, specs_dir
 from datagen.render.lighting import Light
 from datagen.render.pybullet_backend import Renderer
@@ -95,6 +95,7 @@ def make_sample(out: Path, layout: Layout, objects: list[str] | None = None, sce
     models = [by_name[n] for n in names]
     check_output_folder(out, [f for m in models for f in m.files], replace=overwrite)
     with stage as tmp:
+        mark_output(tmp, "sample-dataset")
         return _make(tmp, layout, names, models, scenes, frames_per_scene, seed, width,
                      height, renderer, distance)
 
