@@ -355,6 +355,50 @@ def test_filter_keeps_whole_instances_and_drops_occluded_merged_and_spurious(tmp
     assert r.exit_code == 2 and "templates.json" in r.output
 
 
+def test_filter_maps_renumbered_categories_and_refuses_an_ambiguous_id(tmp_path):
+    """`templates` numbers categories 1..C and keeps the COCO file's id as `source_id`.
+    With a COCO file's ids 2 (L) and 3 (T), the templates have 1 (L) and 2 (T): a prediction
+    of 2 is the L in one numbering and the T in the other. It was compared with the T's
+    templates and dropped (a whole L, exit 0); now it is refused unless --ids says which,
+    and mapped by name where PRED is a COCO file with categories."""
+    from pycocotools import mask as mu
+
+    tdir = tmp_path / "templates"
+    (tdir / "001_l").mkdir(parents=True)
+    (tdir / "002_t").mkdir()
+    cv2.imwrite(str(tdir / "001_l/a_mask.png"), _shape("L") * 255)
+    cv2.imwrite(str(tdir / "002_t/b_mask.png"), _shape("T") * 255)
+    (tdir / "templates.json").write_text(json.dumps({
+        "categories": [{"id": 1, "name": "l", "source_id": 2},
+                       {"id": 2, "name": "t", "source_id": 3}],
+        "templates": [{"category_id": 1, "mask": "001_l/a_mask.png"},
+                      {"category_id": 2, "mask": "002_t/b_mask.png"}]}))
+    rle = mu.encode(np.asfortranarray(_placed(_shape("L"), 25, 1.2).astype(np.uint8)))
+    seg = {"size": rle["size"], "counts": rle["counts"].decode()}
+    out = tmp_path / "kept.json"
+
+    def kept(cat: int, *args: str, coco: bool = False) -> int | str:
+        ann = {"image_id": 1, "category_id": cat, "score": 0.9, "id": 0, "segmentation": seg}
+        data = {"images": [{"id": 1, "width": 320, "height": 240}], "annotations": [ann],
+                "categories": [{"id": 7, "name": "l"}, {"id": 8, "name": "t"}]} if coco \
+            else [ann]
+        (tmp_path / "p.json").write_text(json.dumps(data))
+        r = runner.invoke(app, ["filter", str(tmp_path / "p.json"), "--templates", str(tdir),
+                                "--out", str(out), *args])
+        if r.exit_code:
+            return r.output
+        res = json.loads(out.read_text())
+        return len(res["annotations"] if coco else res)
+
+    assert "--ids source" in kept(2) and "2->1, 3->2" in kept(2)
+    assert kept(2, "--ids", "source") == 1  # the COCO file's L
+    assert kept(2, "--ids", "templates") == 0  # the templates' T: the L does not match it
+    assert kept(1, "--ids", "templates") == 1
+    assert kept(1) == 1 and kept(3) == 0  # only one numbering has 1 (the L) and 3 (the T)
+    assert kept(7, coco=True) == 1 and kept(8, coco=True) == 0  # by name: l, t
+    assert "--ids must be" in kept(2, "--ids", "both")
+
+
 BOP_SCRIPT = r'''
 import json, sys
 import numpy as np

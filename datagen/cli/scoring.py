@@ -129,6 +129,10 @@ def filter_cmd(
     mode: Annotated[str, typer.Option(help="How to read eta_c: iou or distance.")] = "iou",
     no_mirror: Annotated[bool, typer.Option("--no-mirror", help="Do not also try each "
                                             "template mirrored.")] = False,
+    ids: Annotated[str | None, typer.Option(help="The predictions' category ids where the "
+                                            "templates renumbered their COCO file's: source "
+                                            "(the COCO file's) or templates (1..C).",
+                                            show_default="by name, else refused")] = None,
 ) -> None:
     """TrInSeg's template filter: keep a predicted instance whose mask matches a template of
     its class after turning, scaling and mirroring, and whose score passes."""
@@ -140,7 +144,7 @@ def filter_cmd(
         check_output_file(path, inputs=(pred,), what=what, datasets=(
             templates,) if (templates / "templates.json").is_file() else ())
     r = filter_predictions(pred, templates, out, threshold, score_threshold, mode,
-                           not no_mirror)
+                           not no_mirror, ids)
     say.print(f"wrote {out}: kept {r['kept']} of {r['predictions']} predictions")
     say.print("| eta_c | " + " | ".join(r["kept_fraction_by_threshold"]["iou"]) + " |")
     say.print("|---" * (1 + len(r["kept_fraction_by_threshold"]["iou"])) + "|")

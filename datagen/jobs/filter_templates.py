@@ -16,6 +16,10 @@ from datagen.paths import atomic_write_text, read_json, resolved
 
 #: the two readings of TrInSeg's threshold: keep when IoU >= eta, or when 1 - IoU <= eta
 MODES = ("iou", "distance")
+#: which category ids the predictions use: the COCO file's the templates were cut from
+#: (`source_id`), or the templates' own 1..C (what a model trained on transmixup's output
+#: predicts)
+IDS = ("source", "templates")
 SWEEP = (0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9)
 
 
@@ -42,13 +46,66 @@ def read_templates(folder: Path) -> dict[int, list[tuple[str, np.ndarray]]]:
     return out
 
 
+def category_map(folder: Path, data: object, ids: str | None, pred: Path
+                 ) -> tuple[dict[int, int], str]:
+    """(prediction category id -> template category id, the renumbering as text).
+    `templates` renumbers the source COCO's categories 1..C (keeping `source_id`): where the
+    two numberings differ, a prediction's id names one class in one and another in the
+    other, and a guess would compare masks with the wrong class's templates. The map: by
+    category name when PRED is a COCO file with categories (and `ids` is not given); as
+    `ids` says; else each id only one numbering has, or that names the same class in both,
+    and AMBIGUOUS for the others (refused when a prediction has one). A templates.json
+    without `categories` (written by hand) is read as numbered as the predictions."""
+    man = Path(folder) / "templates.json"
+    manifest = read_json(man, "templates.json")
+    cats = manifest.get("categories") if isinstance(manifest, dict) else None
+    if cats is None:
+        return {}, ""
+    if not isinstance(cats, list) or not all(
+            isinstance(c, dict) and isinstance(c.get("id"), int) for c in cats):
+        raise InputError("templates.json: 'categories' must be a list of {id, name, "
+                         "source_id}", man)
+    source = {c["id"]: c.get("source_id", c["id"]) for c in cats}
+    renum = ", ".join(f"{s}->{i}" for i, s in sorted(source.items()) if s != i)
+    if ids is not None and ids not in IDS:
+        raise InputError(f"--ids must be source or templates, not {ids!r}")
+    if ids is None and isinstance(data, dict) and isinstance(data.get("categories"), list):
+        by_name = {c.get("name"): c["id"] for c in cats}
+        out = {}
+        for c in data["categories"]:
+            if isinstance(c, dict) and isinstance(c.get("id"), int) and c.get("name") in by_name:
+                out[c["id"]] = by_name[c["name"]]
+        if out:
+            return out, renum
+    own = {i: i for i in source}
+    by_source = {s: i for i, s in source.items() if isinstance(s, int)}
+    if ids == "templates":
+        return own, renum
+    if ids == "source":
+        return by_source, renum
+    both = {c: {m[c] for m in (own, by_source) if c in m} for c in {*own, *by_source}}
+    return {c: t.pop() if len(t) == 1 else AMBIGUOUS for c, t in both.items()}, renum
+
+
+#: category_map's value for an id that names one class as the COCO file's id and another
+#: as the templates' 1..C
+AMBIGUOUS = -1
+
+
+def _ambiguous(renum: str, pred: Path, k: int, cat: int) -> InputError:
+    return InputError(f"prediction {k}: category {cat} is one class in the COCO file the "
+                      f"templates were cut from and another in the templates' renumbering "
+                      f"({renum}): say which ids the predictions use, --ids source (the COCO "
+                      "file's) or --ids templates (1..C, as transmixup's output has them)", pred)
+
+
 def _passes(iou: float, eta: float, mode: str) -> bool:
     return iou >= eta if mode == "iou" else 1.0 - iou <= eta
 
 
 def filter_predictions(pred: Path, templates: Path, out: Path, threshold: float = 0.7,
                        score_threshold: float = 0.5, mode: str = "iou",
-                       mirror: bool = True) -> dict:
+                       mirror: bool = True, ids: str | None = None) -> dict:
     from datagen.masks import decode_or_refuse as decode
 
     if mode not in MODES:
@@ -61,14 +118,23 @@ def filter_predictions(pred: Path, templates: Path, out: Path, threshold: float 
         anns, sizes = data, {}
     else:
         raise InputError("expected a COCO results list or a COCO file with annotations", pred)
+    to_tpl, renum = category_map(templates, data, ids, pred)
+    to_tpl = to_tpl or {c: c for c in tpl}  # (no categories to map by)
     scored = []
     for k, a in enumerate(anns):
         if not isinstance(a, dict) or "segmentation" not in a or "category_id" not in a:
             raise InputError(f"prediction {k}: needs category_id and segmentation", pred)
         cat = a["category_id"]
-        if isinstance(cat, bool) or not isinstance(cat, int) or cat not in tpl:
-            raise InputError(f"prediction {k}: no template of category {cat} (the templates "
-                             f"have {sorted(tpl)})", pred)
+        if isinstance(cat, bool) or not isinstance(cat, int):
+            raise InputError(f"prediction {k}: category_id must be an integer, not {cat!r}",
+                             pred)
+        if to_tpl.get(cat) == AMBIGUOUS:
+            raise _ambiguous(renum, pred, k, cat)
+        if to_tpl.get(cat) not in tpl:
+            have = sorted(p for p, t in to_tpl.items() if t in tpl or t == AMBIGUOUS)
+            raise InputError(f"prediction {k}: no template of category {cat} (templates "
+                             f"for the predictions' ids {have})", pred)
+        cat = to_tpl[cat]
         if "bbox" in a and not finite_box(a["bbox"]):
             raise InputError(f"prediction {k}: bbox must be 4 finite numbers [x, y, w, h] "
                              "with w, h >= 0", pred)
@@ -88,18 +154,18 @@ def filter_predictions(pred: Path, templates: Path, out: Path, threshold: float 
         w, h = check_image_size(w, h, str(pred), f"prediction {k}: the image")
         m = decode(seg, h, w, f"{pred}: prediction {k}")
         best = match(m, [t for _, t in tpl[cat]], mirror=mirror)
-        scored.append((a, best))
+        scored.append((a, best, cat))
     kept = []
-    for a, best in scored:
+    for a, best, cat in scored:
         if float(a.get("score", 1.0)) >= score_threshold and _passes(best.iou, threshold, mode):
             kept.append({**a, "template_score": round(best.iou, 4),
                          "template_angle_deg": round(best.angle_deg, 2),
                          "template_scale": best.scale, "template_mirror": best.mirror,
-                         "template": tpl[a["category_id"]][best.template][0]
+                         "template": tpl[cat][best.template][0]
                          if best.template >= 0 else None})
     n = len(scored)
     sweep = {m: {f"{eta:.1f}": round(sum(float(a.get("score", 1.0)) >= score_threshold and
-                                         _passes(b.iou, eta, m) for a, b in scored) / n, 4)
+                                         _passes(b.iou, eta, m) for a, b, _ in scored) / n, 4)
                  if n else 0.0 for eta in SWEEP} for m in MODES}
     result = {**data, "annotations": kept} if isinstance(data, dict) else kept
     atomic_write_text(Path(out), json.dumps(result))
