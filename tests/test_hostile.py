@@ -911,6 +911,13 @@ FOURTH_ROWS: dict[str, Row] = {
     "pfp: a YCB-Video frame as both -color.png and -color.jpg": Row(lambda d, c: _pfp(
         d, c, "ycbv", lambda ds: _jpg_too(ds / "data/0000/000001-color.png")), 2,
         "two colour images"),
+    "pfp: --frames '' (it labelled every frame)": Row(lambda d, c: _pfp(
+        d, c, "ycbv", lambda ds: None, "--frames", ""), 2, "names nothing"),
+    "sample-dataset: --objects ',' (it used the default objects)": Row(lambda d, c: [
+        "sample-dataset", str(d / "out"), "--objects", ","], 2, "names nothing"),
+    "eval poses: --symmetric ''": Row(lambda d, c: [
+        "eval", "poses", str(c("ycbv")), str(c("ycbv")), "--symmetric", ""], 2,
+        "names nothing"),
     "bake-textures: --frames '' (it baked every frame)": Row(lambda d, c: [
         *_bake(c("ycbv"), d / "out"), "--frames", ""], 2, "names nothing"),
     "bake-textures: --objects ',' (it baked every object)": Row(lambda d, c: [

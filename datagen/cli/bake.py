@@ -7,7 +7,7 @@ from typing import Annotated
 
 import typer
 
-from datagen.cli.core import Overwrite, _list, command, recorded_command, say
+from datagen.cli.core import Overwrite, _list, command, recorded_command, refuse_empty, say
 from datagen.errors import InputError
 
 
@@ -21,11 +21,10 @@ def bake_textures(
                                          "to (YCB-Video, flat or BOP layout).")],
     out: Annotated[Path, typer.Option("--out", help="Output models folder (the layout and "
                                       "frame of --models).")],
-    frames: Annotated[str | None, typer.Option(help="Frame numbers to bake from, e.g. 1-10 "
-                                               "or 1,3,5-9 (default: all).")] = None,
-    objects: Annotated[str | None, typer.Option(help="Comma-separated objects to bake "
-                                                "(default: every object of the frames).")
-                       ] = None,
+    frames: Annotated[str, typer.Option(help="Frame numbers to bake from, e.g. 1-10 or "
+                                        "1,3,5-9 (default: all).")] = "",
+    objects: Annotated[str, typer.Option(help="Comma-separated objects to bake (default: "
+                                         "every object of the frames).")] = "",
     resolution: Annotated[str, typer.Option(help="Texture side in texels (16..8192).")] =
         "2048",
     overwrite: Overwrite = False,
@@ -37,16 +36,14 @@ def bake_textures(
     from datagen.bake.uvmap import check_resolution
     from datagen.jobs.bake_textures import BakeTexturesConfig, run_bake_textures
 
-    for name, given in (("--frames", frames), ("--objects", objects)):
-        if given is not None and not _list(given.strip()):  # an empty list is not "all"
-            raise InputError(f"{name} {given!r}: names nothing (leave {name} out for all)")
+    refuse_empty(ctx, frames=frames, objects=objects)
     try:
         res = int(resolution.strip())
     except ValueError:
         raise InputError(f"--resolution {resolution!r}: expected a whole number of texels, "
                          "e.g. 2048") from None
     cfg = BakeTexturesConfig(source=str(source.resolve()), models=str(models.resolve()),
-                             frames=frames or "", objects=_list(objects or ""),
+                             frames=frames, objects=_list(objects),
                              resolution=check_resolution(res), overwrite=overwrite)
     man = run_bake_textures(cfg, out, command=recorded_command(ctx))
     say.print(_table(man))

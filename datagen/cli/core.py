@@ -307,6 +307,17 @@ def _list(text: str) -> list[str]:
     return [t for t in text.split(",") if t]
 
 
+def refuse_empty(ctx: typer.Context, **values: str) -> None:
+    """List options given on the command line that name nothing (`--frames ""`, `--objects
+    ,`): refused, not read as the default they would equal (all)."""
+    for name, value in values.items():
+        source = ctx.get_parameter_source(name)
+        if source is not None and source.name != "DEFAULT" and not _list(value.strip()):
+            opt = "--" + name.replace("_", "-")
+            raise InputError(f"{opt} {value!r}: names nothing (leave {opt} out for its "
+                             "default)")
+
+
 def _resolution(text: str) -> tuple[int, int]:
     try:
         w, h = (int(v) for v in text.lower().split("x"))

@@ -26,6 +26,7 @@ from datagen.cli.core import (
     command,
     err,
     recorded_command,
+    refuse_empty,
     say,
 )
 
@@ -141,6 +142,7 @@ def parts_from_poses(
     from datagen.jobs.parts_from_poses import PfpConfig, run_parts_from_poses
     from datagen.paths import specs_dir
 
+    refuse_empty(ctx, split=split, frames=frames)
     target = out or Path("outputs") / f"{dataset.resolve().name}-parts"
     cfg = PfpConfig(dataset=str(dataset.resolve()), layout=layout, split=split,
                     specs=str((specs or specs_dir()).resolve()),
@@ -282,6 +284,7 @@ def sample_dataset(
     label-icp), rendered from meshes."""
     from datagen.jobs.sample_dataset import make_sample
 
+    refuse_empty(ctx, objects=objects)
     source = ctx.get_parameter_source("frames")
     frames_given = source is not None and source.name != "DEFAULT"
     if layout == "capture":  # one scene: an orbit of `frames` views (60 unless given)

@@ -13,6 +13,7 @@ from datagen.cli.core import (
     _say_refer,
     command,
     eval_app,
+    refuse_empty,
     say,
 )
 from datagen.errors import InputError
@@ -54,6 +55,7 @@ def refer(
 
 @command(eval_app, "poses")
 def eval_poses(
+    ctx: typer.Context,
     gt: Annotated[Path, typer.Argument(help="Ground truth: a YCB-Video or BOP tree, or a "
                                        "datagen output.")],
     pred: Annotated[Path, typer.Argument(help="Predictions: BOP results .csv, a .json list, "
@@ -73,6 +75,7 @@ def eval_poses(
     """ADD, ADD-S, their AUC up to 10 cm and the share below 2 cm, per object (and part)."""
     from datagen.jobs.eval_poses import evaluate_poses, print_table, write_report
 
+    refuse_empty(ctx, symmetric=symmetric, split=split)
     if out is not None:
         _check_report(out, gt, pred)
     report = evaluate_poses(gt, pred, parts=parts, symmetric=symmetric, split=split,
