@@ -107,6 +107,12 @@ def _set(path: list, value: object) -> Callable[[dict], None]:
     return fn
 
 
+def _truncate(path: Path, size: int) -> None:
+    data = path.read_bytes()
+    path.unlink()  # (a link into the shared fixture is replaced, not written through)
+    path.write_bytes(data[:size])
+
+
 def _image_sets_escape(ds: Path) -> None:
     (ds.parent / "elsewhere/0001").mkdir(parents=True)
     for f in (ds / "data/0000").glob("000001-*"):
@@ -221,6 +227,12 @@ ROWS: dict[str, Row] = {
         "templates", str(coco_edit(c("coco") / "annotations.json",
                                    _set(["categories", 0, "name"], EVIL))),
         "--out", str(d / "out"), "--shots", "3"], 0, ""),
+    "pfp: a truncated colour PNG (labelled, then failed validate)": Row(lambda d, c: _pfp(
+        d, c, "ycbv", lambda ds: _truncate(ds / "data/0000/000001-color.png", 3000)), 2,
+        "colour image cannot be decoded"),
+    "pfp: an image-set line repeated (the frame was labelled twice)": Row(lambda d, c: _pfp(
+        d, c, "ycbv", lambda ds: (ds / "image_sets" / "train.txt").write_text(
+            "0000/000001\n0000/000001\n"), "--split", "train"), 2, "is listed again"),
     "pfp: image-set line climbing out": Row(lambda d, c: _pfp(
         d, c, "ycbv", _image_sets_escape, "--split", "train"), 2, "is not a frame key"),
     "pfp --ycbv-compat: image-set line climbing out": Row(lambda d, c: _pfp(

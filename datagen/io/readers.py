@@ -189,6 +189,7 @@ class YcbvReader:
             lines = [(0, str(m.relative_to(p)).removesuffix("-meta.mat"))
                      for m in sorted(p.glob("*/*-meta.mat"))]
         refs = []
+        seen: dict[str, int] = {}
         for line, k in lines:
             # a frame key names files in the dataset and in --out: only NNNN/NNNNNN or
             # data_syn/NNNNNN, nothing that could climb out of either folder
@@ -196,6 +197,10 @@ class YcbvReader:
             if ref is None:
                 raise InputError(f"line {line}: {k[:80]!r} is not a frame key NNNN/NNNNNN "
                                  "(video/frame) or data_syn/NNNNNN", p)
+            if k in seen:  # (it was labelled twice: two COCO images of one file)
+                raise InputError(f"line {line}: frame {k} is listed again (first on line "
+                                 f"{seen[k]})", p)
+            seen[k] = line
             refs.append(ref)
         if not refs:
             where = "data_syn/*-meta.mat" if self.split == SYN_SPLIT else "data/*/*-meta.mat"

@@ -150,7 +150,15 @@ def _iou(a: np.ndarray, b: np.ndarray) -> float:
 
 
 def _read(cfg: PfpConfig, reader: Reader, ref: FrameRef) -> tuple[FrameData, str]:
+    """A frame, its colour image decoded whole (read ahead on the reader's thread): the
+    output's COCO names it, and a truncated PNG had been labelled and linked, its output
+    then failing validate."""
+    import cv2
+
+    from datagen.io.images import read_image
+
     fr = reader.read(ref)
+    read_image(Path(cfg.dataset) / fr.rgb, "colour image", cv2.IMREAD_UNCHANGED)
     return fr, fr.digest(cfg.depth_test_mm is not None)
 
 
