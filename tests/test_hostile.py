@@ -1745,3 +1745,16 @@ def test_ctrl_c_before_the_output_folder_exists_says_nothing_was_written(tmp_pat
     (tmp_path / "ds").mkdir()  # a run that got as far as its folder keeps what finished
     res = CliRunner().invoke(app, ["render", "--out", str(tmp_path / "ds")])
     assert res.exit_code == 130 and "--resume" in res.stderr
+
+
+def test_eval_masks_scores_a_result_without_a_score_as_one(fixtures, tmp_path):
+    """A COCO result without `score` is scored 1.0, as the semantic maps read it: it had
+    reached pycocotools' loadRes, a KeyError traceback. The true masks so given score AP 1."""
+    gt = json.loads((fixtures["render"] / "coco/objects.json").read_text())
+    pred = tmp_path / "pred.json"
+    pred.write_text(json.dumps([{k: a[k] for k in ("image_id", "category_id", "segmentation")}
+                                for a in gt["annotations"]]))
+    res = runner.invoke(app, ["eval", "masks", str(fixtures["render"]), str(pred), "--out",
+                              str(tmp_path / "report.json")])
+    assert res.exit_code == 0, res.output
+    assert json.loads((tmp_path / "report.json").read_text())["masks"]["instance"]["ap"] == 1.0

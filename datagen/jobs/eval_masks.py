@@ -141,7 +141,9 @@ def evaluate_masks(gt: Path, pred: Path, view: str = "objects",
             with contextlib.redirect_stdout(io.StringIO()):
                 # scored on the segmentation: a bbox on some results only (or a broken
                 # one) would send loadRes down its box path
-                dt = coco.loadRes([{k: v for k, v in r.items() if k != "bbox"}
+                # (a result without a score is scored 1.0, as in the semantic maps;
+                # pycocotools needs the key)
+                dt = coco.loadRes([{"score": 1.0, **{k: v for k, v in r.items() if k != "bbox"}}
                                    for r in results])
                 ev = COCOeval(coco, dt, "segm")
                 ev.evaluate()
