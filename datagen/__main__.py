@@ -1,3 +1,3 @@
-from datagen.cli import run
+from datagen._entry import main
 
-run()
+main()

@@ -227,7 +227,7 @@ class staged_folder:  # noqa: N801 - used as a context manager, like tempfile's
     def __enter__(self) -> Path:
         self.out.parent.mkdir(parents=True, exist_ok=True)
         _remove_stale_staging(self.out)
-        self.tmp = Path(tempfile.mkdtemp(prefix=f"{TMP_PREFIX}{self.out.name}-pid{os.getpid()}-",
+        self.tmp = Path(tempfile.mkdtemp(prefix=f"{_staging_stem(self.out)}-pid{os.getpid()}-",
                                          dir=self.out.parent))
         os.chmod(self.tmp, 0o777 & ~umask())
         return self.tmp
@@ -246,7 +246,7 @@ class staged_folder:  # noqa: N801 - used as a context manager, like tempfile's
             if self.out.is_symlink() or not self.out.is_dir():
                 self.out.unlink()  # the link itself, never what it points to
             else:
-                old = Path(tempfile.mkdtemp(prefix=f"{TMP_PREFIX}{self.out.name}-pid"
+                old = Path(tempfile.mkdtemp(prefix=f"{_staging_stem(self.out)}-pid"
                                                    f"{os.getpid()}-old", dir=self.out.parent))
                 os.replace(self.out, old / "x")
         elif self.out.is_dir():
@@ -269,14 +269,23 @@ class staged_folder:  # noqa: N801 - used as a context manager, like tempfile's
             shutil.rmtree(old, ignore_errors=True)
 
 
+def _staging_stem(out: Path) -> str:
+    """The start of a staging folder's name beside `out`: TMP_PREFIX and `out`'s name, cut
+    to 120 bytes (a name near the 255 bytes a file name may have overflowed with the
+    suffix: `File name too long`)."""
+    name = out.name.encode()[:120].decode(errors="ignore")
+    return f"{TMP_PREFIX}{name}"
+
+
 def _remove_stale_staging(out: Path) -> None:
     """Remove `.tmp-NAME-pidPID-*` folders beside `out` whose process is gone (a run killed
     with SIGKILL cannot clean up after itself)."""
     import re
     import shutil
 
-    pattern = re.compile(re.escape(f"{TMP_PREFIX}{out.name}-pid") + r"(\d+)-(old)?[a-z0-9_]+")
-    for p in out.parent.glob(f"{glob_escape(TMP_PREFIX + out.name)}-pid*"):
+    stem = _staging_stem(out)
+    pattern = re.compile(re.escape(f"{stem}-pid") + r"(\d+)-(old)?[a-z0-9_]+")
+    for p in out.parent.glob(f"{glob_escape(stem)}-pid*"):
         m = pattern.fullmatch(p.name)
         if m is None or not p.is_dir() or p.is_symlink():
             continue

@@ -24,7 +24,7 @@ LAYERS: dict[str, int] = {
     "scene": 5, "poses": 5, "transmixup": 5, "capture": 5, "eval": 5, "refer": 5, "bake": 5,
     "validate": 5,
     "jobs": 6,
-    "cli": 7, "__main__": 8,
+    "cli": 7, "_entry": 8, "__main__": 9,
 }
 
 

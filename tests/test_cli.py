@@ -296,3 +296,15 @@ def test_every_render_option_is_mapped_to_its_config_key_in_one_table():
                               "objects": "mallet", "scenes": None, "sensor_effects": None})
     assert over == {"width": 64, "height": 48, "shadows": False, "cycles": {"samples": 4},
                     "objects": ["mallet"]}
+
+
+def test_an_output_named_near_the_longest_file_name_is_staged(tmp_path):
+    """A staging folder is named after its output: an output name of 240 bytes (120 é) had
+    overflowed the 255 a file name may have (`File name too long`)."""
+    from datagen.outdir import staged_folder
+
+    out = tmp_path / ("é" * 120)
+    with staged_folder(out) as tmp:
+        (tmp / "a.txt").write_text("x")
+    assert (out / "a.txt").read_text() == "x"
+    assert [p.name for p in tmp_path.iterdir()] == [out.name]
