@@ -69,6 +69,21 @@ def test_bad_specs_name_file_and_problem(tmp_path, parts, words):
     assert words in e.value.line() and str(p) in e.value.line()
 
 
+@pytest.mark.parametrize("head, words", [
+    ("id: true", "valid integer"),  # had become 1
+    ("id: '101'", "valid integer"),
+    ("id: 99999999999999999999", "less than or equal to 999999"),
+    ("id: 7\nsymmetry: {type: discrete, transforms: [[2, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, "
+     "0, 0, 0, 1]]}", "symmetry transform"),
+])
+def test_a_spec_id_is_an_integer_and_a_symmetry_rigid(tmp_path, head, words):
+    p = _write(tmp_path, BASE.replace("id: 7", head) + "  - {name: a, id: 1, affordance: "
+               "grasp, select: rest}\n")
+    with pytest.raises(InputError) as e:
+        load_object(p)
+    assert words in e.value.line(), e.value.line()
+
+
 def test_broken_yaml_and_missing_mesh(tmp_path):
     p = tmp_path / "s.yaml"
     p.write_text("name: [unclosed\n")

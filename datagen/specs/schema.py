@@ -10,7 +10,15 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    StrictInt,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
 
 from datagen.errors import InputError, validation_line
 from datagen.limits import MAX_NAME
@@ -154,9 +162,16 @@ class Symmetry(_Strict):
             raise ValueError("continuous symmetry needs `axis`")
         if self.type == "discrete" and not self.transforms:
             raise ValueError("discrete symmetry needs `transforms` (flattened 4x4 lists)")
+        import numpy as np
+
+        from datagen.geometry.se3 import check_pose
+
         for t in self.transforms:
             if len(t) != 16:
                 raise ValueError("each discrete symmetry transform must have 16 numbers")
+            problem = check_pose(np.asarray(t, np.float64).reshape(4, 4), 1e-3)
+            if problem is not None:  # (a mapping of the object onto itself is rigid)
+                raise ValueError(f"symmetry transform: {problem}")
         return self
 
 
@@ -217,8 +232,8 @@ Name = Annotated[str, Field(min_length=1, max_length=MAX_NAME, pattern=r"^[^\x00
 
 class PartSpec(_Strict):
     name: Name
-    id: int = Field(ge=1, le=999, description="part id, unique within the object (part_label "
-                    "images hold 1000 x instance + part id)")
+    id: StrictInt = Field(ge=1, le=999, description="part id, unique within the object "
+                          "(part_label images hold 1000 x instance + part id)")
     affordance: str
     select: Selector
     rotation_deg: Vec3 | None = None  # R_obj_part as extrinsic xyz Euler angles
@@ -269,7 +284,9 @@ class MeshRef(_Strict):
 
 class ObjectSpec(_Strict):
     name: Name
-    id: int = Field(ge=1, description="object (category) id, unique across specs")
+    #: (at most BOP's 6 digits, obj_NNNNNN; an integer, not `true` or "101")
+    id: StrictInt = Field(ge=1, le=999_999, description="object (category) id, unique across "
+                          "specs")
     mesh: list[MeshRef] = Field(min_length=1, description="candidate meshes, first found wins")
     scale: float = Field(1.0, gt=0, description="mesh units -> metres")
     symmetry: Symmetry = Symmetry()
