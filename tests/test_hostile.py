@@ -238,6 +238,8 @@ ROWS: dict[str, Row] = {
     "pfp --ycbv-compat: image-set line climbing out": Row(lambda d, c: _pfp(
         d, c, "ycbv", _image_sets_escape, "--split", "train", "--ycbv-compat"), 2,
         "is not a frame key"),
+    "transmixup: --region outside the images (0 pasted, exit 0)": Row(lambda d, c: _coco(
+        d, c, lambda data: None, "--region", "-10,-10,5,5"), 2, "outside shot image"),
     "transmixup: file_name ../": Row(lambda d, c: _coco(
         d, c, _set(["images", 0, "file_name"], "../outside.png")), 2,
         "must be a path inside"),

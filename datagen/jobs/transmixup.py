@@ -11,6 +11,7 @@ from typing import TypedDict
 
 import numpy as np
 
+from datagen.errors import InputError
 from datagen.io.coco import CocoFile, annotation
 from datagen.io.dataset import manifest_head, tool_info
 from datagen.io.images import write_jpg, write_png
@@ -158,6 +159,13 @@ def run_transmixup(cfg: MixConfig, out: Path, seed: int, workers: int = 1,
     src, shots, sources = sources_of(cfg, seed)  # input errors surface before any output
     for iid in shots:
         read_image(src.images[iid])
+    _, box = parse_region(cfg.region)
+    for iid in shots if box is not None else ():  # (paste centres go inside the box)
+        x0, y0, x1, y1 = box  # type: ignore[misc]
+        im = src.images[iid]
+        if x1 <= 0 or y1 <= 0 or x0 >= im.width or y0 >= im.height:
+            raise InputError(f"--region {cfg.region}: outside shot image {iid} "
+                             f"({im.width}x{im.height}): nothing could be pasted in it")
     # the COCO file and the shot images by content: --resume refuses changed inputs
     inputs = {"coco": files_digest([Path(cfg.coco)], content=True),
               "shots": files_digest([src.images[i].path for i in shots], content=True)}
