@@ -1113,6 +1113,20 @@ TAMPER: dict[str, tuple[Callable[[Path], object], str]] = {
     "camera.json cx NaN": (lambda out: json_edit(out / "camera.json",
                                                  _set(["cx"], float("nan"))),
                            "finite cx, cy"),
+    # (each of these had passed: "all checks passed")
+    "a cam_K of NaN": (lambda out: json_edit(out / "coco/objects.json", _set(
+        ["images", 0, "cam_K"], [float("nan")] * 9)), "camera matrix holds NaN"),
+    "a cam_K of text": (lambda out: json_edit(out / "coco/objects.json", _set(
+        ["images", 0, "cam_K"], "abc")), "camera matrix must be 9 numbers"),
+    "a file_name climbing out": (lambda out: json_edit(out / "coco/objects.json", _set(
+        ["images", 0, "file_name"], "../render/train/000000/rgb/000000.png")),
+        "is not a path inside the output"),
+    "an image id of 1e20": (lambda out: json_edit(out / "coco/objects.json", _set(
+        ["images", 0, "id"], 10**20)), "over 9223372036854775807"),
+    "coco/ deleted": (lambda out: shutil.rmtree(out / "coco"),
+                      "listed in dataset.json, missing"),
+    "dataset.json deleted": (lambda out: (out / "dataset.json").unlink(),
+                             "dataset.json missing"),
 }
 
 

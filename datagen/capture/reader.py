@@ -22,7 +22,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from datagen.errors import InputError
-from datagen.geometry.se3 import inv_T, make_T
+from datagen.geometry.se3 import inv_T, length, make_T
 from datagen.io.images import image_size
 from datagen.io.values import MAX_DISTANCE_M, checked_pose, factor_depth, numbers, read_mat
 from datagen.limits import check_image_size
@@ -119,8 +119,8 @@ def read_tum(path: Path, n: int) -> list[np.ndarray]:
         if len(v) != 8 or not np.all(np.isfinite(v)):
             raise InputError(f"line {k + 1}: expected 8 finite numbers (t tx ty tz qx qy qz "
                              "qw)", path)
-        if np.linalg.norm(v[1:4]) > MAX_DISTANCE_M:
-            raise InputError(f"line {k + 1}: the camera is {np.linalg.norm(v[1:4]):.3g} m from "
+        if length(v[1:4]) > MAX_DISTANCE_M:
+            raise InputError(f"line {k + 1}: the camera is {length(v[1:4]):.3g} m from "
                              f"the origin (more than {MAX_DISTANCE_M:g} m: wrong units?)", path)
         q = np.asarray(v[4:8])
         if abs(np.linalg.norm(q) - 1.0) > 1e-3:

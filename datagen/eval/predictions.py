@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from datagen.errors import InputError
-from datagen.geometry.se3 import check_pose
+from datagen.geometry.se3 import check_pose, length
 from datagen.io.bop import load_scene_gt
 from datagen.paths import decimal, read_json, read_text
 
@@ -55,8 +55,8 @@ def _pose(T: object, where: str, path: Path) -> np.ndarray:
     bad = check_pose(M, tol=1e-3)
     if bad:
         raise InputError(f"{where}: {bad}", path)
-    if np.linalg.norm(M[:3, 3]) > MAX_DISTANCE_M:
-        raise InputError(f"{where}: the pose is {np.linalg.norm(M[:3, 3]):.3g} m from the "
+    if length(M[:3, 3]) > MAX_DISTANCE_M:
+        raise InputError(f"{where}: the pose is {length(M[:3, 3]):.3g} m from the "
                          f"camera (more than {MAX_DISTANCE_M:g} m: wrong units?)", path)
     return M
 

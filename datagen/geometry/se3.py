@@ -13,6 +13,13 @@ import numpy as np
 ORTHONORMAL_TOL = 1e-4
 
 
+def length(v: object) -> float:
+    """The Euclidean length of `v`; inf where it overflows (1e300 m, read from a file),
+    without numpy's overflow warning line (the caller refuses it in one line)."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        return float(np.linalg.norm(np.asarray(v, np.float64)))
+
+
 def make_T(R: np.ndarray, t: np.ndarray) -> np.ndarray:
     """4x4 transform from rotation R (3, 3) and translation t (3,)."""
     T = np.eye(4)

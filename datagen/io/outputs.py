@@ -110,7 +110,7 @@ def checked_transform(value: object, what: str, where: str | Path,
                       max_m: float = MAX_DISTANCE_M) -> np.ndarray:
     """A 4x4 rigid transform (metres): finite numbers, orthonormal rotation, last row
     [0, 0, 0, 1], its translation within `max_m` of the origin."""
-    from datagen.geometry.se3 import check_pose
+    from datagen.geometry.se3 import check_pose, length
 
     try:
         T = np.asarray(value, float)
@@ -121,7 +121,7 @@ def checked_transform(value: object, what: str, where: str | Path,
     bad = check_pose(T, tol=1e-3)
     if bad:
         raise InputError(f"{what}: {bad.replace('NaN or inf', 'NaN or infinity')}", where)
-    d = float(np.linalg.norm(T[:3, 3]))
+    d = length(T[:3, 3])
     if d > max_m:
         raise InputError(f"{what}: {d:.3g} m from the camera (more than {max_m:g} m)", where)
     return T

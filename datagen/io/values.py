@@ -11,7 +11,7 @@ import cv2
 import numpy as np
 
 from datagen.errors import InputError
-from datagen.geometry.se3 import check_pose
+from datagen.geometry.se3 import check_pose, length
 from datagen.io.images import image_size
 from datagen.limits import MAX_INSTANCES, check_image_size, check_intrinsics
 from datagen.paths import read_json
@@ -88,8 +88,9 @@ def checked_pose(R: np.ndarray, t_m: np.ndarray, where: str) -> np.ndarray:
     problem = check_pose(T, POSE_TOL)
     if problem is not None:
         raise InputError(problem, where)
-    if np.linalg.norm(T[:3, 3]) > MAX_DISTANCE_M:
-        raise InputError(f"translation {np.linalg.norm(T[:3, 3]):.3g} m from the origin (more "
+    d = length(T[:3, 3])
+    if d > MAX_DISTANCE_M:
+        raise InputError(f"translation {d:.3g} m from the origin (more "
                          f"than {MAX_DISTANCE_M:g} m: wrong units?)", where)
     return T
 

@@ -22,12 +22,16 @@ import numpy as np
 from datagen.errors import InputError
 from datagen.io.images import read_image
 from datagen.io.label_images import PART_LABEL_STRIDE
+from datagen.io.outputs import check_image_entry
 from datagen.masks import decode_segmentation, segmentation_problem, tight_box
 from datagen.paths import read_json
 from datagen.validate.bop import check_bop, check_coco_against_bop
 from datagen.validate.checks import Report, is_int, is_number, pose_ok
 
 VIEWS = ("objects", "parts", "affordances")
+#: the largest id a COCO file may have: an int64, what pycocotools' arrays and torchvision's
+#: tensors hold (1e20 was taken)
+MAX_ID = 2**63 - 1
 
 
 def _images(data: dict, f: str, root: Path, rep: Report) -> dict[int, dict]:
@@ -39,9 +43,14 @@ def _images(data: dict, f: str, root: Path, rep: Report) -> dict[int, dict]:
                          f"{f}: image entry {str(im)[:80]} lacks an integer id, file_name, "
                          "width or height"):
             continue
-        rep.check(im["id"] >= 1 and im["id"] not in images, "ids",
-                  f"{f}: image id {im['id']} < 1 or duplicate")
+        rep.check(1 <= im["id"] <= MAX_ID and im["id"] not in images, "ids",
+                  f"{f}: image id {im['id']} < 1, over {MAX_ID} or duplicate")
         images[im["id"]] = im
+        try:  # what show and report refuse: a file_name out of the folder, a broken cam_K
+            check_image_entry(im, f"{f}: image {im['id']}")
+        except InputError as e:
+            rep.check(False, "coco-structure", e.line())
+            continue  # (its file is not looked at: /etc/passwd was opened)
         p = root / im["file_name"]
         if not rep.check(p.is_file(), "files",
                          f"{f}: image {im['id']} file missing: {im['file_name']}"):
@@ -68,7 +77,8 @@ def _annotation(a: object, f: str, images: dict, cats: set, rep: Report,
         if not rep.check(is_int(a.get(key)), "coco-structure",
                          f"{where}: {key} must be an integer"):
             return None
-    rep.check(a["id"] >= 1 and a["id"] not in ids, "ids", f"{where}: id < 1 or duplicate")
+    rep.check(1 <= a["id"] <= MAX_ID and a["id"] not in ids, "ids",
+              f"{where}: id < 1, over {MAX_ID} or duplicate")
     ids.add(a["id"])
     rep.check(a["category_id"] in cats, "ids", f"{where}: unknown category {a['category_id']}")
     im = images.get(a["image_id"])
@@ -127,7 +137,8 @@ def check_coco(root: Path, view: str, data: object, rep: Report,
             if isinstance(c, dict) and is_int(c.get("id"))}
     rep.check(len(cats) == len(data.get("categories", [])), "coco-structure",
               f"{f}: a category without an integer id")
-    rep.check(all(c >= 1 for c in cats), "ids", f"{f}: category id < 1")
+    rep.check(all(1 <= c <= MAX_ID for c in cats), "ids", f"{f}: category id < 1 or over "
+              f"{MAX_ID}")
     images = _images(data, f, image_root, rep)
     anns: dict[int, dict] = {}
     ids: set[int] = set()
@@ -259,7 +270,14 @@ def validate(root: Path) -> Report:
         raise InputError("no coco/*.json and no BOP scenes (<split>/<scene>/scene_gt.json) "
                          "found: not a datagen output folder", root)
     rep = Report()
-    _manifest(root, rep)
+    manifest = _manifest(root, rep)
+    if views or (root / ".done").is_dir():  # every run of datagen's writes its manifest
+        rep.check((root / "dataset.json").is_file(), "manifest", "dataset.json missing")
+    listed = manifest.get("files", {}).get("coco", []) if isinstance(
+        manifest.get("files"), dict) else []
+    for rel in listed if isinstance(listed, list) else []:
+        rep.check(isinstance(rel, str) and (root / rel).is_file(), "files",
+                  f"{rel}: listed in dataset.json, missing")
     images_at = root  # every file_name resolves from the output folder (links included)
     loaded, cats = {}, {}
     images: list[dict] = []
