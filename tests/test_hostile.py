@@ -1774,3 +1774,30 @@ def test_eval_masks_scores_a_result_without_a_score_as_one(fixtures, tmp_path):
                               str(tmp_path / "report.json")])
     assert res.exit_code == 0, res.output
     assert json.loads((tmp_path / "report.json").read_text())["masks"]["instance"]["ap"] == 1.0
+
+
+def test_an_error_raised_while_a_ctrl_c_was_handled_is_the_abort_line(tmp_path, monkeypatch):
+    """pycocotools, interrupted while decoding, raised `TypeError: __array__() got an
+    unexpected keyword argument 'copy'` from the KeyboardInterrupt: a traceback, exit 1.
+    Any error whose chain holds a KeyboardInterrupt is the abort line and 130; others are
+    not hidden."""
+    import datagen.jobs.render as job
+
+    def interrupted(*args, **kwargs):
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt:
+            raise TypeError("__array__() got an unexpected keyword argument 'copy'") from None
+
+    monkeypatch.setattr(job, "run_render", interrupted)
+    res = CliRunner().invoke(app, ["render", "--out", str(tmp_path / "ds")])
+    assert res.exit_code == 130, res.output
+    assert res.stderr.strip().splitlines() == [
+        "aborted: nothing was written (a partial output is never left behind)"]
+
+    def broken(*args, **kwargs):
+        raise TypeError("a bug")
+
+    monkeypatch.setattr(job, "run_render", broken)
+    res = CliRunner().invoke(app, ["render", "--out", str(tmp_path / "ds")])
+    assert isinstance(res.exception, TypeError)

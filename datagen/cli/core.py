@@ -72,16 +72,25 @@ def command(group: typer.Typer = app, name: str | None = None, **settings: Any) 
                 say.print(str(e))
                 return None
             except OSError as e:
+                if _interrupted(e):
+                    raise _abort(kwargs.get("out")) from None
                 if e.errno not in DISK_ERRORS:
                     raise
                 # a full, read-only or forbidden disk is the machine's state, not a bug
                 where = e.filename if e.filename is not None else None
                 raise _fail(InputError(f"cannot write: {e.strerror}", where)) from None
             except KeyboardInterrupt:  # Ctrl-C: one line saying what is left and what next
-                out = kwargs.get("out")  # (a run stopped before making --out kept nothing)
-                kept = resumable and not (isinstance(out, Path) and not out.exists())
-                err.print(_aborted(kept), markup=False, highlight=False, soft_wrap=True)
-                raise typer.Exit(130) from None
+                raise _abort(kwargs.get("out")) from None
+            except Exception as e:  # a library's error raised while it handled a Ctrl-C
+                if not _interrupted(e):
+                    raise
+                raise _abort(kwargs.get("out")) from None
+
+        def _abort(out: object) -> typer.Exit:
+            """The Ctrl-C line (a run stopped before making --out kept nothing), code 130."""
+            kept = resumable and not (isinstance(out, Path) and not out.exists())
+            err.print(_aborted(kept), markup=False, highlight=False, soft_wrap=True)
+            return typer.Exit(130)
 
         # the annotations resolved (this module defers them), so typer sees every
         # typer.Option inside Annotated, its help included
@@ -146,6 +155,19 @@ def _refuse_empty_paths(hint: Any, info: object) -> None:
     types = [a for a in typing.get_args(hint) if a is not type(None)] or [hint]
     if all(t is Path or typing.get_args(t) == (Path,) for t in types):
         info.parser = _path
+
+
+def _interrupted(e: BaseException) -> bool:
+    """An error raised while a KeyboardInterrupt was being handled (pycocotools' decoding
+    turned one into `TypeError: __array__() got an unexpected keyword argument 'copy'`)."""
+    seen: set[int] = set()
+    cause: BaseException | None = e
+    while cause is not None and id(cause) not in seen:
+        if isinstance(cause, KeyboardInterrupt):
+            return True
+        seen.add(id(cause))
+        cause = cause.__cause__ or cause.__context__
+    return False
 
 
 def _aborted(resumable: bool) -> str:
