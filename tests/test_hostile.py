@@ -272,7 +272,9 @@ ROWS: dict[str, Row] = {
         d, "support_size: [.nan, 0.4]\n")), 2, "finite number"),
     "render: negative seed": Row(lambda d, c: _render(d, "--seed", "-1"), 2, "--seed"),
     "transmixup: --scale inf,inf": Row(lambda d, c: _coco(
-        d, c, lambda data: None, "--scale", "inf,inf"), 2, "finite number"),
+        d, c, lambda data: None, "--scale", "inf,inf"), 2, "--scale: Input should be a finite"),
+    "transmixup: --alpha nan,0.5 (named alpha.0)": Row(lambda d, c: _coco(
+        d, c, lambda data: None, "--alpha", "nan,0.5"), 2, "--alpha: Input should be a finite"),
     "render: zero-byte background": Row(lambda d, c: (
         (d / "bg").mkdir(), (d / "bg/x.png").write_bytes(b""),
         _render(d, "--backgrounds", str(d / "bg"), "--preset", "dr"))[-1], 2, "empty file"),

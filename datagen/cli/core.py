@@ -65,7 +65,7 @@ def command(group: typer.Typer = app, name: str | None = None, **settings: Any) 
                 cache_dir()  # a DATAGEN_CACHE that is a file: refused before any work
                 return f(*args, **kwargs)
             except ValidationError as e:
-                raise _fail(InputError(validation_line(e))) from None
+                raise _fail(InputError(_option_line(e, sig))) from None
             except InputError as e:
                 raise _fail(e) from None
             except RunComplete as e:  # the same command over its finished run
@@ -155,6 +155,21 @@ def _refuse_empty_paths(hint: Any, info: object) -> None:
     types = [a for a in typing.get_args(hint) if a is not type(None)] or [hint]
     if all(t is Path or typing.get_args(t) == (Path,) for t in types):
         info.parser = _path
+
+
+def _option_line(e: Exception, sig: inspect.Signature) -> str:
+    """validation_line, the key named as the command's option when a config field is one
+    (`alpha.0: ...` of transmixup's config is `--alpha: ...`; `shear_deg` is `--shear`)."""
+    line = validation_line(e)
+    loc = e.errors()[0]["loc"]  # type: ignore[attr-defined]
+    if not loc or not isinstance(loc[0], str):
+        return line
+    key = ".".join(str(x) for x in loc)
+    for name in (loc[0], loc[0].removesuffix("_deg")):
+        p = sig.parameters.get(name)
+        if p is not None and line.startswith(f"{key}:"):
+            return f"--{name.replace('_', '-')}{line[len(key):]}"
+    return line
 
 
 def _interrupted(e: BaseException) -> bool:
