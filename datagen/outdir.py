@@ -13,8 +13,9 @@ from pathlib import Path
 
 from datagen.paths import TMP_PREFIX, glob_escape, path_forms, umask
 
-#: the file a command that writes no dataset.json (sample-dataset, sample-capture, report)
-#: leaves in its output folder, so that --overwrite knows the folder for datagen's own
+#: the file a command that writes no dataset.json (sample-dataset, sample-capture, report,
+#: templates) leaves in its output folder, so that --overwrite knows the folder for
+#: datagen's own
 MARKER = ".datagen"
 
 

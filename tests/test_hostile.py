@@ -1505,14 +1505,22 @@ def test_an_out_that_links_to_an_empty_folder_is_written_there(cmd, fixtures, tm
     assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []
 
 
-def test_templates_refuses_a_full_out_before_it_warns_and_offers_no_overwrite(fixtures,
-                                                                              tmp_path, caplog):
+def test_templates_refuses_a_full_out_before_it_warns_and_overwrites_only_its_own(
+        fixtures, tmp_path, caplog):
     (tmp_path / "out").mkdir()
     (tmp_path / "out/x").write_text("")
-    res = runner.invoke(app, ["templates", str(fixtures["coco"] / "annotations.json"),
-                              "--shots", "50", "--out", str(tmp_path / "out")])
+    args = ["templates", str(fixtures["coco"] / "annotations.json"), "--shots", "50",
+            "--out", str(tmp_path / "out")]
+    res = runner.invoke(app, args)
     assert res.exit_code == 2 and "not empty" in res.output, res.output
-    assert "--overwrite" not in res.output and "--shots" not in caplog.text + res.output
+    assert "--overwrite" in res.output and "--shots" not in caplog.text + res.output
+    res = runner.invoke(app, [*args, "--overwrite"])  # not a folder templates wrote
+    assert res.exit_code == 2 and "replaces only a folder datagen wrote" in res.output
+    (tmp_path / "out/x").unlink()
+    assert runner.invoke(app, args).exit_code == 0
+    res = runner.invoke(app, [*args, "--overwrite"])  # its own: replaced
+    assert res.exit_code == 0, res.output
+    assert (tmp_path / "out/templates.json").is_file()
 
 
 @pytest.mark.parametrize("cmd", ["demo", "sample-dataset", "show"])

@@ -91,11 +91,12 @@ def templates(
     images_root: Annotated[Path | None, typer.Option(help="Where file_names are relative "
                                                      "to.")] = None,
     seed: Annotated[int, typer.Option(help="Random seed (shot choice).", min=0)] = 0,
+    overwrite: Overwrite = False,
 ) -> None:
     """Per-category templates: isolated instance patches (RGBA) and masks, centred."""
     from datagen.jobs.templates import write_templates
 
-    man = write_templates(coco_json, out, shots, seed, images_root)
+    man = write_templates(coco_json, out, shots, seed, images_root, overwrite)
     n, k = len(man["templates"]), len(man["categories"])
     say.print(f"wrote {out}: {n} template{'s' if n != 1 else ''} of {k} "
               f"categor{'ies' if k != 1 else 'y'}")

@@ -9,23 +9,24 @@ from pathlib import Path
 import numpy as np
 
 from datagen.io.images import write_png
-from datagen.outdir import check_output_folder, staged_folder
+from datagen.outdir import check_output_folder, mark_output, staged_folder
 from datagen.paths import atomic_write_text, slug
 from datagen.transmixup.mix import MixConfig, sources_of, warn_few_shots
 from datagen.transmixup.source import read_image
 
 
 def write_templates(coco: Path, out: Path, shots: int, seed: int,
-                    images_root: Path | None = None) -> dict:
+                    images_root: Path | None = None, overwrite: bool = False) -> dict:
     """Per category: each isolated instance of the shot images as a centred square patch
     (RGBA, alpha = mask) and its mask, plus `templates.json`."""
     out = Path(out)
     cfg = MixConfig(coco=str(coco), images_root=str(images_root or ""), shots=shots)
     src, shot_ids, sources = sources_of(cfg, seed)
-    check_output_folder(out, inputs=(Path(coco), src.images_root))
-    stage = staged_folder(out, overwrite=False)  # refusals come before the --shots warning
+    check_output_folder(out, inputs=(Path(coco), src.images_root), replace=overwrite)
+    stage = staged_folder(out, replace=overwrite)  # refusals come before the --shots warning
     warn_few_shots(cfg.shots, len(shot_ids), cfg.coco)
     with stage as tmp:
+        mark_output(tmp, "templates")
         return _write(tmp, coco, seed, src, shot_ids, sources)
 
 
