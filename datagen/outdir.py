@@ -110,6 +110,8 @@ def check_output_folder(out: Path, inputs: Iterable[Path | None] = (),
     from datagen.errors import InputError
 
     out = Path(out)
+    if out.name == "..":  # (`a/run/..` would replace `a` and the run inside it)
+        raise InputError("--out ends in '..': name the folder itself", out)
     if out.is_symlink() and not out.exists():
         raise InputError("--out is a link to nothing", out)
     if out.exists() and not out.is_dir():
@@ -164,12 +166,14 @@ def check_replaceable(out: Path) -> None:
     given = Path(out)
     if given.is_symlink() or not given.is_dir() or not any(given.iterdir()):
         return
-    if is_datagen_output(given) or (given / MARKER).is_file() or is_datagen_output(
-            given.parent):
+    real = given.resolve()  # what is emptied (`a/run/..` is `a`, not a folder inside run)
+    if is_datagen_output(real) or (real / MARKER).is_file() or is_datagen_output(real.parent):
         return
     raise InputError("--overwrite replaces only a folder datagen wrote (.done/config.json, "
-                     f"dataset.json or {MARKER} in it), and this one holds other files: "
-                     "delete it yourself if it is to go, or choose another --out", out)
+                     f"dataset.json or {MARKER} in it; sample-dataset, sample-capture, report "
+                     f"and templates folders of earlier versions have no {MARKER}), and this "
+                     "one holds other files: delete it yourself if it is to go, or choose "
+                     "another --out", out)
 
 
 def check_writable(out: Path, what: str = "--out") -> None:

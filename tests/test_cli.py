@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import json
 
+import pytest
 from typer.testing import CliRunner
 
 from datagen import __version__
 from datagen.cli import app
+from datagen.errors import InputError
 
 runner = CliRunner()
 
@@ -308,3 +310,29 @@ def test_an_output_named_near_the_longest_file_name_is_staged(tmp_path):
         (tmp / "a.txt").write_text("x")
     assert (out / "a.txt").read_text() == "x"
     assert [p.name for p in tmp_path.iterdir()] == [out.name]
+
+
+def test_overwrite_of_a_parent_named_with_dotdot_is_refused(tmp_path):
+    """`--out real/run/.. --overwrite`, run a datagen output: the folder `..` names is
+    `real`, not datagen's, and it was emptied with the user's files in it. An --out ending in
+    '..' is refused, and the --overwrite rule looks at the folder itself (resolved)."""
+    from datagen.outdir import check_replaceable
+
+    real = tmp_path / "real"
+    real.mkdir()
+    (real / "keep.txt").write_text("precious")
+    demo = ["demo", "--images", "1", "--resolution", "64x48", "--renderer", "tiny"]
+    assert runner.invoke(app, [*demo, "--out", str(real / "run")]).exit_code == 0
+    for cmd in (demo, ["sample-dataset"]):
+        args = [*cmd, str(real / "run" / "..")] if cmd == ["sample-dataset"] else \
+            [*cmd, "--out", str(real / "run" / "..")]
+        r = runner.invoke(app, [*args, "--overwrite"])
+        assert r.exit_code == 2 and "ends in '..'" in r.output, r.output
+    assert (real / "keep.txt").read_text() == "precious" and (real / "run/dataset.json").exists()
+    (real / "run" / "sub").mkdir()
+    (real / "run" / "sub" / "a.txt").write_text("x")
+    check_replaceable(real / "run" / "sub")  # a folder inside datagen's output
+    link = tmp_path / "via"
+    link.symlink_to(real / "run" / "sub")
+    with pytest.raises(InputError, match="replaces only a folder datagen wrote"):
+        check_replaceable(link / ".." / "..")  # resolved: `real`, not datagen's
