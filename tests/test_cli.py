@@ -134,6 +134,9 @@ def test_validate_reports_broken_dataset(tmp_path):
 def test_validate_not_a_dataset(tmp_path):
     r = runner.invoke(app, ["validate", str(tmp_path)])
     assert r.exit_code == 2 and "not a datagen output folder" in r.output
+    (tmp_path / ".done").mkdir()  # a run stopped before its COCO files were written
+    r = runner.invoke(app, ["validate", str(tmp_path)])
+    assert r.exit_code == 2 and "an unfinished run" in r.output and "--resume" in r.output
 
 
 def test_render_help_shows_defaults_and_the_config_only_keys():

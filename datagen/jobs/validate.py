@@ -267,6 +267,9 @@ def validate(root: Path) -> Report:
              if (root / "coco" / f"{v}.json").exists()}
     scenes = list(root.glob("*/*/scene_gt.json")) + list(root.glob("*/*/scene_gt_parts.json"))
     if not views and not scenes:
+        if (root / ".done").is_dir():  # (the COCO files are written once every item is)
+            raise InputError("an unfinished run (no COCO files or BOP scenes yet): run its "
+                             "command again with --resume to finish it, then validate", root)
         raise InputError("no coco/*.json and no BOP scenes (<split>/<scene>/scene_gt.json) "
                          "found: not a datagen output folder", root)
     rep = Report()
