@@ -20,9 +20,11 @@ MARKER = ".datagen"
 
 
 def is_datagen_output(folder: Path) -> bool:
-    """A folder datagen wrote: a run's `.done/config.json`, or a `dataset.json` manifest."""
+    """A folder datagen wrote: a run's `.done/config.json`, a `dataset.json` manifest, or
+    MARKER."""
     folder = Path(folder)
-    return (folder / ".done" / "config.json").is_file() or (folder / "dataset.json").is_file()
+    return any((folder / name).is_file() for name in (".done/config.json", "dataset.json",
+                                                       MARKER))
 
 
 def mark_output(folder: Path, command: str) -> None:
@@ -152,7 +154,7 @@ def check_output_file(out: Path, inputs: tuple[Path | None, ...] = (),
 def check_replaceable(out: Path) -> None:
     """--overwrite: refuse the folders no one means to replace (the filesystem root, the
     home folder, the working folder or one above it), and a non-empty folder that datagen
-    did not write: only a datagen output (is_datagen_output, or MARKER), a folder inside
+    did not write: only a datagen output (is_datagen_output), a folder inside
     one (refer's refer/ and xyz/) or an empty folder is replaced. (A real dataset named as
     --out by mistake was deleted: `sample-dataset DATASET --overwrite`.) An `out` that is a
     link is replaced as a link; what it points to is kept, so it is not looked into."""
@@ -167,7 +169,7 @@ def check_replaceable(out: Path) -> None:
     if given.is_symlink() or not given.is_dir() or not any(given.iterdir()):
         return
     real = given.resolve()  # what is emptied (`a/run/..` is `a`, not a folder inside run)
-    if is_datagen_output(real) or (real / MARKER).is_file() or is_datagen_output(real.parent):
+    if is_datagen_output(real) or is_datagen_output(real.parent):
         return
     raise InputError("--overwrite replaces only a folder datagen wrote (.done/config.json, "
                      f"dataset.json or {MARKER} in it; sample-dataset, sample-capture, report "

@@ -206,7 +206,12 @@ def _display_type(self: Any, ctx: Any) -> str | None:
     label = _typer_display_type(self, ctx) if _typer_display_type is not None else None
     if label is not None and label.startswith("<list[") and label.endswith("]>"):
         return f"<{label[6:-2].lower()}>..."
-    return "<path>" if label == "<Path>" else label  # (a Path parsed by `_path`)
+    return _path_label(label)
+
+
+def _path_label(label: str | None) -> str | None:
+    """A Path parsed by `_path` is labelled `<Path>` by typer; `<path>` as typer's own."""
+    return "<path>" if label == "<Path>" else label
 
 
 #: typer 0.29's type column (earlier typers have none to replace)
@@ -216,9 +221,8 @@ if _typer_display_type is not None:
 _typer_argument_type = getattr(typer.core.TyperArgument, "display_type_rich", None)
 if _typer_argument_type is not None:
     def _argument_type(self: Any, ctx: Any, _own: Callable = _typer_argument_type) -> Any:  # noqa: ANN401
-        """An argument's type column: a Path parsed by `_path` as `<path>`, as typer's own."""
-        label = _own(self, ctx)
-        return "<path>" if label == "<Path>" else label
+        """An argument's type column, Paths as `<path>` (`_path_label`)."""
+        return _path_label(_own(self, ctx))
 
     typer.core.TyperArgument.display_type_rich = _argument_type  # type: ignore[method-assign]
 

@@ -21,6 +21,9 @@ MODES = ("iou", "distance")
 #: predicts)
 IDS = ("source", "templates")
 SWEEP = (0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9)
+#: category_map's value for an id that names one class as the COCO file's id and another
+#: as the templates' 1..C
+AMBIGUOUS = -1
 
 
 def read_templates(folder: Path) -> dict[int, list[tuple[str, np.ndarray]]]:
@@ -85,11 +88,6 @@ def category_map(folder: Path, data: object, ids: str | None, pred: Path
         return by_source, renum
     both = {c: {m[c] for m in (own, by_source) if c in m} for c in {*own, *by_source}}
     return {c: t.pop() if len(t) == 1 else AMBIGUOUS for c, t in both.items()}, renum
-
-
-#: category_map's value for an id that names one class as the COCO file's id and another
-#: as the templates' 1..C
-AMBIGUOUS = -1
 
 
 def _ambiguous(renum: str, pred: Path, k: int, cat: int) -> InputError:
