@@ -397,6 +397,10 @@ def test_filter_maps_renumbered_categories_and_refuses_an_ambiguous_id(tmp_path)
     assert kept(1) == 1 and kept(3) == 0  # only one numbering has 1 (the L) and 3 (the T)
     assert kept(7, coco=True) == 1 and kept(8, coco=True) == 0  # by name: l, t
     assert "--ids must be" in kept(2, "--ids", "both")
+    man = json.loads((tdir / "templates.json").read_text())
+    man["categories"][0]["source_id"] = True  # (a bool is no id: it had been read as 1)
+    (tdir / "templates.json").write_text(json.dumps(man))
+    assert "with integer ids" in kept(2)
 
 
 BOP_SCRIPT = r'''

@@ -64,10 +64,14 @@ def category_map(folder: Path, data: object, ids: str | None, pred: Path
     cats = manifest.get("categories") if isinstance(manifest, dict) else None
     if cats is None:
         return {}, ""
+    def whole(v: object) -> bool:
+        return isinstance(v, int) and not isinstance(v, bool)
+
     if not isinstance(cats, list) or not all(
-            isinstance(c, dict) and isinstance(c.get("id"), int) for c in cats):
+            isinstance(c, dict) and whole(c.get("id")) and whole(c.get("source_id", 0))
+            for c in cats):
         raise InputError("templates.json: 'categories' must be a list of {id, name, "
-                         "source_id}", man)
+                         "source_id} with integer ids", man)
     source = {c["id"]: c.get("source_id", c["id"]) for c in cats}
     renum = ", ".join(f"{s}->{i}" for i, s in sorted(source.items()) if s != i)
     if ids is not None and ids not in IDS:
@@ -81,7 +85,7 @@ def category_map(folder: Path, data: object, ids: str | None, pred: Path
         if out:
             return out, renum
     own = {i: i for i in source}
-    by_source = {s: i for i, s in source.items() if isinstance(s, int)}
+    by_source = {s: i for i, s in source.items()}
     if ids == "templates":
         return own, renum
     if ids == "source":
